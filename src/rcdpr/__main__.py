@@ -1,0 +1,5 @@
+import sys
+
+from rcdpr.cli import main
+
+sys.exit(main())

@@ -1,0 +1,49 @@
+"""Typed failures of the core.
+
+Every failure that a user can cause is an :class:`RcdprError`; the CLI prints it as one line
+and exits 2, the ROS nodes map each subclass to an error code. Messages name the offending
+field (dotted path, e.g. ``robot.anchors[3]``) and say what is wrong with it.
+"""
+
+from __future__ import annotations
+
+
+class RcdprError(Exception):
+    """Base class of every failure of the core that is not a programming error."""
+
+
+class ProblemError(RcdprError, ValueError):
+    """Bad input: a problem file, a query, a parameter value.
+
+    Parameters
+    ----------
+    field : str
+        Dotted path of the offending field, e.g. ``layout.parameters.v1.values``.
+    problem : str
+        What is wrong with it, phrased so that the user knows what to change.
+    """
+
+    def __init__(self, field: str, problem: str):
+        self.field = field
+        self.problem = problem
+        super().__init__(f"{field}: {problem}" if field else problem)
+
+
+class UnknownCaseError(ProblemError):
+    """A case name that is neither bundled nor an existing YAML file."""
+
+
+class PathError(ProblemError):
+    """Bad via points / segments / discretization of the task path (paper §3.4)."""
+
+
+class MapStoreError(RcdprError):
+    """A feasibility-map store that is missing, corrupted or belongs to another problem."""
+
+
+class PlanningError(RcdprError):
+    """No reconfiguration plan exists (e.g. a path point no configuration can reach)."""
+
+
+class Cancelled(RcdprError):
+    """A long computation was cancelled through its ``should_cancel`` callback."""
