@@ -1,0 +1,6 @@
+# One cable exit point A_i of a configuration (paper §2.1): the point of the base frame where
+# cable `cable` leaves its last pulley towards the platform. Expressed in the base frame F_b
+# (REP-103: z up), whose frame id is carried by the enclosing message's header when it has one.
+
+uint8 cable                      # cable index i, 1-based as in the paper (1..m)
+geometry_msgs/Point position     # a_i^b [m]
