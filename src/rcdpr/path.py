@@ -659,6 +659,10 @@ class Path:
         the covering one, later traversals of it are supplementary).
     covered_length : float
         Sum of the user segment lengths [m].
+    via_points : dict[str, ndarray (3,)]
+        The via points [m].
+    n_covered : int
+        Number of user segments (ids ``0..n_covered-1`` of ``segments``).
     """
 
     positions: np.ndarray
@@ -677,6 +681,7 @@ class Path:
     leg_supplementary: np.ndarray
     covered_length: float
     via_points: dict[str, np.ndarray] = dc_field(default_factory=dict)
+    n_covered: int = 0
 
     @property
     def n_points(self) -> int:
@@ -801,4 +806,5 @@ def build_path(spec: PathSpec, rotation=np.eye(3), route: int | None = None) -> 
                 closed=bool(tr[0] == tr[-1]),
                 segments=[(g.names[a], g.names[b]) for a, b in pairs],
                 leg_supplementary=leg_supp, covered_length=float(g.seg_len.sum()),
-                via_points={n: g.xyz[k].copy() for k, n in enumerate(g.names)})
+                via_points={n: g.xyz[k].copy() for k, n in enumerate(g.names)},
+                n_covered=len(g.seg_pairs))
