@@ -79,8 +79,9 @@ class Expression:
             raise ExpressionError(
                 f"unknown name {missing[0]!r} in expression {self.text!r}; "
                 f"known names: {', '.join(sorted(variables)) or '(none)'}")
+        env = {n: np.asarray(variables[n], dtype=float) for n in self.names}
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            return self._fn(variables)
+            return self._fn(env)
 
     def __repr__(self) -> str:
         return f"Expression({self.text!r})"
@@ -97,7 +98,7 @@ def _compile(node: ast.AST, text: str, names: set[str]) -> Callable[[Mapping[str
         value = node.value
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ExpressionError(f"only numbers are allowed as literals in {text!r}, got {value!r}")
-        value = float(value)
+        value = np.float64(value)  # numpy scalars: 1/0 gives inf (then rejected), never raises
         return lambda env: value
     if isinstance(node, ast.Name):
         name = node.id

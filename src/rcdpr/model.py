@@ -181,15 +181,23 @@ PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegativeFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 
 
-Vec3 = Annotated[
-    Annotated[list[FiniteFloat], Field(min_length=3, max_length=3)],
-    BeforeValidator(_to_list), PlainSerializer(_ser)]
-Vec4 = Annotated[
-    Annotated[list[FiniteFloat], Field(min_length=4, max_length=4)],
-    BeforeValidator(_to_list), PlainSerializer(_ser)]
-Vec6 = Annotated[
-    Annotated[list[FiniteFloat], Field(min_length=6, max_length=6)],
-    BeforeValidator(_to_list), PlainSerializer(_ser)]
+def _exact_length(n: int):
+    def check(v: Any) -> Any:
+        v = _to_list(v)
+        if isinstance(v, (list, tuple)) and len(v) != n:
+            raise ProblemError("", f"expected exactly {n} entries, got {len(v)}")
+        return v
+    return BeforeValidator(check)
+
+
+def _vector(n: int, item: Any = FiniteFloat):
+    """Type of a fixed-length vector of ``n`` numbers (exact-length error message)."""
+    return Annotated[list[item], _exact_length(n), PlainSerializer(_ser)]
+
+
+Vec3 = _vector(3)
+Vec4 = _vector(4)
+Vec6 = _vector(6)
 
 
 def _scalar_or_list(v: Any) -> Any:
@@ -232,7 +240,7 @@ def _entry(v: Any) -> Any:
 
 
 Entry = Annotated[Any, BeforeValidator(_entry)]
-EntryVec3 = Annotated[list[Entry], Field(min_length=3, max_length=3)]
+EntryVec3 = Annotated[list[Entry], _exact_length(3)]
 
 
 def _per_axis(value: Any, field: str, *, positive: bool) -> np.ndarray:
@@ -871,8 +879,7 @@ class Box(_Object):
     """Box of full edge lengths ``size`` [m], centred at the pose position."""
 
     type: Literal["box"]
-    size: Annotated[list[PositiveFloat], Field(min_length=3, max_length=3),
-                    BeforeValidator(_to_list), PlainSerializer(_ser)]
+    size: _vector(3, PositiveFloat)
 
 
 class Mesh(_Object):
@@ -883,7 +890,7 @@ class Mesh(_Object):
 
     type: Literal["mesh"]
     file: str
-    scale: Union[PositiveFloat, Annotated[list[PositiveFloat], Field(min_length=3, max_length=3)]] = 1.0
+    scale: Union[PositiveFloat, _vector(3, PositiveFloat)] = 1.0
 
     _resolved: Optional[pathlib.Path] = PrivateAttr(default=None)
     _sha256: str = PrivateAttr(default="")
