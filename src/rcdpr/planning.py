@@ -565,9 +565,14 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=20, h2=0
     assign = fc[a_loc]
     tradeoff = []
     if budget is not None and obj.primary != "mu5":
+        s_max = float(np.asarray(fmap.capacity_margin, float)[fc][f].max())
         for b in range(len(vals)):
             if np.isfinite(vals[b]):
-                tradeoff.append({"budget": b, "objective_value": float(vals[b])})
+                t = {"budget": b, "objective_value": float(vals[b])}
+                if obj.kind == "single":                # back in the criterion's own units
+                    t[obj.primary] = s_max - float(vals[b]) if obj.primary == "mu2" else \
+                        float(vals[b])
+                tradeoff.append(t)
     meta.update({"time_selection_s": t1 - t0, "time_setup_s": t2 - t1, "time_search_s": t3 - t2,
                  "n_states": int(len(fc)), "n_switch_subsets": st.n_subsets})
     return _finish("exact", obj, assign, value, fmap, groups, configurations, budget=budget,

@@ -1,0 +1,106 @@
+"""``rcdpr plan``: Steps VII-X (paper §3.7-3.10) and the exact planner."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rcdpr.errors import ProblemError
+
+HELP = "plan the reconfigurations of a case (Steps VII-X): steps table, five costs, JSON/YAML/PNG"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("case", nargs="?", default=None,
+                        help="bundled case name or problem YAML (optional with --map FILE.npz "
+                             "that holds exit_points)")
+    parser.add_argument("--cost", default="mu1",
+                        help="mu1|mu2|mu3|mu4|mu5|lex:mu1,muX|weighted:mu1=1,mu4=0.01 "
+                             "(default mu1)")
+    parser.add_argument("--planner", default="paper", help="paper|exact (default paper)")
+    parser.add_argument("--budget", type=int, default=None,
+                        help="at most R exit-point changes (or reconfigurations, --budget-kind)")
+    parser.add_argument("--budget-kind", default="changes", help="changes|reconfigurations")
+    parser.add_argument("--h1", type=int, default=20, help="minimum cluster size (default 20)")
+    parser.add_argument("--h2", type=float, default=0.25,
+                        help="minimum fraction of feasible points (default 0.25)")
+    parser.add_argument("--out", default=None, help="directory for plan.json/.yaml/.png")
+    parser.add_argument("--map", default=None, help="saved map (.npz with the five arrays)")
+
+
+def format_plan(plan) -> str:
+    """Human-readable steps table and the five costs (Table 2 layout)."""
+    lines = [f"planner {plan.planner}, objective {plan.objective}"
+             + (f", budget {plan.budget} {plan.budget_kind}" if plan.budget is not None else "")]
+    if plan.graph:
+        g = plan.graph
+        lines.append(f"graph: {g['n_nodes']} nodes, {g['n_arcs']} arcs (with N0, Ne)")
+    s = plan.selection
+    if s:
+        lines.append(f"selection: n_C'={s['n_filtered']} filtered, n_d={s['n_dominant']} dominant "
+                     f"({s['n_dominant_classes']} distinct maps), n_m={s['n_m']}, "
+                     f"{s['n_covers']} covers using {s['n_cover_configs']} configurations")
+    lines.append(f"{'step':>4} {'points (1-based)':>17} {'config':>7}  changes  parameters")
+    for n, st in enumerate(plan.steps):
+        ch = "-" if st["changes"] is None else str(len(st["changes"]))
+        par = "" if not st["parameters"] else ", ".join(f"{k}={v:g}"
+                                                        for k, v in st["parameters"].items())
+        lines.append(f"{n + 1:>4} {st['first'] + 1:>8}-{st['last'] + 1:<8} "
+                     f"C{st['config'] + 1:<6} {ch:>7}  {par}")
+    c = plan.costs
+    mu1 = "n/a" if c["mu1"] is None else str(c["mu1"])
+    lines.append("mu1 []  mu2 [N]  mu3 [mm]  mu4 [N]  mu5 [N]  (mu5 paper eq. 24 sum)")
+    lines.append(f"{mu1}  {c['mu2']:.4g}  {c['mu3'] * 1e3:.4g}  {c['mu4']:.4g}  {c['mu5']:.4g}  "
+                 f"({c['mu5_paper']:.4g})")
+    if plan.tradeoff:
+        key = plan.objective if plan.objective in plan.tradeoff[0] else "objective_value"
+        lines.append(f"trade-off ({key} vs budget): " + ", ".join(
+            f"R={t['budget']}: {t[key]:.6g}" for t in plan.tradeoff))
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    from rcdpr import costs, planning
+    from rcdpr.selection import select_configurations
+
+    obj = costs.parse_objective(args.cost)
+    if args.planner not in ("paper", "exact"):
+        raise ProblemError("planner", f"must be paper or exact, got {args.planner!r}")
+    if args.budget is not None and args.budget < 0:
+        raise ProblemError("budget", f"must be >= 0, got {args.budget}")
+    if args.budget_kind not in planning.BUDGET_KINDS:
+        raise ProblemError("budget_kind", f"must be one of {planning.BUDGET_KINDS}")
+    if args.h1 < 1:
+        raise ProblemError("h1", f"must be >= 1, got {args.h1}")
+    if not 0.0 <= args.h2 <= 1.0:
+        raise ProblemError("h2", f"must be in [0, 1], got {args.h2}")
+    configs = None
+    problem = None
+    if args.case is not None:
+        from rcdpr.model import load_problem
+
+        problem = load_problem(args.case)
+        configs = problem.configurations()
+    if args.map is not None:
+        from rcdpr.plan_io import load_map
+
+        fmap, file_configs = load_map(args.map)
+        configs = configs if configs is not None else file_configs
+    elif problem is not None:
+        from rcdpr.feasibility import compute_map
+
+        fmap = compute_map(problem)
+    else:
+        raise ProblemError("case", "give a case or --map FILE.npz")
+    sel = select_configurations(fmap, args.h1, args.h2)
+    plan = planning.plan(None, fmap, obj, args.planner, args.budget, args.h1, args.h2,
+                         configurations=configs, budget_kind=args.budget_kind, selection=sel)
+    print(format_plan(plan))
+    if args.out:
+        from rcdpr.plan_io import write_plan
+        from rcdpr.plot_plan import plot_plan
+
+        paths = write_plan(plan, args.out)
+        png = plot_plan(plan, sel.feasible, Path(args.out) / "plan.png")
+        print(f"wrote {paths['json']}, {paths['yaml']}, {png}")
+    return 0
