@@ -1,0 +1,35 @@
+"""``rcdpr render CASE [--config INDEX] [--out DIR]``: a PNG of a problem description."""
+
+from __future__ import annotations
+
+import pathlib
+
+from rcdpr.errors import ProblemError
+
+HELP = "render a problem (base, exit-point grid, obstacles, path, cables of a configuration) to PNG"
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("case", metavar="CASE", help="bundled case name (e.g. tubular-outer) or YAML file")
+    parser.add_argument("--config", type=int, default=None, metavar="INDEX",
+                        help="configuration index whose exit points and cables are drawn")
+    parser.add_argument("--out", default=".", metavar="DIR", help="output directory (default: .)")
+    parser.add_argument("--position", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
+                        help="platform position for the cables [m] (default: first path point)")
+    parser.add_argument("--no-path", action="store_true", help="do not draw the path")
+
+
+def run(args) -> int:
+    from rcdpr.model import load_problem
+    from rcdpr.render import render_problem
+
+    problem = load_problem(args.case)
+    out = pathlib.Path(args.out)
+    if not out.is_dir():
+        raise ProblemError("--out", f"{str(out)!r} is not an existing directory")
+    name = problem.name + (f"-config{args.config}" if args.config is not None else "")
+    info = render_problem(problem, out / f"{name}.png", config=args.config,
+                          path_positions=None if args.no_path else "auto",
+                          platform_position=args.position)
+    print(info["file"])
+    return 0
