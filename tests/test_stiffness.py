@@ -10,7 +10,7 @@ import itertools
 import numpy as np
 import pytest
 from hypothesis import given, strategies as st
-from scipy.optimize import fsolve, linprog
+from scipy.optimize import linprog
 from scipy.spatial.transform import Rotation
 
 from rcdpr.errors import ProblemError
@@ -181,7 +181,10 @@ def test_pose_error_matches_nonlinear_equilibrium():
     for dw in PROCESS_VERTICES:
         def residual(p):
             return cable_wrench(p, A, t0, R0, ANCHORS, l0, lambda L, l0: k * (L - l0)) + WEIGHT + dw
-        p = fsolve(residual, np.zeros(6), xtol=1e-12)
+        p = np.zeros(6)  # Newton with a finite-difference Jacobian of the residual
+        for _ in range(8):
+            J = np.column_stack([(residual(p + e) - residual(p - e)) / 2e-7 for e in np.eye(6) * 1e-7])
+            p = p - np.linalg.solve(J, residual(p))
         assert np.abs(residual(p)).max() < 1e-6
         np.testing.assert_allclose(np.linalg.solve(K, dw), p, rtol=2e-3, atol=1e-12 + 2e-3 * np.abs(p).max())
 
