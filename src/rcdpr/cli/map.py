@@ -1,0 +1,130 @@
+"""``rcdpr map CASE``: compute (or load from the cache) the feasibility map of a case (§3.6).
+
+Prints a summary (feasible fraction, per-constraint failure counts, time, cache hit, key),
+writes ``<out>/<case>-map.npz`` with exactly the arrays ``feasible``, ``capacity_margin``,
+``tension_norm``, ``position_error``, ``failed`` (``(n_configs, n_points)``, read by
+``rcdpr plan --map``) and ``<out>/<case>-map.png`` (:mod:`rcdpr.plot_map`).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+
+import numpy as np
+
+from rcdpr.errors import ProblemError
+
+HELP = "compute or load the feasibility map of a case; write it as npz + png and print a summary"
+
+
+def add_arguments(parser):
+    parser.add_argument("case", help="bundled case name (e.g. tubular-outer) or problem YAML file")
+    parser.add_argument("--out", default=".", metavar="DIR", help="output directory (default: .)")
+    parser.add_argument("--chunk-size", type=int, default=None, metavar="N",
+                        help="configurations per chunk (default: from the available memory)")
+    parser.add_argument("--workers", type=int, default=None, metavar="N",
+                        help="parallel chunks (default: all cores)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDR|local",
+                        help="dask.distributed scheduler address tcp://HOST:PORT, or 'local' for a "
+                             "LocalCluster of --workers processes (default: this process)")
+    parser.add_argument("--no-cache", action="store_true", help="neither read nor write the map store")
+    parser.add_argument("--cache-dir", default=None, metavar="DIR",
+                        help="map store directory (default: $RCDPR_CACHE or ~/.cache/rcdpr/maps)")
+    parser.add_argument("--metrics", choices=("all", "culled"), default="all",
+                        help="where tensions/pose errors are computed: every pose (default) or only "
+                             "poses passing the cheap constraints")
+    parser.add_argument("--no-plot", action="store_true", help="do not write the PNG")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def summary_lines(fmap, problem) -> list[str]:
+    """Human-readable summary of a map (also used by the ROS node's log)."""
+    from rcdpr.fmap import CONSTRAINT_BITS
+
+    f = fmap.feasible
+    n_c, n_p = f.shape
+    meta = fmap.meta
+    lines = [
+        f"case: {problem.name}   key: {fmap.key}",
+        f"map: {n_c} configurations x {n_p} path points = {f.size} poses",
+        f"cache hit: {'yes' if meta.get('cache_hit') else 'no'}   time: "
+        f"{meta.get('load_seconds', meta.get('seconds', float('nan'))):.2f} s",
+        f"feasible poses: {int(f.sum())} ({100.0 * f.mean():.2f} %)",
+        f"configurations feasible somewhere: {int(f.any(axis=1).sum())}   "
+        f"best coverage: {100.0 * f.mean(axis=1).max():.1f} %",
+        f"path points reachable by some configuration: {int(f.any(axis=0).sum())} of {n_p}",
+        "failures per constraint (poses violating it):",
+    ]
+    for name, bit in CONSTRAINT_BITS.items():
+        k = int(np.count_nonzero(fmap.failed & bit))
+        lines.append(f"  {name:<22} {k:>10} ({100.0 * k / f.size:.2f} %)")
+    if meta.get("metrics_where") and meta.get("metrics_where") != "every pose":
+        lines.append(f"note: tensions / pose error evaluated only at {meta['metrics_where']}")
+    return lines
+
+
+def write_npz(fmap, file) -> str:
+    """Atomic npz with exactly feasible, capacity_margin, tension_norm, position_error, failed."""
+    file = os.fspath(file)
+    d = os.path.dirname(os.path.abspath(file))
+    os.makedirs(d, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=".npz")
+    os.close(fd)
+    try:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, feasible=fmap.feasible, capacity_margin=fmap.capacity_margin,
+                     tension_norm=fmap.tension_norm, position_error=fmap.position_error,
+                     failed=fmap.failed)
+        os.replace(tmp, file)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return file
+
+
+def run(args) -> int:
+    from rcdpr.feasibility import MapSettings, compute_map
+    from rcdpr.model import load_problem
+    from rcdpr.plot_map import plot_feasibility_map
+    from rcdpr.store import MapStore
+
+    if args.chunk_size is not None and args.chunk_size < 1:
+        raise ProblemError("--chunk-size", f"must be >= 1, got {args.chunk_size}")
+    if args.workers is not None and args.workers < 1:
+        raise ProblemError("--workers", f"must be >= 1, got {args.workers}")
+    problem = load_problem(args.case)
+    store = None if args.no_cache else MapStore(args.cache_dir)
+    bar = None
+    progress = None
+    if not args.quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(total=1000, desc="feasibility map", unit="‰", file=sys.stderr,
+                   bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt}‰ [{elapsed}<{remaining}]")
+
+        def progress(frac, eta):
+            bar.n = int(round(1000 * frac))
+            bar.refresh()
+    try:
+        fmap = compute_map(problem, chunk_size=args.chunk_size, workers=args.workers,
+                           scheduler=args.scheduler, progress=progress, store=store,
+                           settings=MapSettings(metrics=args.metrics))
+    finally:
+        if bar is not None:
+            bar.close()
+    for line in summary_lines(fmap, problem):
+        print(line)
+    base = os.path.join(args.out, f"{problem.name}-map")
+    print(f"wrote {write_npz(fmap, base + '.npz')}")
+    if not args.no_plot:
+        cs = problem.configurations()
+
+        def label(j):
+            return ", ".join(f"{k}={v:g}" for k, v in cs.parameters(j).items())
+
+        png = plot_feasibility_map(fmap, base + ".png", config_labels=label,
+                                   title=f"{problem.name}: feasibility map (Definition 1)")
+        print(f"wrote {png}")
+    return 0
