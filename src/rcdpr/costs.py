@@ -247,14 +247,18 @@ def arc_cost(name: str, graph, fmap, switch=None, s_max=None) -> np.ndarray:
         out[real] = cs[k, e] - cs[k, s]
         return out
     if name == "mu5":
+        from rcdpr.graph import _expand
+
         x = np.where(g.feasible, np.asarray(fmap.tension_norm, float)[g.configs], 0.0)
         c1 = np.zeros((x.shape[0], x.shape[1] + 1))
-        c2 = np.zeros_like(c1)
         np.cumsum(x, axis=1, out=c1[:, 1:])
-        np.cumsum(x * x, axis=1, out=c2[:, 1:])
-        n = (e - s).astype(float)
+        n = e - s
         mean = (c1[k, e] - c1[k, s]) / n
-        var = np.maximum((c2[k, e] - c2[k, s]) / n - mean ** 2, 0.0)
+        # two-pass variance over the concatenated covers (no E[x^2] - E[x]^2 cancellation)
+        pts = _expand(s, n)
+        arc = np.repeat(np.arange(len(n)), n)
+        dev = (x[k[arc], pts] - mean[arc]) ** 2
+        var = np.add.reduceat(dev, np.r_[0, np.cumsum(n)[:-1]]) / n if len(n) else n
         out[real] = np.sqrt(var) * n / g.n_points
         return out
     raise ProblemError("cost", f"unknown cost {name!r}")
