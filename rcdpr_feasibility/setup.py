@@ -23,6 +23,7 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
+            'feasibility_node = rcdpr_feasibility.feasibility_node:main',
         ],
     },
 )

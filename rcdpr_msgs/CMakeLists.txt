@@ -17,9 +17,11 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/FeasibilityMapSummary.msg"
   "msg/ProblemDescription.msg"
   "msg/EnvironmentObject.msg"
+  "msg/ReconfigurationAck.msg"
   "srv/PlanReconfiguration.srv"
   "srv/GetConfiguration.srv"
   "action/ComputeFeasibilityMap.action"
+  "action/ExecutePlan.action"
   DEPENDENCIES builtin_interfaces geometry_msgs shape_msgs std_msgs
 )
 

@@ -23,6 +23,11 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
+            'planner_node = rcdpr_planner.planner_node:main',
+            'executor_node = rcdpr_planner.executor_node:main',
+            'sim_pulley_driver = rcdpr_planner.sim_pulley_driver:main',
+            'sim_winch_driver = rcdpr_planner.sim_winch_driver:main',
+            'cell_controller = rcdpr_planner.cell_controller:main',
         ],
     },
 )
