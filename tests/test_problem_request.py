@@ -1,0 +1,223 @@
+"""rcdpr.problem_request: problems from plain data (ROS terms) and safe case/file resolution."""
+
+import os
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from scipy.spatial.transform import Rotation
+
+from rcdpr.errors import PathError, ProblemError, UnknownCaseError
+from rcdpr.model import load_problem
+from rcdpr.problem_request import (FileNotAllowedError, build_problem, load_robot_description,
+                                   matrix_to_quaternion, quaternion_to_matrix,
+                                   request_from_problem, resolve_case, resolve_file)
+
+
+@pytest.fixture(scope="module")
+def inner():
+    return load_problem("tubular-inner")
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot_description("tubular-inner")
+
+
+def small_request(**over):
+    req = {"via_points": [[0.0, -1.0, 1.0], [0.0, 1.0, 1.0], [0.5, 1.0, 1.5]],
+           "segments": [[0, 1], [1, 2]], "n_points": 20,
+           "process_wrench_min": [-30, -30, 0, 0, 0, 0], "process_wrench_max": [30, 30, 0, 0, 0, 0],
+           "environment": [{"kind": "sphere", "dimensions": [0.1], "position": [1.0, 0.0, 0.5]}]}
+    req.update(over)
+    return req
+
+
+# ------------------------------------------------------------------------ round trip vs YAML
+def test_ros_terms_round_trip_reproduces_the_bundled_case(inner, robot):
+    """The bundled inner case sent in ROS terms gives the same problem (independent: the YAML)."""
+    q = build_problem(request_from_problem(inner), robot)
+    a, b = inner.canonical(), q.canonical()
+    for key in ("robot", "layout", "task", "path"):
+        assert a[key] == b[key], key
+    assert len(a["environment"]) == len(b["environment"]) == 20
+    for oa, ob in zip(a["environment"], b["environment"]):
+        assert oa["type"] == ob["type"] == "capsule"
+        assert_allclose(ob["p0"], oa["p0"], atol=1e-12)
+        assert_allclose(ob["p1"], oa["p1"], atol=1e-12)
+        assert ob["radius"] == oa["radius"]
+    assert q.configurations().n_configs == 810
+
+
+def test_primitives_are_posed_like_solid_primitive(robot):
+    """Cylinder/capsule axis along the object z, centred at the pose; box size = full edges."""
+    R = Rotation.from_euler("xyz", [0.3, -0.2, 0.5])
+    q = R.as_quat()  # [x, y, z, w]
+    env = [{"kind": "capsule", "dimensions": [2.0, 0.05], "position": [1, 2, 3], "orientation": q},
+           {"kind": "box", "dimensions": [0.2, 0.4, 0.6], "position": [0, 0, 1]},
+           {"kind": "cylinder", "dimensions": [1.0, 0.1, 99.0], "position": [0, 0, 0.5]}]
+    p = build_problem(small_request(environment=env), robot)
+    cap = p.canonical()["environment"][0]
+    axis = R.apply([0.0, 0.0, 1.0])
+    assert_allclose(cap["p0"], np.array([1, 2, 3]) - axis, atol=1e-12)
+    assert_allclose(cap["p1"], np.array([1, 2, 3]) + axis, atol=1e-12)
+    box = p.canonical()["environment"][1]
+    assert box["size"] == [0.2, 0.4, 0.6] and box["center"] == [0.0, 0.0, 1.0]
+    p0, p1, r = p.environment.cylinders()
+    assert_allclose(p0, [[0, 0, 0]])
+    assert_allclose(p1, [[0, 0, 1]])
+    assert_allclose(r, [0.1])
+
+
+def test_mesh_request_matches_trimesh_and_hashes_stably(robot):
+    import trimesh
+    box = trimesh.creation.box(extents=[0.4, 0.4, 0.4])
+    env = [{"kind": "mesh", "vertices": box.vertices.tolist(), "triangles": box.faces.tolist(),
+            "position": [0.0, 0.0, 1.0]}]
+    p1 = build_problem(small_request(environment=env), robot)
+    p2 = build_problem(small_request(environment=env), robot)
+    (m,) = p1.environment.meshes()
+    assert_allclose(m.bounds, [[-0.2, -0.2, 0.8], [0.2, 0.2, 1.2]])
+    assert p1.canonical() == p2.canonical()          # same bytes -> same sha256 -> same map key
+
+
+def test_defaults_and_overrides(robot):
+    p = build_problem(small_request(mass=12.5, orientation=[0, 0, 0, 0]), robot)
+    assert p.task.mass == 12.5
+    assert_allclose(p.task.rotation, np.eye(3))
+    assert p.path.n_points == 20
+    p = build_problem(small_request(n_points=0, spacing=None), robot)
+    assert p.path.n_points == 500
+    p = build_problem(small_request(n_points=0, spacing=0.1, start=2, closed=False), robot)
+    assert p.path.spacing == 0.1 and p.path.start == "N2" and p.path.closed is False
+
+
+def test_quaternion_helpers_agree_with_scipy():
+    rng = np.random.default_rng(0)
+    q = rng.normal(size=(20, 4))
+    for qi in q:
+        assert_allclose(quaternion_to_matrix(qi), Rotation.from_quat(qi).as_matrix(), atol=1e-12)
+    Rm = Rotation.from_quat(q).as_matrix()
+    back = matrix_to_quaternion(Rm)
+    assert back.shape == (20, 4) and np.all(back[:, 3] >= 0)
+    assert_allclose(Rotation.from_quat(back).as_matrix(), Rm, atol=1e-12)
+    assert_allclose(quaternion_to_matrix([0, 0, 0, 0]), np.eye(3))
+
+
+# ------------------------------------------------------------------------ bad requests
+@pytest.mark.parametrize("over, field", [
+    ({"via_points": [[0, 0, float("nan")], [0, 1, 1]]}, "via_points[0]"),
+    ({"via_points": [[0, 0, 1]]}, "via_points"),
+    ({"via_points": [[0, 0], [1, 1]]}, "via_points"),
+    ({"segments": []}, "segments"),
+    ({"segments": [[0, 3]]}, "segments[0]"),
+    ({"segments": [[0, -1]]}, "segments[0]"),
+    ({"segments": [[0, 1.5]]}, "segments"),
+    ({"start": 7}, "start"),
+    ({"via_point_names": ["a", "a", "b"]}, "via_point_names"),
+    ({"via_point_names": ["a"]}, "via_point_names"),
+    ({"mass": -1.0}, "mass"),
+    ({"mass": float("inf")}, "mass"),
+    ({"spacing": float("nan"), "n_points": 0}, "spacing"),
+    ({"orientation": [0, 0, float("nan"), 1]}, "orientation"),
+    ({"orientation": [0, 0, 1e-12, 0]}, "orientation"),
+    ({"process_wrench_min": [0, 0, 0]}, "process_wrench_min"),
+    ({"process_wrench_max": [1, 1, 1, 1, 1, float("nan")]}, "process_wrench_max"),
+    ({"environment": [{"kind": "cone", "dimensions": [1, 1]}]}, "environment[0].kind"),
+    ({"environment": [{"kind": "sphere", "dimensions": [0.0]}]}, "environment[0].dimensions"),
+    ({"environment": [{"kind": "box", "dimensions": [1, 1]}]}, "environment[0].dimensions"),
+    ({"environment": [{"kind": "sphere", "dimensions": [1], "position": [0, float("nan"), 0]}]},
+     "environment[0].pose.position"),
+    ({"environment": [{"kind": "mesh", "vertices": [[0, 0, 0], [1, 0, 0], [0, 1, 0]],
+                       "triangles": [[0, 1, 3]]}]}, "environment[0].triangles[0]"),
+    ({"environment": [{"kind": "mesh", "vertices": [[0, 0, 0], [1, 0, 0], [0, 1, 0]],
+                       "triangles": []}]}, "environment[0].triangles"),
+    ({"environment": ["box"]}, "environment[0]"),
+])
+def test_bad_request_names_the_field(robot, over, field):
+    with pytest.raises(ProblemError) as exc:
+        build_problem(small_request(**over), robot)
+    assert exc.value.field == field, str(exc.value)
+
+
+def test_duplicate_segment_is_a_path_error(robot):
+    with pytest.raises(PathError):
+        build_problem(small_request(segments=[[0, 1], [1, 0]]), robot)
+
+
+def test_wrench_bounds_min_above_max(robot):
+    with pytest.raises(ProblemError, match="process_wrench_max"):
+        build_problem(small_request(process_wrench_min=[40, 0, 0, 0, 0, 0],
+                                    process_wrench_max=[30, 0, 0, 0, 0, 0]), robot)
+
+
+def test_robot_description_errors(tmp_path):
+    with pytest.raises(UnknownCaseError):
+        load_robot_description(str(tmp_path / "missing.yaml"))
+    f = tmp_path / "r.yaml"
+    f.write_text("robot: {}\n")
+    with pytest.raises(ProblemError, match="layout"):
+        load_robot_description(str(f))
+    with pytest.raises(FileNotAllowedError):
+        load_robot_description("/etc/hostname", data_dirs=[tmp_path])
+
+
+# ------------------------------------------------------------------------ file resolution
+def test_bundled_cases_always_allowed():
+    assert resolve_case("tubular-inner", []).configurations().n_configs == 810
+
+
+def _copy_case(dst_dir, name="tubular-inner"):
+    from rcdpr.model import bundled_case_path
+    src = bundled_case_path(name)
+    (dst_dir / src.name).write_text(src.read_text())
+    path = src.with_name(f"{name}.path.yaml")
+    (dst_dir / path.name).write_text(path.read_text())
+    return dst_dir / src.name
+
+
+def test_case_file_inside_data_dir(tmp_path):
+    data = tmp_path / "data"
+    data.mkdir()
+    _copy_case(data)
+    p = resolve_case("tubular-inner.yaml", [data])          # relative to the data dir
+    assert p.configurations().n_configs == 810 and p.path is not None
+    p = resolve_case(str(data / "tubular-inner.yaml"), [data])  # absolute inside
+    assert p.name == "tubular-inner"
+
+
+@pytest.mark.parametrize("name", ["../secret.yaml", "sub/../../secret.yaml", "/etc/passwd",
+                                  "link.yaml"])
+def test_path_traversal_refused(tmp_path, name):
+    data = tmp_path / "data"
+    (data / "sub").mkdir(parents=True)
+    secret = _copy_case(tmp_path)
+    os.rename(secret, tmp_path / "secret.yaml")
+    os.symlink(tmp_path / "secret.yaml", data / "link.yaml")
+    with pytest.raises(FileNotAllowedError):
+        resolve_case(name, [data])
+
+
+def test_no_data_dir_means_bundled_only(tmp_path):
+    f = _copy_case(tmp_path)
+    with pytest.raises(FileNotAllowedError):
+        resolve_case(str(f), [])
+
+
+def test_missing_file_inside_data_dir_is_unknown_case(tmp_path):
+    with pytest.raises(UnknownCaseError):
+        resolve_case("nope.yaml", [tmp_path])
+    with pytest.raises(ProblemError):
+        resolve_file("", [tmp_path])
+
+
+def test_yaml_naming_a_path_file_outside_is_refused(tmp_path):
+    data = tmp_path / "data"
+    data.mkdir()
+    f = _copy_case(data)
+    outside = tmp_path / "outside.path.yaml"
+    os.rename(data / "tubular-inner.path.yaml", outside)
+    f.write_text(f.read_text().replace("path: tubular-inner.path.yaml", f"path: {outside}"))
+    with pytest.raises(FileNotAllowedError) as exc:
+        resolve_case("tubular-inner.yaml", [data])
+    assert exc.value.field == "path"
