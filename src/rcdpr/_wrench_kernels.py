@@ -34,8 +34,11 @@ FALLBACK = 2  # rank-deficient but consistent, or null space dimension > 2: use 
 
 
 @njit(cache=True)
-def _reduce(W, A, E, piv, nonb, used, Z, rank_tol):
-    """Gauss–Jordan with complete pivoting of W (6 x m); returns the numerical rank.
+def _reduce(W, mscale, A, E, piv, nonb, used, Z, rank_tol):
+    """Gauss–Jordan with complete pivoting of D W (6 x m), D = diag(1, 1, 1, mscale x 3).
+
+    ``mscale = 1 / r_g`` applies the normalization of eq. 20 on the fly (no copy of the batch).
+    Returns the numerical rank.
 
     On full rank: ``A = E W`` has the identity in the pivot columns ``piv``; ``nonb`` lists
     the remaining columns; ``Z`` (m x k) is an orthonormal null-space basis.
@@ -43,9 +46,10 @@ def _reduce(W, A, E, piv, nonb, used, Z, rank_tol):
     m = W.shape[1]
     scale = 0.0
     for i in range(6):
+        f = 1.0 if i < 3 else mscale
         for j in range(m):
-            A[i, j] = W[i, j]
-            a = abs(W[i, j])
+            A[i, j] = W[i, j] * f
+            a = abs(A[i, j])
             if a > scale:
                 scale = a
         for j in range(6):
@@ -185,8 +189,12 @@ def _gen_cross(Z, T, p, M):
 
 
 @njit(cache=True)
-def _margin_range(Ws, tmin, tmax, X, subsets, rank_tol, deg_tol, start, stop, out):
-    """Capacity margin of poses start..stop-1 (eq. 19); X (n_v, 6) are the points -w_{e,n}."""
+def _margin_range(Ws, inv_rg, tmin, tmax, X, subsets, rank_tol, deg_tol, start, stop, out):
+    """Capacity margin of poses start..stop-1 (eq. 19).
+
+    Ws (n, 6, m) un-normalized wrench matrices, normalized on the fly with ``inv_rg = 1 / r_g``
+    (eq. 20); X (n_v, 6) are the normalized points ``-w_{e,n}`` (eq. 21).
+    """
     m = Ws.shape[2]
     k = m - 6
     nv = X.shape[0]
@@ -212,7 +220,7 @@ def _margin_range(Ws, tmin, tmax, X, subsets, rank_tol, deg_tol, start, stop, ou
         if degenerate:
             out[q] = -np.inf
             continue
-        rank = _reduce(W, A, E, piv, nonb, used, Z, rank_tol)
+        rank = _reduce(W, inv_rg, A, E, piv, nonb, used, Z, rank_tol)
         if rank < 6:
             out[q] = -np.inf
             continue
@@ -236,6 +244,9 @@ def _margin_range(Ws, tmin, tmax, X, subsets, rank_tol, deg_tol, start, stop, ou
                 for j in range(6):
                     acc += E[r, j] * E[s, j]
                 G[i, piv[s]] = acc
+        if k == 2:
+            out[q] = _facets_k2(Z, Y, G, tmin, tmax, subsets, nv, deg_tol)
+            continue
         best = np.inf
         for si in range(ns):
             T = subsets[si]
@@ -281,17 +292,61 @@ def _margin_range(Ws, tmin, tmax, X, subsets, rank_tol, deg_tol, start, stop, ou
         out[q] = best
 
 
+@njit(cache=True, inline="always")
+def _facets_k2(Z, Y, G, tmin, tmax, subsets, nv, deg_tol):
+    """Hot case m = 8 (k = 2, |T| = 3) of the facet loop of :func:`_margin_range`, unrolled."""
+    best = np.inf
+    dt2 = deg_tol * deg_tol
+    for si in range(subsets.shape[0]):
+        i0 = subsets[si, 0]
+        i1 = subsets[si, 1]
+        i2 = subsets[si, 2]
+        a0 = Z[i0, 0]
+        a1 = Z[i1, 0]
+        a2 = Z[i2, 0]
+        b0 = Z[i0, 1]
+        b1 = Z[i1, 1]
+        b2 = Z[i2, 1]
+        p0 = a1 * b2 - a2 * b1
+        p1 = a2 * b0 - a0 * b2
+        p2 = a0 * b1 - a1 * b0
+        if p0 * p0 + p1 * p1 + p2 * p2 <= dt2:
+            continue
+        nn = (p0 * p0 * G[i0, i0] + p1 * p1 * G[i1, i1] + p2 * p2 * G[i2, i2]
+              + 2.0 * (p0 * p1 * G[i0, i1] + p0 * p2 * G[i0, i2] + p1 * p2 * G[i1, i2]))
+        h0 = p0 * tmax[i0]
+        l0 = p0 * tmin[i0]
+        h1 = p1 * tmax[i1]
+        l1 = p1 * tmin[i1]
+        h2 = p2 * tmax[i2]
+        l2 = p2 * tmin[i2]
+        dplus = max(h0, l0) + max(h1, l1) + max(h2, l2)
+        dminus = -min(h0, l0) - min(h1, l1) - min(h2, l2)
+        qmax = -np.inf
+        qmin = np.inf
+        for v in range(nv):
+            acc = p0 * Y[i0, v] + p1 * Y[i1, v] + p2 * Y[i2, v]
+            qmax = max(qmax, acc)
+            qmin = min(qmin, acc)
+        # min of num / sqrt(nn) tracked as the monotone key num |num| / nn (no sqrt per facet)
+        num = min(dplus - qmax, dminus + qmin)
+        best = min(best, num * abs(num) / nn)
+    if best == np.inf:
+        return np.inf
+    return np.sqrt(best) if best >= 0.0 else -np.sqrt(-best)
+
+
 @njit(cache=True, parallel=True)
-def margin_parallel(Ws, tmin, tmax, X, subsets, rank_tol, deg_tol, n_chunks, out):
+def margin_parallel(Ws, inv_rg, tmin, tmax, X, subsets, rank_tol, deg_tol, n_chunks, out):
     n = Ws.shape[0]
     for c in prange(n_chunks):
-        _margin_range(Ws, tmin, tmax, X, subsets, rank_tol, deg_tol,
+        _margin_range(Ws, inv_rg, tmin, tmax, X, subsets, rank_tol, deg_tol,
                       c * n // n_chunks, (c + 1) * n // n_chunks, out)
 
 
 @njit(cache=True)
-def margin_serial(Ws, tmin, tmax, X, subsets, rank_tol, deg_tol, out):
-    _margin_range(Ws, tmin, tmax, X, subsets, rank_tol, deg_tol, 0, Ws.shape[0], out)
+def margin_serial(Ws, inv_rg, tmin, tmax, X, subsets, rank_tol, deg_tol, out):
+    _margin_range(Ws, inv_rg, tmin, tmax, X, subsets, rank_tol, deg_tol, 0, Ws.shape[0], out)
 
 
 @njit(cache=True)
@@ -337,7 +392,7 @@ def _tension_range(Ws, Bs, tmin, tmax, rank_tol, start, stop, tau, status):
             for i in range(m):
                 tau[q, i] = np.nan
             continue
-        rank = _reduce(W, A, E, piv, nonb, used, Z, rank_tol)
+        rank = _reduce(W, 1.0, A, E, piv, nonb, used, Z, rank_tol)
         for r in range(6):
             acc = 0.0
             for j in range(6):
@@ -449,9 +504,15 @@ def _tension_range(Ws, Bs, tmin, tmax, rank_tol, start, stop, tau, status):
                                 lx = px
                                 ly = py
                     if best == np.inf:
-                        # optimum at a vertex: intersections of pairs of constraint lines
+                        # optimum at a vertex: intersection of two constraint lines, at least
+                        # one of them violated by the origin (if both held at the origin, KKT
+                        # would give ||l||^2 = -(mu_j c_j + mu_l c_l) <= 0, i.e. l = 0)
                         for j in range(nh):
-                            for l in range(j + 1, nh):
+                            if c[j] >= -ftol:
+                                continue
+                            for l in range(nh):
+                                if l == j or (l < j and c[l] < -ftol):
+                                    continue  # pair (l, j) already tried
                                 det = ax[j] * ay[l] - ay[j] * ax[l]
                                 nj = ax[j] * ax[j] + ay[j] * ay[j]
                                 nl = ax[l] * ax[l] + ay[l] * ay[l]

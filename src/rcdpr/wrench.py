@@ -187,18 +187,18 @@ def capacity_margin(W: ArrayLike, tau_min: ArrayLike, tau_max: ArrayLike, wrench
     rg = _check_rg(r_g)
     nthreads = _threads(threads)
     lead = Wa.shape[:-2]
-    Wn = np.ascontiguousarray(normalize_wrench_matrix(Wa, rg).reshape(-1, 6, m))
+    Wf = np.ascontiguousarray(Wa.reshape(-1, 6, m))  # normalized inside the kernel (eq. 20)
     X = np.ascontiguousarray(-normalize_wrench(verts, rg))
     subsets = _complement_subsets(m)
-    out = np.empty(Wn.shape[0])
-    n = Wn.shape[0]
+    n = Wf.shape[0]
+    out = np.empty(n)
     if n == 0:
         return out.reshape(lead)
     if nthreads == 1 or n < 256:
-        K.margin_serial(Wn, lo, hi, X, subsets, RANK_TOL, DEGENERATE_TOL, out)
+        K.margin_serial(Wf, 1.0 / rg, lo, hi, X, subsets, RANK_TOL, DEGENERATE_TOL, out)
     else:
         _run_parallel(K.margin_parallel, nthreads,
-                      (Wn, lo, hi, X, subsets, RANK_TOL, DEGENERATE_TOL, min(n, 8 * nthreads), out))
+                      (Wf, 1.0 / rg, lo, hi, X, subsets, RANK_TOL, DEGENERATE_TOL, min(n, 8 * nthreads), out))
     return out.reshape(lead)
 
 
