@@ -1,0 +1,128 @@
+# Copyright 2026 rcdpr developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+"""Simulated pulley controllers: acknowledge reconfiguration requests after a delay.
+
+Subscribes to ``rcdpr/exit_point_changes`` (reliable, transient-local: a driver started late
+still receives the pending request) and, ``delay`` seconds after a request for a (task, step)
+it has not handled yet, publishes a ``ReconfigurationAck`` on ``rcdpr/reconfiguration_done``.
+``behaviour`` makes it fail (``success = false`` with ``fail_message``) or stay silent, from
+step ``from_step`` on — for the executor's reliability tests.
+"""
+
+from __future__ import annotations
+
+import threading
+
+from rcdpr_msgs.msg import ReconfigurationAck, ReconfigurationPlan
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                     history=HistoryPolicy.KEEP_LAST)
+ACKS = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE,
+                  durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+BEHAVIOURS = ('ack', 'fail', 'silent')
+
+
+class SimPulleyDriver(Node):
+    """Acknowledges (or fails, or ignores) every reconfiguration request."""
+
+    def __init__(self):
+        super().__init__('rcdpr_sim_pulley_driver')
+        self.declare_parameter('delay', 0.2, ParameterDescriptor(
+            description='time a reconfiguration takes [s]',
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)]))
+        self.declare_parameter('behaviour', 'ack', ParameterDescriptor(
+            description='ack | fail | silent (from step from_step on)',
+            additional_constraints='one of ack, fail, silent'))
+        self.declare_parameter('from_step', 0, ParameterDescriptor(
+            description='first step (0-based) the behaviour applies to; earlier steps are '
+                        'acknowledged normally'))
+        self.declare_parameter('fail_message', 'pulley 3 jammed', ParameterDescriptor(
+            description='reason reported when behaviour is fail'))
+        self.behaviour = self.get_parameter('behaviour').value
+        if self.behaviour not in BEHAVIOURS:
+            raise ValueError(f'behaviour: must be one of {BEHAVIOURS}, got {self.behaviour!r}')
+        self._lock = threading.Lock()
+        self._handled: set = set()
+        self._timers: list = []
+        self.n_requests = 0
+        self.pub = self.create_publisher(ReconfigurationAck, 'rcdpr/reconfiguration_done', ACKS)
+        self.sub = self.create_subscription(ReconfigurationPlan, 'rcdpr/exit_point_changes',
+                                            self._on_request, LATCHED)
+        self.get_logger().info(f'sim pulley driver ready (behaviour {self.behaviour}, delay '
+                               f'{self.get_parameter("delay").value} s)')
+
+    def _on_request(self, req: ReconfigurationPlan):
+        if not req.steps:
+            self.get_logger().warn('empty reconfiguration request ignored')
+            return
+        step = len(req.steps) - 1
+        key = (req.task_id, step)
+        with self._lock:
+            if key in self._handled:
+                return
+            self._handled.add(key)
+            self.n_requests += 1
+        changes = req.steps[-1].changes
+        self.get_logger().info(
+            f'request task={req.task_id} step={step} changes={len(changes)} '
+            + ' '.join(f'cable{c.cable}:({c.from_position.x:.2f},{c.from_position.y:.2f},'
+                       f'{c.from_position.z:.2f})->({c.to_position.x:.2f},'
+                       f'{c.to_position.y:.2f},{c.to_position.z:.2f})' for c in changes))
+        mode = self.behaviour if step >= self.get_parameter('from_step').value else 'ack'
+        if mode == 'silent':
+            self.get_logger().info(f'staying silent on step {step}')
+            return
+        delay = float(self.get_parameter('delay').value)
+
+        def fire():
+            timer.cancel()                                   # one shot
+            with self._lock:
+                self._timers.remove(timer)
+            self.destroy_timer(timer)
+            ack = ReconfigurationAck()
+            ack.header.stamp = self.get_clock().now().to_msg()
+            ack.header.frame_id = req.header.frame_id
+            ack.task_id, ack.step = req.task_id, step
+            ack.success = mode == 'ack'
+            ack.message = '' if ack.success else self.get_parameter('fail_message').value
+            self.pub.publish(ack)
+            self.get_logger().info(f'ack task={req.task_id} step={step} success={ack.success}')
+
+        timer = self.create_timer(max(delay, 1e-3), fire)
+        with self._lock:
+            self._timers.append(timer)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = SimPulleyDriver()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,128 @@
+"""Test peer: sends ExecutePlan goals (plans of exec_plans.py), prints RESULT <json>.
+
+Options: --steps/--points (plan size), --rate, --repeat (tasks back to back),
+--cancel-at (cancel when feedback reaches this path index), --pause-at/--pause-for (pause via
+rcdpr/pause), --bad (a plan whose steps leave a gap). Also counts platform poses received,
+and those received after the result arrived (must be 0 after an abort).
+"""
+
+import argparse
+import json
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import rclpy  # noqa: E402
+from geometry_msgs.msg import PoseStamped  # noqa: E402
+from rclpy.action import ActionClient  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rcdpr_msgs.action import ExecutePlan  # noqa: E402
+from std_srvs.srv import SetBool  # noqa: E402
+
+from exec_plans import make_plan  # noqa: E402
+
+
+def spin_until(node, cond, timeout):
+    deadline = time.monotonic() + timeout
+    while not cond() and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.02)
+    return cond()
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument('--steps', type=int, default=3)
+    ap.add_argument('--points', type=int, default=5)
+    ap.add_argument('--rate', type=float, default=50.0)
+    ap.add_argument('--repeat', type=int, default=1)
+    ap.add_argument('--cancel-at', type=int, default=-1)
+    ap.add_argument('--pause-at', type=int, default=-1)
+    ap.add_argument('--pause-for', type=float, default=1.0)
+    ap.add_argument('--bad', action='store_true')
+    ap.add_argument('--after', type=float, default=1.0, help='listen after the result [s]')
+    ap.add_argument('--task-id', default='task')
+    a = ap.parse_args()
+
+    rclpy.init()
+    node = Node('exec_client')
+    poses = []
+    node.create_subscription(PoseStamped, 'rcdpr/platform_pose',
+                             lambda m: poses.append(time.monotonic()),
+                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    client = ActionClient(node, ExecutePlan, 'rcdpr/execute_plan')
+    pause = node.create_client(SetBool, 'rcdpr/pause')
+    out = []
+    try:
+        if not client.wait_for_server(timeout_sec=30.0):
+            print('RESULT ' + json.dumps({'error': 'no action server'}), flush=True)
+            return 1
+        for r in range(a.repeat):
+            plan = make_plan(f'{a.task_id}-{r}', a.steps, a.points)
+            if a.bad:
+                plan.steps[1].first_point += 1
+            feedback = []
+            state = {'cancel_sent': False, 'paused': None}
+            poses.clear()
+
+            def on_fb(msg):
+                f = msg.feedback
+                feedback.append((int(f.step), int(f.path_index), int(f.state), time.monotonic()))
+
+            gf = client.send_goal_async(ExecutePlan.Goal(plan=plan, rate=a.rate),
+                                        feedback_callback=on_fb)
+            spin_until(node, gf.done, 20.0)
+            gh = gf.result()
+            if not gh.accepted:
+                out.append({'accepted': False})
+                continue
+            rf = gh.get_result_async()
+            while not rf.done():
+                rclpy.spin_once(node, timeout_sec=0.02)
+                last = feedback[-1] if feedback else None
+                if (a.cancel_at >= 0 and not state['cancel_sent'] and last
+                        and last[1] >= a.cancel_at and last[2] == 2):
+                    gh.cancel_goal_async()
+                    state['cancel_sent'] = True
+                    state['cancel_poses'] = len(poses)
+                if (a.pause_at >= 0 and state['paused'] is None and last
+                        and last[1] >= a.pause_at and last[2] == 2):
+                    pause.wait_for_service(timeout_sec=5.0)
+                    f1 = pause.call_async(SetBool.Request(data=True))
+                    spin_until(node, f1.done, 5.0)
+                    state['paused'] = time.monotonic()
+                    state['poses_at_pause'] = len(poses)
+                if (state['paused'] and not state.get('resumed')
+                        and time.monotonic() - state['paused'] > a.pause_for):
+                    state['poses_before_resume'] = len(poses)
+                    f2 = pause.call_async(SetBool.Request(data=False))
+                    spin_until(node, f2.done, 5.0)
+                    state['resumed'] = time.monotonic()
+            t_result = time.monotonic()
+            res = rf.result()
+            n_at_result = len(poses)
+            spin_until(node, lambda: False, a.after)
+            out.append({
+                'accepted': True, 'status': int(res.status),
+                'error_code': int(res.result.error_code), 'error_msg': res.result.error_msg,
+                'steps_done': int(res.result.steps_done), 'last_point': int(res.result.last_point),
+                'bag_path': res.result.bag_path, 'n_points': len(plan.path_poses),
+                'poses': n_at_result, 'poses_after_result': len(poses) - n_at_result,
+                'feedback_states': sorted({f[2] for f in feedback}),
+                'max_path_index': max((f[1] for f in feedback), default=-1),
+                'paused_at_poses': state.get('poses_at_pause'),
+                'poses_before_resume': state.get('poses_before_resume'),
+                'cancel_poses': state.get('cancel_poses'),
+                'since_result': time.monotonic() - t_result})
+            print('TASK ' + json.dumps(out[-1]), flush=True)
+        print('RESULT ' + json.dumps(out), flush=True)
+        return 0
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    sys.exit(main())
