@@ -124,9 +124,10 @@ def test_min_cover_and_enumeration_vs_brute_force(seed):
     c = rng.random((n, n_p)) < rng.uniform(0.2, 0.6)
     target = c.any(axis=0)
     size, found = brute_covers(c, target)
-    n_m, chosen = minimum_cover_size(c, target)
-    assert n_m == size
-    assert not (target & ~c[chosen].any(axis=0)).any()
+    for method in ("ilp", "search", "auto"):
+        n_m, chosen = minimum_cover_size(c, target, method=method)
+        assert n_m == size and len(chosen) == size
+        assert not (target & ~c[chosen].any(axis=0)).any()
     covers, trunc = enumerate_covers(c, n_m, target)
     assert covers == sorted(found) and not trunc
 

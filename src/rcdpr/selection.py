@@ -133,14 +133,19 @@ def pack_rows(feasible) -> np.ndarray:
     return np.ascontiguousarray(np.packbits(bits, axis=1, bitorder="little")).view(np.uint64)
 
 
-def dominance(feasible, chunk_words: int = 1 << 22):
+def dominance(feasible):
     """Definition 4 / Corollary 1 on a (filtered) feasibility map.
+
+    Algorithm: identical rows are merged (``numpy.unique`` on the packed rows) and the distinct
+    rows sorted by decreasing number of feasible points. For a distinct row ``A`` the rows that
+    contain it are exactly the AND of the column bitsets (bitset over rows) of ``A``'s feasible
+    points; ``A`` is dominated iff that AND has a bit among the rows with strictly more
+    feasible points (a prefix of the sorted order). Cost ``O(sum_A |A| * n / 64)`` word
+    operations, a Python loop over distinct configurations (not over poses).
 
     Parameters
     ----------
     feasible : array_like of bool, shape (n, n_points)
-    chunk_words : int
-        Memory budget of one pairwise block, in 64-bit words.
 
     Returns
     -------
@@ -158,31 +163,42 @@ def dominance(feasible, chunk_words: int = 1 << 22):
         e = np.zeros(0, dtype=np.intp)
         return e, e.copy(), e.copy()
     words = pack_rows(f)
-    uniq, first, inv = np.unique(words, axis=0, return_index=True, return_inverse=True)
+    uniq, inv = np.unique(words, axis=0, return_inverse=True)
     inv = inv.reshape(-1)
-    rep_of_u = np.full(len(uniq), n, dtype=np.intp)
+    nu = len(uniq)
+    rep_of_u = np.full(nu, n, dtype=np.intp)
     np.minimum.at(rep_of_u, inv, np.arange(n))
     counts = np.bitwise_count(uniq).sum(axis=1).astype(np.int64)
-    nu, nw = uniq.shape
+    srt = np.argsort(-counts, kind="stable")              # distinct rows, most feasible first
+    rows = f[rep_of_u[srt]]                               # (nu, n_points)
+    cs = counts[srt]
+    colbits = pack_rows(rows.T)                           # (n_points, ceil(nu / 64)) over rows
+    n_greater = np.searchsorted(-cs, -cs, side="left")    # rows with strictly more points
+    dom_s = np.full(nu, -1, dtype=np.intp)
+    for r in range(nu):
+        g = int(n_greater[r])
+        if g == 0:
+            continue
+        pts = np.flatnonzero(rows[r])
+        if len(pts) == 0:
+            dom_s[r] = 0
+            continue
+        sup = np.bitwise_and.reduce(colbits[pts], axis=0)   # rows containing row r
+        bits = np.unpackbits(sup.view(np.uint8), bitorder="little")[:g]
+        hit = np.flatnonzero(bits)
+        if len(hit):
+            dom_s[r] = hit[0]
     dom_u = np.full(nu, -1, dtype=np.intp)
-    notu = ~uniq
-    step = max(1, chunk_words // max(nu * nw, 1))
-    for s in range(0, nu, step):                     # blocks of rows, pairwise on bitsets
-        a = uniq[s: s + step]
-        sub = ((a[:, None, :] & notu[None, :, :]) == 0).all(axis=2)
-        sub &= counts[None, :] > counts[s: s + step, None]
-        has = sub.any(axis=1)
-        dom_u[s: s + step][has] = np.argmax(sub[has], axis=1)
+    dom_u[srt] = np.where(dom_s >= 0, srt[np.maximum(dom_s, 0)], -1)
     dominated_by = np.where(dom_u[inv] >= 0, rep_of_u[np.maximum(dom_u[inv], 0)], -1)
-    # classes numbered by representative order
-    order = np.argsort(rep_of_u, kind="stable")
+    order = np.argsort(rep_of_u, kind="stable")           # classes numbered by representative
     rank = np.empty(nu, dtype=np.intp)
     rank[order] = np.arange(nu)
     return dominated_by, rank[inv], rep_of_u[order]
 
 
 # ----------------------------------------------------------------------------------------- (d)
-def minimum_cover_size(cover, target=None) -> tuple[int, np.ndarray]:
+def minimum_cover_size(cover, target=None, method: str = "auto") -> tuple[int, np.ndarray]:
     """Minimum number of rows whose union covers ``target`` (exact 0/1 ILP, HiGHS).
 
     Parameters
@@ -191,6 +207,12 @@ def minimum_cover_size(cover, target=None) -> tuple[int, np.ndarray]:
         ``cover[r, i]``: row ``r`` covers point ``i``.
     target : array_like of bool, shape (n_points,), optional
         Points to cover; default the union of the rows (all coverable points).
+
+    method : {"auto", "ilp", "search"}
+        ``"ilp"``: 0/1 ILP with HiGHS. ``"search"``: greedy upper bound ``U``, then the bitset
+        search of :func:`enumerate_covers` for a cover of size ``1, 2, ..`` (stops at the
+        first). ``"auto"``: search when ``U <= 4`` (fast when the answer is small, the
+        common case), else ILP.
 
     Returns
     -------
@@ -204,6 +226,20 @@ def minimum_cover_size(cover, target=None) -> tuple[int, np.ndarray]:
         return 0, np.zeros(0, dtype=np.intp)
     if (t & ~c.any(axis=0)).any():
         raise PlanningError("target points that no row covers")
+    if method not in ("auto", "ilp", "search"):
+        raise ValueError(f"unknown method {method!r}")
+    if method != "ilp":
+        unc, greedy = t.copy(), []
+        while unc.any():
+            k = int(np.argmax((c & unc).sum(axis=1)))
+            greedy.append(k)
+            unc &= ~c[k]
+        if method == "search" or len(greedy) <= 4:
+            for size in range(1, len(greedy)):
+                found, _ = enumerate_covers(c, size, t, max_covers=1)
+                if found:
+                    return size, np.array(found[0], dtype=np.intp)
+            return len(greedy), np.array(sorted(greedy), dtype=np.intp)
     a = sparse.csr_matrix(c[:, t].T.astype(np.float64))
     res = milp(np.ones(c.shape[0]), constraints=LinearConstraint(a, lb=1.0, ub=np.inf),
                integrality=np.ones(c.shape[0]), bounds=Bounds(0, 1))
