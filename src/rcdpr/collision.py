@@ -45,7 +45,7 @@ def _objects(name, arrays, trailings):
         a = np.asarray(a, dtype=float)
         if a.ndim != 1 + len(trailing) or a.shape[1:] != tuple(trailing):
             raise ProblemError(f"{name}.{field}", f"expected shape (n, {', '.join(map(str, trailing))})"
-                               .replace(", )", ")") + f", got {a.shape}")
+                               .replace(", )", ",)") + f", got {a.shape}")
         if n is None:
             n = a.shape[0]
         elif a.shape[0] != n:
@@ -175,7 +175,8 @@ def _cables(exit_points, platform_points):
     try:
         A, B = np.broadcast_arrays(A, B)
     except ValueError:
-        raise ProblemError("platform_points", f"shape {B.shape} does not broadcast with exit_points {A.shape}") from None
+        raise ProblemError("platform_points",
+                           f"shape {B.shape} does not broadcast with exit_points {A.shape}") from None
     if A.shape[-2] < 2:
         raise ProblemError("exit_points", f"need at least 2 cables, got {A.shape[-2]}")
     return A, B
