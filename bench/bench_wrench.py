@@ -104,7 +104,7 @@ def main():
 
     nthreads = numba.get_num_threads()
     print(f"# bench_wrench: outer case, 8 cables, 4 required vertices; numba {numba.__version__}, "
-          f"{nthreads} threads ({numba.threading_layer() if False else 'default layer'})\n")
+          f"{nthreads} threads; load average at start {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores\n")
 
     if not args.no_jit:
         jt = jit_times()
@@ -188,6 +188,8 @@ def main():
         tp = timeit(lambda: wrench.min_norm_tensions(Ws, W_G, TAU_MIN, TAU_MAX), r)
         print(f"| {s} | {m1 / s * 1e6:.3g} | {mp / s * 1e6:.3g} | {t1 / s * 1e6:.3g} | {tp / s * 1e6:.3g} | {mp:.3g} |")
         del Ws
+    print(f"\nload average at end: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores "
+          "(other processes compete for the cores: compare the 1-thread rows)")
 
 
 if __name__ == "__main__":

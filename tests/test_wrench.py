@@ -205,13 +205,13 @@ def test_zero_length_cable_is_minus_inf_not_nan():
 
 
 def test_margin_shapes_threads_and_batch_paths():
-    W = outer_sample(600, seed=14)[0]
+    W = outer_sample(3000, seed=14)[0]  # above the serial-kernel threshold
     S1 = wrench.capacity_margin(W, TAU_MIN, TAU_MAX, VERTICES, R_G, threads=1)
     S2 = wrench.capacity_margin(W, TAU_MIN, TAU_MAX, VERTICES, R_G, threads=2)
     Sd = wrench.capacity_margin(W, TAU_MIN, TAU_MAX, VERTICES, R_G)
     assert np.array_equal(S1, S2) and np.array_equal(S1, Sd)
-    S3 = wrench.capacity_margin(W.reshape(20, 30, 6, 8), TAU_MIN, TAU_MAX, VERTICES, R_G)
-    assert S3.shape == (20, 30) and np.array_equal(S3.ravel(), S1)
+    S3 = wrench.capacity_margin(W.reshape(60, 50, 6, 8), TAU_MIN, TAU_MAX, VERTICES, R_G)
+    assert S3.shape == (60, 50) and np.array_equal(S3.ravel(), S1)
     s = wrench.capacity_margin(W[5], TAU_MIN, TAU_MAX, VERTICES, R_G)
     assert np.shape(s) == () and s == S1[5]
     assert wrench.capacity_margin(W[:0], TAU_MIN, TAU_MAX, VERTICES, R_G).shape == (0,)
@@ -238,6 +238,29 @@ def test_margin_invariant_to_translating_the_scene(config, t, shift):
     A = exit_points(*config)
     S0 = wrench.capacity_margin(W_of(A, t), TAU_MIN, TAU_MAX, VERTICES, R_G)
     S1 = wrench.capacity_margin(W_of(A + shift, t + shift), TAU_MIN, TAU_MAX, VERTICES, R_G)
+    if np.isneginf(S0):
+        assert np.isneginf(S1)
+    else:
+        assert_allclose(S1, S0, rtol=1e-8, atol=1e-8 * SCALE)
+
+
+@given(config=config_st, t=position_st, seed=st.integers(0, 2**31 - 1))
+def test_margin_invariant_to_rotating_the_scene(config, t, seed):
+    """Rotating exit points, platform pose and required wrenches together (eqs. 20-21 commute
+    with rotations) leaves the margin unchanged; exercises non-identity platform orientations."""
+    from scipy.spatial.transform import Rotation
+
+    Q = Rotation.random(random_state=seed).as_matrix()
+    R0 = Rotation.from_rotvec([0.1, -0.2, 0.05]).as_matrix()
+    A = exit_points(*config)
+
+    def margin(A, t, R, verts):
+        g = cable_geometry(A, t, R, ANCHORS)
+        return wrench.capacity_margin(wrench_matrix(g.unit, g.r), TAU_MIN, TAU_MAX, verts, R_G)
+
+    S0 = margin(A, t, R0, VERTICES)
+    rv = np.hstack([VERTICES[:, :3] @ Q.T, VERTICES[:, 3:] @ Q.T])
+    S1 = margin(A @ Q.T, Q @ t, Q @ R0, rv)
     if np.isneginf(S0):
         assert np.isneginf(S1)
     else:
@@ -415,13 +438,13 @@ def test_tensions_rank_deficient():
 
 
 def test_tensions_shapes_threads_and_per_pose_wrench():
-    W = outer_sample(600, seed=22)[0]
+    W = outer_sample(3000, seed=22)[0]  # above the serial-kernel threshold
     t1, o1 = wrench.min_norm_tensions(W, W_G, TAU_MIN, TAU_MAX, threads=1)
     t2, o2 = wrench.min_norm_tensions(W, W_G, TAU_MIN, TAU_MAX, threads=2)
     assert np.array_equal(o1, o2) and np.array_equal(t1, t2, equal_nan=True)
-    t3, o3 = wrench.min_norm_tensions(W.reshape(30, 20, 6, 8), np.broadcast_to(W_G, (30, 20, 6)), TAU_MIN, TAU_MAX)
-    assert t3.shape == (30, 20, 8) and np.array_equal(t3.reshape(600, 8), t1, equal_nan=True)
-    ws = VERTICES[np.arange(600) % 4]
+    t3, o3 = wrench.min_norm_tensions(W.reshape(60, 50, 6, 8), np.broadcast_to(W_G, (60, 50, 6)), TAU_MIN, TAU_MAX)
+    assert t3.shape == (60, 50, 8) and np.array_equal(t3.reshape(3000, 8), t1, equal_nan=True)
+    ws = VERTICES[np.arange(3000) % 4]
     t4, o4 = wrench.min_norm_tensions(W, ws, TAU_MIN, TAU_MAX)
     for v in range(4):
         tv, ov = wrench.min_norm_tensions(W[v::4], VERTICES[v], TAU_MIN, TAU_MAX)

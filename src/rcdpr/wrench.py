@@ -45,6 +45,8 @@ RANK_TOL = 1e-10
 #: A 5-column subset spans no facet when its 5-volume (row-orthonormalized coordinates, fast
 #: kernel) / its smallest singular value relative to ``||W_n||`` (reference) is below this.
 DEGENERATE_TOL = 1e-12
+#: Smaller batches run the serial kernel: waking the thread pool costs more than it saves.
+_PARALLEL_MIN_BATCH = 2048
 
 
 # --------------------------------------------------------------------------- validation
@@ -194,7 +196,7 @@ def capacity_margin(W: ArrayLike, tau_min: ArrayLike, tau_max: ArrayLike, wrench
     out = np.empty(n)
     if n == 0:
         return out.reshape(lead)
-    if nthreads == 1 or n < 256:
+    if nthreads == 1 or n < _PARALLEL_MIN_BATCH:
         K.margin_serial(Wf, 1.0 / rg, lo, hi, X, subsets, RANK_TOL, DEGENERATE_TOL, out)
     else:
         _run_parallel(K.margin_parallel, nthreads,
@@ -352,7 +354,7 @@ def min_norm_tensions(W: ArrayLike, w_e: ArrayLike, tau_min: ArrayLike, tau_max:
     tau = np.empty((n, m))
     status = np.empty(n, dtype=np.int8)
     if n:
-        if nthreads == 1 or n < 256:
+        if nthreads == 1 or n < _PARALLEL_MIN_BATCH:
             K.tensions_serial(Wf, B, lo, hi, RANK_TOL, tau, status)
         else:
             _run_parallel(K.tensions_parallel, nthreads, (Wf, B, lo, hi, RANK_TOL, min(n, 8 * nthreads), tau, status))
