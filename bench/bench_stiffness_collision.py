@@ -100,8 +100,8 @@ def main():
     print("| check | poses | numpy [us/pose] | numba serial [us/pose] | numba parallel [us/pose] | numpy / serial |")
     print("|---|---:|---:|---:|---:|---:|")
     for name, n, t_np, t_ser, t_par in rows:
-        ratio = t_np / t_ser if np.isfinite(t_np) else float("nan")
-        print(f"| {name} | {n:.0e} | {t_np:.2f} | {t_ser:.3f} | {t_par:.3f} | {ratio:.0f}x |")
+        np_cell, ratio = (f"{t_np:.2f}", f"{t_np / t_ser:.0f}x") if np.isfinite(t_np) else ("-", "-")
+        print(f"| {name} | {n:.0e} | {np_cell} | {t_ser:.3f} | {t_par:.3f} | {ratio} |")
 
 
 if __name__ == "__main__":

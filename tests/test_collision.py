@@ -10,7 +10,7 @@ import itertools
 import numpy as np
 import pytest
 import trimesh
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
@@ -56,6 +56,7 @@ def sample_segment(p0, p1, n):
 
 
 @given(segment_pairs())
+@example((np.array([0.0, 0, 1]), np.array([0.0, -1, 0]), np.zeros(3), np.array([0, -1.00000008, -1])))
 def test_segment_distance_vs_dense_sampling(pair):
     p0, p1, q0, q1 = pair
     n = 400
@@ -72,7 +73,11 @@ def test_segment_distance_vs_dense_sampling(pair):
     assert exact <= cKDTree(sample_segment(q0, q1, 20001)).query(Pf)[0].min() + 1e-12
 
 
+NEAR_PARALLEL = (np.array([0.0, 0, 1]), np.array([0.0, -1, 0]), np.zeros(3), np.array([0, -1.00000008, -1]))
+
+
 @given(segment_pairs())
+@example(NEAR_PARALLEL)
 def test_numba_segment_distance_matches_numpy(pair):
     p0, p1, q0, q1 = pair
     ref = segment_distance(p0, p1, q0, q1)

@@ -5,7 +5,8 @@ numpy reference (:func:`rcdpr.collision.segment_distance`, four point-segment ca
 the interior critical point on (n, 28) temporaries) is ~10-30x slower than this scalar loop
 (bench/bench_stiffness_collision.py). The scalar routine is the clamping scheme of Lumelsky
 (1985), paper ref. [31], in the form of Ericson, *Real-Time Collision Detection* §5.1.9, with
-explicit branches for zero-length and parallel segments. It is a different algorithm from the
+explicit branches for zero-length segments and, for (nearly) parallel ones, the minimum of the
+four end-point-to-segment distances. It is a different algorithm from the
 numpy reference, which the tests compare it against.
 """
 
@@ -22,6 +23,15 @@ _PARALLEL = 1e-14  # sin^2 of the angle below which two segments are parallel
 @njit(cache=True, inline="always")
 def _clamp01(x):
     return 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
+
+
+@njit(cache=True)
+def _pt_seg(xx, xy, xz, ax, ay, az, dx, dy, dz, dd):
+    """Distance from x to the segment a + s d, s in [0, 1], dd = d.d > 0."""
+    wx, wy, wz = xx - ax, xy - ay, xz - az
+    s = _clamp01((wx * dx + wy * dy + wz * dz) / dd)
+    ex, ey, ez = wx - s * dx, wy - s * dy, wz - s * dz
+    return math.sqrt(ex * ex + ey * ey + ez * ez)
 
 
 @njit(cache=True)
@@ -47,10 +57,13 @@ def seg_seg_dist(p0x, p0y, p0z, p1x, p1y, p1z, q0x, q0y, q0z, q1x, q1y, q1z):
         else:
             b = d1x * d2x + d1y * d2y + d1z * d2z
             denom = a * e - b * b
-            if denom > _PARALLEL * a * e:
-                s = _clamp01((b * f - c * e) / denom)
-            else:  # parallel: any s works as a start, the clamping below finds the minimum
-                s = 0.0
+            if denom <= _PARALLEL * a * e:
+                # (nearly) parallel: the minimum is at an end point of one of the segments
+                return min(min(_pt_seg(p0x, p0y, p0z, q0x, q0y, q0z, d2x, d2y, d2z, e),
+                               _pt_seg(p1x, p1y, p1z, q0x, q0y, q0z, d2x, d2y, d2z, e)),
+                           min(_pt_seg(q0x, q0y, q0z, p0x, p0y, p0z, d1x, d1y, d1z, a),
+                               _pt_seg(q1x, q1y, q1z, p0x, p0y, p0z, d1x, d1y, d1z, a)))
+            s = _clamp01((b * f - c * e) / denom)
             t = (b * s + f) / e
             if t < 0.0:
                 t = 0.0
