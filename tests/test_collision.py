@@ -415,3 +415,25 @@ def test_bad_input():
         with pytest.raises(ProblemError) as exc:
             fn()
         assert exc.value.field == field, (field, exc.value)
+
+
+def test_environment_min_distance_with_bundled_environment():
+    """The real rcdpr.model.Environment satisfies the duck-typed interface."""
+    from rcdpr.model import load_problem
+
+    env = load_problem("tubular-outer").environment
+    A, B = paper_cables(40, 15)
+    c0, c1, r = env.capsules()
+    assert len(c0) > 0
+    d = environment_min_distance(A, B, env)
+    assert d.shape == (40, 8)
+    # independent check: dense sampling of the cables against the capsule axes
+    P = A[..., None, :] + np.linspace(0, 1, 2001)[:, None] * (B - A)[..., None, :]  # (40, 8, 2001, 3)
+    axes = np.concatenate([sample_segment(a, b, 400) for a, b in zip(c0, c1)])
+    rad = np.repeat(r, 400)
+    tree = cKDTree(axes)
+    dist, idx = tree.query(P.reshape(-1, 3))
+    sampled = np.maximum(dist - rad[idx], 0).reshape(40, 8, 2001).min(-1)
+    res = np.linalg.norm(B - A, axis=-1) / 4000 + np.max(np.linalg.norm(c1 - c0, axis=-1)) / 399 + r.max()
+    assert np.all(d <= sampled + 1e-12)
+    assert np.all(sampled <= d + res)
