@@ -34,69 +34,63 @@ FALLBACK = 2  # rank-deficient but consistent, or null space dimension > 2: use 
 
 
 @njit(cache=True)
-def _reduce(W, mscale, A, E, piv, nonb, used, Z, rank_tol):
+def _reduce(W, mscale, AE, piv, nonb, used, Z, rank_tol):
     """Gauss–Jordan with complete pivoting of D W (6 x m), D = diag(1, 1, 1, mscale x 3).
 
     ``mscale = 1 / r_g`` applies the normalization of eq. 20 on the fly (no copy of the batch).
+    ``AE`` (6 x (m + 6)) holds the augmented matrix ``[A | E]``; on return ``A = E D W``.
     Returns the numerical rank.
 
-    On full rank: ``A = E W`` has the identity in the pivot columns ``piv``; ``nonb`` lists
-    the remaining columns; ``Z`` (m x k) is an orthonormal null-space basis.
+    On full rank: ``A`` has the identity in the pivot columns ``piv``, ``E = (D W[:, piv])^-1``;
+    ``nonb`` lists the remaining columns; ``Z`` (m x k) is an orthonormal null-space basis.
     """
     m = W.shape[1]
+    w = m + 6
     scale = 0.0
     for i in range(6):
         f = 1.0 if i < 3 else mscale
         for j in range(m):
-            A[i, j] = W[i, j] * f
-            a = abs(A[i, j])
-            if a > scale:
-                scale = a
+            a = W[i, j] * f
+            AE[i, j] = a
+            scale = max(scale, abs(a))
         for j in range(6):
-            E[i, j] = 1.0 if i == j else 0.0
+            AE[i, m + j] = 1.0 if i == j else 0.0
     for j in range(m):
         used[j] = False
-    tol = rank_tol * scale
     if scale == 0.0:
         return 0
+    tol = rank_tol * scale
     for r in range(6):
+        # complete pivoting; columns already chosen are unit vectors e_s (s < r), i.e. zero in
+        # rows r..5, so they never win the search and need no mask
         best = -1.0
         ib = -1
         jb = -1
         for i in range(r, 6):
             for j in range(m):
-                if not used[j]:
-                    a = abs(A[i, j])
-                    if a > best:
-                        best = a
-                        ib = i
-                        jb = j
+                a = abs(AE[i, j])
+                if a > best:
+                    best = a
+                    ib = i
+                    jb = j
         if best <= tol:
             return r
         if ib != r:
-            for j in range(m):
-                tmp = A[r, j]
-                A[r, j] = A[ib, j]
-                A[ib, j] = tmp
-            for j in range(6):
-                tmp = E[r, j]
-                E[r, j] = E[ib, j]
-                E[ib, j] = tmp
-        inv = 1.0 / A[r, jb]
-        for j in range(m):
-            A[r, j] *= inv
-        for j in range(6):
-            E[r, j] *= inv
-        A[r, jb] = 1.0
+            for j in range(w):
+                tmp = AE[r, j]
+                AE[r, j] = AE[ib, j]
+                AE[ib, j] = tmp
+        inv = 1.0 / AE[r, jb]
+        for j in range(w):
+            AE[r, j] *= inv
+        AE[r, jb] = 1.0
         for i in range(6):
             if i != r:
-                f = A[i, jb]
+                f = AE[i, jb]
                 if f != 0.0:
-                    for j in range(m):
-                        A[i, j] -= f * A[r, j]
-                    for j in range(6):
-                        E[i, j] -= f * E[r, j]
-                    A[i, jb] = 0.0
+                    for j in range(w):
+                        AE[i, j] -= f * AE[r, j]
+                    AE[i, jb] = 0.0
         used[jb] = True
         piv[r] = jb
     k = m - 6
@@ -111,7 +105,7 @@ def _reduce(W, mscale, A, E, piv, nonb, used, Z, rank_tol):
             Z[i, c] = 0.0
         Z[nonb[c], c] = 1.0
         for r in range(6):
-            Z[piv[r], c] = -A[r, nonb[c]]
+            Z[piv[r], c] = -AE[r, nonb[c]]
         for c2 in range(c):
             d = 0.0
             for i in range(m):
@@ -200,8 +194,7 @@ def _margin_range(Ws, inv_rg, tmin, tmax, X, subsets, rank_tol, deg_tol, start, 
     nv = X.shape[0]
     ns = subsets.shape[0]
     nt = subsets.shape[1]
-    A = np.empty((6, m))
-    E = np.empty((6, 6))
+    AE = np.empty((6, m + 6))
     piv = np.empty(6, np.int64)
     nonb = np.empty(max(k, 1), np.int64)
     used = np.empty(m, np.bool_)
@@ -220,7 +213,7 @@ def _margin_range(Ws, inv_rg, tmin, tmax, X, subsets, rank_tol, deg_tol, start, 
         if degenerate:
             out[q] = -np.inf
             continue
-        rank = _reduce(W, inv_rg, A, E, piv, nonb, used, Z, rank_tol)
+        rank = _reduce(W, inv_rg, AE, piv, nonb, used, Z, rank_tol)
         if rank < 6:
             out[q] = -np.inf
             continue
@@ -237,12 +230,12 @@ def _margin_range(Ws, inv_rg, tmin, tmax, X, subsets, rank_tol, deg_tol, start, 
             for v in range(nv):
                 acc = 0.0
                 for j in range(6):
-                    acc += E[r, j] * X[v, j]
+                    acc += AE[r, m + j] * X[v, j]
                 Y[i, v] = acc
             for s in range(6):
                 acc = 0.0
                 for j in range(6):
-                    acc += E[r, j] * E[s, j]
+                    acc += AE[r, m + j] * AE[s, m + j]
                 G[i, piv[s]] = acc
         if k == 2:
             out[q] = _facets_k2(Z, Y, G, tmin, tmax, subsets, nv, deg_tol)
@@ -365,8 +358,7 @@ def _tension_range(Ws, Bs, tmin, tmax, rank_tol, start, stop, tau, status):
     """
     m = Ws.shape[2]
     k = m - 6
-    A = np.empty((6, m))
-    E = np.empty((6, 6))
+    AE = np.empty((6, m + 6))
     piv = np.empty(6, np.int64)
     nonb = np.empty(max(k, 1), np.int64)
     used = np.empty(m, np.bool_)
@@ -392,11 +384,11 @@ def _tension_range(Ws, Bs, tmin, tmax, rank_tol, start, stop, tau, status):
             for i in range(m):
                 tau[q, i] = np.nan
             continue
-        rank = _reduce(W, 1.0, A, E, piv, nonb, used, Z, rank_tol)
+        rank = _reduce(W, 1.0, AE, piv, nonb, used, Z, rank_tol)
         for r in range(6):
             acc = 0.0
             for j in range(6):
-                acc += E[r, j] * b[j]
+                acc += AE[r, m + j] * b[j]
             eb[r] = acc
         if rank < 6:
             # rows rank..5 of E W vanish; W tau = b is solvable only if those rows of E b do
@@ -410,7 +402,7 @@ def _tension_range(Ws, Bs, tmin, tmax, rank_tol, start, stop, tau, status):
             for r in range(rank, 6):
                 en = 0.0
                 for j in range(6):
-                    en = max(en, abs(E[r, j]))
+                    en = max(en, abs(AE[r, m + j]))
                 if abs(eb[r]) > 1e-9 * en * (bscale + wscale * tscale):
                     consistent = False
             status[q] = FALLBACK if consistent else INFEASIBLE
