@@ -15,6 +15,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ReconfigurationStep.msg"
   "msg/ReconfigurationPlan.msg"
   "msg/FeasibilityMapSummary.msg"
+  "msg/FeasibilityMapData.msg"
   "msg/ProblemDescription.msg"
   "msg/EnvironmentObject.msg"
   "msg/ReconfigurationAck.msg"

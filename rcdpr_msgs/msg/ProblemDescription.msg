@@ -1,19 +1,31 @@
-# The planning problem a client sends. Either by reference — a bundled case name or a problem YAML
-# path (resolved only inside the node's configured data directories) — or in ROS terms: via points
-# and segments of the task path, environment objects and wrench bounds; the robot and its layout
-# grid then come from the node's robot description parameter.
-# Invariants (ROS terms): segment_start and segment_end have the same length and index via_points;
-# wrench bounds are [fx fy fz mx my mz] with min <= max, weight excluded.
+# The planning problem a client sends, in one of two forms:
+#  1. by reference: `case_name` is a bundled case ("tubular-outer", "tubular-inner") or the path of
+#     a problem YAML file; files are resolved only inside the node's configured data directories
+#     (parameter data_dirs), anything else is refused (FILE_NOT_ALLOWED).
+#  2. in ROS terms (`case_name` empty): the task path as via points and segments, the environment
+#     as primitives / meshes with poses, the wrench bounds. The robot (anchors, cables, limits) and
+#     its layout grid (design parameters, exit points) come from the node's `robot_description`
+#     parameter (a robot YAML), as a robot description would.
+# Invariants (ROS terms): segment_start and segment_end have the same length >= 1 and index
+# via_points (0-based); via_point_names is empty or has one name per via point; all values are
+# finite; wrench bounds are [fx fy fz mx my mz] with min <= max, the weight excluded (it follows
+# from the mass and gravity).
 
-string case_name                         # bundled case (e.g. "tubular-outer") or YAML path; empty = ROS terms
-geometry_msgs/Point[] via_points         # via points of the task path [m]
+string case_name                         # bundled case or problem YAML path; empty = ROS terms below
+string name                              # problem name for logs (ROS terms; empty = "ros-request")
+geometry_msgs/Point[] via_points         # via points N_k of the task path, base frame [m]
+string[] via_point_names                 # optional names of the via points (empty = "N0", "N1", ..)
 uint32[] segment_start                   # segment k covers via_points[segment_start[k]] ..
-uint32[] segment_end                     #   .. via_points[segment_end[k]]
-int32 start_via_point                    # index of the first via point, -1 = free choice
-bool closed                              # true: Eulerian cycle required
-uint32 n_points                          # number of path points n_P (0 = node default)
-geometry_msgs/Quaternion orientation     # constant platform orientation (all zero = identity)
+uint32[] segment_end                     #   .. via_points[segment_end[k]] (undirected)
+int32 start_via_point                    # index of the first via point of the route, -1 = free choice
+uint8 CLOSED_AUTO = 0
+uint8 CLOSED_CYCLE = 1
+uint8 CLOSED_OPEN = 2
+uint8 closed                             # CLOSED_*: Eulerian cycle, open trail, or the shorter one
+uint32 n_points                          # number of path points n_P (0 = use spacing)
+float64 spacing                          # max distance between path points [m] (used when n_points = 0; 0 = 500 points)
+geometry_msgs/Quaternion orientation     # constant platform orientation (all zero = identity) [-]
 EnvironmentObject[] environment          # obstacles
 float64[6] process_wrench_min            # lower bounds of eqs. 1-2 [N, N, N, N m, N m, N m]
 float64[6] process_wrench_max            # upper bounds of eqs. 1-2 [N, N, N, N m, N m, N m]
-float64 mass                             # platform + tool mass [kg] (0 = robot description's)
+float64 mass                             # platform + tool mass [kg] (0 = the robot description's)

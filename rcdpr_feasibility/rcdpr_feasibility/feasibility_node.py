@@ -1,0 +1,219 @@
+# Copyright 2026 rcdpr developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Feasibility node: serves ``rcdpr_msgs/action/ComputeFeasibilityMap`` (paper §3.6).
+
+A thin adapter around :func:`rcdpr.feasibility.compute_map` and :class:`rcdpr.store.MapStore`:
+
+* goals are computed **one at a time** in arrival order; up to ``max_queued_goals`` wait (feedback
+  ``STATE_QUEUED`` with their queue position), further goals end at once with ``BUSY`` -- two maps
+  are never interleaved;
+* feedback is the map engine's progress (fraction of configurations done, ETA);
+* cancelling stops the engine between chunks; nothing of the cancelled map stays in the cache
+  (no map file, the chunk work directory is removed);
+* maps are cached persistently under ``cache_dir`` (default ``$RCDPR_CACHE`` or
+  ``~/.cache/rcdpr/maps``), keyed by content hash, so a restarted node serves them at once;
+* files named in goals are resolved only inside ``data_dirs`` (bundled cases always allowed).
+"""
+
+import collections
+import sys
+import threading
+import time
+
+import rclpy
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import ParameterType
+from rcdpr.errors import Cancelled, RcdprError
+from rcdpr.feasibility import compute_map, MapSettings, resolve_path
+from rcdpr.problem_request import load_robot_description
+from rcdpr.store import default_root, map_key, MapStore
+from rcdpr_feasibility import conversions as conv
+from rcdpr_msgs.action import ComputeFeasibilityMap
+
+Result = ComputeFeasibilityMap.Result
+Feedback = ComputeFeasibilityMap.Feedback
+
+
+class FeasibilityNode(Node):
+    """Action server computing feasibility maps on request, with a persistent cache."""
+
+    def __init__(self, **kwargs):
+        super().__init__('feasibility_node', **kwargs)
+        self.declare_parameter('cache_dir', '', ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING, read_only=True,
+            description='directory of the persistent map cache (empty = $RCDPR_CACHE or '
+                        '~/.cache/rcdpr/maps)'))
+        self.declare_parameter('data_dirs', [''], ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
+            description='directories problem files named in goals may lie in',
+            additional_constraints='bundled cases are always allowed; other files only inside '
+                                   'these directories (symlinks resolved)'))
+        self.declare_parameter('robot_description', 'tubular-outer', ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING, read_only=True,
+            description='robot YAML (robot, layout, task sections) or bundled case used for '
+                        'problems sent in ROS terms'))
+        self.declare_parameter('workers', 0, ParameterDescriptor(
+            type=ParameterType.PARAMETER_INTEGER, read_only=True,
+            description='threads of the map engine [-] (0 = all usable cores)',
+            integer_range=[IntegerRange(from_value=0, to_value=256, step=1)]))
+        self.declare_parameter('chunk_size', 0, ParameterDescriptor(
+            type=ParameterType.PARAMETER_INTEGER, read_only=True,
+            description='configurations per chunk [-] (0 = from the available memory); '
+                        'progress and cancellation act between chunks',
+            integer_range=[IntegerRange(from_value=0, to_value=10000000, step=1)]))
+        self.declare_parameter('max_queued_goals', 8, ParameterDescriptor(
+            type=ParameterType.PARAMETER_INTEGER, read_only=True,
+            description='goals that may wait behind the running one [-]; more end with BUSY',
+            integer_range=[IntegerRange(from_value=0, to_value=1000, step=1)]))
+        self.declare_parameter('metrics', 'all', ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING, read_only=True,
+            description='where tensions / pose errors are evaluated: all or culled '
+                        '(see rcdpr.feasibility.MapSettings)'))
+
+        cache_dir = self.get_parameter('cache_dir').value
+        self.store = MapStore(cache_dir or default_root())
+        self.data_dirs = [d for d in self.get_parameter('data_dirs').value if d]
+        self.robot = load_robot_description(self.get_parameter('robot_description').value)
+        self.workers = self.get_parameter('workers').value or None
+        self.chunk_size = self.get_parameter('chunk_size').value or None
+        self.max_queued = self.get_parameter('max_queued_goals').value
+        self.settings = MapSettings(metrics=self.get_parameter('metrics').value)
+
+        self._cond = threading.Condition()
+        self._queue = collections.deque()        # goal ids in arrival order; [0] is running
+        self.shutting_down = False
+        self._server = ActionServer(
+            self, ComputeFeasibilityMap, 'compute_feasibility_map',
+            execute_callback=self.execute, goal_callback=self.on_goal,
+            cancel_callback=self.on_cancel, callback_group=ReentrantCallbackGroup())
+        self.get_logger().info(f'map cache {self.store.root}, data dirs {self.data_dirs}')
+
+    # ------------------------------------------------------------------ callbacks
+    def on_goal(self, goal_request):
+        """Accept every goal: bad ones end with an error code and message in the result."""
+        return GoalResponse.ACCEPT
+
+    def on_cancel(self, goal_handle):
+        return CancelResponse.ACCEPT
+
+    def execute(self, goal_handle):
+        """Wait for the turn of this goal, then compute or load its map. Never raises."""
+        gid = bytes(goal_handle.goal_id.uuid)
+        with self._cond:
+            if len(self._queue) > self.max_queued:
+                return self._finish(goal_handle, Result.BUSY,
+                                    f'{len(self._queue)} goals running or queued '
+                                    f'(max_queued_goals = {self.max_queued}); retry later')
+            self._queue.append(gid)
+        try:
+            if not self._wait_turn(goal_handle, gid):
+                return self._finish(goal_handle, Result.CANCELLED, 'cancelled while queued')
+            return self._compute(goal_handle)
+        finally:
+            with self._cond:
+                self._queue.remove(gid)
+                self._cond.notify_all()
+
+    # ------------------------------------------------------------------ work
+    def _wait_turn(self, goal_handle, gid):
+        fb = Feedback(state=Feedback.STATE_QUEUED)
+        with self._cond:
+            while self._queue[0] != gid:
+                if goal_handle.is_cancel_requested or self.shutting_down:
+                    return False
+                fb.queue_position = list(self._queue).index(gid)
+                goal_handle.publish_feedback(fb)
+                self._cond.wait(0.5)
+        return not goal_handle.is_cancel_requested
+
+    def _compute(self, goal_handle):
+        goal = goal_handle.request
+        t0 = time.perf_counter()
+        key = ''
+        try:
+            problem = conv.problem_from_msg(goal.problem, self.robot, self.data_dirs)
+            path = resolve_path(problem)
+            key = map_key(problem, path, self.settings)
+            goal_handle.publish_feedback(Feedback(state=Feedback.STATE_COMPUTING))
+
+            def progress(done, eta):
+                goal_handle.publish_feedback(Feedback(
+                    state=Feedback.STATE_COMPUTING, fraction_done=float(done),
+                    eta=conv.duration_to_msg(eta)))
+
+            def should_cancel():
+                return goal_handle.is_cancel_requested or self.shutting_down
+
+            fmap = compute_map(problem, path, chunk_size=self.chunk_size, workers=self.workers,
+                               progress=progress, should_cancel=should_cancel, store=self.store,
+                               settings=self.settings)
+        except Cancelled as exc:
+            self.store.clear_work(key)           # a cancelled map leaves nothing behind
+            return self._finish(goal_handle, Result.CANCELLED, str(exc))
+        except RcdprError as exc:
+            return self._finish(goal_handle, conv.error_code_of(exc), str(exc))
+        except Exception as exc:  # noqa: B902 -- never let execute raise (client would see 0)
+            self.get_logger().error(f'map computation failed: {exc!r}')
+            return self._finish(goal_handle, Result.UNKNOWN, f'{type(exc).__name__}: {exc}')
+        seconds = time.perf_counter() - t0
+        result = Result(map_id=key, summary=conv.summary_to_msg(fmap, seconds))
+        if goal.return_map:
+            result.map = conv.map_to_data_msg(fmap)
+        goal_handle.publish_feedback(Feedback(state=Feedback.STATE_STORING, fraction_done=1.0))
+        goal_handle.succeed()
+        self.get_logger().info(
+            f'map {key[:12]} of {problem.name!r}: {fmap.n_configs} x {fmap.n_points}, '
+            f'{"cache hit" if fmap.meta.get("cache_hit") else "computed"} in {seconds:.2f} s')
+        return result
+
+    def _finish(self, goal_handle, code, message):
+        result = Result(error_code=code, error_msg=message)
+        if code == Result.CANCELLED and goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        else:
+            goal_handle.abort()
+        self.get_logger().warn(f'goal ended with error {code}: {message}')
+        return result
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    executor = MultiThreadedExecutor(num_threads=16)
+    try:
+        node = FeasibilityNode()
+        executor.add_node(node)
+        print('feasibility_node ready', flush=True)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RcdprError as exc:
+        print(f'feasibility_node: error: {exc}', file=sys.stderr, flush=True)
+        return 2
+    finally:
+        if node is not None:
+            node.shutting_down = True
+            node.destroy_node()
+        executor.shutdown(timeout_sec=5.0)
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

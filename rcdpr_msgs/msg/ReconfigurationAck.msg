@@ -1,0 +1,8 @@
+# Acknowledgement of a reconfiguration by the pulley controllers, published on
+# rcdpr/reconfiguration_done after the exit-point changes of `step` were carried out (or failed).
+
+std_msgs/Header header                   # stamp = time the reconfiguration finished
+string task_id                           # task of the plan being executed
+uint32 step                              # step whose changes were performed (0-based)
+bool success                             # true when every change was carried out
+string message                           # reason when success is false

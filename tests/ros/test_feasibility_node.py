@@ -1,0 +1,168 @@
+"""Feasibility node across processes: map action with feedback, cancel, queue/BUSY, cache, safety.
+
+The node runs in its own process (loopback, this run's domain id); the test process is the
+action client. Maps are checked against ``rcdpr.feasibility.compute_map`` run here on the same
+problem (independent of the node and of the message conversions).
+"""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_array_equal
+
+sys.path.insert(0, str(Path(__file__).parent / "peers"))
+from clientlib import RosClient, case, small_problem  # noqa: E402
+
+from action_msgs.msg import GoalStatus  # noqa: E402
+from rcdpr_msgs.action import ComputeFeasibilityMap  # noqa: E402
+
+pytestmark = pytest.mark.ros
+R = ComputeFeasibilityMap.Result
+F = ComputeFeasibilityMap.Feedback
+
+
+@pytest.fixture
+def client(procs, monkeypatch):
+    for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
+        monkeypatch.setenv(k, procs.env[k])
+    monkeypatch.delenv("ROS_LOCALHOST_ONLY", raising=False)
+    c = RosClient()
+    yield c
+    c.close()
+
+
+def start_node(procs, tmp_path, name="feas", **params):
+    params.setdefault("cache_dir", str(tmp_path / "cache"))
+    params.setdefault("robot_description", "tubular-inner")
+    params.setdefault("chunk_size", 30)
+    params.setdefault("workers", 1)
+    args = []
+    for k, v in params.items():
+        args += ["-p", f"{k}:={v}"]
+    procs.python(name, "-m", "rcdpr_feasibility.feasibility_node", "--ros-args", *args)
+    procs.wait_for_log(name, "feasibility_node ready")
+
+
+def core_map(msg, cache):
+    """The map of a ProblemDescription computed here by the core (cache hit when the node did)."""
+    from rcdpr.feasibility import compute_map
+    from rcdpr.problem_request import load_robot_description
+    from rcdpr.store import MapStore
+    from rcdpr_feasibility.conversions import problem_from_msg
+    problem = problem_from_msg(msg, load_robot_description("tubular-inner"))
+    return compute_map(problem, store=MapStore(cache), workers=1)
+
+
+def test_map_with_feedback_cache_and_transfer(procs, client, tmp_path):
+    start_node(procs, tmp_path)
+    msg = small_problem(n_points=60)
+    feedback = []
+    status, res = client.map_result(client.send_map_goal(msg, feedback, return_map=True))
+    assert status == GoalStatus.STATUS_SUCCEEDED, res.error_msg
+    assert res.error_code == R.NONE and len(res.map_id) == 64
+    s = res.summary
+    assert (s.n_configs, s.n_points, s.map_id, s.from_cache) == (810, 60, res.map_id, False)
+    assert (tmp_path / "cache" / f"{res.map_id}.h5").is_file()
+    # progress: several engine reports, non-decreasing, ending at 1
+    fr = [f.fraction_done for _, f in feedback if f.state == F.STATE_COMPUTING]
+    assert len([x for x in fr if 0 < x < 1]) >= 3, fr
+    assert fr == sorted(fr) and fr[-1] == 1.0
+    # the node's map equals the core's (the core loads the node's file: same key, same arrays)
+    fmap = core_map(msg, tmp_path / "cache")
+    assert fmap.key == res.map_id
+    assert s.feasible_fraction == fmap.feasible.mean()
+    assert s.n_configs_covering_all == int(fmap.feasible.all(axis=1).sum())
+    assert s.n_wrench_infeasible == int(np.count_nonzero(fmap.failed & 1))
+    from rcdpr_feasibility.conversions import map_from_data_msg
+    sent = map_from_data_msg(res.map)
+    for name in ("feasible", "capacity_margin", "tension_norm", "position_error", "failed"):
+        assert_array_equal(getattr(sent, name), getattr(fmap, name))
+    # second request: from the cache
+    status, res2 = client.map_result(client.send_map_goal(msg))
+    assert res2.map_id == res.map_id and res2.summary.from_cache
+    assert len(res2.map.feasible) == 0          # arrays only on request
+
+
+def test_cancel_mid_map_leaves_no_partial_map(procs, client, tmp_path):
+    start_node(procs, tmp_path, chunk_size=15)
+    feedback = []
+    handle = client.send_map_goal(small_problem(n_points=240, name="big"), feedback)
+    import time
+    deadline = time.monotonic() + 60
+    while not any(0 < f.fraction_done < 0.5 for _, f in feedback):
+        assert time.monotonic() < deadline, "no progress feedback"
+        time.sleep(0.05)
+    client.wait(handle.cancel_goal_async(), 10)
+    status, res = client.map_result(handle)
+    assert status == GoalStatus.STATUS_CANCELED
+    assert res.error_code == R.CANCELLED and res.map_id == ""
+    cache = tmp_path / "cache"
+    assert not list(cache.glob("*.h5")) and not list(cache.glob("*.work")), list(cache.iterdir())
+    # still serving
+    status, res = client.map_result(client.send_map_goal(small_problem(n_points=20)))
+    assert status == GoalStatus.STATUS_SUCCEEDED and res.error_code == R.NONE
+
+
+def test_concurrent_goals_are_queued_or_busy_never_interleaved(procs, client, tmp_path):
+    start_node(procs, tmp_path, max_queued_goals=1)
+    fa, fb, fc = [], [], []
+    ha = client.send_map_goal(small_problem(n_points=60, name="a"), fa)
+    hb = client.send_map_goal(small_problem(n_points=60, name="b", x=0.2), fb)
+    import time
+    deadline = time.monotonic() + 30
+    while not any(f.state == F.STATE_QUEUED for _, f in fb):   # b waits behind a
+        assert time.monotonic() < deadline
+        time.sleep(0.02)
+    hc = client.send_map_goal(small_problem(n_points=60, name="c", x=0.4), fc)
+    sc, rc = client.map_result(hc)
+    assert sc == GoalStatus.STATUS_ABORTED and rc.error_code == R.BUSY and "retry" in rc.error_msg
+    (sa, ra), (sb, rb) = client.map_result(ha), client.map_result(hb)
+    assert sa == sb == GoalStatus.STATUS_SUCCEEDED and ra.map_id != rb.map_id
+    a_computing = [t for t, f in fa if f.state == F.STATE_COMPUTING]
+    b_computing = [t for t, f in fb if f.state == F.STATE_COMPUTING]
+    assert a_computing and b_computing and max(a_computing) < min(b_computing)
+    for msg, res in ((small_problem(n_points=60, name="a"), ra),
+                     (small_problem(n_points=60, name="b", x=0.2), rb)):
+        assert core_map(msg, tmp_path / "cache").key == res.map_id
+
+
+def test_bad_goals_answered_and_path_traversal_refused(procs, client, tmp_path):
+    data = tmp_path / "data"
+    data.mkdir()
+    (tmp_path / "secret.yaml").write_text("name: x\n")
+    start_node(procs, tmp_path, data_dirs=f"[{data}]")
+    nan = small_problem()
+    nan.via_points[1].y = float("nan")
+    empty = small_problem()
+    empty.segment_start, empty.segment_end = [], []
+    out_of_range = small_problem()
+    out_of_range.segment_end = [1, 7]
+    cone = small_problem()
+    cone.environment[0].primitive.type = cone.environment[0].primitive.CONE
+    cases = [(case("no-such-case"), R.UNKNOWN_CASE),
+             (case("../secret.yaml"), R.FILE_NOT_ALLOWED),
+             (case(str(tmp_path / "secret.yaml")), R.FILE_NOT_ALLOWED),
+             (case("/etc/passwd"), R.FILE_NOT_ALLOWED),
+             (nan, R.INVALID_PROBLEM), (empty, R.INVALID_PROBLEM),
+             (out_of_range, R.INVALID_PROBLEM), (cone, R.INVALID_PROBLEM)]
+    for msg, code in cases:
+        status, res = client.map_result(client.send_map_goal(msg), timeout=30)
+        assert status == GoalStatus.STATUS_ABORTED, msg
+        assert res.error_code == code, (msg.case_name, res.error_msg)
+        assert res.error_msg
+    status, res = client.map_result(client.send_map_goal(small_problem(n_points=20)))
+    assert status == GoalStatus.STATUS_SUCCEEDED
+
+
+def test_restarted_node_serves_the_cached_map(procs, client, tmp_path):
+    start_node(procs, tmp_path)
+    msg = small_problem(n_points=30)
+    _, first = client.map_result(client.send_map_goal(msg))
+    assert first.error_code == R.NONE and not first.summary.from_cache
+    assert procs.stop("feas") in (0, -2, 130)
+    start_node(procs, tmp_path, name="feas2")
+    _, again = client.map_result(client.send_map_goal(msg))
+    assert again.error_code == R.NONE and again.summary.from_cache
+    assert again.map_id == first.map_id
