@@ -166,7 +166,9 @@ def capacity_margin(W: ArrayLike, tau_min: ArrayLike, tau_max: ArrayLike, wrench
         Radius of gyration of eqs. 20–21 [m].
     threads : int, optional
         Number of threads; default all numba threads. ``threads=1`` runs a serial kernel that
-        never touches the parallel runtime (for callers with their own process pool).
+        never touches the parallel runtime: use it from worker processes / threads of your own
+        pool (numba's default ``workqueue`` threading layer must not be entered concurrently
+        from several Python threads). Batches below 2048 poses always run serially.
 
     Returns
     -------
