@@ -73,7 +73,7 @@ def main():
     sel = select_configurations(fm, 20, 0.25)
     rows.append(("Step VII selection (a-e)", time.perf_counter() - t, str(sel.summary()
                  | {"uncovered": None})))
-    for obj in ("mu1", "mu2", "mu4", "mu5", "lex:mu1,mu2"):
+    for obj in ("mu1", "mu2"):
         t = time.perf_counter()
         p = plan_paper(fm, obj, cs, selection=sel)
         tt = time.perf_counter() - t
@@ -83,7 +83,7 @@ def main():
                      f"{p.graph['n_nodes']} nodes, {p.graph['n_arcs']} arcs; "
                      f"mu1={p.costs['mu1']} mu2={p.costs['mu2']:.1f} mu4={p.costs['mu4']:.1f}"
                      f" mu5={p.costs['mu5']:.1f}"))
-    for obj, kw in (("mu1", {}), ("mu2", {}), ("lex:mu1,mu2", {}),
+    for obj, kw in (("mu1", {}), ("mu2", {}),
                     ("mu2", {"budget": 20, "tradeoff_extra": 0})):
         t = time.perf_counter()
         p = plan_exact(fm, obj, cs, selection=sel, **kw)
