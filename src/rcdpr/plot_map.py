@@ -74,10 +74,9 @@ def plot_feasibility_map(fmap, out_png, *, title: str | None = None, top: int = 
               extent=(-0.5, n_p - 0.5, len(shown) - 0.5, -0.5))
     ax.set_ylabel(f"best {len(shown)} of {n_c} configurations\n(sorted by coverage, best on top)")
     ax.tick_params(labelbottom=False)
-    if config_labels is not None:
-        k = min(8, len(shown))
-        ax.set_yticks(range(k))
-        ax.set_yticklabels([f"C{int(j)}: {config_labels(int(j))}" for j in shown[:k]], fontsize=7)
+    ticks = [0] + list(range(49, len(shown), 50))
+    ax.set_yticks(ticks)
+    ax.set_yticklabels([f"#{t + 1}" for t in ticks])
     ax.set_title(title or "Feasibility map F (dark: all constraints satisfied)")
     axp = fig.add_subplot(gs[1, 0], sharex=ax)
     axp.fill_between(np.arange(n_p), per_point, step="mid", color="#1b7837", alpha=0.8)
@@ -90,7 +89,7 @@ def plot_feasibility_map(fmap, out_png, *, title: str | None = None, top: int = 
         axp.plot(zero, np.zeros_like(zero), "|", color="crimson", ms=10,
                  label=f"{zero.size} points reachable by no configuration")
         axp.legend(loc="upper right", fontsize=8)
-    axh = fig.add_subplot(gs[:, 1])
+    axh = fig.add_subplot(gs[0, 1])
     axh.hist(cov * 100.0, bins=np.linspace(0, 100, 41), orientation="horizontal", color="#4d4d4d")
     axh.set_xscale("symlog", linthresh=1)
     axh.set_ylabel("coverage of the path [%]")
@@ -98,6 +97,15 @@ def plot_feasibility_map(fmap, out_png, *, title: str | None = None, top: int = 
     axh.set_ylim(0, 100)
     axh.set_title(f"coverage, all {n_c}\n(best {cov.max() * 100:.1f} %, "
                   f"{int((cov > 0).sum())} cover > 0)", fontsize=9)
+    axt = fig.add_subplot(gs[1, 1])
+    axt.axis("off")
+    k = min(5, len(shown))
+    lines = ["best configurations (coverage):"]
+    for rank, j in enumerate(shown[:k]):
+        lab = f" {config_labels(int(j))}" if config_labels is not None else ""
+        lines.append(f"#{rank + 1} C{int(j)}{lab}  {100 * cov[j]:.1f} %")
+    axt.text(-0.15, 0.7, "\n".join(lines), va="top", ha="left", fontsize=7.5, family="monospace",
+             transform=axt.transAxes)
     out_png = os.fspath(out_png)
     d = os.path.dirname(os.path.abspath(out_png))
     os.makedirs(d, exist_ok=True)

@@ -158,6 +158,9 @@ def _crc(a: np.ndarray) -> int:
 def _atomic_tmp(directory: FsPath, suffix: str) -> str:
     fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp-", suffix=suffix)
     os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a cache is shared like any file
     return tmp
 
 

@@ -57,11 +57,19 @@ def summary_lines(fmap, problem) -> list[str]:
         f"path points reachable by some configuration: {int(f.any(axis=0).sum())} of {n_p}",
         "failures per constraint (poses violating it):",
     ]
+    culled = meta.get("settings", {}).get("metrics") == "culled"
+    evaluated = {}
+    if culled:
+        # margin evaluated where not NaN; tensions / pose error where additionally margin > 0
+        evaluated = {"wrench_feasibility": int(np.count_nonzero(~np.isnan(fmap.capacity_margin))),
+                     "pose_error": int(np.count_nonzero(fmap.capacity_margin > 0))}
     for name, bit in CONSTRAINT_BITS.items():
         k = int(np.count_nonzero(fmap.failed & bit))
-        lines.append(f"  {name:<22} {k:>10} ({100.0 * k / f.size:.2f} %)")
-    if meta.get("metrics_where") and meta.get("metrics_where") != "every pose":
-        lines.append(f"note: tensions / pose error evaluated only at {meta['metrics_where']}")
+        n = evaluated.get(name, f.size)
+        note = "" if n == f.size else f" of {n} evaluated poses"
+        lines.append(f"  {name:<22} {k:>10} ({100.0 * k / max(n, 1):.2f} %{note})")
+    if culled:
+        lines.append(f"note: metrics mode 'culled' -- {meta.get('metrics_where')}; F is exact")
     return lines
 
 
@@ -122,7 +130,7 @@ def run(args) -> int:
         cs = problem.configurations()
 
         def label(j):
-            return ", ".join(f"{k}={v:g}" for k, v in cs.parameters(j).items())
+            return " ".join(f"{k}={v:g}" for k, v in cs.parameters(j).items())
 
         png = plot_feasibility_map(fmap, base + ".png", config_labels=label,
                                    title=f"{problem.name}: feasibility map (Definition 1)")

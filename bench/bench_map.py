@@ -1,0 +1,214 @@
+"""Benchmark of the feasibility-map engine on the paper's outer case (§3.6, §4.4, Table 4).
+
+Measures, each in a fresh subprocess (so that peak RSS is the computing process's own):
+
+* the full outer map, 14,400 configurations x 450 path points, all four constraints, from a
+  cold cache (empty temporary store): wall time, evaluations per second, peak RSS — for
+  ``metrics="all"`` (every metric and failure bit at every pose) and ``metrics="culled"``
+  (the expensive stages only where the cheap constraints pass; same F);
+* the cached load of that map from the store;
+
+and, in this process, on the same 200 sampled (configuration, point) poses:
+
+* a straightforward per-pose reference: numpy geometry per pose, one scipy ``linprog`` (HiGHS)
+  feasibility LP per required-wrench vertex, minimum-norm tensions by OSQP, the numpy stiffness
+  / pose-error reference, 28 segment distances and the environment distance, in Python loops;
+  it must agree with the map on F;
+* pycapacity's ``hyper_plane_shift_method`` plus the margin over the vertices (capacity
+  margin only).
+
+Prints markdown tables. ``PYTHONPATH=src python bench/bench_map.py [--quick]``
+(``--quick`` subsamples the path 10x for a smoke run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+SRC = os.path.join(os.path.dirname(HERE), "src")
+
+
+def _child(mode, cache, step):
+    """Runs in a subprocess: compute (or load) the map, print one JSON line."""
+    import resource
+
+    from rcdpr import feasibility
+    from rcdpr.model import load_problem
+    from rcdpr.store import MapStore
+
+    p = load_problem("tubular-outer")
+    path = feasibility.resolve_path(p)
+    if step > 1:
+        import types
+
+        path = types.SimpleNamespace(positions=path.positions[::step], rotations=path.rotations[::step])
+    t0 = time.perf_counter()
+    fm = feasibility.compute_map(p, path, store=MapStore(cache),
+                                 settings=feasibility.MapSettings(metrics=mode))
+    wall = time.perf_counter() - t0
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux: KiB
+    print(json.dumps({"wall": wall, "rss": rss, "cache_hit": fm.meta["cache_hit"],
+                      "shape": list(fm.feasible.shape), "feasible": float(fm.feasible.mean()),
+                      "chunk_size": fm.meta.get("chunk_size"), "workers": fm.meta.get("workers"),
+                      "prepare": fm.meta.get("prepare_seconds"), "key": fm.key}))
+
+
+def run_child(mode, cache, step):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = SRC + os.pathsep + env.get("PYTHONPATH", "")
+    out = subprocess.run([sys.executable, __file__, "--child", mode, "--cache", cache, "--step", str(step)],
+                         env=env, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def reference_pose(problem, j, t, R):
+    """Every constraint of one pose, plainly (the 'straightforward per-pose reference')."""
+    import scipy.sparse as sp
+    from qpsolvers import solve_qp
+    from scipy.optimize import linprog
+
+    from rcdpr import collision, stiffness
+
+    rob, task = problem.robot, problem.task
+    A = problem.configurations().exit_points([j])[0]
+    m = A.shape[0]
+    B = np.array([t + R @ b for b in rob.anchors])
+    r = B - t
+    vec = A - B
+    length = np.array([np.linalg.norm(v) for v in vec])
+    u = vec / length[:, None]
+    W = np.zeros((6, m))
+    for i in range(m):
+        W[:3, i] = u[i]
+        W[3:, i] = np.cross(r[i], u[i])
+    wrench_ok = True
+    for w in task.required_wrench_vertices():  # one feasibility LP per vertex
+        res = linprog(np.zeros(m), A_eq=W, b_eq=-w, bounds=list(zip(rob.tension_min, rob.tension_max)),
+                      method="highs")
+        if res.status != 0:
+            wrench_ok = False
+            break
+    tau = solve_qp(sp.eye(m, format="csc"), np.zeros(m), A=sp.csc_matrix(W), b=-task.weight_wrench(),
+                   lb=rob.tension_min, ub=rob.tension_max, solver="osqp", eps_abs=1e-10, eps_rel=1e-10,
+                   verbose=False)
+    pose_ok = False
+    if tau is not None and np.max(np.abs(W @ tau + task.weight_wrench())) < 1e-5:
+        K = stiffness.stiffness_matrix((r[None], u[None], length[None]), np.clip(tau, 0, None)[None],
+                                       rob.cable_stiffness(length[None]))
+        pe = stiffness.pose_errors(K, task.process_wrench_vertices())
+        pose_ok = bool(stiffness.pose_error_ok(pe.max_abs_dt, pe.max_abs_dphi, task.position_error_max,
+                                               task.orientation_error_max)[0])
+    dcc = np.inf
+    for a in range(m):
+        for b in range(a + 1, m):
+            dcc = min(dcc, float(collision.segment_distance(A[a], B[a], A[b], B[b])))
+    denv = min(float(collision.environment_min_distance(A[i], B[i], problem.environment)) for i in range(m))
+    return wrench_ok and pose_ok and dcc >= rob.cable_diameter and denv >= rob.cable_diameter / 2
+
+
+def pycapacity_margin(W, tau_min, tau_max, verts, r_g):
+    from pycapacity.algorithms import hyper_plane_shift_method
+
+    from rcdpr import wrench
+
+    Wn = wrench.normalize_wrench_matrix(W, r_g)
+    X = -wrench.normalize_wrench(verts, r_g)
+    out = np.empty(len(Wn))
+    for p in range(len(Wn)):
+        H, d = hyper_plane_shift_method(Wn[p], tau_min, tau_max)
+        H, d = np.asarray(H), np.asarray(d).ravel()
+        out[p] = np.min((d[:, None] - H @ X.T) / np.linalg.norm(H, axis=1)[:, None])
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--child", default=None)
+    ap.add_argument("--cache", default=None)
+    ap.add_argument("--step", type=int, default=1)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--samples", type=int, default=200)
+    a = ap.parse_args()
+    if a.child:
+        return _child(a.child, a.cache, a.step)
+
+    sys.path.insert(0, SRC)
+    from rcdpr import feasibility, statics
+    from rcdpr.model import load_problem
+
+    step = 10 if a.quick else 1
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="rcdpr-bench-") as tmp:
+        for mode in ("culled", "all"):
+            cache = os.path.join(tmp, mode)
+            cold = run_child(mode, cache, step)
+            warm = run_child(mode, cache, step)
+            rows.append((mode, cold, warm))
+        # the map itself, for the comparison on sampled poses
+        from rcdpr.store import MapStore
+
+        p = load_problem("tubular-outer")
+        path = feasibility.resolve_path(p)
+        if step > 1:
+            import types
+
+            path = types.SimpleNamespace(positions=path.positions[::step], rotations=path.rotations[::step])
+        fm = feasibility.compute_map(p, path, store=MapStore(os.path.join(tmp, "all")),
+                                     settings=feasibility.MapSettings(metrics="all"))
+    n_c, n_p = fm.feasible.shape
+    n_eval = n_c * n_p
+    rng = np.random.default_rng(0)
+    ns = a.samples
+    j = rng.integers(0, n_c, ns)
+    i = rng.integers(0, n_p, ns)
+    t0 = time.perf_counter()
+    ref = np.array([reference_pose(p, int(jj), path.positions[ii], path.rotations[ii]) for jj, ii in zip(j, i)])
+    t_ref = (time.perf_counter() - t0) / ns
+    agree = int(np.sum(ref == fm.feasible[j, i]))
+    exits = p.configurations().exit_points(j)
+    g = statics.cable_geometry(exits, path.positions[i], path.rotations[i], p.robot.anchors)
+    W = statics.wrench_matrix(g.unit, g.r)
+    r = p.robot
+    t0 = time.perf_counter()
+    pm = pycapacity_margin(W, r.tension_min, r.tension_max, p.task.required_wrench_vertices(), r.radius_of_gyration)
+    t_pyc = (time.perf_counter() - t0) / ns
+    pyc_agree = int(np.sum((pm > 0) == (fm.capacity_margin[j, i] > 0)))
+    load = os.getloadavg()
+
+    print("## Feasibility map of the outer case (14,400 configurations x 450 points, 4 constraints)\n")
+    print(f"Map: {n_c} x {n_p} = {n_eval:,} (configuration, point) evaluations; "
+          f"load average at the end {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} (shared machine).\n")
+    print("| metrics mode | cold wall [s] | evaluations / s | peak RSS [GB] | chunk x workers | "
+          "cached load [s] | feasible |")
+    print("| --- | ---: | ---: | ---: | --- | ---: | ---: |")
+    for mode, cold, warm in rows:
+        print(f"| {mode} | {cold['wall']:.1f} | {n_eval / cold['wall']:,.0f} | {cold['rss'] / 1e9:.2f} | "
+              f"{cold['chunk_size']} x {cold['workers']} | {warm['wall']:.2f}"
+              f"{'' if warm['cache_hit'] else ' (MISS!)'} | {100 * cold['feasible']:.2f} % |")
+    best = min(c["wall"] for _, c, _ in rows)
+    t_map = best / n_eval
+    print()
+    print(f"Paper (Table 4, Step VI, i7-3630QM): 142,335 s; here {best:.1f} s "
+          f"({142335 / best:,.0f}x).\n")
+    print(f"## Per pose, {ns} sampled (configuration, point) poses\n")
+    print("| method | time per pose [µs] | map speed-up | agreement with the map |")
+    print("| --- | ---: | ---: | --- |")
+    print(f"| map engine, all four constraints (fastest mode, cold, incl. prepare) | {t_map * 1e6:.3g} | 1 | — |")
+    print(f"| per-pose reference: LP per vertex (scipy HiGHS) + OSQP tensions + numpy stiffness + "
+          f"Python-loop distances | {t_ref * 1e6:,.0f} | {t_ref / t_map:,.0f}x | F equal on {agree}/{ns} |")
+    print(f"| pycapacity hyper_plane_shift_method + margin (capacity margin only) | {t_pyc * 1e6:,.0f} | "
+          f"{t_pyc / t_map:,.0f}x | sign equal on {pyc_agree}/{ns} |")
+    print()
+
+
+if __name__ == "__main__":
+    main()
