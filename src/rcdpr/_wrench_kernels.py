@@ -232,11 +232,12 @@ def _margin_range(Ws, inv_rg, tmin, tmax, X, subsets, rank_tol, deg_tol, start, 
                 for j in range(6):
                     acc += AE[r, m + j] * X[v, j]
                 Y[i, v] = acc
-            for s in range(6):
+            for s in range(r, 6):  # symmetric
                 acc = 0.0
                 for j in range(6):
                     acc += AE[r, m + j] * AE[s, m + j]
                 G[i, piv[s]] = acc
+                G[piv[s], i] = acc
         if k == 2:
             out[q] = _facets_k2(Z, Y, G, tmin, tmax, subsets, nv, deg_tol)
             continue
