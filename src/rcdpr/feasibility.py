@@ -4,7 +4,8 @@
 together with the metrics the cost functions need (capacity margin, tension norm, position
 error) and the bitmask of violated constraints. It calls exactly the kernels of
 :func:`rcdpr.evaluate.evaluate_poses` (``statics.cable_geometry`` / ``wrench_matrix``,
-``wrench.capacity_margin``, ``collision.segment_distance`` / ``environment_min_distance``,
+``wrench.capacity_margin``, the segment-distance routine behind
+``collision.cable_cable_min_distance``, ``collision.environment_min_distance``,
 ``evaluate.tension_stage`` = ``wrench.min_norm_tensions`` + ``stiffness.stiffness_pose_errors``)
 but exploits the structure of a layout parametrization:
 
@@ -16,16 +17,22 @@ but exploits the structure of a layout parametrization:
 2. **Per distinct pair of exit points** (per chunk): the distance between cables ``c1`` and
    ``c2`` (eq. 7) depends only on the pair ``(a_c1, a_c2)``; it is computed once per distinct
    pair in the chunk (configuration order makes chunks share most pairs).
-3. **Capacity margin** (eq. 19, compiled kernel) on every pose of the chunk: it is cheap
-   (about a microsecond per pose), every ``failed`` bit stays exact, and the cost functions
-   get the margin everywhere.
-4. **Tensions and pose errors** (eqs. 3, 4, 8, 9) -- the expensive stage -- only where they can
-   matter (see :class:`MapSettings`, ``metrics``): with ``metrics="all"`` (default) at every
-   pose, so that ``failed`` carries every violated bit and every metric equals
-   :func:`evaluate_poses`; with ``metrics="culled"`` only at poses that pass the three cheap
-   constraints (where ``F`` can still be 1). Culled poses then have NaN tension norm and
-   position error, and their pose-error bit is *not evaluated* (left 0); ``feasible`` is
-   identical in both modes.
+3. **Capacity margin, tensions, pose errors** (eqs. 19, 3, 4, 8, 9; compiled kernels of
+   :mod:`rcdpr.wrench` and :mod:`rcdpr.stiffness`). Where they are computed is a setting
+   (:class:`MapSettings`, ``metrics``), ``F`` is the same in both modes:
+
+   ``metrics="all"`` (default)
+       at every pose: every ``failed`` bit and every metric equals
+       :func:`rcdpr.evaluate.evaluate_poses` (tested), so the per-constraint failure counts
+       are exact.
+   ``metrics="culled"``
+       the cheap constraints (interference, environment; computed everywhere, their bits are
+       exact) are applied first; the capacity margin is computed only where both pass (NaN
+       elsewhere), tensions and pose errors only where moreover the margin is > 0 (NaN
+       elsewhere). The wrench bit is then exact on the poses with a margin, the pose-error bit
+       on the poses with a positive margin, and unset elsewhere ("not evaluated"). The cost
+       functions only need the metrics where ``F = 1``, which both modes give identically.
+       About 3x faster on the outer case (most poses fail a cheap constraint).
 
 Memory is bounded by processing the configurations in chunks (size from the available memory,
 :func:`auto_chunk_size`). Chunks run on a thread pool of ``workers`` threads (numpy and the
@@ -625,7 +632,8 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
         "prepare_seconds": t_prep, "compute_seconds": t_comp,
         "seconds": time.perf_counter() - t0, "cache_hit": False,
         "metrics_where": ("every pose" if settings.metrics == "all"
-                          else "poses passing wrench, interference and environment constraints"),
+                          else "margin where interference and environment pass, tensions and pose "
+                               "error where the margin is also > 0"),
     }
     fmap = FeasibilityMap(**out, key=key, meta=meta)
     if store is not None:
