@@ -67,7 +67,7 @@ COLD_SNIPPET = r"""
 import time, numpy as np, sys
 sys.path.insert(0, {bench!r})
 from bench_wrench import *
-A, t = outer_batch(1000)
+A, t = outer_batch(4096)  # above the serial threshold, so the parallel kernels run
 g = statics.cable_geometry(A, t, np.eye(3), ANCHORS)
 W = statics.wrench_matrix(g.unit, g.r)
 for name, f in [("capacity_margin serial", lambda: wrench.capacity_margin(W, TAU_MIN, TAU_MAX, VERTICES, R_G, threads=1)),
@@ -108,7 +108,7 @@ def main():
 
     if not args.no_jit:
         jt = jit_times()
-        print("## numba JIT (first call, 1000 poses)\n")
+        print("## numba JIT (first call, 4096 poses)\n")
         print("| kernel | cold compile [s] | load from cache [s] |")
         print("| --- | ---: | ---: |")
         for name, d in jt.items():
