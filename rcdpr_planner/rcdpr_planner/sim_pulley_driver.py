@@ -73,7 +73,9 @@ class SimPulleyDriver(Node):
             self.get_logger().warn('empty reconfiguration request ignored')
             return
         step = len(req.steps) - 1
-        key = (req.task_id, step)
+        # the stamp tells a re-delivered request (late join, same message) from a new task
+        # that reuses a task id
+        key = (req.task_id, step, req.header.stamp.sec, req.header.stamp.nanosec)
         with self._lock:
             if key in self._handled:
                 return

@@ -8,7 +8,9 @@ from rcdpr_msgs.msg import (Configuration, ExitPoint, ExitPointChange, Reconfigu
                             ReconfigurationStep)
 
 CASE = 'tubular-inner'
-CONFIGS = (0, 1, 27, 28, 2, 29)          # consecutive ones differ in 4 exit points
+# wrench feasible (a min-norm tension distribution exists) on the first 60 path points;
+# consecutive ones differ in 4 or 8 exit points
+CONFIGS = (380, 381, 390, 470, 479, 398)
 
 
 def _pt(p):

@@ -1,0 +1,203 @@
+# Copyright 2026 rcdpr developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+"""Demo cell controller: plan a task with the planner node, execute it, print a summary.
+
+    cell_controller --case tubular-outer --objective mu1 --rate 200 --out out/demo
+
+1. calls ``plan_reconfiguration`` (rcdpr_msgs/PlanReconfiguration) with the case name;
+2. sends the plan to the executor (``rcdpr/execute_plan``, rcdpr_msgs/ExecutePlan), printing
+   progress from the feedback;
+3. prints and writes (``<out>/summary.json``, ``<out>/plan.json``/``.yaml``) a summary:
+   reconfigurations, exit-point changes, the five costs, planning time, outcome, bag path.
+
+Exit status 0 when the task succeeded, 1 otherwise. Ctrl-C cancels the running goal.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import rclpy
+from rclpy.action import ActionClient
+from rclpy.node import Node
+from rclpy.utilities import remove_ros_args
+from rcdpr_msgs.action import ExecutePlan
+from rcdpr_msgs.srv import PlanReconfiguration
+
+STATES = {0: 'reconfiguring', 1: 'waiting for ack', 2: 'moving', 3: 'paused'}
+
+
+def _parse(argv):
+    ap = argparse.ArgumentParser(prog='cell_controller', description=__doc__.split('\n')[0])
+    ap.add_argument('--case', default='tubular-outer', help='bundled case or problem YAML')
+    ap.add_argument('--objective', default='mu1')
+    ap.add_argument('--planner', default='paper', choices=['paper', 'exact'])
+    ap.add_argument('--task-id', default='demo')
+    ap.add_argument('--rate', type=float, default=0.0, help='streaming rate [Hz] (0 = default)')
+    ap.add_argument('--plan-timeout', type=float, default=1800.0,
+                    help='max wait for the plan, map computation included [s]')
+    ap.add_argument('--out', default='', help='directory for summary.json and plan files')
+    ap.add_argument('--plan-service', default='plan_reconfiguration')
+    ap.add_argument('--execute-action', default='rcdpr/execute_plan')
+    return ap.parse_args(argv)
+
+
+def _wait(node, future, timeout):
+    deadline = time.monotonic() + timeout
+    while not future.done() and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.1)
+    return future.done()
+
+
+def run(node, a) -> dict:
+    log = node.get_logger()
+    summary = {'case': a.case, 'task_id': a.task_id, 'objective': a.objective}
+    cli = node.create_client(PlanReconfiguration, a.plan_service)
+    if not cli.wait_for_service(timeout_sec=60.0):
+        raise RuntimeError(f'planner service {a.plan_service!r} not available')
+    req = PlanReconfiguration.Request(map_id='', task_id=a.task_id, objective=a.objective,
+                                      planner=a.planner, budget=-1, h1=0, h2=float('nan'))
+    req.problem.case_name = a.case
+    req.timeout.sec = int(a.plan_timeout)
+    log.info(f'requesting a plan for {a.case} ({a.objective}, {a.planner} planner)')
+    t0 = time.monotonic()
+    fut = cli.call_async(req)
+    if not _wait(node, fut, a.plan_timeout + 30.0):
+        raise RuntimeError(f'no plan within {a.plan_timeout:g} s')
+    resp = fut.result()
+    summary['planning_wall_s'] = round(time.monotonic() - t0, 3)
+    if resp.error_code != 0:
+        summary.update(outcome='planning failed', error_code=int(resp.error_code),
+                       error_msg=resp.error_msg)
+        return summary
+    plan = resp.plan
+    changes = [len(s.changes) for s in plan.steps]
+    summary.update(
+        map_id=plan.map_id, map_from_cache=bool(resp.map_from_cache),
+        planning_time_s=resp.planning_time.sec + resp.planning_time.nanosec * 1e-9,
+        n_points=len(plan.path_poses), n_steps=len(plan.steps),
+        n_reconfigurations=int(plan.n_reconfigurations), exit_point_changes=int(sum(changes)),
+        changes_per_step=changes, configurations=[int(s.configuration.index)
+                                                  for s in plan.steps],
+        costs={k: (None if not math.isfinite(getattr(plan, k)) else float(getattr(plan, k)))
+               for k in ('mu1', 'mu2', 'mu3', 'mu4', 'mu5')})
+    log.info(f'plan: {len(plan.steps)} steps, {plan.n_reconfigurations} reconfigurations, '
+             f'{sum(changes)} exit-point changes')
+    if a.out:
+        _write_plan(plan, Path(a.out), log)
+
+    act = ActionClient(node, ExecutePlan, a.execute_action)
+    if not act.wait_for_server(timeout_sec=60.0):
+        raise RuntimeError(f'executor action {a.execute_action!r} not available')
+    last = {'t': 0.0}
+
+    def on_feedback(msg):
+        f = msg.feedback
+        now = time.monotonic()
+        if now - last['t'] > 1.0 or f.state != last.get('state'):
+            log.info(f'step {f.step}/{len(plan.steps) - 1} point {f.path_index}/'
+                     f'{len(plan.path_poses) - 1}: {STATES.get(f.state, f.state)}')
+            last.update(t=now, state=f.state)
+
+    t1 = time.monotonic()
+    gf = act.send_goal_async(ExecutePlan.Goal(plan=plan, rate=float(a.rate)),
+                             feedback_callback=on_feedback)
+    if not _wait(node, gf, 30.0) or not gf.result().accepted:
+        raise RuntimeError('the executor rejected the goal')
+    gh = gf.result()
+    rf = gh.get_result_async()
+    try:
+        while not rf.done():
+            rclpy.spin_once(node, timeout_sec=0.1)
+    except KeyboardInterrupt:
+        log.warn('interrupted: cancelling the task')
+        cf = gh.cancel_goal_async()
+        _wait(node, cf, 5.0)
+        _wait(node, rf, 10.0)
+        if not rf.done():
+            raise
+    res = rf.result().result
+    summary.update(
+        outcome={4: 'succeeded', 5: 'canceled', 6: 'aborted'}.get(rf.result().status, 'unknown'),
+        error_code=int(res.error_code), error_msg=res.error_msg,
+        steps_done=int(res.steps_done), last_point=int(res.last_point), bag_path=res.bag_path,
+        execution_wall_s=round(time.monotonic() - t1, 3))
+    return summary
+
+
+def _write_plan(plan_msg, out: Path, log):
+    try:
+        from rcdpr.plan_io import write_plan
+        from rcdpr_planner.conversions import plan_from_msg
+        out.mkdir(parents=True, exist_ok=True)
+        paths = write_plan(plan_from_msg(plan_msg), out, stem='plan')
+        log.info(f'plan written to {paths["json"]}')
+    except Exception as exc:  # noqa: BLE001 - the plan files are a convenience
+        log.warn(f'could not write the plan files: {exc}')
+
+
+def print_summary(s: dict) -> None:
+    costs = s.get('costs') or {}
+    lines = [
+        '=' * 72, f'cell controller summary: task {s.get("task_id")} on {s.get("case")}',
+        f'  outcome               : {s.get("outcome")}'
+        + (f' (code {s.get("error_code")}: {s.get("error_msg")})' if s.get('error_code') else ''),
+        f'  map                   : {s.get("map_id", "-")} (from cache: '
+        f'{s.get("map_from_cache", "-")})',
+        f'  planning              : {s.get("planning_time_s", float("nan")):.2f} s '
+        f'(wall {s.get("planning_wall_s", float("nan")):.2f} s)',
+        f'  path points / steps   : {s.get("n_points", "-")} / {s.get("n_steps", "-")}',
+        f'  reconfigurations      : {s.get("n_reconfigurations", "-")}',
+        f'  exit-point changes    : {s.get("exit_point_changes", "-")} '
+        f'{s.get("changes_per_step", "")}',
+        f'  configurations        : {s.get("configurations", "-")}',
+        '  costs                 : ' + ', '.join(
+            f'{k}={v:.4g}' if v is not None else f'{k}=-' for k, v in costs.items()),
+        f'  executed              : {s.get("steps_done", "-")} steps, last point '
+        f'{s.get("last_point", "-")} in {s.get("execution_wall_s", float("nan")):.2f} s',
+        f'  bag                   : {s.get("bag_path", "-")}', '=' * 72]
+    print('\n'.join(lines), flush=True)
+
+
+def main(args=None):
+    argv = remove_ros_args(sys.argv if args is None else args)[1:]
+    a = _parse(argv)
+    rclpy.init(args=args)
+    node = Node('rcdpr_cell_controller')
+    code = 1
+    try:
+        summary = run(node, a)
+        print_summary(summary)
+        if a.out:
+            out = Path(a.out)
+            out.mkdir(parents=True, exist_ok=True)
+            (out / 'summary.json').write_text(json.dumps(summary, indent=1))
+        code = 0 if summary.get('outcome') == 'succeeded' else 1
+    except KeyboardInterrupt:
+        code = 130
+    except RuntimeError as exc:
+        print(f'cell_controller: error: {exc}', file=sys.stderr)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

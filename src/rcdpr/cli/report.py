@@ -1,0 +1,28 @@
+"""``rcdpr report BAG [--out DIR]``: PNG report of an executed task from its rosbag2 bag."""
+
+from __future__ import annotations
+
+import pathlib
+
+from rcdpr.errors import ProblemError
+
+HELP = "turn an executor bag into a PNG report (reconfiguration timeline, cable tensions/lengths)"
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("bag", metavar="BAG", help="bag directory written by the executor")
+    parser.add_argument("--out", default=None, metavar="DIR",
+                        help="output directory (default: the bag's parent directory)")
+
+
+def run(args) -> int:
+    from rcdpr.bag_report import write_report
+
+    bag = pathlib.Path(args.bag)
+    if not bag.is_dir():
+        raise ProblemError("BAG", f"{str(bag)!r} is not a bag directory")
+    info = write_report(bag, args.out)
+    state = info["outcome"] if info["complete"] else "incomplete"
+    print(f"{info['png']}  (task {info['task_id']!r}: {state}, {info['steps']} steps, "
+          f"{info['points_streamed']} points, {info['acks']} acknowledgements)")
+    return 0

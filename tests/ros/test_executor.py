@@ -1,0 +1,218 @@
+"""Executor node across processes: handshake, streaming, bags, and the failure paths.
+
+Every node is its own process (executor, simulated pulley/winch drivers, an action client
+peer); plans are built directly for tubular-inner (tests/ros/peers/exec_plans.py), so no map
+or planner is involved. Bags are read back with the ROS-free rcdpr.bag.
+"""
+
+import json
+import re
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rcdpr import bag as B
+from rcdpr.model import load_problem
+from rcdpr.statics import cable_geometry
+from rcdpr.trajectory import cable_states
+
+PEERS = Path(__file__).parent / "peers"
+CASE = "tubular-inner"
+
+pytestmark = pytest.mark.ros
+
+
+def start_executor(procs, tmp_path, *params, name="executor"):
+    args = ["-m", "rcdpr_planner.executor_node", "--ros-args", "-p", f"robot:={CASE}",
+            "-p", f"bag_dir:={tmp_path / 'bags'}"]
+    for p in params:
+        args += ["-p", p]
+    procs.python(name, *args)
+    procs.wait_for_log(name, "executor ready", timeout=60)
+
+
+def start_pulley(procs, *params, name="pulley"):
+    args = ["-m", "rcdpr_planner.sim_pulley_driver", "--ros-args"]
+    for p in params:
+        args += ["-p", p]
+    procs.python(name, *args)
+    procs.wait_for_log(name, "sim pulley driver ready", timeout=60)
+
+
+def run_client(procs, *args, name="client", timeout=90):
+    proc = procs.python(name, str(PEERS / "exec_client.py"), *args)
+    assert proc.wait(timeout) == 0, procs.log(name)
+    line = [ln for ln in procs.log(name).splitlines() if ln.startswith("RESULT ")][-1]
+    return json.loads(line[len("RESULT "):])
+
+
+def ns(header):
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
+def test_executes_plan_records_bag_and_winch_agrees(procs, tmp_path):
+    start_executor(procs, tmp_path, "ack_timeout:=10.0")
+    start_pulley(procs, "delay:=0.1")
+    procs.python("winch", "-m", "rcdpr_planner.sim_winch_driver", "--ros-args",
+                 "-p", f"robot:={CASE}", "-p", "report_period:=0.2")
+    procs.wait_for_log("winch", "sim winch driver ready", timeout=60)
+    (res,) = run_client(procs, "--steps", "3", "--points", "5", "--rate", "50")
+    assert res["status"] == 4 and res["error_code"] == 0, res            # SUCCEEDED
+    assert res["steps_done"] == 3 and res["last_point"] == 14
+    assert res["poses"] == 15 and res["poses_after_result"] == 0
+    assert res["feedback_states"] == [0, 1, 2]
+
+    contents = B.read_bag(res["bag_path"])
+    assert contents.complete and contents.custom_data["rcdpr.outcome"] == "succeeded"
+    assert contents.custom_data["rcdpr.task_id"] == "task-0"
+    plans = contents.on(B.TOPIC_PLAN)
+    reqs = [m.decode() for m in contents.on(B.TOPIC_REQUEST)]
+    acks = [m.decode() for m in contents.on(B.TOPIC_ACK)]
+    poses = contents.on(B.TOPIC_POSE)
+    joints = contents.on(B.TOPIC_JOINTS)
+    assert (len(plans), len(reqs), len(acks), len(poses), len(joints)) == (1, 3, 3, 15, 15)
+    plan = plans[0].decode()
+    # requests: step k carries steps[0..k] of the plan; the last one is the step to perform
+    assert [len(r.steps) - 1 for r in reqs] == [0, 1, 2]
+    assert [len(r.steps[-1].changes) for r in reqs] == [len(s.changes) for s in plan.steps]
+    assert [a.step for a in acks] == [0, 1, 2] and all(a.success for a in acks)
+    # order in time: plan < request k < ack k < poses of step k < request k+1
+    t = {id(m): m.timestamp for m in contents.messages}
+    t_req = [m.timestamp for m in contents.on(B.TOPIC_REQUEST)]
+    t_ack = [m.timestamp for m in contents.on(B.TOPIC_ACK)]
+    t_pose = np.array([m.timestamp for m in poses])
+    assert plans[0].timestamp <= t_req[0]
+    for k in range(3):
+        assert t_req[k] <= t_ack[k] <= t_pose[5 * k]
+        if k < 2:
+            assert t_pose[5 * k + 4] <= t_req[k + 1]
+    assert np.all(np.diff(t_pose) > 0) and len(t) == len(contents.messages)
+    # bag timestamps are the header stamps; pose and joint state of a point share the stamp
+    dp = [m.decode() for m in poses]
+    dj = [m.decode() for m in joints]
+    assert [ns(p.header) for p in dp] == list(t_pose)
+    assert [ns(j.header) for j in dj] == [ns(p.header) for p in dp]
+    # lengths vs the kinematics recomputed here from the recorded pose and exit points
+    problem = load_problem(CASE)
+    pos = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in dp])
+    ep = np.array([[[e.position.x, e.position.y, e.position.z]
+                    for e in sorted(plan.steps[i // 5].configuration.exit_points,
+                                    key=lambda e: e.cable)] for i in range(15)])
+    lengths = np.array([j.position for j in dj])
+    ref = cable_geometry(ep, pos, np.eye(3), problem.robot.anchors).length
+    np.testing.assert_allclose(lengths, ref, rtol=0, atol=1e-12)
+    assert all(list(j.name) == [f"cable_{i}" for i in range(1, 9)] for j in dj)
+    tens = np.array([j.effort for j in dj])
+    np.testing.assert_allclose(tens, cable_states(problem, ep, pos).tensions, equal_nan=True)
+    # the winch driver checked every joint state against its own kinematics
+    deadline = time.monotonic() + 10
+    while "checked=15" not in procs.log("winch") and time.monotonic() < deadline:
+        time.sleep(0.1)
+    stats = [ln for ln in procs.log("winch").splitlines() if "checked=15" in ln]
+    assert stats and "mismatches=0" in stats[-1], procs.log("winch")
+
+
+def test_timeout_failure_cancel_pause_on_one_executor(procs, tmp_path):
+    """One executor; the pulley driver is replaced between the four tasks."""
+    start_executor(procs, tmp_path, "ack_timeout:=1.0")
+
+    # 1. acknowledgement timeout -> ACK_TIMEOUT, and no pose after the abort
+    start_pulley(procs, "delay:=0.05", "behaviour:=silent", "from_step:=1", name="silent")
+    (res,) = run_client(procs, "--steps", "3", "--points", "5", "--rate", "50",
+                        "--after", "1.5", "--task-id", "timeout", name="timeout")
+    assert res["status"] == 6 and res["error_code"] == 302, res          # ABORTED, ACK_TIMEOUT
+    assert "step 1" in res["error_msg"] and "within 1 s" in res["error_msg"]
+    assert res["steps_done"] == 1 and res["poses"] == 5
+    assert res["poses_after_result"] == 0
+    contents = B.read_bag(res["bag_path"])
+    assert contents.complete and contents.custom_data["rcdpr.outcome"] == "aborted: 302"
+    assert len(contents.on(B.TOPIC_POSE)) == 5 and len(contents.on(B.TOPIC_ACK)) == 1
+    assert len(contents.on(B.TOPIC_REQUEST)) == 2
+    # the last pose precedes the unanswered request: nothing moved while waiting
+    assert contents.on(B.TOPIC_POSE)[-1].timestamp <= contents.on(B.TOPIC_REQUEST)[-1].timestamp
+    procs.stop("silent")
+
+    # 2. a failing pulley driver -> RECONFIGURATION_FAILED with its reason
+    start_pulley(procs, "delay:=0.05", "behaviour:=fail", "from_step:=2",
+                 "fail_message:=pulley 3 jammed", name="failing")
+    (res,) = run_client(procs, "--steps", "3", "--points", "5", "--rate", "50",
+                        "--task-id", "fail", name="fail")
+    assert res["status"] == 6 and res["error_code"] == 303, res
+    assert "pulley 3 jammed" in res["error_msg"] and "step 2" in res["error_msg"]
+    assert res["steps_done"] == 2 and res["poses"] == 10 and res["poses_after_result"] == 0
+    acks = [m.decode() for m in B.read_bag(res["bag_path"]).on(B.TOPIC_ACK)]
+    assert [(a.step, a.success, a.message) for a in acks] == [
+        (0, True, ""), (1, True, ""), (2, False, "pulley 3 jammed")]
+    procs.stop("failing")
+
+    # 3. cancel mid-task -> CANCELED, the bag holds exactly the streamed points
+    start_pulley(procs, "delay:=0.05")
+    (res,) = run_client(procs, "--steps", "3", "--points", "10", "--rate", "20",
+                        "--cancel-at", "12", "--task-id", "cancel", name="cancel")
+    assert res["status"] == 5 and res["error_code"] == 304, res          # CANCELED
+    assert 12 <= res["last_point"] < 29 and 13 <= res["poses"] < 30
+    assert res["poses_after_result"] == 0
+    contents = B.read_bag(res["bag_path"])
+    assert contents.custom_data["rcdpr.outcome"] == "canceled"
+    assert len(contents.on(B.TOPIC_POSE)) == res["last_point"] + 1
+
+    # 4. pause at point 3 for 1 s at 20 Hz: at most the in-flight point arrives while paused
+    (res,) = run_client(procs, "--steps", "2", "--points", "10", "--rate", "20",
+                        "--pause-at", "3", "--pause-for", "1.0", "--task-id", "pause",
+                        name="pause")
+    assert res["status"] == 4 and res["poses"] == 20, res
+    assert 3 in res["feedback_states"]                                    # STATE_PAUSED
+    assert res["poses_before_resume"] - res["paused_at_poses"] <= 1
+
+
+def test_late_pulley_driver_still_receives_the_pending_change(procs, tmp_path):
+    start_executor(procs, tmp_path, "ack_timeout:=30.0")
+    client = procs.python("client", str(PEERS / "exec_client.py"), "--steps", "2",
+                          "--points", "3", "--rate", "50")
+    procs.wait_for_log("executor", "step 0: requested", timeout=60)
+    time.sleep(0.5)                                 # the request is out, nobody listened
+    start_pulley(procs, "delay:=0.05")
+    assert client.wait(60) == 0, procs.log("client")
+    res = json.loads([ln for ln in procs.log("client").splitlines()
+                      if ln.startswith("RESULT ")][-1][7:])[0]
+    assert res["status"] == 4 and res["steps_done"] == 2, res
+    assert "request task=task-0 step=0" in procs.log("pulley")
+
+
+def test_killed_executor_leaves_a_bag_readable_up_to_the_kill(procs, tmp_path):
+    start_executor(procs, tmp_path, "ack_timeout:=10.0", "flush_period:=0.2")
+    start_pulley(procs, "delay:=0.05")
+    procs.python("client", str(PEERS / "exec_client.py"), "--steps", "3", "--points", "20",
+                 "--rate", "10")
+    log = procs.wait_for_log("executor", "step 1: requested", timeout=60)
+    bag_path = re.search(r"recording bag (\S+)", log).group(1)
+    time.sleep(1.0)                                 # a few poses of step 1 (10 Hz)
+    procs.stop("executor", sig=signal.SIGKILL)
+    contents = B.read_bag(bag_path)
+    assert not contents.complete                    # marked incomplete: no metadata.yaml
+    poses = [m.decode() for m in contents.on(B.TOPIC_POSE)]
+    assert 20 <= len(poses) < 60                    # step 0 flushed, and part of step 1
+    assert len(contents.on(B.TOPIC_PLAN)) == 1 and len(contents.on(B.TOPIC_ACK)) >= 2
+    stamps = [ns(p.header) for p in poses]
+    assert stamps == sorted(stamps) and stamps == [m.timestamp for m in contents.on(B.TOPIC_POSE)]
+    rec = B.read_bag(B.recover_bag(bag_path, tmp_path / "recovered"))
+    assert rec.complete and [m.data for m in rec.messages] == [m.data for m in contents.messages]
+
+
+def test_ten_tasks_back_to_back_without_leak_then_a_bad_plan(procs, tmp_path):
+    start_executor(procs, tmp_path, "ack_timeout:=10.0", "marker_rate:=50.0")
+    start_pulley(procs, "delay:=0.01")
+    results = run_client(procs, "--steps", "3", "--points", "20", "--rate", "500",
+                         "--repeat", "10", "--after", "0.1", timeout=180)
+    assert [r["status"] for r in results] == [4] * 10
+    assert len({r["bag_path"] for r in results}) == 10
+    rss = [float(x) for x in re.findall(r"rss_mb=([\d.]+)", procs.log("executor"))]
+    assert len(rss) == 10
+    print(f"executor RSS per task [MiB]: {rss}")
+    assert rss[-1] - rss[2] < 8.0, rss
+    (bad,) = run_client(procs, "--bad", name="bad")
+    assert bad["status"] == 6 and bad["error_code"] == 301, bad           # INVALID_PLAN
+    assert "plan.steps[1]" in bad["error_msg"] and bad["poses"] == 0
