@@ -167,8 +167,10 @@ def capacity_margin(W: ArrayLike, tau_min: ArrayLike, tau_max: ArrayLike, wrench
     threads : int, optional
         Number of threads; default all numba threads. ``threads=1`` runs a serial kernel that
         never touches the parallel runtime: use it from worker processes / threads of your own
-        pool (numba's default ``workqueue`` threading layer must not be entered concurrently
-        from several Python threads). Batches below 2048 poses always run serially.
+        pool (avoids oversubscription; also, unlike the ``omp``/``tbb`` layers — this
+        environment resolves to ``omp``, where concurrent calls from several Python threads were
+        checked to give identical results — numba's fallback ``workqueue`` layer must not be
+        entered concurrently). Batches below 2048 poses always run serially.
 
     Returns
     -------
