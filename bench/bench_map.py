@@ -30,6 +30,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 
 import numpy as np
 
@@ -97,11 +98,14 @@ def reference_pose(problem, j, t, R):
         if res.status != 0:
             wrench_ok = False
             break
-    tau = solve_qp(sp.eye(m, format="csc"), np.zeros(m), A=sp.csc_matrix(W), b=-task.weight_wrench(),
-                   lb=rob.tension_min, ub=rob.tension_max, solver="osqp", eps_abs=1e-10, eps_rel=1e-10,
-                   verbose=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        tau = solve_qp(sp.eye(m, format="csc"), np.zeros(m), A=sp.csc_matrix(W), b=-task.weight_wrench(),
+                       lb=rob.tension_min, ub=rob.tension_max, solver="osqp", eps_abs=1e-10, eps_rel=1e-10,
+                       max_iter=200000, polishing=True, verbose=False)
     pose_ok = False
-    if tau is not None and np.max(np.abs(W @ tau + task.weight_wrench())) < 1e-5:
+    w_g = task.weight_wrench()
+    if tau is not None and np.max(np.abs(W @ tau + w_g)) < 1e-6 * (1 + np.abs(w_g).max() + np.max(rob.tension_max)):
         K = stiffness.stiffness_matrix((r[None], u[None], length[None]), np.clip(tau, 0, None)[None],
                                        rob.cable_stiffness(length[None]))
         pe = stiffness.pose_errors(K, task.process_wrench_vertices())

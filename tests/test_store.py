@@ -95,6 +95,11 @@ def test_key_changes_with_path_settings_and_kernel_version(small, monkeypatch):
     assert map_key(p, path, MapSettings()) == k
     monkeypatch.setattr(feasibility, "KERNEL_VERSION", "feasibility-test")
     assert map_key(p, path) != k
+    monkeypatch.undo()
+    assert map_key(p, path) == k
+    # an edited kernel source changes the key too
+    monkeypatch.setattr(feasibility, "_source_digest", lambda: "0" * 16)
+    assert map_key(p, path) != k
     assert map_key(p, path, kernel_version="x") != map_key(p, path, kernel_version="y")
 
 

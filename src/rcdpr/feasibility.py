@@ -44,6 +44,7 @@ killed computation resumes, and the assembled map is cached under its content ke
 from __future__ import annotations
 
 import concurrent.futures as cf
+import functools
 import itertools
 import logging
 import math
@@ -95,11 +96,36 @@ class MapSettings(ConstraintSettings):
         return {"constraints": list(self.constraints), "metrics": self.metrics}
 
 
+#: Modules whose source the numbers of a map depend on; their source hash is part of
+#: :func:`kernel_version`, so that any edit of a kernel invalidates the cached maps.
+KERNEL_MODULES = ("statics", "wrench", "_wrench_kernels", "stiffness", "_stiffness_kernels",
+                  "collision", "_collision_kernels", "evaluate", "feasibility", "_map_kernels",
+                  "model", "expr")
+
+
+@functools.lru_cache(maxsize=None)
+def _source_digest() -> str:
+    import hashlib
+    import importlib
+
+    h = hashlib.sha256()
+    for name in KERNEL_MODULES:
+        try:
+            mod = importlib.import_module(f"rcdpr.{name}")
+            with open(mod.__file__, "rb") as fh:
+                src = fh.read()
+        except (ImportError, OSError, TypeError):
+            src = b"<missing>"
+        h.update(name.encode() + b"\0" + hashlib.sha256(src).digest())
+    return h.hexdigest()[:16]
+
+
 def kernel_version() -> str:
     """Version string of every kernel a map depends on (part of the map key).
 
-    Combines :data:`KERNEL_VERSION` with the ``KERNEL_VERSION`` attribute of the kernel modules
-    (where they define one) and the package version.
+    Combines the package version, :data:`KERNEL_VERSION`, the ``KERNEL_VERSION`` attribute of
+    the kernel modules where they define one, and a hash of the source files of
+    :data:`KERNEL_MODULES` (so a changed kernel never serves a stale cached map).
     """
     import importlib
 
@@ -114,6 +140,7 @@ def kernel_version() -> str:
         v = getattr(mod, "KERNEL_VERSION", None)
         if v is not None:
             parts.append(f"{name}-{v}")
+    parts.append(f"src-{_source_digest()}")
     return "/".join(parts)
 
 
