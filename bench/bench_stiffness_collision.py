@@ -81,7 +81,7 @@ def main():
     rows = []
     for n in sizes:
         A, B, geo, tau = poses(n)
-        repeat = 3 if n <= 100_000 else 1
+        repeat = 20 if n <= 10_000 else (3 if n <= 100_000 else 1)  # best-of: the machine is shared
         tasks = {
             "K + pose errors (4 vertices)": lambda backend, par: stiffness_pose_errors(
                 geo, tau, 252e3, VERTICES, backend=backend, parallel=par),
