@@ -14,6 +14,7 @@ import types
 import numpy as np
 import pytest
 import yaml
+from hypothesis import given, strategies as st
 from numpy.testing import assert_allclose, assert_array_equal
 
 from rcdpr import collision, feasibility, statics
@@ -196,17 +197,19 @@ def test_plan_chunks_covers_the_gaps():
     assert plan_chunks(4, 2, done=[(0, 4)]) == []
     with pytest.raises(ProblemError, match="chunk_size"):
         plan_chunks(4, 0)
-    rng = np.random.default_rng(1)
-    for _ in range(50):
-        n = int(rng.integers(1, 60))
-        cuts = np.sort(rng.choice(np.arange(n + 1), size=4))
-        done = [(int(cuts[0]), int(cuts[1])), (int(cuts[2]), int(cuts[3]))]
-        done = [d for d in done if d[0] < d[1]]
-        todo = plan_chunks(n, int(rng.integers(1, 9)), done)
-        cover = np.zeros(n, int)
-        for a, b in todo + done:
-            cover[a:b] += 1
-        assert np.all(cover == 1)
+
+
+@given(n=st.integers(1, 80), size=st.integers(1, 12),
+       cuts=st.lists(st.integers(0, 80), min_size=0, max_size=6))
+def test_plan_chunks_property_partition(n, size, cuts):
+    cuts = sorted(min(c, n) for c in cuts)
+    done = [(a, b) for a, b in zip(cuts[::2], cuts[1::2]) if a < b]
+    todo = plan_chunks(n, size, done)
+    cover = np.zeros(n, int)
+    for a, b in todo + done:
+        cover[a:b] += 1
+    assert np.all(cover == 1)  # every configuration exactly once
+    assert all(0 < b - a <= size for a, b in todo)
 
 
 def test_auto_chunk_size_respects_memory_budget():
