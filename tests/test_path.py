@@ -369,8 +369,12 @@ def _structure():
     return nodes, tubes, faces
 
 
-def _offset_via_points(d, use_bottom, sign):
-    """Documented construction: node + pinv(N) (d 1), N = unit face normals at the node."""
+def _offset_via_points(d, use_bottom, sign, lift_deg=0.0):
+    """Documented construction: node + pinv(N) (d 1), N = unit face normals at the node.
+
+    ``lift_deg``: at the bottom nodes (on the floor) the face normals are turned up by this angle
+    towards +z, so the via point stays at distance d from the bottom chord but above the floor.
+    """
     nodes, _, faces = _structure()
     centre = np.mean(list(nodes.values()), axis=0)
     normal = {}
@@ -384,6 +388,9 @@ def _offset_via_points(d, use_bottom, sign):
     for name, p in nodes.items():
         N = np.array([sign * normal[f] for f in faces
                       if name in faces[f] and (use_bottom or not f.startswith("bottom"))])
+        if lift_deg and name.startswith("B"):
+            lift = np.radians(lift_deg)
+            N = np.cos(lift) * N + np.sin(lift) * np.array([0.0, 0.0, 1.0])
         out[name] = p + np.linalg.pinv(N) @ np.full(len(N), d)
     return out
 
@@ -394,13 +401,13 @@ def _seg_point_dist(P, a, b):
     return np.linalg.norm(P - (a + t[:, None] * ab), axis=1)
 
 
-@pytest.mark.parametrize("case, n_p, closed, d, use_bottom, sign", [
-    ("tubular-outer", 450, False, 0.8, False, +1.0),
-    ("tubular-inner", 500, True, 0.4, True, -1.0)])
-def test_bundled_paths(case, n_p, closed, d, use_bottom, sign):
+@pytest.mark.parametrize("case, n_p, closed, d, use_bottom, sign, lift", [
+    ("tubular-outer", 450, False, 0.8, False, +1.0, 30.0),
+    ("tubular-inner", 500, True, 0.4, True, -1.0, 0.0)])
+def test_bundled_paths(case, n_p, closed, d, use_bottom, sign, lift):
     s = load_path_spec(CASES / f"{case}.path.yaml")
     # via points follow the documented construction (to the 0.1 mm rounding of the file)
-    expected = _offset_via_points(d, use_bottom, sign)
+    expected = _offset_via_points(d, use_bottom, sign, lift)
     assert set(s.via_points) == set(expected)
     for k, v in s.via_points.items():
         assert np.allclose(v, expected[k], atol=6e-5), k
@@ -419,9 +426,10 @@ def test_bundled_paths(case, n_p, closed, d, use_bottom, sign):
     for a, b in tubes:
         assert _seg_point_dist(P, nodes[a], nodes[b]).min() >= 0.3
         assert _seg_point_dist(dense, nodes[a], nodes[b]).min() >= 0.3
-    # the offset is exactly d from the nearest tube where the construction is exact
+    # the offset is exactly d from the nearest tube where the construction is exact; with the
+    # lifted bottom via points the closest approach is their horizontal distance to the posts
     dmin = min(_seg_point_dist(P, nodes[a], nodes[b]).min() for a, b in tubes)
-    assert dmin == pytest.approx(d, abs=1e-3)
+    assert dmin == pytest.approx(d * np.cos(np.radians(lift)), abs=1e-3)
 
 
 def test_bundled_problem_loads_path_and_capsules():

@@ -16,9 +16,13 @@
 #   Coordinates rounded to 0.1 mm. Every path point stays in the base box and >= 0.3 m from
 #   every tube axis (tested).
 # Outer path: faces used = top, left, right (outward normals), d = d_t = 0.8 m. The bottom face
-#   lies on the ground, so the lower via points keep the tube height z = 0.05 m and are offset
-#   horizontally (lateral normals only). ASSUMPTION / CAVEAT: a platform CoM 5 cm above the
-#   floor is only reachable by a flat platform; the feasibility map decides.
+#   lies on the ground, so at the lower (bottom-chord) nodes the lateral normals are turned up
+#   by 30 deg towards +z: the via point stays 0.8 m from the bottom chord's axis, 0.69 m out and
+#   0.40 m up (z = 0.45 m); their horizontal distance to the posts is then
+#   0.8 cos 30 deg = 0.69 m, the closest approach of the path to any tube. ASSUMPTION: offsetting them horizontally only would put the
+#   platform CoM 5 cm above the floor with its lower anchors (b_i z = -h_p/2 = -0.125 m) below
+#   it; every configuration was infeasible there (runs of < h1 = 20 feasible points), so no
+#   plan could cover those legs.
 # Route: open Eulerian path (closed: false), as the paper's P_out. The postman leaves the two
 #   odd via points BL_0, BR_0 as the ends and repeats the end top tubes TL_m-TR_m, TL_p-TR_p:
 #   19 traversals, 20 via-point visits (the paper's Fig. 15 has 23 visits for its own, not
@@ -26,16 +30,16 @@
 # Discretization: 450 points (paper), via-point visits included.
 
 via_points:
-  BL_m: [-1.7960, -2.4204, 0.0500]
-  BR_m: [1.7960, -2.4204, 0.0500]
+  BL_m: [-1.6894, -2.4311, 0.4500]
+  BR_m: [1.6894, -2.4311, 0.4500]
   TL_m: [-1.7808, -2.2680, 2.8194]
   TR_m: [1.7808, -2.2680, 2.8194]
-  BL_0: [-1.5540, 0.0000, 0.0500]
-  BR_0: [1.5540, 0.0000, 0.0500]
-  TL_0: [-1.5540, 0.0000, 2.3658]
+  BL_0: [-1.4445, 0.0000, 0.4530]
+  BR_0: [1.4445, 0.0000, 0.4530]
+  TL_0: [-1.5540, -0.0000, 2.3658]
   TR_0: [1.5540, 0.0000, 2.3658]
-  BL_p: [-1.7960, 2.4204, 0.0500]
-  BR_p: [1.7960, 2.4204, 0.0500]
+  BL_p: [-1.6894, 2.4311, 0.4500]
+  BR_p: [1.6894, 2.4311, 0.4500]
   TL_p: [-1.7808, 2.2680, 2.8194]
   TR_p: [1.7808, 2.2680, 2.8194]
 segments:
