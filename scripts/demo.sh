@@ -1,5 +1,100 @@
 #!/usr/bin/env bash
-# `make demo`: not available yet. The end-to-end demo (nodes, simulated drivers, plan service,
-# executor, bag) is issue 8; until it lands this target says so instead of pretending.
-echo "make demo: the end-to-end demo is not implemented yet (see README, 'Status')." >&2
-exit 1
+# `make demo`: the whole job end to end on the bundled case study (runs after `make setup`).
+#
+#   feasibility node + planner node + executor node + simulated pulley and winch drivers,
+#   each its own process, all on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) in a
+#   private ROS_DOMAIN_ID; the cell controller (a separate process) asks the planner for the
+#   plan of `tubular-outer`, sends it to the executor, which records the task as a rosbag2
+#   bag; `rcdpr report` turns the bag into a PNG. Everything goes to out/demo/.
+#
+# Environment overrides: RCDPR_DEMO_CASE (tubular-outer), RCDPR_DEMO_OBJECTIVE (mu1),
+# RCDPR_DEMO_RATE (streaming rate [Hz], 100.0), RCDPR_DEMO_OUT (out/demo),
+# RCDPR_DEMO_CACHE (map cache, <out>/cache: a second run reuses the map), ROS_DOMAIN_ID.
+# Every process started here is stopped on exit, error or Ctrl-C.
+set -eo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+ENV="$root/scripts/rcdpr-env"
+CASE="${RCDPR_DEMO_CASE:-tubular-outer}"
+OBJECTIVE="${RCDPR_DEMO_OBJECTIVE:-mu1}"
+RATE="${RCDPR_DEMO_RATE:-100.0}"
+OUT="${RCDPR_DEMO_OUT:-out/demo}"
+CACHE="${RCDPR_DEMO_CACHE:-$OUT/cache}"
+mkdir -p "$OUT/logs" "$OUT/bags" "$CACHE"
+OUT="$(cd "$OUT" && pwd)"
+CACHE="$(cd "$CACHE" && pwd)"
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+unset ROS_LOCALHOST_ONLY
+# private domain: 101..200 (the tests use 1..100), derived from this shell's pid
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( 101 + $$ % 100 ))}"
+export PYTHONUNBUFFERED=1
+
+PIDS=()
+NAMES=()
+start() {  # start NAME CMD...: a background process logging to $OUT/logs/NAME.log
+    local name="$1"; shift
+    "$ENV" "$@" >"$OUT/logs/$name.log" 2>&1 &
+    PIDS+=("$!"); NAMES+=("$name")
+}
+cleanup() {
+    local rc=$?
+    trap - EXIT INT TERM
+    local i pid
+    for pid in "${PIDS[@]}"; do kill -INT "$pid" 2>/dev/null || true; done
+    for _ in $(seq 50); do
+        local alive=0
+        for pid in "${PIDS[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
+        [ "$alive" = 0 ] && break
+        sleep 0.1
+    done
+    for i in "${!PIDS[@]}"; do
+        if kill -0 "${PIDS[$i]}" 2>/dev/null; then
+            echo "demo: ${NAMES[$i]} did not stop on SIGINT; killing it" >&2
+            kill -KILL "${PIDS[$i]}" 2>/dev/null || true
+        fi
+    done
+    wait 2>/dev/null || true
+    exit "$rc"
+}
+trap cleanup EXIT
+trap 'echo; echo "demo: interrupted" >&2; exit 130' INT TERM
+
+echo "demo: case $CASE, objective $OBJECTIVE, rate $RATE Hz, ROS_DOMAIN_ID=$ROS_DOMAIN_ID"
+echo "demo: output in $OUT (logs in $OUT/logs, map cache $CACHE)"
+start feasibility python -m rcdpr_feasibility.feasibility_node --ros-args \
+    -p "cache_dir:=$CACHE"
+start planner python -m rcdpr_planner.planner_node --ros-args -p "cache_dir:=$CACHE"
+start executor python -m rcdpr_planner.executor_node --ros-args -p "robot:=$CASE" \
+    -p "bag_dir:=$OUT/bags" -p "rate:=$RATE" -p ack_timeout:=10.0 -p frame_id:=base
+start pulley python -m rcdpr_planner.sim_pulley_driver --ros-args -p delay:=0.2
+start winch python -m rcdpr_planner.sim_winch_driver --ros-args -p "robot:=$CASE" \
+    -p report_period:=5.0
+
+t0=$(date +%s)
+echo "demo: planning (the first run computes the feasibility map; later runs reuse it) ..."
+set +e
+"$ENV" python -m rcdpr_planner.cell_controller --case "$CASE" --objective "$OBJECTIVE" \
+    --task-id "demo-$(date +%Y%m%d-%H%M%S)" --rate "$RATE" --out "$OUT" \
+    2>&1 | tee "$OUT/logs/cell_controller.log"
+cc=${PIPESTATUS[0]}
+set -e
+if [ "$cc" != 0 ]; then
+    echo "demo: the cell controller failed (exit $cc); see $OUT/logs/" >&2
+    for n in "${NAMES[@]}"; do echo "---- $n (last lines)"; tail -n 5 "$OUT/logs/$n.log"; done >&2
+    exit 1
+fi
+bag="$("$ENV" python -c 'import json,sys; print(json.load(open(sys.argv[1]))["bag_path"])' \
+    "$OUT/summary.json")"
+echo "demo: writing the report of $bag"
+"$ENV" rcdpr report "$bag" --out "$OUT" | tee "$OUT/logs/report.log"
+sleep 5.5   # one more stats period of the winch driver
+winch="$(grep 'winch stats' "$OUT/logs/winch.log" | tail -n 1 | sed 's/.*winch stats: //')"
+echo "================================================================================"
+echo "demo finished in $(( $(date +%s) - t0 )) s"
+echo "  bag          : $bag"
+echo "  plan         : $OUT/plan.json, $OUT/plan.yaml"
+echo "  summary      : $OUT/summary.json"
+echo "  plots        : $(sed 's/  (.*//' "$OUT/logs/report.log")"
+echo "  winch driver : $winch"
+echo "  logs         : $OUT/logs/"
+echo "================================================================================"

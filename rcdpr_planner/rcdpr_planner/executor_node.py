@@ -177,7 +177,7 @@ class ExecutorNode(Node):
         d('robot', 'tubular-outer', ParameterDescriptor(
             description='robot: bundled case name or problem YAML path (anchors, tension '
                         'bounds, mass, environment for the markers)', read_only=True))
-        d('frame_id', 'world', ParameterDescriptor(
+        d('frame_id', 'base', ParameterDescriptor(
             description='frame id of the base frame F_b in poses and markers', read_only=True))
         d('rate', 20.0, ParameterDescriptor(
             description='default pose streaming rate [Hz] (a goal may override it)',

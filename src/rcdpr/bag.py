@@ -80,10 +80,6 @@ def typestore():
     BagError
         No directory of :func:`msg_directories` holds the ``.msg`` files.
     """
-    return _new_typestore()
-
-
-def _new_typestore():
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     ts = get_typestore(Stores.ROS2_JAZZY)
@@ -99,64 +95,37 @@ def _new_typestore():
                    f"{[str(d) for d in msg_directories()]}; run `make setup`")
 
 
-@functools.lru_cache(maxsize=1)
-def _fastcdr_typestore():
-    """A second type store whose CDR decoders align *empty* primitive sequences.
-
-    The Fast-CDR of these Jazzy wheels pads to the element alignment after the length of an
-    empty ``float64[]`` (e.g. ``JointState.velocity = []``, a ``Configuration`` without
-    parameters), while ``rosbags`` aligns only non-empty ones (``if size:``). Messages
-    serialized by rclpy (what DDS, and so ``ros2 bag record``, stores) then do not decode
-    with the stock ``rosbags`` decoder. This store compiles its decoders with that guard
-    removed; it is used only when the stock decoder fails.
-    """
-    from rosbags.serde import cdr
-
-    ts = _new_typestore()
-    orig = cdr.compile_lines
-
-    def unguarded(lines):
-        out, i = [], 0
-        while i < len(lines):
-            if lines[i] == "  if size:" and i + 1 < len(lines) and \
-                    lines[i + 1].startswith("    pos = (pos + "):
-                out.append(lines[i + 1][2:])
-                i += 2
-                continue
-            out.append(lines[i])
-            i += 1
-        return orig(out)
-
-    cdr.compile_lines = unguarded
-    try:
-        for name in list(ts.types):
-            ts.get_msgdef(name)          # compile every decoder now, under the patch
-    finally:
-        cdr.compile_lines = orig
-    return ts
+#: Trailing bytes accepted after a decoded message. Fast DDS (rclpy's ``serialize_message``,
+#: and so what DDS and ``ros2 bag record`` store) pads the payload of some messages, e.g. a
+#: ``JointState`` with an empty ``velocity`` or a ``Configuration`` without exit points, with
+#: up to 8 bytes after the last field; ``rosbags``' ``deserialize_cdr`` accepts only 3.
+MAX_TRAILING_PADDING = 8
 
 
 def deserialize(data: bytes, msgtype: str):
     """Decode CDR bytes of ``msgtype`` as rclpy/Fast DDS serialized them.
 
-    Tries the stock ``rosbags`` decoder, then the Fast-CDR-compatible one
-    (:func:`_fastcdr_typestore`). Up to 8 bytes of trailing padding are accepted.
+    Same decoder as ``rosbags``' ``Typestore.deserialize_cdr``, accepting up to
+    :data:`MAX_TRAILING_PADDING` trailing padding bytes.
+
+    Raises
+    ------
+    BagError
+        Bad encapsulation header, undecodable bytes, or more bytes left than padding.
     """
     if len(data) < 4 or bytes(data[:2]) not in (b"\x00\x00", b"\x00\x01"):
         raise BagError(f"{msgtype}: invalid or unsupported CDR encapsulation")
-    err = None
-    for ts in (typestore(), _fastcdr_typestore()):
-        md = ts.get_msgdef(msgtype)
-        func = md.deserialize_cdr_le if data[1] else md.deserialize_cdr_be
-        try:
-            msg, pos = func(data[4:], 0, md.cls, ts)
-        except Exception as exc:  # noqa: BLE001 - rosbags raises struct/Serde/Value errors
-            err = exc
-            continue
-        if pos + 4 + 8 >= len(data):
-            return msg
-        err = BagError(f"{len(data) - pos - 4} bytes left after the message")
-    raise BagError(f"{msgtype}: cannot decode a recorded message: {err}")
+    ts = typestore()
+    md = ts.get_msgdef(msgtype)
+    func = md.deserialize_cdr_le if data[1] else md.deserialize_cdr_be
+    try:
+        msg, pos = func(data[4:], 0, md.cls, ts)
+    except Exception as exc:  # noqa: BLE001 - rosbags raises struct/Serde/Value errors
+        raise BagError(f"{msgtype}: cannot decode a recorded message: {exc}") from exc
+    if len(data) - 4 - pos > MAX_TRAILING_PADDING:
+        raise BagError(f"{msgtype}: {len(data) - 4 - pos} bytes left after the message "
+                       f"(wrong type definition?)")
+    return msg
 
 
 # ----------------------------------------------------------------------------------- writing
@@ -228,9 +197,7 @@ class BagMessage:
     def decode(self):
         """The message as a ``rosbags`` dataclass (fields named as in the ``.msg``).
 
-        Tolerates trailing padding: Fast DDS (rclpy's ``serialize_message``) may append up to
-        8 bytes after a message that ends in empty sequences, which ``rosbags``'
-        ``deserialize_cdr`` rejects as a size mismatch although the fields decode exactly.
+        Uses :func:`deserialize`, which tolerates Fast DDS's trailing padding.
         """
         return deserialize(self.data, self.msgtype)
 
