@@ -44,6 +44,8 @@ from rcdpr.errors import ProblemError, RcdprError
 from rcdpr.model import load_problem
 from rcdpr.trajectory import cable_states
 from rcdpr_msgs.action import ExecutePlan
+from rcdpr_planner.conversions import (configuration_from_msg, poses_from_msgs,
+                                       rotations_from_quaternions)
 from rcdpr_msgs.msg import ReconfigurationAck, ReconfigurationPlan
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy
@@ -83,25 +85,8 @@ class _Canceled(Exception):
 
 
 # ----------------------------------------------------------------- message <-> arrays
-# Local helpers until rcdpr_planner.conversions (issue 7) provides plan_from_msg.
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices of quaternions ``(..., 4)`` as ``x, y, z, w`` -> ``(..., 3, 3)``.
-
-    A zero quaternion (unset message field) is read as the identity.
-    """
-    q = np.asarray(q, dtype=float)
-    n = np.linalg.norm(q, axis=-1, keepdims=True)
-    q = np.where(n > 0, q / np.where(n > 0, n, 1.0), np.array([0.0, 0.0, 0.0, 1.0]))
-    x, y, z, w = np.moveaxis(q, -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
-
-
 def plan_arrays(plan: ReconfigurationPlan, m: int) -> dict:
-    """Validate a plan message and lay it out per path point.
+    """Validate a plan message and lay it out per path point (conversions does the parsing).
 
     Returns ``positions (n, 3)``, ``quaternions (n, 4)``, ``rotations (n, 3, 3)``,
     ``step (n,)``, ``exit_points (n, m, 3)`` and ``step_exit_points (n_steps, m, 3)``.
@@ -120,9 +105,7 @@ def plan_arrays(plan: ReconfigurationPlan, m: int) -> dict:
     if len(plan.point_configuration) not in (0, n):
         raise ProblemError('plan.point_configuration',
                            f'has {len(plan.point_configuration)} entries, path_poses {n}')
-    pos = np.array([[p.position.x, p.position.y, p.position.z] for p in plan.path_poses])
-    quat = np.array([[p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]
-                     for p in plan.path_poses])
+    pos, quat = poses_from_msgs(plan.path_poses)
     if not (np.isfinite(pos).all() and np.isfinite(quat).all()):
         raise ProblemError('plan.path_poses', 'contains non-finite values')
     step = np.full(n, -1, dtype=np.intp)
@@ -138,15 +121,15 @@ def plan_arrays(plan: ReconfigurationPlan, m: int) -> dict:
         if cables != list(range(1, m + 1)):
             raise ProblemError(f'plan.steps[{k}].configuration.exit_points',
                                f'cables {cables}; the robot has cables 1..{m}')
-        for e in eps:
-            sep[k, int(e.cable) - 1] = (e.position.x, e.position.y, e.position.z)
+        sep[k] = configuration_from_msg(s.configuration)[2]
         step[f:la + 1] = k
         expected = la + 1
     if expected != n:
         raise ProblemError('plan.steps', f'cover points 0..{expected - 1} of {n}')
     if not np.isfinite(sep).all():
         raise ProblemError('plan.steps', 'exit points contain non-finite values')
-    return {'positions': pos, 'quaternions': quat, 'rotations': quat_to_matrix(quat),
+    return {'positions': pos, 'quaternions': quat,
+            'rotations': rotations_from_quaternions(quat),
             'step': step, 'exit_points': sep[step], 'step_exit_points': sep}
 
 

@@ -216,3 +216,28 @@ def test_ten_tasks_back_to_back_without_leak_then_a_bad_plan(procs, tmp_path):
     (bad,) = run_client(procs, "--bad", name="bad")
     assert bad["status"] == 6 and bad["error_code"] == 301, bad           # INVALID_PLAN
     assert "plan.steps[1]" in bad["error_msg"] and bad["poses"] == 0
+
+
+def test_cell_controller_plans_executes_and_summarizes(procs, tmp_path):
+    """cell_controller -> (fake) planner service -> executor -> bag -> summary + plan files."""
+    procs.python("planner", str(PEERS / "exec_fake_planner.py"))
+    start_executor(procs, tmp_path, "ack_timeout:=10.0")
+    start_pulley(procs, "delay:=0.05")
+    procs.wait_for_log("planner", "fake planner ready", timeout=60)
+    out = tmp_path / "out"
+    cc = procs.python("cc", "-m", "rcdpr_planner.cell_controller", "--case", CASE,
+                      "--task-id", "cc-task", "--rate", "100.0", "--out", str(out))
+    assert cc.wait(90) == 0, procs.log("cc")
+    log = procs.log("cc")
+    assert "cell controller summary: task cc-task" in log and "succeeded" in log
+    s = json.loads((out / "summary.json").read_text())
+    assert s["outcome"] == "succeeded" and s["n_steps"] == 3 and s["n_reconfigurations"] == 2
+    assert s["exit_point_changes"] == sum(s["changes_per_step"]) and s["steps_done"] == 3
+    assert (out / "plan.json").exists() and (out / "plan.yaml").exists()
+    contents = B.read_bag(s["bag_path"])
+    assert contents.complete and len(contents.on(B.TOPIC_POSE)) == 12
+    # a planning failure is reported with the planner's code and a non-zero exit status
+    cc = procs.python("cc_bad", "-m", "rcdpr_planner.cell_controller", "--case", CASE,
+                      "--objective", "bad", "--out", str(tmp_path / "bad"))
+    assert cc.wait(60) == 1, procs.log("cc_bad")
+    assert "planning failed (code 205" in procs.log("cc_bad")
