@@ -62,8 +62,27 @@ class RosClient:
         return res.status, res.result
 
     # ------------------------------------------------------------------ plan service
-    def plan(self, timeout=120.0, **fields):
+    def warm_up(self):
+        """One cheap request, retried: completes Fast DDS's request/response matching.
+
+        A fresh client's first response can be dropped when the server's response writer has
+        not matched the client's reader yet (ros2/ros2#1253, ros2/rmw_fastrtps#418).
+        """
         assert self.plan_client.wait_for_service(timeout_sec=20.0), "no plan service"
+        for _ in range(20):
+            fut = self.plan_client.call_async(PlanReconfiguration.Request(objective="warm-up",
+                                                                          budget=-1))
+            try:
+                self.wait(fut, 3.0)
+                return
+            except TimeoutError:
+                self.plan_client.remove_pending_request(fut)
+        raise AssertionError("the plan service never answered")
+
+    def plan(self, timeout=120.0, **fields):
+        if not getattr(self, "_warm", False):
+            self.warm_up()
+            self._warm = True
         req = PlanReconfiguration.Request()
         req.h2 = float("nan")
         req.budget = -1

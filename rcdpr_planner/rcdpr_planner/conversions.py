@@ -1,0 +1,209 @@
+# Copyright 2026 rcdpr developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Messages <-> core types of rcdpr_planner (plans, configurations, poses).
+
+Public helpers (the executor imports them too):
+
+* :func:`plan_to_msg` -- :class:`rcdpr.planning.Plan` + path -> ``rcdpr_msgs/ReconfigurationPlan``;
+* :func:`plan_from_msg` -- back to a :class:`rcdpr.planning.Plan` (steps, assignment, costs) plus
+  the path poses in ``plan.meta`` (``positions`` (n_P, 3) [m], ``quaternions`` (n_P, 4));
+* :func:`configuration_to_msg` / :func:`configuration_from_msg` -- one configuration C_j;
+* :func:`pose_to_msg`, :func:`poses_to_msgs`, :func:`poses_from_msgs` -- platform poses;
+* :func:`exit_points_of_step` -- the (m, 3) exit points of a step message.
+
+Conventions: cable indices are 0-based in the core (``Plan.steps[k]["changes"][c]["cable"]``) and
+1-based in messages (``ExitPoint.cable``, ``ExitPointChange.cable``), as in the paper. Path point
+and configuration indices are 0-based everywhere. Positions in metres, base frame.
+
+Problem descriptions are converted by :mod:`rcdpr_feasibility.conversions` (re-exported here as
+:func:`problem_from_msg`, :func:`problem_to_msg`).
+"""
+
+import math
+
+from geometry_msgs.msg import Point, Pose, Quaternion
+import numpy as np
+from rcdpr.planning import Plan
+from rcdpr.problem_request import matrix_to_quaternion, quaternion_to_matrix
+from rcdpr_feasibility.conversions import (duration_from_msg, duration_to_msg,  # noqa: F401
+                                           problem_from_msg, problem_to_msg)
+from rcdpr_msgs.msg import (Configuration, ExitPoint, ExitPointChange, ReconfigurationPlan,
+                            ReconfigurationStep)
+
+__all__ = ['plan_to_msg', 'plan_from_msg', 'configuration_to_msg', 'configuration_from_msg',
+           'pose_to_msg', 'poses_to_msgs', 'poses_from_msgs', 'point_to_msg', 'point_from_msg',
+           'exit_points_of_step', 'problem_from_msg', 'problem_to_msg', 'duration_to_msg',
+           'duration_from_msg']
+
+
+# ----------------------------------------------------------------------------- points, poses
+def point_to_msg(xyz):
+    """``geometry_msgs/Point`` of a 3-vector [m]."""
+    x, y, z = (float(v) for v in np.asarray(xyz, dtype=float).reshape(3))
+    return Point(x=x, y=y, z=z)
+
+
+def point_from_msg(p):
+    """The (3,) array [m] of a ``geometry_msgs/Point``."""
+    return np.array([p.x, p.y, p.z])
+
+
+def pose_to_msg(position, rotation=None):
+    """``geometry_msgs/Pose`` of a position (3,) [m] and a rotation (3, 3) or quaternion (4,).
+
+    ``rotation`` None means identity; a quaternion is ``[x, y, z, w]`` (geometry_msgs order).
+    """
+    q = np.array([0.0, 0.0, 0.0, 1.0])
+    if rotation is not None:
+        r = np.asarray(rotation, dtype=float)
+        q = matrix_to_quaternion(r) if r.shape == (3, 3) else r.reshape(4) / np.linalg.norm(r)
+    return Pose(position=point_to_msg(position),
+                orientation=Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]),
+                                       w=float(q[3])))
+
+
+def poses_to_msgs(positions, rotations=None):
+    """List of ``geometry_msgs/Pose`` of positions (n, 3) [m] and rotations (n, 3, 3) or None."""
+    P = np.asarray(positions, dtype=float).reshape(-1, 3)
+    if rotations is None:
+        Q = np.tile([0.0, 0.0, 0.0, 1.0], (len(P), 1))
+    else:
+        Q = matrix_to_quaternion(np.asarray(rotations, dtype=float).reshape(-1, 3, 3))
+    return [Pose(position=Point(x=p[0], y=p[1], z=p[2]),
+                 orientation=Quaternion(x=q[0], y=q[1], z=q[2], w=q[3]))
+            for p, q in zip(P.tolist(), Q.tolist())]
+
+
+def poses_from_msgs(poses):
+    """Positions (n, 3) [m] and unit quaternions (n, 4) ``[x, y, z, w]`` of a list of Poses."""
+    P = np.array([[p.position.x, p.position.y, p.position.z] for p in poses],
+                 dtype=float).reshape(-1, 3)
+    Q = np.array([[p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]
+                  for p in poses], dtype=float).reshape(-1, 4)
+    return P, Q
+
+
+def rotations_from_quaternions(Q):
+    """Rotation matrices (n, 3, 3) of quaternions (n, 4) ``[x, y, z, w]`` (zero = identity)."""
+    return np.stack([quaternion_to_matrix(q) for q in np.asarray(Q, float).reshape(-1, 4)]) \
+        if len(Q) else np.zeros((0, 3, 3))
+
+
+# ----------------------------------------------------------------------------- configurations
+def configuration_to_msg(configurations, index):
+    """``rcdpr_msgs/Configuration`` of configuration ``index`` (0-based, public order, §3.3).
+
+    Parameters
+    ----------
+    configurations : rcdpr.model.ConfigurationSet or rcdpr.plan_io.ArrayConfigurationSet
+        Anything with ``exit_points(indices) -> (n, m, 3)`` and ``parameters(index) -> dict``.
+    index : int
+    """
+    index = int(index)
+    ep = np.asarray(configurations.exit_points(np.array([index])), dtype=float)[0]
+    params = configurations.parameters(index)
+    return Configuration(
+        index=index, parameter_names=[str(k) for k in params],
+        parameter_values=[float(v) for v in params.values()],
+        exit_points=[ExitPoint(cable=i + 1, position=point_to_msg(a)) for i, a in enumerate(ep)])
+
+
+def configuration_from_msg(msg):
+    """``(index, parameters {name: value}, exit_points (m, 3) [m])`` of a Configuration."""
+    ep = np.zeros((len(msg.exit_points), 3))
+    for e in msg.exit_points:
+        ep[e.cable - 1] = point_from_msg(e.position)
+    return int(msg.index), dict(zip(msg.parameter_names, msg.parameter_values)), ep
+
+
+def exit_points_of_step(step_msg):
+    """The exit points (m, 3) [m] of a ``ReconfigurationStep`` (cable order 1..m)."""
+    return configuration_from_msg(step_msg.configuration)[2]
+
+
+# ----------------------------------------------------------------------------- plans
+def plan_to_msg(plan, configurations, positions, rotations=None, *, task_id='', map_id='',
+                frame_id='base', stamp=None, h1=0, h2=float('nan'), budget=None):
+    """``rcdpr_msgs/ReconfigurationPlan`` of a plan (paper §3.10, Table 2).
+
+    Parameters
+    ----------
+    plan : rcdpr.planning.Plan
+        Its ``steps`` (first/last point, config, changes with 0-based cables), ``assignment``
+        (n_P,) and ``costs`` (``mu1`` .. ``mu5``, ``n_reconfigurations``).
+    configurations : ConfigurationSet
+        Source of each step's exit points and parameters.
+    positions : array_like, shape (n_P, 3)
+        Path points P_i [m], base frame (``rcdpr.path.Path.positions``).
+    rotations : array_like, shape (n_P, 3, 3), optional
+        Platform orientations (``Path.rotations``); default identity.
+    task_id, map_id, frame_id : str
+    stamp : builtin_interfaces/Time, optional
+    h1, h2, budget : the planner arguments used (recorded in the message).
+    """
+    msg = ReconfigurationPlan(task_id=str(task_id), map_id=str(map_id),
+                              objective=str(plan.objective), planner=str(plan.planner),
+                              objective_value=float(plan.objective_value),
+                              h1=int(h1), h2=float(h2),
+                              budget=-1 if budget is None else int(budget))
+    msg.header.frame_id = frame_id
+    if stamp is not None:
+        msg.header.stamp = stamp
+    for step in plan.steps:
+        s = ReconfigurationStep(first_point=int(step['first']), last_point=int(step['last']),
+                                configuration=configuration_to_msg(configurations,
+                                                                   step['config']))
+        for ch in step.get('changes') or ():
+            s.changes.append(ExitPointChange(cable=int(ch['cable']) + 1,
+                                             from_position=point_to_msg(ch['from']),
+                                             to_position=point_to_msg(ch['to'])))
+        msg.steps.append(s)
+    msg.path_poses = poses_to_msgs(positions, rotations)
+    msg.point_configuration = [int(a) for a in np.asarray(plan.assignment).reshape(-1)]
+    costs = plan.costs
+    msg.n_reconfigurations = int(costs.get('n_reconfigurations', max(len(plan.steps) - 1, 0)))
+    for name in ('mu1', 'mu2', 'mu3', 'mu4', 'mu5'):
+        v = costs.get(name)
+        setattr(msg, name, float('nan') if v is None else float(v))
+    return msg
+
+
+def plan_from_msg(msg):
+    """:class:`rcdpr.planning.Plan` of a ``ReconfigurationPlan`` message.
+
+    Steps get ``first``, ``last``, ``config``, ``parameters``, ``changes`` (0-based cables,
+    ``from``/``to`` lists [m]) and ``exit_points`` ((m, 3) list [m]). ``meta`` holds
+    ``task_id``, ``map_id``, ``frame_id``, ``positions`` (n_P, 3) [m] and ``quaternions``
+    (n_P, 4).
+    """
+    steps = []
+    for s in msg.steps:
+        index, params, ep = configuration_from_msg(s.configuration)
+        steps.append({
+            'first': int(s.first_point), 'last': int(s.last_point), 'config': index,
+            'parameters': params, 'exit_points': ep.tolist(),
+            'changes': [{'cable': int(c.cable) - 1, 'from': point_from_msg(c.from_position).tolist(),
+                         'to': point_from_msg(c.to_position).tolist()} for c in s.changes]})
+    positions, quats = poses_from_msgs(msg.path_poses)
+    costs = {name: getattr(msg, name) for name in ('mu1', 'mu2', 'mu3', 'mu4', 'mu5')}
+    costs['n_reconfigurations'] = int(msg.n_reconfigurations)
+    return Plan(planner=msg.planner, objective=msg.objective,
+                assignment=np.asarray(msg.point_configuration, dtype=np.int64), steps=steps,
+                costs=costs, objective_value=float(msg.objective_value),
+                budget=None if msg.budget < 0 else int(msg.budget),
+                meta={'task_id': msg.task_id, 'map_id': msg.map_id,
+                      'frame_id': msg.header.frame_id, 'positions': positions,
+                      'quaternions': quats, 'h1': int(msg.h1),
+                      'h2': float(msg.h2) if math.isfinite(msg.h2) else None})

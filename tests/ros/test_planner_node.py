@@ -1,0 +1,257 @@
+"""Planner node across processes: PlanReconfiguration round trips equal to ``rcdpr.planning``.
+
+The feasibility node and the planner node run in their own processes (loopback, this run's
+domain id) with *separate* cache directories, as on two machines: the planner gets missing maps
+through the ComputeFeasibilityMap action (arrays in the result). The feasibility node's cache is
+shared by the tests of this module, so the tubular-inner map (810 x 500) is computed once.
+Expected plans are computed here by ``rcdpr.planning.plan`` on the map the core loads itself.
+"""
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+PEERS = Path(__file__).parent / "peers"
+sys.path.insert(0, str(PEERS))
+from clientlib import RosClient, case, plan_digest, small_problem  # noqa: E402
+
+from rcdpr_msgs.srv import PlanReconfiguration  # noqa: E402
+
+pytestmark = pytest.mark.ros
+E = PlanReconfiguration.Response
+#: planner arguments that have a plan on tubular-inner (Step VII defaults leave points uncovered)
+INNER_ARGS = [dict(objective="mu1", planner="paper", h1=5, h2=0.1),
+              dict(objective="mu1", planner="exact", h1=5, h2=0.05)]
+
+
+@pytest.fixture(scope="module")
+def feas_cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("feasibility-cache")
+
+
+@pytest.fixture
+def client(procs, monkeypatch):
+    for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
+        monkeypatch.setenv(k, procs.env[k])
+    monkeypatch.delenv("ROS_LOCALHOST_ONLY", raising=False)
+    c = RosClient()
+    yield c
+    c.close()
+
+
+def _args(params):
+    out = []
+    for k, v in params.items():
+        out += ["-p", f"{k}:={v}"]
+    return out
+
+
+def start_feasibility(procs, cache, name="feas"):
+    procs.python(name, "-m", "rcdpr_feasibility.feasibility_node", "--ros-args",
+                 *_args({"cache_dir": cache, "robot_description": "tubular-inner"}))
+    procs.wait_for_log(name, "feasibility_node ready")
+
+
+def start_planner(procs, cache, name="planner", **params):
+    params = {"cache_dir": cache, "robot_description": "tubular-inner", **params}
+    procs.python(name, "-m", "rcdpr_planner.planner_node", "--ros-args", *_args(params))
+    procs.wait_for_log(name, "planner_node ready")
+
+
+def core_plan(problem, cache, objective, planner, h1, h2, budget=None):
+    from rcdpr.feasibility import compute_map
+    from rcdpr.planning import plan
+    from rcdpr.store import MapStore
+    fmap = compute_map(problem, store=MapStore(cache), workers=1)
+    return fmap, plan(problem, fmap, objective, planner=planner, budget=budget, h1=h1, h2=h2)
+
+
+def assert_same_plan(msg, core, fmap_key, path):
+    assert msg.map_id == fmap_key
+    assert list(msg.point_configuration) == [int(a) for a in core.assignment]
+    assert [(s.first_point, s.last_point, s.configuration.index) for s in msg.steps] == \
+        [(s["first"], s["last"], s["config"]) for s in core.steps]
+    assert [len(s.changes) for s in msg.steps] == [len(s["changes"]) for s in core.steps]
+    for k in range(1, 6):
+        a, b = getattr(msg, f"mu{k}"), core.costs[f"mu{k}"]
+        assert (np.isnan(a) and np.isnan(b)) or a == b, (k, a, b)
+    assert msg.n_reconfigurations == core.costs["n_reconfigurations"]
+    assert msg.objective == core.objective and msg.planner == core.planner
+    pos = np.array([[p.position.x, p.position.y, p.position.z] for p in msg.path_poses])
+    np.testing.assert_array_equal(pos, path.positions)
+    # exit points of the steps and of their changes, against the configuration set
+    from rcdpr.model import load_problem
+    cs = load_problem("tubular-inner").configurations()
+    for s in msg.steps[:3]:
+        ep = np.array([[e.position.x, e.position.y, e.position.z]
+                       for e in s.configuration.exit_points])
+        np.testing.assert_array_equal(ep, cs.exit_points([s.configuration.index])[0])
+
+
+def test_inner_round_trip_equals_core_and_cached_plan_is_fast(procs, client, tmp_path,
+                                                               feas_cache):
+    from rcdpr.feasibility import resolve_path
+    from rcdpr.model import load_problem
+    start_feasibility(procs, feas_cache)
+    start_planner(procs, tmp_path / "planner-cache")
+    problem = load_problem("tubular-inner")
+    path = resolve_path(problem)
+    first = None
+    for args in INNER_ARGS:
+        resp = client.plan(problem=case("tubular-inner"), task_id="t1", timeout=600.0, **args)
+        assert resp.error_code == E.NONE, resp.error_msg
+        first = resp if first is None else first
+        fmap, expected = core_plan(problem, feas_cache, **args)
+        assert_same_plan(resp.plan, expected, fmap.key, path)
+        assert resp.plan.task_id == "t1" and resp.plan.header.frame_id == "base"
+    assert not first.map_from_cache                     # fetched through the action
+    assert (tmp_path / "planner-cache" / f"{fmap.key}.h5").is_file()
+    # timings of plans from the cached map (memory), a new and a memoized objective
+    t0 = time.perf_counter()
+    resp = client.plan(problem=case("tubular-inner"), objective="mu4", planner="exact", h1=5,
+                       h2=0.05)
+    fresh = time.perf_counter() - t0
+    assert resp.error_code == E.NONE and resp.map_from_cache, resp.error_msg
+    t0 = time.perf_counter()
+    resp = client.plan(problem=case("tubular-inner"), **INNER_ARGS[0])
+    memo = time.perf_counter() - t0
+    assert resp.error_code == E.NONE and resp.map_from_cache
+    print(f"\nplan from cached map, round trip: new objective {fresh:.3f} s, repeated {memo:.3f} s")
+    # by map id
+    resp = client.plan(map_id=fmap.key, **INNER_ARGS[0])
+    assert resp.error_code == E.NONE, resp.error_msg
+    assert plan_digest(resp.plan) == plan_digest(first.plan)
+
+
+def test_uncached_ros_terms_problem_goes_through_the_action(procs, client, tmp_path,
+                                                            feas_cache):
+    from rcdpr.feasibility import resolve_path
+    from rcdpr.problem_request import load_robot_description
+    from rcdpr_feasibility.conversions import problem_from_msg
+    start_feasibility(procs, feas_cache)
+    start_planner(procs, tmp_path / "planner-cache", fetch_map=False)   # no arrays in the result
+    msg = small_problem(n_points=25, name="small-plan")
+    resp = client.plan(problem=msg, objective="lex:mu1,mu4", planner="exact")
+    # without fetch_map and without a shared cache the planner cannot get the arrays
+    assert resp.error_code == E.MAP_FAILED and "fetch_map" in resp.error_msg
+    procs.stop("planner")
+    start_planner(procs, feas_cache, name="planner2", fetch_map=False)  # shared cache dir
+    resp = client.plan(problem=msg, objective="lex:mu1,mu4", planner="exact")
+    assert resp.error_code == E.NONE, resp.error_msg
+    problem = problem_from_msg(msg, load_robot_description("tubular-inner"))
+    fmap, expected = core_plan(problem, feas_cache, "lex:mu1,mu4", "exact", 20, 0.25)
+    assert list(resp.plan.point_configuration) == [int(a) for a in expected.assignment]
+    assert resp.plan.map_id == fmap.key
+    np.testing.assert_array_equal(
+        [[p.position.x, p.position.y, p.position.z] for p in resp.plan.path_poses],
+        resolve_path(problem).positions)
+
+
+def test_bad_requests_answered_and_node_keeps_serving(procs, client, tmp_path, feas_cache):
+    data = tmp_path / "data"
+    data.mkdir()
+    start_feasibility(procs, feas_cache)
+    start_planner(procs, tmp_path / "planner-cache", data_dirs=f"[{data}]")
+    good = dict(problem=small_problem(n_points=25, name="small-plan"), objective="mu1")
+    nan = small_problem(n_points=25)
+    nan.via_points[0].z = float("nan")
+    empty = small_problem(n_points=25)
+    empty.segment_start, empty.segment_end = [], []
+    oor = small_problem(n_points=25)
+    oor.segment_start = [0, 9]
+    mesh = small_problem(n_points=25)
+    mesh.environment[0].kind = mesh.environment[0].KIND_MESH          # no triangles
+    bad = [(dict(problem=case("no-such-case")), E.UNKNOWN_CASE),
+           (dict(problem=case("../../etc/passwd")), E.FILE_NOT_ALLOWED),
+           (dict(problem=case("/etc/hostname")), E.FILE_NOT_ALLOWED),
+           (dict(problem=nan), E.INVALID_PROBLEM),
+           (dict(problem=empty), E.INVALID_PROBLEM),
+           (dict(problem=oor), E.INVALID_PROBLEM),
+           (dict(problem=mesh), E.INVALID_PROBLEM),
+           (dict(good, h2=1.5), E.INVALID_PARAMETER),
+           (dict(good, h2=-0.1), E.INVALID_PARAMETER),
+           (dict(good, objective="mu9"), E.INVALID_OBJECTIVE),
+           (dict(good, objective="lex:mu2,mu1"), E.INVALID_OBJECTIVE),
+           (dict(good, objective="weighted:mu1=-1"), E.INVALID_OBJECTIVE),
+           (dict(good, planner="astar"), E.INVALID_PARAMETER),
+           (dict(good, budget=-7), E.INVALID_PARAMETER),
+           (dict(map_id="0" * 64), E.UNKNOWN_MAP)]
+    for fields, code in bad:
+        resp = client.plan(**fields)
+        assert resp.error_code == code, (fields, resp.error_code, resp.error_msg)
+        assert resp.error_msg and len(resp.plan.steps) == 0
+        ok = client.plan(**good)                           # still serving, correctly
+        assert ok.error_code == E.NONE, ok.error_msg
+
+
+def test_restarted_planner_serves_cached_map_without_feasibility_node(procs, client, tmp_path,
+                                                                      feas_cache):
+    start_feasibility(procs, feas_cache)
+    start_planner(procs, tmp_path / "planner-cache")
+    args = INNER_ARGS[1]
+    before = client.plan(problem=case("tubular-inner"), timeout=600.0, **args)
+    assert before.error_code == E.NONE, before.error_msg
+    procs.stop("feas")
+    procs.stop("planner")
+    start_planner(procs, tmp_path / "planner-cache", name="planner2", server_timeout=1.0)
+    after = client.plan(problem=case("tubular-inner"), **args)
+    assert after.error_code == E.NONE and after.map_from_cache, after.error_msg
+    assert plan_digest(after.plan) == plan_digest(before.plan)
+    # a map it does not have now fails cleanly: the feasibility node is gone
+    resp = client.plan(problem=small_problem(n_points=21, name="never-computed"))
+    assert resp.error_code == E.FEASIBILITY_UNAVAILABLE, resp.error_msg
+
+
+def test_twenty_concurrent_clients(procs, client, tmp_path, feas_cache):
+    from rcdpr.model import load_problem
+    start_feasibility(procs, feas_cache)
+    start_planner(procs, tmp_path / "planner-cache")
+    args = INNER_ARGS[0]
+    problem = load_problem("tubular-inner")
+    fields = json.dumps({"case_name": "tubular-inner", **{k: args[k] for k in ("objective", "h1",
+                                                                               "h2")}})
+    # 4 processes x 5 client nodes x 20 requests, all sent at once; the map is not yet in the
+    # planner's cache, so the first requests also wait for the (shared) map goal
+    for k in range(4):
+        procs.python(f"clients{k}", str(PEERS / "plan_clients.py"), "5", "20", fields)
+    answers = []
+    for k in range(4):
+        proc = dict(procs.procs)[f"clients{k}"]
+        assert proc.wait(600) == 0, procs.log(f"clients{k}")
+        line = [ln for ln in procs.log(f"clients{k}").splitlines() if ln.startswith("RESULT ")][-1]
+        answers += json.loads(line[len("RESULT "):])["answers"]
+    assert len(answers) == 400
+    assert all(a[0] == E.NONE for a in answers), [a for a in answers if a[0] != E.NONE][:3]
+    fmap, expected = core_plan(problem, feas_cache, **args)
+    want = {"assignment": [int(a) for a in expected.assignment],
+            "steps": [[s["first"], s["last"], s["config"], len(s["changes"])]
+                      for s in expected.steps],
+            "costs": [float(expected.costs[f"mu{k}"]) for k in range(1, 6)],
+            "n_poses": 500}
+    assert all(a[2] == want for a in answers)
+    lat = sorted(a[3] for a in answers)
+    print(f"\n400 concurrent requests: median {lat[200]:.3f} s, max {lat[-1]:.3f} s")
+
+
+@pytest.mark.slow
+def test_outer_round_trip_equals_core(procs, client, tmp_path, feas_cache):
+    """tubular-outer: 14,400 configurations x 450 points -- minutes on 2 cores, hence slow."""
+    from rcdpr.feasibility import resolve_path
+    from rcdpr.model import load_problem
+    start_feasibility(procs, feas_cache)
+    start_planner(procs, tmp_path / "planner-cache")
+    args = dict(objective="mu1", planner="exact", h1=20, h2=0.25)
+    resp = client.plan(problem=case("tubular-outer"), timeout=3600.0, **args)
+    problem = load_problem("tubular-outer")
+    if resp.error_code == E.NO_PLAN:
+        pytest.skip(f"no plan with {args}: {resp.error_msg}")
+    assert resp.error_code == E.NONE, resp.error_msg
+    fmap, expected = core_plan(problem, feas_cache, **args)
+    assert list(resp.plan.point_configuration) == [int(a) for a in expected.assignment]
+    np.testing.assert_array_equal(
+        [[p.position.x, p.position.y, p.position.z] for p in resp.plan.path_poses],
+        resolve_path(problem).positions)
