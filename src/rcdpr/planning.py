@@ -139,6 +139,9 @@ class SwitchStructure:
         return out
 
 
+_THRESHOLD_HINT = ("lower the Step VII thresholds (e.g. --h1 10 --h2 0.05; the paper's "
+                   "defaults are h1 = 20, h2 = 0.25)")
+
 def transition_dense(W, switch, lam: float, kind: str | None = None) -> np.ndarray:
     """Reference of :meth:`SwitchStructure.transition` with the dense ``(n, n)`` switch matrix
     (plain numpy, ``O(L^2 n^2)``); used by the tests."""
@@ -339,7 +342,7 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=20, h2=0
     t1 = time.perf_counter()
     if not sel.complete:
         raise PlanningError("no combination of configurations covers the path; uncovered "
-                            f"points (0-based, inclusive): {sel.uncovered}")
+                            f"points (0-based, inclusive): {sel.uncovered}; {_THRESHOLD_HINT}")
     groups = _groups_of(configurations, fmap.n_configs)
     if groups is None and _needs_mu1(obj, budget):
         raise ProblemError("configurations", "mu1 and budgets need the exit points of the "
@@ -372,7 +375,9 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=20, h2=0
     if path is None:
         raise PlanningError(f"no plan within the budget of {budget} {budget_kind}"
                             if budget is not None else "the reconfiguration graph has no path "
-                            "from N0 to Ne")
+                            "from N0 to Ne: the covering configurations never overlap where one "
+                            "would have to hand over to the next (Corollary 2); try --planner "
+                            f"exact, or {_THRESHOLD_HINT}")
     assign = np.full(n_p, -1, dtype=np.intp)
     for a in path:
         k = graph.arc_config[a]
@@ -497,7 +502,7 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=20, h2=0
     cover = f.any(axis=0) if len(fc) else np.zeros(fmap.n_points, bool)
     if not cover.all():
         raise PlanningError("no filtered configuration covers the points (0-based, inclusive) "
-                            f"{point_ranges(~cover)}")
+                            f"{point_ranges(~cover)}; {_THRESHOLD_HINT}")
     groups = _groups_of(configurations, fmap.n_configs)
     if groups is None:
         if _needs_mu1(obj, budget):
