@@ -142,6 +142,7 @@ class SwitchStructure:
 _THRESHOLD_HINT = ("lower the Step VII thresholds (e.g. --h1 10 --h2 0.05; the paper's "
                    "defaults are h1 = 20, h2 = 0.25)")
 
+
 def transition_dense(W, switch, lam: float, kind: str | None = None) -> np.ndarray:
     """Reference of :meth:`SwitchStructure.transition` with the dense ``(n, n)`` switch matrix
     (plain numpy, ``O(L^2 n^2)``); used by the tests."""
