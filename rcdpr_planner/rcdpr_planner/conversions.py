@@ -44,7 +44,7 @@ from rcdpr_msgs.msg import (Configuration, ExitPoint, ExitPointChange, Reconfigu
 
 __all__ = ['plan_to_msg', 'plan_from_msg', 'configuration_to_msg', 'configuration_from_msg',
            'pose_to_msg', 'poses_to_msgs', 'poses_from_msgs', 'point_to_msg', 'point_from_msg',
-           'exit_points_of_step', 'problem_from_msg', 'problem_to_msg', 'duration_to_msg',
+           'exit_points_of_step', 'rotations_from_quaternions', 'problem_from_msg', 'problem_to_msg', 'duration_to_msg',
            'duration_from_msg']
 
 

@@ -255,3 +255,51 @@ def test_outer_round_trip_equals_core(procs, client, tmp_path, feas_cache):
     np.testing.assert_array_equal(
         [[p.position.x, p.position.y, p.position.z] for p in resp.plan.path_poses],
         resolve_path(problem).positions)
+
+
+def test_bringup_starts_both_nodes_from_one_yaml_and_stops_them(procs, client, tmp_path):
+    import os
+    import signal
+
+    import yaml
+    from rcdpr.cli.bringup import default_params_file, read_params
+    packaged = read_params(default_params_file())
+    assert {"feasibility_node", "planner_node", "rcdpr_executor"} <= set(packaged)
+    params = packaged
+    for node in ("feasibility_node", "planner_node"):
+        params[node]["ros__parameters"].update(cache_dir=str(tmp_path / "cache"),
+                                               robot_description="tubular-inner")
+    params["feasibility_node"]["ros__parameters"]["workers"] = 1
+    f = tmp_path / "rcdpr.yaml"
+    f.write_text(yaml.safe_dump(params))
+    procs.python("bringup", "-m", "rcdpr", "bringup", "--params", str(f), "--stop-timeout", "5")
+    procs.wait_for_log("bringup", "feasibility_node ready")
+    procs.wait_for_log("bringup", "planner_node ready")
+    resp = client.plan(problem=small_problem(n_points=21, name="bringup"))
+    assert resp.error_code == E.NONE, resp.error_msg
+    pids = [int(line.split("pid ")[1].rstrip(")")) for line in procs.log("bringup").splitlines()
+            if "started" in line and "pid" in line]
+    assert len(pids) == 2
+    assert procs.stop("bringup", signal.SIGINT) == 0
+    for pid in pids:                                   # children are gone, not orphaned
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+    log = procs.log("bringup")
+    assert "feasibility_node exited with 0" in log and "planner_node exited with 0" in log
+
+
+def test_bringup_refuses_bad_parameter_files(tmp_path):
+    import subprocess
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("planner_node: {cache_dir: x}\n")
+    for args in (["--params", str(bad)], ["--params", str(tmp_path / "missing.yaml")],
+                 ["--nodes", "nope", "--dry-run"]):
+        r = subprocess.run([sys.executable, "-m", "rcdpr", "bringup", *args],
+                           capture_output=True, text=True, timeout=60)
+        assert r.returncode == 2 and "rcdpr bringup: error:" in r.stderr, (args, r.stderr)
+    r = subprocess.run([sys.executable, "-m", "rcdpr", "bringup", "--dry-run", "--with-executor"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0
+    assert [ln.split(":")[0] for ln in r.stdout.splitlines()] == \
+        ["feasibility_node", "planner_node", "rcdpr_executor"]
+    assert "--params-file" in r.stdout

@@ -1,0 +1,11 @@
+# Parameters of the feasibility node alone (e.g. on a compute machine):
+#   ros2 launch rcdpr_feasibility feasibility.launch.py [params:=FILE]
+feasibility_node:
+  ros__parameters:
+    cache_dir: ""                    # "" = $RCDPR_CACHE or ~/.cache/rcdpr/maps
+    data_dirs: [""]                  # directories problem files named in goals may lie in
+    robot_description: tubular-outer # robot YAML or bundled case for ROS-terms problems
+    workers: 0                       # map-engine threads [-] (0 = all usable cores)
+    chunk_size: 0                    # configurations per chunk [-] (0 = from the memory)
+    max_queued_goals: 8              # goals waiting behind the running one [-]; more: BUSY
+    metrics: all                     # all | culled

@@ -1,0 +1,38 @@
+# Parameters of the rcdpr nodes, one file for the whole bring-up:
+#   stock install:  ros2 launch rcdpr_planner rcdpr.launch.py [params:=FILE] [with_executor:=true]
+#   pip venv:       rcdpr bringup [--params FILE] [--with-executor]
+# Every node reads its own section (ROS 2 parameter-file format). Units in the comments.
+# An empty cache_dir means $RCDPR_CACHE or ~/.cache/rcdpr/maps. Give both nodes the same
+# cache_dir on one machine; on two machines the planner receives the map arrays through the
+# action (fetch_map: true).
+feasibility_node:
+  ros__parameters:
+    cache_dir: ""                    # persistent map cache (content-hash keyed HDF5 files)
+    data_dirs: [""]                  # directories problem files named in goals may lie in
+    robot_description: tubular-outer # robot YAML or bundled case for ROS-terms problems
+    workers: 0                       # map-engine threads [-] (0 = all usable cores)
+    chunk_size: 0                    # configurations per chunk [-] (0 = from the memory)
+    max_queued_goals: 8              # goals waiting behind the running one [-]; more: BUSY
+    metrics: all                     # all | culled (see rcdpr.feasibility.MapSettings)
+
+planner_node:
+  ros__parameters:
+    cache_dir: ""
+    data_dirs: [""]
+    robot_description: tubular-outer
+    feasibility_action: compute_feasibility_map
+    fetch_map: true                  # map arrays in the action result (no shared cache_dir)
+    map_timeout: 600.0               # default max wait for a map [s]
+    server_timeout: 10.0             # max wait for the feasibility action server [s]
+    frame_id: base
+    max_maps_in_memory: 4            # [-]
+    metrics: all                     # must match the feasibility node
+    num_threads: 48                  # executor threads = concurrent requests served [-]
+
+rcdpr_executor:
+  ros__parameters:
+    robot: tubular-outer
+    frame_id: base
+    rate: 20.0                       # pose streaming rate [Hz]
+    ack_timeout: 10.0                # wait for the pulley controllers [s]
+    bag_dir: bags
