@@ -128,9 +128,12 @@ class SimWinchDriver(Node):
         with self._lock:
             t, rot = self._poses.pop(key)
             candidates = [e for e in (self._exit_points, self._previous) if e is not None]
-            # bound the bookkeeping: drop poses older than this one
+            # bound the bookkeeping: drop poses / joint states older than this one (lost peers)
             for k in [k for k in self._poses if k < key]:
                 del self._poses[k]
+            for k in [k for k in self._pending if k < key]:
+                del self._pending[k]
+                self.unmatched += 1
         if not candidates or len(msg.position) != self.m:
             self.unmatched += 1
             return

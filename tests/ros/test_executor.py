@@ -213,6 +213,10 @@ def test_ten_tasks_back_to_back_without_leak_then_a_bad_plan(procs, tmp_path):
     assert len(rss) == 10
     print(f"executor RSS per task [MiB]: {rss}")
     assert rss[-1] - rss[2] < 8.0, rss
+    first, second = run_client(procs, "--concurrent", "--steps", "2", "--points", "20",
+                               "--rate", "50", name="busy")
+    assert first["status"] == 4 and first["error_code"] == 0, first
+    assert second["status"] == 6 and second["error_code"] == 305, second   # BUSY
     (bad,) = run_client(procs, "--bad", name="bad")
     assert bad["status"] == 6 and bad["error_code"] == 301, bad           # INVALID_PLAN
     assert "plan.steps[1]" in bad["error_msg"] and bad["poses"] == 0

@@ -44,6 +44,8 @@ def main():
     ap.add_argument('--bad', action='store_true')
     ap.add_argument('--after', type=float, default=1.0, help='listen after the result [s]')
     ap.add_argument('--task-id', default='task')
+    ap.add_argument('--concurrent', action='store_true',
+                    help='send a second goal while the first runs; report both results')
     a = ap.parse_args()
 
     rclpy.init()
@@ -59,6 +61,21 @@ def main():
         if not client.wait_for_server(timeout_sec=30.0):
             print('RESULT ' + json.dumps({'error': 'no action server'}), flush=True)
             return 1
+        if a.concurrent:
+            futs = []
+            for r in range(2):
+                gf = client.send_goal_async(ExecutePlan.Goal(
+                    plan=make_plan(f'{a.task_id}-c{r}', a.steps, a.points), rate=a.rate))
+                spin_until(node, gf.done, 20.0)
+                futs.append(gf.result().get_result_async())
+                if r == 0:
+                    spin_until(node, lambda: len(poses) > 0, 20.0)   # the first one runs
+            spin_until(node, lambda: all(f.done() for f in futs), 60.0)
+            out = [{'status': int(f.result().status),
+                    'error_code': int(f.result().result.error_code),
+                    'error_msg': f.result().result.error_msg} for f in futs]
+            print('RESULT ' + json.dumps(out), flush=True)
+            return 0
         for r in range(a.repeat):
             plan = make_plan(f'{a.task_id}-{r}', a.steps, a.points)
             if a.bad:
