@@ -32,19 +32,19 @@ import sys
 import threading
 import time
 
-import rclpy
-from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
-from rclpy.node import Node
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
-from rcl_interfaces.msg import ParameterType
 from rcdpr.errors import Cancelled, RcdprError
 from rcdpr.feasibility import compute_map, MapSettings, resolve_path
 from rcdpr.problem_request import load_robot_description
 from rcdpr.store import default_root, map_key, MapStore
 from rcdpr_feasibility import conversions as conv
 from rcdpr_msgs.action import ComputeFeasibilityMap
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import ParameterType
+import rclpy
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
 
 Result = ComputeFeasibilityMap.Result
 Feedback = ComputeFeasibilityMap.Feedback

@@ -44,8 +44,8 @@ from rcdpr_msgs.msg import (Configuration, ExitPoint, ExitPointChange, Reconfigu
 
 __all__ = ['plan_to_msg', 'plan_from_msg', 'configuration_to_msg', 'configuration_from_msg',
            'pose_to_msg', 'poses_to_msgs', 'poses_from_msgs', 'point_to_msg', 'point_from_msg',
-           'exit_points_of_step', 'rotations_from_quaternions', 'problem_from_msg', 'problem_to_msg', 'duration_to_msg',
-           'duration_from_msg']
+           'exit_points_of_step', 'rotations_from_quaternions', 'problem_from_msg',
+           'problem_to_msg', 'duration_to_msg', 'duration_from_msg']
 
 
 # ----------------------------------------------------------------------------- points, poses
@@ -194,7 +194,8 @@ def plan_from_msg(msg):
         steps.append({
             'first': int(s.first_point), 'last': int(s.last_point), 'config': index,
             'parameters': params, 'exit_points': ep.tolist(),
-            'changes': [{'cable': int(c.cable) - 1, 'from': point_from_msg(c.from_position).tolist(),
+            'changes': [{'cable': int(c.cable) - 1,
+                         'from': point_from_msg(c.from_position).tolist(),
                          'to': point_from_msg(c.to_position).tolist()} for c in s.changes]})
     positions, quats = poses_from_msgs(msg.path_poses)
     costs = {name: getattr(msg, name) for name in ('mu1', 'mu2', 'mu3', 'mu4', 'mu5')}

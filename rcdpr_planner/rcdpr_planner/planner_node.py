@@ -37,15 +37,6 @@ import sys
 import threading
 import time
 
-import rclpy
-from rclpy.action import ActionClient
-from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
-from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.serialization import serialize_message
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rcl_interfaces.msg import ParameterType
 from rcdpr import costs
 from rcdpr.errors import (MapStoreError, PlanningError, ProblemError, RcdprError,
                           UnknownCaseError)
@@ -57,6 +48,15 @@ from rcdpr_feasibility.conversions import map_from_data_msg
 from rcdpr_msgs.action import ComputeFeasibilityMap
 from rcdpr_msgs.srv import PlanReconfiguration
 from rcdpr_planner import conversions as conv
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import ParameterType
+import rclpy
+from rclpy.action import ActionClient
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 
 Response = PlanReconfiguration.Response
 #: History depth of the service's request reader and response writer (concurrent clients).
