@@ -121,7 +121,7 @@ def test_culled_metrics_same_feasibility_and_cheap_bits(small):
 
 def test_disabled_constraint_never_sets_its_bit(small):
     p, path = small
-    s = MapSettings(constraints=("wrench_feasibility", "pose_error"))
+    s = MapSettings(constraints=("wrench_feasibility", "pose_error"), metrics="all")
     fm = compute_map(p, path, settings=s)
     full = compute_map(p, path, settings=MapSettings(metrics="all"))
     cheap = CONSTRAINT_BITS["cable_interference"] | CONSTRAINT_BITS["environment_collision"]

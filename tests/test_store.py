@@ -91,7 +91,7 @@ def test_key_changes_with_path_settings_and_kernel_version(small, monkeypatch):
                                    rotations=path.rotations @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]))
     assert map_key(p, turned) != k
     assert map_key(p, path, MapSettings(constraints=("wrench_feasibility",))) != k
-    assert map_key(p, path, MapSettings(metrics="culled")) != k
+    assert map_key(p, path, MapSettings(metrics="all")) != k
     assert map_key(p, path, MapSettings()) == k
     monkeypatch.setattr(feasibility, "KERNEL_VERSION", "feasibility-test")
     assert map_key(p, path) != k

@@ -21,18 +21,19 @@ but exploits the structure of a layout parametrization:
    :mod:`rcdpr.wrench` and :mod:`rcdpr.stiffness`). Where they are computed is a setting
    (:class:`MapSettings`, ``metrics``), ``F`` is the same in both modes:
 
-   ``metrics="all"`` (default)
+   ``metrics="all"``
        at every pose: every ``failed`` bit and every metric equals
        :func:`rcdpr.evaluate.evaluate_poses` (tested), so the per-constraint failure counts
        are exact.
-   ``metrics="culled"``
+   ``metrics="culled"`` (default)
        the cheap constraints (interference, environment; computed everywhere, their bits are
        exact) are applied first; the capacity margin is computed only where both pass (NaN
        elsewhere), tensions and pose errors only where moreover the margin is > 0 (NaN
        elsewhere). The wrench bit is then exact on the poses with a margin, the pose-error bit
        on the poses with a positive margin, and unset elsewhere ("not evaluated"). The cost
        functions only need the metrics where ``F = 1``, which both modes give identically.
-       About 3x faster on the outer case (most poses fail a cheap constraint).
+       About 4-6x faster on the outer case (most poses fail a cheap constraint), hence the
+       default; use ``"all"`` for exact per-constraint failure counts everywhere.
 
 Memory is bounded by processing the configurations in chunks (size from the available memory,
 :func:`auto_chunk_size`). Chunks run on a thread pool of ``workers`` threads (numpy and the
@@ -80,12 +81,12 @@ class MapSettings(ConstraintSettings):
     ----------
     constraints : tuple of str
         Enforced constraints (see :class:`rcdpr.evaluate.ConstraintSettings`).
-    metrics : {"all", "culled"}
-        Where the tension / pose-error stage runs: every pose, or only poses passing the
-        cheap constraints (see the module docstring).
+    metrics : {"culled", "all"}
+        Where the capacity margin and the tension / pose-error stage run: only where they can
+        still make ``F = 1`` (default), or at every pose (see the module docstring).
     """
 
-    metrics: str = "all"
+    metrics: str = "culled"
 
     def __post_init__(self):
         super().__post_init__()

@@ -11,7 +11,8 @@ SHA-256 *content hash* of everything the map depends on (:func:`map_key`):
 
 Files are written atomically (temporary file in the same directory, then ``os.replace``), so
 a reader sees either no map or a complete one. Each file records its key, a completeness
-flag written last, and a CRC-32 per dataset (on top of HDF5's per-chunk Fletcher-32 filter);
+flag written last, and a CRC-32 of every dataset (HDF5's Fletcher-32 filter would cost
+~0.25 s per 50 MB dataset on load, CRC-32 of the array ~0.02 s);
 a file that fails any of these checks -- truncated, bit-flipped, from another problem -- is
 reported, removed and recomputed, never served.
 
@@ -214,7 +215,7 @@ class MapStore:
                 for name, dtype in MAP_FIELDS.items():
                     ds = h[name]
                     a = np.empty(ds.shape, dtype=dtype)
-                    ds.read_direct(a)  # Fletcher-32 per chunk is verified here
+                    ds.read_direct(a)
                     if shape is None:
                         shape = a.shape
                     if a.shape != shape:
@@ -249,7 +250,7 @@ class MapStore:
                 h.attrs["complete"] = False
                 for name, dtype in MAP_FIELDS.items():
                     a = np.ascontiguousarray(getattr(fmap, name), dtype=dtype)
-                    h.create_dataset(name, data=a, chunks=(rows, n_p), fletcher32=True)
+                    h.create_dataset(name, data=a, chunks=(rows, n_p))
                     h.attrs[f"crc32_{name}"] = _crc(a)
                 h.attrs["meta"] = json.dumps(_jsonable(fmap.meta), sort_keys=True)
                 h.attrs["complete"] = True  # last: a file without it is incomplete

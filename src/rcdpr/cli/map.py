@@ -32,9 +32,11 @@ def add_arguments(parser):
     parser.add_argument("--no-cache", action="store_true", help="neither read nor write the map store")
     parser.add_argument("--cache-dir", default=None, metavar="DIR",
                         help="map store directory (default: $RCDPR_CACHE or ~/.cache/rcdpr/maps)")
-    parser.add_argument("--metrics", choices=("all", "culled"), default="all",
-                        help="where tensions/pose errors are computed: every pose (default) or only "
-                             "poses passing the cheap constraints")
+    parser.add_argument("--metrics", choices=("culled", "all"), default="culled",
+                        help="culled (default): capacity margin only where the cable-interference and "
+                             "environment constraints pass, tensions / pose error only where the margin "
+                             "is also > 0 (same F, ~5x faster); all: everything at every pose (exact "
+                             "per-constraint failure counts)")
     parser.add_argument("--no-plot", action="store_true", help="do not write the PNG")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
