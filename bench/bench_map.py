@@ -57,7 +57,10 @@ def _child(mode, cache, step):
                                  settings=feasibility.MapSettings(metrics=mode))
     wall = time.perf_counter() - t0
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux: KiB
-    print(json.dumps({"wall": wall, "rss": rss, "cache_hit": fm.meta["cache_hit"],
+    t1 = time.perf_counter()
+    MapStore(cache).load(fm.key)  # the HDF5 read + integrity checks alone
+    load = time.perf_counter() - t1
+    print(json.dumps({"wall": wall, "rss": rss, "load": load, "cache_hit": fm.meta["cache_hit"],
                       "shape": list(fm.feasible.shape), "feasible": float(fm.feasible.mean()),
                       "chunk_size": fm.meta.get("chunk_size"), "workers": fm.meta.get("workers"),
                       "prepare": fm.meta.get("prepare_seconds"), "key": fm.key}))
@@ -192,17 +195,23 @@ def main():
     print(f"Map: {n_c} x {n_p} = {n_eval:,} (configuration, point) evaluations; "
           f"load average at the end {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} (shared machine).\n")
     print("| metrics mode | cold wall [s] | evaluations / s | peak RSS [GB] | chunk x workers | "
-          "cached load [s] | feasible |")
-    print("| --- | ---: | ---: | ---: | --- | ---: | ---: |")
+          "cache hit: compute_map [s] | of which store.load [s] | feasible |")
+    print("| --- | ---: | ---: | ---: | --- | ---: | ---: | ---: |")
     for mode, cold, warm in rows:
         print(f"| {mode} | {cold['wall']:.1f} | {n_eval / cold['wall']:,.0f} | {cold['rss'] / 1e9:.2f} | "
               f"{cold['chunk_size']} x {cold['workers']} | {warm['wall']:.2f}"
-              f"{'' if warm['cache_hit'] else ' (MISS!)'} | {100 * cold['feasible']:.2f} % |")
+              f"{'' if warm['cache_hit'] else ' (MISS!)'} | {warm['load']:.2f} | {100 * cold['feasible']:.2f} % |")
     best = min(c["wall"] for _, c, _ in rows)
     t_map = best / n_eval
     print()
-    print(f"Paper (Table 4, Step VI, i7-3630QM): 142,335 s; here {best:.1f} s "
-          f"({142335 / best:,.0f}x).\n")
+    print("Cold = empty store, fresh process (includes numba cache loading, path discretization, "
+          "per-exit-point preparation and writing the store). The cache hit is the whole "
+          "compute_map call: path discretization, content key, store.load.\n")
+    if step == 1:
+        print(f"Paper (Table 4, Step VI, i7-3630QM): 142,335 s; here {best:.1f} s "
+              f"({142335 / best:,.0f}x).\n")
+    else:
+        print(f"(--quick: path subsampled {step}x)\n")
     print(f"## Per pose, {ns} sampled (configuration, point) poses\n")
     print("| method | time per pose [µs] | map speed-up | agreement with the map |")
     print("| --- | ---: | ---: | --- |")
