@@ -195,7 +195,7 @@ def main():
     print(f"Map: {n_c} x {n_p} = {n_eval:,} (configuration, point) evaluations; "
           f"load average at the end {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} (shared machine).\n")
     print("| metrics mode | cold wall [s] | evaluations / s | peak RSS [GB] | chunk x workers | "
-          "cache hit: compute_map [s] | of which store.load [s] | feasible |")
+          "cache hit: compute_map [s] | store.load alone, again [s] | feasible |")
     print("| --- | ---: | ---: | ---: | --- | ---: | ---: | ---: |")
     for mode, cold, warm in rows:
         print(f"| {mode} | {cold['wall']:.1f} | {n_eval / cold['wall']:,.0f} | {cold['rss'] / 1e9:.2f} | "
