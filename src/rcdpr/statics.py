@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from rcdpr.errors import ProblemError
+from rcdpr.validation import as_float_array
 
 #: Cables shorter than this [m] have no defined direction: their unit vector is set to zero
 #: (and :func:`rcdpr.wrench.capacity_margin` then reports ``-inf``).
@@ -42,16 +43,6 @@ class CableGeometry(NamedTuple):
     vec: np.ndarray
     length: np.ndarray
     unit: np.ndarray
-
-
-def _as_float_array(value: ArrayLike, name: str) -> np.ndarray:
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ProblemError(name, f"must be an array of numbers ({exc})") from None
-    if not np.all(np.isfinite(arr)):
-        raise ProblemError(name, "contains NaN or infinite values")
-    return arr
 
 
 def _check_trailing(arr: np.ndarray, name: str, trailing: tuple, text: str) -> None:
@@ -87,15 +78,15 @@ def cable_geometry(exit_points: ArrayLike, positions: ArrayLike, rotations: Arra
     ProblemError
         Wrong trailing shapes, non-broadcastable leading shapes, non-finite values.
     """
-    b = _as_float_array(anchors, "anchors")
+    b = as_float_array(anchors, "anchors")
     if b.ndim != 2 or b.shape[1] != 3:
         raise ProblemError("anchors", f"expected shape (m, 3), got {b.shape}")
     m = b.shape[0]
-    a = _as_float_array(exit_points, "exit_points")
+    a = as_float_array(exit_points, "exit_points")
     _check_trailing(a, "exit_points", (m, 3), f"(..., {m}, 3) (m = {m} anchors)")
-    t = _as_float_array(positions, "positions")
+    t = as_float_array(positions, "positions")
     _check_trailing(t, "positions", (3,), "(..., 3)")
-    rot = _as_float_array(rotations, "rotations")
+    rot = as_float_array(rotations, "rotations")
     _check_trailing(rot, "rotations", (3, 3), "(..., 3, 3)")
     try:
         lead = np.broadcast_shapes(a.shape[:-2], t.shape[:-1], rot.shape[:-2])
@@ -134,9 +125,9 @@ def wrench_matrix(unit: ArrayLike, r: ArrayLike) -> np.ndarray:
     ProblemError
         Wrong trailing shapes, mismatched ``m``, non-finite values.
     """
-    u = _as_float_array(unit, "unit")
+    u = as_float_array(unit, "unit")
     _check_trailing(u, "unit", (None, 3), "(..., m, 3)")
-    rr = _as_float_array(r, "r")
+    rr = as_float_array(r, "r")
     _check_trailing(rr, "r", (u.shape[-2], 3), f"(..., {u.shape[-2]}, 3) like `unit`")
     try:
         lead = np.broadcast_shapes(u.shape[:-2], rr.shape[:-2])

@@ -37,6 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from rcdpr.errors import ProblemError
+from rcdpr.validation import as_float_array
 
 #: A wrench matrix is rank deficient when its 6th singular value (reference) / 6th pivot of
 #: the complete-pivoting elimination (fast kernel) is below this fraction of its largest
@@ -50,18 +51,9 @@ _PARALLEL_MIN_BATCH = 2048
 
 
 # --------------------------------------------------------------------------- validation
-def _float(value: ArrayLike, name: str) -> np.ndarray:
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ProblemError(name, f"must be an array of numbers ({exc})") from None
-    if not np.all(np.isfinite(arr)):
-        raise ProblemError(name, "contains NaN or infinite values")
-    return arr
-
 
 def _check_wrench_matrix(W: ArrayLike) -> np.ndarray:
-    Wa = _float(W, "W")
+    Wa = as_float_array(W, "W")
     if Wa.ndim < 2 or Wa.shape[-2] != 6:
         raise ProblemError("W", f"expected shape (..., 6, m), got {Wa.shape}")
     if Wa.shape[-1] < 6:
@@ -70,8 +62,8 @@ def _check_wrench_matrix(W: ArrayLike) -> np.ndarray:
 
 
 def _check_bounds(tau_min: ArrayLike, tau_max: ArrayLike, m: int) -> tuple[np.ndarray, np.ndarray]:
-    lo = _float(tau_min, "tau_min")
-    hi = _float(tau_max, "tau_max")
+    lo = as_float_array(tau_min, "tau_min")
+    hi = as_float_array(tau_max, "tau_max")
     if lo.shape != (m,):
         raise ProblemError("tau_min", f"expected shape ({m},) (one bound per cable), got {lo.shape}")
     if hi.shape != (m,):
@@ -84,7 +76,7 @@ def _check_bounds(tau_min: ArrayLike, tau_max: ArrayLike, m: int) -> tuple[np.nd
 
 
 def _check_vertices(wrench_vertices: ArrayLike) -> np.ndarray:
-    v = _float(wrench_vertices, "wrench_vertices")
+    v = as_float_array(wrench_vertices, "wrench_vertices")
     if v.ndim == 1 and v.shape == (6,):
         v = v[None, :]
     if v.ndim != 2 or v.shape[1] != 6 or v.shape[0] < 1:
@@ -301,7 +293,7 @@ def _check_tension_inputs(W, w_e, tau_min, tau_max):
     Wa = _check_wrench_matrix(W)
     m = Wa.shape[-1]
     lo, hi = _check_bounds(tau_min, tau_max, m)
-    we = _float(w_e, "w_e")
+    we = as_float_array(w_e, "w_e")
     if we.ndim < 1 or we.shape[-1] != 6:
         raise ProblemError("w_e", f"expected shape (6,) or (..., 6), got {we.shape}")
     lead = Wa.shape[:-2]
