@@ -21,7 +21,6 @@ it chunk by chunk up to the last complete chunk and reports ``complete=False``;
 from __future__ import annotations
 
 import functools
-import io
 import os
 import struct
 from dataclasses import dataclass, field

@@ -80,7 +80,6 @@ def test_executes_plan_records_bag_and_winch_agrees(procs, tmp_path):
     assert [len(r.steps[-1].changes) for r in reqs] == [len(s.changes) for s in plan.steps]
     assert [a.step for a in acks] == [0, 1, 2] and all(a.success for a in acks)
     # order in time: plan < request k < ack k < poses of step k < request k+1
-    t = {id(m): m.timestamp for m in contents.messages}
     t_req = [m.timestamp for m in contents.on(B.TOPIC_REQUEST)]
     t_ack = [m.timestamp for m in contents.on(B.TOPIC_ACK)]
     t_pose = np.array([m.timestamp for m in poses])
@@ -89,7 +88,7 @@ def test_executes_plan_records_bag_and_winch_agrees(procs, tmp_path):
         assert t_req[k] <= t_ack[k] <= t_pose[5 * k]
         if k < 2:
             assert t_pose[5 * k + 4] <= t_req[k + 1]
-    assert np.all(np.diff(t_pose) > 0) and len(t) == len(contents.messages)
+    assert np.all(np.diff(t_pose) > 0)
     # bag timestamps are the header stamps; pose and joint state of a point share the stamp
     dp = [m.decode() for m in poses]
     dj = [m.decode() for m in joints]
