@@ -9,6 +9,7 @@
 #
 # Environment overrides: RCDPR_DEMO_CASE (tubular-outer), RCDPR_DEMO_OBJECTIVE (mu1),
 # RCDPR_DEMO_RATE (streaming rate [Hz], 100.0), RCDPR_DEMO_OUT (out/demo),
+# RCDPR_DEMO_PLANNER (paper), RCDPR_DEMO_H1 / RCDPR_DEMO_H2 (Step VII thresholds, planner defaults),
 # RCDPR_DEMO_CACHE (map cache, <out>/cache: a second run reuses the map), ROS_DOMAIN_ID.
 # Every process started here is stopped on exit, error or Ctrl-C.
 set -eo pipefail
@@ -17,6 +18,9 @@ cd "$root"
 ENV="$root/scripts/rcdpr-env"
 CASE="${RCDPR_DEMO_CASE:-tubular-outer}"
 OBJECTIVE="${RCDPR_DEMO_OBJECTIVE:-mu1}"
+PLANNER="${RCDPR_DEMO_PLANNER:-paper}"
+H1="${RCDPR_DEMO_H1:-0}"
+H2="${RCDPR_DEMO_H2:-nan}"
 RATE="${RCDPR_DEMO_RATE:-100.0}"
 OUT="${RCDPR_DEMO_OUT:-out/demo}"
 CACHE="${RCDPR_DEMO_CACHE:-$OUT/cache}"
@@ -59,7 +63,8 @@ cleanup() {
 trap cleanup EXIT
 trap 'echo; echo "demo: interrupted" >&2; exit 130' INT TERM
 
-echo "demo: case $CASE, objective $OBJECTIVE, rate $RATE Hz, ROS_DOMAIN_ID=$ROS_DOMAIN_ID"
+echo "demo: case $CASE, objective $OBJECTIVE ($PLANNER planner, h1=$H1 h2=$H2), rate $RATE Hz," \
+    "ROS_DOMAIN_ID=$ROS_DOMAIN_ID"
 echo "demo: output in $OUT (logs in $OUT/logs, map cache $CACHE)"
 start feasibility python -m rcdpr_feasibility.feasibility_node --ros-args \
     -p "cache_dir:=$CACHE"
@@ -74,6 +79,7 @@ t0=$(date +%s)
 echo "demo: planning (the first run computes the feasibility map; later runs reuse it) ..."
 set +e
 "$ENV" python -m rcdpr_planner.cell_controller --case "$CASE" --objective "$OBJECTIVE" \
+    --planner "$PLANNER" --h1 "$H1" --h2 "$H2" \
     --task-id "demo-$(date +%Y%m%d-%H%M%S)" --rate "$RATE" --out "$OUT" \
     2>&1 | tee "$OUT/logs/cell_controller.log"
 cc=${PIPESTATUS[0]}

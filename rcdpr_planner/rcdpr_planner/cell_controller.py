@@ -48,6 +48,9 @@ def _parse(argv):
     ap.add_argument('--case', default='tubular-outer', help='bundled case or problem YAML')
     ap.add_argument('--objective', default='mu1')
     ap.add_argument('--planner', default='paper', choices=['paper', 'exact'])
+    ap.add_argument('--h1', type=int, default=0, help='Step VII min cluster size (0 = default)')
+    ap.add_argument('--h2', type=float, default=float('nan'),
+                    help='Step VII min feasible fraction, eq. 13 (NaN = default)')
     ap.add_argument('--task-id', default='demo')
     ap.add_argument('--rate', type=float, default=0.0, help='streaming rate [Hz] (0 = default)')
     ap.add_argument('--plan-timeout', type=float, default=1800.0,
@@ -72,7 +75,7 @@ def run(node, a) -> dict:
     if not cli.wait_for_service(timeout_sec=60.0):
         raise RuntimeError(f'planner service {a.plan_service!r} not available')
     req = PlanReconfiguration.Request(map_id='', task_id=a.task_id, objective=a.objective,
-                                      planner=a.planner, budget=-1, h1=0, h2=float('nan'))
+                                      planner=a.planner, budget=-1, h1=a.h1, h2=a.h2)
     req.problem.case_name = a.case
     req.timeout.sec = int(a.plan_timeout)
     log.info(f'requesting a plan for {a.case} ({a.objective}, {a.planner} planner)')

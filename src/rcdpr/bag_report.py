@@ -82,9 +82,11 @@ def plot_task(rec: TaskRecord, path) -> Path:
             ax.plot(idx, data[: len(idx), c], lw=1.0, label=rec.cable_names[c])
         for first, _last, cfg in rec.step_ranges[1:]:
             ax.axvline(first - 0.5, color="gray", ls="--", lw=0.8)
-        for first, _last, cfg in rec.step_ranges:
-            ax.text(first, 1.0, f" C{cfg}", transform=ax.get_xaxis_transform(), fontsize=7,
-                    va="top", color="gray")
+        n_p = max(len(rec.plan.path_poses), 1)
+        for first, last, cfg in rec.step_ranges:
+            if (last - first + 1) >= 0.04 * n_p:           # label steps wide enough to read
+                ax.text(first, 1.0, f" C{cfg}", transform=ax.get_xaxis_transform(),
+                        fontsize=7, va="top", color="gray")
         ax.set_xlim(-0.5, max(len(rec.plan.path_poses) - 0.5, 0.5))
         ax.set_xlabel("path index [-]")
         ax.set_ylabel(unit)
