@@ -81,10 +81,11 @@ class FeasibilityNode(Node):
             type=ParameterType.PARAMETER_INTEGER, read_only=True,
             description='goals that may wait behind the running one [-]; more end with BUSY',
             integer_range=[IntegerRange(from_value=0, to_value=1000, step=1)]))
-        self.declare_parameter('metrics', 'all', ParameterDescriptor(
+        self.declare_parameter('metrics', '', ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING, read_only=True,
-            description='where tensions / pose errors are evaluated: all or culled '
-                        '(see rcdpr.feasibility.MapSettings)'))
+            description='where tensions / pose errors are evaluated: all, culled, or empty '
+                        '= the core default (rcdpr.feasibility.MapSettings); planner and '
+                        'feasibility node must agree (it is part of the map key)'))
 
         cache_dir = self.get_parameter('cache_dir').value
         self.store = MapStore(cache_dir or default_root())
@@ -93,7 +94,7 @@ class FeasibilityNode(Node):
         self.workers = self.get_parameter('workers').value or None
         self.chunk_size = self.get_parameter('chunk_size').value or None
         self.max_queued = self.get_parameter('max_queued_goals').value
-        self.settings = MapSettings(metrics=self.get_parameter('metrics').value)
+        self.settings = _settings(self.get_parameter('metrics').value)
 
         self._cond = threading.Condition()
         self._queue = collections.deque()        # goal ids in arrival order; [0] is running
@@ -113,8 +114,22 @@ class FeasibilityNode(Node):
         return CancelResponse.ACCEPT
 
     def execute(self, goal_handle):
-        """Wait for the turn of this goal, then compute or load its map. Never raises."""
+        """Answer from the cache at once, else wait for the turn and compute. Never raises."""
         gid = bytes(goal_handle.goal_id.uuid)
+        t0 = time.perf_counter()
+        try:
+            problem = conv.problem_from_msg(goal_handle.request.problem, self.robot,
+                                            self.data_dirs)
+            path = resolve_path(problem)
+            key = map_key(problem, path, self.settings)
+            cached = self.store.load(key)
+        except RcdprError as exc:
+            return self._finish(goal_handle, conv.error_code_of(exc), str(exc))
+        except Exception as exc:  # noqa: B902 -- never let execute raise (client would see 0)
+            return self._finish(goal_handle, Result.UNKNOWN, f'{type(exc).__name__}: {exc}')
+        if cached is not None:                   # a cache hit never waits behind a computation
+            cached.meta['cache_hit'] = True
+            return self._succeed(goal_handle, problem, key, cached, t0)
         with self._cond:
             if len(self._queue) > self.max_queued:
                 return self._finish(goal_handle, Result.BUSY,
@@ -124,7 +139,7 @@ class FeasibilityNode(Node):
         try:
             if not self._wait_turn(goal_handle, gid):
                 return self._finish(goal_handle, Result.CANCELLED, 'cancelled while queued')
-            return self._compute(goal_handle)
+            return self._compute(goal_handle, problem, path, key, t0)
         finally:
             with self._cond:
                 self._queue.remove(gid)
@@ -142,24 +157,18 @@ class FeasibilityNode(Node):
                 self._cond.wait(0.5)
         return not goal_handle.is_cancel_requested
 
-    def _compute(self, goal_handle):
-        goal = goal_handle.request
-        t0 = time.perf_counter()
-        key = ''
+    def _compute(self, goal_handle, problem, path, key, t0):
+        goal_handle.publish_feedback(Feedback(state=Feedback.STATE_COMPUTING))
+
+        def progress(done, eta):
+            goal_handle.publish_feedback(Feedback(
+                state=Feedback.STATE_COMPUTING, fraction_done=float(done),
+                eta=conv.duration_to_msg(eta)))
+
+        def should_cancel():
+            return goal_handle.is_cancel_requested or self.shutting_down
+
         try:
-            problem = conv.problem_from_msg(goal.problem, self.robot, self.data_dirs)
-            path = resolve_path(problem)
-            key = map_key(problem, path, self.settings)
-            goal_handle.publish_feedback(Feedback(state=Feedback.STATE_COMPUTING))
-
-            def progress(done, eta):
-                goal_handle.publish_feedback(Feedback(
-                    state=Feedback.STATE_COMPUTING, fraction_done=float(done),
-                    eta=conv.duration_to_msg(eta)))
-
-            def should_cancel():
-                return goal_handle.is_cancel_requested or self.shutting_down
-
             fmap = compute_map(problem, path, chunk_size=self.chunk_size, workers=self.workers,
                                progress=progress, should_cancel=should_cancel, store=self.store,
                                settings=self.settings)
@@ -170,12 +179,16 @@ class FeasibilityNode(Node):
             return self._finish(goal_handle, conv.error_code_of(exc), str(exc))
         except Exception as exc:  # noqa: B902 -- never let execute raise (client would see 0)
             self.get_logger().error(f'map computation failed: {exc!r}')
-            return self._finish(goal_handle, Result.UNKNOWN, f'{type(exc).__name__}: {exc}')
+            return self._finish(goal_handle, Result.COMPUTE_FAILED,
+                                f'{type(exc).__name__}: {exc}')
+        goal_handle.publish_feedback(Feedback(state=Feedback.STATE_STORING, fraction_done=1.0))
+        return self._succeed(goal_handle, problem, key, fmap, t0)
+
+    def _succeed(self, goal_handle, problem, key, fmap, t0):
         seconds = time.perf_counter() - t0
         result = Result(map_id=key, summary=conv.summary_to_msg(fmap, seconds))
-        if goal.return_map:
+        if goal_handle.request.return_map:
             result.map = conv.map_to_data_msg(fmap)
-        goal_handle.publish_feedback(Feedback(state=Feedback.STATE_STORING, fraction_done=1.0))
         goal_handle.succeed()
         self.get_logger().info(
             f'map {key[:12]} of {problem.name!r}: {fmap.n_configs} x {fmap.n_points}, '
@@ -190,6 +203,11 @@ class FeasibilityNode(Node):
             goal_handle.abort()
         self.get_logger().warn(f'goal ended with error {code}: {message}')
         return result
+
+
+def _settings(metrics):
+    """Map settings of the ``metrics`` parameter (empty: the core's default)."""
+    return MapSettings(metrics=metrics) if metrics else MapSettings()
 
 
 def main(args=None):

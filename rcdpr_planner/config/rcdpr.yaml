@@ -13,7 +13,7 @@ feasibility_node:
     workers: 0                       # map-engine threads [-] (0 = all usable cores)
     chunk_size: 0                    # configurations per chunk [-] (0 = from the memory)
     max_queued_goals: 8              # goals waiting behind the running one [-]; more: BUSY
-    metrics: all                     # all | culled (see rcdpr.feasibility.MapSettings)
+    metrics: ""                      # all | culled | "" = core default (rcdpr.feasibility.MapSettings)
 
 planner_node:
   ros__parameters:
@@ -26,7 +26,7 @@ planner_node:
     server_timeout: 10.0             # max wait for the feasibility action server [s]
     frame_id: base
     max_maps_in_memory: 4            # [-]
-    metrics: all                     # must match the feasibility node
+    metrics: ""                      # must match the feasibility node (part of the map key)
     num_threads: 48                  # executor threads = concurrent requests served [-]
 
 rcdpr_executor:

@@ -41,6 +41,7 @@ from rcdpr import costs
 from rcdpr.errors import (MapStoreError, PlanningError, ProblemError, RcdprError,
                           UnknownCaseError)
 from rcdpr.feasibility import MapSettings, resolve_path
+from rcdpr.model import bundled_cases
 from rcdpr.planning import plan as core_plan
 from rcdpr.problem_request import FileNotAllowedError, load_robot_description
 from rcdpr.store import default_root, map_key, MapStore
@@ -130,9 +131,11 @@ class PlannerNode(Node):
             type=ParameterType.PARAMETER_INTEGER, read_only=True,
             description='feasibility maps kept in memory [-]',
             integer_range=[IntegerRange(from_value=1, to_value=1000, step=1)]))
-        self.declare_parameter('metrics', 'all', d(
+        self.declare_parameter('metrics', '', d(
             type=ParameterType.PARAMETER_STRING, read_only=True,
-            description='map settings (must match the feasibility node): all or culled'))
+            description='where tensions / pose errors are evaluated: all, culled, or empty '
+                        '= the core default (rcdpr.feasibility.MapSettings); planner and '
+                        'feasibility node must agree (it is part of the map key)'))
         self.declare_parameter('num_threads', 48, d(
             type=ParameterType.PARAMETER_INTEGER, read_only=True,
             description='executor threads [-]: concurrent requests served (each waiting '
@@ -145,14 +148,15 @@ class PlannerNode(Node):
         self.robot = load_robot_description(p('robot_description').value)
         self.fetch_map = p('fetch_map').value
         self.frame_id = p('frame_id').value
-        self.settings = MapSettings(metrics=p('metrics').value)
+        self.settings = _settings(p('metrics').value)
 
         self._lock = threading.Lock()
         self._maps = _Lru(p('max_maps_in_memory').value)   # key -> FeasibilityMap
         self._problems = _Lru(64)                          # request digest -> (problem, path, key)
         self._by_key = _Lru(256)                           # key -> (problem, path)
         self._plans = _Lru(256)                            # (key, args) -> ReconfigurationPlan
-        self._inflight = {}                                # key or plan args -> threading.Event
+        self._inflight = {}                                # map key -> (Event, outcome)
+        self._planning = {}                                # plan args -> threading.Event
         self._group = ReentrantCallbackGroup()
         self._client = ActionClient(self, ComputeFeasibilityMap, p('feasibility_action').value,
                                     callback_group=self._group)
@@ -236,20 +240,20 @@ class PlannerNode(Node):
     # ------------------------------------------------------------------ problem and map
     def _problem(self, msg):
         if msg.case_name:
-            digest = 'case:' + msg.case_name
-            if msg.case_name.endswith(('.yaml', '.yml')):
-                digest += f':{time.time() // 5}'     # re-read edited files every few seconds
+            # bundled cases are immutable; a YAML file may be edited, so it is read every time
+            digest = 'case:' + msg.case_name if msg.case_name in bundled_cases() else None
         else:
             digest = hashlib.sha256(serialize_message(msg)).hexdigest()
         with self._lock:
-            hit = self._problems.get_touch(digest)
+            hit = self._problems.get_touch(digest) if digest else None
         if hit is not None:
             return hit
         problem = conv.problem_from_msg(msg, self.robot, self.data_dirs)
         path = resolve_path(problem)
         key = map_key(problem, path, self.settings)
         with self._lock:
-            self._problems.put(digest, (problem, path, key))
+            if digest:
+                self._problems.put(digest, (problem, path, key))
             self._by_key.put(key, (problem, path))
         return problem, path, key
 
@@ -266,17 +270,25 @@ class PlannerNode(Node):
             return fmap, True
         if problem_msg is None:
             raise _Fail(Response.UNKNOWN_MAP, f'map {key!r} is no longer cached; send the problem')
-        # one goal per missing map: the first request sends it, the others wait for it
+        # one goal per missing map: the first request sends it, the others wait for it and
+        # share its outcome (the map, or the owner's failure)
         with self._lock:
-            event = self._inflight.get(key)
-            owner = event is None
+            shared = self._inflight.get(key)
+            owner = shared is None
             if owner:
-                event = self._inflight[key] = threading.Event()
+                shared = self._inflight[key] = (threading.Event(), {})
+        event, outcome = shared
         try:
             if owner:
                 self._request_map(problem_msg, key, timeout)
             elif not event.wait(timeout):
                 raise _Fail(Response.TIMEOUT, f'feasibility map not ready within {timeout} s')
+            elif 'error' in outcome:
+                raise _Fail(*outcome['error'])
+        except _Fail as exc:
+            if owner:
+                outcome['error'] = (exc.code, str(exc))
+            raise
         finally:
             if owner:
                 with self._lock:
@@ -349,9 +361,9 @@ class PlannerNode(Node):
                 hit = self._plans.get_touch(memo)
                 if hit is not None:
                     return _copy(hit)
-                event = self._inflight.get(memo)
+                event = self._planning.get(memo)
                 if event is None:
-                    event = self._inflight[memo] = threading.Event()
+                    event = self._planning[memo] = threading.Event()
                     break
             event.wait()
         try:
@@ -371,13 +383,18 @@ class PlannerNode(Node):
             return _copy(msg)
         finally:
             with self._lock:
-                self._inflight.pop(memo, None)
+                self._planning.pop(memo, None)
             event.set()
 
 
 def _copy(msg):
     from rclpy.serialization import deserialize_message
     return deserialize_message(serialize_message(msg), type(msg))
+
+
+def _settings(metrics):
+    """Map settings of the ``metrics`` parameter (empty: the core's default)."""
+    return MapSettings(metrics=metrics) if metrics else MapSettings()
 
 
 def main(args=None):

@@ -106,26 +106,23 @@ def test_cancel_mid_map_leaves_no_partial_map(procs, client, tmp_path):
 
 
 def test_concurrent_goals_are_queued_or_busy_never_interleaved(procs, client, tmp_path):
-    start_node(procs, tmp_path, max_queued_goals=1)
-    fa, fb, fc = [], [], []
-    ha = client.send_map_goal(small_problem(n_points=60, name="a"), fa)
-    hb = client.send_map_goal(small_problem(n_points=60, name="b", x=0.2), fb)
-    import time
-    deadline = time.monotonic() + 30
-    while not any(f.state == F.STATE_QUEUED for _, f in fb):   # b waits behind a
-        assert time.monotonic() < deadline
-        time.sleep(0.02)
-    hc = client.send_map_goal(small_problem(n_points=60, name="c", x=0.4), fc)
-    sc, rc = client.map_result(hc)
-    assert sc == GoalStatus.STATUS_ABORTED and rc.error_code == R.BUSY and "retry" in rc.error_msg
-    (sa, ra), (sb, rb) = client.map_result(ha), client.map_result(hb)
-    assert sa == sb == GoalStatus.STATUS_SUCCEEDED and ra.map_id != rb.map_id
-    a_computing = [t for t, f in fa if f.state == F.STATE_COMPUTING]
-    b_computing = [t for t, f in fb if f.state == F.STATE_COMPUTING]
-    assert a_computing and b_computing and max(a_computing) < min(b_computing)
-    for msg, res in ((small_problem(n_points=60, name="a"), ra),
-                     (small_problem(n_points=60, name="b", x=0.2), rb)):
-        assert core_map(msg, tmp_path / "cache").key == res.map_id
+    start_node(procs, tmp_path, max_queued_goals=1, chunk_size=15)
+    msgs = [small_problem(n_points=400, name=f"g{k}", x=0.2 * k) for k in range(3)]
+    fbs = [[], [], []]
+    # three goals at once: one computes, one waits (QUEUED), the third finds the queue full
+    handles = [client.send_map_goal(m, fb) for m, fb in zip(msgs, fbs)]
+    results = [client.map_result(h) for h in handles]
+    busy = [k for k, (st, r) in enumerate(results) if r.error_code == R.BUSY]
+    done = [k for k, (st, r) in enumerate(results) if r.error_code == R.NONE]
+    assert len(busy) == 1 and len(done) == 2, [(st, r.error_msg) for st, r in results]
+    assert results[busy[0]][0] == GoalStatus.STATUS_ABORTED
+    assert "retry" in results[busy[0]][1].error_msg
+    assert any(f.state == F.STATE_QUEUED for k in done for _, f in fbs[k])
+    spans = sorted((min(t for t, f in fbs[k] if f.state == F.STATE_COMPUTING),
+                    max(t for t, f in fbs[k] if f.state == F.STATE_COMPUTING)) for k in done)
+    assert spans[0][1] < spans[1][0], spans                 # never interleaved
+    for k in done:
+        assert core_map(msgs[k], tmp_path / "cache").key == results[k][1].map_id
 
 
 def test_bad_goals_answered_and_path_traversal_refused(procs, client, tmp_path):

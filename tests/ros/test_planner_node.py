@@ -56,10 +56,12 @@ def start_feasibility(procs, cache, name="feas"):
     procs.wait_for_log(name, "feasibility_node ready")
 
 
-def start_planner(procs, cache, name="planner", **params):
+def start_planner(procs, cache, name="planner", client=None, **params):
     params = {"cache_dir": cache, "robot_description": "tubular-inner", **params}
     procs.python(name, "-m", "rcdpr_planner.planner_node", "--ros-args", *_args(params))
     procs.wait_for_log(name, "planner_node ready")
+    if client is not None:
+        client.warm_up()          # a new server: redo the request/response matching
 
 
 def core_plan(problem, cache, objective, planner, h1, h2, budget=None):
@@ -70,7 +72,7 @@ def core_plan(problem, cache, objective, planner, h1, h2, budget=None):
     return fmap, plan(problem, fmap, objective, planner=planner, budget=budget, h1=h1, h2=h2)
 
 
-def assert_same_plan(msg, core, fmap_key, path):
+def assert_same_plan(msg, core, fmap_key, path, case_name="tubular-inner"):
     assert msg.map_id == fmap_key
     assert list(msg.point_configuration) == [int(a) for a in core.assignment]
     assert [(s.first_point, s.last_point, s.configuration.index) for s in msg.steps] == \
@@ -85,7 +87,7 @@ def assert_same_plan(msg, core, fmap_key, path):
     np.testing.assert_array_equal(pos, path.positions)
     # exit points of the steps and of their changes, against the configuration set
     from rcdpr.model import load_problem
-    cs = load_problem("tubular-inner").configurations()
+    cs = load_problem(case_name).configurations()
     for s in msg.steps[:3]:
         ep = np.array([[e.position.x, e.position.y, e.position.z]
                        for e in s.configuration.exit_points])
@@ -102,7 +104,10 @@ def test_inner_round_trip_equals_core_and_cached_plan_is_fast(procs, client, tmp
     path = resolve_path(problem)
     first = None
     for args in INNER_ARGS:
+        t0 = time.perf_counter()
         resp = client.plan(problem=case("tubular-inner"), task_id="t1", timeout=600.0, **args)
+        print(f"\n{args}: round trip {time.perf_counter() - t0:.3f} s "
+              f"(map_from_cache={resp.map_from_cache})")
         assert resp.error_code == E.NONE, resp.error_msg
         first = resp if first is None else first
         fmap, expected = core_plan(problem, feas_cache, **args)
@@ -139,7 +144,8 @@ def test_uncached_ros_terms_problem_goes_through_the_action(procs, client, tmp_p
     # without fetch_map and without a shared cache the planner cannot get the arrays
     assert resp.error_code == E.MAP_FAILED and "fetch_map" in resp.error_msg
     procs.stop("planner")
-    start_planner(procs, feas_cache, name="planner2", fetch_map=False)  # shared cache dir
+    start_planner(procs, feas_cache, name="planner2", client=client,
+                  fetch_map=False)                                     # shared cache dir
     resp = client.plan(problem=msg, objective="lex:mu1,mu4", planner="exact")
     assert resp.error_code == E.NONE, resp.error_msg
     problem = problem_from_msg(msg, load_robot_description("tubular-inner"))
@@ -197,7 +203,8 @@ def test_restarted_planner_serves_cached_map_without_feasibility_node(procs, cli
     assert before.error_code == E.NONE, before.error_msg
     procs.stop("feas")
     procs.stop("planner")
-    start_planner(procs, tmp_path / "planner-cache", name="planner2", server_timeout=1.0)
+    start_planner(procs, tmp_path / "planner-cache", name="planner2", client=client,
+                  server_timeout=1.0)
     after = client.plan(problem=case("tubular-inner"), **args)
     assert after.error_code == E.NONE and after.map_from_cache, after.error_msg
     assert plan_digest(after.plan) == plan_digest(before.plan)
@@ -237,24 +244,28 @@ def test_twenty_concurrent_clients(procs, client, tmp_path, feas_cache):
     print(f"\n400 concurrent requests: median {lat[200]:.3f} s, max {lat[-1]:.3f} s")
 
 
-@pytest.mark.slow
 def test_outer_round_trip_equals_core(procs, client, tmp_path, feas_cache):
-    """tubular-outer: 14,400 configurations x 450 points -- minutes on 2 cores, hence slow."""
+    """tubular-outer: 14,400 configurations x 450 points (map ~15 s here, 168 MB transferred)."""
     from rcdpr.feasibility import resolve_path
     from rcdpr.model import load_problem
     start_feasibility(procs, feas_cache)
     start_planner(procs, tmp_path / "planner-cache")
-    args = dict(objective="mu1", planner="exact", h1=20, h2=0.25)
-    resp = client.plan(problem=case("tubular-outer"), timeout=3600.0, **args)
-    problem = load_problem("tubular-outer")
-    if resp.error_code == E.NO_PLAN:
-        pytest.skip(f"no plan with {args}: {resp.error_msg}")
+    # the Step VII defaults (h1 20, h2 0.25) leave path points uncovered on this case
+    args = dict(objective="mu1", planner="exact", h1=10, h2=0.05)
+    t0 = time.perf_counter()
+    resp = client.plan(problem=case("tubular-outer"), timeout=1800.0, **args)
+    first = time.perf_counter() - t0
     assert resp.error_code == E.NONE, resp.error_msg
+    problem = load_problem("tubular-outer")
     fmap, expected = core_plan(problem, feas_cache, **args)
-    assert list(resp.plan.point_configuration) == [int(a) for a in expected.assignment]
-    np.testing.assert_array_equal(
-        [[p.position.x, p.position.y, p.position.z] for p in resp.plan.path_poses],
-        resolve_path(problem).positions)
+    assert_same_plan(resp.plan, expected, fmap.key, resolve_path(problem), "tubular-outer")
+    t0 = time.perf_counter()
+    again = client.plan(problem=case("tubular-outer"), objective="lex:mu1,mu4", planner="exact",
+                        h1=10, h2=0.05)
+    fresh = time.perf_counter() - t0
+    assert again.error_code == E.NONE and again.map_from_cache, again.error_msg
+    print(f"\ntubular-outer: first plan (map computed + transferred) {first:.1f} s, "
+          f"new objective on the cached map {fresh:.3f} s")
 
 
 def test_bringup_starts_both_nodes_from_one_yaml_and_stops_them(procs, client, tmp_path):
