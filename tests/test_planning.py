@@ -12,7 +12,8 @@ from rcdpr.cli import main
 from rcdpr.errors import PlanningError, ProblemError
 from rcdpr.fmap import FeasibilityMap
 from rcdpr.plan_io import load_map, read_plan, save_map, write_plan
-from rcdpr.planning import SwitchStructure, plan, plan_exact, plan_paper, transition_dense
+from rcdpr.planning import (SwitchStructure, _dp_solve, exact_dp, exact_dp_reference, plan,
+                            plan_exact, plan_paper, transition_dense)
 from rcdpr.selection import select_configurations
 from test_selection import FIG7
 
@@ -334,3 +335,68 @@ def test_uncovered_path_raises_planning_error():
     for pl in ("paper", "exact"):
         with pytest.raises(PlanningError, match=r"\(4, 5\)"):
             plan(None, fm, "mu2", pl, h1=2, h2=0.0, configurations=cs)
+
+
+@pytest.mark.parametrize("seed", range(12))
+@pytest.mark.parametrize("kind", [None, "changes", "reconfigurations"])
+def test_compiled_dp_matches_numpy_reference(seed, kind):
+    """The numba DP (all layers, optional checkpointing) = the plain-numpy exact_dp_reference."""
+    rng = np.random.default_rng(seed + 500)
+    n, n_p, m = int(rng.integers(1, 25)), int(rng.integers(1, 30)), int(rng.integers(1, 5))
+    g = rng.integers(0, 3, (n, m))
+    f = rng.random((n, n_p)) < 0.7
+    f[rng.integers(n)] = True                            # always one admissible plan
+    cost = rng.uniform(0, 3, (n, n_p))
+    lam = float(rng.choice([0.0, rng.uniform(0, 2)]))
+    budget = None if kind is None else int(rng.integers(0, 6))
+    st = SwitchStructure(g)
+    want, a_ref = exact_dp_reference(cost, f, st, lam, budget, kind or "changes")
+    got, a = exact_dp(cost, f, st, lam, budget, kind or "changes")
+    np.testing.assert_array_equal(got, want)
+    L = len(want)
+    for max_bytes in (None, 8 * L * n * 2, 8 * L * n * 3):   # all rows / checkpoints
+        vals, plans = _dp_solve(cost, f, st, lam, L, kind, range(L), max_bytes=max_bytes)
+        np.testing.assert_array_equal(vals, want)
+        assert sorted(plans) == [b for b in range(L) if np.isfinite(want[b])]
+        sw = C.switch_matrix(g)
+        for b, a in plans.items():                       # each plan achieves its layer's value
+            q = np.arange(n_p)
+            assert f[a, q].all() and f[a[:-1], q[1:]][a[1:] != a[:-1]].all()
+            s = sw[a[:-1], a[1:]]
+            used = 0 if kind is None else (s.sum() if kind == "changes" else (s > 0).sum())
+            assert used <= b
+            np.testing.assert_allclose(cost[a, q].sum() + lam * s.sum(), want[b], rtol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(8))
+@pytest.mark.parametrize("kind", ["changes", "reconfigurations"])
+def test_one_pass_tradeoff_equals_separate_budgeted_runs(seed, kind):
+    fm, cs = random_case(seed + 400, n_c=4, n_p=7)
+    for obj in ("mu2", "weighted:mu1=0.5,mu4=0.01"):
+        b_min = None
+        for R in range(0, 8):
+            try:
+                plan_exact(fm, obj, cs, h1=2, h2=0.0, budget=R, budget_kind=kind,
+                           tradeoff_extra=0)
+                b_min = R
+                break
+            except PlanningError:
+                continue
+        assert b_min is not None
+        p = plan_exact(fm, obj, cs, h1=2, h2=0.0, budget=b_min, budget_kind=kind,
+                       tradeoff_extra=5)
+        assert [t["budget"] for t in p.tradeoff] == list(range(b_min, b_min + 6))
+        for t in p.tradeoff:
+            q = plan_exact(fm, obj, cs, h1=2, h2=0.0, budget=t["budget"], budget_kind=kind,
+                           tradeoff_extra=0)
+            np.testing.assert_allclose(t["objective_value"], q.objective_value, rtol=1e-12)
+            assert t["costs"]["mu1" if kind == "changes" else "n_reconfigurations"] <= \
+                t["budget"]
+            c, cq = t["costs"], q.costs                      # the layer's plan is optimal too
+            if obj == "mu2":
+                np.testing.assert_allclose(c["mu2"], cq["mu2"], rtol=1e-12)
+                np.testing.assert_allclose(t["mu2"], cq["mu2"], rtol=1e-12)
+            else:
+                np.testing.assert_allclose(0.5 * c["mu1"] + 0.01 * c["mu4"],
+                                           0.5 * cq["mu1"] + 0.01 * cq["mu4"], rtol=1e-12)
+        np.testing.assert_allclose(p.objective_value, p.tradeoff[0]["objective_value"])

@@ -67,10 +67,24 @@ class SwitchStructure:
         n, m = g.shape
         self.n, self.m = n, m
         seen = {}
+        memo = {(): np.zeros(n, np.int64)}
+
+        def labels(S):
+            # canonical partition labels (numbered by first occurrence) of the rows g[:, S],
+            # built from those of S[:-1] with 1-D uniques (no row-wise unique per subset)
+            if S not in memo:
+                prev = labels(S[:-1])
+                col = g[:, S[-1]].astype(np.int64)
+                code = prev * (int(col.max()) + 1) + col
+                _, first, inv = np.unique(code, return_index=True, return_inverse=True)
+                rank = np.empty(len(first), np.int64)
+                rank[np.argsort(first, kind="stable")] = np.arange(len(first))
+                memo[S] = rank[inv.reshape(-1)]
+            return memo[S]
+
         for size in range(m, 0, -1):                      # larger subsets first
             for S in combinations(range(m), size):
-                _, lab = np.unique(g[:, S], axis=0, return_inverse=True)
-                lab = lab.reshape(-1)
+                lab = labels(S) if n else np.zeros(0, np.int64)
                 n_groups = int(lab.max()) + 1 if n else 0
                 if n_groups == n and size < m:
                     continue                              # only singletons: dominated by S=all
@@ -401,9 +415,134 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=20, h2=0
 
 
 # ------------------------------------------------------------------------------ exact planner
+#: memory for the stored DP rows of :func:`_dp_solve` [bytes]; beyond it, checkpoints
+MAX_DP_BYTES = 512 * 2**20
+
+
+def _kind_code(kind):
+    return 0 if kind is None else (1 if kind == "changes" else 2)
+
+
+def _dp_solve(cost, feasible, structure: SwitchStructure, lam: float, L: int, kind, targets,
+              max_bytes: int | None = None):
+    """Forward DP (compiled :func:`rcdpr._planning_kernels.dp_rows`) and backtracking of the
+    best plan of every layer in ``targets`` in one pass.
+
+    The rows ``(n, L)`` of all points are kept when they fit in ``max_bytes``; otherwise only
+    every ``K``-th row is kept (checkpoints) and the rows in between are recomputed segment by
+    segment during backtracking (twice the forward work, ``O(K L n)`` memory).
+
+    Returns
+    -------
+    final : ndarray of float, shape (L,)
+        Best value with at most ``b`` budget units.
+    assignments : dict int -> ndarray of int, shape (n_points,)
+        Best plan (local indices) of every finite target layer.
+    """
+    from rcdpr._planning_kernels import dp_backtrack, dp_rows
+
+    f = np.ascontiguousarray(feasible, dtype=bool)
+    n, n_p = f.shape
+    cst = np.ascontiguousarray(np.where(f, cost, np.inf), dtype=float)
+    st = structure
+    m = st.m
+    glab_t = np.ascontiguousarray(st.glab.T, dtype=np.int64)
+    n_groups = max(1, int(st.starts.size))
+    pen = (lam * (m - st.sizes)).astype(float)
+    code = _kind_code(kind)
+    if code == 0:
+        use = np.zeros(st.n_subsets, np.int64)
+        guse = 0
+    elif code == 1:
+        use = (m - st.sizes).astype(np.int64)
+        guse = m
+    else:
+        use = (st.sizes < m).astype(np.int64)
+        guse = 1
+    gpen = float(lam * m)
+    # a subset never beats S = {} (the global minimum) when it uses as much budget and costs
+    # as much (lam = 0 and budget in reconfigurations: every S except "all cables")
+    keep = ~((use >= guse) & (pen >= gpen))
+    glab_t = np.ascontiguousarray(glab_t[:, keep])
+    pen, use = np.ascontiguousarray(pen[keep]), np.ascontiguousarray(use[keep])
+    groups = np.ascontiguousarray(st.groups, dtype=np.int64)
+    row_bytes = 8 * L * max(n, 1)
+    budget_bytes = MAX_DP_BYTES if max_bytes is None else max_bytes
+    K = n_p if n_p * row_bytes <= budget_bytes else max(2, budget_bytes // row_bytes)
+    # segment j covers the points p_j .. p_j + K - 1 with p_j = j (K - 1) (one shared point)
+    seg_starts = list(range(0, max(n_p - 1, 1), max(K - 1, 1)))
+    R = np.empty((min(K, n_p), n, L))
+    R[0] = cst[:, 0][:, None]
+    ckpt = []
+    for p0 in seg_starts:
+        k = min(K, n_p - p0)
+        if p0:
+            R[0] = R_last
+        ckpt.append(R[0].copy() if len(seg_starts) > 1 else None)
+        dp_rows(R[:k], p0, cst, f, glab_t, n_groups, pen, use, gpen, guse)
+        R_last = R[k - 1].copy() if len(seg_starts) > 1 else R[k - 1]
+    final_row = (R_last if n_p > 1 else R[0]).T.copy()      # (L, n)
+    final = final_row.min(axis=1)
+    tg = [int(t) for t in targets if np.isfinite(final[int(t)])]
+    out = {}
+    if not tg:
+        return final, out
+    A = np.empty((len(tg), n_p), dtype=np.int64)
+    sc = np.array([int(np.argmin(final_row[t])) for t in tg], dtype=np.int64)
+    sb = np.array(tg, dtype=np.int64)
+    A[:, n_p - 1] = sc
+    for j in range(len(seg_starts) - 1, -1, -1):
+        p0 = seg_starts[j]
+        k = min(K, n_p - p0)
+        if len(seg_starts) > 1:
+            R[0] = ckpt[j]
+            dp_rows(R[:k], p0, cst, f, glab_t, n_groups, pen, use, gpen, guse)
+        dp_backtrack(R[:k], p0, cst, f, groups, float(lam), code, sc, sb, A)
+    for i, t in enumerate(tg):
+        out[t] = A[i].astype(np.intp)
+    return final, out
+
+
 def exact_dp(cost, feasible, structure: SwitchStructure, lam: float, budget=None,
              budget_kind="changes"):
     """Exact DP over (point, configuration[, budget used]) states.
+
+    A plan assigns a configuration ``a_q`` to every point ``q``; it is admissible when
+    ``F[a_q, q]`` for all ``q`` and, at every switch ``a_{q-1} != a_q``, also ``F[a_{q-1}, q]``
+    (both feasible at the reconfiguration point, Corollary 2). Its value is
+    ``sum_q cost[a_q, q] + lam * sum_q sw(a_{q-1}, a_q)`` (eqs. 17-23 per point).
+
+    The forward pass is the compiled kernel :func:`rcdpr._planning_kernels.dp_rows` over all
+    ``L`` budget layers at once; :func:`exact_dp_reference` is the plain-numpy equivalent.
+
+    Parameters
+    ----------
+    cost : ndarray of float, shape (n, n_points)
+        Per-point weights (only read where feasible).
+    feasible : ndarray of bool, shape (n, n_points)
+    structure : SwitchStructure
+        Built on the exit-point groups of the same ``n`` configurations.
+    lam : float
+        Weight of one exit-point change.
+    budget : int, optional
+        Maximum budget (``budget_kind`` units), ``None`` for none.
+
+    Returns
+    -------
+    values : ndarray of float, shape (L,)
+        Best value with at most ``b`` budget units (``L = budget + 1``, or 1).
+    assignment : ndarray of int, shape (n_points,) or None
+        Best plan of the last layer (local indices), None when infeasible.
+    """
+    L = 1 if budget is None else budget + 1
+    kind = None if budget is None else budget_kind
+    final, a = _dp_solve(cost, feasible, structure, lam, L, kind, [L - 1])
+    return final, a.get(L - 1)
+
+
+def exact_dp_reference(cost, feasible, structure: SwitchStructure, lam: float, budget=None,
+                       budget_kind="changes"):
+    """Plain-numpy reference of :func:`exact_dp` (used by the tests).
 
     A plan assigns a configuration ``a_q`` to every point ``q``; it is admissible when
     ``F[a_q, q]`` for all ``q`` and, at every switch ``a_{q-1} != a_q``, also ``F[a_{q-1}, q]``
@@ -477,8 +616,9 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=20, h2=0
     fmap, objective, configurations, selection, h1, h2, budget, budget_kind
         As :func:`plan_paper`.
     tradeoff_extra : int
-        With a budget, also report the trade-off curve from the minimum feasible budget up to
-        ``max(budget, b_min + tradeoff_extra)``.
+        With a budget, also report the trade-off curve: the best value (and the costs of the
+        best plan) for every budget from the minimum feasible one up to
+        ``budget + tradeoff_extra``, all from the same DP pass as the plan.
     mu5_grid : int
         Grid size of the parametric search for ``mu5`` (true standard deviation): for a fixed
         reference ``r`` the objective ``sum (x - r)^2`` is additive; ``min_a var(a) =
@@ -557,15 +697,16 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=20, h2=0
         B = budget
         if budget is not None and tradeoff_extra:
             B = budget + int(tradeoff_extra)
-        vals, a_loc = exact_dp(cost, f, st, lam, B, budget_kind)
-        if budget is not None:
-            if not np.isfinite(vals[budget]):
-                raise PlanningError(f"no plan within the budget of {budget} {budget_kind}; "
-                                    f"the minimum is {_min_budget(vals)}")
-            if B != budget:
-                vals_b, a_loc = exact_dp(cost, f, st, lam, budget, budget_kind)
-        elif a_loc is None:  # pragma: no cover - covered path always has a plan without budget
+        L = 1 if B is None else B + 1
+        # one DP pass: every budget layer 0..B, and the best plan of each (trade-off curve)
+        vals, plans = _dp_solve(cost, f, st, lam, L, None if B is None else budget_kind,
+                                range(L))
+        if budget is not None and not np.isfinite(vals[budget]):
+            raise PlanningError(f"no plan within the budget of {budget} {budget_kind}; "
+                                f"the minimum is {_min_budget(vals)}")
+        if budget is None and 0 not in plans:  # pragma: no cover - covered path has a plan
             raise PlanningError("no admissible plan")
+        a_loc = plans[budget if budget is not None else 0]
         value = float(vals[budget] if budget is not None else vals[0])
     t3 = time.perf_counter()
     assign = fc[a_loc]
@@ -578,6 +719,7 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=20, h2=0
                 if obj.kind == "single":                # back in the criterion's own units
                     t[obj.primary] = s_max - float(vals[b]) if obj.primary == "mu2" else \
                         float(vals[b])
+                t["costs"] = C.plan_costs(fmap, fc[plans[b]], groups)
                 tradeoff.append(t)
     meta.update({"time_selection_s": t1 - t0, "time_setup_s": t2 - t1, "time_search_s": t3 - t2,
                  "n_states": int(len(fc)), "n_switch_subsets": st.n_subsets})
