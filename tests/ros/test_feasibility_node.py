@@ -158,7 +158,8 @@ def test_restarted_node_serves_the_cached_map(procs, client, tmp_path):
     msg = small_problem(n_points=30)
     _, first = client.map_result(client.send_map_goal(msg))
     assert first.error_code == R.NONE and not first.summary.from_cache
-    assert procs.stop("feas") in (0, -2, 130)
+    import signal
+    assert procs.stop("feas", signal.SIGKILL) == -signal.SIGKILL       # killed, no clean-up
     start_node(procs, tmp_path, name="feas2")
     _, again = client.map_result(client.send_map_goal(msg))
     assert again.error_code == R.NONE and again.summary.from_cache

@@ -201,8 +201,9 @@ def test_restarted_planner_serves_cached_map_without_feasibility_node(procs, cli
     args = INNER_ARGS[1]
     before = client.plan(problem=case("tubular-inner"), timeout=600.0, **args)
     assert before.error_code == E.NONE, before.error_msg
-    procs.stop("feas")
-    procs.stop("planner")
+    import signal
+    procs.stop("feas", signal.SIGKILL)
+    procs.stop("planner", signal.SIGKILL)                               # killed, not stopped
     start_planner(procs, tmp_path / "planner-cache", name="planner2", client=client,
                   server_timeout=1.0)
     after = client.plan(problem=case("tubular-inner"), **args)
@@ -314,3 +315,55 @@ def test_bringup_refuses_bad_parameter_files(tmp_path):
     assert [ln.split(":")[0] for ln in r.stdout.splitlines()] == \
         ["feasibility_node", "planner_node", "rcdpr_executor"]
     assert "--params-file" in r.stdout
+
+
+def test_conversions_round_trip_plans_configurations_poses(feas_cache):
+    """plan_to_msg / plan_from_msg, configuration and pose helpers (no processes).
+
+    On the tubular-inner plan (22 steps, 160 exit-point changes); the map is a cache hit when
+    the round-trip tests of this module ran first.
+    """
+    from rcdpr.feasibility import compute_map, resolve_path
+    from rcdpr.model import load_problem
+    from rcdpr.planning import plan
+    from rcdpr.store import MapStore
+    from rcdpr_planner import conversions as conv
+    from scipy.spatial.transform import Rotation
+    problem = load_problem("tubular-inner")
+    fmap = compute_map(problem, store=MapStore(feas_cache))
+    core = plan(problem, fmap, "lex:mu1,mu4", planner="exact", h1=5, h2=0.05)
+    assert len(core.steps) > 1
+    path = resolve_path(problem)
+    rot = Rotation.from_euler("xyz", np.random.default_rng(0).normal(size=(path.n_points, 3)))
+    msg = conv.plan_to_msg(core, problem.configurations(), path.positions, rot.as_matrix(),
+                           task_id="x", map_id=fmap.key, h1=5, h2=0.05)
+    back = conv.plan_from_msg(msg)
+    assert back.planner == core.planner and back.objective == core.objective
+    np.testing.assert_array_equal(back.assignment, core.assignment)
+    for a, b in zip(back.steps, core.steps):
+        assert (a["first"], a["last"], a["config"]) == (b["first"], b["last"], b["config"])
+        assert a["changes"] == b["changes"] and a["parameters"] == b["parameters"]
+        np.testing.assert_array_equal(a["exit_points"],
+                                      problem.configurations().exit_points([b["config"]])[0])
+    for k in range(1, 6):
+        assert conv.plan_from_msg(msg).costs[f"mu{k}"] == core.costs[f"mu{k}"] or \
+            np.isnan(core.costs[f"mu{k}"])
+    np.testing.assert_array_equal(back.meta["positions"], path.positions)
+    R = conv.rotations_from_quaternions(back.meta["quaternions"])
+    np.testing.assert_allclose(R, rot.as_matrix(), atol=1e-12)
+    assert msg.h1 == 5 and msg.h2 == 0.05 and msg.budget == -1 and back.meta["task_id"] == "x"
+    # 1-based cables in messages, 0-based in the core
+    assert [c.cable for c in msg.steps[1].changes] == \
+        [c["cable"] + 1 for c in core.steps[1]["changes"]]
+    assert sum(len(s.changes) for s in msg.steps) == core.costs["mu1"]
+    # configuration helpers
+    cfg = conv.configuration_to_msg(problem.configurations(), 123)
+    idx, params, ep = conv.configuration_from_msg(cfg)
+    assert idx == 123 and params == problem.configurations().parameters(123)
+    np.testing.assert_array_equal(ep, problem.configurations().exit_points([123])[0])
+    assert [e.cable for e in cfg.exit_points] == list(range(1, 9))
+    # single pose helper: matrix, quaternion and identity
+    p = conv.pose_to_msg([1, 2, 3], rot.as_matrix()[0])
+    q = [p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]
+    np.testing.assert_allclose(Rotation.from_quat(q).as_matrix(), rot.as_matrix()[0], atol=1e-12)
+    assert conv.pose_to_msg([0, 0, 0]).orientation.w == 1.0
