@@ -367,3 +367,81 @@ def test_conversions_round_trip_plans_configurations_poses(feas_cache):
     q = [p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]
     np.testing.assert_allclose(Rotation.from_quat(q).as_matrix(), rot.as_matrix()[0], atol=1e-12)
     assert conv.pose_to_msg([0, 0, 0]).orientation.w == 1.0
+
+
+@pytest.mark.parametrize("launch_file, expected", [
+    ("rcdpr_planner/launch/rcdpr.launch.py",
+     {("rcdpr_feasibility", "feasibility_node", "feasibility_node"),
+      ("rcdpr_planner", "planner_node", "planner_node"),
+      ("rcdpr_planner", "executor_node", "rcdpr_executor")}),
+    ("rcdpr_feasibility/launch/feasibility.launch.py",
+     {("rcdpr_feasibility", "feasibility_node", "feasibility_node")}),
+])
+def test_launch_files_start_declared_entry_points_with_the_yaml(launch_file, expected,
+                                                                 monkeypatch):
+    """launch/launch_ros are not in this venv: run the file against recording stand-ins."""
+    import importlib.util
+    import re
+    import types
+
+    from rcdpr.cli.bringup import read_params
+    root = Path(__file__).resolve().parents[2]
+    made = []
+
+    class Rec:
+        def __init__(self, *args, **kwargs):
+            self.args, self.kwargs = args, kwargs
+            made.append(self)
+
+    mods = {"launch": ["LaunchDescription"], "launch.actions": ["DeclareLaunchArgument"],
+            "launch.conditions": ["IfCondition"],
+            "launch.substitutions": ["LaunchConfiguration", "PathJoinSubstitution"],
+            "launch_ros.actions": ["Node"], "launch_ros.substitutions": ["FindPackageShare"]}
+    for name, attrs in mods.items():
+        mod = types.ModuleType(name)
+        for a in attrs:
+            setattr(mod, a, type(a, (Rec,), {}))
+        monkeypatch.setitem(sys.modules, name, mod)
+    monkeypatch.setitem(sys.modules, "launch_ros", types.ModuleType("launch_ros"))
+    spec = importlib.util.spec_from_file_location("launch_under_test", root / launch_file)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.generate_launch_description()
+    nodes = [r for r in made if type(r).__name__ == "Node"]
+    assert {(n.kwargs["package"], n.kwargs["executable"], n.kwargs["name"]) for n in nodes} \
+        == expected
+    for n in nodes:
+        (param,) = n.kwargs["parameters"]
+        assert type(param).__name__ == "LaunchConfiguration" and param.args == ("params",)
+        setup = (root / n.kwargs["package"] / "setup.py").read_text()
+        assert re.search(rf"'{n.kwargs['executable']} = ", setup)
+    default = [r for r in made if type(r).__name__ == "PathJoinSubstitution"][0].args[0]
+    pkg = default[0].args[0]
+    sections = read_params(root / pkg / default[1] / default[2])
+    assert {n.kwargs["name"] for n in nodes} <= set(sections)
+
+
+def test_parameter_yaml_matches_the_declared_parameters(tmp_path, monkeypatch):
+    """Every key of config/rcdpr.yaml is a declared parameter (rclpy ignores unknown keys)."""
+    import rclpy
+
+    from rcdpr.cli.bringup import default_params_file, read_params
+    from rcdpr_feasibility.feasibility_node import FeasibilityNode
+    from rcdpr_planner.planner_node import PlannerNode
+    monkeypatch.setenv("RCDPR_CACHE", str(tmp_path))
+    sections = read_params(default_params_file())
+    feas_only = read_params(Path(__file__).resolve().parents[2] / "rcdpr_feasibility" /
+                            "config" / "feasibility.yaml")
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        for cls, name in ((FeasibilityNode, "feasibility_node"), (PlannerNode, "planner_node")):
+            node = cls(context=ctx)
+            declared = set(node._parameters) - {"use_sim_time", "start_type_description_service"}
+            assert set(sections[name]["ros__parameters"]) == declared, name
+            if name in feas_only:
+                assert feas_only[name] == sections[name]
+            assert str(node.store.root) == str(tmp_path)       # cache_dir "" -> $RCDPR_CACHE
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
