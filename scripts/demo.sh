@@ -44,7 +44,9 @@ cleanup() {
     local rc=$?
     trap - EXIT INT TERM
     local i pid
-    for pid in "${PIDS[@]}"; do kill -INT "$pid" 2>/dev/null || true; done
+    # SIGTERM, not SIGINT: background jobs of a non-interactive shell start with SIGINT
+    # ignored; rclpy handles SIGTERM like SIGINT (clean shutdown, the executor closes its bag)
+    for pid in "${PIDS[@]}"; do kill -TERM "$pid" 2>/dev/null || true; done
     for _ in $(seq 50); do
         local alive=0
         for pid in "${PIDS[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
@@ -53,7 +55,7 @@ cleanup() {
     done
     for i in "${!PIDS[@]}"; do
         if kill -0 "${PIDS[$i]}" 2>/dev/null; then
-            echo "demo: ${NAMES[$i]} did not stop on SIGINT; killing it" >&2
+            echo "demo: ${NAMES[$i]} did not stop on SIGTERM; killing it" >&2
             kill -KILL "${PIDS[$i]}" 2>/dev/null || true
         fi
     done
@@ -84,6 +86,10 @@ set +e
     2>&1 | tee "$OUT/logs/cell_controller.log"
 cc=${PIPESTATUS[0]}
 set -e
+if [ "$cc" = 130 ]; then
+    echo "demo: interrupted (the running task was cancelled)" >&2
+    exit 130
+fi
 if [ "$cc" != 0 ]; then
     echo "demo: the cell controller failed (exit $cc); see $OUT/logs/" >&2
     for n in "${NAMES[@]}"; do echo "---- $n (last lines)"; tail -n 5 "$OUT/logs/$n.log"; done >&2

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import rclpy
 from rclpy.action import ActionClient
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 from rcdpr_msgs.action import ExecutePlan
@@ -131,10 +132,9 @@ def run(node, a) -> dict:
     except KeyboardInterrupt:
         log.warn('interrupted: cancelling the task')
         cf = gh.cancel_goal_async()
-        _wait(node, cf, 5.0)
-        _wait(node, rf, 10.0)
-        if not rf.done():
-            raise
+        _wait(node, cf, 2.0)                 # a Ctrl-C in a terminal stops the executor too
+        _wait(node, rf, 3.0)
+        raise
     res = rf.result().result
     summary.update(
         outcome={4: 'succeeded', 5: 'canceled', 6: 'aborted'}.get(rf.result().status, 'unknown'),
@@ -181,7 +181,9 @@ def print_summary(s: dict) -> None:
 def main(args=None):
     argv = remove_ros_args(sys.argv if args is None else args)[1:]
     a = _parse(argv)
-    rclpy.init(args=args)
+    # no rclpy signal handler: Ctrl-C must raise KeyboardInterrupt here so that the running
+    # goal is cancelled before the context goes down
+    rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = Node('rcdpr_cell_controller')
     code = 1
     try:
@@ -192,7 +194,8 @@ def main(args=None):
             out.mkdir(parents=True, exist_ok=True)
             (out / 'summary.json').write_text(json.dumps(summary, indent=1))
         code = 0 if summary.get('outcome') == 'succeeded' else 1
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
+        print('cell_controller: interrupted', file=sys.stderr)
         code = 130
     except RuntimeError as exc:
         print(f'cell_controller: error: {exc}', file=sys.stderr)

@@ -305,8 +305,12 @@ class ExecutorNode(Node):
             except RcdprError as exc:
                 result.error_code, result.error_msg = R.UNKNOWN, str(exc)
             except Exception as exc:  # noqa: BLE001 - execute_callback must never raise
-                self.get_logger().error(f'unexpected failure: {exc!r}')
                 result.error_code, result.error_msg = R.UNKNOWN, f'{type(exc).__name__}: {exc}'
+                if self.context.ok():
+                    self.get_logger().error(f'unexpected failure: {exc!r}')
+            if not self.context.ok():                # shut down (SIGINT/SIGTERM) mid-task
+                outcome = 'interrupted'
+                result.error_code, result.error_msg = R.UNKNOWN, 'the executor was shut down'
             with self._lock:
                 rec, self._recorder = self._recorder, None
                 self._task_id = None
@@ -318,13 +322,18 @@ class ExecutorNode(Node):
                 except Exception as exc:  # noqa: BLE001
                     self.get_logger().error(f'closing bag {rec.path} failed: {exc!r}')
             self.tasks_done += 1
+            if outcome == 'interrupted':
+                return result                        # no goal transition without a context
             self._log_done(outcome, result)
-            if outcome == 'succeeded':
-                goal_handle.succeed()
-            elif outcome == 'canceled':
-                goal_handle.canceled()
-            else:
-                goal_handle.abort()
+            try:
+                if outcome == 'succeeded':
+                    goal_handle.succeed()
+                elif outcome == 'canceled':
+                    goal_handle.canceled()
+                else:
+                    goal_handle.abort()
+            except Exception as exc:  # noqa: BLE001 - e.g. the context went down meanwhile
+                self.get_logger().warn(f'could not report the goal state: {exc!r}')
             return result
         finally:
             self._paused.clear()
