@@ -20,6 +20,8 @@ from rclpy.action import ActionClient  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rcdpr_msgs.action import ExecutePlan  # noqa: E402
+from rclpy.qos import DurabilityPolicy  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
 from std_srvs.srv import SetBool  # noqa: E402
 
 from exec_plans import make_plan  # noqa: E402
@@ -54,6 +56,10 @@ def main():
     node.create_subscription(PoseStamped, 'rcdpr/platform_pose',
                              lambda m: poses.append(time.monotonic()),
                              QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    markers = []
+    node.create_subscription(MarkerArray, 'rcdpr/markers', markers.append,
+                             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
     client = ActionClient(node, ExecutePlan, 'rcdpr/execute_plan')
     pause = node.create_client(SetBool, 'rcdpr/pause')
     out = []
@@ -132,7 +138,15 @@ def main():
                 'paused_at_poses': state.get('poses_at_pause'),
                 'poses_before_resume': state.get('poses_before_resume'),
                 'cancel_poses': state.get('cancel_poses'),
-                'since_result': time.monotonic() - t_result})
+                'since_result': time.monotonic() - t_result,
+                'marker_namespaces': sorted({m.ns for m in markers[-1].markers}) if markers
+                else [],
+                'marker_counts': {ns: sum(m.ns == ns for m in markers[-1].markers)
+                                  for ns in {m.ns for m in markers[-1].markers}} if markers
+                else {},
+                'last_marker_text': next((m.text for m in markers[-1].markers
+                                          if m.ns == 'configuration'), '') if markers
+                else ''})
             print('TASK ' + json.dumps(out[-1]), flush=True)
         print('RESULT ' + json.dumps(out), flush=True)
         return 0

@@ -1,5 +1,7 @@
 """Test helper: small ReconfigurationPlan messages for tubular-inner, built without a planner."""
 
+import functools
+
 import numpy as np
 from geometry_msgs.msg import Point, Pose
 from rcdpr.model import load_problem
@@ -17,11 +19,16 @@ def _pt(p):
     return Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
 
 
+@functools.lru_cache(maxsize=4)
+def _case(case):
+    problem = load_problem(case)
+    return problem, build_path(problem.path, problem.task.rotation)
+
+
 def make_plan(task_id='t', n_steps=3, points_per_step=5, case=CASE) -> ReconfigurationPlan:
     """A plan over the first ``n_steps * points_per_step`` points of the case's path."""
-    problem = load_problem(case)
+    problem, path = _case(case)
     cs = problem.configurations()
-    path = build_path(problem.path, problem.task.rotation)
     n = n_steps * points_per_step
     configs = [CONFIGS[k % len(CONFIGS)] for k in range(n_steps)]
     ep = cs.exit_points(configs)
