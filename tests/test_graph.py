@@ -7,7 +7,7 @@ import pytest
 
 from rcdpr import costs as C
 from rcdpr.fmap import FeasibilityMap
-from rcdpr.graph import KIND_END, build_graph, run_end
+from rcdpr.graph import KIND_END, build_graph, build_graph_reference, run_end
 from rcdpr.selection import clean_map, select_configurations
 from test_selection import FIG7
 
@@ -101,6 +101,21 @@ def test_graph_matches_definitions(seed):
                 assert e == n_p
 
 
+@pytest.mark.parametrize("seed", range(30))
+def test_compiled_graph_equals_numpy_reference(seed):
+    """build_graph (compiled arc writer) = build_graph_reference (numpy), arc for arc, and its
+    arcs are sorted by source (the order the compiled search relies on)."""
+    rng = np.random.default_rng(seed + 50)
+    n_k, n_p = rng.integers(1, 9), rng.integers(1, 60)
+    f = clean_map(rng.random((n_k, n_p)) < rng.uniform(0.4, 0.95), int(rng.integers(1, 4)))
+    g, r = build_graph(f), build_graph_reference(f)
+    for name in ("node_point", "node_from", "node_to", "node_kind", "arc_src", "arc_dst",
+                 "arc_config", "arc_start", "arc_stop"):
+        np.testing.assert_array_equal(getattr(g, name), getattr(r, name), err_msg=name)
+        assert getattr(g, name).dtype == np.intp
+    assert (np.diff(g.arc_src) >= 0).all()
+
+
 def test_run_end():
     f = np.array([[1, 1, 0, 1, 1, 1, 0]], bool)
     assert run_end(f).tolist() == [[1, 1, -1, 5, 5, 5, -1]]
@@ -147,3 +162,23 @@ def test_exit_point_changes_counts_moved_cables():
     assert C.exit_point_changes(a, b).tolist() == [1, 2]
     g = C.exit_point_groups(np.concatenate([a, b]))
     assert C.switch_matrix(g)[0, 2] == 1 and C.switch_matrix(g)[1, 3] == 2
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_compiled_arc_costs_equal_numpy_reference(seed):
+    rng = np.random.default_rng(seed + 70)
+    n_c, n_p = int(rng.integers(1, 7)), int(rng.integers(2, 50))
+    f = clean_map(rng.random((n_c, n_p)) < 0.75, 2)
+    fm = FeasibilityMap(f, np.where(f, rng.uniform(1, 9, f.shape), -np.inf),
+                        np.where(f, rng.uniform(100, 300, f.shape), np.nan),
+                        np.where(f, rng.uniform(1e-4, 2e-4, f.shape), np.nan),
+                        (~f).astype(np.uint8))
+    g = build_graph(f)
+    sw = C.switch_matrix(C.exit_point_groups(rng.integers(0, 2, (n_c, 4, 3)).astype(float)))
+    perm = rng.permutation(g.n_arcs)                     # any arc order (mu5 walk restarts)
+    h = type(g)(**{**g.__dict__, **{k: getattr(g, k)[perm] for k in (
+        "arc_src", "arc_dst", "arc_config", "arc_start", "arc_stop")}})
+    for n in C.COST_NAMES:
+        want = C.arc_cost_reference(n, g, fm, sw)
+        np.testing.assert_allclose(C.arc_cost(n, g, fm, sw), want, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(C.arc_cost(n, h, fm, sw), want[perm], rtol=1e-12, atol=1e-12)

@@ -12,7 +12,9 @@ from rcdpr.cli import main
 from rcdpr.errors import PlanningError, ProblemError
 from rcdpr.fmap import FeasibilityMap
 from rcdpr.plan_io import load_map, read_plan, save_map, write_plan
-from rcdpr.planning import (SwitchStructure, _dp_solve, exact_dp, exact_dp_reference, plan,
+from rcdpr.graph import build_graph
+from rcdpr.planning import (SwitchStructure, _dag_shortest, _dag_shortest_reference, _dp_solve,
+                            exact_dp, exact_dp_reference, plan,
                             plan_exact, plan_paper, transition_dense)
 from rcdpr.selection import select_configurations
 from test_selection import FIG7
@@ -400,3 +402,33 @@ def test_one_pass_tradeoff_equals_separate_budgeted_runs(seed, kind):
                 np.testing.assert_allclose(0.5 * c["mu1"] + 0.01 * c["mu4"],
                                            0.5 * cq["mu1"] + 0.01 * cq["mu4"], rtol=1e-12)
         np.testing.assert_allclose(p.objective_value, p.tradeoff[0]["objective_value"])
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_compiled_dag_search_matches_numpy_reference(seed):
+    """_dag_shortest (one push pass, compiled) = _dag_shortest_reference (pull by levels):
+    the same values per layer and the same path (first arc on ties), also for arcs given in a
+    shuffled order."""
+    rng = np.random.default_rng(seed + 600)
+    f = select_configurations(FeasibilityMap.from_feasible(
+        rng.random((int(rng.integers(2, 7)), int(rng.integers(3, 40)))) < 0.8), 2, 0.0).feasible
+    g = build_graph(f)
+    w = rng.integers(0, 4, g.n_arcs).astype(float)       # integer weights: many ties
+    use = rng.integers(0, 3, g.n_arcs)
+    for L in (1, 4):
+        u = use if L > 1 else np.zeros_like(use)
+        v1, p1 = _dag_shortest(g, w, u, L)
+        v2, p2 = _dag_shortest_reference(g, w, u, L)
+        np.testing.assert_array_equal(v1, v2)
+        if p2 is None:
+            assert p1 is None
+            continue
+        assert sum(w[a] for a in p1) == v2[-1] and sum(u[a] for a in p1) <= L - 1
+        assert p1 == p2
+        perm = rng.permutation(g.n_arcs)                 # unsorted arcs: sorted internally
+        h = type(g)(**{**g.__dict__, "arc_src": g.arc_src[perm], "arc_dst": g.arc_dst[perm],
+                       "arc_config": g.arc_config[perm], "arc_start": g.arc_start[perm],
+                       "arc_stop": g.arc_stop[perm]})
+        v3, p3 = _dag_shortest(h, w[perm], u[perm], L)
+        np.testing.assert_array_equal(v3, v2)
+        assert sum(w[perm][a] for a in p3) == v2[-1]

@@ -127,3 +127,108 @@ def dp_backtrack(R, q0, cst, feas, groups, lam, kind, state_c, state_b, out):
             out[t, q - 1] = c
         state_c[t] = c
         state_b[t] = b
+
+
+# ------------------------------------------------------------------ paper planner (Steps VIII, X)
+# Why hand-written: the outer-case-sized graph has ~36 M arcs. The numpy construction
+# (repeat / _expand / fancy indexing / concatenation) makes ~10 temporaries of 36 M int64 each
+# (~20 s), and the level-by-level minimum.at search another ~15 s. These loops write each arc
+# once and relax each arc once; the numpy versions stay as references in the tests.
+@njit(cache=True)
+def fill_arcs(src, lo, cnt, tgt, to, point, kind, kind_end, n_p, off, a_src, a_dst, a_cfg,
+              a_start, a_stop):
+    """Real arcs of Definition 5 (eq. 14): source node ``src[i]`` to the targets
+    ``tgt[lo[i] .. lo[i] + cnt[i] - 1]``, written at ``off ..`` of the output arrays (int64).
+
+    ``a_cfg`` = ``to[src]`` (the configuration used along the arc), ``a_start`` = point of the
+    source, ``a_stop`` = point of the target (``n_p`` for end nodes)."""
+    j = off
+    for i in range(src.shape[0]):
+        s = src[i]
+        k = to[s]
+        p = point[s]
+        for t in range(lo[i], lo[i] + cnt[i]):
+            d = tgt[t]
+            a_src[j] = s
+            a_dst[j] = d
+            a_cfg[j] = k
+            a_start[j] = p
+            a_stop[j] = n_p if kind[d] == kind_end else point[d]
+            j += 1
+
+
+@njit(cache=True)
+def dag_push(n_nodes, src, dst, w, use, L, V, P):
+    """Shortest paths from node 0 on a DAG whose arcs are sorted by (topologically ordered)
+    source, with ``L`` budget layers: ``V[d, b] = min V[s, b - use] + w`` over the arcs
+    ``s -> d`` (layer ``b`` = at most ``b`` units, ``V[0, :] = 0``); ``P[d, b]`` = the first arc
+    (lowest index) attaining it. V (n_nodes, L) float64 = inf, P (n_nodes, L) int64."""
+    for b in range(L):
+        V[0, b] = 0.0
+    for a in range(src.shape[0]):
+        s = src[a]
+        if V[s, L - 1] == np.inf:                  # layers are monotone: nothing reachable
+            continue
+        d = dst[a]
+        u = use[a]
+        x = w[a]
+        for b in range(u, L):
+            v = V[s, b - u] + x
+            if v < V[d, b]:
+                V[d, b] = v
+                P[d, b] = a
+
+
+# ------------------------------------------------------------------------- arc costs (Step IX)
+# Why hand-written: on a 36 M-arc graph each numpy fancy-index / mask of the arc costs is a
+# 36 M temporary (several seconds per cost), and the two-pass std of eq. 24 over the
+# concatenated covers needs sum(cover lengths) ~ 10^9 elements (out of memory). The loops below
+# read each arc once; mu5 walks each source's covers once with Welford's update.
+@njit(cache=True)
+def arc_mu1(arc_dst, arc_cfg, node_from, node_to, switch, out):
+    """``out[a] = switch[from(dst), to(dst)]`` for real arcs into reconfiguration nodes (eq. 17),
+    else 0."""
+    for a in range(arc_dst.shape[0]):
+        d = arc_dst[a]
+        t = node_to[d]
+        out[a] = switch[node_from[d], t] if (arc_cfg[a] >= 0 and t >= 0) else 0.0
+
+
+@njit(cache=True)
+def arc_prefix(arc_cfg, arc_start, arc_stop, cs, out):
+    """``out[a] = cs[k, stop] - cs[k, start]`` (sum over the half-open cover, eqs. 18, 22, 23)
+    for real arcs ``k >= 0``, else 0. cs (n_k, n_P + 1) prefix sums."""
+    for a in range(arc_cfg.shape[0]):
+        k = arc_cfg[a]
+        out[a] = cs[k, arc_stop[a]] - cs[k, arc_start[a]] if k >= 0 else 0.0
+
+
+@njit(cache=True)
+def arc_std(arc_cfg, arc_start, arc_stop, x, n_p, out):
+    """eq. 24 per arc: population std of ``x[k, start:stop]`` times ``(stop - start) / n_P``.
+
+    Welford's running mean / M2 along the cover; consecutive arcs with the same configuration
+    and start and a non-decreasing stop (the order of :func:`rcdpr.graph.build_graph`) continue
+    the same walk, any other arc restarts it (any order is correct)."""
+    ck = -1
+    cs = -1
+    p = 0
+    mean = 0.0
+    m2 = 0.0
+    for a in range(arc_cfg.shape[0]):
+        k = arc_cfg[a]
+        if k < 0:
+            out[a] = 0.0
+            continue
+        s = arc_start[a]
+        e = arc_stop[a]
+        if k != ck or s != cs or e < p:
+            ck, cs, p, mean, m2 = k, s, s, 0.0, 0.0
+        while p < e:
+            v = x[k, p]
+            p += 1
+            d = v - mean
+            mean += d / (p - s)
+            m2 += d * (v - mean)
+        n = e - s
+        out[a] = np.sqrt(max(m2, 0.0) / n) * n / n_p if n > 0 else 0.0

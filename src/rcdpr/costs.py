@@ -210,6 +210,56 @@ def point_cost(fmap, configs, feasible, name: str, s_max: float | None = None) -
 def arc_cost(name: str, graph, fmap, switch=None, s_max=None) -> np.ndarray:
     """Cost of every arc of a :class:`rcdpr.graph.ReconfigurationGraph` (eqs. 17-24).
 
+    Compiled loops over the arcs (:mod:`rcdpr._planning_kernels`); :func:`arc_cost_reference`
+    is the plain-numpy equivalent.
+
+    Parameters
+    ----------
+    name : {"mu1", "mu2", "mu3", "mu4", "mu5"}
+    graph : ReconfigurationGraph
+    fmap : FeasibilityMap
+        Full map; rows ``graph.configs`` are used.
+    switch : ndarray of int, shape (n_k, n_k)
+        Exit-point changes between the graph's configurations (needed for ``mu1``).
+    s_max : float, optional
+        Reference of ``mu2`` (see :func:`point_cost`).
+
+    Returns
+    -------
+    ndarray of float, shape (n_arcs,)
+        ``mu1``: changes of the reconfiguration at the arc's target node ``N_{i',k,k'}``
+        (0 into end nodes and for virtual arcs). ``mu2..mu4``: sum of the per-point weights over
+        the arc's half-open cover. ``mu5``: eq. 24 with the population standard deviation over
+        the cover (Welford), times ``len / n_P``.
+    """
+    from rcdpr import _planning_kernels as K
+
+    g = graph
+    out = np.empty(g.n_arcs)
+    i64 = lambda a: np.ascontiguousarray(a, dtype=np.int64)  # noqa: E731 - no copy if int64
+    if name == "mu1":
+        if switch is None:
+            raise ProblemError("configurations", "mu1 needs the exit points of the configurations")
+        K.arc_mu1(i64(g.arc_dst), i64(g.arc_config), i64(g.node_from), i64(g.node_to),
+                  np.ascontiguousarray(switch, dtype=float), out)
+        return out
+    if name in ("mu2", "mu3", "mu4"):
+        w = point_cost(fmap, g.configs, g.feasible, name, s_max)
+        cs = np.zeros((w.shape[0], w.shape[1] + 1))
+        np.cumsum(w, axis=1, out=cs[:, 1:])
+        K.arc_prefix(i64(g.arc_config), i64(g.arc_start), i64(g.arc_stop), cs, out)
+        return out
+    if name == "mu5":
+        x = np.where(g.feasible, np.asarray(fmap.tension_norm, float)[g.configs], 0.0)
+        K.arc_std(i64(g.arc_config), i64(g.arc_start), i64(g.arc_stop),
+                  np.ascontiguousarray(x), g.n_points, out)
+        return out
+    raise ProblemError("cost", f"unknown cost {name!r}")
+
+
+def arc_cost_reference(name: str, graph, fmap, switch=None, s_max=None) -> np.ndarray:
+    """Plain-numpy reference of :func:`arc_cost` (two-pass std for mu5). Cost of every arc of a :class:`rcdpr.graph.ReconfigurationGraph` (eqs. 17-24).
+
     Parameters
     ----------
     name : {"mu1", "mu2", "mu3", "mu4", "mu5"}

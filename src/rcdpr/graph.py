@@ -174,6 +174,10 @@ class ReconfigurationGraph:
 def build_graph(feasible, configs=None) -> ReconfigurationGraph:
     """Build the reconfiguration graph of Step VIII (Definitions 5-7, Corollary 2).
 
+    Nodes are generated vectorized over transition events; the arcs (eq. 14) are found by
+    binary search and written by the compiled :func:`rcdpr._planning_kernels.fill_arcs`
+    (:func:`build_graph_reference` is the plain-numpy equivalent).
+
     Parameters
     ----------
     feasible : array_like of bool, shape (n_k, n_points)
@@ -184,7 +188,17 @@ def build_graph(feasible, configs=None) -> ReconfigurationGraph:
     Returns
     -------
     ReconfigurationGraph
+        Arcs sorted by source node (hence topologically).
     """
+    return _build(feasible, configs, compiled=True)
+
+
+def build_graph_reference(feasible, configs=None) -> ReconfigurationGraph:
+    """Plain-numpy reference of :func:`build_graph` (the same graph, arc for arc)."""
+    return _build(feasible, configs, compiled=False)
+
+
+def _build(feasible, configs, compiled) -> ReconfigurationGraph:
     f = np.asarray(feasible, dtype=bool)
     n_k, n_p = f.shape
     configs = np.arange(n_k) if configs is None else np.asarray(configs, dtype=np.intp)
@@ -220,7 +234,8 @@ def build_graph(feasible, configs=None) -> ReconfigurationGraph:
     # topological order: key = 2 * point (+1 for end nodes); stable keeps N0 first / Ne last
     key = 2 * point + (kind == KIND_END) + 2 * (kind == KIND_NE)
     order = np.argsort(key, kind="stable")
-    point, frm, to, kind, key = point[order], frm[order], to[order], kind[order], key[order]
+    point, frm, to, kind, key = (np.ascontiguousarray(x[order], dtype=np.intp)
+                                 for x in (point, frm, to, kind, key))
     n_nodes = len(point)
 
     # real arcs (Definition 5): source with to = k at point i -> target with from = k and
@@ -236,23 +251,37 @@ def build_graph(feasible, configs=None) -> ReconfigurationGraph:
     lo = np.searchsorted(gk, ks * span + 2 * point[src], side="right")
     hi = np.searchsorted(gk, ks * span + 2 * re[ks, point[src]] + 1, side="right")
     cnt = np.maximum(hi - lo, 0)
-    a_src = np.repeat(src, cnt)
-    a_dst = tgt[_expand(lo, cnt)]
-    a_cfg = to[a_src]
-    a_start = point[a_src]
-    a_stop = np.where(kind[a_dst] == KIND_END, n_p, point[a_dst])
-    # virtual arcs
     s_nodes = np.flatnonzero(kind == KIND_START)
     e_nodes = np.flatnonzero(kind == KIND_END)
-    z_s, z_e = np.zeros(len(s_nodes), int), np.zeros(len(e_nodes), int)
-    arc_src = np.r_[z_s, a_src, e_nodes]
-    arc_dst = np.r_[s_nodes, a_dst, np.full(len(e_nodes), n_nodes - 1)]
-    arc_cfg = np.r_[z_s - 1, a_cfg, z_e - 1]
-    arc_start = np.r_[z_s, a_start, z_e + n_p]
-    arc_stop = np.r_[z_s, a_stop, z_e + n_p]
+    n_s, n_e, n_r = len(s_nodes), len(e_nodes), int(cnt.sum())
+    n_arcs = n_s + n_r + n_e
+    if compiled:
+        from rcdpr._planning_kernels import fill_arcs
+
+        arc_src, arc_dst, arc_cfg, arc_start, arc_stop = (np.empty(n_arcs, np.intp)
+                                                          for _ in range(5))
+        fill_arcs(src.astype(np.intp), lo.astype(np.intp), cnt.astype(np.intp),
+                  tgt.astype(np.intp), to, point, kind, KIND_END, n_p, n_s, arc_src, arc_dst,
+                  arc_cfg, arc_start, arc_stop)
+        # virtual arcs: N0 -> start nodes (first), end nodes -> Ne (last)
+        arc_src[:n_s], arc_dst[:n_s], arc_cfg[:n_s] = 0, s_nodes, -1
+        arc_start[:n_s], arc_stop[:n_s] = 0, 0
+        e = slice(n_s + n_r, n_arcs)
+        arc_src[e], arc_dst[e], arc_cfg[e] = e_nodes, n_nodes - 1, -1
+        arc_start[e], arc_stop[e] = n_p, n_p
+    else:
+        a_src = np.repeat(src, cnt)
+        a_dst = tgt[_expand(lo, cnt)]
+        a_cfg = to[a_src]
+        a_start = point[a_src]
+        a_stop = np.where(kind[a_dst] == KIND_END, n_p, point[a_dst])
+        z_s, z_e = np.zeros(n_s, int), np.zeros(n_e, int)
+        arc_src = np.r_[z_s, a_src, e_nodes].astype(np.intp)
+        arc_dst = np.r_[s_nodes, a_dst, np.full(n_e, n_nodes - 1)].astype(np.intp)
+        arc_cfg = np.r_[z_s - 1, a_cfg, z_e - 1].astype(np.intp)
+        arc_start = np.r_[z_s, a_start, z_e + n_p].astype(np.intp)
+        arc_stop = np.r_[z_s, a_stop, z_e + n_p].astype(np.intp)
     return ReconfigurationGraph(
-        configs=configs, feasible=f, node_point=point.astype(np.intp),
-        node_from=frm.astype(np.intp), node_to=to.astype(np.intp), node_kind=kind.astype(np.intp),
-        arc_src=arc_src.astype(np.intp), arc_dst=arc_dst.astype(np.intp),
-        arc_config=arc_cfg.astype(np.intp), arc_start=arc_start.astype(np.intp),
-        arc_stop=arc_stop.astype(np.intp))
+        configs=configs, feasible=f, node_point=point, node_from=frm, node_to=to,
+        node_kind=kind, arc_src=arc_src, arc_dst=arc_dst, arc_config=arc_cfg,
+        arc_start=arc_start, arc_stop=arc_stop)

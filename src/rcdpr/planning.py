@@ -292,6 +292,41 @@ def _needs_mu1(objective, budget):
 def _dag_shortest(graph, w, use, L):
     """Shortest ``N0 -> Ne`` path on the topologically ordered DAG with budget layers.
 
+    One pass over the arcs in source order (compiled :func:`rcdpr._planning_kernels.dag_push`;
+    every arc into a node comes from a lower node, so a node is final before its arcs are
+    relaxed), remembering the first arc attaining each ``(node, layer)`` minimum.
+
+    Returns (value per layer at Ne (L,), list of arcs of the best path at layer L - 1)."""
+    from rcdpr._planning_kernels import dag_push
+
+    n = graph.n_nodes
+    src, dst = graph.arc_src, graph.arc_dst
+    if len(src) > 1 and (src[1:] < src[:-1]).any():     # not from build_graph: sort
+        o = np.argsort(src, kind="stable")
+    else:
+        o = None
+    pick = (lambda x: x) if o is None else (lambda x: x[o])
+    V = np.full((n, L), np.inf)
+    P = np.full((n, L), -1, dtype=np.int64)
+    c64 = np.ascontiguousarray                           # no copy when already int64 / float
+    dag_push(n, c64(pick(src), dtype=np.int64), c64(pick(dst), dtype=np.int64),
+             c64(pick(np.asarray(w)), dtype=float), c64(pick(np.asarray(use)), dtype=np.int64),
+             L, V, P)
+    node, b, path = n - 1, L - 1, []
+    if not np.isfinite(V[node, b]):
+        return V[n - 1], None
+    uu = np.asarray(use)
+    while node != 0:
+        a = int(P[node, b])
+        a = a if o is None else int(o[a])
+        path.append(a)
+        node, b = int(src[a]), b - int(uu[a])
+    return V[n - 1], path[::-1]
+
+
+def _dag_shortest_reference(graph, w, use, L):
+    """Plain-numpy reference of :func:`_dag_shortest` (pull over levels). Shortest ``N0 -> Ne`` path on the topologically ordered DAG with budget layers.
+
     Returns (value per layer at Ne (L,), list of arcs of the best path at layer L - 1)."""
     n = graph.n_nodes
     V = np.full((n, L), np.inf)
@@ -416,7 +451,7 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=20, h2=0
 
 # ------------------------------------------------------------------------------ exact planner
 #: memory for the stored DP rows of :func:`_dp_solve` [bytes]; beyond it, checkpoints
-MAX_DP_BYTES = 512 * 2**20
+MAX_DP_BYTES = 256 * 2**20
 
 
 def _kind_code(kind):
@@ -494,7 +529,7 @@ def _dp_solve(cost, feasible, structure: SwitchStructure, lam: float, L: int, ki
     for j in range(len(seg_starts) - 1, -1, -1):
         p0 = seg_starts[j]
         k = min(K, n_p - p0)
-        if len(seg_starts) > 1:
+        if len(seg_starts) > 1 and j < len(seg_starts) - 1:   # the last one is still in R
             R[0] = ckpt[j]
             dp_rows(R[:k], p0, cst, f, glab_t, n_groups, pen, use, gpen, guse)
         dp_backtrack(R[:k], p0, cst, f, groups, float(lam), code, sc, sb, A)
