@@ -60,13 +60,15 @@ def plot_task(rec: TaskRecord, path) -> Path:
         t1 = a["t"] if a else (rec.t_pose[-1] if len(rec.t_pose) else r["t"])
         ok = a is None or a["success"]
         ax0.axvspan(r["t"], t1, color="tab:orange" if ok else "tab:red", alpha=0.3, lw=0)
-        ax0.text(r["t"], top * (0.92 - 0.1 * (r["step"] % 3)),
+        ax0.text(r["t"], 0.95 - 0.08 * (r["step"] % 3),
                  f" step {r['step']}: {r['n_changes']} ch." + ("" if a else " (no ack)"),
-                 fontsize=7, color="black" if ok else "tab:red")
+                 fontsize=7, color="black" if ok else "tab:red",
+                 transform=ax0.get_xaxis_transform(), va="top")
         if a is not None and not a["success"]:
             ax0.plot([a["t"]], [0], "x", color="tab:red", ms=10,
                      label=f"failed: {a['message']}"[:60])
     ax0.fill_between([], [], color="tab:orange", alpha=0.3, label="reconfiguring (request -> ack)")
+    ax0.set_ylim(-0.02 * top, 1.25 * top)            # whole path (+ room for the labels)
     ax0.set_xlabel("time since the first message [s]")
     ax0.set_ylabel("path index [-]")
     ax0.set_title("timeline of reconfigurations and motion")
