@@ -62,6 +62,9 @@ from rclpy.serialization import serialize_message
 Response = PlanReconfiguration.Response
 #: History depth of the service's request reader and response writer (concurrent clients).
 SERVICE_QUEUE_DEPTH = 1000
+#: Wait for the feasibility node's goal response [s] per attempt, and the number of attempts.
+GOAL_RESPONSE_TIMEOUT = 5.0
+GOAL_ATTEMPTS = 3
 
 
 class _Fail(Exception):
@@ -311,25 +314,35 @@ class PlannerNode(Node):
                 timeout_sec=self.get_parameter('server_timeout').value):
             raise _Fail(Response.FEASIBILITY_UNAVAILABLE,
                         'the feasibility action server is not available')
-        done = threading.Event()
-        box = {}
-
-        def on_result(fut):
-            box['result'] = fut.result()
-            done.set()
-
-        def on_goal(fut):
-            handle = fut.result()
-            box['handle'] = handle
-            if not handle.accepted:
-                done.set()
-                return
-            handle.get_result_async().add_done_callback(on_result)
-
+        deadline = time.monotonic() + timeout
         goal = ComputeFeasibilityMap.Goal(problem=problem_msg, return_map=self.fetch_map)
         self.get_logger().info(f'requesting map {key[:12]} from the feasibility node')
-        self._client.send_goal_async(goal).add_done_callback(on_goal)
-        if not done.wait(timeout):
+        # The goal response can be lost right after a server (re)start, before its response
+        # writer matched our reader (ros2/ros2#1253), or go to a killed server whose endpoints
+        # linger until their lease expires: wait GOAL_RESPONSE_TIMEOUT per attempt and resend.
+        for _attempt in range(GOAL_ATTEMPTS):
+            done, answered, box = threading.Event(), threading.Event(), {}
+
+            def on_result(fut, box=box, done=done):
+                box['result'] = fut.result()
+                done.set()
+
+            def on_goal(fut, box=box, done=done, answered=answered):
+                handle = fut.result()
+                box['handle'] = handle
+                answered.set()
+                if not handle.accepted:
+                    done.set()
+                    return
+                handle.get_result_async().add_done_callback(on_result)
+
+            self._client.send_goal_async(goal).add_done_callback(on_goal)
+            if answered.wait(min(GOAL_RESPONSE_TIMEOUT, max(deadline - time.monotonic(), 0))):
+                break
+        else:
+            raise _Fail(Response.FEASIBILITY_UNAVAILABLE,
+                        f'the feasibility node did not answer the goal ({GOAL_ATTEMPTS} attempts)')
+        if not done.wait(max(deadline - time.monotonic(), 0.0)):
             handle = box.get('handle')
             if handle is not None and handle.accepted:
                 handle.cancel_goal_async()

@@ -33,7 +33,8 @@ class RosClient:
         self.plan_client = self.node.create_client(PlanReconfiguration, "plan_reconfiguration")
 
     def close(self):
-        self.executor.shutdown(timeout_sec=2.0)
+        self.executor.shutdown(timeout_sec=10.0)
+        self.thread.join(10.0)
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.ctx)
 
@@ -48,12 +49,26 @@ class RosClient:
 
     # ------------------------------------------------------------------ map action
     def send_map_goal(self, problem: ProblemDescription, feedback=None, return_map=False,
-                      timeout=20.0):
+                      timeout=20.0, attempts=5):
+        """Send a goal; retried when no answer comes (lost to a DDS matching race).
+
+        After a server (re)start the first response can be lost before the server's response
+        writer matched this client's reader (ros2/ros2#1253); a killed server's endpoints
+        also linger until their lease expires. Each attempt waits ``timeout / attempts``.
+        """
         assert self.map_client.wait_for_server(timeout_sec=timeout), "no map action server"
         goal = ComputeFeasibilityMap.Goal(problem=problem, return_map=return_map)
         cb = (lambda m: feedback.append((time.monotonic(), m.feedback))) if feedback is not None \
             else None
-        handle = self.wait(self.map_client.send_goal_async(goal, feedback_callback=cb), timeout)
+        for _ in range(attempts):
+            try:
+                handle = self.wait(self.map_client.send_goal_async(goal, feedback_callback=cb),
+                                   timeout / attempts)
+                break
+            except TimeoutError:
+                continue
+        else:
+            raise TimeoutError(f"goal not answered in {attempts} attempts")
         assert handle.accepted
         return handle
 

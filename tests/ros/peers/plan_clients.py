@@ -87,7 +87,10 @@ def main():
     for t in threads:
         t.join()
     print("RESULT " + json.dumps({"answers": answers}), flush=True)
-    executor.shutdown(timeout_sec=2.0)
+    # stop spinning before destroying the nodes (destroying them under a spinning executor
+    # aborts the process in rclpy's C++ layer)
+    executor.shutdown(timeout_sec=10.0)
+    spinner.join(10.0)
     for n in nodes:
         n.destroy_node()
     rclpy.try_shutdown()
