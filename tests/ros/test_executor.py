@@ -250,3 +250,49 @@ def test_cell_controller_plans_executes_and_summarizes(procs, tmp_path):
                       "--objective", "bad", "--out", str(tmp_path / "bad"))
     assert cc.wait(60) == 1, procs.log("cc_bad")
     assert "planning failed (code 205" in procs.log("cc_bad")
+
+
+# ------------------------------------------------------------------- in-process, no rclpy.init
+def _plan_msg():
+    import sys
+    sys.path.insert(0, str(PEERS))
+    from exec_plans import make_plan
+    return make_plan("p", 3, 4)
+
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda p: p.path_poses.clear(), "plan.path_poses"),
+    (lambda p: p.steps.clear(), "plan.steps"),
+    (lambda p: setattr(p.steps[1], "first_point", 5), r"plan.steps[1]"),
+    (lambda p: setattr(p.steps[2], "last_point", 10), "plan.steps"),
+    (lambda p: setattr(p.steps[2], "last_point", 12), r"plan.steps[2]"),
+    (lambda p: p.steps[0].configuration.exit_points.pop(),
+     "plan.steps[0].configuration.exit_points"),
+    (lambda p: setattr(p.steps[1].configuration.exit_points[3], "cable", 9),
+     "plan.steps[1].configuration.exit_points"),
+    (lambda p: setattr(p.steps[1].configuration.exit_points[0].position, "x", float("nan")),
+     "plan.steps"),
+    (lambda p: setattr(p.path_poses[2].position, "y", float("inf")), "plan.path_poses"),
+    (lambda p: p.point_configuration.pop(), "plan.point_configuration"),
+])
+def test_plan_arrays_rejects_malformed_plans(mutate, field):
+    from rcdpr.errors import ProblemError
+    from rcdpr_planner.executor_node import plan_arrays
+    plan = _plan_msg()
+    mutate(plan)
+    with pytest.raises(ProblemError) as exc:
+        plan_arrays(plan, 8)
+    assert exc.value.field == field
+
+
+def test_plan_arrays_lays_the_plan_out_per_point():
+    from rcdpr_planner.executor_node import plan_arrays
+    plan = _plan_msg()
+    arr = plan_arrays(plan, 8)
+    assert list(arr["step"]) == [0] * 4 + [1] * 4 + [2] * 4
+    ep = np.array([[[e.position.x, e.position.y, e.position.z]
+                    for e in s.configuration.exit_points] for s in plan.steps])
+    np.testing.assert_array_equal(arr["step_exit_points"], ep)
+    np.testing.assert_array_equal(arr["exit_points"], ep[arr["step"]])
+    np.testing.assert_allclose(arr["rotations"], np.broadcast_to(np.eye(3), (12, 3, 3)))
+    np.testing.assert_array_equal(arr["positions"][:, 0], [p.position.x for p in plan.path_poses])
