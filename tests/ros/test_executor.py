@@ -99,6 +99,8 @@ def test_executes_plan_records_bag_and_winch_agrees(procs, tmp_path):
     dp = [m.decode() for m in poses]
     dj = [m.decode() for m in joints]
     assert [ns(p.header) for p in dp] == list(t_pose)
+    # ... and they are exactly the poses a subscriber in another process received, in order
+    assert list(t_pose) == res["pose_stamps"]
     assert [ns(j.header) for j in dj] == [ns(p.header) for p in dp]
     # lengths vs the kinematics recomputed here from the recorded pose and exit points
     problem = load_problem(CASE)

@@ -53,8 +53,13 @@ def main():
     rclpy.init()
     node = Node('exec_client')
     poses = []
-    node.create_subscription(PoseStamped, 'rcdpr/platform_pose',
-                             lambda m: poses.append(time.monotonic()),
+    stamps = []
+
+    def on_pose(m):
+        poses.append(time.monotonic())
+        stamps.append(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec)
+
+    node.create_subscription(PoseStamped, 'rcdpr/platform_pose', on_pose,
                              QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
     markers = []
     node.create_subscription(MarkerArray, 'rcdpr/markers', markers.append,
@@ -89,6 +94,7 @@ def main():
             feedback = []
             state = {'cancel_sent': False, 'paused': None}
             poses.clear()
+            stamps.clear()
 
             def on_fb(msg):
                 f = msg.feedback
@@ -139,6 +145,7 @@ def main():
                 'poses_before_resume': state.get('poses_before_resume'),
                 'cancel_poses': state.get('cancel_poses'),
                 'since_result': time.monotonic() - t_result,
+                'pose_stamps': list(stamps),
                 'marker_namespaces': sorted({m.ns for m in markers[-1].markers}) if markers
                 else [],
                 'marker_counts': {ns: sum(m.ns == ns for m in markers[-1].markers)
