@@ -417,7 +417,7 @@ def test_compiled_dag_search_matches_numpy_reference(seed):
     use = rng.integers(0, 3, g.n_arcs)
     for L in (1, 4):
         u = use if L > 1 else np.zeros_like(use)
-        v1, p1 = _dag_shortest(g, w, u, L)
+        v1, p1 = _dag_shortest(g, w, u if L > 1 else None, L)   # None: no budget use
         v2, p2 = _dag_shortest_reference(g, w, u, L)
         np.testing.assert_array_equal(v1, v2)
         if p2 is None:

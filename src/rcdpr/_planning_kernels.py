@@ -158,11 +158,12 @@ def fill_arcs(src, lo, cnt, tgt, to, point, kind, kind_end, n_p, off, a_src, a_d
 
 
 @njit(cache=True)
-def dag_push(n_nodes, src, dst, w, use, L, V, P):
+def dag_push(n_nodes, src, dst, w, use, has_use, L, V, P):
     """Shortest paths from node 0 on a DAG whose arcs are sorted by (topologically ordered)
     source, with ``L`` budget layers: ``V[d, b] = min V[s, b - use] + w`` over the arcs
     ``s -> d`` (layer ``b`` = at most ``b`` units, ``V[0, :] = 0``); ``P[d, b]`` = the first arc
-    (lowest index) attaining it. V (n_nodes, L) float64 = inf, P (n_nodes, L) int64."""
+    (lowest index) attaining it. V (n_nodes, L) float64 = inf, P (n_nodes, L) int64;
+    ``has_use`` False: ``use`` is ignored (all 0)."""
     for b in range(L):
         V[0, b] = 0.0
     for a in range(src.shape[0]):
@@ -170,7 +171,7 @@ def dag_push(n_nodes, src, dst, w, use, L, V, P):
         if V[s, L - 1] == np.inf:                  # layers are monotone: nothing reachable
             continue
         d = dst[a]
-        u = use[a]
+        u = use[a] if has_use else 0
         x = w[a]
         for b in range(u, L):
             v = V[s, b - u] + x

@@ -220,8 +220,11 @@ def _build(feasible, configs, compiled) -> ReconfigurationGraph:
 
     i1, j1, k1 = pairs(nft, both_next)   # eq. 15: N_{i,j,k}
     i2, j2, k2 = pairs(pft, both_prev)   # eq. 16: N_{i,k,j} (j = the PFT config, k = partner)
-    mid = np.unique(np.stack([np.r_[i1, i2], np.r_[j1, k2], np.r_[k1, j2]], axis=1), axis=0) \
-        if len(i1) + len(i2) else np.zeros((0, 3), dtype=np.intp)
+    # distinct (i, j, k) in lexicographic order, by a 1-D unique of the code (i n_k + j) n_k + k
+    code = np.unique((np.r_[i1, i2].astype(np.int64) * n_k + np.r_[j1, k2]) * n_k
+                     + np.r_[k1, j2])
+    mid = np.stack([code // (n_k * n_k), code // n_k % n_k, code % n_k], axis=1) \
+        if len(code) else np.zeros((0, 3), dtype=np.intp)
     starts = np.flatnonzero(f[:, 0]) if n_p else np.zeros(0, np.intp)
     ends = np.flatnonzero(f[:, -1]) if n_p else np.zeros(0, np.intp)
     m1 = np.full(len(starts), -1)

@@ -294,7 +294,8 @@ def _dag_shortest(graph, w, use, L):
 
     One pass over the arcs in source order (compiled :func:`rcdpr._planning_kernels.dag_push`;
     every arc into a node comes from a lower node, so a node is final before its arcs are
-    relaxed), remembering the first arc attaining each ``(node, layer)`` minimum.
+    relaxed), remembering the first arc attaining each ``(node, layer)`` minimum. ``use=None``
+    means no arc uses budget.
 
     Returns (value per layer at Ne (L,), list of arcs of the best path at layer L - 1)."""
     from rcdpr._planning_kernels import dag_push
@@ -309,18 +310,19 @@ def _dag_shortest(graph, w, use, L):
     V = np.full((n, L), np.inf)
     P = np.full((n, L), -1, dtype=np.int64)
     c64 = np.ascontiguousarray                           # no copy when already int64 / float
+    has_use = use is not None
+    uu = np.asarray(use) if has_use else np.zeros(0, np.int64)
     dag_push(n, c64(pick(src), dtype=np.int64), c64(pick(dst), dtype=np.int64),
-             c64(pick(np.asarray(w)), dtype=float), c64(pick(np.asarray(use)), dtype=np.int64),
-             L, V, P)
+             c64(pick(np.asarray(w)), dtype=float), c64(pick(uu) if has_use else uu,
+                                                        dtype=np.int64), has_use, L, V, P)
     node, b, path = n - 1, L - 1, []
     if not np.isfinite(V[node, b]):
         return V[n - 1], None
-    uu = np.asarray(use)
     while node != 0:
         a = int(P[node, b])
         a = a if o is None else int(o[a])
         path.append(a)
-        node, b = int(src[a]), b - int(uu[a])
+        node, b = int(src[a]), b - (int(uu[a]) if has_use else 0)
     return V[n - 1], path[::-1]
 
 
@@ -403,21 +405,29 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=20, h2=0
     t2 = time.perf_counter()
     sw = C.switch_matrix(groups[gc]) if groups is not None else None
     n_p = fmap.n_points
-    total = np.zeros(graph.n_arcs)
+    # arc weights built in place (36 M arcs on the outer case: no extra temporaries)
+    m1 = C.arc_cost("mu1", graph, fmap, sw) if "mu1" in obj.terms or budget is not None \
+        else None
     if obj.kind == "lex":
         sec = C.arc_cost(obj.terms[1], graph, fmap, sw)
-        top = float(sec.max()) * n_p if obj.terms[1] != "mu5" else float(sec.max()) * n_p
+        top = float(sec.max()) * n_p
         eps = 0.5 / top if top > 0 else 0.0
-        total = C.arc_cost("mu1", graph, fmap, sw) + eps * sec
+        sec *= eps
+        total = m1 + sec
     else:
+        total = None
         for name, wt in zip(obj.terms, obj.weights):
             if wt:
-                total += wt * C.arc_cost(name, graph, fmap, sw)
-    use = np.zeros(graph.n_arcs, dtype=np.intp)
+                x = m1.copy() if name == "mu1" else C.arc_cost(name, graph, fmap, sw)
+                if wt != 1:
+                    x *= wt
+                total = x if total is None else np.add(total, x, out=total)
+        if total is None:
+            total = np.zeros(graph.n_arcs)
+    use = None
     L = 1
     if budget is not None:
-        m1 = C.arc_cost("mu1", graph, fmap, sw).astype(np.intp)
-        use = m1 if budget_kind == "changes" else (m1 > 0).astype(np.intp)
+        use = m1.astype(np.intp) if budget_kind == "changes" else (m1 > 0).astype(np.intp)
         L = budget + 1
     t3 = time.perf_counter()
     val, path = _dag_shortest(graph, total, use, L)
