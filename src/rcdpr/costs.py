@@ -258,7 +258,8 @@ def arc_cost(name: str, graph, fmap, switch=None, s_max=None) -> np.ndarray:
 
 
 def arc_cost_reference(name: str, graph, fmap, switch=None, s_max=None) -> np.ndarray:
-    """Plain-numpy reference of :func:`arc_cost` (two-pass std for mu5). Cost of every arc of a :class:`rcdpr.graph.ReconfigurationGraph` (eqs. 17-24).
+    """Plain-numpy reference of :func:`arc_cost` (two-pass std for mu5): cost of every arc
+    of a :class:`rcdpr.graph.ReconfigurationGraph` (eqs. 17-24).
 
     Parameters
     ----------

@@ -327,7 +327,8 @@ def _dag_shortest(graph, w, use, L):
 
 
 def _dag_shortest_reference(graph, w, use, L):
-    """Plain-numpy reference of :func:`_dag_shortest` (pull over levels). Shortest ``N0 -> Ne`` path on the topologically ordered DAG with budget layers.
+    """Plain-numpy reference of :func:`_dag_shortest` (pull over levels): shortest
+    ``N0 -> Ne`` path on the topologically ordered DAG with budget layers.
 
     Returns (value per layer at Ne (L,), list of arcs of the best path at layer L - 1)."""
     n = graph.n_nodes
@@ -413,7 +414,7 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=20, h2=0
         top = float(sec.max()) * n_p
         eps = 0.5 / top if top > 0 else 0.0
         sec *= eps
-        total = m1 + sec
+        total = np.add(sec, m1, out=sec)                 # = m1 + eps sec, in place
     else:
         total = None
         for name, wt in zip(obj.terms, obj.weights):
