@@ -17,7 +17,7 @@ geometry_msgs/Point[] via_points         # via points N_k of the task path, base
 string[] via_point_names                 # optional names of the via points (empty = "N0", "N1", ..)
 uint32[] segment_start                   # segment k covers via_points[segment_start[k]] ..
 uint32[] segment_end                     #   .. via_points[segment_end[k]] (undirected)
-int32 start_via_point                    # index of the first via point of the route, -1 = free choice
+int32 start_via_point -1                 # index of the first via point of the route, -1 = free choice
 uint8 CLOSED_AUTO = 0
 uint8 CLOSED_CYCLE = 1
 uint8 CLOSED_OPEN = 2

@@ -186,6 +186,13 @@ def test_bad_requests_answered_and_node_keeps_serving(procs, client, tmp_path, f
            (dict(good, planner="astar"), E.INVALID_PARAMETER),
            (dict(good, budget=-7), E.INVALID_PARAMETER),
            (dict(map_id="0" * 64), E.UNKNOWN_MAP)]
+    # a default-constructed request plans with the documented defaults
+    client.warm_up()
+    raw = client.wait(client.plan_client.call_async(PlanReconfiguration.Request(
+        problem=small_problem(n_points=25, name="small-plan"))), 120.0)
+    assert raw.error_code == E.NONE, raw.error_msg
+    assert (raw.plan.objective, raw.plan.planner, raw.plan.h1, raw.plan.h2, raw.plan.budget) == \
+        ("mu1", "paper", 20, 0.25, -1)
     for fields, code in bad:
         resp = client.plan(**fields)
         assert resp.error_code == code, (fields, resp.error_code, resp.error_msg)
