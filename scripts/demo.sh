@@ -9,7 +9,7 @@
 #
 # Environment overrides: RCDPR_DEMO_CASE (tubular-outer), RCDPR_DEMO_OBJECTIVE (mu1),
 # RCDPR_DEMO_RATE (streaming rate [Hz], 100.0), RCDPR_DEMO_OUT (out/demo),
-# RCDPR_DEMO_PLANNER (paper), RCDPR_DEMO_H1 / RCDPR_DEMO_H2 (Step VII thresholds, planner defaults),
+# RCDPR_DEMO_PLANNER (exact), RCDPR_DEMO_H1 / RCDPR_DEMO_H2 (Step VII thresholds, 10 / 0.05),
 # RCDPR_DEMO_CACHE (map cache, <out>/cache: a second run reuses the map), ROS_DOMAIN_ID.
 # Every process started here is stopped on exit, error or Ctrl-C.
 set -eo pipefail
@@ -18,9 +18,13 @@ cd "$root"
 ENV="$root/scripts/rcdpr-env"
 CASE="${RCDPR_DEMO_CASE:-tubular-outer}"
 OBJECTIVE="${RCDPR_DEMO_OBJECTIVE:-mu1}"
-PLANNER="${RCDPR_DEMO_PLANNER:-paper}"
-H1="${RCDPR_DEMO_H1:-0}"
-H2="${RCDPR_DEMO_H2:-nan}"
+# Our reconstruction of the paper's structure and path (docs/path.md) reaches the ends and the
+# bottom legs of P_out only with short feasible runs: the paper's thresholds h1 = 20, h2 = 0.25
+# leave them uncovered, h1 = 10, h2 = 0.05 cover the path, and on that selection the paper's
+# graph has no N0 -> Ne path (Corollary 2) while the exact planner finds the optimum.
+PLANNER="${RCDPR_DEMO_PLANNER:-exact}"
+H1="${RCDPR_DEMO_H1:-10}"
+H2="${RCDPR_DEMO_H2:-0.05}"
 RATE="${RCDPR_DEMO_RATE:-100.0}"
 OUT="${RCDPR_DEMO_OUT:-out/demo}"
 CACHE="${RCDPR_DEMO_CACHE:-$OUT/cache}"
