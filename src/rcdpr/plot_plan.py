@@ -37,24 +37,25 @@ def plot_plan(plan, feasible, path, title: str | None = None, extra_configs=()) 
     fig, ax = plt.subplots(figsize=(10, 1.6 + 0.45 * len(rows)), dpi=120)
     ax.imshow(f[rows].astype(int), aspect="auto", interpolation="nearest",
               cmap=ListedColormap(["#f2f2f2", "#a6d96a"]), vmin=0, vmax=1,
-              extent=(0.5, n_p + 0.5, len(rows) - 0.5, -0.5))
+              extent=(-0.5, n_p - 0.5, len(rows) - 0.5, -0.5))
     ypos = {c: r for r, c in enumerate(rows)}
     for s in plan.steps:
         y = ypos[int(s["config"])]
-        ax.plot([s["first"] + 0.5, s["last"] + 1.5], [y, y], color="#1f4e9c", lw=4,
+        ax.plot([s["first"] - 0.5, s["last"] + 0.5], [y, y], color="#1f4e9c", lw=4,
                 solid_capstyle="butt")
     sw = np.flatnonzero(a[1:] != a[:-1]) + 1
     for i, q in enumerate(sw):
         y0, y1 = ypos[int(a[q - 1])], ypos[int(a[q])]
-        ax.plot([q + 1, q + 1], [y0, y1], color="#d7301f", lw=1.2, ls="--")
-        ax.plot([q + 1], [y1], "o", color="#d7301f", ms=5)
+        ax.plot([q, q], [y0, y1], color="#d7301f", lw=1.2, ls="--")
+        ax.plot([q], [y1], "o", color="#d7301f", ms=5)
         n_ch = plan.steps[i + 1]["changes"]
-        lab = f"P{q + 1}" + (f" ({len(n_ch)})" if n_ch is not None else "")
-        ax.annotate(lab, (q + 1, y1), textcoords="offset points", xytext=(3, -10), fontsize=7,
+        lab = f"i={q}" + (f" ({len(n_ch)})" if n_ch is not None else "")
+        ax.annotate(lab, (q, y1), textcoords="offset points", xytext=(3, -10), fontsize=7,
                     color="#d7301f")
     ax.set_yticks(range(len(rows)))
-    ax.set_yticklabels([f"C{c + 1}" for c in rows], fontsize=8)
-    ax.set_xlabel("path point P_i (1-based)")
+    ax.set_yticklabels([f"C{c}" for c in rows], fontsize=8)
+    ax.set_ylabel("configuration index j")
+    ax.set_xlabel("path point index i (0-based, as in the plan JSON)")
     c = plan.costs
     mu1 = "n/a" if c.get("mu1") is None else str(c["mu1"])
     sub = (f"mu1={mu1}  mu2={c['mu2']:.4g} N  mu3={c['mu3'] * 1e3:.4g} mm  "

@@ -40,13 +40,14 @@ def format_plan(plan) -> str:
         lines.append(f"selection: n_C'={s['n_filtered']} filtered, n_d={s['n_dominant']} dominant "
                      f"({s['n_dominant_classes']} distinct maps), n_m={s['n_m']}, "
                      f"{s['n_covers']} covers using {s['n_cover_configs']} configurations")
-    lines.append(f"{'step':>4} {'points (1-based)':>17} {'config':>7}  changes  parameters")
+    lines.append(f"{'step':>4} {'points':>17} {'config':>7}  changes  parameters"
+                 "   (0-based indices, as in the plan JSON)")
     for n, st in enumerate(plan.steps):
         ch = "-" if st["changes"] is None else str(len(st["changes"]))
         par = "" if not st["parameters"] else ", ".join(f"{k}={v:g}"
                                                         for k, v in st["parameters"].items())
-        lines.append(f"{n + 1:>4} {st['first'] + 1:>8}-{st['last'] + 1:<8} "
-                     f"C{st['config'] + 1:<6} {ch:>7}  {par}")
+        lines.append(f"{n:>4} {st['first']:>8}-{st['last']:<8} "
+                     f"C{st['config']:<6} {ch:>7}  {par}")
     c = plan.costs
     mu1 = "n/a" if c["mu1"] is None else str(c["mu1"])
     lines.append("mu1 []  mu2 [N]  mu3 [mm]  mu4 [N]  mu5 [N]  (mu5 paper eq. 24 sum)")
