@@ -420,6 +420,10 @@ def test_compiled_dag_search_matches_numpy_reference(seed):
         v1, p1 = _dag_shortest(g, w, u if L > 1 else None, L)   # None: no budget use
         v2, p2 = _dag_shortest_reference(g, w, u, L)
         np.testing.assert_array_equal(v1, v2)
+        if L > 1:                                        # narrow integer budget use (int8)
+            v4, p4 = _dag_shortest(g, w, u.astype(np.int8), L)
+            np.testing.assert_array_equal(v4, v2)
+            assert p4 == p2
         if p2 is None:
             assert p1 is None
             continue

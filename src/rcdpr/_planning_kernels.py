@@ -171,7 +171,7 @@ def dag_push(n_nodes, src, dst, w, use, has_use, L, V, P):
         if V[s, L - 1] == np.inf:                  # layers are monotone: nothing reachable
             continue
         d = dst[a]
-        u = use[a] if has_use else 0
+        u = np.int64(use[a]) if has_use else np.int64(0)
         x = w[a]
         for b in range(u, L):
             v = V[s, b - u] + x

@@ -312,9 +312,11 @@ def _dag_shortest(graph, w, use, L):
     c64 = np.ascontiguousarray                           # no copy when already int64 / float
     has_use = use is not None
     uu = np.asarray(use) if has_use else np.zeros(0, np.int64)
+    if has_use and not np.issubdtype(uu.dtype, np.integer):
+        uu = uu.astype(np.int64)
     dag_push(n, c64(pick(src), dtype=np.int64), c64(pick(dst), dtype=np.int64),
-             c64(pick(np.asarray(w)), dtype=float), c64(pick(uu) if has_use else uu,
-                                                        dtype=np.int64), has_use, L, V, P)
+             c64(pick(np.asarray(w)), dtype=float), c64(pick(uu)) if has_use else uu, has_use,
+             L, V, P)
     node, b, path = n - 1, L - 1, []
     if not np.isfinite(V[node, b]):
         return V[n - 1], None
@@ -419,7 +421,8 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=20, h2=0
         total = None
         for name, wt in zip(obj.terms, obj.weights):
             if wt:
-                x = m1.copy() if name == "mu1" else C.arc_cost(name, graph, fmap, sw)
+                x = (m1 if budget is None else m1.copy()) if name == "mu1" else \
+                    C.arc_cost(name, graph, fmap, sw)
                 if wt != 1:
                     x *= wt
                 total = x if total is None else np.add(total, x, out=total)
@@ -428,7 +431,9 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=20, h2=0
     use = None
     L = 1
     if budget is not None:
-        use = m1.astype(np.intp) if budget_kind == "changes" else (m1 > 0).astype(np.intp)
+        # budget units per arc: at most m (cables) -> int8 (the search kernel takes any int)
+        it = np.int8 if m1.max(initial=0) < 127 else np.intp
+        use = m1.astype(it) if budget_kind == "changes" else (m1 > 0).astype(it)
         L = budget + 1
     t3 = time.perf_counter()
     val, path = _dag_shortest(graph, total, use, L)
