@@ -221,3 +221,40 @@ def test_yaml_naming_a_path_file_outside_is_refused(tmp_path):
     with pytest.raises(FileNotAllowedError) as exc:
         resolve_case("tubular-inner.yaml", [data])
     assert exc.value.field == "path"
+
+
+# ------------------------------------------------------------------------ properties
+from hypothesis import given  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_coord = st.floats(-3.0, 3.0, allow_nan=False, allow_infinity=False)
+_point = st.tuples(_coord, _coord, st.floats(0.1, 3.0))
+
+
+@given(p0=_point, p1=_point, radius=st.floats(0.01, 0.5))
+def test_capsule_round_trip_property(robot, p0, p1, radius):
+    """Any capsule p0-p1 survives problem -> ROS-terms request -> problem (to 1e-9 m)."""
+    from hypothesis import assume
+    assume(np.linalg.norm(np.subtract(p1, p0)) > 1e-3)
+    from rcdpr.model import parse_problem
+    problem = parse_problem({
+        "name": "prop", **robot,
+        "environment": {"objects": [{"type": "capsule", "p0": list(p0), "p1": list(p1),
+                                     "radius": radius}]},
+        "path": {"via_points": {"A": [0, -1, 1], "B": [0, 1, 1]}, "segments": [["A", "B"]],
+                 "n_points": 5}})
+    again = build_problem(request_from_problem(problem), robot)
+    (a,), (b,) = problem.canonical()["environment"], again.canonical()["environment"]
+    assert_allclose(b["p0"], a["p0"], atol=1e-9)
+    assert_allclose(b["p1"], a["p1"], atol=1e-9)
+    assert b["radius"] == a["radius"]
+
+
+@given(q=st.tuples(*[st.floats(-1, 1)] * 4))
+def test_quaternion_round_trip_property(q):
+    from hypothesis import assume
+    assume(np.linalg.norm(q) > 1e-3)
+    R = quaternion_to_matrix(q)
+    assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
+    assert_allclose(np.linalg.det(R), 1.0, atol=1e-12)
+    assert_allclose(quaternion_to_matrix(matrix_to_quaternion(R)), R, atol=1e-12)
