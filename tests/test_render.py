@@ -64,7 +64,8 @@ def test_cli_render_errors(tmp_path, capsys):
     assert main(["render", "no-such-case", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("rcdpr render: error:") and "tubular-outer" in err
-    assert main(["render", "tubular-inner", "--out", str(tmp_path / "missing")]) == 2
+    (tmp_path / "a-file").write_text("")
+    assert main(["render", "tubular-inner", "--out", str(tmp_path / "a-file")]) == 2
     assert "--out" in capsys.readouterr().err
     assert main(["render", "tubular-inner", "--config", "810", "--out", str(tmp_path)]) == 2
     assert "out of range" in capsys.readouterr().err

@@ -25,8 +25,9 @@ def run(args) -> int:
 
     problem = load_problem(args.case)
     out = pathlib.Path(args.out)
-    if not out.is_dir():
-        raise ProblemError("--out", f"{str(out)!r} is not an existing directory")
+    if out.exists() and not out.is_dir():
+        raise ProblemError("--out", f"{str(out)!r} exists and is not a directory")
+    out.mkdir(parents=True, exist_ok=True)
     name = problem.name + (f"-config{args.config}" if args.config is not None else "")
     info = render_problem(problem, out / f"{name}.png", config=args.config,
                           path_positions=None if args.no_path else "auto",
