@@ -43,11 +43,11 @@ from rcdpr.errors import (MapStoreError, PlanningError, ProblemError, RcdprError
 from rcdpr.feasibility import MapSettings, resolve_path
 from rcdpr.model import bundled_cases
 from rcdpr.planning import plan as core_plan
-from rcdpr.problem_request import FileNotAllowedError, load_robot_description
+from rcdpr.problem_request import FileNotAllowedError, load_robot_description, resolve_case
 from rcdpr.store import default_root, map_key, MapStore
 from rcdpr_feasibility.conversions import map_from_data_msg
 from rcdpr_msgs.action import ComputeFeasibilityMap
-from rcdpr_msgs.srv import PlanReconfiguration
+from rcdpr_msgs.srv import GetConfiguration, PlanReconfiguration
 from rcdpr_planner import conversions as conv
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import ParameterType
@@ -170,9 +170,39 @@ class PlannerNode(Node):
         self._srv = self.create_service(PlanReconfiguration, 'plan_reconfiguration',
                                         self.on_request, qos_profile=qos,
                                         callback_group=self._group)
+        self._cfg_srv = self.create_service(GetConfiguration, 'get_configuration',
+                                            self.on_get_configuration,
+                                            callback_group=self._group)
         self.get_logger().info(f'map cache {self.store.root}, data dirs {self.data_dirs}')
 
-    # ------------------------------------------------------------------ service
+    # ------------------------------------------------------------------ services
+    def on_get_configuration(self, request, response):
+        """Configuration ``index`` of a case (empty case name: the robot description)."""
+        G = GetConfiguration.Response
+        try:
+            if request.case_name:
+                configs = resolve_case(request.case_name, self.data_dirs).configurations()
+            else:
+                configs = self._robot_configurations()
+            if request.index >= configs.n_configs:
+                response.error_code = G.INDEX_OUT_OF_RANGE
+                response.error_msg = (f'index {request.index} out of range '
+                                      f'[0, {configs.n_configs})')
+                return response
+            response.configuration = conv.configuration_to_msg(configs, request.index)
+        except (UnknownCaseError, FileNotAllowedError) as exc:
+            response.error_code, response.error_msg = G.UNKNOWN_CASE, str(exc)
+        except Exception as exc:  # noqa: B902 -- the node keeps serving
+            response.error_code, response.error_msg = G.UNKNOWN, f'{type(exc).__name__}: {exc}'
+        return response
+
+    def _robot_configurations(self):
+        from rcdpr.model import ConfigurationSet, Layout
+        with self._lock:
+            if getattr(self, '_robot_configs', None) is None:
+                self._robot_configs = ConfigurationSet(Layout.model_validate(self.robot['layout']))
+            return self._robot_configs
+
     def on_request(self, request, response):
         """Answer one request; every failure becomes an error code (never raises)."""
         t0 = time.perf_counter()

@@ -193,6 +193,32 @@ def test_bad_requests_answered_and_node_keeps_serving(procs, client, tmp_path, f
     assert raw.error_code == E.NONE, raw.error_msg
     assert (raw.plan.objective, raw.plan.planner, raw.plan.h1, raw.plan.h2, raw.plan.budget) == \
         ("mu1", "paper", 20, 0.25, -1)
+    # GetConfiguration: bundled case, robot description (empty name), bad index, bad file
+    from rcdpr.model import load_problem
+    from rcdpr_msgs.srv import GetConfiguration
+    cfg_client = client.node.create_client(GetConfiguration, "get_configuration")
+    assert cfg_client.wait_for_service(timeout_sec=20.0)
+    cs = load_problem("tubular-inner").configurations()
+    for name in ("tubular-inner", ""):
+        for _ in range(5):                                  # first response may be lost
+            try:
+                r = client.wait(cfg_client.call_async(GetConfiguration.Request(
+                    case_name=name, index=7)), 3.0)
+                break
+            except TimeoutError:
+                continue
+        assert r.error_code == 0 and r.configuration.index == 7, r.error_msg
+        np.testing.assert_array_equal([[e.position.x, e.position.y, e.position.z]
+                                       for e in r.configuration.exit_points],
+                                      cs.exit_points([7])[0])
+        assert dict(zip(r.configuration.parameter_names, r.configuration.parameter_values)) \
+            == cs.parameters(7)
+    r = client.wait(cfg_client.call_async(GetConfiguration.Request(case_name="tubular-inner",
+                                                                   index=810)), 10.0)
+    assert r.error_code == GetConfiguration.Response.INDEX_OUT_OF_RANGE and "810" in r.error_msg
+    r = client.wait(cfg_client.call_async(GetConfiguration.Request(case_name="/etc/passwd")),
+                    10.0)
+    assert r.error_code == GetConfiguration.Response.UNKNOWN_CASE and "outside" in r.error_msg
     for fields, code in bad:
         resp = client.plan(**fields)
         assert resp.error_code == code, (fields, resp.error_code, resp.error_msg)
