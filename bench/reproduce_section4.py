@@ -465,15 +465,17 @@ def render(res) -> str:
         for c, r in o["cover_runs"].items():
             w(f"| {c} | {_params(o['cover_params'][c])} | {_ranges(r)} |")
         w("")
-        w("In the grid above no pair gives the paper's graph an `N0 -> Ne` path"
-          if not any_path else "The grid above shows which pairs do give the graph a path")
-        w(("" if any_path else
+        w(("In the grid above no pair gives the paper's graph an `N0 -> Ne` path"
+           if not any_path else "The grid above shows which pairs do give the graph a path")
+          + ("" if any_path else
            f" (searched: h1 in {sorted({x['h1'] for x in o['grid']}, reverse=True)}, h2 in "
            f"{sorted({x['h2'] for x in o['grid']}, reverse=True)}"
-           + ("" if res["deep"] else "; `--deep` adds h1 = 6 … 2") + ")")
-          + ". The minimum covers are exactly the combinations that leave no slack for a "
-          "handover; the exact planner, which may use every filtered configuration, is "
-          "not limited that way.")
+           + ("" if res["deep"] else "; `--deep` adds h1 = 6 … 2, where Step VII(e) can take "
+                                    "minutes per pair") + ")")
+          + ". A minimum cover needs each point covered once, not two configurations in "
+          "common at every handover, and on our map the few runs that reach the path's ends "
+          "and bottom legs meet end to end. The exact planner, which may use every filtered "
+          "configuration, is not limited that way.")
         w("")
     # table 2
     w("### Optimal plans (Table 2)")
