@@ -182,7 +182,8 @@ def paper_graph_check(fmap, h1, h2):
     return res, sel
 
 
-def outer_results(fmap, configurations, grid_h1=GRID_H1, grid_h2=GRID_H2, tradeoff_mus=("mu2", "mu4"),
+def outer_results(fmap, configurations, grid_h1=GRID_H1, grid_h2=GRID_H2,
+                  tradeoff_mus=("mu2", "mu4"),
                   tradeoff_extra=TRADEOFF_EXTRA, budget_time_limit=BUDGET_TIME_LIMIT_S, log=print):
     """Everything of §4.2 for one map (see the module docstring). Returns a dict."""
     R = {"n_configs": fmap.n_configs, "n_points": fmap.n_points,
@@ -394,7 +395,8 @@ def render(res) -> str:
     w(f"| feasible poses `F = 1` | {100 * o['feasible_fraction']:.2f} % | not given |")
     w(f"| Step VI time | {mo['cold_s']:.1f} s cold ({mo['workers']} workers, metrics "
       f"`{mo['metrics']}`); {mo['this_run_s']:.1f} s in this run "
-      f"({'store hit' if mo['cache_hit'] else 'computed'}) | {P['time_s']['step_vi']:,.0f} s (39.5 h) |")
+      f"({'store hit' if mo['cache_hit'] else 'computed'}) | "
+      f"{P['time_s']['step_vi']:,.0f} s (39.5 h) |")
     w("")
     w("### Step VII thresholds")
     w("")
@@ -457,7 +459,8 @@ def render(res) -> str:
           f"configurations of the minimum covers ({s['n_covers']} cover(s) of "
           f"n_m = {s['n_m']}). A node `N_i,j,k` exists only where `C_j` and `C_k` are both "
           "feasible at `P_i`; the covers' runs below meet end to end, so at least one "
-          f"handover has no common point" + (f" — the first at i = {ba}" if ba is not None else "")
+          "handover has no common point"
+          + (f" — the first at i = {ba}" if ba is not None else "")
           + ". The covering configurations (first cover) and their cleaned runs:")
         w("")
         w("| configuration | design parameters | feasible runs (cleaned) |")
@@ -552,7 +555,8 @@ def render(res) -> str:
         w(f"| R | {mu} [{unit}] | mu1 | n_r | mu2 [N] | mu3 [mm] | mu4 [N] | mu5 [N] | time [s] |")
         w("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
         for r in tr["rows"] + [dict(tr["unbudgeted"], R="none")]:
-            w(f"| {r['R']} | **{_value(r, mu):,.1f}** | {r['mu1']} | {r['n_r']} | {r['mu2']:,.1f} | "
+            w(f"| {r['R']} | **{_value(r, mu):,.1f}** | {r['mu1']} | {r['n_r']} | "
+              f"{r['mu2']:,.1f} | "
               f"{r['mu3_mm']:.3f} | {r['mu4']:,.1f} | {r['mu5']:,.1f} | {r['seconds']:.2f} |")
         w("")
     if res.get("image"):
@@ -568,7 +572,8 @@ def render(res) -> str:
     pp = o["plans"]["paper"]["mu1"]
     w("| step | ours | paper |")
     w("|---|---:|---:|")
-    w(f"| Step VI (feasibility map, {o['n_configs']:,} × {o['n_points']}) | {mo['cold_s']:.1f} s | "
+    w(f"| Step VI (feasibility map, {o['n_configs']:,} × {o['n_points']}) | "
+      f"{mo['cold_s']:.1f} s | "
       f"{P['time_s']['step_vi']:,.0f} s |")
     w(f"| Step VII (selection a–e), h1 = {ch[0]}, h2 = {ch[1]} | {o['t_selection']:.2f} s | "
       f"{P['time_s']['step_vii']} s |")

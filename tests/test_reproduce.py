@@ -42,7 +42,8 @@ def _admissible(f, a):
 def _brute_first_blocked(f):
     n, n_p = f.shape
     for q in range(n_p):
-        if not any(_admissible(f[:, : q + 1], a) for a in itertools.product(range(n), repeat=q + 1)):
+        prefixes = itertools.product(range(n), repeat=q + 1)
+        if not any(_admissible(f[:, : q + 1], a) for a in prefixes):
             return q
     return None
 
