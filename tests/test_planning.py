@@ -436,3 +436,16 @@ def test_compiled_dag_search_matches_numpy_reference(seed):
         v3, p3 = _dag_shortest(h, w[perm], u[perm], L)
         np.testing.assert_array_equal(v3, v2)
         assert sum(w[perm][a] for a in p3) == v2[-1]
+
+
+def test_exact_planner_names_the_missing_handover():
+    """Two runs that meet end to end (no common point) cover the path but admit no plan."""
+    from rcdpr.planning import plan_exact
+
+    f = np.zeros((2, 8), bool)
+    f[0, :4] = True
+    f[1, 4:] = True
+    fmap = FeasibilityMap.from_feasible(f)
+    for cost in ("mu2", "mu5"):
+        with pytest.raises(PlanningError, match="Corollary 2"):
+            plan_exact(fmap, cost, h1=1, h2=0.0)

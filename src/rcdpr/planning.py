@@ -155,6 +155,9 @@ class SwitchStructure:
 
 _THRESHOLD_HINT = ("lower the Step VII thresholds (e.g. --h1 10 --h2 0.05; the paper's "
                    "defaults are h1 = 20, h2 = 0.25)")
+_NO_HANDOVER = ("no admissible plan: somewhere along the path no two usable configurations are "
+                "feasible at a common point where one could hand over to the next (Corollary 2); "
+                + _THRESHOLD_HINT)
 
 
 def transition_dense(W, switch, lam: float, kind: str | None = None) -> np.ndarray:
@@ -443,7 +446,8 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=20, h2=0
                             if budget is not None else "the reconfiguration graph has no path "
                             "from N0 to Ne: the covering configurations never overlap where one "
                             "would have to hand over to the next (Corollary 2); try --planner "
-                            f"exact, or {_THRESHOLD_HINT}")
+                            "exact (it may hand over at any common point and use every filtered "
+                            "configuration), or lower the Step VII thresholds --h1 / --h2")
     assign = np.full(n_p, -1, dtype=np.intp)
     for a in path:
         k = graph.arc_config[a]
@@ -723,7 +727,8 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=20, h2=0
             vals, a = exact_dp(np.where(f, (x - r) ** 2, 0.0) / n_p, f, st, 0.0, budget,
                                budget_kind)
             if a is None:
-                raise PlanningError(f"no plan within the budget of {budget} {budget_kind}")
+                raise PlanningError(_NO_HANDOVER if budget is None else
+                                    f"no plan within the budget of {budget} {budget_kind}")
             xa = x[a, np.arange(n_p)]
             if xa.std() < best[0] - 1e-15:
                 best = (float(xa.std()), a, vals)
@@ -755,8 +760,8 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=20, h2=0
         if budget is not None and not np.isfinite(vals[budget]):
             raise PlanningError(f"no plan within the budget of {budget} {budget_kind}; "
                                 f"the minimum is {_min_budget(vals)}")
-        if budget is None and 0 not in plans:  # pragma: no cover - covered path has a plan
-            raise PlanningError("no admissible plan")
+        if budget is None and 0 not in plans:
+            raise PlanningError(_NO_HANDOVER)
         a_loc = plans[budget if budget is not None else 0]
         value = float(vals[budget] if budget is not None else vals[0])
     t3 = time.perf_counter()
