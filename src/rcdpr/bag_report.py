@@ -13,25 +13,12 @@ Written atomically (temporary file in the same directory, then ``os.replace``).
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from rcdpr.atomic import atomic_savefig
 from rcdpr.bag import TaskRecord, read_bag, task_record
-
-
-def _atomic_savefig(fig, path: Path) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=110)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def plot_task(rec: TaskRecord, path) -> Path:
@@ -96,7 +83,7 @@ def plot_task(rec: TaskRecord, path) -> Path:
         ax.grid(alpha=0.3)
         if data.size:
             ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
-    _atomic_savefig(fig, path)
+    atomic_savefig(fig, path, dpi=110)
     plt.close(fig)
     return path
 

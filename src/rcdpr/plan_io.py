@@ -8,29 +8,15 @@ Files are written atomically (temporary file in the same directory, then ``os.re
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from rcdpr.atomic import atomic_path, atomic_write_text
 from rcdpr.errors import ProblemError
 from rcdpr.fmap import FeasibilityMap
 
 MAP_ARRAYS = ("feasible", "capacity_margin", "tension_norm", "position_error", "failed")
-
-
-def _atomic_write(path, text: str) -> None:
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def _jsonable(x):
@@ -63,8 +49,8 @@ def write_plan(plan, out_dir, stem: str = "plan") -> dict:
     out.mkdir(parents=True, exist_ok=True)
     d = plan_dict(plan)
     pj, py = out / f"{stem}.json", out / f"{stem}.yaml"
-    _atomic_write(pj, json.dumps(d, indent=1))
-    _atomic_write(py, yaml.safe_dump(d, sort_keys=False))
+    atomic_write_text(pj, json.dumps(d, indent=1))
+    atomic_write_text(py, yaml.safe_dump(d, sort_keys=False))
     return {"json": pj, "yaml": py}
 
 
@@ -121,16 +107,8 @@ def save_map(path, fmap: FeasibilityMap, configurations=None) -> None:
         arrays["parameter_array"] = np.array(
             [[configurations.parameters(int(i))[n] for n in names] for i in idx], float
         ).reshape(len(idx), len(names))
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".npz")
-    os.close(fd)
-    try:
+    with atomic_path(path, ".npz") as tmp:
         np.savez_compressed(tmp, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def load_map(path):

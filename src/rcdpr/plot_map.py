@@ -14,9 +14,10 @@ configuration. With 14,400 configurations a full image is unreadable, so
 from __future__ import annotations
 
 import os
-import tempfile
 
 import numpy as np
+
+from rcdpr.atomic import atomic_path
 
 __all__ = ["plot_feasibility_map", "coverage_order"]
 
@@ -107,15 +108,9 @@ def plot_feasibility_map(fmap, out_png, *, title: str | None = None, top: int = 
     axt.text(-0.15, 0.7, "\n".join(lines), va="top", ha="left", fontsize=7.5, family="monospace",
              transform=axt.transAxes)
     out_png = os.fspath(out_png)
-    d = os.path.dirname(os.path.abspath(out_png))
-    os.makedirs(d, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=".png")
-    os.close(fd)
     try:
-        fig.savefig(tmp, format="png", bbox_inches="tight")
-        os.replace(tmp, out_png)
+        with atomic_path(out_png, ".png", make_parents=True) as tmp:
+            fig.savefig(tmp, format="png", bbox_inches="tight")
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     return out_png

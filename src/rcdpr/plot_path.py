@@ -7,28 +7,13 @@ the discretized points as small dots, the environment's capsules (tubes) grey.
 
 from __future__ import annotations
 
-import os
-import tempfile
 
 import numpy as np
 
+from rcdpr.atomic import atomic_savefig
 from rcdpr.path import Path
 
 __all__ = ["plot_path"]
-
-
-def _atomic_savefig(fig, out):
-    out = os.fspath(out)
-    d = os.path.dirname(os.path.abspath(out))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".png", dir=d)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=110)
-        os.replace(tmp, out)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def _labels(path: Path) -> dict[str, str]:
@@ -140,5 +125,5 @@ def plot_path(path: Path, out, capsules=None, title: str = "") -> None:
                  f"route {path.route_index} of {opts if path.route_options else '>1000'}",
                  fontsize=10)
     fig.tight_layout()
-    _atomic_savefig(fig, out)
+    atomic_savefig(fig, out, dpi=110)
     plt.close(fig)

@@ -3,11 +3,11 @@ configurations the plan uses, the plan overlaid, reconfiguration points marked."
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from rcdpr.atomic import atomic_savefig
 
 
 def plot_plan(plan, feasible, path, title: str | None = None, extra_configs=()) -> Path:
@@ -65,13 +65,8 @@ def plot_plan(plan, feasible, path, title: str | None = None, extra_configs=()) 
     ax.set_xlim(0.5, n_p + 0.5)
     fig.tight_layout()
     out = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".png")
-    os.close(fd)
     try:
-        fig.savefig(tmp, format="png")
-        os.replace(tmp, out)
+        atomic_savefig(fig, out)
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     return out

@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import os
 import pathlib
-import tempfile
 from typing import Any, Optional
 
 import numpy as np
 
+from rcdpr.atomic import atomic_savefig
 from rcdpr.errors import ProblemError
 
 __all__ = ["render_problem", "draw_problem", "path_positions_of", "platform_position_of"]
@@ -235,16 +235,7 @@ def render_problem(problem, out_file: str | os.PathLike, *, config: Optional[int
                                     if config is not None else "")
         fig.suptitle(title, fontsize=11)
         fig.tight_layout()
-        fd, tmp = tempfile.mkstemp(prefix=f".{out_file.name}.", suffix=".png",
-                                   dir=out_file.parent if str(out_file.parent) else ".")
-        os.close(fd)
-        try:
-            fig.savefig(tmp, format="png", dpi=dpi)
-            os.replace(tmp, out_file)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        atomic_savefig(fig, out_file, dpi=dpi)
     finally:
         plt.close(fig)
     counts["file"] = out_file

@@ -35,13 +35,13 @@ import logging
 import os
 import re
 import shutil
-import tempfile
 import zlib
 from pathlib import Path as FsPath
 from typing import Iterable, Optional
 
 import numpy as np
 
+from rcdpr.atomic import atomic_path
 from rcdpr.errors import MapStoreError
 from rcdpr.fmap import FeasibilityMap
 
@@ -156,15 +156,6 @@ def _crc(a: np.ndarray) -> int:
     return zlib.crc32(memoryview(np.ascontiguousarray(a)).cast("B")) & 0xFFFFFFFF
 
 
-def _atomic_tmp(directory: FsPath, suffix: str) -> str:
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp-", suffix=suffix)
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a cache is shared like any file
-    return tmp
-
-
 class MapStore:
     """Directory of feasibility maps keyed by content hash (see the module docstring).
 
@@ -240,8 +231,7 @@ class MapStore:
 
         f = self.file_for(key)
         self.root.mkdir(parents=True, exist_ok=True)
-        tmp = _atomic_tmp(self.root, ".h5")
-        try:
+        with atomic_path(f, ".h5") as tmp:  # 0o666 & ~umask: a cache is shared like any file
             n_c, n_p = fmap.feasible.shape
             rows = int(max(1, min(n_c, (1 << 20) // max(1, n_p))))  # ~1 M cells per chunk
             with h5py.File(tmp, "w") as h:
@@ -254,11 +244,6 @@ class MapStore:
                     h.attrs[f"crc32_{name}"] = _crc(a)
                 h.attrs["meta"] = json.dumps(_jsonable(fmap.meta), sort_keys=True)
                 h.attrs["complete"] = True  # last: a file without it is incomplete
-            os.replace(tmp, f)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
         return f
 
     def delete(self, key: str) -> None:
@@ -296,15 +281,9 @@ class MapStore:
         """Record the finished chunk of configurations ``[start, stop)`` (atomic)."""
         d = self.work_dir(key)
         d.mkdir(parents=True, exist_ok=True)
-        tmp = _atomic_tmp(d, ".npz")
-        try:
+        with atomic_path(d / f"c{start}-{stop}.npz", ".npz") as tmp:
             with open(tmp, "wb") as fh:
                 np.savez(fh, **{n: np.asarray(arrays[n], dtype=t) for n, t in MAP_FIELDS.items()})
-            os.replace(tmp, d / f"c{start}-{stop}.npz")
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
 
     def load_chunk(self, key: str, start: int, stop: int, n_points: int) -> Optional[dict]:
         """Arrays of a finished chunk, or None (and the file removed) if it is unreadable."""

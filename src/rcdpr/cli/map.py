@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import os
 import sys
-import tempfile
 
 import numpy as np
 
+from rcdpr.atomic import atomic_path
 from rcdpr.errors import ProblemError
 
 HELP = "compute or load the feasibility map of a case; write it as npz + png and print a summary"
@@ -78,19 +78,11 @@ def summary_lines(fmap, problem) -> list[str]:
 def write_npz(fmap, file) -> str:
     """Atomic npz with exactly feasible, capacity_margin, tension_norm, position_error, failed."""
     file = os.fspath(file)
-    d = os.path.dirname(os.path.abspath(file))
-    os.makedirs(d, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=".npz")
-    os.close(fd)
-    try:
+    with atomic_path(file, ".npz", make_parents=True) as tmp:
         with open(tmp, "wb") as fh:
             np.savez(fh, feasible=fmap.feasible, capacity_margin=fmap.capacity_margin,
                      tension_norm=fmap.tension_norm, position_error=fmap.position_error,
                      failed=fmap.failed)
-        os.replace(tmp, file)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     return file
 
 

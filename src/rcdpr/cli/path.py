@@ -6,13 +6,12 @@ from __future__ import annotations
 import csv
 import io
 import json
-import os
 import pathlib
-import tempfile
 
 import numpy as np
 
-from rcdpr.errors import PathError, UnknownCaseError
+from rcdpr.atomic import atomic_write_text
+from rcdpr.errors import PathError
 
 HELP = "route (Chinese postman + Eulerian trail) and discretized task path of a case (paper §3.4)"
 
@@ -24,18 +23,6 @@ def add_arguments(parser) -> None:
     parser.add_argument("--route", type=int, default=None,
                         help="which optimal route, 0-based (default: the path's 'route', 0)")
     parser.add_argument("--no-plot", action="store_true", help="skip the PNG")
-
-
-def _atomic_write(target: pathlib.Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=target.parent)
-    try:
-        with os.fdopen(fd, "w", newline="") as f:
-            f.write(text)
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def _load(case: str):
@@ -89,7 +76,7 @@ def run(args) -> int:
         w.writerow({k: (f"{v:.9g}" if isinstance(v, float) else int(v) if isinstance(v, bool) else v)
                     for k, v in r.items()})
     files = [out / f"{name}.path.csv", out / f"{name}.path.json"]
-    _atomic_write(files[0], buf.getvalue())
+    atomic_write_text(files[0], buf.getvalue())
     doc = dict(case=name, n_points=path.n_points, length=path.length,
                covered_length=path.covered_length, closed=path.closed, route=path.route,
                route_index=path.route_index, route_options=path.route_options,
@@ -99,7 +86,7 @@ def run(args) -> int:
                via_indices=path.via_indices,
                leg_supplementary=path.leg_supplementary.tolist(),
                quaternion_convention="x y z w", points=rows)
-    _atomic_write(files[1], json.dumps(doc, indent=1) + "\n")
+    atomic_write_text(files[1], json.dumps(doc, indent=1) + "\n")
     if not args.no_plot:
         from rcdpr.plot_path import plot_path
         files.append(out / f"{name}.path.png")
