@@ -22,6 +22,8 @@
 * :func:`map_to_data_msg` / :func:`map_from_data_msg` carry the map arrays for a planner on
   another machine.
 * :func:`error_code_of` maps core exceptions to the error codes of the action.
+* :func:`map_settings` turns the ``metrics`` parameter, which the planner node declares with the
+  same :data:`METRICS_DESCRIPTION`, into the map settings (part of the map key).
 """
 
 import array
@@ -30,6 +32,7 @@ import math
 from builtin_interfaces.msg import Duration
 import numpy as np
 from rcdpr.errors import Cancelled, MapStoreError, ProblemError, UnknownCaseError
+from rcdpr.feasibility import MapSettings
 from rcdpr.fmap import CONSTRAINT_BITS, FeasibilityMap
 from rcdpr.problem_request import build_problem, FileNotAllowedError, resolve_case
 from rcdpr_msgs.action import ComputeFeasibilityMap
@@ -41,6 +44,27 @@ _PRIMITIVE_KIND = {SolidPrimitive.BOX: 'box', SolidPrimitive.SPHERE: 'sphere',
                    SolidPrimitive.CYLINDER: 'cylinder'}
 _CLOSED = {ProblemDescription.CLOSED_AUTO: None, ProblemDescription.CLOSED_CYCLE: True,
            ProblemDescription.CLOSED_OPEN: False}
+
+
+# ----------------------------------------------------------------------------- map settings
+#: Description of the ``metrics`` parameter of the feasibility and the planner node.
+METRICS_DESCRIPTION = ('where tensions / pose errors are evaluated: all, culled, or empty '
+                       '= the core default (rcdpr.feasibility.MapSettings); planner and '
+                       'feasibility node must agree (it is part of the map key)')
+
+
+def map_settings(metrics):
+    """Map settings of the ``metrics`` parameter (empty: the core's default).
+
+    Both nodes build their settings here, so that equal parameters give equal map keys.
+    A bad value raises ``ProblemError`` naming the parameter ``metrics``.
+    """
+    if not metrics:
+        return MapSettings()
+    try:
+        return MapSettings(metrics=metrics)
+    except ProblemError as exc:
+        raise ProblemError('metrics', exc.problem) from None
 
 
 # ----------------------------------------------------------------------------- durations

@@ -33,7 +33,7 @@ import threading
 import time
 
 from rcdpr.errors import Cancelled, RcdprError
-from rcdpr.feasibility import compute_map, MapSettings, resolve_path
+from rcdpr.feasibility import compute_map, resolve_path
 from rcdpr.problem_request import load_robot_description
 from rcdpr.store import default_root, map_key, MapStore
 from rcdpr_feasibility import conversions as conv
@@ -83,9 +83,7 @@ class FeasibilityNode(Node):
             integer_range=[IntegerRange(from_value=0, to_value=1000, step=1)]))
         self.declare_parameter('metrics', '', ParameterDescriptor(
             type=ParameterType.PARAMETER_STRING, read_only=True,
-            description='where tensions / pose errors are evaluated: all, culled, or empty '
-                        '= the core default (rcdpr.feasibility.MapSettings); planner and '
-                        'feasibility node must agree (it is part of the map key)'))
+            description=conv.METRICS_DESCRIPTION))
 
         cache_dir = self.get_parameter('cache_dir').value
         self.store = MapStore(cache_dir or default_root())
@@ -94,7 +92,7 @@ class FeasibilityNode(Node):
         self.workers = self.get_parameter('workers').value or None
         self.chunk_size = self.get_parameter('chunk_size').value or None
         self.max_queued = self.get_parameter('max_queued_goals').value
-        self.settings = _settings(self.get_parameter('metrics').value)
+        self.settings = conv.map_settings(self.get_parameter('metrics').value)
 
         self._cond = threading.Condition()
         self._queue = collections.deque()        # goal ids in arrival order; [0] is running
@@ -204,10 +202,6 @@ class FeasibilityNode(Node):
         self.get_logger().warn(f'goal ended with error {code}: {message}')
         return result
 
-
-def _settings(metrics):
-    """Map settings of the ``metrics`` parameter (empty: the core's default)."""
-    return MapSettings(metrics=metrics) if metrics else MapSettings()
 
 
 def main(args=None):

@@ -40,12 +40,12 @@ import time
 from rcdpr import costs
 from rcdpr.errors import (MapStoreError, PlanningError, ProblemError, RcdprError,
                           UnknownCaseError)
-from rcdpr.feasibility import MapSettings, resolve_path
+from rcdpr.feasibility import resolve_path
 from rcdpr.model import bundled_cases
 from rcdpr.planning import plan as core_plan
 from rcdpr.problem_request import FileNotAllowedError, load_robot_description, resolve_case
 from rcdpr.store import default_root, map_key, MapStore
-from rcdpr_feasibility.conversions import map_from_data_msg
+from rcdpr_feasibility import conversions as fconv
 from rcdpr_msgs.action import ComputeFeasibilityMap
 from rcdpr_msgs.srv import GetConfiguration, PlanReconfiguration
 from rcdpr_planner import conversions as conv
@@ -136,9 +136,7 @@ class PlannerNode(Node):
             integer_range=[IntegerRange(from_value=1, to_value=1000, step=1)]))
         self.declare_parameter('metrics', '', d(
             type=ParameterType.PARAMETER_STRING, read_only=True,
-            description='where tensions / pose errors are evaluated: all, culled, or empty '
-                        '= the core default (rcdpr.feasibility.MapSettings); planner and '
-                        'feasibility node must agree (it is part of the map key)'))
+            description=fconv.METRICS_DESCRIPTION))
         self.declare_parameter('num_threads', 48, d(
             type=ParameterType.PARAMETER_INTEGER, read_only=True,
             description='executor threads [-]: concurrent requests served (each waiting '
@@ -151,7 +149,7 @@ class PlannerNode(Node):
         self.robot = load_robot_description(p('robot_description').value)
         self.fetch_map = p('fetch_map').value
         self.frame_id = p('frame_id').value
-        self.settings = _settings(p('metrics').value)
+        self.settings = fconv.map_settings(p('metrics').value)
 
         self._lock = threading.Lock()
         self._maps = _Lru(p('max_maps_in_memory').value)   # key -> FeasibilityMap
@@ -386,7 +384,7 @@ class PlannerNode(Node):
         if result.map_id != key:
             raise _Fail(Response.MAP_FAILED, f'feasibility node computed map {result.map_id[:12]}'
                                              f', expected {key[:12]} (different core versions?)')
-        fmap = map_from_data_msg(result.map)
+        fmap = fconv.map_from_data_msg(result.map)
         if fmap is not None:
             fmap.key = key
             try:
@@ -434,10 +432,6 @@ def _copy(msg):
     from rclpy.serialization import deserialize_message
     return deserialize_message(serialize_message(msg), type(msg))
 
-
-def _settings(metrics):
-    """Map settings of the ``metrics`` parameter (empty: the core's default)."""
-    return MapSettings(metrics=metrics) if metrics else MapSettings()
 
 
 def main(args=None):

@@ -164,3 +164,15 @@ def test_restarted_node_serves_the_cached_map(procs, client, tmp_path):
     _, again = client.map_result(client.send_map_goal(msg))
     assert again.error_code == R.NONE and again.summary.from_cache
     assert again.map_id == first.map_id
+
+
+def test_metrics_parameter_gives_the_core_settings_and_names_itself_when_bad():
+    """Both nodes build their map settings with ``map_settings``: '' is the core default."""
+    from rcdpr.errors import ProblemError
+    from rcdpr.feasibility import MapSettings
+    from rcdpr_feasibility.conversions import map_settings
+    assert map_settings('') == MapSettings()
+    assert map_settings('all') == MapSettings(metrics='all') != MapSettings()
+    with pytest.raises(ProblemError, match=r"^metrics: expected one of \['culled', 'all'\]|"
+                                           r"^metrics: expected one of \['all', 'culled'\]"):
+        map_settings('some')
