@@ -398,6 +398,8 @@ def test_bad_input():
         (lambda: cable_cable_min_distance(np.zeros((8, 3)), np.zeros((8, 3)), backend="gpu"), "backend"),
         (lambda: cable_interference([1.0], 0.0), "robot.cable_diameter"),
         (lambda: environment_collision([1.0], np.nan), "robot.cable_diameter"),
+        (lambda: environment_collision([1.0], "thick"), "robot.cable_diameter"),
+        (lambda: cable_interference([1.0], None), "robot.cable_diameter"),
         (lambda: segment_sphere_distance(z3, z3, o, [-1.0]), "spheres.radius"),
         (lambda: segment_sphere_distance(z3, z3, o, [1.0, 2.0]), "spheres.radius"),
         (lambda: segment_sphere_distance(z3, z3, np.zeros((1, 2)), [1.0]), "spheres.center"),

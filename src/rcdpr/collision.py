@@ -216,6 +216,17 @@ def cable_cable_min_distance(exit_points: ArrayLike, platform_points: ArrayLike,
     return out.reshape(batch)
 
 
+def _cable_diameter(value) -> float:
+    """``phi_c`` [m] as a float; ProblemError naming ``robot.cable_diameter`` unless finite > 0."""
+    try:
+        d = float(value)
+    except (TypeError, ValueError):
+        raise ProblemError("robot.cable_diameter", f"must be a number [m], got {value!r}") from None
+    if not np.isfinite(d) or d <= 0:
+        raise ProblemError("robot.cable_diameter", "must be finite and > 0 [m]")
+    return d
+
+
 def cable_interference(distance: ArrayLike, cable_diameter: float) -> np.ndarray:
     """Interference flag of eq. 7: ``d^cc < phi_c``.
 
@@ -230,9 +241,7 @@ def cable_interference(distance: ArrayLike, cable_diameter: float) -> np.ndarray
     -------
     ndarray of bool, shape (...,)
     """
-    if not np.isfinite(cable_diameter) or cable_diameter <= 0:
-        raise ProblemError("robot.cable_diameter", "must be finite and > 0 [m]")
-    return np.asarray(distance, dtype=float) < cable_diameter
+    return np.asarray(distance, dtype=float) < _cable_diameter(cable_diameter)
 
 
 def environment_collision(distance: ArrayLike, cable_diameter: float) -> np.ndarray:
@@ -249,9 +258,7 @@ def environment_collision(distance: ArrayLike, cable_diameter: float) -> np.ndar
     -------
     ndarray of bool, shape (...,)
     """
-    if not np.isfinite(cable_diameter) or cable_diameter <= 0:
-        raise ProblemError("robot.cable_diameter", "must be finite and > 0 [m]")
-    return np.asarray(distance, dtype=float) < 0.5 * cable_diameter
+    return np.asarray(distance, dtype=float) < 0.5 * _cable_diameter(cable_diameter)
 
 
 def segment_sphere_distance(p0: ArrayLike, p1: ArrayLike, centers: ArrayLike, radii: ArrayLike) -> np.ndarray:
