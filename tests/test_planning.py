@@ -326,6 +326,10 @@ def test_bad_planner_inputs():
     with pytest.raises(ProblemError) as e:
         plan_exact(bad, "mu4", cs, h1=1, h2=0.0)
     assert e.value.field.startswith("fmap.tension_norm[")
+    for name in ("mu1", "mu5", "mu6"):                        # no per-point weight
+        with pytest.raises(ProblemError) as e:
+            C.point_cost(fm, np.arange(fm.n_configs), fm.feasible, name)
+        assert e.value.field == "cost"
 
 
 def test_uncovered_path_raises_planning_error():

@@ -197,6 +197,8 @@ def point_cost(fmap, configs, feasible, name: str, s_max: float | None = None) -
     ndarray of float, shape (n_k, n_points)
         ``x / n_P`` for ``mu3``, ``mu4``; ``(S_max - S) / n_P`` for ``mu2``.
     """
+    if name not in ("mu2", "mu3", "mu4"):  # mu1 is per switch, mu5 is not additive per point
+        raise ProblemError("cost", f"{name!r} has no per-point weight; expected mu2, mu3 or mu4")
     f = np.asarray(feasible, bool)
     v = np.asarray(getattr(fmap, METRIC[name]), dtype=float)[np.asarray(configs)]
     v = np.where(f, v, 0.0)
@@ -316,7 +318,11 @@ def arc_cost_reference(name: str, graph, fmap, switch=None, s_max=None) -> np.nd
 
 
 def plan_costs(fmap, assignment, groups=None) -> dict:
-    """The five costs of a plan given its per-point assignment (Table 2 columns).
+    """The five costs of a plan given its per-point assignment (Table 2 columns, eqs. 17-24).
+
+    With the per-point convention of the module docstring, ``mu2``..``mu4`` are the path means
+    of eqs. 18, 22, 23 and ``mu5`` is the standard deviation of the tension norm over the whole
+    path (the true tension variation; eq. 24 summed per segment is :func:`mu5_paper`).
 
     Parameters
     ----------
@@ -330,7 +336,9 @@ def plan_costs(fmap, assignment, groups=None) -> dict:
     -------
     dict
         ``mu1`` (exit-point changes, int or None without exit points), ``mu2`` [N], ``mu3`` [m],
-        ``mu4`` [N], ``mu5`` [N] (std of the tension norm over the path), ``n_reconfigurations``.
+        ``mu4`` [N], ``mu5`` [N] (std of the tension norm over the path), ``n_switches``
+        (configuration changes along the assignment) and ``n_reconfigurations`` (those that move
+        at least one exit point; ``n_switches`` without ``groups``).
     """
     a = np.asarray(assignment, dtype=np.intp)
     pts = np.arange(len(a))
