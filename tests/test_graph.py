@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from rcdpr import costs as C
+from rcdpr.errors import ProblemError
 from rcdpr.fmap import FeasibilityMap
 from rcdpr.graph import KIND_END, build_graph, build_graph_reference, run_end
 from rcdpr.selection import clean_map, select_configurations
@@ -182,3 +183,12 @@ def test_compiled_arc_costs_equal_numpy_reference(seed):
         want = C.arc_cost_reference(n, g, fm, sw)
         np.testing.assert_allclose(C.arc_cost(n, g, fm, sw), want, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(C.arc_cost(n, h, fm, sw), want[perm], rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("fn", [build_graph, build_graph_reference])
+def test_bad_graph_input_names_the_field(fn):
+    for args, field in [((np.ones(5, bool),), "feasible"),
+                        ((np.ones((2, 5), bool), [0, 1, 2]), "configs")]:
+        with pytest.raises(ProblemError) as e:
+            fn(*args)
+        assert e.value.field == field

@@ -29,6 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import sparse
 
+from rcdpr.errors import ProblemError
+
 KIND_N0, KIND_START, KIND_MID, KIND_END, KIND_NE = 0, 1, 2, 3, 4
 
 
@@ -200,8 +202,13 @@ def build_graph_reference(feasible, configs=None) -> ReconfigurationGraph:
 
 def _build(feasible, configs, compiled) -> ReconfigurationGraph:
     f = np.asarray(feasible, dtype=bool)
+    if f.ndim != 2:
+        raise ProblemError("feasible", f"expected shape (n_k, n_points), got {f.shape}")
     n_k, n_p = f.shape
     configs = np.arange(n_k) if configs is None else np.asarray(configs, dtype=np.intp)
+    if configs.shape != (n_k,):
+        raise ProblemError("configs", f"expected one global index per row of feasible, shape "
+                                      f"({n_k},), got {configs.shape}")
     pft, nft = transitions(f)
     nxt = np.zeros_like(f)
     nxt[:, :-1] = f[:, 1:]
