@@ -32,6 +32,7 @@ RViz markers on ``rcdpr/markers``.
 
 from __future__ import annotations
 
+import itertools
 import threading
 import time
 from datetime import datetime, timezone
@@ -498,17 +499,7 @@ class ExecutorNode(Node):
         out = []
         yellow = (0.95, 0.8, 0.1, 0.9)
         k = 0
-        for p0, p1, r in zip(*env.capsules()):
-            for seg in [(p0, p1, r)]:
-                a, b, rad = seg
-                mk = self._marker('structure', k, Marker.CYLINDER, yellow,
-                                  (2 * rad, 2 * rad, float(np.linalg.norm(b - a))))
-                mk.pose.position = _point((a + b) / 2)
-                o = mk.pose.orientation
-                o.x, o.y, o.z, o.w = _quat_from_z(b - a)
-                out.append(mk)
-                k += 1
-        for p0, p1, r in zip(*env.cylinders()):
+        for p0, p1, r in itertools.chain(zip(*env.capsules()), zip(*env.cylinders())):
             mk = self._marker('structure', k, Marker.CYLINDER, yellow,
                               (2 * r, 2 * r, float(np.linalg.norm(p1 - p0))))
             mk.pose.position = _point((p0 + p1) / 2)
