@@ -1,6 +1,8 @@
 """Fixtures of the ROS integration tests (each node in its own process, loopback only)."""
 
 import os
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -22,3 +24,18 @@ def procs(ros_domain_id, tmp_path):
     """A ProcessGroup whose children share this run's domain id; all killed at teardown."""
     with ProcessGroup(ros_env(ros_domain_id), tmp_path / "logs") as group:
         yield group
+
+
+@pytest.fixture
+def client(procs, monkeypatch):
+    """An in-process :class:`clientlib.RosClient` on the domain of ``procs``; closed at teardown."""
+    peers = str(Path(__file__).parent / "peers")
+    if peers not in sys.path:
+        sys.path.insert(0, peers)
+    from clientlib import RosClient
+    for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
+        monkeypatch.setenv(k, procs.env[k])
+    monkeypatch.delenv("ROS_LOCALHOST_ONLY", raising=False)
+    c = RosClient()
+    yield c
+    c.close()

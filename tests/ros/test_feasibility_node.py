@@ -13,7 +13,7 @@ import pytest
 from numpy.testing import assert_array_equal
 
 sys.path.insert(0, str(Path(__file__).parent / "peers"))
-from clientlib import RosClient, case, small_problem  # noqa: E402
+from clientlib import case, small_problem  # noqa: E402
 
 from action_msgs.msg import GoalStatus  # noqa: E402
 from rcdpr_msgs.action import ComputeFeasibilityMap  # noqa: E402
@@ -21,16 +21,6 @@ from rcdpr_msgs.action import ComputeFeasibilityMap  # noqa: E402
 pytestmark = pytest.mark.ros
 R = ComputeFeasibilityMap.Result
 F = ComputeFeasibilityMap.Feedback
-
-
-@pytest.fixture
-def client(procs, monkeypatch):
-    for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
-        monkeypatch.setenv(k, procs.env[k])
-    monkeypatch.delenv("ROS_LOCALHOST_ONLY", raising=False)
-    c = RosClient()
-    yield c
-    c.close()
 
 
 def start_node(procs, tmp_path, name="feas", **params):

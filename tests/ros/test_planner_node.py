@@ -17,7 +17,7 @@ import pytest
 
 PEERS = Path(__file__).parent / "peers"
 sys.path.insert(0, str(PEERS))
-from clientlib import RosClient, case, plan_digest, small_problem  # noqa: E402
+from clientlib import case, plan_digest, small_problem  # noqa: E402
 
 from rcdpr_msgs.srv import PlanReconfiguration  # noqa: E402
 
@@ -31,16 +31,6 @@ INNER_ARGS = [dict(objective="mu1", planner="paper", h1=5, h2=0.1),
 @pytest.fixture(scope="module")
 def feas_cache(tmp_path_factory):
     return tmp_path_factory.mktemp("feasibility-cache")
-
-
-@pytest.fixture
-def client(procs, monkeypatch):
-    for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
-        monkeypatch.setenv(k, procs.env[k])
-    monkeypatch.delenv("ROS_LOCALHOST_ONLY", raising=False)
-    c = RosClient()
-    yield c
-    c.close()
 
 
 def _args(params):
