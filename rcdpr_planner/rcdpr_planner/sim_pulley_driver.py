@@ -51,7 +51,7 @@ class SimPulleyDriver(Node):
             description='ack | fail | silent (from step from_step on)',
             additional_constraints='one of ack, fail, silent'))
         self.declare_parameter('from_step', 0, ParameterDescriptor(
-            description='first step (0-based) the behaviour applies to; earlier steps are '
+            description='first step [-] (0-based) the behaviour applies to; earlier steps are '
                         'acknowledged normally'))
         self.declare_parameter('fail_message', 'pulley 3 jammed', ParameterDescriptor(
             description='reason reported when behaviour is fail'))
