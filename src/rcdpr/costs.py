@@ -260,27 +260,8 @@ def arc_cost(name: str, graph, fmap, switch=None, s_max=None) -> np.ndarray:
 
 
 def arc_cost_reference(name: str, graph, fmap, switch=None, s_max=None) -> np.ndarray:
-    """Plain-numpy reference of :func:`arc_cost` (two-pass std for mu5): cost of every arc
-    of a :class:`rcdpr.graph.ReconfigurationGraph` (eqs. 17-24).
-
-    Parameters
-    ----------
-    name : {"mu1", "mu2", "mu3", "mu4", "mu5"}
-    graph : ReconfigurationGraph
-    fmap : FeasibilityMap
-        Full map; rows ``graph.configs`` are used.
-    switch : ndarray of int, shape (n_k, n_k)
-        Exit-point changes between the graph's configurations (needed for ``mu1``).
-    s_max : float, optional
-        Reference of ``mu2`` (see :func:`point_cost`).
-
-    Returns
-    -------
-    ndarray of float, shape (n_arcs,)
-        ``mu1``: changes of the reconfiguration at the arc's target node ``N_{i',k,k'}``
-        (0 into end nodes and for virtual arcs). ``mu2..mu4``: sum of the per-point weights over
-        the arc's half-open cover. ``mu5``: eq. 24 with the population standard deviation over
-        the cover, times ``len / n_P``.
+    """Plain-numpy reference of :func:`arc_cost` (eqs. 17-24; prefix sums and a two-pass
+    standard deviation for mu5 instead of Welford walks): same parameters and returns.
     """
     g = graph
     real = g.arc_config >= 0

@@ -597,31 +597,8 @@ def exact_dp(cost, feasible, structure: SwitchStructure, lam: float, budget=None
 
 def exact_dp_reference(cost, feasible, structure: SwitchStructure, lam: float, budget=None,
                        budget_kind="changes"):
-    """Plain-numpy reference of :func:`exact_dp` (used by the tests).
-
-    A plan assigns a configuration ``a_q`` to every point ``q``; it is admissible when
-    ``F[a_q, q]`` for all ``q`` and, at every switch ``a_{q-1} != a_q``, also ``F[a_{q-1}, q]``
-    (both feasible at the reconfiguration point, Corollary 2). Its value is
-    ``sum_q cost[a_q, q] + lam * sum_q sw(a_{q-1}, a_q)``.
-
-    Parameters
-    ----------
-    cost : ndarray of float, shape (n, n_points)
-        Per-point weights (only read where feasible).
-    feasible : ndarray of bool, shape (n, n_points)
-    structure : SwitchStructure
-        Built on the exit-point groups of the same ``n`` configurations.
-    lam : float
-        Weight of one exit-point change.
-    budget : int, optional
-        Maximum budget (``budget_kind`` units), ``None`` for none.
-
-    Returns
-    -------
-    values : ndarray of float, shape (L,)
-        Best value with at most ``b`` budget units (``L = budget + 1``, or 1).
-    assignment : ndarray of int, shape (n_points,) or None
-        Best plan of the last layer (local indices), None when infeasible.
+    """Plain-numpy reference of :func:`exact_dp` (used by the tests): the same admissible
+    plans, values (eqs. 17-23 per point), parameters and returns, one point at a time.
     """
     f = np.asarray(feasible, bool)
     n, n_p = f.shape
