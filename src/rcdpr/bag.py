@@ -25,7 +25,7 @@ import os
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Mapping, Optional
+from typing import Mapping, Optional
 
 import numpy as np
 
@@ -372,10 +372,6 @@ class TaskRecord:
     t0_ns: int
 
 
-def _stamp_ns(header) -> int:
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
-
-
 def task_record(contents: BagContents) -> TaskRecord:
     """Decode an executor bag: plan, poses, joint states, requests and acknowledgements."""
     msgs = contents.messages
@@ -415,19 +411,3 @@ def task_record(contents: BagContents) -> TaskRecord:
         tensions=np.array([d.effort for d in dj], dtype=float).reshape(-1, m_c),
         cable_names=list(dj[0].name) if dj else [],
         requests=requests, acks=acks, t0_ns=t0)
-
-
-def summarize(contents: BagContents) -> dict:
-    """Counts per topic and the outcome: a JSON-able one-look summary of a bag."""
-    counts: dict = {}
-    for m in contents.messages:
-        counts[m.topic] = counts.get(m.topic, 0) + 1
-    return {"path": str(contents.path), "complete": contents.complete,
-            "outcome": contents.custom_data.get("rcdpr.outcome", "incomplete"),
-            "message_count": len(contents.messages), "topics": counts}
-
-
-def iter_topics(contents: BagContents, topics: Iterable[str]) -> list:
-    """Messages of the given topics, in order."""
-    want = set(topics)
-    return [m for m in contents.messages if m.topic in want]

@@ -37,7 +37,7 @@ import re
 import shutil
 import zlib
 from pathlib import Path as FsPath
-from typing import Iterable, Optional
+from typing import Optional
 
 import numpy as np
 
@@ -319,12 +319,3 @@ class MapStore:
         from rcdpr.feasibility import compute_map
 
         return compute_map(problem, path, store=self, **kwargs)
-
-
-def iter_ranges(ranges: Iterable[tuple[int, int]]) -> list[tuple[int, int]]:
-    """Sorted, validated list of disjoint ``[start, stop)`` ranges (helper for resumes)."""
-    out = sorted((int(a), int(b)) for a, b in ranges)
-    for (a0, b0), (a1, b1) in zip(out, out[1:]):
-        if a1 < b0:
-            raise MapStoreError(f"overlapping chunks [{a0}, {b0}) and [{a1}, {b1})")
-    return out
