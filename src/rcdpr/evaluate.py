@@ -311,8 +311,8 @@ def evaluate_poses(problem, config_indices, positions, rotations=None, *,
     denv = np.asarray(collision.environment_min_distance(exits, platform, problem.environment),
                       float).reshape(n, m).min(axis=1) if n else np.zeros(0)
     ts = tension_stage(problem, W, lambda sel: (geom.r[sel], geom.unit[sel], geom.length[sel]), c)
-    interference = dcc < c["diameter"]
-    coll = denv < 0.5 * c["diameter"]
+    interference = collision.cable_interference(dcc, c["diameter"])      # eq. 7
+    coll = collision.environment_collision(denv, c["diameter"])          # §3.5.3
     failed, feasible = combine(settings, margin, interference, coll, ts["pose_error_ok"])
     return PoseEvaluation(
         feasible=feasible, wrench_feasible=margin > 0.0, capacity_margin=margin,

@@ -338,7 +338,7 @@ def compute_chunk(ctx: MapContext, start: int, stop: int) -> dict:
     position_error, failed (see :class:`rcdpr.fmap.FeasibilityMap`).
     """
     from rcdpr import _map_kernels as K
-    from rcdpr import wrench
+    from rcdpr import collision, wrench
 
     inv = np.ascontiguousarray(ctx.inverse[start:stop])
     nc, m, n_p = inv.shape[0], ctx.n_cables, ctx.n_points
@@ -346,9 +346,9 @@ def compute_chunk(ctx: MapContext, start: int, stop: int) -> dict:
     # §3.5.3 -- per (cable, distinct exit point) distances, min-gathered
     denv = np.empty((nc, n_p))
     K.gather_min(ctx.dtab, inv, denv)
-    collide = denv < 0.5 * c["diameter"]
+    collide = collision.environment_collision(denv, c["diameter"])
     # eq. 7 -- per distinct pair of exit points
-    interfere = _cable_cable(ctx, inv) < c["diameter"]
+    interfere = collision.cable_interference(_cable_cable(ctx, inv), c["diameter"])
     # eq. 19 -- wrench matrices gathered from the per-exit-point columns
     on = set(ctx.settings.constraints)
     if ctx.settings.metrics == "all":
