@@ -330,9 +330,9 @@ def test_cable_stiffness_models():
     assert r.stiffness is None
     expected = 2e11 * (math.pi * 0.002 ** 2 / 4) / lengths
     assert_allclose(r.cable_stiffness(lengths), expected, rtol=1e-14)
-    with pytest.raises(ValueError, match="shape"):
+    with pytest.raises(ProblemError, match="^lengths: .*shape"):
         r.cable_stiffness(np.ones(5))
-    with pytest.raises(ValueError, match="positive"):
+    with pytest.raises(ProblemError, match="^lengths: .*positive"):
         r.cable_stiffness(np.zeros(6))
 
 

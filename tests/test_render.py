@@ -51,6 +51,10 @@ def test_render_bad_config(tmp_path, outer):
     with pytest.raises(ProblemError, match="out of range"):
         render_problem(outer, tmp_path / "x.png", config=14400)
     assert not (tmp_path / "x.png").exists()
+    from rcdpr.render import draw_problem
+    with pytest.raises(ProblemError) as e:
+        draw_problem(None, outer, view="side")
+    assert e.value.field == "view"
 
 
 def test_cli_render(tmp_path, capsys):

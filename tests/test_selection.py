@@ -16,7 +16,7 @@ from hypothesis.extra.numpy import arrays
 from rcdpr.errors import ProblemError
 from rcdpr.graph import transitions
 from rcdpr.selection import (clean_map, dominance, enumerate_covers, feasible_fraction,
-                             minimum_cover_size, point_ranges, select_configurations)
+                             minimum_cover_size, point_ranges, runs, select_configurations)
 
 FIG7 = np.array([
     [1, 1, 1, 1, 1, 0, 0, 0, 1, 0],   # C1
@@ -171,3 +171,12 @@ def test_bad_map_shape():
     with pytest.raises(ProblemError) as e:
         select_configurations(np.ones(5, bool), 3, 0.4)
     assert e.value.field == "fmap.feasible"
+
+
+def test_bad_selection_input_names_the_field():
+    with pytest.raises(ProblemError) as e:
+        runs(np.ones(4, bool))
+    assert e.value.field == "feasible"
+    with pytest.raises(ProblemError) as e:
+        minimum_cover_size(np.ones((2, 4), bool), method="greedy")
+    assert e.value.field == "method"

@@ -232,3 +232,15 @@ def test_cli_map_writes_npz_png_and_summary(tmp_path, capsys, monkeypatch):
     assert "cache hit: yes" in capsys.readouterr().out
     assert main(args[:1] + [str(y), "--chunk-size", "0", "--no-cache"]) == 2
     assert "--chunk-size" in capsys.readouterr().err
+
+
+def test_feasibility_map_shapes_name_the_field():
+    from rcdpr.errors import ProblemError
+    f = np.ones((2, 3), bool)
+    z = np.zeros((2, 3))
+    for args, field in [((np.ones(3, bool), z, z, z, z), "fmap.feasible"),
+                        ((f, z, np.zeros((2, 2)), z, z), "fmap.tension_norm"),
+                        ((f, z, z, z, np.zeros((3, 2))), "fmap.failed")]:
+        with pytest.raises(ProblemError) as e:
+            FeasibilityMap(*args)
+        assert e.value.field == field

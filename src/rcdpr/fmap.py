@@ -19,6 +19,8 @@ from typing import Optional
 
 import numpy as np
 
+from rcdpr.errors import ProblemError
+
 #: Bit of :attr:`FeasibilityMap.failed` for each constraint (paper §3.5). A set bit means the
 #: constraint phi_l(i, j) = 1 (violated).
 CONSTRAINT_BITS = {
@@ -70,11 +72,12 @@ class FeasibilityMap:
     def __post_init__(self):
         shape = np.shape(self.feasible)
         if len(shape) != 2:
-            raise ValueError(f"Expected `feasible` to have shape (n_configs, n_points), got {shape}.")
+            raise ProblemError("fmap.feasible", f"expected shape (n_configs, n_points), got {shape}")
         for name in ("capacity_margin", "tension_norm", "position_error", "failed"):
             got = np.shape(getattr(self, name))
             if got != shape:
-                raise ValueError(f"Expected `{name}` to have shape {shape}, got {got}.")
+                raise ProblemError(f"fmap.{name}", f"expected shape {shape} like fmap.feasible, "
+                                                   f"got {got}")
 
     @property
     def n_configs(self) -> int:

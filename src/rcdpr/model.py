@@ -463,12 +463,12 @@ class Robot(_Strict):
         lengths = np.asarray(lengths, dtype=float)
         m = self.n_cables
         if lengths.ndim == 0 or lengths.shape[-1] != m:
-            raise ValueError(f"Expected `lengths` to have shape (..., {m}), got {lengths.shape}.")
+            raise ProblemError("lengths", f"expected shape (..., {m}), got {lengths.shape}")
         if self.stiffness_model == "constant":
             return np.broadcast_to(self.stiffness, lengths.shape).copy()
         if not np.all(np.isfinite(lengths) & (lengths > 0)):
-            raise ValueError("Expected `lengths` to be positive and finite for the "
-                             "'EA_over_length' stiffness model.")
+            raise ProblemError("lengths", "must be positive and finite [m] for the "
+                                          "'EA_over_length' stiffness model")
         return self.young_modulus * self.cable_area / lengths
 
 

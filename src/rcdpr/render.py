@@ -89,7 +89,7 @@ def draw_problem(ax, problem, *, view: str = "3d", config: Optional[int] = None,
         Counts of what was drawn: ``grid_points``, ``objects``, ``cables``, ``path_points``.
     """
     if view not in ("3d", "top"):
-        raise ValueError(f"Expected `view` to be '3d' or 'top', got {view!r}.")
+        raise ProblemError("view", f"expected '3d' or 'top', got {view!r}")
     top = view == "top"
 
     def P(points):  # (n, 3) -> coordinates for this view

@@ -49,7 +49,7 @@ def runs(feasible) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
     f = np.asarray(feasible, dtype=bool)
     if f.ndim != 2:
-        raise ValueError(f"Expected `feasible` to have shape (n_configs, n_points), got {f.shape}.")
+        raise ProblemError("feasible", f"expected shape (n_configs, n_points), got {f.shape}")
     pad = np.zeros((f.shape[0], f.shape[1] + 2), dtype=np.int8)
     pad[:, 1:-1] = f
     d = np.diff(pad, axis=1)
@@ -227,7 +227,7 @@ def minimum_cover_size(cover, target=None, method: str = "auto") -> tuple[int, n
     if (t & ~c.any(axis=0)).any():
         raise PlanningError("target points that no row covers")
     if method not in ("auto", "ilp", "search"):
-        raise ValueError(f"unknown method {method!r}")
+        raise ProblemError("method", f"expected 'auto', 'ilp' or 'search', got {method!r}")
     if method != "ilp":
         unc, greedy = t.copy(), []
         while unc.any():
