@@ -156,8 +156,18 @@ def exit_point_changes(exit_a, exit_b, atol: float = 1e-9) -> np.ndarray:
 
 
 def switch_matrix(groups) -> np.ndarray:
-    """Dense ``(n, n)`` matrix of exit-point changes from the groups of
-    :func:`exit_point_groups` (small ``n`` only: ``n^2 m`` work)."""
+    """Dense matrix of exit-point changes (``mu1`` of eq. 17) between every two configurations.
+
+    Parameters
+    ----------
+    groups : array_like of int, shape (n, m)
+        Exit-point groups of :func:`exit_point_groups` (small ``n`` only: ``n^2 m`` work).
+
+    Returns
+    -------
+    ndarray of int, shape (n, n)
+        ``[j, k]``: number of cables whose exit point differs between ``C_j`` and ``C_k``.
+    """
     g = np.asarray(groups)
     return (g[:, None, :] != g[None, :, :]).sum(axis=2)
 
@@ -344,7 +354,18 @@ def plan_costs(fmap, assignment, groups=None) -> dict:
 
 
 def segments(assignment) -> list[tuple[int, int, int]]:
-    """Runs of one configuration in an assignment: ``(config, first, last)`` inclusive."""
+    """Runs of one configuration in an assignment (the plan's steps).
+
+    Parameters
+    ----------
+    assignment : array_like of int, shape (n_points,)
+        Configuration used at each point.
+
+    Returns
+    -------
+    list of (int, int, int)
+        ``(config, first, last)`` per run, ``first .. last`` inclusive 0-based points, in order.
+    """
     a = np.asarray(assignment)
     cut = np.flatnonzero(a[1:] != a[:-1]) + 1
     st = np.r_[0, cut]
@@ -353,8 +374,20 @@ def segments(assignment) -> list[tuple[int, int, int]]:
 
 
 def mu5_paper(fmap, assignment) -> float:
-    """Sum over the plan's segments of eq. 24 (population std over each segment times
-    ``len / n_P``), the value the paper planner minimizes."""
+    """Sum over the plan's segments of eq. 24, the value the paper planner minimizes.
+
+    Parameters
+    ----------
+    fmap : FeasibilityMap
+        ``tension_norm`` [N] is read at ``(assignment[i], i)``.
+    assignment : array_like of int, shape (n_points,)
+        Global configuration used at each point.
+
+    Returns
+    -------
+    float
+        ``sum_segments std(||tau||_2 over the segment) * len / n_P`` [N] (population std).
+    """
     a = np.asarray(assignment)
     t = np.asarray(fmap.tension_norm, float)
     tot = 0.0
