@@ -81,6 +81,14 @@ start pulley python -m rcdpr_planner.sim_pulley_driver --ros-args -p delay:=0.2
 start winch python -m rcdpr_planner.sim_winch_driver --ros-args -p "robot:=$CASE" \
     -p report_period:=5.0
 
+# streamed poses are volatile: wait until the winch driver is matched to the executor's streams
+for _ in $(seq 600); do
+    grep -q "sim winch driver connected" "$OUT/logs/winch.log" 2>/dev/null && break
+    sleep 0.1
+done
+grep -q "sim winch driver connected" "$OUT/logs/winch.log" \
+    || echo "demo: warning: the winch driver is not connected to the executor yet" >&2
+
 t0=$(date +%s)
 echo "demo: planning (the first run computes the feasibility map; later runs reuse it) ..."
 set +e

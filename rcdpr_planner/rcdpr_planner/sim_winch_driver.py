@@ -84,11 +84,22 @@ class SimWinchDriver(Node):
         self.max_error = 0.0
         self.create_subscription(ReconfigurationPlan, 'rcdpr/exit_point_changes',
                                  self._on_request, LATCHED)
-        self.create_subscription(PoseStamped, 'rcdpr/platform_pose', self._on_pose, COMMANDS)
-        self.create_subscription(JointState, 'rcdpr/cable_states', self._on_joints, COMMANDS)
+        self._streams = [
+            self.create_subscription(PoseStamped, 'rcdpr/platform_pose', self._on_pose, COMMANDS),
+            self.create_subscription(JointState, 'rcdpr/cable_states', self._on_joints, COMMANDS)]
         self.create_timer(float(self.get_parameter('report_period').value), self.report)
+        # Poses published before DDS matched our subscriptions are lost (volatile QoS): say
+        # once when both streams have a matched publisher, so callers can wait for it.
+        self._connected = False
+        self._connect_timer = self.create_timer(0.05, self._check_connected)
         self.get_logger().info(f'sim winch driver ready ({self.m} cables, tolerance '
                                f'{self.tol:g} m)')
+
+    def _check_connected(self):
+        if all(sub.get_publisher_count() > 0 for sub in self._streams):
+            self._connect_timer.cancel()
+            self._connected = True
+            self.get_logger().info('sim winch driver connected to the pose and cable streams')
 
     @staticmethod
     def _ns(header) -> int:

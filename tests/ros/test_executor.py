@@ -59,6 +59,8 @@ def test_executes_plan_records_bag_and_winch_agrees(procs, tmp_path):
     procs.python("winch", "-m", "rcdpr_planner.sim_winch_driver", "--ros-args",
                  "-p", f"robot:={CASE}", "-p", "report_period:=0.2")
     procs.wait_for_log("winch", "sim winch driver ready", timeout=60)
+    # streamed poses are volatile: the winch must be matched before the task starts
+    procs.wait_for_log("winch", "sim winch driver connected", timeout=30)
     (res,) = run_client(procs, "--steps", "3", "--points", "5", "--rate", "50")
     assert res["status"] == 4 and res["error_code"] == 0, res            # SUCCEEDED
     assert res["steps_done"] == 3 and res["last_point"] == 14
