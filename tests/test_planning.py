@@ -453,3 +453,17 @@ def test_exact_planner_names_the_missing_handover():
     for cost in ("mu2", "mu5"):
         with pytest.raises(PlanningError, match="Corollary 2"):
             plan_exact(fmap, cost, h1=1, h2=0.0)
+
+
+def test_exit_point_changes_agree_with_groups_at_rounding_boundaries():
+    """mu1 of a switch and the exit-point groups use one notion of 'same position'."""
+    rng = np.random.default_rng(11)
+    atol = 1e-9
+    base = rng.uniform(-2, 2, (1, 8, 3))
+    # perturbations straddling the rounding grid of atol
+    jitter = rng.choice([0.0, 0.49e-9, 0.51e-9, 2e-9], size=(40, 8, 3))
+    ep = np.round(base / atol) * atol + jitter
+    g = C.exit_point_groups(ep, atol)
+    for a in range(len(ep)):
+        for b in range(len(ep)):
+            assert C.exit_point_changes(ep[a], ep[b], atol) == int((g[a] != g[b]).sum())

@@ -144,15 +144,16 @@ def exit_point_changes(exit_a, exit_b, atol: float = 1e-9) -> np.ndarray:
     exit_a, exit_b : array_like, shape (..., m, 3)
         Exit points before and after [m] (broadcast).
     atol : float
-        Two positions closer than ``atol`` (infinity norm) [m] are the same.
+        Positions are compared after rounding to multiples of ``atol`` [m] — the same rule
+        as :func:`exit_point_groups`, so both always agree on what moved.
 
     Returns
     -------
     ndarray of int, shape (...)
     """
-    a = np.asarray(exit_a, dtype=float)
-    b = np.asarray(exit_b, dtype=float)
-    return (np.abs(a - b) > atol).any(axis=-1).sum(axis=-1)
+    a = np.round(np.asarray(exit_a, dtype=float) / atol)
+    b = np.round(np.asarray(exit_b, dtype=float) / atol)
+    return (a != b).any(axis=-1).sum(axis=-1)
 
 
 def switch_matrix(groups) -> np.ndarray:
