@@ -13,7 +13,6 @@ import types
 
 import numpy as np
 import pytest
-import yaml
 from hypothesis import given, strategies as st
 from numpy.testing import assert_allclose, assert_array_equal
 
@@ -22,27 +21,17 @@ from rcdpr.errors import Cancelled, ProblemError
 from rcdpr.evaluate import evaluate_poses
 from rcdpr.feasibility import MapSettings, compute_map, plan_chunks
 from rcdpr.fmap import CONSTRAINT_BITS
-from rcdpr.model import bundled_case_path, load_problem, parse_problem
+from rcdpr.model import load_problem, parse_problem
 from rcdpr.store import MapStore
 
-FIELDS = ("feasible", "capacity_margin", "tension_norm", "position_error", "failed")
-
+from maputil import FIELDS, outer_case_data, sub_path
 
 def small_problem(values=None, **task):
     """The outer case with few design-parameter values (a small full problem)."""
-    src = bundled_case_path("tubular-outer")
-    data = yaml.safe_load(src.read_text())
-    values = values or {"v1": [-2.1, -1.1, 1.35], "v2": [0.6, 2.4], "v3": [1.1, 2.1], "v4": [0.6, 3.4]}
-    for k, v in values.items():
-        data["layout"]["parameters"][k]["values"] = v
+    data, src = outer_case_data(values or {"v1": [-2.1, -1.1, 1.35], "v2": [0.6, 2.4],
+                                           "v3": [1.1, 2.1], "v4": [0.6, 3.4]})
     data["task"].update(task)
     return parse_problem(data, base_dir=src.parent, source=src)
-
-
-def sub_path(problem, step):
-    full = feasibility.resolve_path(problem)
-    return types.SimpleNamespace(positions=full.positions[::step].copy(),
-                                 rotations=full.rotations[::step].copy())
 
 
 @pytest.fixture(scope="module")

@@ -12,22 +12,17 @@ import pytest
 import yaml
 from numpy.testing import assert_array_equal
 
-from rcdpr import feasibility, store as store_mod
+from rcdpr import feasibility
 from rcdpr.cli import main
 from rcdpr.feasibility import MapSettings, compute_map
 from rcdpr.fmap import FeasibilityMap
-from rcdpr.model import bundled_case_path, parse_problem
+from rcdpr.model import parse_problem
 from rcdpr.store import MapStore, map_key
 
-FIELDS = ("feasible", "capacity_margin", "tension_norm", "position_error", "failed")
-
+from maputil import FIELDS, outer_case_data, sub_path
 
 def problem_data():
-    src = bundled_case_path("tubular-outer")
-    data = yaml.safe_load(src.read_text())
-    for k, v in {"v1": [-2.1, 1.35], "v2": [0.6, 2.4], "v3": [2.1], "v4": [0.6, 3.4]}.items():
-        data["layout"]["parameters"][k]["values"] = v
-    return data, src
+    return outer_case_data({"v1": [-2.1, 1.35], "v2": [0.6, 2.4], "v3": [2.1], "v4": [0.6, 3.4]})
 
 
 def make(data=None):
@@ -35,16 +30,10 @@ def make(data=None):
     return parse_problem(d if data is None else data, base_dir=src.parent, source=src)
 
 
-def sub_path(problem, step=45):
-    full = feasibility.resolve_path(problem)
-    return types.SimpleNamespace(positions=full.positions[::step].copy(),
-                                 rotations=full.rotations[::step].copy())
-
-
 @pytest.fixture(scope="module")
 def small():
     p = make()
-    return p, sub_path(p)
+    return p, sub_path(p, 45)
 
 
 def assert_maps_equal(a, b):
@@ -56,7 +45,7 @@ def assert_maps_equal(a, b):
 def test_key_is_stable_and_hex(small):
     p, path = small
     k = map_key(p, path)
-    assert k == map_key(make(), sub_path(make()))
+    assert k == map_key(make(), sub_path(make(), 45))
     assert len(k) == 64 and int(k, 16) >= 0
 
 

@@ -1,0 +1,32 @@
+"""Small feasibility-map problems shared by the map-engine and map-store tests."""
+
+from __future__ import annotations
+
+import types
+
+import yaml
+
+from rcdpr import feasibility
+from rcdpr.model import bundled_case_path
+
+#: The arrays of a FeasibilityMap, in the order of the npz files and the store.
+FIELDS = ("feasible", "capacity_margin", "tension_norm", "position_error", "failed")
+
+
+def outer_case_data(values: dict):
+    """The bundled outer case as a YAML mapping with the given design-parameter value sets.
+
+    Returns ``(data, source_path)`` for :func:`rcdpr.model.parse_problem`.
+    """
+    src = bundled_case_path("tubular-outer")
+    data = yaml.safe_load(src.read_text())
+    for k, v in values.items():
+        data["layout"]["parameters"][k]["values"] = v
+    return data, src
+
+
+def sub_path(problem, step):
+    """Every ``step``-th point of the problem's discretized path."""
+    full = feasibility.resolve_path(problem)
+    return types.SimpleNamespace(positions=full.positions[::step].copy(),
+                                 rotations=full.rotations[::step].copy())
