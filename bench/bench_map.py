@@ -42,9 +42,9 @@ def _child(mode, cache, step):
     """Runs in a subprocess: compute (or load) the map, print one JSON line."""
     import resource
 
-    from rcdpr import feasibility
+    from rcdpr.mapping import engine as feasibility
     from rcdpr.model import load_problem
-    from rcdpr.store import MapStore
+    from rcdpr.mapping.store import MapStore
 
     p = load_problem("tubular-outer")
     path = feasibility.resolve_path(p)
@@ -80,7 +80,7 @@ def reference_pose(problem, j, t, R):
     from qpsolvers import solve_qp
     from scipy.optimize import linprog
 
-    from rcdpr import collision, stiffness
+    from rcdpr.constraints import collision, stiffness
 
     rob, task = problem.robot, problem.task
     A = problem.configurations().exit_points([j])[0]
@@ -125,7 +125,7 @@ def reference_pose(problem, j, t, R):
 def pycapacity_margin(W, tau_min, tau_max, verts, r_g):
     from pycapacity.algorithms import hyper_plane_shift_method
 
-    from rcdpr import wrench
+    from rcdpr.constraints import wrench
 
     Wn = wrench.normalize_wrench_matrix(W, r_g)
     X = -wrench.normalize_wrench(verts, r_g)
@@ -149,7 +149,8 @@ def main():
         return _child(a.child, a.cache, a.step)
 
     sys.path.insert(0, SRC)
-    from rcdpr import feasibility, statics
+    from rcdpr.mapping import engine as feasibility
+    from rcdpr.constraints import statics
     from rcdpr.model import load_problem
 
     step = 10 if a.quick else 1
@@ -161,7 +162,7 @@ def main():
             warm = run_child(mode, cache, step)
             rows.append((mode, cold, warm))
         # the map itself, for the comparison on sampled poses
-        from rcdpr.store import MapStore
+        from rcdpr.mapping.store import MapStore
 
         p = load_problem("tubular-outer")
         path = feasibility.resolve_path(p)

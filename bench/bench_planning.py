@@ -20,10 +20,10 @@ import time
 
 import numpy as np
 
-from rcdpr.fmap import FeasibilityMap
+from rcdpr.mapping.fmap import FeasibilityMap
 from rcdpr.planning import plan_exact, plan_paper
-from rcdpr.plan_io import ArrayConfigurationSet
-from rcdpr.selection import select_configurations
+from rcdpr.io.plan_io import ArrayConfigurationSet
+from rcdpr.planning.selection import select_configurations
 
 SHAPE = (8, 10, 10, 18)
 N_P = 450
@@ -129,7 +129,7 @@ def main():
         print(f"| {lab} | {tt:.2f} | {cpu:.2f} | {res} |")
     if args.map:
         from rcdpr.model import load_problem
-        from rcdpr.plan_io import load_map
+        from rcdpr.io.plan_io import load_map
 
         fm, _ = load_map(args.map)
         cs = load_problem(args.case).configurations()

@@ -23,8 +23,8 @@ import numba
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from rcdpr.collision import cable_cable_min_distance, segments_capsules_min_distance
-from rcdpr.stiffness import stiffness_pose_errors
+from rcdpr.constraints.collision import cable_cable_min_distance, segments_capsules_min_distance
+from rcdpr.constraints.stiffness import stiffness_pose_errors
 
 LS = 7.0
 ANCHORS = np.array([[-0.135, -0.1, -0.125], [-0.1, -0.135, 0.125], [-0.135, 0.1, -0.125], [-0.1, 0.135, 0.125],

@@ -23,7 +23,7 @@ import time
 
 import numpy as np
 
-from rcdpr import statics, wrench
+from rcdpr.constraints import statics, wrench
 
 WP = LP = 0.20
 HP = 0.25

@@ -43,9 +43,9 @@ from pathlib import Path
 import numpy as np
 
 from rcdpr.errors import PlanningError
-from rcdpr.graph import build_graph
+from rcdpr.planning.graph import build_graph
 from rcdpr.planning import plan_exact, plan_paper
-from rcdpr.selection import point_ranges, select_configurations
+from rcdpr.planning.selection import point_ranges, select_configurations
 
 ROOT = Path(__file__).resolve().parents[1]
 MUS = ("mu1", "mu2", "mu3", "mu4", "mu5")
@@ -116,7 +116,7 @@ def threshold_grid(fmap, h1s, h2s):
 
     Returns a list of dicts with ``h1, h2, n_filtered, covered, uncovered (ranges),
     blocked_at`` (see :func:`first_blocked_point`)."""
-    from rcdpr.selection import clean_map
+    from rcdpr.planning.selection import clean_map
 
     f = np.asarray(fmap.feasible, dtype=bool)
     n_p = f.shape[1]
@@ -673,10 +673,10 @@ def _atomic_text(path: Path, text: str):
 
 
 def main(argv=None):
-    from rcdpr.feasibility import compute_map
+    from rcdpr.mapping.engine import compute_map
     from rcdpr.model import load_problem
-    from rcdpr.plot_plan import plot_plan
-    from rcdpr.store import MapStore, default_root
+    from rcdpr.plots.plot_plan import plot_plan
+    from rcdpr.mapping.store import MapStore, default_root
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--store", default=None, help="map store directory")

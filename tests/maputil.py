@@ -6,7 +6,7 @@ import types
 
 import yaml
 
-from rcdpr import feasibility
+from rcdpr.mapping import engine as feasibility
 from rcdpr.model import bundled_case_path
 
 #: The arrays of a FeasibilityMap, in the order of the npz files and the store.

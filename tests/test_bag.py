@@ -1,4 +1,4 @@
-"""rcdpr.bag / rcdpr.bag_report: rosbag2 (v9, MCAP) bags written and read with rosbags.
+"""rcdpr.execution.bag / rcdpr.plots.bag_report: rosbag2 (v9, MCAP) bags written and read with rosbags.
 
 Checked against independent readers: rosbags' own Reader vs our record scanner on the same
 file, the RIHS01 hashes rosidl generated for the installed messages, rosbag2's metadata.yaml
@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 import yaml
 
-from rcdpr import bag as B
-from rcdpr.bag_report import write_report
+from rcdpr.execution import bag as B
+from rcdpr.plots.bag_report import write_report
 
 ROOT = Path(__file__).resolve().parent.parent
 INSTALLED = ROOT / "install" / "rcdpr_msgs" / "share" / "rcdpr_msgs" / "msg"

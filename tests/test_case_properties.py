@@ -13,7 +13,7 @@ through the same evaluate_poses the map engine is tested against.
 import numpy as np
 import pytest
 
-from rcdpr.evaluate import evaluate_poses
+from rcdpr.constraints.evaluate import evaluate_poses
 from rcdpr.model import load_problem
 from rcdpr.path import build_path
 

@@ -1,4 +1,4 @@
-"""Tests of rcdpr.collision (paper §3.5.2-3.5.3, eq. 7).
+"""Tests of rcdpr.constraints.collision (paper §3.5.2-3.5.3, eq. 7).
 
 Every closed-form distance is compared with dense sampling of both objects; the numba
 kernels (Lumelsky's clamping scheme) with the numpy reference (five-candidate minimum); the
@@ -14,8 +14,8 @@ from hypothesis import example, given, settings, strategies as st
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
-from rcdpr import _collision_kernels as kern
-from rcdpr.collision import (cable_cable_distances, cable_cable_min_distance, cable_interference,
+from rcdpr.constraints import _collision_kernels as kern
+from rcdpr.constraints.collision import (cable_cable_distances, cable_cable_min_distance, cable_interference,
                              environment_collision, environment_min_distance, point_segment_distance,
                              segment_box_distance, segment_capsule_distance, segment_cylinder_distance,
                              segment_distance, segment_mesh_distance, segment_sphere_distance,

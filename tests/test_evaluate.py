@@ -1,4 +1,4 @@
-"""Tests of rcdpr.evaluate.evaluate_poses and ``rcdpr evaluate`` (paper §3.5, Definition 1).
+"""Tests of rcdpr.constraints.evaluate.evaluate_poses and ``rcdpr evaluate`` (paper §3.5, Definition 1).
 
 Each field is checked against an independent computation: the capacity-margin sign against one
 LP per required-wrench vertex and the numpy hyperplane-shifting reference, tensions against eq. 3
@@ -16,11 +16,12 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from rcdpr import collision, feasibility, statics, stiffness, wrench
+from rcdpr.constraints import collision, statics, stiffness, wrench
+from rcdpr.mapping import engine as feasibility
 from rcdpr.cli import main
 from rcdpr.errors import ProblemError
-from rcdpr.evaluate import ConstraintSettings, evaluate_poses
-from rcdpr.fmap import CONSTRAINT_BITS, failed_names
+from rcdpr.constraints.evaluate import ConstraintSettings, evaluate_poses
+from rcdpr.mapping.fmap import CONSTRAINT_BITS, failed_names
 from rcdpr.model import load_problem
 
 

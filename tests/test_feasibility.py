@@ -1,6 +1,6 @@
-"""Tests of the feasibility-map engine (rcdpr.feasibility, paper §3.6, Definition 1, eq. 10).
+"""Tests of the feasibility-map engine (rcdpr.mapping.engine, paper §3.6, Definition 1, eq. 10).
 
-The map is checked against the plain per-pose evaluation (rcdpr.evaluate.evaluate_poses, one
+The map is checked against the plain per-pose evaluation (rcdpr.constraints.evaluate.evaluate_poses, one
 call per (configuration, point), no deduplication, no gather kernels) on a small full problem
 and on a random sample of the bundled outer case with a subsampled path; the gather kernels are
 checked against numpy; chunking, worker counts and the dask backend must give identical maps.
@@ -16,13 +16,14 @@ import pytest
 from hypothesis import given, strategies as st
 from numpy.testing import assert_allclose, assert_array_equal
 
-from rcdpr import collision, feasibility, statics
+from rcdpr.constraints import collision, statics
+from rcdpr.mapping import engine as feasibility
 from rcdpr.errors import Cancelled, ProblemError
-from rcdpr.evaluate import evaluate_poses
-from rcdpr.feasibility import MapSettings, compute_map, plan_chunks
-from rcdpr.fmap import CONSTRAINT_BITS
+from rcdpr.constraints.evaluate import evaluate_poses
+from rcdpr.mapping.engine import MapSettings, compute_map, plan_chunks
+from rcdpr.mapping.fmap import CONSTRAINT_BITS
 from rcdpr.model import load_problem, parse_problem
-from rcdpr.store import MapStore
+from rcdpr.mapping.store import MapStore
 
 from maputil import FIELDS, outer_case_data, sub_path
 
@@ -121,7 +122,7 @@ def test_disabled_constraint_never_sets_its_bit(small):
 
 # ------------------------------------------------------------------------ gather kernels vs numpy
 def test_gathered_wrench_and_distances_equal_direct_numpy(small):
-    from rcdpr import _map_kernels as K
+    from rcdpr.mapping import _kernels as K
 
     p, path = small
     ctx = feasibility.prepare(p, path)
@@ -229,7 +230,7 @@ def test_cancel_then_resume_computes_only_remaining_chunks(small, tmp_path):
     with pytest.raises(Cancelled):
         compute_map(p, path, workers=1, chunk_size=5, store=store,
                     progress=lambda f, eta: done.append(f), should_cancel=lambda: len(done) >= k)
-    from rcdpr.store import map_key
+    from rcdpr.mapping.store import map_key
 
     key = map_key(p, path)
     assert store.load(key) is None  # no partial map in the store

@@ -5,11 +5,11 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from rcdpr import costs as C
+from rcdpr.planning import costs as C
 from rcdpr.errors import ProblemError
-from rcdpr.fmap import FeasibilityMap
-from rcdpr.graph import KIND_END, build_graph, build_graph_reference, run_end
-from rcdpr.selection import clean_map, select_configurations
+from rcdpr.mapping.fmap import FeasibilityMap
+from rcdpr.planning.graph import KIND_END, build_graph, build_graph_reference, run_end
+from rcdpr.planning.selection import clean_map, select_configurations
 from test_selection import FIG7
 
 

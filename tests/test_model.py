@@ -1,4 +1,4 @@
-"""Tests of rcdpr.model (problem description, paper §3.1-3.5, §4.1) and rcdpr.expr."""
+"""Tests of rcdpr.model (problem description, paper §3.1-3.5, §4.1) and rcdpr.model.expr."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ from scipy.spatial.transform import Rotation
 
 from rcdpr import model
 from rcdpr.errors import PathError, ProblemError, UnknownCaseError
-from rcdpr.expr import Expression, ExpressionError
+from rcdpr.model.expr import Expression, ExpressionError
 from rcdpr.model import load_problem, parse_problem
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -690,7 +690,7 @@ def test_doc_example_loads(tmp_path):
 
 
 # ---------------------------------------------------------------------------------------------
-# rcdpr.expr: the safe evaluator against Python's own arithmetic
+# rcdpr.model.expr: the safe evaluator against Python's own arithmetic
 # ---------------------------------------------------------------------------------------------
 
 _NAMES = {"a": 1.5, "b": -2.0, "c": 0.25}

@@ -14,7 +14,8 @@ import yaml
 
 from rcdpr.errors import PathError
 from rcdpr.path import (PathSpec, build_path, fleury, is_euler_trail, load_path_spec,
-                        networkx_trail, postman_augmentations, _Graph)
+                        networkx_trail, postman_augmentations)
+from rcdpr.path.route import _Graph
 
 CASES = pathlib.Path(__file__).resolve().parents[1] / "src" / "rcdpr" / "cases"
 

@@ -7,16 +7,17 @@ import numpy as np
 import pytest
 import yaml
 
-from rcdpr import costs as C
+from rcdpr.planning import costs as C
 from rcdpr.cli import main
 from rcdpr.errors import PlanningError, ProblemError
-from rcdpr.fmap import FeasibilityMap
-from rcdpr.plan_io import load_map, read_plan, save_map, write_plan
-from rcdpr.graph import build_graph
-from rcdpr.planning import (SwitchStructure, _dag_shortest, _dag_shortest_reference, _dp_solve,
-                            exact_dp, exact_dp_reference, plan,
-                            plan_exact, plan_paper, transition_dense)
-from rcdpr.selection import select_configurations
+from rcdpr.mapping.fmap import FeasibilityMap
+from rcdpr.io.plan_io import load_map, read_plan, save_map, write_plan
+from rcdpr.planning.graph import build_graph
+from rcdpr.planning import (SwitchStructure, exact_dp, exact_dp_reference, plan, plan_exact,
+                            plan_paper, transition_dense)
+from rcdpr.planning.exact import _dp_solve
+from rcdpr.planning.paper import _dag_shortest, _dag_shortest_reference
+from rcdpr.planning.selection import select_configurations
 from test_selection import FIG7
 
 

@@ -1,4 +1,4 @@
-"""rcdpr.problem_request: problems from plain data (ROS terms) and safe case/file resolution."""
+"""rcdpr.io.problem_request: problems from plain data (ROS terms) and safe case/file resolution."""
 
 import os
 
@@ -9,7 +9,7 @@ from scipy.spatial.transform import Rotation
 
 from rcdpr.errors import PathError, ProblemError, UnknownCaseError
 from rcdpr.model import load_problem
-from rcdpr.problem_request import (FileNotAllowedError, build_problem, load_robot_description,
+from rcdpr.io.problem_request import (FileNotAllowedError, build_problem, load_robot_description,
                                    matrix_to_quaternion, quaternion_to_matrix,
                                    request_from_problem, resolve_case, resolve_file)
 

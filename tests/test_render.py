@@ -1,4 +1,4 @@
-"""Tests of rcdpr.render and the ``rcdpr render`` subcommand."""
+"""Tests of rcdpr.plots.render and the ``rcdpr render`` subcommand."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from matplotlib import image as mpimg
 
 from rcdpr.cli import main
 from rcdpr.model import load_problem, parse_problem
-from rcdpr.render import render_problem
+from rcdpr.plots.render import render_problem
 
 from test_model import small_problem
 
@@ -51,7 +51,7 @@ def test_render_bad_config(tmp_path, outer):
     with pytest.raises(ProblemError, match="out of range"):
         render_problem(outer, tmp_path / "x.png", config=14400)
     assert not (tmp_path / "x.png").exists()
-    from rcdpr.render import draw_problem
+    from rcdpr.plots.render import draw_problem
     with pytest.raises(ProblemError) as e:
         draw_problem(None, outer, view="side")
     assert e.value.field == "view"

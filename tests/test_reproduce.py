@@ -16,12 +16,12 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from rcdpr.costs import exit_point_groups, plan_costs
+from rcdpr.planning.costs import exit_point_groups, plan_costs
 from rcdpr.errors import PlanningError
-from rcdpr.fmap import FeasibilityMap
-from rcdpr.plan_io import ArrayConfigurationSet
+from rcdpr.mapping.fmap import FeasibilityMap
+from rcdpr.io.plan_io import ArrayConfigurationSet
 from rcdpr.planning import plan_exact
-from rcdpr.selection import clean_map
+from rcdpr.planning.selection import clean_map
 
 _SPEC = importlib.util.spec_from_file_location(
     "reproduce_section4", Path(__file__).resolve().parents[1] / "bench" / "reproduce_section4.py")

@@ -14,8 +14,8 @@ from hypothesis import given, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from rcdpr.errors import ProblemError
-from rcdpr.graph import transitions
-from rcdpr.selection import (clean_map, dominance, enumerate_covers, feasible_fraction,
+from rcdpr.planning.graph import transitions
+from rcdpr.planning.selection import (clean_map, dominance, enumerate_covers, feasible_fraction,
                              minimum_cover_size, point_ranges, runs, select_configurations)
 
 FIG7 = np.array([

@@ -1,4 +1,4 @@
-"""Tests of rcdpr.statics: inverse kinematics (§2.1) and the wrench matrix of eq. 3."""
+"""Tests of rcdpr.constraints.statics: inverse kinematics (§2.1) and the wrench matrix of eq. 3."""
 
 import numpy as np
 import pytest
@@ -6,7 +6,7 @@ from numpy.testing import assert_allclose
 from scipy.spatial.transform import Rotation
 
 from rcdpr.errors import ProblemError
-from rcdpr.statics import CableGeometry, cable_geometry, wrench_matrix
+from rcdpr.constraints.statics import CableGeometry, cable_geometry, wrench_matrix
 
 RNG_SEED = 1234
 

@@ -1,4 +1,4 @@
-"""Tests of rcdpr.stiffness (paper §2.3, eq. 4, §3.5.4, eqs. 8-9).
+"""Tests of rcdpr.constraints.stiffness (paper §2.3, eq. 4, §3.5.4, eqs. 8-9).
 
 The closed-form K is checked against central finite differences of the straight cable-spring
 model it is defined from; pose errors against explicit solves and against the nonlinear
@@ -14,7 +14,7 @@ from scipy.optimize import linprog
 from scipy.spatial.transform import Rotation
 
 from rcdpr.errors import ProblemError
-from rcdpr.stiffness import (RCOND_MIN, ea_axial_stiffness, pose_error_ok, pose_errors,
+from rcdpr.constraints.stiffness import (RCOND_MIN, ea_axial_stiffness, pose_error_ok, pose_errors,
                              stiffness_matrix, stiffness_pose_errors)
 
 # --- paper's outer case (eqs. 25-40) --------------------------------------------------------
@@ -43,7 +43,7 @@ def exit_points(v1, v2, v3, v4):
 
 
 def geometry(A, t, R, b=ANCHORS):
-    """Cable geometry computed here (independent of rcdpr.statics)."""
+    """Cable geometry computed here (independent of rcdpr.constraints.statics)."""
     r = np.einsum("...ij,mj->...mi", R, b)
     vec = A - t[..., None, :] - r
     length = np.linalg.norm(vec, axis=-1)

@@ -1,4 +1,4 @@
-"""Tests of the feasibility-map store (rcdpr.store): content keys, atomic HDF5 files, integrity
+"""Tests of the feasibility-map store (rcdpr.mapping.store): content keys, atomic HDF5 files, integrity
 checks, chunk files for resumes, and the ``rcdpr map`` command that uses it."""
 
 from __future__ import annotations
@@ -12,12 +12,12 @@ import pytest
 import yaml
 from numpy.testing import assert_array_equal
 
-from rcdpr import feasibility
+from rcdpr.mapping import engine as feasibility
 from rcdpr.cli import main
-from rcdpr.feasibility import MapSettings, compute_map
-from rcdpr.fmap import FeasibilityMap
+from rcdpr.mapping.engine import MapSettings, compute_map
+from rcdpr.mapping.fmap import FeasibilityMap
 from rcdpr.model import parse_problem
-from rcdpr.store import MapStore, map_key
+from rcdpr.mapping.store import MapStore, map_key
 
 from maputil import FIELDS, outer_case_data, sub_path
 

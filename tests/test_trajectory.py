@@ -1,8 +1,8 @@
-"""rcdpr.trajectory: cable lengths and min-norm tensions per path point of a plan.
+"""rcdpr.execution.trajectory: cable lengths and min-norm tensions per path point of a plan.
 
 Lengths are checked against a per-cable loop with numpy.linalg.norm; tensions against the
 equilibrium of eq. 3, the bounds of eq. 5 and an independent QP (OSQP through
-rcdpr.wrench.min_norm_tensions_qp); the per-point layout of a plan against the configuration
+rcdpr.constraints.wrench.min_norm_tensions_qp); the per-point layout of a plan against the configuration
 set directly.
 """
 
@@ -14,9 +14,9 @@ from hypothesis import strategies as st
 from rcdpr.errors import ProblemError
 from rcdpr.model import load_problem
 from rcdpr.path import build_path
-from rcdpr.statics import wrench_matrix, cable_geometry
-from rcdpr.trajectory import cable_states, plan_trajectory
-from rcdpr.wrench import min_norm_tensions_qp
+from rcdpr.constraints.statics import wrench_matrix, cable_geometry
+from rcdpr.execution.trajectory import cable_states, plan_trajectory
+from rcdpr.constraints.wrench import min_norm_tensions_qp
 
 CASE = "tubular-inner"
 

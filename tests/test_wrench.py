@@ -1,4 +1,4 @@
-"""Tests of rcdpr.wrench: capacity margin (eqs. 19–21) and minimum-norm tensions (§2.2).
+"""Tests of rcdpr.constraints.wrench: capacity margin (eqs. 19–21) and minimum-norm tensions (§2.2).
 
 Realistic inputs are the paper's outer case (§4.1), rebuilt here from the paper's numbers
 (eqs. 25–40, 48–49) so that these tests do not depend on rcdpr.model.
@@ -15,10 +15,10 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 from scipy.optimize import linprog, lsq_linear
 
-from rcdpr import _wrench_kernels as K
-from rcdpr import wrench
+from rcdpr.constraints import _wrench_kernels as K
+from rcdpr.constraints import wrench
 from rcdpr.errors import ProblemError
-from rcdpr.statics import cable_geometry, wrench_matrix
+from rcdpr.constraints.statics import cable_geometry, wrench_matrix
 
 # --------------------------------------------------------------------------- paper outer case
 WP = LP = 0.20

@@ -15,10 +15,10 @@
 """Messages <-> core types of the feasibility node (the only module that knows both).
 
 * :func:`request_from_msg` turns a ``rcdpr_msgs/ProblemDescription`` (ROS terms) into the plain
-  request of :func:`rcdpr.problem_request.build_problem`; :func:`problem_from_msg` goes all the
+  request of :func:`rcdpr.io.problem_request.build_problem`; :func:`problem_from_msg` goes all the
   way to a :class:`rcdpr.model.Problem` (bundled case, YAML inside the data directories, or ROS
   terms plus the robot description).
-* :func:`summary_to_msg` summarizes a :class:`rcdpr.fmap.FeasibilityMap` (paper §3.6).
+* :func:`summary_to_msg` summarizes a :class:`rcdpr.mapping.fmap.FeasibilityMap` (paper §3.6).
 * :func:`map_to_data_msg` / :func:`map_from_data_msg` carry the map arrays for a planner on
   another machine.
 * :func:`error_code_of` maps core exceptions to the error codes of the action.
@@ -32,9 +32,9 @@ import math
 from builtin_interfaces.msg import Duration
 import numpy as np
 from rcdpr.errors import Cancelled, MapStoreError, ProblemError, UnknownCaseError
-from rcdpr.feasibility import MapSettings
-from rcdpr.fmap import CONSTRAINT_BITS, FeasibilityMap
-from rcdpr.problem_request import build_problem, FileNotAllowedError, resolve_case
+from rcdpr.mapping.engine import MapSettings
+from rcdpr.mapping.fmap import CONSTRAINT_BITS, FeasibilityMap
+from rcdpr.io.problem_request import build_problem, FileNotAllowedError, resolve_case
 from rcdpr_msgs.action import ComputeFeasibilityMap
 from rcdpr_msgs.msg import EnvironmentObject, FeasibilityMapData, FeasibilityMapSummary
 from rcdpr_msgs.msg import ProblemDescription
@@ -49,7 +49,7 @@ _CLOSED = {ProblemDescription.CLOSED_AUTO: None, ProblemDescription.CLOSED_CYCLE
 # ----------------------------------------------------------------------------- map settings
 #: Description of the ``metrics`` parameter of the feasibility and the planner node.
 METRICS_DESCRIPTION = ('where tensions / pose errors are evaluated: all, culled, or empty '
-                       '= the core default (rcdpr.feasibility.MapSettings); planner and '
+                       '= the core default (rcdpr.mapping.engine.MapSettings); planner and '
                        'feasibility node must agree (it is part of the map key)')
 
 
@@ -114,7 +114,7 @@ def environment_object_from_msg(obj, field='environment[0]'):
 
 
 def request_from_msg(msg):
-    """The plain request (``rcdpr.problem_request.build_problem``) of a ProblemDescription."""
+    """The plain request (``rcdpr.io.problem_request.build_problem``) of a ProblemDescription."""
     if len(msg.segment_start) != len(msg.segment_end):
         raise ProblemError('segment_end', f'has {len(msg.segment_end)} entries, segment_start '
                                           f'{len(msg.segment_start)}')
@@ -145,7 +145,7 @@ def problem_from_msg(msg, robot_description, data_dirs=()):
     ----------
     msg : rcdpr_msgs.msg.ProblemDescription
     robot_description : dict
-        ``robot``/``layout``/``task`` sections (``rcdpr.problem_request.load_robot_description``),
+        ``robot``/``layout``/``task`` sections (``rcdpr.io.problem_request.load_robot_description``),
         used for a request in ROS terms.
     data_dirs : sequence of str
         Directories a ``case_name`` file may lie in (bundled cases are always allowed).
@@ -157,7 +157,7 @@ def problem_from_msg(msg, robot_description, data_dirs=()):
 
 def problem_to_msg(problem):
     """ROS-terms ``ProblemDescription`` of a problem whose obstacles are primitives."""
-    from rcdpr.problem_request import request_from_problem
+    from rcdpr.io.problem_request import request_from_problem
     from geometry_msgs.msg import Point, Quaternion
 
     req = request_from_problem(problem)
@@ -233,7 +233,7 @@ def map_to_data_msg(fmap):
 
 
 def map_from_data_msg(msg):
-    """The :class:`rcdpr.fmap.FeasibilityMap` of a ``FeasibilityMapData`` (None if empty)."""
+    """The :class:`rcdpr.mapping.fmap.FeasibilityMap` of a ``FeasibilityMapData`` (None if empty)."""
     n = msg.n_configs * msg.n_points
     if n == 0 or len(msg.feasible) == 0:
         return None

@@ -14,7 +14,7 @@
 
 """Feasibility node: serves ``rcdpr_msgs/action/ComputeFeasibilityMap`` (paper §3.6).
 
-A thin adapter around :func:`rcdpr.feasibility.compute_map` and :class:`rcdpr.store.MapStore`:
+A thin adapter around :func:`rcdpr.mapping.engine.compute_map` and :class:`rcdpr.mapping.store.MapStore`:
 
 * goals are computed **one at a time** in arrival order; up to ``max_queued_goals`` wait (feedback
   ``STATE_QUEUED`` with their queue position), further goals end at once with ``BUSY`` -- two maps
@@ -33,9 +33,9 @@ import threading
 import time
 
 from rcdpr.errors import Cancelled, RcdprError
-from rcdpr.feasibility import compute_map, resolve_path
-from rcdpr.problem_request import load_robot_description
-from rcdpr.store import default_root, map_key, MapStore
+from rcdpr.mapping.engine import compute_map, resolve_path
+from rcdpr.io.problem_request import load_robot_description
+from rcdpr.mapping.store import default_root, map_key, MapStore
 from rcdpr_feasibility import conversions as conv
 from rcdpr_msgs.action import ComputeFeasibilityMap
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor

@@ -13,7 +13,7 @@ feasibility_node:
     workers: 0                       # map-engine threads [-] (0 = all usable cores)
     chunk_size: 0                    # configurations per chunk [-] (0 = from the memory)
     max_queued_goals: 8              # goals waiting behind the running one [-]; more: BUSY
-    metrics: ""                      # all | culled | "" = core default (rcdpr.feasibility.MapSettings)
+    metrics: ""                      # all | culled | "" = core default (rcdpr.mapping.engine.MapSettings)
 
 planner_node:
   ros__parameters:

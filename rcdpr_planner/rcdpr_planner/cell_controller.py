@@ -146,7 +146,7 @@ def run(node, a) -> dict:
 
 def _write_plan(plan_msg, out: Path, log):
     try:
-        from rcdpr.plan_io import write_plan
+        from rcdpr.io.plan_io import write_plan
         from rcdpr_planner.conversions import plan_from_msg
         out.mkdir(parents=True, exist_ok=True)
         paths = write_plan(plan_from_msg(plan_msg), out, stem='plan')

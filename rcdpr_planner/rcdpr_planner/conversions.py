@@ -36,7 +36,7 @@ import math
 from geometry_msgs.msg import Point, Pose, Quaternion
 import numpy as np
 from rcdpr.planning import Plan
-from rcdpr.problem_request import matrix_to_quaternion, quaternion_to_matrix
+from rcdpr.io.problem_request import matrix_to_quaternion, quaternion_to_matrix
 from rcdpr_feasibility.conversions import (duration_from_msg, duration_to_msg,  # noqa: F401
                                            problem_from_msg, problem_to_msg)
 from rcdpr_msgs.msg import (Configuration, ExitPoint, ExitPointChange, ReconfigurationPlan,
@@ -107,7 +107,7 @@ def configuration_to_msg(configurations, index):
 
     Parameters
     ----------
-    configurations : rcdpr.model.ConfigurationSet or rcdpr.plan_io.ArrayConfigurationSet
+    configurations : rcdpr.model.ConfigurationSet or rcdpr.io.plan_io.ArrayConfigurationSet
         Anything with ``exit_points(indices) -> (n, m, 3)`` and ``parameters(index) -> dict``.
     index : int
     """

@@ -22,11 +22,11 @@ Per step ``k`` of the plan (see docs/executor.md for the protocol):
    ``RECONFIGURATION_FAILED``; nothing is streamed after an abort);
 2. stream the step's path points at ``rate``: ``rcdpr/platform_pose`` (PoseStamped) and
    ``rcdpr/cable_states`` (JointState ``cable_1..cable_m``, position = length [m], effort =
-   min-norm tension [N], from :mod:`rcdpr.trajectory`), both with the same stamp.
+   min-norm tension [N], from :mod:`rcdpr.execution.trajectory`), both with the same stamp.
 
 Cancel (action cancel) and pause/resume (``rcdpr/pause``, std_srvs/SetBool) are honoured
 between path points. Everything published is recorded into a rosbag2 bag (MCAP) per task with
-:class:`rcdpr.bag.BagRecorder`, flushed after every step and every ``flush_period``.
+:class:`rcdpr.execution.bag.BagRecorder`, flushed after every step and every ``flush_period``.
 RViz markers on ``rcdpr/markers``.
 """
 
@@ -40,10 +40,10 @@ from pathlib import Path
 
 from geometry_msgs.msg import Point, PoseStamped
 import numpy as np
-from rcdpr.bag import BagRecorder
+from rcdpr.execution.bag import BagRecorder
 from rcdpr.errors import ProblemError, RcdprError
 from rcdpr.model import load_problem
-from rcdpr.trajectory import cable_states
+from rcdpr.execution.trajectory import cable_states
 from rcdpr_msgs.action import ExecutePlan
 from rcdpr_planner.conversions import (configuration_from_msg, poses_from_msgs,
                                        rotations_from_quaternions)

@@ -37,14 +37,14 @@ import sys
 import threading
 import time
 
-from rcdpr import costs
+from rcdpr.planning import costs
 from rcdpr.errors import (MapStoreError, PlanningError, ProblemError, RcdprError,
                           UnknownCaseError)
-from rcdpr.feasibility import resolve_path
+from rcdpr.mapping.engine import resolve_path
 from rcdpr.model import bundled_cases
 from rcdpr.planning import plan as core_plan
-from rcdpr.problem_request import FileNotAllowedError, load_robot_description, resolve_case
-from rcdpr.store import default_root, map_key, MapStore
+from rcdpr.io.problem_request import FileNotAllowedError, load_robot_description, resolve_case
+from rcdpr.mapping.store import default_root, map_key, MapStore
 from rcdpr_feasibility import conversions as fconv
 from rcdpr_msgs.action import ComputeFeasibilityMap
 from rcdpr_msgs.srv import GetConfiguration, PlanReconfiguration

@@ -17,7 +17,7 @@ Subscribes to ``rcdpr/cable_states`` (JointState: position = cable length [m], e
 tension [N]), ``rcdpr/platform_pose`` and the latched ``rcdpr/exit_point_changes`` (the exit
 points in use are those of the request's last step). For every joint state it recomputes the
 cable lengths from the pose with the same stamp and the current exit points
-(:func:`rcdpr.statics.cable_geometry`, paper §2.1) and counts mismatches larger than
+(:func:`rcdpr.constraints.statics.cable_geometry`, paper §2.1) and counts mismatches larger than
 ``tolerance``; also tensions outside the robot's bounds (eq. 5). Logs a line
 ``winch stats: checked=N mismatches=M ...`` every ``report_period`` and at exit.
 """
@@ -29,7 +29,7 @@ import threading
 from geometry_msgs.msg import PoseStamped
 import numpy as np
 from rcdpr.model import load_problem
-from rcdpr.statics import cable_geometry
+from rcdpr.constraints.statics import cable_geometry
 from rcdpr_msgs.msg import ReconfigurationPlan
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 import rclpy

@@ -2,7 +2,7 @@
 
 Every node is its own process (executor, simulated pulley/winch drivers, an action client
 peer); plans are built directly for tubular-inner (tests/ros/peers/exec_plans.py), so no map
-or planner is involved. Bags are read back with the ROS-free rcdpr.bag.
+or planner is involved. Bags are read back with the ROS-free rcdpr.execution.bag.
 """
 
 import json
@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rcdpr import bag as B
+from rcdpr.execution import bag as B
 from rcdpr.model import load_problem
-from rcdpr.statics import cable_geometry
-from rcdpr.trajectory import cable_states
+from rcdpr.constraints.statics import cable_geometry
+from rcdpr.execution.trajectory import cable_states
 
 PEERS = Path(__file__).parent / "peers"
 CASE = "tubular-inner"

@@ -1,7 +1,7 @@
 """Feasibility node across processes: map action with feedback, cancel, queue/BUSY, cache, safety.
 
 The node runs in its own process (loopback, this run's domain id); the test process is the
-action client. Maps are checked against ``rcdpr.feasibility.compute_map`` run here on the same
+action client. Maps are checked against ``rcdpr.mapping.engine.compute_map`` run here on the same
 problem (independent of the node and of the message conversions).
 """
 
@@ -37,9 +37,9 @@ def start_node(procs, tmp_path, name="feas", **params):
 
 def core_map(msg, cache):
     """The map of a ProblemDescription computed here by the core (cache hit when the node did)."""
-    from rcdpr.feasibility import compute_map
-    from rcdpr.problem_request import load_robot_description
-    from rcdpr.store import MapStore
+    from rcdpr.mapping.engine import compute_map
+    from rcdpr.io.problem_request import load_robot_description
+    from rcdpr.mapping.store import MapStore
     from rcdpr_feasibility.conversions import problem_from_msg
     problem = problem_from_msg(msg, load_robot_description("tubular-inner"))
     return compute_map(problem, store=MapStore(cache), workers=1)
@@ -159,7 +159,7 @@ def test_restarted_node_serves_the_cached_map(procs, client, tmp_path):
 def test_metrics_parameter_gives_the_core_settings_and_names_itself_when_bad():
     """Both nodes build their map settings with ``map_settings``: '' is the core default."""
     from rcdpr.errors import ProblemError
-    from rcdpr.feasibility import MapSettings
+    from rcdpr.mapping.engine import MapSettings
     from rcdpr_feasibility.conversions import map_settings
     assert map_settings('') == MapSettings()
     assert map_settings('all') == MapSettings(metrics='all') != MapSettings()

@@ -55,9 +55,9 @@ def start_planner(procs, cache, name="planner", client=None, **params):
 
 
 def core_plan(problem, cache, objective, planner, h1, h2, budget=None):
-    from rcdpr.feasibility import compute_map
+    from rcdpr.mapping.engine import compute_map
     from rcdpr.planning import plan
-    from rcdpr.store import MapStore
+    from rcdpr.mapping.store import MapStore
     fmap = compute_map(problem, store=MapStore(cache), workers=1)
     return fmap, plan(problem, fmap, objective, planner=planner, budget=budget, h1=h1, h2=h2)
 
@@ -86,7 +86,7 @@ def assert_same_plan(msg, core, fmap_key, path, case_name="tubular-inner"):
 
 def test_inner_round_trip_equals_core_and_cached_plan_is_fast(procs, client, tmp_path,
                                                                feas_cache):
-    from rcdpr.feasibility import resolve_path
+    from rcdpr.mapping.engine import resolve_path
     from rcdpr.model import load_problem
     start_feasibility(procs, feas_cache)
     start_planner(procs, tmp_path / "planner-cache")
@@ -124,8 +124,8 @@ def test_inner_round_trip_equals_core_and_cached_plan_is_fast(procs, client, tmp
 
 def test_uncached_ros_terms_problem_goes_through_the_action(procs, client, tmp_path,
                                                             feas_cache):
-    from rcdpr.feasibility import resolve_path
-    from rcdpr.problem_request import load_robot_description
+    from rcdpr.mapping.engine import resolve_path
+    from rcdpr.io.problem_request import load_robot_description
     from rcdpr_feasibility.conversions import problem_from_msg
     start_feasibility(procs, feas_cache)
     start_planner(procs, tmp_path / "planner-cache", fetch_map=False)   # no arrays in the result
@@ -270,7 +270,7 @@ def test_twenty_concurrent_clients(procs, client, tmp_path, feas_cache):
 
 def test_outer_round_trip_equals_core(procs, client, tmp_path, feas_cache):
     """tubular-outer: 14,400 configurations x 450 points (map ~15 s here, 168 MB transferred)."""
-    from rcdpr.feasibility import resolve_path
+    from rcdpr.mapping.engine import resolve_path
     from rcdpr.model import load_problem
     start_feasibility(procs, feas_cache)
     start_planner(procs, tmp_path / "planner-cache")
@@ -346,10 +346,10 @@ def test_conversions_round_trip_plans_configurations_poses(feas_cache):
     On the tubular-inner plan (22 steps, 160 exit-point changes); the map is a cache hit when
     the round-trip tests of this module ran first.
     """
-    from rcdpr.feasibility import compute_map, resolve_path
+    from rcdpr.mapping.engine import compute_map, resolve_path
     from rcdpr.model import load_problem
     from rcdpr.planning import plan
-    from rcdpr.store import MapStore
+    from rcdpr.mapping.store import MapStore
     from rcdpr_planner import conversions as conv
     from scipy.spatial.transform import Rotation
     problem = load_problem("tubular-inner")

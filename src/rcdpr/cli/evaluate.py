@@ -3,7 +3,7 @@
 FILE is a JSON list of objects ``{"config": <index> | {"<param>": value, ...},
 "position": [x, y, z]}`` (optionally ``"rotation"``: a 3x3 matrix, default the task's). The
 command prints a JSON list with one object per query, computed by
-:func:`rcdpr.evaluate.evaluate_poses` (the kernels of the feasibility map). Non-finite numbers
+:func:`rcdpr.constraints.evaluate.evaluate_poses` (the kernels of the feasibility map). Non-finite numbers
 (``-inf`` capacity margin of a rank-deficient wrench matrix, ``inf`` distance without
 obstacles, NaN errors without tension distribution) are printed as ``null``.
 """
@@ -97,7 +97,7 @@ def _num(x):
 
 def results_json(problem, idx, pos, ev) -> list[dict]:
     """One JSON-able dict per query."""
-    from rcdpr.fmap import failed_names
+    from rcdpr.mapping.fmap import failed_names
 
     cs = problem.configurations()
     out = []
@@ -136,7 +136,7 @@ def read_queries(path: str):
 
 
 def run(args) -> int:
-    from rcdpr.evaluate import evaluate_poses
+    from rcdpr.constraints.evaluate import evaluate_poses
     from rcdpr.model import load_problem
 
     problem = load_problem(args.case)

@@ -3,7 +3,7 @@
 Prints a summary (feasible fraction, per-constraint failure counts, time, cache hit, key),
 writes ``<out>/<case>-map.npz`` with exactly the arrays ``feasible``, ``capacity_margin``,
 ``tension_norm``, ``position_error``, ``failed`` (``(n_configs, n_points)``, read by
-``rcdpr plan --map``) and ``<out>/<case>-map.png`` (:mod:`rcdpr.plot_map`).
+``rcdpr plan --map``) and ``<out>/<case>-map.png`` (:mod:`rcdpr.plots.plot_map`).
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ def add_arguments(parser):
 
 def summary_lines(fmap, problem) -> list[str]:
     """Human-readable summary of a map (also used by the ROS node's log)."""
-    from rcdpr.fmap import CONSTRAINT_BITS
+    from rcdpr.mapping.fmap import CONSTRAINT_BITS
 
     f = fmap.feasible
     n_c, n_p = f.shape
@@ -87,10 +87,10 @@ def write_npz(fmap, file) -> str:
 
 
 def run(args) -> int:
-    from rcdpr.feasibility import MapSettings, compute_map
+    from rcdpr.mapping.engine import MapSettings, compute_map
     from rcdpr.model import load_problem
-    from rcdpr.plot_map import plot_feasibility_map
-    from rcdpr.store import MapStore
+    from rcdpr.plots.plot_map import plot_feasibility_map
+    from rcdpr.mapping.store import MapStore
 
     if args.chunk_size is not None and args.chunk_size < 1:
         raise ProblemError("--chunk-size", f"must be >= 1, got {args.chunk_size}")

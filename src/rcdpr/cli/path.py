@@ -88,7 +88,7 @@ def run(args) -> int:
                quaternion_convention="x y z w", points=rows)
     atomic_write_text(files[1], json.dumps(doc, indent=1) + "\n")
     if not args.no_plot:
-        from rcdpr.plot_path import plot_path
+        from rcdpr.plots.plot_path import plot_path
         files.append(out / f"{name}.path.png")
         plot_path(path, files[2], capsules=caps, title=name)
     opts = "more than 1000" if path.route_options is None else str(path.route_options)

@@ -61,8 +61,9 @@ def format_plan(plan) -> str:
 
 
 def run(args) -> int:
-    from rcdpr import costs, planning
-    from rcdpr.selection import select_configurations
+    from rcdpr.planning import costs
+    from rcdpr import planning
+    from rcdpr.planning.selection import select_configurations
 
     obj = costs.parse_objective(args.cost)
     if args.planner not in ("paper", "exact"):
@@ -83,12 +84,12 @@ def run(args) -> int:
         problem = load_problem(args.case)
         configs = problem.configurations()
     if args.map is not None:
-        from rcdpr.plan_io import load_map
+        from rcdpr.io.plan_io import load_map
 
         fmap, file_configs = load_map(args.map)
         configs = configs if configs is not None else file_configs
     elif problem is not None:
-        from rcdpr.feasibility import compute_map
+        from rcdpr.mapping.engine import compute_map
 
         fmap = compute_map(problem)
     else:
@@ -98,8 +99,8 @@ def run(args) -> int:
                          configurations=configs, budget_kind=args.budget_kind, selection=sel)
     print(format_plan(plan))
     if args.out:
-        from rcdpr.plan_io import write_plan
-        from rcdpr.plot_plan import plot_plan
+        from rcdpr.io.plan_io import write_plan
+        from rcdpr.plots.plot_plan import plot_plan
 
         paths = write_plan(plan, args.out)
         png = plot_plan(plan, sel.feasible, Path(args.out) / "plan.png")

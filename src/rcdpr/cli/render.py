@@ -21,7 +21,7 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     from rcdpr.model import load_problem
-    from rcdpr.render import render_problem
+    from rcdpr.plots.render import render_problem
 
     problem = load_problem(args.case)
     out = pathlib.Path(args.out)

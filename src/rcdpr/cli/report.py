@@ -16,7 +16,7 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from rcdpr.bag_report import write_report
+    from rcdpr.plots.bag_report import write_report
 
     bag = pathlib.Path(args.bag)
     if not bag.is_dir():

@@ -1,0 +1,145 @@
+"""Plans on disk (JSON, YAML) and feasibility maps as ``.npz`` for ``rcdpr plan --map``.
+
+The JSON of a plan contains every path point's assigned configuration (``assignment``), so
+that the plan can be re-checked against the map independently of this code.
+Files are written atomically (temporary file in the same directory, then ``os.replace``).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from rcdpr.atomic import atomic_path, atomic_write_text
+from rcdpr.errors import ProblemError
+from rcdpr.mapping.fmap import FeasibilityMap
+
+MAP_ARRAYS = ("feasible", "capacity_margin", "tension_norm", "position_error", "failed")
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (np.floating, float)):
+        v = float(x)
+        return v if np.isfinite(v) else None
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def plan_dict(plan) -> dict:
+    """JSON-able dictionary of a :class:`rcdpr.planning.Plan`."""
+    return _jsonable(plan.to_dict())
+
+
+def write_plan(plan, out_dir, stem: str = "plan") -> dict:
+    """Write ``<stem>.json`` and ``<stem>.yaml`` into ``out_dir``; returns ``{fmt: path}``."""
+    import yaml
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    d = plan_dict(plan)
+    pj, py = out / f"{stem}.json", out / f"{stem}.yaml"
+    atomic_write_text(pj, json.dumps(d, indent=1))
+    atomic_write_text(py, yaml.safe_dump(d, sort_keys=False))
+    return {"json": pj, "yaml": py}
+
+
+def read_plan(path) -> dict:
+    """Read a plan written by :func:`write_plan` (JSON or YAML) as a dictionary."""
+    p = Path(path)
+    text = p.read_text()
+    if p.suffix in (".yaml", ".yml"):
+        import yaml
+
+        return yaml.safe_load(text)
+    return json.loads(text)
+
+
+class ArrayConfigurationSet:
+    """Minimal configuration set from arrays (duck-typed like ``rcdpr.model.ConfigurationSet``).
+
+    Parameters
+    ----------
+    exit_points : array_like, shape (n_configs, m, 3)
+        Exit points [m].
+    parameter_names : sequence of str, optional
+    parameter_array : array_like, shape (n_configs, n_v), optional
+    """
+
+    def __init__(self, exit_points, parameter_names=(), parameter_array=None):
+        self._ep = np.asarray(exit_points, dtype=float)
+        if self._ep.ndim != 3 or self._ep.shape[2] != 3:
+            raise ProblemError("exit_points", f"expected shape (n_configs, m, 3), got "
+                               f"{self._ep.shape}")
+        self.parameter_names = tuple(str(n) for n in parameter_names)
+        n = self._ep.shape[0]
+        self._par = (np.zeros((n, 0)) if parameter_array is None
+                     else np.asarray(parameter_array, dtype=float).reshape(n, -1))
+        if self._par.shape[1] != len(self.parameter_names):
+            raise ProblemError("parameter_array", "needs one column per parameter name")
+        self.n_configs, self.n_cables = n, self._ep.shape[1]
+
+    def exit_points(self, indices=None):
+        return self._ep if indices is None else self._ep[np.asarray(indices, dtype=np.intp)]
+
+    def parameters(self, index: int) -> dict:
+        return {n: float(v) for n, v in zip(self.parameter_names, self._par[int(index)])}
+
+
+def save_map(path, fmap: FeasibilityMap, configurations=None) -> None:
+    """Save a map (the five arrays) and optionally the exit points / parameters as ``.npz``."""
+    arrays = {k: np.asarray(getattr(fmap, k)) for k in MAP_ARRAYS}
+    if configurations is not None:
+        idx = np.arange(fmap.n_configs)
+        arrays["exit_points"] = np.asarray(configurations.exit_points(idx), float)
+        names = tuple(configurations.parameter_names)
+        arrays["parameter_names"] = np.array(names, dtype=str)
+        arrays["parameter_array"] = np.array(
+            [[configurations.parameters(int(i))[n] for n in names] for i in idx], float
+        ).reshape(len(idx), len(names))
+    with atomic_path(path, ".npz") as tmp:
+        np.savez_compressed(tmp, **arrays)
+
+
+def load_map(path):
+    """Load a ``.npz`` map; returns ``(FeasibilityMap, ArrayConfigurationSet or None)``.
+
+    Raises
+    ------
+    ProblemError
+        Field ``map`` when the file is missing, unreadable or lacks an array.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise ProblemError("map", f"no such file: {p}")
+    try:
+        z = np.load(p, allow_pickle=False)
+    except Exception as exc:
+        raise ProblemError("map", f"cannot read {p} as .npz: {exc}") from None
+    with z:
+        missing = [k for k in MAP_ARRAYS if k not in z.files]
+        if missing:
+            raise ProblemError("map", f"{p} lacks the arrays {missing}")
+        try:
+            fm = FeasibilityMap(**{k: z[k] for k in MAP_ARRAYS}, meta={"source": str(p)})
+        except ValueError as exc:
+            raise ProblemError("map", str(exc)) from None
+        cs = None
+        if "exit_points" in z.files:
+            names = tuple(z["parameter_names"].tolist()) if "parameter_names" in z.files else ()
+            par = z["parameter_array"] if "parameter_array" in z.files else None
+            cs = ArrayConfigurationSet(z["exit_points"], names, par)
+            if cs.n_configs != fm.n_configs:
+                raise ProblemError("map.exit_points", f"{cs.n_configs} configurations, the map "
+                                   f"has {fm.n_configs}")
+    return fm, cs

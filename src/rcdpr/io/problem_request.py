@@ -1,0 +1,412 @@
+"""Problems from plain Python data: what the ROS nodes receive, without any ROS import.
+
+A planning request describes a problem in one of two forms (``rcdpr_msgs/ProblemDescription``):
+
+* **by reference** -- a bundled case name or a problem YAML path. :func:`resolve_case` loads it,
+  resolving files *only inside* configured data directories (no path traversal, no symlink
+  escape; the path and mesh files a YAML names must lie inside them too);
+* **in ROS terms** -- via points and segments of the task path (§3.4), environment objects as
+  solid primitives / meshes with poses (§3.5.3) and the process wrench bounds (eqs. 1-2). The
+  robot (Step I, §3.1) and its layout grid (Step II-III, §3.2-3.3) come from a *robot
+  description*: a YAML with the ``robot``, ``layout`` and ``task`` sections of a problem (a
+  bundled case works as one). :func:`build_problem` assembles the
+  :class:`rcdpr.model.Problem`.
+
+The request is a mapping of plain values (lists, floats, ints, strings); the node's
+``conversions`` module turns messages into it. Every bad value raises
+:class:`rcdpr.errors.ProblemError` naming the field of the request, e.g. ``segments[2]``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import pathlib
+import tempfile
+from typing import Any, Iterable, Mapping, Optional, Sequence
+
+import numpy as np
+
+from rcdpr.errors import ProblemError, UnknownCaseError
+from rcdpr.model import Mesh, Problem, bundled_cases, load_problem, parse_problem
+from rcdpr.model.problem import _read_yaml
+
+__all__ = ["FileNotAllowedError", "resolve_case", "resolve_file", "load_robot_description",
+           "build_problem", "request_from_problem", "quaternion_to_matrix", "matrix_to_quaternion",
+           "PRIMITIVE_KINDS"]
+
+#: Environment object kinds of a request (``kind`` field).
+PRIMITIVE_KINDS = ("box", "sphere", "cylinder", "capsule", "mesh")
+
+#: Default number of path points when neither ``n_points`` nor ``spacing`` is given (§4.1.3).
+DEFAULT_N_POINTS = 500
+
+
+class FileNotAllowedError(ProblemError):
+    """A file named in a request lies outside the configured data directories."""
+
+
+# ------------------------------------------------------------------------------ files / cases
+def _real(p) -> pathlib.Path:
+    return pathlib.Path(os.path.realpath(os.path.expanduser(os.fspath(p))))
+
+
+def _inside(path: pathlib.Path, roots: Sequence[pathlib.Path]) -> bool:
+    return any(path == r or r in path.parents for r in roots)
+
+
+def resolve_file(name: str, data_dirs: Iterable[os.PathLike | str], field: str = "case") -> pathlib.Path:
+    """The real path of file ``name`` if it lies inside one of ``data_dirs``.
+
+    Parameters
+    ----------
+    name : str
+        Absolute path, or path relative to a data directory (tried in order).
+    data_dirs : iterable of path-like
+        Allowed directories. Symbolic links are resolved before the check, so neither ``..``
+        nor a link can leave them.
+    field : str
+        Field name for the error.
+
+    Raises
+    ------
+    FileNotAllowedError
+        The file would lie outside every data directory (or none is configured).
+    UnknownCaseError
+        The file lies inside a data directory but does not exist.
+    """
+    roots = [_real(d) for d in data_dirs if str(d)]
+    if not isinstance(name, str) or not name or "\x00" in name:
+        raise ProblemError(field, f"expected a non-empty file name, got {name!r}")
+    if not roots:
+        raise FileNotAllowedError(field, f"{name!r} is not a bundled case ({', '.join(bundled_cases())}) "
+                                         "and no data directory is configured for files")
+    raw = pathlib.Path(os.path.expanduser(name))
+    candidates = [raw] if raw.is_absolute() else [r / raw for r in roots]
+    inside = [_real(c) for c in candidates if _inside(_real(c), roots)]
+    if not inside:
+        raise FileNotAllowedError(field, f"{name!r} lies outside the allowed data directories "
+                                         f"{[str(r) for r in roots]}")
+    for c in inside:
+        if c.is_file():
+            return c
+    raise UnknownCaseError(field, f"{name!r} is neither a bundled case ({', '.join(bundled_cases())}) "
+                                  f"nor a file in the data directories {[str(r) for r in roots]}")
+
+
+def resolve_case(case_name: str, data_dirs: Iterable[os.PathLike | str] = ()) -> Problem:
+    """Load a bundled case or a problem YAML that lies inside ``data_dirs``.
+
+    The path file and the mesh files the YAML refers to must lie inside the data directories
+    too (bundled cases are always allowed, with their own files).
+
+    Raises
+    ------
+    UnknownCaseError, FileNotAllowedError, ProblemError
+    """
+    if case_name in bundled_cases():
+        return load_problem(case_name)
+    data_dirs = list(data_dirs)
+    file = resolve_file(case_name, data_dirs, "case_name")
+    problem = load_problem(os.fspath(file))
+    roots = [_real(d) for d in data_dirs if str(d)]
+    named = [("path", problem.path_file)]
+    named += [(f"environment.objects[{k}].file", o.path)
+              for k, o in enumerate(problem.environment.objects) if isinstance(o, Mesh)]
+    for field, f in named:
+        if f is not None and not _inside(_real(f), roots):
+            raise FileNotAllowedError(field, f"{str(f)!r} (named by {case_name!r}) lies outside "
+                                             f"the allowed data directories {[str(r) for r in roots]}")
+    return problem
+
+
+def load_robot_description(source, data_dirs: Iterable[os.PathLike | str] = ()) -> dict:
+    """The ``robot``, ``layout`` and ``task`` sections of a robot description.
+
+    Parameters
+    ----------
+    source : str or mapping
+        A bundled case name, a YAML file (inside ``data_dirs`` when given, else any path: the
+        robot description is node configuration, not request data) or the mapping itself.
+
+    Returns
+    -------
+    dict
+        ``{"robot": ..., "layout": ..., "task": ...}`` (``task`` may be empty; it provides the
+        defaults of mass, gravity, orientation and pose-error limits).
+    """
+    if isinstance(source, Mapping):
+        data = dict(source)
+    else:
+        text = os.fspath(source)
+        if text in bundled_cases():
+            from rcdpr.model import bundled_case_path
+            file = bundled_case_path(text)
+        else:
+            dirs = list(data_dirs)
+            file = resolve_file(text, dirs, "robot_description") if dirs else _real(text)
+            if not file.is_file():
+                raise UnknownCaseError("robot_description", f"{text!r} is neither a bundled "
+                                                            "case nor an existing file")
+        data = _read_yaml(file) or {}
+    if not isinstance(data, Mapping):
+        raise ProblemError("robot_description", "must be a mapping with robot and layout")
+    for key in ("robot", "layout"):
+        if key not in data:
+            raise ProblemError(f"robot_description.{key}", "is missing")
+    return {"robot": data["robot"], "layout": data["layout"], "task": dict(data.get("task") or {})}
+
+
+# ------------------------------------------------------------------------------ rotations
+def quaternion_to_matrix(q, field: str = "orientation") -> np.ndarray:
+    """Rotation matrix of a quaternion ``[x, y, z, w]`` (geometry_msgs order), shape (3, 3).
+
+    The all-zero quaternion (a default-constructed message) means identity; any other
+    quaternion is normalized. Non-finite values raise :class:`ProblemError`.
+    """
+    q = _vec(q, 4, field)
+    n = float(np.linalg.norm(q))
+    if n == 0.0:
+        return np.eye(3)
+    if n < 1e-9:
+        raise ProblemError(field, f"quaternion {q.tolist()} is too close to zero to normalize")
+    x, y, z, w = q / n
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def matrix_to_quaternion(R) -> np.ndarray:
+    """Quaternion ``[x, y, z, w]`` (``w >= 0``) of rotation matrices, shape (..., 3, 3) -> (..., 4)."""
+    from scipy.spatial.transform import Rotation
+
+    R = np.asarray(R, dtype=float)
+    q = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat()
+    q = np.where(q[:, 3:4] < 0, -q, q)
+    return q.reshape(R.shape[:-2] + (4,))
+
+
+def _vec(v, n: int, field: str) -> np.ndarray:
+    try:
+        a = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        raise ProblemError(field, f"expected {n} numbers, got {v!r}") from None
+    if a.shape != (n,):
+        raise ProblemError(field, f"expected {n} numbers, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ProblemError(field, f"must be finite, got {a.tolist()}")
+    return a
+
+
+def _rows(v, n: int, field: str, dtype=float) -> np.ndarray:
+    try:
+        a = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        raise ProblemError(field, f"expected a list of {n}-vectors, got {v!r}") from None
+    if a.size == 0:
+        a = a.reshape(0, n)
+    if a.ndim != 2 or a.shape[1] != n:
+        raise ProblemError(field, f"expected shape (k, {n}), got {a.shape}")
+    bad = np.argwhere(~np.isfinite(a))
+    if len(bad):
+        raise ProblemError(f"{field}[{int(bad[0][0])}]", f"must be finite, got {a[bad[0][0]].tolist()}")
+    if dtype is int:
+        if np.any(a != np.round(a)):
+            raise ProblemError(field, "must be integers")
+        return a.astype(np.int64)
+    return a
+
+
+def _pose(obj: Mapping, field: str) -> dict:
+    pos = _vec(obj.get("position", (0.0, 0.0, 0.0)), 3, f"{field}.position")
+    R = quaternion_to_matrix(obj.get("orientation", (0.0, 0.0, 0.0, 0.0)), f"{field}.orientation")
+    return {"position": pos.tolist(), "quaternion": matrix_to_quaternion(R).tolist()}
+
+
+def _dims(obj: Mapping, n: int, field: str) -> np.ndarray:
+    d = np.asarray(obj.get("dimensions", ()), dtype=float).reshape(-1)
+    if len(d) < n:
+        raise ProblemError(f"{field}.dimensions", f"needs {n} values, got {len(d)}")
+    d = d[:n]
+    if not np.all(np.isfinite(d)) or not np.all(d > 0):
+        raise ProblemError(f"{field}.dimensions", f"must be finite and > 0, got {d.tolist()}")
+    return d
+
+
+def _obj_text(vertices: np.ndarray, triangles: np.ndarray) -> str:
+    # repr(float) round-trips exactly, so equal meshes give equal bytes (and equal map keys).
+    lines = ["# rcdpr request mesh"]
+    lines += ["v %r %r %r" % tuple(float(c) for c in v) for v in vertices]
+    lines += ["f %d %d %d" % tuple(int(i) + 1 for i in t) for t in triangles]
+    return "\n".join(lines) + "\n"
+
+
+def _environment(objects, tmp: pathlib.Path) -> list:
+    out = []
+    for k, obj in enumerate(objects or ()):
+        field = f"environment[{k}]"
+        if not isinstance(obj, Mapping):
+            raise ProblemError(field, "must be a mapping")
+        kind = obj.get("kind")
+        if kind not in PRIMITIVE_KINDS:
+            raise ProblemError(f"{field}.kind", f"must be one of {list(PRIMITIVE_KINDS)}, got {kind!r}")
+        d = {"type": kind, "pose": _pose(obj, f"{field}.pose")}
+        if obj.get("name"):
+            d["name"] = str(obj["name"])
+        if kind == "box":
+            d["size"] = _dims(obj, 3, field).tolist()
+        elif kind == "sphere":
+            d["radius"] = float(_dims(obj, 1, field)[0])
+        elif kind in ("cylinder", "capsule"):
+            h, r = _dims(obj, 2, field)
+            d.update(p0=[0.0, 0.0, -h / 2], p1=[0.0, 0.0, h / 2], radius=float(r))
+        else:
+            v = _rows(obj.get("vertices", ()), 3, f"{field}.vertices")
+            t = _rows(obj.get("triangles", ()), 3, f"{field}.triangles", dtype=int)
+            if len(t) == 0 or len(v) < 3:
+                raise ProblemError(f"{field}.triangles", "a mesh needs at least one triangle")
+            bad = np.argwhere((t < 0) | (t >= len(v)))
+            if len(bad):
+                i, c = (int(x) for x in bad[0])
+                raise ProblemError(f"{field}.triangles[{i}]", f"vertex index {int(t[i, c])} out of "
+                                                              f"range [0, {len(v)})")
+            file = tmp / f"mesh{k}.obj"
+            file.write_text(_obj_text(v, t))
+            d["file"] = file.name
+        out.append(d)
+    return out
+
+
+def build_problem(request: Mapping[str, Any], robot_description: Mapping[str, Any]) -> Problem:
+    """A :class:`rcdpr.model.Problem` from a request in ROS terms plus a robot description.
+
+    Parameters
+    ----------
+    request : mapping
+        ``via_points`` : (k, 3) [m], base frame, at least 2.
+        ``via_point_names`` : k names, optional (default ``N0``, ``N1``, ...).
+        ``segments`` : (s, 2) int, 0-based indices into ``via_points``, at least 1.
+        ``start`` : int or None, index of the first via point.
+        ``closed`` : bool or None (None: the shorter of cycle and open trail).
+        ``n_points`` : int or None; ``spacing`` : float [m] or None (neither: 500 points).
+        ``orientation`` : quaternion ``[x, y, z, w]``, all zero = identity (default: the robot
+        description's task orientation).
+        ``environment`` : list of objects ``{kind: box|sphere|cylinder|capsule|mesh, name,
+        dimensions (SolidPrimitive order) [m], vertices (n, 3) [m], triangles (t, 3) int,
+        position (3,) [m], orientation (4,)}``.
+        ``process_wrench_min`` / ``process_wrench_max`` : (6,) [N, N m], weight excluded.
+        ``mass`` : float [kg] or None (default: the robot description's).
+        ``name`` : str, optional.
+    robot_description : mapping
+        ``robot``, ``layout`` and ``task`` sections (:func:`load_robot_description`).
+
+    Returns
+    -------
+    Problem
+
+    Raises
+    ------
+    ProblemError
+        With the request field (``via_points[2]``, ``segments[0]``, ``environment[1].dimensions``)
+        or the problem field (``path.*``, ``task.*``) that is wrong.
+    """
+    if not isinstance(request, Mapping):
+        raise ProblemError("problem", "must be a mapping")
+    pts = _rows(request.get("via_points", ()), 3, "via_points")
+    if len(pts) < 2:
+        raise ProblemError("via_points", f"at least two via points are needed, got {len(pts)}")
+    names = list(request.get("via_point_names") or [f"N{k}" for k in range(len(pts))])
+    if len(names) != len(pts):
+        raise ProblemError("via_point_names", f"has {len(names)} names for {len(pts)} via points")
+    if len(set(names)) != len(names) or not all(isinstance(n, str) and n for n in names):
+        raise ProblemError("via_point_names", "must be distinct non-empty strings")
+    segs = _rows(request.get("segments", ()), 2, "segments", dtype=int)
+    if len(segs) == 0:
+        raise ProblemError("segments", "at least one segment is needed")
+    bad = np.argwhere((segs < 0) | (segs >= len(pts)))
+    if len(bad):
+        i, c = (int(x) for x in bad[0])
+        raise ProblemError(f"segments[{i}]", f"via point index {int(segs[i, c])} out of range "
+                                             f"[0, {len(pts)})")
+    path = {"via_points": {n: p.tolist() for n, p in zip(names, pts)},
+            "segments": [[names[a], names[b]] for a, b in segs]}
+    start = request.get("start")
+    if start is not None:
+        if isinstance(start, bool) or not isinstance(start, (int, np.integer)) or not 0 <= start < len(pts):
+            raise ProblemError("start", f"via point index {start!r} out of range [0, {len(pts)})")
+        path["start"] = names[int(start)]
+    closed = request.get("closed")
+    if closed is not None:
+        path["closed"] = bool(closed)
+    n_points, spacing = request.get("n_points"), request.get("spacing")
+    if n_points:
+        path["n_points"] = int(n_points)
+    elif spacing:
+        if not (isinstance(spacing, (int, float)) and math.isfinite(spacing) and spacing > 0):
+            raise ProblemError("spacing", f"must be a finite distance > 0 [m], got {spacing!r}")
+        path["spacing"] = float(spacing)
+    else:
+        path["n_points"] = DEFAULT_N_POINTS
+
+    task = dict(robot_description.get("task") or {})
+    if request.get("orientation") is not None:
+        R = quaternion_to_matrix(request["orientation"], "orientation")
+        task["orientation"] = {"quaternion": matrix_to_quaternion(R).tolist()}
+    for key in ("process_wrench_min", "process_wrench_max"):
+        if request.get(key) is not None:
+            task[key] = _vec(request[key], 6, key).tolist()
+    mass = request.get("mass")
+    if mass is not None:
+        if not (isinstance(mass, (int, float)) and math.isfinite(mass) and mass > 0):
+            raise ProblemError("mass", f"must be a finite mass > 0 [kg], got {mass!r}")
+        task["mass"] = float(mass)
+
+    with tempfile.TemporaryDirectory(prefix="rcdpr-request-") as tmp:
+        env = _environment(request.get("environment"), pathlib.Path(tmp))
+        data = {"name": str(request.get("name") or "ros-request"),
+                "robot": robot_description["robot"], "layout": robot_description["layout"],
+                "task": task, "environment": {"objects": env}, "path": path}
+        # meshes are read (and hashed) during validation; the temporary files may go afterwards
+        return parse_problem(data, base_dir=tmp)
+
+
+def request_from_problem(problem: Problem) -> Optional[dict]:
+    """The ROS-terms request of a problem whose environment has only primitives (or None).
+
+    Inverse of :func:`build_problem` for the path, the wrench bounds and capsule/sphere/box/
+    cylinder obstacles; used by tests and by clients that hold a problem file.
+    """
+    spec = problem.path
+    if spec is None:
+        return None
+    names = list(spec.via_points)
+    env = []
+    for o in problem.environment.objects:
+        if o.type == "mesh":
+            return None
+        d = {"kind": o.type, "name": o.name or ""}
+        if o.type == "sphere":
+            d.update(dimensions=[o.radius], position=o.pose.apply(o.center).tolist())
+        elif o.type == "box":
+            d.update(dimensions=list(map(float, o.size)), position=list(o.pose.position),
+                     orientation=matrix_to_quaternion(o.pose.rotation).tolist())
+        else:
+            p0, p1 = o.pose.apply(o.p0), o.pose.apply(o.p1)
+            axis = p1 - p0
+            h = float(np.linalg.norm(axis))
+            from scipy.spatial.transform import Rotation
+            rot, _ = Rotation.align_vectors([axis / h], [[0.0, 0.0, 1.0]])
+            d.update(dimensions=[h, o.radius], position=((p0 + p1) / 2).tolist(),
+                     orientation=matrix_to_quaternion(rot.as_matrix()).tolist())
+        env.append(d)
+    return {"name": problem.name, "via_points": [list(spec.via_points[n]) for n in names],
+            "via_point_names": names,
+            "segments": [[names.index(a), names.index(b)] for a, b in spec.segments],
+            "start": names.index(spec.start) if spec.start else None, "closed": spec.closed,
+            "n_points": spec.n_points, "spacing": spec.spacing,
+            "orientation": matrix_to_quaternion(problem.task.rotation).tolist(),
+            "environment": env, "mass": float(problem.task.mass),
+            "process_wrench_min": problem.task.process_wrench_min.tolist(),
+            "process_wrench_max": problem.task.process_wrench_max.tolist()}

@@ -1,0 +1,674 @@
+"""The feasibility-map engine (paper §3.6, Definition 1, eq. 10).
+
+:func:`compute_map` evaluates ``F[j, i]`` for every configuration ``j`` and path point ``i``
+together with the metrics the cost functions need (capacity margin, tension norm, position
+error) and the bitmask of violated constraints. It calls exactly the kernels of
+:func:`rcdpr.constraints.evaluate.evaluate_poses` (``statics.cable_geometry`` / ``wrench_matrix``,
+``wrench.capacity_margin``, the segment-distance routine behind
+``collision.cable_cable_min_distance``, ``collision.environment_min_distance``,
+``evaluate.tension_stage`` = ``wrench.min_norm_tensions`` + ``stiffness.stiffness_pose_errors``)
+but exploits the structure of a layout parametrization:
+
+1. **Per distinct exit point** (prepared once, :func:`prepare`): each cable's exit point takes
+   only ``u_c`` distinct values over the configuration set (outer case: 120 per cable against
+   14,400 configurations). Cable vectors, lengths, unit vectors, the wrench-matrix column
+   ``[u; r x u]`` and the cable-environment distance (§3.5.3) are computed once per (cable,
+   distinct exit point, path point) and gathered per configuration.
+2. **Per distinct pair of exit points** (per chunk): the distance between cables ``c1`` and
+   ``c2`` (eq. 7) depends only on the pair ``(a_c1, a_c2)``; it is computed once per distinct
+   pair in the chunk (configuration order makes chunks share most pairs).
+3. **Capacity margin, tensions, pose errors** (eqs. 19, 3, 4, 8, 9; compiled kernels of
+   :mod:`rcdpr.constraints.wrench` and :mod:`rcdpr.constraints.stiffness`). Where they are computed is a setting
+   (:class:`MapSettings`, ``metrics``), ``F`` is the same in both modes:
+
+   ``metrics="all"``
+       at every pose: every ``failed`` bit and every metric equals
+       :func:`rcdpr.constraints.evaluate.evaluate_poses` (tested), so the per-constraint failure counts
+       are exact.
+   ``metrics="culled"`` (default)
+       the cheap constraints (interference, environment; computed everywhere, their bits are
+       exact) are applied first; the capacity margin is computed only where both pass (NaN
+       elsewhere), tensions and pose errors only where moreover the margin is > 0 (NaN
+       elsewhere). The wrench bit is then exact on the poses with a margin, the pose-error bit
+       on the poses with a positive margin, and unset elsewhere ("not evaluated"). The cost
+       functions only need the metrics where ``F = 1``, which both modes give identically.
+       About 4-6x faster on the outer case (most poses fail a cheap constraint), hence the
+       default; use ``"all"`` for exact per-constraint failure counts everywhere.
+
+Memory is bounded by processing the configurations in chunks (size from the available memory,
+:func:`auto_chunk_size`). Chunks run on a thread pool of ``workers`` threads (numpy and the
+numba kernels release the GIL), or on a ``dask.distributed`` cluster (``scheduler=``). With a
+:class:`rcdpr.mapping.store.MapStore`, finished chunks are persisted as they complete, so a cancelled or
+killed computation resumes, and the assembled map is cached under its content key.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import functools
+import itertools
+import logging
+import math
+import os
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+import numpy as np
+
+from rcdpr.errors import Cancelled, ProblemError
+from rcdpr.constraints.evaluate import (ALL_CONSTRAINTS, ConstraintSettings, _constraint_inputs, combine,
+                            tension_stage)
+from rcdpr.mapping.fmap import CONSTRAINT_BITS, FeasibilityMap
+
+__all__ = ["compute_map", "MapSettings", "prepare", "compute_chunk", "plan_chunks",
+           "auto_chunk_size", "resolve_path", "kernel_version", "KERNEL_VERSION", "MapContext"]
+
+log = logging.getLogger(__name__)
+
+#: Version of this engine's arithmetic; part of every map key (bump on any change of results).
+KERNEL_VERSION = "feasibility-1"
+
+_METRICS = ("all", "culled")
+
+
+@dataclass(frozen=True)
+class MapSettings(ConstraintSettings):
+    """Constraint settings of a map (part of its cache key).
+
+    Attributes
+    ----------
+    constraints : tuple of str
+        Enforced constraints (see :class:`rcdpr.constraints.evaluate.ConstraintSettings`).
+    metrics : {"culled", "all"}
+        Where the capacity margin and the tension / pose-error stage run: only where they can
+        still make ``F = 1`` (default), or at every pose (see the module docstring).
+    """
+
+    metrics: str = "culled"
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.metrics not in _METRICS:
+            raise ProblemError("settings.metrics", f"expected one of {list(_METRICS)}, got {self.metrics!r}")
+
+    def as_dict(self) -> dict:
+        return {"constraints": list(self.constraints), "metrics": self.metrics}
+
+
+#: Modules whose source the numbers of a map depend on; their source hash is part of
+#: :func:`kernel_version`, so that any edit of a kernel invalidates the cached maps.
+KERNEL_MODULES = ("constraints.statics", "constraints.wrench", "constraints._wrench_kernels",
+                  "constraints.stiffness", "constraints._stiffness_kernels",
+                  "constraints.collision", "constraints._collision_kernels",
+                  "constraints.evaluate", "constraints.validation", "mapping.engine",
+                  "mapping._kernels", "model.expr", "model.fields", "model.pose", "model.robot",
+                  "model.layout", "model.task", "model.environment", "model.problem")
+
+
+@functools.lru_cache(maxsize=None)
+def _source_digest() -> str:
+    import hashlib
+    import importlib
+
+    h = hashlib.sha256()
+    for name in KERNEL_MODULES:
+        try:
+            mod = importlib.import_module(f"rcdpr.{name}")
+            with open(mod.__file__, "rb") as fh:
+                src = fh.read()
+        except (ImportError, OSError, TypeError):
+            src = b"<missing>"
+        h.update(name.encode() + b"\0" + hashlib.sha256(src).digest())
+    return h.hexdigest()[:16]
+
+
+def kernel_version() -> str:
+    """Version string of every kernel a map depends on (part of the map key).
+
+    Combines the package version, :data:`KERNEL_VERSION`, the ``KERNEL_VERSION`` attribute of
+    the kernel modules where they define one, and a hash of the source files of
+    :data:`KERNEL_MODULES` (so a changed kernel never serves a stale cached map).
+    """
+    import importlib
+
+    import rcdpr
+
+    parts = [f"rcdpr-{rcdpr.__version__}", KERNEL_VERSION]
+    for name in ("constraints.statics", "constraints.wrench", "constraints.stiffness",
+                 "constraints.collision", "model", "path"):
+        try:
+            mod = importlib.import_module(f"rcdpr.{name}")
+        except ImportError:
+            continue
+        v = getattr(mod, "KERNEL_VERSION", None)
+        if v is not None:
+            parts.append(f"{name}-{v}")
+    parts.append(f"src-{_source_digest()}")
+    return "/".join(parts)
+
+
+@dataclass
+class _PathArrays:
+    positions: np.ndarray
+    rotations: np.ndarray
+
+
+def resolve_path(problem, path=None):
+    """The discretized path of a map: ``path`` if given, else the problem's own.
+
+    Parameters
+    ----------
+    problem : rcdpr.model.Problem
+    path : rcdpr.path.Path, rcdpr.path.PathSpec or None
+        An object with ``positions`` (n_P, 3) and ``rotations`` (n_P, 3, 3) is used as is; a
+        path spec is discretized with :func:`rcdpr.path.build_path` at the task rotation.
+
+    Returns
+    -------
+    object with ``positions`` (n_P, 3) [m] and ``rotations`` (n_P, 3, 3), validated.
+    """
+    if path is None:
+        if getattr(problem, "path", None) is None:
+            raise ProblemError("path", "the problem defines no path; give one")
+        path = problem.path
+    if not hasattr(path, "positions"):
+        from rcdpr.path import build_path
+
+        path = build_path(path, np.asarray(problem.task.rotation, float))
+    pos = np.asarray(path.positions, float)
+    rot = np.asarray(path.rotations, float)
+    if pos.ndim != 2 or pos.shape[1] != 3 or pos.shape[0] < 1:
+        raise ProblemError("path.positions", f"expected shape (n_P >= 1, 3), got {pos.shape}")
+    if rot.shape != (pos.shape[0], 3, 3):
+        raise ProblemError("path.rotations", f"expected shape ({pos.shape[0]}, 3, 3), got {rot.shape}")
+    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(rot))):
+        raise ProblemError("path", "contains NaN or infinite values")
+    return path
+
+
+@dataclass
+class MapContext:
+    """Everything a chunk needs; built once by :func:`prepare` (picklable, ~50 MB outer case).
+
+    Attributes
+    ----------
+    problem : rcdpr.model.Problem
+    settings : MapSettings
+    positions : (n_P, 3); rotations : (n_P, 3, 3)
+    inverse : int (n_configs, m)
+        Index of each configuration's exit point among its cable's distinct exit points.
+    exits : (m, U, 3)
+        Distinct exit points per cable, padded to ``U = max_c u_c`` [m].
+    n_exits : int (m,)
+        ``u_c``.
+    r, platform : (n_P, m, 3)
+        ``R b_i`` and ``B_i = t + R b_i`` per path point [m].
+    wtab : (m, U, n_P, 6)
+        Wrench-matrix column ``[u; r x u]`` per (cable, distinct exit point, path point).
+    utab : (m, U, n_P, 3); ltab : (m, U, n_P)
+        Unit vectors and lengths [m].
+    dtab : (m, U, n_P)
+        Cable-environment distance [m] (padding: inf).
+    """
+
+    problem: object
+    settings: MapSettings
+    positions: np.ndarray
+    rotations: np.ndarray
+    inverse: np.ndarray
+    exits: np.ndarray
+    n_exits: np.ndarray
+    r: np.ndarray
+    platform: np.ndarray
+    wtab: np.ndarray
+    utab: np.ndarray
+    ltab: np.ndarray
+    dtab: np.ndarray
+    consts: dict = field(default_factory=dict)
+
+    @property
+    def n_configs(self) -> int:
+        return int(self.inverse.shape[0])
+
+    @property
+    def n_points(self) -> int:
+        return int(self.positions.shape[0])
+
+    @property
+    def n_cables(self) -> int:
+        return int(self.inverse.shape[1])
+
+
+def prepare(problem, path=None, settings: Optional[MapSettings] = None) -> MapContext:
+    """Per-(cable, distinct exit point, path point) quantities of step 1 (module docstring).
+
+    Cost: ``sum_c u_c * n_P`` cable evaluations (outer case 8 x 120 x 450 = 432,000), instead
+    of ``n_configs * n_P * m`` (51.8 M).
+    """
+    from rcdpr.constraints import collision, statics
+
+    settings = MapSettings() if settings is None else settings
+    path = resolve_path(problem, path)
+    pos = np.ascontiguousarray(path.positions, float)
+    rot = np.ascontiguousarray(path.rotations, float)
+    cs = problem.configurations()
+    exits, inverse = cs.distinct_exit_points()
+    inverse = np.ascontiguousarray(inverse, dtype=np.int64)
+    consts = _constraint_inputs(problem)
+    anchors = consts["anchors"]
+    m, n_p = anchors.shape[0], pos.shape[0]
+    if inverse.shape != (cs.n_configs, m):
+        raise ProblemError("layout", f"distinct_exit_points gave inverse of shape {inverse.shape}, "
+                                     f"expected ({cs.n_configs}, {m})")
+    n_exits = np.array([np.asarray(e).reshape(-1, 3).shape[0] for e in exits], dtype=np.int64)
+    U = int(n_exits.max())
+    ex = np.zeros((m, U, 3))
+    wtab = np.zeros((m, U, n_p, 6))
+    utab = np.zeros((m, U, n_p, 3))
+    ltab = np.ones((m, U, n_p))
+    dtab = np.full((m, U, n_p), np.inf)
+    r_all = np.empty((n_p, m, 3))
+    for c in range(m):
+        u_pts = np.asarray(exits[c], float).reshape(-1, 3)
+        n_u = u_pts.shape[0]
+        ex[c, :n_u] = u_pts
+        a = np.broadcast_to(u_pts[:, None, None, :], (n_u, n_p, 1, 3))
+        g = statics.cable_geometry(a, pos, rot, anchors[c:c + 1])
+        r_all[:, c, :] = g.r[0, :, 0, :]
+        utab[c, :n_u] = g.unit[:, :, 0, :]
+        ltab[c, :n_u] = g.length[:, :, 0]
+        wtab[c, :n_u] = statics.wrench_matrix(g.unit, g.r)[:, :, :, 0]
+        b = pos[None, :, :] + g.r[:, :, 0, :]
+        d = collision.environment_min_distance(np.broadcast_to(u_pts[:, None, :], b.shape), b,
+                                               problem.environment)
+        dtab[c, :n_u] = np.broadcast_to(np.asarray(d, float), (n_u, n_p))
+    platform = pos[:, None, :] + r_all
+    return MapContext(problem=problem, settings=settings, positions=pos, rotations=rot,
+                      inverse=inverse, exits=ex, n_exits=n_exits, r=r_all,
+                      platform=np.ascontiguousarray(platform), wtab=wtab, utab=utab, ltab=ltab,
+                      dtab=dtab, consts=consts)
+
+
+def _cable_cable(ctx: MapContext, inv: np.ndarray) -> np.ndarray:
+    """Smallest cable-cable distance (eq. 7) of a chunk, once per distinct exit-point pair.
+
+    The distance between cables ``c1 < c2`` depends only on their exit points; it is computed
+    once per distinct pair ``(a_c1, a_c2)`` present in the chunk and min-gathered.
+
+    Parameters
+    ----------
+    inv : int (nc, m)
+        Distinct-exit-point indices of the chunk's configurations.
+
+    Returns
+    -------
+    ndarray (nc, n_P) [m]
+    """
+    from rcdpr.mapping import _kernels as K
+
+    nc, m = inv.shape
+    pairs = list(itertools.combinations(range(m), 2))
+    where = np.empty((nc, len(pairs)), dtype=np.int64)
+    offset = np.empty(len(pairs), dtype=np.int64)
+    A1, A2, C1, C2 = [], [], [], []
+    total = 0
+    for p, (c1, c2) in enumerate(pairs):
+        n2 = int(ctx.n_exits[c2])
+        key = inv[:, c1] * n2 + inv[:, c2]
+        uniq, w = np.unique(key, return_inverse=True)
+        where[:, p] = w.reshape(-1)
+        offset[p] = total
+        total += uniq.shape[0]
+        A1.append(ctx.exits[c1][uniq // n2])
+        A2.append(ctx.exits[c2][uniq % n2])
+        C1.append(np.full(uniq.shape[0], c1, dtype=np.int64))
+        C2.append(np.full(uniq.shape[0], c2, dtype=np.int64))
+    D = np.empty((total, ctx.n_points))
+    K.pair_distances(np.ascontiguousarray(np.concatenate(A1)), np.ascontiguousarray(np.concatenate(A2)),
+                     np.concatenate(C1), np.concatenate(C2), ctx.platform, D)
+    out = np.empty((nc, ctx.n_points))
+    K.gather_pair_min(D, offset, where, out)
+    return out
+
+
+def compute_chunk(ctx: MapContext, start: int, stop: int) -> dict:
+    """Map rows ``start:stop`` (configurations) for every path point.
+
+    Returns
+    -------
+    dict of (stop - start, n_P) arrays: feasible, capacity_margin, tension_norm,
+    position_error, failed (see :class:`rcdpr.mapping.fmap.FeasibilityMap`).
+    """
+    from rcdpr.mapping import _kernels as K
+    from rcdpr.constraints import collision, wrench
+
+    inv = np.ascontiguousarray(ctx.inverse[start:stop])
+    nc, m, n_p = inv.shape[0], ctx.n_cables, ctx.n_points
+    c = ctx.consts
+    # §3.5.3 -- per (cable, distinct exit point) distances, min-gathered
+    denv = np.empty((nc, n_p))
+    K.gather_min(ctx.dtab, inv, denv)
+    collide = collision.environment_collision(denv, c["diameter"])
+    # eq. 7 -- per distinct pair of exit points
+    interfere = collision.cable_interference(_cable_cable(ctx, inv), c["diameter"])
+    # eq. 19 -- wrench matrices gathered from the per-exit-point columns
+    on = set(ctx.settings.constraints)
+    if ctx.settings.metrics == "all":
+        sel = None  # every pose
+        W = np.empty((nc * n_p, 6, m))
+        K.gather_wrench(ctx.wtab, inv, W)
+    else:
+        keep = np.ones((nc, n_p), dtype=bool)
+        if "cable_interference" in on:
+            keep &= ~interfere
+        if "environment_collision" in on:
+            keep &= ~collide
+        sel = np.flatnonzero(keep.reshape(-1))
+        W = np.empty((sel.size, 6, m))
+        K.gather_wrench_at(ctx.wtab, inv, sel, W)
+    margin_w = (np.asarray(wrench.capacity_margin(W, c["tau_min"], c["tau_max"], c["required"], c["r_g"]),
+                           float).reshape(-1) if W.shape[0] else np.zeros(0))
+    if sel is None:
+        margin = margin_w.reshape(nc, n_p)
+        t_rows = None  # tension stage at every pose
+        Wt = W
+    else:
+        margin = np.full(nc * n_p, np.nan)
+        margin[sel] = margin_w
+        margin = margin.reshape(nc, n_p)
+        # culled: tensions / pose error only where F can still be 1
+        ok_w = margin_w > 0.0 if "wrench_feasibility" in on else np.ones(sel.size, dtype=bool)
+        t_rows = sel[ok_w]
+        Wt = W[ok_w]
+    del W
+    # eqs. 3, 4, 8, 9
+    tnorm = np.full(nc * n_p, np.nan)
+    perr = np.full(nc * n_p, np.nan)
+    pose_ok = np.ones(nc * n_p, dtype=bool)  # not evaluated counts as not violated
+
+    def geometry_of(sub):
+        q = sub if t_rows is None else t_rows[sub]
+        j, i = np.divmod(q, n_p)
+        a = inv[j]  # (k, m)
+        cab = np.arange(m)[None, :]
+        ii = i[:, None]
+        return ctx.r[i], ctx.utab[cab, a, ii], ctx.ltab[cab, a, ii]
+
+    if Wt.shape[0]:
+        ts = tension_stage(ctx.problem, Wt, geometry_of, c)
+        if t_rows is None:
+            tnorm, perr, pose_ok = ts["tension_norm"], ts["position_error"], ts["pose_error_ok"]
+        else:
+            tnorm[t_rows], perr[t_rows], pose_ok[t_rows] = (ts["tension_norm"], ts["position_error"],
+                                                            ts["pose_error_ok"])
+    del Wt
+    pose_ok = pose_ok.reshape(nc, n_p)
+    # a NaN margin (not evaluated) must not set the wrench bit
+    margin_for_bits = margin if sel is None else np.where(np.isnan(margin), 1.0, margin)
+    failed, feasible = combine(ctx.settings, margin_for_bits, interfere, collide, pose_ok)
+    if sel is not None:
+        # culled poses already violate a cheap constraint, so F = 0 there anyway; poses that
+        # skipped the tension stage for a non-positive margin have F = 0 from the wrench bit.
+        feasible = feasible & ~np.isnan(margin)
+    return dict(feasible=feasible, capacity_margin=margin, tension_norm=tnorm.reshape(nc, n_p),
+                position_error=perr.reshape(nc, n_p), failed=failed)
+
+
+# --------------------------------------------------------------------------- scheduling
+#: Working memory of one (configuration, point) pose in :func:`compute_chunk` [bytes], m = 8:
+#: wrench matrix 384, gathered geometry 448, distances / masks / outputs ~300, kernel
+#: temporaries; measured peak with chunk 512 on the outer case, rounded up.
+BYTES_PER_POSE_PER_CABLE = 300
+
+
+def auto_chunk_size(n_configs: int, n_points: int, n_cables: int, workers: int,
+                    memory_budget: Optional[int] = None) -> int:
+    """Configurations per chunk from the available memory (psutil).
+
+    The budget is a quarter of the available memory, at most 1.5 GiB, shared by the
+    ``workers`` chunks in flight; chunks are also kept small enough for at least four per
+    worker (load balance, progress, resumability).
+    """
+    if memory_budget is None:
+        try:
+            import psutil
+
+            avail = int(psutil.virtual_memory().available)
+        except Exception:  # pragma: no cover - psutil is a dependency
+            avail = 4 << 30
+        memory_budget = min(avail // 4, 3 << 29)
+    per_config = max(1, n_points * n_cables * BYTES_PER_POSE_PER_CABLE)
+    by_memory = max(1, int(memory_budget // (max(1, workers) * per_config)))
+    by_balance = max(1, math.ceil(n_configs / (4 * max(1, workers))))
+    return int(max(1, min(by_memory, by_balance, n_configs)))
+
+
+def plan_chunks(n_configs: int, chunk_size: int, done=()) -> list[tuple[int, int]]:
+    """Ranges ``[start, stop)`` covering ``0..n_configs`` minus the finished ranges ``done``.
+
+    Finished ranges may come from a run with another chunk size; the gaps between them are
+    split into chunks of at most ``chunk_size``.
+    """
+    if chunk_size < 1:
+        raise ProblemError("chunk_size", f"must be >= 1, got {chunk_size}")
+    todo = []
+    cursor = 0
+    for a, b in sorted(done) + [(n_configs, n_configs)]:
+        for s in range(cursor, a, chunk_size):
+            todo.append((s, min(s + chunk_size, a)))
+        cursor = max(cursor, b)
+    return todo
+
+
+def _default_workers() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover
+        return os.cpu_count() or 1
+
+
+class _Progress:
+    def __init__(self, total, done, callback):
+        self.total, self.done0, self.done, self.cb = total, done, done, callback
+        self.t0 = time.perf_counter()
+
+    def report(self, n):
+        self.done += n
+        if self.cb is None:
+            return
+        new = self.done - self.done0
+        elapsed = time.perf_counter() - self.t0
+        left = self.total - self.done
+        eta = elapsed / new * left if new > 0 else float("nan")
+        self.cb(self.done / self.total if self.total else 1.0, float(eta))
+
+
+def _run_local(ctx, chunks, workers, on_done, should_cancel):
+    if workers <= 1:
+        for s, e in chunks:
+            if should_cancel is not None and should_cancel():
+                raise Cancelled("feasibility map computation cancelled")
+            on_done(s, e, compute_chunk(ctx, s, e))
+        return
+    lock = threading.Lock()
+    it = iter(chunks)
+    cancelled = threading.Event()
+    with cf.ThreadPoolExecutor(max_workers=workers, thread_name_prefix="rcdpr-map") as pool:
+        pending = {}
+
+        def submit_next():
+            if cancelled.is_set():
+                return
+            if should_cancel is not None and should_cancel():
+                cancelled.set()
+                return
+            try:
+                s, e = next(it)
+            except StopIteration:
+                return
+            pending[pool.submit(compute_chunk, ctx, s, e)] = (s, e)
+
+        for _ in range(workers):
+            submit_next()
+        while pending:
+            done, _ = cf.wait(list(pending), return_when=cf.FIRST_COMPLETED)
+            for fut in done:
+                s, e = pending.pop(fut)
+                res = fut.result()
+                with lock:
+                    on_done(s, e, res)
+                submit_next()
+    if cancelled.is_set():
+        raise Cancelled("feasibility map computation cancelled")
+
+
+def _run_dask(ctx, chunks, scheduler, workers, on_done, should_cancel):
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler == "local":
+        cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, processes=True,
+                               dashboard_address=None, host="127.0.0.1")
+        client = Client(cluster)
+    else:
+        client = Client(scheduler, timeout="10s")
+    try:
+        ctx_f = client.scatter(ctx, broadcast=True)
+        futs = {client.submit(compute_chunk, ctx_f, s, e, pure=False): (s, e) for s, e in chunks}
+        ac = as_completed(list(futs))
+        for fut in ac:
+            s, e = futs[fut]
+            on_done(s, e, fut.result())
+            fut.release()
+            if should_cancel is not None and should_cancel():
+                client.cancel([f for f in futs if not f.done()])
+                raise Cancelled("feasibility map computation cancelled")
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers: Optional[int] = None,
+                scheduler: Optional[str] = None, progress: Optional[Callable[[float, float], None]] = None,
+                should_cancel: Optional[Callable[[], bool]] = None, store=None,
+                settings: Optional[MapSettings] = None) -> FeasibilityMap:
+    """Feasibility map ``F[j, i]`` (Definition 1, eq. 10) of every configuration and path point.
+
+    Parameters
+    ----------
+    problem : rcdpr.model.Problem
+    path : rcdpr.path.Path or PathSpec, optional
+        Default the problem's path (:func:`resolve_path`).
+    chunk_size : int, optional
+        Configurations per chunk; default :func:`auto_chunk_size` (available memory).
+    workers : int, optional
+        Chunks computed concurrently (threads locally, processes for ``scheduler="local"``);
+        default all usable cores.
+    scheduler : str, optional
+        None: this process. ``"local"``: a ``dask.distributed.LocalCluster`` of ``workers``
+        processes on loopback. ``"tcp://HOST:PORT"``: an existing dask scheduler (its workers
+        must be able to import ``rcdpr``).
+    progress : callable(done_fraction, eta_seconds), optional
+        Called after every finished chunk.
+    should_cancel : callable() -> bool, optional
+        Polled between chunks; when it returns True the computation stops with
+        :class:`rcdpr.errors.Cancelled`. Finished chunks stay in the store's work directory
+        (so a rerun resumes); no map is stored.
+    store : rcdpr.mapping.store.MapStore, optional
+        Load the map if cached; persist finished chunks and the final map.
+    settings : MapSettings, optional
+
+    Returns
+    -------
+    FeasibilityMap
+        With ``key`` and ``meta`` (timings, cache_hit, chunks_computed, chunks_resumed, ...).
+    """
+    from rcdpr.mapping.store import map_key
+
+    t0 = time.perf_counter()
+    settings = MapSettings() if settings is None else settings
+    path = resolve_path(problem, path)
+    key = map_key(problem, path, settings)
+    if store is not None:
+        cached = store.load(key)
+        if cached is not None:
+            cached.meta["cache_hit"] = True
+            cached.meta["load_seconds"] = time.perf_counter() - t0
+            return cached
+    if scheduler is not None and not isinstance(scheduler, str):
+        raise ProblemError("scheduler", "expected None, 'local' or 'tcp://HOST:PORT'")
+    workers = _default_workers() if workers is None else int(workers)
+    if workers < 1:
+        raise ProblemError("workers", f"must be >= 1, got {workers}")
+    ctx = prepare(problem, path, settings)
+    t_prep = time.perf_counter() - t0
+    n_c, n_p, m = ctx.n_configs, ctx.n_points, ctx.n_cables
+    if chunk_size is None:
+        chunk_size = auto_chunk_size(n_c, n_p, m, workers)
+    chunk_size = int(chunk_size)
+    if chunk_size < 1:
+        raise ProblemError("chunk_size", f"must be >= 1, got {chunk_size}")
+    out = {
+        "feasible": np.zeros((n_c, n_p), dtype=bool),
+        "capacity_margin": np.empty((n_c, n_p)),
+        "tension_norm": np.empty((n_c, n_p)),
+        "position_error": np.empty((n_c, n_p)),
+        "failed": np.zeros((n_c, n_p), dtype=np.uint8),
+    }
+    done_ranges = []
+    if store is not None:
+        for s, e in store.finished_chunks(key):
+            if e > n_c or s >= e or any(s < b and a < e for a, b in done_ranges):
+                continue
+            arrays = store.load_chunk(key, s, e, n_p)
+            if arrays is None:
+                continue
+            for name, a in arrays.items():
+                out[name][s:e] = a
+            done_ranges.append((s, e))
+    chunks = plan_chunks(n_c, chunk_size, done_ranges)
+    n_resumed = len(done_ranges)
+    prog = _Progress(n_c, sum(e - s for s, e in done_ranges), progress)
+    computed = []
+
+    def on_done(s, e, res):
+        for name in out:
+            out[name][s:e] = res[name]
+        if store is not None:
+            store.save_chunk(key, s, e, res)
+        computed.append((s, e))
+        prog.report(e - s)
+
+    t1 = time.perf_counter()
+    if chunks:
+        if should_cancel is not None and should_cancel():
+            raise Cancelled("feasibility map computation cancelled")
+        if scheduler is None:
+            _run_local(ctx, chunks, workers, on_done, should_cancel)
+        else:
+            _run_dask(ctx, chunks, scheduler, workers, on_done, should_cancel)
+    t_comp = time.perf_counter() - t1
+    cs = problem.configurations()
+    meta = {
+        "case": getattr(problem, "name", None),
+        "n_configs": n_c, "n_points": n_p, "n_cables": m,
+        "parameter_names": list(getattr(cs, "parameter_names", ())),
+        "settings": settings.as_dict(),
+        "kernel_version": kernel_version(),
+        "backend": "local" if scheduler is None else ("dask-local" if scheduler == "local" else "dask"),
+        "workers": workers, "chunk_size": chunk_size,
+        "chunks_computed": len(computed), "chunks_resumed": n_resumed,
+        "prepare_seconds": t_prep, "compute_seconds": t_comp,
+        "seconds": time.perf_counter() - t0, "cache_hit": False,
+        "metrics_where": ("every pose" if settings.metrics == "all"
+                          else "margin where interference and environment pass, tensions and pose "
+                               "error where the margin is also > 0"),
+    }
+    fmap = FeasibilityMap(**out, key=key, meta=meta)
+    if store is not None:
+        store.save(fmap, key)
+        store.clear_work(key)
+    return fmap

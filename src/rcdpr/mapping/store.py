@@ -1,0 +1,321 @@
+"""Persistent, content-addressed store of feasibility maps (paper §3.6).
+
+A feasibility map of the bundled outer case costs 14,400 x 450 pose evaluations; a repeat
+request must not pay it again. :class:`MapStore` keeps one HDF5 file per map, keyed by a
+SHA-256 *content hash* of everything the map depends on (:func:`map_key`):
+
+* ``problem.canonical()`` -- robot, layout (hence every configuration), task, environment;
+* the discretized path arrays (positions and rotations, exact bytes);
+* the constraint settings of :class:`rcdpr.mapping.engine.MapSettings`;
+* :func:`rcdpr.mapping.engine.kernel_version` -- a string naming the version of every kernel.
+
+Files are written atomically (temporary file in the same directory, then ``os.replace``), so
+a reader sees either no map or a complete one. Each file records its key, a completeness
+flag written last, and a CRC-32 of every dataset (HDF5's Fletcher-32 filter would cost
+~0.25 s per 50 MB dataset on load, CRC-32 of the array ~0.02 s);
+a file that fails any of these checks -- truncated, bit-flipped, from another problem -- is
+reported, removed and recomputed, never served.
+
+A computation in progress writes every finished chunk of configurations to a per-key work
+directory (``<root>/<key>.work/c<start>-<stop>.npz``, each atomic). An interrupted or
+cancelled run therefore resumes from its finished chunks; the work directory is removed once
+the map has been assembled and saved.
+
+Layout of a map file ``<root>/<key>.h5``: datasets ``feasible`` (bool), ``capacity_margin``,
+``tension_norm``, ``position_error`` (float64), ``failed`` (uint8), all
+``(n_configs, n_points)``; attributes ``key``, ``format``, ``complete``, ``crc32_<name>``,
+``meta`` (JSON).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import re
+import shutil
+import zlib
+from pathlib import Path as FsPath
+from typing import Optional
+
+import numpy as np
+
+from rcdpr.atomic import atomic_path
+from rcdpr.errors import MapStoreError
+from rcdpr.mapping.fmap import FeasibilityMap
+
+__all__ = ["MapStore", "map_key", "default_root", "MAP_FIELDS", "FORMAT"]
+
+log = logging.getLogger(__name__)
+
+#: Arrays of a map, in the order they are stored, with their on-disk dtype.
+MAP_FIELDS = {
+    "feasible": np.bool_,
+    "capacity_margin": np.float64,
+    "tension_norm": np.float64,
+    "position_error": np.float64,
+    "failed": np.uint8,
+}
+#: Version of the file layout; part of every file, checked on load.
+FORMAT = "rcdpr-map-h5/1"
+
+_CHUNK_RE = re.compile(r"^c(\d+)-(\d+)\.npz$")
+
+
+def default_root() -> FsPath:
+    """Default store directory: ``$RCDPR_CACHE`` or ``~/.cache/rcdpr/maps``."""
+    env = os.environ.get("RCDPR_CACHE")
+    return FsPath(env).expanduser() if env else FsPath.home() / ".cache" / "rcdpr" / "maps"
+
+
+def _array_digest(a) -> str:
+    a = np.ascontiguousarray(np.asarray(a, dtype=np.float64))
+    h = hashlib.sha256()
+    h.update(str(a.shape).encode())
+    h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _jsonable(obj):
+    """Turn numpy scalars / arrays / paths / tuples into plain JSON values (stable)."""
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, float):
+        # repr round-trips exactly; json would write nan / inf as non-standard tokens.
+        return obj if np.isfinite(obj) else repr(obj)
+    if isinstance(obj, (str, int, bool)) or obj is None:
+        return obj
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    raise TypeError(f"cannot hash object of type {type(obj).__name__} in a map key")
+
+
+def key_material(problem, path, settings=None, kernel_version: Optional[str] = None) -> dict:
+    """Everything a map depends on, as one JSON-able dict (the preimage of :func:`map_key`).
+
+    Parameters
+    ----------
+    problem : rcdpr.model.Problem
+    path : rcdpr.path.Path
+        The discretized path: ``positions`` (n_P, 3) [m], ``rotations`` (n_P, 3, 3).
+    settings : rcdpr.mapping.engine.MapSettings, optional
+        Constraint settings; default ``MapSettings()``.
+    kernel_version : str, optional
+        Default :func:`rcdpr.mapping.engine.kernel_version`.
+    """
+    from rcdpr.mapping import engine as feasibility  # late: feasibility imports this module
+
+    settings = feasibility.MapSettings() if settings is None else settings
+    kv = feasibility.kernel_version() if kernel_version is None else kernel_version
+    canonical = problem.canonical()
+    # The path is hashed from its discretized arrays below; whatever the canonical form
+    # says about the path spec is redundant with them and left in (harmless).
+    return {
+        "problem": _jsonable(canonical),
+        "path": {
+            "positions": _array_digest(path.positions),
+            "rotations": _array_digest(path.rotations),
+        },
+        "settings": _jsonable(settings.as_dict()),
+        "kernel_version": str(kv),
+    }
+
+
+def map_key(problem, path=None, settings=None, kernel_version: Optional[str] = None) -> str:
+    """SHA-256 content hash of everything the feasibility map depends on.
+
+    Parameters
+    ----------
+    problem : rcdpr.model.Problem
+    path : rcdpr.path.Path, optional
+        Discretized path; default the problem's own path (``problem.path``).
+    settings, kernel_version
+        See :func:`key_material`.
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits.
+    """
+    from rcdpr.mapping import engine as feasibility
+
+    path = feasibility.resolve_path(problem, path)
+    material = key_material(problem, path, settings, kernel_version)
+    text = json.dumps(material, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _crc(a: np.ndarray) -> int:
+    return zlib.crc32(memoryview(np.ascontiguousarray(a)).cast("B")) & 0xFFFFFFFF
+
+
+class MapStore:
+    """Directory of feasibility maps keyed by content hash (see the module docstring).
+
+    Parameters
+    ----------
+    root : path-like, optional
+        Store directory, created on first write. Default :func:`default_root`.
+    """
+
+    def __init__(self, root=None):
+        self.root = FsPath(root).expanduser() if root is not None else default_root()
+
+    def __repr__(self) -> str:
+        return f"MapStore({str(self.root)!r})"
+
+    # ------------------------------------------------------------------ complete maps
+    def file_for(self, key: str) -> FsPath:
+        """File holding the map of ``key`` (may not exist)."""
+        if not re.fullmatch(r"[0-9a-f]{64}", str(key)):
+            raise MapStoreError(f"not a map key: {key!r} (expected 64 hex digits)")
+        return self.root / f"{key}.h5"
+
+    def contains(self, key: str) -> bool:
+        """True if a complete, valid map of ``key`` is stored (validates the file)."""
+        return self.load(key, quiet=True) is not None
+
+    def load(self, key: str, *, quiet: bool = False) -> Optional[FeasibilityMap]:
+        """Load the map of ``key``; None if absent.
+
+        A file that is unreadable, truncated, incomplete, fails a checksum or carries another
+        key is logged, deleted and reported as absent, so that the caller recomputes it.
+        """
+        import h5py
+
+        f = self.file_for(key)
+        if not f.exists():
+            return None
+        try:
+            with h5py.File(f, "r") as h:
+                if h.attrs.get("format") != FORMAT:
+                    raise MapStoreError(f"unknown format {h.attrs.get('format')!r}")
+                if h.attrs.get("key") != key:
+                    raise MapStoreError(f"file holds key {h.attrs.get('key')!r}")
+                if not bool(h.attrs.get("complete", False)):
+                    raise MapStoreError("incomplete (no completeness flag)")
+                arrays = {}
+                shape = None
+                for name, dtype in MAP_FIELDS.items():
+                    ds = h[name]
+                    a = np.empty(ds.shape, dtype=dtype)
+                    ds.read_direct(a)
+                    if shape is None:
+                        shape = a.shape
+                    if a.shape != shape:
+                        raise MapStoreError(f"dataset {name} has shape {a.shape}, not {shape}")
+                    if _crc(a) != int(h.attrs[f"crc32_{name}"]):
+                        raise MapStoreError(f"checksum mismatch in dataset {name}")
+                    arrays[name] = a
+                meta = json.loads(h.attrs.get("meta", "{}"))
+        except (OSError, KeyError, ValueError, MapStoreError) as exc:
+            if not quiet:
+                log.warning("feasibility map %s is corrupted (%s); discarding it", f, exc)
+            try:
+                f.unlink()
+            except OSError:
+                pass
+            return None
+        return FeasibilityMap(**arrays, key=key, meta=meta)
+
+    def save(self, fmap: FeasibilityMap, key: str) -> FsPath:
+        """Write ``fmap`` under ``key`` atomically; returns the file."""
+        import h5py
+
+        f = self.file_for(key)
+        self.root.mkdir(parents=True, exist_ok=True)
+        with atomic_path(f, ".h5") as tmp:  # 0o666 & ~umask: a cache is shared like any file
+            n_c, n_p = fmap.feasible.shape
+            rows = int(max(1, min(n_c, (1 << 20) // max(1, n_p))))  # ~1 M cells per chunk
+            with h5py.File(tmp, "w") as h:
+                h.attrs["format"] = FORMAT
+                h.attrs["key"] = key
+                h.attrs["complete"] = False
+                for name, dtype in MAP_FIELDS.items():
+                    a = np.ascontiguousarray(getattr(fmap, name), dtype=dtype)
+                    h.create_dataset(name, data=a, chunks=(rows, n_p))
+                    h.attrs[f"crc32_{name}"] = _crc(a)
+                h.attrs["meta"] = json.dumps(_jsonable(fmap.meta), sort_keys=True)
+                h.attrs["complete"] = True  # last: a file without it is incomplete
+        return f
+
+    def delete(self, key: str) -> None:
+        """Remove the map and work directory of ``key`` (if any)."""
+        f = self.file_for(key)
+        if f.exists():
+            f.unlink()
+        self.clear_work(key)
+
+    def keys(self) -> list[str]:
+        """Keys of the map files present (not validated)."""
+        if not self.root.is_dir():
+            return []
+        return sorted(p.stem for p in self.root.glob("*.h5") if re.fullmatch(r"[0-9a-f]{64}", p.stem))
+
+    # ------------------------------------------------------------------ finished chunks
+    def work_dir(self, key: str) -> FsPath:
+        """Directory of the finished chunks of an unfinished computation of ``key``."""
+        self.file_for(key)  # validates the key
+        return self.root / f"{key}.work"
+
+    def finished_chunks(self, key: str) -> list[tuple[int, int]]:
+        """Configuration ranges ``[start, stop)`` whose chunk file is present, sorted."""
+        d = self.work_dir(key)
+        if not d.is_dir():
+            return []
+        out = []
+        for p in d.iterdir():
+            m = _CHUNK_RE.match(p.name)
+            if m:
+                out.append((int(m.group(1)), int(m.group(2))))
+        return sorted(out)
+
+    def save_chunk(self, key: str, start: int, stop: int, arrays: dict) -> None:
+        """Record the finished chunk of configurations ``[start, stop)`` (atomic)."""
+        d = self.work_dir(key)
+        d.mkdir(parents=True, exist_ok=True)
+        with atomic_path(d / f"c{start}-{stop}.npz", ".npz") as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, **{n: np.asarray(arrays[n], dtype=t) for n, t in MAP_FIELDS.items()})
+
+    def load_chunk(self, key: str, start: int, stop: int, n_points: int) -> Optional[dict]:
+        """Arrays of a finished chunk, or None (and the file removed) if it is unreadable."""
+        p = self.work_dir(key) / f"c{start}-{stop}.npz"
+        try:
+            with np.load(p, allow_pickle=False) as z:
+                arrays = {n: np.asarray(z[n], dtype=t) for n, t in MAP_FIELDS.items()}
+            for n, a in arrays.items():
+                if a.shape != (stop - start, n_points):
+                    raise ValueError(f"{n} has shape {a.shape}")
+        except (OSError, KeyError, ValueError, zlib.error) as exc:
+            log.warning("discarding unreadable chunk %s (%s)", p, exc)
+            try:
+                p.unlink()
+            except OSError:
+                pass
+            return None
+        return arrays
+
+    def clear_work(self, key: str) -> None:
+        """Remove the work directory of ``key``."""
+        d = self.work_dir(key)
+        if d.exists():
+            shutil.rmtree(d, ignore_errors=True)
+
+    # ------------------------------------------------------------------ convenience
+    def get_or_compute(self, problem, path=None, **kwargs) -> FeasibilityMap:
+        """Load the map of ``(problem, path, settings)`` or compute and store it.
+
+        Keyword arguments are those of :func:`rcdpr.mapping.engine.compute_map`. The returned
+        map has ``meta["cache_hit"]`` set.
+        """
+        from rcdpr.mapping.engine import compute_map
+
+        return compute_map(problem, path, store=self, **kwargs)

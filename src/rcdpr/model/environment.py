@@ -1,0 +1,162 @@
+"""Obstacles of the workspace (Step IV, paper §3.5.3): spheres, capsules, cylinders, boxes, meshes."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import pathlib
+from typing import Annotated, Any, Literal, Optional, Union
+
+import numpy as np
+from pydantic import Field, PrivateAttr, ValidationInfo, model_validator
+
+from rcdpr.errors import ProblemError
+from rcdpr.model.fields import PositiveFloat, Vec3, _is_number, _Strict, _vector
+from rcdpr.model.pose import Pose
+
+
+class _Object(_Strict):
+    name: Optional[str] = None
+    pose: Pose = Pose()
+
+
+class Sphere(_Object):
+    """Sphere of ``radius`` [m] centred at ``center`` (object frame)."""
+
+    type: Literal["sphere"]
+    center: Vec3 = [0.0, 0.0, 0.0]
+    radius: PositiveFloat
+
+
+class Capsule(_Object):
+    """Capsule (segment ``p0``-``p1`` swept by a ball of ``radius``) [m], object frame."""
+
+    type: Literal["capsule"]
+    p0: Vec3
+    p1: Vec3
+    radius: PositiveFloat
+
+
+class Cylinder(_Object):
+    """Finite cylinder with flat ends, axis ``p0``-``p1`` (object frame), ``radius`` [m]."""
+
+    type: Literal["cylinder"]
+    p0: Vec3
+    p1: Vec3
+    radius: PositiveFloat
+
+    @model_validator(mode="after")
+    def _length(self):
+        if not np.linalg.norm(np.subtract(self.p1, self.p0)) > 0:
+            raise ProblemError("p1", "must differ from p0 (a cylinder needs a length)")
+        return self
+
+
+class Box(_Object):
+    """Box of full edge lengths ``size`` [m], centred at the pose position."""
+
+    type: Literal["box"]
+    size: _vector(3, PositiveFloat)
+
+
+class Mesh(_Object):
+    """Triangle mesh from ``file`` (relative to the problem file), scaled then posed.
+
+    Loaded with trimesh at validation time; ``sha256`` is the digest of the file bytes.
+    """
+
+    type: Literal["mesh"]
+    file: str
+    scale: Union[PositiveFloat, _vector(3, PositiveFloat)] = 1.0
+
+    _resolved: Optional[pathlib.Path] = PrivateAttr(default=None)
+    _sha256: str = PrivateAttr(default="")
+    _local: Any = PrivateAttr(default=None)
+
+    @model_validator(mode="after")
+    def _load(self, info: ValidationInfo):
+        import trimesh
+
+        base = (info.context or {}).get("base_dir") if info is not None else None
+        path = pathlib.Path(self.file)
+        if not path.is_absolute():
+            path = pathlib.Path(base or os.getcwd()) / path
+        if not path.is_file():
+            raise ProblemError("file", f"mesh file {str(path)!r} does not exist")
+        data = path.read_bytes()
+        try:
+            mesh = trimesh.load(path, force="mesh")
+        except Exception as exc:  # trimesh raises many types for unreadable files
+            raise ProblemError("file", f"cannot read mesh {str(path)!r}: {exc}") from None
+        if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+            raise ProblemError("file", f"{str(path)!r} contains no triangles")
+        if not np.all(np.isfinite(mesh.vertices)):
+            raise ProblemError("file", f"{str(path)!r} has non-finite vertices")
+        mesh = mesh.copy()
+        mesh.apply_scale(self.scale if _is_number(self.scale) else np.asarray(self.scale))
+        self._resolved = path.resolve()
+        self._sha256 = hashlib.sha256(data).hexdigest()
+        self._local = mesh
+        return self
+
+    @property
+    def path(self) -> Optional[pathlib.Path]:
+        return self._resolved
+
+    @property
+    def sha256(self) -> str:
+        return self._sha256
+
+    def world_mesh(self):
+        """The mesh in the world frame (a new :class:`trimesh.Trimesh`)."""
+        mesh = self._local.copy()
+        T = np.eye(4)
+        T[:3, :3] = self.pose.rotation
+        T[:3, 3] = self.pose.position
+        mesh.apply_transform(T)
+        return mesh
+
+
+EnvironmentObject = Annotated[Union[Sphere, Capsule, Cylinder, Box, Mesh],
+                              Field(discriminator="type")]
+
+
+class Environment(_Strict):
+    """Obstacles of the workspace (§3.5.3); the accessors return world-frame arrays."""
+
+    objects: list[EnvironmentObject] = []
+
+    def _of(self, kind):
+        return [o for o in self.objects if isinstance(o, kind)]
+
+    def spheres(self) -> tuple[np.ndarray, np.ndarray]:
+        """``center (n, 3)`` [m], ``radius (n,)`` [m]."""
+        objs = self._of(Sphere)
+        c = np.array([o.pose.apply(o.center) for o in objs]).reshape(-1, 3)
+        return c, np.array([o.radius for o in objs], dtype=float)
+
+    def _segments(self, kind):
+        objs = self._of(kind)
+        p0 = np.array([o.pose.apply(o.p0) for o in objs]).reshape(-1, 3)
+        p1 = np.array([o.pose.apply(o.p1) for o in objs]).reshape(-1, 3)
+        return p0, p1, np.array([o.radius for o in objs], dtype=float)
+
+    def capsules(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``p0 (n, 3)``, ``p1 (n, 3)`` segment end points [m], ``radius (n,)`` [m]."""
+        return self._segments(Capsule)
+
+    def cylinders(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``p0 (n, 3)``, ``p1 (n, 3)`` centres of the flat ends [m], ``radius (n,)`` [m]."""
+        return self._segments(Cylinder)
+
+    def boxes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``center (n, 3)`` [m], ``rotation (n, 3, 3)`` (box to world), ``half_extents (n, 3)``."""
+        objs = self._of(Box)
+        c = np.array([o.pose.position for o in objs], dtype=float).reshape(-1, 3)
+        R = np.array([o.pose.rotation for o in objs], dtype=float).reshape(-1, 3, 3)
+        h = np.array([o.size for o in objs], dtype=float).reshape(-1, 3) / 2.0
+        return c, R, h
+
+    def meshes(self) -> list:
+        """Triangle meshes (:class:`trimesh.Trimesh`) already transformed to the world frame."""
+        return [o.world_mesh() for o in self._of(Mesh)]

@@ -1,0 +1,246 @@
+"""A complete problem: robot, layout, task, environment and the task path (paper §2.1, §3.1-3.5)."""
+
+from __future__ import annotations
+
+import ast
+import copy
+import os
+import pathlib
+import warnings
+from typing import Any, Mapping, Optional
+
+import numpy as np
+import yaml
+from pydantic import PrivateAttr, ValidationError, ValidationInfo, field_validator, model_validator
+
+from rcdpr.errors import ProblemError
+from rcdpr.model.environment import Box, Capsule, Cylinder, Environment, Sphere
+from rcdpr.model.fields import _Strict, problem_error
+from rcdpr.model.layout import ConfigurationSet, Layout
+from rcdpr.model.robot import Robot
+from rcdpr.model.task import Task
+
+# --------------------------------------------------------------------------------------------
+# path (Step IV, §3.4) — validated by rcdpr.path.PathSpec
+# --------------------------------------------------------------------------------------------
+
+def _path_spec_class():
+    try:
+        from rcdpr.path import PathSpec
+    except ModuleNotFoundError as exc:
+        if exc.name != "rcdpr.path":
+            raise
+        return None
+    return PathSpec
+
+
+def _validate_path(data: Any, where: str = ""):
+    PathSpec = _path_spec_class()
+    if PathSpec is None:
+        return copy.deepcopy(data)  # rcdpr.path not written yet: keep the raw mapping
+    try:
+        return PathSpec.model_validate(data)
+    except ValidationError as exc:
+        err = problem_error(exc)
+    except ProblemError as exc:
+        err = exc
+    try:
+        new = type(err)(err.field, f"{err.problem}{where}")
+    except TypeError:
+        new = ProblemError(err.field, f"{err.problem}{where}")
+    raise new from None
+
+
+# --------------------------------------------------------------------------------------------
+# problem
+# --------------------------------------------------------------------------------------------
+
+class Problem(_Strict):
+    """A complete problem: robot, layout, task, environment and (optionally) the path.
+
+    Build it with :func:`load_problem` (bundled name or YAML file) or :func:`parse_problem`
+    (mapping or YAML text). ``source`` is the YAML file it came from (None otherwise);
+    ``path_file`` the path file named by ``path:`` (None if inline or absent).
+    """
+
+    name: str
+    description: str = ""
+    robot: Robot
+    layout: Layout
+    task: Task
+    environment: Environment = Environment()
+    path: Any = None
+
+    _source: Optional[pathlib.Path] = PrivateAttr(default=None)
+    _path_file: Optional[pathlib.Path] = PrivateAttr(default=None)
+    _configs: Optional[ConfigurationSet] = PrivateAttr(default=None)
+
+    @field_validator("path", mode="before")
+    @classmethod
+    def _path(cls, value, info: ValidationInfo):
+        if value is None:
+            return None
+        if isinstance(value, (str, os.PathLike)):
+            base = (info.context or {}).get("base_dir") or os.getcwd()
+            file = pathlib.Path(value)
+            if not file.is_absolute():
+                file = pathlib.Path(base) / file
+            if not file.is_file():
+                # The bundled path files are written separately; a problem without its path is
+                # still usable for everything but the map, so warn instead of failing.
+                warnings.warn(f"path: file {str(file)!r} does not exist; path set to None",
+                              RuntimeWarning, stacklevel=2)
+                if info.context is not None:
+                    info.context["path_file"] = None
+                return None
+            data = _read_yaml(file)
+            if info.context is not None:
+                info.context["path_file"] = file.resolve()
+            return _validate_path(data, f" (in {file.name})")
+        if isinstance(value, Mapping):
+            return _validate_path(dict(value))
+        PathSpec = _path_spec_class()
+        if PathSpec is not None and isinstance(value, PathSpec):
+            return value
+        raise ProblemError("", "must be a mapping (the path itself) or the name of a path YAML file")
+
+    @model_validator(mode="after")
+    def _cross_check(self, info: ValidationInfo):
+        m = self.robot.n_cables
+        n_exit = len(self.layout.exit_points)
+        if n_exit != m:
+            raise ProblemError("layout.exit_points", f"has {n_exit} exit points but the robot has "
+                                                     f"{m} cables (robot.anchors)")
+        configs = ConfigurationSet(self.layout)
+        pts = configs.exit_points()
+        bad = ~np.isfinite(pts)
+        if np.any(bad):
+            j, i, k = (int(x) for x in np.argwhere(bad)[0])
+            raise ProblemError(f"layout.exit_points[{i}][{k}]",
+                               f"evaluates to NaN or infinity for {configs.parameters(j)}")
+        if self.layout.base_bounds is not None:
+            lo, hi = self.layout.base_bounds
+            out = (pts < lo - 1e-9) | (pts > hi + 1e-9)
+            if np.any(out):
+                j, i, k = (int(x) for x in np.argwhere(out)[0])
+                raise ProblemError(f"layout.exit_points[{i}][{k}]",
+                                   f"= {pts[j, i, k]!r} lies outside layout.base "
+                                   f"[{lo[k]!r}, {hi[k]!r}] for {configs.parameters(j)}")
+        self._configs = configs
+        if info is not None and info.context:
+            self._path_file = info.context.get("path_file")
+            src = info.context.get("source")
+            self._source = pathlib.Path(src).resolve() if src else None
+        return self
+
+    @property
+    def source(self) -> Optional[pathlib.Path]:
+        """The YAML file this problem was loaded from (None if built in memory)."""
+        return self._source
+
+    @property
+    def path_file(self) -> Optional[pathlib.Path]:
+        """The path YAML file named by ``path:`` (None if inline, absent or missing)."""
+        return self._path_file
+
+    def configurations(self) -> ConfigurationSet:
+        """The configuration set (Step III, §3.3), cached."""
+        if self._configs is None:
+            self._configs = ConfigurationSet(self.layout)
+        return self._configs
+
+    def canonical(self) -> dict:
+        """Stable JSON-able description of everything a feasibility map depends on.
+
+        Contains the resolved robot (anchors, stiffness, tension limits), the layout (value
+        sets, constants, normalized exit-point expressions), the task (wrench bounds, gravity,
+        rotation, thresholds), the environment in the world frame (meshes by the sha256 of the
+        file bytes plus scale and pose) and the path. Not the name, description or file names.
+        """
+        r = self.robot
+
+        def arr(a):
+            return None if a is None else np.asarray(a, dtype=float).tolist()
+
+        def expr_text(e):
+            return ast.unparse(ast.parse(e.strip(), mode="eval")) if isinstance(e, str) else float(e)
+
+        objects = []
+        for o in self.environment.objects:
+            d = {"type": o.type}
+            if isinstance(o, Sphere):
+                d.update(center=arr(o.pose.apply(o.center)), radius=o.radius)
+            elif isinstance(o, (Capsule, Cylinder)):
+                d.update(p0=arr(o.pose.apply(o.p0)), p1=arr(o.pose.apply(o.p1)), radius=o.radius)
+            elif isinstance(o, Box):
+                d.update(center=arr(o.pose.position), rotation=arr(o.pose.rotation),
+                         size=arr(o.size))
+            else:
+                d.update(sha256=o.sha256, scale=arr(o.scale), position=arr(o.pose.position),
+                         rotation=arr(o.pose.rotation))
+            objects.append(d)
+
+        path = self.path
+        if path is not None and hasattr(path, "model_dump"):
+            path = path.model_dump(mode="json")
+        return {
+            "format": 1,
+            "robot": {
+                "anchors": arr(r.anchors), "cable_diameter": r.cable_diameter,
+                "young_modulus": r.young_modulus, "stiffness_model": r.stiffness_model,
+                "stiffness": arr(r.stiffness), "tension_min": arr(r.tension_min),
+                "tension_max": arr(r.tension_max),
+            },
+            "layout": {
+                "parameters": {n: [float(x) for x in p.values]
+                               for n, p in self.layout.parameters.items()},
+                "constants": {n: float(v) for n, v in self.layout.constants.items()},
+                "exit_points": [[expr_text(e) for e in row] for row in self.layout.exit_points],
+            },
+            "task": {
+                "mass": self.task.mass, "gravity": arr(self.task.gravity),
+                "process_wrench_min": arr(self.task.process_wrench_min),
+                "process_wrench_max": arr(self.task.process_wrench_max),
+                "rotation": arr(self.task.rotation),
+                "position_error_max": arr(self.task.position_error_max),
+                "orientation_error_max": arr(self.task.orientation_error_max),
+            },
+            "environment": objects,
+            "path": _jsonable(path),
+        }
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, Mapping):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    return x
+
+
+# --------------------------------------------------------------------------------------------
+# loading
+# --------------------------------------------------------------------------------------------
+
+def _read_yaml(file: pathlib.Path) -> Any:
+    try:
+        text = file.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ProblemError(str(file), "file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ProblemError(str(file), f"cannot read: {exc}") from None
+    return _parse_yaml(text, str(file))
+
+
+def _parse_yaml(text: str, where: str) -> Any:
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        what = getattr(exc, "problem", None) or str(exc)
+        raise ProblemError(where, f"YAML syntax error{at}: {what}") from None

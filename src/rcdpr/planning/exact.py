@@ -1,0 +1,316 @@
+"""The exact planner beyond the paper: a dynamic program over (path point, configuration)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from rcdpr.errors import PlanningError, ProblemError
+from rcdpr.planning import costs as C
+from rcdpr.planning.result import (
+    _NO_HANDOVER,
+    _THRESHOLD_HINT,
+    Plan,
+    _check_budget,
+    _finish,
+    _groups_of,
+    _needs_mu1,
+)
+from rcdpr.planning.selection import point_ranges, select_configurations
+from rcdpr.planning.switch import SwitchStructure
+
+#: memory for the stored DP rows of :func:`_dp_solve` [bytes]; beyond it, checkpoints
+MAX_DP_BYTES = 256 * 2**20
+
+
+def _kind_code(kind):
+    return 0 if kind is None else (1 if kind == "changes" else 2)
+
+
+def _dp_solve(cost, feasible, structure: SwitchStructure, lam: float, L: int, kind, targets,
+              max_bytes: int | None = None):
+    """Forward DP (compiled :func:`rcdpr.planning._kernels.dp_rows`) and backtracking of the
+    best plan of every layer in ``targets`` in one pass.
+
+    The rows ``(n, L)`` of all points are kept when they fit in ``max_bytes``; otherwise only
+    every ``K``-th row is kept (checkpoints) and the rows in between are recomputed segment by
+    segment during backtracking (twice the forward work, ``O(K L n)`` memory).
+
+    Returns
+    -------
+    final : ndarray of float, shape (L,)
+        Best value with at most ``b`` budget units.
+    assignments : dict int -> ndarray of int, shape (n_points,)
+        Best plan (local indices) of every finite target layer.
+    """
+    from rcdpr.planning._kernels import dp_backtrack, dp_rows
+
+    f = np.ascontiguousarray(feasible, dtype=bool)
+    n, n_p = f.shape
+    cst = np.ascontiguousarray(np.where(f, cost, np.inf), dtype=float)
+    st = structure
+    m = st.m
+    glab_t = np.ascontiguousarray(st.glab.T, dtype=np.int64)
+    n_groups = max(1, int(st.starts.size))
+    pen = (lam * (m - st.sizes)).astype(float)
+    code = _kind_code(kind)
+    if code == 0:
+        use = np.zeros(st.n_subsets, np.int64)
+        guse = 0
+    elif code == 1:
+        use = (m - st.sizes).astype(np.int64)
+        guse = m
+    else:
+        use = (st.sizes < m).astype(np.int64)
+        guse = 1
+    gpen = float(lam * m)
+    # a subset never beats S = {} (the global minimum) when it uses as much budget and costs
+    # as much (lam = 0 and budget in reconfigurations: every S except "all cables")
+    keep = ~((use >= guse) & (pen >= gpen))
+    glab_t = np.ascontiguousarray(glab_t[:, keep])
+    pen, use = np.ascontiguousarray(pen[keep]), np.ascontiguousarray(use[keep])
+    groups = np.ascontiguousarray(st.groups, dtype=np.int64)
+    row_bytes = 8 * L * max(n, 1)
+    budget_bytes = MAX_DP_BYTES if max_bytes is None else max_bytes
+    K = n_p if n_p * row_bytes <= budget_bytes else max(2, budget_bytes // row_bytes)
+    # segment j covers the points p_j .. p_j + K - 1 with p_j = j (K - 1) (one shared point)
+    seg_starts = list(range(0, max(n_p - 1, 1), max(K - 1, 1)))
+    R = np.empty((min(K, n_p), n, L))
+    R[0] = cst[:, 0][:, None]
+    ckpt = []
+    for p0 in seg_starts:
+        k = min(K, n_p - p0)
+        if p0:
+            R[0] = R_last
+        ckpt.append(R[0].copy() if len(seg_starts) > 1 else None)
+        dp_rows(R[:k], p0, cst, f, glab_t, n_groups, pen, use, gpen, guse)
+        R_last = R[k - 1].copy() if len(seg_starts) > 1 else R[k - 1]
+    final_row = (R_last if n_p > 1 else R[0]).T.copy()      # (L, n)
+    final = final_row.min(axis=1)
+    tg = [int(t) for t in targets if np.isfinite(final[int(t)])]
+    out = {}
+    if not tg:
+        return final, out
+    A = np.empty((len(tg), n_p), dtype=np.int64)
+    sc = np.array([int(np.argmin(final_row[t])) for t in tg], dtype=np.int64)
+    sb = np.array(tg, dtype=np.int64)
+    A[:, n_p - 1] = sc
+    for j in range(len(seg_starts) - 1, -1, -1):
+        p0 = seg_starts[j]
+        k = min(K, n_p - p0)
+        if len(seg_starts) > 1 and j < len(seg_starts) - 1:   # the last one is still in R
+            R[0] = ckpt[j]
+            dp_rows(R[:k], p0, cst, f, glab_t, n_groups, pen, use, gpen, guse)
+        dp_backtrack(R[:k], p0, cst, f, groups, float(lam), code, sc, sb, A)
+    for i, t in enumerate(tg):
+        out[t] = A[i].astype(np.intp)
+    return final, out
+
+
+def exact_dp(cost, feasible, structure: SwitchStructure, lam: float, budget=None,
+             budget_kind="changes"):
+    """Exact DP over (point, configuration[, budget used]) states.
+
+    A plan assigns a configuration ``a_q`` to every point ``q``; it is admissible when
+    ``F[a_q, q]`` for all ``q`` and, at every switch ``a_{q-1} != a_q``, also ``F[a_{q-1}, q]``
+    (both feasible at the reconfiguration point, Corollary 2). Its value is
+    ``sum_q cost[a_q, q] + lam * sum_q sw(a_{q-1}, a_q)`` (eqs. 17-23 per point).
+
+    The forward pass is the compiled kernel :func:`rcdpr.planning._kernels.dp_rows` over all
+    ``L`` budget layers at once; :func:`exact_dp_reference` is the plain-numpy equivalent.
+
+    Parameters
+    ----------
+    cost : ndarray of float, shape (n, n_points)
+        Per-point weights (only read where feasible).
+    feasible : ndarray of bool, shape (n, n_points)
+    structure : SwitchStructure
+        Built on the exit-point groups of the same ``n`` configurations.
+    lam : float
+        Weight of one exit-point change.
+    budget : int, optional
+        Maximum budget (``budget_kind`` units), ``None`` for none.
+
+    Returns
+    -------
+    values : ndarray of float, shape (L,)
+        Best value with at most ``b`` budget units (``L = budget + 1``, or 1).
+    assignment : ndarray of int, shape (n_points,) or None
+        Best plan of the last layer (local indices), None when infeasible.
+    """
+    L = 1 if budget is None else budget + 1
+    kind = None if budget is None else budget_kind
+    final, a = _dp_solve(cost, feasible, structure, lam, L, kind, [L - 1])
+    return final, a.get(L - 1)
+
+
+def exact_dp_reference(cost, feasible, structure: SwitchStructure, lam: float, budget=None,
+                       budget_kind="changes"):
+    """Plain-numpy reference of :func:`exact_dp` (used by the tests): the same admissible
+    plans, values (eqs. 17-23 per point), parameters and returns, one point at a time.
+    """
+    f = np.asarray(feasible, bool)
+    n, n_p = f.shape
+    L = 1 if budget is None else budget + 1
+    kind = None if budget is None else budget_kind
+    cst = np.where(f, cost, np.inf)
+    V = np.empty((n_p, L, n))
+    V[0] = cst[:, 0][None, :]
+    pen = np.where(f, 0.0, np.inf)
+    for q in range(1, n_p):                      # over points; each step vectorized over states
+        W = V[q - 1] + pen[:, q][None, :]        # predecessor must be feasible at q too
+        V[q] = structure.transition(W, lam, kind) + cst[:, q][None, :]
+    final = V[-1].min(axis=1)
+    if not np.isfinite(final[-1]):
+        return final, None
+    g = structure.groups
+    a = np.empty(n_p, dtype=np.intp)
+    b = L - 1
+    c = int(np.argmin(V[-1, b]))
+    a[-1] = c
+    for q in range(n_p - 1, 0, -1):              # backtrack by recomputation (no pointers)
+        sw = (g != g[c]).sum(axis=1)
+        if kind is None:
+            use = np.zeros(n, np.intp)
+        elif kind == "changes":
+            use = sw
+        else:
+            use = (sw > 0).astype(np.intp)
+        bp = b - use
+        cand = np.where((bp >= 0) & f[:, q], V[q - 1, np.maximum(bp, 0), np.arange(n)] + lam * sw,
+                        np.inf)
+        best = cand.min()
+        c_new = c if cand[c] <= best + 1e-12 * max(1.0, abs(best)) else int(np.argmin(cand))
+        b = int(bp[c_new])
+        c = c_new
+        a[q - 1] = c
+    return final, a
+
+
+def plan_exact(fmap, objective, configurations=None, selection=None, h1=20, h2=0.25,
+               budget=None, budget_kind="changes", tradeoff_extra: int = 3,
+               mu5_grid: int = 33) -> Plan:
+    """Exact planner over every filtered configuration (beyond the paper).
+
+    Parameters
+    ----------
+    fmap, objective, configurations, selection, h1, h2, budget, budget_kind
+        As :func:`plan_paper`.
+    tradeoff_extra : int
+        With a budget, also report the trade-off curve: the best value (and the costs of the
+        best plan) for every budget from the minimum feasible one up to
+        ``budget + tradeoff_extra``, all from the same DP pass as the plan.
+    mu5_grid : int
+        Grid size of the parametric search for ``mu5`` (true standard deviation): for a fixed
+        reference ``r`` the objective ``sum (x - r)^2`` is additive; ``min_a var(a) =
+        min_r min_a mean (x_a - r)^2``, so a grid of spacing ``d`` over the tension range finds
+        a plan whose variance is within ``d^2 / 4`` of the optimum (then refined by re-solving
+        at the plan's own mean until no improvement). The bound is in ``meta``.
+
+    Returns
+    -------
+    Plan
+    """
+    obj = objective if isinstance(objective, C.Objective) else C.parse_objective(objective)
+    budget, budget_kind = _check_budget(budget, budget_kind)
+    if "mu5" in obj.terms and obj.kind != "single":
+        raise ProblemError("cost", "the exact planner optimizes mu5 (a standard deviation, not "
+                           "additive) only on its own; use --planner paper for combinations")
+    t0 = time.perf_counter()
+    sel = selection if selection is not None else select_configurations(fmap, h1, h2)
+    t1 = time.perf_counter()
+    fc = sel.filtered
+    f = sel.feasible[fc]
+    cover = f.any(axis=0) if len(fc) else np.zeros(fmap.n_points, bool)
+    if not cover.all():
+        raise PlanningError("no filtered configuration covers the points (0-based, inclusive) "
+                            f"{point_ranges(~cover)}; {_THRESHOLD_HINT}")
+    groups = _groups_of(configurations, fmap.n_configs)
+    if groups is None:
+        if _needs_mu1(obj, budget):
+            raise ProblemError("configurations", "mu1 and budgets need the exit points of the "
+                               "configurations (give the case or a map with exit_points)")
+        g_loc = np.arange(len(fc))[:, None]             # every switch counts 1 (unused)
+    else:
+        g_loc = groups[fc]
+    C.check_metrics(fmap, fc, ("mu2", "mu3", "mu4"))
+    st = SwitchStructure(g_loc)
+    t2 = time.perf_counter()
+    n_p = fmap.n_points
+    lam = 0.0
+    meta = {}
+    if obj.primary == "mu5":
+        x = np.asarray(fmap.tension_norm, float)[fc]
+        lo, hi = float(x[f].min()), float(x[f].max())
+        refs = list(np.linspace(lo, hi, max(2, mu5_grid)))
+        best = (np.inf, None, None)
+        tried = set()
+        while refs:
+            r = refs.pop(0)
+            if r in tried:
+                continue
+            tried.add(r)
+            vals, a = exact_dp(np.where(f, (x - r) ** 2, 0.0) / n_p, f, st, 0.0, budget,
+                               budget_kind)
+            if a is None:
+                raise PlanningError(_NO_HANDOVER if budget is None else
+                                    f"no plan within the budget of {budget} {budget_kind}")
+            xa = x[a, np.arange(n_p)]
+            if xa.std() < best[0] - 1e-15:
+                best = (float(xa.std()), a, vals)
+                refs.append(float(xa.mean()))           # refinement at the plan's own mean
+        d = (hi - lo) / (max(2, mu5_grid) - 1)
+        meta["mu5_variance_gap_bound"] = d * d / 4
+        value, a_loc, vals = best
+        value = float(value)
+    else:
+        if obj.kind == "lex":
+            sec = C.point_cost(fmap, fc, f, obj.terms[1])
+            top = float(sec.max()) * n_p
+            eps = 0.5 / top if top > 0 else 0.0
+            cost, lam = eps * sec, 1.0
+        else:
+            cost = np.zeros(f.shape)
+            for name, wt in zip(obj.terms, obj.weights):
+                if name == "mu1":
+                    lam = float(wt)
+                elif wt:
+                    cost += wt * C.point_cost(fmap, fc, f, name)
+        B = budget
+        if budget is not None and tradeoff_extra:
+            B = budget + int(tradeoff_extra)
+        L = 1 if B is None else B + 1
+        # one DP pass: every budget layer 0..B, and the best plan of each (trade-off curve)
+        vals, plans = _dp_solve(cost, f, st, lam, L, None if B is None else budget_kind,
+                                range(L))
+        if budget is not None and not np.isfinite(vals[budget]):
+            raise PlanningError(f"no plan within the budget of {budget} {budget_kind}; "
+                                f"the minimum is {_min_budget(vals)}")
+        if budget is None and 0 not in plans:
+            raise PlanningError(_NO_HANDOVER)
+        a_loc = plans[budget if budget is not None else 0]
+        value = float(vals[budget] if budget is not None else vals[0])
+    t3 = time.perf_counter()
+    assign = fc[a_loc]
+    tradeoff = []
+    if budget is not None and obj.primary != "mu5":
+        s_max = float(np.asarray(fmap.capacity_margin, float)[fc][f].max())
+        for b in range(len(vals)):
+            if np.isfinite(vals[b]):
+                t = {"budget": b, "objective_value": float(vals[b])}
+                if obj.kind == "single":                # back in the criterion's own units
+                    t[obj.primary] = s_max - float(vals[b]) if obj.primary == "mu2" else \
+                        float(vals[b])
+                t["costs"] = C.plan_costs(fmap, fc[plans[b]], groups)
+                tradeoff.append(t)
+    meta.update({"time_selection_s": t1 - t0, "time_setup_s": t2 - t1, "time_search_s": t3 - t2,
+                 "n_states": int(len(fc)), "n_switch_subsets": st.n_subsets})
+    return _finish("exact", obj, assign, value, fmap, groups, configurations, budget=budget,
+                   budget_kind=budget_kind if budget is not None else None, tradeoff=tradeoff,
+                   selection=sel.summary(), meta=meta)
+
+
+def _min_budget(vals):
+    ok = np.flatnonzero(np.isfinite(vals))
+    return int(ok[0]) if len(ok) else f"more than {len(vals) - 1}"

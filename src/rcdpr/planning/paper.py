@@ -1,0 +1,197 @@
+"""The paper planner: Steps VII-X as published (paper §3.7-3.10), a DAG shortest path."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from rcdpr.errors import PlanningError, ProblemError
+from rcdpr.planning import costs as C
+from rcdpr.planning.graph import build_graph
+from rcdpr.planning.result import (
+    _THRESHOLD_HINT,
+    Plan,
+    _check_budget,
+    _finish,
+    _groups_of,
+    _needs_mu1,
+)
+from rcdpr.planning.selection import select_configurations
+
+
+def _dag_shortest(graph, w, use, L):
+    """Shortest ``N0 -> Ne`` path on the topologically ordered DAG with budget layers.
+
+    One pass over the arcs in source order (compiled :func:`rcdpr.planning._kernels.dag_push`;
+    every arc into a node comes from a lower node, so a node is final before its arcs are
+    relaxed), remembering the first arc attaining each ``(node, layer)`` minimum. ``use=None``
+    means no arc uses budget.
+
+    Returns (value per layer at Ne (L,), list of arcs of the best path at layer L - 1)."""
+    from rcdpr.planning._kernels import dag_push
+
+    n = graph.n_nodes
+    src, dst = graph.arc_src, graph.arc_dst
+    if len(src) > 1 and (src[1:] < src[:-1]).any():     # not from build_graph: sort
+        o = np.argsort(src, kind="stable")
+    else:
+        o = None
+    pick = (lambda x: x) if o is None else (lambda x: x[o])
+    V = np.full((n, L), np.inf)
+    P = np.full((n, L), -1, dtype=np.int64)
+    c64 = np.ascontiguousarray                           # no copy when already int64 / float
+    has_use = use is not None
+    uu = np.asarray(use) if has_use else np.zeros(0, np.int64)
+    if has_use and not np.issubdtype(uu.dtype, np.integer):
+        uu = uu.astype(np.int64)
+    dag_push(n, c64(pick(src), dtype=np.int64), c64(pick(dst), dtype=np.int64),
+             c64(pick(np.asarray(w)), dtype=float), c64(pick(uu)) if has_use else uu, has_use,
+             L, V, P)
+    node, b, path = n - 1, L - 1, []
+    if not np.isfinite(V[node, b]):
+        return V[n - 1], None
+    while node != 0:
+        a = int(P[node, b])
+        a = a if o is None else int(o[a])
+        path.append(a)
+        node, b = int(src[a]), b - (int(uu[a]) if has_use else 0)
+    return V[n - 1], path[::-1]
+
+
+def _dag_shortest_reference(graph, w, use, L):
+    """Plain-numpy reference of :func:`_dag_shortest` (pull over levels): shortest
+    ``N0 -> Ne`` path on the topologically ordered DAG with budget layers.
+
+    Returns (value per layer at Ne (L,), list of arcs of the best path at layer L - 1)."""
+    n = graph.n_nodes
+    V = np.full((n, L), np.inf)
+    V[0] = 0.0
+    o = np.argsort(graph.arc_dst, kind="stable")
+    src, dst, ww, uu = graph.arc_src[o], graph.arc_dst[o], w[o], use[o]
+    bl = np.arange(L)[None, :]
+    # levels: nodes by index are topological; group arcs by the level (point key) of dst
+    key = 2 * graph.node_point + (graph.node_kind == 3) + 2 * (graph.node_kind == 4)
+    akey = key[dst]
+    cut = np.flatnonzero(np.r_[True, akey[1:] != akey[:-1], True])
+    for a, b in zip(cut[:-1], cut[1:]):                  # <= 2 n_P + 3 levels
+        s, d, wl, ul = src[a:b], dst[a:b], ww[a:b], uu[a:b]
+        idx = bl - ul[:, None]
+        vals = V[s[:, None], np.maximum(idx, 0)] + wl[:, None]
+        vals[idx < 0] = np.inf
+        np.minimum.at(V, (np.broadcast_to(d[:, None], vals.shape), np.broadcast_to(bl, vals.shape)),
+                      vals)
+    indptr = np.searchsorted(dst, np.arange(n + 1))
+    node, b, path = n - 1, L - 1, []
+    if not np.isfinite(V[node, b]):
+        return V[n - 1], None
+    while node != 0:
+        r = np.arange(indptr[node], indptr[node + 1])
+        bp = b - uu[r]
+        cand = np.where(bp >= 0, V[src[r], np.maximum(bp, 0)] + ww[r], np.inf)
+        i = int(np.argmin(cand))
+        path.append(int(o[r[i]]))
+        node, b = int(src[r[i]]), int(bp[i])
+    return V[n - 1], path[::-1]
+
+
+def plan_paper(fmap, objective, configurations=None, selection=None, h1=20, h2=0.25,
+               budget=None, budget_kind="changes") -> Plan:
+    """Steps VII-X of the paper: shortest path on the reconfiguration graph.
+
+    Parameters
+    ----------
+    fmap : FeasibilityMap
+    objective : str or Objective
+    configurations : ConfigurationSet-like, optional
+        ``.exit_points(indices) -> (n, m, 3)``, ``.parameters(index) -> dict``; needed for
+        ``mu1``, budgets and the exit-point changes of the steps.
+    selection : Selection, optional
+        Result of :func:`rcdpr.planning.selection.select_configurations` (computed when omitted).
+    h1, h2 : thresholds of Step VII.
+    budget : int, optional
+        At most this many exit-point changes (``budget_kind="changes"``) or reconfigurations.
+
+    Returns
+    -------
+    Plan
+
+    Raises
+    ------
+    PlanningError
+        The path is not covered, or no plan fits the budget.
+    """
+    obj = objective if isinstance(objective, C.Objective) else C.parse_objective(objective)
+    budget, budget_kind = _check_budget(budget, budget_kind)
+    t0 = time.perf_counter()
+    sel = selection if selection is not None else select_configurations(fmap, h1, h2)
+    t1 = time.perf_counter()
+    if not sel.complete:
+        raise PlanningError("no combination of configurations covers the path; uncovered "
+                            f"points (0-based, inclusive): {sel.uncovered}; {_THRESHOLD_HINT}")
+    groups = _groups_of(configurations, fmap.n_configs)
+    if groups is None and _needs_mu1(obj, budget):
+        raise ProblemError("configurations", "mu1 and budgets need the exit points of the "
+                           "configurations (give the case or a map with exit_points)")
+    gc = sel.graph_configs
+    C.check_metrics(fmap, gc, ("mu2", "mu3", "mu4"))
+    graph = build_graph(sel.feasible[gc], gc)
+    t2 = time.perf_counter()
+    sw = C.switch_matrix(groups[gc]) if groups is not None else None
+    n_p = fmap.n_points
+    # arc weights built in place (36 M arcs on the outer case: no extra temporaries)
+    m1 = C.arc_cost("mu1", graph, fmap, sw) if "mu1" in obj.terms or budget is not None \
+        else None
+    if obj.kind == "lex":
+        sec = C.arc_cost(obj.terms[1], graph, fmap, sw)
+        top = float(sec.max()) * n_p
+        eps = 0.5 / top if top > 0 else 0.0
+        sec *= eps
+        total = np.add(sec, m1, out=sec)                 # = m1 + eps sec, in place
+    else:
+        total = None
+        for name, wt in zip(obj.terms, obj.weights):
+            if wt:
+                x = (m1 if budget is None else m1.copy()) if name == "mu1" else \
+                    C.arc_cost(name, graph, fmap, sw)
+                if wt != 1:
+                    x *= wt
+                total = x if total is None else np.add(total, x, out=total)
+        if total is None:
+            total = np.zeros(graph.n_arcs)
+    use = None
+    L = 1
+    if budget is not None:
+        # budget units per arc: at most m (cables) -> int8 (the search kernel takes any int)
+        it = np.int8 if m1.max(initial=0) < 127 else np.intp
+        use = m1.astype(it) if budget_kind == "changes" else (m1 > 0).astype(it)
+        L = budget + 1
+    t3 = time.perf_counter()
+    val, path = _dag_shortest(graph, total, use, L)
+    t4 = time.perf_counter()
+    if path is None:
+        raise PlanningError(f"no plan within the budget of {budget} {budget_kind}"
+                            if budget is not None else "the reconfiguration graph has no path "
+                            "from N0 to Ne: the covering configurations never overlap where one "
+                            "would have to hand over to the next (Corollary 2); try --planner "
+                            "exact (it may hand over at any common point and use every filtered "
+                            "configuration), or lower the Step VII thresholds --h1 / --h2")
+    assign = np.full(n_p, -1, dtype=np.intp)
+    for a in path:
+        k = graph.arc_config[a]
+        if k >= 0:
+            assign[graph.arc_start[a]: graph.arc_stop[a]] = gc[k]
+    assert (assign >= 0).all()
+    tradeoff = []
+    if budget is not None:
+        for b in range(L):
+            if np.isfinite(val[b]) and (b == 0 or val[b] < val[b - 1] or not tradeoff):
+                tradeoff.append({"budget": b, "objective_value": float(val[b])})
+    plan = _finish("paper", obj, assign, val[L - 1], fmap, groups, configurations,
+                   budget=budget, budget_kind=budget_kind if budget is not None else None,
+                   tradeoff=tradeoff, selection=sel.summary(), graph=graph.counts(),
+                   meta={"time_selection_s": t1 - t0, "time_graph_s": t2 - t1,
+                         "time_costs_s": t3 - t2, "time_search_s": t4 - t3,
+                         "path_nodes": [graph.node_label(int(graph.arc_dst[a])) for a in path]})
+    plan._graph = graph
+    return plan
