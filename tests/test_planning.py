@@ -18,6 +18,7 @@ from rcdpr.planning import (SwitchStructure, exact_dp, exact_dp_reference, plan,
 from rcdpr.planning.exact import _dp_solve
 from rcdpr.planning.paper import _dag_shortest, _dag_shortest_reference
 from rcdpr.planning.selection import select_configurations
+from rcdpr.planning.settings import PlanSettings
 from test_selection import FIG7
 
 
@@ -245,11 +246,24 @@ def test_fig7_example_plan():
     ep[2, 0] = [1, 0, 0]                                   # C3 differs from C2 in cable 0
     cs = StubConfigurations(ep)
     fm = FeasibilityMap.from_feasible(FIG7)
-    p = plan(None, fm, "mu1", "paper", h1=3, h2=0.4, configurations=cs)
+    p = plan(fm, cs, PlanSettings("mu1", "paper", h1=3, h2=0.4))
     assert [s["config"] for s in p.steps] == [1, 2]
     assert p.costs["mu1"] == 1 and p.steps[1]["changes"] == [
         {"cable": 0, "from": [0.0, 0.0, 0.0], "to": [1.0, 0.0, 0.0]}]
     assert p.graph["n_nodes"] == 6 and p.steps[0]["parameters"] == {"v1": 1.0, "v2": -1.0}
+
+
+def test_plan_takes_exit_points_alone_and_records_its_settings():
+    fm, cs = random_case(4, n_c=4, n_p=12)
+    for s in (PlanSettings("lex:mu1,mu2", "exact", h1=2, h2=0.0),
+              PlanSettings("mu1", "paper", h1=2, h2=0.0, budget=3)):
+        a = plan(fm, cs, s)
+        b = plan(fm, cs.exit_points(), s)                    # (n_C, m, 3) array
+        np.testing.assert_array_equal(a.assignment, b.assignment)
+        assert a.costs == b.costs and a.settings is s and b.settings is s
+        assert [st["changes"] for st in a.steps] == [st["changes"] for st in b.steps]
+        assert b.steps[0]["parameters"] == {} and a.steps[0]["parameters"]
+        assert (a.planner, a.objective, a.budget) == (s.planner, s.objective, s.budget)
 
 
 def test_plan_io_round_trip(tmp_path):
@@ -283,7 +297,8 @@ def test_cli_plan_with_map(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv, field", [
-    (["--cost", "mu9"], "cost"), (["--h2", "1.5"], "h2"), (["--h2", "-0.1"], "h2"),
+    (["--cost", "mu9"], "objective"), (["--objective", "mu0"], "objective"),
+    (["--h2", "1.5"], "h2"), (["--h2", "-0.1"], "h2"),
     (["--budget", "-1"], "budget"), (["--h1", "0"], "h1"), (["--planner", "x"], "planner"),
     (["--budget-kind", "x"], "budget_kind")])
 def test_cli_bad_input(tmp_path, capsys, argv, field):
@@ -312,10 +327,16 @@ def test_bad_planner_inputs():
     for kw, field in [({"budget": -1}, "budget"), ({"budget": 1.5}, "budget"),
                       ({"budget_kind": "x"}, "budget_kind"), ({"planner": "x"}, "planner")]:
         with pytest.raises(ProblemError) as e:
-            plan(None, fm, "mu2", **{"h1": 2, "h2": 0.0, "configurations": cs, **kw})
+            plan(fm, cs, PlanSettings("mu2", **{"h1": 2, "h2": 0.0, **kw}))
         assert e.value.field == field
     with pytest.raises(ProblemError) as e:
-        plan(None, fm, "mu1", "exact", h1=2, h2=0.0)           # mu1 needs exit points
+        plan(fm, None, PlanSettings("mu1", "exact", h1=2, h2=0.0))   # mu1 needs exit points
+    assert e.value.field == "configurations"
+    with pytest.raises(ProblemError) as e:
+        plan(fm, cs, {"objective": "mu2"})                      # not a PlanSettings
+    assert e.value.field == "settings"
+    with pytest.raises(ProblemError) as e:
+        plan(fm, np.zeros((fm.n_configs, 3)), PlanSettings("mu2", h1=2, h2=0.0))
     assert e.value.field == "configurations"
     with pytest.raises(ProblemError) as e:
         plan_exact(fm, "weighted:mu5=1,mu1=1", cs, h1=2, h2=0.0)
@@ -341,7 +362,7 @@ def test_uncovered_path_raises_planning_error():
     cs = StubConfigurations(np.zeros((2, 2, 3)))
     for pl in ("paper", "exact"):
         with pytest.raises(PlanningError, match=r"\(4, 5\)"):
-            plan(None, fm, "mu2", pl, h1=2, h2=0.0, configurations=cs)
+            plan(fm, cs, PlanSettings("mu2", pl, h1=2, h2=0.0))
 
 
 @pytest.mark.parametrize("seed", range(12))

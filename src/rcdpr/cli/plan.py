@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from rcdpr.errors import ProblemError
+from rcdpr.planning.settings import BUDGET_KINDS, DEFAULTS, PLANNERS, PlanSettings
 
 HELP = "plan the reconfigurations of a case (Steps VII-X): steps table, five costs, JSON/YAML/PNG"
 
@@ -14,16 +15,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("case", nargs="?", default=None,
                         help="bundled case name or problem YAML (optional with --map FILE.npz "
                              "that holds exit_points)")
-    parser.add_argument("--cost", default="mu1",
+    d = DEFAULTS
+    parser.add_argument("--objective", "--cost", dest="objective", default=d.objective,
                         help="mu1|mu2|mu3|mu4|mu5|lex:mu1,muX|weighted:mu1=1,mu4=0.01 "
-                             "(default mu1)")
-    parser.add_argument("--planner", default="paper", help="paper|exact (default paper)")
-    parser.add_argument("--budget", type=int, default=None,
+                             f"(default {d.objective})")
+    parser.add_argument("--planner", default=d.planner,
+                        help=f"{'|'.join(PLANNERS)} (default {d.planner})")
+    parser.add_argument("--budget", type=int, default=d.budget,
                         help="at most R exit-point changes (or reconfigurations, --budget-kind)")
-    parser.add_argument("--budget-kind", default="changes", help="changes|reconfigurations")
-    parser.add_argument("--h1", type=int, default=20, help="minimum cluster size (default 20)")
-    parser.add_argument("--h2", type=float, default=0.25,
-                        help="minimum fraction of feasible points (default 0.25)")
+    parser.add_argument("--budget-kind", default=d.budget_kind,
+                        help=f"{'|'.join(BUDGET_KINDS)} (default {d.budget_kind})")
+    parser.add_argument("--h1", type=int, default=d.h1,
+                        help=f"minimum cluster size [points] (default {d.h1})")
+    parser.add_argument("--h2", type=float, default=d.h2,
+                        help=f"minimum fraction of feasible points (default {d.h2})")
     parser.add_argument("--out", default=None, help="directory for plan.json/.yaml/.png")
     parser.add_argument("--map", default=None, help="saved map (.npz with the five arrays)")
 
@@ -61,21 +66,11 @@ def format_plan(plan) -> str:
 
 
 def run(args) -> int:
-    from rcdpr.planning import costs
     from rcdpr import planning
     from rcdpr.planning.selection import select_configurations
 
-    obj = costs.parse_objective(args.cost)
-    if args.planner not in ("paper", "exact"):
-        raise ProblemError("planner", f"must be paper or exact, got {args.planner!r}")
-    if args.budget is not None and args.budget < 0:
-        raise ProblemError("budget", f"must be >= 0, got {args.budget}")
-    if args.budget_kind not in planning.BUDGET_KINDS:
-        raise ProblemError("budget_kind", f"must be one of {planning.BUDGET_KINDS}")
-    if args.h1 < 1:
-        raise ProblemError("h1", f"must be >= 1, got {args.h1}")
-    if not 0.0 <= args.h2 <= 1.0:
-        raise ProblemError("h2", f"must be in [0, 1], got {args.h2}")
+    settings = PlanSettings(objective=args.objective, planner=args.planner, h1=args.h1,
+                            h2=args.h2, budget=args.budget, budget_kind=args.budget_kind)
     configs = None
     problem = None
     if args.case is not None:
@@ -94,9 +89,8 @@ def run(args) -> int:
         fmap = compute_map(problem)
     else:
         raise ProblemError("case", "give a case or --map FILE.npz")
-    sel = select_configurations(fmap, args.h1, args.h2)
-    plan = planning.plan(None, fmap, obj, args.planner, args.budget, args.h1, args.h2,
-                         configurations=configs, budget_kind=args.budget_kind, selection=sel)
+    sel = select_configurations(fmap, settings.h1, settings.h2)     # once: planned and plotted
+    plan = planning.plan(fmap, configs, settings, selection=sel)
     print(format_plan(plan))
     if args.out:
         from rcdpr.io.plan_io import write_plan

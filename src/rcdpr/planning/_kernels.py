@@ -141,7 +141,8 @@ def fill_arcs(src, lo, cnt, tgt, to, point, kind, kind_end, n_p, off, a_src, a_d
     ``tgt[lo[i] .. lo[i] + cnt[i] - 1]``, written at ``off ..`` of the output arrays (int64).
 
     ``a_cfg`` = ``to[src]`` (the configuration used along the arc), ``a_start`` = point of the
-    source, ``a_stop`` = point of the target (``n_p`` for end nodes)."""
+    source, ``a_stop`` = point of the target (``n_p`` for end nodes).
+    """
     j = off
     for i in range(src.shape[0]):
         s = src[i]
@@ -163,7 +164,8 @@ def dag_push(n_nodes, src, dst, w, use, has_use, L, V, P):
     source, with ``L`` budget layers: ``V[d, b] = min V[s, b - use] + w`` over the arcs
     ``s -> d`` (layer ``b`` = at most ``b`` units, ``V[0, :] = 0``); ``P[d, b]`` = the first arc
     (lowest index) attaining it. V (n_nodes, L) float64 = inf, P (n_nodes, L) int64;
-    ``has_use`` False: ``use`` is ignored (all 0)."""
+    ``has_use`` False: ``use`` is ignored (all 0).
+    """
     for b in range(L):
         V[0, b] = 0.0
     for a in range(src.shape[0]):
@@ -188,7 +190,8 @@ def dag_push(n_nodes, src, dst, w, use, has_use, L, V, P):
 @njit(cache=True)
 def arc_mu1(arc_dst, arc_cfg, node_from, node_to, switch, out):
     """``out[a] = switch[from(dst), to(dst)]`` for real arcs into reconfiguration nodes (eq. 17),
-    else 0."""
+    else 0.
+    """
     for a in range(arc_dst.shape[0]):
         d = arc_dst[a]
         t = node_to[d]
@@ -198,7 +201,8 @@ def arc_mu1(arc_dst, arc_cfg, node_from, node_to, switch, out):
 @njit(cache=True)
 def arc_prefix(arc_cfg, arc_start, arc_stop, cs, out):
     """``out[a] = cs[k, stop] - cs[k, start]`` (sum over the half-open cover, eqs. 18, 22, 23)
-    for real arcs ``k >= 0``, else 0. cs (n_k, n_P + 1) prefix sums."""
+    for real arcs ``k >= 0``, else 0. cs (n_k, n_P + 1) prefix sums.
+    """
     for a in range(arc_cfg.shape[0]):
         k = arc_cfg[a]
         out[a] = cs[k, arc_stop[a]] - cs[k, arc_start[a]] if k >= 0 else 0.0
@@ -206,11 +210,12 @@ def arc_prefix(arc_cfg, arc_start, arc_stop, cs, out):
 
 @njit(cache=True)
 def arc_std(arc_cfg, arc_start, arc_stop, x, n_p, out):
-    """eq. 24 per arc: population std of ``x[k, start:stop]`` times ``(stop - start) / n_P``.
+    """Eq. 24 per arc: population std of ``x[k, start:stop]`` times ``(stop - start) / n_P``.
 
     Welford's running mean / M2 along the cover; consecutive arcs with the same configuration
     and start and a non-decreasing stop (the order of :func:`rcdpr.planning.graph.build_graph`) continue
-    the same walk, any other arc restarts it (any order is correct)."""
+    the same walk, any other arc restarts it (any order is correct).
+    """
     ck = -1
     cs = -1
     p = 0

@@ -176,7 +176,8 @@ def switch_matrix(groups) -> np.ndarray:
 # ------------------------------------------------------------------------------- metrics
 def check_metrics(fmap, configs, names) -> None:
     """Raise :class:`ProblemError` when a metric needed by ``names`` is non-finite at a
-    feasible entry of the rows ``configs`` (no silent NaN)."""
+    feasible entry of the rows ``configs`` (no silent NaN).
+    """
     f = np.asarray(fmap.feasible)[configs]
     for n in set(names) - {"mu1"}:
         attr = METRIC[n]

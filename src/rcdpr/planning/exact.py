@@ -18,6 +18,7 @@ from rcdpr.planning.result import (
     _needs_mu1,
 )
 from rcdpr.planning.selection import point_ranges, select_configurations
+from rcdpr.planning.settings import DEFAULTS
 from rcdpr.planning.switch import SwitchStructure
 
 #: memory for the stored DP rows of :func:`_dp_solve` [bytes]; beyond it, checkpoints
@@ -79,6 +80,7 @@ def _dp_solve(cost, feasible, structure: SwitchStructure, lam: float, L: int, ki
     R = np.empty((min(K, n_p), n, L))
     R[0] = cst[:, 0][:, None]
     ckpt = []
+    R_last = R[0]                                            # row before the next segment
     for p0 in seg_starts:
         k = min(K, n_p - p0)
         if p0:
@@ -188,9 +190,9 @@ def exact_dp_reference(cost, feasible, structure: SwitchStructure, lam: float, b
     return final, a
 
 
-def plan_exact(fmap, objective, configurations=None, selection=None, h1=20, h2=0.25,
-               budget=None, budget_kind="changes", tradeoff_extra: int = 3,
-               mu5_grid: int = 33) -> Plan:
+def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS.h1,
+               h2=DEFAULTS.h2, budget=None, budget_kind=DEFAULTS.budget_kind,
+               tradeoff_extra: int = 3, mu5_grid: int = 33) -> Plan:
     """Exact planner over every filtered configuration (beyond the paper).
 
     Parameters

@@ -152,7 +152,8 @@ class ReconfigurationGraph:
 
     def to_networkx(self):
         """``networkx.DiGraph`` (small graphs: plotting, cross-checks). Nodes are labelled with
-        the paper's 1-based ``(i, j, k)`` using global configuration indices."""
+        the paper's 1-based ``(i, j, k)`` using global configuration indices.
+        """
         import networkx as nx
 
         g = nx.DiGraph()

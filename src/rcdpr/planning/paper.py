@@ -18,6 +18,7 @@ from rcdpr.planning.result import (
     _needs_mu1,
 )
 from rcdpr.planning.selection import select_configurations
+from rcdpr.planning.settings import DEFAULTS
 
 
 def _dag_shortest(graph, w, use, L):
@@ -28,7 +29,8 @@ def _dag_shortest(graph, w, use, L):
     relaxed), remembering the first arc attaining each ``(node, layer)`` minimum. ``use=None``
     means no arc uses budget.
 
-    Returns (value per layer at Ne (L,), list of arcs of the best path at layer L - 1)."""
+    Returns (value per layer at Ne (L,), list of arcs of the best path at layer L - 1).
+    """
     from rcdpr.planning._kernels import dag_push
 
     n = graph.n_nodes
@@ -63,7 +65,8 @@ def _dag_shortest_reference(graph, w, use, L):
     """Plain-numpy reference of :func:`_dag_shortest` (pull over levels): shortest
     ``N0 -> Ne`` path on the topologically ordered DAG with budget layers.
 
-    Returns (value per layer at Ne (L,), list of arcs of the best path at layer L - 1)."""
+    Returns (value per layer at Ne (L,), list of arcs of the best path at layer L - 1).
+    """
     n = graph.n_nodes
     V = np.full((n, L), np.inf)
     V[0] = 0.0
@@ -95,8 +98,8 @@ def _dag_shortest_reference(graph, w, use, L):
     return V[n - 1], path[::-1]
 
 
-def plan_paper(fmap, objective, configurations=None, selection=None, h1=20, h2=0.25,
-               budget=None, budget_kind="changes") -> Plan:
+def plan_paper(fmap, objective, configurations=None, selection=None, h1=DEFAULTS.h1,
+               h2=DEFAULTS.h2, budget=None, budget_kind=DEFAULTS.budget_kind) -> Plan:
     """Steps VII-X of the paper: shortest path on the reconfiguration graph.
 
     Parameters

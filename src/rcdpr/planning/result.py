@@ -8,11 +8,10 @@ import numpy as np
 
 from rcdpr.errors import ProblemError
 from rcdpr.planning import costs as C
-
-BUDGET_KINDS = ("changes", "reconfigurations")
+from rcdpr.planning.settings import BUDGET_KINDS, DEFAULTS, PlanSettings
 
 _THRESHOLD_HINT = ("lower the Step VII thresholds (e.g. --h1 10 --h2 0.05; the paper's "
-                   "defaults are h1 = 20, h2 = 0.25)")
+                   f"defaults are h1 = {DEFAULTS.h1}, h2 = {DEFAULTS.h2})")
 _NO_HANDOVER = ("no admissible plan: somewhere along the path no two usable configurations are "
                 "feasible at a common point where one could hand over to the next (Corollary 2); "
                 + _THRESHOLD_HINT)
@@ -45,6 +44,9 @@ class Plan:
         Summaries of Step VII and of the graph (paper planner).
     meta : dict
         Timings and bounds.
+    settings : PlanSettings or None
+        The settings :func:`rcdpr.planning.plan` planned with (None from the planners
+        called directly); not part of :meth:`to_dict`.
     """
 
     planner: str
@@ -59,6 +61,7 @@ class Plan:
     selection: dict = field(default_factory=dict)
     graph: dict = field(default_factory=dict)
     meta: dict = field(default_factory=dict)
+    settings: PlanSettings | None = None
 
     @property
     def n_points(self) -> int:

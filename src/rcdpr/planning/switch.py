@@ -123,7 +123,8 @@ class SwitchStructure:
 
 def transition_dense(W, switch, lam: float, kind: str | None = None) -> np.ndarray:
     """Reference of :meth:`SwitchStructure.transition` with the dense ``(n, n)`` switch matrix
-    (plain numpy, ``O(L^2 n^2)``); used by the tests."""
+    (plain numpy, ``O(L^2 n^2)``); used by the tests.
+    """
     L, n = W.shape
     sw = np.asarray(switch)
     out = np.full((L, n), np.inf)
