@@ -1,0 +1,324 @@
+"""PlanningService: feasibility maps and plans for many concurrent requests (ROS-free).
+
+What the planner node wraps (``rcdpr_planner.planner_node`` only translates messages); the same
+object serves any front end that gets maps from somewhere else (an action, a queue, a local
+computation). For every request it
+
+1. resolves the problem once per request digest (:meth:`PlanningService.problem`) and
+   remembers the map key of every problem it has seen, so a later request may name the map
+   by its key alone (:meth:`PlanningService.known`);
+2. gets the map from memory (LRU of ``max_maps``), else from the persistent ``store``, else
+   from the ``fetch`` callable. Concurrent requests for one missing map share **one** fetch:
+   all of them get its map or the same exception; a failure is not remembered, the next
+   request fetches again. A fetch that got no answer (:class:`FetchRetry`) is repeated up to
+   ``fetch_attempts`` times within the request's timeout;
+3. plans with :func:`rcdpr.planning.plan`, memoized per (map key, :class:`PlanSettings`); two
+   concurrent requests with the same key and settings plan once.
+
+Thread safety: every public method may be called from any number of threads; one lock guards
+the caches, and no computation or fetch runs while it is held.
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import threading
+import time
+from dataclasses import dataclass
+
+from rcdpr.errors import ProblemError, RcdprError
+from rcdpr.mapping.key import map_key, MapSettings
+from rcdpr.planning import planner
+from rcdpr.planning.settings import SettingsError
+
+_LOG = logging.getLogger(__name__)
+
+
+# ----------------------------------------------------------------------------- failures
+class MapFetchError(RcdprError):
+    """The map could not be obtained: the fetch failed, or returned a different map."""
+
+
+class MapUnavailable(MapFetchError):
+    """The map source cannot be reached (or never answered within the attempts)."""
+
+
+class MapTimeout(MapFetchError, TimeoutError):
+    """The map was not ready within the request's timeout."""
+
+
+class UnknownMapError(RcdprError):
+    """A map key this service has never resolved a problem for, or no longer holds."""
+
+
+class FetchRetry(RcdprError):
+    """Raised by a fetch callable when an attempt got no answer and may be repeated."""
+
+
+# ----------------------------------------------------------------------------- helpers
+class _Lru:
+    """A small LRU mapping; the caller holds the service lock."""
+
+    def __init__(self, size: int):
+        self.size = int(size)
+        self._d = collections.OrderedDict()
+
+    def get(self, key):
+        if key not in self._d:
+            return None
+        self._d.move_to_end(key)
+        return self._d[key]
+
+    def put(self, key, value) -> None:
+        self._d[key] = value
+        self._d.move_to_end(key)
+        while len(self._d) > self.size:
+            self._d.popitem(last=False)
+
+    def __len__(self):
+        return len(self._d)
+
+
+class _Flight:
+    __slots__ = ("done", "value", "error", "waiters")
+
+    def __init__(self):
+        self.done = threading.Event()
+        self.value = None
+        self.error = None
+        self.waiters = 0
+
+
+class SingleFlight:
+    """Run ``fn`` once for all concurrent callers of the same key.
+
+    The first caller of a key (the owner) runs ``fn``; callers arriving while it runs wait
+    (up to their ``timeout``) and get the same value, or the same exception. Nothing is kept
+    once the owner is done: a later call runs ``fn`` again.
+    """
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._flights = {}
+
+    def run(self, key, fn, timeout=None, on_timeout=None):
+        """``fn()`` for the owner, its value (or exception) for the waiters.
+
+        ``on_timeout()`` builds the exception a waiter raises when ``timeout`` [s] passes.
+        """
+        with self._lock:
+            flight = self._flights.get(key)
+            owner = flight is None
+            if owner:
+                flight = self._flights[key] = _Flight()
+            else:
+                flight.waiters += 1
+        if owner:
+            try:
+                flight.value = fn()
+                return flight.value
+            except BaseException as exc:
+                flight.error = exc
+                raise
+            finally:
+                with self._lock:
+                    del self._flights[key]
+                flight.done.set()
+        if not flight.done.wait(timeout):
+            raise on_timeout() if on_timeout else TimeoutError(f"not done within {timeout} s")
+        if flight.error is not None:
+            raise flight.error
+        return flight.value
+
+    def waiters(self, key) -> int:
+        """Callers waiting for the running ``fn`` of ``key`` (0 when none runs)."""
+        with self._lock:
+            flight = self._flights.get(key)
+            return flight.waiters if flight is not None else 0
+
+
+# ----------------------------------------------------------------------------- the service
+@dataclass(frozen=True)
+class Known:
+    """A resolved problem: its discretized path and the key of its feasibility map."""
+
+    problem: object
+    path: object
+    key: str
+
+
+@dataclass(frozen=True)
+class Served:
+    """The answer to one request."""
+
+    plan: object          # rcdpr.planning.Plan
+    known: Known
+    map_from_cache: bool  # the map was in memory or in the store before this request
+
+
+class PlanningService:
+    """Feasibility maps and plans for concurrent requests (see the module docstring).
+
+    Parameters
+    ----------
+    fetch : callable ``(source, key, timeout) -> FeasibilityMap``
+        Gets a missing map: ``source`` is what the request passed (a problem, a message ...),
+        ``key`` the expected map key, ``timeout`` the seconds left [s]. Raises
+        :class:`MapFetchError` (or any :class:`rcdpr.errors.RcdprError`) on failure,
+        :class:`FetchRetry` when an attempt may be repeated.
+    store : rcdpr.mapping.store.MapStore, optional
+        Persistent maps: read before fetching, fetched maps are saved into it.
+    map_settings : rcdpr.mapping.key.MapSettings, optional
+        Part of every map key (must match the map source's).
+    max_maps, max_problems, max_known, max_plans : int
+        Sizes of the in-memory caches [-].
+    fetch_attempts : int
+        Attempts per fetch when it raises :class:`FetchRetry` [-].
+    log : callable ``(str) -> None``, optional
+        Where warnings go (default: the ``logging`` module).
+    """
+
+    def __init__(self, fetch, *, store=None, map_settings=None, max_maps=4, max_problems=64,
+                 max_known=256, max_plans=256, fetch_attempts=3, log=None):
+        if int(fetch_attempts) < 1:
+            raise ProblemError("fetch_attempts", f"must be >= 1, got {fetch_attempts!r}")
+        self._fetch = fetch
+        self.store = store
+        self.map_settings = map_settings if map_settings is not None else MapSettings()
+        self.fetch_attempts = int(fetch_attempts)
+        self._warn = log or _LOG.warning
+        self._lock = threading.Lock()
+        self._maps = _Lru(max_maps)          # key -> FeasibilityMap
+        self._problems = _Lru(max_problems)  # request digest -> Known
+        self._known = _Lru(max_known)        # key -> Known
+        self._plans = _Lru(max_plans)        # (key, settings) -> Plan
+        self._map_flights = SingleFlight()
+        self._plan_flights = SingleFlight()
+        self.n_fetches = 0                   # fetch calls made (for tests and logs)
+
+    # ------------------------------------------------------------------ problems
+    def problem(self, build, digest=None) -> Known:
+        """The resolved problem of a request.
+
+        ``build()`` returns the :class:`rcdpr.model.Problem`; with a ``digest`` (a string
+        naming the request's content, e.g. a hash) it is built only once per digest.
+        """
+        if digest is not None:
+            with self._lock:
+                hit = self._problems.get(digest)
+            if hit is not None:
+                return hit
+        problem = build()
+        path = problem.discretized_path()
+        known = Known(problem, path, map_key(problem, path, self.map_settings))
+        with self._lock:
+            if digest is not None:
+                self._problems.put(digest, known)
+            self._known.put(known.key, known)
+        return known
+
+    def known(self, key: str) -> Known:
+        """The problem of a map key resolved before; :class:`UnknownMapError` otherwise."""
+        with self._lock:
+            hit = self._known.get(key)
+        if hit is None:
+            raise UnknownMapError(f"map {key!r} is unknown to this planner; send the problem "
+                                  "once")
+        return hit
+
+    # ------------------------------------------------------------------ maps
+    def _held(self, key):
+        """The map of ``key`` from memory or the store, or None."""
+        with self._lock:
+            fmap = self._maps.get(key)
+        if fmap is None and self.store is not None:
+            fmap = self.store.load(key)
+            if fmap is not None:
+                with self._lock:
+                    self._maps.put(key, fmap)
+        return fmap
+
+    def fmap(self, key: str, source=None, timeout: float = 600.0):
+        """``(map, from_cache)``: the map of ``key`` and whether it was held before the call.
+
+        ``source`` is passed to ``fetch`` when the map must be fetched; ``None`` means it may
+        not be (the request named a key only): :class:`UnknownMapError` then.
+        """
+        fmap = self._held(key)
+        if fmap is not None:
+            return fmap, True
+        if source is None:
+            raise UnknownMapError(f"map {key!r} is no longer cached; send the problem")
+        fmap = self._map_flights.run(
+            key, lambda: self._held(key) or self._fetch_and_keep(source, key, timeout),
+            timeout, lambda: MapTimeout(f"feasibility map not ready within {timeout} s"))
+        return fmap, False
+
+    def _fetch_and_keep(self, source, key, timeout):
+        deadline = time.monotonic() + timeout
+        for attempt in range(1, self.fetch_attempts + 1):
+            with self._lock:
+                self.n_fetches += 1
+            try:
+                fmap = self._fetch(source, key, max(deadline - time.monotonic(), 0.0))
+                break
+            except FetchRetry as exc:
+                if attempt == self.fetch_attempts:
+                    raise MapUnavailable(f"{exc} ({attempt} attempts)") from None
+        if fmap is None:
+            raise MapFetchError(f"the map source returned no map for {key[:12]}")
+        if fmap.key and fmap.key != key:
+            raise MapFetchError(f"the map source computed map {fmap.key[:12]}, expected "
+                                f"{key[:12]} (different core versions?)")
+        fmap.key = key                       # a source may leave it empty (a local computation)
+        if self.store is not None and not self.store.contains(key):
+            try:
+                self.store.save(fmap, key)
+            except OSError as exc:
+                self._warn(f"cannot store map {key[:12]}: {exc}")
+        with self._lock:
+            self._maps.put(key, fmap)
+        return fmap
+
+    # ------------------------------------------------------------------ plans
+    def plan(self, known: Known, fmap, settings):
+        """The plan of ``known`` on its map with ``settings`` (memoized, planned once).
+
+        A :class:`rcdpr.errors.ProblemError` of the planner (a setting it cannot use for this
+        map) is raised as :class:`rcdpr.planning.settings.SettingsError` naming the same field.
+        """
+        memo = (known.key, settings)
+        with self._lock:
+            hit = self._plans.get(memo)
+        if hit is not None:
+            return hit
+        return self._plan_flights.run(memo, lambda: self._plan_once(memo, known, fmap,
+                                                                    settings))
+
+    def _plan_once(self, memo, known, fmap, settings):
+        with self._lock:
+            hit = self._plans.get(memo)
+        if hit is not None:
+            return hit
+        try:
+            result = planner.plan(fmap, known.problem.configurations(), settings)
+        except SettingsError:
+            raise
+        except ProblemError as exc:
+            raise SettingsError(exc.field, exc.problem) from None
+        with self._lock:
+            self._plans.put(memo, result)
+        return result
+
+    # ------------------------------------------------------------------ one request
+    def serve(self, settings, *, map_id="", build=None, digest=None, source=None,
+              timeout=600.0) -> Served:
+        """Answer one request: by ``map_id``, or for the problem ``build()`` / ``source``."""
+        if map_id:
+            known = self.known(map_id)
+            source = None
+        else:
+            known = self.problem(build, digest)
+        fmap, from_cache = self.fmap(known.key, source, timeout)
+        return Served(self.plan(known, fmap, settings), known, from_cache)
