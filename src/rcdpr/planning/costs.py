@@ -136,8 +136,8 @@ def exit_point_groups(exit_points, atol: float = 1e-9) -> np.ndarray:
     return out
 
 
-def exit_point_changes(exit_a, exit_b, atol: float = 1e-9) -> np.ndarray:
-    """``mu1`` of one reconfiguration (eq. 17): number of exit points that move.
+def moved_cables(exit_a, exit_b, atol: float = 1e-9) -> np.ndarray:
+    """Which cables' exit points move in a reconfiguration.
 
     Parameters
     ----------
@@ -149,11 +149,22 @@ def exit_point_changes(exit_a, exit_b, atol: float = 1e-9) -> np.ndarray:
 
     Returns
     -------
-    ndarray of int, shape (...)
+    ndarray of bool, shape (..., m)
     """
     a = np.round(np.asarray(exit_a, dtype=float) / atol)
     b = np.round(np.asarray(exit_b, dtype=float) / atol)
-    return (a != b).any(axis=-1).sum(axis=-1)
+    return (a != b).any(axis=-1)
+
+
+def exit_point_changes(exit_a, exit_b, atol: float = 1e-9) -> np.ndarray:
+    """``mu1`` of one reconfiguration (eq. 17): number of exit points that move
+    (:func:`moved_cables`, same parameters).
+
+    Returns
+    -------
+    ndarray of int, shape (...)
+    """
+    return moved_cables(exit_a, exit_b, atol).sum(axis=-1)
 
 
 def switch_matrix(groups) -> np.ndarray:

@@ -1,0 +1,396 @@
+"""Statically safe reconfiguration sequencing (issue 13, item 3; beyond the paper).
+
+The paper (§3.9, eq. 17) treats a reconfiguration as one event: all exit points that differ
+between ``C_k`` and ``C_k'`` jump at once at the hand-over point. Physically a pulley is moved
+with its cable slack, one at a time (Trautwein, Dietrich, Pott, Verl, "Strategy for
+topological reconfiguration of CDPRs", ASME J. Mechanisms Robotics, orders cable removal and
+addition so that the platform stays stable). While cable ``k`` is moved, the platform hangs on
+the other ``m - 1`` cables: those already moved at their new exit points, the rest at their
+old ones. This module chooses the order of the moving cables that keeps the platform wrench
+feasible (eq. 6, §3.5.1) in every such intermediate state, and among those the order whose
+smallest intermediate capacity margin (eq. 19 with eqs. 20-21) is largest.
+
+States and margins (at the hand-over pose, orientation fixed)
+-------------------------------------------------------------
+For the set ``M`` of moving cables (``p = |M| <= m``) and ``S ⊆ M`` the cables already moved:
+
+* *slack state* ``(S, k)``, ``k ∈ M \\ S``: cable ``k`` removed from the wrench matrix of
+  eq. 3 (its column and its tension bounds dropped), the cables of ``S`` at their new exit
+  points, every other cable at its old one: ``W`` is ``6 x (m - 1)``.
+* *re-tensioned state* ``S`` (``∅ ≠ S ≠ M``): every cable attached, those of ``S`` at their new
+  exit points. ``S = ∅`` / ``S = M`` are the old / new configurations, whose feasibility at
+  the hand-over point is the planner's (Corollary 2) and is not part of the sequence.
+
+Moving cable ``k`` after ``S`` passes through ``(S, k)`` and then ``S ∪ {k}``; its margin is
+``g(S, k) = min(S_slack(S, k), S_attached(S ∪ {k}))`` (the second term dropped for the last
+move). With ``tau_min = 0`` (the bundled cases) the second term never binds while the first is
+positive: the zonotope with the extra generator ``[0, tau_max_k] w_k`` contains the one without
+it, so its boundary is at least as far from any interior point. It is kept for general
+``tau_min > 0``, where a slack cable (tension 0) is *below* its bound and the attached state can
+be worse.
+
+The capacity margin is the existing kernel :func:`rcdpr.wrench.capacity_margin` (it accepts
+any ``m >= 6`` columns; ``rank W < 6`` gives ``-inf``). With ``m - 1 < 6`` cables the slack
+states are never wrench feasible in 6 DoF and get ``-inf`` without a call.
+
+Order (max-min path over the subset lattice)
+--------------------------------------------
+``best(∅) = +inf``, ``best(S) = max_{k ∈ S} min(best(S \\ {k}), g(S \\ {k}, k))``: a dynamic
+program over the ``2^p`` subsets (``p <= 8``: 256 states, ``p 2^(p-1) = 1024`` slack and 254
+re-tensioned margins, all batched into ``p + 1`` kernel calls). ``best(M)`` is the largest
+achievable smallest margin, the argmax predecessors give the order (ties: the lowest cable
+index first). ``tests/test_sequencing.py`` compares it with a brute force over all ``p!``
+orders.
+
+Wrench sets, tried in turn (``ReconfigurationSequence.wrench``):
+
+1. ``"task"`` -- the required wrench set of the task (weight + process-wrench box, eqs. 1-2),
+   or the ``wrench_set`` vertices given by the caller;
+2. ``"weight"`` -- the weight alone (a degenerate wrench set of one vertex, ``w_g``): the process
+   is paused during the reconfiguration but the platform holds itself;
+3. ``"none"`` -- no order keeps even the weight: ``supported = True``, "the platform must be
+   supported" (e.g. by a fixture or a crane) while the pulleys move. The order and margins
+   reported are then the max-min ones for the weight.
+
+A level is accepted when its best smallest margin is ``> 0`` (the sign convention of
+:func:`rcdpr.wrench.capacity_margin` and of the feasibility map).
+
+During the move of cable ``k`` its winch pays out / reels in from ``|A_old - B|`` to
+``|A_new - B|`` (``lengths_old``, ``lengths_new``, inverse kinematics of §2.1 at the hand-over
+pose); the platform does not move.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from rcdpr import statics, wrench
+from rcdpr.costs import moved_cables
+from rcdpr.errors import ProblemError
+from rcdpr.validation import as_float_array
+
+__all__ = ["ReconfigurationSequence", "sequence_reconfiguration", "sequence_plan",
+           "state_matrices", "best_order", "WRENCH_LEVELS"]
+
+#: Wrench sets tried in turn; ``"none"`` means the platform must be supported.
+WRENCH_LEVELS = ("task", "weight", "none")
+#: Largest number of moving cables (2^p DP states).
+MAX_MOVING = 16
+
+
+@dataclass(frozen=True, eq=False)
+class ReconfigurationSequence:
+    """The order in which the exit points of one reconfiguration are moved.
+
+    Attributes
+    ----------
+    order : tuple of int
+        0-based cable indices, moved one at a time; only cables whose exit point changes.
+    margins : tuple of float
+        Capacity margin [N] (eq. 19, normalized units of eq. 21) of each move, for the wrench
+        set of ``wrench``: ``margins[i]`` is the smaller of the slack state (cable
+        ``order[i]`` detached) and the re-tensioned state after it (module docstring).
+    min_margin : float
+        ``min(margins)`` [N]; ``+inf`` if nothing moves.
+    wrench : {"task", "weight", "none"}
+        The largest wrench set held in every intermediate state (``"none"``: not even the
+        weight; then ``margins`` are those for the weight).
+    supported : bool
+        True if no order keeps the platform up: "platform must be supported".
+    lengths_old, lengths_new : ndarray, shape (m,)
+        Cable lengths ``|A - B|`` [m] before and after at the hand-over pose; the winch of
+        cable ``order[i]`` pays out / reels in to ``lengths_new[order[i]]`` during move ``i``.
+    task_min_margin : float
+        Best smallest margin for the task's wrench set [N] (``> 0`` iff ``wrench == "task"``);
+        ``+inf`` if nothing moves.
+    """
+
+    order: tuple
+    margins: tuple
+    min_margin: float
+    wrench: str
+    supported: bool
+    lengths_old: np.ndarray
+    lengths_new: np.ndarray
+    task_min_margin: float = float("inf")
+
+    def to_dict(self) -> dict:
+        """JSON-able dictionary (non-finite margins as ``None``)."""
+        def num(x):
+            x = float(x)
+            return x if np.isfinite(x) else None
+
+        return {"order": [int(k) for k in self.order], "margins": [num(x) for x in self.margins],
+                "min_margin": num(self.min_margin), "wrench": self.wrench,
+                "supported": bool(self.supported), "task_min_margin": num(self.task_min_margin),
+                "lengths_old": [float(x) for x in self.lengths_old],
+                "lengths_new": [float(x) for x in self.lengths_new]}
+
+
+# ------------------------------------------------------------------------------ validation
+def _points(x, name: str, m: int) -> np.ndarray:
+    a = as_float_array(x, name)
+    if a.shape != (m, 3):
+        raise ProblemError(name, f"expected shape ({m}, 3) (one exit point per cable, m = {m}), "
+                                 f"got {a.shape}")
+    return a
+
+
+def _vertices(wrench_set, problem) -> np.ndarray:
+    if wrench_set is None:
+        return np.asarray(problem.task.required_wrench_vertices(), float)
+    v = as_float_array(wrench_set, "wrench_set")
+    if v.shape == (6,):
+        v = v[None, :]
+    if v.ndim != 2 or v.shape[1] != 6 or v.shape[0] < 1:
+        raise ProblemError("wrench_set", f"expected vertices of shape (n_v >= 1, 6) [N, N m], "
+                                         f"got {v.shape}")
+    return v
+
+
+def _rotation(rotation, problem) -> np.ndarray:
+    if rotation is None:
+        return np.asarray(problem.task.rotation, float)
+    r = as_float_array(rotation, "rotation")
+    if r.shape != (3, 3):
+        raise ProblemError("rotation", f"expected shape (3, 3), got {r.shape}")
+    if np.abs(r.T @ r - np.eye(3)).max() > 1e-6 or np.linalg.det(r) < 0:
+        raise ProblemError("rotation", "is not a rotation matrix")
+    return r
+
+
+# ------------------------------------------------------------------------------ the states
+def state_matrices(problem, pose, exit_old, exit_new, rotation=None):
+    """Wrench matrices (eq. 3) of the old and new configuration at the hand-over pose.
+
+    Parameters
+    ----------
+    problem : rcdpr.model.Problem
+    pose : array_like, shape (3,)
+        Platform position ``t`` [m].
+    exit_old, exit_new : array_like, shape (m, 3)
+        Exit points before / after [m].
+    rotation : array_like, shape (3, 3), optional
+        Platform orientation; default the task's.
+
+    Returns
+    -------
+    W_old, W_new : ndarray, shape (6, m)
+        Column ``i`` is the unit wrench of cable ``i`` at its old / new exit point.
+    lengths_old, lengths_new : ndarray, shape (m,)
+        ``|A - B|`` [m].
+    """
+    m = problem.robot.n_cables
+    t = as_float_array(pose, "pose")
+    if t.shape != (3,):
+        raise ProblemError("pose", f"expected a platform position of shape (3,) [m], got {t.shape}")
+    a_old = _points(exit_old, "exit_old", m)
+    a_new = _points(exit_new, "exit_new", m)
+    rot = _rotation(rotation, problem)
+    g = statics.cable_geometry(np.stack([a_old, a_new]), t, rot, problem.robot.anchors)
+    zero = np.flatnonzero(g.length.min(axis=0) <= statics.MIN_CABLE_LENGTH)
+    if zero.size:
+        raise ProblemError("pose", f"cable {int(zero[0])} has zero length at this pose (exit "
+                                   "point on the platform anchor)")
+    W = statics.wrench_matrix(g.unit, g.r)
+    return W[0], W[1], g.length[0], g.length[1]
+
+
+def _subset_columns(W_old, W_new, moving, S):
+    """``6 x m`` matrix with the cables of subset ``S`` (bitmask over ``moving``) at new."""
+    W = W_old.copy()
+    for b, c in enumerate(moving):
+        if S >> b & 1:
+            W[:, c] = W_new[:, c]
+    return W
+
+
+def _margins(problem, W_old, W_new, moving, vertices):
+    """Slack and re-tensioned margins of every state, batched per detached cable.
+
+    Returns
+    -------
+    slack : ndarray, shape (2^p, p)
+        ``slack[S, b]`` = margin with cable ``moving[b]`` detached after ``S`` (``-inf`` /
+        unused where ``b ∈ S``).
+    attached : ndarray, shape (2^p,)
+        Margin with every cable attached and ``S`` at the new exit points (``+inf`` for
+        ``S = ∅`` and ``S = M``, which are not intermediate states).
+    """
+    robot = problem.robot
+    lo, hi = np.asarray(robot.tension_min, float), np.asarray(robot.tension_max, float)
+    rg = float(robot.radius_of_gyration)
+    m, p = W_old.shape[1], len(moving)
+    n_s = 1 << p
+    full = np.stack([_subset_columns(W_old, W_new, moving, S) for S in range(n_s)])  # (2^p, 6, m)
+    attached = np.full(n_s, np.inf)
+    inner = np.arange(1, n_s - 1)
+    if inner.size:
+        attached[inner] = wrench.capacity_margin(full[inner], lo, hi, vertices, rg)
+    slack = np.full((n_s, p), -np.inf)
+    for b, c in enumerate(moving):
+        S = np.flatnonzero((np.arange(n_s) >> b & 1) == 0)      # cable b not moved yet
+        if m - 1 < 6:
+            continue                                            # rank < 6: -inf
+        keep = np.r_[0:c, c + 1:m]
+        slack[S, b] = wrench.capacity_margin(np.ascontiguousarray(full[S][:, :, keep]),
+                                             lo[keep], hi[keep], vertices, rg)
+    return slack, attached
+
+
+def best_order(slack: np.ndarray, attached: np.ndarray):
+    """Max-min order over the subset lattice (module docstring).
+
+    Parameters
+    ----------
+    slack : ndarray, shape (2^p, p)
+        ``slack[S, b]``: margin while cable ``b`` is detached after the cables of bitmask ``S``.
+    attached : ndarray, shape (2^p,)
+        Margin of the re-tensioned state ``S`` (``+inf`` where not an intermediate state).
+
+    Returns
+    -------
+    order : list of int
+        Positions ``b`` (``0..p-1``) in moving order.
+    margins : list of float
+        ``g`` of each move.
+    best : float
+        ``min(margins)`` (``+inf`` for ``p = 0``).
+    """
+    n_s, p = slack.shape
+    best = np.full(n_s, -np.inf)
+    pred = np.full(n_s, -1, dtype=np.intp)
+    best[0] = np.inf
+    for S in range(1, n_s):                       # S \ {b} < S: predecessors are final
+        for b in range(p):
+            if S >> b & 1:
+                T = S ^ (1 << b)
+                v = min(best[T], slack[T, b], attached[S])
+                if v > best[S] or pred[S] < 0:
+                    best[S], pred[S] = v, b
+    order, margins, S = [], [], n_s - 1
+    while S:
+        b = int(pred[S])
+        T = S ^ (1 << b)
+        order.append(b)
+        margins.append(float(min(slack[T, b], attached[S])))
+        S = T
+    return order[::-1], margins[::-1], float(best[n_s - 1])
+
+
+# ------------------------------------------------------------------------------ public API
+def sequence_reconfiguration(problem, pose: ArrayLike, exit_old: ArrayLike, exit_new: ArrayLike,
+                             wrench_set: Optional[ArrayLike] = None, *,
+                             rotation: Optional[ArrayLike] = None,
+                             atol: float = 1e-9) -> ReconfigurationSequence:
+    """Statically safe order of the exit-point moves of one reconfiguration.
+
+    Parameters
+    ----------
+    problem : rcdpr.model.Problem
+        Robot (anchors, tension bounds of eq. 5, radius of gyration of eq. 20) and task
+        (required wrench set, weight).
+    pose : array_like, shape (3,)
+        Hand-over platform position [m] (the platform is at rest there).
+    exit_old, exit_new : array_like, shape (m, 3)
+        Exit points before / after the reconfiguration [m].
+    wrench_set : array_like, shape (n_v, 6), optional
+        Vertices of the wrench set to hold first [N, N m] (weight included); default the
+        task's required wrench set.
+    rotation : array_like, shape (3, 3), optional
+        Platform orientation; default the task's constant orientation.
+    atol : float
+        Exit points equal after rounding to multiples of ``atol`` [m] do not move
+        (:func:`rcdpr.costs.moved_cables`, the rule of ``mu1``).
+
+    Returns
+    -------
+    ReconfigurationSequence
+
+    Raises
+    ------
+    ProblemError
+        Wrong shapes, non-finite values, a zero-length cable, too many moving cables.
+    """
+    W_old, W_new, l_old, l_new = state_matrices(problem, pose, exit_old, exit_new, rotation)
+    moving = [int(c) for c in np.flatnonzero(moved_cables(exit_old, exit_new, atol))]
+    verts = _vertices(wrench_set, problem)
+    if not moving:
+        return ReconfigurationSequence((), (), float("inf"), "task", False, l_old, l_new)
+    if len(moving) > MAX_MOVING:
+        raise ProblemError("exit_new", f"{len(moving)} exit points move; at most {MAX_MOVING} "
+                                       "(2^p sequencing states)")
+    weight = np.asarray(problem.task.weight_wrench(), float)[None, :]
+    task = None
+    for level, v in (("task", verts), ("weight", weight)):
+        order, margins, best = best_order(*_margins(problem, W_old, W_new, moving, v))
+        task = best if task is None else task
+        if best > 0.0:
+            break
+    else:
+        level = "none"
+    return ReconfigurationSequence(order=tuple(moving[b] for b in order), margins=tuple(margins),
+                                   min_margin=best, wrench=level, supported=level == "none",
+                                   lengths_old=l_old, lengths_new=l_new, task_min_margin=task)
+
+
+def handovers(problem, plan, path=None):
+    """Hand-over points of a plan: ``(step, point, config_old, config_new)`` per reconfiguration.
+
+    The reconfiguration into step ``n`` happens at its first point ``q = steps[n]["first"]``
+    (both configurations are feasible there, Corollary 2; ``docs/planning.md``, Step IX
+    convention): the platform arrives at ``q`` with ``C_old`` and leaves with ``C_new``.
+
+    Returns
+    -------
+    list of (int, int, int, int), path object (``positions`` (n_P, 3), ``rotations``)
+    """
+    from rcdpr.feasibility import resolve_path
+    from rcdpr.trajectory import _step_table
+
+    steps = plan["steps"] if isinstance(plan, dict) else plan.steps
+    path = resolve_path(problem, path)
+    n_p = len(path.positions)
+    _, config = _step_table(steps, n_p)                 # validates the step cover
+    n_c = problem.configurations().n_configs
+    if config.min() < 0 or config.max() >= n_c:
+        raise ProblemError("plan.steps", f"configuration index out of range 0..{n_c - 1}")
+    out = []
+    for n in range(1, len(steps)):
+        q = int(steps[n]["first"])
+        out.append((n, q, int(config[q - 1]), int(config[q])))
+    return out, path
+
+
+def sequence_plan(problem, plan, path=None, wrench_set: Optional[ArrayLike] = None) -> list:
+    """One :class:`ReconfigurationSequence` per reconfiguration of a plan, in step order.
+
+    Parameters
+    ----------
+    problem : rcdpr.model.Problem
+        The problem the plan was made for.
+    plan : rcdpr.planning.Plan or dict
+        ``steps`` with ``first``, ``last``, ``config`` (a plan or its JSON dictionary).
+    path : path object, optional
+        The discretized path of the plan (``positions``, ``rotations``); default the
+        problem's own (:func:`rcdpr.feasibility.resolve_path`).
+    wrench_set : array_like, shape (n_v, 6), optional
+        As :func:`sequence_reconfiguration`.
+
+    Returns
+    -------
+    list of ReconfigurationSequence
+        Entry ``n - 1`` belongs to the reconfiguration into step ``n`` at its first point.
+    """
+    hand, path = handovers(problem, plan, path)
+    cs = problem.configurations()
+    out = []
+    for _, q, c_old, c_new in hand:
+        ep = np.asarray(cs.exit_points(np.array([c_old, c_new])), float)
+        out.append(sequence_reconfiguration(problem, path.positions[q], ep[0], ep[1], wrench_set,
+                                            rotation=path.rotations[q]))
+    return out
