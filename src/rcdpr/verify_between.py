@@ -258,19 +258,13 @@ def sample_plan(problem, plan, path=None, refine: int = DEFAULT_REFINE):
     (n, 3) [m], ``rotations`` (n, 3, 3), ``n = (n_P - 1)(refine + 1)`` (a one-point path: its
     point, interval 0, fraction 0).
     """
-    from rcdpr.feasibility import resolve_path
-    from rcdpr.trajectory import _step_table
+    from rcdpr.execution.sequencing import point_configs
 
     refine = _check_refine(refine)
-    steps = plan["steps"] if isinstance(plan, dict) else plan.steps
-    path = resolve_path(problem, path)
+    config, path = point_configs(problem, plan, path)
     P = np.asarray(path.positions, float)
     R = np.asarray(path.rotations, float)
     n_p = P.shape[0]
-    _, config = _step_table(steps, n_p)
-    n_c = problem.configurations().n_configs
-    if config.min() < 0 or config.max() >= n_c:
-        raise ProblemError("plan.steps", f"configuration index out of range 0..{n_c - 1}")
     if n_p == 1:
         return dict(interval=np.zeros(1, np.intp), fraction=np.zeros(1), config=config.copy(),
                     positions=P.copy(), rotations=R.copy())

@@ -74,7 +74,7 @@ from rcdpr.errors import ProblemError
 from rcdpr.validation import as_float_array
 
 __all__ = ["ReconfigurationSequence", "sequence_reconfiguration", "sequence_plan",
-           "state_matrices", "best_order", "WRENCH_LEVELS"]
+           "state_matrices", "best_order", "handovers", "point_configs", "WRENCH_LEVELS"]
 
 #: Wrench sets tried in turn; ``"none"`` means the platform must be supported.
 WRENCH_LEVELS = ("task", "weight", "none")
@@ -338,6 +338,33 @@ def sequence_reconfiguration(problem, pose: ArrayLike, exit_old: ArrayLike, exit
                                    lengths_old=l_old, lengths_new=l_new, task_min_margin=task)
 
 
+def point_configs(problem, plan, path=None):
+    """Configuration of every path point of a plan, validated against the problem.
+
+    Returns
+    -------
+    config : ndarray of int, shape (n_P,)
+    path : object with ``positions`` (n_P, 3) [m] and ``rotations`` (n_P, 3, 3)
+
+    Raises
+    ------
+    ProblemError
+        Steps that do not cover the path in order, a configuration index out of range.
+    """
+    from rcdpr.feasibility import resolve_path
+    from rcdpr.trajectory import _step_table
+
+    steps = plan["steps"] if isinstance(plan, dict) else plan.steps
+    path = resolve_path(problem, path)
+    _, config = _step_table(steps, len(path.positions))
+    n_c = problem.configurations().n_configs
+    bad = np.flatnonzero((config < 0) | (config >= n_c))
+    if bad.size:
+        raise ProblemError("plan.steps", f"configuration {int(config[bad[0]])} at point "
+                                         f"{int(bad[0])} out of range 0..{n_c - 1}")
+    return config, path
+
+
 def handovers(problem, plan, path=None):
     """Hand-over points of a plan: ``(step, point, config_old, config_new)`` per reconfiguration.
 
@@ -349,16 +376,8 @@ def handovers(problem, plan, path=None):
     -------
     list of (int, int, int, int), path object (``positions`` (n_P, 3), ``rotations``)
     """
-    from rcdpr.feasibility import resolve_path
-    from rcdpr.trajectory import _step_table
-
     steps = plan["steps"] if isinstance(plan, dict) else plan.steps
-    path = resolve_path(problem, path)
-    n_p = len(path.positions)
-    _, config = _step_table(steps, n_p)                 # validates the step cover
-    n_c = problem.configurations().n_configs
-    if config.min() < 0 or config.max() >= n_c:
-        raise ProblemError("plan.steps", f"configuration index out of range 0..{n_c - 1}")
+    config, path = point_configs(problem, plan, path)
     out = []
     for n in range(1, len(steps)):
         q = int(steps[n]["first"])
