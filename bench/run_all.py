@@ -25,7 +25,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 SRC = os.path.join(ROOT, "src")
 #: Preferred order; any other bench_*.py follows alphabetically.
-ORDER = ("bench_map.py", "bench_wrench.py", "bench_stiffness_collision.py", "bench_planning.py")
+ORDER = ("bench_map.py", "bench_wrench.py", "bench_stiffness_collision.py", "bench_planning.py",
+         "bench_verify.py")
 
 
 def cpu_model() -> str:

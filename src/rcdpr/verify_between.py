@@ -376,7 +376,9 @@ def check_plan(problem, plan, path=None, refine: int = DEFAULT_REFINE, *,
         ``.format()``, ``.to_dict()``.
     """
     from rcdpr.execution.sequencing import handovers, sequence_plan
+    from rcdpr.feasibility import resolve_path
 
+    path = resolve_path(problem, path)                   # discretized once for all three
     ver = verify_between_points(problem, plan, path, refine, settings)
     if not sequences:
         return PlanCheck(ver)
