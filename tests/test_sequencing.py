@@ -44,6 +44,24 @@ def outer_path(outer):
     return resolve_path(outer)
 
 
+@pytest.fixture(scope="module")
+def outer_tmin():
+    """The outer robot with tau_min = 200 N: a slack cable (tension 0) is below its bound, so the
+    re-tensioned states can be the binding ones."""
+    import yaml
+    from rcdpr.model import bundled_case_path, parse_problem
+
+    src = bundled_case_path("tubular-outer")
+    data = yaml.safe_load(src.read_text())
+    data["robot"]["tension_min"] = 200.0
+    return parse_problem(data, base_dir=src.parent)
+
+
+@pytest.fixture(scope="module", params=["outer", "outer_tmin"])
+def robot(request):
+    return request.getfixturevalue(request.param)
+
+
 # ----------------------------------------------------------------------------- references
 def state_wrench_matrix(problem, pose, rot, old, new, moved, detached=None):
     """W (6, m or m - 1) and bounds of the state: cables in ``moved`` at new, ``detached``
@@ -116,7 +134,8 @@ cases = st.tuples(st.sampled_from(PLAN_CONFIGS), st.sampled_from(PLAN_CONFIGS),
 # ----------------------------------------------------------------------------- the DP
 @settings(max_examples=30)
 @given(cases)
-def test_dp_optimum_equals_brute_force_over_all_orders(outer, outer_path, data):
+def test_dp_optimum_equals_brute_force_over_all_orders(robot, outer_path, data):
+    outer = robot
     a, b, q, mask = data
     pose, rot, old, new = case(outer, outer_path, a, b, q, mask)
     moving = [c for c in range(8) if mask[c] and not np.allclose(old[c], new[c])]
@@ -143,9 +162,10 @@ def test_dp_optimum_equals_brute_force_over_all_orders(outer, outer_path, data):
 
 @settings(max_examples=25)
 @given(cases)
-def test_every_state_verdict_confirmed_by_lp(outer, outer_path, data):
+def test_every_state_verdict_confirmed_by_lp(robot, outer_path, data):
     """Each move's margin is > 0 iff the LP finds tensions for its slack state and for the
     re-tensioned state after it (for the wrench set of the reported level)."""
+    outer = robot
     a, b, q, mask = data
     pose, rot, old, new = case(outer, outer_path, a, b, q, mask)
     s = sequence_reconfiguration(outer, pose, old, new, rotation=rot)
