@@ -20,13 +20,14 @@ import numpy as np
 
 from rcdpr.execution.sequencing import sequence_plan
 from rcdpr.model import load_problem
-from rcdpr.verify_between import check_plan, verify_between_points
+from rcdpr.execution.check import check_plan
+from rcdpr.planning.verify import verify_between_points
 
 
 def outer_plan(problem):
     from rcdpr import planning
-    from rcdpr.feasibility import compute_map
-    from rcdpr.store import MapStore
+    from rcdpr.mapping.engine import compute_map
+    from rcdpr.mapping.store import MapStore
 
     fm = compute_map(problem, store=MapStore())
     plan = planning.plan(problem, fm, "mu1", "exact", None, 10, 0.05)
@@ -56,7 +57,7 @@ def main():
     a = ap.parse_args()
     problem = load_problem("tubular-outer")
     if a.plan:
-        from rcdpr.plan_io import read_plan
+        from rcdpr.io.plan_io import read_plan
 
         plan, src = read_plan(a.plan), a.plan
     else:

@@ -7,7 +7,7 @@ Independent checks:
   HiGHS: a tension vector within the bounds that balances the vertex with the attached cables);
 * the optimal smallest margin of the DP is confirmed by a brute force over all orders
   (``itertools.permutations``, up to 6 moving cables) on margins from the plain-numpy
-  hyperplane-shifting reference :func:`rcdpr.wrench.capacity_margin_reference`;
+  hyperplane-shifting reference :func:`rcdpr.constraints.wrench.capacity_margin_reference`;
 * the level verdict (task / weight / supported) is confirmed by a brute force over all orders on
   the LP verdicts of every state.
 """
@@ -22,11 +22,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
 
-from rcdpr import statics, wrench
+from rcdpr.constraints import statics, wrench
 from rcdpr.errors import ProblemError
 from rcdpr.execution.sequencing import (ReconfigurationSequence, sequence_plan,
                                         sequence_reconfiguration)
-from rcdpr.feasibility import resolve_path
+from rcdpr.mapping.engine import resolve_path
 from rcdpr.model import load_problem
 
 #: Configurations of the bundled outer plan (``rcdpr plan tubular-outer --cost mu1 --planner

@@ -2,7 +2,7 @@
 
 * An obstacle placed on a cable between two feasible path points is found at the right
   interval and fraction (and missed when only the path points are checked).
-* Agreement with :func:`rcdpr.evaluate.evaluate_poses` called pose by pose on every sample.
+* Agreement with :func:`rcdpr.constraints.evaluate.evaluate_poses` called pose by pose on every sample.
 * A plan whose interior is known feasible (its 10x samples are points of the finer bundled
   path, all feasible there) gives no violation, and its worst margin is the minimum over them.
 """
@@ -16,12 +16,12 @@ import pytest
 import yaml
 
 from rcdpr.errors import PlanningError, ProblemError
-from rcdpr.evaluate import evaluate_poses
-from rcdpr.feasibility import resolve_path
-from rcdpr.fmap import CONSTRAINT_BITS
+from rcdpr.constraints.evaluate import evaluate_poses
+from rcdpr.mapping.engine import resolve_path
+from rcdpr.mapping.fmap import CONSTRAINT_BITS
 from rcdpr.model import bundled_case_path, load_problem, parse_problem
-from rcdpr.verify_between import (PlanViolationError, check_plan, sample_plan,
-                                  verify_between_points)
+from rcdpr.execution.check import check_plan
+from rcdpr.planning.verify import PlanViolationError, sample_plan, verify_between_points
 
 C957 = 957          # feasible on points 131..217 of the bundled outer path (a straight run 158..190)
 
@@ -168,3 +168,8 @@ def test_bad_plan_names_the_field(outer, full_path):
     with pytest.raises(ProblemError) as e:
         verify_between_points(outer, one_step(4, -1), path)
     assert e.value.field.startswith("plan.steps")
+    for bad, field in (({"steps": [{"first": 0, "config": C957}]}, "plan.steps[0]"),
+                       ({"steps": []}, "plan.steps"), ({}, "plan.steps")):
+        with pytest.raises(ProblemError) as e:
+            check_plan(outer, bad, path)
+        assert e.value.field == field

@@ -29,7 +29,7 @@ it, so its boundary is at least as far from any interior point. It is kept for g
 ``tau_min > 0``, where a slack cable (tension 0) is *below* its bound and the attached state can
 be worse.
 
-The capacity margin is the existing kernel :func:`rcdpr.wrench.capacity_margin` (it accepts
+The capacity margin is the existing kernel :func:`rcdpr.constraints.wrench.capacity_margin` (it accepts
 any ``m >= 6`` columns; ``rank W < 6`` gives ``-inf``). With ``m - 1 < 6`` cables the slack
 states are never wrench feasible in 6 DoF and get ``-inf`` without a call.
 
@@ -53,7 +53,7 @@ Wrench sets, tried in turn (``ReconfigurationSequence.wrench``):
    reported are then the max-min ones for the weight.
 
 A level is accepted when its best smallest margin is ``> 0`` (the sign convention of
-:func:`rcdpr.wrench.capacity_margin` and of the feasibility map).
+:func:`rcdpr.constraints.wrench.capacity_margin` and of the feasibility map).
 
 During the move of cable ``k`` its winch pays out / reels in from ``|A_old - B|`` to
 ``|A_new - B|`` (``lengths_old``, ``lengths_new``, inverse kinematics of §2.1 at the hand-over
@@ -68,13 +68,14 @@ from typing import Optional
 import numpy as np
 from numpy.typing import ArrayLike
 
-from rcdpr import statics, wrench
-from rcdpr.costs import moved_cables
+from rcdpr.constraints import statics, wrench
+from rcdpr.planning.costs import moved_cables
+from rcdpr.planning.steps import point_configs, steps_of
 from rcdpr.errors import ProblemError
-from rcdpr.validation import as_float_array
+from rcdpr.constraints.validation import as_float_array
 
 __all__ = ["ReconfigurationSequence", "sequence_reconfiguration", "sequence_plan",
-           "state_matrices", "best_order", "handovers", "point_configs", "WRENCH_LEVELS"]
+           "state_matrices", "best_order", "handovers", "WRENCH_LEVELS"]
 
 #: Wrench sets tried in turn; ``"none"`` means the platform must be supported.
 WRENCH_LEVELS = ("task", "weight", "none")
@@ -305,7 +306,7 @@ def sequence_reconfiguration(problem, pose: ArrayLike, exit_old: ArrayLike, exit
         Platform orientation; default the task's constant orientation.
     atol : float
         Exit points equal after rounding to multiples of ``atol`` [m] do not move
-        (:func:`rcdpr.costs.moved_cables`, the rule of ``mu1``).
+        (:func:`rcdpr.planning.costs.moved_cables`, the rule of ``mu1``).
 
     Returns
     -------
@@ -338,33 +339,6 @@ def sequence_reconfiguration(problem, pose: ArrayLike, exit_old: ArrayLike, exit
                                    lengths_old=l_old, lengths_new=l_new, task_min_margin=task)
 
 
-def point_configs(problem, plan, path=None):
-    """Configuration of every path point of a plan, validated against the problem.
-
-    Returns
-    -------
-    config : ndarray of int, shape (n_P,)
-    path : object with ``positions`` (n_P, 3) [m] and ``rotations`` (n_P, 3, 3)
-
-    Raises
-    ------
-    ProblemError
-        Steps that do not cover the path in order, a configuration index out of range.
-    """
-    from rcdpr.feasibility import resolve_path
-    from rcdpr.trajectory import _step_table
-
-    steps = plan["steps"] if isinstance(plan, dict) else plan.steps
-    path = resolve_path(problem, path)
-    _, config = _step_table(steps, len(path.positions))
-    n_c = problem.configurations().n_configs
-    bad = np.flatnonzero((config < 0) | (config >= n_c))
-    if bad.size:
-        raise ProblemError("plan.steps", f"configuration {int(config[bad[0]])} at point "
-                                         f"{int(bad[0])} out of range 0..{n_c - 1}")
-    return config, path
-
-
 def handovers(problem, plan, path=None):
     """Hand-over points of a plan: ``(step, point, config_old, config_new)`` per reconfiguration.
 
@@ -376,7 +350,7 @@ def handovers(problem, plan, path=None):
     -------
     list of (int, int, int, int), path object (``positions`` (n_P, 3), ``rotations``)
     """
-    steps = plan["steps"] if isinstance(plan, dict) else plan.steps
+    steps = steps_of(plan)
     config, path = point_configs(problem, plan, path)
     out = []
     for n in range(1, len(steps)):
@@ -396,7 +370,7 @@ def sequence_plan(problem, plan, path=None, wrench_set: Optional[ArrayLike] = No
         ``steps`` with ``first``, ``last``, ``config`` (a plan or its JSON dictionary).
     path : path object, optional
         The discretized path of the plan (``positions``, ``rotations``); default the
-        problem's own (:func:`rcdpr.feasibility.resolve_path`).
+        problem's own (:func:`rcdpr.mapping.engine.resolve_path`).
     wrench_set : array_like, shape (n_v, 6), optional
         As :func:`sequence_reconfiguration`.
 

@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike
 
 from rcdpr.constraints import statics, wrench
 from rcdpr.errors import ProblemError
+from rcdpr.planning.steps import step_table
 
 
 class CableStates(NamedTuple):
@@ -116,25 +117,6 @@ def cable_states(problem, exit_points: ArrayLike, positions: ArrayLike,
     return CableStates(lengths=geom.length, tensions=tau, exists=ok)
 
 
-def _step_table(steps, n_points: int) -> tuple[np.ndarray, np.ndarray]:
-    """Per-point step and configuration from plan steps (``first``/``last``/``config``)."""
-    step = np.full(n_points, -1, dtype=np.intp)
-    config = np.full(n_points, -1, dtype=np.intp)
-    expected = 0
-    for k, s in enumerate(steps):
-        first, last, c = int(s["first"]), int(s["last"]), int(s["config"])
-        if first != expected or last < first or last >= n_points:
-            raise ProblemError(f"plan.steps[{k}]", f"covers points {first}..{last}; steps must "
-                               f"cover 0..{n_points - 1} in order without gaps (expected first "
-                               f"= {expected})")
-        step[first:last + 1] = k
-        config[first:last + 1] = c
-        expected = last + 1
-    if expected != n_points:
-        raise ProblemError("plan.steps", f"cover points 0..{expected - 1} of {n_points}")
-    return step, config
-
-
 def plan_trajectory(problem, plan, path=None) -> Trajectory:
     """Lay a plan out per path point: poses, configuration, exit points, lengths, tensions.
 
@@ -166,7 +148,7 @@ def plan_trajectory(problem, plan, path=None) -> Trajectory:
 
         path = build_path(problem.path, problem.task.rotation)
     n = len(path.positions)
-    step, config = _step_table(steps, n)
+    step, config = step_table(steps, n)
     cs = problem.configurations()
     if config.max() >= cs.n_configs:
         raise ProblemError("plan.steps", f"configuration {int(config.max())} out of range "

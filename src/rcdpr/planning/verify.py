@@ -4,7 +4,7 @@ The feasibility map (Step VI) is evaluated at the ``n_P`` path points only (oute
 points about 11 cm apart); the platform moves on the straight segments between them. This
 module re-checks every segment ``P_i -> P_{i+1}`` at ``refine + 1`` samples ``f = j / refine``,
 ``j = 0..refine`` (both ends included, default 10 per interval), with the kernels of the map,
-:func:`rcdpr.evaluate.evaluate_poses` (capacity margin of eq. 19, cable-cable interference of
+:func:`rcdpr.constraints.evaluate.evaluate_poses` (capacity margin of eq. 19, cable-cable interference of
 eq. 7, cable-environment collision of §3.5.3, pose error of eqs. 8-9, Definition 1): one
 batched call over all samples (in blocks of :data:`BLOCK` samples to bound the memory), no
 Python loop per sample.
@@ -18,8 +18,8 @@ new one (the first sample of interval ``q``), so both sides are checked there.
 Orientation between the points: geodesic interpolation ``R(f) = R_i exp(f log(R_i^T R_{i+1}))``
 (scipy ``Rotation``); constant along the bundled paths.
 
-:func:`check_plan` adds the statically safe reconfiguration sequences of
-:mod:`rcdpr.execution.sequencing` and is what ``rcdpr plan`` and the planner service call.
+:func:`rcdpr.execution.check.check_plan` adds the statically safe reconfiguration sequences
+of :mod:`rcdpr.execution.sequencing` and is what ``rcdpr plan`` and the planner node call.
 """
 
 from __future__ import annotations
@@ -30,11 +30,11 @@ from typing import Optional
 import numpy as np
 
 from rcdpr.errors import PlanningError, ProblemError
-from rcdpr.evaluate import ConstraintSettings, _constraint_inputs, evaluate_poses
-from rcdpr.fmap import CONSTRAINT_BITS
+from rcdpr.constraints.evaluate import ConstraintSettings, _constraint_inputs, evaluate_poses
+from rcdpr.mapping.fmap import CONSTRAINT_BITS
 
-__all__ = ["Location", "Violation", "Verification", "PlanCheck", "PlanViolationError",
-           "sample_plan", "verify_between_points", "check_plan", "DEFAULT_REFINE"]
+__all__ = ["Location", "Violation", "Verification", "PlanViolationError", "sample_plan",
+           "verify_between_points", "DEFAULT_REFINE"]
 
 #: Samples per interval of the verification (issue 13: "10x by default").
 DEFAULT_REFINE = 10
@@ -84,7 +84,7 @@ class Violation:
     Attributes
     ----------
     constraint : str
-        A name of :data:`rcdpr.fmap.CONSTRAINT_BITS`.
+        A name of :data:`rcdpr.mapping.fmap.CONSTRAINT_BITS`.
     worst : Location
         The sample of the run where the constraint is violated most.
     value : float
@@ -146,85 +146,21 @@ class Verification:
     def ok(self) -> bool:
         return not self.violations
 
+    def raise_for_violations(self) -> None:
+        """Raise :class:`PlanViolationError` listing the violations, if any."""
+        if not self.ok:
+            v = self.violations
+            raise PlanViolationError(f"the plan violates constraints between its path points "
+                                     f"({self.refine}x verification): "
+                                     + "; ".join(str(x) for x in v[:5])
+                                     + (f"; and {len(v) - 5} more" if len(v) > 5 else ""))
+
     def to_dict(self) -> dict:
         return {"refine": self.refine, "n_samples": self.n_samples,
                 "worst_margin": _num(self.worst_margin),
                 "worst_margin_at": self.worst_margin_at.to_dict(),
                 "constraints": list(self.constraints),
                 "violations": [v.to_dict() for v in self.violations]}
-
-
-@dataclass(frozen=True)
-class PlanCheck:
-    """:func:`check_plan`: verification between the points plus the reconfiguration sequences.
-
-    Attributes
-    ----------
-    verification : Verification
-    sequences : tuple of rcdpr.execution.sequencing.ReconfigurationSequence
-        One per reconfiguration, in step order (entry ``k - 1`` enters step ``k``).
-    handover_points : tuple of int
-        Path point of each reconfiguration (first point of the step it enters).
-    """
-
-    verification: Verification
-    sequences: tuple = ()
-    handover_points: tuple = ()
-
-    @property
-    def ok(self) -> bool:
-        """No violation between the points (supported reconfigurations are not errors: they
-        are instructions to the cell)."""
-        return self.verification.ok
-
-    @property
-    def n_supported(self) -> int:
-        return sum(bool(s.supported) for s in self.sequences)
-
-    def to_dict(self) -> dict:
-        seq = []
-        for k, (s, q) in enumerate(zip(self.sequences, self.handover_points)):
-            seq.append({"step": k + 1, "point": int(q), **s.to_dict()})
-        return {"verification": self.verification.to_dict(), "reconfigurations": seq,
-                "n_supported": self.n_supported}
-
-    def annotate(self, plan) -> None:
-        """Write the check into a plan (object or dict) in place: ``steps[k]["sequence"]`` for
-        every reconfiguration and ``meta["verification"]``, so that the plan file carries them
-        (:func:`rcdpr.plan_io.write_plan` writes ``steps`` and ``meta`` as they are)."""
-        steps = plan["steps"] if isinstance(plan, dict) else plan.steps
-        for k, s in enumerate(self.sequences):
-            steps[k + 1]["sequence"] = s.to_dict()
-        meta = plan.setdefault("meta", {}) if isinstance(plan, dict) else plan.meta
-        meta["verification"] = self.verification.to_dict()
-        meta["n_supported_reconfigurations"] = self.n_supported
-
-    def format(self) -> str:
-        """Human-readable summary (``rcdpr plan``)."""
-        v = self.verification
-        lines = [f"verification between the points ({v.refine}x, {v.n_samples} samples): worst "
-                 f"capacity margin {v.worst_margin:.4g} N at {v.worst_margin_at}; "
-                 + ("no violation" if v.ok else f"{len(v.violations)} violation(s)")]
-        lines += [f"  VIOLATION {x}" for x in v.violations]
-        if self.sequences:
-            lines.append(f"reconfigurations: {len(self.sequences)}, platform must be supported "
-                         f"in {self.n_supported}")
-            lines.append(f"{'step':>4} {'point':>6}  {'order (cables, 0-based)':<26} {'holds':<7}"
-                         f"{'min margin [N]':>15}")
-            for k, (s, q) in enumerate(zip(self.sequences, self.handover_points)):
-                holds = "SUPPORT" if s.supported else s.wrench
-                lines.append(f"{k + 1:>4} {q:>6}  {' '.join(map(str, s.order)):<26} {holds:<7}"
-                             f"{s.min_margin:>15.4g}")
-        return "\n".join(lines)
-
-    def raise_for_violations(self) -> None:
-        """Raise :class:`PlanViolationError` listing the violations, if any."""
-        if not self.ok:
-            v = self.verification.violations
-            raise PlanViolationError(f"the plan violates constraints between its path points "
-                                     f"({self.verification.refine}x verification): "
-                                     + "; ".join(str(x) for x in v[:5])
-                                     + (f"; and {len(v) - 5} more" if len(v) > 5 else ""))
 
 
 def _num(x):
@@ -258,7 +194,7 @@ def sample_plan(problem, plan, path=None, refine: int = DEFAULT_REFINE):
     (n, 3) [m], ``rotations`` (n, 3, 3), ``n = (n_P - 1)(refine + 1)`` (a one-point path: its
     point, interval 0, fraction 0).
     """
-    from rcdpr.execution.sequencing import point_configs
+    from rcdpr.planning.steps import point_configs
 
     refine = _check_refine(refine)
     config, path = point_configs(problem, plan, path)
@@ -354,34 +290,3 @@ def verify_between_points(problem, plan, path=None, refine: int = DEFAULT_REFINE
     return Verification(refine=_check_refine(refine), n_samples=n,
                         worst_margin=float(margin[k_worst]), worst_margin_at=loc(k_worst),
                         violations=tuple(found), constraints=tuple(settings.constraints))
-
-
-def check_plan(problem, plan, path=None, refine: int = DEFAULT_REFINE, *,
-               settings: Optional[ConstraintSettings] = None, sequences: bool = True) -> PlanCheck:
-    """Everything a plan is checked for before execution, in one call.
-
-    1. :func:`verify_between_points` at ``refine``x;
-    2. the statically safe order of every reconfiguration
-       (:func:`rcdpr.execution.sequencing.sequence_plan`) unless ``sequences=False``.
-
-    Parameters
-    ----------
-    problem, plan, path, refine, settings
-        As :func:`verify_between_points`.
-
-    Returns
-    -------
-    PlanCheck
-        ``.ok`` (no violation), ``.raise_for_violations()``, ``.annotate(plan)``,
-        ``.format()``, ``.to_dict()``.
-    """
-    from rcdpr.execution.sequencing import handovers, sequence_plan
-    from rcdpr.feasibility import resolve_path
-
-    path = resolve_path(problem, path)                   # discretized once for all three
-    ver = verify_between_points(problem, plan, path, refine, settings)
-    if not sequences:
-        return PlanCheck(ver)
-    hand, _ = handovers(problem, plan, path)
-    seqs = sequence_plan(problem, plan, path)
-    return PlanCheck(ver, tuple(seqs), tuple(q for _, q, _, _ in hand))

@@ -1,0 +1,118 @@
+"""Everything a plan is checked for before execution, in one call (issue 13, items 3 and 4).
+
+:func:`check_plan` runs the verification between the path points
+(:func:`rcdpr.planning.verify.verify_between_points`, 10x by default) and the statically safe
+order of every reconfiguration (:func:`rcdpr.execution.sequencing.sequence_plan`); ``rcdpr
+plan`` and the planner node call it in one line and report :meth:`PlanCheck.format` /
+:meth:`PlanCheck.to_dict`. It lives in the execution layer because it needs both (the planning
+service gets it injected; ``tests/test_architecture.py``). See ``docs/plan-checks.md``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+from rcdpr.constraints.evaluate import ConstraintSettings
+from rcdpr.execution.sequencing import handovers, sequence_plan
+from rcdpr.mapping.engine import resolve_path
+from rcdpr.planning.steps import steps_of
+from rcdpr.planning.verify import DEFAULT_REFINE, Verification, verify_between_points
+
+__all__ = ["PlanCheck", "check_plan"]
+
+
+@dataclass(frozen=True)
+class PlanCheck:
+    """:func:`check_plan`: verification between the points plus the reconfiguration sequences.
+
+    Attributes
+    ----------
+    verification : Verification
+    sequences : tuple of rcdpr.execution.sequencing.ReconfigurationSequence
+        One per reconfiguration, in step order (entry ``k - 1`` enters step ``k``).
+    handover_points : tuple of int
+        Path point of each reconfiguration (first point of the step it enters).
+    """
+
+    verification: Verification
+    sequences: tuple = ()
+    handover_points: tuple = ()
+
+    @property
+    def ok(self) -> bool:
+        """No violation between the points (supported reconfigurations are not errors: they
+        are instructions to the cell)."""
+        return self.verification.ok
+
+    @property
+    def n_supported(self) -> int:
+        return sum(bool(s.supported) for s in self.sequences)
+
+    def to_dict(self) -> dict:
+        seq = []
+        for k, (s, q) in enumerate(zip(self.sequences, self.handover_points)):
+            seq.append({"step": k + 1, "point": int(q), **s.to_dict()})
+        return {"verification": self.verification.to_dict(), "reconfigurations": seq,
+                "n_supported": self.n_supported}
+
+    def annotate(self, plan) -> None:
+        """Write the check into a plan (object or dict) in place: ``steps[k]["sequence"]`` for
+        every reconfiguration and ``meta["verification"]``, so that the plan file carries them
+        (:func:`rcdpr.io.plan_io.write_plan` writes ``steps`` and ``meta`` as they are)."""
+        steps = steps_of(plan)
+        for k, s in enumerate(self.sequences):
+            steps[k + 1]["sequence"] = s.to_dict()
+        meta = plan.setdefault("meta", {}) if isinstance(plan, dict) else plan.meta
+        meta["verification"] = self.verification.to_dict()
+        meta["n_supported_reconfigurations"] = self.n_supported
+
+    def format(self) -> str:
+        """Human-readable summary (``rcdpr plan``)."""
+        v = self.verification
+        lines = [f"verification between the points ({v.refine}x, {v.n_samples} samples): worst "
+                 f"capacity margin {v.worst_margin:.4g} N at {v.worst_margin_at}; "
+                 + ("no violation" if v.ok else f"{len(v.violations)} violation(s)")]
+        lines += [f"  VIOLATION {x}" for x in v.violations]
+        if self.sequences:
+            lines.append(f"reconfigurations: {len(self.sequences)}, platform must be supported "
+                         f"in {self.n_supported}")
+            lines.append(f"{'step':>4} {'point':>6}  {'order (cables, 0-based)':<26} {'holds':<7}"
+                         f"{'min margin [N]':>15}")
+            for k, (s, q) in enumerate(zip(self.sequences, self.handover_points)):
+                holds = "SUPPORT" if s.supported else s.wrench
+                lines.append(f"{k + 1:>4} {q:>6}  {' '.join(map(str, s.order)):<26} {holds:<7}"
+                             f"{s.min_margin:>15.4g}")
+        return "\n".join(lines)
+
+    def raise_for_violations(self) -> None:
+        """Raise :class:`rcdpr.planning.verify.PlanViolationError` listing the violations."""
+        self.verification.raise_for_violations()
+
+
+def check_plan(problem, plan, path=None, refine: int = DEFAULT_REFINE, *,
+               settings: Optional[ConstraintSettings] = None, sequences: bool = True) -> PlanCheck:
+    """Everything a plan is checked for before execution, in one call.
+
+    1. :func:`rcdpr.planning.verify.verify_between_points` at ``refine``x;
+    2. the statically safe order of every reconfiguration
+       (:func:`rcdpr.execution.sequencing.sequence_plan`) unless ``sequences=False``.
+
+    Parameters
+    ----------
+    problem, plan, path, refine, settings
+        As :func:`rcdpr.planning.verify.verify_between_points`.
+
+    Returns
+    -------
+    PlanCheck
+        ``.ok`` (no violation), ``.raise_for_violations()``, ``.annotate(plan)``,
+        ``.format()``, ``.to_dict()``.
+    """
+    path = resolve_path(problem, path)                   # discretized once for all three
+    ver = verify_between_points(problem, plan, path, refine, settings)
+    if not sequences:
+        return PlanCheck(ver)
+    hand, _ = handovers(problem, plan, path)
+    seqs = sequence_plan(problem, plan, path)
+    return PlanCheck(ver, tuple(seqs), tuple(q for _, q, _, _ in hand))
