@@ -25,12 +25,14 @@ from rcdpr.planning.verify import verify_between_points
 
 
 def outer_plan(problem):
-    from rcdpr import planning
     from rcdpr.mapping.engine import compute_map
     from rcdpr.mapping.store import MapStore
+    from rcdpr.planning import plan as make_plan
+    from rcdpr.planning.settings import PlanSettings
 
     fm = compute_map(problem, store=MapStore())
-    plan = planning.plan(problem, fm, "mu1", "exact", None, 10, 0.05)
+    plan = make_plan(fm, problem.configurations(),
+                     PlanSettings(objective="mu1", planner="exact", h1=10, h2=0.05))
     return plan.to_dict(), fm.meta.get("cache_hit", False)
 
 
