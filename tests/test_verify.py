@@ -141,10 +141,16 @@ def test_handover_interval_uses_both_configurations(outer, full_path):
     assert c.handover_points == (3,) and len(c.sequences) == 1
     d = c.to_dict()
     assert d["reconfigurations"][0]["step"] == 1 and d["reconfigurations"][0]["point"] == 3
-    p = {"steps": [dict(x) for x in plan["steps"]]}
+    from rcdpr.planning import make_steps
+
+    assignment = np.repeat([C957, 65], 3)
+    p = {"steps": make_steps(assignment, outer.configurations())}
+    assert [x["cable"] for x in p["steps"][1]["changes"]] == sorted(c.sequences[0].order)
     c.annotate(p)
     assert p["steps"][1]["sequence"]["order"] == list(c.sequences[0].order)
+    assert [x["cable"] for x in p["steps"][1]["changes"]] == list(c.sequences[0].order)
     assert p["meta"]["verification"]["n_samples"] == c.verification.n_samples
+    assert p["meta"]["verification"]["ok"] == c.ok
 
 
 def test_one_point_path(outer, full_path):

@@ -57,12 +57,23 @@ class PlanCheck:
                 "n_supported": self.n_supported}
 
     def annotate(self, plan) -> None:
-        """Write the check into a plan (object or dict) in place: ``steps[k]["sequence"]`` for
-        every reconfiguration and ``meta["verification"]``, so that the plan file carries them
-        (:func:`rcdpr.io.plan_io.write_plan` writes ``steps`` and ``meta`` as they are)."""
+        """Write the check into a plan (object or dict) in place, so that the plan file and
+        message carry it (:func:`rcdpr.io.plan_io.write_plan` writes ``steps`` and ``meta`` as
+        they are):
+
+        * ``steps[k]["sequence"]``: :meth:`ReconfigurationSequence.to_dict` of the
+          reconfiguration into step ``k``, and ``steps[k]["changes"]`` reordered into that
+          order (the order in which an executor publishes them, one at a time);
+        * ``meta["verification"]`` (:meth:`Verification.to_dict`) and
+          ``meta["n_supported_reconfigurations"]``.
+        """
         steps = steps_of(plan)
         for k, s in enumerate(self.sequences):
             steps[k + 1]["sequence"] = s.to_dict()
+            rank = {c: i for i, c in enumerate(s.order)}
+            if steps[k + 1].get("changes"):
+                steps[k + 1]["changes"] = sorted(
+                    steps[k + 1]["changes"], key=lambda ch: rank.get(int(ch["cable"]), len(rank)))
         meta = plan.setdefault("meta", {}) if isinstance(plan, dict) else plan.meta
         meta["verification"] = self.verification.to_dict()
         meta["n_supported_reconfigurations"] = self.n_supported

@@ -156,7 +156,7 @@ class Verification:
                                      + (f"; and {len(v) - 5} more" if len(v) > 5 else ""))
 
     def to_dict(self) -> dict:
-        return {"refine": self.refine, "n_samples": self.n_samples,
+        return {"ok": self.ok, "refine": self.refine, "n_samples": self.n_samples,
                 "worst_margin": _num(self.worst_margin),
                 "worst_margin_at": self.worst_margin_at.to_dict(),
                 "constraints": list(self.constraints),
