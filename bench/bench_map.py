@@ -42,19 +42,19 @@ def _child(mode, cache, step):
     """Runs in a subprocess: compute (or load) the map, print one JSON line."""
     import resource
 
-    from rcdpr.mapping import engine as feasibility
-    from rcdpr.model import load_problem
+    from rcdpr.mapping import engine
+    from rcdpr.mapping.key import MapSettings
     from rcdpr.mapping.store import MapStore
+    from rcdpr.model import load_problem
 
     p = load_problem("tubular-outer")
-    path = feasibility.resolve_path(p)
+    path = p.discretized_path()
     if step > 1:
         import types
 
         path = types.SimpleNamespace(positions=path.positions[::step], rotations=path.rotations[::step])
     t0 = time.perf_counter()
-    fm = feasibility.compute_map(p, path, store=MapStore(cache),
-                                 settings=feasibility.MapSettings(metrics=mode))
+    fm = engine.compute_map(p, path, store=MapStore(cache), settings=MapSettings(metrics=mode))
     wall = time.perf_counter() - t0
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux: KiB
     t1 = time.perf_counter()
@@ -149,7 +149,7 @@ def main():
         return _child(a.child, a.cache, a.step)
 
     sys.path.insert(0, SRC)
-    from rcdpr.mapping import engine as feasibility
+    from rcdpr.mapping import engine
     from rcdpr.constraints import statics
     from rcdpr.model import load_problem
 
@@ -162,16 +162,17 @@ def main():
             warm = run_child(mode, cache, step)
             rows.append((mode, cold, warm))
         # the map itself, for the comparison on sampled poses
+        from rcdpr.mapping.key import MapSettings
         from rcdpr.mapping.store import MapStore
 
         p = load_problem("tubular-outer")
-        path = feasibility.resolve_path(p)
+        path = p.discretized_path()
         if step > 1:
             import types
 
             path = types.SimpleNamespace(positions=path.positions[::step], rotations=path.rotations[::step])
-        fm = feasibility.compute_map(p, path, store=MapStore(os.path.join(tmp, "all")),
-                                     settings=feasibility.MapSettings(metrics="all"))
+        fm = engine.compute_map(p, path, store=MapStore(os.path.join(tmp, "all")),
+                                settings=MapSettings(metrics="all"))
     n_c, n_p = fm.feasible.shape
     n_eval = n_c * n_p
     rng = np.random.default_rng(0)

@@ -6,11 +6,11 @@ import types
 
 import yaml
 
-from rcdpr.mapping import engine as feasibility
+from rcdpr.mapping.fmap import FeasibilityMap
 from rcdpr.model import bundled_case_path
 
 #: The arrays of a FeasibilityMap, in the order of the npz files and the store.
-FIELDS = ("feasible", "capacity_margin", "tension_norm", "position_error", "failed")
+FIELDS = tuple(FeasibilityMap.FIELDS)
 
 
 def outer_case_data(values: dict):
@@ -27,6 +27,6 @@ def outer_case_data(values: dict):
 
 def sub_path(problem, step):
     """Every ``step``-th point of the problem's discretized path."""
-    full = feasibility.resolve_path(problem)
+    full = problem.discretized_path()
     return types.SimpleNamespace(positions=full.positions[::step].copy(),
                                  rotations=full.rotations[::step].copy())

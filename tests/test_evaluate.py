@@ -17,11 +17,9 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 from rcdpr.constraints import collision, statics, stiffness, wrench
-from rcdpr.mapping import engine as feasibility
 from rcdpr.cli import main
 from rcdpr.errors import ProblemError
-from rcdpr.constraints.evaluate import ConstraintSettings, evaluate_poses
-from rcdpr.mapping.fmap import CONSTRAINT_BITS, failed_names
+from rcdpr.constraints.evaluate import CONSTRAINT_BITS, ConstraintSettings, evaluate_poses, failed_names
 from rcdpr.model import load_problem
 
 
@@ -32,7 +30,7 @@ def outer():
 
 @pytest.fixture(scope="module")
 def sample(outer):
-    path = feasibility.resolve_path(outer)
+    path = outer.discretized_path()
     rng = np.random.default_rng(0)
     n = 300
     j = rng.integers(0, outer.configurations().n_configs, n)
@@ -156,7 +154,7 @@ def run_cli(capsys, tmp_path, queries, case="tubular-outer", raw=None):
 
 
 def test_cli_prints_one_object_per_query(capsys, tmp_path, outer):
-    path = feasibility.resolve_path(outer)
+    path = outer.discretized_path()
     qs = [{"config": 359, "position": path.positions[100].tolist()},
           {"config": {"v1": -2.1, "v2": 0.6, "v3": 2.1, "v4": 3.4}, "position": path.positions[100].tolist()},
           {"config": 0, "position": [0.0, 0.0, 0.3]}]

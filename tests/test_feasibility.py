@@ -17,11 +17,12 @@ from hypothesis import given, strategies as st
 from numpy.testing import assert_allclose, assert_array_equal
 
 from rcdpr.constraints import collision, statics
-from rcdpr.mapping import engine as feasibility
+from rcdpr.mapping import engine
 from rcdpr.errors import Cancelled, ProblemError
 from rcdpr.constraints.evaluate import evaluate_poses
-from rcdpr.mapping.engine import MapSettings, compute_map, plan_chunks
-from rcdpr.mapping.fmap import CONSTRAINT_BITS
+from rcdpr.constraints.evaluate import CONSTRAINT_BITS
+from rcdpr.mapping.engine import compute_map, plan_chunks
+from rcdpr.mapping.key import MapSettings
 from rcdpr.model import load_problem, parse_problem
 from rcdpr.mapping.store import MapStore
 
@@ -125,7 +126,7 @@ def test_gathered_wrench_and_distances_equal_direct_numpy(small):
     from rcdpr.mapping import _kernels as K
 
     p, path = small
-    ctx = feasibility.prepare(p, path)
+    ctx = engine.prepare(p, path)
     inv = np.ascontiguousarray(ctx.inverse[3:11])
     nc, n_p = inv.shape[0], ctx.n_points
     W = np.empty((nc * n_p, 6, ctx.n_cables))
@@ -141,7 +142,7 @@ def test_gathered_wrench_and_distances_equal_direct_numpy(small):
     # cable-cable distance: deduplicated pairs vs the numpy reference (a different algorithm)
     B = path.positions[None, :, None, :] + g.r
     ref = collision.cable_cable_min_distance(a, B, backend="numpy")
-    assert_allclose(feasibility._cable_cable(ctx, inv), ref, rtol=1e-10, atol=1e-12)
+    assert_allclose(engine._cable_cable(ctx, inv), ref, rtol=1e-10, atol=1e-12)
     # cable-environment distance: min over cables of the per-segment distance
     denv = np.empty((nc, n_p))
     K.gather_min(ctx.dtab, inv, denv)
@@ -203,11 +204,11 @@ def test_plan_chunks_property_partition(n, size, cuts):
 
 
 def test_auto_chunk_size_respects_memory_budget():
-    per_config = 450 * 8 * feasibility.BYTES_PER_POSE_PER_CABLE
-    cs = feasibility.auto_chunk_size(14400, 450, 8, workers=2, memory_budget=100 * per_config)
+    per_config = 450 * 8 * engine.BYTES_PER_POSE_PER_CABLE
+    cs = engine.auto_chunk_size(14400, 450, 8, workers=2, memory_budget=100 * per_config)
     assert cs == 50
-    assert feasibility.auto_chunk_size(10, 450, 8, workers=2, memory_budget=1 << 40) <= 2
-    assert feasibility.auto_chunk_size(14400, 450, 8, workers=2) >= 1
+    assert engine.auto_chunk_size(10, 450, 8, workers=2, memory_budget=1 << 40) <= 2
+    assert engine.auto_chunk_size(14400, 450, 8, workers=2) >= 1
 
 
 # ------------------------------------------------------------------------ progress, cancel, resume
@@ -230,23 +231,23 @@ def test_cancel_then_resume_computes_only_remaining_chunks(small, tmp_path):
     with pytest.raises(Cancelled):
         compute_map(p, path, workers=1, chunk_size=5, store=store,
                     progress=lambda f, eta: done.append(f), should_cancel=lambda: len(done) >= k)
-    from rcdpr.mapping.store import map_key
+    from rcdpr.mapping.key import map_key
 
     key = map_key(p, path)
     assert store.load(key) is None  # no partial map in the store
     assert store.finished_chunks(key) == [(0, 5), (5, 10), (10, 15)]
     computed = []
-    real = feasibility.compute_chunk
+    real = engine.compute_chunk
 
     def spy(ctx, s, e):
         computed.append((s, e))
         return real(ctx, s, e)
 
-    feasibility.compute_chunk = spy
+    engine.compute_chunk = spy
     try:
         fm = compute_map(p, path, workers=1, chunk_size=5, store=store)
     finally:
-        feasibility.compute_chunk = real
+        engine.compute_chunk = real
     assert fm.meta["chunks_resumed"] == k
     assert sorted(computed) == [(s, min(s + 5, n_c)) for s in range(15, n_c, 5)]
     assert_maps_equal(fm, compute_map(p, path, workers=1))

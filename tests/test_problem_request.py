@@ -10,8 +10,7 @@ from scipy.spatial.transform import Rotation
 from rcdpr.errors import PathError, ProblemError, UnknownCaseError
 from rcdpr.model import load_problem
 from rcdpr.io.problem_request import (FileNotAllowedError, build_problem, load_robot_description,
-                                   matrix_to_quaternion, quaternion_to_matrix,
-                                   request_from_problem, resolve_case, resolve_file)
+                                      request_from_problem, resolve_case, resolve_file)
 
 
 @pytest.fixture(scope="module")
@@ -90,18 +89,6 @@ def test_defaults_and_overrides(robot):
     assert p.path.n_points == 500
     p = build_problem(small_request(n_points=0, spacing=0.1, start=2, closed=False), robot)
     assert p.path.spacing == 0.1 and p.path.start == "N2" and p.path.closed is False
-
-
-def test_quaternion_helpers_agree_with_scipy():
-    rng = np.random.default_rng(0)
-    q = rng.normal(size=(20, 4))
-    for qi in q:
-        assert_allclose(quaternion_to_matrix(qi), Rotation.from_quat(qi).as_matrix(), atol=1e-12)
-    Rm = Rotation.from_quat(q).as_matrix()
-    back = matrix_to_quaternion(Rm)
-    assert back.shape == (20, 4) and np.all(back[:, 3] >= 0)
-    assert_allclose(Rotation.from_quat(back).as_matrix(), Rm, atol=1e-12)
-    assert_allclose(quaternion_to_matrix([0, 0, 0, 0]), np.eye(3))
 
 
 # ------------------------------------------------------------------------ bad requests
@@ -248,13 +235,3 @@ def test_capsule_round_trip_property(robot, p0, p1, radius):
     assert_allclose(b["p0"], a["p0"], atol=1e-9)
     assert_allclose(b["p1"], a["p1"], atol=1e-9)
     assert b["radius"] == a["radius"]
-
-
-@given(q=st.tuples(*[st.floats(-1, 1)] * 4))
-def test_quaternion_round_trip_property(q):
-    from hypothesis import assume
-    assume(np.linalg.norm(q) > 1e-3)
-    R = quaternion_to_matrix(q)
-    assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
-    assert_allclose(np.linalg.det(R), 1.0, atol=1e-12)
-    assert_allclose(quaternion_to_matrix(matrix_to_quaternion(R)), R, atol=1e-12)

@@ -12,12 +12,13 @@ import pytest
 import yaml
 from numpy.testing import assert_array_equal
 
-from rcdpr.mapping import engine as feasibility
 from rcdpr.cli import main
-from rcdpr.mapping.engine import MapSettings, compute_map
+from rcdpr.mapping import key as map_identity
+from rcdpr.mapping.engine import compute_map
 from rcdpr.mapping.fmap import FeasibilityMap
+from rcdpr.mapping.key import MapSettings, map_key
+from rcdpr.mapping.store import MapStore
 from rcdpr.model import parse_problem
-from rcdpr.mapping.store import MapStore, map_key
 
 from maputil import FIELDS, outer_case_data, sub_path
 
@@ -82,12 +83,12 @@ def test_key_changes_with_path_settings_and_kernel_version(small, monkeypatch):
     assert map_key(p, path, MapSettings(constraints=("wrench_feasibility",))) != k
     assert map_key(p, path, MapSettings(metrics="all")) != k
     assert map_key(p, path, MapSettings()) == k
-    monkeypatch.setattr(feasibility, "KERNEL_VERSION", "feasibility-test")
+    monkeypatch.setattr(map_identity, "KERNEL_VERSION", "feasibility-test")
     assert map_key(p, path) != k
     monkeypatch.undo()
     assert map_key(p, path) == k
     # an edited kernel source changes the key too
-    monkeypatch.setattr(feasibility, "_source_digest", lambda: "0" * 16)
+    monkeypatch.setattr(map_identity, "_source_digest", lambda: "0" * 16)
     assert map_key(p, path) != k
     assert map_key(p, path, kernel_version="x") != map_key(p, path, kernel_version="y")
 
@@ -175,7 +176,7 @@ def test_corrupted_store_is_recomputed_and_then_served(small, tmp_path):
     c = compute_map(p, path, store=st)
     assert not c.meta["cache_hit"]
     assert_maps_equal(a, c)
-    assert st.get_or_compute(p, path).meta["cache_hit"]
+    assert compute_map(p, path, store=st).meta["cache_hit"]
 
 
 def test_map_of_another_problem_is_never_served(small, tmp_path):

@@ -86,12 +86,11 @@ def assert_same_plan(msg, core, fmap_key, path, case_name="tubular-inner"):
 
 def test_inner_round_trip_equals_core_and_cached_plan_is_fast(procs, client, tmp_path,
                                                                feas_cache):
-    from rcdpr.mapping.engine import resolve_path
     from rcdpr.model import load_problem
     start_feasibility(procs, feas_cache)
     start_planner(procs, tmp_path / "planner-cache")
     problem = load_problem("tubular-inner")
-    path = resolve_path(problem)
+    path = problem.discretized_path()
     first = None
     for args in INNER_ARGS:
         t0 = time.perf_counter()
@@ -124,7 +123,6 @@ def test_inner_round_trip_equals_core_and_cached_plan_is_fast(procs, client, tmp
 
 def test_uncached_ros_terms_problem_goes_through_the_action(procs, client, tmp_path,
                                                             feas_cache):
-    from rcdpr.mapping.engine import resolve_path
     from rcdpr.io.problem_request import load_robot_description
     from rcdpr_feasibility.conversions import problem_from_msg
     start_feasibility(procs, feas_cache)
@@ -144,7 +142,7 @@ def test_uncached_ros_terms_problem_goes_through_the_action(procs, client, tmp_p
     assert resp.plan.map_id == fmap.key
     np.testing.assert_array_equal(
         [[p.position.x, p.position.y, p.position.z] for p in resp.plan.path_poses],
-        resolve_path(problem).positions)
+        problem.discretized_path().positions)
 
 
 def test_bad_requests_answered_and_node_keeps_serving(procs, client, tmp_path, feas_cache):
@@ -270,7 +268,6 @@ def test_twenty_concurrent_clients(procs, client, tmp_path, feas_cache):
 
 def test_outer_round_trip_equals_core(procs, client, tmp_path, feas_cache):
     """tubular-outer: 14,400 configurations x 450 points (map ~15 s here, 168 MB transferred)."""
-    from rcdpr.mapping.engine import resolve_path
     from rcdpr.model import load_problem
     start_feasibility(procs, feas_cache)
     start_planner(procs, tmp_path / "planner-cache")
@@ -282,7 +279,7 @@ def test_outer_round_trip_equals_core(procs, client, tmp_path, feas_cache):
     assert resp.error_code == E.NONE, resp.error_msg
     problem = load_problem("tubular-outer")
     fmap, expected = core_plan(problem, feas_cache, **args)
-    assert_same_plan(resp.plan, expected, fmap.key, resolve_path(problem), "tubular-outer")
+    assert_same_plan(resp.plan, expected, fmap.key, problem.discretized_path(), "tubular-outer")
     t0 = time.perf_counter()
     again = client.plan(problem=case("tubular-outer"), objective="lex:mu1,mu4", planner="exact",
                         h1=10, h2=0.05)
@@ -346,7 +343,7 @@ def test_conversions_round_trip_plans_configurations_poses(feas_cache):
     On the tubular-inner plan (22 steps, 160 exit-point changes); the map is a cache hit when
     the round-trip tests of this module ran first.
     """
-    from rcdpr.mapping.engine import compute_map, resolve_path
+    from rcdpr.mapping.engine import compute_map
     from rcdpr.model import load_problem
     from rcdpr.planning import plan
     from rcdpr.mapping.store import MapStore
@@ -356,7 +353,7 @@ def test_conversions_round_trip_plans_configurations_poses(feas_cache):
     fmap = compute_map(problem, store=MapStore(feas_cache))
     core = plan(problem, fmap, "lex:mu1,mu4", planner="exact", h1=5, h2=0.05)
     assert len(core.steps) > 1
-    path = resolve_path(problem)
+    path = problem.discretized_path()
     rot = Rotation.from_euler("xyz", np.random.default_rng(0).normal(size=(path.n_points, 3)))
     msg = conv.plan_to_msg(core, problem.configurations(), path.positions, rot.as_matrix(),
                            task_id="x", map_id=fmap.key, h1=5, h2=0.05)

@@ -97,7 +97,7 @@ def _num(x):
 
 def results_json(problem, idx, pos, ev) -> list[dict]:
     """One JSON-able dict per query."""
-    from rcdpr.mapping.fmap import failed_names
+    from rcdpr.constraints.evaluate import failed_names
 
     cs = problem.configurations()
     out = []

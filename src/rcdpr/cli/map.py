@@ -1,9 +1,11 @@
 """``rcdpr map CASE``: compute (or load from the cache) the feasibility map of a case (§3.6).
 
 Prints a summary (feasible fraction, per-constraint failure counts, time, cache hit, key),
-writes ``<out>/<case>-map.npz`` with exactly the arrays ``feasible``, ``capacity_margin``,
-``tension_norm``, ``position_error``, ``failed`` (``(n_configs, n_points)``, read by
-``rcdpr plan --map``) and ``<out>/<case>-map.png`` (:mod:`rcdpr.plots.plot_map`).
+writes ``<out>/<case>-map.npz`` with exactly the arrays of
+:attr:`rcdpr.mapping.fmap.FeasibilityMap.FIELDS` (``feasible``, ``capacity_margin``,
+``tension_norm``, ``position_error``, ``failed``; ``(n_configs, n_points)``; written by
+:func:`rcdpr.io.plan_io.save_map`, read by ``rcdpr plan --map``) and ``<out>/<case>-map.png``
+(:mod:`rcdpr.plots.plot_map`).
 """
 
 from __future__ import annotations
@@ -13,7 +15,6 @@ import sys
 
 import numpy as np
 
-from rcdpr.atomic import atomic_path
 from rcdpr.errors import ProblemError
 
 HELP = "compute or load the feasibility map of a case; write it as npz + png and print a summary"
@@ -42,8 +43,8 @@ def add_arguments(parser):
 
 
 def summary_lines(fmap, problem) -> list[str]:
-    """Human-readable summary of a map (also used by the ROS node's log)."""
-    from rcdpr.mapping.fmap import CONSTRAINT_BITS
+    """Human-readable summary of a map, one line per entry."""
+    from rcdpr.constraints.evaluate import CONSTRAINT_BITS
 
     f = fmap.feasible
     n_c, n_p = f.shape
@@ -75,22 +76,13 @@ def summary_lines(fmap, problem) -> list[str]:
     return lines
 
 
-def write_npz(fmap, file) -> str:
-    """Atomic npz with exactly feasible, capacity_margin, tension_norm, position_error, failed."""
-    file = os.fspath(file)
-    with atomic_path(file, ".npz", make_parents=True) as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez(fh, feasible=fmap.feasible, capacity_margin=fmap.capacity_margin,
-                     tension_norm=fmap.tension_norm, position_error=fmap.position_error,
-                     failed=fmap.failed)
-    return file
-
-
 def run(args) -> int:
-    from rcdpr.mapping.engine import MapSettings, compute_map
+    from rcdpr.io.plan_io import save_map
+    from rcdpr.mapping.engine import compute_map
+    from rcdpr.mapping.key import MapSettings
+    from rcdpr.mapping.store import MapStore
     from rcdpr.model import load_problem
     from rcdpr.plots.plot_map import plot_feasibility_map
-    from rcdpr.mapping.store import MapStore
 
     if args.chunk_size is not None and args.chunk_size < 1:
         raise ProblemError("--chunk-size", f"must be >= 1, got {args.chunk_size}")
@@ -119,7 +111,7 @@ def run(args) -> int:
     for line in summary_lines(fmap, problem):
         print(line)
     base = os.path.join(args.out, f"{problem.name}-map")
-    print(f"wrote {write_npz(fmap, base + '.npz')}")
+    print(f"wrote {save_map(base + '.npz', fmap)}")
     if not args.no_plot:
         cs = problem.configurations()
 

@@ -25,18 +25,21 @@ def add_arguments(parser) -> None:
     parser.add_argument("--no-plot", action="store_true", help="skip the PNG")
 
 
-def _load(case: str):
-    """-> (name, PathSpec, rotation (3,3), capsules or None)."""
-    from rcdpr.path import load_path_spec
+def _discretize(case: str, route):
+    """-> (name, discretized Path, capsules or None) of a problem or a ``*.path.yaml`` file."""
+    from rcdpr.path import build_path, load_path_spec
     p = pathlib.Path(case)
     if p.name.endswith(".path.yaml") and p.is_file():
-        return p.name[:-len(".path.yaml")], load_path_spec(p), np.eye(3), None
+        return p.name[:-len(".path.yaml")], build_path(load_path_spec(p), np.eye(3), route=route), None
     from rcdpr.model import load_problem
     problem = load_problem(case)
     if problem.path is None:
         raise PathError("path", f"case {case!r} has no path (or its path file is missing)")
     caps = problem.environment.capsules()
-    return problem.name, problem.path, np.asarray(problem.task.rotation, float), caps
+    if route is None:
+        return problem.name, problem.discretized_path(), caps
+    # another of the equally short routes than the problem's own (route 0)
+    return problem.name, build_path(problem.path, np.asarray(problem.task.rotation, float), route=route), caps
 
 
 def records(path):
@@ -58,11 +61,9 @@ def records(path):
 
 
 def run(args) -> int:
-    from rcdpr.path import build_path
     if args.route is not None and args.route < 0:
         raise PathError("route", f"must be >= 0, got {args.route}")
-    name, spec, rotation, caps = _load(args.case)
-    path = build_path(spec, rotation, route=args.route)
+    name, path, caps = _discretize(args.case, args.route)
     out = pathlib.Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)

@@ -24,10 +24,26 @@ from typing import Optional
 import numpy as np
 
 from rcdpr.errors import ProblemError
-from rcdpr.mapping.fmap import CONSTRAINT_BITS
 
-__all__ = ["PoseEvaluation", "ConstraintSettings", "evaluate_poses", "validate_queries_arrays"]
+__all__ = ["PoseEvaluation", "ConstraintSettings", "evaluate_poses", "validate_queries_arrays",
+           "CONSTRAINT_BITS", "ALL_CONSTRAINTS", "failed_names"]
 
+#: Bit of :attr:`FeasibilityMap.failed` for each constraint (paper §3.5). A set bit means the
+#: constraint phi_l(i, j) = 1 (violated).
+CONSTRAINT_BITS = {
+    "wrench_feasibility": 1,  # §3.5.1, eq. 6: capacity margin <= 0
+    "cable_interference": 2,  # §3.5.2, eq. 7: cable-cable distance < cable diameter
+    "environment_collision": 4,  # §3.5.3: cable-environment distance < cable radius
+    "pose_error": 8,  # §3.5.4, eqs. 8-9: pose error outside the thresholds
+}
+
+
+def failed_names(bits: int) -> list[str]:
+    """Names of the violated constraints encoded in a failure bitmask."""
+    return [name for name, bit in CONSTRAINT_BITS.items() if int(bits) & bit]
+
+
+#: Every constraint name, in bit order (the default of :class:`ConstraintSettings`).
 ALL_CONSTRAINTS = tuple(CONSTRAINT_BITS)
 
 
@@ -38,7 +54,7 @@ class ConstraintSettings:
     Attributes
     ----------
     constraints : tuple of str
-        Names of :data:`rcdpr.mapping.fmap.CONSTRAINT_BITS` that are enforced. A disabled constraint
+        Names of :data:`CONSTRAINT_BITS` that are enforced. A disabled constraint
         is still evaluated and reported, but never sets its bit in ``failed`` and does not
         enter ``feasible``.
     """
@@ -95,7 +111,7 @@ class PoseEvaluation:
     environment_collision : bool (n,)
         ``environment_min_distance < phi_c / 2`` (§3.5.3).
     failed : uint8 (n,)
-        Bitmask of the violated enforced constraints (:data:`rcdpr.mapping.fmap.CONSTRAINT_BITS`).
+        Bitmask of the violated enforced constraints (:data:`CONSTRAINT_BITS`).
     """
 
     feasible: np.ndarray

@@ -1,4 +1,4 @@
-"""Plans on disk (JSON, YAML) and feasibility maps as ``.npz`` for ``rcdpr plan --map``.
+"""Plans on disk (JSON, YAML) and feasibility maps as ``.npz`` (``rcdpr map`` -> ``rcdpr plan --map``).
 
 The JSON of a plan contains every path point's assigned configuration (``assignment``), so
 that the plan can be re-checked against the map independently of this code.
@@ -8,6 +8,7 @@ Files are written atomically (temporary file in the same directory, then ``os.re
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -15,30 +16,11 @@ import numpy as np
 from rcdpr.atomic import atomic_path, atomic_write_text
 from rcdpr.errors import ProblemError
 from rcdpr.mapping.fmap import FeasibilityMap
-
-MAP_ARRAYS = ("feasible", "capacity_margin", "tension_norm", "position_error", "failed")
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (np.floating, float)):
-        v = float(x)
-        return v if np.isfinite(v) else None
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return x
-
+from rcdpr.mapping.key import jsonable
 
 def plan_dict(plan) -> dict:
     """JSON-able dictionary of a :class:`rcdpr.planning.Plan`."""
-    return _jsonable(plan.to_dict())
+    return jsonable(plan.to_dict())
 
 
 def write_plan(plan, out_dir, stem: str = "plan") -> dict:
@@ -96,9 +78,15 @@ class ArrayConfigurationSet:
         return {n: float(v) for n, v in zip(self.parameter_names, self._par[int(index)])}
 
 
-def save_map(path, fmap: FeasibilityMap, configurations=None) -> None:
-    """Save a map (the five arrays) and optionally the exit points / parameters as ``.npz``."""
-    arrays = {k: np.asarray(getattr(fmap, k)) for k in MAP_ARRAYS}
+def save_map(path, fmap: FeasibilityMap, configurations=None) -> str:
+    """Write a map as ``.npz`` (atomic, parent directories created); returns the file name.
+
+    The file holds exactly the arrays of :attr:`FeasibilityMap.FIELDS` (uncompressed: the outer
+    map is written in a fraction of a second), plus, if ``configurations`` is given,
+    ``exit_points`` (n_configs, m, 3) [m], ``parameter_names`` and ``parameter_array``
+    (n_configs, n_v), so that :func:`load_map` can rebuild the configuration set.
+    """
+    arrays = {k: np.asarray(getattr(fmap, k), dtype=t) for k, t in FeasibilityMap.FIELDS.items()}
     if configurations is not None:
         idx = np.arange(fmap.n_configs)
         arrays["exit_points"] = np.asarray(configurations.exit_points(idx), float)
@@ -107,8 +95,11 @@ def save_map(path, fmap: FeasibilityMap, configurations=None) -> None:
         arrays["parameter_array"] = np.array(
             [[configurations.parameters(int(i))[n] for n in names] for i in idx], float
         ).reshape(len(idx), len(names))
-    with atomic_path(path, ".npz") as tmp:
-        np.savez_compressed(tmp, **arrays)
+    file = os.fspath(path)
+    with atomic_path(file, ".npz", make_parents=True) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)
+    return file
 
 
 def load_map(path):
@@ -127,11 +118,11 @@ def load_map(path):
     except Exception as exc:
         raise ProblemError("map", f"cannot read {p} as .npz: {exc}") from None
     with z:
-        missing = [k for k in MAP_ARRAYS if k not in z.files]
+        missing = [k for k in FeasibilityMap.FIELDS if k not in z.files]
         if missing:
             raise ProblemError("map", f"{p} lacks the arrays {missing}")
         try:
-            fm = FeasibilityMap(**{k: z[k] for k in MAP_ARRAYS}, meta={"source": str(p)})
+            fm = FeasibilityMap(**{k: z[k] for k in FeasibilityMap.FIELDS}, meta={"source": str(p)})
         except ValueError as exc:
             raise ProblemError("map", str(exc)) from None
         cs = None

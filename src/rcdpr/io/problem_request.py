@@ -30,10 +30,10 @@ import numpy as np
 from rcdpr.errors import ProblemError, UnknownCaseError
 from rcdpr.model import Mesh, Problem, bundled_cases, load_problem, parse_problem
 from rcdpr.model.problem import _read_yaml
+from rcdpr.rotations import matrix_to_quaternion, quaternion_to_matrix
 
 __all__ = ["FileNotAllowedError", "resolve_case", "resolve_file", "load_robot_description",
-           "build_problem", "request_from_problem", "quaternion_to_matrix", "matrix_to_quaternion",
-           "PRIMITIVE_KINDS"]
+           "build_problem", "request_from_problem", "PRIMITIVE_KINDS"]
 
 #: Environment object kinds of a request (``kind`` field).
 PRIMITIVE_KINDS = ("box", "sphere", "cylinder", "capsule", "mesh")
@@ -155,37 +155,6 @@ def load_robot_description(source, data_dirs: Iterable[os.PathLike | str] = ()) 
         if key not in data:
             raise ProblemError(f"robot_description.{key}", "is missing")
     return {"robot": data["robot"], "layout": data["layout"], "task": dict(data.get("task") or {})}
-
-
-# ------------------------------------------------------------------------------ rotations
-def quaternion_to_matrix(q, field: str = "orientation") -> np.ndarray:
-    """Rotation matrix of a quaternion ``[x, y, z, w]`` (geometry_msgs order), shape (3, 3).
-
-    The all-zero quaternion (a default-constructed message) means identity; any other
-    quaternion is normalized. Non-finite values raise :class:`ProblemError`.
-    """
-    q = _vec(q, 4, field)
-    n = float(np.linalg.norm(q))
-    if n == 0.0:
-        return np.eye(3)
-    if n < 1e-9:
-        raise ProblemError(field, f"quaternion {q.tolist()} is too close to zero to normalize")
-    x, y, z, w = q / n
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
-
-
-def matrix_to_quaternion(R) -> np.ndarray:
-    """Quaternion ``[x, y, z, w]`` (``w >= 0``) of rotation matrices, shape (..., 3, 3) -> (..., 4)."""
-    from scipy.spatial.transform import Rotation
-
-    R = np.asarray(R, dtype=float)
-    q = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat()
-    q = np.where(q[:, 3:4] < 0, -q, q)
-    return q.reshape(R.shape[:-2] + (4,))
 
 
 def _vec(v, n: int, field: str) -> np.ndarray:

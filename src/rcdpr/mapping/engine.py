@@ -45,7 +45,6 @@ killed computation resumes, and the assembled map is cached under its content ke
 from __future__ import annotations
 
 import concurrent.futures as cf
-import functools
 import itertools
 import logging
 import math
@@ -57,136 +56,17 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from rcdpr.constraints import collision, statics, wrench
+from rcdpr.constraints.evaluate import _constraint_inputs, combine, tension_stage
 from rcdpr.errors import Cancelled, ProblemError
-from rcdpr.constraints.evaluate import (ALL_CONSTRAINTS, ConstraintSettings, _constraint_inputs, combine,
-                            tension_stage)
-from rcdpr.mapping.fmap import CONSTRAINT_BITS, FeasibilityMap
+from rcdpr.mapping import _kernels as K
+from rcdpr.mapping.fmap import FeasibilityMap
+from rcdpr.mapping.key import MapSettings, kernel_version, map_key, resolve_path
 
-__all__ = ["compute_map", "MapSettings", "prepare", "compute_chunk", "plan_chunks",
-           "auto_chunk_size", "resolve_path", "kernel_version", "KERNEL_VERSION", "MapContext"]
+__all__ = ["compute_map", "prepare", "compute_chunk", "plan_chunks", "auto_chunk_size",
+           "MapContext"]
 
 log = logging.getLogger(__name__)
-
-#: Version of this engine's arithmetic; part of every map key (bump on any change of results).
-KERNEL_VERSION = "feasibility-1"
-
-_METRICS = ("all", "culled")
-
-
-@dataclass(frozen=True)
-class MapSettings(ConstraintSettings):
-    """Constraint settings of a map (part of its cache key).
-
-    Attributes
-    ----------
-    constraints : tuple of str
-        Enforced constraints (see :class:`rcdpr.constraints.evaluate.ConstraintSettings`).
-    metrics : {"culled", "all"}
-        Where the capacity margin and the tension / pose-error stage run: only where they can
-        still make ``F = 1`` (default), or at every pose (see the module docstring).
-    """
-
-    metrics: str = "culled"
-
-    def __post_init__(self):
-        super().__post_init__()
-        if self.metrics not in _METRICS:
-            raise ProblemError("settings.metrics", f"expected one of {list(_METRICS)}, got {self.metrics!r}")
-
-    def as_dict(self) -> dict:
-        return {"constraints": list(self.constraints), "metrics": self.metrics}
-
-
-#: Modules whose source the numbers of a map depend on; their source hash is part of
-#: :func:`kernel_version`, so that any edit of a kernel invalidates the cached maps.
-KERNEL_MODULES = ("constraints.statics", "constraints.wrench", "constraints._wrench_kernels",
-                  "constraints.stiffness", "constraints._stiffness_kernels",
-                  "constraints.collision", "constraints._collision_kernels",
-                  "constraints.evaluate", "constraints.validation", "mapping.engine",
-                  "mapping._kernels", "model.expr", "model.fields", "model.pose", "model.robot",
-                  "model.layout", "model.task", "model.environment", "model.problem")
-
-
-@functools.lru_cache(maxsize=None)
-def _source_digest() -> str:
-    import hashlib
-    import importlib
-
-    h = hashlib.sha256()
-    for name in KERNEL_MODULES:
-        try:
-            mod = importlib.import_module(f"rcdpr.{name}")
-            with open(mod.__file__, "rb") as fh:
-                src = fh.read()
-        except (ImportError, OSError, TypeError):
-            src = b"<missing>"
-        h.update(name.encode() + b"\0" + hashlib.sha256(src).digest())
-    return h.hexdigest()[:16]
-
-
-def kernel_version() -> str:
-    """Version string of every kernel a map depends on (part of the map key).
-
-    Combines the package version, :data:`KERNEL_VERSION`, the ``KERNEL_VERSION`` attribute of
-    the kernel modules where they define one, and a hash of the source files of
-    :data:`KERNEL_MODULES` (so a changed kernel never serves a stale cached map).
-    """
-    import importlib
-
-    import rcdpr
-
-    parts = [f"rcdpr-{rcdpr.__version__}", KERNEL_VERSION]
-    for name in ("constraints.statics", "constraints.wrench", "constraints.stiffness",
-                 "constraints.collision", "model", "path"):
-        try:
-            mod = importlib.import_module(f"rcdpr.{name}")
-        except ImportError:
-            continue
-        v = getattr(mod, "KERNEL_VERSION", None)
-        if v is not None:
-            parts.append(f"{name}-{v}")
-    parts.append(f"src-{_source_digest()}")
-    return "/".join(parts)
-
-
-@dataclass
-class _PathArrays:
-    positions: np.ndarray
-    rotations: np.ndarray
-
-
-def resolve_path(problem, path=None):
-    """The discretized path of a map: ``path`` if given, else the problem's own.
-
-    Parameters
-    ----------
-    problem : rcdpr.model.Problem
-    path : rcdpr.path.Path, rcdpr.path.PathSpec or None
-        An object with ``positions`` (n_P, 3) and ``rotations`` (n_P, 3, 3) is used as is; a
-        path spec is discretized with :func:`rcdpr.path.build_path` at the task rotation.
-
-    Returns
-    -------
-    object with ``positions`` (n_P, 3) [m] and ``rotations`` (n_P, 3, 3), validated.
-    """
-    if path is None:
-        if getattr(problem, "path", None) is None:
-            raise ProblemError("path", "the problem defines no path; give one")
-        path = problem.path
-    if not hasattr(path, "positions"):
-        from rcdpr.path import build_path
-
-        path = build_path(path, np.asarray(problem.task.rotation, float))
-    pos = np.asarray(path.positions, float)
-    rot = np.asarray(path.rotations, float)
-    if pos.ndim != 2 or pos.shape[1] != 3 or pos.shape[0] < 1:
-        raise ProblemError("path.positions", f"expected shape (n_P >= 1, 3), got {pos.shape}")
-    if rot.shape != (pos.shape[0], 3, 3):
-        raise ProblemError("path.rotations", f"expected shape ({pos.shape[0]}, 3, 3), got {rot.shape}")
-    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(rot))):
-        raise ProblemError("path", "contains NaN or infinite values")
-    return path
-
 
 @dataclass
 class MapContext:
@@ -247,8 +127,6 @@ def prepare(problem, path=None, settings: Optional[MapSettings] = None) -> MapCo
     Cost: ``sum_c u_c * n_P`` cable evaluations (outer case 8 x 120 x 450 = 432,000), instead
     of ``n_configs * n_P * m`` (51.8 M).
     """
-    from rcdpr.constraints import collision, statics
-
     settings = MapSettings() if settings is None else settings
     path = resolve_path(problem, path)
     pos = np.ascontiguousarray(path.positions, float)
@@ -306,8 +184,6 @@ def _cable_cable(ctx: MapContext, inv: np.ndarray) -> np.ndarray:
     -------
     ndarray (nc, n_P) [m]
     """
-    from rcdpr.mapping import _kernels as K
-
     nc, m = inv.shape
     pairs = list(itertools.combinations(range(m), 2))
     where = np.empty((nc, len(pairs)), dtype=np.int64)
@@ -341,9 +217,6 @@ def compute_chunk(ctx: MapContext, start: int, stop: int) -> dict:
     dict of (stop - start, n_P) arrays: feasible, capacity_margin, tension_norm,
     position_error, failed (see :class:`rcdpr.mapping.fmap.FeasibilityMap`).
     """
-    from rcdpr.mapping import _kernels as K
-    from rcdpr.constraints import collision, wrench
-
     inv = np.ascontiguousarray(ctx.inverse[start:stop])
     nc, m, n_p = inv.shape[0], ctx.n_cables, ctx.n_points
     c = ctx.consts
@@ -586,8 +459,6 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
     FeasibilityMap
         With ``key`` and ``meta`` (timings, cache_hit, chunks_computed, chunks_resumed, ...).
     """
-    from rcdpr.mapping.store import map_key
-
     t0 = time.perf_counter()
     settings = MapSettings() if settings is None else settings
     path = resolve_path(problem, path)
@@ -611,13 +482,7 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
     chunk_size = int(chunk_size)
     if chunk_size < 1:
         raise ProblemError("chunk_size", f"must be >= 1, got {chunk_size}")
-    out = {
-        "feasible": np.zeros((n_c, n_p), dtype=bool),
-        "capacity_margin": np.empty((n_c, n_p)),
-        "tension_norm": np.empty((n_c, n_p)),
-        "position_error": np.empty((n_c, n_p)),
-        "failed": np.zeros((n_c, n_p), dtype=np.uint8),
-    }
+    out = {name: np.zeros((n_c, n_p), dtype=dtype) for name, dtype in FeasibilityMap.FIELDS.items()}
     done_ranges = []
     if store is not None:
         for s, e in store.finished_chunks(key):

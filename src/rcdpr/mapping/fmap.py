@@ -15,25 +15,14 @@ Arrays are stored configuration-major, shape ``(n_configs, n_points)``; the pape
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import ClassVar, Optional
 
 import numpy as np
 
+from rcdpr.constraints.evaluate import CONSTRAINT_BITS
 from rcdpr.errors import ProblemError
 
-#: Bit of :attr:`FeasibilityMap.failed` for each constraint (paper §3.5). A set bit means the
-#: constraint phi_l(i, j) = 1 (violated).
-CONSTRAINT_BITS = {
-    "wrench_feasibility": 1,  # §3.5.1, eq. 6: capacity margin <= 0
-    "cable_interference": 2,  # §3.5.2, eq. 7: cable-cable distance < cable diameter
-    "environment_collision": 4,  # §3.5.3: cable-environment distance < cable radius
-    "pose_error": 8,  # §3.5.4, eqs. 8-9: pose error outside the thresholds
-}
-
-
-def failed_names(bits: int) -> list[str]:
-    """Names of the violated constraints encoded in a failure bitmask."""
-    return [name for name, bit in CONSTRAINT_BITS.items() if int(bits) & bit]
+__all__ = ["FeasibilityMap"]
 
 
 @dataclass
@@ -54,9 +43,9 @@ class FeasibilityMap:
         Largest ``||delta t||_2`` over the process-force vertices (eq. 4) [m]; NaN where
         undefined (no tension distribution).
     failed : ndarray of uint8, shape (n_configs, n_points)
-        Bitmask of violated constraints, see :data:`CONSTRAINT_BITS`.
+        Bitmask of violated constraints, see :data:`rcdpr.constraints.evaluate.CONSTRAINT_BITS`.
     key : str, optional
-        Content hash of everything the map depends on (see :mod:`rcdpr.mapping.store`).
+        Content hash of everything the map depends on (:func:`rcdpr.mapping.key.map_key`).
     meta : dict
         Free-form provenance: case name, timings, parameter names, ...
     """
@@ -69,11 +58,21 @@ class FeasibilityMap:
     key: Optional[str] = None
     meta: dict = field(default_factory=dict)
 
+    #: The arrays of a map with their dtype, in this order: the one field list used by the
+    #: engine, the store (HDF5 datasets, chunk files), the ``.npz`` files and the messages.
+    FIELDS: ClassVar[dict] = {
+        "feasible": np.dtype(np.bool_),
+        "capacity_margin": np.dtype(np.float64),
+        "tension_norm": np.dtype(np.float64),
+        "position_error": np.dtype(np.float64),
+        "failed": np.dtype(np.uint8),
+    }
+
     def __post_init__(self):
         shape = np.shape(self.feasible)
         if len(shape) != 2:
             raise ProblemError("fmap.feasible", f"expected shape (n_configs, n_points), got {shape}")
-        for name in ("capacity_margin", "tension_norm", "position_error", "failed"):
+        for name in list(self.FIELDS)[1:]:
             got = np.shape(getattr(self, name))
             if got != shape:
                 raise ProblemError(f"fmap.{name}", f"expected shape {shape} like fmap.feasible, "

@@ -1,13 +1,9 @@
-"""Persistent, content-addressed store of feasibility maps (paper §3.6).
+"""Persistent store of feasibility maps under their content key (paper §3.6).
 
 A feasibility map of the bundled outer case costs 14,400 x 450 pose evaluations; a repeat
-request must not pay it again. :class:`MapStore` keeps one HDF5 file per map, keyed by a
-SHA-256 *content hash* of everything the map depends on (:func:`map_key`):
-
-* ``problem.canonical()`` -- robot, layout (hence every configuration), task, environment;
-* the discretized path arrays (positions and rotations, exact bytes);
-* the constraint settings of :class:`rcdpr.mapping.engine.MapSettings`;
-* :func:`rcdpr.mapping.engine.kernel_version` -- a string naming the version of every kernel.
+request must not pay it again. :class:`MapStore` is a plain key -> file store: one HDF5 file
+per map, named by the map's key (:func:`rcdpr.mapping.key.map_key`, a SHA-256 content hash of
+everything the map depends on; the store neither computes keys nor maps).
 
 Files are written atomically (temporary file in the same directory, then ``os.replace``), so
 a reader sees either no map or a complete one. Each file records its key, a completeness
@@ -21,15 +17,15 @@ directory (``<root>/<key>.work/c<start>-<stop>.npz``, each atomic). An interrupt
 cancelled run therefore resumes from its finished chunks; the work directory is removed once
 the map has been assembled and saved.
 
-Layout of a map file ``<root>/<key>.h5``: datasets ``feasible`` (bool), ``capacity_margin``,
-``tension_norm``, ``position_error`` (float64), ``failed`` (uint8), all
+Layout of a map file ``<root>/<key>.h5``: one dataset per entry of
+:attr:`FeasibilityMap.FIELDS <rcdpr.mapping.fmap.FeasibilityMap.FIELDS>` (``feasible`` bool,
+``capacity_margin``, ``tension_norm``, ``position_error`` float64, ``failed`` uint8), all
 ``(n_configs, n_points)``; attributes ``key``, ``format``, ``complete``, ``crc32_<name>``,
 ``meta`` (JSON).
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import os
@@ -44,19 +40,13 @@ import numpy as np
 from rcdpr.atomic import atomic_path
 from rcdpr.errors import MapStoreError
 from rcdpr.mapping.fmap import FeasibilityMap
+from rcdpr.mapping.key import jsonable
+from rcdpr.mapping.key import map_key  # noqa: F401 -- temporary: rcdpr_* nodes import it from here (R1-notes)
 
-__all__ = ["MapStore", "map_key", "default_root", "MAP_FIELDS", "FORMAT"]
+__all__ = ["MapStore", "default_root", "FORMAT"]
 
 log = logging.getLogger(__name__)
 
-#: Arrays of a map, in the order they are stored, with their on-disk dtype.
-MAP_FIELDS = {
-    "feasible": np.bool_,
-    "capacity_margin": np.float64,
-    "tension_norm": np.float64,
-    "position_error": np.float64,
-    "failed": np.uint8,
-}
 #: Version of the file layout; part of every file, checked on load.
 FORMAT = "rcdpr-map-h5/1"
 
@@ -67,89 +57,6 @@ def default_root() -> FsPath:
     """Default store directory: ``$RCDPR_CACHE`` or ``~/.cache/rcdpr/maps``."""
     env = os.environ.get("RCDPR_CACHE")
     return FsPath(env).expanduser() if env else FsPath.home() / ".cache" / "rcdpr" / "maps"
-
-
-def _array_digest(a) -> str:
-    a = np.ascontiguousarray(np.asarray(a, dtype=np.float64))
-    h = hashlib.sha256()
-    h.update(str(a.shape).encode())
-    h.update(a.tobytes())
-    return h.hexdigest()
-
-
-def _jsonable(obj):
-    """Turn numpy scalars / arrays / paths / tuples into plain JSON values (stable)."""
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, float):
-        # repr round-trips exactly; json would write nan / inf as non-standard tokens.
-        return obj if np.isfinite(obj) else repr(obj)
-    if isinstance(obj, (str, int, bool)) or obj is None:
-        return obj
-    if isinstance(obj, os.PathLike):
-        return os.fspath(obj)
-    raise TypeError(f"cannot hash object of type {type(obj).__name__} in a map key")
-
-
-def key_material(problem, path, settings=None, kernel_version: Optional[str] = None) -> dict:
-    """Everything a map depends on, as one JSON-able dict (the preimage of :func:`map_key`).
-
-    Parameters
-    ----------
-    problem : rcdpr.model.Problem
-    path : rcdpr.path.Path
-        The discretized path: ``positions`` (n_P, 3) [m], ``rotations`` (n_P, 3, 3).
-    settings : rcdpr.mapping.engine.MapSettings, optional
-        Constraint settings; default ``MapSettings()``.
-    kernel_version : str, optional
-        Default :func:`rcdpr.mapping.engine.kernel_version`.
-    """
-    from rcdpr.mapping import engine as feasibility  # late: feasibility imports this module
-
-    settings = feasibility.MapSettings() if settings is None else settings
-    kv = feasibility.kernel_version() if kernel_version is None else kernel_version
-    canonical = problem.canonical()
-    # The path is hashed from its discretized arrays below; whatever the canonical form
-    # says about the path spec is redundant with them and left in (harmless).
-    return {
-        "problem": _jsonable(canonical),
-        "path": {
-            "positions": _array_digest(path.positions),
-            "rotations": _array_digest(path.rotations),
-        },
-        "settings": _jsonable(settings.as_dict()),
-        "kernel_version": str(kv),
-    }
-
-
-def map_key(problem, path=None, settings=None, kernel_version: Optional[str] = None) -> str:
-    """SHA-256 content hash of everything the feasibility map depends on.
-
-    Parameters
-    ----------
-    problem : rcdpr.model.Problem
-    path : rcdpr.path.Path, optional
-        Discretized path; default the problem's own path (``problem.path``).
-    settings, kernel_version
-        See :func:`key_material`.
-
-    Returns
-    -------
-    str
-        64 hexadecimal digits.
-    """
-    from rcdpr.mapping import engine as feasibility
-
-    path = feasibility.resolve_path(problem, path)
-    material = key_material(problem, path, settings, kernel_version)
-    text = json.dumps(material, sort_keys=True, separators=(",", ":"), allow_nan=False)
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def _crc(a: np.ndarray) -> int:
@@ -203,7 +110,7 @@ class MapStore:
                     raise MapStoreError("incomplete (no completeness flag)")
                 arrays = {}
                 shape = None
-                for name, dtype in MAP_FIELDS.items():
+                for name, dtype in FeasibilityMap.FIELDS.items():
                     ds = h[name]
                     a = np.empty(ds.shape, dtype=dtype)
                     ds.read_direct(a)
@@ -238,11 +145,11 @@ class MapStore:
                 h.attrs["format"] = FORMAT
                 h.attrs["key"] = key
                 h.attrs["complete"] = False
-                for name, dtype in MAP_FIELDS.items():
+                for name, dtype in FeasibilityMap.FIELDS.items():
                     a = np.ascontiguousarray(getattr(fmap, name), dtype=dtype)
                     h.create_dataset(name, data=a, chunks=(rows, n_p))
                     h.attrs[f"crc32_{name}"] = _crc(a)
-                h.attrs["meta"] = json.dumps(_jsonable(fmap.meta), sort_keys=True)
+                h.attrs["meta"] = json.dumps(jsonable(fmap.meta), sort_keys=True)
                 h.attrs["complete"] = True  # last: a file without it is incomplete
         return f
 
@@ -283,14 +190,14 @@ class MapStore:
         d.mkdir(parents=True, exist_ok=True)
         with atomic_path(d / f"c{start}-{stop}.npz", ".npz") as tmp:
             with open(tmp, "wb") as fh:
-                np.savez(fh, **{n: np.asarray(arrays[n], dtype=t) for n, t in MAP_FIELDS.items()})
+                np.savez(fh, **{n: np.asarray(arrays[n], dtype=t) for n, t in FeasibilityMap.FIELDS.items()})
 
     def load_chunk(self, key: str, start: int, stop: int, n_points: int) -> Optional[dict]:
         """Arrays of a finished chunk, or None (and the file removed) if it is unreadable."""
         p = self.work_dir(key) / f"c{start}-{stop}.npz"
         try:
             with np.load(p, allow_pickle=False) as z:
-                arrays = {n: np.asarray(z[n], dtype=t) for n, t in MAP_FIELDS.items()}
+                arrays = {n: np.asarray(z[n], dtype=t) for n, t in FeasibilityMap.FIELDS.items()}
             for n, a in arrays.items():
                 if a.shape != (stop - start, n_points):
                     raise ValueError(f"{n} has shape {a.shape}")
@@ -308,14 +215,3 @@ class MapStore:
         d = self.work_dir(key)
         if d.exists():
             shutil.rmtree(d, ignore_errors=True)
-
-    # ------------------------------------------------------------------ convenience
-    def get_or_compute(self, problem, path=None, **kwargs) -> FeasibilityMap:
-        """Load the map of ``(problem, path, settings)`` or compute and store it.
-
-        Keyword arguments are those of :func:`rcdpr.mapping.engine.compute_map`. The returned
-        map has ``meta["cache_hit"]`` set.
-        """
-        from rcdpr.mapping.engine import compute_map
-
-        return compute_map(problem, path, store=self, **kwargs)

@@ -6,10 +6,10 @@ from typing import Any, Optional
 
 import numpy as np
 from pydantic import model_validator
-from scipy.spatial.transform import Rotation
 
 from rcdpr.errors import ProblemError
 from rcdpr.model.fields import Vec3, Vec4, _Strict
+from rcdpr.rotations import quaternion_to_matrix, rpy_to_matrix
 
 
 class Orientation(_Strict):
@@ -37,9 +37,9 @@ class Orientation(_Strict):
     def rotation(self) -> np.ndarray:
         """Rotation matrix ``R``, shape (3, 3)."""
         if self.quaternion is not None:
-            return Rotation.from_quat(self.quaternion).as_matrix()
+            return quaternion_to_matrix(self.quaternion, "quaternion")
         if self.rpy is not None:
-            return Rotation.from_euler("xyz", self.rpy).as_matrix()
+            return rpy_to_matrix(self.rpy)
         return np.eye(3)
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import ast
-import copy
 import os
 import pathlib
 import warnings
@@ -19,25 +18,13 @@ from rcdpr.model.fields import _Strict, problem_error
 from rcdpr.model.layout import ConfigurationSet, Layout
 from rcdpr.model.robot import Robot
 from rcdpr.model.task import Task
+from rcdpr.path import Path, PathSpec, build_path
 
 # --------------------------------------------------------------------------------------------
 # path (Step IV, §3.4) — validated by rcdpr.path.PathSpec
 # --------------------------------------------------------------------------------------------
 
-def _path_spec_class():
-    try:
-        from rcdpr.path import PathSpec
-    except ModuleNotFoundError as exc:
-        if exc.name != "rcdpr.path":
-            raise
-        return None
-    return PathSpec
-
-
 def _validate_path(data: Any, where: str = ""):
-    PathSpec = _path_spec_class()
-    if PathSpec is None:
-        return copy.deepcopy(data)  # rcdpr.path not written yet: keep the raw mapping
     try:
         return PathSpec.model_validate(data)
     except ValidationError as exc:
@@ -74,6 +61,7 @@ class Problem(_Strict):
     _source: Optional[pathlib.Path] = PrivateAttr(default=None)
     _path_file: Optional[pathlib.Path] = PrivateAttr(default=None)
     _configs: Optional[ConfigurationSet] = PrivateAttr(default=None)
+    _discretized: Optional[tuple] = PrivateAttr(default=None)  # (path spec, task, Path)
 
     @field_validator("path", mode="before")
     @classmethod
@@ -99,8 +87,7 @@ class Problem(_Strict):
             return _validate_path(data, f" (in {file.name})")
         if isinstance(value, Mapping):
             return _validate_path(dict(value))
-        PathSpec = _path_spec_class()
-        if PathSpec is not None and isinstance(value, PathSpec):
+        if isinstance(value, PathSpec):
             return value
         raise ProblemError("", "must be a mapping (the path itself) or the name of a path YAML file")
 
@@ -149,6 +136,32 @@ class Problem(_Strict):
             self._configs = ConfigurationSet(self.layout)
         return self._configs
 
+    def discretized_path(self) -> Path:
+        """The task path discretized into ``n_P`` poses (Step IV, §3.4), cached.
+
+        The one Problem -> Path conversion: :func:`rcdpr.path.build_path` of ``path`` at the
+        task's constant rotation (``task.rotation``; segments may override it). Its
+        ``positions`` (n_P, 3) [m] and ``rotations`` (n_P, 3, 3) are read-only, since the map,
+        the plans and the executor all share this one object.
+
+        Raises
+        ------
+        ProblemError
+            Field ``path`` if the problem defines no path.
+        """
+        cached = self._discretized
+        # keyed by the objects it was built from, so that a copy with another path or task
+        # (model_copy, copy.copy) never serves the path of the original
+        if cached is not None and cached[0] is self.path and cached[1] is self.task:
+            return cached[2]
+        if self.path is None:
+            raise ProblemError("path", "the problem defines no path; give one")
+        path = build_path(self.path, np.asarray(self.task.rotation, float))
+        for a in (path.positions, path.rotations):
+            a.setflags(write=False)
+        self._discretized = (self.path, self.task, path)
+        return path
+
     def canonical(self) -> dict:
         """Stable JSON-able description of everything a feasibility map depends on.
 
@@ -180,9 +193,7 @@ class Problem(_Strict):
                          rotation=arr(o.pose.rotation))
             objects.append(d)
 
-        path = self.path
-        if path is not None and hasattr(path, "model_dump"):
-            path = path.model_dump(mode="json")
+        path = None if self.path is None else self.path.model_dump(mode="json")
         return {
             "format": 1,
             "robot": {
@@ -206,25 +217,9 @@ class Problem(_Strict):
                 "orientation_error_max": arr(self.task.orientation_error_max),
             },
             "environment": objects,
-            "path": _jsonable(path),
+            "path": path,
         }
 
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, Mapping):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    return x
-
-
-# --------------------------------------------------------------------------------------------
-# loading
-# --------------------------------------------------------------------------------------------
 
 def _read_yaml(file: pathlib.Path) -> Any:
     try:

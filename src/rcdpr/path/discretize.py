@@ -10,6 +10,7 @@ import numpy as np
 from rcdpr.errors import PathError
 from rcdpr.path.route import ROUTE_COUNT_CAP, _Graph, _iter_routes, _pair, postman_augmentations
 from rcdpr.path.spec import PathSpec
+from rcdpr.rotations import rpy_to_matrix
 
 # =====================================================================================
 # Discretization
@@ -30,11 +31,6 @@ def _intervals_for_n(lengths: np.ndarray, n_points: int) -> np.ndarray:
         q[k] += 1
         heapq.heappush(heap, (-float(lengths[k] / q[k]), k))
     return q
-
-
-def _rpy_matrix(rpy) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-    return Rotation.from_euler("xyz", rpy).as_matrix()
 
 
 @dataclass
@@ -207,7 +203,7 @@ def build_path(spec: PathSpec, rotation=np.eye(3), route: int | None = None) -> 
     rot = np.broadcast_to(R0, (pos.shape[0], 3, 3)).copy()
     for o in spec.orientations or []:
         sid = g.seg_id[_pair(g.index[o.segment[0]], g.index[o.segment[1]])]
-        rot[seg == sid] = _rpy_matrix(o.rpy)
+        rot[seg == sid] = rpy_to_matrix(o.rpy)
 
     via_idx = np.flatnonzero(is_via)
     via_indices: dict[str, list[int]] = {}

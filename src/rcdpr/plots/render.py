@@ -38,18 +38,13 @@ def _base_bounds(problem) -> tuple[np.ndarray, np.ndarray]:
 
 
 def path_positions_of(problem) -> Optional[np.ndarray]:
-    """Discretized path positions (n_P, 3) [m] of ``problem.path``, or None.
+    """Positions (n_P, 3) [m] of ``problem.discretized_path()``; None if the problem has no path.
 
-    Uses :func:`rcdpr.path.build_path` when available; a path that cannot be built raises.
+    A path that cannot be discretized raises (:class:`rcdpr.errors.PathError`).
     """
-    spec = problem.path
-    if spec is None or not hasattr(spec, "model_dump"):
+    if problem.path is None:
         return None
-    try:
-        from rcdpr.path import build_path
-    except ImportError:
-        return None
-    return np.asarray(build_path(spec, problem.task.rotation).positions, dtype=float)
+    return np.asarray(problem.discretized_path().positions, dtype=float)
 
 
 def platform_position_of(problem, path_positions: Optional[np.ndarray] = None) -> np.ndarray:

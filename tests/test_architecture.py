@@ -1,0 +1,206 @@
+"""The shape of the core: imports point down the layers, no import cycle, no ROS in ``src/rcdpr``.
+
+The layers (bottom first) follow the paper's steps; a module may import its own layer and the
+layers below it, never a layer above::
+
+    errors, atomic, rotations           (bottom: everything may use them)
+    path          Step IV    path spec, route, discretization (knows nothing of a Problem)
+    model         Steps I-IV robot, layout + configuration set, task, environment, Problem
+    constraints   Step V     statics, wrench, stiffness, collision, evaluate + kernels
+    mapping       Step VI    map identity (key), engine, store, FeasibilityMap
+    planning      Steps VII-X selection, graph, costs, switch structure, planners
+    execution                cable states along a plan, bags
+    io, plots                files and pictures
+    cli                      the ``rcdpr`` command (top)
+
+``path`` sits below ``model`` because a :class:`~rcdpr.model.Problem` holds a
+:class:`~rcdpr.path.PathSpec` and discretizes it (``Problem.discretized_path``), while the path
+code needs nothing of the problem.
+
+Every ``import`` statement counts, also those inside functions: a late import does not hide a
+cycle from these tests. The checker is run on a small synthetic package too, to show that it
+does find an upward import, a cycle and a ROS import.
+"""
+
+from __future__ import annotations
+
+import ast
+import pathlib
+import textwrap
+
+SRC = pathlib.Path(__file__).resolve().parents[1] / "src"
+
+#: Rank of every top-level part of ``rcdpr`` (higher may import lower or equal, never higher).
+LAYERS = {
+    "__init__": 0, "errors": 0, "atomic": 0, "rotations": 0,  # __init__: the version only
+    "path": 1,
+    "model": 2,
+    "constraints": 3,
+    "mapping": 4,
+    "planning": 5,
+    "execution": 6,
+    "io": 7, "plots": 7,
+    "cli": 8,
+    "__main__": 9,
+}
+
+#: Top-level names of ROS packages the core must never import.
+ROS_PACKAGES = ("rclpy", "rosidl_runtime_py", "rcl_interfaces", "rcdpr_msgs", "rcdpr_planner",
+                "rcdpr_feasibility", "launch", "launch_ros", "ament_index_python")
+
+
+def module_files(src: pathlib.Path, package: str) -> dict[str, pathlib.Path]:
+    """``{dotted module name: file}`` of every module of ``package`` under ``src``."""
+    out = {}
+    for f in sorted((src / package).rglob("*.py")):
+        parts = list(f.relative_to(src).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join(parts)] = f
+    return out
+
+
+def imports_of(file: pathlib.Path, name: str, modules: dict) -> set[str]:
+    """Every module (of ``modules`` or outside) that ``file`` imports, anywhere in the file."""
+    tree = ast.parse(file.read_text(encoding="utf-8"), str(file))
+    is_pkg = file.name == "__init__.py"
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:  # relative import
+                base = name.split(".") if is_pkg else name.split(".")[:-1]
+                base = base[:len(base) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module
+            for a in node.names:
+                sub = f"{target}.{a.name}"
+                out.add(sub if sub in modules else target)
+    return out
+
+
+def import_graph(src: pathlib.Path, package: str) -> dict[str, set[str]]:
+    """``{module: imported modules}`` for every module of ``package``."""
+    modules = module_files(src, package)
+    return {name: imports_of(f, name, modules) for name, f in modules.items()}
+
+
+def part_of(module: str, package: str) -> str:
+    """The top-level part (``model``, ``errors``, ``__init__``, ...) a module belongs to."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else "__init__"
+
+
+def upward_imports(graph: dict, package: str, layers: dict) -> list[str]:
+    """``"a -> b"`` for every import of a higher layer (or of a part with no layer)."""
+    bad = []
+    for mod, deps in sorted(graph.items()):
+        here = layers.get(part_of(mod, package))
+        for dep in sorted(deps):
+            if dep != package and not dep.startswith(package + "."):
+                continue
+            there = layers.get(part_of(dep, package))
+            if here is None or there is None or there > here:
+                bad.append(f"{mod} (layer {here}) -> {dep} (layer {there})")
+    return bad
+
+
+def cycles(graph: dict) -> list[list[str]]:
+    """Strongly connected components with more than one module (Tarjan), plus self-imports."""
+    internal = {m: {d for d in deps if d in graph} for m, deps in graph.items()}
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in sorted(internal[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1 or v in internal[v]:
+                out.append(sorted(comp))
+
+    for v in sorted(internal):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def ros_imports(graph: dict) -> list[str]:
+    """``"a -> b"`` for every import of a ROS package."""
+    return [f"{m} -> {d}" for m, deps in sorted(graph.items()) for d in sorted(deps)
+            if d.split(".")[0] in ROS_PACKAGES]
+
+
+# ----------------------------------------------------------------------------- the core
+GRAPH = import_graph(SRC, "rcdpr")
+
+
+def test_every_part_has_a_layer():
+    assert {part_of(m, "rcdpr") for m in GRAPH} <= set(LAYERS)
+    assert len(GRAPH) > 40  # the walk found the package
+
+
+def test_imports_point_down_the_layers():
+    assert upward_imports(GRAPH, "rcdpr", LAYERS) == []
+
+
+def test_no_import_cycle():
+    assert cycles(GRAPH) == []
+
+
+def test_core_never_imports_ros():
+    assert ros_imports(GRAPH) == []
+
+
+# ----------------------------------------------------------------------------- the checker
+def _package(tmp_path, files: dict) -> pathlib.Path:
+    for rel, text in files.items():
+        f = tmp_path / "pkg" / rel
+        f.parent.mkdir(parents=True, exist_ok=True)
+        f.write_text(textwrap.dedent(text))
+    return tmp_path
+
+
+def test_checker_finds_an_upward_import_a_cycle_and_ros(tmp_path):
+    src = _package(tmp_path, {
+        "__init__.py": "",
+        "low/__init__.py": "",
+        "low/a.py": "def f():\n    from pkg.high import b  # late, still counted\n",
+        "high/__init__.py": "",
+        "high/b.py": "from pkg.low import a\nfrom . import c\n",
+        "high/c.py": "import rclpy\nfrom .b import x\n",
+    })
+    graph = import_graph(src, "pkg")
+    layers = {"low": 0, "high": 1, "__init__": 2}
+    assert graph["pkg.high.b"] == {"pkg.low.a", "pkg.high.c"}
+    assert upward_imports(graph, "pkg", layers) == ["pkg.low.a (layer 0) -> pkg.high.b (layer 1)"]
+    assert cycles(graph) == [["pkg.high.b", "pkg.high.c", "pkg.low.a"]]
+    assert ros_imports(graph) == ["pkg.high.c -> rclpy"]
+
+
+def test_checker_passes_a_clean_package(tmp_path):
+    src = _package(tmp_path, {
+        "__init__.py": "from pkg.high.b import g\n",
+        "low/__init__.py": "from pkg.low.a import f\n",
+        "low/a.py": "import numpy\ndef f():\n    return 1\n",
+        "high/__init__.py": "",
+        "high/b.py": "from pkg.low import f\ndef g():\n    return f()\n",
+    })
+    graph = import_graph(src, "pkg")
+    layers = {"low": 0, "high": 1, "__init__": 2}
+    assert upward_imports(graph, "pkg", layers) == []
+    assert cycles(graph) == []
