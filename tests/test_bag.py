@@ -1,8 +1,10 @@
-"""rcdpr.execution.bag / rcdpr.plots.bag_report: rosbag2 (v9, MCAP) bags written and read with rosbags.
+"""rcdpr.execution.bag / rcdpr.plots.bag_report: rosbag2 (v9, MCAP) bags via rosbags.
 
-Checked against independent readers: rosbags' own Reader vs our record scanner on the same
-file, the RIHS01 hashes rosidl generated for the installed messages, rosbag2's metadata.yaml
-v9 field set, and (when rclpy is importable) rclpy's serialize_message bytes.
+Checked against independent readers: stock rosbags (``AnyReader`` with the definitions embedded
+in the bag, and a stock Jazzy type store with our ``.msg`` files registered the stock way — no
+rcdpr code on that read path), rosbags' own Reader vs our record scanner on the same file, the
+RIHS01 hashes rosidl generated for the installed messages, rosbag2's metadata.yaml v9 field set,
+and rclpy's serialize_message bytes (recorded from a real run; rclpy itself in tests/ros/).
 """
 
 import dataclasses
@@ -17,7 +19,9 @@ import pytest
 import yaml
 
 from rcdpr.execution import bag as B
+from rcdpr.plots import bag_report as BR
 from rcdpr.plots.bag_report import write_report
+from rcdpr.execution.task_record import cable_accelerations, task_record
 
 ROOT = Path(__file__).resolve().parent.parent
 INSTALLED = ROOT / "install" / "rcdpr_msgs" / "share" / "rcdpr_msgs" / "msg"
@@ -58,8 +62,8 @@ def _plan(n_steps=2, per=3):
             index=k, parameter_names=["w1"], parameter_values=np.array([0.5 * k]),
             exit_points=eps)
         ch = [] if k == 0 else [T["rcdpr_msgs/msg/ExitPointChange"](
-            cable=1, from_position=Point(x=k - 1.0, y=0.0, z=1.0),
-            to_position=Point(x=float(k), y=0.0, z=1.0))]
+            cable=c, from_position=Point(x=k - 1.0, y=0.0, z=1.0),
+            to_position=Point(x=float(k), y=0.0, z=1.0)) for c in (1, 3)]
         steps.append(T["rcdpr_msgs/msg/ReconfigurationStep"](
             first_point=k * per, last_point=(k + 1) * per - 1, configuration=conf, changes=ch))
     n = n_steps * per
@@ -75,15 +79,74 @@ def _plan(n_steps=2, per=3):
 
 
 def _ser(msg):
-    return ts().serialize_cdr(msg, msg.__msgtype__)
+    return bytes(ts().serialize_cdr(msg, msg.__msgtype__))
 
 
-def _write_task(path, n_steps=2, per=3, close=True, fail_last=False):
-    """An executor-like bag: plan, then per step request, ack, poses + joint states."""
+#: rclpy's serialize_message (Jazzy, rmw_fastrtps_cpp) of JointState(name=['a'],
+#: position=[1.0], effort=[2.0]): 60 bytes of CDR + 8 bytes of uninitialised tail (the empty
+#: `velocity` makes rmw_serialize's size estimate 8 bytes too large).
+RCLPY_JOINT_STATE = bytes.fromhex(
+    "0001000000000000000000000100000000fc1a4801000000020000006100000001000000000000000000f03f"
+    "00000000010000000000000000000040fc7e000070931e44")
+
+
+def _trajectory(t_ns, k, per):
+    """A JointTrajectory of step k: one point per path point, positions/velocities/accels."""
+    T = ts().types
+    Pt = T["trajectory_msgs/msg/JointTrajectoryPoint"]
+    Dur = T["builtin_interfaces/msg/Duration"]
+    pts = [Pt(positions=np.arange(8.0) + i, velocities=np.full(8, 0.1 * (i - k * per)),
+              accelerations=np.full(8, 0.5), effort=np.zeros(0),
+              time_from_start=Dur(sec=0, nanosec=10_000_000 * (i - k * per)))
+           for i in range(k * per, (k + 1) * per)]
+    return T["trajectory_msgs/msg/JointTrajectory"](
+        header=_header(t_ns), joint_names=[f"cable_{c}" for c in range(1, 9)], points=pts)
+
+
+def stock_read(path):
+    """Every message of a bag decoded by stock rosbags only: ``[(topic, type, t, message)]``.
+
+    ``AnyReader`` builds its type store from the definitions embedded in the bag (and checks
+    their RIHS01 hashes); each message is also decoded by a stock Jazzy type store with the
+    ``rcdpr_msgs`` ``.msg`` files registered the stock way (``get_types_from_msg``).
+    """
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    jazzy = get_typestore(Stores.ROS2_JAZZY)
+    msg_dir = INSTALLED if INSTALLED.is_dir() else ROOT / "rcdpr_msgs" / "msg"
+    types = {}
+    for f in sorted(msg_dir.glob("*.msg")):
+        types.update(get_types_from_msg(f.read_text(), f"rcdpr_msgs/msg/{f.stem}"))
+    jazzy.register(types)
+    out = []
+    with AnyReader([Path(path)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for conn, t, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            again = jazzy.deserialize_cdr(raw, conn.msgtype)
+            assert repr(again) == repr(msg)
+            out.append((conn.topic, conn.msgtype, t, msg))
+    return out
+
+
+LIMITS = {"rcdpr.cable_speed_limit": "2.36", "rcdpr.cable_accel_limit": "4.0",
+          "rcdpr.platform_speed_limit": "0.5", "rcdpr.platform_accel_limit": "1.0",
+          "rcdpr.joint_kind": "length"}
+
+
+def _write_task(path, n_steps=2, per=3, close=True, fail_last=False, custom=None,
+                velocity=True, trajectory=True, rclpy_bytes=False, one_at_a_time=False):
+    """An executor-like bag: plan, then per step request(s), ack(s), trajectory, poses + joints.
+
+    Joint states are 20 ms apart with velocity 0.1 * (index in the step) m/s (so the finite-
+    difference acceleration inside a step is 5 m/s^2); trajectory points carry 0.5 m/s^2.
+    ``one_at_a_time``: one request (and ack) per exit-point change, like the sequenced
+    executor. ``rclpy_bytes``: also writes :data:`RCLPY_JOINT_STATE` as rclpy produced it.
+    """
     T = ts().types
     Time, Point, Pose, PoseStamped, Quat, JointState, Header = _types()
     plan = _plan(n_steps, per)
-    rec = B.BagRecorder(path, custom_data={"rcdpr.task_id": "t1"})
+    rec = B.BagRecorder(path, custom_data={"rcdpr.task_id": "t1", **(custom or {})})
     t = 1_000_000_000
     written = []
 
@@ -95,20 +158,35 @@ def _write_task(path, n_steps=2, per=3, close=True, fail_last=False):
 
     w(B.TOPIC_PLAN, plan)
     for k in range(n_steps):
-        req = dataclasses.replace(plan, steps=plan.steps[:k + 1])
-        w(B.TOPIC_REQUEST, req)
-        ok = not (fail_last and k == n_steps - 1)
-        w(B.TOPIC_ACK, T["rcdpr_msgs/msg/ReconfigurationAck"](
-            header=_header(t), task_id="t1", step=k, success=ok, message="" if ok else "jam"))
+        step = plan.steps[k]
+        parts = [[c] for c in step.changes] if (one_at_a_time and step.changes) \
+            else [list(step.changes)]
+        ok = True
+        for part in parts:
+            last = dataclasses.replace(step, changes=part)
+            w(B.TOPIC_REQUEST, dataclasses.replace(plan, steps=plan.steps[:k] + [last]))
+            ok = not (fail_last and k == n_steps - 1)
+            w(B.TOPIC_ACK, T["rcdpr_msgs/msg/ReconfigurationAck"](
+                header=_header(t), task_id="t1", step=k, success=ok,
+                message="" if ok else "jam"))
+            if not ok:
+                break
         if not ok:
             break
+        if trajectory:
+            w(B.TOPIC_TRAJECTORY, _trajectory(t, k, per))
         for i in range(k * per, (k + 1) * per):
             w(B.TOPIC_POSE, PoseStamped(header=_header(t + 10_000_000),
                                         pose=plan.path_poses[i]))
-            w(B.TOPIC_JOINTS, JointState(header=_header(t), name=[f"cable_{c}" for c in
-                                                                   range(1, 9)],
-                                         position=np.arange(8.0) + i,
-                                         velocity=np.zeros(0), effort=np.full(8, 10.0 + i)))
+            w(B.TOPIC_JOINTS, JointState(
+                header=_header(t), name=[f"cable_{c}" for c in range(1, 9)],
+                position=np.arange(8.0) + i,
+                velocity=np.full(8, 0.1 * (i - k * per)) if velocity else np.zeros(0),
+                effort=np.full(8, 10.0 + i)))
+        if rclpy_bytes:
+            t += 10_000_000
+            rec.write(B.TOPIC_JOINTS, t, RCLPY_JOINT_STATE)
+            written.append((B.TOPIC_JOINTS, t))
         rec.flush()
     if close:
         rec.close("succeeded")
@@ -164,11 +242,88 @@ def test_metadata_has_the_rosbag2_v9_fields(tmp_path):
         assert tm["type"] == B.EXECUTOR_TOPICS[name] and tm["serialization_format"] == "cdr"
         assert tm["type_description_hash"] == ts().hash_rihs01(tm["type"])
         assert isinstance(tm["offered_qos_profiles"], list)        # v9: a YAML sequence
+        (q,) = tm["offered_qos_profiles"]
+        rel, dur, depth = B.EXECUTOR_QOS[name.lstrip("/")]
+        assert q == {"history": "keep_last", "depth": depth, "reliability": rel,
+                     "durability": dur, "deadline": INF, "lifespan": INF,
+                     "liveliness": "automatic", "liveliness_lease_duration": INF,
+                     "avoid_ros_namespace_conventions": False}
     assert sum(t["message_count"] for t in topics.values()) == meta["message_count"]
+    assert meta["ros_distro"] == "jazzy"
+    # the copy of the metadata inside the MCAP file (what `ros2 bag info` on the file reads)
+    mcap = (tmp_path / "b" / "b.mcap").read_bytes()
+    assert b"ros_distro: jazzy" in mcap and b"ros_distro: rosbags" not in mcap
+
+
+INF = {"sec": 9223372036, "nsec": 854775807}
+
+
+def test_qos_of_the_publishers_is_recorded(tmp_path):
+    # an rclpy QoSProfile, duck-typed: policies are enums with .name, durations .nanoseconds
+    from types import SimpleNamespace as NS
+    prof = NS(history=NS(name="KEEP_LAST"), depth=7, reliability=NS(name="BEST_EFFORT"),
+              durability=NS(name="TRANSIENT_LOCAL"), deadline=NS(nanoseconds=0),
+              lifespan=NS(nanoseconds=1_500_000_000), liveliness=NS(name="SYSTEM_DEFAULT"),
+              liveliness_lease_duration=NS(nanoseconds=0), avoid_ros_namespace_conventions=False)
+    topics = {"/ns/rcdpr/cable_states": "sensor_msgs/msg/JointState", "/x": "std_msgs/msg/Empty"}
+    B.BagRecorder(tmp_path / "b", topics, qos={"/x": [prof, B.qos_profile()]}).close()
+    meta = yaml.safe_load((tmp_path / "b" / "metadata.yaml").read_text())
+    q = {t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"]
+         for t in meta["rosbag2_bagfile_information"]["topics_with_message_count"]}
+    assert q["/x"][0] == {"history": "keep_last", "depth": 7, "reliability": "best_effort",
+                          "durability": "transient_local", "deadline": INF,
+                          "lifespan": {"sec": 1, "nsec": 500_000_000}, "liveliness": "automatic",
+                          "liveliness_lease_duration": INF,
+                          "avoid_ros_namespace_conventions": False}
+    assert q["/x"][1]["reliability"] == "reliable" and len(q["/x"]) == 2
+    # a namespaced executor topic gets the executor's profile
+    assert q["/ns/rcdpr/cable_states"][0]["depth"] == 50
+    assert B.read_bag(tmp_path / "b").qos["/x"][0].depth == 7       # read back by rosbags
+    with pytest.raises(B.BagError, match="QoS policy"):
+        B.qos_profile("sometimes")
+
+
+def test_every_message_decodes_with_stock_rosbags(tmp_path):
+    # reproduction: rclpy's bytes are rejected by stock rosbags ...
+    from rosbags.serde import SerdeError
+    with pytest.raises(SerdeError, match="size mismatch"):
+        ts().deserialize_cdr(RCLPY_JOINT_STATE, "sensor_msgs/msg/JointState")
+    # ... but a bag written from them is read by stock rosbags, every message, every topic
+    _, written = _write_task(tmp_path / "b", n_steps=3, per=4, rclpy_bytes=True,
+                             one_at_a_time=True)
+    stock = stock_read(tmp_path / "b")
+    assert [(topic, t) for topic, _, t, _ in stock] == sorted(written, key=lambda w: w[1])
+    assert {topic for topic, *_ in stock} == set(B.EXECUTOR_TOPICS)
+    mine = B.read_bag(tmp_path / "b").messages
+    for (topic, ty, t, msg), m in zip(stock, mine):
+        assert repr(msg) == repr(m.decode())            # stock decode == ours
+        assert bytes(ts().serialize_cdr(msg, ty)) == m.data  # stored bytes are canonical CDR
+    rclpy_js = [msg for topic, _, _, msg in stock if topic == B.TOPIC_JOINTS
+                and list(msg.name) == ["a"]]
+    assert len(rclpy_js) == 3 and list(rclpy_js[0].position) == [1.0]
+    assert list(rclpy_js[0].effort) == [2.0] and len(rclpy_js[0].velocity) == 0
+    tr = [msg for topic, _, _, msg in stock if topic == B.TOPIC_TRAJECTORY]
+    assert len(tr) == 3 and len(tr[1].points) == 4
+    np.testing.assert_array_equal(tr[1].points[2].accelerations, np.full(8, 0.5))
+
+
+def test_write_rejects_bytes_of_another_type_and_writes_nothing(tmp_path):
+    rec = B.BagRecorder(tmp_path / "b")
+    T = ts().types
+    ack = _ser(T["rcdpr_msgs/msg/ReconfigurationAck"](header=_header(5), task_id="t" * 40,
+                                                       step=1, success=True, message=""))
+    with pytest.raises(B.BagError, match="PoseStamped"):
+        rec.write(B.TOPIC_POSE, 5, ack + bytes(64))
+    with pytest.raises(B.BagError, match="encapsulation"):
+        rec.write(B.TOPIC_ACK, 5, b"\x07\x07" + ack[2:])
+    rec.close()
+    assert B.read_bag(tmp_path / "b").messages == []
+    with pytest.raises(B.BagError, match="unknown message type"):
+        B.BagRecorder(tmp_path / "c", {"/t": "nope_msgs/msg/Nothing"})
 
 
 def test_flushed_bag_is_readable_after_a_kill_and_marked_incomplete(tmp_path):
-    rec, written = _write_task(tmp_path / "b", n_steps=3, close=False)
+    rec, written = _write_task(tmp_path / "b", n_steps=3, close=False, rclpy_bytes=True)
     # simulate the kill: copy the directory as it is on disk now (flushed, never closed) ...
     shutil.copytree(tmp_path / "b", tmp_path / "killed")
     # ... and a kill in the middle of writing a chunk: cut the file inside the last chunk
@@ -188,23 +343,142 @@ def test_flushed_bag_is_readable_after_a_kill_and_marked_incomplete(tmp_path):
     assert rb.complete and rb.custom_data["rcdpr.outcome"] == "incomplete"
     assert [(m.topic, m.timestamp, m.data) for m in rb.messages] == \
         [(m.topic, m.timestamp, m.data) for m in c.messages]
+    # the recovered bag is a stock bag: every topic and offered QoS kept, stock-readable
+    assert rb.topics == B.EXECUTOR_TOPICS and rb.qos == c.qos
+    assert c.qos[B.TOPIC_JOINTS] == [B.qos_profile("reliable", "volatile", 50)]
+    assert len(stock_read(tmp_path / "killed-recovered")) == len(written)
     rec.close()
 
 
-def test_task_record_and_report_png(tmp_path):
-    _write_task(tmp_path / "b", n_steps=3, per=4, fail_last=True)
-    rec = B.task_record(B.read_bag(tmp_path / "b"))
+def _sequences_json():
+    import json
+    return json.dumps([{"step": 1, "order": [2, 0], "margins": [812.5, 640.0], "min_margin": 640.0,
+                        "wrench": "task", "supported": False},
+                       {"step": 2, "order": [0, 2], "margins": [-3.0, 55.0], "min_margin": -3.0,
+                        "wrench": "none", "supported": True}])
+
+
+def test_task_record(tmp_path):
+    _write_task(tmp_path / "b", n_steps=3, per=4, fail_last=True, one_at_a_time=True,
+                custom={**LIMITS, "rcdpr.sequences": _sequences_json()})
+    rec = task_record(B.read_bag(tmp_path / "b"))
     assert rec.task_id == "t1" and rec.step_ranges == [(0, 3, 0), (4, 7, 1), (8, 11, 2)]
-    assert [a["success"] for a in rec.acks] == [True, True, False]
-    assert [r["n_changes"] for r in rec.requests] == [0, 1, 1]
-    assert rec.lengths.shape == rec.tensions.shape == (8, 8)
+    assert [a["success"] for a in rec.acks] == [True, True, True, False]
+    # one request per change; each paired with the ack that answered it
+    assert [(r["step"], r["cables"], r["success"]) for r in rec.requests] == \
+        [(0, [], True), (1, [0], True), (1, [2], True), (2, [0], False)]
+    assert all(r["t"] < r["t_ack"] for r in rec.requests)
+    assert rec.lengths.shape == rec.tensions.shape == rec.velocities.shape == (8, 8)
     np.testing.assert_array_equal(rec.lengths[:, 0], np.arange(8.0))
     np.testing.assert_array_equal(rec.tensions[:, 0], 10.0 + np.arange(8))
+    np.testing.assert_allclose(rec.cable_speed[:, 3], 0.1 * np.r_[0:4, 0:4])
     np.testing.assert_allclose(rec.positions[:, 0], 0.1 * np.arange(8))
+    assert rec.limits == {"cable_speed": 2.36, "cable_accel": 4.0, "platform_speed": 0.5,
+                          "platform_accel": 1.0, "drum_radius": None, "gearbox_ratio": None}
+    assert rec.sequences[1]["supported"] and rec.trajectory["accelerations"].shape == (8, 8)
+    t, a, src = cable_accelerations(rec)
+    assert src.startswith("rcdpr/cable_trajectory") and np.all(a == 0.5)
+    # trajectory point times = header stamp + time_from_start
+    assert np.allclose(np.diff(rec.trajectory["t"][:4]), 0.01)
+
+
+def test_accelerations_by_finite_differences_and_drum_angles(tmp_path):
+    _write_task(tmp_path / "b", n_steps=2, per=5, trajectory=False,
+                custom={"rcdpr.joint_kind": "drum_angle", "rcdpr.drum_radius": "0.075"})
+    rec = task_record(B.read_bag(tmp_path / "b"))
+    np.testing.assert_allclose(rec.cable_speed, rec.velocities * 0.075)
+    t, a, src = cable_accelerations(rec)
+    assert src.startswith("finite differences")
+    # joint states are 20 ms apart, speed grows 0.1 rad/s per state: 5 rad/s^2 x 0.075 m
+    inner = [1, 2, 3, 6, 7, 8]
+    np.testing.assert_allclose(a[inner], 0.1 / 0.02 * 0.075, rtol=1e-9)
+    # a drum-angle bag without a radius: no cable speed, said so
+    _write_task(tmp_path / "c", custom={"rcdpr.joint_kind": "drum_angle"})
+    rec = task_record(B.read_bag(tmp_path / "c"))
+    assert rec.cable_speed is None and cable_accelerations(rec) is None
+    assert "without a drum radius" in rec.notes[0]
+
+
+def _axes():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots()
+    return fig, ax
+
+
+def _gid(lines, gid):
+    return [ln for ln in lines if ln.get_gid() == gid]
+
+
+def test_report_panels_have_cable_and_limit_lines(tmp_path):
+    import matplotlib.pyplot as plt
+    _write_task(tmp_path / "b", n_steps=3, per=4, one_at_a_time=True,
+                custom={**LIMITS, "rcdpr.sequences": _sequences_json()})
+    rec = task_record(B.read_bag(tmp_path / "b"))
+    fig, ax = _axes()
+    out = BR.plot_cable_speeds(ax, rec)
+    assert len(_gid(ax.lines, "cable")) == 8 == len(out["lines"])
+    assert sorted(ln.get_ydata()[0] for ln in _gid(ax.lines, "limit")) == [-2.36, 2.36]
+    np.testing.assert_allclose(out["lines"][0].get_ydata(), rec.cable_speed[:, 0])
+    plt.close(fig)
+    fig, ax = _axes()
+    out = BR.plot_cable_accels(ax, rec)
+    assert len(_gid(ax.lines, "cable")) == 8 and "cable_trajectory" in ax.get_title()
+    assert sorted(ln.get_ydata()[0] for ln in _gid(ax.lines, "limit")) == [-4.0, 4.0]
+    plt.close(fig)
+    fig, ax = _axes()
+    out = BR.plot_platform_speed(ax, rec)
+    assert len(out["lines"]) == 1 and [ln.get_ydata()[0] for ln in out["limits"]] == [0.5]
+    assert len(out["spans"]) == len(rec.requests) == 5
+    plt.close(fig)
+    fig, ax = _axes()
+    out = BR.plot_sequence(ax, rec)
+    assert len(out["bars"]) == 4                       # 2 reconfigurations x 2 pulleys
+    labels = [t.get_text() for t in out["labels"]]
+    assert " 640 N" in labels and " 812 N" in labels and " -3 N" in labels
+    assert "step 2: platform must be supported" in labels
+    bar_rows = sorted(round(b.patches[0].get_y() + 0.35) for b in out["bars"])
+    assert bar_rows == [0, 0, 2, 2]                    # cables 1 and 3 (0-based 0 and 2)
+    plt.close(fig)
+    for data, title in ((rec.lengths, "len"), (rec.tensions, "ten")):
+        fig, ax = _axes()
+        assert len(BR.plot_cable_series(ax, rec, data, "u", title)["lines"]) == 8
+        plt.close(fig)
     info = write_report(tmp_path / "b", tmp_path / "rep")
     assert info["png"].exists() and info["png"].stat().st_size > 20_000
     assert info["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list((tmp_path / "rep").glob(".*.png"))                  # no temp file left
+    assert info["max_cable_speed"] == pytest.approx(0.3)
+    assert info["max_cable_speed_over_limit"] == pytest.approx(0.3 / 2.36)
+    assert info["max_cable_accel"] == pytest.approx(0.5)
+
+
+def test_report_of_an_old_bag_degrades_gracefully(tmp_path):
+    import matplotlib.pyplot as plt
+    _write_task(tmp_path / "b", n_steps=3, per=4, fail_last=True, velocity=False,
+                trajectory=False)
+    rec = task_record(B.read_bag(tmp_path / "b"))
+    assert rec.velocities is None and rec.sequences is None and rec.limits["cable_speed"] is None
+    fig, ax = _axes()
+    out = BR.plot_cable_speeds(ax, rec)
+    assert out["lines"] == out["limits"] == [] and "no limit recorded" in ax.get_title()
+    assert any("JointState.velocity empty" in t.get_text() for t in ax.texts)
+    plt.close(fig)
+    fig, ax = _axes()
+    assert BR.plot_cable_accels(ax, rec)["lines"] == []
+    plt.close(fig)
+    fig, ax = _axes()
+    out = BR.plot_sequence(ax, rec)
+    assert len(out["bars"]) == 4 and out["labels"] == []
+    assert "no sequence margins recorded" in ax.get_title()
+    plt.close(fig)
+    info = write_report(tmp_path / "b", tmp_path / "rep")
+    assert info["png"].exists() and info["max_cable_speed"] is None
+    # an unreadable sequence entry is a note, not a failure
+    _write_task(tmp_path / "c", custom={"rcdpr.sequences": "{oops"})
+    rec = task_record(B.read_bag(tmp_path / "c"))
+    assert rec.sequences is None and "unreadable" in rec.notes[0]
 
 
 def test_report_cli(tmp_path):
@@ -221,19 +495,21 @@ def test_report_cli(tmp_path):
     assert "Traceback" not in r.stderr
 
 
-def test_fast_dds_trailing_padding_is_accepted():
-    # bytes of rclpy's serialize_message (Fast DDS 2.14) for
-    # JointState(name=['a'], position=[1.0], effort=[2.0]): 8 padding bytes after `effort`
-    raw = bytes.fromhex("0001000000000000000000000100000000fc1a480100000002000000610000000100"
-                        "0000000000000000f03f00000000010000000000000000000040fc7e000070931e44")
-    from rosbags.serde import SerdeError
-    with pytest.raises(SerdeError):
-        ts().deserialize_cdr(raw, "sensor_msgs/msg/JointState")          # stock: rejected
-    m = B.deserialize(raw, "sensor_msgs/msg/JointState")
+def test_rclpy_bytes_are_read_and_stored_canonical():
+    raw = RCLPY_JOINT_STATE
+    m = B.deserialize(raw, "sensor_msgs/msg/JointState")          # bags written before the fix
     assert m.name == ["a"] and list(m.position) == [1.0] and list(m.effort) == [2.0]
     assert len(m.velocity) == 0
+    canon = B.canonical_cdr(raw, "sensor_msgs/msg/JointState")
+    assert len(canon) == 60 and canon == raw[:4] + bytes(canon[4:])
+    # equal to rclpy's bytes except the 8-byte tail and the uninitialised padding inside
+    same = [i for i in range(60) if canon[i] == raw[i]]
+    assert len(same) >= 60 - 3 - 3                     # two 3-byte alignment gaps (zeroed now)
+    assert repr(ts().deserialize_cdr(canon, "sensor_msgs/msg/JointState")) == repr(m)
+    # the slack is bounded by the empty sequences (1 here: velocity -> 3 + 7 bytes)
+    B.deserialize(raw + bytes(2), "sensor_msgs/msg/JointState")
     with pytest.raises(B.BagError, match="bytes left"):
-        B.deserialize(raw + bytes(8), "sensor_msgs/msg/JointState")
+        B.deserialize(raw + bytes(3), "sensor_msgs/msg/JointState")
     with pytest.raises(B.BagError, match="encapsulation"):
         B.deserialize(b"\x07\x07" + raw[2:], "sensor_msgs/msg/JointState")
 
@@ -275,6 +551,6 @@ def test_bad_bags(tmp_path):
         rec.write("/other", 1, b"\x00\x01\x00\x00")
     rec.close()
     with pytest.raises(B.BagError, match="no plan"):
-        B.task_record(B.BagContents(tmp_path, True, [B.BagMessage(B.TOPIC_ACK, "x", 1, b"")]))
+        task_record(B.BagContents(tmp_path, True, [B.BagMessage(B.TOPIC_ACK, "x", 1, b"")]))
     with pytest.raises(B.BagError, match="no messages"):
-        B.task_record(B.BagContents(tmp_path, True, []))
+        task_record(B.BagContents(tmp_path, True, []))

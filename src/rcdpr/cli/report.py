@@ -6,7 +6,8 @@ import pathlib
 
 from rcdpr.errors import ProblemError
 
-HELP = "turn an executor bag into a PNG report (reconfiguration timeline, cable tensions/lengths)"
+HELP = ("turn an executor bag into a PNG report (platform and cable speeds / accelerations "
+        "against their limits, tensions, lengths, reconfiguration sequence)")
 
 
 def add_arguments(parser) -> None:
@@ -25,4 +26,11 @@ def run(args) -> int:
     state = info["outcome"] if info["complete"] else "incomplete"
     print(f"{info['png']}  (task {info['task_id']!r}: {state}, {info['steps']} steps, "
           f"{info['points_streamed']} points, {info['acks']} acknowledgements)")
+    for key, unit in (("cable_speed", "m/s"), ("cable_accel", "m/s^2")):
+        peak, ratio = info[f"max_{key}"], info[f"max_{key}_over_limit"]
+        if peak is not None:
+            print(f"  max |{key}| {peak:.4g} {unit}"
+                  + (f" = {ratio:.3f} x limit" if ratio is not None else " (no limit recorded)"))
+    for note in info["notes"]:
+        print(f"  note: {note}")
     return 0

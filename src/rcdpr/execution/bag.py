@@ -1,12 +1,25 @@
 """rosbag2 bags of executed tasks, written and read with ``rosbags`` (no ROS needed).
 
 Every task the executor runs is recorded as one rosbag2 directory (format version 9, MCAP
-storage) holding the plan, every reconfiguration request (exit-point changes), platform pose,
-cable joint state and acknowledgement, each with its timestamp. Messages are stored as the CDR
-bytes rclpy's ``serialize_message`` produces; the ``rcdpr_msgs`` types are registered in the
-``rosbags`` type store from our installed ``.msg`` files, so the embedded definitions and the
-RIHS01 type hashes are the ones rosidl generated and a stock ``ros2 bag info`` / ``ros2 bag
-play`` accepts the bag.
+storage, ``ros_distro: jazzy``) holding the plan, every reconfiguration request (exit-point
+changes), the cable trajectories, platform pose, cable joint state and acknowledgement, each with
+its timestamp and the QoS profile its publisher offers. The ``rcdpr_msgs`` types are registered
+in the ``rosbags`` type store from our installed ``.msg`` files, so the embedded definitions and
+the RIHS01 type hashes are the ones rosidl generated.
+
+What is stored: canonical CDR
+-----------------------------
+The executor hands :meth:`BagRecorder.write` the bytes of rclpy's ``serialize_message``. On
+Jazzy with ``rmw_fastrtps_cpp`` those are **not** what DDS puts on the wire: ``rmw_serialize``
+sizes the buffer with ``getEstimatedSerializedSize`` and reports that estimate as
+``buffer_length`` instead of the length the serializer wrote. The estimate counts an alignment
+gap (up to 7 bytes) for every *empty* sequence of 8-byte elements although an empty sequence
+has no element to align, so e.g. a ``JointState`` with an empty ``velocity`` comes out 8 bytes
+too long, the tail being uninitialised memory (measured: ``b"astrtps_"``). Stock ``rosbags``
+rejects more than 3 trailing bytes ("CDR message size mismatch"). :func:`canonical_cdr`
+therefore decodes every message on write and stores ``Typestore.serialize_cdr`` of it: the exact
+CDR encoding (zeroed padding) that rclpy's ``deserialize_message``, ``ros2 bag play`` and stock
+``rosbags`` all read. Bags written before this fix are still read by :func:`deserialize`.
 
 Crash safety
 ------------
@@ -37,14 +50,18 @@ TOPIC_REQUEST = "/rcdpr/exit_point_changes"
 TOPIC_ACK = "/rcdpr/reconfiguration_done"
 TOPIC_POSE = "/rcdpr/platform_pose"
 TOPIC_JOINTS = "/rcdpr/cable_states"
+TOPIC_TRAJECTORY = "/rcdpr/cable_trajectory"
 EXECUTOR_TOPICS = {
     TOPIC_PLAN: "rcdpr_msgs/msg/ReconfigurationPlan",
     TOPIC_REQUEST: "rcdpr_msgs/msg/ReconfigurationPlan",
     TOPIC_ACK: "rcdpr_msgs/msg/ReconfigurationAck",
     TOPIC_POSE: "geometry_msgs/msg/PoseStamped",
     TOPIC_JOINTS: "sensor_msgs/msg/JointState",
+    TOPIC_TRAJECTORY: "trajectory_msgs/msg/JointTrajectory",
 }
 MSGS_PACKAGE = "rcdpr_msgs"
+#: ``ros_distro`` written into ``metadata.yaml`` (the type store is ROS 2 Jazzy's).
+ROS_DISTRO = "jazzy"
 _MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
@@ -94,42 +111,152 @@ def typestore():
                    f"{[str(d) for d in msg_directories()]}; run `make setup`")
 
 
-#: Trailing bytes accepted after a decoded message. Fast DDS (rclpy's ``serialize_message``,
-#: and so what DDS and ``ros2 bag record`` store) pads the payload of some messages, e.g. a
-#: ``JointState`` with an empty ``velocity`` or a ``Configuration`` without exit points, with
-#: up to 8 bytes after the last field; ``rosbags``' ``deserialize_cdr`` accepts only 3.
-MAX_TRAILING_PADDING = 8
+# ------------------------------------------------------------------------------------- QoS
+#: rmw's RMW_DURATION_INFINITE as rosbag2 writes it ({sec, nsec}); what Fast DDS reports for
+#: a publisher created with the default (unset) deadline, lifespan and liveliness lease.
+INFINITE = (9223372036, 854775807)
 
 
-def deserialize(data: bytes, msgtype: str):
-    """Decode CDR bytes of ``msgtype`` as rclpy/Fast DDS serialized them.
+def qos_profile(reliability: str = "reliable", durability: str = "volatile", depth: int = 10,
+                history: str = "keep_last"):
+    """A ``rosbags`` ``Qos`` as a publisher with these policies offers it.
 
-    Same decoder as ``rosbags``' ``Typestore.deserialize_cdr``, accepting up to
-    :data:`MAX_TRAILING_PADDING` trailing padding bytes.
+    Deadline, lifespan and liveliness lease are infinite and liveliness ``automatic``: what
+    ``get_publishers_info_by_topic`` reports under Fast DDS for a publisher that leaves them
+    at their defaults (measured on Jazzy; rosbag2 records those discovered values). History
+    and depth are the publisher's own (discovery reports ``unknown`` / 0 for them).
+    """
+    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
+                                    QosReliability, QosTime)
 
-    Raises
-    ------
-    BagError
-        Bad encapsulation header, undecodable bytes, or more bytes left than padding.
+    inf = QosTime(*INFINITE)
+    try:
+        return Qos(QosHistory[history.upper()], int(depth), QosReliability[reliability.upper()],
+                   QosDurability[durability.upper()], inf, inf, QosLiveliness.AUTOMATIC, inf,
+                   False)
+    except KeyError as exc:
+        raise BagError(f"unknown QoS policy value {exc}") from None
+
+
+def qos_from_profile(profile):
+    """The ``rosbags`` ``Qos`` of an rclpy ``QoSProfile`` (duck-typed: no ROS import here).
+
+    Unset durations (0 ns) become infinite and ``system_default`` liveliness ``automatic``,
+    which is what Fast DDS resolves them to and rosbag2 records.
+    """
+    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
+                                    QosReliability, QosTime)
+
+    def dur(d):
+        ns = int(getattr(d, "nanoseconds", 0))
+        return QosTime(*INFINITE) if ns <= 0 or ns >= 9223372036854775807 else \
+            QosTime(ns // 1_000_000_000, ns % 1_000_000_000)
+
+    def name(policy):
+        return getattr(policy, "name", str(policy)).upper()
+
+    live = name(profile.liveliness)
+    return Qos(QosHistory[name(profile.history)], int(profile.depth),
+               QosReliability[name(profile.reliability)], QosDurability[name(profile.durability)],
+               dur(profile.deadline), dur(profile.lifespan),
+               QosLiveliness.AUTOMATIC if live == "SYSTEM_DEFAULT" else QosLiveliness[live],
+               dur(profile.liveliness_lease_duration),
+               bool(profile.avoid_ros_namespace_conventions))
+
+
+#: QoS the executor's publishers offer (docs/executor.md), by topic name without namespace;
+#: the recorder uses it for a topic it is given no profile for.
+EXECUTOR_QOS = {
+    TOPIC_PLAN.lstrip("/"): ("reliable", "transient_local", 1),
+    TOPIC_REQUEST.lstrip("/"): ("reliable", "transient_local", 1),
+    TOPIC_ACK.lstrip("/"): ("reliable", "volatile", 20),
+    TOPIC_POSE.lstrip("/"): ("reliable", "volatile", 50),
+    TOPIC_JOINTS.lstrip("/"): ("reliable", "volatile", 50),
+    TOPIC_TRAJECTORY.lstrip("/"): ("reliable", "transient_local", 1),
+}
+
+
+def default_qos(topic: str) -> list:
+    """``[Qos]`` of :data:`EXECUTOR_QOS` for ``topic`` (any namespace prefix), else ``[]``."""
+    rel = topic.lstrip("/")
+    for name, (rel_, dur, depth) in EXECUTOR_QOS.items():
+        if rel == name or rel.endswith("/" + name):
+            return [qos_profile(rel_, dur, depth)]
+    return []
+
+
+# ------------------------------------------------------------------------------------- CDR
+def _empty_sequences(obj) -> int:
+    """Number of empty sequences in a decoded ``rosbags`` message, nested ones included."""
+    if isinstance(obj, np.ndarray):
+        return int(obj.size == 0)
+    if isinstance(obj, (list, tuple)):
+        return int(len(obj) == 0) + sum(_empty_sequences(o) for o in obj)
+    fields = getattr(obj, "__dataclass_fields__", None)
+    if not fields:
+        return 0
+    return sum(_empty_sequences(getattr(obj, f)) for f in fields if not f.startswith("__"))
+
+
+def _decode(data, msgtype: str):
+    """``(message, trailing bytes)`` of CDR ``data``; :class:`BagError` if it does not decode.
+
+    Trailing bytes beyond CDR's final padding (3) are accepted only up to 7 per empty
+    sequence of the decoded message: the most rmw_fastrtps' size estimate can over-count
+    (module docstring). More means the bytes are not a ``msgtype``.
     """
     if len(data) < 4 or bytes(data[:2]) not in (b"\x00\x00", b"\x00\x01"):
         raise BagError(f"{msgtype}: invalid or unsupported CDR encapsulation")
     ts = typestore()
-    md = ts.get_msgdef(msgtype)
+    try:
+        md = ts.get_msgdef(msgtype)
+    except Exception as exc:  # noqa: BLE001 - rosbags raises TypesysError
+        raise BagError(f"{msgtype}: unknown message type ({exc})") from exc
     func = md.deserialize_cdr_le if data[1] else md.deserialize_cdr_be
     try:
-        msg, pos = func(data[4:], 0, md.cls, ts)
+        msg, pos = func(memoryview(data)[4:], 0, md.cls, ts)
     except Exception as exc:  # noqa: BLE001 - rosbags raises struct/Serde/Value errors
         raise BagError(f"{msgtype}: cannot decode a recorded message: {exc}") from exc
-    if len(data) - 4 - pos > MAX_TRAILING_PADDING:
-        raise BagError(f"{msgtype}: {len(data) - 4 - pos} bytes left after the message "
+    left = len(data) - 4 - pos
+    if left > 3 + 7 * _empty_sequences(msg):
+        raise BagError(f"{msgtype}: {left} bytes left after the message "
                        f"(wrong type definition?)")
-    return msg
+    return msg, left
+
+
+def deserialize(data: bytes, msgtype: str):
+    """Decode CDR bytes of ``msgtype``: canonical ones, and rclpy's over-long ones.
+
+    Same decoder as ``rosbags``' ``Typestore.deserialize_cdr``; also accepts the trailing
+    bytes of rclpy's ``serialize_message`` (bags written before :func:`canonical_cdr`).
+
+    Raises
+    ------
+    BagError
+        Bad encapsulation header, undecodable bytes, or more bytes left than that slack.
+    """
+    return _decode(data, msgtype)[0]
+
+
+def canonical_cdr(data, msgtype: str) -> bytes:
+    """The exact CDR encoding of a serialized message, as stock readers expect it.
+
+    ``data`` may carry rclpy's trailing bytes (module docstring); the result is
+    ``Typestore.serialize_cdr`` of the decoded message (same endianness, zeroed padding):
+    decoding it with stock ``rosbags`` or rclpy gives the same message.
+
+    Raises
+    ------
+    BagError
+        ``data`` is not a ``msgtype``.
+    """
+    msg, _ = _decode(data, msgtype)
+    return bytes(typestore().serialize_cdr(msg, msgtype, little_endian=bool(data[1])))
 
 
 # ----------------------------------------------------------------------------------- writing
 class BagRecorder:
-    """Write one rosbag2 bag (version 9, MCAP) of pre-serialized CDR messages.
+    """Write one rosbag2 bag (version 9, MCAP) of serialized CDR messages.
 
     Parameters
     ----------
@@ -139,30 +266,70 @@ class BagRecorder:
         Topic name -> message type (``pkg/msg/Name``) of every connection.
     custom_data : mapping of str to str, optional
         Stored in ``metadata.yaml`` ``custom_data`` (rosbag2 v9), e.g. the task id.
+    qos : mapping of str to profile(s), optional
+        Topic name -> the QoS its publisher offers: an rclpy ``QoSProfile``, a ``rosbags``
+        ``Qos``, or a list of them (one per publisher). Topics not given get
+        :func:`default_qos` (the executor's profiles by topic name).
     """
 
     def __init__(self, path, topics: Mapping[str, str] = EXECUTOR_TOPICS,
-                 custom_data: Optional[Mapping[str, str]] = None):
+                 custom_data: Optional[Mapping[str, str]] = None,
+                 qos: Optional[Mapping[str, object]] = None):
+        from rosbags.interfaces import Qos
         from rosbags.rosbag2 import StoragePlugin, Writer
 
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         ts = typestore()
+        for t, ty in topics.items():
+            try:
+                ts.get_msgdef(ty)
+            except Exception as exc:  # noqa: BLE001 - rosbags raises TypesysError
+                raise BagError(f"topic {t!r}: unknown message type {ty!r} ({exc})") from None
+
+        def profiles(topic):
+            given = (qos or {}).get(topic)
+            if given is None:
+                return default_qos(topic)
+            items = given if isinstance(given, (list, tuple)) and not isinstance(given, Qos) \
+                else [given]
+            return [q if isinstance(q, Qos) else qos_from_profile(q) for q in items]
+
         self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
         for k, v in {"rcdpr.outcome": "incomplete", **dict(custom_data or {})}.items():
             self._writer.set_custom_data(str(k), str(v))
         self._writer.open()
-        self._conn = {t: self._writer.add_connection(t, ty, typestore=ts)
+        self._types = dict(topics)
+        self._conn = {t: self._writer.add_connection(t, ty, typestore=ts,
+                                                     offered_qos_profiles=profiles(t))
                       for t, ty in topics.items()}
         self.counts = {t: 0 for t in topics}
         self.closed = False
         self.flush()                     # schemas and channels are on disk from the start
 
     def write(self, topic: str, timestamp_ns: int, data: bytes) -> None:
-        """Append one serialized message with its timestamp [ns since the epoch]."""
+        """Append one serialized message with its timestamp [ns since the epoch].
+
+        ``data`` (e.g. rclpy's ``serialize_message``) is stored as :func:`canonical_cdr`.
+
+        Raises
+        ------
+        BagError
+            Undeclared topic, or ``data`` is not a message of the topic's type (nothing is
+            written).
+        """
         if topic not in self._conn:
             raise BagError(f"topic {topic!r} was not declared for bag {self.path}")
-        self._writer.write(self._conn[topic], int(timestamp_ns), bytes(data))
+        raw = canonical_cdr(data, self._types[topic])
+        self._writer.write(self._conn[topic], int(timestamp_ns), raw)
+        self.counts[topic] += 1
+
+    def write_message(self, topic: str, timestamp_ns: int, msg) -> None:
+        """Append a ``rosbags`` message object (fields as in the ``.msg``)."""
+        if topic not in self._conn:
+            raise BagError(f"topic {topic!r} was not declared for bag {self.path}")
+        self._writer.write(self._conn[topic], int(timestamp_ns),
+                           bytes(typestore().serialize_cdr(msg, self._types[topic])))
         self.counts[topic] += 1
 
     def flush(self) -> None:
@@ -175,12 +342,34 @@ class BagRecorder:
             storage.bio.flush()
 
     def close(self, outcome: str = "completed") -> Path:
-        """Write the MCAP summary and ``metadata.yaml``; ``outcome`` goes into custom_data."""
+        """Write the MCAP summary and ``metadata.yaml``; ``outcome`` goes into custom_data.
+
+        ``rosbags`` writes ``ros_distro: rosbags``; the copy of the metadata inside the MCAP
+        file and ``metadata.yaml`` get :data:`ROS_DISTRO` instead (our type store's distro).
+        """
         if not self.closed:
             self._writer.set_custom_data("rcdpr.outcome", str(outcome))
+            storage = self._writer.storage
+            close_storage = storage.close
+            storage.close = lambda version, metadata: close_storage(version,
+                                                                    _with_distro(metadata))
             self._writer.close()
+            meta = self.path / "metadata.yaml"
+            tmp = meta.with_suffix(".yaml.tmp")
+            tmp.write_text(_with_distro(meta.read_text()), "utf8")
+            tmp.replace(meta)
             self.closed = True
         return self.path
+
+
+def _with_distro(text: str) -> str:
+    """rosbag2 metadata YAML ``text`` with ``ros_distro`` set to :data:`ROS_DISTRO`."""
+    import yaml
+
+    info = yaml.safe_load(text)
+    inner = info.get("rosbag2_bagfile_information", info)
+    inner["ros_distro"] = ROS_DISTRO
+    return yaml.safe_dump(info, default_flow_style=False, sort_keys=False)
 
 
 # ----------------------------------------------------------------------------------- reading
@@ -196,7 +385,7 @@ class BagMessage:
     def decode(self):
         """The message as a ``rosbags`` dataclass (fields named as in the ``.msg``).
 
-        Uses :func:`deserialize`, which tolerates Fast DDS's trailing padding.
+        Uses :func:`deserialize` (also reads bags written before :func:`canonical_cdr`).
         """
         return deserialize(self.data, self.msgtype)
 
@@ -214,12 +403,18 @@ class BagContents:
         In file order (the order they were written).
     custom_data : dict
         ``metadata.yaml`` custom data (empty for an incomplete bag).
+    qos : dict
+        Topic -> list of ``rosbags`` ``Qos`` its publishers offered, as recorded.
+    topics : dict
+        Topic -> message type of every connection (also those without messages).
     """
 
     path: Path
     complete: bool
     messages: list = field(default_factory=list)
     custom_data: dict = field(default_factory=dict)
+    qos: dict = field(default_factory=dict)
+    topics: dict = field(default_factory=dict)
 
     def on(self, topic: str) -> list:
         """Messages of one topic, in order (``topic`` may omit a namespace prefix)."""
@@ -244,8 +439,25 @@ def _string(buf, off: int) -> tuple[str, int]:
     return bytes(buf[off + 4: off + 4 + n]).decode(), off + 4 + n
 
 
+def _channel_qos(body, off: int) -> list:
+    """Offered QoS of a channel record whose metadata map starts at ``off``."""
+    from rosbags.rosbag2.metadata import parse_qos
+
+    (n,) = _u("<I", body, off)
+    off, end = off + 4, off + 4 + n
+    while off < end:
+        key, off = _string(body, off)
+        value, off = _string(body, off)
+        if key == "offered_qos_profiles":
+            return parse_qos(value)
+    return []
+
+
 def _scan_records(buf, channels: dict, schemas: dict, out: list) -> None:
-    """Parse MCAP records of ``buf`` (top level or a chunk's records) until it runs out."""
+    """Parse MCAP records of ``buf`` (top level or a chunk's records) until it runs out.
+
+    ``channels`` maps a channel id to ``(topic, message type, offered QoS)``.
+    """
     off, end = 0, len(buf)
     while off + 9 <= end:
         op = buf[off]
@@ -260,12 +472,13 @@ def _scan_records(buf, channels: dict, schemas: dict, out: list) -> None:
             schemas[sid] = name
         elif op == 0x04:                             # channel
             cid, sid = _u("<HH", body, 0)
-            topic, _ = _string(body, 4)
-            channels[cid] = (topic, schemas.get(sid, ""))
+            topic, pos = _string(body, 4)
+            _encoding, pos = _string(body, pos)
+            channels[cid] = (topic, schemas.get(sid, ""), _channel_qos(body, pos))
         elif op == 0x05:                             # message
             (cid,) = _u("<H", body, 0)
             (log_time,) = _u("<Q", body, 6)
-            topic, msgtype = channels.get(cid, ("", ""))
+            topic, msgtype, _ = channels.get(cid, ("", "", []))
             out.append(BagMessage(topic, msgtype, int(log_time), bytes(body[22:])))
         elif op == 0x06:                             # chunk (uncompressed: rosbags default)
             pos = 28
@@ -278,11 +491,12 @@ def _scan_records(buf, channels: dict, schemas: dict, out: list) -> None:
         off = body_end
 
 
-def scan_mcap(file) -> list:
+def scan_mcap(file, channels: Optional[dict] = None) -> list:
     """Messages of an MCAP file read record by record, tolerating a truncated end.
 
     Used for bags whose writer was killed (no summary, no footer); stops at the first
     incomplete record. Only uncompressed chunks (what :class:`BagRecorder` writes).
+    ``channels``, if given, receives ``id -> (topic, type, offered QoS)``.
     """
     data = Path(file).read_bytes()
     if not data.startswith(_MCAP_MAGIC):
@@ -291,7 +505,7 @@ def scan_mcap(file) -> list:
     body = data[len(_MCAP_MAGIC):]
     if body.endswith(_MCAP_MAGIC):
         body = body[: -len(_MCAP_MAGIC)]
-    _scan_records(body, {}, {}, out)
+    _scan_records(body, {} if channels is None else channels, {}, out)
     return out
 
 
@@ -305,20 +519,26 @@ def read_bag(path) -> BagContents:
     if not path.is_dir():
         raise BagError(f"{path}: not a bag directory")
     if not (path / "metadata.yaml").exists():
-        return BagContents(path, False, scan_mcap(_mcap_file(path)), {})
+        channels: dict = {}
+        msgs = scan_mcap(_mcap_file(path), channels)
+        return BagContents(path, False, msgs, {}, {t: q for t, _, q in channels.values()},
+                           {t: ty for t, ty, _ in channels.values()})
     from rosbags.rosbag2 import Reader
 
     out = []
+    qos: dict = {}
     with Reader(path) as reader:
+        topics = {c.topic: c.msgtype for c in reader.connections}
+        for conn in reader.connections:
+            qos[conn.topic] = list(conn.ext.offered_qos_profiles)
         for conn, t, raw in reader.messages():
             out.append(BagMessage(conn.topic, conn.msgtype, int(t), bytes(raw)))
-        pass
     import yaml
 
     info = yaml.safe_load((path / "metadata.yaml").read_text()) or {}
     custom = dict((info.get("rosbag2_bagfile_information") or {}).get("custom_data") or {})
     # Reader yields in timestamp order; equal stamps keep file order, which is what we want.
-    return BagContents(path, True, out, custom)
+    return BagContents(path, True, out, custom, qos, topics)
 
 
 def recover_bag(path, dst=None) -> Path:
@@ -334,80 +554,13 @@ def recover_bag(path, dst=None) -> Path:
     path = Path(path)
     contents = read_bag(path)
     dst = Path(dst) if dst is not None else path.with_name(Path(path).name + "-recovered")
-    topics = {}
+    topics = dict(contents.topics)
     for m in contents.messages:
         topics.setdefault(m.topic, m.msgtype)
-    rec = BagRecorder(dst, topics, custom_data=contents.custom_data)
+    rec = BagRecorder(dst, topics, custom_data=contents.custom_data,
+                      qos={t: q for t, q in contents.qos.items() if q})
     for m in contents.messages:
         rec.write(m.topic, m.timestamp, m.data)
     rec.close(contents.custom_data.get("rcdpr.outcome", "incomplete") if contents.complete
               else "incomplete")
     return dst
-
-
-# ------------------------------------------------------------------------------ report data
-@dataclass
-class TaskRecord:
-    """An executor bag laid out for plotting (see :func:`task_record`).
-
-    Arrays share the order of the recorded messages; times are seconds since the first
-    message. ``path_index`` is the 0-based path point of each pose (the executor streams each
-    path point once, in order).
-    """
-
-    complete: bool
-    outcome: str
-    task_id: str
-    plan: object
-    step_ranges: list
-    t_pose: np.ndarray
-    positions: np.ndarray
-    path_index: np.ndarray
-    t_joint: np.ndarray
-    lengths: np.ndarray
-    tensions: np.ndarray
-    cable_names: list
-    requests: list
-    acks: list
-    t0_ns: int
-
-
-def task_record(contents: BagContents) -> TaskRecord:
-    """Decode an executor bag: plan, poses, joint states, requests and acknowledgements."""
-    msgs = contents.messages
-    if not msgs:
-        raise BagError(f"{contents.path}: the bag holds no messages")
-    t0 = min(m.timestamp for m in msgs)
-    plans = [m.decode() for m in contents.on(TOPIC_PLAN)]
-    if not plans:
-        raise BagError(f"{contents.path}: no plan on {TOPIC_PLAN}; not an executor bag")
-    plan = plans[0]
-    poses = contents.on(TOPIC_POSE)
-    joints = contents.on(TOPIC_JOINTS)
-    pos = np.array([[p.position.x, p.position.y, p.position.z]
-                    for p in (m.decode().pose for m in poses)]).reshape(-1, 3)
-    dj = [m.decode() for m in joints]
-    m_c = len(dj[0].name) if dj else 0
-    requests = []
-    for m in contents.on(TOPIC_REQUEST):
-        r = m.decode()
-        requests.append({"t": (m.timestamp - t0) * 1e-9, "step": len(r.steps) - 1,
-                         "n_changes": len(r.steps[-1].changes) if r.steps else 0})
-    acks = []
-    for m in contents.on(TOPIC_ACK):
-        a = m.decode()
-        acks.append({"t": (m.timestamp - t0) * 1e-9, "step": int(a.step),
-                     "success": bool(a.success), "message": a.message})
-    return TaskRecord(
-        complete=contents.complete,
-        outcome=contents.custom_data.get("rcdpr.outcome", "incomplete"),
-        task_id=plan.task_id, plan=plan,
-        step_ranges=[(int(s.first_point), int(s.last_point), int(s.configuration.index))
-                     for s in plan.steps],
-        t_pose=np.array([(m.timestamp - t0) * 1e-9 for m in poses]),
-        positions=pos, path_index=np.arange(len(poses)),
-        t_joint=np.array([(m.timestamp - t0) * 1e-9 for m in joints]),
-        lengths=np.array([d.position for d in dj], dtype=float).reshape(-1, m_c),
-        tensions=np.array([d.effort for d in dj], dtype=float).reshape(-1, m_c),
-        cable_names=list(dj[0].name) if dj else [],
-        requests=requests, acks=acks, t0_ns=t0)

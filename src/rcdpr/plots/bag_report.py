@@ -1,14 +1,23 @@
-"""PNG report of an executed task from its bag: reconfiguration timeline, cable tensions/lengths.
+"""PNG report of an executed task from its bag: motion against the limits, reconfigurations.
 
-One figure, three panels:
+One figure, six panels over the time since the first message, reconfiguration spans (request
+-> acknowledgement) shaded in every panel:
 
-1. timeline: path index streamed vs time, the reconfiguration handshakes (request ->
-   acknowledgement) as shaded spans labelled with the step and its number of exit-point
-   changes, failed acknowledgements in red;
-2. cable tensions [N] over the path index (one line per cable), step boundaries dashed;
-3. cable lengths [m] over the path index.
+1. platform speed [m/s] (finite differences of the streamed poses) and its limit — the
+   platform is at rest during every reconfiguration;
+2. cable lengths [m] (or drum angles [rad]);
+3. cable tensions [N];
+4. cable speeds [m/s] (``JointState.velocity``) with the ``+-`` speed limit;
+5. cable accelerations [m/s^2] (from the recorded JointTrajectory, else finite differences
+   of the speeds; the title says which) with the ``+-`` acceleration limit;
+6. the reconfiguration sequence: for every pulley move, a bar on its cable's row from request to
+   acknowledgement, labelled with the intermediate capacity margin [N] when the executor
+   recorded the sequence (``rcdpr.sequences``), steps that need the platform supported in red.
 
-Written atomically (temporary file in the same directory, then ``os.replace``).
+Each panel is drawn by its own function, which returns the artists it made (limit lines carry
+``gid="limit"``, cable lines ``gid="cable"``), so the tests check them per plot. Anything the bag
+does not hold (older executors) leaves its panel with a note instead of failing. Written
+atomically (temporary file in the same directory, then ``os.replace``).
 """
 
 from __future__ import annotations
@@ -18,11 +27,174 @@ from pathlib import Path
 import numpy as np
 
 from rcdpr.atomic import atomic_savefig
-from rcdpr.execution.bag import TaskRecord, read_bag, task_record
+from rcdpr.execution.bag import read_bag
+from rcdpr.execution.task_record import TaskRecord, cable_accelerations, task_record
+
+
+def _note(ax, text: str) -> None:
+    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=9,
+            color="gray")
+
+
+def _spans(ax, rec: TaskRecord, labels: bool = False) -> list:
+    """Shade every request -> acknowledgement span (failed ones red); label each step once."""
+    out = []
+    changes: dict = {}
+    for r in rec.requests:
+        changes[r["step"]] = changes.get(r["step"], 0) + r["n_changes"]
+    for r in rec.requests:
+        t1 = r["t_ack"] if r["t_ack"] is not None else (
+            rec.t_joint[-1] if len(rec.t_joint) else r["t"])
+        ok = r["success"] is not False
+        out.append(ax.axvspan(r["t"], max(t1, r["t"]), color="tab:orange" if ok else "tab:red",
+                              alpha=0.25, lw=0))
+        n = changes.pop(r["step"], None)                  # None: step already labelled
+        if labels and n is not None:
+            ax.text(r["t"], 0.97 - 0.09 * (r["step"] % 3),
+                    f" step {r['step']}: {n} ch." + ("" if r["t_ack"] is not None else
+                                                     " (no ack)"),
+                    fontsize=7, color="black" if ok else "tab:red",
+                    transform=ax.get_xaxis_transform(), va="top")
+    return out
+
+
+def _cable_lines(ax, t, data, names) -> list:
+    lines = []
+    for c in range(data.shape[1] if data.ndim == 2 else 0):
+        (ln,) = ax.plot(t, data[:, c], lw=1.0, label=names[c] if c < len(names) else f"{c}")
+        ln.set_gid("cable")
+        lines.append(ln)
+    return lines
+
+
+def _limit_lines(ax, limit, what: str) -> list:
+    if limit is None:
+        return []
+    out = []
+    for sign in (1.0, -1.0):
+        ln = ax.axhline(sign * limit, color="black", ls="--", lw=1.0,
+                        label=f"{what} limit +-{limit:.3g}" if sign > 0 else None)
+        ln.set_gid("limit")
+        out.append(ln)
+    return out
+
+
+def _legend(ax) -> None:
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
+
+
+def plot_platform_speed(ax, rec: TaskRecord) -> dict:
+    """Panel 1: platform speed from the streamed poses, its limit, the reconfigurations."""
+    out = {"spans": _spans(ax, rec, labels=True), "lines": [], "limits": []}
+    if len(rec.t_pose) >= 2:
+        t, first = np.unique(rec.t_pose, return_index=True)
+        if len(t) >= 2:
+            v = np.linalg.norm(np.gradient(rec.positions[first], t, axis=0), axis=1)
+            out["lines"] = ax.plot(t, v, lw=1.0, color="tab:blue", label="|platform velocity|")
+    else:
+        _note(ax, "fewer than 2 poses streamed")
+    lim = rec.limits.get("platform_speed")
+    if lim is not None:
+        ln = ax.axhline(lim, color="black", ls="--", lw=1.0, label=f"limit {lim:.3g} m/s")
+        ln.set_gid("limit")
+        out["limits"] = [ln]
+    ax.fill_between([], [], color="tab:orange", alpha=0.25, label="reconfiguring (request -> ack)")
+    ax.set_ylabel("platform speed [m/s]")
+    ax.set_title("platform speed (finite differences of rcdpr/platform_pose) and reconfigurations")
+    _legend(ax)
+    return out
+
+
+def plot_cable_series(ax, rec: TaskRecord, data, unit: str, title: str) -> dict:
+    """Panels 2/3: one line per cable over time."""
+    out = {"spans": _spans(ax, rec), "lines": _cable_lines(ax, rec.t_joint, data,
+                                                           rec.cable_names)}
+    if not out["lines"]:
+        _note(ax, "no joint states recorded")
+    ax.set_ylabel(unit)
+    ax.set_title(title)
+    _legend(ax)
+    return out
+
+
+def plot_cable_speeds(ax, rec: TaskRecord) -> dict:
+    """Panel 4: cable speeds (JointState.velocity) against the speed limit."""
+    out = {"spans": _spans(ax, rec), "lines": [], "limits": []}
+    if rec.cable_speed is None:
+        _note(ax, "no cable velocities recorded (JointState.velocity empty)"
+              if rec.velocities is None else "; ".join(rec.notes))
+    else:
+        out["lines"] = _cable_lines(ax, rec.t_joint, rec.cable_speed, rec.cable_names)
+    out["limits"] = _limit_lines(ax, rec.limits.get("cable_speed"), "speed")
+    ax.set_ylabel("cable speed [m/s]")
+    ax.set_title("cable speeds (rcdpr/cable_states velocity)"
+                 + ("" if out["limits"] else " — no limit recorded"))
+    _legend(ax)
+    return out
+
+
+def plot_cable_accels(ax, rec: TaskRecord) -> dict:
+    """Panel 5: cable accelerations against the acceleration limit, source in the title."""
+    out = {"spans": _spans(ax, rec), "lines": [], "limits": [], "source": None}
+    acc = cable_accelerations(rec)
+    if acc is None:
+        _note(ax, "no cable accelerations: neither trajectories nor velocities recorded")
+    else:
+        t, a, out["source"] = acc
+        out["lines"] = _cable_lines(ax, t, a, rec.cable_names)
+    out["limits"] = _limit_lines(ax, rec.limits.get("cable_accel"), "acceleration")
+    ax.set_ylabel("cable acceleration [m/s²]")
+    ax.set_title(f"cable accelerations ({out['source'] or 'not recorded'})"
+                 + ("" if out["limits"] else " — no limit recorded"))
+    _legend(ax)
+    return out
+
+
+def plot_sequence(ax, rec: TaskRecord) -> dict:
+    """Panel 6: which pulley moved when (bars per cable row), intermediate margins if known."""
+    out = {"bars": [], "labels": []}
+    seqs = {int(s.get("step", -1)): s for s in (rec.sequences or [])}
+    m = max(len(rec.cable_names), 1 + max((c for r in rec.requests for c in r["cables"]),
+                                          default=-1))
+    for r in rec.requests:
+        if not r["cables"]:
+            continue
+        t1 = r["t_ack"] if r["t_ack"] is not None else r["t"]
+        seq = seqs.get(r["step"])
+        for c in r["cables"]:
+            failed = r["success"] is False
+            bar = ax.barh(c, max(t1 - r["t"], 1e-3), left=r["t"], height=0.7,
+                          color="tab:red" if failed else "tab:green", alpha=0.8)
+            out["bars"].append(bar)
+            margin = None
+            if seq is not None and c in list(seq.get("order", [])):
+                i = list(seq["order"]).index(c)
+                margins = seq.get("margins") or []
+                margin = margins[i] if i < len(margins) else None
+            if margin is not None:
+                out["labels"].append(ax.text(t1, c, f" {float(margin):.0f} N", fontsize=6,
+                                             va="center"))
+    for step, seq in seqs.items():
+        ts = [r["t"] for r in rec.requests if r["step"] == step]
+        if ts and seq.get("supported"):
+            out["labels"].append(ax.text(min(ts), m - 0.3, f"step {step}: platform must be "
+                                         "supported", color="tab:red", fontsize=7))
+    if not out["bars"]:
+        _note(ax, "no exit-point changes recorded")
+    ax.set_ylim(-0.6, m - 0.4 + 0.8)
+    ax.set_yticks(range(m))
+    ax.set_yticklabels(rec.cable_names[:m] if len(rec.cable_names) >= m
+                       else [f"cable {c + 1}" for c in range(m)], fontsize=7)
+    ax.set_ylabel("pulley moved")
+    ax.set_title("reconfiguration sequence (request -> ack per move)" + (
+        ", label = capacity margin of the intermediate state [N]" if seqs
+        else " — no sequence margins recorded"))
+    return out
 
 
 def plot_task(rec: TaskRecord, path) -> Path:
-    """Draw the report of a decoded bag (:func:`rcdpr.execution.bag.task_record`) into ``path``."""
+    """Draw the report of a decoded bag (:func:`task_record`) into ``path``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -30,62 +202,41 @@ def plot_task(rec: TaskRecord, path) -> Path:
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig, (ax0, ax1, ax2) = plt.subplots(3, 1, figsize=(12.5, 10.5), constrained_layout=True)
+    fig, axes = plt.subplots(6, 1, figsize=(12.5, 20.0), constrained_layout=True, sharex=True)
     status = rec.outcome if rec.complete else "INCOMPLETE (recorder killed)"
     n_changes = sum(len(s.changes) for s in rec.plan.steps)
+    run = (rec.t_joint[-1] - rec.t_joint[0]) if len(rec.t_joint) > 1 else 0.0
     fig.suptitle(f"task {rec.task_id!r}: {status} — {len(rec.plan.steps)} steps, "
                  f"{len(rec.plan.steps) - 1} reconfigurations, {n_changes} exit-point changes, "
-                 f"{len(rec.t_pose)} of {len(rec.plan.path_poses)} points streamed")
-
-    # 1. timeline
-    ax0.plot(rec.t_pose, rec.path_index, ".-", ms=2, lw=0.8, color="tab:blue",
-             label="path point streamed")
-    acks = {a["step"]: a for a in rec.acks}
-    top = max(len(rec.plan.path_poses) - 1, 1)
-    for r in rec.requests:
-        a = acks.get(r["step"])
-        t1 = a["t"] if a else (rec.t_pose[-1] if len(rec.t_pose) else r["t"])
-        ok = a is None or a["success"]
-        ax0.axvspan(r["t"], t1, color="tab:orange" if ok else "tab:red", alpha=0.3, lw=0)
-        ax0.text(r["t"], 0.95 - 0.08 * (r["step"] % 3),
-                 f" step {r['step']}: {r['n_changes']} ch." + ("" if a else " (no ack)"),
-                 fontsize=7, color="black" if ok else "tab:red",
-                 transform=ax0.get_xaxis_transform(), va="top")
-        if a is not None and not a["success"]:
-            ax0.plot([a["t"]], [0], "x", color="tab:red", ms=10,
-                     label=f"failed: {a['message']}"[:60])
-    ax0.fill_between([], [], color="tab:orange", alpha=0.3, label="reconfiguring (request -> ack)")
-    ax0.set_ylim(-0.02 * top, 1.25 * top)            # whole path (+ room for the labels)
-    ax0.set_xlabel("time since the first message [s]")
-    ax0.set_ylabel("path index [-]")
-    ax0.set_title("timeline of reconfigurations and motion")
-    ax0.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
-    ax0.grid(alpha=0.3)
-
-    # 2./3. tensions and lengths over the path index
-    idx = rec.path_index[: len(rec.tensions)]
-    for ax, data, unit, title in ((ax1, rec.tensions, "tension [N]", "cable tensions "
-                                   "(minimum-norm distribution, weight only; gaps = none exists)"),
-                                  (ax2, rec.lengths, "length [m]", "cable lengths")):
-        for c in range(data.shape[1] if data.ndim == 2 else 0):
-            ax.plot(idx, data[: len(idx), c], lw=1.0, label=rec.cable_names[c])
-        for first, _last, cfg in rec.step_ranges[1:]:
-            ax.axvline(first - 0.5, color="gray", ls="--", lw=0.8)
-        n_p = max(len(rec.plan.path_poses), 1)
-        for first, last, cfg in rec.step_ranges:
-            if (last - first + 1) >= 0.04 * n_p:           # label steps wide enough to read
-                ax.text(first, 1.0, f" C{cfg}", transform=ax.get_xaxis_transform(),
-                        fontsize=7, va="top", color="gray")
-        ax.set_xlim(-0.5, max(len(rec.plan.path_poses) - 0.5, 0.5))
-        ax.set_xlabel("path index [-]")
-        ax.set_ylabel(unit)
-        ax.set_title(title)
+                 f"{len(rec.t_pose)} poses streamed over {run:.2f} s")
+    plot_platform_speed(axes[0], rec)
+    unit = "drum angle [rad]" if rec.joint_kind == "drum_angle" else "length [m]"
+    plot_cable_series(axes[1], rec, rec.lengths, unit, "cable set-points (position)")
+    plot_cable_series(axes[2], rec, rec.tensions, "tension [N]",
+                      "cable tensions (effort; gaps = no distribution exists)")
+    plot_cable_speeds(axes[3], rec)
+    plot_cable_accels(axes[4], rec)
+    plot_sequence(axes[5], rec)
+    for ax in axes:
         ax.grid(alpha=0.3)
-        if data.size:
-            ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
-    atomic_savefig(fig, path, dpi=110)
+    axes[-1].set_xlabel("time since the first message [s]")
+    atomic_savefig(fig, path, dpi=100)
     plt.close(fig)
     return path
+
+
+def limit_excess(rec: TaskRecord) -> dict:
+    """Largest |cable speed| [m/s] and |acceleration| [m/s^2] and their ratio to the limit."""
+    out = {}
+    acc = cable_accelerations(rec)
+    for name, data, lim in (("cable_speed", rec.cable_speed, rec.limits.get("cable_speed")),
+                            ("cable_accel", None if acc is None else acc[1],
+                             rec.limits.get("cable_accel"))):
+        vals = np.abs(data[np.isfinite(data)]) if data is not None else np.zeros(0)
+        peak = float(vals.max()) if vals.size else None
+        out[f"max_{name}"] = peak
+        out[f"max_{name}_over_limit"] = (peak / lim) if (peak is not None and lim) else None
+    return out
 
 
 def write_report(bag_path, out_dir=None) -> dict:
@@ -108,4 +259,5 @@ def write_report(bag_path, out_dir=None) -> dict:
             "task_id": rec.task_id, "steps": len(rec.plan.steps),
             "points_streamed": int(len(rec.t_pose)),
             "acks": len(rec.acks), "requests": len(rec.requests),
-            "max_tension": float(rec.tensions[finite].max()) if finite.any() else None}
+            "max_tension": float(rec.tensions[finite].max()) if finite.any() else None,
+            **limit_excess(rec), "notes": list(rec.notes)}

@@ -1,0 +1,263 @@
+"""An executor bag laid out for the report: motion, set-points, limits and reconfigurations.
+
+:func:`task_record` decodes what the executor recorded (``rcdpr.execution.bag`` topics) into arrays over
+time. Everything beyond the plan is optional, so bags of older executors (no velocities, no
+trajectories, no limits, no sequences) still give a record; what is missing is ``None`` / empty
+and the report says so.
+
+Read from the bag
+-----------------
+* ``rcdpr/cable_states`` (JointState): ``position`` = cable length [m] or drum angle [rad]
+  (custom data ``rcdpr.joint_kind``), ``velocity`` = its rate, ``effort`` = tension [N].
+* ``rcdpr/cable_trajectory`` (JointTrajectory, one per step): points at header stamp +
+  ``time_from_start`` with positions, velocities and accelerations.
+* ``rcdpr/platform_pose`` (PoseStamped), ``rcdpr/exit_point_changes`` (requests: the last
+  step's changes say which pulleys move), ``rcdpr/reconfiguration_done`` (acks).
+* custom data (docs/executor.md): ``rcdpr.cable_speed_limit`` [m/s],
+  ``rcdpr.cable_accel_limit`` [m/s^2], ``rcdpr.platform_speed_limit`` [m/s],
+  ``rcdpr.platform_accel_limit`` [m/s^2], ``rcdpr.joint_kind``, ``rcdpr.drum_radius`` [m],
+  ``rcdpr.gearbox_ratio`` [-], and ``rcdpr.sequences``: JSON list, one entry per
+  reconfiguration, ``{"step", "order" (0-based cables), "margins" [N], "min_margin",
+  "wrench", "supported"}`` (the fields of ``ReconfigurationSequence``).
+
+Assumption (not in the paper): a ``drum_angle`` joint is the drum's own angle, cable length =
+``drum_radius`` x angle, so cable speed = radius x joint velocity; the gearbox sits between motor
+and drum and does not enter. Chosen because the executor derives drum angles from the length and
+the drum diameter (the gearbox only matters for the motor angle and speed).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from rcdpr.execution.bag import (TOPIC_ACK, TOPIC_JOINTS, TOPIC_PLAN, TOPIC_POSE, TOPIC_REQUEST,
+                       TOPIC_TRAJECTORY, BagContents, BagError)
+
+#: custom data key -> TaskRecord.limits key (all SI, see the module docstring).
+LIMIT_KEYS = {"rcdpr.cable_speed_limit": "cable_speed", "rcdpr.cable_accel_limit": "cable_accel",
+              "rcdpr.platform_speed_limit": "platform_speed",
+              "rcdpr.platform_accel_limit": "platform_accel",
+              "rcdpr.drum_radius": "drum_radius", "rcdpr.gearbox_ratio": "gearbox_ratio"}
+
+
+@dataclass
+class TaskRecord:
+    """An executor bag laid out for plotting (see :func:`task_record`).
+
+    Times are seconds since the first message of the bag. ``n`` joint states, ``m`` cables,
+    ``p`` poses.
+
+    Attributes
+    ----------
+    t_pose : (p,) ; positions : (p, 3) [m]
+    t_joint : (n,) ; lengths, tensions : (n, m) [m or rad], [N]
+    velocities : (n, m) or None
+        ``JointState.velocity`` [m/s or rad/s]; None if never filled.
+    cable_speed : (n, m) or None
+        Cable speed [m/s]: ``velocities`` converted by ``joint_kind`` (None if not possible).
+    trajectory : dict or None
+        Points of every JointTrajectory: ``t`` (k,), ``positions``, ``velocities``,
+        ``accelerations`` (k, m) (NaN where a point left the field empty), ``step`` (k,).
+    limits : dict
+        ``cable_speed``, ``cable_accel``, ``platform_speed``, ``platform_accel``,
+        ``drum_radius``, ``gearbox_ratio`` (float or None).
+    joint_kind : str
+        ``"length"`` (default when unrecorded) or ``"drum_angle"``.
+    requests : list of dict
+        ``t``, ``step``, ``n_changes``, ``cables`` (0-based cables whose pulley moves), and
+        ``t_ack`` / ``success`` of the acknowledgement answering it (None if none came).
+    sequences : list of dict or None
+        ``rcdpr.sequences`` from the custom data, as recorded.
+    """
+
+    complete: bool
+    outcome: str
+    task_id: str
+    plan: object
+    step_ranges: list
+    t_pose: np.ndarray
+    positions: np.ndarray
+    t_joint: np.ndarray
+    lengths: np.ndarray
+    tensions: np.ndarray
+    velocities: Optional[np.ndarray]
+    cable_speed: Optional[np.ndarray]
+    trajectory: Optional[dict]
+    cable_names: list
+    joint_kind: str
+    limits: dict
+    requests: list
+    acks: list
+    sequences: Optional[list]
+    t0_ns: int
+    skipped_joint_states: int = 0
+    notes: list = field(default_factory=list)
+
+    @property
+    def path_index(self) -> np.ndarray:
+        """0-based index of each streamed pose (one pose per streamed set-point)."""
+        return np.arange(len(self.t_pose))
+
+
+def _float(custom: dict, key: str) -> Optional[float]:
+    try:
+        v = float(custom[key])
+    except (KeyError, TypeError, ValueError):
+        return None
+    return v if np.isfinite(v) and v > 0 else None
+
+
+def _seconds(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def _rows(seq, m: int) -> np.ndarray:
+    """(len(seq), m) float array, NaN rows where an entry does not have ``m`` values."""
+    out = np.full((len(seq), m), np.nan)
+    for i, v in enumerate(seq):
+        if len(v) == m:
+            out[i] = v
+    return out
+
+
+def _trajectory(msgs, t0: int, m: int) -> Optional[dict]:
+    t, pos, vel, acc, step = [], [], [], [], []
+    for k, (msg, d) in enumerate(msgs):
+        start = _seconds(d.header.stamp) or msg.timestamp
+        for p in d.points:
+            t.append((start + _seconds(p.time_from_start) - t0) * 1e-9)
+            pos.append(p.positions)
+            vel.append(p.velocities)
+            acc.append(p.accelerations)
+            step.append(k)
+    if not t:
+        return None
+    return {"t": np.array(t), "positions": _rows(pos, m), "velocities": _rows(vel, m),
+            "accelerations": _rows(acc, m), "step": np.array(step)}
+
+
+def _sequences(custom: dict, notes: list) -> Optional[list]:
+    raw = custom.get("rcdpr.sequences")
+    if raw is None:
+        return None
+    try:
+        seqs = json.loads(raw)
+        if not isinstance(seqs, list) or not all(isinstance(s, dict) for s in seqs):
+            raise ValueError("not a list of objects")
+    except ValueError as exc:
+        notes.append(f"rcdpr.sequences unreadable ({exc}); sequence margins not shown")
+        return None
+    return seqs
+
+
+def task_record(contents: BagContents) -> TaskRecord:
+    """Decode an executor bag (see the module docstring for what is read).
+
+    Raises
+    ------
+    BagError
+        No messages, or no plan (not an executor bag).
+    """
+    msgs = contents.messages
+    if not msgs:
+        raise BagError(f"{contents.path}: the bag holds no messages")
+    t0 = min(m.timestamp for m in msgs)
+    plans = [m.decode() for m in contents.on(TOPIC_PLAN)]
+    if not plans:
+        raise BagError(f"{contents.path}: no plan on {TOPIC_PLAN}; not an executor bag")
+    plan = plans[0]
+    custom = contents.custom_data
+    notes: list = []
+
+    def rel(m):
+        return (m.timestamp - t0) * 1e-9
+
+    poses = contents.on(TOPIC_POSE)
+    pos = np.array([[p.position.x, p.position.y, p.position.z]
+                    for p in (m.decode().pose for m in poses)]).reshape(-1, 3)
+    joints = [(m, m.decode()) for m in contents.on(TOPIC_JOINTS)]
+    names = list(joints[0][1].name) if joints else []
+    m_c = len(names)
+    good = [(m, d) for m, d in joints if len(d.position) == m_c and list(d.name) == names]
+    skipped = len(joints) - len(good)
+    if skipped:
+        notes.append(f"{skipped} joint states with other joint names/sizes skipped")
+    lengths = _rows([d.position for _, d in good], m_c)
+    tensions = _rows([d.effort for _, d in good], m_c)
+    have_vel = any(len(d.velocity) for _, d in good)
+    velocities = _rows([d.velocity for _, d in good], m_c) if have_vel else None
+
+    limits = {v: _float(custom, k) for k, v in LIMIT_KEYS.items()}
+    kind = str(custom.get("rcdpr.joint_kind", "length"))
+    cable_speed = None
+    if velocities is not None:
+        if kind == "length":
+            cable_speed = velocities
+        elif kind == "drum_angle" and limits["drum_radius"]:
+            cable_speed = velocities * limits["drum_radius"]
+        else:
+            notes.append(f"joint kind {kind!r} without a drum radius: cable speed unknown")
+
+    acks = []
+    for m in contents.on(TOPIC_ACK):
+        a = m.decode()
+        acks.append({"t": rel(m), "step": int(a.step), "success": bool(a.success),
+                     "message": a.message})
+    requests = []
+    used: set = set()
+    req_msgs = contents.on(TOPIC_REQUEST)
+    for i, m in enumerate(req_msgs):
+        r = m.decode()
+        changes = list(r.steps[-1].changes) if r.steps else []
+        step = len(r.steps) - 1
+        t_next = rel(req_msgs[i + 1]) if i + 1 < len(req_msgs) else np.inf
+        ack = next((j for j, a in enumerate(acks) if j not in used and a["step"] == step
+                    and rel(m) <= a["t"] <= t_next), None)
+        if ack is not None:
+            used.add(ack)
+        requests.append({"t": rel(m), "step": step, "n_changes": len(changes),
+                         "cables": [int(c.cable) - 1 for c in changes],
+                         "t_ack": acks[ack]["t"] if ack is not None else None,
+                         "success": acks[ack]["success"] if ack is not None else None})
+    return TaskRecord(
+        complete=contents.complete, outcome=custom.get("rcdpr.outcome", "incomplete"),
+        task_id=plan.task_id, plan=plan,
+        step_ranges=[(int(s.first_point), int(s.last_point), int(s.configuration.index))
+                     for s in plan.steps],
+        t_pose=np.array([rel(m) for m in poses]), positions=pos,
+        t_joint=np.array([rel(m) for m, _ in good]), lengths=lengths, tensions=tensions,
+        velocities=velocities, cable_speed=cable_speed,
+        trajectory=_trajectory([(m, m.decode()) for m in contents.on(TOPIC_TRAJECTORY)], t0,
+                               m_c),
+        cable_names=names, joint_kind=kind, limits=limits, requests=requests, acks=acks,
+        sequences=_sequences(custom, notes), t0_ns=t0, skipped_joint_states=skipped,
+        notes=notes)
+
+
+def cable_accelerations(rec: TaskRecord):
+    """Cable accelerations [m/s^2] to plot, and where they come from.
+
+    Returns ``(t (k,), acc (k, m), source)`` or ``None``: the accelerations of the recorded
+    JointTrajectory points if there are any finite ones, else central finite differences
+    (``numpy.gradient``) of the cable speed stream over its timestamps (samples with equal
+    stamps are merged first), else None.
+    """
+    scale = 1.0
+    if rec.joint_kind == "drum_angle":
+        if not rec.limits.get("drum_radius"):
+            return None
+        scale = rec.limits["drum_radius"]
+    tr = rec.trajectory
+    if tr is not None and np.isfinite(tr["accelerations"]).any():
+        return tr["t"], tr["accelerations"] * scale, "rcdpr/cable_trajectory accelerations"
+    if rec.cable_speed is None:
+        return None
+    t, first = np.unique(rec.t_joint, return_index=True)
+    if len(t) < 2:
+        return None
+    v = rec.cable_speed[first]
+    return t, np.gradient(v, t, axis=0), "finite differences of JointState.velocity"
