@@ -23,6 +23,8 @@ from rcdpr.plots import bag_report as BR
 from rcdpr.plots.bag_report import write_report
 from rcdpr.execution.task_record import cable_accelerations, task_record
 
+from bagutil import stock_read
+
 ROOT = Path(__file__).resolve().parent.parent
 INSTALLED = ROOT / "install" / "rcdpr_msgs" / "share" / "rcdpr_msgs" / "msg"
 
@@ -101,32 +103,6 @@ def _trajectory(t_ns, k, per):
            for i in range(k * per, (k + 1) * per)]
     return T["trajectory_msgs/msg/JointTrajectory"](
         header=_header(t_ns), joint_names=[f"cable_{c}" for c in range(1, 9)], points=pts)
-
-
-def stock_read(path):
-    """Every message of a bag decoded by stock rosbags only: ``[(topic, type, t, message)]``.
-
-    ``AnyReader`` builds its type store from the definitions embedded in the bag (and checks
-    their RIHS01 hashes); each message is also decoded by a stock Jazzy type store with the
-    ``rcdpr_msgs`` ``.msg`` files registered the stock way (``get_types_from_msg``).
-    """
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-
-    jazzy = get_typestore(Stores.ROS2_JAZZY)
-    msg_dir = INSTALLED if INSTALLED.is_dir() else ROOT / "rcdpr_msgs" / "msg"
-    types = {}
-    for f in sorted(msg_dir.glob("*.msg")):
-        types.update(get_types_from_msg(f.read_text(), f"rcdpr_msgs/msg/{f.stem}"))
-    jazzy.register(types)
-    out = []
-    with AnyReader([Path(path)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-        for conn, t, raw in reader.messages():
-            msg = reader.deserialize(raw, conn.msgtype)
-            again = jazzy.deserialize_cdr(raw, conn.msgtype)
-            assert repr(again) == repr(msg)
-            out.append((conn.topic, conn.msgtype, t, msg))
-    return out
 
 
 LIMITS = {"rcdpr.cable_speed_limit": "2.36", "rcdpr.cable_accel_limit": "4.0",
@@ -292,17 +268,17 @@ def test_every_message_decodes_with_stock_rosbags(tmp_path):
     _, written = _write_task(tmp_path / "b", n_steps=3, per=4, rclpy_bytes=True,
                              one_at_a_time=True)
     stock = stock_read(tmp_path / "b")
-    assert [(topic, t) for topic, _, t, _ in stock] == sorted(written, key=lambda w: w[1])
+    assert [(topic, t) for topic, _, t, _, _ in stock] == sorted(written, key=lambda w: w[1])
     assert {topic for topic, *_ in stock} == set(B.EXECUTOR_TOPICS)
     mine = B.read_bag(tmp_path / "b").messages
-    for (topic, ty, t, msg), m in zip(stock, mine):
+    for (topic, ty, t, msg, _), m in zip(stock, mine):
         assert repr(msg) == repr(m.decode())            # stock decode == ours
         assert bytes(ts().serialize_cdr(msg, ty)) == m.data  # stored bytes are canonical CDR
-    rclpy_js = [msg for topic, _, _, msg in stock if topic == B.TOPIC_JOINTS
+    rclpy_js = [msg for topic, _, _, msg, _ in stock if topic == B.TOPIC_JOINTS
                 and list(msg.name) == ["a"]]
     assert len(rclpy_js) == 3 and list(rclpy_js[0].position) == [1.0]
     assert list(rclpy_js[0].effort) == [2.0] and len(rclpy_js[0].velocity) == 0
-    tr = [msg for topic, _, _, msg in stock if topic == B.TOPIC_TRAJECTORY]
+    tr = [msg for topic, _, _, msg, _ in stock if topic == B.TOPIC_TRAJECTORY]
     assert len(tr) == 3 and len(tr[1].points) == 4
     np.testing.assert_array_equal(tr[1].points[2].accelerations, np.full(8, 0.5))
 
