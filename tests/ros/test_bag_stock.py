@@ -17,7 +17,7 @@ import pytest
 import yaml
 
 from bagutil import stock_read
-from rcdpr import bag as B
+from rcdpr.execution import bag as B
 
 PEERS = Path(__file__).parent / "peers"
 CASE = "tubular-inner"
