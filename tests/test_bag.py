@@ -360,19 +360,22 @@ def test_task_record(tmp_path):
 
 def test_accelerations_by_finite_differences_and_drum_angles(tmp_path):
     _write_task(tmp_path / "b", n_steps=2, per=5, trajectory=False,
-                custom={"rcdpr.joint_kind": "drum_angle", "rcdpr.drum_radius": "0.075"})
+                custom={"rcdpr.joint_kind": "drum_angle", "rcdpr.drum_radius": "0.075",
+                        "rcdpr.gearbox_ratio": "10.0"})
     rec = task_record(B.read_bag(tmp_path / "b"))
-    np.testing.assert_allclose(rec.cable_speed, rec.velocities * 0.075)
+    # motor-side angle theta = rho_R l / r_W (rcdpr.execution.motion): l' = theta' r_W / rho_R
+    np.testing.assert_allclose(rec.cable_speed, rec.velocities * 0.0075)
     t, a, src = cable_accelerations(rec)
     assert src.startswith("finite differences")
-    # joint states are 20 ms apart, speed grows 0.1 rad/s per state: 5 rad/s^2 x 0.075 m
+    # joint states are 20 ms apart, speed grows 0.1 rad/s per state: 5 rad/s^2 x 0.0075 m
     inner = [1, 2, 3, 6, 7, 8]
-    np.testing.assert_allclose(a[inner], 0.1 / 0.02 * 0.075, rtol=1e-9)
-    # a drum-angle bag without a radius: no cable speed, said so
-    _write_task(tmp_path / "c", custom={"rcdpr.joint_kind": "drum_angle"})
+    np.testing.assert_allclose(a[inner], 0.1 / 0.02 * 0.0075, rtol=1e-9)
+    # a drum-angle bag without the drum data: no cable speed, said so
+    _write_task(tmp_path / "c", custom={"rcdpr.joint_kind": "drum_angle",
+                                        "rcdpr.drum_radius": "0.075"})
     rec = task_record(B.read_bag(tmp_path / "c"))
     assert rec.cable_speed is None and cable_accelerations(rec) is None
-    assert "without a drum radius" in rec.notes[0]
+    assert "without drum radius and gearbox ratio" in rec.notes[0]
 
 
 def _axes():

@@ -20,10 +20,9 @@ Read from the bag
   reconfiguration, ``{"step", "order" (0-based cables), "margins" [N], "min_margin",
   "wrench", "supported"}`` (the fields of ``ReconfigurationSequence``).
 
-Assumption (not in the paper): a ``drum_angle`` joint is the drum's own angle, cable length =
-``drum_radius`` x angle, so cable speed = radius x joint velocity; the gearbox sits between motor
-and drum and does not enter. Chosen because the executor derives drum angles from the length and
-the drum diameter (the gearbox only matters for the motor angle and speed).
+A ``drum_angle`` joint is the winch input shaft angle (motor side of the gearbox) as
+``rcdpr.execution.motion`` defines it, ``theta = rho_R l / r_W``: cable speed = joint velocity x
+``drum_radius / gearbox_ratio`` (both from the custom data; without them no cable speed).
 """
 
 from __future__ import annotations
@@ -109,6 +108,11 @@ def _float(custom: dict, key: str) -> Optional[float]:
     except (KeyError, TypeError, ValueError):
         return None
     return v if np.isfinite(v) and v > 0 else None
+
+
+def _drum_to_cable(limits: dict) -> float:
+    """Cable length per radian of a ``drum_angle`` joint [m/rad]: ``r_W / rho_R``."""
+    return limits["drum_radius"] / limits["gearbox_ratio"]
 
 
 def _seconds(stamp) -> int:
@@ -197,10 +201,11 @@ def task_record(contents: BagContents) -> TaskRecord:
     if velocities is not None:
         if kind == "length":
             cable_speed = velocities
-        elif kind == "drum_angle" and limits["drum_radius"]:
-            cable_speed = velocities * limits["drum_radius"]
+        elif kind == "drum_angle" and limits["drum_radius"] and limits["gearbox_ratio"]:
+            cable_speed = velocities * _drum_to_cable(limits)
         else:
-            notes.append(f"joint kind {kind!r} without a drum radius: cable speed unknown")
+            notes.append(f"joint kind {kind!r} without drum radius and gearbox ratio: cable "
+                         f"speed unknown")
 
     acks = []
     for m in contents.on(TOPIC_ACK):
@@ -248,9 +253,9 @@ def cable_accelerations(rec: TaskRecord):
     """
     scale = 1.0
     if rec.joint_kind == "drum_angle":
-        if not rec.limits.get("drum_radius"):
+        if not (rec.limits.get("drum_radius") and rec.limits.get("gearbox_ratio")):
             return None
-        scale = rec.limits["drum_radius"]
+        scale = _drum_to_cable(rec.limits)
     tr = rec.trajectory
     if tr is not None and np.isfinite(tr["accelerations"]).any():
         return tr["t"], tr["accelerations"] * scale, "rcdpr/cable_trajectory accelerations"
