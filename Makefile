@@ -1,5 +1,5 @@
 # rcdpr — the two commands a user needs are `make demo` and `make test`; both set up first.
-.PHONY: help setup test test-core test-ros demo bench shell clean distclean
+.PHONY: help setup lint test test-core test-ros demo bench shell clean distclean
 
 SHELL := /bin/bash
 ENV   := scripts/rcdpr-env
@@ -11,7 +11,12 @@ help:  ## list the targets
 setup:  ## create .venv with ROS 2 Jazzy (PyPI wheels), build rcdpr_msgs, install everything (idempotent)
 	@bash scripts/setup.sh
 
-test: setup  ## setup + the whole test suite (core unit tests and ROS integration tests)
+LINT_PATHS := src tests bench rcdpr_feasibility rcdpr_planner
+
+lint: setup  ## ruff (pyflakes, pycodestyle, pydocstyle rules; pyproject.toml) over the core, ROS packages, tests, bench
+	@$(ENV) ruff check $(LINT_PATHS)
+
+test: setup lint  ## setup + lint + the whole test suite (core unit tests and ROS integration tests)
 	@RCDPR_REQUIRE_ROS=1 $(ENV) python -m pytest -q $(PYTEST_ARGS) tests
 
 test-core: setup  ## only the ROS-free core tests

@@ -70,8 +70,10 @@ from bench_wrench import *
 A, t = outer_batch(4096)  # above the serial threshold, so the parallel kernels run
 g = statics.cable_geometry(A, t, np.eye(3), ANCHORS)
 W = statics.wrench_matrix(g.unit, g.r)
-for name, f in [("capacity_margin serial", lambda: wrench.capacity_margin(W, TAU_MIN, TAU_MAX, VERTICES, R_G, threads=1)),
-                ("capacity_margin parallel", lambda: wrench.capacity_margin(W, TAU_MIN, TAU_MAX, VERTICES, R_G, threads=2)),
+for name, f in [("capacity_margin serial",
+                 lambda: wrench.capacity_margin(W, TAU_MIN, TAU_MAX, VERTICES, R_G, threads=1)),
+                ("capacity_margin parallel",
+                 lambda: wrench.capacity_margin(W, TAU_MIN, TAU_MAX, VERTICES, R_G, threads=2)),
                 ("min_norm_tensions serial", lambda: wrench.min_norm_tensions(W, W_G, TAU_MIN, TAU_MAX, threads=1)),
                 ("min_norm_tensions parallel", lambda: wrench.min_norm_tensions(W, W_G, TAU_MIN, TAU_MAX, threads=2))]:
     t0 = time.perf_counter(); f(); print(name, time.perf_counter() - t0)
@@ -142,7 +144,8 @@ def main():
     row("capacity_margin_reference (numpy, batched)", nr,
         timeit(lambda: wrench.capacity_margin_reference(W[:nr], TAU_MIN, TAU_MAX, VERTICES, R_G), 1))
     nl = 200
-    row("LP per vertex (scipy HiGHS)", nl, timeit(lambda: wrench.wrench_feasible_lp(W[:nl], TAU_MIN, TAU_MAX, VERTICES), 1),
+    row("LP per vertex (scipy HiGHS)", nl,
+        timeit(lambda: wrench.wrench_feasible_lp(W[:nl], TAU_MIN, TAU_MAX, VERTICES), 1),
         "stops at the first infeasible vertex")
     try:
         from pycapacity.algorithms import hyper_plane_shift_method
@@ -187,7 +190,7 @@ def main():
         t1 = timeit(lambda: wrench.min_norm_tensions(Ws, W_G, TAU_MIN, TAU_MAX, threads=1), r)
         tp = timeit(lambda: wrench.min_norm_tensions(Ws, W_G, TAU_MIN, TAU_MAX), r)
         print(f"| {s} | {m1 / s * 1e6:.3g} | {mp / s * 1e6:.3g} | {t1 / s * 1e6:.3g} | {tp / s * 1e6:.3g} | {mp:.3g} |")
-        del Ws
+        Ws = None  # free the batch before the next size
     print(f"\nload average at end: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores "
           "(other processes compete for the cores: compare the 1-thread rows)")
 

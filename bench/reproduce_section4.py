@@ -560,8 +560,8 @@ def render(res) -> str:
               f"{r['mu3_mm']:.3f} | {r['mu4']:,.1f} | {r['mu5']:,.1f} | {r['seconds']:.2f} |")
         w("")
     if res.get("image"):
-        w(f"Plan of the exact planner for `mu1` (cleaned map of the configurations it uses; blue: "
-          f"the plan; red: reconfiguration points with the number of exit points moved):")
+        w("Plan of the exact planner for `mu1` (cleaned map of the configurations it uses; blue: "
+          "the plan; red: reconfiguration points with the number of exit points moved):")
         w("")
         w(f"![mu1 plan]({res['image']})")
         w("")

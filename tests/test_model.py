@@ -16,7 +16,6 @@ import trimesh
 import yaml
 from hypothesis import given, strategies as st
 from numpy.testing import assert_allclose, assert_array_equal
-from scipy.spatial.transform import Rotation
 
 from rcdpr import model
 from rcdpr.errors import PathError, ProblemError, UnknownCaseError

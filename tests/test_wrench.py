@@ -6,7 +6,6 @@ Independent references: scipy linprog (HiGHS) feasibility LPs, pycapacity's
 hyper_plane_shift_method, OSQP through qpsolvers, KKT conditions via scipy lsq_linear.
 """
 
-import itertools
 
 import numpy as np
 import pytest

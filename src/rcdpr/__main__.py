@@ -1,3 +1,5 @@
+"""``python -m rcdpr``: the ``rcdpr`` command line (:mod:`rcdpr.cli`)."""
+
 import sys
 
 from rcdpr.cli import main

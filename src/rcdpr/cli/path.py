@@ -1,5 +1,6 @@
 """``rcdpr path CASE [--out DIR] [--route K]``: optimal route over the via points and segments
-of a problem (paper §3.4) and its discretization; writes CSV, JSON and a PNG."""
+of a problem (paper §3.4) and its discretization; writes CSV, JSON and a PNG.
+"""
 
 from __future__ import annotations
 
@@ -44,7 +45,8 @@ def _discretize(case: str, route):
 
 def records(path):
     """Rows (dicts) of the discretized path: index, x, y, z, qx, qy, qz, qw, segment, leg,
-    via, via_name."""
+    via, via_name.
+    """
     q = path.quaternions()
     names = {}
     for n, idx in path.via_indices.items():

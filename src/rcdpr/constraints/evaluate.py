@@ -18,7 +18,7 @@ that both agree entry by entry.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, fields
 from typing import Optional
 
 import numpy as np
@@ -263,7 +263,7 @@ def tension_stage(problem, W, geometry_of, consts=None):
     from rcdpr.constraints import stiffness, wrench
 
     c = _constraint_inputs(problem) if consts is None else consts
-    n, m = W.shape[0], W.shape[-1]
+    n = W.shape[0]
     tensions, exists = wrench.min_norm_tensions(W, c["w_g"], c["tau_min"], c["tau_max"])
     tensions = np.where(exists[:, None], tensions, np.nan)
     tnorm = np.full(n, np.nan)

@@ -301,7 +301,8 @@ def _check_tension_inputs(W, w_e, tau_min, tau_max):
         try:
             lead = np.broadcast_shapes(lead, we.shape[:-1])
         except ValueError:
-            raise ProblemError("w_e", f"leading shape {we.shape[:-1]} does not broadcast with W {Wa.shape[:-2]}") from None
+            raise ProblemError("w_e", f"leading shape {we.shape[:-1]} does not broadcast with "
+                                      f"W {Wa.shape[:-2]}") from None
     return Wa, we, lo, hi, lead
 
 

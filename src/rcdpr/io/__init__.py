@@ -1,2 +1,3 @@
 """Files and requests on top of the core: plans and maps as files (``plan_io``), ROS-free translation
-of planning requests into problems (``problem_request``)."""
+of planning requests into problems (``problem_request``).
+"""

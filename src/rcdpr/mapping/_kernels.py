@@ -5,7 +5,8 @@ wrench matrices from the per-exit-point tables with numpy fancy indexing writes 
 strided last axis of ``(n, 6, m)`` and costs more than the capacity-margin kernel itself, and
 the per-pair cable distances need a min-gather over 28 pairs. These loops only *move* numbers
 (and take minima); every number they move was computed by the kernels of
-:mod:`rcdpr.constraints.statics`, :mod:`rcdpr.constraints.collision` and :mod:`rcdpr.constraints.wrench`. The cable-cable distance
+:mod:`rcdpr.constraints.statics`, :mod:`rcdpr.constraints.collision` and
+:mod:`rcdpr.constraints.wrench`. The cable-cable distance
 calls :func:`rcdpr.constraints._collision_kernels.seg_seg_dist`, the very routine behind
 :func:`rcdpr.constraints.collision.cable_cable_min_distance`, with the same argument order (cable ``i < j``
 first), so the result is bit-for-bit the same. The numpy equivalents are in the tests.

@@ -63,7 +63,8 @@ class _Graph:
 
     def shortest_paths(self, u: int, v: int, limit: int = 16) -> list[list[int]]:
         """All shortest u-v paths through the segment graph (ties within TIE_RTOL), ordered
-        lexicographically by vertex index; at most ``limit``."""
+        lexicographically by vertex index; at most ``limit``.
+        """
         target = self.dist[u, v]
         tol = TIE_RTOL * max(1.0, target)
         out: list[list[int]] = []

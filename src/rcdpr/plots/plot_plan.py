@@ -1,5 +1,6 @@
 """PNG of a plan in the spirit of the paper's Fig. 17: the feasibility map of the
-configurations the plan uses, the plan overlaid, reconfiguration points marked."""
+configurations the plan uses, the plan overlaid, reconfiguration points marked.
+"""
 
 from __future__ import annotations
 
