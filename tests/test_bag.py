@@ -533,3 +533,22 @@ def test_bad_bags(tmp_path):
         task_record(B.BagContents(tmp_path, True, [B.BagMessage(B.TOPIC_ACK, "x", 1, b"")]))
     with pytest.raises(B.BagError, match="no messages"):
         task_record(B.BagContents(tmp_path, True, []))
+
+
+def test_report_reads_sequences_as_the_executor_records_them(tmp_path):
+    # rcdpr.sequences = JSON of {"step": k, **ReconfigurationSequence.to_dict()} (executor)
+    import json
+    import matplotlib.pyplot as plt
+    from rcdpr.execution.sequencing import ReconfigurationSequence
+    seq = ReconfigurationSequence(order=(2, 0), margins=(12.5, float("-inf")),
+                                  min_margin=float("-inf"), wrench="none", supported=True,
+                                  lengths_old=np.ones(8), lengths_new=np.ones(8))
+    custom = {"rcdpr.sequences": json.dumps([{"step": 1, **seq.to_dict()}], allow_nan=False)}
+    _write_task(tmp_path / "b", n_steps=2, per=3, one_at_a_time=True, custom=custom)
+    rec = task_record(B.read_bag(tmp_path / "b"))
+    fig, ax = _axes()
+    out = BR.plot_sequence(ax, rec)
+    labels = [t.get_text() for t in out["labels"]]
+    assert " 12 N" in labels and "step 1: platform must be supported" in labels
+    assert len(out["bars"]) == 2 and len(labels) == 2       # no label for the unknown margin
+    plt.close(fig)
