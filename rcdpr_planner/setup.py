@@ -28,6 +28,10 @@ setup(
             'sim_pulley_driver = rcdpr_planner.sim_pulley_driver:main',
             'sim_winch_driver = rcdpr_planner.sim_winch_driver:main',
             'cell_controller = rcdpr_planner.cell_controller:main',
+            'bringup = rcdpr_planner.bringup:main',
         ],
+        # `rcdpr bringup`: the core's command line takes subcommands from this group, so it
+        # need not know this package
+        'rcdpr.commands': ['bringup = rcdpr_planner.bringup'],
     },
 )

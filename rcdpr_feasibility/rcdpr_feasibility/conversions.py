@@ -21,7 +21,8 @@
 * :func:`summary_to_msg` summarizes a :class:`rcdpr.mapping.fmap.FeasibilityMap` (paper §3.6).
 * :func:`map_to_data_msg` / :func:`map_from_data_msg` carry the map arrays for a planner on
   another machine.
-* :func:`error_code_of` maps core exceptions to the error codes of the action.
+* :func:`error_code_of` maps core exceptions to the error codes of the action (the one table
+  of this package), :func:`error_message_of` gives the ``error_msg``.
 * :func:`map_settings` turns the ``metrics`` parameter, which the planner node declares with the
   same :data:`METRICS_DESCRIPTION`, into the map settings (part of the map key).
 """
@@ -31,10 +32,11 @@ import math
 
 from builtin_interfaces.msg import Duration
 import numpy as np
-from rcdpr.errors import Cancelled, MapStoreError, ProblemError, UnknownCaseError
-from rcdpr.mapping.engine import MapSettings
-from rcdpr.mapping.fmap import CONSTRAINT_BITS, FeasibilityMap
+from rcdpr.constraints.evaluate import CONSTRAINT_BITS
+from rcdpr.errors import Cancelled, MapStoreError, ProblemError, RcdprError, UnknownCaseError
 from rcdpr.io.problem_request import build_problem, FileNotAllowedError, resolve_case
+from rcdpr.mapping.fmap import FeasibilityMap
+from rcdpr.mapping.key import MapSettings
 from rcdpr_msgs.action import ComputeFeasibilityMap
 from rcdpr_msgs.msg import EnvironmentObject, FeasibilityMapData, FeasibilityMapSummary
 from rcdpr_msgs.msg import ProblemDescription
@@ -218,35 +220,41 @@ def summary_to_msg(fmap, seconds=0.0):
         from_cache=bool(meta.get('cache_hit', False)), compute_time=duration_to_msg(seconds))
 
 
-def map_to_data_msg(fmap):
-    """``FeasibilityMapData`` carrying the arrays of ``fmap`` (C order, exact float64)."""
-    def raw(a, code, dtype):
-        return array.array(code, np.ascontiguousarray(a, dtype=dtype).tobytes())
+def _wire_dtype(dtype):
+    """The dtype of a map field in ``FeasibilityMapData`` (booleans travel as uint8)."""
+    return np.dtype(np.uint8) if dtype == np.bool_ else np.dtype(dtype)
 
-    return FeasibilityMapData(
-        map_id=str(fmap.key or ''), n_configs=int(fmap.n_configs), n_points=int(fmap.n_points),
-        feasible=raw(fmap.feasible, 'B', np.uint8),
-        capacity_margin=raw(fmap.capacity_margin, 'd', np.float64),
-        tension_norm=raw(fmap.tension_norm, 'd', np.float64),
-        position_error=raw(fmap.position_error, 'd', np.float64),
-        failed=raw(fmap.failed, 'B', np.uint8))
+
+def map_to_data_msg(fmap):
+    """``FeasibilityMapData`` carrying the arrays of ``fmap`` (C order, exact float64).
+
+    The fields are those of ``FeasibilityMap.FIELDS`` (the message has one array each).
+    """
+    msg = FeasibilityMapData(map_id=str(fmap.key or ''), n_configs=int(fmap.n_configs),
+                             n_points=int(fmap.n_points))
+    for name, dtype in FeasibilityMap.FIELDS.items():
+        w = _wire_dtype(dtype)
+        setattr(msg, name, array.array(w.char, np.ascontiguousarray(getattr(fmap, name),
+                                                                    dtype=w).tobytes()))
+    return msg
 
 
 def map_from_data_msg(msg):
-    """The :class:`rcdpr.mapping.fmap.FeasibilityMap` of a ``FeasibilityMapData`` (None if empty)."""
+    """The :class:`rcdpr.mapping.fmap.FeasibilityMap` of a ``FeasibilityMapData``.
+
+    None when the message carries no arrays; :class:`rcdpr.errors.MapStoreError` when an
+    array does not have ``n_configs * n_points`` values.
+    """
     n = msg.n_configs * msg.n_points
     if n == 0 or len(msg.feasible) == 0:
         return None
     shape = (msg.n_configs, msg.n_points)
     arrays = {}
-    for name, dtype in (('feasible', np.uint8), ('capacity_margin', np.float64),
-                        ('tension_norm', np.float64), ('position_error', np.float64),
-                        ('failed', np.uint8)):
-        a = np.frombuffer(memoryview(getattr(msg, name)).cast('B'), dtype=dtype)
+    for name, dtype in FeasibilityMap.FIELDS.items():
+        a = np.frombuffer(memoryview(getattr(msg, name)).cast('B'), dtype=_wire_dtype(dtype))
         if a.size != n:
             raise MapStoreError(f'map data {name} has {a.size} values, expected {n}')
-        arrays[name] = a.reshape(shape).copy()
-    arrays['feasible'] = arrays['feasible'].astype(bool)
+        arrays[name] = a.reshape(shape).astype(dtype)
     return FeasibilityMap(**arrays, key=msg.map_id, meta={'transferred': True})
 
 
@@ -254,16 +262,21 @@ def map_from_data_msg(msg):
 _R = ComputeFeasibilityMap.Result
 
 
-def error_code_of(exc):
-    """Error code of the ComputeFeasibilityMap result for a core exception."""
-    if isinstance(exc, FileNotAllowedError):
-        return _R.FILE_NOT_ALLOWED
-    if isinstance(exc, UnknownCaseError):
-        return _R.UNKNOWN_CASE
-    if isinstance(exc, ProblemError):
-        return _R.INVALID_PROBLEM
-    if isinstance(exc, Cancelled):
-        return _R.CANCELLED
-    if isinstance(exc, MapStoreError):
-        return _R.COMPUTE_FAILED
-    return _R.UNKNOWN
+#: exception -> error code of the action result, first match wins
+_CODES = ((FileNotAllowedError, _R.FILE_NOT_ALLOWED), (UnknownCaseError, _R.UNKNOWN_CASE),
+          (ProblemError, _R.INVALID_PROBLEM), (Cancelled, _R.CANCELLED),
+          (MapStoreError, _R.COMPUTE_FAILED))
+
+
+def error_code_of(exc, default=_R.UNKNOWN):
+    """Error code of the ComputeFeasibilityMap result for an exception.
+
+    ``default`` when the table has none: ``UNKNOWN``, or ``COMPUTE_FAILED`` for a failure
+    inside the map engine.
+    """
+    return next((code for cls, code in _CODES if isinstance(exc, cls)), default)
+
+
+def error_message_of(exc):
+    """``error_msg`` of ``exc``: its text; unexpected failures are prefixed by their type."""
+    return str(exc) if isinstance(exc, RcdprError) else f'{type(exc).__name__}: {exc}'

@@ -33,13 +33,13 @@ import threading
 import time
 
 from rcdpr.errors import Cancelled, RcdprError
-from rcdpr.mapping.engine import compute_map, resolve_path
 from rcdpr.io.problem_request import load_robot_description
-from rcdpr.mapping.store import default_root, map_key, MapStore
+from rcdpr.mapping.engine import compute_map
+from rcdpr.mapping.key import map_key
+from rcdpr.mapping.store import default_root, MapStore
 from rcdpr_feasibility import conversions as conv
+from rcdpr_feasibility.parameters import declare
 from rcdpr_msgs.action import ComputeFeasibilityMap
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
-from rcl_interfaces.msg import ParameterType
 import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -55,44 +55,25 @@ class FeasibilityNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('feasibility_node', **kwargs)
-        self.declare_parameter('cache_dir', '', ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING, read_only=True,
-            description='directory of the persistent map cache (empty = $RCDPR_CACHE or '
-                        '~/.cache/rcdpr/maps)'))
-        self.declare_parameter('data_dirs', [''], ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
-            description='directories problem files named in goals may lie in',
-            additional_constraints='bundled cases are always allowed; other files only inside '
-                                   'these directories (symlinks resolved)'))
-        self.declare_parameter('robot_description', 'tubular-outer', ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING, read_only=True,
-            description='robot YAML (robot, layout, task sections) or bundled case used for '
-                        'problems sent in ROS terms'))
-        self.declare_parameter('workers', 0, ParameterDescriptor(
-            type=ParameterType.PARAMETER_INTEGER, read_only=True,
-            description='threads of the map engine [-] (0 = all usable cores)',
-            integer_range=[IntegerRange(from_value=0, to_value=256, step=1)]))
-        self.declare_parameter('chunk_size', 0, ParameterDescriptor(
-            type=ParameterType.PARAMETER_INTEGER, read_only=True,
-            description='configurations per chunk [-] (0 = from the available memory); '
-                        'progress and cancellation act between chunks',
-            integer_range=[IntegerRange(from_value=0, to_value=10000000, step=1)]))
-        self.declare_parameter('max_queued_goals', 8, ParameterDescriptor(
-            type=ParameterType.PARAMETER_INTEGER, read_only=True,
-            description='goals that may wait behind the running one [-]; more end with BUSY',
-            integer_range=[IntegerRange(from_value=0, to_value=1000, step=1)]))
-        self.declare_parameter('metrics', '', ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING, read_only=True,
-            description=conv.METRICS_DESCRIPTION))
-
-        cache_dir = self.get_parameter('cache_dir').value
+        cache_dir = declare(self, 'cache_dir', '', 'directory of the persistent map cache '
+                            '(empty = $RCDPR_CACHE or ~/.cache/rcdpr/maps)')
+        self.data_dirs = [d for d in declare(
+            self, 'data_dirs', [''], 'directories problem files named in goals may lie in',
+            constraints='bundled cases are always allowed; other files only inside these '
+                        'directories (symlinks resolved)') if d]
+        self.robot = load_robot_description(declare(
+            self, 'robot_description', 'tubular-outer', 'robot YAML (robot, layout, task '
+            'sections) or bundled case used for problems sent in ROS terms'))
+        self.workers = declare(self, 'workers', 0, 'threads of the map engine [-] (0 = all '
+                               'usable cores)', range=(0, 256)) or None
+        self.chunk_size = declare(self, 'chunk_size', 0, 'configurations per chunk [-] (0 = '
+                                  'from the available memory); progress and cancellation act '
+                                  'between chunks', range=(0, 10000000)) or None
+        self.max_queued = declare(self, 'max_queued_goals', 8, 'goals that may wait behind the '
+                                  'running one [-]; more end with BUSY', range=(0, 1000))
+        self.settings = conv.map_settings(declare(self, 'metrics', '',
+                                                  conv.METRICS_DESCRIPTION))
         self.store = MapStore(cache_dir or default_root())
-        self.data_dirs = [d for d in self.get_parameter('data_dirs').value if d]
-        self.robot = load_robot_description(self.get_parameter('robot_description').value)
-        self.workers = self.get_parameter('workers').value or None
-        self.chunk_size = self.get_parameter('chunk_size').value or None
-        self.max_queued = self.get_parameter('max_queued_goals').value
-        self.settings = conv.map_settings(self.get_parameter('metrics').value)
 
         self._cond = threading.Condition()
         self._queue = collections.deque()        # goal ids in arrival order; [0] is running
@@ -118,13 +99,11 @@ class FeasibilityNode(Node):
         try:
             problem = conv.problem_from_msg(goal_handle.request.problem, self.robot,
                                             self.data_dirs)
-            path = resolve_path(problem)
+            path = problem.discretized_path()
             key = map_key(problem, path, self.settings)
             cached = self.store.load(key)
-        except RcdprError as exc:
-            return self._finish(goal_handle, conv.error_code_of(exc), str(exc))
         except Exception as exc:  # noqa: B902 -- never let execute raise (client would see 0)
-            return self._finish(goal_handle, Result.UNKNOWN, f'{type(exc).__name__}: {exc}')
+            return self._finish(goal_handle, conv.error_code_of(exc), conv.error_message_of(exc))
         if cached is not None:                   # a cache hit never waits behind a computation
             cached.meta['cache_hit'] = True
             return self._succeed(goal_handle, problem, key, cached, t0)
@@ -170,15 +149,13 @@ class FeasibilityNode(Node):
             fmap = compute_map(problem, path, chunk_size=self.chunk_size, workers=self.workers,
                                progress=progress, should_cancel=should_cancel, store=self.store,
                                settings=self.settings)
-        except Cancelled as exc:
-            self.store.clear_work(key)           # a cancelled map leaves nothing behind
-            return self._finish(goal_handle, Result.CANCELLED, str(exc))
-        except RcdprError as exc:
-            return self._finish(goal_handle, conv.error_code_of(exc), str(exc))
         except Exception as exc:  # noqa: B902 -- never let execute raise (client would see 0)
-            self.get_logger().error(f'map computation failed: {exc!r}')
-            return self._finish(goal_handle, Result.COMPUTE_FAILED,
-                                f'{type(exc).__name__}: {exc}')
+            if isinstance(exc, Cancelled):
+                self.store.clear_work(key)       # a cancelled map leaves nothing behind
+            elif not isinstance(exc, RcdprError):
+                self.get_logger().error(f'map computation failed: {exc!r}')
+            return self._finish(goal_handle, conv.error_code_of(exc, Result.COMPUTE_FAILED),
+                                conv.error_message_of(exc))
         goal_handle.publish_feedback(Feedback(state=Feedback.STATE_STORING, fraction_done=1.0))
         return self._succeed(goal_handle, problem, key, fmap, t0)
 
@@ -203,13 +180,12 @@ class FeasibilityNode(Node):
         return result
 
 
-
 def main(args=None):
     rclpy.init(args=args)
-    node = None
-    executor = MultiThreadedExecutor(num_threads=16)
+    node = executor = None
     try:
         node = FeasibilityNode()
+        executor = MultiThreadedExecutor(num_threads=16)
         executor.add_node(node)
         print('feasibility_node ready', flush=True)
         executor.spin()
@@ -220,9 +196,11 @@ def main(args=None):
         return 2
     finally:
         if node is not None:
-            node.shutting_down = True
+            node.shutting_down = True            # running and queued goals stop
+        if executor is not None:
+            executor.shutdown(timeout_sec=5.0)
+        if node is not None:
             node.destroy_node()
-        executor.shutdown(timeout_sec=5.0)
         rclpy.try_shutdown()
     return 0
 

@@ -1,6 +1,7 @@
 # Parameters of the rcdpr nodes, one file for the whole bring-up:
 #   stock install:  ros2 launch rcdpr_planner rcdpr.launch.py [params:=FILE] [with_executor:=true]
 #   pip venv:       rcdpr bringup [--params FILE] [--with-executor]
+#   (stock install without launch: ros2 run rcdpr_planner bringup --params FILE)
 # Every node reads its own section (ROS 2 parameter-file format). Units in the comments.
 # An empty cache_dir means $RCDPR_CACHE or ~/.cache/rcdpr/maps. Give both nodes the same
 # cache_dir on one machine; on two machines the planner receives the map arrays through the

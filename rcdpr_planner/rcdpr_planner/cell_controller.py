@@ -33,6 +33,7 @@ import sys
 import time
 from pathlib import Path
 
+from rcdpr.planning.settings import DEFAULTS, PLANNERS
 import rclpy
 from rclpy.action import ActionClient
 from rclpy.executors import ExternalShutdownException
@@ -47,11 +48,14 @@ STATES = {0: 'reconfiguring', 1: 'waiting for ack', 2: 'moving', 3: 'paused'}
 def _parse(argv):
     ap = argparse.ArgumentParser(prog='cell_controller', description=__doc__.split('\n')[0])
     ap.add_argument('--case', default='tubular-outer', help='bundled case or problem YAML')
-    ap.add_argument('--objective', default='mu1')
-    ap.add_argument('--planner', default='paper', choices=['paper', 'exact'])
-    ap.add_argument('--h1', type=int, default=0, help='Step VII min cluster size (0 = default)')
-    ap.add_argument('--h2', type=float, default=float('nan'),
-                    help='Step VII min feasible fraction, eq. 13 (NaN = default)')
+    d = DEFAULTS
+    ap.add_argument('--objective', default=d.objective,
+                    help=f'mu1..mu5, lex:mu1,muX, weighted:... (default {d.objective})')
+    ap.add_argument('--planner', default=d.planner, choices=PLANNERS)
+    ap.add_argument('--h1', type=int, default=d.h1,
+                    help=f'Step VII min cluster size [points] (default {d.h1})')
+    ap.add_argument('--h2', type=float, default=d.h2,
+                    help=f'Step VII min feasible fraction, eq. 13 [-] (default {d.h2})')
     ap.add_argument('--task-id', default='demo')
     ap.add_argument('--rate', type=float, default=0.0, help='streaming rate [Hz] (0 = default)')
     ap.add_argument('--plan-timeout', type=float, default=1800.0,

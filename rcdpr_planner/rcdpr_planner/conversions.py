@@ -21,7 +21,11 @@ Public helpers (the executor imports them too):
   the path poses in ``plan.meta`` (``positions`` (n_P, 3) [m], ``quaternions`` (n_P, 4));
 * :func:`configuration_to_msg` / :func:`configuration_from_msg` -- one configuration C_j;
 * :func:`pose_to_msg`, :func:`poses_to_msgs`, :func:`poses_from_msgs` -- platform poses;
-* :func:`exit_points_of_step` -- the (m, 3) exit points of a step message.
+* :func:`exit_points_of_step` -- the (m, 3) exit points of a step message;
+* :func:`settings_from_request` -- the :class:`rcdpr.planning.settings.PlanSettings` of a
+  ``PlanReconfiguration`` request (empty fields: the defaults the ``.srv`` states);
+* :func:`error_code_of` -- the one exception -> error code table of this package's services
+  (:func:`error_message_of`, the ``error_msg``, is the feasibility package's).
 
 Conventions: cable indices are 0-based in the core (``Plan.steps[k]["changes"][c]["cable"]``) and
 1-based in messages (``ExitPoint.cable``, ``ExitPointChange.cable``), as in the paper. Path point
@@ -35,17 +39,23 @@ import math
 
 from geometry_msgs.msg import Point, Pose, Quaternion
 import numpy as np
+from rcdpr.errors import MapStoreError, PlanningError, ProblemError, UnknownCaseError
+from rcdpr.io.problem_request import FileNotAllowedError
 from rcdpr.planning import Plan
-from rcdpr.io.problem_request import matrix_to_quaternion, quaternion_to_matrix
+from rcdpr.planning.service import MapFetchError, MapTimeout, MapUnavailable, UnknownMapError
+from rcdpr.planning.settings import DEFAULTS, PlanSettings, SettingsError
+from rcdpr.rotations import matrix_to_quaternion, quaternion_to_matrix
 from rcdpr_feasibility.conversions import (duration_from_msg, duration_to_msg,  # noqa: F401
-                                           problem_from_msg, problem_to_msg)
+                                           error_message_of, problem_from_msg, problem_to_msg)
 from rcdpr_msgs.msg import (Configuration, ExitPoint, ExitPointChange, ReconfigurationPlan,
                             ReconfigurationStep)
+from rcdpr_msgs.srv import PlanReconfiguration
 
 __all__ = ['plan_to_msg', 'plan_from_msg', 'configuration_to_msg', 'configuration_from_msg',
            'pose_to_msg', 'poses_to_msgs', 'poses_from_msgs', 'point_to_msg', 'point_from_msg',
            'exit_points_of_step', 'rotations_from_quaternions', 'problem_from_msg',
-           'problem_to_msg', 'duration_to_msg', 'duration_from_msg']
+           'problem_to_msg', 'duration_to_msg', 'duration_from_msg', 'settings_from_request',
+           'error_code_of', 'error_message_of']
 
 
 # ----------------------------------------------------------------------------- points, poses
@@ -135,14 +145,15 @@ def exit_points_of_step(step_msg):
 
 # ----------------------------------------------------------------------------- plans
 def plan_to_msg(plan, configurations, positions, rotations=None, *, task_id='', map_id='',
-                frame_id='base', stamp=None, h1=0, h2=float('nan'), budget=None):
+                frame_id='base', stamp=None):
     """``rcdpr_msgs/ReconfigurationPlan`` of a plan (paper §3.10, Table 2).
 
     Parameters
     ----------
     plan : rcdpr.planning.Plan
         Its ``steps`` (first/last point, config, changes with 0-based cables), ``assignment``
-        (n_P,) and ``costs`` (``mu1`` .. ``mu5``, ``n_reconfigurations``).
+        (n_P,), ``costs`` (``mu1`` .. ``mu5``, ``n_reconfigurations``) and ``settings`` (the
+        ``h1``, ``h2`` recorded in the message; 0 and NaN when the plan has none).
     configurations : ConfigurationSet
         Source of each step's exit points and parameters.
     positions : array_like, shape (n_P, 3)
@@ -151,13 +162,14 @@ def plan_to_msg(plan, configurations, positions, rotations=None, *, task_id='', 
         Platform orientations (``Path.rotations``); default identity.
     task_id, map_id, frame_id : str
     stamp : builtin_interfaces/Time, optional
-    h1, h2, budget : the planner arguments used (recorded in the message).
     """
+    s = plan.settings
     msg = ReconfigurationPlan(task_id=str(task_id), map_id=str(map_id),
                               objective=str(plan.objective), planner=str(plan.planner),
                               objective_value=float(plan.objective_value),
-                              h1=int(h1), h2=float(h2),
-                              budget=-1 if budget is None else int(budget))
+                              h1=0 if s is None else s.h1,
+                              h2=float('nan') if s is None else s.h2,
+                              budget=-1 if plan.budget is None else int(plan.budget))
     msg.header.frame_id = frame_id
     if stamp is not None:
         msg.header.stamp = stamp
@@ -178,6 +190,61 @@ def plan_to_msg(plan, configurations, positions, rotations=None, *, task_id='', 
         v = costs.get(name)
         setattr(msg, name, float('nan') if v is None else float(v))
     return msg
+
+
+def settings_from_request(request):
+    """The :class:`PlanSettings` of a ``PlanReconfiguration`` request.
+
+    Empty fields take the defaults, as the ``.srv`` documents: objective ``''``, planner
+    ``''``, ``h1 = 0`` and ``h2 = NaN`` mean the default; ``budget = -1`` means none. The
+    budget counts exit-point changes (the request has no budget kind).
+
+    Raises
+    ------
+    SettingsError
+        Naming the field (``budget`` below -1, ``h2`` outside [0, 1], ...).
+    """
+    if request.budget < -1:
+        raise SettingsError('budget', f'must be >= 0, or -1 for none, got {request.budget}')
+    return PlanSettings(objective=request.objective or DEFAULTS.objective,
+                        planner=request.planner or DEFAULTS.planner,
+                        h1=int(request.h1) or DEFAULTS.h1,
+                        h2=DEFAULTS.h2 if math.isnan(request.h2) else float(request.h2),
+                        budget=None if request.budget < 0 else int(request.budget))
+
+
+# ----------------------------------------------------------------------------- errors
+#: exception -> name of its error code, first match wins; a response type without that name
+#: (GetConfiguration has no FILE_NOT_ALLOWED) takes the next name of the entry, then UNKNOWN
+_CODES = ((FileNotAllowedError, ('FILE_NOT_ALLOWED', 'UNKNOWN_CASE')),
+          (UnknownCaseError, ('UNKNOWN_CASE',)),
+          (SettingsError, ('INVALID_PARAMETER',)),
+          (ProblemError, ('INVALID_PROBLEM',)),
+          (PlanningError, ('NO_PLAN',)),
+          (UnknownMapError, ('UNKNOWN_MAP',)),
+          (MapTimeout, ('TIMEOUT',)),
+          (MapUnavailable, ('FEASIBILITY_UNAVAILABLE',)),
+          (MapFetchError, ('MAP_FAILED',)),
+          (MapStoreError, ('MAP_FAILED',)))
+#: settings fields whose errors are INVALID_OBJECTIVE (``cost``: the planner's name for it)
+_OBJECTIVE_FIELDS = ('objective', 'cost')
+
+
+def error_code_of(exc, response=PlanReconfiguration.Response):
+    """Error code of ``exc`` in ``response``, the one exception -> code table of this package.
+
+    ``response`` is the PlanReconfiguration or the GetConfiguration response type.
+    """
+    if isinstance(exc, SettingsError) and exc.field in _OBJECTIVE_FIELDS and \
+            hasattr(response, 'INVALID_OBJECTIVE'):
+        return response.INVALID_OBJECTIVE
+    for cls, names in _CODES:
+        if isinstance(exc, cls):
+            for name in names:
+                if hasattr(response, name):
+                    return getattr(response, name)
+            break
+    return response.UNKNOWN
 
 
 def plan_from_msg(msg):

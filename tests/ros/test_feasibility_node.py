@@ -166,3 +166,38 @@ def test_metrics_parameter_gives_the_core_settings_and_names_itself_when_bad():
     with pytest.raises(ProblemError, match=r"^metrics: expected one of \['culled', 'all'\]|"
                                            r"^metrics: expected one of \['all', 'culled'\]"):
         map_settings('some')
+
+
+def test_map_data_round_trip_over_the_map_fields_and_the_error_code_table():
+    """map_to_data_msg / map_from_data_msg carry every FeasibilityMap.FIELDS array exactly."""
+    from rcdpr.errors import Cancelled, MapStoreError, PlanningError, ProblemError
+    from rcdpr.errors import UnknownCaseError
+    from rcdpr.io.problem_request import FileNotAllowedError
+    from rcdpr.mapping.fmap import FeasibilityMap
+    from rcdpr_feasibility.conversions import (error_code_of, error_message_of,
+                                               map_from_data_msg, map_to_data_msg)
+    rng = np.random.default_rng(1)
+    f = rng.random((3, 5)) < 0.6
+    fm = FeasibilityMap(f, np.where(f, rng.normal(size=f.shape), -np.inf),
+                        np.where(f, rng.random(f.shape), np.nan), rng.random(f.shape) * 1e-3,
+                        rng.integers(0, 16, f.shape).astype(np.uint8), key="e" * 64)
+    back = map_from_data_msg(map_to_data_msg(fm))
+    assert back.key == fm.key and back.meta["transferred"]
+    for name, dtype in FeasibilityMap.FIELDS.items():
+        got = getattr(back, name)
+        assert got.dtype == dtype, name
+        assert_array_equal(got, getattr(fm, name))
+    msg = map_to_data_msg(fm)
+    msg.tension_norm = msg.tension_norm[:-1]
+    with pytest.raises(MapStoreError, match="tension_norm has 14 values, expected 15"):
+        map_from_data_msg(msg)
+    assert map_from_data_msg(type(msg)()) is None
+    for exc, code in ((FileNotAllowedError("case", "x"), R.FILE_NOT_ALLOWED),
+                      (UnknownCaseError("case", "x"), R.UNKNOWN_CASE),
+                      (ProblemError("path", "x"), R.INVALID_PROBLEM),
+                      (Cancelled("x"), R.CANCELLED), (MapStoreError("x"), R.COMPUTE_FAILED),
+                      (PlanningError("x"), R.UNKNOWN), (KeyError("x"), R.UNKNOWN)):
+        assert error_code_of(exc) == code, exc
+    assert error_code_of(KeyError("x"), R.COMPUTE_FAILED) == R.COMPUTE_FAILED
+    assert error_message_of(KeyError("k")) == "KeyError: 'k'"
+    assert error_message_of(ProblemError("h2", "bad")) == "h2: bad"

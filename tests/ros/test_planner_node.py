@@ -56,10 +56,12 @@ def start_planner(procs, cache, name="planner", client=None, **params):
 
 def core_plan(problem, cache, objective, planner, h1, h2, budget=None):
     from rcdpr.mapping.engine import compute_map
-    from rcdpr.planning import plan
     from rcdpr.mapping.store import MapStore
+    from rcdpr.planning import plan
+    from rcdpr.planning.settings import PlanSettings
     fmap = compute_map(problem, store=MapStore(cache), workers=1)
-    return fmap, plan(problem, fmap, objective, planner=planner, budget=budget, h1=h1, h2=h2)
+    return fmap, plan(fmap, problem.configurations(),
+                      PlanSettings(objective, planner, h1=h1, h2=h2, budget=budget))
 
 
 def assert_same_plan(msg, core, fmap_key, path, case_name="tubular-inner"):
@@ -289,12 +291,57 @@ def test_outer_round_trip_equals_core(procs, client, tmp_path, feas_cache):
           f"new objective on the cached map {fresh:.3f} s")
 
 
+def test_request_settings_and_the_one_error_code_table():
+    """settings_from_request (empty fields = PlanSettings defaults) and error_code_of."""
+    import math
+
+    from rcdpr.errors import MapStoreError, PlanningError, ProblemError, RcdprError
+    from rcdpr.errors import UnknownCaseError
+    from rcdpr.io.problem_request import FileNotAllowedError
+    from rcdpr.planning.service import MapFetchError, MapTimeout, MapUnavailable
+    from rcdpr.planning.service import UnknownMapError
+    from rcdpr.planning.settings import DEFAULTS, SettingsError
+    from rcdpr_msgs.srv import GetConfiguration
+    from rcdpr_planner.conversions import error_code_of, error_message_of, settings_from_request
+    R = PlanReconfiguration.Request
+    assert settings_from_request(R()) == DEFAULTS                     # the .srv's defaults
+    raw = R(objective="", planner="", h1=0, h2=math.nan, budget=-1)
+    assert settings_from_request(raw) == DEFAULTS
+    got = settings_from_request(R(objective="mu4", planner="exact", h1=3, h2=0.0, budget=2))
+    assert (got.objective, got.planner, got.h1, got.h2, got.budget) == ("mu4", "exact", 3, 0.0, 2)
+    for fields, field in (({"budget": -2}, "budget"), ({"h2": 1.5}, "h2"),
+                          ({"objective": "mu9"}, "objective"), ({"planner": "x"}, "planner")):
+        with pytest.raises(SettingsError) as e:
+            settings_from_request(R(**fields))
+        assert e.value.field == field
+    G = GetConfiguration.Response
+    table = [(FileNotAllowedError("case", "x"), E.FILE_NOT_ALLOWED, G.UNKNOWN_CASE),
+             (UnknownCaseError("case", "x"), E.UNKNOWN_CASE, G.UNKNOWN_CASE),
+             (SettingsError("objective", "x"), E.INVALID_OBJECTIVE, G.UNKNOWN),
+             (SettingsError("cost", "x"), E.INVALID_OBJECTIVE, G.UNKNOWN),
+             (SettingsError("h2", "x"), E.INVALID_PARAMETER, G.UNKNOWN),
+             (ProblemError("path", "x"), E.INVALID_PROBLEM, G.UNKNOWN),
+             (PlanningError("x"), E.NO_PLAN, G.UNKNOWN),
+             (UnknownMapError("x"), E.UNKNOWN_MAP, G.UNKNOWN),
+             (MapTimeout("x"), E.TIMEOUT, G.UNKNOWN),
+             (MapUnavailable("x"), E.FEASIBILITY_UNAVAILABLE, G.UNKNOWN),
+             (MapFetchError("x"), E.MAP_FAILED, G.UNKNOWN),
+             (MapStoreError("x"), E.MAP_FAILED, G.UNKNOWN),
+             (RcdprError("x"), E.UNKNOWN, G.UNKNOWN),
+             (KeyError("x"), E.UNKNOWN, G.UNKNOWN)]
+    for exc, plan_code, cfg_code in table:
+        assert error_code_of(exc) == plan_code, exc
+        assert error_code_of(exc, G) == cfg_code, exc
+    assert error_message_of(PlanningError("no plan")) == "no plan"
+    assert error_message_of(KeyError("k")) == "KeyError: 'k'"
+
+
 def test_bringup_starts_both_nodes_from_one_yaml_and_stops_them(procs, client, tmp_path):
     import os
     import signal
 
     import yaml
-    from rcdpr.cli.bringup import default_params_file, read_params
+    from rcdpr_planner.bringup import default_params_file, read_params
     packaged = read_params(default_params_file())
     assert {"feasibility_node", "planner_node", "rcdpr_executor"} <= set(packaged)
     params = packaged
@@ -345,18 +392,20 @@ def test_conversions_round_trip_plans_configurations_poses(feas_cache):
     """
     from rcdpr.mapping.engine import compute_map
     from rcdpr.model import load_problem
-    from rcdpr.planning import plan
     from rcdpr.mapping.store import MapStore
+    from rcdpr.planning import plan
+    from rcdpr.planning.settings import PlanSettings
     from rcdpr_planner import conversions as conv
     from scipy.spatial.transform import Rotation
     problem = load_problem("tubular-inner")
     fmap = compute_map(problem, store=MapStore(feas_cache))
-    core = plan(problem, fmap, "lex:mu1,mu4", planner="exact", h1=5, h2=0.05)
+    core = plan(fmap, problem.configurations(), PlanSettings("lex:mu1,mu4", "exact", h1=5,
+                                                             h2=0.05))
     assert len(core.steps) > 1
     path = problem.discretized_path()
     rot = Rotation.from_euler("xyz", np.random.default_rng(0).normal(size=(path.n_points, 3)))
     msg = conv.plan_to_msg(core, problem.configurations(), path.positions, rot.as_matrix(),
-                           task_id="x", map_id=fmap.key, h1=5, h2=0.05)
+                           task_id="x", map_id=fmap.key)
     back = conv.plan_from_msg(msg)
     assert back.planner == core.planner and back.objective == core.objective
     np.testing.assert_array_equal(back.assignment, core.assignment)
@@ -404,7 +453,7 @@ def test_launch_files_start_declared_entry_points_with_the_yaml(launch_file, exp
     import re
     import types
 
-    from rcdpr.cli.bringup import read_params
+    from rcdpr_planner.bringup import read_params
     root = Path(__file__).resolve().parents[2]
     made = []
 
@@ -445,7 +494,7 @@ def test_parameter_yaml_matches_the_declared_parameters(tmp_path, monkeypatch):
     """Every key of config/rcdpr.yaml is a declared parameter (rclpy ignores unknown keys)."""
     import rclpy
 
-    from rcdpr.cli.bringup import default_params_file, read_params
+    from rcdpr_planner.bringup import default_params_file, read_params
     from rcdpr_feasibility.feasibility_node import FeasibilityNode
     from rcdpr_planner.planner_node import PlannerNode
     monkeypatch.setenv("RCDPR_CACHE", str(tmp_path))

@@ -6,6 +6,9 @@ Each subcommand lives in its own module ``rcdpr.cli.<name>`` that defines
 * ``add_arguments(parser)``: adds its arguments to an ``argparse`` sub-parser;
 * ``run(args) -> int``: does the work and returns the exit code.
 
+Other installed packages add subcommands the same way, as modules named in the entry-point
+group ``rcdpr.commands`` (``rcdpr_planner`` adds ``rcdpr bringup``); the core names none of them.
+
 Failures the user can cause are :class:`rcdpr.errors.RcdprError`; they are printed as a single
 line ``rcdpr <command>: error: <message>`` and the command exits with status 2 — never a
 traceback.
@@ -20,10 +23,14 @@ import sys
 from rcdpr.errors import RcdprError
 
 #: Subcommands, in the order of the workflow. A module that is not there yet is skipped.
-COMMANDS = ("render", "path", "evaluate", "map", "plan", "report", "bringup")
+COMMANDS = ("render", "path", "evaluate", "map", "plan", "report")
+#: Entry-point group of the subcommands other packages add (after these, same interface).
+PLUGIN_GROUP = "rcdpr.commands"
 
 
 def _load_commands():
+    from importlib.metadata import entry_points
+
     found = {}
     for name in COMMANDS:
         try:
@@ -31,6 +38,12 @@ def _load_commands():
         except ModuleNotFoundError as exc:
             if exc.name != f"rcdpr.cli.{name}":
                 raise
+    for ep in entry_points(group=PLUGIN_GROUP):
+        if ep.name not in found:
+            try:
+                found[ep.name] = ep.load()
+            except ModuleNotFoundError:      # the package is gone but its metadata is not
+                continue
     return found
 
 
