@@ -133,7 +133,7 @@ def test_handover_interval_uses_both_configurations(outer, full_path):
     plan = {"steps": [{"first": 0, "last": 2, "config": C957},
                       {"first": 3, "last": 5, "config": 65}]}
     s = sample_plan(outer, plan, path, 4)
-    iv, fr, cf = s["interval"], s["fraction"], s["config"]
+    iv, cf = s["interval"], s["config"]
     assert (cf[iv <= 2] == C957).all() and (cf[iv >= 3] == 65).all()
     at_q = np.flatnonzero(np.all(np.isclose(s["positions"], path.positions[3]), axis=1))
     assert sorted(cf[at_q].tolist()) == [65, C957]                # both sides of P_3

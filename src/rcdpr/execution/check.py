@@ -41,8 +41,10 @@ class PlanCheck:
 
     @property
     def ok(self) -> bool:
-        """No violation between the points (supported reconfigurations are not errors: they
-        are instructions to the cell)."""
+        """No violation between the points.
+
+        Supported reconfigurations are not errors: they are instructions to the cell.
+        """
         return self.verification.ok
 
     @property
@@ -57,9 +59,10 @@ class PlanCheck:
                 "n_supported": self.n_supported}
 
     def annotate(self, plan) -> None:
-        """Write the check into a plan (object or dict) in place, so that the plan file and
-        message carry it (:func:`rcdpr.io.plan_io.write_plan` writes ``steps`` and ``meta`` as
-        they are):
+        """Write the check into a plan (object or dict) in place.
+
+        The plan file and message then carry it (:func:`rcdpr.io.plan_io.write_plan` writes
+        ``steps`` and ``meta`` as they are):
 
         * ``steps[k]["sequence"]``: :meth:`ReconfigurationSequence.to_dict` of the
           reconfiguration into step ``k``, and ``steps[k]["changes"]`` reordered into that

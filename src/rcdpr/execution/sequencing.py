@@ -1,4 +1,4 @@
-"""Statically safe reconfiguration sequencing (issue 13, item 3; beyond the paper).
+r"""Statically safe reconfiguration sequencing (issue 13, item 3; beyond the paper).
 
 The paper (§3.9, eq. 17) treats a reconfiguration as one event: all exit points that differ
 between ``C_k`` and ``C_k'`` jump at once at the hand-over point. Physically a pulley is moved
@@ -14,7 +14,7 @@ States and margins (at the hand-over pose, orientation fixed)
 -------------------------------------------------------------
 For the set ``M`` of moving cables (``p = |M| <= m``) and ``S ⊆ M`` the cables already moved:
 
-* *slack state* ``(S, k)``, ``k ∈ M \\ S``: cable ``k`` removed from the wrench matrix of
+* *slack state* ``(S, k)``, ``k ∈ M \ S``: cable ``k`` removed from the wrench matrix of
   eq. 3 (its column and its tension bounds dropped), the cables of ``S`` at their new exit
   points, every other cable at its old one: ``W`` is ``6 x (m - 1)``.
 * *re-tensioned state* ``S`` (``∅ ≠ S ≠ M``): every cable attached, those of ``S`` at their new
@@ -35,7 +35,7 @@ states are never wrench feasible in 6 DoF and get ``-inf`` without a call.
 
 Order (max-min path over the subset lattice)
 --------------------------------------------
-``best(∅) = +inf``, ``best(S) = max_{k ∈ S} min(best(S \\ {k}), g(S \\ {k}, k))``: a dynamic
+``best(∅) = +inf``, ``best(S) = max_{k ∈ S} min(best(S \ {k}), g(S \ {k}, k))``: a dynamic
 program over the ``2^p`` subsets (``p <= 8``: 256 states, ``p 2^(p-1) = 1024`` slack and 254
 re-tensioned margins, all batched into ``p + 1`` kernel calls). ``best(M)`` is the largest
 achievable smallest margin, the argmax predecessors give the order (ties: the lowest cable

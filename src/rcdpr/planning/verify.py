@@ -43,8 +43,11 @@ BLOCK = 20000
 
 
 class PlanViolationError(PlanningError):
-    """A plan violates a constraint between its path points (``rcdpr plan`` without
-    ``--allow-violations``, the planner service unless violations are allowed)."""
+    """A plan violates a constraint between its path points.
+
+    Raised by ``rcdpr plan`` without ``--allow-violations`` and by the planner unless the
+    request allows violations.
+    """
 
 
 @dataclass(frozen=True)
@@ -153,7 +156,9 @@ class Verification:
             raise PlanViolationError(f"the plan violates constraints between its path points "
                                      f"({self.refine}x verification): "
                                      + "; ".join(str(x) for x in v[:5])
-                                     + (f"; and {len(v) - 5} more" if len(v) > 5 else ""))
+                                     + (f"; and {len(v) - 5} more" if len(v) > 5 else "")
+                                     + "; allow violations to use it anyway (rcdpr plan "
+                                       "--allow-violations)")
 
     def to_dict(self) -> dict:
         return {"ok": self.ok, "refine": self.refine, "n_samples": self.n_samples,
@@ -220,8 +225,10 @@ def sample_plan(problem, plan, path=None, refine: int = DEFAULT_REFINE):
 
 
 def _quantities(problem, ev):
-    """Per-constraint quantity of each sample (see :class:`Violation`); smaller is worse
-    except for ``pose_error``."""
+    """Per-constraint quantity of each sample (see :class:`Violation`).
+
+    Smaller is worse except for ``pose_error``.
+    """
     c = _constraint_inputs(problem)
     ratio = np.maximum((ev.max_abs_dt / c["dt_max"]).max(axis=1),
                        (ev.max_abs_dphi / c["dphi_max"]).max(axis=1))
