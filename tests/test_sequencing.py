@@ -26,7 +26,6 @@ from rcdpr.constraints import statics, wrench
 from rcdpr.errors import ProblemError
 from rcdpr.execution.sequencing import (ReconfigurationSequence, sequence_plan,
                                         sequence_reconfiguration)
-from rcdpr.mapping.engine import resolve_path
 from rcdpr.model import load_problem
 
 #: Configurations of the bundled outer plan (``rcdpr plan tubular-outer --cost mu1 --planner
@@ -41,7 +40,7 @@ def outer():
 
 @pytest.fixture(scope="module")
 def outer_path(outer):
-    return resolve_path(outer)
+    return outer.discretized_path()
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,6 @@ import yaml
 
 from rcdpr.errors import PlanningError, ProblemError
 from rcdpr.constraints.evaluate import evaluate_poses
-from rcdpr.mapping.engine import resolve_path
 from rcdpr.mapping.fmap import CONSTRAINT_BITS
 from rcdpr.model import bundled_case_path, load_problem, parse_problem
 from rcdpr.execution.check import check_plan
@@ -33,7 +32,7 @@ def outer():
 
 @pytest.fixture(scope="module")
 def full_path(outer):
-    return resolve_path(outer)
+    return outer.discretized_path()
 
 
 def sub(path, idx):

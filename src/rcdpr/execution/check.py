@@ -15,7 +15,7 @@ from typing import Optional
 
 from rcdpr.constraints.evaluate import ConstraintSettings
 from rcdpr.execution.sequencing import handovers, sequence_plan
-from rcdpr.mapping.engine import resolve_path
+from rcdpr.mapping.key import resolve_path
 from rcdpr.planning.steps import steps_of
 from rcdpr.planning.verify import DEFAULT_REFINE, Verification, verify_between_points
 

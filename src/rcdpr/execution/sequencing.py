@@ -370,7 +370,7 @@ def sequence_plan(problem, plan, path=None, wrench_set: Optional[ArrayLike] = No
         ``steps`` with ``first``, ``last``, ``config`` (a plan or its JSON dictionary).
     path : path object, optional
         The discretized path of the plan (``positions``, ``rotations``); default the
-        problem's own (:func:`rcdpr.mapping.engine.resolve_path`).
+        problem's own (:func:`rcdpr.mapping.key.resolve_path`).
     wrench_set : array_like, shape (n_v, 6), optional
         As :func:`sequence_reconfiguration`.
 

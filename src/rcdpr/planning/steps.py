@@ -78,7 +78,7 @@ def point_configs(problem, plan, path=None):
     ProblemError
         Steps that do not cover the path in order, a configuration index out of range.
     """
-    from rcdpr.mapping.engine import resolve_path
+    from rcdpr.mapping.key import resolve_path
 
     path = resolve_path(problem, path)
     _, config = step_table(steps_of(plan), len(path.positions))
