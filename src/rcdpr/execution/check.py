@@ -15,7 +15,7 @@ from typing import Optional
 
 from rcdpr.constraints.evaluate import ConstraintSettings
 from rcdpr.execution.sequencing import handovers, sequence_plan
-from rcdpr.mapping.engine import resolve_path
+from rcdpr.mapping.key import resolve_path
 from rcdpr.planning.steps import steps_of
 from rcdpr.planning.verify import DEFAULT_REFINE, Verification, verify_between_points
 
@@ -41,8 +41,10 @@ class PlanCheck:
 
     @property
     def ok(self) -> bool:
-        """No violation between the points (supported reconfigurations are not errors: they
-        are instructions to the cell)."""
+        """No violation between the points.
+
+        Supported reconfigurations are not errors: they are instructions to the cell.
+        """
         return self.verification.ok
 
     @property
@@ -57,9 +59,10 @@ class PlanCheck:
                 "n_supported": self.n_supported}
 
     def annotate(self, plan) -> None:
-        """Write the check into a plan (object or dict) in place, so that the plan file and
-        message carry it (:func:`rcdpr.io.plan_io.write_plan` writes ``steps`` and ``meta`` as
-        they are):
+        """Write the check into a plan (object or dict) in place.
+
+        The plan file and message then carry it (:func:`rcdpr.io.plan_io.write_plan` writes
+        ``steps`` and ``meta`` as they are):
 
         * ``steps[k]["sequence"]``: :meth:`ReconfigurationSequence.to_dict` of the
           reconfiguration into step ``k``, and ``steps[k]["changes"]`` reordered into that
