@@ -31,6 +31,7 @@ from scipy import sparse
 from scipy.optimize import Bounds, LinearConstraint, milp
 
 from rcdpr.errors import PlanningError, ProblemError
+from rcdpr.planning.settings import DEFAULTS
 
 
 # ----------------------------------------------------------------------------------------- (a)
@@ -404,17 +405,18 @@ class Selection:
         }
 
 
-def select_configurations(fmap, h1: int = 20, h2: float = 0.25, max_covers: int = 100_000
-                          ) -> Selection:
+def select_configurations(fmap, h1: int = DEFAULTS.h1, h2: float = DEFAULTS.h2,
+                          max_covers: int = 100_000) -> Selection:
     """Step VII (a)-(e) of §3.7 on a feasibility map.
 
     Parameters
     ----------
     fmap : rcdpr.mapping.fmap.FeasibilityMap or array_like of bool, shape (n_configs, n_points)
     h1 : int
-        Minimum cluster size (default 20, §4.2.1).
+        Minimum cluster size (default ``PlanSettings.h1``, §4.2.1).
     h2 : float
-        Minimum fraction ``p_j`` of feasible points, in [0, 1] (default 0.25, §4.2.1).
+        Minimum fraction ``p_j`` of feasible points, in [0, 1] (default ``PlanSettings.h2``,
+        §4.2.1).
     max_covers : int
         Cap of the cover enumeration.
 
