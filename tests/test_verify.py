@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import json
 import types
 
 import numpy as np
@@ -93,6 +94,8 @@ def test_obstacle_between_two_feasible_points_is_found_where_it_is(outer, full_p
     np.testing.assert_allclose(x.worst.position, t, atol=1e-12)
     assert verify_between_points(prob, one_step(2, C957), two, refine=1).ok
     c = check_plan(prob, one_step(2, C957), two)
+    d = json.loads(json.dumps(c.to_dict(), allow_nan=False))
+    assert d["verification"]["violations"][0]["worst"]["fraction"] == pytest.approx(0.6)
     with pytest.raises(PlanViolationError, match="environment_collision") as e:
         c.raise_for_violations()
     assert isinstance(e.value, PlanningError)
@@ -139,6 +142,7 @@ def test_handover_interval_uses_both_configurations(outer, full_path):
     c = check_plan(outer, plan, path, 4)
     assert c.handover_points == (3,) and len(c.sequences) == 1
     d = c.to_dict()
+    json.dumps(d, allow_nan=False)                                # strict JSON (inf -> None)
     assert d["reconfigurations"][0]["step"] == 1 and d["reconfigurations"][0]["point"] == 3
     from rcdpr.planning import make_steps
 
