@@ -182,3 +182,21 @@ def test_bad_plan_names_the_field(outer, full_path):
         with pytest.raises(ProblemError) as e:
             check_plan(outer, bad, path)
         assert e.value.field == field
+
+
+def test_orientation_is_interpolated_along_the_geodesic(outer, full_path):
+    """Between two orientations 0.4 rad apart about one axis, sample f is rotated f * 0.4 rad
+    from the first (scipy Rotation as the reference), and both ends are exact."""
+    from scipy.spatial.transform import Rotation
+
+    r0 = Rotation.from_euler("xyz", [0.1, -0.2, 0.3])
+    axis = np.array([1.0, 2.0, -0.5]) / np.linalg.norm([1.0, 2.0, -0.5])
+    r1 = r0 * Rotation.from_rotvec(0.4 * axis)
+    path = types.SimpleNamespace(positions=full_path.positions[[160, 170]],
+                                 rotations=np.stack([r0.as_matrix(), r1.as_matrix()]))
+    s = sample_plan(outer, one_step(2, C957), path, 8)
+    for f, rot in zip(s["fraction"], s["rotations"]):
+        ref = (r0 * Rotation.from_rotvec(f * 0.4 * axis)).as_matrix()
+        np.testing.assert_allclose(rot, ref, atol=1e-12)
+    np.testing.assert_allclose(s["rotations"][[0, -1]], path.rotations, atol=1e-12)
+    assert verify_between_points(outer, one_step(2, C957), path, 8).n_samples == 9
