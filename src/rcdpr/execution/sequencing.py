@@ -79,8 +79,9 @@ __all__ = ["ReconfigurationSequence", "sequence_reconfiguration", "sequence_plan
 
 #: Wrench sets tried in turn; ``"none"`` means the platform must be supported.
 WRENCH_LEVELS = ("task", "weight", "none")
-#: Largest number of moving cables (2^p DP states).
-MAX_MOVING = 16
+#: Largest number of moving cables: 2^p DP states and p 2^(p-1) slack margins (12: 4096 states,
+#: 24,576 margins, ~3 MB of wrench matrices; the bundled robots have m = 8).
+MAX_MOVING = 12
 
 
 @dataclass(frozen=True, eq=False)
