@@ -89,7 +89,8 @@ class Violation:
     constraint : str
         A name of :data:`rcdpr.mapping.fmap.CONSTRAINT_BITS`.
     worst : Location
-        The sample of the run where the constraint is violated most.
+        The sample of the run where the constraint is violated most (the middle one of equally
+        bad samples: a cable crossing an obstacle has distance 0 on a whole stretch).
     value : float
         The constraint's quantity at ``worst``: capacity margin [N] (``wrench_feasibility``,
         violated when ``<= 0``), smallest cable-cable distance [m] (``cable_interference``,
@@ -291,7 +292,8 @@ def verify_between_points(problem, plan, path=None, refine: int = DEFAULT_REFINE
         bad = (ev.failed & CONSTRAINT_BITS[name]) != 0
         for a, b in _runs(bad):
             seg = q[a:b]
-            k = a + int(np.argmax(seg) if larger_is_worse else np.argmin(seg))
+            ties = np.flatnonzero(seg == (seg.max() if larger_is_worse else seg.min()))
+            k = a + int(ties[len(ties) // 2])   # middle of ties (distance 0 inside an obstacle)
             found.append(Violation(name, loc(k), float(q[k]), loc(a), loc(b - 1), int(b - a)))
     found.sort(key=lambda v: (v.first.interval, v.first.fraction, v.constraint))
     return Verification(refine=_check_refine(refine), n_samples=n,
