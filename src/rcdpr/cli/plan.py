@@ -7,6 +7,7 @@ from pathlib import Path
 
 from rcdpr.errors import ProblemError
 from rcdpr.planning.settings import BUDGET_KINDS, DEFAULTS, PLANNERS, PlanSettings
+from rcdpr.planning.verify import DEFAULT_REFINE
 
 HELP = "plan the reconfigurations of a case (Steps VII-X): steps table, five costs, JSON/YAML/PNG"
 
@@ -31,6 +32,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"minimum fraction of feasible points (default {d.h2})")
     parser.add_argument("--out", default=None, help="directory for plan.json/.yaml/.png")
     parser.add_argument("--map", default=None, help="saved map (.npz with the five arrays)")
+    parser.add_argument("--verify-refine", type=int, default=DEFAULT_REFINE,
+                        help="samples per interval of the verification between the path points "
+                             f"(default {DEFAULT_REFINE}; needs the case)")
+    parser.add_argument("--allow-violations", action="store_true",
+                        help="write the plan even if a constraint is violated between its path "
+                             "points (otherwise an error, exit 2, nothing written)")
 
 
 def format_plan(plan) -> str:
@@ -92,6 +99,17 @@ def run(args) -> int:
     sel = select_configurations(fmap, settings.h1, settings.h2)     # once: planned and plotted
     plan = planning.plan(fmap, configs, settings, selection=sel)
     print(format_plan(plan))
+    if problem is not None:
+        from rcdpr.execution.check import check_plan
+
+        check = check_plan(problem, plan, refine=args.verify_refine)   # issue 13, items 3-4
+        check.annotate(plan)                    # the plan file carries sequences + verification
+        print(check.format())
+        if not args.allow_violations:
+            check.raise_for_violations()        # one line, exit 2, nothing written
+    else:
+        print("verification between the points and reconfiguration sequencing skipped: give "
+              "the case (a map file has no robot, task or environment)")
     if args.out:
         from rcdpr.io.plan_io import write_plan
         from rcdpr.plots.plot_plan import plot_plan
