@@ -21,6 +21,7 @@ from rcdpr import model
 from rcdpr.errors import PathError, ProblemError, UnknownCaseError
 from rcdpr.model.expr import Expression, ExpressionError
 from rcdpr.model import load_problem, parse_problem
+from rcdpr.path import PathSpec
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "problem-format.md"
@@ -273,9 +274,7 @@ def test_bundled_path_reference(outer, inner):
     for p, name in [(outer, "tubular-outer.path.yaml"), (inner, "tubular-inner.path.yaml")]:
         assert p.source.name == f"{p.name}.yaml"
         file = p.source.parent / name
-        if not file.exists():
-            pytest.skip(f"{name} not written yet (owned by rcdpr.path)")
-        from rcdpr.path import PathSpec
+        assert file.is_file()
         assert isinstance(p.path, PathSpec)
         assert p.path_file == file.resolve()
 
@@ -461,7 +460,6 @@ PATH = {"via_points": {"A": [0.0, 0.0, 1.0], "B": [0.5, 0.0, 1.0]}, "segments": 
 
 
 def test_path_inline_and_file(tmp_path):
-    from rcdpr.path import PathSpec
 
     d = small_problem()
     d["path"] = PATH

@@ -1,4 +1,5 @@
-"""Tests of bench/reproduce_section4.py on small synthetic maps (no bundled-case map needed).
+"""Tests of the §4 analysis (rcdpr.planning.analysis) and its page (rcdpr.io.section4) on small
+synthetic maps (no bundled-case map needed; bench/reproduce_section4.py runs them on the cases).
 
 The plan-existence check is compared with brute force over all assignments and with the
 exact planner; the pipeline and the markdown rendering run end to end on a small map.
@@ -6,9 +7,7 @@ exact planner; the pipeline and the markdown rendering run end to end on a small
 
 from __future__ import annotations
 
-import importlib.util
 import itertools
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,17 +15,14 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from rcdpr.planning.costs import exit_point_groups, plan_costs
 from rcdpr.errors import PlanningError
-from rcdpr.mapping.fmap import FeasibilityMap
+from rcdpr.io import section4
 from rcdpr.io.plan_io import ArrayConfigurationSet
+from rcdpr.mapping.fmap import FeasibilityMap
+from rcdpr.planning import analysis as A
 from rcdpr.planning import plan_exact
+from rcdpr.planning.costs import exit_point_groups, plan_costs
 from rcdpr.planning.selection import clean_map
-
-_SPEC = importlib.util.spec_from_file_location(
-    "reproduce_section4", Path(__file__).resolve().parents[1] / "bench" / "reproduce_section4.py")
-R4 = importlib.util.module_from_spec(_SPEC)
-_SPEC.loader.exec_module(R4)
 
 
 def _admissible(f, a):
@@ -50,7 +46,7 @@ def _brute_first_blocked(f):
 
 @given(arrays(bool, st.tuples(st.integers(1, 3), st.integers(1, 6))))
 def test_first_blocked_point_equals_brute_force(f):
-    assert R4.first_blocked_point(f) == _brute_first_blocked(f)
+    assert A.first_blocked_point(f) == _brute_first_blocked(f)
 
 
 def _fmap(f, seed=0):
@@ -67,7 +63,7 @@ def _fmap(f, seed=0):
 @given(arrays(bool, st.tuples(st.integers(1, 4), st.integers(2, 12))))
 def test_first_blocked_point_agrees_with_exact_planner(f):
     fm = _fmap(f)
-    blocked = R4.first_blocked_point(clean_map(f, 1))   # the planner works on the cleaned map
+    blocked = A.first_blocked_point(clean_map(f, 1))   # the planner works on the cleaned map
     if blocked is None:
         p = plan_exact(fm, "mu4", h1=1, h2=0.0)
         assert len(p.assignment) == f.shape[1]
@@ -81,8 +77,8 @@ def test_choose_thresholds_prefers_h1_then_h2():
             {"h1": 12, "h2": 0.05, "covered": True, "blocked_at": None},
             {"h1": 12, "h2": 0.1, "covered": True, "blocked_at": 3},     # covered, no plan
             {"h1": 8, "h2": 0.2, "covered": True, "blocked_at": None}]
-    assert R4.choose_thresholds(grid) == (12, 0.05)
-    assert R4.choose_thresholds(grid[:1]) is None
+    assert A.choose_thresholds(grid) == (12, 0.05)
+    assert A.choose_thresholds(grid[:1]) is None
 
 
 def _synthetic(n_p=60, full_config=False, seed=1):
@@ -106,11 +102,11 @@ def _synthetic(n_p=60, full_config=False, seed=1):
 
 def test_pipeline_and_render_on_a_small_map(tmp_path):
     fm, cs = _synthetic()
-    out = R4.outer_results(fm, cs, grid_h1=(10, 5), grid_h2=(0.25, 0.1), tradeoff_extra=2,
+    out = A.outer_results(fm, cs, grid_h1=(10, 5), grid_h2=(0.25, 0.1), tradeoff_extra=2,
                            log=lambda *a: None)
     assert out["chosen"] is not None
     groups = exit_point_groups(cs.exit_points())
-    for mu in R4.MUS:
+    for mu in A.MUS:
         p = out["plan_objects"]["exact"][mu]
         row = out["plans"]["exact"][mu]
         ref = plan_costs(fm, p.assignment, groups)        # costs reported = costs of the plan
@@ -121,7 +117,7 @@ def test_pipeline_and_render_on_a_small_map(tmp_path):
         rs = [r["R"] for r in tr["rows"]]
         assert rs == list(range(tr["r_min"], tr["r_min"] + 3))
         assert all(r["n_r"] <= r["R"] for r in tr["rows"])
-        v = [R4._value(r, mu) for r in tr["rows"]]           # more budget never hurts
+        v = [A.criterion_value(r, mu) for r in tr["rows"]]           # more budget never hurts
         better = np.diff(v) >= -1e-9 if mu == "mu2" else np.diff(v) <= 1e-9
         assert better.all()
         # the minimum budget is minimal: one less is infeasible
@@ -131,13 +127,13 @@ def test_pipeline_and_render_on_a_small_map(tmp_path):
                            budget=tr["r_min"] - 1, budget_kind="reconfigurations",
                            tradeoff_extra=0)
     fi, csi = _synthetic(n_p=50, full_config=True, seed=2)
-    inner = R4.inner_results(fi, csi, grid_h1=(10,), grid_h2=(0.25,))
+    inner = A.inner_results(fi, csi, grid_h1=(10,), grid_h2=(0.25,))
     assert inner["alone"] == [fi.n_configs - 1]
     assert inner["best_per_mu"]["mu4"] == fi.n_configs - 1
     info = {"cache_hit": False, "this_run_s": 0.1, "cold_s": 0.1, "workers": 1, "metrics": "x"}
-    res = {"machine": R4.machine_info(), "deep": False, "store": str(tmp_path), "date": "now",
+    res = {"machine": section4.machine_info(), "deep": False, "store": str(tmp_path), "date": "now",
            "command": "cmd", "map_outer": info, "map_inner": info, "outer": out, "inner": inner,
            "all_cached": False, "total_s": 1.0, "image": None}
-    text = R4.render(res)
+    text = section4.render(res)
     assert "### Optimal plans (Table 2)" in text and "## Inner faces" in text
     assert f"| ours, exact planner | mu1 | **{out['plans']['exact']['mu1']['mu1']}** |" in text
