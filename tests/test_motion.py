@@ -234,6 +234,20 @@ def test_the_path_is_followed(problem, motion, path, plan):
         np.testing.assert_array_equal(s.exit_points[0], tr.exit_points[first])
 
 
+def test_path_index_is_the_last_point_passed(motion, path, plan):
+    for k, s in enumerate(M.sample_plan(motion, 0.01)):
+        idx = s.path_index
+        assert idx[0] == plan["steps"][k]["first"] and np.all(np.diff(idx) >= 0)
+        end = plan["steps"][k + 1]["first"] if k + 1 < len(plan["steps"]) else path.n_points - 1
+        assert idx[-1] == end
+        # the sample lies between point idx and idx + 1 (on the segment, not past idx + 1)
+        nxt = np.minimum(idx + 1, path.n_points - 1)
+        seg = path.positions[nxt] - path.positions[idx]
+        frac = np.einsum("ij,ij->i", s.position - path.positions[idx], seg) / np.maximum(
+            np.einsum("ij,ij->i", seg, seg), 1e-300)
+        assert np.all((frac >= -1e-9) & (frac <= 1 + 1e-9))
+
+
 def test_drum_angles_from_drum_radius_and_gearbox(motion):
     s = M.sample_step(motion, 2, 0.01)
     th, w, al = s.joints("drum_angle")

@@ -291,14 +291,16 @@ class MotionSamples:
         Cable lengths ``l_i`` [m] and their first two time derivatives.
     exit_points : ndarray, shape (n, m, 3)
         Exit points in use at each sample [m].
+    path_index : ndarray of int, shape (n,)
+        Last path point passed (by arc length along the run).
     """
 
     __slots__ = ("time", "step", "position", "velocity", "acceleration", "rotation", "length",
-                 "cable_velocity", "cable_acceleration", "exit_points", "_limits")
+                 "cable_velocity", "cable_acceleration", "exit_points", "path_index", "_limits")
 
     def __init__(self, time, step, position, velocity, acceleration, rotation, length,
-                 cable_velocity, cable_acceleration, exit_points, limits):
-        self.time, self.step = time, step
+                 cable_velocity, cable_acceleration, exit_points, limits, path_index):
+        self.time, self.step, self.path_index = time, step, path_index
         self.position, self.velocity, self.acceleration = position, velocity, acceleration
         self.rotation, self.exit_points = rotation, exit_points
         self.length, self.cable_velocity = length, cable_velocity
@@ -606,6 +608,7 @@ def sample_step(motion: PlanMotion, k: int, dt: float) -> MotionSamples:
     lv = np.zeros((n, m))
     la = np.zeros((n, m))
     ep = np.broadcast_to(motion.step_exit_points[k], (n, m, 3))
+    idx = np.full(n, int(motion.rest_points[k]), dtype=np.intp)
     if not ids:
         pos[:] = motion.positions[motion.rest_points[k]]
         rot[:] = motion.step_rotations[k]
@@ -627,6 +630,8 @@ def sample_step(motion: PlanMotion, k: int, dt: float) -> MotionSamples:
             length[sel] = l
             lv[sel] = lp * sd[:, None]
             la[sel] = lpp * sd[:, None] ** 2 + lp * sdd[:, None]
+            arc = (motion.positions[run.first:run.last + 1] - run.start) @ run.direction
+            idx[sel] = run.first + np.searchsorted(arc, s + 1e-9, side="right") - 1
         # the end of the step is a stop: report rest there (not the rounding of the summed run
         # durations, nor the last interval's deceleration)
         end = np.abs(tau - T) <= 1e-12
@@ -635,7 +640,7 @@ def sample_step(motion: PlanMotion, k: int, dt: float) -> MotionSamples:
     return MotionSamples(time=motion.step_start[k] + tau, step=np.full(n, k, dtype=np.intp),
                          position=pos, velocity=vel, acceleration=acc, rotation=rot,
                          length=length, cable_velocity=lv, cable_acceleration=la,
-                         exit_points=np.ascontiguousarray(ep), limits=lim)
+                         exit_points=np.ascontiguousarray(ep), limits=lim, path_index=idx)
 
 
 def sample_plan(motion: PlanMotion, dt: float) -> list[MotionSamples]:
