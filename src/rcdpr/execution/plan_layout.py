@@ -27,6 +27,11 @@ from rcdpr.errors import ProblemError
 from rcdpr.execution import motion as M
 
 
+#: Exit-point displacement [m] below which a cable counts as not moved (the sequencing decides
+#: which cables move with rcdpr.costs.moved_cables; this only guards against a disagreement).
+MOVE_TOL = 1e-6
+
+
 class WrongRobotError(ProblemError):
     """The plan was made for another robot (its ``robot_id`` is not the executor's)."""
 
@@ -210,16 +215,17 @@ def change_steps(problem, layout: PlanLayout, k: int):
     from rcdpr.execution.sequencing import sequence_reconfiguration
 
     old, new = layout.step_exit_points[k - 1], layout.step_exit_points[k]
-    pose = layout.positions[M.handover_index(layout.step, k)]
-    seq = sequence_reconfiguration(problem, pose, old, new)
+    q = M.handover_index(layout.step, k)
+    seq = sequence_reconfiguration(problem, layout.positions[q], old, new,
+                                   rotation=layout.rotations[q])
     current = old.copy()
     changes = []
     for c in seq.order:
         current = current.copy()
         current[c] = new[c]
         changes.append((int(c), old[c].copy(), new[c].copy(), current))
-    if not np.array_equal(current, new):
-        moved = np.flatnonzero(np.abs(new - old).max(axis=1) > 0)
+    left = np.flatnonzero(np.abs(new - current).max(axis=1) > MOVE_TOL)
+    if left.size:
         raise ProblemError(f"plan.steps[{k}]", f"the sequence moves cables {list(seq.order)} "
-                           f"but the exit points of cables {moved.tolist()} change")
+                           f"(0-based) but the exit points of cables {left.tolist()} change too")
     return seq, changes
