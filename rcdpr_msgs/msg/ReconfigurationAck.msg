@@ -4,5 +4,6 @@
 std_msgs/Header header                   # stamp = time the reconfiguration finished
 string task_id                           # task of the plan being executed
 uint32 step                              # step whose changes were performed (0-based)
+uint8 cable                              # cable whose exit point was moved (1-based; 0 = the whole step, e.g. a step without changes)
 bool success                             # true when every change was carried out
 string message                           # reason when success is false

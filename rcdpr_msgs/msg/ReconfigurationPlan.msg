@@ -6,6 +6,7 @@
 std_msgs/Header header                   # stamp = planning time; frame_id = base frame of path_poses
 string task_id                           # caller-chosen identifier of the task
 string map_id                            # content hash of the feasibility map the plan was made on
+string robot_id                          # content hash of the robot + motor + layout (rcdpr.execution.plan_layout.robot_id); the executor refuses another robot's plan
 string objective                         # objective used, e.g. "mu1", "lex:mu1,mu2", "weighted:mu1=1,mu4=0.01"
 float64 objective_value                  # value of the scalarized objective minimized [unit of the objective]
 string planner                           # "paper" (reduced graph, §3.7-3.10) or "exact"

@@ -16,6 +16,8 @@
 Subscribes to ``rcdpr/exit_point_changes`` (reliable, transient-local: a driver started late
 still receives the pending request) and, ``delay`` seconds after a request for a (task, step)
 it has not handled yet, publishes a ``ReconfigurationAck`` on ``rcdpr/reconfiguration_done``.
+The executor sends one exit-point change per request; the ack names its cable (``cable`` = the
+cable of a request with exactly one change, else 0 = the whole step).
 ``behaviour`` makes it fail (``success = false`` with ``fail_message``) or stay silent, from
 step ``from_step`` on — for the executor's reliability tests.
 """
@@ -102,10 +104,12 @@ class SimPulleyDriver(Node):
             ack.header.stamp = self.get_clock().now().to_msg()
             ack.header.frame_id = req.header.frame_id
             ack.task_id, ack.step = req.task_id, step
+            ack.cable = int(changes[0].cable) if len(changes) == 1 else 0
             ack.success = mode == 'ack'
             ack.message = '' if ack.success else self.get_parameter('fail_message').value
             self.pub.publish(ack)
-            self.get_logger().info(f'ack task={req.task_id} step={step} success={ack.success}')
+            self.get_logger().info(f'ack task={req.task_id} step={step} cable={ack.cable} '
+                                   f'success={ack.success}')
 
         timer = self.create_timer(max(delay, 1e-3), fire)
         with self._lock:
