@@ -2,7 +2,7 @@
 
 Every node is its own process (executor, simulated pulley/winch drivers, an action client
 peer); plans are built directly for tubular-inner (tests/ros/peers/exec_plans.py), so no map
-or planner is involved. Bags are read back with the ROS-free rcdpr.execution.bag.
+or planner is involved. Bags are read back with the ROS-free rcdpr.bag.
 """
 
 import json
@@ -14,10 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rcdpr.execution import bag as B
+from rcdpr import bag as B
+from rcdpr.execution import plan_layout as PL
+from rcdpr.execution.motion import MotionLimits
 from rcdpr.model import load_problem
-from rcdpr.constraints.statics import cable_geometry
-from rcdpr.execution.trajectory import cable_states
+from rcdpr.statics import cable_geometry
+from rcdpr.trajectory import cable_states
 
 PEERS = Path(__file__).parent / "peers"
 CASE = "tubular-inner"
@@ -53,9 +55,26 @@ def ns(header):
     return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 
 
+def expected(plan, rate, problem=None):
+    """The set-points the executor must stream for a (decoded) plan at ``rate``."""
+    problem = problem or load_problem(CASE)
+    pos = [(p.position.x, p.position.y, p.position.z) for p in plan.path_poses]
+    quat = [(p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w)
+            for p in plan.path_poses]
+    steps = [(s.first_point, s.last_point, [e.cable for e in s.configuration.exit_points],
+              [(e.position.x, e.position.y, e.position.z) for e in s.configuration.exit_points])
+             for s in plan.steps]
+    lay = PL.layout_plan(pos, quat, steps, len(plan.point_configuration), 8)
+    return PL.task_setpoints(problem, lay, MotionLimits.from_problem(problem), 1.0 / rate)
+
+
+def moved(plan, k):
+    return len(plan.steps[k].changes) if k else 0
+
+
 def test_executes_plan_records_bag_and_winch_agrees(procs, tmp_path):
     start_executor(procs, tmp_path, "ack_timeout:=10.0")
-    start_pulley(procs, "delay:=0.1")
+    start_pulley(procs, "delay:=0.05")
     procs.python("winch", "-m", "rcdpr_planner.sim_winch_driver", "--ros-args",
                  "-p", f"robot:={CASE}", "-p", "report_period:=0.2")
     procs.wait_for_log("winch", "sim winch driver ready", timeout=60)
@@ -64,7 +83,7 @@ def test_executes_plan_records_bag_and_winch_agrees(procs, tmp_path):
     (res,) = run_client(procs, "--steps", "3", "--points", "5", "--rate", "50")
     assert res["status"] == 4 and res["error_code"] == 0, res            # SUCCEEDED
     assert res["steps_done"] == 3 and res["last_point"] == 14
-    assert res["poses"] == 15 and res["poses_after_result"] == 0
+    assert res["poses_after_result"] == 0
     assert res["feedback_states"] == [0, 1, 2]
     # RViz markers: structure (20 tubes of the case), path, exit points, cables, platform and
     # the current configuration; the latched last array names the last step
@@ -74,54 +93,96 @@ def test_executes_plan_records_bag_and_winch_agrees(procs, tmp_path):
     assert res["last_marker_text"] == "step 2: configuration 390"
 
     contents = B.read_bag(res["bag_path"])
-    assert contents.complete and contents.custom_data["rcdpr.outcome"] == "succeeded"
-    assert contents.custom_data["rcdpr.task_id"] == "task-0"
+    cd = contents.custom_data
+    assert contents.complete and cd["rcdpr.outcome"] == "succeeded"
+    assert cd["rcdpr.task_id"] == "task-0" and cd["rcdpr.joint_kind"] == "length"
+    assert float(cd["rcdpr.cable_speed_limit"]) == pytest.approx(2.356, abs=1e-3)
+    assert float(cd["rcdpr.platform_speed_limit"]) == 0.5
+    assert float(cd["rcdpr.drum_radius"]) == 0.075 and float(cd["rcdpr.gearbox_ratio"]) == 10
     plans = contents.on(B.TOPIC_PLAN)
+    plan = plans[0].decode()
+    motion, sps = expected(plan, 50.0)
+    # the run time covers the planned motion and the reconfigurations
+    assert res["motion_time"] == pytest.approx(motion.motion_time)
+    assert res["run_time"] >= res["motion_time"]
     reqs = [m.decode() for m in contents.on(B.TOPIC_REQUEST)]
     acks = [m.decode() for m in contents.on(B.TOPIC_ACK)]
     poses = contents.on(B.TOPIC_POSE)
     joints = contents.on(B.TOPIC_JOINTS)
-    assert (len(plans), len(reqs), len(acks), len(poses), len(joints)) == (1, 3, 3, 15, 15)
-    plan = plans[0].decode()
-    # requests: step k carries steps[0..k] of the plan; the last one is the step to perform
-    assert [len(r.steps) - 1 for r in reqs] == [0, 1, 2]
-    assert [len(r.steps[-1].changes) for r in reqs] == [len(s.changes) for s in plan.steps]
-    assert [a.step for a in acks] == [0, 1, 2] and all(a.success for a in acks)
-    # order in time: plan < request k < ack k < poses of step k < request k+1
+    trajs = [m.decode() for m in contents.on("/rcdpr/cable_trajectory")]
+    n = [len(sp.samples) for sp in sps]
+    assert res["poses"] == sum(n) and len(poses) == len(joints) == sum(n)
+    # one request and one ack per exit-point change (step 0: confirm the configuration)
+    n_req = [max(moved(plan, k), 1) for k in range(3)]
+    assert (len(plans), len(reqs), len(acks), len(trajs)) == (1, sum(n_req), sum(n_req), 3)
+    assert [len(r.steps) - 1 for r in reqs] == [k for k in range(3) for _ in range(n_req[k])]
+    assert all(len(r.steps[-1].changes) == (1 if len(r.steps) > 1 else 0) for r in reqs)
+    for k in (1, 2):                          # every moved cable exactly once, acked by cable
+        rk = [r for r in reqs if len(r.steps) - 1 == k]
+        assert sorted(r.steps[-1].changes[0].cable for r in rk) == sorted(
+            c.cable for c in plan.steps[k].changes)
+        assert [a.cable for a in acks if a.step == k] == [r.steps[-1].changes[0].cable for r in rk]
+    assert all(a.success for a in acks)
+    # order in time: plan < requests of k < acks of k < poses of step k < requests of k + 1
     t_req = [m.timestamp for m in contents.on(B.TOPIC_REQUEST)]
     t_ack = [m.timestamp for m in contents.on(B.TOPIC_ACK)]
     t_pose = np.array([m.timestamp for m in poses])
+    first = np.r_[0, np.cumsum(n)[:-1]]
+    last_req = np.cumsum(n_req) - 1
     assert plans[0].timestamp <= t_req[0]
     for k in range(3):
-        assert t_req[k] <= t_ack[k] <= t_pose[5 * k]
+        assert t_req[last_req[k]] <= t_ack[last_req[k]] <= t_pose[first[k]]
         if k < 2:
-            assert t_pose[5 * k + 4] <= t_req[k + 1]
+            assert t_pose[first[k] + n[k] - 1] <= t_req[last_req[k] + 1]
     assert np.all(np.diff(t_pose) > 0)
-    # bag timestamps are the header stamps; pose and joint state of a point share the stamp
+    # bag timestamps are the header stamps; pose and joint state of a sample share the stamp
     dp = [m.decode() for m in poses]
     dj = [m.decode() for m in joints]
     assert [ns(p.header) for p in dp] == list(t_pose)
-    # ... and they are exactly the poses a subscriber in another process received, in order
-    assert list(t_pose) == res["pose_stamps"]
+    assert list(t_pose) == res["pose_stamps"]       # what a subscriber in another process got
     assert [ns(j.header) for j in dj] == [ns(p.header) for p in dp]
-    # lengths vs the kinematics recomputed here from the recorded pose and exit points
-    problem = load_problem(CASE)
+    # the streamed set-points are the motion module's samples, in order
     pos = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in dp])
-    ep = np.array([[[e.position.x, e.position.y, e.position.z]
-                    for e in sorted(plan.steps[i // 5].configuration.exit_points,
-                                    key=lambda e: e.cable)] for i in range(15)])
+    np.testing.assert_allclose(pos, np.vstack([sp.samples.position for sp in sps]), atol=1e-12)
     lengths = np.array([j.position for j in dj])
+    vel = np.array([j.velocity for j in dj])
+    np.testing.assert_allclose(vel, np.vstack([sp.samples.cable_velocity for sp in sps]),
+                               atol=1e-12)
+    # lengths vs the kinematics recomputed here from the recorded pose and the step's exit
+    # points; tensions vs the min-norm distribution there
+    problem = load_problem(CASE)
+    step_of = np.repeat(np.arange(3), n)
+    ep = np.array([[[e.position.x, e.position.y, e.position.z]
+                    for e in sorted(plan.steps[k].configuration.exit_points,
+                                    key=lambda e: e.cable)] for k in step_of])
     ref = cable_geometry(ep, pos, np.eye(3), problem.robot.anchors).length
     np.testing.assert_allclose(lengths, ref, rtol=0, atol=1e-12)
     assert all(list(j.name) == [f"cable_{i}" for i in range(1, 9)] for j in dj)
     tens = np.array([j.effort for j in dj])
-    np.testing.assert_allclose(tens, cable_states(problem, ep, pos).tensions, equal_nan=True)
+    np.testing.assert_allclose(tens, cable_states(problem, ep, pos).tensions)
+    # limits at every tick; at rest at both ends of every step (the reconfigurations)
+    assert np.abs(vel).max() <= float(cd["rcdpr.cable_speed_limit"])
+    for k in range(3):
+        assert np.all(vel[first[k]] == 0) and np.all(vel[first[k] + n[k] - 1] == 0)
+    # the trajectories: every sample, times from the step start, at rest at the end
+    for k, tr in enumerate(trajs):
+        assert list(tr.joint_names) == [f"cable_{i}" for i in range(1, 9)]
+        assert len(tr.points) == n[k]
+        t = [p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in tr.points]
+        np.testing.assert_allclose(t, sps[k].samples.time - sps[k].samples.time[0], atol=1e-9)
+        np.testing.assert_allclose([p.accelerations for p in tr.points],
+                                   sps[k].samples.cable_acceleration, atol=1e-12)
+        assert np.all(np.array(tr.points[-1].velocities) == 0)
     # the winch driver checked every joint state against its own kinematics
     deadline = time.monotonic() + 10
-    while "checked=15" not in procs.log("winch") and time.monotonic() < deadline:
+    while f"checked={sum(n)}" not in procs.log("winch") and time.monotonic() < deadline:
         time.sleep(0.1)
-    stats = [ln for ln in procs.log("winch").splitlines() if "checked=15" in ln]
+    stats = [ln for ln in procs.log("winch").splitlines() if f"checked={sum(n)}" in ln]
     assert stats and "mismatches=0" in stats[-1], procs.log("winch")
+
+
+def _joints(contents):
+    return np.array([m.decode().velocity for m in contents.on(B.TOPIC_JOINTS)])
 
 
 def test_timeout_failure_cancel_pause_on_one_executor(procs, tmp_path):
@@ -134,14 +195,17 @@ def test_timeout_failure_cancel_pause_on_one_executor(procs, tmp_path):
                         "--after", "1.5", "--task-id", "timeout", name="timeout")
     assert res["status"] == 6 and res["error_code"] == 302, res          # ABORTED, ACK_TIMEOUT
     assert "step 1" in res["error_msg"] and "within 1 s" in res["error_msg"]
-    assert res["steps_done"] == 1 and res["poses"] == 5
-    assert res["poses_after_result"] == 0
     contents = B.read_bag(res["bag_path"])
+    plan = contents.on(B.TOPIC_PLAN)[0].decode()
+    n0 = len(expected(plan, 50.0)[1][0].samples)
+    assert res["steps_done"] == 1 and res["poses"] == n0
+    assert res["poses_after_result"] == 0
     assert contents.complete and contents.custom_data["rcdpr.outcome"] == "aborted: 302"
-    assert len(contents.on(B.TOPIC_POSE)) == 5 and len(contents.on(B.TOPIC_ACK)) == 1
-    assert len(contents.on(B.TOPIC_REQUEST)) == 2
-    # the last pose precedes the unanswered request: nothing moved while waiting
+    assert len(contents.on(B.TOPIC_POSE)) == n0 and len(contents.on(B.TOPIC_ACK)) == 1
+    assert len(contents.on(B.TOPIC_REQUEST)) == 2       # step 0, the first change of step 1
+    # the last pose precedes the unanswered request, at rest: nothing moved while waiting
     assert contents.on(B.TOPIC_POSE)[-1].timestamp <= contents.on(B.TOPIC_REQUEST)[-1].timestamp
+    assert np.all(_joints(contents)[-1] == 0)
     procs.stop("silent")
 
     # 2. a failing pulley driver -> RECONFIGURATION_FAILED with its reason
@@ -151,30 +215,43 @@ def test_timeout_failure_cancel_pause_on_one_executor(procs, tmp_path):
                         "--task-id", "fail", name="fail")
     assert res["status"] == 6 and res["error_code"] == 303, res
     assert "pulley 3 jammed" in res["error_msg"] and "step 2" in res["error_msg"]
-    assert res["steps_done"] == 2 and res["poses"] == 10 and res["poses_after_result"] == 0
-    acks = [m.decode() for m in B.read_bag(res["bag_path"]).on(B.TOPIC_ACK)]
-    assert [(a.step, a.success, a.message) for a in acks] == [
-        (0, True, ""), (1, True, ""), (2, False, "pulley 3 jammed")]
+    contents = B.read_bag(res["bag_path"])
+    plan = contents.on(B.TOPIC_PLAN)[0].decode()
+    sps = expected(plan, 50.0)[1]
+    assert res["steps_done"] == 2 and res["poses_after_result"] == 0
+    assert res["poses"] == len(sps[0].samples) + len(sps[1].samples)
+    acks = [m.decode() for m in contents.on(B.TOPIC_ACK)]
+    assert [(a.step, a.success) for a in acks] == [(0, True)] + [(1, True)] * moved(plan, 1) + [
+        (2, False)]
+    assert acks[-1].message == "pulley 3 jammed"
     procs.stop("failing")
 
-    # 3. cancel mid-task -> CANCELED, the bag holds exactly the streamed points
+    # 3. cancel mid-task -> CANCELED at the next stop: the last set-point is at rest
     start_pulley(procs, "delay:=0.05")
     (res,) = run_client(procs, "--steps", "3", "--points", "10", "--rate", "20",
                         "--cancel-at", "12", "--task-id", "cancel", name="cancel")
     assert res["status"] == 5 and res["error_code"] == 304, res          # CANCELED
-    assert 12 <= res["last_point"] < 29 and 13 <= res["poses"] < 30
-    assert res["poses_after_result"] == 0
+    assert 12 <= res["last_point"] < 29 and res["poses_after_result"] == 0
     contents = B.read_bag(res["bag_path"])
     assert contents.custom_data["rcdpr.outcome"] == "canceled"
-    assert len(contents.on(B.TOPIC_POSE)) == res["last_point"] + 1
+    assert len(contents.on(B.TOPIC_POSE)) == res["poses"]
+    assert np.all(_joints(contents)[-1] == 0)
+    # the controllers were told to hold: the last trajectory has no points
+    assert len(contents.on("/rcdpr/cable_trajectory")[-1].decode().points) == 0
 
-    # 4. pause at point 3 for 1 s at 20 Hz: at most the in-flight point arrives while paused
+    # 4. pause at point 3 for 1 s: the platform stops at its next stop and holds there
     (res,) = run_client(procs, "--steps", "2", "--points", "10", "--rate", "20",
                         "--pause-at", "3", "--pause-for", "1.0", "--task-id", "pause",
                         name="pause")
-    assert res["status"] == 4 and res["poses"] == 20, res
+    assert res["status"] == 4, res
     assert 3 in res["feedback_states"]                                    # STATE_PAUSED
-    assert res["poses_before_resume"] - res["paused_at_poses"] <= 1
+    contents = B.read_bag(res["bag_path"])
+    plan = contents.on(B.TOPIC_PLAN)[0].decode()
+    assert res["poses"] == sum(len(sp.samples) for sp in expected(plan, 20.0)[1])
+    t = np.array([m.timestamp for m in contents.on(B.TOPIC_POSE)]) * 1e-9
+    gap = int(np.argmax(np.diff(t)))
+    assert np.diff(t)[gap] > 0.8                                          # the pause
+    assert np.all(_joints(contents)[gap] == 0)                            # held at rest
 
 
 def test_late_pulley_driver_still_receives_the_pending_change(procs, tmp_path):
@@ -198,24 +275,26 @@ def test_killed_executor_leaves_a_bag_readable_up_to_the_kill(procs, tmp_path):
                  "--rate", "10")
     log = procs.wait_for_log("executor", "step 1: requested", timeout=60)
     bag_path = re.search(r"recording bag (\S+)", log).group(1)
-    time.sleep(1.0)                                 # a few poses of step 1 (10 Hz)
+    time.sleep(2.0)                                 # the changes of step 1, a few poses
     procs.stop("executor", sig=signal.SIGKILL)
     contents = B.read_bag(bag_path)
     assert not contents.complete                    # marked incomplete: no metadata.yaml
     poses = [m.decode() for m in contents.on(B.TOPIC_POSE)]
-    assert 20 <= len(poses) < 60                    # step 0 flushed, and part of step 1
-    assert len(contents.on(B.TOPIC_PLAN)) == 1 and len(contents.on(B.TOPIC_ACK)) >= 2
+    plan = contents.on(B.TOPIC_PLAN)[0].decode()
+    n = [len(sp.samples) for sp in expected(plan, 10.0)[1]]
+    assert n[0] <= len(poses) < sum(n)              # step 0 flushed, and part of step 1
+    assert len(contents.on(B.TOPIC_ACK)) >= 2
     stamps = [ns(p.header) for p in poses]
     assert stamps == sorted(stamps) and stamps == [m.timestamp for m in contents.on(B.TOPIC_POSE)]
     rec = B.read_bag(B.recover_bag(bag_path, tmp_path / "recovered"))
     assert rec.complete and [m.data for m in rec.messages] == [m.data for m in contents.messages]
 
 
-def test_ten_tasks_back_to_back_without_leak_then_a_bad_plan(procs, tmp_path):
+def test_ten_tasks_back_to_back_without_leak_then_refusals(procs, tmp_path):
     start_executor(procs, tmp_path, "ack_timeout:=10.0", "marker_rate:=50.0")
     start_pulley(procs, "delay:=0.01")
-    results = run_client(procs, "--steps", "3", "--points", "20", "--rate", "500",
-                         "--repeat", "10", "--after", "0.1", timeout=180)
+    results = run_client(procs, "--steps", "3", "--points", "3", "--rate", "500",
+                         "--repeat", "10", "--after", "0.1", timeout=240)
     assert [r["status"] for r in results] == [4] * 10
     assert len({r["bag_path"] for r in results}) == 10
     rss = [float(x) for x in re.findall(r"rss_mb=([\d.]+)", procs.log("executor"))]
@@ -226,9 +305,14 @@ def test_ten_tasks_back_to_back_without_leak_then_a_bad_plan(procs, tmp_path):
                                "--rate", "50", name="busy")
     assert first["status"] == 4 and first["error_code"] == 0, first
     assert second["status"] == 6 and second["error_code"] == 305, second   # BUSY
-    (bad,) = run_client(procs, "--bad", name="bad")
-    assert bad["status"] == 6 and bad["error_code"] == 301, bad           # INVALID_PLAN
-    assert "plan.steps[1]" in bad["error_msg"] and bad["poses"] == 0
+    # refused before anything moves: no pose, no bag
+    for args, code, text in (
+            (["--bad"], 301, "plan.steps[1]"),                                 # INVALID_PLAN
+            (["--robot", "tubular-outer"], 306, "plan.robot_id"),              # WRONG_ROBOT
+            (["--non-finite"], 307, "plan.path_poses: contains non-finite")):  # NON_FINITE
+        (bad,) = run_client(procs, *args, name=f"refused{code}")
+        assert bad["status"] == 6 and bad["error_code"] == code, bad
+        assert text in bad["error_msg"] and bad["poses"] == 0 and bad["bag_path"] == "", bad
 
 
 def test_cell_controller_plans_executes_and_summarizes(procs, tmp_path):
@@ -248,7 +332,9 @@ def test_cell_controller_plans_executes_and_summarizes(procs, tmp_path):
     assert s["exit_point_changes"] == sum(s["changes_per_step"]) and s["steps_done"] == 3
     assert (out / "plan.json").exists() and (out / "plan.yaml").exists()
     contents = B.read_bag(s["bag_path"])
-    assert contents.complete and len(contents.on(B.TOPIC_POSE)) == 12
+    plan = contents.on(B.TOPIC_PLAN)[0].decode()
+    assert contents.complete and len(contents.on(B.TOPIC_POSE)) == sum(
+        len(sp.samples) for sp in expected(plan, 100.0)[1])
     # a planning failure is reported with the planner's code and a non-zero exit status
     cc = procs.python("cc_bad", "-m", "rcdpr_planner.cell_controller", "--case", CASE,
                       "--objective", "bad", "--out", str(tmp_path / "bad"))
@@ -257,46 +343,23 @@ def test_cell_controller_plans_executes_and_summarizes(procs, tmp_path):
 
 
 # ------------------------------------------------------------------- in-process, no rclpy.init
-def _plan_msg():
+def test_change_request_carries_one_change_and_the_exit_points_after_it():
     import sys
     sys.path.insert(0, str(PEERS))
     from exec_plans import make_plan
-    return make_plan("p", 3, 4)
-
-
-@pytest.mark.parametrize("mutate, field", [
-    (lambda p: p.path_poses.clear(), "plan.path_poses"),
-    (lambda p: p.steps.clear(), "plan.steps"),
-    (lambda p: setattr(p.steps[1], "first_point", 5), r"plan.steps[1]"),
-    (lambda p: setattr(p.steps[2], "last_point", 10), "plan.steps"),
-    (lambda p: setattr(p.steps[2], "last_point", 12), r"plan.steps[2]"),
-    (lambda p: p.steps[0].configuration.exit_points.pop(),
-     "plan.steps[0].configuration.exit_points"),
-    (lambda p: setattr(p.steps[1].configuration.exit_points[3], "cable", 9),
-     "plan.steps[1].configuration.exit_points"),
-    (lambda p: setattr(p.steps[1].configuration.exit_points[0].position, "x", float("nan")),
-     "plan.steps"),
-    (lambda p: setattr(p.path_poses[2].position, "y", float("inf")), "plan.path_poses"),
-    (lambda p: p.point_configuration.pop(), "plan.point_configuration"),
-])
-def test_plan_arrays_rejects_malformed_plans(mutate, field):
-    from rcdpr.errors import ProblemError
-    from rcdpr_planner.executor_node import plan_arrays
-    plan = _plan_msg()
-    mutate(plan)
-    with pytest.raises(ProblemError) as exc:
-        plan_arrays(plan, 8)
-    assert exc.value.field == field
-
-
-def test_plan_arrays_lays_the_plan_out_per_point():
-    from rcdpr_planner.executor_node import plan_arrays
-    plan = _plan_msg()
-    arr = plan_arrays(plan, 8)
-    assert list(arr["step"]) == [0] * 4 + [1] * 4 + [2] * 4
-    ep = np.array([[[e.position.x, e.position.y, e.position.z]
-                    for e in s.configuration.exit_points] for s in plan.steps])
-    np.testing.assert_array_equal(arr["step_exit_points"], ep)
-    np.testing.assert_array_equal(arr["exit_points"], ep[arr["step"]])
-    np.testing.assert_allclose(arr["rotations"], np.broadcast_to(np.eye(3), (12, 3, 3)))
-    np.testing.assert_array_equal(arr["positions"][:, 0], [p.position.x for p in plan.path_poses])
+    from rclpy.time import Time
+    from rcdpr_planner.executor_io import change_request
+    plan = make_plan("p", 3, 4)
+    after = np.arange(24.0).reshape(8, 3)
+    req = change_request(plan, 2, "t", Time(nanoseconds=5), "base",
+                         (3, np.zeros(3), np.ones(3), after))
+    assert len(req.steps) == 3 and req.task_id == "t" and req.robot_id == plan.robot_id
+    assert req.steps[:2] == plan.steps[:2] and req.steps[2] is not plan.steps[2]
+    (c,) = req.steps[2].changes
+    assert c.cable == 4 and (c.to_position.x, c.from_position.x) == (1.0, 0.0)
+    got = {e.cable: (e.position.x, e.position.y, e.position.z)
+           for e in req.steps[2].configuration.exit_points}
+    assert got == {i + 1: tuple(after[i]) for i in range(8)}
+    assert [e.position.x for e in plan.steps[2].configuration.exit_points] != list(after[:, 0])
+    whole = change_request(plan, 0, "t", Time(nanoseconds=5), "base")
+    assert whole.steps == plan.steps[:1] and whole.header.stamp.nanosec == 5

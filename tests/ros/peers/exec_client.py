@@ -2,7 +2,8 @@
 
 Options: --steps/--points (plan size), --rate, --repeat (tasks back to back),
 --cancel-at (cancel when feedback reaches this path index), --pause-at/--pause-for (pause via
-rcdpr/pause), --bad (a plan whose steps leave a gap). Also counts platform poses received,
+rcdpr/pause), --bad (a plan whose steps leave a gap), --robot (a plan stamped with the robot id
+of another case), --non-finite (a NaN path pose). Also counts platform poses received,
 and those received after the result arrived (must be 0 after an abort).
 """
 
@@ -44,6 +45,8 @@ def main():
     ap.add_argument('--pause-at', type=int, default=-1)
     ap.add_argument('--pause-for', type=float, default=1.0)
     ap.add_argument('--bad', action='store_true')
+    ap.add_argument('--robot', default='', help='stamp the plan with this case\'s robot id')
+    ap.add_argument('--non-finite', action='store_true')
     ap.add_argument('--after', type=float, default=1.0, help='listen after the result [s]')
     ap.add_argument('--task-id', default='task')
     ap.add_argument('--concurrent', action='store_true',
@@ -91,6 +94,12 @@ def main():
             plan = make_plan(f'{a.task_id}-{r}', a.steps, a.points)
             if a.bad:
                 plan.steps[1].first_point += 1
+            if a.robot:
+                from rcdpr.execution.plan_layout import robot_id
+                from rcdpr.model import load_problem
+                plan.robot_id = robot_id(load_problem(a.robot))
+            if a.non_finite:
+                plan.path_poses[2].position.y = float('nan')
             feedback = []
             state = {'cancel_sent': False, 'paused': None}
             poses.clear()
@@ -138,6 +147,7 @@ def main():
                 'error_code': int(res.result.error_code), 'error_msg': res.result.error_msg,
                 'steps_done': int(res.result.steps_done), 'last_point': int(res.result.last_point),
                 'bag_path': res.result.bag_path, 'n_points': len(plan.path_poses),
+                'run_time': res.result.run_time, 'motion_time': res.result.motion_time,
                 'poses': n_at_result, 'poses_after_result': len(poses) - n_at_result,
                 'feedback_states': sorted({f[2] for f in feedback}),
                 'max_path_index': max((f[1] for f in feedback), default=-1),

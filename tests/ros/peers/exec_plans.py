@@ -4,6 +4,7 @@ import functools
 
 import numpy as np
 from geometry_msgs.msg import Point, Pose
+from rcdpr.execution.plan_layout import robot_id
 from rcdpr.model import load_problem
 from rcdpr.path import build_path
 from rcdpr_msgs.msg import (Configuration, ExitPoint, ExitPointChange, ReconfigurationPlan,
@@ -35,6 +36,7 @@ def make_plan(task_id='t', n_steps=3, points_per_step=5, case=CASE) -> Reconfigu
     plan = ReconfigurationPlan()
     plan.header.frame_id = 'world'
     plan.task_id, plan.map_id, plan.objective, plan.planner = task_id, 'test', 'mu1', 'paper'
+    plan.robot_id = robot_id(problem)
     for i in range(n):
         pose = Pose()
         pose.position = _pt(path.positions[i])
