@@ -19,7 +19,7 @@ from rcdpr.errors import ProblemError
 from rcdpr.execution import motion as M
 from rcdpr.model import load_problem
 from rcdpr.path import build_path
-from rcdpr.trajectory import plan_trajectory
+from rcdpr.execution.trajectory import plan_trajectory
 
 CASE = "tubular-outer"
 #: Relative tolerance on the limits: samples may touch a limit up to float rounding.

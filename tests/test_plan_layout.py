@@ -142,7 +142,7 @@ def test_task_setpoints_sample_every_step(problem, path):
         s = sp.samples
         assert sp.tensions.shape == (len(s), 8) and np.isfinite(sp.tensions).all()
         # tensions balance the weight at the sampled poses (eq. 3), within the bounds (eq. 5)
-        from rcdpr.statics import cable_geometry, wrench_matrix
+        from rcdpr.constraints.statics import cable_geometry, wrench_matrix
         g = cable_geometry(s.exit_points, s.position, s.rotation, problem.robot.anchors)
         res = np.einsum("nij,nj->ni", wrench_matrix(g.unit, g.r), sp.tensions) \
             + problem.task.weight_wrench()

@@ -340,8 +340,7 @@ class ExecutorNode(Node):
             'rcdpr.task_id': task_id, 'rcdpr.robot': self.problem.name,
             'rcdpr.robot_id': plan.robot_id, 'rcdpr.map_id': plan.map_id,
             'rcdpr.objective': plan.objective, 'rcdpr.frame_id': self.frame_id,
-            'rcdpr.sequences': json.dumps(seqs), **self.limits.custom_data(self.joint_kind)},
-            qos={p.topic_name: p.qos_profile for p in self.pubs.values()})
+            'rcdpr.sequences': json.dumps(seqs), **self.limits.custom_data(self.joint_kind)})
 
 
 def _num(x):

@@ -14,12 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rcdpr import bag as B
+from rcdpr.execution import bag as B
 from rcdpr.execution import plan_layout as PL
 from rcdpr.execution.motion import MotionLimits
 from rcdpr.model import load_problem
-from rcdpr.statics import cable_geometry
-from rcdpr.trajectory import cable_states
+from rcdpr.constraints.statics import cable_geometry
+from rcdpr.execution.trajectory import cable_states
 
 PEERS = Path(__file__).parent / "peers"
 CASE = "tubular-inner"

@@ -59,7 +59,7 @@ from typing import Optional
 import numpy as np
 from numpy.typing import ArrayLike
 
-from rcdpr import statics
+from rcdpr.constraints import statics
 from rcdpr.errors import ProblemError, RcdprError
 
 #: Platform speed default [m/s]: spray painting and blasting nozzles traverse at 0.3-1 m/s
@@ -488,7 +488,7 @@ def parameterize(anchors: ArrayLike, positions: ArrayLike, rotations: ArrayLike,
         TOPP-RA found no parameterization (does not happen with positive limits: rest-to-rest
         motions are always feasible).
     """
-    from rcdpr.validation import as_float_array
+    from rcdpr.constraints.validation import as_float_array
 
     if not isinstance(limits, MotionLimits):
         raise ProblemError("limits", f"must be a MotionLimits, got {type(limits).__name__}")
@@ -555,7 +555,7 @@ def plan_motion(problem, plan, path=None, limits: Optional[MotionLimits] = None,
     :func:`parameterize`. Raises as :func:`rcdpr.trajectory.plan_trajectory` and
     :func:`parameterize`.
     """
-    from rcdpr.trajectory import plan_trajectory
+    from rcdpr.execution.trajectory import plan_trajectory
 
     tr = plan_trajectory(problem, plan, path)
     lim = MotionLimits.from_problem(problem) if limits is None else limits

@@ -119,7 +119,7 @@ def layout_plan(positions, quaternions, steps: Sequence, n_point_configuration: 
     NonFiniteSetpointError
         Non-finite poses or exit points (fields ``plan.path_poses``, ``plan.steps``).
     """
-    from rcdpr.problem_request import quaternion_to_matrix
+    from rcdpr.io.problem_request import quaternion_to_matrix
 
     pos = np.asarray(positions, dtype=float).reshape(-1, 3)
     quat = np.asarray(quaternions, dtype=float).reshape(-1, 4)
@@ -180,7 +180,7 @@ def task_setpoints(problem, layout: PlanLayout, limits: M.MotionLimits, dt: floa
     ProblemError
         From :func:`rcdpr.execution.motion.parameterize` or an unknown ``joint_kind``.
     """
-    from rcdpr.trajectory import cable_states
+    from rcdpr.execution.trajectory import cable_states
 
     motion = M.parameterize(problem.robot.anchors, layout.positions, layout.rotations,
                             layout.step, layout.exit_points, limits)
