@@ -68,7 +68,8 @@ DT = 1e-3
 def _check_limits(samples, lim):
     for s in samples:
         assert np.linalg.norm(s.velocity, axis=1).max() <= lim.platform_speed * (1 + LIMIT_RTOL)
-        assert np.linalg.norm(s.acceleration, axis=1).max() <= lim.platform_accel * (1 + LIMIT_RTOL)
+        assert (np.linalg.norm(s.acceleration, axis=1).max()
+                <= lim.platform_accel * (1 + LIMIT_RTOL))
         assert np.abs(s.cable_velocity).max() <= lim.cable_speed * (1 + LIMIT_RTOL)
         assert np.abs(s.cable_acceleration).max() <= lim.cable_accel * (1 + LIMIT_RTOL)
 

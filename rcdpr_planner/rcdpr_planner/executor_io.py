@@ -15,6 +15,8 @@
 
 * :func:`declare_parameters`: every parameter with its descriptor (description with unit, type,
   range; the default is the declared value), validated into :class:`ExecutorSettings`;
+* :func:`layout_from_msg`: a plan message validated and laid out (rcdpr.execution.plan_layout);
+* :func:`open_bag`: the task's bag with every topic's type;
 * message builders: the set-points of one sample (PoseStamped + JointState with the same
   stamp), a step's ``JointTrajectory``, a one-change reconfiguration request.
 """
@@ -23,14 +25,18 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
 
 from geometry_msgs.msg import PoseStamped
 from rcdpr.errors import ProblemError
+from rcdpr.execution import plan_layout as PL
+from rcdpr.execution.bag import BagRecorder
 from rcdpr.execution.motion import MotionLimits
 from rcdpr.model import load_problem
 from rcdpr_feasibility.parameters import declare
 from rcdpr_msgs.msg import ExitPointChange, ReconfigurationPlan
-from rcdpr_planner.conversions import point_to_msg
+from rcdpr_planner.conversions import point_to_msg, poses_from_msgs
 from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -142,3 +148,20 @@ def change_request(plan, k: int, task_id: str, stamp, frame_id, change=None):
                                         to_position=point_to_msg(to))]
         req.steps[-1] = last
     return req
+
+
+def layout_from_msg(plan, m: int) -> PL.PlanLayout:
+    """:func:`rcdpr.execution.plan_layout.layout_plan` of a ReconfigurationPlan message."""
+    pos, quat = poses_from_msgs(plan.path_poses)
+    steps = [(s.first_point, s.last_point, [e.cable for e in s.configuration.exit_points],
+              [(e.position.x, e.position.y, e.position.z) for e in s.configuration.exit_points])
+             for s in plan.steps]
+    return PL.layout_plan(pos, quat, steps, len(plan.point_configuration), m)
+
+
+def open_bag(bag_dir, task_id: str, topics: dict, custom_data: dict) -> BagRecorder:
+    """A BagRecorder ``<bag_dir>/<task_id>_<UTC time>`` for ``{topic: message class}``."""
+    safe = ''.join(c if c.isalnum() or c in '-_.' else '_' for c in task_id) or 'task'
+    path = Path(bag_dir) / f'{safe}_{datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S_%fZ")}'
+    types = {t: f'{c.__module__.split(".")[0]}/msg/{c.__name__}' for t, c in topics.items()}
+    return BagRecorder(path, types, custom_data=custom_data)

@@ -25,22 +25,17 @@ the next stop of the platform. Every message is recorded into a rosbag2 bag per 
 
 from __future__ import annotations
 
-import json
 import threading
 import time
-from datetime import datetime, timezone
-from pathlib import Path
 
 from geometry_msgs.msg import PoseStamped
 import numpy as np
 from rcdpr.errors import ProblemError, RcdprError
 from rcdpr.execution import plan_layout as PL
-from rcdpr.execution.bag import BagRecorder
 from rcdpr_msgs.action import ExecutePlan
 from rcdpr_msgs.msg import ReconfigurationAck, ReconfigurationPlan
-from rcdpr_planner.conversions import poses_from_msgs
-from rcdpr_planner.executor_io import (change_request, declare_parameters, setpoint_msgs,
-                                       trajectory_msg)
+from rcdpr_planner.executor_io import (change_request, declare_parameters, layout_from_msg,
+                                       open_bag, setpoint_msgs, trajectory_msg)
 from rcdpr_planner.executor_markers import ExecutorMarkers
 import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -62,8 +57,8 @@ COMMANDS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
 ACKS = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE,
                   durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 #: Error class -> ExecutePlan error code (the first match wins; nothing moved for all of them).
-REFUSALS = ((PL.WrongRobotError, R.WRONG_ROBOT), (PL.NonFiniteSetpointError, R.NON_FINITE_SETPOINT),
-            (ProblemError, R.INVALID_PLAN))
+REFUSALS = ((PL.WrongRobotError, R.WRONG_ROBOT),
+            (PL.NonFiniteSetpointError, R.NON_FINITE_SETPOINT), (ProblemError, R.INVALID_PLAN))
 
 
 class _Abort(Exception):
@@ -104,8 +99,9 @@ class ExecutorNode(Node):
                                                 self._on_ack, ACKS, callback_group=subs)
         self.create_service(SetBool, 'rcdpr/pause', self._on_pause, callback_group=subs)
         self.action = ActionServer(self, ExecutePlan, 'rcdpr/execute_plan', self._execute,
-                                   goal_callback=self._on_goal, callback_group=ReentrantCallbackGroup(),
-                                   cancel_callback=lambda gh: CancelResponse.ACCEPT)
+                                   goal_callback=self._on_goal,
+                                   cancel_callback=lambda gh: CancelResponse.ACCEPT,
+                                   callback_group=ReentrantCallbackGroup())
         self.markers = ExecutorMarkers(self, self.problem, self.frame_id)
         self.pub_markers.publish(MarkerArray(markers=self.markers.structure))
         lim = self.limits
@@ -130,7 +126,8 @@ class ExecutorNode(Node):
         with self._lock:
             if msg.task_id == self._task_id:
                 self._acks.setdefault((int(msg.step), int(msg.cable)), msg)
-                self._record('/rcdpr/reconfiguration_done', msg, self.get_clock().now().nanoseconds)
+                self._record('/rcdpr/reconfiguration_done', msg,
+                             self.get_clock().now().nanoseconds)
                 self._ack_cv.notify_all()
 
     def _record(self, key: str, msg, stamp_ns: int) -> None:
@@ -162,7 +159,8 @@ class ExecutorNode(Node):
                 self._run(goal_handle, result)
                 outcome = 'succeeded'
             except _Canceled:
-                result.error_code, result.error_msg, outcome = R.CANCELLED, 'cancelled by the client', 'canceled'
+                result.error_code, result.error_msg = R.CANCELLED, 'cancelled by the client'
+                outcome = 'canceled'
             except _Abort as exc:
                 result.error_code, result.error_msg = exc.code, str(exc)
             except RcdprError as exc:
@@ -171,7 +169,8 @@ class ExecutorNode(Node):
             except Exception as exc:  # noqa: BLE001 - execute_callback must never raise
                 result.error_code, result.error_msg = R.UNKNOWN, f'{type(exc).__name__}: {exc}'
             if not self.context.ok():
-                outcome, result.error_code, result.error_msg = 'interrupted', R.UNKNOWN, 'shut down'
+                outcome, result.error_code = 'interrupted', R.UNKNOWN
+                result.error_msg = 'the executor was shut down'
             result.run_time = time.monotonic() - t0
             with self._lock:
                 rec, self._recorder, self._task_id, self._acks = self._recorder, None, None, {}
@@ -190,21 +189,19 @@ class ExecutorNode(Node):
     def _log_done(self, outcome, result):
         import psutil
         self.get_logger().info(
-            f'task done: outcome={outcome} code={result.error_code} steps_done={result.steps_done} '
-            f'last_point={result.last_point} run_time_s={result.run_time:.2f} motion_time_s='
+            f'task done: outcome={outcome} code={result.error_code} steps_done='
+            f'{result.steps_done} last_point={result.last_point} run_time_s='
+            f'{result.run_time:.2f} motion_time_s='
             f'{result.motion_time:.2f} bag={result.bag_path} tasks={self.tasks_done} rss_mb='
             f'{psutil.Process().memory_info().rss / 2 ** 20:.1f} msg={result.error_msg!r}')
 
     def _prepare(self, plan, dt):
         """Every check and computation before anything moves (raises -> refusal)."""
         PL.check_robot(plan.robot_id, self.problem)
-        pos, quat = poses_from_msgs(plan.path_poses)
-        steps = [(s.first_point, s.last_point, [e.cable for e in s.configuration.exit_points],
-                  [(e.position.x, e.position.y, e.position.z) for e in s.configuration.exit_points])
-                 for s in plan.steps]
-        lay = PL.layout_plan(pos, quat, steps, len(plan.point_configuration), len(self.joint_names))
+        lay = layout_from_msg(plan, len(self.joint_names))
         motion, sps = PL.task_setpoints(self.problem, lay, self.limits, dt, self.joint_kind)
-        return lay, motion, sps, [PL.change_steps(self.problem, lay, k) for k in range(lay.n_steps)]
+        changes = [PL.change_steps(self.problem, lay, k) for k in range(lay.n_steps)]
+        return lay, motion, sps, changes
 
     def _run(self, goal_handle, result):
         plan = goal_handle.request.plan
@@ -296,7 +293,8 @@ class ExecutorNode(Node):
             raise _Canceled()
         self._trajectory(k, sp, 0, self.get_clock().now())
         fb.state, start = F.STATE_MOVING, time.monotonic() - s.time[0]
-        flush_p, marker_p = self.get_parameter('flush_period').value, self.get_parameter('marker_rate').value
+        flush_p = self.get_parameter('flush_period').value
+        marker_p = self.get_parameter('marker_rate').value
         last_flush = last_marker = time.monotonic()
         for j in range(len(s)):
             delay = start + s.time[j] - time.monotonic()
@@ -327,24 +325,11 @@ class ExecutorNode(Node):
     def _open_bag(self, task_id: str, plan, changes):
         if not self.get_parameter('record').value:
             return None
-        safe = ''.join(c if c.isalnum() or c in '-_.' else '_' for c in task_id) or 'task'
-        path = Path(self.get_parameter('bag_dir').value) / \
-            f'{safe}_{datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S_%fZ")}'
         topics = {p.topic_name: p.msg_type for p in self.pubs.values()}
         topics[self.sub_ack.topic_name] = ReconfigurationAck
-        types = {t: f'{c.__module__.split(".")[0]}/msg/{c.__name__}' for t, c in topics.items()}
-        seqs = [{'step': k, 'order': list(q.order), 'margins': [_num(x) for x in q.margins],
-                 'min_margin': _num(q.min_margin), 'wrench': q.wrench, 'supported': bool(q.supported)}
-                for k, (q, _) in enumerate(changes) if q is not None]
-        return BagRecorder(path, types, custom_data={
-            'rcdpr.task_id': task_id, 'rcdpr.robot': self.problem.name,
-            'rcdpr.robot_id': plan.robot_id, 'rcdpr.map_id': plan.map_id,
-            'rcdpr.objective': plan.objective, 'rcdpr.frame_id': self.frame_id,
-            'rcdpr.sequences': json.dumps(seqs), **self.limits.custom_data(self.joint_kind)})
-
-
-def _num(x):
-    return float(x) if np.isfinite(x) else None
+        return open_bag(self.get_parameter('bag_dir').value, task_id, topics, PL.bag_custom_data(
+            self.problem, task_id, plan.robot_id, plan.map_id, plan.objective, self.frame_id,
+            self.limits, self.joint_kind, [q for q, _ in changes]))
 
 
 def main(args=None):

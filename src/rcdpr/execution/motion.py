@@ -40,9 +40,9 @@ at the switching points); a drive's own jerk filter smooths them.
 Between TOPP-RA's grid points (spacing ``grid_step``) the profile is taken, as TOPP-RA
 assumes, with a constant ``s''``: ``s(t)`` is piecewise quadratic and exact at any time, and
 the cable quantities are recomputed from the geometry at every sample (no interpolation of
-lengths). TOPP-RA's "interpolation" discretization is used (each interval's constant ``s''`` is checked
-at both of its ends; the "collocation" scheme, checking one end, let the cable acceleration
-exceed a binding limit by 7 % between grid points in our tests). The cable limits are given
+lengths). TOPP-RA's "interpolation" discretization is used (each interval's constant ``s''``
+is checked at both of its ends; the "collocation" scheme, checking one end, let the cable
+acceleration exceed a binding limit by 7 % between grid points in our tests). The cable limits are given
 to TOPP-RA scaled by ``CABLE_MARGIN`` because they are still enforced at grid points only; the
 tests check dense samples against the unscaled limits.
 
@@ -418,7 +418,7 @@ def _cable_derivatives(seg, anchors: np.ndarray, s: np.ndarray):
 
 
 def _toppra_profile(path: _LinePath, limits: MotionLimits, grid_step: float):
-    """Time-optimal rest-to-rest ``s(t)`` on one segment: grid ``s``, speeds ``sd``, times ``t``."""
+    """Time-optimal rest-to-rest ``s(t)`` on a segment: grid ``s``, speeds ``sd``, times ``t``."""
     import toppra.algorithm as algo
     import toppra.constraint as con
 
@@ -570,7 +570,7 @@ def _profile_at(run: Run, tau: np.ndarray):
     ds = np.diff(run.s)[i]
     u = (run.sd[i + 1] ** 2 - run.sd[i] ** 2) / (2.0 * ds)     # constant s'' on the interval
     dt = tau - run.t[i]
-    sd = np.where(tau >= run.duration, 0.0, np.maximum(run.sd[i] + u * dt, 0.0))   # rest at the end
+    sd = np.where(tau >= run.duration, 0.0, np.maximum(run.sd[i] + u * dt, 0.0))   # end: rest
     s = np.minimum(run.s[i] + run.sd[i] * dt + 0.5 * u * dt ** 2, run.s[i + 1])
     return s, sd, u
 

@@ -202,6 +202,22 @@ def task_setpoints(problem, layout: PlanLayout, limits: M.MotionLimits, dt: floa
     return motion, out
 
 
+def bag_custom_data(problem, task_id: str, plan_robot_id: str, map_id: str, objective: str,
+                    frame_id: str, limits: M.MotionLimits, joint_kind: str,
+                    sequences: Sequence) -> dict:
+    """The bag ``custom_data`` of a task (keys in docs/executor.md; all values strings).
+
+    ``sequences``: the ReconfigurationSequence of every step (None for step 0), recorded as
+    ``rcdpr.sequences`` = JSON list of ``{"step": k, **sequence.to_dict()}``.
+    """
+    seqs = [{"step": k, **q.to_dict()} for k, q in enumerate(sequences) if q is not None]
+    return {"rcdpr.task_id": task_id, "rcdpr.robot": problem.name,
+            "rcdpr.robot_id": plan_robot_id, "rcdpr.map_id": map_id,
+            "rcdpr.objective": objective, "rcdpr.frame_id": frame_id,
+            "rcdpr.sequences": json.dumps(seqs, allow_nan=False),
+            **limits.custom_data(joint_kind)}
+
+
 def change_steps(problem, layout: PlanLayout, k: int):
     """The exit-point changes entering step ``k``, one cable at a time, in sequence order.
 
