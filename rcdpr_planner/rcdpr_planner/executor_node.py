@@ -264,7 +264,8 @@ class ExecutorNode(Node):
     def _trajectory(self, k: int, sp, j0: int, stamp) -> None:
         """Publish step ``k``'s JointTrajectory from sample ``j0`` on (none left: a stop)."""
         s = sp.samples
-        msg = trajectory_msg(stamp, self.frame_id, self.joint_names, s.time[j0:] - s.time[j0],
+        t0 = s.time[j0] if j0 < len(s) else 0.0
+        msg = trajectory_msg(stamp, self.frame_id, self.joint_names, s.time[j0:] - t0,
                              *(x[j0:] for x in s.joints(self.joint_kind)))
         self._publish('/rcdpr/cable_trajectory', msg, stamp.nanoseconds)
 

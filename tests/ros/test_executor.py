@@ -239,9 +239,10 @@ def test_timeout_failure_cancel_pause_on_one_executor(procs, tmp_path):
     # the controllers were told to hold: the last trajectory has no points
     assert len(contents.on("/rcdpr/cable_trajectory")[-1].decode().points) == 0
 
-    # 4. pause at point 3 for 1 s: the platform stops at its next stop and holds there
+    # 4. pause at point 3 for 4 s: the platform goes on to its next stop (the end of the step,
+    # 2-3 s later) and holds there until resumed
     (res,) = run_client(procs, "--steps", "2", "--points", "10", "--rate", "20",
-                        "--pause-at", "3", "--pause-for", "1.0", "--task-id", "pause",
+                        "--pause-at", "3", "--pause-for", "4.0", "--task-id", "pause",
                         name="pause")
     assert res["status"] == 4, res
     assert 3 in res["feedback_states"]                                    # STATE_PAUSED
@@ -250,7 +251,7 @@ def test_timeout_failure_cancel_pause_on_one_executor(procs, tmp_path):
     assert res["poses"] == sum(len(sp.samples) for sp in expected(plan, 20.0)[1])
     t = np.array([m.timestamp for m in contents.on(B.TOPIC_POSE)]) * 1e-9
     gap = int(np.argmax(np.diff(t)))
-    assert np.diff(t)[gap] > 0.8                                          # the pause
+    assert np.diff(t)[gap] > 1.0                                          # the pause
     assert np.all(_joints(contents)[gap] == 0)                            # held at rest
 
 
