@@ -155,6 +155,7 @@ class Served:
     plan: object          # rcdpr.planning.Plan
     known: Known
     map_from_cache: bool  # the map was in memory or in the store before this request
+    check: object = None  # rcdpr.execution.check.PlanCheck of the plan (service built with `check`)
 
 
 class PlanningService:
@@ -177,13 +178,21 @@ class PlanningService:
         Attempts per fetch when it raises :class:`FetchRetry` [-].
     log : callable ``(str) -> None``, optional
         Where warnings go (default: the ``logging`` module).
+    check : callable ``(known, plan) -> PlanCheck``, optional
+        Checks every new plan once (memoized with it), e.g. ``lambda k, p:
+        rcdpr.execution.check.check_plan(k.problem, p, k.path, refine)``: the verification
+        between the path points and the reconfiguration sequences (issue 13). The check is
+        written into the plan (``PlanCheck.annotate``) and :meth:`serve` refuses a plan it
+        finds violated unless ``allow_violations``. Injected, because the planning layer does
+        not import the execution layer.
     """
 
     def __init__(self, fetch, *, store=None, map_settings=None, max_maps=4, max_problems=64,
-                 max_known=256, max_plans=256, fetch_attempts=3, log=None):
+                 max_known=256, max_plans=256, fetch_attempts=3, log=None, check=None):
         if int(fetch_attempts) < 1:
             raise ProblemError("fetch_attempts", f"must be >= 1, got {fetch_attempts!r}")
         self._fetch = fetch
+        self._check = check
         self.store = store
         self.map_settings = map_settings if map_settings is not None else MapSettings()
         self.fetch_attempts = int(fetch_attempts)
@@ -192,7 +201,7 @@ class PlanningService:
         self._maps = _Lru(max_maps)          # key -> FeasibilityMap
         self._problems = _Lru(max_problems)  # request digest -> Known
         self._known = _Lru(max_known)        # key -> Known
-        self._plans = _Lru(max_plans)        # (key, settings) -> Plan
+        self._plans = _Lru(max_plans)        # (key, settings) -> (Plan, PlanCheck or None)
         self._map_flights = SingleFlight()
         self._plan_flights = SingleFlight()
         self.n_fetches = 0                   # fetch calls made (for tests and logs)
@@ -288,6 +297,10 @@ class PlanningService:
         A :class:`rcdpr.errors.ProblemError` of the planner (a setting it cannot use for this
         map) is raised as :class:`rcdpr.planning.settings.SettingsError` naming the same field.
         """
+        return self.plan_checked(known, fmap, settings)[0]
+
+    def plan_checked(self, known: Known, fmap, settings):
+        """``(plan, check)``: :meth:`plan` and its check (``None`` without a ``check``)."""
         memo = (known.key, settings)
         with self._lock:
             hit = self._plans.get(memo)
@@ -307,18 +320,30 @@ class PlanningService:
             raise
         except ProblemError as exc:
             raise SettingsError(exc.field, exc.problem) from None
+        check = None
+        if self._check is not None:
+            check = self._check(known, result)
+            check.annotate(result)              # sequences + verification travel with the plan
         with self._lock:
-            self._plans.put(memo, result)
-        return result
+            self._plans.put(memo, (result, check))
+        return result, check
 
     # ------------------------------------------------------------------ one request
     def serve(self, settings, *, map_id="", build=None, digest=None, source=None,
-              timeout=600.0) -> Served:
-        """Answer one request: by ``map_id``, or for the problem ``build()`` / ``source``."""
+              timeout=600.0, allow_violations=False) -> Served:
+        """Answer one request: by ``map_id``, or for the problem ``build()`` / ``source``.
+
+        With a ``check`` (constructor), a plan that violates a constraint between its path
+        points raises :class:`rcdpr.planning.verify.PlanViolationError` unless
+        ``allow_violations``.
+        """
         if map_id:
             known = self.known(map_id)
             source = None
         else:
             known = self.problem(build, digest)
         fmap, from_cache = self.fmap(known.key, source, timeout)
-        return Served(self.plan(known, fmap, settings), known, from_cache)
+        result, check = self.plan_checked(known, fmap, settings)
+        if check is not None and not check.ok and not allow_violations:
+            check.raise_for_violations()
+        return Served(result, known, from_cache, check)

@@ -1,0 +1,85 @@
+"""PlanningService with the plan checks of issue 13 injected (``check``): every plan is checked
+once, carries its sequences and verification, and a plan violated between its path points is
+refused unless the request allows it."""
+
+import threading
+
+import numpy as np
+import pytest
+from maputil import outer_case_data
+from test_cli_plan_checks import VALUES
+
+from rcdpr.execution.check import check_plan
+from rcdpr.mapping.engine import compute_map
+from rcdpr.model import parse_problem
+from rcdpr.planning.service import Known, PlanningService
+from rcdpr.planning.settings import PlanSettings
+from rcdpr.planning.verify import PlanViolationError
+
+SETTINGS = PlanSettings(planner="exact", h1=10, h2=0.05)
+
+
+def known_of(extra_objects=()):
+    data, src = outer_case_data(VALUES)
+    data["environment"]["objects"] += list(extra_objects)
+    p = parse_problem(data, base_dir=src.parent, source=src)
+    return Known(p, p.discretized_path(), "k" * 63 + str(len(extra_objects)))
+
+
+class CountingCheck:
+    def __init__(self):
+        self.calls = 0
+        self.lock = threading.Lock()
+
+    def __call__(self, known, plan):
+        with self.lock:
+            self.calls += 1
+        return check_plan(known.problem, plan, known.path)
+
+
+@pytest.fixture(scope="module")
+def clean():
+    k = known_of()
+    return k, compute_map(k.problem)
+
+
+def serve(service, known, fmap, **kw):
+    service._known.put(known.key, known)
+    service._maps.put(known.key, fmap)
+    return service.serve(SETTINGS, map_id=known.key, **kw)
+
+
+def test_every_plan_is_checked_once_and_carries_the_check(clean):
+    known, fmap = clean
+    check = CountingCheck()
+    service = PlanningService(lambda *a: fmap, check=check)
+    out = [serve(service, known, fmap) for _ in range(3)]
+    assert check.calls == 1
+    s = out[0]
+    assert s.check is not None and s.check.ok and all(o.plan is s.plan for o in out)
+    assert s.plan.meta["verification"]["ok"] is True
+    assert len(s.check.sequences) == len(s.plan.steps) - 1
+    for st in s.plan.steps[1:]:
+        assert st["sequence"]["order"] == [c["cable"] for c in st["changes"]]
+    plain = serve(PlanningService(lambda *a: fmap), known, fmap)
+    assert plain.check is None and "verification" not in plain.plan.meta
+
+
+def test_violated_plan_is_refused_unless_allowed(clean):
+    known0, fmap0 = clean
+    plan0 = serve(PlanningService(lambda *a: fmap0), known0, fmap0).plan
+    i = 150
+    path = known0.path
+    c = int(plan0.assignment[i])
+    t = 0.5 * (path.positions[i] + path.positions[i + 1])
+    a = known0.problem.configurations().exit_points(np.array([c]))[0, 2]
+    b = t + path.rotations[i] @ known0.problem.robot.anchors[2]
+    known = known_of([{"type": "sphere", "name": "probe", "radius": 0.01,
+                       "center": [float(x) for x in (a + b) / 2]}])
+    fmap = compute_map(known.problem)
+    service = PlanningService(lambda *a: fmap, check=CountingCheck())
+    with pytest.raises(PlanViolationError, match=f"interval {i} "):
+        serve(service, known, fmap)
+    s = serve(service, known, fmap, allow_violations=True)
+    assert not s.check.ok and s.plan.meta["verification"]["ok"] is False
+    np.testing.assert_array_equal(s.plan.assignment, plan0.assignment)
