@@ -514,3 +514,47 @@ def test_parameter_yaml_matches_the_declared_parameters(tmp_path, monkeypatch):
             node.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
+
+
+def test_every_node_parameter_is_described_typed_and_ranged(tmp_path, monkeypatch):
+    """Both nodes declare every parameter with a description, its type and, for numbers, a range
+    (rclpy then refuses a value of the wrong type or outside the range)."""
+    import rclpy
+    from rcl_interfaces.msg import ParameterType as T
+    from rclpy.parameter import Parameter
+
+    from rcdpr_feasibility.feasibility_node import FeasibilityNode
+    from rcdpr_feasibility.parameters import descriptor
+    from rcdpr_planner.planner_node import PlannerNode
+    monkeypatch.setenv("RCDPR_CACHE", str(tmp_path))
+    python_type = {T.PARAMETER_BOOL: bool, T.PARAMETER_INTEGER: int, T.PARAMETER_DOUBLE: float,
+                   T.PARAMETER_STRING: str, T.PARAMETER_STRING_ARRAY: list}
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        for cls in (FeasibilityNode, PlannerNode):
+            node = cls(context=ctx)
+            names = set(node._parameters) - {"use_sim_time", "start_type_description_service"}
+            for d in node.describe_parameters(sorted(names)):
+                assert d.description, (cls.__name__, d.name)
+                assert isinstance(node.get_parameter(d.name).value, python_type[d.type]), d.name
+                if d.type == T.PARAMETER_INTEGER:
+                    assert len(d.integer_range) == 1 and d.integer_range[0].step == 1, d.name
+                if d.type == T.PARAMETER_DOUBLE:
+                    assert len(d.floating_point_range) == 1, d.name
+                    assert "[s]" in d.description, d.name           # both are durations
+            node.destroy_node()
+        node = PlannerNode(context=ctx)                             # writable: map_timeout
+        bad = node.set_parameters([Parameter("map_timeout", value=0.01)])[0]
+        assert not bad.successful
+        assert node.set_parameters([Parameter("map_timeout", value=30.0)])[0].successful
+        assert not node.set_parameters([Parameter("map_timeout", value="soon")])[0].successful
+        assert not node.set_parameters([Parameter("cache_dir", value="/x")])[0].successful
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    d = descriptor(4, "maps kept [-]", range=(1, 10))
+    assert (d.type, d.read_only, d.integer_range[0].from_value) == (T.PARAMETER_INTEGER, True, 1)
+    assert descriptor([""], "dirs").type == T.PARAMETER_STRING_ARRAY
+    with pytest.raises(ValueError, match="range given for a str parameter"):
+        descriptor("x", "name", range=(0, 1))
