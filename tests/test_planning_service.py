@@ -16,6 +16,7 @@ from rcdpr.errors import PlanningError, ProblemError
 from rcdpr.mapping.fmap import FeasibilityMap
 from rcdpr.mapping.store import MapStore
 from rcdpr.planning import planner as planner_module
+from rcdpr.planning import selection as selection_module
 from rcdpr.planning.planner import plan
 from rcdpr.planning.service import (FetchRetry, Known, MapFetchError, MapTimeout,
                                     MapUnavailable, PlanningService, SingleFlight,
@@ -232,6 +233,57 @@ def test_plans_are_memoized_and_planned_once_for_concurrent_requests(case, monke
                                                 h2=0.0)) is first
     service.plan(known, fm, s.replace(objective="mu1"))
     assert len(calls) == 2
+
+
+def test_step_vii_is_selected_once_per_map_and_thresholds(case, monkeypatch):
+    fm, known = case
+    calls = []
+    real = selection_module.select_configurations
+
+    def counting(fmap, h1, h2):
+        calls.append((h1, h2))
+        return real(fmap, h1, h2)
+
+    monkeypatch.setattr(selection_module, "select_configurations", counting)
+    service = PlanningService(Fetch(fm))
+    s = PlanSettings(objective="mu2", planner="exact", h1=2, h2=0.0)
+    for objective, planner in (("mu2", "exact"), ("mu4", "exact"), ("lex:mu1,mu3", "paper")):
+        got = service.plan(known, fm, s.replace(objective=objective, planner=planner))
+        want = plan(fm, known.problem.configurations(), got.settings)    # selects by itself
+        np.testing.assert_array_equal(got.assignment, want.assignment)
+        assert got.costs == want.costs
+    assert calls.count((2, 0.0)) == 1                         # the service selected once
+    service.plan(known, fm, s.replace(h2=0.1))
+    assert calls.count((2, 0.1)) == 1
+
+
+def test_concurrent_requests_for_one_problem_build_it_once():
+    from rcdpr.model import load_problem
+    problem = load_problem("tubular-inner")
+    builds = []
+    gate = threading.Event()
+
+    def build():
+        builds.append(1)
+        assert gate.wait(10.0)
+        return problem
+
+    service = PlanningService(Fetch())
+    threads, out = run_threads(lambda: service.problem(build, digest="case:tubular-inner"))
+    while not builds:
+        threading.Event().wait(0.01)
+    for _ in range(1000):
+        if service._problem_flights.waiters("case:tubular-inner") == N_THREADS - 1:
+            break
+        threading.Event().wait(0.01)
+    gate.set()
+    for t in threads:
+        t.join(10.0)
+    assert len(builds) == 1
+    assert all(v is out[0][0] for v, _ in out) and out[0][1] is None
+    assert service.known(out[0][0].key) is out[0][0]
+    service.problem(build)                                    # no digest: built every time
+    assert len(builds) == 2
 
 
 def test_planner_errors_keep_their_type_or_become_settings_errors(case):

@@ -13,7 +13,11 @@ computation). For every request it
    request fetches again. A fetch that got no answer (:class:`FetchRetry`) is repeated up to
    ``fetch_attempts`` times within the request's timeout;
 3. plans with :func:`rcdpr.planning.plan`, memoized per (map key, :class:`PlanSettings`); two
-   concurrent requests with the same key and settings plan once.
+   concurrent requests with the same key and settings plan once. Step VII (the selection) is
+   memoized per (map key, h1, h2), so a new objective on a known map does not select again.
+
+Problems (per digest), selections and plans are each computed once for concurrent callers
+(:class:`SingleFlight`) and kept in an LRU.
 
 Thread safety: every public method may be called from any number of threads; one lock guards
 the caches, and no computation or fetch runs while it is held.
@@ -29,7 +33,7 @@ from dataclasses import dataclass
 
 from rcdpr.errors import ProblemError, RcdprError
 from rcdpr.mapping.key import map_key, MapSettings
-from rcdpr.planning import planner
+from rcdpr.planning import planner, selection
 from rcdpr.planning.settings import SettingsError
 
 _LOG = logging.getLogger(__name__)
@@ -171,8 +175,9 @@ class PlanningService:
         Persistent maps: read before fetching, fetched maps are saved into it.
     map_settings : rcdpr.mapping.key.MapSettings, optional
         Part of every map key (must match the map source's).
-    max_maps, max_problems, max_known, max_plans : int
-        Sizes of the in-memory caches [-].
+    max_maps, max_problems, max_known, max_plans, max_selections : int
+        Sizes of the in-memory caches [-]. A selection holds the cleaned map (n_C x n_P
+        bools, 6.5 MB on tubular-outer), hence the small default.
     fetch_attempts : int
         Attempts per fetch when it raises :class:`FetchRetry` [-].
     log : callable ``(str) -> None``, optional
@@ -180,7 +185,7 @@ class PlanningService:
     """
 
     def __init__(self, fetch, *, store=None, map_settings=None, max_maps=4, max_problems=64,
-                 max_known=256, max_plans=256, fetch_attempts=3, log=None):
+                 max_known=256, max_plans=256, max_selections=8, fetch_attempts=3, log=None):
         if int(fetch_attempts) < 1:
             raise ProblemError("fetch_attempts", f"must be >= 1, got {fetch_attempts!r}")
         self._fetch = fetch
@@ -193,9 +198,32 @@ class PlanningService:
         self._problems = _Lru(max_problems)  # request digest -> Known
         self._known = _Lru(max_known)        # key -> Known
         self._plans = _Lru(max_plans)        # (key, settings) -> Plan
+        self._selections = _Lru(max_selections)  # (key, h1, h2) -> Selection
         self._map_flights = SingleFlight()
+        self._problem_flights = SingleFlight()
+        self._selection_flights = SingleFlight()
         self._plan_flights = SingleFlight()
         self.n_fetches = 0                   # fetch calls made (for tests and logs)
+
+    # ------------------------------------------------------------------ memo
+    def _memoized(self, cache, flights, key, compute):
+        """``cache[key]``, else ``compute()`` once for all concurrent callers, then cached."""
+        with self._lock:
+            hit = cache.get(key)
+        if hit is not None:
+            return hit
+
+        def once():
+            with self._lock:                 # a caller that finished just before us
+                hit = cache.get(key)
+            if hit is not None:
+                return hit
+            value = compute()
+            with self._lock:
+                cache.put(key, value)
+            return value
+
+        return flights.run(key, once)
 
     # ------------------------------------------------------------------ problems
     def problem(self, build, digest=None) -> Known:
@@ -204,17 +232,16 @@ class PlanningService:
         ``build()`` returns the :class:`rcdpr.model.Problem`; with a ``digest`` (a string
         naming the request's content, e.g. a hash) it is built only once per digest.
         """
-        if digest is not None:
-            with self._lock:
-                hit = self._problems.get(digest)
-            if hit is not None:
-                return hit
+        if digest is None:
+            return self._resolve(build)
+        return self._memoized(self._problems, self._problem_flights, digest,
+                              lambda: self._resolve(build))
+
+    def _resolve(self, build) -> Known:
         problem = build()
         path = problem.discretized_path()
         known = Known(problem, path, map_key(problem, path, self.map_settings))
         with self._lock:
-            if digest is not None:
-                self._problems.put(digest, known)
             self._known.put(known.key, known)
         return known
 
@@ -288,28 +315,19 @@ class PlanningService:
         A :class:`rcdpr.errors.ProblemError` of the planner (a setting it cannot use for this
         map) is raised as :class:`rcdpr.planning.settings.SettingsError` naming the same field.
         """
-        memo = (known.key, settings)
-        with self._lock:
-            hit = self._plans.get(memo)
-        if hit is not None:
-            return hit
-        return self._plan_flights.run(memo, lambda: self._plan_once(memo, known, fmap,
-                                                                    settings))
+        return self._memoized(self._plans, self._plan_flights, (known.key, settings),
+                              lambda: self._plan_once(known, fmap, settings))
 
-    def _plan_once(self, memo, known, fmap, settings):
-        with self._lock:
-            hit = self._plans.get(memo)
-        if hit is not None:
-            return hit
+    def _plan_once(self, known, fmap, settings):
+        h1, h2 = settings.h1, settings.h2
         try:
-            result = planner.plan(fmap, known.problem.configurations(), settings)
+            sel = self._memoized(self._selections, self._selection_flights, (known.key, h1, h2),
+                                 lambda: selection.select_configurations(fmap, h1, h2))
+            return planner.plan(fmap, known.problem.configurations(), settings, selection=sel)
         except SettingsError:
             raise
         except ProblemError as exc:
             raise SettingsError(exc.field, exc.problem) from None
-        with self._lock:
-            self._plans.put(memo, result)
-        return result
 
     # ------------------------------------------------------------------ one request
     def serve(self, settings, *, map_id="", build=None, digest=None, source=None,
