@@ -1,9 +1,9 @@
 """The settings of one planning request: objective, planner, Step VII thresholds, budget.
 
 :class:`PlanSettings` is the one place where the planning defaults are defined. The ``rcdpr
-plan`` flags, the planner node's parameters, the cell controller, :func:`rcdpr.planning.plan`
+plan`` flags, the planner node's request defaults, the cell controller, :func:`rcdpr.planning.plan`
 and the documentation comments of ``rcdpr_msgs/srv/PlanReconfiguration.srv`` take them from
-here (``tests/test_planning_service.py`` checks that the ``.srv`` states the same defaults).
+here (``tests/test_planning_settings.py`` checks that the ``.srv`` states the same defaults).
 
 Defaults, and where they come from:
 
