@@ -49,6 +49,13 @@ def _header(t_ns, frame="base"):
     return Header(stamp=Time(sec=t_ns // 10**9, nanosec=t_ns % 10**9), frame_id=frame)
 
 
+def _make(typename, **values):
+    """A rosbags message of the installed definition; ``values`` may name fields it lacks
+    (built against an older or newer rcdpr_msgs), every field it has must be given."""
+    cls = ts().types[typename]
+    return cls(**{k: values[k] for k in cls.__dataclass_fields__ if not k.startswith("__")})
+
+
 def _plan(n_steps=2, per=3):
     """A small ReconfigurationPlan as a rosbags object (fields of the installed .msg)."""
     T = ts().types
@@ -69,7 +76,7 @@ def _plan(n_steps=2, per=3):
         steps.append(T["rcdpr_msgs/msg/ReconfigurationStep"](
             first_point=k * per, last_point=(k + 1) * per - 1, configuration=conf, changes=ch))
     n = n_steps * per
-    values = dict(header=_header(1), task_id="t1", map_id="m", objective="mu1",
+    values = dict(header=_header(1), task_id="t1", map_id="m", robot_id="r", objective="mu1",
                   objective_value=1.0, planner="paper", h1=20, h2=0.25, budget=-1, steps=steps,
                   path_poses=[Pose(position=Point(x=0.1 * i, y=0.0, z=1.0),
                                    orientation=Quat(x=0.0, y=0.0, z=0.0, w=1.0))
@@ -119,7 +126,6 @@ def _write_task(path, n_steps=2, per=3, close=True, fail_last=False, custom=None
     ``one_at_a_time``: one request (and ack) per exit-point change, like the sequenced
     executor. ``rclpy_bytes``: also writes :data:`RCLPY_JOINT_STATE` as rclpy produced it.
     """
-    T = ts().types
     Time, Point, Pose, PoseStamped, Quat, JointState, Header = _types()
     plan = _plan(n_steps, per)
     rec = B.BagRecorder(path, custom_data={"rcdpr.task_id": "t1", **(custom or {})})
@@ -142,9 +148,10 @@ def _write_task(path, n_steps=2, per=3, close=True, fail_last=False, custom=None
             last = dataclasses.replace(step, changes=part)
             w(B.TOPIC_REQUEST, dataclasses.replace(plan, steps=plan.steps[:k] + [last]))
             ok = not (fail_last and k == n_steps - 1)
-            w(B.TOPIC_ACK, T["rcdpr_msgs/msg/ReconfigurationAck"](
-                header=_header(t), task_id="t1", step=k, success=ok,
-                message="" if ok else "jam"))
+            w(B.TOPIC_ACK, _make("rcdpr_msgs/msg/ReconfigurationAck",
+                                 header=_header(t), task_id="t1", step=k, success=ok,
+                                 cable=part[0].cable if len(part) == 1 else 0,
+                                 message="" if ok else "jam"))
             if not ok:
                 break
         if not ok:
@@ -285,11 +292,10 @@ def test_every_message_decodes_with_stock_rosbags(tmp_path):
 
 def test_write_rejects_bytes_of_another_type_and_writes_nothing(tmp_path):
     rec = B.BagRecorder(tmp_path / "b")
-    T = ts().types
-    ack = _ser(T["rcdpr_msgs/msg/ReconfigurationAck"](header=_header(5), task_id="t" * 40,
-                                                       step=1, success=True, message=""))
+    ack = _ser(_make("rcdpr_msgs/msg/ReconfigurationAck", header=_header(5), task_id="t" * 40,
+                     step=1, cable=0, success=True, message=""))
     with pytest.raises(B.BagError, match="PoseStamped"):
-        rec.write(B.TOPIC_POSE, 5, ack + bytes(64))
+        rec.write(B.TOPIC_POSE, 5, ack + bytes(200))
     with pytest.raises(B.BagError, match="encapsulation"):
         rec.write(B.TOPIC_ACK, 5, b"\x07\x07" + ack[2:])
     rec.close()
@@ -485,10 +491,11 @@ def test_rclpy_bytes_are_read_and_stored_canonical():
     same = [i for i in range(60) if canon[i] == raw[i]]
     assert len(same) >= 60 - 3 - 3                     # two 3-byte alignment gaps (zeroed now)
     assert repr(ts().deserialize_cdr(canon, "sensor_msgs/msg/JointState")) == repr(m)
-    # the slack is bounded by the empty sequences (1 here: velocity -> 3 + 7 bytes)
-    B.deserialize(raw + bytes(2), "sensor_msgs/msg/JointState")
+    # the slack is bounded by the alignment points: header 3 (sec, nanosec, frame_id), name 2,
+    # position, velocity, effort 2 each -> 11 -> 3 + 77 bytes
+    B.deserialize(raw + bytes(80 - 8), "sensor_msgs/msg/JointState")
     with pytest.raises(B.BagError, match="bytes left"):
-        B.deserialize(raw + bytes(3), "sensor_msgs/msg/JointState")
+        B.deserialize(raw + bytes(81 - 8), "sensor_msgs/msg/JointState")
     with pytest.raises(B.BagError, match="encapsulation"):
         B.deserialize(b"\x07\x07" + raw[2:], "sensor_msgs/msg/JointState")
 

@@ -70,7 +70,7 @@ def _messages():
     pts = [JointTrajectoryPoint(positions=[0.1 * k] * 8, velocities=[0.2] * 8,
                                 accelerations=[] if k == 0 else [0.3] * 8,
                                 time_from_start=Duration(sec=k, nanosec=5_000_000))
-           for k in range(4)]
+           for k in range(30)]                       # 30 points: rclpy adds 236 bytes
     out.append((B.TOPIC_TRAJECTORY, JointTrajectory(joint_names=names, points=pts)))
     out.append((B.TOPIC_TRAJECTORY, JointTrajectory()))
     return out

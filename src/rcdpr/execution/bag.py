@@ -12,10 +12,12 @@ What is stored: canonical CDR
 The executor hands :meth:`BagRecorder.write` the bytes of rclpy's ``serialize_message``. On
 Jazzy with ``rmw_fastrtps_cpp`` those are **not** what DDS puts on the wire: ``rmw_serialize``
 sizes the buffer with ``getEstimatedSerializedSize`` and reports that estimate as
-``buffer_length`` instead of the length the serializer wrote. The estimate counts an alignment
-gap (up to 7 bytes) for every *empty* sequence of 8-byte elements although an empty sequence
-has no element to align, so e.g. a ``JointState`` with an empty ``velocity`` comes out 8 bytes
-too long, the tail being uninitialised memory (measured: ``b"astrtps_"``). Stock ``rosbags``
+``buffer_length`` instead of the length the serializer wrote. The estimate is an upper bound:
+it counts alignment padding the serializer does not write (an empty sequence of 8-byte elements
+has no element to align, yet the estimate pads for one) and the excess accumulates over nested
+fields. A ``JointState`` with an empty ``velocity`` comes out 8 bytes too long, a
+``JointTrajectory`` of 30 points 236 bytes; the tail is uninitialised memory (measured:
+``b"astrtps_"``). Stock ``rosbags``
 rejects more than 3 trailing bytes ("CDR message size mismatch"). :func:`canonical_cdr`
 therefore decodes every message on write and stores ``Typestore.serialize_cdr`` of it: the exact
 CDR encoding (zeroed padding) that rclpy's ``deserialize_message``, ``ros2 bag play`` and stock
@@ -186,24 +188,30 @@ def default_qos(topic: str) -> list:
 
 
 # ------------------------------------------------------------------------------------- CDR
-def _empty_sequences(obj) -> int:
-    """Number of empty sequences in a decoded ``rosbags`` message, nested ones included."""
+def _alignment_points(obj) -> int:
+    """Number of places CDR may align at in a decoded ``rosbags`` message (an upper bound).
+
+    Every scalar and string, every sequence length and every primitive array's elements,
+    recursively. Each can add at most 7 padding bytes, in the real encoding or in rmw's size
+    estimate.
+    """
     if isinstance(obj, np.ndarray):
-        return int(obj.size == 0)
+        return 2
     if isinstance(obj, (list, tuple)):
-        return int(len(obj) == 0) + sum(_empty_sequences(o) for o in obj)
+        return 1 + sum(_alignment_points(o) for o in obj)
     fields = getattr(obj, "__dataclass_fields__", None)
     if not fields:
-        return 0
-    return sum(_empty_sequences(getattr(obj, f)) for f in fields if not f.startswith("__"))
+        return 1
+    return sum(_alignment_points(getattr(obj, f)) for f in fields if not f.startswith("__"))
 
 
 def _decode(data, msgtype: str):
     """``(message, trailing bytes)`` of CDR ``data``; :class:`BagError` if it does not decode.
 
-    Trailing bytes beyond CDR's final padding (3) are accepted only up to 7 per empty
-    sequence of the decoded message: the most rmw_fastrtps' size estimate can over-count
-    (module docstring). More means the bytes are not a ``msgtype``.
+    Trailing bytes beyond CDR's final padding (3) are accepted up to 7 per alignment point of
+    the decoded message (:func:`_alignment_points`): rmw_fastrtps' size estimate exceeds the
+    real size by at most the padding it counts there (module docstring). More means the
+    bytes are not a ``msgtype``.
     """
     if len(data) < 4 or bytes(data[:2]) not in (b"\x00\x00", b"\x00\x01"):
         raise BagError(f"{msgtype}: invalid or unsupported CDR encapsulation")
@@ -218,7 +226,7 @@ def _decode(data, msgtype: str):
     except Exception as exc:  # noqa: BLE001 - rosbags raises struct/Serde/Value errors
         raise BagError(f"{msgtype}: cannot decode a recorded message: {exc}") from exc
     left = len(data) - 4 - pos
-    if left > 3 + 7 * _empty_sequences(msg):
+    if left > 3 + 7 * _alignment_points(msg):
         raise BagError(f"{msgtype}: {left} bytes left after the message "
                        f"(wrong type definition?)")
     return msg, left
