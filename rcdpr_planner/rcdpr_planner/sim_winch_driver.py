@@ -11,32 +11,52 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Simulated winch drivers: check the streamed cable lengths against the kinematics.
+"""Simulated winch drivers: check the streamed cable set-points against kinematics and limits.
 
-Subscribes to ``rcdpr/cable_states`` (JointState: position = cable length [m], effort =
-tension [N]), ``rcdpr/platform_pose`` and the latched ``rcdpr/exit_point_changes`` (the exit
-points in use are those of the request's last step). For every joint state it recomputes the
-cable lengths from the pose with the same stamp and the current exit points
-(:func:`rcdpr.constraints.statics.cable_geometry`, paper §2.1) and counts mismatches larger than
-``tolerance``; also tensions outside the robot's bounds (eq. 5). Logs a line
-``winch stats: checked=N mismatches=M ...`` every ``report_period`` and at exit.
+Subscribes to ``rcdpr/cable_states`` (JointState: position = cable length [m] or motor-side drum
+angle [rad] (parameter ``joint_kind``), velocity, effort = tension [N]), ``rcdpr/platform_pose``,
+``rcdpr/cable_trajectory`` (JointTrajectory, one per step) and the latched
+``rcdpr/exit_point_changes`` (the exit points in use are those of the request's last step).
+
+* **Kinematics**: for every joint state it recomputes the cable lengths from the pose with the
+  same stamp and the current exit points (:func:`rcdpr.constraints.statics.cable_geometry`,
+  paper §2.1) and counts mismatches larger than ``tolerance``; also tensions outside the
+  robot's bounds (eq. 5).
+* **Limits, at every controller tick** (:class:`rcdpr.execution.setpoint_check.SetpointChecker`):
+  reported cable speeds, the mean speed and acceleration since the previous tick against the
+  winch limits, non-finite set-points; every point of every JointTrajectory likewise.
+  Differences restart at every exit-point change request (the platform is at rest and the
+  pulley moves; the executor streams the new configuration only after the acknowledgement).
+  The limits default to the robot's (``rcdpr.execution.motion.MotionLimits.from_problem``:
+  speed from the motor's nominal speed, gearbox and drum; acceleration its documented default),
+  overridable by the parameters ``cable_speed_limit`` / ``cable_accel_limit``.
+
+Logs one line every ``report_period`` and at exit, read by the demo and the executor tests::
+
+    winch stats: checked=N mismatches=M max_error_m=E tension_violations=T unmatched=U \
+ticks=K speed_violations=S accel_violations=A nonfinite=F max_speed_mps=V max_accel_mps2=W \
+trajectory_points=P trajectory_violations=Q
 """
 
 from __future__ import annotations
 
+import math
 import threading
 
 from geometry_msgs.msg import PoseStamped
 import numpy as np
+from rcdpr.execution.motion import MotionLimits
+from rcdpr.execution.setpoint_check import SetpointChecker
 from rcdpr.model import load_problem
 from rcdpr.constraints.statics import cable_geometry
 from rcdpr_msgs.msg import ReconfigurationPlan
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL,
@@ -60,24 +80,56 @@ class SimWinchDriver(Node):
 
     def __init__(self):
         super().__init__('rcdpr_sim_winch_driver')
-        self.declare_parameter('robot', 'tubular-outer', ParameterDescriptor(
-            description='bundled case name or problem YAML path (platform anchors)',
-            read_only=True))
-        self.declare_parameter('tolerance', 1e-6, ParameterDescriptor(
-            description='largest accepted cable length error [m]',
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1.0)]))
-        self.declare_parameter('report_period', 2.0, ParameterDescriptor(
-            description='period of the stats log line [s]',
-            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=3600.0)]))
+
+        def desc(kind, text, lo=None, hi=None, read_only=False):
+            d = ParameterDescriptor(type=kind, description=text, read_only=read_only)
+            if lo is not None:
+                d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi)]
+            return d
+
+        F, S = ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_STRING
+        self.declare_parameter('robot', 'tubular-outer', desc(
+            S, 'bundled case name or problem YAML path (anchors, tension bounds, motor data); '
+               'default tubular-outer', read_only=True))
+        self.declare_parameter('tolerance', 1e-6, desc(
+            F, 'largest accepted cable length error [m]; default 1e-6', 0.0, 1.0))
+        self.declare_parameter('report_period', 2.0, desc(
+            F, 'period of the stats log line [s]; default 2.0', 0.01, 3600.0))
+        self.declare_parameter('cable_speed_limit', 0.0, desc(
+            F, 'cable speed limit [m/s]; 0 = from the robot motor data (nominal speed, gearbox, '
+               'drum); default 0', 0.0, 1000.0, read_only=True))
+        self.declare_parameter('cable_accel_limit', 0.0, desc(
+            F, 'cable acceleration limit [m/s^2]; 0 = the robot default of '
+               'rcdpr.execution.motion; default 0', 0.0, 10000.0, read_only=True))
+        self.declare_parameter('limit_tolerance', 1e-3, desc(
+            F, 'relative excess over a limit tolerated before a tick counts as a violation [-]; '
+               'default 1e-3', 0.0, 1.0))
+        self.declare_parameter('joint_kind', 'length', desc(
+            S, 'meaning of JointState.position: "length" (cable length [m]) or "drum_angle" '
+               '(motor-side angle rho_R l / r_W [rad]); default length', read_only=True))
         problem = load_problem(self.get_parameter('robot').value)
         self.anchors = np.asarray(problem.robot.anchors, dtype=float)
         self.tau_min = np.asarray(problem.robot.tension_min, dtype=float)
         self.tau_max = np.asarray(problem.robot.tension_max, dtype=float)
         self.m = self.anchors.shape[0]
         self.tol = float(self.get_parameter('tolerance').value)
+        v_lim = float(self.get_parameter('cable_speed_limit').value) or None
+        a_lim = float(self.get_parameter('cable_accel_limit').value) or None
+        limits = MotionLimits.from_problem(problem, cable_speed=v_lim, cable_accel=a_lim)
+        self.kind = str(self.get_parameter('joint_kind').value)
+        if self.kind == 'length':
+            self.joint_to_length = 1.0
+        elif self.kind == 'drum_angle' and limits.drum_radius and limits.gearbox_ratio:
+            self.joint_to_length = limits.drum_radius / limits.gearbox_ratio
+        else:
+            raise ValueError(f'joint_kind must be "length" or "drum_angle" (with motor data), '
+                             f'got {self.kind!r}')
+        self.limits = SetpointChecker(limits.cable_speed, limits.cable_accel,
+                                      float(self.get_parameter('limit_tolerance').value))
         self._lock = threading.Lock()
         self._exit_points = None
         self._previous = None
+        self._config = 0                       # counts requests: differences restart there
         self._poses: dict = {}                 # stamp ns -> (position (3,), rotation (3, 3))
         self._pending: dict = {}               # stamp ns -> JointState waiting for its pose
         self.checked = self.mismatches = self.tension_violations = self.unmatched = 0
@@ -87,13 +139,16 @@ class SimWinchDriver(Node):
         self._streams = [
             self.create_subscription(PoseStamped, 'rcdpr/platform_pose', self._on_pose, COMMANDS),
             self.create_subscription(JointState, 'rcdpr/cable_states', self._on_joints, COMMANDS)]
+        self.create_subscription(JointTrajectory, 'rcdpr/cable_trajectory', self._on_trajectory,
+                                 COMMANDS)
         self.create_timer(float(self.get_parameter('report_period').value), self.report)
         # Poses published before DDS matched our subscriptions are lost (volatile QoS): say
         # once when both streams have a matched publisher, so callers can wait for it.
         self._connected = False
         self._connect_timer = self.create_timer(0.05, self._check_connected)
-        self.get_logger().info(f'sim winch driver ready ({self.m} cables, tolerance '
-                               f'{self.tol:g} m)')
+        self.get_logger().info(
+            f'sim winch driver ready ({self.m} cables, tolerance {self.tol:g} m, cable limits '
+            f'{limits.cable_speed:.4g} m/s, {limits.cable_accel:.4g} m/s^2, joints: {self.kind})')
 
     def _check_connected(self):
         if all(sub.get_publisher_count() > 0 for sub in self._streams):
@@ -116,6 +171,7 @@ class SimWinchDriver(Node):
             # behind the new request (two topics are not ordered with respect to each other)
             self._previous = self._exit_points
             self._exit_points = ep
+            self._config += 1
 
     def _on_pose(self, msg: PoseStamped):
         p, o = msg.pose.position, msg.pose.orientation
@@ -126,8 +182,38 @@ class SimWinchDriver(Node):
         if js is not None:
             self._check(js)
 
+    def _on_trajectory(self, msg: JointTrajectory):
+        pts = msg.points
+        t = [p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in pts]
+
+        def rows(field):
+            out = np.full((len(pts), self.m), np.nan)
+            for i, p in enumerate(pts):
+                v = getattr(p, field)
+                if len(v) == self.m:
+                    out[i] = np.asarray(v) * self.joint_to_length
+                elif len(v):
+                    out[i] = np.inf                    # wrong size: flagged as non-finite
+            return out
+
+        with self._lock:
+            bad = self.limits.trajectory(t, rows('positions'), rows('velocities'),
+                                         rows('accelerations'))
+        if bad:
+            self.get_logger().warn(f'{bad} of {len(pts)} trajectory points violate the cable '
+                                   f'limits: {self.limits.stats.events[-1]}')
+
     def _on_joints(self, msg: JointState):
         key = self._ns(msg.header)
+        with self._lock:
+            ok = self.limits.tick(key * 1e-9, np.asarray(msg.position) * self.joint_to_length,
+                                  np.asarray(msg.velocity) * self.joint_to_length,
+                                  msg.effort, segment=self._config)
+        if not ok:
+            self.get_logger().warn(f'set-point violation: {self.limits.stats.events[-1]}'
+                                   if self.limits.stats.events else
+                                   f'non-finite set-point at stamp {key}',
+                                   throttle_duration_sec=1.0)
         with self._lock:
             if key not in self._poses:
                 self._pending[key] = msg          # pose not arrived yet (other topic)
@@ -148,9 +234,10 @@ class SimWinchDriver(Node):
         if not candidates or len(msg.position) != self.m:
             self.unmatched += 1
             return
-        err = min(float(np.max(np.abs(np.asarray(msg.position)
-                                      - cable_geometry(ep, t, rot, self.anchors).length)))
+        lengths = np.asarray(msg.position) * self.joint_to_length
+        err = min(float(np.max(np.abs(lengths - cable_geometry(ep, t, rot, self.anchors).length)))
                   for ep in candidates)
+        err = err if math.isfinite(err) else math.inf
         tau = np.asarray(msg.effort, dtype=float)
         self.checked += 1
         self.max_error = max(self.max_error, err)
@@ -164,10 +251,12 @@ class SimWinchDriver(Node):
             self.tension_violations += 1
 
     def report(self):
+        with self._lock:
+            limits = self.limits.stats.line()
         self.get_logger().info(
             f'winch stats: checked={self.checked} mismatches={self.mismatches} '
             f'max_error_m={self.max_error:.3g} tension_violations={self.tension_violations} '
-            f'unmatched={self.unmatched + len(self._pending)}')
+            f'unmatched={self.unmatched + len(self._pending)} {limits}')
 
 
 def main(args=None):

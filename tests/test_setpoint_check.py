@@ -1,0 +1,115 @@
+"""rcdpr.execution.setpoint_check: the winch driver's per-tick limit check.
+
+Checked against closed-form profiles (bang-coast-bang at exactly the limits, scaled above
+them), a vectorized re-implementation over random streams (hypothesis), and the old executor's
+point-per-tick stream the issue measured (speed = spacing x rate).
+"""
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from rcdpr.execution.setpoint_check import SetpointChecker
+
+V, A = 2.36, 2.0
+
+
+def bang_coast_bang(distance, v, a, dt, m=3):
+    """Rest-to-rest profile at exactly (v, a): t (n,), L (n, m), l' (n, m)."""
+    t_a = v / a
+    d_a = 0.5 * a * t_a ** 2
+    t_c = (distance - 2 * d_a) / v
+    T = 2 * t_a + t_c
+    t = np.arange(0.0, T + dt / 2, dt)
+    s = np.where(t < t_a, 0.5 * a * t ** 2,
+                 np.where(t < t_a + t_c, d_a + v * (t - t_a),
+                          distance - 0.5 * a * np.clip(T - t, 0, None) ** 2))
+    sd = np.where(t < t_a, a * t, np.where(t < t_a + t_c, v, a * np.clip(T - t, 0, None)))
+    signs = np.array([1.0, -1.0, 0.5])[:m]
+    return t, 5.0 + s[:, None] * signs, sd[:, None] * signs
+
+
+def run(chk, t, L, v=None, seg=None):
+    for k in range(len(t)):
+        chk.tick(t[k], L[k], None if v is None else v[k],
+                 segment=None if seg is None else seg[k])
+    return chk.stats
+
+
+@pytest.mark.parametrize("dt", [0.01, 0.002])
+def test_profile_at_the_limits_passes_and_reaches_them(dt):
+    t, L, v = bang_coast_bang(3.0, V, A, dt)
+    s = run(SetpointChecker(V, A), t, L, v)
+    assert s.ticks == len(t) and s.speed_violations == s.accel_violations == s.nonfinite == 0
+    assert s.max_speed == pytest.approx(V, rel=1e-9)
+    assert A * 0.95 < s.max_accel <= A * (1 + 1e-9)
+    # without velocities: lengths only (second differences)
+    s = run(SetpointChecker(V, A), t, L)
+    assert s.speed_violations == s.accel_violations == 0 and s.max_speed <= V * (1 + 1e-9)
+
+
+def test_profiles_above_the_limits_are_flagged():
+    t, L, v = bang_coast_bang(3.0, 1.02 * V, A, 0.01)
+    s = run(SetpointChecker(V, A), t, L, v)
+    assert s.speed_violations > 0 and s.accel_violations == 0
+    assert "cable speed" in s.first_violation
+    t, L, v = bang_coast_bang(3.0, V, 1.05 * A, 0.01)
+    s = run(SetpointChecker(V, A), t, L, v)
+    assert s.accel_violations > 0 and s.speed_violations == 0
+    s = run(SetpointChecker(V, A), t, L)                     # lengths only
+    assert s.accel_violations > 0 and s.speed_violations == 0
+
+
+def test_the_old_point_per_tick_stream_is_flagged():
+    # issue 13: one path point (0.11 m apart) per tick at 100 Hz, velocity empty -> 11 m/s
+    t = np.arange(50) * 0.01
+    L = 5.0 + 0.11 * np.arange(50)[:, None] * np.ones((1, 8))
+    s = run(SetpointChecker(V, A), t, L)
+    assert s.speed_violations == 49 and s.max_speed == pytest.approx(11.0)
+
+
+def test_nonfinite_and_reconfiguration_jumps():
+    chk = SetpointChecker(V, A)
+    assert chk.tick(0.0, [1.0, 2.0], [0.0, 0.0], segment=0)
+    assert not chk.tick(0.01, [1.0, np.nan], [0.0, 0.0], segment=0)
+    assert not chk.tick(0.02, [1.0, 2.0], [0.0, 0.0], efforts=[1.0, np.inf], segment=0)
+    assert chk.stats.nonfinite == 2 and chk.stats.speed_violations == 0
+    # a 0.95 m jump across a reconfiguration (platform at rest, pulley moved) is not a tick
+    assert chk.tick(0.03, [1.0, 2.0], [0.0, 0.0], segment=0)
+    assert chk.tick(0.04, [1.95, 2.0], [0.0, 0.0], segment=1)
+    # ... but the same jump inside a configuration is
+    assert not chk.tick(0.05, [2.9, 2.0], [0.0, 0.0], segment=1)
+    assert chk.stats.speed_violations == 1 and "average" in chk.stats.events[0]
+
+
+@given(st.lists(st.tuples(st.floats(0.001, 0.05), st.floats(-0.05, 0.05),
+                          st.floats(-3.0, 3.0)), min_size=2, max_size=40))
+def test_counts_match_a_vectorized_reference(steps):
+    dt = np.array([s[0] for s in steps])
+    t = np.cumsum(dt)
+    L = 3.0 + np.cumsum([s[1] for s in steps])[:, None]
+    v = np.array([s[2] for s in steps])[:, None]
+    s = run(SetpointChecker(V, A, rel_tol=0.0), t, L, v)
+    # reference: per tick, reported speed, mean speed since the previous tick, mean accel
+    over_v = np.abs(v[:, 0]) > V
+    mean_v = np.r_[False, np.abs(np.diff(L[:, 0])) / np.diff(t) > V]
+    mean_a = np.r_[False, np.abs(np.diff(v[:, 0])) / np.diff(t) > A]
+    assert s.speed_violations == int(over_v.sum() + mean_v.sum())
+    assert s.accel_violations == int(mean_a.sum())
+
+
+def test_trajectory_points():
+    chk = SetpointChecker(V, A)
+    t = np.array([0.0, 0.5, 1.0, 1.5])
+    p = np.array([[0.0], [0.5], [1.0], [3.0]])                      # last: 4 m/s on average
+    vel = np.array([[0.0], [1.0], [2.5], [0.0]])                    # 2.5 > 2.36
+    acc = np.array([[np.nan], [2.0], [1.0], [np.inf]])              # first: left empty
+    assert chk.trajectory(t, p, vel, acc) == 2
+    s = chk.stats
+    assert s.trajectory_points == 4 and s.trajectory_violations == 2 and s.nonfinite == 1
+    assert "velocity 2.5" in s.events[0] and "non-finite" in s.events[1]
+    assert "mean speed 4" in s.events[1]
+    assert chk.trajectory(t[:3], p[:3], vel[:3] * 0.5, np.full((3, 1), 1.0)) == 0
+    line = s.line()
+    assert "trajectory_points=7" in line and "trajectory_violations=2" in line
