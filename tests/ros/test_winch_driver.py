@@ -1,0 +1,149 @@
+"""The simulated winch driver as a process: per-tick limit checks, NaN set-points, trajectories.
+
+This test publishes the executor's topics itself (an in-process node), so the stream is known
+exactly: a slow motion between two path points at 100 Hz (within the limits), then the old
+executor's stream (one path point per tick, velocity empty: ~11 m/s), a NaN set-point, and two
+JointTrajectory messages (one above the speed limit). Lengths are the inverse kinematics of
+the published poses, so the kinematic check must see no mismatch throughout. The driver's
+summary line must report what an offline SetpointChecker reports on the same stream, and the
+expected violations.
+"""
+
+import re
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rcdpr.constraints.statics import cable_geometry
+from rcdpr.execution.motion import MotionLimits
+from rcdpr.execution.setpoint_check import SetpointChecker
+from rcdpr.model import load_problem
+
+PEERS = Path(__file__).parent / "peers"
+CASE = "tubular-inner"
+
+pytestmark = pytest.mark.ros
+
+
+def _stats(log: str) -> dict:
+    lines = [ln for ln in log.splitlines() if "winch stats:" in ln]
+    return {k: float(v) for k, v in re.findall(r"(\w+)=([-+0-9.eE]+|inf|nan)", lines[-1])}
+
+
+def test_winch_driver_flags_limit_violations_and_nan(procs, client):
+    from builtin_interfaces.msg import Duration
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rcdpr_msgs.msg import ReconfigurationPlan
+    from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+    sys.path.insert(0, str(PEERS))
+    from exec_plans import make_plan
+
+    node = client.node
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    stream = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+    pub_req = node.create_publisher(ReconfigurationPlan, "rcdpr/exit_point_changes", latched)
+    pub_pose = node.create_publisher(PoseStamped, "rcdpr/platform_pose", stream)
+    pub_js = node.create_publisher(JointState, "rcdpr/cable_states", stream)
+    pub_tr = node.create_publisher(JointTrajectory, "rcdpr/cable_trajectory", stream)
+
+    procs.python("winch", "-m", "rcdpr_planner.sim_winch_driver", "--ros-args",
+                 "-p", f"robot:={CASE}", "-p", "report_period:=0.2")
+    log = procs.wait_for_log("winch", "sim winch driver ready", timeout=60)
+    problem = load_problem(CASE)
+    lim = MotionLimits.from_problem(problem)
+    assert f"cable limits {lim.cable_speed:.4g} m/s, {lim.cable_accel:.4g} m/s^2" in log
+    procs.wait_for_log("winch", "sim winch driver connected", timeout=30)
+
+    plan = make_plan("winch", 1, 12)
+    pub_req.publish(ReconfigurationPlan(task_id="winch", steps=[plan.steps[0]]))
+    ep = np.array([[e.position.x, e.position.y, e.position.z]
+                   for e in sorted(plan.steps[0].configuration.exit_points,
+                                   key=lambda e: e.cable)])
+    anchors = np.asarray(problem.robot.anchors, dtype=float)
+    pts = np.array([[p.position.x, p.position.y, p.position.z] for p in plan.path_poses])
+
+    def ik(p):
+        return cable_geometry(ep, p, np.eye(3), anchors).length
+
+    # 1. slow: from rest towards point 1 at 0.5 m/s^2 up to 0.05 m/s (cable speed <= platform
+    #    speed, cable acceleration <= 0.5 m/s^2 + v^2 / l: far inside the limits)
+    d = (pts[1] - pts[0]) / np.linalg.norm(pts[1] - pts[0])
+    dt = 0.01
+    ticks = []                                  # (t [s], position (3,), velocity (m,) or [])
+    s, v = 0.0, 0.0
+    for k in range(40):
+        v = min(v + 0.5 * dt, 0.05)
+        s += v * dt
+        p = pts[0] + s * d
+        h = 1e-6
+        lv = (ik(p + h * d * v) - ik(p - h * d * v)) / (2 * h)   # dl/dt = dl/ds * v
+        ticks.append((1.0 + k * dt, p, lv))
+    # 2. the old executor: one path point per tick, velocity empty
+    for i in range(2, 12):
+        ticks.append((ticks[-1][0] + dt, pts[i], []))
+    t_nan = ticks[-1][0] + dt
+
+    ref = SetpointChecker(lim.cable_speed, lim.cable_accel, 1e-3)
+    for t, p, lv in ticks:
+        stamp = int(round(t * 1e9))
+        ps = PoseStamped()
+        ps.header.stamp.sec, ps.header.stamp.nanosec = stamp // 10**9, stamp % 10**9
+        ps.pose.position.x, ps.pose.position.y, ps.pose.position.z = (float(x) for x in p)
+        ps.pose.orientation.w = 1.0
+        lengths = ik(p)
+        tens = np.full(8, 0.5 * (problem.robot.tension_min[0] + problem.robot.tension_max[0]))
+        pub_pose.publish(ps)
+        pub_js.publish(JointState(header=ps.header, name=[f"cable_{i}" for i in range(1, 9)],
+                                  position=list(lengths), velocity=list(lv),
+                                  effort=list(tens)))
+        ref.tick(stamp * 1e-9, lengths, lv, tens, segment=1)
+        time.sleep(0.002)
+    # 3. a NaN set-point
+    js = JointState(name=[f"cable_{i}" for i in range(1, 9)], position=[float("nan")] * 8)
+    js.header.stamp.sec = int(t_nan)
+    pub_js.publish(js)
+    ref.tick(t_nan, [np.nan] * 8)
+    # 4. trajectories: one within the limits, one with a point at 3 m/s
+    for vmax in (1.0, 3.0):
+        pts_tr = [JointTrajectoryPoint(positions=list(ik(pts[0]) + 0.01 * k),
+                                       velocities=[min(vmax, 0.5 * k)] * 8,
+                                       accelerations=[0.5] * 8,
+                                       time_from_start=Duration(sec=k))
+                  for k in range(8)]
+        pub_tr.publish(JointTrajectory(joint_names=[f"cable_{i}" for i in range(1, 9)],
+                                       points=pts_tr))
+        ref.trajectory(np.arange(8.0), [p.positions for p in pts_tr],
+                       [p.velocities for p in pts_tr], [p.accelerations for p in pts_tr])
+
+    n = len(ticks) + 1
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        log = procs.log("winch")
+        if "winch stats" in log and _stats(log).get("ticks") == n and \
+                _stats(log).get("trajectory_points") == 16:
+            break
+        time.sleep(0.1)
+    st = _stats(procs.log("winch"))
+    assert st["ticks"] == n and st["trajectory_points"] == 16, procs.log("winch")
+    # what an offline checker says on the same stream ...
+    r = ref.stats
+    assert (st["speed_violations"], st["accel_violations"], st["nonfinite"],
+            st["trajectory_violations"]) == (r.speed_violations, r.accel_violations,
+                                             r.nonfinite, r.trajectory_violations)
+    # ... and what we know of the stream: the slow part is clean, every fast tick is flagged
+    assert r.speed_violations >= 10 and r.nonfinite == 1 and r.trajectory_violations == 3
+    assert st["max_speed_mps"] > 5.0
+    clean = SetpointChecker(lim.cable_speed, lim.cable_accel, 1e-3)
+    for t, p, lv in ticks[:40]:
+        clean.tick(t, ik(p), lv, segment=1)
+    assert clean.stats.speed_violations == clean.stats.accel_violations == 0
+    # kinematics unaffected: every joint state matched its pose
+    assert st["mismatches"] == 0 and st["checked"] == len(ticks)
+    assert "set-point violation" in procs.log("winch")
+    assert "trajectory points violate the cable limits" in procs.log("winch")
