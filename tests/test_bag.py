@@ -374,8 +374,11 @@ def test_accelerations_by_finite_differences_and_drum_angles(tmp_path):
     t, a, src = cable_accelerations(rec)
     assert src.startswith("finite differences")
     # joint states are 20 ms apart, speed grows 0.1 rad/s per state: 5 rad/s^2 x 0.0075 m
-    inner = [1, 2, 3, 6, 7, 8]
+    # on the 4 intervals inside each step (interval 4 spans the reconfiguration)
+    assert a.shape == (9, 8) and np.allclose(t, 0.5 * (rec.t_joint[1:] + rec.t_joint[:-1]))
+    inner = [0, 1, 2, 3, 5, 6, 7, 8]
     np.testing.assert_allclose(a[inner], 0.1 / 0.02 * 0.0075, rtol=1e-9)
+    assert a[4, 0] < 0                                    # speed back to 0 in step 2
     # a drum-angle bag without the drum data: no cable speed, said so
     _write_task(tmp_path / "c", custom={"rcdpr.joint_kind": "drum_angle",
                                         "rcdpr.drum_radius": "0.075"})
@@ -415,6 +418,8 @@ def test_report_panels_have_cable_and_limit_lines(tmp_path):
     fig, ax = _axes()
     out = BR.plot_platform_speed(ax, rec)
     assert len(out["lines"]) == 1 and [ln.get_ydata()[0] for ln in out["limits"]] == [0.5]
+    # poses 0.1 m and 20 ms apart inside a step: 5 m/s between consecutive poses
+    np.testing.assert_allclose(out["lines"][0].get_ydata()[:3], 0.1 / 0.02)
     assert len(out["spans"]) == len(rec.requests) == 5
     plt.close(fig)
     fig, ax = _axes()

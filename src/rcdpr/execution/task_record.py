@@ -247,9 +247,10 @@ def cable_accelerations(rec: TaskRecord):
     """Cable accelerations [m/s^2] to plot, and where they come from.
 
     Returns ``(t (k,), acc (k, m), source)`` or ``None``: the accelerations of the recorded
-    JointTrajectory points if there are any finite ones, else central finite differences
-    (``numpy.gradient``) of the cable speed stream over its timestamps (samples with equal
-    stamps are merged first), else None.
+    JointTrajectory points if there are any finite ones, else the mean acceleration between
+    consecutive samples of the cable speed stream, ``diff(v) / diff(t)`` at the interval
+    midpoints (samples with equal stamps merged first; a mean never exceeds the peak inside
+    its interval, so it is above a limit only where the stream is), else None.
     """
     scale = 1.0
     if rec.joint_kind == "drum_angle":
@@ -265,4 +266,5 @@ def cable_accelerations(rec: TaskRecord):
     if len(t) < 2:
         return None
     v = rec.cable_speed[first]
-    return t, np.gradient(v, t, axis=0), "finite differences of JointState.velocity"
+    return (0.5 * (t[1:] + t[:-1]), np.diff(v, axis=0) / np.diff(t)[:, None],
+            "finite differences of JointState.velocity")

@@ -90,8 +90,10 @@ def plot_platform_speed(ax, rec: TaskRecord) -> dict:
     if len(rec.t_pose) >= 2:
         t, first = np.unique(rec.t_pose, return_index=True)
         if len(t) >= 2:
-            v = np.linalg.norm(np.gradient(rec.positions[first], t, axis=0), axis=1)
-            out["lines"] = ax.plot(t, v, lw=1.0, color="tab:blue", label="|platform velocity|")
+            # mean speed between consecutive poses (never above the peak in the interval)
+            v = np.linalg.norm(np.diff(rec.positions[first], axis=0), axis=1) / np.diff(t)
+            out["lines"] = ax.plot(0.5 * (t[1:] + t[:-1]), v, lw=1.0, color="tab:blue",
+                                   label="|platform velocity| (mean between poses)")
     else:
         _note(ax, "fewer than 2 poses streamed")
     lim = rec.limits.get("platform_speed")
