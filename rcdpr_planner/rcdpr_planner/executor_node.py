@@ -330,7 +330,8 @@ class ExecutorNode(Node):
         topics[self.sub_ack.topic_name] = ReconfigurationAck
         return open_bag(self.get_parameter('bag_dir').value, task_id, topics, PL.bag_custom_data(
             self.problem, task_id, plan.robot_id, plan.map_id, plan.objective, self.frame_id,
-            self.limits, self.joint_kind, [q for q, _ in changes]))
+            self.limits, self.joint_kind, [q for q, _ in changes]),
+            {p.topic_name: p.qos_profile for p in self.pubs.values()})
 
 
 def main(args=None):
