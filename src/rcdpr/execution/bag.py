@@ -332,14 +332,6 @@ class BagRecorder:
         self._writer.write(self._conn[topic], int(timestamp_ns), raw)
         self.counts[topic] += 1
 
-    def write_message(self, topic: str, timestamp_ns: int, msg) -> None:
-        """Append a ``rosbags`` message object (fields as in the ``.msg``)."""
-        if topic not in self._conn:
-            raise BagError(f"topic {topic!r} was not declared for bag {self.path}")
-        self._writer.write(self._conn[topic], int(timestamp_ns),
-                           bytes(typestore().serialize_cdr(msg, self._types[topic])))
-        self.counts[topic] += 1
-
     def flush(self) -> None:
         """Close the pending MCAP chunk and flush it to the file (survives a kill)."""
         storage = self._writer.storage
