@@ -41,7 +41,6 @@ from rcdpr.atomic import atomic_path
 from rcdpr.errors import MapStoreError
 from rcdpr.mapping.fmap import FeasibilityMap
 from rcdpr.mapping.key import jsonable
-from rcdpr.mapping.key import map_key  # noqa: F401 -- temporary: rcdpr_* nodes import it from here (R1-notes)
 
 __all__ = ["MapStore", "default_root", "FORMAT"]
 
