@@ -28,6 +28,8 @@ import ast
 import pathlib
 import textwrap
 
+import pytest
+
 SRC = pathlib.Path(__file__).resolve().parents[1] / "src"
 
 #: Rank of every top-level part of ``rcdpr`` (higher may import lower or equal, never higher).
@@ -204,3 +206,84 @@ def test_checker_passes_a_clean_package(tmp_path):
     layers = {"low": 0, "high": 1, "__init__": 2}
     assert upward_imports(graph, "pkg", layers) == []
     assert cycles(graph) == []
+
+
+# ----------------------------------------------------------------------------- one definition
+#: Where the code of the core and of the ROS packages may do each of these things (issue 11).
+ROOT = SRC.parent
+CODE = [f for d in ("src/rcdpr", "rcdpr_feasibility", "rcdpr_planner") for f in sorted((ROOT / d).rglob("*.py"))]
+
+
+def _rel(f):
+    return str(f.relative_to(ROOT))
+
+
+def places(predicate) -> list[str]:
+    """``file:line`` of every AST node of the code for which ``predicate(node)`` is true."""
+    out = []
+    for f in CODE:
+        for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"), str(f))):
+            if predicate(node):
+                out.append(f"{_rel(f)}:{node.lineno}")
+    return out
+
+
+def _calls(name):
+    def pred(node):
+        if not isinstance(node, ast.Call):
+            return False
+        fn = node.func
+        return (isinstance(fn, ast.Name) and fn.id == name) or (isinstance(fn, ast.Attribute) and fn.attr == name)
+    return pred
+
+
+def _defines(pattern):
+    import re
+    rx = re.compile(pattern)
+    return lambda node: isinstance(node, (ast.FunctionDef, ast.ClassDef)) and bool(rx.fullmatch(node.name))
+
+
+def _map_field_list(node):
+    """A literal list / tuple / set / dict of the map's array names (other than FIELDS)."""
+    if isinstance(node, ast.Dict):
+        items = node.keys
+    elif isinstance(node, (ast.List, ast.Tuple, ast.Set)):
+        items = node.elts
+    else:
+        return False
+    names = {i.value for i in items if isinstance(i, ast.Constant) and isinstance(i.value, str)}
+    return {"capacity_margin", "tension_norm", "position_error"} <= names <= _MAP_FIELDS
+
+
+_MAP_FIELDS = {"feasible", "capacity_margin", "tension_norm", "position_error", "failed"}
+
+
+def _hand_quaternion(node):
+    """The textbook quaternion -> matrix entry ``1 - 2 * (y * y + z * z)`` written out."""
+    return isinstance(node, ast.BinOp) and ast.unparse(node).replace(" ", "") == "1-2*(y*y+z*z)"
+
+
+ONE_PLACE = {
+    "jsonable": (_defines(r"_?jsonable"), ["src/rcdpr/mapping/key.py"]),
+    "map field list": (_map_field_list, ["src/rcdpr/mapping/fmap.py"]),
+    "quaternion -> matrix": (lambda n: _calls("from_quat")(n) or _hand_quaternion(n), ["src/rcdpr/rotations.py"]),
+    "roll/pitch/yaw -> matrix": (_calls("from_euler"), ["src/rcdpr/rotations.py"]),
+    # Problem -> Path: Problem.discretized_path(); `rcdpr path` builds files and other routes
+    "build_path": (_calls("build_path"), ["src/rcdpr/model/problem.py", "src/rcdpr/cli/path.py"]),
+}
+#: Copies still there, in files of other owners (strict: the test fails once they are gone, so
+#: that the entry is removed with them).
+KNOWN = {
+    "quaternion -> matrix": "rcdpr_planner/rcdpr_planner/sim_winch_driver.py (quat_to_matrix)",
+    "build_path": "src/rcdpr/execution/trajectory.py (plan_trajectory builds the path itself)",
+}
+
+
+@pytest.mark.parametrize("what", [
+    pytest.param(w, marks=pytest.mark.xfail(strict=True, reason=f"left: {KNOWN[w]}")) if w in KNOWN else w
+    for w in ONE_PLACE])
+def test_one_definition(what):
+    predicate, allowed = ONE_PLACE[what]
+    found = places(predicate)
+    assert found, f"{what}: the definition itself was not found (the check is broken)"
+    assert sorted({p.rsplit(":", 1)[0] for p in found}) == sorted(allowed), found
