@@ -119,7 +119,7 @@ def layout_plan(positions, quaternions, steps: Sequence, n_point_configuration: 
     NonFiniteSetpointError
         Non-finite poses or exit points (fields ``plan.path_poses``, ``plan.steps``).
     """
-    from rcdpr.io.problem_request import quaternion_to_matrix
+    from rcdpr.rotations import quaternion_to_matrix
 
     pos = np.asarray(positions, dtype=float).reshape(-1, 3)
     quat = np.asarray(quaternions, dtype=float).reshape(-1, 4)
@@ -154,7 +154,8 @@ def layout_plan(positions, quaternions, steps: Sequence, n_point_configuration: 
         raise ProblemError("plan.steps", f"cover points 0..{expected - 1} of {n}")
     if not np.isfinite(sep).all():
         raise NonFiniteSetpointError("plan.steps", "exit points contain non-finite values")
-    rot = np.stack([quaternion_to_matrix(q) for q in quat])
+    rot = np.stack([quaternion_to_matrix(q, f"plan.path_poses[{i}].orientation")
+                    for i, q in enumerate(quat)])
     return PlanLayout(positions=pos, quaternions=quat, rotations=rot, step=step,
                       exit_points=sep[step], step_exit_points=sep, first=firsts, last=lasts)
 
