@@ -442,6 +442,14 @@ def test_report_panels_have_cable_and_limit_lines(tmp_path):
     assert info["max_cable_speed"] == pytest.approx(0.3)
     assert info["max_cable_speed_over_limit"] == pytest.approx(0.3 / 2.36)
     assert info["max_cable_accel"] == pytest.approx(0.5)
+    # the winch driver's check offline: joint states 20 ms apart, speed steps of 0.1 m/s ->
+    # 5 m/s^2 > 4 m/s^2 on every interval inside a step; lengths move 1 m per joint state
+    # (the test stream is not kinematic) -> 50 m/s > 2.36 m/s; none across a request
+    chk = info["setpoint_check"]
+    assert chk.ticks == 12 and chk.nonfinite == 0
+    assert chk.speed_violations == chk.accel_violations == 3 * 3   # 3 intervals x 3 steps
+    # trajectory points 10 ms and 1 m apart: 100 m/s after the first point of each step
+    assert chk.trajectory_points == 12 and chk.trajectory_violations == 3 * 3
 
 
 def test_report_of_an_old_bag_degrades_gracefully(tmp_path):

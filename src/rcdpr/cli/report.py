@@ -31,6 +31,11 @@ def run(args) -> int:
         if peak is not None:
             print(f"  max |{key}| {peak:.4g} {unit}"
                   + (f" = {ratio:.3f} x limit" if ratio is not None else " (no limit recorded)"))
+    chk = info["setpoint_check"]
+    if chk is not None:
+        print(f"  set-point check (as the winch driver): {chk.line()}")
+        if chk.first_violation:
+            print(f"  first violation: {chk.first_violation}")
     for note in info["notes"]:
         print(f"  note: {note}")
     return 0

@@ -241,6 +241,42 @@ def limit_excess(rec: TaskRecord) -> dict:
     return out
 
 
+def check_setpoints(rec: TaskRecord):
+    """The winch driver's per-tick check run offline on the recorded stream.
+
+    :class:`rcdpr.execution.setpoint_check.SetpointChecker` over the joint states (bag
+    timestamps = header stamps) and the trajectory points, the differences restarting at every
+    request, against the recorded limits. Returns its :class:`SetpointStats`, or None when the
+    bag has no limits or its joints cannot be converted to cable lengths.
+    """
+    from rcdpr.execution.setpoint_check import SetpointChecker
+
+    v_lim, a_lim = rec.limits.get("cable_speed"), rec.limits.get("cable_accel")
+    if v_lim is None or a_lim is None:
+        return None
+    scale = 1.0
+    if rec.joint_kind == "drum_angle":
+        if not (rec.limits.get("drum_radius") and rec.limits.get("gearbox_ratio")):
+            return None
+        scale = rec.limits["drum_radius"] / rec.limits["gearbox_ratio"]
+    elif rec.joint_kind != "length":
+        return None
+    chk = SetpointChecker(v_lim, a_lim)
+    t_req = np.array(sorted(r["t"] for r in rec.requests))
+    segment = np.searchsorted(t_req, rec.t_joint, side="right")
+    for k in range(len(rec.t_joint)):
+        vel = None if rec.velocities is None else rec.velocities[k] * scale
+        chk.tick(rec.t_joint[k], rec.lengths[k] * scale, vel, rec.tensions[k],
+                 segment=int(segment[k]))
+    tr = rec.trajectory
+    if tr is not None:
+        for step in np.unique(tr["step"]):
+            sel = tr["step"] == step
+            chk.trajectory(tr["t"][sel], tr["positions"][sel] * scale,
+                           tr["velocities"][sel] * scale, tr["accelerations"][sel] * scale)
+    return chk.stats
+
+
 def write_report(bag_path, out_dir=None) -> dict:
     """Read a bag and write ``<out_dir>/<bag name>-report.png``; returns paths and a summary.
 
@@ -262,4 +298,5 @@ def write_report(bag_path, out_dir=None) -> dict:
             "points_streamed": int(len(rec.t_pose)),
             "acks": len(rec.acks), "requests": len(rec.requests),
             "max_tension": float(rec.tensions[finite].max()) if finite.any() else None,
-            **limit_excess(rec), "notes": list(rec.notes)}
+            **limit_excess(rec), "setpoint_check": check_setpoints(rec),
+            "notes": list(rec.notes)}
