@@ -110,9 +110,17 @@ def _float(custom: dict, key: str) -> Optional[float]:
     return v if np.isfinite(v) and v > 0 else None
 
 
-def _drum_to_cable(limits: dict) -> float:
-    """Cable length per radian of a ``drum_angle`` joint [m/rad]: ``r_W / rho_R``."""
-    return limits["drum_radius"] / limits["gearbox_ratio"]
+def joint_to_cable(joint_kind: str, limits: dict) -> Optional[float]:
+    """Cable length per joint unit [m per joint unit].
+
+    1 for ``length``, ``r_W / rho_R`` [m/rad] for ``drum_angle`` (module docstring); None if
+    unknown (no drum data, another kind).
+    """
+    if joint_kind == "length":
+        return 1.0
+    if joint_kind == "drum_angle" and limits.get("drum_radius") and limits.get("gearbox_ratio"):
+        return limits["drum_radius"] / limits["gearbox_ratio"]
+    return None
 
 
 def _seconds(stamp) -> int:
@@ -197,12 +205,10 @@ def task_record(contents: BagContents) -> TaskRecord:
 
     limits = {v: _float(custom, k) for k, v in LIMIT_KEYS.items()}
     kind = str(custom.get("rcdpr.joint_kind", "length"))
-    cable_speed = None
+    cable_speed, scale = None, joint_to_cable(kind, limits)
     if velocities is not None:
-        if kind == "length":
-            cable_speed = velocities
-        elif kind == "drum_angle" and limits["drum_radius"] and limits["gearbox_ratio"]:
-            cable_speed = velocities * _drum_to_cable(limits)
+        if scale is not None:
+            cable_speed = velocities * scale
         else:
             notes.append(f"joint kind {kind!r} without drum radius and gearbox ratio: cable "
                          f"speed unknown")
@@ -252,11 +258,9 @@ def cable_accelerations(rec: TaskRecord):
     midpoints (samples with equal stamps merged first; a mean never exceeds the peak inside
     its interval, so it is above a limit only where the stream is), else None.
     """
-    scale = 1.0
-    if rec.joint_kind == "drum_angle":
-        if not (rec.limits.get("drum_radius") and rec.limits.get("gearbox_ratio")):
-            return None
-        scale = _drum_to_cable(rec.limits)
+    scale = joint_to_cable(rec.joint_kind, rec.limits)
+    if scale is None:
+        return None
     tr = rec.trajectory
     if tr is not None and np.isfinite(tr["accelerations"]).any():
         return tr["t"], tr["accelerations"] * scale, "rcdpr/cable_trajectory accelerations"

@@ -28,7 +28,8 @@ import numpy as np
 
 from rcdpr.atomic import atomic_savefig
 from rcdpr.execution.bag import read_bag
-from rcdpr.execution.task_record import TaskRecord, cable_accelerations, task_record
+from rcdpr.execution.task_record import (TaskRecord, cable_accelerations, joint_to_cable,
+                                         task_record)
 
 
 def _note(ax, text: str) -> None:
@@ -254,12 +255,8 @@ def check_setpoints(rec: TaskRecord):
     v_lim, a_lim = rec.limits.get("cable_speed"), rec.limits.get("cable_accel")
     if v_lim is None or a_lim is None:
         return None
-    scale = 1.0
-    if rec.joint_kind == "drum_angle":
-        if not (rec.limits.get("drum_radius") and rec.limits.get("gearbox_ratio")):
-            return None
-        scale = rec.limits["drum_radius"] / rec.limits["gearbox_ratio"]
-    elif rec.joint_kind != "length":
+    scale = joint_to_cable(rec.joint_kind, rec.limits)
+    if scale is None:
         return None
     chk = SetpointChecker(v_lim, a_lim)
     t_req = np.array(sorted(r["t"] for r in rec.requests))
