@@ -34,8 +34,8 @@ from rcdpr.errors import ProblemError, RcdprError
 from rcdpr.execution import plan_layout as PL
 from rcdpr_msgs.action import ExecutePlan
 from rcdpr_msgs.msg import ReconfigurationAck, ReconfigurationPlan
-from rcdpr_planner.executor_io import (change_request, declare_parameters, layout_from_msg,
-                                       open_bag, setpoint_msgs, trajectory_msg)
+from rcdpr_planner.executor_io import change_request, declare_parameters, layout_from_msg, open_bag
+from rcdpr_planner.executor_stream import Canceled, StepStreamer
 from rcdpr_planner.executor_markers import ExecutorMarkers
 import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -67,10 +67,6 @@ class _Abort(Exception):
         self.code = code
 
 
-class _Canceled(Exception):
-    pass
-
-
 class ExecutorNode(Node):
     """ExecutePlan action server, reconfiguration handshake, trajectory and set-points, bags."""
 
@@ -84,7 +80,7 @@ class ExecutorNode(Node):
         self._ack_cv = threading.Condition(self._lock)
         self._acks: dict = {}                       # (step, cable) -> ack of the running task
         self._task_id, self._recorder = None, None
-        self._paused = threading.Event()
+        self.paused = threading.Event()
         self.tasks_done = 0
         subs = MutuallyExclusiveCallbackGroup()
         pub = self.create_publisher
@@ -103,6 +99,7 @@ class ExecutorNode(Node):
                                    cancel_callback=lambda gh: CancelResponse.ACCEPT,
                                    callback_group=ReentrantCallbackGroup())
         self.markers = ExecutorMarkers(self, self.problem, self.frame_id)
+        self.streamer = StepStreamer(self)
         self.pub_markers.publish(MarkerArray(markers=self.markers.structure))
         lim = self.limits
         self.get_logger().info(
@@ -118,7 +115,7 @@ class ExecutorNode(Node):
         return GoalResponse.ACCEPT if ok else GoalResponse.REJECT
 
     def _on_pause(self, request, response):
-        (self._paused.set if request.data else self._paused.clear)()
+        (self.paused.set if request.data else self.paused.clear)()
         response.success, response.message = True, 'paused' if request.data else 'resumed'
         return response
 
@@ -137,12 +134,15 @@ class ExecutorNode(Node):
                 self.pubs[key].topic_name
             self._recorder.write(topic, stamp_ns, serialize_message(msg))
 
-    def _publish(self, key: str, msg, stamp_ns: int) -> None:
+    def publish_recorded(self, key: str, msg, stamp_ns: int, *more) -> None:
+        """Publish ``msg`` on ``key`` (and each ``(key, msg)`` of ``more``, same stamp) and record
+        them, atomically with respect to the acks."""
         with self._lock:
-            self.pubs[key].publish(msg)
-            self._record(key, msg, stamp_ns)
+            for k, m in ((key, msg),) + more:
+                self.pubs[k].publish(m)
+                self._record(k, m, stamp_ns)
 
-    def _flush(self):
+    def flush_bag(self):
         with self._lock:
             if self._recorder is not None:
                 self._recorder.flush()
@@ -158,7 +158,7 @@ class ExecutorNode(Node):
             try:
                 self._run(goal_handle, result)
                 outcome = 'succeeded'
-            except _Canceled:
+            except Canceled:
                 result.error_code, result.error_msg = R.CANCELLED, 'cancelled by the client'
                 outcome = 'canceled'
             except _Abort as exc:
@@ -183,7 +183,7 @@ class ExecutorNode(Node):
                     outcome, goal_handle.abort)()
             return result
         finally:
-            self._paused.clear()
+            self.paused.clear()
             self._run_lock.release()
 
     def _log_done(self, outcome, result):
@@ -215,7 +215,7 @@ class ExecutorNode(Node):
             if self._recorder is not None:
                 result.bag_path = str(self._recorder.path.resolve())
                 self.get_logger().info(f'recording bag {result.bag_path}')
-        self._publish('/rcdpr/plan', plan, self.get_clock().now().nanoseconds)
+        self.publish_recorded('/rcdpr/plan', plan, self.get_clock().now().nanoseconds)
         fb = F()
         for k, step in enumerate(plan.steps):
             fb.step, fb.path_index, fb.state = k, int(step.first_point), F.STATE_RECONFIGURING
@@ -226,21 +226,21 @@ class ExecutorNode(Node):
                                        f'must be supported during this reconfiguration')
             for cable, frm, to, after in moves or [(-1, None, None, lay.step_exit_points[k])]:
                 self._request(goal_handle, plan, task_id, k, cable, frm, to, after, fb)
-            self._flush()
+            self.flush_bag()
             self.pub_markers.publish(self.markers.array(lay.positions, lay.step_exit_points[k], k,
                                                         lay.positions[step.first_point],
                                                         lay.rotations[step.first_point],
                                                         step.configuration.index))
-            self._stream(goal_handle, k, sps[k], lay, fb, result)
+            self.streamer.stream(goal_handle, k, sps[k], lay, fb, result)
             result.steps_done = k + 1
-            self._flush()
+            self.flush_bag()
 
     def _request(self, goal_handle, plan, task_id, k, cable, frm, to, after, fb):
         """Publish one exit-point change (cable -1: the whole step) and wait for its ack."""
         now = self.get_clock().now()
         req = change_request(plan, k, task_id, now, self.frame_id,
                              None if cable < 0 else (cable, frm, to, after))
-        self._publish('/rcdpr/exit_point_changes', req, now.nanoseconds)
+        self.publish_recorded('/rcdpr/exit_point_changes', req, now.nanoseconds)
         what = f'cable {cable + 1}' if cable >= 0 else 'configuration'
         self.get_logger().info(f'step {k}: requested {what} (configuration '
                                f'{plan.steps[k].configuration.index})')
@@ -250,7 +250,7 @@ class ExecutorNode(Node):
         with self._ack_cv:
             while key not in self._acks:
                 if goal_handle.is_cancel_requested:
-                    raise _Canceled()
+                    raise Canceled()
                 if time.monotonic() >= deadline:
                     raise _Abort(R.ACK_TIMEOUT, f'step {k}: no acknowledgement of the {what} '
                                  f'change on {self.sub_ack.topic_name} within '
@@ -260,68 +260,6 @@ class ExecutorNode(Node):
         if not ack.success:
             raise _Abort(R.RECONFIGURATION_FAILED, f'step {k}: the pulley controllers reported a '
                          f'failure ({what}): {ack.message or "(no reason given)"}')
-
-    def _trajectory(self, k: int, sp, j0: int, stamp) -> None:
-        """Publish step ``k``'s JointTrajectory from sample ``j0`` on (none left: a stop)."""
-        s = sp.samples
-        t0 = s.time[j0] if j0 < len(s) else 0.0
-        msg = trajectory_msg(stamp, self.frame_id, self.joint_names, s.time[j0:] - t0,
-                             *(x[j0:] for x in s.joints(self.joint_kind)))
-        self._publish('/rcdpr/cable_trajectory', msg, stamp.nanoseconds)
-
-    def _hold(self, goal_handle, k, sp, j, fb) -> float:
-        """At a stop (sample ``j``): honour cancel and pause; returns the time held [s]."""
-        if not (goal_handle.is_cancel_requested or self._paused.is_set()):
-            return 0.0
-        t0 = time.monotonic()
-        self._trajectory(k, sp, len(sp.samples), self.get_clock().now())   # controllers hold
-        fb.state = F.STATE_PAUSED
-        goal_handle.publish_feedback(fb)
-        while self._paused.is_set() and not goal_handle.is_cancel_requested:
-            time.sleep(0.02)
-        if goal_handle.is_cancel_requested:
-            raise _Canceled()
-        fb.state = F.STATE_MOVING
-        self._trajectory(k, sp, j, self.get_clock().now())                 # the rest of the step
-        return time.monotonic() - t0
-
-    def _stream(self, goal_handle, k: int, sp, lay, fb, result) -> None:
-        """Stream step ``k``'s set-points at their times; hold only where the platform rests."""
-        s = sp.samples
-        q, v, _ = s.joints(self.joint_kind)
-        quat, rest = lay.quaternions[s.path_index], np.all(s.velocity == 0, axis=1)
-        if goal_handle.is_cancel_requested:
-            raise _Canceled()
-        self._trajectory(k, sp, 0, self.get_clock().now())
-        fb.state, start = F.STATE_MOVING, time.monotonic() - s.time[0]
-        flush_p = self.get_parameter('flush_period').value
-        marker_p = self.get_parameter('marker_rate').value
-        last_flush = last_marker = time.monotonic()
-        for j in range(len(s)):
-            delay = start + s.time[j] - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-            now = self.get_clock().now()
-            pose, js = setpoint_msgs(now, self.frame_id, self.joint_names, s.position[j], quat[j],
-                                     q[j], v[j], sp.tensions[j])
-            with self._lock:
-                for key, msg in (('/rcdpr/platform_pose', pose), ('/rcdpr/cable_states', js)):
-                    self.pubs[key].publish(msg)
-                    self._record(key, msg, now.nanoseconds)
-            if j == 0 or s.path_index[j] != fb.path_index or j == len(s) - 1:
-                fb.path_index = result.last_point = int(s.path_index[j])
-                goal_handle.publish_feedback(fb)
-            t = time.monotonic()
-            if marker_p > 0 and t - last_marker >= 1.0 / marker_p:
-                self.pub_markers.publish(self.markers.array(
-                    lay.positions, s.exit_points[j], k, s.position[j], s.rotation[j],
-                    goal_handle.request.plan.steps[k].configuration.index))
-                last_marker = t
-            if t - last_flush >= flush_p:
-                self._flush()
-                last_flush = t
-            if rest[j]:                                # at rest: pause / cancel take effect
-                start += self._hold(goal_handle, k, sp, j, fb)
 
     def _open_bag(self, task_id: str, plan, changes):
         if not self.get_parameter('record').value:

@@ -42,9 +42,9 @@ assumes, with a constant ``s''``: ``s(t)`` is piecewise quadratic and exact at a
 the cable quantities are recomputed from the geometry at every sample (no interpolation of
 lengths). TOPP-RA's "interpolation" discretization is used (each interval's constant ``s''``
 is checked at both of its ends; the "collocation" scheme, checking one end, let the cable
-acceleration exceed a binding limit by 7 % between grid points in our tests). The cable limits are given
-to TOPP-RA scaled by ``CABLE_MARGIN`` because they are still enforced at grid points only; the
-tests check dense samples against the unscaled limits.
+acceleration exceed a binding limit by 7 % between grid points in our tests). The cable limits
+are given to TOPP-RA scaled by ``CABLE_MARGIN`` because they are still enforced at grid points
+only; the tests check dense samples against the unscaled limits.
 
 ROS-free; units SI; positions in the base frame F_b.
 """
@@ -380,9 +380,9 @@ class _LinePath:
     def __call__(self, ss, order=0):
         scalar = np.ndim(ss) == 0
         ss = np.atleast_1d(np.asarray(ss, dtype=float))
-        l, lp, lpp = _cable_derivatives(self, self.anchors, ss)
+        length, lp, lpp = _cable_derivatives(self, self.anchors, ss)
         if order == 0:
-            out = np.column_stack([ss, l])
+            out = np.column_stack([ss, length])
         elif order == 1:
             out = np.column_stack([np.ones_like(ss), lp])
         elif order == 2:
@@ -626,8 +626,8 @@ def sample_step(motion: PlanMotion, k: int, dt: float) -> MotionSamples:
             vel[sel] = sd[:, None] * run.direction
             acc[sel] = sdd[:, None] * run.direction
             rot[sel] = run.rotation
-            l, lp, lpp = _cable_derivatives(run, motion.anchors, s)
-            length[sel] = l
+            ls, lp, lpp = _cable_derivatives(run, motion.anchors, s)
+            length[sel] = ls
             lv[sel] = lp * sd[:, None]
             la[sel] = lpp * sd[:, None] ** 2 + lp * sdd[:, None]
             arc = (motion.positions[run.first:run.last + 1] - run.start) @ run.direction

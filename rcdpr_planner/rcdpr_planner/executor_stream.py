@@ -1,0 +1,101 @@
+# Copyright 2026 rcdpr developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+"""Running one step of a plan on the executor node: its JointTrajectory, the set-points at their
+times, and pause / cancel at the platform's stops (docs/executor.md, "Motion, cancel, pause")."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from rcdpr_msgs.action import ExecutePlan
+from rcdpr_planner.executor_io import setpoint_msgs, trajectory_msg
+
+F = ExecutePlan.Feedback
+
+
+class Canceled(Exception):
+    """The client cancelled the goal (raised at a stop of the platform)."""
+
+
+class StepStreamer:
+    """Streams steps for an executor node (its publishers, bag, parameters and pause flag)."""
+
+    def __init__(self, node):
+        self.node = node
+
+    def _trajectory(self, k: int, sp, j0: int, stamp) -> None:
+        """Publish step ``k``'s JointTrajectory from sample ``j0`` on (none left: a stop)."""
+        node, s = self.node, sp.samples
+        t0 = s.time[j0] if j0 < len(s) else 0.0
+        msg = trajectory_msg(stamp, node.frame_id, node.joint_names, s.time[j0:] - t0,
+                             *(x[j0:] for x in s.joints(node.joint_kind)))
+        node.publish_recorded('/rcdpr/cable_trajectory', msg, stamp.nanoseconds)
+
+    def _hold(self, goal_handle, k, sp, j, fb) -> float:
+        """At a stop (sample ``j``): honour cancel and pause; returns the time held [s]."""
+        node = self.node
+        if not (goal_handle.is_cancel_requested or node.paused.is_set()):
+            return 0.0
+        t0 = time.monotonic()
+        self._trajectory(k, sp, len(sp.samples), node.get_clock().now())  # controllers hold
+        fb.state = F.STATE_PAUSED
+        goal_handle.publish_feedback(fb)
+        while node.paused.is_set() and not goal_handle.is_cancel_requested:
+            time.sleep(0.02)
+        if goal_handle.is_cancel_requested:
+            raise Canceled()
+        fb.state = F.STATE_MOVING
+        self._trajectory(k, sp, j, node.get_clock().now())                # the rest of the step
+        return time.monotonic() - t0
+
+    def stream(self, goal_handle, k: int, sp, lay, fb, result) -> None:
+        """Stream step ``k``'s set-points at their times; hold only where the platform rests.
+
+        ``sp``: the step's :class:`rcdpr.execution.plan_layout.StepSetpoints`; ``lay``: the
+        plan's layout; ``fb`` / ``result``: the goal's feedback and result, updated.
+        """
+        node, s = self.node, sp.samples
+        q, v, _ = s.joints(node.joint_kind)
+        quat, rest = lay.quaternions[s.path_index], np.all(s.velocity == 0, axis=1)
+        if goal_handle.is_cancel_requested:
+            raise Canceled()
+        self._trajectory(k, sp, 0, node.get_clock().now())
+        fb.state, start = F.STATE_MOVING, time.monotonic() - s.time[0]
+        flush_p = node.get_parameter('flush_period').value
+        marker_p = node.get_parameter('marker_rate').value
+        config = goal_handle.request.plan.steps[k].configuration.index
+        last_flush = last_marker = time.monotonic()
+        for j in range(len(s)):
+            delay = start + s.time[j] - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            now = node.get_clock().now()
+            pose, js = setpoint_msgs(now, node.frame_id, node.joint_names, s.position[j],
+                                     quat[j], q[j], v[j], sp.tensions[j])
+            node.publish_recorded('/rcdpr/platform_pose', pose, now.nanoseconds,
+                                  ('/rcdpr/cable_states', js))
+            if j == 0 or s.path_index[j] != fb.path_index or j == len(s) - 1:
+                fb.path_index = result.last_point = int(s.path_index[j])
+                goal_handle.publish_feedback(fb)
+            t = time.monotonic()
+            if marker_p > 0 and t - last_marker >= 1.0 / marker_p:
+                node.pub_markers.publish(node.markers.array(
+                    lay.positions, s.exit_points[j], k, s.position[j], s.rotation[j], config))
+                last_marker = t
+            if t - last_flush >= flush_p:
+                node.flush_bag()
+                last_flush = t
+            if rest[j]:                                # at rest: pause / cancel take effect
+                start += self._hold(goal_handle, k, sp, j, fb)
