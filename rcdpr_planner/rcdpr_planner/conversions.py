@@ -145,7 +145,7 @@ def exit_points_of_step(step_msg):
 
 # ----------------------------------------------------------------------------- plans
 def plan_to_msg(plan, configurations, positions, rotations=None, *, task_id='', map_id='',
-                frame_id='base', stamp=None):
+                robot_id='', frame_id='base', stamp=None):
     """``rcdpr_msgs/ReconfigurationPlan`` of a plan (paper §3.10, Table 2).
 
     Parameters
@@ -161,10 +161,13 @@ def plan_to_msg(plan, configurations, positions, rotations=None, *, task_id='', 
     rotations : array_like, shape (n_P, 3, 3), optional
         Platform orientations (``Path.rotations``); default identity.
     task_id, map_id, frame_id : str
+    robot_id : str
+        Identity of the robot the plan was made for (``rcdpr.execution.plan_layout.robot_id``);
+        the executor refuses a plan whose ``robot_id`` is not its own.
     stamp : builtin_interfaces/Time, optional
     """
     s = plan.settings
-    msg = ReconfigurationPlan(task_id=str(task_id), map_id=str(map_id),
+    msg = ReconfigurationPlan(task_id=str(task_id), map_id=str(map_id), robot_id=str(robot_id),
                               objective=str(plan.objective), planner=str(plan.planner),
                               objective_value=float(plan.objective_value),
                               h1=0 if s is None else s.h1,
@@ -271,7 +274,7 @@ def plan_from_msg(msg):
                 assignment=np.asarray(msg.point_configuration, dtype=np.int64), steps=steps,
                 costs=costs, objective_value=float(msg.objective_value),
                 budget=None if msg.budget < 0 else int(msg.budget),
-                meta={'task_id': msg.task_id, 'map_id': msg.map_id,
+                meta={'task_id': msg.task_id, 'map_id': msg.map_id, 'robot_id': msg.robot_id,
                       'frame_id': msg.header.frame_id, 'positions': positions,
                       'quaternions': quats, 'h1': int(msg.h1),
                       'h2': float(msg.h2) if math.isfinite(msg.h2) else None})

@@ -36,6 +36,7 @@ import threading
 import time
 
 from rcdpr.errors import RcdprError
+from rcdpr.execution.plan_layout import robot_id
 from rcdpr.mapping.store import default_root, MapStore
 from rcdpr.model import bundled_cases
 from rcdpr.planning.service import FetchRetry, MapFetchError, MapTimeout, MapUnavailable
@@ -125,7 +126,8 @@ class PlannerNode(Node):
             k = served.known
             response.plan = conv.plan_to_msg(
                 served.plan, k.problem.configurations(), k.path.positions, k.path.rotations,
-                task_id=request.task_id, map_id=k.key, frame_id=self.frame_id,
+                task_id=request.task_id, map_id=k.key, robot_id=robot_id(k.problem),
+                frame_id=self.frame_id,
                 stamp=self.get_clock().now().to_msg())
             response.map_from_cache = served.map_from_cache
         except Exception as exc:  # noqa: B902 -- every failure is answered; the node keeps serving
