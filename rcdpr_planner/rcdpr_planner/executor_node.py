@@ -70,8 +70,8 @@ class _Abort(Exception):
 class ExecutorNode(Node):
     """ExecutePlan action server, reconfiguration handshake, trajectory and set-points, bags."""
 
-    def __init__(self):
-        super().__init__('rcdpr_executor')
+    def __init__(self, **kwargs):
+        super().__init__('rcdpr_executor', **kwargs)
         cfg = declare_parameters(self)
         self.problem, self.frame_id, self.limits = cfg.problem, cfg.frame_id, cfg.limits
         self.joint_kind, self.joint_names = cfg.joint_kind, cfg.joint_names

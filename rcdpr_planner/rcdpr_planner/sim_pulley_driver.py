@@ -27,7 +27,7 @@ from __future__ import annotations
 import threading
 
 from rcdpr_msgs.msg import ReconfigurationAck, ReconfigurationPlan
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcdpr_feasibility.parameters import declare
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -44,19 +44,16 @@ BEHAVIOURS = ('ack', 'fail', 'silent')
 class SimPulleyDriver(Node):
     """Acknowledges (or fails, or ignores) every reconfiguration request."""
 
-    def __init__(self):
-        super().__init__('rcdpr_sim_pulley_driver')
-        self.declare_parameter('delay', 0.2, ParameterDescriptor(
-            description='time a reconfiguration takes [s]',
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)]))
-        self.declare_parameter('behaviour', 'ack', ParameterDescriptor(
-            description='ack | fail | silent (from step from_step on)',
-            additional_constraints='one of ack, fail, silent'))
-        self.declare_parameter('from_step', 0, ParameterDescriptor(
-            description='first step [-] (0-based) the behaviour applies to; earlier steps are '
-                        'acknowledged normally'))
-        self.declare_parameter('fail_message', 'pulley 3 jammed', ParameterDescriptor(
-            description='reason reported when behaviour is fail'))
+    def __init__(self, **kwargs):
+        super().__init__('rcdpr_sim_pulley_driver', **kwargs)
+        declare(self, 'delay', 0.2, 'time one reconfiguration request takes [s]',
+                range=(0.0, 3600.0), read_only=False)
+        declare(self, 'behaviour', 'ack', 'ack | fail | silent, from step from_step on [-]',
+                constraints='one of ack, fail, silent')
+        declare(self, 'from_step', 0, 'first step (0-based) the behaviour applies to; earlier '
+                'steps are acknowledged normally [-]', range=(0, 1_000_000), read_only=False)
+        declare(self, 'fail_message', 'pulley 3 jammed', 'reason reported when behaviour is '
+                'fail [-]', read_only=False)
         self.behaviour = self.get_parameter('behaviour').value
         if self.behaviour not in BEHAVIOURS:
             raise ValueError(f'behaviour: must be one of {BEHAVIOURS}, got {self.behaviour!r}')

@@ -364,3 +364,39 @@ def test_change_request_carries_one_change_and_the_exit_points_after_it():
     assert [e.position.x for e in plan.steps[2].configuration.exit_points] != list(after[:, 0])
     whole = change_request(plan, 0, "t", Time(nanoseconds=5), "base")
     assert whole.steps == plan.steps[:1] and whole.header.stamp.nanosec == 5
+
+
+def test_every_executor_and_pulley_parameter_is_described_typed_and_ranged(tmp_path):
+    """Description with a unit, the declared type, a range for numbers; rclpy enforces them."""
+    import rclpy
+    from rcl_interfaces.msg import ParameterType as T
+    from rclpy.parameter import Parameter
+
+    from rcdpr_planner.executor_node import ExecutorNode
+    from rcdpr_planner.sim_pulley_driver import SimPulleyDriver
+    python_type = {T.PARAMETER_BOOL: bool, T.PARAMETER_INTEGER: int, T.PARAMETER_DOUBLE: float,
+                   T.PARAMETER_STRING: str, T.PARAMETER_STRING_ARRAY: list}
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        for cls in (ExecutorNode, SimPulleyDriver):
+            node = cls(context=ctx)
+            names = set(node._parameters) - {"use_sim_time", "start_type_description_service"}
+            assert len(names) >= 4
+            for d in node.describe_parameters(sorted(names)):
+                assert re.search(r"\[[^\]]+\]", d.description), (cls.__name__, d.name)  # unit
+                assert isinstance(node.get_parameter(d.name).value, python_type[d.type]), d.name
+                if d.type == T.PARAMETER_INTEGER:
+                    assert len(d.integer_range) == 1, d.name
+                if d.type == T.PARAMETER_DOUBLE:
+                    assert len(d.floating_point_range) == 1, d.name
+            if cls is ExecutorNode:
+                assert node.get_parameter("joint_names").value == [f"cable_{i}" for i in
+                                                                   range(1, 9)]
+                assert not node.set_parameters([Parameter("rate", value=0.0)])[0].successful
+                assert node.set_parameters([Parameter("rate", value=250.0)])[0].successful
+                assert not node.set_parameters([Parameter("joint_kind",
+                                                          value="drum_angle")])[0].successful
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
