@@ -22,3 +22,12 @@ float64 mu2                              # capacity-margin cost, eqs. 18-21 [N]
 float64 mu3                              # position-error cost, eq. 22 [m]
 float64 mu4                              # tension-norm cost, eq. 23 [N]
 float64 mu5                              # tension-norm variation, eq. 24 [N]
+
+# Verification between the path points (issue 13; rcdpr.planning.verify): the straight motion between
+# consecutive points re-checked at verify_refine samples per segment with the map's kernels.
+uint32 verify_refine                     # samples per segment (0 = not verified) [-]
+float64 verify_worst_margin              # smallest capacity margin found (eq. 19) [N]
+uint32 verify_worst_interval             # ... on the segment P_i -> P_i+1 with this i [-]
+float64 verify_worst_fraction            # ... at this fraction of the segment [-]
+string[] violations                      # one line per run of samples violating a constraint (location, worst value); empty if none
+uint32 n_supported                       # reconfigurations where the platform must be supported [-]
