@@ -3,7 +3,7 @@
 The layers (bottom first) follow the paper's steps; a module may import its own layer and the
 layers below it, never a layer above::
 
-    errors, atomic, rotations           (bottom: everything may use them)
+    errors, atomic, rotations, parsing, admission   (bottom: everything may use them)
     path          Step IV    path spec, route, discretization (knows nothing of a Problem)
     model         Steps I-IV robot, layout + configuration set, task, environment, Problem
     constraints   Step V     statics, wrench, stiffness, collision, evaluate + kernels
@@ -35,6 +35,7 @@ SRC = pathlib.Path(__file__).resolve().parents[1] / "src"
 #: Rank of every top-level part of ``rcdpr`` (higher may import lower or equal, never higher).
 LAYERS = {
     "__init__": 0, "errors": 0, "atomic": 0, "rotations": 0,  # __init__: the version only
+    "parsing": 0, "admission": 0,  # strict YAML / numbers, size limits (issue 14)
     "path": 1,
     "model": 2,
     "constraints": 3,

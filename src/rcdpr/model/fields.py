@@ -15,6 +15,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, PlainSeriali
 
 from rcdpr.errors import ProblemError
 from rcdpr.model.expr import Expression, ExpressionError
+from rcdpr.parsing import NOT_BOOL
 
 #: Standard gravity [m/s^2] used when a task gives no ``gravity``.
 DEFAULT_GRAVITY = (0.0, 0.0, -9.80665)
@@ -131,9 +132,10 @@ def _ser(a: Any) -> Any:
     return np.asarray(a).tolist() if isinstance(a, np.ndarray) else a
 
 
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
-PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegativeFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+# Number: booleans are refused (pydantic's lax mode would read ``true`` as 1.0)
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False), NOT_BOOL]
+PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False), NOT_BOOL]
+NonNegativeFloat = Annotated[float, Field(ge=0, allow_inf_nan=False), NOT_BOOL]
 
 
 def _exact_length(n: int):

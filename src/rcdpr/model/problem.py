@@ -9,7 +9,6 @@ import warnings
 from typing import Any, Mapping, Optional
 
 import numpy as np
-import yaml
 from pydantic import PrivateAttr, ValidationError, ValidationInfo, field_validator, model_validator
 
 from rcdpr.errors import ProblemError
@@ -18,6 +17,7 @@ from rcdpr.model.fields import _Strict, problem_error
 from rcdpr.model.layout import ConfigurationSet, Layout
 from rcdpr.model.robot import Robot
 from rcdpr.model.task import Task
+from rcdpr.parsing import load_yaml
 from rcdpr.path import Path, PathSpec, build_path
 
 # --------------------------------------------------------------------------------------------
@@ -232,10 +232,5 @@ def _read_yaml(file: pathlib.Path) -> Any:
 
 
 def _parse_yaml(text: str, where: str) -> Any:
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        what = getattr(exc, "problem", None) or str(exc)
-        raise ProblemError(where, f"YAML syntax error{at}: {what}") from None
+    """YAML text -> data, strictly (duplicate keys, nesting and alias expansion bounded)."""
+    return load_yaml(text, where)

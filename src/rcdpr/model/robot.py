@@ -9,6 +9,7 @@ import numpy as np
 from pydantic import BeforeValidator, Field, model_validator
 
 from rcdpr.errors import ProblemError
+from rcdpr.parsing import NOT_BOOL
 from rcdpr.model.fields import PositiveFloat, ScalarOrList, Vec3, _readonly, _set, _Strict, _to_list
 
 
@@ -34,7 +35,7 @@ class Robot(_Strict):
     ``tension_max`` (m,) [N].
     """
 
-    n_cables: Optional[Annotated[int, Field(ge=1)]] = None
+    n_cables: Optional[Annotated[int, Field(ge=1), NOT_BOOL]] = None
     anchors: Annotated[list[Vec3], Field(min_length=1), BeforeValidator(_to_list)]
     cable_diameter: PositiveFloat
     young_modulus: Optional[PositiveFloat] = None
@@ -43,7 +44,7 @@ class Robot(_Strict):
     tension_min: ScalarOrList = 0.0
     tension_max: Optional[ScalarOrList] = None
     structural_tension_max: Optional[PositiveFloat] = None
-    tension_safety_factor: Optional[Annotated[float, Field(ge=1, allow_inf_nan=False)]] = None
+    tension_safety_factor: Optional[Annotated[float, Field(ge=1, allow_inf_nan=False), NOT_BOOL]] = None
     motor: Optional[Motor] = None
 
     @model_validator(mode="after")

@@ -5,13 +5,14 @@ from __future__ import annotations
 import math
 import os
 import pathlib
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import pydantic
 from pydantic import BaseModel, ConfigDict, Field
 
-from rcdpr.errors import PathError
+from rcdpr.errors import PathError, ProblemError
+from rcdpr.parsing import NOT_BOOL, Integer, Number, load_yaml
 
 #: Two via points closer than this [m] are considered coincident.
 COINCIDENT_TOL = 1e-9
@@ -25,7 +26,7 @@ class OrientationOverride(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
     segment: tuple[str, str]
-    rpy: tuple[float, float, float]
+    rpy: tuple[Number, Number, Number]
 
     @pydantic.field_validator("rpy")
     @classmethod
@@ -69,15 +70,15 @@ class PathSpec(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    via_points: dict[str, tuple[float, float, float]]
+    via_points: dict[str, tuple[Number, Number, Number]]
     segments: list[tuple[str, str]]
     start: str | None = None
     closed: bool | None = None
-    n_points: int | None = Field(default=None)
-    spacing: float | None = Field(default=None)
+    n_points: Integer | None = Field(default=None)
+    spacing: Number | None = Field(default=None)
     orientations: list[OrientationOverride] | None = None
     supplementary: Literal["repeat", "straight"] = "repeat"
-    route: int = Field(default=0, ge=0)
+    route: Annotated[int, Field(ge=0), NOT_BOOL] = 0
 
     @pydantic.model_validator(mode="after")
     def _check(self):
@@ -171,7 +172,7 @@ def path_error_from_validation(exc: pydantic.ValidationError, field: str = "path
     inner = (err.get("ctx") or {}).get("error")
     loc = ".".join(f"[{p}]" if isinstance(p, int) else str(p) for p in err["loc"]).replace(".[", "[")
     base = f"{field}.{loc}" if loc else field
-    if isinstance(inner, PathError):
+    if isinstance(inner, ProblemError):  # a PathError, or a ProblemError of rcdpr.parsing
         sub = inner.field
         return PathError(f"{base}.{sub}" if sub else base, inner.problem)
     return PathError(base, err["msg"])
@@ -186,16 +187,17 @@ def load_path_spec(source: Any, base_dir: str | os.PathLike | None = None,
     if isinstance(source, PathSpec):
         return source
     if isinstance(source, (str, os.PathLike)):
-        import yaml
         p = pathlib.Path(source)
         if not p.is_absolute() and base_dir is not None:
             p = pathlib.Path(base_dir) / p
         if not p.is_file():
             raise PathError(field, f"path file {str(p)!r} does not exist")
         try:
-            data = yaml.safe_load(p.read_text())
-        except yaml.YAMLError as exc:
-            raise PathError(field, f"{p}: not valid YAML ({exc})") from None
+            data = load_yaml(p.read_text(encoding="utf-8"), str(p))
+        except ProblemError as exc:
+            raise PathError(field, str(exc)) from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise PathError(field, f"cannot read {str(p)!r}: {exc}") from None
         if isinstance(data, dict) and "path" in data and "via_points" not in data:
             data = data["path"]
         return PathSpec.parse(data, field)
