@@ -29,6 +29,8 @@ planner_node:
     max_maps_in_memory: 4            # [-]
     metrics: ""                      # must match the feasibility node (part of the map key)
     num_threads: 48                  # executor threads = concurrent requests served [-]
+    verify_refine: 10                # samples per segment of the verification between points [-]
+    allow_violations: false          # answer plans violated between points (else PLAN_VIOLATION)
 
 rcdpr_executor:
   ros__parameters:

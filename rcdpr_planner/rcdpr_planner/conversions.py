@@ -44,6 +44,7 @@ from rcdpr.io.problem_request import FileNotAllowedError
 from rcdpr.planning import Plan
 from rcdpr.planning.service import MapFetchError, MapTimeout, MapUnavailable, UnknownMapError
 from rcdpr.planning.settings import DEFAULTS, PlanSettings, SettingsError
+from rcdpr.planning.verify import PlanViolationError
 from rcdpr.rotations import matrix_to_quaternion, quaternion_to_matrix
 from rcdpr_feasibility.conversions import (duration_from_msg, duration_to_msg,  # noqa: F401
                                            error_message_of, problem_from_msg, problem_to_msg)
@@ -184,7 +185,9 @@ def plan_to_msg(plan, configurations, positions, rotations=None, *, task_id='', 
             s.changes.append(ExitPointChange(cable=int(ch['cable']) + 1,
                                              from_position=point_to_msg(ch['from']),
                                              to_position=point_to_msg(ch['to'])))
+        _sequence_to_msg(step.get('sequence'), s)
         msg.steps.append(s)
+    _verification_to_msg(plan.meta, msg)
     msg.path_poses = poses_to_msgs(positions, rotations)
     msg.point_configuration = [int(a) for a in np.asarray(plan.assignment).reshape(-1)]
     costs = plan.costs
@@ -216,6 +219,42 @@ def settings_from_request(request):
                         budget=None if request.budget < 0 else int(request.budget))
 
 
+def _num(x, none=float('nan')):
+    return none if x is None else float(x)
+
+
+def _sequence_to_msg(seq, step_msg):
+    """Reconfiguration sequence of a plan step (``PlanCheck.annotate``) into its message.
+
+    The step's ``changes`` are already in the moving order.
+    """
+    if not seq:
+        return
+    step_msg.sequence_margins = [_num(x) for x in seq['margins']]
+    step_msg.sequence_min_margin = _num(seq['min_margin'], float('inf'))
+    step_msg.sequence_wrench = str(seq['wrench'])
+    step_msg.platform_must_be_supported = bool(seq['supported'])
+
+
+def _verification_to_msg(meta, msg):
+    """Verification between the path points (``plan.meta['verification']``) into the plan."""
+    v = (meta or {}).get('verification')
+    if not v:
+        return
+    at = v['worst_margin_at']
+    msg.verify_refine = int(v['refine'])
+    msg.verify_worst_margin = _num(v['worst_margin'], -float('inf'))
+    msg.verify_worst_interval = int(at['interval'])
+    msg.verify_worst_fraction = float(at['fraction'])
+    msg.violations = [f"{x['constraint']}: {x['n_samples']} samples from interval "
+                      f"{x['first']['interval']} at {x['first']['fraction']:.2f} to interval "
+                      f"{x['last']['interval']} at {x['last']['fraction']:.2f}, worst "
+                      f"{_num(x['value'])} at interval {x['worst']['interval']} at "
+                      f"{x['worst']['fraction']:.2f} (C{x['worst']['config']})"
+                      for x in v['violations']]
+    msg.n_supported = int(meta.get('n_supported_reconfigurations', 0))
+
+
 # ----------------------------------------------------------------------------- errors
 #: exception -> name of its error code, first match wins; a response type without that name
 #: (GetConfiguration has no FILE_NOT_ALLOWED) takes the next name of the entry, then UNKNOWN
@@ -223,6 +262,7 @@ _CODES = ((FileNotAllowedError, ('FILE_NOT_ALLOWED', 'UNKNOWN_CASE')),
           (UnknownCaseError, ('UNKNOWN_CASE',)),
           (SettingsError, ('INVALID_PARAMETER',)),
           (ProblemError, ('INVALID_PROBLEM',)),
+          (PlanViolationError, ('PLAN_VIOLATION', 'NO_PLAN')),
           (PlanningError, ('NO_PLAN',)),
           (UnknownMapError, ('UNKNOWN_MAP',)),
           (MapTimeout, ('TIMEOUT',)),
@@ -267,6 +307,12 @@ def plan_from_msg(msg):
             'changes': [{'cable': int(c.cable) - 1,
                          'from': point_from_msg(c.from_position).tolist(),
                          'to': point_from_msg(c.to_position).tolist()} for c in s.changes]})
+        if s.sequence_wrench:                    # the reconfiguration sequence (issue 13)
+            steps[-1]['sequence'] = {
+                'order': [int(c.cable) - 1 for c in s.changes],
+                'margins': [float(x) for x in s.sequence_margins],
+                'min_margin': float(s.sequence_min_margin), 'wrench': s.sequence_wrench,
+                'supported': bool(s.platform_must_be_supported)}
     positions, quats = poses_from_msgs(msg.path_poses)
     costs = {name: getattr(msg, name) for name in ('mu1', 'mu2', 'mu3', 'mu4', 'mu5')}
     costs['n_reconfigurations'] = int(msg.n_reconfigurations)

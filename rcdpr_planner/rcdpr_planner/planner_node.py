@@ -36,11 +36,13 @@ import threading
 import time
 
 from rcdpr.errors import RcdprError
+from rcdpr.execution.check import check_plan
 from rcdpr.execution.plan_layout import robot_id
 from rcdpr.mapping.store import default_root, MapStore
 from rcdpr.model import bundled_cases
 from rcdpr.planning.service import FetchRetry, MapFetchError, MapTimeout, MapUnavailable
 from rcdpr.planning.service import PlanningService
+from rcdpr.planning.verify import DEFAULT_REFINE
 from rcdpr.io.problem_request import load_robot_description, resolve_case
 from rcdpr_feasibility import conversions as fconv
 from rcdpr_feasibility.parameters import declare
@@ -91,11 +93,17 @@ class PlannerNode(Node):
         metrics = declare(self, 'metrics', '', fconv.METRICS_DESCRIPTION)
         declare(self, 'num_threads', 48, 'executor threads [-]: concurrent requests served '
                 '(each waiting request holds one)', range=(2, 1024))
+        refine = declare(self, 'verify_refine', DEFAULT_REFINE, 'samples per segment of the '
+                         'verification between path points [-]', range=(1, 1000))
+        declare(self, 'allow_violations', False, 'answer plans that violate a constraint '
+                'between their path points (else error PLAN_VIOLATION)', read_only=False)
 
         self.store = MapStore(cache_dir or default_root())
+        mset = fconv.map_settings(metrics)
         self.service = PlanningService(
-            self.fetch_map, store=self.store, map_settings=fconv.map_settings(metrics),
-            max_maps=max_maps, fetch_attempts=GOAL_ATTEMPTS, log=self.get_logger().warn)
+            self.fetch_map, store=self.store, map_settings=mset, max_maps=max_maps,
+            fetch_attempts=GOAL_ATTEMPTS, log=self.get_logger().warn,
+            check=lambda k, p: check_plan(k.problem, p, k.path, refine, settings=mset))
         self._lock = threading.Lock()
         self._robot_configs = None
         group = ReentrantCallbackGroup()
@@ -122,7 +130,9 @@ class PlannerNode(Node):
                 settings, map_id=request.map_id, digest=self._digest(request.problem),
                 build=lambda: fconv.problem_from_msg(request.problem, self.robot,
                                                      self.data_dirs),
-                source=request.problem, timeout=timeout)
+                source=request.problem, timeout=timeout, allow_violations=request.allow_violations
+                or self.get_parameter('allow_violations').value)
+            self.get_logger().info(served.check.format().splitlines()[0])
             k = served.known
             response.plan = conv.plan_to_msg(
                 served.plan, k.problem.configurations(), k.path.positions, k.path.rotations,

@@ -301,6 +301,7 @@ def test_request_settings_and_the_one_error_code_table():
     from rcdpr.planning.service import MapFetchError, MapTimeout, MapUnavailable
     from rcdpr.planning.service import UnknownMapError
     from rcdpr.planning.settings import DEFAULTS, SettingsError
+    from rcdpr.planning.verify import PlanViolationError
     from rcdpr_msgs.srv import GetConfiguration
     from rcdpr_planner.conversions import error_code_of, error_message_of, settings_from_request
     R = PlanReconfiguration.Request
@@ -321,6 +322,7 @@ def test_request_settings_and_the_one_error_code_table():
              (SettingsError("cost", "x"), E.INVALID_OBJECTIVE, G.UNKNOWN),
              (SettingsError("h2", "x"), E.INVALID_PARAMETER, G.UNKNOWN),
              (ProblemError("path", "x"), E.INVALID_PROBLEM, G.UNKNOWN),
+             (PlanViolationError("x"), E.PLAN_VIOLATION, G.UNKNOWN),
              (PlanningError("x"), E.NO_PLAN, G.UNKNOWN),
              (UnknownMapError("x"), E.UNKNOWN_MAP, G.UNKNOWN),
              (MapTimeout("x"), E.TIMEOUT, G.UNKNOWN),
@@ -425,6 +427,24 @@ def test_conversions_round_trip_plans_configurations_poses(feas_cache):
     assert [c.cable for c in msg.steps[1].changes] == \
         [c["cable"] + 1 for c in core.steps[1]["changes"]]
     assert sum(len(s.changes) for s in msg.steps) == core.costs["mu1"]
+    assert msg.verify_refine == 0 and not msg.steps[1].sequence_wrench    # not checked
+    # the plan checks (issue 13): sequences in the steps, the verification in the plan
+    from rcdpr.execution.check import check_plan
+    check = check_plan(problem, core, path, 4)
+    check.annotate(core)
+    msg = conv.plan_to_msg(core, problem.configurations(), path.positions)
+    assert msg.verify_refine == 4 and msg.violations == [] and check.ok
+    assert msg.verify_worst_margin == pytest.approx(check.verification.worst_margin)
+    assert msg.verify_worst_interval == check.verification.worst_margin_at.interval
+    assert msg.n_supported == check.n_supported
+    back = conv.plan_from_msg(msg)
+    for k, seq in enumerate(check.sequences, 1):
+        s = msg.steps[k]
+        assert [c.cable - 1 for c in s.changes] == list(seq.order)           # moving order
+        assert list(s.sequence_margins) == pytest.approx(list(seq.margins))
+        assert s.sequence_wrench == seq.wrench
+        assert s.platform_must_be_supported == seq.supported
+        assert back.steps[k]["sequence"]["order"] == list(seq.order)
     # configuration helpers
     cfg = conv.configuration_to_msg(problem.configurations(), 123)
     idx, params, ep = conv.configuration_from_msg(cfg)
