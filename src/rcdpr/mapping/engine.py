@@ -56,6 +56,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from rcdpr import admission
 from rcdpr.constraints import collision, statics, wrench
 from rcdpr.constraints.evaluate import _constraint_inputs, combine, tension_stage
 from rcdpr.errors import Cancelled, ProblemError
@@ -121,6 +122,18 @@ class MapContext:
         return int(self.inverse.shape[1])
 
 
+def _admit(n_c: int, n_p: int, m: int, u: int) -> None:
+    """Refuse a map whose arrays exceed the memory budget, before allocating them (issue 14):
+    the map itself (:func:`rcdpr.admission.estimate_map_bytes`) plus the tables of
+    :func:`prepare` (wtab, utab, ltab, dtab: 11 float64 per cable, exit point and path point).
+    """
+    cell = sum(dt.itemsize for dt in FeasibilityMap.FIELDS.values())
+    need = admission.estimate_map_bytes(n_c, n_p, cell) + 11.0 * 8 * m * u * n_p
+    admission.check_memory("layout.parameters", need, f"the feasibility map ({n_c:,} "
+                           f"configurations x {n_p:,} path points)", "use fewer parameter "
+                           "values or fewer path points (path.n_points / path.spacing)")
+
+
 def prepare(problem, path=None, settings: Optional[MapSettings] = None) -> MapContext:
     """Per-(cable, distinct exit point, path point) quantities of step 1 (module docstring).
 
@@ -142,6 +155,7 @@ def prepare(problem, path=None, settings: Optional[MapSettings] = None) -> MapCo
                                      f"expected ({cs.n_configs}, {m})")
     n_exits = np.array([np.asarray(e).reshape(-1, 3).shape[0] for e in exits], dtype=np.int64)
     U = int(n_exits.max())
+    _admit(cs.n_configs, n_p, m, U)
     ex = np.zeros((m, U, 3))
     wtab = np.zeros((m, U, n_p, 6))
     utab = np.zeros((m, U, n_p, 3))

@@ -8,8 +8,9 @@ import pathlib
 from typing import Annotated, Any, Literal, Optional, Union
 
 import numpy as np
-from pydantic import Field, PrivateAttr, ValidationInfo, model_validator
+from pydantic import BeforeValidator, Field, PrivateAttr, ValidationInfo, model_validator
 
+from rcdpr import admission
 from rcdpr.errors import ProblemError
 from rcdpr.model.fields import PositiveFloat, Vec3, _is_number, _Strict, _vector
 from rcdpr.model.pose import Pose
@@ -121,10 +122,16 @@ EnvironmentObject = Annotated[Union[Sphere, Capsule, Cylinder, Box, Mesh],
                               Field(discriminator="type")]
 
 
+def _bounded_objects(v: Any) -> Any:
+    if hasattr(v, "__len__"):  # counted before every object is validated
+        admission.check_count("", len(v), admission.MAX_OBJECTS, "objects")
+    return v
+
+
 class Environment(_Strict):
     """Obstacles of the workspace (§3.5.3); the accessors return world-frame arrays."""
 
-    objects: list[EnvironmentObject] = []
+    objects: Annotated[list[EnvironmentObject], BeforeValidator(_bounded_objects)] = []
 
     def _of(self, kind):
         return [o for o in self.objects if isinstance(o, kind)]

@@ -21,7 +21,13 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-__all__ = ["Expression", "ExpressionError", "parse"]
+__all__ = ["Expression", "ExpressionError", "parse", "MAX_LENGTH", "MAX_DEPTH"]
+
+#: Longest expression text accepted [characters] (Python's parser itself runs out of memory or
+#: recursion on ~10^5 characters of ``-`` or ``1+1+...``; an exit-point entry is a few dozen).
+MAX_LENGTH = 1000
+#: Deepest expression tree accepted (operators nested in operators), checked before compiling.
+MAX_DEPTH = 100
 
 _BINARY = {
     ast.Add: operator.add,
@@ -58,10 +64,19 @@ class Expression:
         if not isinstance(text, str):
             raise ExpressionError(f"expected a string expression, got {type(text).__name__}")
         self.text = text
+        if len(text) > MAX_LENGTH:
+            raise ExpressionError(f"expression of {len(text)} characters is too long (at most "
+                                  f"{MAX_LENGTH}): {text[:40]!r}...")
         try:
             tree = ast.parse(text.strip(), mode="eval")
         except SyntaxError as exc:
             raise ExpressionError(f"invalid expression {text!r}: {exc.msg}") from None
+        except (RecursionError, MemoryError):
+            raise ExpressionError(f"expression nested too deeply (at most {MAX_DEPTH} levels): "
+                                  f"{text[:40]!r}...") from None
+        if _depth(tree.body) > MAX_DEPTH:
+            raise ExpressionError(f"expression nested too deeply (at most {MAX_DEPTH} levels): "
+                                  f"{text[:40]!r}...")
         names: set[str] = set()
         self._fn = _compile(tree.body, text, names)
         self.names = frozenset(names)
@@ -90,6 +105,16 @@ class Expression:
 def parse(text: str) -> Expression:
     """Parse ``text`` into an :class:`Expression` (raises :class:`ExpressionError`)."""
     return Expression(text)
+
+
+def _depth(root: ast.AST) -> int:
+    """Height of the tree under ``root`` (iterative: a deep tree cannot overflow the stack)."""
+    deepest, stack = 0, [(root, 1)]
+    while stack:
+        node, d = stack.pop()
+        deepest = max(deepest, d)
+        stack.extend((c, d + 1) for c in ast.iter_child_nodes(node))
+    return deepest
 
 
 def _compile(node: ast.AST, text: str, names: set[str]) -> Callable[[Mapping[str, object]], object]:

@@ -13,6 +13,7 @@ from typing import Annotated, Any, Mapping, Optional
 import numpy as np
 from pydantic import BeforeValidator, Field, PrivateAttr, field_validator, model_validator
 
+from rcdpr import admission
 from rcdpr.errors import ProblemError
 from rcdpr.model.expr import Expression
 from rcdpr.model.fields import (
@@ -31,10 +32,17 @@ def _parameter_shorthand(v: Any) -> Any:
     return {"values": v} if isinstance(v, (list, tuple)) else v
 
 
+def _bounded_values(v: Any) -> Any:
+    if hasattr(v, "__len__"):
+        admission.check_count("", len(v), admission.MAX_PARAMETER_VALUES, "values")
+    return v
+
+
 class Parameter(_Strict):
     """One design parameter u_v with its discrete value set [u]_v (§3.2)."""
 
-    values: Annotated[list[FiniteFloat], Field(min_length=1), BeforeValidator(_to_list)]
+    values: Annotated[list[FiniteFloat], Field(min_length=1), BeforeValidator(_to_list),
+                      BeforeValidator(_bounded_values)]
     description: str = ""
     unit: str = "m"
 
@@ -87,6 +95,12 @@ class Layout(_Strict):
             _check_name(name, f"parameters.{name}")
             if name in self.constants:
                 raise ProblemError(f"parameters.{name}", "has the same name as a constant")
+        n_configs = math.prod(len(p.values) for p in self.parameters.values())
+        admission.check_count("parameters", n_configs, admission.MAX_CONFIGURATIONS,
+                              "configurations (the product of the value counts)")
+        admission.check_memory(
+            "parameters", admission.estimate_configuration_bytes(n_configs, len(self.exit_points)),
+            f"the configuration set ({n_configs:,} configurations)", "use fewer values")
         known = set(self.constants) | set(self.parameters)
         compiled = []
         for i, point in enumerate(self.exit_points):

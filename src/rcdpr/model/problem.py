@@ -11,7 +11,7 @@ from typing import Any, Mapping, Optional
 import numpy as np
 from pydantic import PrivateAttr, ValidationError, ValidationInfo, field_validator, model_validator
 
-from rcdpr.errors import ProblemError
+from rcdpr.errors import PathError, ProblemError
 from rcdpr.model.environment import Box, Capsule, Cylinder, Environment, Sphere
 from rcdpr.model.fields import _Strict, problem_error
 from rcdpr.model.layout import ConfigurationSet, Layout
@@ -156,7 +156,10 @@ class Problem(_Strict):
             return cached[2]
         if self.path is None:
             raise ProblemError("path", "the problem defines no path; give one")
-        path = build_path(self.path, np.asarray(self.task.rotation, float))
+        try:
+            path = build_path(self.path, np.asarray(self.task.rotation, float))
+        except PathError as exc:  # fields of the path spec, relative to this problem's "path"
+            raise PathError(f"path.{exc.field}" if exc.field else "path", exc.problem) from None
         for a in (path.positions, path.rotations):
             a.setflags(write=False)
         self._discretized = (self.path, self.task, path)

@@ -7,6 +7,7 @@ from dataclasses import field as dc_field
 
 import numpy as np
 
+from rcdpr import admission
 from rcdpr.errors import PathError
 from rcdpr.path.route import ROUTE_COUNT_CAP, _Graph, _iter_routes, _pair, postman_augmentations
 from rcdpr.path.spec import PathSpec
@@ -187,7 +188,14 @@ def build_path(spec: PathSpec, rotation=np.eye(3), route: int | None = None) -> 
                             "visits of the route; every visit must be a path point")
         q = _intervals_for_n(leg_len, spec.n_points)
     else:
-        q = np.maximum(1, np.ceil(leg_len / spec.spacing - 1e-9)).astype(int)
+        qf = np.maximum(1.0, np.ceil(leg_len / spec.spacing - 1e-9))  # float: never overflows
+        n = float(qf.sum()) + 1
+        if n > admission.MAX_PATH_POINTS:
+            smallest = float(leg_len.sum()) / (admission.MAX_PATH_POINTS - 1 - n_legs)
+            raise PathError("spacing", f"{spec.spacing!r} m gives {n:,.0f} path points, more "
+                                       f"than the limit of {admission.MAX_PATH_POINTS:,}; use a "
+                                       f"spacing of at least {smallest:.3g} m")
+        q = qf.astype(int)
 
     # points: leg k contributes q[k] points (its start ... before its end), then the final one
     leg_of = np.repeat(np.arange(n_legs), q)

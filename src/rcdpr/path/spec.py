@@ -11,6 +11,7 @@ import numpy as np
 import pydantic
 from pydantic import BaseModel, ConfigDict, Field
 
+from rcdpr import admission
 from rcdpr.errors import PathError, ProblemError
 from rcdpr.parsing import NOT_BOOL, Integer, Number, load_yaml
 
@@ -79,6 +80,20 @@ class PathSpec(BaseModel):
     orientations: list[OrientationOverride] | None = None
     supplementary: Literal["repeat", "straight"] = "repeat"
     route: Annotated[int, Field(ge=0), NOT_BOOL] = 0
+
+    @pydantic.model_validator(mode="before")
+    @classmethod
+    def _bounded(cls, data):
+        # counts first, before pydantic validates every entry (admission control, issue 14)
+        if isinstance(data, dict):
+            for name, limit, what in (("via_points", admission.MAX_VIA_POINTS, "via points"),
+                                      ("segments", admission.MAX_SEGMENTS, "segments")):
+                if hasattr(data.get(name), "__len__"):
+                    try:
+                        admission.check_count(name, len(data[name]), limit, what)
+                    except admission.AdmissionError as exc:
+                        raise PathError(exc.field, exc.problem) from None
+        return data
 
     @pydantic.model_validator(mode="after")
     def _check(self):
@@ -149,6 +164,9 @@ class PathSpec(BaseModel):
             raise PathError("n_points", "give exactly one of n_points and spacing")
         if self.n_points is not None and self.n_points < 2:
             raise PathError("n_points", f"must be >= 2, got {self.n_points}")
+        if self.n_points is not None and self.n_points > admission.MAX_PATH_POINTS:
+            raise PathError("n_points", f"{self.n_points:,} path points is more than the limit "
+                                        f"of {admission.MAX_PATH_POINTS:,}")
         if self.spacing is not None and not (math.isfinite(self.spacing) and self.spacing > 0):
             raise PathError("spacing", f"must be a finite length > 0 [m], got {self.spacing}")
         for k, o in enumerate(self.orientations or []):
