@@ -25,6 +25,33 @@ from rcdpr.planning.switch import SwitchStructure
 MAX_DP_BYTES = 256 * 2**20
 
 
+#: budgets up to this are solved as given; above it, first the unbudgeted plan (see
+#: :func:`plan_exact`)
+SMALL_BUDGET = 64
+
+
+def useful_budget(n_points: int, m: int, kind: str) -> int:
+    """The largest budget any plan can use: ``n_P - 1`` switches, each changing at most the
+    ``m`` exit points (``kind = "changes"``, eq. 17) or counting 1 (``"reconfigurations"``).
+
+    A larger budget constrains nothing: it is the unbudgeted problem, so the exact planner
+    clamps it to this (issue 14, D1: ``--budget 1000000`` made the DP allocate 10^6 budget
+    layers). The plan still reports the budget asked for; ``meta["budget_clamped_to"]`` the
+    one solved.
+    """
+    switches = max(int(n_points) - 1, 0)
+    return switches * int(m) if kind == "changes" else switches
+
+
+def budget_used(groups, assignment, kind: str) -> int:
+    """Budget units a plan uses: exit-point changes (cables whose exit-point group differs,
+    eq. 17) or reconfigurations (points where any differs). ``groups`` (n, m) of the local
+    configurations, ``assignment`` (n_P,) local indices."""
+    g = np.asarray(groups)[np.asarray(assignment)]
+    diff = g[1:] != g[:-1]
+    return int(diff.sum() if kind == "changes" else diff.any(axis=1).sum())
+
+
 def _kind_code(kind):
     return 0 if kind is None else (1 if kind == "changes" else 2)
 
@@ -246,6 +273,7 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
         x = np.asarray(fmap.tension_norm, float)[fc]
         lo, hi = float(x[f].min()), float(x[f].max())
         refs = list(np.linspace(lo, hi, max(2, mu5_grid)))
+        b_mu5 = None if budget is None else min(budget, useful_budget(n_p, st.m, budget_kind))
         best = (np.inf, None, None)
         tried = set()
         while refs:
@@ -253,8 +281,8 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
             if r in tried:
                 continue
             tried.add(r)
-            vals, a = exact_dp(np.where(f, (x - r) ** 2, 0.0) / n_p, f, st, 0.0, budget,
-                               budget_kind)
+            vals, a = exact_dp(np.where(f, (x - r) ** 2, 0.0) / n_p, f, st, 0.0,
+                               b_mu5, budget_kind)
             if a is None:
                 raise PlanningError(_NO_HANDOVER if budget is None else
                                     f"no plan within the budget of {budget} {budget_kind}")
@@ -279,20 +307,30 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
                     lam = float(wt)
                 elif wt:
                     cost += wt * C.point_cost(fmap, fc, f, name)
-        B = budget
+        b_eff = budget
+        if budget is not None:
+            b_eff = min(budget, useful_budget(n_p, st.m, budget_kind))
+            if b_eff > SMALL_BUDGET:          # the unbudgeted plan's own use bounds it further
+                _, free = _dp_solve(cost, f, st, lam, 1, None, (0,))
+                if 0 not in free:
+                    raise PlanningError(_NO_HANDOVER)
+                b_eff = min(b_eff, budget_used(g_loc, free[0], budget_kind))
+            if b_eff < budget:
+                meta["budget_clamped_to"] = int(b_eff)
+        B = b_eff
         if budget is not None and tradeoff_extra:
-            B = budget + int(tradeoff_extra)
+            B = min(b_eff + int(tradeoff_extra), useful_budget(n_p, st.m, budget_kind))
         L = 1 if B is None else B + 1
         # one DP pass: every budget layer 0..B, and the best plan of each (trade-off curve)
         vals, plans = _dp_solve(cost, f, st, lam, L, None if B is None else budget_kind,
                                 range(L))
-        if budget is not None and not np.isfinite(vals[budget]):
+        if budget is not None and not np.isfinite(vals[b_eff]):
             raise PlanningError(f"no plan within the budget of {budget} {budget_kind}; "
                                 f"the minimum is {_min_budget(vals)}")
         if budget is None and 0 not in plans:
             raise PlanningError(_NO_HANDOVER)
-        a_loc = plans[budget if budget is not None else 0]
-        value = float(vals[budget] if budget is not None else vals[0])
+        a_loc = plans[b_eff if budget is not None else 0]
+        value = float(vals[b_eff] if budget is not None else vals[0])
     t3 = time.perf_counter()
     assign = fc[a_loc]
     tradeoff = []
