@@ -17,7 +17,8 @@ import pytest
 
 from rcdpr.cli import main
 from rcdpr.io.plan_io import save_map
-from rcdpr.planning import exact, plan_exact
+from rcdpr.errors import PlanningError
+from rcdpr.planning import exact, paper, plan_exact, plan_paper
 from test_planning import best, brute_force, check_plan, random_case, value
 
 HUGE = 99999999999999999999
@@ -83,3 +84,33 @@ def test_cli_huge_budget_answers(tmp_path, capsys, budget):
     assert rc == 0, capsys.readouterr().err
     d = json.loads((tmp_path / "out" / "plan.json").read_text())
     assert len(d["assignment"]) == 40
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("kind", ["changes", "reconfigurations"])
+def test_paper_planner_huge_budget_and_clamp(seed, kind, monkeypatch):
+    """The paper planner: a huge budget gives the unbudgeted value (it asked for 1e20 DAG
+    layers before); with the clamp forced on every budget, each value is the unclamped one."""
+    fm, cs = random_case(seed + 970)
+    for obj in ("mu2", "mu4", "mu1"):
+        free = plan_paper(fm, obj, cs, h1=2, h2=0.0)
+        p = plan_paper(fm, obj, cs, h1=2, h2=0.0, budget=HUGE, budget_kind=kind)
+        np.testing.assert_allclose(p.objective_value, free.objective_value, rtol=1e-12)
+        top = exact.useful_budget(fm.n_points, 3, kind) + 2
+        want = [plan_paper(fm, obj, cs, h1=2, h2=0.0, budget=R, budget_kind=kind).objective_value
+                for R in range(top)
+                if _ok(fm, obj, cs, R, kind)]
+        monkeypatch.setattr(paper, "SMALL_BUDGET", 0)
+        got = [plan_paper(fm, obj, cs, h1=2, h2=0.0, budget=R, budget_kind=kind).objective_value
+               for R in range(top)
+               if _ok(fm, obj, cs, R, kind)]
+        monkeypatch.setattr(paper, "SMALL_BUDGET", exact.SMALL_BUDGET)
+        np.testing.assert_allclose(got, want, rtol=1e-12)
+
+
+def _ok(fm, obj, cs, R, kind):
+    try:
+        plan_paper(fm, obj, cs, h1=2, h2=0.0, budget=R, budget_kind=kind)
+    except PlanningError:
+        return False
+    return True

@@ -46,7 +46,8 @@ def useful_budget(n_points: int, m: int, kind: str) -> int:
 def budget_used(groups, assignment, kind: str) -> int:
     """Budget units a plan uses: exit-point changes (cables whose exit-point group differs,
     eq. 17) or reconfigurations (points where any differs). ``groups`` (n, m) of the local
-    configurations, ``assignment`` (n_P,) local indices."""
+    configurations, ``assignment`` (n_P,) local indices.
+    """
     g = np.asarray(groups)[np.asarray(assignment)]
     diff = g[1:] != g[:-1]
     return int(diff.sum() if kind == "changes" else diff.any(axis=1).sum())

@@ -18,6 +18,7 @@ from rcdpr.planning.result import (
     _needs_mu1,
 )
 from rcdpr.planning.selection import select_configurations
+from rcdpr.planning.exact import SMALL_BUDGET
 from rcdpr.planning.settings import DEFAULTS
 
 
@@ -169,6 +170,13 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
         it = np.int8 if m1.max(initial=0) < 127 else np.intp
         use = m1.astype(it) if budget_kind == "changes" else (m1 > 0).astype(it)
         L = budget + 1
+        if budget > SMALL_BUDGET:
+            # a budget the unbudgeted best path fits in is the unbudgeted problem (its value
+            # is a lower bound and attained): clamp it to that path's use (issue 14, D1:
+            # --budget 1e20 asked for 1e20 layers)
+            _, free = _dag_shortest(graph, total, None, 1)
+            if free is not None:
+                L = min(budget, int(use[np.asarray(free, dtype=np.intp)].sum(dtype=np.int64))) + 1
     t3 = time.perf_counter()
     val, path = _dag_shortest(graph, total, use, L)
     t4 = time.perf_counter()
