@@ -275,7 +275,6 @@ ONE_PLACE = {
 #: Copies still there, in files of other owners (strict: the test fails once they are gone, so
 #: that the entry is removed with them).
 KNOWN = {
-    "quaternion -> matrix": "rcdpr_planner/rcdpr_planner/sim_winch_driver.py (quat_to_matrix)",
     "build_path": "src/rcdpr/execution/trajectory.py (plan_trajectory builds the path itself)",
 }
 

@@ -48,7 +48,9 @@ import numpy as np
 from rcdpr.execution.motion import MotionLimits
 from rcdpr.execution.setpoint_check import SetpointChecker
 from rcdpr.model import load_problem
+from rcdpr.rotations import quaternion_to_matrix
 from rcdpr.constraints.statics import cable_geometry
+from rcdpr.errors import ProblemError
 from rcdpr_msgs.msg import ReconfigurationPlan
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 import rclpy
@@ -65,14 +67,16 @@ COMMANDS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 
 
-def quat_to_matrix(x, y, z, w) -> np.ndarray:
-    """Rotation matrix of a unit quaternion (identity for the zero quaternion)."""
-    q = np.array([x, y, z, w], dtype=float)
-    n = np.linalg.norm(q)
-    x, y, z, w = (q / n) if n > 0 else (0.0, 0.0, 0.0, 1.0)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+def pose_rotation(o) -> np.ndarray:
+    """Rotation matrix of a pose's orientation (rcdpr.rotations); all-NaN if it is invalid.
+
+    An invalid quaternion (non-finite, near zero) must not stop the driver: its NaN matrix makes
+    the kinematics check of the matching set-point count a mismatch instead.
+    """
+    try:
+        return quaternion_to_matrix([o.x, o.y, o.z, o.w])
+    except ProblemError:
+        return np.full((3, 3), np.nan)
 
 
 class SimWinchDriver(Node):
@@ -177,7 +181,7 @@ class SimWinchDriver(Node):
         p, o = msg.pose.position, msg.pose.orientation
         key = self._ns(msg.header)
         with self._lock:
-            self._poses[key] = (np.array([p.x, p.y, p.z]), quat_to_matrix(o.x, o.y, o.z, o.w))
+            self._poses[key] = (np.array([p.x, p.y, p.z]), pose_rotation(o))
             js = self._pending.pop(key, None)
         if js is not None:
             self._check(js)

@@ -22,7 +22,7 @@ import sys
 
 from rcdpr.errors import RcdprError
 
-#: Subcommands, in the order of the workflow. A module that is not there yet is skipped.
+#: Subcommands, in the order of the workflow.
 COMMANDS = ("render", "path", "evaluate", "map", "plan", "report")
 #: Entry-point group of the subcommands other packages add (after these, same interface).
 PLUGIN_GROUP = "rcdpr.commands"
@@ -31,13 +31,7 @@ PLUGIN_GROUP = "rcdpr.commands"
 def _load_commands():
     from importlib.metadata import entry_points
 
-    found = {}
-    for name in COMMANDS:
-        try:
-            found[name] = importlib.import_module(f"rcdpr.cli.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"rcdpr.cli.{name}":
-                raise
+    found = {name: importlib.import_module(f"rcdpr.cli.{name}") for name in COMMANDS}
     for ep in entry_points(group=PLUGIN_GROUP):
         if ep.name not in found:
             try:
