@@ -192,3 +192,29 @@ def test_bad_graph_input_names_the_field(fn):
         with pytest.raises(ProblemError) as e:
             fn(*args)
         assert e.value.field == field
+
+
+class _Configs:
+    """Two configurations of 2 cables (the minimum make_steps needs from a ConfigurationSet)."""
+
+    def __init__(self, second):
+        self.e = np.stack([np.zeros((2, 3)), np.asarray(second, float)])
+
+    def exit_points(self, idx):
+        return self.e[np.asarray(idx)]
+
+    def parameters(self, c):
+        return {"v": float(c)}
+
+
+@pytest.mark.parametrize("dx", [0.4e-9, 0.6e-9, 1.4e-9, 1.6e-9, 0.25])
+def test_step_changes_agree_with_mu1_at_rounding_boundaries(dx):
+    # make_steps (what the executor moves) and exit_point_changes (mu1, eq. 17) apply one rule
+    # (rounding to multiples of atol): they must agree on every displacement, also near atol.
+    from rcdpr.planning.result import make_steps
+
+    cfg = _Configs([[dx, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    steps = make_steps(np.array([0, 0, 1, 1]), cfg)
+    moved = [ch["cable"] for ch in steps[1]["changes"]]
+    assert len(moved) == int(C.exit_point_changes(cfg.e[0], cfg.e[1]))
+    assert moved == np.flatnonzero(C.moved_cables(cfg.e[0], cfg.e[1])).tolist()

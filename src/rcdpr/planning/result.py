@@ -109,7 +109,7 @@ def make_steps(assignment, configurations=None, atol: float = 1e-9) -> list:
             step["parameters"] = {k: float(v) for k, v in configurations.parameters(c).items()}
             ch = []
             if n:
-                moved = np.flatnonzero(np.abs(ep[n] - ep[n - 1]).max(axis=1) > atol)
+                moved = np.flatnonzero(C.moved_cables(ep[n - 1], ep[n], atol))
                 ch = [{"cable": int(l), "from": ep[n - 1, l].tolist(), "to": ep[n, l].tolist()}
                       for l in moved]
             step["changes"] = ch
