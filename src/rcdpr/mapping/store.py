@@ -21,7 +21,9 @@ Layout of a map file ``<root>/<key>.h5``: one dataset per entry of
 :attr:`FeasibilityMap.FIELDS <rcdpr.mapping.fmap.FeasibilityMap.FIELDS>` (``feasible`` bool,
 ``capacity_margin``, ``tension_norm``, ``position_error`` float64, ``failed`` uint8), all
 ``(n_configs, n_points)``; attributes ``key``, ``format``, ``complete``, ``crc32_<name>``,
-``meta`` (JSON).
+``meta`` (JSON) and ``crc32_meta`` (its CRC-32: an edited ``meta`` is detected like a flipped
+bit). A finished chunk that cannot be read for any reason (a flipped byte or a truncation of
+the ``.npz`` fails its zip CRC) is discarded and recomputed.
 """
 
 from __future__ import annotations
@@ -47,7 +49,7 @@ __all__ = ["MapStore", "default_root", "FORMAT"]
 log = logging.getLogger(__name__)
 
 #: Version of the file layout; part of every file, checked on load.
-FORMAT = "rcdpr-map-h5/1"
+FORMAT = "rcdpr-map-h5/2"  # 2: the ``meta`` attribute has its CRC-32 too (``crc32_meta``)
 
 _CHUNK_RE = re.compile(r"^c(\d+)-(\d+)\.npz$")
 
@@ -120,8 +122,11 @@ class MapStore:
                     if _crc(a) != int(h.attrs[f"crc32_{name}"]):
                         raise MapStoreError(f"checksum mismatch in dataset {name}")
                     arrays[name] = a
-                meta = json.loads(h.attrs.get("meta", "{}"))
-        except (OSError, KeyError, ValueError, MapStoreError) as exc:
+                meta_text = h.attrs["meta"]
+                if _crc(np.frombuffer(meta_text.encode(), np.uint8)) != int(h.attrs["crc32_meta"]):
+                    raise MapStoreError("checksum mismatch in attribute meta")
+                meta = json.loads(meta_text)
+        except Exception as exc:  # noqa: BLE001 -- any unreadable file is recomputed (issue 14)
             if not quiet:
                 log.warning("feasibility map %s is corrupted (%s); discarding it", f, exc)
             try:
@@ -148,7 +153,9 @@ class MapStore:
                     a = np.ascontiguousarray(getattr(fmap, name), dtype=dtype)
                     h.create_dataset(name, data=a, chunks=(rows, n_p))
                     h.attrs[f"crc32_{name}"] = _crc(a)
-                h.attrs["meta"] = json.dumps(jsonable(fmap.meta), sort_keys=True)
+                meta = json.dumps(jsonable(fmap.meta), sort_keys=True)
+                h.attrs["meta"] = meta
+                h.attrs["crc32_meta"] = _crc(np.frombuffer(meta.encode(), np.uint8))
                 h.attrs["complete"] = True  # last: a file without it is incomplete
         return f
 
@@ -200,8 +207,9 @@ class MapStore:
             for n, a in arrays.items():
                 if a.shape != (stop - start, n_points):
                     raise ValueError(f"{n} has shape {a.shape}")
-        except (OSError, KeyError, ValueError, zlib.error) as exc:
-            log.warning("discarding unreadable chunk %s (%s)", p, exc)
+        except Exception as exc:  # noqa: BLE001 -- any unreadable chunk is recomputed (issue 14)
+            # (zipfile.BadZipFile for a flipped byte or a truncation, ValueError, OSError, ...)
+            log.warning("discarding unreadable chunk %s (%s: %s)", p, type(exc).__name__, exc)
             try:
                 p.unlink()
             except OSError:
