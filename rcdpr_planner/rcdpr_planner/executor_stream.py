@@ -20,9 +20,14 @@ import time
 
 import numpy as np
 from rcdpr_msgs.action import ExecutePlan
+from rclpy.duration import Duration
+from rclpy.time import Time
 from rcdpr_planner.executor_io import setpoint_msgs, trajectory_msg
 
 F = ExecutePlan.Feedback
+#: A trajectory is published this long [s] before its first point is due (its header stamp),
+#: so the controllers have it in time; the set-point stream starts then too.
+LEAD = 0.005
 
 
 class Canceled(Exception):
@@ -36,10 +41,12 @@ class StepStreamer:
         self.node = node
 
     def _trajectory(self, k: int, sp, j0: int, stamp) -> None:
-        """Publish step ``k``'s JointTrajectory from sample ``j0`` on (none left: a stop)."""
+        """Publish at ``stamp`` step ``k``'s JointTrajectory from sample ``j0`` on, starting
+        ``LEAD`` later (none left: a stop, effective at once)."""
         node, s = self.node, sp.samples
         t0 = s.time[j0] if j0 < len(s) else 0.0
-        msg = trajectory_msg(stamp, node.frame_id, node.joint_names, s.time[j0:] - t0,
+        start = stamp + Duration(seconds=LEAD) if j0 < len(s) else stamp
+        msg = trajectory_msg(start, node.frame_id, node.joint_names, s.time[j0:] - t0,
                              *(x[j0:] for x in s.joints(node.joint_kind)))
         node.publish_recorded('/rcdpr/cable_trajectory', msg, stamp.nanoseconds)
 
@@ -58,7 +65,7 @@ class StepStreamer:
             raise Canceled()
         fb.state = F.STATE_MOVING
         self._trajectory(k, sp, j, node.get_clock().now())                # the rest of the step
-        return time.monotonic() - t0
+        return time.monotonic() - t0 + LEAD
 
     def stream(self, goal_handle, k: int, sp, lay, fb, result) -> None:
         """Stream step ``k``'s set-points at their times; hold only where the platform rests.
@@ -71,8 +78,12 @@ class StepStreamer:
         quat, rest = lay.quaternions[s.path_index], np.all(s.velocity == 0, axis=1)
         if goal_handle.is_cancel_requested:
             raise Canceled()
-        self._trajectory(k, sp, 0, node.get_clock().now())
-        fb.state, start = F.STATE_MOVING, time.monotonic() - s.time[0]
+        # a set-point's stamp is the time it is due (the trajectory time from the step's start,
+        # plus any hold), not when Python got round to publishing it
+        t0 = node.get_clock().now()
+        self._trajectory(k, sp, 0, t0)
+        fb.state, start = F.STATE_MOVING, time.monotonic() + LEAD - s.time[0]
+        ros_start = t0.nanoseconds * 1e-9 + LEAD - s.time[0]             # [s], ROS clock
         flush_p = node.get_parameter('flush_period').value
         marker_p = node.get_parameter('marker_rate').value
         config = goal_handle.request.plan.steps[k].configuration.index
@@ -81,7 +92,8 @@ class StepStreamer:
             delay = start + s.time[j] - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
-            now = node.get_clock().now()
+            now = Time(nanoseconds=int(round((ros_start + s.time[j]) * 1e9)),
+                       clock_type=t0.clock_type)
             pose, js = setpoint_msgs(now, node.frame_id, node.joint_names, s.position[j],
                                      quat[j], q[j], v[j], sp.tensions[j])
             node.publish_recorded('/rcdpr/platform_pose', pose, now.nanoseconds,
@@ -98,4 +110,5 @@ class StepStreamer:
                 node.flush_bag()
                 last_flush = t
             if rest[j]:                                # at rest: pause / cancel take effect
-                start += self._hold(goal_handle, k, sp, j, fb)
+                held = self._hold(goal_handle, k, sp, j, fb)
+                start, ros_start = start + held, ros_start + held
