@@ -37,12 +37,14 @@ MAX_PARAMETER_VALUES = 10_000
 MAX_CONFIGURATIONS = 10_000_000
 #: Environment objects (``environment.objects``).
 MAX_OBJECTS = 10_000
+#: Bytes of one mesh file (``environment.objects[k].file``), checked before reading it.
+MAX_MESH_BYTES = 256 * 2 ** 20
 
 #: ``{name: bound}``, for the documentation and the nodes' parameter descriptions.
 LIMITS = {
     "path_points": MAX_PATH_POINTS, "via_points": MAX_VIA_POINTS, "segments": MAX_SEGMENTS,
     "parameter_values": MAX_PARAMETER_VALUES, "configurations": MAX_CONFIGURATIONS,
-    "objects": MAX_OBJECTS,
+    "objects": MAX_OBJECTS, "mesh_bytes": MAX_MESH_BYTES,
 }
 
 

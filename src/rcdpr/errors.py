@@ -7,9 +7,30 @@ field (dotted path, e.g. ``robot.anchors[3]``) and say what is wrong with it.
 
 from __future__ import annotations
 
+import re
+
+# numpy >= 2 reprs of scalars: np.float64(0.25), np.int64(3), np.str_('a'), np.True_
+_NUMPY_REPR = re.compile(r"\bnp\.[a-z]+[0-9]*_?\(([^()]*)\)")
+_NUMPY_BOOL = re.compile(r"\bnp\.(True|False)_")
+
+
+def plain(text: str) -> str:
+    """``text`` with every numpy scalar repr (``np.float64(0.25)``) as the plain value (``0.25``).
+
+    Messages are built with ``{value!r}`` all over the core, and a value taken from an array
+    is a numpy scalar; this keeps them readable wherever they were formatted (issue 14).
+    """
+    return _NUMPY_BOOL.sub(r"\1", _NUMPY_REPR.sub(r"\1", text))
+
 
 class RcdprError(Exception):
-    """Base class of every failure of the core that is not a programming error."""
+    """Base class of every failure of the core that is not a programming error.
+
+    Its text never shows numpy reprs (:func:`plain`).
+    """
+
+    def __str__(self) -> str:
+        return plain(super().__str__())
 
 
 class ProblemError(RcdprError, ValueError):
@@ -25,7 +46,7 @@ class ProblemError(RcdprError, ValueError):
 
     def __init__(self, field: str, problem: str):
         self.field = field
-        self.problem = problem
+        self.problem = plain(problem)
         super().__init__(f"{field}: {problem}" if field else problem)
 
 

@@ -82,11 +82,24 @@ class Mesh(_Object):
         path = pathlib.Path(self.file)
         if not path.is_absolute():
             path = pathlib.Path(base or os.getcwd()) / path
-        if not path.is_file():
+        if not path.exists():
             raise ProblemError("file", f"mesh file {str(path)!r} does not exist")
+        if path.is_dir():
+            raise ProblemError("file", f"{str(path)!r} is a directory, not a mesh file")
+        if not path.is_file():          # /dev/zero, a FIFO: reading would never end
+            raise ProblemError("file", f"{str(path)!r} is not a regular file")
+        size = path.stat().st_size
+        if size > admission.MAX_MESH_BYTES:
+            raise ProblemError("file", f"mesh file {str(path)!r} has {size:,} bytes, more than "
+                                       f"the limit of {admission.MAX_MESH_BYTES:,}")
         data = path.read_bytes()
         try:
             mesh = trimesh.load(path, force="mesh")
+        except ImportError:
+            # trimesh reads what is not a binary mesh as text and wants an optional decoder
+            # module for what is not UTF-8: the file is no mesh in a format we read
+            raise ProblemError("file", f"cannot read mesh {str(path)!r}: not a mesh file of a "
+                                       "known format (STL, OBJ, PLY, OFF, ...)") from None
         except Exception as exc:  # trimesh raises many types for unreadable files
             raise ProblemError("file", f"cannot read mesh {str(path)!r}: {exc}") from None
         if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
