@@ -18,14 +18,37 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
+import pathlib
 import sys
 
-from rcdpr.errors import RcdprError
+from rcdpr.errors import ProblemError, RcdprError
 
 #: Subcommands, in the order of the workflow.
 COMMANDS = ("render", "path", "evaluate", "map", "plan", "report")
 #: Entry-point group of the subcommands other packages add (after these, same interface).
 PLUGIN_GROUP = "rcdpr.commands"
+
+
+def output_dir(path, field: str = "--out") -> pathlib.Path:
+    """Create the output directory ``path`` now, before any work, and return it.
+
+    Raises
+    ------
+    ProblemError
+        Naming ``field`` if it exists as a file, cannot be created (``/proc/forbidden``) or
+        is not writable, so that a long computation never ends in a failed write.
+    """
+    out = pathlib.Path(path)
+    if out.exists() and not out.is_dir():
+        raise ProblemError(field, f"{str(out)!r} exists and is not a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ProblemError(field, f"cannot create {str(out)!r}: {exc.strerror or exc}") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise ProblemError(field, f"{str(out)!r} is not a writable directory")
+    return out
 
 
 def _load_commands():
@@ -63,6 +86,10 @@ def main(argv=None) -> int:
         return int(commands[args.command].run(args) or 0)
     except RcdprError as exc:
         print(f"rcdpr {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a file the user named that cannot be read or written: one line
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"rcdpr {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"rcdpr {args.command}: interrupted", file=sys.stderr)

@@ -15,6 +15,7 @@ import sys
 
 import numpy as np
 
+from rcdpr.cli import output_dir
 from rcdpr.errors import ProblemError
 
 HELP = "compute or load the feasibility map of a case; write it as npz + png and print a summary"
@@ -89,6 +90,7 @@ def run(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise ProblemError("--workers", f"must be >= 1, got {args.workers}")
     problem = load_problem(args.case)
+    output_dir(args.out)  # before computing: a bad --out is an error now, not after the map
     store = None if args.no_cache else MapStore(args.cache_dir)
     bar = None
     progress = None

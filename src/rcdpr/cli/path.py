@@ -12,6 +12,7 @@ import pathlib
 import numpy as np
 
 from rcdpr.atomic import atomic_write_text
+from rcdpr.cli import output_dir
 from rcdpr.errors import PathError
 
 HELP = "route (Chinese postman + Eulerian trail) and discretized task path of a case (paper §3.4)"
@@ -66,11 +67,7 @@ def run(args) -> int:
     if args.route is not None and args.route < 0:
         raise PathError("route", f"must be >= 0, got {args.route}")
     name, path, caps = _discretize(args.case, args.route)
-    out = pathlib.Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise PathError("--out", f"cannot create {str(out)!r}: {exc}") from None
+    out = output_dir(args.out)
     rows = records(path)
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=list(rows[0]))

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import pathlib
 
-from rcdpr.errors import ProblemError
+from rcdpr.cli import output_dir
 
 HELP = "render a problem (base, exit-point grid, obstacles, path, cables of a configuration) to PNG"
 
@@ -24,10 +23,7 @@ def run(args) -> int:
     from rcdpr.plots.render import render_problem
 
     problem = load_problem(args.case)
-    out = pathlib.Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ProblemError("--out", f"{str(out)!r} exists and is not a directory")
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_dir(args.out)
     name = problem.name + (f"-config{args.config}" if args.config is not None else "")
     info = render_problem(problem, out / f"{name}.png", config=args.config,
                           path_positions=None if args.no_path else "auto",
