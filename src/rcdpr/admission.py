@@ -10,10 +10,11 @@ the estimate, so the CLI prints one line and exits 2.
 The memory budget is half the machine's physical memory (``psutil``), or the environment
 variable ``RCDPR_MEMORY_BUDGET`` (bytes, with an optional ``K``/``M``/``G`` suffix, e.g. ``8G``).
 
-How the count bounds were chosen (ASSUMPTION, not in the paper): each is about 100x the
-largest value of the case study (500 path points, 14,400 configurations, 12 values per
-parameter, 23 via points, a handful of objects) and small enough that the stage it feeds stays
-within seconds and a few GB; a larger problem has to be split anyway.
+How the count bounds were chosen (ASSUMPTION, not in the paper): each is 70x-2000x the largest
+value of the case study (500 path points, 14,400 configurations, 12 values per parameter, 23
+via points, a handful of objects) and small enough that validating a problem at the bound
+stays within seconds and a few hundred MB (10^6 configurations x 8 cables x 3 x 8 B of exit
+points = 192 MB); the memory estimates decide whether the later stages fit.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ MAX_SEGMENTS = 100_000
 #: Values of one design parameter (``layout.parameters.<name>.values``).
 MAX_PARAMETER_VALUES = 10_000
 #: Configurations n_C = product of the value counts (Step III).
-MAX_CONFIGURATIONS = 10_000_000
+MAX_CONFIGURATIONS = 1_000_000
 #: Environment objects (``environment.objects``).
 MAX_OBJECTS = 10_000
 #: Bytes of one mesh file (``environment.objects[k].file``), checked before reading it.
