@@ -1,0 +1,311 @@
+"""Calibrate the reconstruction of the paper's tubular structure against its published facts.
+
+Issue 12: the bundled case study (paper §4) is a reconstruction -- the structure's heights,
+its tubes, the paths' offsets and routes and the pose-error thresholds are not published. This
+script treats them as an inverse problem: it evaluates members of the family
+:class:`rcdpr.cases.tubular.Reconstruction` (feasibility maps in memory, no store), measures on
+each what the paper reports (:func:`measure_inner`, :func:`measure_outer`), scores them with
+:func:`rcdpr.cases.score.score` (fitted facts rank, validation facts are only reported) and
+writes ``docs/reconstruction.md``. Run from the repository root:
+
+    python bench/calibrate_reconstruction.py [--seed 0] [--results FILE] [--tiny] [--write]
+
+* coarse-to-fine: stage 1 scores the inner case (810 configurations x 500 points) on a grid of
+  the parameters that matter to it; stage 2 takes the best inner candidates and scores the
+  outer case (14,400 x 450) on the outer parameters; stage 3 perturbs the best full candidates
+  (seeded random neighbours);
+* resumable: every scored candidate is appended to ``--results`` (JSON lines, default
+  ``bench/results/calibration.jsonl``) and skipped when found there again;
+* ``--tiny``: 3 candidates on the inner case only (CI);
+* ``--write``: regenerate the bundled case files from ``CHOSEN`` (``rcdpr.cases.tubular``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import itertools
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from rcdpr.cases import tubular as T
+from rcdpr.cases.score import FACTS, TABLE1, TABLE3, score
+from rcdpr.costs import exit_point_groups, plan_costs
+from rcdpr.errors import PlanningError
+from rcdpr.feasibility import MapSettings, compute_map
+from rcdpr.graph import build_graph
+from rcdpr.model import parse_problem
+from rcdpr.path import build_path, load_path_spec
+from rcdpr.planning import plan_paper
+from rcdpr.selection import select_configurations
+
+ROOT = Path(__file__).resolve().parents[1]
+H1, H2 = 20, 0.25
+MUS = ("mu1", "mu2", "mu3", "mu4", "mu5")
+
+
+# ------------------------------------------------------------------------------ measuring
+def _index(cs, names, values):
+    try:
+        return int(cs.index_of(dict(zip(names, values))))
+    except Exception:      # a value outside the grid: the fact cannot be measured
+        return None
+
+
+def measure_inner(fmap, cs) -> dict:
+    """The inner facts of :data:`rcdpr.cases.score.FACTS` measured on a map of P_in.
+
+    ``fmap``: FeasibilityMap (n_configs, n_points); ``cs``: its configuration set
+    (``index_of``, ``parameter_names``).
+    """
+    sel = select_configurations(fmap, H1, H2)
+    cleaned = sel.feasible
+    dom = np.asarray(sel.dominant, dtype=int)
+    alone = [int(j) for j in dom if cleaned[j].all()]
+    out = {"inner.n_dominant": int(len(dom)), "inner.n_alone": len(alone),
+           "inner.alone_fraction": (len(alone) / len(dom)) if len(dom) else 0.0}
+    try:
+        plan_paper(fmap, "mu4", cs, selection=sel)
+        out["inner.paper_plan"] = True
+    except PlanningError:
+        out["inner.paper_plan"] = False
+    names = list(cs.parameter_names)
+    full = np.asarray(fmap.feasible, bool).all(axis=1)
+    for w, params in TABLE3.items():
+        j = _index(cs, names, params)
+        ok = j is not None and bool(full[j])
+        out[f"inner.table3.{w}_alone"] = ok
+        if ok:
+            c = plan_costs(fmap, np.full(fmap.n_points, j))
+            out.update({f"inner.table3.{w}.mu2": c["mu2"], f"inner.table3.{w}.mu3": c["mu3"] * 1e6,
+                        f"inner.table3.{w}.mu4": c["mu4"], f"inner.table3.{w}.mu5": c["mu5"]})
+    return out
+
+
+def measure_outer(fmap, cs, plans: bool = True) -> dict:
+    """The outer facts of :data:`rcdpr.cases.score.FACTS` measured on a map of P_out.
+
+    ``plans``: also run the paper's planner for mu1..mu5 (Table 2, validation).
+    """
+    sel = select_configurations(fmap, H1, H2)
+    s = sel.summary()
+    out = {"outer.n_filtered": s["n_filtered"], "outer.n_dominant": s["n_dominant"],
+           "outer.n_m": s["n_m"] if sel.complete else None,
+           "outer.n_covers": s["n_covers"] if sel.complete else 0,
+           "outer.n_cover_configs": s["n_cover_configs"] if sel.complete else 0}
+    names = list(cs.parameter_names)
+    t1 = [_index(cs, names, v) for v in TABLE1]
+    dom = set(int(j) for j in sel.dominant)
+    out["outer.table1_dominant"] = sum(1 for j in t1 if j is not None and j in dom)
+    cl = sel.feasible
+
+    def shared(ids):
+        ids = [j for j in ids if j is not None]
+        return bool(len(ids) and cl[ids[0]].any() and all((cl[j] == cl[ids[0]]).all() for j in ids))
+    out["outer.shared_c1_c4"] = shared(t1[0:4])
+    out["outer.shared_c6_c10"] = shared(t1[5:10])
+    if sel.complete:
+        g = build_graph(sel.feasible[sel.graph_configs], sel.graph_configs).counts()
+        out["outer.n_nodes"], out["outer.n_arcs"] = g["n_nodes"], g["n_arcs"]
+    else:
+        out["outer.n_nodes"] = out["outer.n_arcs"] = 0
+    try:
+        p1 = plan_paper(fmap, "mu1", cs, selection=sel)
+        out["outer.paper_plan"] = True
+    except PlanningError:
+        out["outer.paper_plan"] = False
+        return out
+    if not plans:
+        return out
+    c10 = t1[9]
+    start = int(p1.assignment[0])
+    out["outer.mu1_plan.n_reconfigurations"] = p1.costs["n_reconfigurations"]
+    out["outer.mu1_plan.starts_c10"] = bool(c10 is not None and (cl[start] == cl[c10]).all())
+    for opt in MUS:
+        p = p1 if opt == "mu1" else plan_paper(fmap, opt, cs, selection=sel)
+        c = p.costs
+        vals = {"mu1": c["mu1"], "mu2": c["mu2"], "mu3": c["mu3"] * 1e3, "mu4": c["mu4"],
+                "mu5": c["mu5"]}
+        for mu in MUS:
+            out[f"outer.table2.{opt}.{mu}"] = float(vals[mu])
+    return out
+
+
+def plan_summary(fmap, cs, objective="mu1") -> dict:
+    """The paper planner's plan at h1 = 20, h2 = 0.25: reconfigurations, switch points (paper's
+    1-based P_i) and configurations (for the report)."""
+    sel = select_configurations(fmap, H1, H2)
+    p = plan_paper(fmap, objective, cs, selection=sel)
+    a = np.asarray(p.assignment)
+    sw = np.flatnonzero(a[1:] != a[:-1]) + 1
+    return {"objective": objective, "costs": {k: p.costs[k] for k in ("mu1", "mu2", "mu3", "mu4",
+                                                                        "mu5", "n_reconfigurations")},
+            "switch_points_P": [int(i) + 1 for i in sw],
+            "configs": [cs.parameters(int(j)) for j in dict.fromkeys(a.tolist())],
+            "n_m": sel.n_m, "selection": sel.summary()}
+
+
+# ------------------------------------------------------------------------------ evaluating
+def build_case(rec: T.Reconstruction, case: str, n_points: int | None = None):
+    """(problem, path) of ``rec``; ``n_points`` overrides the discretization (tiny runs)."""
+    data = T.problem_data(rec, case)
+    if n_points is not None:
+        data["path"]["n_points"] = n_points
+    problem = parse_problem(data)
+    path = build_path(load_path_spec(problem.path), problem.task.rotation)
+    return problem, path
+
+
+def evaluate(rec: T.Reconstruction, cases=("inner", "outer"), workers: int = 2,
+             plans: bool = True, n_points: int | None = None) -> dict:
+    """Measured facts of ``rec`` (a dict for :func:`score`), with timings and consistency."""
+    measured, info = {}, {"seconds": {}}
+    positions = {}
+    for case in ("outer", "inner"):
+        problem, path = build_case(rec, case, n_points)
+        positions[case] = path.positions
+        if case not in cases:
+            continue
+        t = time.perf_counter()
+        fm = compute_map(problem, path, workers=workers, settings=MapSettings())
+        cs = problem.configurations()
+        measured.update(measure_inner(fm, cs) if case == "inner" else measure_outer(fm, cs, plans))
+        info["seconds"][case] = time.perf_counter() - t
+        info[f"{case}_visits"] = int(path.is_via.sum())
+        info[f"{case}_feasible"] = float(np.mean(fm.feasible))
+    if n_points is None:
+        info["text_violations"] = T.check_text_constraints(rec, positions)
+    return {"measured": measured, "info": info}
+
+
+# ------------------------------------------------------------------------------ search space
+#: Stage 1 (inner case): the parameters the inner map depends on.
+INNER_GRID = {
+    "centre_frame": (True, False),
+    "centre_height": (1.5, 1.75, 2.0),
+    "inner_offset": (0.45, 0.5, 0.55, 0.6, 0.65, 0.7),
+    "inner_end_inset": (None, 0.3),
+    "position_error_max": (0.001, 0.002),
+}
+#: Stage 2 (outer case): the outer parameters, on top of the best inner candidates.
+OUTER_GRID = {
+    "end_height": (1.5, 2.0),
+    "outer_lift_deg": (15.0, 30.0, 60.0),
+    "outer_end_frames": (True, False),
+    "outer_closed": (False, True),
+}
+TINY = [T.PREVIOUS, T.PREVIOUS.replace(centre_frame=False),
+        T.PREVIOUS.replace(inner_offset=0.5, inner_end_inset=0.3)]
+
+
+def _grid(base: T.Reconstruction, grid: dict):
+    keys = list(grid)
+    for vals in itertools.product(*(grid[k] for k in keys)):
+        yield base.replace(**dict(zip(keys, vals)))
+
+
+def _key(rec, cases):
+    return json.dumps({"rec": rec.as_dict(), "cases": sorted(cases)}, sort_keys=True)
+
+
+class Results:
+    """Scored candidates, appended to a JSON-lines file as they finish (resume = skip)."""
+
+    def __init__(self, file: Path | None):
+        self.file = file
+        self.rows: dict[str, dict] = {}
+        if file is not None and file.exists():
+            for line in file.read_text().splitlines():
+                if line.strip():
+                    r = json.loads(line)
+                    self.rows[r["key"]] = r
+
+    def get_or_eval(self, rec, cases, log, **kw):
+        k = _key(rec, cases)
+        if k in self.rows:
+            return self.rows[k]
+        t = time.perf_counter()
+        try:
+            ev = evaluate(rec, cases, **kw)
+            sc = score(ev["measured"])
+            row = {"key": k, "rec": rec.as_dict(), "cases": sorted(cases),
+                   "measured": ev["measured"], "info": ev["info"], "fit": sc.fit,
+                   "validation": sc.validation, "gates": sc.gates_passed}
+        except Exception as e:   # an invalid member (e.g. disconnected segments) is recorded
+            row = {"key": k, "rec": rec.as_dict(), "cases": sorted(cases), "error": repr(e),
+                   "fit": float("inf"), "validation": float("inf"), "gates": False}
+        row["seconds"] = time.perf_counter() - t
+        self.rows[k] = row
+        if self.file is not None:
+            self.file.parent.mkdir(parents=True, exist_ok=True)
+            with self.file.open("a") as fh:
+                fh.write(json.dumps(row, default=float) + "\n")
+        log(f"[{len(self.rows)}] {row['seconds']:.1f} s fit={row['fit']:.3f} "
+            f"gates={row['gates']} {rec.label() if 'error' not in row else row['error']}")
+        return row
+
+    def best(self, cases, n=1):
+        rows = [r for r in self.rows.values() if r["cases"] == sorted(cases)]
+        return sorted(rows, key=lambda r: r["fit"])[:n]
+
+
+def search(results: Results, seed: int, log=print, n_inner_best=3, n_random=12, workers=2):
+    rng = np.random.default_rng(seed)
+    base = T.PREVIOUS
+    # stage 1: inner
+    for rec in _grid(base, INNER_GRID):
+        results.get_or_eval(rec, ("inner",), log, workers=workers)
+    inner_best = [T.Reconstruction(**r["rec"]) for r in results.best(("inner",), n_inner_best)]
+    # stage 2: outer on top of the best inner candidates
+    for ib in inner_best:
+        for rec in _grid(ib, OUTER_GRID):
+            results.get_or_eval(rec, ("inner", "outer"), log, workers=workers)
+    # stage 3: seeded random neighbours of the best full candidates
+    steps = {"end_height": 0.25, "centre_height": 0.25, "outer_lift_deg": 10.0,
+             "inner_offset": 0.05, "position_error_max": 0.0005}
+    for _ in range(n_random):
+        top = results.best(("inner", "outer"), 3)
+        if not top:
+            break
+        rec = T.Reconstruction(**top[int(rng.integers(len(top)))]["rec"])
+        k = str(rng.choice(list(steps)))
+        v = getattr(rec, k) + float(rng.choice([-1, 1])) * steps[k]
+        rec = rec.replace(**{k: round(v, 6)})
+        results.get_or_eval(rec, ("inner", "outer"), log, workers=workers)
+
+
+# ------------------------------------------------------------------------------ main
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--results", type=Path, default=ROOT / "bench" / "results" / "calibration.jsonl")
+    ap.add_argument("--tiny", action="store_true", help="3 candidates, inner case, 100 points")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--write", action="store_true", help="regenerate the bundled case files")
+    args = ap.parse_args(argv)
+    if args.tiny:
+        res = Results(None)
+        for rec in TINY:
+            res.get_or_eval(rec, ("inner",), print, workers=1, n_points=100)
+        return 0
+    res = Results(args.results)
+    search(res, args.seed, workers=args.workers)
+    if args.write:
+        write_cases(T.CHOSEN)
+    return 0
+
+
+def write_cases(rec) -> None:
+    from rcdpr.atomic import atomic_write_text
+    cases_dir = ROOT / "src" / "rcdpr" / "cases"
+    for name, text in T.bundled_texts(rec).items():
+        atomic_write_text(cases_dir / name, text)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

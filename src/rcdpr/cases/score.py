@@ -1,0 +1,162 @@
+"""Score of a reconstruction of the case study against the paper's published facts (§4).
+
+A pure function of computed quantities: :func:`score` takes a mapping ``name -> value`` of what
+was measured on a candidate's feasibility maps (``bench/calibrate_reconstruction.py`` measures
+them) and returns one residual per fact of :data:`FACTS` and the totals. Which facts are
+*fitted* (they rank the candidates) and which are held back as *validation* (reported, never
+used to choose) is fixed here, before any search (docs/reconstruction.md, issue 12):
+
+* fitted: the inner case (n_d = 14, each dominant configuration covers P_in alone, the paper's
+  procedure finds a plan) and the outer selection counts of §4.2.1-4.2.2 (n_C', n_d, n_m, the
+  covering triplets and their configurations, the graph's nodes and arcs, Table 1's
+  configurations dominant, the two shared maps, the paper's procedure finds a plan);
+* validation: Table 2 (the five optimal plans' costs, the μ1 plan's reconfigurations and start
+  configuration), Table 3 (the inner optima and their costs).
+
+Residuals (all >= 0, 0 = agrees with the paper):
+
+* ``count``: |ln((ours + 1) / (paper + 1))| (a factor e off costs 1, whatever the magnitude);
+* ``fraction``: |ours - paper| for values in [0, 1];
+* ``flag``: 0 if ours equals the paper's (a boolean or an exact small integer), else 1;
+* ``cost``: |ln(ours / paper)| for positive costs.
+
+A fact whose value was not measured (e.g. the outer case of an inner-only candidate) has the
+residual None and does not enter the totals; ``n_missing`` counts them. A failed gate (the
+paper's procedure finds no plan) weighs :data:`GATE_WEIGHT`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, Optional
+
+__all__ = ["Fact", "FACTS", "GATE_WEIGHT", "Score", "score", "residual", "TABLE1", "TABLE3"]
+
+#: Weight of a failed gate (the paper's procedure must find a plan).
+GATE_WEIGHT = 10.0
+
+#: Table 1 (v1, v2, v3, v4) of C1*..C10* [m].
+TABLE1 = ((-2.1, 0.1, -1.1, 3.4), (-1.85, 0.1, -1.1, 3.4), (-1.85, 0.35, -1.1, 3.4),
+          (-1.85, 0.85, -1.1, 3.4), (-1.85, 2.4, 1.85, 3.4), (1.1, 0.1, 1.85, 2.65),
+          (1.1, 0.1, 1.85, 3.4), (1.1, 0.1, 2.1, 3.4), (1.1, 0.6, 1.85, 3.4),
+          (1.1, 0.85, 1.85, 3.4))
+#: Table 3's two inner optima (w1, w2, w3) [m]: the suspended one (optimizes μ4, μ5 per the
+#: text) and the fully constrained one (optimizes μ2, μ3 per the text).
+TABLE3 = {"suspended": (0.75, 2.0, 1.25), "constrained": (0.75, 2.0, 0.25)}
+
+
+@dataclass(frozen=True)
+class Fact:
+    name: str
+    paper: Any
+    kind: str            # count | fraction | flag | cost | gate
+    role: str            # fit | validation
+    weight: float = 1.0
+    text: str = ""
+
+
+_T2 = {"mu1": (30, 234.8, 0.208, 578.1, 233.9), "mu2": (34, 281.3, 0.217, 615.0, 232.8),
+       "mu3": (56, 260.4, 0.132, 751.2, 504.5), "mu4": (42, 238.9, 0.205, 542.3, 203.5),
+       "mu5": (60, 135.0, 0.227, 561.8, 158.5)}
+_T3 = {"suspended": (526.31, 157.0, 841.99, 365.67), "constrained": (166.67, 331.0, 625.81, 205.69)}
+_MU = ("mu1", "mu2", "mu3", "mu4", "mu5")
+
+FACTS: tuple = (
+    # ---- fitted: inner case (§4.3)
+    Fact("inner.paper_plan", True, "gate", "fit", GATE_WEIGHT,
+         "inner: `--planner paper --h1 20 --h2 0.25` finds a plan"),
+    Fact("inner.n_dominant", 14, "count", "fit", 1.0, "inner n_d"),
+    Fact("inner.alone_fraction", 1.0, "fraction", "fit", 2.0,
+         "inner: fraction of the dominant configurations covering P_in alone"),
+    Fact("inner.n_alone", 14, "count", "fit", 1.0,
+         "inner: configurations covering P_in alone (among the dominant)"),
+    # ---- fitted: outer selection and graph (§4.2.1-4.2.2, Table 1, §4.2.3)
+    Fact("outer.paper_plan", True, "gate", "fit", GATE_WEIGHT,
+         "outer: `--planner paper --h1 20 --h2 0.25` finds a plan"),
+    Fact("outer.n_filtered", 1186, "count", "fit", 1.0, "outer n_C'"),
+    Fact("outer.n_dominant", 76, "count", "fit", 1.0, "outer n_d"),
+    Fact("outer.n_m", 3, "flag", "fit", 2.0, "outer n_m"),
+    Fact("outer.n_covers", 784, "count", "fit", 0.5, "outer: covering combinations of n_m"),
+    Fact("outer.n_cover_configs", 57, "count", "fit", 0.5,
+         "outer: dominant configurations in a covering combination"),
+    Fact("outer.n_nodes", 452, "count", "fit", 0.5, "outer graph nodes"),
+    Fact("outer.n_arcs", 10752, "count", "fit", 0.5, "outer graph arcs"),
+    Fact("outer.table1_dominant", 10, "count", "fit", 1.0,
+         "outer: Table 1 configurations C1*-C10* among the dominant ones (counting class members)"),
+    Fact("outer.shared_c1_c4", True, "flag", "fit", 0.5, "outer: C1*-C4* share one cleaned map"),
+    Fact("outer.shared_c6_c10", True, "flag", "fit", 0.5, "outer: C6*-C10* share one cleaned map"),
+    # ---- validation: Table 2 and the μ1 plan (§4.2.3)
+    Fact("outer.mu1_plan.n_reconfigurations", 5, "count", "validation", 1.0,
+         "outer μ1-optimal plan: reconfigurations"),
+    Fact("outer.mu1_plan.starts_c10", True, "flag", "validation", 1.0,
+         "outer μ1-optimal plan starts in C10* (or a configuration with C10*'s map)"),
+    *(Fact(f"outer.table2.{opt}.{mu}", _T2[opt][k], "cost", "validation", 0.2,
+           f"Table 2: {mu} of the {opt}-optimal plan (paper planner)")
+      for opt in _MU for k, mu in enumerate(_MU)),
+    # ---- validation: Table 3 (§4.3)
+    Fact("inner.table3.suspended_alone", True, "flag", "validation", 1.0,
+         "inner: (0.75, 2, 1.25) covers P_in alone"),
+    Fact("inner.table3.constrained_alone", True, "flag", "validation", 1.0,
+         "inner: (0.75, 2, 0.25) covers P_in alone"),
+    *(Fact(f"inner.table3.{w}.{mu}", _T3[w][k], "cost", "validation", 0.25,
+           f"Table 3: {mu} of {TABLE3[w]}")
+      for w in ("suspended", "constrained") for k, mu in enumerate(("mu2", "mu3", "mu4", "mu5"))),
+)
+
+
+def residual(kind: str, paper, ours) -> Optional[float]:
+    """Residual of one fact (see the module docstring); None when ``ours`` is None."""
+    if ours is None:
+        return None
+    if kind == "count":
+        return abs(math.log((float(ours) + 1.0) / (float(paper) + 1.0)))
+    if kind == "fraction":
+        return abs(float(ours) - float(paper))
+    if kind in ("flag", "gate"):
+        return 0.0 if ours == paper else 1.0
+    if kind == "cost":
+        if not (isinstance(ours, (int, float)) and math.isfinite(ours) and ours > 0):
+            return 1.0 + abs(math.log(1e-3))      # unusable cost: as bad as a factor 1000 off
+        return abs(math.log(float(ours) / float(paper)))
+    raise ValueError(f"unknown kind {kind!r}")
+
+
+@dataclass
+class Score:
+    rows: list            # (Fact, ours, residual)
+    fit: float            # weighted sum of the fitted residuals that were measured
+    validation: float     # weighted sum of the validation residuals that were measured
+    n_missing: int        # facts not measured
+    gates_passed: bool    # every measured gate passed
+
+    def as_dict(self) -> dict:
+        return {"fit": self.fit, "validation": self.validation, "n_missing": self.n_missing,
+                "gates_passed": self.gates_passed,
+                "rows": {f.name: {"ours": o, "residual": r} for f, o, r in self.rows}}
+
+
+def score(measured: Mapping[str, Any]) -> Score:
+    """Residuals of ``measured`` (``fact name -> value``) against :data:`FACTS`.
+
+    Unknown names in ``measured`` are an error (a typo would silently drop a fact).
+    """
+    known = {f.name for f in FACTS}
+    extra = sorted(set(measured) - known)
+    if extra:
+        raise KeyError(f"unknown facts {extra}; known: {sorted(known)}")
+    rows, fit, val, missing, gates = [], 0.0, 0.0, 0, True
+    for f in FACTS:
+        ours = measured.get(f.name)
+        r = residual(f.kind, f.paper, ours)
+        rows.append((f, ours, r))
+        if r is None:
+            missing += 1
+            continue
+        if f.kind == "gate" and r > 0:
+            gates = False
+        if f.role == "fit":
+            fit += f.weight * r
+        else:
+            val += f.weight * r
+    return Score(rows=rows, fit=fit, validation=val, n_missing=missing, gates_passed=gates)

@@ -1,0 +1,520 @@
+'''Parametrized reconstruction of the paper's tubular structure and its two task paths (§4).
+
+The paper (Gagliardini et al. 2016, §4, §4.1.3) says only: the structure is 5 m long, 2 m wide at
+its extremities and 1.5 m wide at its centre, lies on the ground, has tubes of diameter 10 cm;
+the platform CoM follows the tubes at d_t = 0.8 m from their axes; P_out is an Eulerian path of
+450 points through 23 via-point visits (P1, P5, P11, P23 coincident), P_in an Eulerian cycle of
+500 points; the pose-error thresholds of eqs. 8-9 are not given. Everything else is an unknown
+of the reconstruction. :class:`Reconstruction` exposes those unknowns as parameters;
+:func:`problem_yaml` / :func:`path_yaml` write the bundled case files for one parameter vector,
+:func:`problem_data` gives the same problem as a mapping (for in-memory candidates of
+``bench/calibrate_reconstruction.py``). ``PREVIOUS`` is the reconstruction bundled before the
+calibration (issue 12); ``CHOSEN`` the calibrated one that the bundled files are generated from.
+
+Geometry (every member):
+
+* long axis along y_b, centred at the origin; three frames of tube axes at y = -2.5, 0, +2.5
+  (suffixes ``_m``, ``_0``, ``_p``), end frames 2.0 m wide, centre frame 1.5 m wide (axes);
+  frame heights ``end_height`` / ``centre_height`` (tube-axis span) are parameters;
+* it lies on the ground: the bottom chords' axes are at z = r_t = 0.05 m;
+* nodes ``BL, BR, TL, TR`` (bottom/top, left x < 0 / right x > 0) per frame; four longitudinal
+  chords (two straight tubes each, end -> centre -> end); per frame a top tube and two posts,
+  and a floor tube if ``floor_tubes``; the centre frame's transverse tubes only if
+  ``centre_frame`` (otherwise the chords are still kinked at y = 0 by the 1.5 m width);
+* via point of a node = node + pinv(N) (d 1): N stacks the unit normals of the faces used that
+  contain the node (docs/path.md). Outer: faces top, left, right (outward), d = d_t = 0.8 m, the
+  normals at the bottom nodes turned up by ``outer_lift_deg`` towards +z (the bottom face lies on
+  the ground). Inner: faces top, left, right and bottom (inward), d = ``inner_offset``; with
+  ``inner_end_inset`` the end via points are moved to |y| = 2.5 - inset (the inclined faces
+  otherwise put them 0.04-0.12 m outside the structure).
+
+Units SI (m, rad). Coordinates written to 0.1 mm.
+'''
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import yaml
+
+__all__ = ["Reconstruction", "PREVIOUS", "CHOSEN", "R_TUBE", "LENGTH", "END_WIDTH",
+           "CENTRE_WIDTH", "D_T", "N_OUTER", "N_INNER", "structure", "via_points",
+           "path_spec", "problem_data", "problem_yaml", "path_yaml", "bundled_texts",
+           "PLATFORM_HALF_DIAGONAL", "check_text_constraints"]
+
+#: Facts of the paper's text (§4, §4.1.3) [m]; fixed in every member.
+LENGTH = 5.0
+END_WIDTH = 2.0
+CENTRE_WIDTH = 1.5
+R_TUBE = 0.05          # tube diameter 10 cm
+D_T = 0.8              # outer offset of the CoM from the tube axes
+N_OUTER = 450
+N_INNER = 500
+#: Half-diagonal of the platform's anchor box (eqs. 25-32: |x| <= 0.135, |y| <= 0.135,
+#: |z| <= 0.125): a CoM farther than r_t + this from every tube axis keeps the platform's
+#: anchor box clear of the tubes.
+PLATFORM_HALF_DIAGONAL = math.sqrt(0.135 ** 2 + 0.100 ** 2 + 0.125 ** 2)
+PLATFORM_HALF_HEIGHT = 0.125
+_FRAMES = (("m", -LENGTH / 2), ("0", 0.0), ("p", LENGTH / 2))
+_CORNERS = ("BL", "BR", "TL", "TR")
+
+
+@dataclass(frozen=True)
+class Reconstruction:
+    """One member of the family (every field is an unknown of the paper's text).
+
+    Attributes
+    ----------
+    end_height, centre_height : float
+        Height of the end / centre frames, tube-axis span [m] (the paper gives widths only).
+    centre_frame : bool
+        The centre frame's transverse tubes (top, posts, floor) exist.
+    floor_tubes : bool
+        The frames have a transverse tube on the floor (closed rectangles) instead of being
+        portals.
+    outer_end_frames : bool
+        P_out also follows the end frames' top tubes and posts (not only chords and centre frame).
+    outer_lift_deg : float
+        Offset direction at the floor-level nodes of P_out: the lateral normals turned up by
+        this angle [deg] (0: horizontal, the CoM 5 cm above the floor).
+    outer_closed : bool
+        P_out closed (P1 = P23, the paper's coincident end points) or open.
+    outer_route, inner_route : int
+        Index of the optimal postman route (``rcdpr.path``, deterministic order).
+    inner_offset : float
+        Offset of P_in from the tube axes [m] (d_t = 0.8 m does not fit inside 1.5 m).
+    inner_end_inset : float or None
+        None: P_in's end via points where the construction puts them (0.04-0.12 m beyond the
+        end planes, the faces being inclined); a number: moved to |y| = 2.5 m - inset, i.e. this
+        far inside the end frames [m].
+    position_error_max : float
+        delta t_c of eq. 8, every axis [m].
+    orientation_error_max : float
+        delta phi_c of eq. 9, every axis [rad].
+    """
+
+    end_height: float = 2.0
+    centre_height: float = 1.5
+    centre_frame: bool = True
+    floor_tubes: bool = True
+    outer_end_frames: bool = True
+    outer_lift_deg: float = 30.0
+    outer_closed: bool = False
+    outer_route: int = 0
+    inner_offset: float = 0.4
+    inner_end_inset: float | None = None
+    inner_route: int = 0
+    position_error_max: float = 0.001
+    orientation_error_max: float = 0.01
+
+    def replace(self, **kw) -> "Reconstruction":
+        return dataclasses.replace(self, **kw)
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    def label(self) -> str:
+        """Compact one-line form (for tables)."""
+        d = self.as_dict()
+        return ", ".join(f"{k}={_fmt(v)}" for k, v in d.items())
+
+
+def _fmt(v):
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:g}"
+    return str(v)
+
+
+#: The reconstruction bundled before issue 12 (square frames, height = width).
+PREVIOUS = Reconstruction()
+#: The calibrated reconstruction the bundled case files are generated from (docs/reconstruction.md).
+CHOSEN = PREVIOUS
+
+
+# ----------------------------------------------------------------- fixed text of the cases
+_ROBOT = """\
+robot:
+  # Step I (§3.1, §4.1.1). m = 8 cables.
+  # Platform anchor points b_i^p, eqs. 25-32, platform frame F_p [m], with
+  # w_p = l_p = 0.20 m, h_p = 0.25 m and the offset c0 = 0.035 m:
+  #   b1 = [-w_p/2 - c0, -l_p/2,      -h_p/2]    b2 = [-w_p/2,      -l_p/2 - c0,  h_p/2]
+  #   b3 = [-w_p/2 - c0,  l_p/2,      -h_p/2]    b4 = [-w_p/2,       l_p/2 + c0,  h_p/2]
+  #   b5 = [ w_p/2 + c0,  l_p/2,      -h_p/2]    b6 = [ w_p/2,       l_p/2 + c0,  h_p/2]
+  #   b7 = [ w_p/2 + c0, -l_p/2,      -h_p/2]    b8 = [ w_p/2,      -l_p/2 - c0,  h_p/2]
+  # (the paper prints eq. 30 as "p_6"; it is b_6.)
+  anchors:
+    - [-0.135, -0.100, -0.125]   # b1
+    - [-0.100, -0.135,  0.125]   # b2
+    - [-0.135,  0.100, -0.125]   # b3
+    - [-0.100,  0.135,  0.125]   # b4
+    - [ 0.135,  0.100, -0.125]   # b5
+    - [ 0.100,  0.135,  0.125]   # b6
+    - [ 0.135, -0.100, -0.125]   # b7
+    - [ 0.100, -0.135,  0.125]   # b8
+  cable_diameter: 0.004          # phi_c = 4 mm
+  young_modulus: 100.0e+9        # E = 100 GPa (informative: the stiffness model is constant)
+  stiffness_model: constant
+  stiffness: 252.0e+3            # k_i = 252 kN/m for every cable (§4.1.1)
+  tension_min: 0.0               # eq. 5
+  # tau_max = min(tau_max1, tau_max2) = min(34.95 kN / 5, 2 * 10 * 45 N m / 0.15 m)
+  #         = min(6990 N, 6000 N) = 6000 N  (§4.1.1)
+  structural_tension_max: 34950.0   # structural maximum cable tension [N]
+  tension_safety_factor: 5.0        # k_s1  -> tau_max1 = 6990 N
+  motor:
+    torque: 45.0                 # tau_M [N m]
+    nominal_speed_rpm: 3000.0    # omega_M (not used by the model)
+    gearbox_ratio: 10.0          # rho_R
+    winch_diameter: 0.15         # phi_W [m]  -> tau_max2 = 6000 N
+
+layout:
+  # Base of the robot (§4.1.1): l_s = 7 m (along y_b), w_s = 4.5 m (along x_b), h_s = 4 m.
+"""
+
+_LAYOUT = {
+    "outer": """\
+  constants: {ls: 7.0, ws: 4.5, hs: 4.0}
+  base:
+    min: [-ws/2, -ls/2, 0.0]
+    max: [ ws/2,  ls/2, hs]
+  # Design parameters and value sets, eqs. 37-40 (declared order v1, v2, v3, v4 = index order,
+  # v4 varies fastest). v1, v3: x of the two vertical planes of exit points; v2, v4: heights.
+  # Pulleys move on sliding bars in steps of 0.25 m (§4.1.1).
+  parameters:
+    v1:
+      description: x of exit points A1-A4 (eq. 37)
+      values: [-2.10, -1.85, -1.60, -1.35, -1.10, 1.10, 1.35, 1.60, 1.85, 2.10]
+    v2:
+      description: z of exit points A2, A4, A6, A8 (eq. 38)
+      values: [0.10, 0.35, 0.60, 0.85, 1.10, 1.90, 2.15, 2.40, 2.65, 2.90, 3.15, 3.40]
+    v3:
+      description: x of exit points A5-A8 (eq. 39)
+      values: [-2.10, -1.85, -1.60, -1.35, -1.10, 1.10, 1.35, 1.60, 1.85, 2.10]
+    v4:
+      description: z of exit points A1, A3, A5, A7 (eq. 40)
+      values: [0.10, 0.35, 0.60, 0.85, 1.10, 1.90, 2.15, 2.40, 2.65, 2.90, 3.15, 3.40]
+  # Exit points a_i^b, eqs. 33-36 (10 x 12 x 10 x 12 = 14,400 configurations).
+  # Note: configurations with v2 == v4 have coincident exit points A1 = A2, A3 = A4, ...; they
+  # are kept (as in the paper); the constraints of §3.5 reject them where they matter.
+  exit_points:
+    - [v1, -ls/2, v4]   # a1
+    - [v1, -ls/2, v2]   # a2
+    - [v1,  ls/2, v4]   # a3
+    - [v1,  ls/2, v2]   # a4
+    - [v3,  ls/2, v4]   # a5
+    - [v3,  ls/2, v2]   # a6
+    - [v3, -ls/2, v4]   # a7
+    - [v3, -ls/2, v2]   # a8
+""",
+    "inner": """\
+layout:
+  # Base of the robot (§4.1.1): l_s = 7 m (along y_b), w_s = 4.5 m (along x_b), h_s = 4 m.
+  constants: {ls: 7.0, ws: 4.5, hs: 4.0}
+  base:
+    min: [-ws/2, -ls/2, 0.0]
+    max: [ ws/2,  ls/2, hs]
+  # Design parameters and value sets, eqs. 45-47 (declared order w1, w2, w3 = index order,
+  # w3 varies fastest). w1: half distance in x of the two planes of exit points; w2, w3: heights.
+  parameters:
+    w1:
+      description: half distance along x_b of the exit-point planes (eq. 45)
+      values: [0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25]
+    w2:
+      description: z of exit points A1, A3, A5, A7 (eq. 46)
+      values: [0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25]
+    w3:
+      description: z of exit points A2, A4, A6, A8 (eq. 47)
+      values: [0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25]
+  # Exit points a_i^b, eqs. 41-44 (10 x 9 x 9 = 810 configurations). With w1 = 0 all exit points
+  # lie in the plane x = 0; kept as in the paper (the wrench constraint rejects them).
+  exit_points:
+    - [-w1, -ls/2, w2]   # a1
+    - [-w1, -ls/2, w3]   # a2
+    - [-w1,  ls/2, w2]   # a3
+    - [-w1,  ls/2, w3]   # a4
+    - [ w1,  ls/2, w2]   # a5
+    - [ w1,  ls/2, w3]   # a6
+    - [ w1, -ls/2, w2]   # a7
+    - [ w1, -ls/2, w3]   # a8
+""",
+}
+
+
+# ----------------------------------------------------------------------------- structure
+def _frame_dims(rec: Reconstruction):
+    """(suffix, y, half width, height) of the three frames [m]."""
+    hw = {"m": END_WIDTH / 2, "0": CENTRE_WIDTH / 2, "p": END_WIDTH / 2}
+    h = {"m": rec.end_height, "0": rec.centre_height, "p": rec.end_height}
+    return [(f, y, hw[f], h[f]) for f, y in _FRAMES]
+
+
+def structure(rec: Reconstruction):
+    """Nodes, tubes and faces of the structure of ``rec``.
+
+    Returns
+    -------
+    nodes : dict name -> ndarray (3,)
+        Frame corners (tube axes) [m], e.g. ``TR_0``.
+    tubes : list of (name, a, b)
+        Every tube (capsule of radius R_TUBE) as its end nodes, in the order of the YAML.
+    faces : dict name -> list of 4 node names
+        The planar trapezoids ``top|left|right|bottom`` of each half (``m0``, ``0p``).
+    """
+    nodes = {}
+    for f, y, hw, h in _frame_dims(rec):
+        nodes[f"BL_{f}"] = np.array([-hw, y, R_TUBE])
+        nodes[f"BR_{f}"] = np.array([hw, y, R_TUBE])
+        nodes[f"TL_{f}"] = np.array([-hw, y, R_TUBE + h])
+        nodes[f"TR_{f}"] = np.array([hw, y, R_TUBE + h])
+    tubes = []
+    names = {"m": "s", "0": "c", "p": "n"}
+    for f, _, _, _ in _frame_dims(rec):
+        if f == "0" and not rec.centre_frame:
+            continue
+        if rec.floor_tubes:
+            tubes.append((f"frame-{names[f]}-bottom", f"BL_{f}", f"BR_{f}"))
+        tubes.append((f"frame-{names[f]}-top", f"TL_{f}", f"TR_{f}"))
+        tubes.append((f"frame-{names[f]}-left", f"BL_{f}", f"TL_{f}"))
+        tubes.append((f"frame-{names[f]}-right", f"BR_{f}", f"TR_{f}"))
+    for c in _CORNERS:
+        tubes.append((f"chord-{c.lower()}-south", f"{c}_m", f"{c}_0"))
+        tubes.append((f"chord-{c.lower()}-north", f"{c}_0", f"{c}_p"))
+    faces = {}
+    for a, b in (("m", "0"), ("0", "p")):
+        faces[f"top_{a}{b}"] = [f"TL_{a}", f"TR_{a}", f"TR_{b}", f"TL_{b}"]
+        faces[f"right_{a}{b}"] = [f"BR_{a}", f"TR_{a}", f"TR_{b}", f"BR_{b}"]
+        faces[f"left_{a}{b}"] = [f"BL_{a}", f"TL_{a}", f"TL_{b}", f"BL_{b}"]
+        faces[f"bottom_{a}{b}"] = [f"BL_{a}", f"BR_{a}", f"BR_{b}", f"BL_{b}"]
+    return nodes, tubes, faces
+
+
+def _normals(nodes, faces):
+    centre = np.mean(list(nodes.values()), axis=0)
+    out = {}
+    for k, c in faces.items():
+        P = [nodes[x] for x in c]
+        n = np.cross(P[1] - P[0], P[3] - P[0])
+        n /= np.linalg.norm(n)
+        out[k] = n if np.dot(np.mean(P, axis=0) - centre, n) > 0 else -n
+    return out
+
+
+def via_points(rec: Reconstruction, case: str) -> dict:
+    """Via points of P_out (``case="outer"``) or P_in (``"inner"``) [m], unrounded.
+
+    Via point = node + pinv(N) (d 1), N the unit normals (outward for the outer path, inward
+    for the inner one) of the faces used that contain the node; see the module docstring.
+    """
+    nodes, _, faces = structure(rec)
+    normal = _normals(nodes, faces)
+    if case == "outer":
+        sign, d, used, lift = 1.0, D_T, ("top", "left", "right"), math.radians(rec.outer_lift_deg)
+    elif case == "inner":
+        sign, d, used, lift = -1.0, rec.inner_offset, ("top", "left", "right", "bottom"), 0.0
+    else:
+        raise ValueError(f"case must be 'outer' or 'inner', got {case!r}")
+    out = {}
+    for name, p in nodes.items():
+        N = np.array([sign * normal[f] for f in faces if name in faces[f] and f.startswith(used)])
+        if lift and name.startswith("B"):
+            N = math.cos(lift) * N + math.sin(lift) * np.array([0.0, 0.0, 1.0])
+        v = p + np.linalg.pinv(N) @ np.full(len(N), d)
+        if case == "inner" and rec.inner_end_inset is not None and not name.endswith("_0"):
+            v[1] = math.copysign(LENGTH / 2 - rec.inner_end_inset, v[1])
+        out[name] = v
+    return out
+
+
+def covered_tubes(rec: Reconstruction, case: str) -> list:
+    """Tubes (name, a, b) the path of ``case`` follows: the chords, and the frames' top tubes and
+    posts (end frames on P_out only with ``outer_end_frames``); floor tubes never."""
+    _, tubes, _ = structure(rec)
+    out = []
+    for t in tubes:
+        name = t[0]
+        if name.endswith("-bottom"):
+            continue
+        if (case == "outer" and not rec.outer_end_frames and name.startswith("frame-")
+                and not name.startswith("frame-c-")):
+            continue
+        out.append(t)
+    # chords first, then per frame top tube and posts (the order of the route's tie-breaks)
+    return sorted(out, key=lambda t: not t[0].startswith("chord-"))
+
+
+def path_spec(rec: Reconstruction, case: str) -> dict:
+    """The ``path:`` mapping of P_out / P_in (format of :class:`rcdpr.path.PathSpec`)."""
+    vias = via_points(rec, case)
+    segs = covered_tubes(rec, case)
+    used = {v for _, a, b in segs for v in (a, b)}
+    spec = {"via_points": {k: [round(float(x), 4) + 0.0 for x in v]
+                           for k, v in vias.items() if k in used},
+            "segments": [[a, b] for _, a, b in segs]}
+    if case == "outer":
+        spec.update(closed=rec.outer_closed, supplementary="repeat", n_points=N_OUTER,
+                    route=rec.outer_route)
+    else:
+        spec.update(start="BL_m", closed=True, supplementary="repeat", n_points=N_INNER,
+                    route=rec.inner_route)
+    return spec
+
+
+def environment_objects(rec: Reconstruction) -> list:
+    nodes, tubes, _ = structure(rec)
+    return [{"type": "capsule", "name": n, "p0": [round(float(x), 6) + 0.0 for x in nodes[a]],
+             "p1": [round(float(x), 6) + 0.0 for x in nodes[b]], "radius": R_TUBE}
+            for n, a, b in tubes]
+
+
+def _task(rec: Reconstruction) -> dict:
+    return {"mass": 31.0, "gravity": [0.0, 0.0, -10.0],
+            "process_wrench_min": [-30.0, -30.0, 0.0, 0.0, 0.0, 0.0],
+            "process_wrench_max": [30.0, 30.0, 0.0, 0.0, 0.0, 0.0],
+            "orientation": {"rpy": [0.0, 0.0, 0.0]},
+            "position_error_max": [rec.position_error_max] * 3,
+            "orientation_error_max": [rec.orientation_error_max] * 3}
+
+
+def problem_data(rec: Reconstruction, case: str) -> dict:
+    """The whole problem of ``tubular-<case>`` as a mapping, path inline (for
+    :func:`rcdpr.model.parse_problem`; equal in content to :func:`problem_yaml`)."""
+    fixed = yaml.safe_load(_ROBOT + _LAYOUT[case])
+    return {"name": f"tubular-{case}", "robot": fixed["robot"], "layout": fixed["layout"],
+            "task": _task(rec), "environment": {"objects": environment_objects(rec)},
+            "path": path_spec(rec, case)}
+
+
+# ---------------------------------------------------------------------------------- files
+def _flow(x) -> str:
+    return yaml.safe_dump(x, default_flow_style=True, sort_keys=False, width=1000).strip()
+
+
+def _header(rec: Reconstruction, what: str) -> str:
+    lines = [f"# GENERATED by rcdpr.cases.tubular (bench/calibrate_reconstruction.py --write) -- "
+             "do not edit by hand.",
+             f"# {what}",
+             "# Reconstruction parameters (not in the paper; chosen by calibration, see",
+             "# docs/reconstruction.md and src/rcdpr/cases/README.md):"]
+    for k, v in rec.as_dict().items():
+        lines.append(f"#   {k} = {_fmt(v)}")
+    return "\n".join(lines) + "\n"
+
+
+def path_yaml(rec: Reconstruction, case: str) -> str:
+    """Text of ``tubular-<case>.path.yaml``."""
+    spec = path_spec(rec, case)
+    what = ("Outer task path P_out (paper §4.1.3, Figs. 14-15): the CoM at d_t = 0.8 m from the "
+            "tube axes." if case == "outer" else
+            "Inner task path P_in (paper §4.1.3): Eulerian cycle inside the structure.")
+    out = [_header(rec, what),
+           "# Via point = node + pinv(N) (d 1), N = unit normals of the faces used at the node "
+           "(rcdpr.cases.tubular.via_points);",
+           "# segments = the tubes followed (rcdpr.cases.tubular.covered_tubes). Coordinates [m], "
+           "0.1 mm.", "", "via_points:"]
+    out += [f"  {k}: {_flow(v)}" for k, v in spec["via_points"].items()]
+    out.append("segments:")
+    out += [f"  - {_flow(s)}" for s in spec["segments"]]
+    for k in ("start", "closed", "supplementary", "n_points", "route"):
+        if k in spec:
+            out.append(f"{k}: {_flow(spec[k]) if not isinstance(spec[k], str) else spec[k]}")
+    return "\n".join(out) + "\n"
+
+
+def problem_yaml(rec: Reconstruction, case: str) -> str:
+    """Text of ``tubular-<case>.yaml`` (the path in ``tubular-<case>.path.yaml``)."""
+    title = {"outer": "OUTER faces (§4.1.2, Fig. 12, eqs. 33-40): 4 design parameters v1..v4, "
+                      "14,400 configurations.",
+             "inner": "INNER faces (§4.1.2, Fig. 13, eqs. 41-47): 3 design parameters w1..w3, "
+                      "810 configurations."}[case]
+    desc = {"outer": "8-cable RCDPR painting/sandblasting the outer faces of a 5 m tubular "
+                     "structure; parallelepiped exit-point layout with parameters v1..v4 "
+                     "(eqs. 33-40).",
+            "inner": "8-cable RCDPR painting/sandblasting the inner faces of a 5 m tubular "
+                     "structure; exit points symmetric about the plane y_b O z_b, parameters "
+                     "w1..w3 (eqs. 41-47)."}[case]
+    task = _task(rec)
+    nodes, _, _ = structure(rec)
+    out = [_header(rec, f"Case study of Gagliardini et al. 2016, §4: RCDPR layout for the {title}"),
+           "# Units: SI (m, N, kg, Pa, N/m, rad). Frames: base frame F_b with z up, origin on the "
+           "floor at the",
+           "# centre of the 7 m (y) x 4.5 m (x) base. Everything not stated in the paper is marked "
+           "ASSUMPTION.",
+           f"name: tubular-{case}", "description: >-", f"  Gagliardini et al. 2016, section 4: {desc}",
+           "", _ROBOT.rstrip("\n"), "", _LAYOUT[case].rstrip("\n"), "",
+           "task:",
+           "  # §4.1.3: platform + embarked tools.",
+           "  mass: 31.0                     # [kg]",
+           "  # ASSUMPTION: g = 10 m/s^2 (eq. 49: f_z = -310 N for 31 kg; 9.80665 would give -304.0 N).",
+           "  gravity: [0.0, 0.0, -10.0]",
+           "  # Process wrench, eqs. 48-49 (weight excluded): -30 N <= f_x, f_y <= 30 N; f_z = 0; moments 0.",
+           f"  process_wrench_min: {_flow(task['process_wrench_min'])}   # [N, N, N, N m, N m, N m]",
+           f"  process_wrench_max: {_flow(task['process_wrench_max'])}",
+           "  # §4: platform axes parallel to the base axes (identity orientation).",
+           "  orientation: {rpy: [0.0, 0.0, 0.0]}",
+           "  # ASSUMPTION (calibrated): the paper does not give the pose-error thresholds of eqs. 8-9.",
+           f"  position_error_max: {_flow(task['position_error_max'])}      # delta t_c [m]",
+           f"  orientation_error_max: {_flow(task['orientation_error_max'])}      # delta phi_c [rad]",
+           "",
+           "environment:",
+           "  # The yellow tubular structure of §4 / Fig. 10, RECONSTRUCTED (paper: 5 m long, 2 m wide at",
+           "  # its extremities, 1.5 m at its centre, lies on the ground, tubes of diameter 10 cm):",
+           "  # frames of tube axes at y = -2.5, 0, +2.5; end frames 2.0 m wide x "
+           f"{rec.end_height:g} m high, centre frame 1.5 m wide x {rec.centre_height:g} m high",
+           f"  # ({'with' if rec.centre_frame else 'without'} transverse centre tubes, "
+           f"{'with' if rec.floor_tubes else 'without'} floor tubes); bottom chords on the floor "
+           "(axes at z = 0.05 m);",
+           "  # four chords of two straight tubes each. Each tube a capsule of radius 0.05 m.",
+           "  objects:"]
+    out += [f"    - {_flow(o)}" for o in environment_objects(rec)]
+    out += ["", f"# Task path (§3.4, §4.1.3), generated with the structure: tubular-{case}.path.yaml",
+            f"path: tubular-{case}.path.yaml"]
+    return "\n".join(out) + "\n"
+
+
+def bundled_texts(rec: Reconstruction) -> dict:
+    """File name -> text of the four bundled case files generated from ``rec``."""
+    return {f"tubular-{c}{s}": (problem_yaml if s == ".yaml" else path_yaml)(rec, c)
+            for c in ("outer", "inner") for s in (".yaml", ".path.yaml")}
+
+
+# ------------------------------------------------------------------------- text constraints
+def _seg_dist(P, a, b):
+    ab = b - a
+    t = np.clip((P - a) @ ab / (ab @ ab), 0.0, 1.0)
+    return np.linalg.norm(P - (a + t[:, None] * ab), axis=1)
+
+
+def check_text_constraints(rec: Reconstruction, positions: dict) -> list:
+    """Violations of the paper's text by ``rec`` and its discretized paths (empty = consistent).
+
+    ``positions``: case -> (n_P, 3) path positions [m]. Checked: length 5 m, widths 2 / 1.5 m,
+    on the ground, tube radius, point counts, every path point at least r_t + platform
+    half-diagonal from every tube axis and the platform above the floor, outer via points at
+    d_t from the nearest tube axis of their node.
+    """
+    bad = []
+    nodes, tubes, _ = structure(rec)
+    P = np.array(list(nodes.values()))
+    if not math.isclose(np.ptp(P[:, 1]), LENGTH):
+        bad.append("length")
+    for f, w in (("m", END_WIDTH), ("0", CENTRE_WIDTH), ("p", END_WIDTH)):
+        if not math.isclose(nodes[f"BR_{f}"][0] - nodes[f"BL_{f}"][0], w):
+            bad.append(f"width {f}")
+    if not math.isclose(P[:, 2].min(), R_TUBE):
+        bad.append("not on the ground")
+    clear = R_TUBE + PLATFORM_HALF_DIAGONAL
+    for case, n in (("outer", N_OUTER), ("inner", N_INNER)):
+        X = np.asarray(positions[case], float)
+        if X.shape != (n, 3):
+            bad.append(f"{case}: {X.shape[0]} points, expected {n}")
+        dmin = min(_seg_dist(X, nodes[a], nodes[b]).min() for _, a, b in tubes)
+        if dmin < clear:
+            bad.append(f"{case}: a path point {dmin:.3f} m from a tube axis (< {clear:.3f})")
+        if X[:, 2].min() < PLATFORM_HALF_HEIGHT:
+            bad.append(f"{case}: platform below the floor")
+    return bad
