@@ -119,7 +119,9 @@ def measure_outer(fmap, cs, plans: bool = True) -> dict:
         out["outer.paper_plan"] = True
     except PlanningError:
         out["outer.paper_plan"] = False
+        out["outer.mu1_plan.within_8"] = False
         return out
+    out["outer.mu1_plan.within_8"] = p1.costs["n_reconfigurations"] <= 8
     if not plans:
         return out
     c10 = t1[9]
@@ -186,19 +188,22 @@ def evaluate(rec: T.Reconstruction, cases=("inner", "outer"), workers: int = 2,
 # ------------------------------------------------------------------------------ search space
 #: Stage 1 (inner case): the parameters the inner map depends on.
 INNER_GRID = {
+    "offset_mode": ("planes", "axis"),   # round 1: outer_offset_mode = inner_offset_mode
     "centre_frame": (True, False),
-    "centre_height": (1.5, 1.75, 2.0),
-    "inner_offset": (0.45, 0.5, 0.55, 0.6, 0.65, 0.7),
-    "inner_end_inset": (None, 0.3),
+    "end_height": (1.25, 1.5, 2.0),
+    "centre_height": (1.0, 1.25, 1.5),
+    "inner_offset": (0.45, 0.5, 0.55, 0.6),
     "position_error_max": (0.001, 0.002),
 }
-#: Stage 2 (outer case): the outer parameters, on top of the best inner candidates.
+#: Stage 2 (outer case): the outer parameters, on top of the best inner candidates of distinct
+#: structure (offset mode, heights, centre frame).
 OUTER_GRID = {
-    "end_height": (1.5, 2.0),
-    "outer_lift_deg": (15.0, 30.0, 60.0),
+    "outer_lift_deg": (15.0, 30.0, 45.0),
     "outer_end_frames": (True, False),
     "outer_closed": (False, True),
 }
+#: Fields that define the structure (stage 2 takes the best inner candidate of each).
+STRUCTURE = ("outer_offset_mode", "centre_frame", "end_height", "centre_height")
 TINY = [T.PREVIOUS, T.PREVIOUS.replace(centre_frame=False),
         T.PREVIOUS.replace(inner_offset=0.5, inner_end_inset=0.3)]
 
@@ -206,7 +211,30 @@ TINY = [T.PREVIOUS, T.PREVIOUS.replace(centre_frame=False),
 def _grid(base: T.Reconstruction, grid: dict):
     keys = list(grid)
     for vals in itertools.product(*(grid[k] for k in keys)):
-        yield base.replace(**dict(zip(keys, vals)))
+        kw = dict(zip(keys, vals))
+        if "offset_mode" in kw:
+            kw["outer_offset_mode"] = kw["inner_offset_mode"] = kw.pop("offset_mode")
+        if "heights" in kw:
+            kw["end_height"], kw["centre_height"] = kw.pop("heights")
+        yield base.replace(**kw)
+
+
+#: Round 2 (after round 1 showed: the inner case is matched with the planes offset, the outer
+#: one needs low frames -- C5* is suspended over the top face -- and only the outer offset mode
+#: "axis" keeps the lateral path between v1 = -1.85 and v3 = -1.1 of C2*-C4*): the outer
+#: parameters on frames (end, centre height) of 1.0-1.5 m, the inner path fixed at the best
+#: inner offset of round 1.
+ROUND2_BASE = T.PREVIOUS.replace(inner_offset=0.55, position_error_max=0.0015)
+ROUND2_GRID = {
+    "outer_offset_mode": ("planes", "axis"),
+    "heights": ((1.0, 1.0), (1.25, 1.0), (1.25, 1.25), (1.5, 1.25), (1.5, 1.5)),
+    "centre_frame": (True, False),
+    "outer_end_frames": (True, False),
+    "outer_lift_deg": (30.0, 45.0),
+}
+#: Random refinement: step of each perturbed field.
+STEPS = {"end_height": 0.25, "centre_height": 0.25, "outer_lift_deg": 10.0,
+         "inner_offset": 0.05, "position_error_max": 0.0005}
 
 
 def _key(rec, cases):
@@ -223,6 +251,13 @@ class Results:
             for line in file.read_text().splitlines():
                 if line.strip():
                     r = json.loads(line)
+                    if "offset_mode" in r["rec"]:      # rows of the first round: one mode for both
+                        mode = r["rec"].pop("offset_mode")
+                        r["rec"]["outer_offset_mode"] = r["rec"]["inner_offset_mode"] = mode
+                        r["key"] = _key(T.Reconstruction(**r["rec"]), r["cases"])
+                    bad = T.domain_violations(T.Reconstruction(**r["rec"]))
+                    if bad and "error" not in r:       # scored before the domain check existed
+                        r.update(error=f"not a member: {bad}", fit=float("inf"), gates=False)
                     self.rows[r["key"]] = r
 
     def get_or_eval(self, rec, cases, log, **kw):
@@ -231,6 +266,9 @@ class Results:
             return self.rows[k]
         t = time.perf_counter()
         try:
+            bad = T.domain_violations(rec)
+            if bad:
+                raise ValueError(f"not a member: {bad}")
             ev = evaluate(rec, cases, **kw)
             sc = score(ev["measured"])
             row = {"key": k, "rec": rec.as_dict(), "cases": sorted(cases),
@@ -254,29 +292,44 @@ class Results:
         return sorted(rows, key=lambda r: r["fit"])[:n]
 
 
-def search(results: Results, seed: int, log=print, n_inner_best=3, n_random=12, workers=2):
-    rng = np.random.default_rng(seed)
-    base = T.PREVIOUS
-    # stage 1: inner
-    for rec in _grid(base, INNER_GRID):
-        results.get_or_eval(rec, ("inner",), log, workers=workers)
-    inner_best = [T.Reconstruction(**r["rec"]) for r in results.best(("inner",), n_inner_best)]
-    # stage 2: outer on top of the best inner candidates
-    for ib in inner_best:
-        for rec in _grid(ib, OUTER_GRID):
-            results.get_or_eval(rec, ("inner", "outer"), log, workers=workers)
-    # stage 3: seeded random neighbours of the best full candidates
-    steps = {"end_height": 0.25, "centre_height": 0.25, "outer_lift_deg": 10.0,
-             "inner_offset": 0.05, "position_error_max": 0.0005}
-    for _ in range(n_random):
-        top = results.best(("inner", "outer"), 3)
+def _refine(results, pool, rng, n, log, workers):
+    """``n`` seeded random neighbours (one field one step) of the 3 best rows of ``pool``."""
+    for _ in range(n):
+        top = sorted((r for r in pool if np.isfinite(r["fit"])), key=lambda r: r["fit"])[:3]
         if not top:
-            break
+            return
         rec = T.Reconstruction(**top[int(rng.integers(len(top)))]["rec"])
-        k = str(rng.choice(list(steps)))
-        v = getattr(rec, k) + float(rng.choice([-1, 1])) * steps[k]
-        rec = rec.replace(**{k: round(v, 6)})
-        results.get_or_eval(rec, ("inner", "outer"), log, workers=workers)
+        k = str(rng.choice(list(STEPS)))
+        v = round(getattr(rec, k) + float(rng.choice([-1, 1])) * STEPS[k], 6)
+        lo, hi = T.DOMAIN[k]
+        rec = rec.replace(**{k: min(max(v, lo), hi)})
+        pool.append(results.get_or_eval(rec, ("inner", "outer"), log, workers=workers))
+
+
+def search(results: Results, seed: int, log=print, n_inner_best=6, n_random=12, workers=2,
+           rounds=(1, 2)):
+    """Coarse-to-fine search (see the module docstring); every row lands in ``results``."""
+    rng = np.random.default_rng(seed)
+    full = ("inner", "outer")
+    if 1 in rounds:
+        # stage 1: inner case only, on the grid of what it depends on
+        for rec in _grid(T.PREVIOUS, INNER_GRID):
+            results.get_or_eval(rec, ("inner",), log, workers=workers)
+        # stage 2: outer parameters on the best inner candidate of each distinct structure
+        inner_best, seen = [], set()
+        for r in results.best(("inner",), 10 ** 6):
+            sk = tuple(r["rec"][k] for k in STRUCTURE)
+            if r["gates"] and sk not in seen and len(inner_best) < n_inner_best:
+                seen.add(sk)
+                inner_best.append(T.Reconstruction(**r["rec"]))
+        pool = [results.get_or_eval(rec, full, log, workers=workers)
+                for ib in inner_best for rec in _grid(ib, OUTER_GRID)]
+        _refine(results, pool, rng, n_random, log, workers)
+    if 2 in rounds:
+        pool = [results.get_or_eval(rec, full, log, workers=workers)
+                for rec in _grid(ROUND2_BASE, ROUND2_GRID)
+                if not T.domain_violations(rec)]
+        _refine(results, pool, rng, n_random, log, workers)
 
 
 # ------------------------------------------------------------------------------ main
@@ -286,6 +339,7 @@ def main(argv=None) -> int:
     ap.add_argument("--results", type=Path, default=ROOT / "bench" / "results" / "calibration.jsonl")
     ap.add_argument("--tiny", action="store_true", help="3 candidates, inner case, 100 points")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--rounds", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--write", action="store_true", help="regenerate the bundled case files")
     args = ap.parse_args(argv)
     if args.tiny:
@@ -294,7 +348,7 @@ def main(argv=None) -> int:
             res.get_or_eval(rec, ("inner",), print, workers=1, n_points=100)
         return 0
     res = Results(args.results)
-    search(res, args.seed, workers=args.workers)
+    search(res, args.seed, workers=args.workers, rounds=tuple(args.rounds))
     if args.write:
         write_cases(T.CHOSEN)
     return 0

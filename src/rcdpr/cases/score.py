@@ -74,6 +74,9 @@ FACTS: tuple = (
     # ---- fitted: outer selection and graph (§4.2.1-4.2.2, Table 1, §4.2.3)
     Fact("outer.paper_plan", True, "gate", "fit", GATE_WEIGHT,
          "outer: `--planner paper --h1 20 --h2 0.25` finds a plan"),
+    Fact("outer.mu1_plan.within_8", True, "gate", "fit", GATE_WEIGHT / 2,
+         "outer: the μ1 plan needs at most 8 reconfigurations (acceptance criterion of issue 12; "
+         "the paper's exact count, 5, is validation)"),
     Fact("outer.n_filtered", 1186, "count", "fit", 1.0, "outer n_C'"),
     Fact("outer.n_dominant", 76, "count", "fit", 1.0, "outer n_d"),
     Fact("outer.n_m", 3, "flag", "fit", 2.0, "outer n_m"),

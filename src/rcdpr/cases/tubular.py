@@ -44,7 +44,8 @@ import yaml
 __all__ = ["Reconstruction", "PREVIOUS", "CHOSEN", "R_TUBE", "LENGTH", "END_WIDTH",
            "CENTRE_WIDTH", "D_T", "N_OUTER", "N_INNER", "structure", "via_points",
            "path_spec", "problem_data", "problem_yaml", "path_yaml", "bundled_texts",
-           "PLATFORM_HALF_DIAGONAL", "check_text_constraints"]
+           "PLATFORM_HALF_DIAGONAL", "check_text_constraints", "DOMAIN", "domain_violations",
+           "covered_tubes", "environment_objects"]
 
 #: Facts of the paper's text (§4, §4.1.3) [m]; fixed in every member.
 LENGTH = 5.0
@@ -78,6 +79,12 @@ class Reconstruction:
         portals.
     outer_end_frames : bool
         P_out also follows the end frames' top tubes and posts (not only chords and centre frame).
+    outer_offset_mode, inner_offset_mode : {"planes", "axis"}
+        How the offset d of P_out / P_in is taken at a node: ``planes`` -- d from every face plane used that
+        contains the node (pinv construction; at a corner the via point is d sqrt(2) from the
+        corner tube's axis); ``axis`` -- d from the node along the same direction, i.e. d from
+        the corner tube's axis, as the paper's "offset d_t with respect to the central axes of
+        the tubes" reads literally.
     outer_lift_deg : float
         Offset direction at the floor-level nodes of P_out: the lateral normals turned up by
         this angle [deg] (0: horizontal, the CoM 5 cm above the floor).
@@ -102,9 +109,11 @@ class Reconstruction:
     centre_frame: bool = True
     floor_tubes: bool = True
     outer_end_frames: bool = True
+    outer_offset_mode: str = "planes"
     outer_lift_deg: float = 30.0
     outer_closed: bool = False
     outer_route: int = 0
+    inner_offset_mode: str = "planes"
     inner_offset: float = 0.4
     inner_end_inset: float | None = None
     inner_route: int = 0
@@ -314,8 +323,10 @@ def via_points(rec: Reconstruction, case: str) -> dict:
     normal = _normals(nodes, faces)
     if case == "outer":
         sign, d, used, lift = 1.0, D_T, ("top", "left", "right"), math.radians(rec.outer_lift_deg)
+        mode = rec.outer_offset_mode
     elif case == "inner":
         sign, d, used, lift = -1.0, rec.inner_offset, ("top", "left", "right", "bottom"), 0.0
+        mode = rec.inner_offset_mode
     else:
         raise ValueError(f"case must be 'outer' or 'inner', got {case!r}")
     out = {}
@@ -323,7 +334,12 @@ def via_points(rec: Reconstruction, case: str) -> dict:
         N = np.array([sign * normal[f] for f in faces if name in faces[f] and f.startswith(used)])
         if lift and name.startswith("B"):
             N = math.cos(lift) * N + math.sin(lift) * np.array([0.0, 0.0, 1.0])
-        v = p + np.linalg.pinv(N) @ np.full(len(N), d)
+        delta = np.linalg.pinv(N) @ np.full(len(N), d)
+        if mode == "axis":
+            delta *= d / np.linalg.norm(delta)
+        elif mode != "planes":
+            raise ValueError(f"offset mode must be 'planes' or 'axis', got {mode!r}")
+        v = p + delta
         if case == "inner" and rec.inner_end_inset is not None and not name.endswith("_0"):
             v[1] = math.copysign(LENGTH / 2 - rec.inner_end_inset, v[1])
         out[name] = v
@@ -391,7 +407,8 @@ def problem_data(rec: Reconstruction, case: str) -> dict:
 
 # ---------------------------------------------------------------------------------- files
 def _flow(x) -> str:
-    return yaml.safe_dump(x, default_flow_style=True, sort_keys=False, width=1000).strip()
+    text = yaml.safe_dump(x, default_flow_style=True, sort_keys=False, width=1000).strip()
+    return text[:-4].strip() if text.endswith("\n...") else text   # a scalar ends the document
 
 
 def _header(rec: Reconstruction, what: str) -> str:
@@ -517,4 +534,43 @@ def check_text_constraints(rec: Reconstruction, positions: dict) -> list:
             bad.append(f"{case}: a path point {dmin:.3f} m from a tube axis (< {clear:.3f})")
         if X[:, 2].min() < PLATFORM_HALF_HEIGHT:
             bad.append(f"{case}: platform below the floor")
+    return bad
+
+
+#: Ranges of the continuous parameters of the family (the search and the tests draw from them).
+DOMAIN = {
+    "end_height": (1.0, 2.5),
+    "centre_height": (1.0, 2.0),
+    "outer_lift_deg": (10.0, 60.0),
+    "inner_offset": (0.3, 0.6),
+    "inner_end_inset": (0.3, 0.8),   # >= r_t + half-diagonal from the end frames
+    "position_error_max": (0.0005, 0.005),
+    "orientation_error_max": (0.005, 0.05),
+}
+
+
+def domain_violations(rec: Reconstruction) -> list:
+    """Why ``rec`` is not a member of the family (empty = member): ranges of :data:`DOMAIN`,
+    P_out connected (the chords need the end frames or the centre frame), the inner path's upper
+    via points above its lower ones in every frame."""
+    bad = []
+    for k, (lo, hi) in DOMAIN.items():
+        v = getattr(rec, k)
+        if v is not None and not lo <= v <= hi:
+            bad.append(f"{k}={v} outside [{lo}, {hi}]")
+    clear = (R_TUBE + PLATFORM_HALF_DIAGONAL) * math.sqrt(2.0)
+    if rec.inner_offset_mode == "axis" and rec.inner_offset < clear:
+        # a corner via point d from the node is only d / sqrt(2) from the two tubes meeting there
+        bad.append(f"inner_offset={rec.inner_offset} < {clear:.3f}: closer than the platform's "
+                   "half-diagonal to a tube (offset_mode axis)")
+    if not (rec.outer_end_frames or rec.centre_frame):
+        bad.append("P_out follows only the chords: not connected")
+    modes = (rec.outer_offset_mode, rec.inner_offset_mode)
+    if any(m not in ("planes", "axis") for m in modes):
+        bad.append(f"offset modes {modes}")
+    else:
+        v = via_points(rec, "inner")
+        for f in ("m", "0", "p"):
+            if v[f"TL_{f}"][2] < v[f"BL_{f}"][2] + 0.1:
+                bad.append(f"inner via points of frame {f} inverted (structure too low for the offset)")
     return bad
