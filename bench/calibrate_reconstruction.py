@@ -35,14 +35,14 @@ import numpy as np
 
 from rcdpr.cases import tubular as T
 from rcdpr.cases.score import FACTS, TABLE1, TABLE3, score
-from rcdpr.costs import exit_point_groups, plan_costs
 from rcdpr.errors import PlanningError
-from rcdpr.feasibility import MapSettings, compute_map
-from rcdpr.graph import build_graph
+from rcdpr.mapping.engine import MapSettings, compute_map
 from rcdpr.model import parse_problem
 from rcdpr.path import build_path, load_path_spec
 from rcdpr.planning import plan_paper
-from rcdpr.selection import select_configurations
+from rcdpr.planning.costs import plan_costs
+from rcdpr.planning.graph import build_graph
+from rcdpr.planning.selection import select_configurations
 
 ROOT = Path(__file__).resolve().parents[1]
 H1, H2 = 20, 0.25

@@ -23,7 +23,7 @@ from hypothesis import strategies as st
 
 from rcdpr.cases import tubular as T
 from rcdpr.cases.score import FACTS, GATE_WEIGHT, residual, score
-from rcdpr.fmap import FeasibilityMap
+from rcdpr.mapping.fmap import FeasibilityMap
 from rcdpr.model import load_problem, parse_problem
 from rcdpr.path import build_path, load_path_spec
 
