@@ -26,7 +26,6 @@ import argparse
 import datetime as _dt
 import itertools
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -67,7 +66,7 @@ def measure_inner(fmap, cs) -> dict:
     cleaned = sel.feasible
     dom = np.asarray(sel.dominant, dtype=int)
     alone = [int(j) for j in dom if cleaned[j].all()]
-    out = {"inner.n_dominant": int(len(dom)), "inner.n_alone": len(alone),
+    out = {"inner.n_dominant": len(dom), "inner.n_alone": len(alone),
            "inner.alone_fraction": (len(alone) / len(dom)) if len(dom) else 0.0}
     try:
         plan_paper(fmap, "mu4", cs, selection=sel)
@@ -232,6 +231,15 @@ ROUND2_GRID = {
     "outer_end_frames": (True, False),
     "outer_lift_deg": (30.0, 45.0),
 }
+#: Round 3: one field at a time around the best full candidate so far.
+ROUND3_VARIATIONS = {
+    "position_error_max": (0.001, 0.002, 0.003),
+    "outer_lift_deg": (20.0, 40.0),
+    "outer_closed": (True,),
+    "inner_end_inset": (0.3,),
+    "floor_tubes": (False,),
+    "orientation_error_max": (0.02,),
+}
 #: Random refinement: step of each perturbed field.
 STEPS = {"end_height": 0.25, "centre_height": 0.25, "outer_lift_deg": 10.0,
          "inner_offset": 0.05, "position_error_max": 0.0005}
@@ -307,7 +315,7 @@ def _refine(results, pool, rng, n, log, workers):
 
 
 def search(results: Results, seed: int, log=print, n_inner_best=6, n_random=12, workers=2,
-           rounds=(1, 2)):
+           rounds=(1, 2, 3)):
     """Coarse-to-fine search (see the module docstring); every row lands in ``results``."""
     rng = np.random.default_rng(seed)
     full = ("inner", "outer")
@@ -330,6 +338,12 @@ def search(results: Results, seed: int, log=print, n_inner_best=6, n_random=12, 
                 for rec in _grid(ROUND2_BASE, ROUND2_GRID)
                 if not T.domain_violations(rec)]
         _refine(results, pool, rng, n_random, log, workers)
+    if 3 in rounds:
+        best = T.Reconstruction(**results.best(full, 1)[0]["rec"])
+        for k, vals in ROUND3_VARIATIONS.items():
+            for v in vals:
+                if getattr(best, k) != v:
+                    results.get_or_eval(best.replace(**{k: v}), full, log, workers=workers)
 
 
 # ------------------------------------------------------------------------------ report
@@ -462,7 +476,7 @@ def main(argv=None) -> int:
     ap.add_argument("--results", type=Path, default=ROOT / "bench" / "results" / "calibration.jsonl")
     ap.add_argument("--tiny", action="store_true", help="3 candidates, inner case, 100 points")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--rounds", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--rounds", type=int, nargs="+", default=[1, 2, 3])
     ap.add_argument("--write", action="store_true", help="regenerate the bundled case files")
     ap.add_argument("--report", action="store_true",
                     help="only write docs/reconstruction.md from the results file")

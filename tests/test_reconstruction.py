@@ -110,7 +110,7 @@ def test_previous_is_the_old_documented_construction():
     from test_path import _offset_via_points
     for case, args in (("outer", (0.8, False, 1.0, 30.0)), ("inner", (0.4, True, -1.0, 0.0))):
         v = T.via_points(T.PREVIOUS, case)
-        ref = _offset_via_points(*args)
+        ref = _offset_via_points(*args, rec=T.PREVIOUS)
         assert set(v) == set(ref)
         for k in v:
             assert np.allclose(v[k], ref[k], atol=1e-12), (case, k)
