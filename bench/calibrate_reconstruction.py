@@ -17,7 +17,8 @@ writes ``docs/reconstruction.md``. Run from the repository root:
 * resumable: every scored candidate is appended to ``--results`` (JSON lines, default
   ``bench/results/calibration.jsonl``) and skipped when found there again;
 * ``--tiny``: 3 candidates on the inner case only (CI);
-* ``--write``: regenerate the bundled case files from ``CHOSEN`` (``rcdpr.cases.tubular``).
+* ``--write``: only regenerate the bundled case files from ``CHOSEN`` (``rcdpr.cases.tubular``);
+* ``--report``: only write ``docs/reconstruction.md`` from the results file.
 """
 
 from __future__ import annotations
@@ -482,6 +483,9 @@ def main(argv=None) -> int:
                     help="only write docs/reconstruction.md from the results file")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "reconstruction.md")
     args = ap.parse_args(argv)
+    if args.write:
+        write_cases(T.CHOSEN)
+        return 0
     if args.report:
         res = Results(args.results)
         write_report(res, args.seed, args.results, args.out)
@@ -493,8 +497,6 @@ def main(argv=None) -> int:
         return 0
     res = Results(args.results)
     search(res, args.seed, workers=args.workers, rounds=tuple(args.rounds))
-    if args.write:
-        write_cases(T.CHOSEN)
     return 0
 
 

@@ -28,10 +28,11 @@ paper's procedure finds no plan) weighs :data:`GATE_WEIGHT`.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping, Optional
+from typing import Any
 
-__all__ = ["Fact", "FACTS", "GATE_WEIGHT", "Score", "score", "residual", "TABLE1", "TABLE3"]
+__all__ = ["FACTS", "GATE_WEIGHT", "TABLE1", "TABLE3", "Fact", "Score", "residual", "score"]
 
 #: Weight of a failed gate (the paper's procedure must find a plan).
 GATE_WEIGHT = 10.0
@@ -108,7 +109,7 @@ FACTS: tuple = (
 )
 
 
-def residual(kind: str, paper, ours) -> Optional[float]:
+def residual(kind: str, paper, ours) -> float | None:
     """Residual of one fact (see the module docstring); None when ``ours`` is None."""
     if ours is None:
         return None
