@@ -18,13 +18,11 @@ cd "$root"
 ENV="$root/scripts/rcdpr-env"
 CASE="${RCDPR_DEMO_CASE:-tubular-outer}"
 OBJECTIVE="${RCDPR_DEMO_OBJECTIVE:-mu1}"
-# Our reconstruction of the paper's structure and path (docs/path.md) reaches the ends and the
-# bottom legs of P_out only with short feasible runs: the paper's thresholds h1 = 20, h2 = 0.25
-# leave them uncovered, h1 = 10, h2 = 0.05 cover the path, and on that selection the paper's
-# graph has no N0 -> Ne path (Corollary 2) while the exact planner finds the optimum.
-PLANNER="${RCDPR_DEMO_PLANNER:-exact}"
-H1="${RCDPR_DEMO_H1:-10}"
-H2="${RCDPR_DEMO_H2:-0.05}"
+# The paper's procedure (Steps VII-X, h1 = 20, h2 = 0.25) on the calibrated reconstruction
+# (docs/reconstruction.md); the exact planner is one variable away: RCDPR_DEMO_PLANNER=exact.
+PLANNER="${RCDPR_DEMO_PLANNER:-paper}"
+H1="${RCDPR_DEMO_H1:-20}"
+H2="${RCDPR_DEMO_H2:-0.25}"
 RATE="${RCDPR_DEMO_RATE:-100.0}"
 OUT="${RCDPR_DEMO_OUT:-out/demo}"
 CACHE="${RCDPR_DEMO_CACHE:-$OUT/cache}"
