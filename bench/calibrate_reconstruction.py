@@ -420,7 +420,9 @@ def render(results: Results, previous: dict, chosen: dict, extra: dict) -> str:
     for k in T.PREVIOUS.as_dict():
         L.append(f"| `{k}` | {_v(previous['rec'][k])} | {_v(chosen['rec'][k])} |")
     L += ["", f"Fitted score: previous **{previous['fit']:.3f}**, chosen **{chosen['fit']:.3f}** "
-          f"(validation: previous {previous['validation']:.3f}, chosen {chosen['validation']:.3f}).",
+          f"(validation, over the facts that could be measured: previous {previous['validation']:.3f} "
+          f"with {score(previous['measured']).n_missing} facts not measurable — it has no plan —, "
+          f"chosen {chosen['validation']:.3f} with {score(chosen['measured']).n_missing}).",
           ""]
     for title, txt in extra.get("notes", []):
         L += [f"### {title}", "", txt, ""]
@@ -544,6 +546,24 @@ NOTES = [
         "* **Outer case, top face.** C5* (−1.85, 2.4, 1.85, 3.4) is *suspended* over the upper "
         "face: the path there lies below z = 2.4 m, so the frames are about 1–1.5 m high, not "
         "2 m (previous: height = width).")),
+    ("What the chosen reconstruction does not match", (
+        "* The outer map is far less redundant than the paper's: n_m = 3 and n_d = 73 agree, "
+        "but only one triplet covers P_out (paper 784, from 57 configurations) and the graph "
+        "has 3,204 arcs (paper 10,752). No member scored had more than 5 covering triplets; "
+        "the lateral faces are the bottleneck (few configurations stay feasible along a whole "
+        "face). Table 1's configurations are only partly dominant (3 of 10; C1* and C8* are "
+        "the first and last configurations of our μ1 plan, as in the paper's μ3 plan) and "
+        "neither C1*–C4* nor C6*–C10* share one map.\n"
+        "* Validation: the μ1 plan needs 2 reconfigurations (paper 5; μ1 = 12 against 30) and "
+        "starts in C1*, not C10*; the pose errors are 2–4 times the paper's (μ3 0.50–0.98 mm "
+        "against 0.13–0.23 mm), although the thresholds (1.5 mm) are above the paper's μ3; "
+        "Table 3's two configurations do not cover P_in alone (ours: the μ4 optimum is "
+        "(0.75, 1.5, 1.25), next to the paper's (0.75, 2, 1.25)).\n"
+        "* The paper's 23-visit route of P_out (P1 = P5 = P11 = P23) is not reproduced: its "
+        "segment set is not published; ours (chords and centre frame) gives 18 visits.\n"
+        "* Ties: several members reach the chosen score exactly (inner end inset 0.3 m, no "
+        "floor tubes, δφ_c = 0.02 rad change nothing the score sees); the first found, closest "
+        "to the previous reconstruction, is kept.")),
 ]
 
 
