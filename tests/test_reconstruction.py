@@ -64,7 +64,7 @@ def test_every_member_satisfies_the_text(rec):
     assume(not T.domain_violations(rec))
     paths = _paths(rec)
     assert T.check_text_constraints(rec, {c: p.positions for c, p in paths.items()}) == []
-    nodes, tubes, _ = T.structure(rec)
+    nodes, _, _ = T.structure(rec)
     P = np.array(list(nodes.values()))
     # 5 m long along y, 2 m / 1.5 m wide (tube axes), on the ground, tube diameter 10 cm
     assert np.ptp(P[:, 1]) == pytest.approx(5.0)
