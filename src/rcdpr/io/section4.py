@@ -12,7 +12,7 @@ import platform
 
 import numpy as np
 
-from rcdpr.planning.analysis import MUS, criterion_value
+from rcdpr.planning.analysis import MUS, PAPER_THRESHOLDS, criterion_value
 
 __all__ = ["PAPER", "machine_info", "render"]
 
@@ -149,12 +149,13 @@ def render(res) -> str:
     if ch is None:
         w("No pair of the grid covers the path with an admissible plan.")
         return "\n".join(L) + "\n"
+    why = ("The paper's thresholds themselves qualify." if tuple(ch) == PAPER_THRESHOLDS else
+           "With the paper's `h1 = 20, h2 = 0.25` some points of our reconstructed path are "
+           "covered only by runs shorter than 20 points, which the cleaning (a) removes.")
     w(f"**Chosen: h1 = {ch[0]}, h2 = {ch[1]}** — the largest `h1`, then the largest `h2`, of the "
-      "grid for which the selection covers the path *and* a plan exists. With the paper's "
-      "`h1 = 20, h2 = 0.25` the first and last points and the bottom legs of our reconstructed "
-      "path are covered only by runs shorter than 20 points, which the cleaning (a) removes. "
-      "A pair can cover the path and still admit no plan (e.g. `h1 = 10, h2 = 0.1`): two runs "
-      "that meet end to end without a common point cannot hand over.")
+      f"grid for which the selection covers the path *and* a plan exists. {why} "
+      "A pair can cover the path and still admit no plan: two runs that meet end to end "
+      "without a common point cannot hand over.")
     w("")
     w("### Step VII–VIII: selection and graph")
     w("")
@@ -179,7 +180,10 @@ def render(res) -> str:
       f"({s['n_graph_configs']}) | {P['n_cover_configs']} |")
     w(f"| graph nodes / arcs (with N0, Ne) | {gp['n_nodes']:,} / {gp['n_arcs']:,} | "
       f"{g['n_nodes']:,} / {g['n_arcs']:,} | {P['n_nodes']:,} / {P['n_arcs']:,} |")
-    w(f"| graph has an N0 → Ne path | no (path not covered) | "
+    g_paper = next((x for x in o["grid"] if (x["h1"], x["h2"]) == PAPER_THRESHOLDS), {})
+    paper_path = g_paper.get("paper_path")
+    w(f"| graph has an N0 → Ne path | "
+      f"{'no (path not covered)' if paper_path is None else ('yes' if paper_path else 'no')} | "
       f"{'yes' if o['plans']['paper']['mu1'].get('error') is None else 'no'} | yes |")
     w("")
     if o["plans"]["paper"]["mu1"].get("error") is not None:
@@ -348,7 +352,10 @@ def render(res) -> str:
         w(f"| paper: w1 = {w1} m, w2 = {w2} m, w3 = {w3} m | {a} | {b} | {c} | {d} |")
     if inn["alone"]:
         for mu, c in inn["best_per_mu"].items():
-            w(f"| ours, best for {mu}: configuration {c} | | | | |")
+            k = inn["alone_costs"][c]
+            par = ", ".join(f"{n} = {v:g} m" for n, v in k["params"].items())
+            w(f"| ours, best for {mu}: configuration {c} ({par}) | {k['mu2']:.2f} | "
+              f"{k['mu3_um']:.0f} | {k['mu4']:.2f} | {k['mu5']:.2f} |")
     w("")
     if not inn["alone"]:
         w("In our reconstruction **no configuration covers the inner path alone**, not even in "

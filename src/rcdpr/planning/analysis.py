@@ -250,6 +250,14 @@ def inner_results(fmap, configurations, grid_h1=GRID_H1, grid_h2=GRID_H2):
             R["best_per_mu"][mu] = int(a[np.argmin(sign * v)])
         v = np.asarray(fmap.tension_norm, float)[a].std(axis=1)
         R["best_per_mu"]["mu5"] = int(a[np.argmin(v)])
+    R["alone_costs"] = {}
+    for c in set(R["best_per_mu"].values()):
+        x = np.asarray(fmap.tension_norm, float)[c]
+        R["alone_costs"][c] = {
+            "params": configurations.parameters(c),
+            "mu2": float(np.asarray(fmap.capacity_margin, float)[c].mean()),
+            "mu3_um": float(np.asarray(fmap.position_error, float)[c].mean()) * 1e6,
+            "mu4": float(x.mean()), "mu5": float(x.std())}
     R["grid"] = threshold_grid(fmap, grid_h1, grid_h2)
     chosen = choose_thresholds(R["grid"])
     R["chosen"] = chosen
