@@ -555,7 +555,7 @@ NOTES = [
         "the first and last configurations of our μ1 plan, as in the paper's μ3 plan) and "
         "neither C1*–C4* nor C6*–C10* share one map.\n"
         "* Validation: the μ1 plan needs 2 reconfigurations (paper 5; μ1 = 12 against 30) and "
-        "starts in C1*, not C10*; the pose errors are 2–4 times the paper's (μ3 0.50–0.98 mm "
+        "starts in C1*, not C10*; the pose errors are about 3–5 times the paper's (μ3 0.50–0.98 mm "
         "against 0.13–0.23 mm), although the thresholds (1.5 mm) are above the paper's μ3; "
         "Table 3's two configurations do not cover P_in alone, but among ours that do, the "
         "μ2 optimum is (0.75, 1.5, 0.25) and the μ4 / μ5 optimum (0.75, 1.5, 1.25): the "
