@@ -241,6 +241,18 @@ ROUND3_VARIATIONS = {
     "floor_tubes": (False,),
     "orientation_error_max": (0.02,),
 }
+#: Round 4 (after round 3 showed the floor-level legs of P_out -- the bottom chords at z = 0.45 m --
+#: covered by one class of configurations only, v2 = 0.1, while the paper's C1*-C4* share a map
+#: with v2 up to 0.85): P_out without the bottom chords, around the round-2 structure.
+ROUND4_GRID = {
+    "outer_floor_chords": (False,),
+    "outer_end_frames": (True, False),
+    "outer_lift_deg": (30.0, 45.0, 60.0),
+    "heights": ((1.5, 1.5), (1.25, 1.25), (1.5, 1.25)),
+}
+ROUND4_BASE = T.Reconstruction(end_height=1.5, centre_height=1.5, outer_end_frames=False,
+                               outer_offset_mode="axis", inner_offset=0.55,
+                               position_error_max=0.0015)   # the best of rounds 1-3
 #: Random refinement: step of each perturbed field.
 STEPS = {"end_height": 0.25, "centre_height": 0.25, "outer_lift_deg": 10.0,
          "inner_offset": 0.05, "position_error_max": 0.0005}
@@ -263,7 +275,9 @@ class Results:
                     if "offset_mode" in r["rec"]:      # rows of the first round: one mode for both
                         mode = r["rec"].pop("offset_mode")
                         r["rec"]["outer_offset_mode"] = r["rec"]["inner_offset_mode"] = mode
-                        r["key"] = _key(T.Reconstruction(**r["rec"]), r["cases"])
+                    # fields added later take their default (the behaviour before they existed)
+                    r["rec"] = {**T.Reconstruction().as_dict(), **r["rec"]}
+                    r["key"] = _key(T.Reconstruction(**r["rec"]), r["cases"])
                     bad = T.domain_violations(T.Reconstruction(**r["rec"]))
                     if bad and "error" not in r:       # scored before the domain check existed
                         r.update(error=f"not a member: {bad}", fit=float("inf"), gates=False)
@@ -316,7 +330,7 @@ def _refine(results, pool, rng, n, log, workers):
 
 
 def search(results: Results, seed: int, log=print, n_inner_best=6, n_random=12, workers=2,
-           rounds=(1, 2, 3)):
+           rounds=(1, 2, 3, 4)):
     """Coarse-to-fine search (see the module docstring); every row lands in ``results``."""
     rng = np.random.default_rng(seed)
     full = ("inner", "outer")
@@ -339,6 +353,10 @@ def search(results: Results, seed: int, log=print, n_inner_best=6, n_random=12, 
                 for rec in _grid(ROUND2_BASE, ROUND2_GRID)
                 if not T.domain_violations(rec)]
         _refine(results, pool, rng, n_random, log, workers)
+    if 4 in rounds:
+        pool = [results.get_or_eval(rec, full, log, workers=workers)
+                for rec in _grid(ROUND4_BASE, ROUND4_GRID) if not T.domain_violations(rec)]
+        _refine(results, pool, rng, 6, log, workers)
     if 3 in rounds:
         best = T.Reconstruction(**results.best(full, 1)[0]["rec"])
         for k, vals in ROUND3_VARIATIONS.items():
@@ -409,7 +427,12 @@ def render(results: Results, previous: dict, chosen: dict, extra: dict) -> str:
           + "; then 12 seeded random one-step neighbours of the 3 best.",
           "* **Round 2** (both cases; designed after round 1, see `ROUND2_GRID`): base "
           f"{ROUND2_BASE.label()} × " + ", ".join(f"`{k}` ∈ {list(v)}" for k, v in ROUND2_GRID.items())
-          + "; then 12 random neighbours. Steps of the neighbours: "
+          + "; then 12 random neighbours.",
+          "* **Round 3**: one field at a time around the best so far: "
+          + ", ".join(f"`{k}` ∈ {list(v)}" for k, v in ROUND3_VARIATIONS.items()) + ".",
+          "* **Round 4** (designed after round 3; see `ROUND4_GRID`): base "
+          f"{ROUND4_BASE.label()} × " + ", ".join(f"`{k}` ∈ {list(v)}" for k, v in ROUND4_GRID.items())
+          + "; then 6 random neighbours. Steps of the neighbours: "
           + ", ".join(f"`{k}` ± {v:g}" for k, v in STEPS.items()) + ".", "",
           (f"Time per candidate on this machine (2 shared cores): inner only "
           f"{extra['t_inner']:.1f} s median, both cases with the five paper plans "
@@ -479,7 +502,7 @@ def main(argv=None) -> int:
     ap.add_argument("--results", type=Path, default=ROOT / "bench" / "results" / "calibration.jsonl")
     ap.add_argument("--tiny", action="store_true", help="3 candidates, inner case, 100 points")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--rounds", type=int, nargs="+", default=[1, 2, 3])
+    ap.add_argument("--rounds", type=int, nargs="+", default=[1, 2, 3, 4])
     ap.add_argument("--write", action="store_true", help="regenerate the bundled case files")
     ap.add_argument("--report", action="store_true",
                     help="only write docs/reconstruction.md from the results file")

@@ -441,6 +441,8 @@ def test_bundled_paths(case):
     covered = {frozenset(t) for t in tubes if not (t[0][:2] == "BL" and t[1][:2] == "BR")}
     if case == "tubular-outer" and not CHOSEN.outer_end_frames:
         covered = {t for t in covered if any(v.endswith("_0") for v in t)}   # chords, centre
+    if case == "tubular-outer" and not CHOSEN.outer_floor_chords:
+        covered = {t for t in covered if not all(v[0] == "B" for v in t)}     # no bottom chords
     assert {frozenset(x) for x in s.segments} == covered
     used = {v for t in covered for v in t}
     assert set(s.via_points) == used

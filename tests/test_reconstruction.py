@@ -45,6 +45,7 @@ def _members():
     return st.builds(
         T.Reconstruction, end_height=fl("end_height"), centre_height=fl("centre_height"),
         centre_frame=st.booleans(), floor_tubes=st.booleans(), outer_end_frames=st.booleans(),
+        outer_floor_chords=st.booleans(),
         outer_offset_mode=st.sampled_from(["planes", "axis"]),
         inner_offset_mode=st.sampled_from(["planes", "axis"]), outer_lift_deg=fl("outer_lift_deg"),
         outer_closed=st.booleans(), inner_offset=fl("inner_offset"),

@@ -7,6 +7,7 @@
 #   centre_frame = yes
 #   floor_tubes = yes
 #   outer_end_frames = no
+#   outer_floor_chords = yes
 #   outer_offset_mode = axis
 #   outer_lift_deg = 30
 #   outer_closed = no

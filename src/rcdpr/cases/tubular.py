@@ -98,6 +98,9 @@ class Reconstruction:
         portals.
     outer_end_frames : bool
         P_out also follows the end frames' top tubes and posts (not only chords and centre frame).
+    outer_floor_chords : bool
+        P_out also follows the two bottom chords (on the floor); otherwise the lateral faces
+        are followed along the top chords and the posts only.
     outer_offset_mode, inner_offset_mode : {"planes", "axis"}
         How the offset d of P_out / P_in is taken at a node: ``planes`` -- d from every face plane used that
         contains the node (pinv construction; at a corner the via point is d sqrt(2) from the
@@ -128,6 +131,7 @@ class Reconstruction:
     centre_frame: bool = True
     floor_tubes: bool = True
     outer_end_frames: bool = True
+    outer_floor_chords: bool = True
     outer_offset_mode: str = "planes"
     outer_lift_deg: float = 30.0
     outer_closed: bool = False
@@ -381,6 +385,9 @@ def covered_tubes(rec: Reconstruction, case: str) -> list:
         if (case == "outer" and not rec.outer_end_frames and name.startswith("frame-")
                 and not name.startswith("frame-c-")):
             continue
+        if case == "outer" and not rec.outer_floor_chords and name.startswith(("chord-bl",
+                                                                               "chord-br")):
+            continue
         out.append(t)
     # chords first, then per frame top tube and posts (the order of the route's tie-breaks)
     return sorted(out, key=lambda t: not t[0].startswith("chord-"))
@@ -587,6 +594,8 @@ def domain_violations(rec: Reconstruction) -> list:
                    "half-diagonal to a tube (offset_mode axis)")
     if not (rec.outer_end_frames or rec.centre_frame):
         bad.append("P_out follows only the chords: not connected")
+    if not (rec.outer_floor_chords or rec.outer_end_frames or rec.centre_frame):
+        bad.append("P_out follows only the top chords")
     modes = (rec.outer_offset_mode, rec.inner_offset_mode)
     if any(m not in ("planes", "axis") for m in modes):
         bad.append(f"offset modes {modes}")
