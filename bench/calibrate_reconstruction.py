@@ -10,10 +10,12 @@ writes ``docs/reconstruction.md``. Run from the repository root:
 
     python bench/calibrate_reconstruction.py [--seed 0] [--results FILE] [--tiny] [--write]
 
-* coarse-to-fine: stage 1 scores the inner case (810 configurations x 500 points) on a grid of
-  the parameters that matter to it; stage 2 takes the best inner candidates and scores the
-  outer case (14,400 x 450) on the outer parameters; stage 3 perturbs the best full candidates
-  (seeded random neighbours);
+* coarse-to-fine, in rounds (``--rounds``; each designed after looking at the fitted facts of
+  the rounds before, never at the validation facts): round 1 scores the inner case (810
+  configurations x 500 points) on a grid of what it depends on, then both cases on the outer
+  parameters of the best inner candidates, then seeded random neighbours; round 2 a grid of the
+  outer parameters on low frames; round 3 one field at a time around the best; round 4 P_out
+  without the bottom chords; round 5 round 3's variations around round 4's best;
 * resumable: every scored candidate is appended to ``--results`` (JSON lines, default
   ``bench/results/calibration.jsonl``) and skipped when found there again;
 * ``--tiny``: 3 candidates on the inner case only (CI);
@@ -330,11 +332,15 @@ def _refine(results, pool, rng, n, log, workers):
 
 
 def search(results: Results, seed: int, log=print, n_inner_best=6, n_random=12, workers=2,
-           rounds=(1, 2, 3, 4)):
-    """Coarse-to-fine search (see the module docstring); every row lands in ``results``."""
-    rng = np.random.default_rng(seed)
+           rounds=(1, 2, 3, 4, 5)):
+    """Coarse-to-fine search (see the module docstring); every row lands in ``results``.
+
+    Each round draws its random neighbours from a fresh ``default_rng(seed)`` and sees the
+    results of the rounds before it, so running the rounds one by one (as they were designed,
+    ``--rounds K``) or all at once gives the same candidates."""
     full = ("inner", "outer")
     if 1 in rounds:
+        rng = np.random.default_rng(seed)
         # stage 1: inner case only, on the grid of what it depends on
         for rec in _grid(T.PREVIOUS, INNER_GRID):
             results.get_or_eval(rec, ("inner",), log, workers=workers)
@@ -349,17 +355,27 @@ def search(results: Results, seed: int, log=print, n_inner_best=6, n_random=12, 
                 for ib in inner_best for rec in _grid(ib, OUTER_GRID)]
         _refine(results, pool, rng, n_random, log, workers)
     if 2 in rounds:
+        rng = np.random.default_rng(seed)
         pool = [results.get_or_eval(rec, full, log, workers=workers)
                 for rec in _grid(ROUND2_BASE, ROUND2_GRID)
                 if not T.domain_violations(rec)]
         _refine(results, pool, rng, n_random, log, workers)
-    if 4 in rounds:
-        pool = [results.get_or_eval(rec, full, log, workers=workers)
-                for rec in _grid(ROUND4_BASE, ROUND4_GRID) if not T.domain_violations(rec)]
-        _refine(results, pool, rng, 6, log, workers)
     if 3 in rounds:
         best = T.Reconstruction(**results.best(full, 1)[0]["rec"])
         for k, vals in ROUND3_VARIATIONS.items():
+            for v in vals:
+                if getattr(best, k) != v:
+                    results.get_or_eval(best.replace(**{k: v}), full, log, workers=workers)
+    if 4 in rounds:
+        rng = np.random.default_rng(seed)
+        pool = [results.get_or_eval(rec, full, log, workers=workers)
+                for rec in _grid(ROUND4_BASE, ROUND4_GRID) if not T.domain_violations(rec)]
+        _refine(results, pool, rng, 6, log, workers)
+    if 5 in rounds:
+        # round 5: round 3's one-field variations around the best member without bottom chords
+        nfc = [r for r in results.best(full, 10 ** 6) if not r["rec"]["outer_floor_chords"]]
+        best = T.Reconstruction(**nfc[0]["rec"])
+        for k, vals in {**ROUND3_VARIATIONS, "inner_offset": (0.5, 0.6)}.items():
             for v in vals:
                 if getattr(best, k) != v:
                     results.get_or_eval(best.replace(**{k: v}), full, log, workers=workers)
@@ -432,7 +448,9 @@ def render(results: Results, previous: dict, chosen: dict, extra: dict) -> str:
           + ", ".join(f"`{k}` ∈ {list(v)}" for k, v in ROUND3_VARIATIONS.items()) + ".",
           "* **Round 4** (designed after round 3; see `ROUND4_GRID`): base "
           f"{ROUND4_BASE.label()} × " + ", ".join(f"`{k}` ∈ {list(v)}" for k, v in ROUND4_GRID.items())
-          + "; then 6 random neighbours. Steps of the neighbours: "
+          + "; then 6 random neighbours.",
+          "* **Round 5**: round 3's variations and `inner_offset` ∈ [0.5, 0.6] around the best "
+          "member without bottom chords. Steps of the neighbours: "
           + ", ".join(f"`{k}` ± {v:g}" for k, v in STEPS.items()) + ".", "",
           (f"Time per candidate on this machine (2 shared cores): inner only "
           f"{extra['t_inner']:.1f} s median, both cases with the five paper plans "
@@ -502,7 +520,7 @@ def main(argv=None) -> int:
     ap.add_argument("--results", type=Path, default=ROOT / "bench" / "results" / "calibration.jsonl")
     ap.add_argument("--tiny", action="store_true", help="3 candidates, inner case, 100 points")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--rounds", type=int, nargs="+", default=[1, 2, 3, 4])
+    ap.add_argument("--rounds", type=int, nargs="+", default=[1, 2, 3, 4, 5])
     ap.add_argument("--write", action="store_true", help="regenerate the bundled case files")
     ap.add_argument("--report", action="store_true",
                     help="only write docs/reconstruction.md from the results file")
@@ -572,9 +590,11 @@ NOTES = [
     ("What the chosen reconstruction does not match", (
         "* The outer map is far less redundant than the paper's: n_m = 3 and n_d = 73 agree, "
         "but only one triplet covers P_out (paper 784, from 57 configurations) and the graph "
-        "has 3,204 arcs (paper 10,752). No member scored had more than 7 covering combinations; "
-        "the lateral faces are the bottleneck (few configurations stay feasible along a whole "
-        "face). Table 1's configurations are only partly dominant (3 of 10; C1* and C8* are "
+        "has 3,204 arcs (paper 10,752). The bottleneck is the floor-level legs of P_out "
+        "(the bottom chords at z = 0.45 m): one class of configurations (v2 = 0.1) covers "
+        "them. Without the bottom chords (round 4) a member reaches 50 triplets from 17 "
+        "configurations and n_C' = 1,280, but loses on the inner case and the arcs "
+        "(130,731) and scores 7.66. Table 1's configurations are only partly dominant (3 of 10; C1* and C8* are "
         "the first and last configurations of our μ1 plan, as in the paper's μ3 plan) and "
         "neither C1*–C4* nor C6*–C10* share one map.\n"
         "* Validation: the μ1 plan needs 2 reconfigurations (paper 5; μ1 = 12 against 30) and "
