@@ -6,6 +6,7 @@ layers below it, never a layer above::
     errors, atomic, rotations, parsing, admission   (bottom: everything may use them)
     path          Step IV    path spec, route, discretization (knows nothing of a Problem)
     model         Steps I-IV robot, layout + configuration set, task, environment, Problem
+    cases                    the bundled case study and its parametrized reconstruction
     constraints   Step V     statics, wrench, stiffness, collision, evaluate + kernels
     mapping       Step VI    map identity (key), engine, store, FeasibilityMap
     planning      Steps VII-X selection, graph, costs, switch structure, planners
@@ -38,6 +39,7 @@ LAYERS = {
     "parsing": 0, "admission": 0,  # strict YAML / numbers, size limits (issue 14)
     "path": 1,
     "model": 2,
+    "cases": 3,  # bundled case files, their generator and score (on top of model and path)
     "constraints": 3,
     "mapping": 4,
     "planning": 5,

@@ -49,6 +49,10 @@ TABLE3 = {"suspended": (0.75, 2.0, 1.25), "constrained": (0.75, 2.0, 0.25)}
 
 @dataclass(frozen=True)
 class Fact:
+    """One published fact: its name, the paper's value, the residual kind, fitted or validation,
+    its weight in the total and a description.
+    """
+
     name: str
     paper: Any
     kind: str            # count | fraction | flag | cost | gate
@@ -128,6 +132,10 @@ def residual(kind: str, paper, ours) -> float | None:
 
 @dataclass
 class Score:
+    """Residual of every fact (``rows``: (Fact, ours, residual or None)) and the weighted totals
+    of the fitted and the validation facts that were measured.
+    """
+
     rows: list            # (Fact, ours, residual)
     fit: float            # weighted sum of the fitted residuals that were measured
     validation: float     # weighted sum of the validation residuals that were measured

@@ -60,9 +60,6 @@ robot:
 
 layout:
   # Base of the robot (§4.1.1): l_s = 7 m (along y_b), w_s = 4.5 m (along x_b), h_s = 4 m.
-
-layout:
-  # Base of the robot (§4.1.1): l_s = 7 m (along y_b), w_s = 4.5 m (along x_b), h_s = 4 m.
   constants: {ls: 7.0, ws: 4.5, hs: 4.0}
   base:
     min: [-ws/2, -ls/2, 0.0]

@@ -1,4 +1,4 @@
-'''Parametrized reconstruction of the paper's tubular structure and its two task paths (§4).
+"""Parametrized reconstruction of the paper's tubular structure and its two task paths (§4).
 
 The paper (Gagliardini et al. 2016, §4, §4.1.3) says only: the structure is 5 m long, 2 m wide at
 its extremities and 1.5 m wide at its centre, lies on the ground, has tubes of diameter 10 cm;
@@ -29,7 +29,7 @@ Geometry (every member):
   otherwise put them 0.04-0.12 m outside the structure).
 
 Units SI (m, rad). Coordinates written to 0.1 mm.
-'''
+"""
 
 from __future__ import annotations
 
@@ -208,12 +208,12 @@ robot:
     gearbox_ratio: 10.0          # rho_R
     winch_diameter: 0.15         # phi_W [m]  -> tau_max2 = 6000 N
 
-layout:
-  # Base of the robot (§4.1.1): l_s = 7 m (along y_b), w_s = 4.5 m (along x_b), h_s = 4 m.
 """
 
 _LAYOUT = {
     "outer": """\
+layout:
+  # Base of the robot (§4.1.1): l_s = 7 m (along y_b), w_s = 4.5 m (along x_b), h_s = 4 m.
   constants: {ls: 7.0, ws: 4.5, hs: 4.0}
   base:
     min: [-ws/2, -ls/2, 0.0]
@@ -375,7 +375,8 @@ def via_points(rec: Reconstruction, case: str) -> dict:
 
 def covered_tubes(rec: Reconstruction, case: str) -> list:
     """Tubes (name, a, b) the path of ``case`` follows: the chords, and the frames' top tubes and
-    posts (end frames on P_out only with ``outer_end_frames``); floor tubes never."""
+    posts (end frames on P_out only with ``outer_end_frames``); floor tubes never.
+    """
     _, tubes, _ = structure(rec)
     out = []
     for t in tubes:
@@ -428,7 +429,8 @@ def _task(rec: Reconstruction) -> dict:
 
 def problem_data(rec: Reconstruction, case: str) -> dict:
     """The whole problem of ``tubular-<case>`` as a mapping, path inline (for
-    :func:`rcdpr.model.parse_problem`; equal in content to :func:`problem_yaml`)."""
+    :func:`rcdpr.model.parse_problem`; equal in content to :func:`problem_yaml`).
+    """
     fixed = yaml.safe_load(_ROBOT + _LAYOUT[case])
     return {"name": f"tubular-{case}", "robot": fixed["robot"], "layout": fixed["layout"],
             "task": _task(rec), "environment": {"objects": environment_objects(rec)},
@@ -581,7 +583,8 @@ DOMAIN = {
 def domain_violations(rec: Reconstruction) -> list:
     """Why ``rec`` is not a member of the family (empty = member): ranges of :data:`DOMAIN`,
     P_out connected (the chords need the end frames or the centre frame), the inner path's upper
-    via points above its lower ones in every frame."""
+    via points above its lower ones in every frame.
+    """
     bad = []
     for k, (lo, hi) in DOMAIN.items():
         v = getattr(rec, k)
