@@ -28,8 +28,8 @@ from rcdpr.execution.sequencing import (ReconfigurationSequence, sequence_plan,
                                         sequence_reconfiguration)
 from rcdpr.model import load_problem
 
-#: Configurations of the bundled outer plan (``rcdpr plan tubular-outer --cost mu1 --planner
-#: exact --h1 10 --h2 0.05``), feasible on long runs of the path.
+#: Configurations of the outer plan of the reconstruction before the calibration (issue 12:
+#: ``--planner exact --h1 10 --h2 0.05``); the property tests hold for any configurations.
 PLAN_CONFIGS = (62, 50, 56, 1316, 7316, 7310, 4433, 957, 65, 7311, 4431)
 
 
@@ -219,8 +219,10 @@ def test_level_verdict_confirmed_by_lp_brute_force(outer, outer_path, data):
 def test_levels_occur_on_the_bundled_robot(outer, outer_path):
     """Hand-picked moves give each of the three levels (LP-confirmed by the tests above)."""
     got = {}
-    for a, b, q, moved in ((7310, 1316, 447, [1, 4, 5]), (7316, 62, 110, [3, 4]),
-                           (62, 50, 7, [4, 5, 6, 7])):
+    # picked by a seeded random search over pairs of plan configurations on the calibrated
+    # outer path (issue 12): one move per level
+    for a, b, q, moved in ((719, 7310, 437, [0, 1, 2, 3, 4, 6, 7]), (719, 59, 310, [3]),
+                           (62, 50, 215, [6])):
         mask = np.isin(np.arange(8), moved)
         pose, rot, old, new = case(outer, outer_path, a, b, q, mask)
         s = sequence_reconfiguration(outer, pose, old, new, rotation=rot)

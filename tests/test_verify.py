@@ -23,7 +23,7 @@ from rcdpr.model import bundled_case_path, load_problem, parse_problem
 from rcdpr.execution.check import check_plan
 from rcdpr.planning.verify import PlanViolationError, sample_plan, verify_between_points
 
-C957 = 957          # feasible on points 131..217 of the bundled outer path (a straight run 158..190)
+C957 = 957          # feasible on points 100..349 of the bundled outer path (a straight leg 156..184)
 
 
 @pytest.fixture(scope="module")
@@ -47,17 +47,17 @@ def one_step(n, config):
 
 
 def test_interior_known_feasible_gives_no_violation(outer, full_path):
-    """Coarse path = every 10th point of the straight, uniformly spaced run 160..190: its 10x
+    """Coarse path = every 10th point of the straight, uniformly spaced run 160..180: its 10x
     samples are exactly the fine path points, where C957 is feasible."""
-    fine = np.arange(160, 191)
+    fine = np.arange(160, 181)
     ev = evaluate_poses(outer, np.full(fine.size, C957), full_path.positions[fine])
     assert ev.feasible.all()
     coarse = sub(full_path, fine[::10])
-    s = sample_plan(outer, one_step(4, C957), coarse, 10)
-    expect = np.concatenate([fine[10 * i: 10 * i + 11] for i in range(3)])
+    s = sample_plan(outer, one_step(3, C957), coarse, 10)
+    expect = np.concatenate([fine[10 * i: 10 * i + 11] for i in range(2)])
     np.testing.assert_allclose(s["positions"], full_path.positions[expect], atol=1e-9)
-    v = verify_between_points(outer, one_step(4, C957), coarse)
-    assert v.ok and v.violations == () and v.n_samples == 33
+    v = verify_between_points(outer, one_step(3, C957), coarse)
+    assert v.ok and v.violations == () and v.n_samples == 22
     assert v.worst_margin == pytest.approx(ev.capacity_margin.min(), rel=1e-9)
     k = int(np.argmin(ev.capacity_margin))
     w = v.worst_margin_at
@@ -74,7 +74,7 @@ def _with_sphere(outer_yaml_center, radius):
 
 
 def test_obstacle_between_two_feasible_points_is_found_where_it_is(outer, full_path):
-    """Two feasible points 3.3 m apart (160, 190); a 1 cm sphere on cable 2 at 60 % of the
+    """Two feasible points (160, 190); a 1 cm sphere on cable 2 at 60 % of the
     way: the path points stay feasible, the 10x check reports an environment collision at
     interval 0, fraction 0.6 only, and the 1x check (path points only) finds nothing."""
     two = sub(full_path, [160, 190])
@@ -103,9 +103,9 @@ def test_obstacle_between_two_feasible_points_is_found_where_it_is(outer, full_p
 
 
 def test_agrees_with_evaluate_pose_by_pose(outer, full_path):
-    """Points 120..140 with C957 (infeasible before 131, a corner at 137): the worst margin and
+    """Points 74..94 with C957 (infeasible at the start, a corner at 81): the worst margin and
     every violation run equal those of evaluate_poses called on each sample alone."""
-    path = sub(full_path, np.arange(120, 141))
+    path = sub(full_path, np.arange(74, 95))
     plan = one_step(21, C957)
     v = verify_between_points(outer, plan, path, refine=5)
     s = sample_plan(outer, plan, path, 5)
