@@ -17,13 +17,15 @@ from rcdpr.errors import PlanningError
 from rcdpr.planning import plan_exact, plan_paper
 from rcdpr.planning.graph import build_graph
 from rcdpr.planning.selection import clean_map, point_ranges, select_configurations
+from rcdpr.planning.settings import DEFAULTS
 
 __all__ = ["MUS", "PAPER_THRESHOLDS", "GRID_H1", "GRID_H1_DEEP", "GRID_H2", "first_blocked_point",
            "threshold_grid", "choose_thresholds", "paper_graph_check", "outer_results",
            "inner_results", "costs_row", "criterion_value"]
 
 MUS = ("mu1", "mu2", "mu3", "mu4", "mu5")
-PAPER_THRESHOLDS = (20, 0.25)
+#: The paper's Step VII thresholds (h1, h2) of §4.2.1 — the planning defaults are defined as them.
+PAPER_THRESHOLDS = (DEFAULTS.h1, DEFAULTS.h2)
 GRID_H1 = (20, 15, 12, 10, 8)
 GRID_H1_DEEP = (6, 5, 4, 3, 2)
 GRID_H2 = (0.25, 0.2, 0.15, 0.1, 0.05)
