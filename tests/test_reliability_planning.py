@@ -114,3 +114,17 @@ def _ok(fm, obj, cs, R, kind):
     except PlanningError:
         return False
     return True
+
+
+def test_exact_planner_over_the_memory_budget_is_refused(monkeypatch):
+    """The DP's rows and checkpoints are estimated first and refused above the memory budget
+    (AdmissionError naming the budget), never allocated until the kernel kills the process."""
+    from rcdpr import admission
+
+    fm, cs = random_case(5, n_c=4, n_p=40)
+    monkeypatch.setenv(admission.MEMORY_ENV, "100")           # 100 bytes
+    with pytest.raises(admission.AdmissionError) as info:
+        plan_exact(fm, "mu2", cs, h1=2, h2=0.0, budget=5)
+    assert info.value.field == "budget" and "the exact planner" in info.value.problem
+    monkeypatch.setenv(admission.MEMORY_ENV, "1G")
+    plan_exact(fm, "mu2", cs, h1=2, h2=0.0, budget=5)

@@ -121,9 +121,3 @@ def estimate_map_bytes(n_configs: int, n_points: int, bytes_per_cell: int) -> fl
     """
     return 2.0 * n_configs * n_points * bytes_per_cell
 
-
-def estimate_exact_planner_bytes(n_points: int, n_configs: int, layers: int) -> float:
-    """The exact planner's back-pointer table: n_P x n_C x L int32 plus two float64 value
-    layers of n_C x L [bytes] (:mod:`rcdpr.planning.exact`).
-    """
-    return 4.0 * n_points * n_configs * layers + 16.0 * n_configs * layers

@@ -6,6 +6,7 @@ import time
 
 import numpy as np
 
+from rcdpr import admission
 from rcdpr.errors import PlanningError, ProblemError
 from rcdpr.planning import costs as C
 from rcdpr.planning.result import (
@@ -105,6 +106,12 @@ def _dp_solve(cost, feasible, structure: SwitchStructure, lam: float, L: int, ki
     K = n_p if n_p * row_bytes <= budget_bytes else max(2, budget_bytes // row_bytes)
     # segment j covers the points p_j .. p_j + K - 1 with p_j = j (K - 1) (one shared point)
     seg_starts = list(range(0, max(n_p - 1, 1), max(K - 1, 1)))
+    # the rows kept plus one checkpoint row per segment: refuse before allocating (issue 14)
+    need = row_bytes * (min(K, n_p) + (len(seg_starts) if len(seg_starts) > 1 else 0))
+    admission.check_memory("budget" if L > 1 else "h2", need,
+                           f"the exact planner ({n:,} configurations x {n_p:,} points x {L:,} "
+                           "budget layers)", "use a smaller budget, or higher --h1 / --h2 "
+                           "(fewer configurations)")
     R = np.empty((min(K, n_p), n, L))
     R[0] = cst[:, 0][:, None]
     ckpt = []
