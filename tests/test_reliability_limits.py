@@ -175,3 +175,18 @@ def test_path_errors_of_a_problem_name_the_path_field(inner):
     with pytest.raises(PathError) as info:
         parse_problem(d).discretized_path()
     assert info.value.field == "path.n_points"
+
+
+def test_ros_request_with_many_objects_is_refused_before_converting_them():
+    """Issue 14 D2 (core side): 100,000 SPHERE objects in a request were converted one by one
+    (78 s) before the count was checked; now the count is checked first."""
+    from rcdpr.io.problem_request import build_problem, load_robot_description
+
+    req = {"via_points": [[0.0, -1.0, 1.0], [0.0, 1.0, 1.0]], "segments": [[0, 1]],
+           "n_points": 20, "environment": [{"kind": "sphere", "dimensions": [0.1],
+                                            "position": [1.0, 0.0, 0.5]}] * 100_000}
+    t0 = time.perf_counter()
+    with pytest.raises(admission.AdmissionError) as info:
+        build_problem(req, load_robot_description("tubular-inner"))
+    assert time.perf_counter() - t0 < 2.0
+    assert info.value.field == "environment" and "100,000 objects" in info.value.problem

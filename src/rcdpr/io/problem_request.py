@@ -27,6 +27,7 @@ from typing import Any, Iterable, Mapping, Optional, Sequence
 
 import numpy as np
 
+from rcdpr import admission
 from rcdpr.errors import ProblemError, UnknownCaseError
 from rcdpr.model import Mesh, Problem, bundled_cases, load_problem, parse_problem
 from rcdpr.model.problem import _read_yaml
@@ -213,6 +214,8 @@ def _obj_text(vertices: np.ndarray, triangles: np.ndarray) -> str:
 
 
 def _environment(objects, tmp: pathlib.Path) -> list:
+    # counted before converting each object (100,000 spheres took 78 s here; issue 14, D2)
+    admission.check_count("environment", len(objects or ()), admission.MAX_OBJECTS, "objects")
     out = []
     for k, obj in enumerate(objects or ()):
         field = f"environment[{k}]"
