@@ -113,3 +113,17 @@ def test_plain():
     e = ProblemError("f", f"got {np.float64(0.5)!r}")
     assert e.problem == "got 0.5" and str(e) == "f: got 0.5"
     assert str(PlanningError(f"at {np.int64(7)!r}")) == "at 7"
+
+
+def test_memory_budget_flag(case, tmp_path, capsys, monkeypatch):
+    """``rcdpr --memory-budget SIZE``: the map of 810 x 40 cells does not fit in 100 KiB."""
+    from rcdpr import admission
+
+    monkeypatch.delenv(admission.MEMORY_ENV, raising=False)
+    argv = ["map", str(case), "--no-cache", "--quiet", "--no-plot", "--out", str(tmp_path / "o")]
+    assert main(["--memory-budget", "100K"] + argv) == 2
+    line = _one_line_error(capsys, "map")
+    assert "memory budget of 100.0 KiB" in line and line.startswith("rcdpr map: error: layout.")
+    assert admission.MEMORY_ENV not in __import__("os").environ      # restored
+    assert main(["--memory-budget", "lots"] + argv) == 2
+    assert admission.MEMORY_ENV in _one_line_error(capsys, "map")

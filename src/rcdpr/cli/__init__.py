@@ -22,6 +22,7 @@ import os
 import pathlib
 import sys
 
+from rcdpr import admission
 from rcdpr.errors import ProblemError, RcdprError
 
 #: Subcommands, in the order of the workflow.
@@ -70,6 +71,10 @@ def build_parser(commands=None) -> argparse.ArgumentParser:
         prog="rcdpr",
         description="Discrete reconfiguration planning for reconfigurable cable-driven "
                     "parallel robots (Gagliardini et al. 2016).")
+    parser.add_argument("--memory-budget", metavar="SIZE", default=None,
+                        help=f"memory one stage may allocate, e.g. 8G (default: "
+                             f"${admission.MEMORY_ENV} or half the machine's memory); "
+                             "larger requests are refused before they start")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name, module in commands.items():
@@ -82,7 +87,11 @@ def main(argv=None) -> int:
     commands = _load_commands()
     parser = build_parser(commands)
     args = parser.parse_args(argv)
+    saved = os.environ.get(admission.MEMORY_ENV)
     try:
+        if args.memory_budget is not None:
+            os.environ[admission.MEMORY_ENV] = args.memory_budget
+            admission.memory_budget()                   # a bad size is an error now
         return int(commands[args.command].run(args) or 0)
     except RcdprError as exc:
         print(f"rcdpr {args.command}: error: {exc}", file=sys.stderr)
@@ -94,6 +103,12 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print(f"rcdpr {args.command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if args.memory_budget is not None:              # in-process callers keep theirs
+            if saved is None:
+                os.environ.pop(admission.MEMORY_ENV, None)
+            else:
+                os.environ[admission.MEMORY_ENV] = saved
 
 
 if __name__ == "__main__":  # pragma: no cover
