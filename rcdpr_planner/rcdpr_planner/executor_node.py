@@ -34,8 +34,8 @@ from rcdpr.errors import ProblemError, RcdprError
 from rcdpr.execution import plan_layout as PL
 from rcdpr_msgs.action import ExecutePlan
 from rcdpr_msgs.msg import ReconfigurationAck, ReconfigurationPlan
-from rcdpr_planner.executor_io import change_request, declare_parameters, layout_from_msg, open_bag
-from rcdpr_planner.executor_stream import Canceled, StepStreamer
+from rcdpr_planner.executor_io import declare_parameters, layout_from_msg, open_bag
+from rcdpr_planner.executor_stream import Abort, Canceled, StepRunner
 from rcdpr_planner.executor_markers import ExecutorMarkers
 import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -61,12 +61,6 @@ REFUSALS = ((PL.WrongRobotError, R.WRONG_ROBOT),
             (PL.NonFiniteSetpointError, R.NON_FINITE_SETPOINT), (ProblemError, R.INVALID_PLAN))
 
 
-class _Abort(Exception):
-    def __init__(self, code: int, msg: str):
-        super().__init__(msg)
-        self.code = code
-
-
 class ExecutorNode(Node):
     """ExecutePlan action server, reconfiguration handshake, trajectory and set-points, bags."""
 
@@ -77,8 +71,8 @@ class ExecutorNode(Node):
         self.joint_kind, self.joint_names = cfg.joint_kind, cfg.joint_names
         m, topic = len(self.joint_names), cfg.trajectory_topic
         self._lock, self._run_lock = threading.Lock(), threading.Lock()
-        self._ack_cv = threading.Condition(self._lock)
-        self._acks: dict = {}                       # (step, cable) -> ack of the running task
+        self.ack_cv = threading.Condition(self._lock)
+        self.acks: dict = {}                       # (step, cable) -> ack of the running task
         self._task_id, self._recorder = None, None
         self.paused = threading.Event()
         self.tasks_done = 0
@@ -99,7 +93,7 @@ class ExecutorNode(Node):
                                    cancel_callback=lambda gh: CancelResponse.ACCEPT,
                                    callback_group=ReentrantCallbackGroup())
         self.markers = ExecutorMarkers(self, self.problem, self.frame_id)
-        self.streamer = StepStreamer(self)
+        self.streamer = StepRunner(self)
         self.pub_markers.publish(MarkerArray(markers=self.markers.structure))
         lim = self.limits
         self.get_logger().info(
@@ -122,10 +116,10 @@ class ExecutorNode(Node):
     def _on_ack(self, msg: ReconfigurationAck):
         with self._lock:
             if msg.task_id == self._task_id:
-                self._acks.setdefault((int(msg.step), int(msg.cable)), msg)
+                self.acks.setdefault((int(msg.step), int(msg.cable)), msg)
                 self._record('/rcdpr/reconfiguration_done', msg,
                              self.get_clock().now().nanoseconds)
-                self._ack_cv.notify_all()
+                self.ack_cv.notify_all()
 
     def _record(self, key: str, msg, stamp_ns: int) -> None:
         """Append a message to the task's bag (caller holds ``self._lock``)."""
@@ -161,7 +155,7 @@ class ExecutorNode(Node):
             except Canceled:
                 result.error_code, result.error_msg = R.CANCELLED, 'cancelled by the client'
                 outcome = 'canceled'
-            except _Abort as exc:
+            except Abort as exc:
                 result.error_code, result.error_msg = exc.code, str(exc)
             except RcdprError as exc:
                 result.error_code = next((c for t, c in REFUSALS if isinstance(exc, t)), R.UNKNOWN)
@@ -173,7 +167,7 @@ class ExecutorNode(Node):
                 result.error_msg = 'the executor was shut down'
             result.run_time = time.monotonic() - t0
             with self._lock:
-                rec, self._recorder, self._task_id, self._acks = self._recorder, None, None, {}
+                rec, self._recorder, self._task_id, self.acks = self._recorder, None, None, {}
             if rec is not None:
                 rec.close(outcome if outcome != 'aborted' else f'aborted: {result.error_code}')
             self.tasks_done += 1
@@ -210,7 +204,7 @@ class ExecutorNode(Node):
         result.motion_time = motion.motion_time
         task_id = plan.task_id or f'task-{self.tasks_done}'
         with self._lock:
-            self._task_id, self._acks = task_id, {}
+            self._task_id, self.acks = task_id, {}
             self._recorder = self._open_bag(task_id, plan, changes)
             if self._recorder is not None:
                 result.bag_path = str(self._recorder.path.resolve())
@@ -225,7 +219,8 @@ class ExecutorNode(Node):
                 self.get_logger().warn(f'step {k}: no order keeps the platform up: the platform '
                                        f'must be supported during this reconfiguration')
             for cable, frm, to, after in moves or [(-1, None, None, lay.step_exit_points[k])]:
-                self._request(goal_handle, plan, task_id, k, cable, frm, to, after, fb)
+                self.streamer.request_change(goal_handle, plan, task_id, k, cable, frm, to, after,
+                                             fb)
             self.flush_bag()
             self.pub_markers.publish(self.markers.array(lay.positions, lay.step_exit_points[k], k,
                                                         lay.positions[step.first_point],
@@ -234,32 +229,6 @@ class ExecutorNode(Node):
             self.streamer.stream(goal_handle, k, sps[k], lay, fb, result)
             result.steps_done = k + 1
             self.flush_bag()
-
-    def _request(self, goal_handle, plan, task_id, k, cable, frm, to, after, fb):
-        """Publish one exit-point change (cable -1: the whole step) and wait for its ack."""
-        now = self.get_clock().now()
-        req = change_request(plan, k, task_id, now, self.frame_id,
-                             None if cable < 0 else (cable, frm, to, after))
-        self.publish_recorded('/rcdpr/exit_point_changes', req, now.nanoseconds)
-        what = f'cable {cable + 1}' if cable >= 0 else 'configuration'
-        self.get_logger().info(f'step {k}: requested {what} (configuration '
-                               f'{plan.steps[k].configuration.index})')
-        fb.state = F.STATE_WAITING_ACK
-        goal_handle.publish_feedback(fb)
-        deadline, key = time.monotonic() + self.get_parameter('ack_timeout').value, (k, cable + 1)
-        with self._ack_cv:
-            while key not in self._acks:
-                if goal_handle.is_cancel_requested:
-                    raise Canceled()
-                if time.monotonic() >= deadline:
-                    raise _Abort(R.ACK_TIMEOUT, f'step {k}: no acknowledgement of the {what} '
-                                 f'change on {self.sub_ack.topic_name} within '
-                                 f'{self.get_parameter("ack_timeout").value:g} s; nothing moved')
-                self._ack_cv.wait(0.05)
-            ack = self._acks[key]
-        if not ack.success:
-            raise _Abort(R.RECONFIGURATION_FAILED, f'step {k}: the pulley controllers reported a '
-                         f'failure ({what}): {ack.message or "(no reason given)"}')
 
     def _open_bag(self, task_id: str, plan, changes):
         if not self.get_parameter('record').value:

@@ -11,8 +11,9 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Running one step of a plan on the executor node: its JointTrajectory, the set-points at their
-times, and pause / cancel at the platform's stops (docs/executor.md, "Motion, cancel, pause")."""
+"""Running one step of a plan on the executor node: its exit-point changes one at a time with
+their acks, its JointTrajectory, the set-points at their times, and pause / cancel at the
+platform's stops (docs/executor.md, "The reconfiguration handshake", "Motion, cancel, pause")."""
 
 from __future__ import annotations
 
@@ -22,9 +23,9 @@ import numpy as np
 from rcdpr_msgs.action import ExecutePlan
 from rclpy.duration import Duration
 from rclpy.time import Time
-from rcdpr_planner.executor_io import setpoint_msgs, trajectory_msg
+from rcdpr_planner.executor_io import change_request, setpoint_msgs, trajectory_msg
 
-F = ExecutePlan.Feedback
+R, F = ExecutePlan.Result, ExecutePlan.Feedback
 #: A trajectory is published this long [s] before its first point is due (its header stamp),
 #: so the controllers have it in time; the set-point stream starts then too.
 LEAD = 0.005
@@ -34,8 +35,16 @@ class Canceled(Exception):
     """The client cancelled the goal (raised at a stop of the platform)."""
 
 
-class StepStreamer:
-    """Streams steps for an executor node (its publishers, bag, parameters and pause flag)."""
+class Abort(Exception):
+    """Stop the task with an ExecutePlan error code."""
+
+    def __init__(self, code: int, msg: str):
+        super().__init__(msg)
+        self.code = code
+
+
+class StepRunner:
+    """Runs steps for an executor node (its publishers, bag, acks, parameters, pause flag)."""
 
     def __init__(self, node):
         self.node = node
@@ -112,3 +121,30 @@ class StepStreamer:
             if rest[j]:                                # at rest: pause / cancel take effect
                 held = self._hold(goal_handle, k, sp, j, fb)
                 start, ros_start = start + held, ros_start + held
+
+    def request_change(self, goal_handle, plan, task_id, k, cable, frm, to, after, fb):
+        """Publish one exit-point change (cable -1: the whole step) and wait for its ack."""
+        node = self.node
+        now = node.get_clock().now()
+        req = change_request(plan, k, task_id, now, node.frame_id,
+                             None if cable < 0 else (cable, frm, to, after))
+        node.publish_recorded('/rcdpr/exit_point_changes', req, now.nanoseconds)
+        what = f'cable {cable + 1}' if cable >= 0 else 'configuration'
+        node.get_logger().info(f'step {k}: requested {what} (configuration '
+                               f'{plan.steps[k].configuration.index})')
+        fb.state = F.STATE_WAITING_ACK
+        goal_handle.publish_feedback(fb)
+        deadline, key = time.monotonic() + node.get_parameter('ack_timeout').value, (k, cable + 1)
+        with node.ack_cv:
+            while key not in node.acks:
+                if goal_handle.is_cancel_requested:
+                    raise Canceled()
+                if time.monotonic() >= deadline:
+                    raise Abort(R.ACK_TIMEOUT, f'step {k}: no acknowledgement of the {what} '
+                                f'change on {node.sub_ack.topic_name} within '
+                                f'{node.get_parameter("ack_timeout").value:g} s; nothing moved')
+                node.ack_cv.wait(0.05)
+            ack = node.acks[key]
+        if not ack.success:
+            raise Abort(R.RECONFIGURATION_FAILED, f'step {k}: the pulley controllers reported a '
+                        f'failure ({what}): {ack.message or "(no reason given)"}')
