@@ -13,6 +13,7 @@ import time
 
 import pytest
 import yaml
+from hypothesis import given, settings, strategies as st
 
 from rcdpr import cli
 from rcdpr.errors import ProblemError
@@ -158,3 +159,28 @@ def test_deep_nesting_over_the_cli(tmp_path, capsys):
     assert cli.main(["path", str(tmp_path / "p.yaml"), "--out", str(tmp_path), "--no-plot"]) == 2
     err = capsys.readouterr().err
     assert "nested deeper" in err and err.count("\n") == 1
+
+
+_scalars = st.none() | st.booleans() | st.integers(-10**6, 10**6) | \
+    st.floats(allow_nan=False, allow_infinity=False) | st.text(max_size=8)
+_data = st.recursive(_scalars, lambda c: st.lists(c, max_size=4) |
+                     st.dictionaries(st.text(max_size=6), c, max_size=4), max_leaves=30)
+
+
+@given(_data)
+@settings(max_examples=150, deadline=None)
+def test_load_yaml_agrees_with_safe_load(x):
+    """On documents without duplicate keys and within the bounds, the strict loader reads
+    exactly what ``yaml.safe_load`` reads (independent reference), block and flow style."""
+    for text in (yaml.safe_dump(x), yaml.safe_dump(x, default_flow_style=True)):
+        assert load_yaml(text, "f") == yaml.safe_load(text)
+
+
+@given(st.dictionaries(st.from_regex(r"[a-z]{1,5}", fullmatch=True), st.integers(), min_size=1,
+                       max_size=5), st.data())
+@settings(max_examples=100, deadline=None)
+def test_any_repeated_key_is_an_error(d, data):
+    key = data.draw(st.sampled_from(sorted(d)))
+    text = yaml.safe_dump(d) + yaml.safe_dump({key: 0})   # the key quoted as needed
+    with pytest.raises(ProblemError, match=f"duplicate key '{key}'"):
+        load_yaml(text, "f")
