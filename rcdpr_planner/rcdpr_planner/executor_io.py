@@ -161,7 +161,8 @@ def layout_from_msg(plan, m: int) -> PL.PlanLayout:
 
 def open_bag(bag_dir, task_id: str, topics: dict, custom_data: dict, qos: dict) -> BagRecorder:
     """A BagRecorder ``<bag_dir>/<task_id>_<UTC time>`` for ``{topic: message class}``, with the
-    QoS ``{topic: QoSProfile}`` the publishers offer."""
+    QoS ``{topic: QoSProfile}`` the publishers offer.
+    """
     safe = ''.join(c if c.isalnum() or c in '-_.' else '_' for c in task_id) or 'task'
     path = Path(bag_dir) / f'{safe}_{datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S_%fZ")}'
     types = {t: f'{c.__module__.split(".")[0]}/msg/{c.__name__}' for t, c in topics.items()}

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 """RViz markers of the executor (``rcdpr/markers``): structure, path, exit points, cables,
-platform and a text with the step and configuration. Moved out of the executor node."""
+platform and a text with the step and configuration. Moved out of the executor node.
+"""
 
 from __future__ import annotations
 

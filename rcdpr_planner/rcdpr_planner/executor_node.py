@@ -130,7 +130,8 @@ class ExecutorNode(Node):
 
     def publish_recorded(self, key: str, msg, stamp_ns: int, *more) -> None:
         """Publish ``msg`` on ``key`` (and each ``(key, msg)`` of ``more``, same stamp) and record
-        them, atomically with respect to the acks."""
+        them, atomically with respect to the acks.
+        """
         with self._lock:
             for k, m in ((key, msg),) + more:
                 self.pubs[k].publish(m)

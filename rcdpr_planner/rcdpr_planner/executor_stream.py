@@ -13,7 +13,8 @@
 # limitations under the License.
 """Running one step of a plan on the executor node: its exit-point changes one at a time with
 their acks, its JointTrajectory, the set-points at their times, and pause / cancel at the
-platform's stops (docs/executor.md, "The reconfiguration handshake", "Motion, cancel, pause")."""
+platform's stops (docs/executor.md, "The reconfiguration handshake", "Motion, cancel, pause").
+"""
 
 from __future__ import annotations
 
@@ -51,7 +52,8 @@ class StepRunner:
 
     def _trajectory(self, k: int, sp, j0: int, stamp) -> None:
         """Publish at ``stamp`` step ``k``'s JointTrajectory from sample ``j0`` on, starting
-        ``LEAD`` later (none left: a stop, effective at once)."""
+        ``LEAD`` later (none left: a stop, effective at once).
+        """
         node, s = self.node, sp.samples
         t0 = s.time[j0] if j0 < len(s) else 0.0
         start = stamp + Duration(seconds=LEAD) if j0 < len(s) else stamp
