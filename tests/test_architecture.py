@@ -274,16 +274,7 @@ ONE_PLACE = {
     # Problem -> Path: Problem.discretized_path(); `rcdpr path` builds files and other routes
     "build_path": (_calls("build_path"), ["src/rcdpr/model/problem.py", "src/rcdpr/cli/path.py"]),
 }
-#: Copies still there, in files of other owners (strict: the test fails once they are gone, so
-#: that the entry is removed with them).
-KNOWN = {
-    "build_path": "src/rcdpr/execution/trajectory.py (plan_trajectory builds the path itself)",
-}
-
-
-@pytest.mark.parametrize("what", [
-    pytest.param(w, marks=pytest.mark.xfail(strict=True, reason=f"left: {KNOWN[w]}")) if w in KNOWN else w
-    for w in ONE_PLACE])
+@pytest.mark.parametrize("what", list(ONE_PLACE))
 def test_one_definition(what):
     predicate, allowed = ONE_PLACE[what]
     found = places(predicate)

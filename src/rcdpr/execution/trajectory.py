@@ -128,7 +128,7 @@ def plan_trajectory(problem, plan, path=None) -> Trajectory:
         A plan object or its dictionary (:func:`rcdpr.io.plan_io.plan_dict` /
         :func:`rcdpr.io.plan_io.read_plan`): ``steps`` with ``first``, ``last``, ``config``.
     path : rcdpr.path.Path, optional
-        The discretized path the plan was made on; default ``build_path(problem.path)``.
+        The discretized path the plan was made on; default ``problem.discretized_path()``.
 
     Returns
     -------
@@ -144,9 +144,7 @@ def plan_trajectory(problem, plan, path=None) -> Trajectory:
     if path is None:
         if problem.path is None:
             raise ProblemError("path", "the problem has no task path; pass `path`")
-        from rcdpr.path import build_path
-
-        path = build_path(problem.path, problem.task.rotation)
+        path = problem.discretized_path()
     n = len(path.positions)
     step, config = step_table(steps, n)
     cs = problem.configurations()
