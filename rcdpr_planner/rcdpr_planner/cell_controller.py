@@ -144,6 +144,7 @@ def run(node, a) -> dict:
         outcome={4: 'succeeded', 5: 'canceled', 6: 'aborted'}.get(rf.result().status, 'unknown'),
         error_code=int(res.error_code), error_msg=res.error_msg,
         steps_done=int(res.steps_done), last_point=int(res.last_point), bag_path=res.bag_path,
+        run_time_s=round(res.run_time, 3), motion_time_s=round(res.motion_time, 3),
         execution_wall_s=round(time.monotonic() - t1, 3))
     return summary
 
@@ -178,6 +179,8 @@ def print_summary(s: dict) -> None:
             f'{k}={v:.4g}' if v is not None else f'{k}=-' for k, v in costs.items()),
         f'  executed              : {s.get("steps_done", "-")} steps, last point '
         f'{s.get("last_point", "-")} in {s.get("execution_wall_s", float("nan")):.2f} s',
+        f'  run time              : {s.get("run_time_s", float("nan")):.1f} s (planned motion '
+        f'{s.get("motion_time_s", float("nan")):.1f} s; reconfigurations and handshakes the rest)',
         f'  bag                   : {s.get("bag_path", "-")}', '=' * 72]
     print('\n'.join(lines), flush=True)
 
