@@ -418,7 +418,7 @@ def render(results: Results, previous: dict, chosen: dict, extra: dict) -> str:
          "the paper's Steps VII–X at h1 = 20, h2 = 0.25."), "",
          "## Fitted and validation facts (fixed before the search)", "",
          ("The split and the residuals are defined in `src/rcdpr/cases/score.py`, committed "
-         "(d00892e) before the first search round. One gate was added after five hand-picked "
+         "(a1f2f7c) before the first search round. One gate was added after five hand-picked "
          "exploratory candidates and before round 1: *the μ1 plan needs at most 8 "
          "reconfigurations* — the acceptance criterion of issue 12, not the paper's count (5), "
          "which stays validation. Residuals: count |ln((ours+1)/(paper+1))|, fraction |ours − "
