@@ -11,7 +11,12 @@ computation). For every request it
    from the ``fetch`` callable. Concurrent requests for one missing map share **one** fetch:
    all of them get its map or the same exception; a failure is not remembered, the next
    request fetches again. A fetch that got no answer (:class:`FetchRetry`) is repeated up to
-   ``fetch_attempts`` times within the request's timeout;
+   ``fetch_attempts`` times within the request's timeout. With an ``alive`` callable (the map
+   source's liveness, e.g. a heartbeat) the service waits for the source to be alive before
+   each attempt (at most ``source_timeout``) and, while an attempt runs, fails it -- and so
+   every request waiting for that map -- as soon as the source is no longer alive
+   (:class:`MapUnavailable`); the next request sends a new fetch, so a restarted source serves
+   it. :meth:`PlanningService.close` ends every wait at once (node shutdown);
 3. plans with :func:`rcdpr.planning.plan`, memoized per (map key, :class:`PlanSettings`); two
    concurrent requests with the same key and settings plan once. Step VII (the selection) is
    memoized per (map key, h1, h2), so a new objective on a known map does not select again.
@@ -27,6 +32,7 @@ from __future__ import annotations
 
 import collections
 import logging
+import math
 import threading
 import time
 from dataclasses import dataclass
@@ -58,6 +64,21 @@ class UnknownMapError(RcdprError):
 
 class FetchRetry(RcdprError):
     """Raised by a fetch callable when an attempt got no answer and may be repeated."""
+
+
+def check_timeout(timeout, field="timeout") -> float:
+    """``timeout`` [s] as a float if it is finite and > 0, else :class:`SettingsError`.
+
+    A request's timeout <= 0 made the planner node send every goal attempt at once and answer
+    a misleading "did not answer (3 attempts)" (issue 14, D10); it is invalid instead.
+    """
+    try:
+        t = float(timeout)
+    except (TypeError, ValueError):
+        raise SettingsError(field, f"must be a time in seconds, got {timeout!r}") from None
+    if isinstance(timeout, bool) or not math.isfinite(t) or t <= 0.0:
+        raise SettingsError(field, f"must be a finite time > 0 [s], got {t!r}")
+    return t
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -183,6 +204,16 @@ class PlanningService:
         Attempts per fetch when it raises :class:`FetchRetry` [-].
     log : callable ``(str) -> None``, optional
         Where warnings go (default: the ``logging`` module).
+    alive : callable ``() -> bool``, optional
+        Whether the map source is alive now (e.g. its heartbeat is recent). Given, every
+        fetch attempt runs in its own thread and ``fetch`` is called with the keyword
+        ``abort`` (a :class:`threading.Event` set when the service gives the attempt up: the
+        source died, the request timed out, or :meth:`close`); the fetch should then return
+        soon (raise anything). Without it, the fetch runs in the caller's thread, as before.
+    source_timeout : float
+        Max wait for a source that is not alive before an attempt [s] (``alive`` only).
+    liveness_poll : float
+        Period of the ``alive`` checks while an attempt runs [s].
     check : callable ``(known, plan) -> PlanCheck``, optional
         Checks every new plan once (memoized with it), e.g. ``lambda k, p:
         rcdpr.execution.check.check_plan(k.problem, p, k.path, refine)``: the verification
@@ -194,10 +225,14 @@ class PlanningService:
 
     def __init__(self, fetch, *, store=None, map_settings=None, max_maps=4, max_problems=64,
                  max_known=256, max_plans=256, max_selections=8, fetch_attempts=3, log=None,
-                 check=None):
+                 check=None, alive=None, source_timeout=10.0, liveness_poll=0.2):
         if int(fetch_attempts) < 1:
             raise ProblemError("fetch_attempts", f"must be >= 1, got {fetch_attempts!r}")
         self._fetch = fetch
+        self._alive = alive
+        self.source_timeout = float(source_timeout)
+        self.liveness_poll = float(liveness_poll)
+        self._closed = threading.Event()
         self._check = check
         self.store = store
         self.map_settings = map_settings if map_settings is not None else MapSettings()
@@ -282,6 +317,7 @@ class PlanningService:
         ``source`` is passed to ``fetch`` when the map must be fetched; ``None`` means it may
         not be (the request named a key only): :class:`UnknownMapError` then.
         """
+        timeout = check_timeout(timeout)
         fmap = self._held(key)
         if fmap is not None:
             return fmap, True
@@ -298,7 +334,7 @@ class PlanningService:
             with self._lock:
                 self.n_fetches += 1
             try:
-                fmap = self._fetch(source, key, max(deadline - time.monotonic(), 0.0))
+                fmap = self._attempt(source, key, deadline)
                 break
             except FetchRetry as exc:
                 if attempt == self.fetch_attempts:
@@ -317,6 +353,60 @@ class PlanningService:
         with self._lock:
             self._maps.put(key, fmap)
         return fmap
+
+    def _attempt(self, source, key, deadline):
+        """One fetch attempt; with ``alive``, watched for the source's death (module doc)."""
+        if self._alive is None:
+            return self._fetch(source, key, max(deadline - time.monotonic(), 0.0))
+        self._await_source(deadline)
+        abort, finished, box = threading.Event(), threading.Event(), {}
+
+        def run():
+            try:
+                box["value"] = self._fetch(source, key, max(deadline - time.monotonic(), 0.0),
+                                           abort=abort)
+            except BaseException as exc:  # noqa: BLE001 -- handed to the waiting caller
+                box["error"] = exc
+            finally:
+                finished.set()
+
+        threading.Thread(target=run, name=f"fetch-{key[:12]}", daemon=True).start()
+        while not finished.wait(self.liveness_poll):
+            why = self._give_up_reason(deadline)
+            if why is not None:
+                abort.set()
+                finished.wait(1.0)           # let the fetch cancel its goal; do not hang on it
+                raise why
+        if "error" in box:
+            raise box["error"]
+        return box["value"]
+
+    def _give_up_reason(self, deadline):
+        """The exception that ends a running attempt now, or None to go on waiting."""
+        if self._closed.is_set():
+            return MapUnavailable("the planning service is shutting down")
+        if not self._alive():
+            return MapUnavailable("the map source stopped showing signs of life while the "
+                                  "map was computed (node died?); the next request sends it "
+                                  "again")
+        if time.monotonic() > deadline:
+            return MapTimeout("feasibility map not ready within the request's timeout")
+        return None
+
+    def _await_source(self, deadline):
+        """Wait (at most ``source_timeout`` and the time left) until the source is alive."""
+        end = min(time.monotonic() + self.source_timeout, deadline)
+        while not self._alive():
+            if self._closed.is_set():
+                raise MapUnavailable("the planning service is shutting down")
+            if time.monotonic() >= end:
+                raise MapUnavailable(f"the map source is not alive (waited up to "
+                                     f"{self.source_timeout:g} s)")
+            self._closed.wait(min(self.liveness_poll, max(end - time.monotonic(), 0.0)))
+
+    def close(self) -> None:
+        """End every running fetch attempt and source wait now (they raise MapUnavailable)."""
+        self._closed.set()
 
     # ------------------------------------------------------------------ plans
     def plan(self, known: Known, fmap, settings):
@@ -357,6 +447,7 @@ class PlanningService:
         points raises :class:`rcdpr.planning.verify.PlanViolationError` unless
         ``allow_violations``.
         """
+        timeout = check_timeout(timeout)
         if map_id:
             known = self.known(map_id)
             source = None
