@@ -12,7 +12,6 @@ as ``geometry_msgs/Quaternion``).
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from rcdpr.errors import ProblemError
 
@@ -21,6 +20,8 @@ __all__ = ["rpy_to_matrix", "quaternion_to_matrix", "matrix_to_quaternion"]
 
 def rpy_to_matrix(rpy) -> np.ndarray:
     """Rotation matrix of ``[roll, pitch, yaw]`` [rad], shape (3,) -> (3, 3)."""
+    from scipy.spatial.transform import Rotation  # ~0.5 s: only where a rotation is converted
+
     return Rotation.from_euler("xyz", rpy).as_matrix()
 
 
@@ -44,12 +45,16 @@ def quaternion_to_matrix(q, field: str = "orientation") -> np.ndarray:
         return np.eye(3)
     if n < 1e-9:
         raise ProblemError(field, f"quaternion {a.tolist()} is too close to zero to normalize")
+    from scipy.spatial.transform import Rotation
+
     return Rotation.from_quat(a).as_matrix()
 
 
 def matrix_to_quaternion(R) -> np.ndarray:
     """Quaternion ``[x, y, z, w]`` (``w >= 0``) of rotation matrices, shape (..., 3, 3) -> (..., 4)."""
     R = np.asarray(R, dtype=float)
+    from scipy.spatial.transform import Rotation
+
     q = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat()
     q = np.where(q[:, 3:4] < 0, -q, q)
     return q.reshape(R.shape[:-2] + (4,))

@@ -16,6 +16,7 @@ import sys
 import numpy as np
 
 from rcdpr.cli import output_dir
+from rcdpr.cli.map_source import add_store_arguments, obtain_map
 from rcdpr.errors import ProblemError
 
 HELP = "compute or load the feasibility map of a case; write it as npz + png and print a summary"
@@ -31,9 +32,7 @@ def add_arguments(parser):
     parser.add_argument("--scheduler", default=None, metavar="ADDR|local",
                         help="dask.distributed scheduler address tcp://HOST:PORT, or 'local' for a "
                              "LocalCluster of --workers processes (default: this process)")
-    parser.add_argument("--no-cache", action="store_true", help="neither read nor write the map store")
-    parser.add_argument("--cache-dir", default=None, metavar="DIR",
-                        help="map store directory (default: $RCDPR_CACHE or ~/.cache/rcdpr/maps)")
+    add_store_arguments(parser)
     parser.add_argument("--metrics", choices=("culled", "all"), default="culled",
                         help="culled (default): capacity margin only where the cable-interference and "
                              "environment constraints pass, tensions / pose error only where the margin "
@@ -79,11 +78,8 @@ def summary_lines(fmap, problem) -> list[str]:
 
 def run(args) -> int:
     from rcdpr.io.plan_io import save_map
-    from rcdpr.mapping.engine import compute_map
     from rcdpr.mapping.key import MapSettings
-    from rcdpr.mapping.store import MapStore
     from rcdpr.model import load_problem
-    from rcdpr.plots.plot_map import plot_feasibility_map
 
     if args.chunk_size is not None and args.chunk_size < 1:
         raise ProblemError("--chunk-size", f"must be >= 1, got {args.chunk_size}")
@@ -91,7 +87,6 @@ def run(args) -> int:
         raise ProblemError("--workers", f"must be >= 1, got {args.workers}")
     problem = load_problem(args.case)
     output_dir(args.out)  # before computing: a bad --out is an error now, not after the map
-    store = None if args.no_cache else MapStore(args.cache_dir)
     bar = None
     progress = None
     if not args.quiet:
@@ -104,9 +99,9 @@ def run(args) -> int:
             bar.n = int(round(1000 * frac))
             bar.refresh()
     try:
-        fmap = compute_map(problem, chunk_size=args.chunk_size, workers=args.workers,
-                           scheduler=args.scheduler, progress=progress, store=store,
-                           settings=MapSettings(metrics=args.metrics))
+        fmap, _ = obtain_map(problem, args, chunk_size=args.chunk_size, workers=args.workers,
+                             scheduler=args.scheduler, progress=progress,
+                             settings=MapSettings(metrics=args.metrics))
     finally:
         if bar is not None:
             bar.close()
@@ -115,6 +110,8 @@ def run(args) -> int:
     base = os.path.join(args.out, f"{problem.name}-map")
     print(f"wrote {save_map(base + '.npz', fmap)}")
     if not args.no_plot:
+        from rcdpr.plots.plot_map import plot_feasibility_map   # matplotlib: only for the PNG
+
         cs = problem.configurations()
 
         def label(j):

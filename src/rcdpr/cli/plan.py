@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from rcdpr.cli.map_source import add_store_arguments, obtain_map
 from rcdpr.errors import ProblemError
 from rcdpr.planning.settings import BUDGET_KINDS, DEFAULTS, PLANNERS, PlanSettings
 from rcdpr.planning.verify import DEFAULT_REFINE
@@ -32,6 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"minimum fraction of feasible points (default {d.h2})")
     parser.add_argument("--out", default=None, help="directory for plan.json/.yaml/.png")
     parser.add_argument("--map", default=None, help="saved map (.npz with the five arrays)")
+    add_store_arguments(parser)
     parser.add_argument("--verify-refine", type=int, default=DEFAULT_REFINE,
                         help="samples per interval of the verification between the path points "
                              f"(default {DEFAULT_REFINE}; needs the case)")
@@ -90,10 +92,9 @@ def run(args) -> int:
 
         fmap, file_configs = load_map(args.map)
         configs = configs if configs is not None else file_configs
+        print(f"map: read from file {args.map}")
     elif problem is not None:
-        from rcdpr.mapping.engine import compute_map
-
-        fmap = compute_map(problem)
+        fmap, _ = obtain_map(problem, args)
     else:
         raise ProblemError("case", "give a case or --map FILE.npz")
     sel = select_configurations(fmap, settings.h1, settings.h2)     # once: planned and plotted
@@ -112,7 +113,7 @@ def run(args) -> int:
               "the case (a map file has no robot, task or environment)")
     if args.out:
         from rcdpr.io.plan_io import write_plan
-        from rcdpr.plots.plot_plan import plot_plan
+        from rcdpr.plots.plot_plan import plot_plan    # matplotlib: only for the PNG
 
         paths = write_plan(plan, args.out)
         png = plot_plan(plan, sel.feasible, Path(args.out) / "plan.png")

@@ -62,7 +62,8 @@ from rcdpr.constraints.evaluate import _constraint_inputs, combine, tension_stag
 from rcdpr.errors import Cancelled, ProblemError
 from rcdpr.mapping import _kernels as K
 from rcdpr.mapping.fmap import FeasibilityMap
-from rcdpr.mapping.key import MapSettings, kernel_version, map_key, resolve_path
+from rcdpr.mapping.key import MapSettings, kernel_version, resolve_path
+from rcdpr.mapping.lookup import cached_map
 
 __all__ = ["compute_map", "prepare", "compute_chunk", "plan_chunks", "auto_chunk_size",
            "MapContext"]
@@ -474,15 +475,9 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
         With ``key`` and ``meta`` (timings, cache_hit, chunks_computed, chunks_resumed, ...).
     """
     t0 = time.perf_counter()
-    settings = MapSettings() if settings is None else settings
-    path = resolve_path(problem, path)
-    key = map_key(problem, path, settings)
-    if store is not None:
-        cached = store.load(key)
-        if cached is not None:
-            cached.meta["cache_hit"] = True
-            cached.meta["load_seconds"] = time.perf_counter() - t0
-            return cached
+    path, settings, key, cached = cached_map(problem, path, settings, store)
+    if cached is not None:
+        return cached
     if scheduler is not None and not isinstance(scheduler, str):
         raise ProblemError("scheduler", "expected None, 'local' or 'tcp://HOST:PORT'")
     workers = _default_workers() if workers is None else int(workers)

@@ -18,6 +18,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import importlib
+import importlib.util
 import json
 import math
 import os
@@ -74,13 +75,15 @@ class MapSettings(ConstraintSettings):
 
 @functools.lru_cache(maxsize=None)
 def _source_digest() -> str:
+    # The files are found without importing them (importing the kernels loads numba, ~0.5 s
+    # of every cache hit); only the parent packages are imported.
     h = hashlib.sha256()
     for name in KERNEL_MODULES:
         try:
-            mod = importlib.import_module(f"rcdpr.{name}")
-            with open(mod.__file__, "rb") as fh:
+            spec = importlib.util.find_spec(f"rcdpr.{name}")
+            with open(spec.origin, "rb") as fh:
                 src = fh.read()
-        except (ImportError, OSError, TypeError):
+        except (ImportError, AttributeError, OSError, TypeError):
             src = b"<missing>"
         h.update(name.encode() + b"\0" + hashlib.sha256(src).digest())
     return h.hexdigest()[:16]

@@ -22,11 +22,25 @@ feasible at every point of the cleaned map, and switches only at points where bo
 configurations are feasible.
 """
 
-from rcdpr.planning.exact import exact_dp, exact_dp_reference, plan_exact
-from rcdpr.planning.paper import plan_paper
-from rcdpr.planning.planner import plan
 from rcdpr.planning.result import BUDGET_KINDS, Plan, make_steps
-from rcdpr.planning.switch import SwitchStructure, transition_dense
+
+# The planners are imported on first use (PEP 562): they load scipy.optimize and networkx
+# (~1 s), which a command that only reads the planning settings (every ``rcdpr`` command
+# builds the ``rcdpr plan`` parser) must not pay.
+
+
+def __getattr__(name):
+    if name in ("exact_dp", "exact_dp_reference", "plan_exact"):
+        from rcdpr.planning import exact as module
+    elif name == "plan_paper":
+        from rcdpr.planning import paper as module
+    elif name == "plan":
+        from rcdpr.planning import planner as module
+    elif name in ("SwitchStructure", "transition_dense"):
+        from rcdpr.planning import switch as module
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(module, name)
 
 __all__ = ["Plan", "plan", "plan_paper", "plan_exact", "make_steps", "exact_dp", "exact_dp_reference",
            "SwitchStructure", "transition_dense", "BUDGET_KINDS"]
