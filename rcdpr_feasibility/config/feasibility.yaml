@@ -9,3 +9,4 @@ feasibility_node:
     chunk_size: 0                    # configurations per chunk [-] (0 = from the memory)
     max_queued_goals: 8              # goals waiting behind the running one [-]; more: BUSY
     metrics: ""                      # all | culled | "" = core default
+    heartbeat_period: 0.5            # heartbeat on compute_feasibility_map/heartbeat [s]

@@ -24,7 +24,11 @@ A thin adapter around :func:`rcdpr.mapping.engine.compute_map` and :class:`rcdpr
   (no map file, the chunk work directory is removed);
 * maps are cached persistently under ``cache_dir`` (default ``$RCDPR_CACHE`` or
   ``~/.cache/rcdpr/maps``), keyed by content hash, so a restarted node serves them at once;
-* files named in goals are resolved only inside ``data_dirs`` (bundled cases always allowed).
+* files named in goals are resolved only inside ``data_dirs`` (bundled cases always allowed);
+* a heartbeat (``builtin_interfaces/Time``, the node's clock) goes to
+  ``compute_feasibility_map/heartbeat`` every ``heartbeat_period``, from its own callback group
+  while maps are computed: the planner's sign of life of this node (DDS notices a killed node
+  only after its 20 s lease).
 """
 
 import collections
@@ -40,9 +44,10 @@ from rcdpr.mapping.store import default_root, MapStore
 from rcdpr_feasibility import conversions as conv
 from rcdpr_feasibility.parameters import declare
 from rcdpr_msgs.action import ComputeFeasibilityMap
+from builtin_interfaces.msg import Time
 import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 
@@ -73,6 +78,9 @@ class FeasibilityNode(Node):
                                   'running one [-]; more end with BUSY', range=(0, 1000))
         self.settings = conv.map_settings(declare(self, 'metrics', '',
                                                   conv.METRICS_DESCRIPTION))
+        period = declare(self, 'heartbeat_period', 0.5, 'period of the heartbeat on '
+                         'compute_feasibility_map/heartbeat [s] (the planner\'s '
+                         'liveness_timeout must be several periods)', range=(0.01, 60.0))
         self.store = MapStore(cache_dir or default_root())
 
         self._cond = threading.Condition()
@@ -82,6 +90,10 @@ class FeasibilityNode(Node):
             self, ComputeFeasibilityMap, 'compute_feasibility_map',
             execute_callback=self.execute, goal_callback=self.on_goal,
             cancel_callback=self.on_cancel, callback_group=ReentrantCallbackGroup())
+        beat = self.create_publisher(Time, 'compute_feasibility_map/heartbeat', 1)
+        self._heartbeat = self.create_timer(
+            period, lambda: beat.publish(self.get_clock().now().to_msg()),
+            callback_group=MutuallyExclusiveCallbackGroup())
         self.get_logger().info(f'map cache {self.store.root}, data dirs {self.data_dirs}')
 
     # ------------------------------------------------------------------ callbacks

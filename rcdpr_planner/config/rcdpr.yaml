@@ -15,6 +15,7 @@ feasibility_node:
     chunk_size: 0                    # configurations per chunk [-] (0 = from the memory)
     max_queued_goals: 8              # goals waiting behind the running one [-]; more: BUSY
     metrics: ""                      # all | culled | "" = core default (rcdpr.mapping.engine.MapSettings)
+    heartbeat_period: 0.5            # heartbeat on compute_feasibility_map/heartbeat [s]
 
 planner_node:
   ros__parameters:
@@ -25,6 +26,7 @@ planner_node:
     fetch_map: true                  # map arrays in the action result (no shared cache_dir)
     map_timeout: 600.0               # default max wait for a map [s]
     server_timeout: 10.0             # max wait for the feasibility action server [s]
+    liveness_timeout: 3.0            # feasibility node dead after this long without heartbeat [s]
     frame_id: base
     max_maps_in_memory: 4            # [-]
     metrics: ""                      # must match the feasibility node (part of the map key)

@@ -21,12 +21,15 @@ shares one map fetch among concurrent requests for the same map, retries and pla
    defaults, as the ``.srv`` states) and a problem (bundled case, YAML inside ``data_dirs``,
    or ROS terms + ``robot_description``);
 2. a missing map is requested from the feasibility node's ``compute_feasibility_map`` action
-   (:meth:`PlannerNode.fetch_map`), which may run on another machine: with ``fetch_map`` the
+   (:class:`rcdpr_planner.map_fetch.ActionMapFetch`), which may run on another machine: with ``fetch_map`` the
    arrays travel in the action result and are stored in ``cache_dir`` here;
 3. the plan goes back as a ``ReconfigurationPlan``.
 
-Every failure is answered with the error code of :func:`rcdpr_planner.conversions.error_code_of`
-and a message; the node keeps serving. Callbacks run in a ``ReentrantCallbackGroup`` on a
+The feasibility node's liveness is its heartbeat (``<feasibility_action>/heartbeat``): when it
+stops for ``liveness_timeout``, the service fails every request waiting for a map at once
+(FEASIBILITY_UNAVAILABLE); the next request sends the goal again. Every failure is answered
+with the error code of :func:`rcdpr_planner.conversions.error_code_of` and a message; the node
+keeps serving. Callbacks run in a ``ReentrantCallbackGroup`` on a
 ``MultiThreadedExecutor`` (``num_threads``), so many clients are served while a map is computed.
 """
 
@@ -40,7 +43,6 @@ from rcdpr.execution.check import check_plan
 from rcdpr.execution.plan_layout import robot_id
 from rcdpr.mapping.store import default_root, MapStore
 from rcdpr.model import bundled_cases
-from rcdpr.planning.service import FetchRetry, MapFetchError, MapTimeout, MapUnavailable
 from rcdpr.planning.service import PlanningService
 from rcdpr.planning.verify import DEFAULT_REFINE
 from rcdpr.io.problem_request import load_robot_description, resolve_case
@@ -49,6 +51,7 @@ from rcdpr_feasibility.parameters import declare
 from rcdpr_msgs.action import ComputeFeasibilityMap
 from rcdpr_msgs.srv import GetConfiguration, PlanReconfiguration
 from rcdpr_planner import conversions as conv
+from rcdpr_planner.map_fetch import ActionMapFetch, Heartbeat
 import rclpy
 from rclpy.action import ActionClient
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -59,8 +62,7 @@ from rclpy.serialization import serialize_message
 
 #: History depth of the service's request reader and response writer (concurrent clients).
 SERVICE_QUEUE_DEPTH = 1000
-#: Wait for the feasibility node's goal response [s] per attempt, and the number of attempts.
-GOAL_RESPONSE_TIMEOUT = 5.0
+#: Attempts per map fetch when the feasibility node does not answer a goal [-].
 GOAL_ATTEMPTS = 3
 
 
@@ -79,13 +81,14 @@ class PlannerNode(Node):
             'robot YAML (robot, layout, task) or bundled case for ROS-terms problems'))
         action = declare(self, 'feasibility_action', 'compute_feasibility_map',
                          'name of the ComputeFeasibilityMap action server')
-        self.fetch_arrays = declare(self, 'fetch_map', True, 'ask for the map arrays in the '
-                                    'action result (nodes on different machines without a '
-                                    'shared cache_dir)')
+        fetch_arrays = declare(self, 'fetch_map', True, 'ask for the map arrays in the action '
+                               'result (nodes on different machines without a shared cache_dir)')
         declare(self, 'map_timeout', 600.0, 'default max wait for a feasibility map [s]',
                 range=(0.1, 86400.0), read_only=False)
-        declare(self, 'server_timeout', 10.0, 'max wait for the feasibility action server to '
-                'appear [s]', range=(0.0, 3600.0), read_only=False)
+        server_timeout = declare(self, 'server_timeout', 10.0, 'max wait for the feasibility '
+                                 'action server to appear [s]', range=(0.0, 3600.0))
+        liveness = declare(self, 'liveness_timeout', 3.0, 'the feasibility node counts as dead '
+                           'when its heartbeat stops for this long [s]', range=(0.2, 600.0))
         self.frame_id = declare(self, 'frame_id', 'base',
                                 'frame id of the plan poses (base frame F_b)')
         max_maps = declare(self, 'max_maps_in_memory', 4, 'feasibility maps kept in memory [-]',
@@ -100,14 +103,17 @@ class PlannerNode(Node):
 
         self.store = MapStore(cache_dir or default_root())
         mset = fconv.map_settings(metrics)
+        group = ReentrantCallbackGroup()
+        self.fetch_map = ActionMapFetch(self, ActionClient(
+            self, ComputeFeasibilityMap, action, callback_group=group), self.store, fetch_arrays)
+        self.heartbeat = Heartbeat(self, f'{action}/heartbeat', liveness, group)
         self.service = PlanningService(
             self.fetch_map, store=self.store, map_settings=mset, max_maps=max_maps,
             fetch_attempts=GOAL_ATTEMPTS, log=self.get_logger().warn,
-            check=lambda k, p: check_plan(k.problem, p, k.path, refine, settings=mset))
+            check=lambda k, p: check_plan(k.problem, p, k.path, refine, settings=mset),
+            alive=self.heartbeat.alive, source_timeout=server_timeout)
         self._lock = threading.Lock()
         self._robot_configs = None
-        group = ReentrantCallbackGroup()
-        self._client = ActionClient(self, ComputeFeasibilityMap, action, callback_group=group)
         # One response writer serves every client: with the default depth of 10 a burst of
         # answers (all requests waiting for one map are released together) overwrites unacked
         # responses, and a burst of requests overflows the request reader. Keep up to 1000.
@@ -182,57 +188,6 @@ class PlannerNode(Node):
             return 'case:' + msg.case_name if msg.case_name in bundled_cases() else None
         return hashlib.sha256(serialize_message(msg)).hexdigest()
 
-    # ------------------------------------------------------------------ map fetch
-    def fetch_map(self, problem_msg, key, timeout):
-        """One attempt at the map of ``key`` from the feasibility node (the service's fetch).
-
-        The goal response can be lost right after a server (re)start, before its response
-        writer matched our reader (ros2/ros2#1253), or go to a killed server whose endpoints
-        linger until their lease expires: no answer within ``GOAL_RESPONSE_TIMEOUT`` raises
-        :class:`FetchRetry` and the service sends the goal again.
-        """
-        deadline = time.monotonic() + timeout
-        if not self._client.wait_for_server(
-                timeout_sec=self.get_parameter('server_timeout').value):
-            raise MapUnavailable('the feasibility action server is not available')
-        self.get_logger().info(f'requesting map {key[:12]} from the feasibility node')
-        done, answered, box = threading.Event(), threading.Event(), {}
-
-        def on_result(fut):
-            box['result'] = fut.result()
-            done.set()
-
-        def on_goal(fut):
-            box['handle'] = handle = fut.result()
-            answered.set()
-            if handle.accepted:
-                handle.get_result_async().add_done_callback(on_result)
-            else:
-                done.set()
-
-        goal = ComputeFeasibilityMap.Goal(problem=problem_msg, return_map=self.fetch_arrays)
-        self._client.send_goal_async(goal).add_done_callback(on_goal)
-        if not answered.wait(min(GOAL_RESPONSE_TIMEOUT, timeout)):
-            raise FetchRetry('the feasibility node did not answer the goal')
-        if not done.wait(max(deadline - time.monotonic(), 0.0)):
-            box['handle'].cancel_goal_async()
-            raise MapTimeout(f'feasibility map not ready within {timeout} s')
-        if 'result' not in box:
-            raise MapFetchError('the feasibility node rejected the goal')
-        result = box['result'].result
-        if result.error_code != ComputeFeasibilityMap.Result.NONE:
-            raise MapFetchError(f'feasibility node error {result.error_code}: '
-                                f'{result.error_msg}')
-        if result.map_id != key:
-            raise MapFetchError(f'feasibility node computed map {result.map_id[:12]}, '
-                                f'expected {key[:12]} (different core versions?)')
-        fmap = fconv.map_from_data_msg(result.map) or self.store.load(key)
-        if fmap is None:
-            raise MapFetchError(f'the feasibility node reported the map {key[:12]} but it is '
-                                f'neither in {self.store.root} nor in the result (set '
-                                'fetch_map)')
-        return fmap
-
 
 def main(args=None):
     rclpy.init(args=args)
@@ -249,8 +204,10 @@ def main(args=None):
         print(f'planner_node: error: {exc}', file=sys.stderr, flush=True)
         return 2
     finally:
+        if node is not None:
+            node.service.close()                 # every waiting request ends now (SIGINT)
         if executor is not None:
-            executor.shutdown(timeout_sec=5.0)
+            executor.shutdown(timeout_sec=1.0)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
