@@ -1,0 +1,112 @@
+"""``rcdpr plan`` and ``rcdpr map`` share one map store (issue 15, item 2): a second run is a
+cache hit that does not call the engine, every command says where its map came from, and the
+command modules import nothing heavy (the wall time of a cache hit is in ``bench/``)."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+
+import pytest
+import yaml
+from maputil import outer_case_data
+
+import rcdpr.mapping.engine as engine
+from rcdpr.cli import main
+
+#: 135 configurations of the bundled outer case that have a plan (as in test_cli_plan_checks).
+VALUES = {"v1": [-2.1, -1.35, 1.1], "v2": [0.1, 2.4, 3.15], "v3": [-1.1, 1.1, 2.1],
+          "v4": [0.6, 0.85, 1.9, 2.65, 2.9]}
+ARGS = ["--planner", "exact", "--h1", "10", "--h2", "0.05"]
+
+
+@pytest.fixture()
+def case(tmp_path):
+    data, src = outer_case_data(VALUES)
+    shutil.copy(src.parent / data["path"], tmp_path / data["path"])
+    f = tmp_path / "case.yaml"
+    f.write_text(yaml.safe_dump(data))
+    return f
+
+
+@pytest.fixture()
+def engine_calls(monkeypatch):
+    """Count the calls of the map engine (the commands import it from the module at call time)."""
+    calls = []
+    real = engine.compute_map
+
+    def counting(*a, **kw):
+        calls.append(1)
+        return real(*a, **kw)
+
+    monkeypatch.setattr(engine, "compute_map", counting)
+    return calls
+
+
+def _map_line(text: str) -> str:
+    lines = [ln for ln in text.splitlines() if ln.startswith("map: ") and "configurations" not in ln]
+    assert len(lines) == 1, text
+    return lines[0]
+
+
+def test_plan_twice_is_a_cache_hit_the_second_time(tmp_path, case, capsys, engine_calls):
+    cache = tmp_path / "cache"
+    argv = ["plan", str(case), *ARGS, "--cache-dir", str(cache)]
+    assert main(argv) == 0
+    first = _map_line(capsys.readouterr().out)
+    stored = sorted(cache.glob("*.h5"))
+    assert len(stored) == 1 and len(engine_calls) == 1
+    assert first.startswith("map: computed in ") and first.endswith(f"stored at {stored[0]}")
+    mtime = stored[0].stat().st_mtime_ns
+
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    second = _map_line(out)
+    assert second.startswith(f"map: cache hit {stored[0]} ")
+    assert len(engine_calls) == 1                           # not recomputed
+    assert sorted(cache.glob("*.h5")) == stored and stored[0].stat().st_mtime_ns == mtime
+    assert "mu1 []" in out and "verification between the points" in out   # still a full plan
+
+    # rcdpr map reads the same store: a hit on the map rcdpr plan computed
+    assert main(["map", str(case), "--cache-dir", str(cache), "--out", str(tmp_path / "o"),
+                 "--no-plot", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert f"map: cache hit {stored[0]} " in out and "cache hit: yes" in out
+    assert len(engine_calls) == 1
+
+
+def test_the_store_comes_from_rcdpr_cache_and_no_cache_uses_none(tmp_path, case, capsys,
+                                                                 monkeypatch, engine_calls):
+    env_cache = tmp_path / "env-cache"
+    monkeypatch.setenv("RCDPR_CACHE", str(env_cache))
+    assert main(["plan", str(case), *ARGS, "--no-cache"]) == 0
+    assert _map_line(capsys.readouterr().out).endswith("(map store not used)")
+    assert not env_cache.exists() and len(engine_calls) == 1
+    assert main(["plan", str(case), *ARGS]) == 0               # default: $RCDPR_CACHE
+    line = _map_line(capsys.readouterr().out)
+    (stored,) = env_cache.glob("*.h5")
+    assert line.endswith(f"stored at {stored}") and len(engine_calls) == 2
+
+
+def test_plan_from_a_map_file_says_so(tmp_path, case, capsys):
+    out = tmp_path / "o"
+    assert main(["map", str(case), "--cache-dir", str(tmp_path / "c"), "--out", str(out),
+                 "--no-plot", "--quiet"]) == 0
+    capsys.readouterr()
+    npz = out / "tubular-outer-map.npz"
+    assert main(["plan", str(case), "--map", str(npz), *ARGS]) == 0
+    assert _map_line(capsys.readouterr().out) == f"map: read from file {npz}"
+
+
+HEAVY = ("matplotlib", "numba", "dask", "distributed", "scipy", "networkx", "fcl", "toppra")
+
+
+@pytest.mark.parametrize("statement", ["import rcdpr.cli.plan", "import rcdpr.cli.map",
+                                       "import rcdpr.cli; rcdpr.cli.build_parser()"])
+def test_command_modules_import_nothing_heavy(statement):
+    code = (f"import sys; {statement}; "
+            f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules))")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split() == [], f"{statement} imports {res.stdout.strip()}"
