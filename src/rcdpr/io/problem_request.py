@@ -86,8 +86,8 @@ def resolve_file(name: str, data_dirs: Iterable[os.PathLike | str], field: str =
     candidates = [raw] if raw.is_absolute() else [r / raw for r in roots]
     inside = [_real(c) for c in candidates if _inside(_real(c), roots)]
     if not inside:
-        raise FileNotAllowedError(field, f"{name!r} lies outside the allowed data directories "
-                                         f"{[str(r) for r in roots]}")
+        raise FileNotAllowedError(field, f"{name!r} is not allowed: it lies outside the data "
+                                         f"directories {[str(r) for r in roots]}")
     for c in inside:
         if c.is_file():
             return c
@@ -98,8 +98,11 @@ def resolve_file(name: str, data_dirs: Iterable[os.PathLike | str], field: str =
 def resolve_case(case_name: str, data_dirs: Iterable[os.PathLike | str] = ()) -> Problem:
     """Load a bundled case or a problem YAML that lies inside ``data_dirs``.
 
-    The path file and the mesh files the YAML refers to must lie inside the data directories
-    too (bundled cases are always allowed, with their own files).
+    The path file and the mesh files the YAML names must lie inside the data directories too
+    (bundled cases are always allowed, with their own files). They are checked **before** they
+    are opened (:func:`_confine_named_files`): a file outside is refused as "not allowed",
+    whether it exists or not, and nothing of it is read (issue 14, D4: the path file's key
+    names were quoted in the error, a mesh error told whether an outside file existed).
 
     Raises
     ------
@@ -109,16 +112,48 @@ def resolve_case(case_name: str, data_dirs: Iterable[os.PathLike | str] = ()) ->
         return load_problem(case_name)
     data_dirs = list(data_dirs)
     file = resolve_file(case_name, data_dirs, "case_name")
-    problem = load_problem(os.fspath(file))
     roots = [_real(d) for d in data_dirs if str(d)]
+    data = _read_yaml(file)                     # inside the data dirs (resolve_file)
+    _confine_named_files(data, file.parent, roots, case_name)
+    problem = parse_problem(data if data is not None else {}, source=file)
+    # the model resolves the names as _confine_named_files did; checked again, never trusted
     named = [("path", problem.path_file)]
     named += [(f"environment.objects[{k}].file", o.path)
               for k, o in enumerate(problem.environment.objects) if isinstance(o, Mesh)]
     for field, f in named:
         if f is not None and not _inside(_real(f), roots):
-            raise FileNotAllowedError(field, f"{str(f)!r} (named by {case_name!r}) lies outside "
-                                             f"the allowed data directories {[str(r) for r in roots]}")
+            raise _not_allowed(field, f, case_name)
     return problem
+
+
+def _not_allowed(field: str, name, case_name: str) -> FileNotAllowedError:
+    # the name as written and nothing about the file: not whether it exists, nor its content
+    return FileNotAllowedError(field, f"{str(name)!r} (named by {case_name!r}) is not allowed: "
+                                      "it lies outside the data directories")
+
+
+def _confine_named_files(data, base: pathlib.Path, roots, case_name: str) -> None:
+    """Refuse, before anything opens them, the files a problem mapping names outside ``roots``.
+
+    ``path: FILE`` and ``environment.objects[k].file`` (any object that has one) are resolved
+    as the model resolves them -- relative to ``base``, the YAML's directory -- with symbolic
+    links followed (``os.path.realpath``, which opens nothing).
+    """
+    if not isinstance(data, Mapping):
+        return                                  # the model reports the shape
+    named = []
+    if isinstance(data.get("path"), str):
+        named.append(("path", data["path"]))
+    env = data.get("environment")
+    objects = env.get("objects") if isinstance(env, Mapping) else None
+    if isinstance(objects, list):
+        admission.check_count("environment.objects", len(objects), admission.MAX_OBJECTS,
+                              "objects")
+        named += [(f"environment.objects[{k}].file", o["file"]) for k, o in enumerate(objects)
+                  if isinstance(o, Mapping) and isinstance(o.get("file"), str)]
+    for field, name in named:
+        if "\x00" in name or not _inside(_real(base / name), roots):
+            raise _not_allowed(field, name, case_name)
 
 
 def load_robot_description(source, data_dirs: Iterable[os.PathLike | str] = ()) -> dict:
