@@ -1,0 +1,92 @@
+"""Process wall time of ``rcdpr plan`` / ``rcdpr map`` on a map-store cache hit (issue 15, item 2).
+
+Runs the commands as a user does (``python -m rcdpr ...``, a fresh process each, so imports
+count) against one map store, by default a temporary one that the first run fills (a cold map
+computation of the outer case, ~10 s, not timed):
+
+* ``rcdpr plan tubular-outer --planner paper --h1 20 --h2 0.25`` (the paper's thresholds): the
+  second and later runs are cache hits; they still select, plan and verify the plan between the
+  points (10x) with the compiled kernels.
+* ``rcdpr map tubular-outer --quiet`` (writes the 170 MB ``.npz`` and the PNG) and with
+  ``--no-plot``.
+* ``rcdpr --help``: the floor (interpreter + the command line's own imports).
+
+Prints markdown: best and median wall time of ``--repeat`` runs [s].
+
+    python bench/bench_cli.py [--repeat 3] [--cache-dir DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+SRC = os.path.join(os.path.dirname(HERE), "src")
+PLAN = ["plan", "tubular-outer", "--planner", "paper", "--h1", "20", "--h2", "0.25"]
+
+
+def run(args: list[str], env: dict) -> tuple[float, str]:
+    """Wall time [s] and stdout of one ``python -m rcdpr ARGS`` process."""
+    t0 = time.perf_counter()
+    proc = subprocess.Popen([sys.executable, "-m", "rcdpr", *args], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    out, err = proc.communicate()
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise SystemExit(f"rcdpr {' '.join(args)} failed (exit {proc.returncode}):\n{err}")
+    return wall, out
+
+
+def map_line(out: str) -> str:
+    return next((ln for ln in out.splitlines() if ln.startswith("map: ") and "cache" in ln), "?")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--cache-dir", default=None, help="map store (default: a temporary one)")
+    a = ap.parse_args(argv)
+    env = dict(os.environ)
+    env["PYTHONPATH"] = SRC + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    with tempfile.TemporaryDirectory(prefix="bench-cli-") as tmp:
+        env["RCDPR_CACHE"] = a.cache_dir or os.path.join(tmp, "cache")
+        out_dir = os.path.join(tmp, "out")
+        fill, out = run(PLAN, env)                       # fills the store if it is empty
+        first = map_line(out)
+        rows = []
+        for label, args in [("`rcdpr plan tubular-outer --planner paper --h1 20 --h2 0.25`", PLAN),
+                            ("`rcdpr map tubular-outer --quiet` (npz + PNG)",
+                             ["map", "tubular-outer", "--quiet", "--out", out_dir]),
+                            ("`rcdpr map tubular-outer --quiet --no-plot` (npz)",
+                             ["map", "tubular-outer", "--quiet", "--no-plot", "--out", out_dir]),
+                            ("`rcdpr --help` (floor: interpreter + CLI imports)", ["--help"])]:
+            walls, line = [], ""
+            for _ in range(a.repeat):
+                w, out = run(args, env)
+                walls.append(w)
+                line = map_line(out) if args != ["--help"] else "-"
+            hit = "yes" if "cache hit" in line else ("-" if line == "-" else "**no**")
+            rows.append(f"| {label} | {hit} | {min(walls):.2f} | {statistics.median(walls):.2f} |")
+    load = os.getloadavg()
+    print("## Cache-hit wall time of the command line (tubular-outer, 14,400 x 450 map)\n")
+    print(f"Fresh `python -m rcdpr` process per run, best / median of {a.repeat}; the store was "
+          f"filled by a first `rcdpr plan` ({fill:.1f} s: {first.split(' (')[0][:60]}...). "
+          f"Load average at the end {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} (shared "
+          f"machine). Target (issue 15): a cache hit <= 1.5 s, the second `rcdpr plan` <= 2 s.\n")
+    print("| command | cache hit | best wall [s] | median wall [s] |")
+    print("| --- | --- | ---: | ---: |")
+    print("\n".join(rows))
+    print("\nA plan cache hit still selects the configurations, builds the graph, plans and "
+          "verifies the plan between the points with the compiled kernels (numba cache load); "
+          "`rcdpr map` writes its `.npz` (170 MB) and PNG on every run.")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
