@@ -24,6 +24,17 @@ def dirs(tmp_path):
     return data, outside
 
 
+def _with_mesh(case, file):
+    """Rewrite problem YAML ``case`` so that its environment is one mesh object of ``file``."""
+    lines = case.read_text().splitlines(keepends=True)
+    k = next(i for i, ln in enumerate(lines) if ln.startswith("environment:"))
+    end = next((i for i in range(k + 1, len(lines)) if lines[i][:1] not in (" ", "\n", "#")),
+               len(lines))
+    case.write_text("".join(lines[:k]) + "environment:\n  objects:\n    - {type: mesh, name: "
+                    f"part, file: '{file}', pose: {{position: [0, 0, 0.5]}}}}\n"
+                    + "".join(lines[end:]))
+
+
 def _assert_silent(exc, *forbidden):
     text = str(exc)
     assert "not allowed" in text, text
@@ -64,21 +75,12 @@ def test_a_mesh_outside_is_not_allowed_whether_it_exists_or_not(dirs, exists):
     case = _copy_case(data)
     mesh = outside / "part.stl"
     if exists == "regular":
-        mesh.write_text("solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n"
-                        "vertex 0 1 0\nendloop\nendfacet\nendsolid x\n")
+        mesh.write_text(STL)
     elif exists == "random-bytes":
         mesh.write_bytes(os.urandom(500))
     elif exists == "directory":
         mesh.mkdir()
-    text = case.read_text()
-    assert "environment:" in text
-    obj = (f"\n  objects:\n    - {{type: mesh, name: part, file: ../outside/part.stl, "
-           "pose: {position: [0, 0, 0.5]}}\n")
-    lines = text.splitlines(keepends=True)
-    k = next(i for i, ln in enumerate(lines) if ln.startswith("environment:"))
-    end = next((i for i in range(k + 1, len(lines)) if lines[i][:1] not in (" ", "\n", "#")),
-               len(lines))
-    case.write_text("".join(lines[:k]) + "environment:" + obj + "".join(lines[end:]))
+    _with_mesh(case, "../outside/part.stl")
     with pytest.raises(FileNotAllowedError) as exc:
         resolve_case("tubular-inner.yaml", [data])
     assert exc.value.field == "environment.objects[0].file"
@@ -88,25 +90,27 @@ def test_a_mesh_outside_is_not_allowed_whether_it_exists_or_not(dirs, exists):
 def test_the_message_is_the_same_for_an_existing_and_a_missing_outside_mesh(dirs):
     data, outside = dirs
     case = _copy_case(data)
-    text = case.read_text()
+    (outside / "there.stl").write_bytes(b"\x00" * 100)
     msgs = []
     for name in ("there.stl", "not-there.stl"):
-        (outside / "there.stl").write_bytes(b"\x00" * 100)
-        lines = text.splitlines(keepends=True)
-        k = next(i for i, ln in enumerate(lines) if ln.startswith("environment:"))
-        end = next((i for i in range(k + 1, len(lines)) if lines[i][:1] not in (" ", "\n", "#")),
-                   len(lines))
-        case.write_text("".join(lines[:k]) + "environment:\n  objects:\n    - {type: mesh, "
-                        f"file: {outside / 'X.stl'}}}\n".replace("X.stl", name)
-                        + "".join(lines[end:]))
+        _with_mesh(case, outside / name)
         with pytest.raises(FileNotAllowedError) as exc:
             resolve_case(str(case), [data])
         msgs.append(str(exc.value).replace(name, "NAME"))
     assert msgs[0] == msgs[1], msgs
 
 
+STL = ("solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\n"
+       "endloop\nendfacet\nendsolid x\n")
+
+
 def test_files_inside_still_load(dirs):
     data, _ = dirs
-    _copy_case(data)
+    case = _copy_case(data)
     p = resolve_case("tubular-inner.yaml", [data])
     assert p.path is not None and p.path_file.parent == data.resolve()
+    (data / "meshes").mkdir()
+    (data / "meshes" / "part.stl").write_text(STL)
+    _with_mesh(case, "meshes/part.stl")
+    p = resolve_case("tubular-inner.yaml", [data])
+    assert [o.type for o in p.environment.objects] == ["mesh"]
