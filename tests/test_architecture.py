@@ -270,7 +270,8 @@ ONE_PLACE = {
     "jsonable": (_defines(r"_?jsonable"), ["src/rcdpr/mapping/key.py"]),
     "map field list": (_map_field_list, ["src/rcdpr/mapping/fmap.py"]),
     "quaternion -> matrix": (lambda n: _calls("from_quat")(n) or _hand_quaternion(n), ["src/rcdpr/rotations.py"]),
-    "roll/pitch/yaw -> matrix": (_calls("from_euler"), ["src/rcdpr/rotations.py"]),
+    "roll/pitch/yaw -> matrix": (lambda n: _calls("from_euler")(n) or _defines("rpy_to_matrix")(n),
+                                 ["src/rcdpr/rotations.py"]),
     # Problem -> Path: Problem.discretized_path(); `rcdpr path` builds files and other routes
     "build_path": (_calls("build_path"), ["src/rcdpr/model/problem.py", "src/rcdpr/cli/path.py"]),
 }

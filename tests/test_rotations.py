@@ -75,3 +75,18 @@ def test_rpy_is_rz_ry_rx(rpy):
     Ry = np.array([[np.cos(p), 0, np.sin(p)], [0, 1, 0], [-np.sin(p), 0, np.cos(p)]])
     Rz = np.array([[np.cos(y), -np.sin(y), 0], [np.sin(y), np.cos(y), 0], [0, 0, 1]])
     assert_allclose(rpy_to_matrix(rpy), Rz @ Ry @ Rx, atol=1e-12)
+
+
+@given(rpy=st.tuples(*[st.floats(-2 * np.pi, 2 * np.pi)] * 3))
+def test_rpy_agrees_with_scipy_from_euler(rpy):
+    from scipy.spatial.transform import Rotation
+
+    assert_allclose(rpy_to_matrix(rpy), Rotation.from_euler("xyz", rpy).as_matrix(), atol=1e-12)
+
+
+def test_rpy_broadcasts_over_leading_axes():
+    rpy = np.array([[0.1, -0.4, 2.0], [3.0, 0.2, -1.0]])
+    stacked = rpy_to_matrix(rpy.reshape(2, 1, 3))
+    assert stacked.shape == (2, 1, 3, 3)
+    for k in range(2):
+        assert_allclose(stacked[k, 0], rpy_to_matrix(rpy[k]), atol=0)

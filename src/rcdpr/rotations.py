@@ -1,8 +1,9 @@
 """Rotations of the base frame: roll/pitch/yaw and quaternions to matrices and back (REP-103).
 
 The one place where an orientation becomes a matrix; every part of the core (problem
-orientations, path orientation overrides, ROS requests) goes through these functions, which use
-:class:`scipy.spatial.transform.Rotation`.
+orientations, path orientation overrides, ROS requests) goes through these functions. The
+quaternion ones use :class:`scipy.spatial.transform.Rotation` (imported on first use);
+roll/pitch/yaw is written out (see :func:`rpy_to_matrix`).
 
 Conventions: ``rpy = [roll, pitch, yaw]`` [rad] are extrinsic rotations about x, y, z of the
 base frame, ``R = Rz(yaw) Ry(pitch) Rx(roll)``; quaternions are ``[x, y, z, w]`` (scalar last,
@@ -19,10 +20,19 @@ __all__ = ["rpy_to_matrix", "quaternion_to_matrix", "matrix_to_quaternion"]
 
 
 def rpy_to_matrix(rpy) -> np.ndarray:
-    """Rotation matrix of ``[roll, pitch, yaw]`` [rad], shape (3,) -> (3, 3)."""
-    from scipy.spatial.transform import Rotation  # ~0.5 s: only where a rotation is converted
+    """Rotation matrix of ``[roll, pitch, yaw]`` [rad], shape (..., 3) -> (..., 3, 3).
 
-    return Rotation.from_euler("xyz", rpy).as_matrix()
+    ``R = Rz(yaw) Ry(pitch) Rx(roll)`` written out (scipy's ``Rotation.from_euler("xyz")``, the
+    reference it is tested against, would cost every command that loads a problem the ~0.5 s
+    import of ``scipy.spatial``; issue 15).
+    """
+    a = np.asarray(rpy, dtype=float)
+    cr, cp, cy = np.cos(a[..., 0]), np.cos(a[..., 1]), np.cos(a[..., 2])
+    sr, sp, sy = np.sin(a[..., 0]), np.sin(a[..., 1]), np.sin(a[..., 2])
+    rows = [[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr]]
+    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
 
 
 def quaternion_to_matrix(q, field: str = "orientation") -> np.ndarray:
