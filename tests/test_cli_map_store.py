@@ -110,3 +110,29 @@ def test_command_modules_import_nothing_heavy(statement):
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
     assert res.stdout.split() == [], f"{statement} imports {res.stdout.strip()}"
+
+
+def test_map_cache_hit_leaves_up_to_date_files_alone(tmp_path, case, capsys):
+    out = tmp_path / "o"
+    argv = ["map", str(case), "--cache-dir", str(tmp_path / "c"), "--out", str(out), "--quiet"]
+    npz, png = out / "tubular-outer-map.npz", out / "tubular-outer-map.png"
+    assert main(argv) == 0
+    assert f"wrote {npz}" in capsys.readouterr().out
+    stamps = npz.stat().st_mtime_ns, png.stat().st_mtime_ns
+    assert main(argv) == 0                                    # cache hit, files of that key
+    text = capsys.readouterr().out
+    assert f"{npz} is up to date" in text and f"{png} is up to date" in text
+    assert (npz.stat().st_mtime_ns, png.stat().st_mtime_ns) == stamps
+    png.unlink()                                              # a missing PNG is drawn again
+    assert main(argv) == 0
+    assert f"wrote {png}" in capsys.readouterr().out and png.stat().st_size > 10_000
+    other = tmp_path / "other.yaml"                           # another map: another key
+    data = yaml.safe_load(case.read_text())
+    data["task"]["mass"] = float(data["task"]["mass"]) * 1.01
+    other.write_text(yaml.safe_dump(data))
+    assert main(["map", str(other), *argv[2:]]) == 0          # same --out: npz of another key
+    capsys.readouterr()
+    assert main(argv) == 0                                    # a cache hit, but not its files
+    text = capsys.readouterr().out
+    assert "cache hit: yes" in text and f"wrote {npz}" in text and f"wrote {png}" in text
+    assert "is up to date" not in text

@@ -215,7 +215,8 @@ def test_cli_map_writes_npz_png_and_summary(tmp_path, capsys, monkeypatch):
     text = capsys.readouterr().out
     assert "cache hit: no" in text and "feasible poses" in text and "pose_error" in text
     z = np.load(out / "tubular-outer-map.npz")
-    assert sorted(z.files) == sorted(FIELDS)
+    assert sorted(z.files) == sorted([*FIELDS, "key"])
+    assert str(z["key"]) == next((tmp_path / "cache").glob("*.h5")).stem
     assert z["feasible"].shape == (8, 450)
     assert (out / "tubular-outer-map.png").stat().st_size > 10_000
     assert main(args) == 0

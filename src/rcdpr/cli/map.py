@@ -1,11 +1,16 @@
 """``rcdpr map CASE``: compute (or load from the cache) the feasibility map of a case (§3.6).
 
 Prints a summary (feasible fraction, per-constraint failure counts, time, cache hit, key),
-writes ``<out>/<case>-map.npz`` with exactly the arrays of
+writes ``<out>/<case>-map.npz`` with the arrays of
 :attr:`rcdpr.mapping.fmap.FeasibilityMap.FIELDS` (``feasible``, ``capacity_margin``,
-``tension_norm``, ``position_error``, ``failed``; ``(n_configs, n_points)``; written by
-:func:`rcdpr.io.plan_io.save_map`, read by ``rcdpr plan --map``) and ``<out>/<case>-map.png``
-(:mod:`rcdpr.plots.plot_map`).
+``tension_norm``, ``position_error``, ``failed``; ``(n_configs, n_points)``) and the map's key
+(written by :func:`rcdpr.io.plan_io.save_map`, read by ``rcdpr plan --map``) and
+``<out>/<case>-map.png`` (:mod:`rcdpr.plots.plot_map`).
+
+On a cache hit, files that are already up to date are not rewritten (like ``make``): the
+``.npz`` if it records the same key, the PNG if it is also newer than that ``.npz``. Writing
+the 170 MB ``.npz`` and drawing the PNG of the outer map would otherwise be most of a cache
+hit's ~1 s (issue 15); delete a file to have it written again.
 """
 
 from __future__ import annotations
@@ -77,7 +82,7 @@ def summary_lines(fmap, problem) -> list[str]:
 
 
 def run(args) -> int:
-    from rcdpr.io.plan_io import save_map
+    from rcdpr.io.plan_io import map_file_key, save_map
     from rcdpr.mapping.key import MapSettings
     from rcdpr.model import load_problem
 
@@ -108,8 +113,18 @@ def run(args) -> int:
     for line in summary_lines(fmap, problem):
         print(line)
     base = os.path.join(args.out, f"{problem.name}-map")
-    print(f"wrote {save_map(base + '.npz', fmap)}")
-    if not args.no_plot:
+    npz, png = base + ".npz", base + ".png"
+    fresh = bool(fmap.meta.get("cache_hit")) and map_file_key(npz) == fmap.key
+    if fresh:
+        print(f"{npz} is up to date (same map key), not rewritten")
+    else:
+        print(f"wrote {save_map(npz, fmap)}")
+    png_fresh = fresh and os.path.isfile(png) and os.path.getmtime(png) >= os.path.getmtime(npz)
+    if args.no_plot:
+        pass
+    elif png_fresh:
+        print(f"{png} is up to date, not redrawn")
+    else:
         from rcdpr.plots.plot_map import plot_feasibility_map   # matplotlib: only for the PNG
 
         cs = problem.configurations()
@@ -117,7 +132,7 @@ def run(args) -> int:
         def label(j):
             return " ".join(f"{k}={v:g}" for k, v in cs.parameters(j).items())
 
-        png = plot_feasibility_map(fmap, base + ".png", config_labels=label,
+        png = plot_feasibility_map(fmap, png, config_labels=label,
                                    title=f"{problem.name}: feasibility map (Definition 1)")
         print(f"wrote {png}")
     return 0

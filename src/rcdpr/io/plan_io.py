@@ -81,12 +81,15 @@ class ArrayConfigurationSet:
 def save_map(path, fmap: FeasibilityMap, configurations=None) -> str:
     """Write a map as ``.npz`` (atomic, parent directories created); returns the file name.
 
-    The file holds exactly the arrays of :attr:`FeasibilityMap.FIELDS` (uncompressed: the outer
-    map is written in a fraction of a second), plus, if ``configurations`` is given,
+    The file holds the arrays of :attr:`FeasibilityMap.FIELDS` (uncompressed: the outer map is
+    written in a fraction of a second), ``key`` (0-d string, the map's content key, if it has
+    one; :func:`map_file_key`), and, if ``configurations`` is given,
     ``exit_points`` (n_configs, m, 3) [m], ``parameter_names`` and ``parameter_array``
     (n_configs, n_v), so that :func:`load_map` can rebuild the configuration set.
     """
     arrays = {k: np.asarray(getattr(fmap, k), dtype=t) for k, t in FeasibilityMap.FIELDS.items()}
+    if fmap.key is not None:
+        arrays["key"] = np.array(str(fmap.key))
     if configurations is not None:
         idx = np.arange(fmap.n_configs)
         arrays["exit_points"] = np.asarray(configurations.exit_points(idx), float)
@@ -100,6 +103,18 @@ def save_map(path, fmap: FeasibilityMap, configurations=None) -> str:
         with open(tmp, "wb") as fh:
             np.savez(fh, **arrays)
     return file
+
+
+def map_file_key(path):
+    """The content key recorded in a map file of :func:`save_map`, or None.
+
+    None if the file records no key or cannot be read; reads only that entry, not the arrays.
+    """
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return str(z["key"]) if "key" in z.files else None
+    except Exception:  # noqa: BLE001 -- any unreadable file simply has no known key
+        return None
 
 
 def load_map(path):
@@ -122,7 +137,9 @@ def load_map(path):
         if missing:
             raise ProblemError("map", f"{p} lacks the arrays {missing}")
         try:
-            fm = FeasibilityMap(**{k: z[k] for k in FeasibilityMap.FIELDS}, meta={"source": str(p)})
+            key = str(z["key"]) if "key" in z.files else None
+            fm = FeasibilityMap(**{k: z[k] for k in FeasibilityMap.FIELDS}, key=key,
+                                meta={"source": str(p)})
         except ValueError as exc:
             raise ProblemError("map", str(exc)) from None
         cs = None
