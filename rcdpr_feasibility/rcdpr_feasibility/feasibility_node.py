@@ -32,6 +32,7 @@ A thin adapter around :func:`rcdpr.mapping.engine.compute_map` and :class:`rcdpr
 """
 
 import collections
+import os
 import sys
 import threading
 import time
@@ -193,6 +194,21 @@ class FeasibilityNode(Node):
 
 
 def main(args=None):
+    """Serve until SIGINT / shutdown; gone within about 1 s even while a map is computed."""
+    code = _serve(args)
+    if any(t.is_alive() and not t.daemon for t in threading.enumerate()
+           if t is not threading.current_thread()):
+        # A chunk still being computed would hold the exit until it ends (the executor's
+        # threads are joined at exit, and cancellation acts between chunks). Its finished
+        # chunks are on disk and a killed map resumes from them identically (MapStore), so
+        # leave now: SIGINT stops the node within 2 s (issue 14).
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
+
+
+def _serve(args):
     rclpy.init(args=args)
     node = executor = None
     try:
@@ -210,7 +226,7 @@ def main(args=None):
         if node is not None:
             node.shutting_down = True            # running and queued goals stop
         if executor is not None:
-            executor.shutdown(timeout_sec=5.0)
+            executor.shutdown(timeout_sec=1.0)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

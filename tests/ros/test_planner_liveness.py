@@ -85,3 +85,22 @@ def test_sigint_stops_a_planner_waiting_for_a_missing_feasibility_node_within_2_
     took = time.monotonic() - t0
     assert proc.returncode is not None and took < 2.0, (took, procs.log("planner")[-2000:])
     print(f"\nplanner stopped {took:.2f} s after SIGINT")
+
+
+def test_sigint_stops_a_feasibility_node_computing_a_map_within_2_s(procs, client, tmp_path):
+    from rcdpr_msgs.action import ComputeFeasibilityMap
+    start_feasibility(procs, tmp_path / "feas-cache")         # default chunk size and workers
+    feedback = []
+    client.send_map_goal(case("tubular-inner"), feedback)
+    client.send_map_goal(case("tubular-outer"))               # queued behind it
+    computing = ComputeFeasibilityMap.Feedback.STATE_COMPUTING
+    deadline = time.monotonic() + 60.0
+    while not any(f.state == computing for _, f in feedback):
+        assert time.monotonic() < deadline, "the map computation never started"
+        time.sleep(0.05)
+    proc = dict(procs.procs)["feas"]
+    t0 = time.monotonic()
+    procs.stop("feas", signal.SIGINT, timeout=30.0)
+    took = time.monotonic() - t0
+    assert proc.returncode is not None and took < 2.0, (took, procs.log("feas")[-2000:])
+    print(f"\nfeasibility node stopped {took:.2f} s after SIGINT (computing)")
