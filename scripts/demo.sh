@@ -10,7 +10,9 @@
 # Environment overrides: RCDPR_DEMO_CASE (tubular-outer), RCDPR_DEMO_OBJECTIVE (mu1),
 # RCDPR_DEMO_RATE (streaming rate [Hz], 100.0), RCDPR_DEMO_OUT (out/demo),
 # RCDPR_DEMO_PLANNER (exact), RCDPR_DEMO_H1 / RCDPR_DEMO_H2 (Step VII thresholds, 10 / 0.05),
-# RCDPR_DEMO_CACHE (map cache, <out>/cache: a second run reuses the map), ROS_DOMAIN_ID.
+# RCDPR_DEMO_CACHE (map store; default the one of `rcdpr map` / `rcdpr plan`: $RCDPR_CACHE or
+# ~/.cache/rcdpr/maps, so a map either computed is reused here and the other way round),
+# ROS_DOMAIN_ID.
 # Every process started here is stopped on exit, error or Ctrl-C.
 set -eo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -25,7 +27,9 @@ H1="${RCDPR_DEMO_H1:-20}"
 H2="${RCDPR_DEMO_H2:-0.25}"
 RATE="${RCDPR_DEMO_RATE:-100.0}"
 OUT="${RCDPR_DEMO_OUT:-out/demo}"
-CACHE="${RCDPR_DEMO_CACHE:-$OUT/cache}"
+# the store directory is chosen in one place: rcdpr.mapping.store.default_root
+CACHE="${RCDPR_DEMO_CACHE:-$("$ENV" python -c 'from rcdpr.mapping.store import default_root
+print(default_root())')}"
 mkdir -p "$OUT/logs" "$OUT/bags" "$CACHE"
 OUT="$(cd "$OUT" && pwd)"
 CACHE="$(cd "$CACHE" && pwd)"
@@ -88,7 +92,7 @@ grep -q "sim winch driver connected" "$OUT/logs/winch.log" \
     || echo "demo: warning: the winch driver is not connected to the executor yet" >&2
 
 t0=$(date +%s)
-echo "demo: planning (the first run computes the feasibility map; later runs reuse it) ..."
+echo "demo: planning (a map not yet in the store is computed first; later runs reuse it) ..."
 set +e
 "$ENV" python -m rcdpr_planner.cell_controller --case "$CASE" --objective "$OBJECTIVE" \
     --planner "$PLANNER" --h1 "$H1" --h2 "$H2" \
@@ -105,6 +109,13 @@ if [ "$cc" != 0 ]; then
     for n in "${NAMES[@]}"; do echo "---- $n (last lines)"; tail -n 5 "$OUT/logs/$n.log"; done >&2
     exit 1
 fi
+# where the map came from: the planner's answer (in the store before the request, or computed
+# by the feasibility node and stored), with its file in the map store
+"$ENV" python -c 'import json, sys
+s = json.load(open(sys.argv[1]))
+how = "cache hit" if s.get("map_from_cache") else "computed and stored at"
+print("demo: map:", how, sys.argv[2] + "/" + str(s.get("map_id")) + ".h5")' \
+    "$OUT/summary.json" "$CACHE"
 bag="$("$ENV" python -c 'import json,sys; print(json.load(open(sys.argv[1]))["bag_path"])' \
     "$OUT/summary.json")"
 echo "demo: writing the report of $bag"
