@@ -7,8 +7,8 @@ computation of the outer case, ~10 s, not timed):
 * ``rcdpr plan tubular-outer --planner paper --h1 20 --h2 0.25`` (the paper's thresholds): the
   second and later runs are cache hits; they still select, plan and verify the plan between the
   points (10x) with the compiled kernels.
-* ``rcdpr map tubular-outer --quiet`` (writes the 170 MB ``.npz`` and the PNG) and with
-  ``--no-plot``.
+* ``rcdpr map tubular-outer --quiet``: into an ``--out`` whose ``.npz`` / PNG are up to date
+  (not rewritten), and into a new ``--out`` each run (writes the 170 MB ``.npz`` and the PNG).
 * ``rcdpr --help``: the floor (interpreter + the command line's own imports).
 
 Prints markdown: best and median wall time of ``--repeat`` runs [s].
@@ -58,17 +58,19 @@ def main(argv=None) -> int:
         env["RCDPR_CACHE"] = a.cache_dir or os.path.join(tmp, "cache")
         out_dir = os.path.join(tmp, "out")
         fill, out = run(PLAN, env)                       # fills the store if it is empty
-        first = map_line(out)
+        first = map_line(out).split(" (")[0]
+        run(["map", "tubular-outer", "--quiet", "--out", out_dir], env)   # writes npz + PNG
         rows = []
         for label, args in [("`rcdpr plan tubular-outer --planner paper --h1 20 --h2 0.25`", PLAN),
-                            ("`rcdpr map tubular-outer --quiet` (npz + PNG)",
+                            ("`rcdpr map tubular-outer --quiet`, npz + PNG up to date",
                              ["map", "tubular-outer", "--quiet", "--out", out_dir]),
-                            ("`rcdpr map tubular-outer --quiet --no-plot` (npz)",
-                             ["map", "tubular-outer", "--quiet", "--no-plot", "--out", out_dir]),
+                            ("`rcdpr map tubular-outer --quiet`, new `--out` (writes npz + PNG)",
+                             ["map", "tubular-outer", "--quiet", "--out", "{new}"]),
                             ("`rcdpr --help` (floor: interpreter + CLI imports)", ["--help"])]:
             walls, line = [], ""
-            for _ in range(a.repeat):
-                w, out = run(args, env)
+            for k in range(a.repeat):
+                argv = [x.replace("{new}", os.path.join(tmp, f"new{k}")) for x in args]
+                w, out = run(argv, env)
                 walls.append(w)
                 line = map_line(out) if args != ["--help"] else "-"
             hit = "yes" if "cache hit" in line else ("-" if line == "-" else "**no**")
@@ -76,7 +78,7 @@ def main(argv=None) -> int:
     load = os.getloadavg()
     print("## Cache-hit wall time of the command line (tubular-outer, 14,400 x 450 map)\n")
     print(f"Fresh `python -m rcdpr` process per run, best / median of {a.repeat}; the store was "
-          f"filled by a first `rcdpr plan` ({fill:.1f} s: {first.split(' (')[0][:60]}...). "
+          f"filled by a first `rcdpr plan` ({fill:.1f} s; {first}). "
           f"Load average at the end {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} (shared "
           f"machine). Target (issue 15): a cache hit <= 1.5 s, the second `rcdpr plan` <= 2 s.\n")
     print("| command | cache hit | best wall [s] | median wall [s] |")
@@ -84,7 +86,7 @@ def main(argv=None) -> int:
     print("\n".join(rows))
     print("\nA plan cache hit still selects the configurations, builds the graph, plans and "
           "verifies the plan between the points with the compiled kernels (numba cache load); "
-          "`rcdpr map` writes its `.npz` (170 MB) and PNG on every run.")
+          "`rcdpr map` leaves an `.npz` of the same map key and a newer PNG alone.")
     return 0
 
 
