@@ -60,7 +60,7 @@ def test_plan_out_forbidden(tmp_path, capsys):
     rc = main(["plan", "--map", str(tmp_path / "m.npz"), "--h1", "2", "--h2", "0",
                "--out", FORBIDDEN])
     assert rc == 2
-    assert FORBIDDEN in _one_line_error(capsys, "plan")
+    assert f"--out: cannot create '{FORBIDDEN}'" in _one_line_error(capsys, "plan")
 
 
 # --- meshes ---------------------------------------------------------------------------------

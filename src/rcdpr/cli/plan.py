@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from rcdpr.cli import output_dir
 from rcdpr.cli.map_source import add_store_arguments, obtain_map
 from rcdpr.errors import ProblemError
 from rcdpr.planning.settings import BUDGET_KINDS, DEFAULTS, PLANNERS, PlanSettings
@@ -80,6 +81,8 @@ def run(args) -> int:
 
     settings = PlanSettings(objective=args.objective, planner=args.planner, h1=args.h1,
                             h2=args.h2, budget=args.budget, budget_kind=args.budget_kind)
+    if args.out:
+        output_dir(args.out)  # before planning: a bad --out is an error now (issue 14, D8)
     configs = None
     problem = None
     if args.case is not None:
