@@ -74,7 +74,10 @@ def _plan(n_steps=2, per=3):
             cable=c, from_position=Point(x=k - 1.0, y=0.0, z=1.0),
             to_position=Point(x=float(k), y=0.0, z=1.0)) for c in (1, 3)]
         steps.append(T["rcdpr_msgs/msg/ReconfigurationStep"](
-            first_point=k * per, last_point=(k + 1) * per - 1, configuration=conf, changes=ch))
+            first_point=k * per, last_point=(k + 1) * per - 1, configuration=conf, changes=ch,
+            sequence_margins=np.array([40.0 + k, 30.0 + k][:len(ch)]),
+            sequence_min_margin=float("inf") if k == 0 else 30.0 + k,
+            sequence_wrench="none" if k == 0 else "task", platform_must_be_supported=False))
     n = n_steps * per
     values = dict(header=_header(1), task_id="t1", map_id="m", robot_id="r", objective="mu1",
                   objective_value=1.0, planner="paper", h1=20, h2=0.25, budget=-1, steps=steps,
@@ -83,7 +86,9 @@ def _plan(n_steps=2, per=3):
                               for i in range(n)],
                   point_configuration=np.array([i // per for i in range(n)], dtype=np.uint32),
                   n_reconfigurations=n_steps - 1, mu1=float(n_steps - 1), mu2=1.0, mu3=0.0,
-                  mu4=2.0, mu5=0.0)
+                  mu4=2.0, mu5=0.0, verify_refine=10, verify_worst_margin=25.0,
+                  verify_worst_interval=3, verify_worst_fraction=0.5, violations=[],
+                  n_supported=0)
     return T["rcdpr_msgs/msg/ReconfigurationPlan"](**{k: values[k] for k in fields})
 
 

@@ -389,8 +389,10 @@ def test_bringup_refuses_bad_parameter_files(tmp_path):
 def test_conversions_round_trip_plans_configurations_poses(feas_cache):
     """plan_to_msg / plan_from_msg, configuration and pose helpers (no processes).
 
-    On the tubular-inner plan (22 steps, 160 exit-point changes); the map is a cache hit when
-    the round-trip tests of this module ran first.
+    On a tubular-inner plan with reconfigurations: on the calibrated case every dominant
+    configuration covers P_in alone, so a mu1-first objective gives a single step; the weighted
+    mu1 + mu4 objective trades exit-point changes for tension (11 steps, 40 exit-point changes).
+    The map is a cache hit when the round-trip tests of this module ran first.
     """
     from rcdpr.mapping.engine import compute_map
     from rcdpr.model import load_problem
@@ -401,8 +403,8 @@ def test_conversions_round_trip_plans_configurations_poses(feas_cache):
     from scipy.spatial.transform import Rotation
     problem = load_problem("tubular-inner")
     fmap = compute_map(problem, store=MapStore(feas_cache))
-    core = plan(fmap, problem.configurations(), PlanSettings("lex:mu1,mu4", "exact", h1=5,
-                                                             h2=0.05))
+    core = plan(fmap, problem.configurations(), PlanSettings("weighted:mu1=1,mu4=1", "exact",
+                                                             h1=5, h2=0.05))
     assert len(core.steps) > 1
     path = problem.discretized_path()
     rot = Rotation.from_euler("xyz", np.random.default_rng(0).normal(size=(path.n_points, 3)))
