@@ -1,5 +1,5 @@
 # rcdpr — the two commands a user needs are `make demo` and `make test`; both set up first.
-.PHONY: help setup lint test test-core test-ros demo bench shell clean distclean
+.PHONY: help setup lint test test-core test-ros demo docker-test bench shell clean distclean
 
 SHELL := /bin/bash
 ENV   := scripts/rcdpr-env
@@ -27,6 +27,9 @@ test-ros: setup  ## only the ROS integration tests
 
 demo: setup  ## the whole job end to end on the bundled case study
 	@bash scripts/demo.sh
+
+docker-test:  ## build the container image with podman, run the demo in two containers, read the bag
+	@bash scripts/docker-test.sh
 
 bench: setup  ## benchmarks; results into BENCHMARKS.md
 	@$(ENV) python bench/run_all.py

@@ -1,44 +1,43 @@
-# rcdpr on a stock ROS 2 Jazzy image: rcdpr_msgs, rcdpr_feasibility and rcdpr_planner built
-# with colcon from the apt ROS install, the ROS-free core `rcdpr` installed with pip.
+# rcdpr in a container, installed exactly as `make setup` installs it on a workstation:
+# scripts/setup.sh creates /opt/rcdpr/.venv from the pinned ROS 2 Jazzy PyPI wheels of
+# requirements.txt, builds rcdpr_msgs with colcon and installs the core and the two ROS Python
+# packages in editable mode. One installation recipe for both; nothing here repeats it.
 #
-#   docker build -f docker/Dockerfile -t rcdpr:jazzy .        (from the repository root)
-#   docker compose -f docker/compose.yaml up
-FROM ros:jazzy-ros-base
+#   docker build -f docker/Dockerfile -t rcdpr:jazzy .          (from the repository root)
+#   docker compose -f docker/compose.yaml --profile demo up      (nodes + one task)
+#
+# BASE must be Debian 12 or another distribution whose python3 is CPython 3.11 (the wheels are
+# cp311 only). `make docker-test` builds it offline with podman on a local Debian 12 base made
+# with debootstrap (--build-arg BASE=localhost/debian:bookworm-min).
+ARG BASE=debian:bookworm-slim
+FROM ${BASE}
 
 SHELL ["/bin/bash", "-o", "pipefail", "-c"]
 ENV DEBIAN_FRONTEND=noninteractive \
-    PIP_BREAK_SYSTEM_PACKAGES=1 \
-    PIP_NO_CACHE_DIR=1 \
-    PYTHONUNBUFFERED=1
+    PYTHONUNBUFFERED=1 \
+    LANG=C.UTF-8
 
-# python3-numpy from apt (1.26 on noble) is the numpy the apt ROS message modules are built
-# against; pip must keep it, hence the constraint below.
-RUN apt-get update && apt-get install -y --no-install-recommends \
-        python3-pip python3-numpy python3-scipy python3-yaml \
-        ros-jazzy-std-srvs ros-jazzy-visualization-msgs ros-jazzy-sensor-msgs \
-        ros-jazzy-shape-msgs ros-jazzy-geometry-msgs \
+# what setup.sh checks for (CPython 3.11 with venv, cmake, a C/C++ compiler, make, git)
+RUN apt-get update \
+    && apt-get install -y --no-install-recommends \
+        python3 python3-venv cmake gcc g++ make git ca-certificates \
     && rm -rf /var/lib/apt/lists/*
 
-WORKDIR /ws
-# the core first (its dependencies change rarely: better layer caching)
-COPY pyproject.toml README.md /ws/src/rcdpr/
-COPY src /ws/src/rcdpr/src
-RUN echo "numpy<2" > /tmp/constraints.txt \
-    && pip3 install -c /tmp/constraints.txt /ws/src/rcdpr
-
-# the ROS packages
-COPY rcdpr_msgs /ws/src/rcdpr/rcdpr_msgs
-COPY rcdpr_feasibility /ws/src/rcdpr/rcdpr_feasibility
-COPY rcdpr_planner /ws/src/rcdpr/rcdpr_planner
-RUN source /opt/ros/jazzy/setup.bash \
-    && colcon build --merge-install \
-        --packages-select rcdpr_msgs rcdpr_feasibility rcdpr_planner \
-        --event-handlers console_direct- \
+WORKDIR /opt/rcdpr
+COPY . /opt/rcdpr
+# The pip cache lives in a build cache mount (not in the image): a rebuild after a source change
+# re-runs setup.sh without downloading the wheels again. A build host whose package registries
+# need its own CA certificate bind-mounts it at /run/host-ca.pem (`make docker-test` does);
+# without the file nothing changes.
+RUN --mount=type=cache,target=/root/.cache/pip \
+    if [ -f /run/host-ca.pem ]; then export PIP_CERT=/run/host-ca.pem; fi \
+    && bash scripts/setup.sh \
     && rm -rf build log
 
-COPY docker/entrypoint.sh /entrypoint.sh
-RUN chmod +x /entrypoint.sh
-ENV RCDPR_CACHE=/data/maps
+ENV RCDPR_CACHE=/data/maps \
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 VOLUME ["/data"]
-ENTRYPOINT ["/entrypoint.sh"]
-CMD ["ros2", "run", "rcdpr_planner", "executor_node"]
+# every command runs inside scripts/rcdpr-env (venv, rcdpr_msgs, ROS variables)
+ENTRYPOINT ["/opt/rcdpr/docker/entrypoint.sh"]
+# the nodes and the simulated drivers (docker/nodes.sh); override with any command, e.g. `rcdpr plan tubular-outer`
+CMD ["bash", "/opt/rcdpr/docker/nodes.sh"]

@@ -1,9 +1,16 @@
-# The three rcdpr nodes, each in its own container, plus (profile "demo") the simulated
-# drivers and the cell controller. DDS discovery stays on this host: host networking and IPC
-# (Fast DDS shared memory) with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, and a private domain.
+# rcdpr with Docker Compose: the nodes and the simulated drivers in one container ("nodes",
+# docker/nodes.sh), and (profile "demo") one task planned and executed by the cell controller in
+# another ("task", docker/task.sh). `make docker-test` runs the same two containers with podman.
 #
-#   docker compose -f docker/compose.yaml up                      # the three nodes
-#   docker compose -f docker/compose.yaml --profile demo up       # + drivers + one task
+#   docker compose -f docker/compose.yaml up nodes                # the nodes + simulated drivers
+#   docker compose -f docker/compose.yaml --profile demo up       # + one task
+#   ROS_DOMAIN_ID=7 RCDPR_DATA_DIR=$PWD/out/docker docker compose -f docker/compose.yaml --profile demo up
+#
+# DDS stays on this host: host networking and IPC (Fast DDS uses shared memory between
+# processes of one host, also across containers) with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST,
+# and a domain of its own (ROS_DOMAIN_ID, default 42; 0-101 and 215-232 are safe).
+# Maps (/data/maps), bags (/data/bags) and the task's summary/plan/report (/data/demo) land in
+# RCDPR_DATA_DIR on the host (an absolute path; default: the named volume rcdpr-data).
 x-rcdpr: &rcdpr
   image: rcdpr:jazzy
   build:
@@ -15,38 +22,30 @@ x-rcdpr: &rcdpr
     ROS_DOMAIN_ID: "${ROS_DOMAIN_ID:-42}"
     ROS_AUTOMATIC_DISCOVERY_RANGE: LOCALHOST
     RCDPR_CACHE: /data/maps
+    RCDPR_DEMO_CASE: "${RCDPR_DEMO_CASE:-tubular-outer}"
   volumes:
-    - rcdpr-data:/data
+    - "${RCDPR_DATA_DIR:-rcdpr-data}:/data"
   restart: "no"
 
 services:
-  feasibility:
+  nodes:
     <<: *rcdpr
-    command: [ros2, run, rcdpr_feasibility, feasibility_node, --ros-args,
-              -p, "cache_dir:=/data/maps"]
-  planner:
-    <<: *rcdpr
-    command: [ros2, run, rcdpr_planner, planner_node, --ros-args, -p, "cache_dir:=/data/maps"]
-  executor:
-    <<: *rcdpr
-    command: [ros2, run, rcdpr_planner, executor_node, --ros-args,
-              -p, "robot:=tubular-outer", -p, "bag_dir:=/data/bags", -p, "rate:=100.0"]
+    command: [bash, /opt/rcdpr/docker/nodes.sh]
+    stop_grace_period: 20s
+    healthcheck:  # ready when the winch driver is matched to the executor's streams
+      test: [CMD, test, -f, /tmp/rcdpr-nodes-ready]
+      interval: 2s
+      timeout: 2s
+      retries: 60
+      start_period: 10s
 
-  pulley:
+  task:
     <<: *rcdpr
     profiles: [demo]
-    command: [ros2, run, rcdpr_planner, sim_pulley_driver, --ros-args, -p, "delay:=0.2"]
-  winch:
-    <<: *rcdpr
-    profiles: [demo]
-    command: [ros2, run, rcdpr_planner, sim_winch_driver, --ros-args,
-              -p, "robot:=tubular-outer"]
-  cell_controller:
-    <<: *rcdpr
-    profiles: [demo]
-    depends_on: [feasibility, planner, executor, pulley, winch]
-    command: [ros2, run, rcdpr_planner, cell_controller, --case, tubular-outer,
-              --rate, "100.0", --out, /data/demo]
+    depends_on:
+      nodes:
+        condition: service_healthy
+    command: [bash, /opt/rcdpr/docker/task.sh]
 
 volumes:
   rcdpr-data:

@@ -1,8 +1,4 @@
 #!/usr/bin/env bash
-# Source ROS 2 Jazzy and the rcdpr workspace, then run the command (a node by default).
-set -e
-# shellcheck disable=SC1091
-source /opt/ros/jazzy/setup.bash
-# shellcheck disable=SC1091
-source /ws/install/setup.bash
-exec "$@"
+# Entry point of docker/Dockerfile: run the command inside the rcdpr environment
+# (scripts/rcdpr-env: the venv with ROS 2 Jazzy, rcdpr_msgs from install/, DDS on loopback).
+exec /opt/rcdpr/scripts/rcdpr-env "$@"

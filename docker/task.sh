@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# One task in its own container: the cell controller asks the planner node for the plan of
+# $RCDPR_DEMO_CASE, has the executor run it (the executor records the bag), then `rcdpr report`
+# draws the bag. Same parameters and defaults as scripts/demo.sh (`make demo`); the nodes run
+# elsewhere (docker/nodes.sh) in the same ROS_DOMAIN_ID.
+#
+# Environment: RCDPR_DEMO_CASE (tubular-outer), RCDPR_DEMO_OBJECTIVE (mu1), RCDPR_DEMO_PLANNER
+# (exact), RCDPR_DEMO_H1 / RCDPR_DEMO_H2 (10 / 0.05, see scripts/demo.sh), RCDPR_DEMO_RATE
+# (100.0), RCDPR_DATA (/data: summary, plan and report in demo/ below it).
+set -eo pipefail
+CASE="${RCDPR_DEMO_CASE:-tubular-outer}"
+DATA="${RCDPR_DATA:-/data}"
+OUT="$DATA/demo"
+mkdir -p "$OUT"
+python -m rcdpr_planner.cell_controller --case "$CASE" \
+    --objective "${RCDPR_DEMO_OBJECTIVE:-mu1}" --planner "${RCDPR_DEMO_PLANNER:-exact}" \
+    --h1 "${RCDPR_DEMO_H1:-10}" --h2 "${RCDPR_DEMO_H2:-0.05}" \
+    --task-id "${RCDPR_DEMO_TASK_ID:-docker-$(date +%Y%m%d-%H%M%S)}" \
+    --rate "${RCDPR_DEMO_RATE:-100.0}" --out "$OUT"
+bag="$(python -c 'import json,sys; print(json.load(open(sys.argv[1]))["bag_path"])' "$OUT/summary.json")"
+rcdpr report "$bag" --out "$OUT"
