@@ -12,15 +12,15 @@
 ARG BASE=debian:bookworm-slim
 FROM ${BASE}
 
-SHELL ["/bin/bash", "-o", "pipefail", "-c"]
 ENV DEBIAN_FRONTEND=noninteractive \
     PYTHONUNBUFFERED=1 \
     LANG=C.UTF-8
 
-# what setup.sh checks for (CPython 3.11 with venv, cmake, a C/C++ compiler, make, git)
+# what setup.sh needs: CPython 3.11 with venv and its headers (the colcon build of rcdpr_msgs
+# compiles the Python type support), cmake, a C/C++ compiler, make, git
 RUN apt-get update \
     && apt-get install -y --no-install-recommends \
-        python3 python3-venv cmake gcc g++ make git ca-certificates \
+        python3 python3-venv python3-dev cmake gcc g++ make git ca-certificates \
     && rm -rf /var/lib/apt/lists/*
 
 WORKDIR /opt/rcdpr

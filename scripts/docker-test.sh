@@ -12,8 +12,9 @@
 #                (docker/nodes.sh), waited for until the winch driver is matched
 #   5. task      container 2: the cell controller plans and executes one task, `rcdpr report`
 #                draws the bag (docker/task.sh)
-#   6. check     on the host: the bag in the mounted volume is read back with rosbags (every
-#                message deserialized), the summary says succeeded, the report PNG exists
+#   6. check     on the host, with the host venv: the bag in the mounted volume opens with
+#                rosbags (every topic has messages), `rcdpr report` decodes every message and
+#                sees the task succeeded, the summary says succeeded, the task's PNG exists
 #
 # Both containers use the host network and IPC with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (DDS
 # never leaves loopback) and a private ROS_DOMAIN_ID in 215..232, locked with flock on
@@ -112,7 +113,7 @@ else
     say "making $BASE with debootstrap (Debian 12 minbase from $MIRROR)"
     debootstrap --variant=minbase bookworm "$rootfs" "$MIRROR" >"$OUT/debootstrap.log" 2>&1 \
         || { rm -rf "$rootfs"; tail -5 "$OUT/debootstrap.log"; die "debootstrap failed (log $OUT/debootstrap.log)"; }
-    tar -C "$rootfs" -c . | pm import - "$BASE" >/dev/null
+    tar -C "$rootfs" -c . | pm import - "$BASE" >>"$OUT/debootstrap.log" 2>&1
     rm -rf "$rootfs"
 fi
 
@@ -144,7 +145,7 @@ for k in $(seq 0 17); do
 done
 [ -n "$DOMAIN" ] || die "no free ROS domain id in 215..232"
 [ "${RCDPR_DOCKER_COLD:-0}" = 1 ] && rm -rf "$DATA/maps"
-rm -rf "$DATA/bags" "$DATA/demo"
+rm -rf "$DATA/bags" "$DATA/demo" "$OUT/host-report"
 mkdir -p "$DATA"
 run_args=(--network host --ipc host -v "$DATA:/data"
           -e "ROS_DOMAIN_ID=$DOMAIN" -e ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)
@@ -185,16 +186,14 @@ grep -q "nodes: stopping" "$OUT/nodes.log" || die "the nodes container did not s
 
 # ---------------------------------------------------------------- 6. check on the host
 phase check
-host_python=""
-for py in "${VENV:-$root/.venv}/bin/python" python3; do
-    if command -v "$py" >/dev/null && env -u LD_LIBRARY_PATH -u _ROS_WHEELS_BOOTSTRAP_COMPLETE \
-            "$py" -c 'import rosbags' 2>/dev/null; then host_python="$py"; break; fi
-done
-[ -n "$host_python" ] || die "no host Python with rosbags to read the bag: run 'make setup' (or set VENV)"
-env -u LD_LIBRARY_PATH -u _ROS_WHEELS_BOOTSTRAP_COMPLETE "$host_python" - "$DATA" <<'PY'
+# the host's own environment reads the bag (not the image): its rosbags, and `rcdpr report`
+venv="${VENV:-$root/.venv}"
+hostenv=(env -u LD_LIBRARY_PATH -u _ROS_WHEELS_BOOTSTRAP_COMPLETE)  # no leak across venvs
+"${hostenv[@]}" "$venv/bin/python" -c 'import rosbags' 2>/dev/null \
+    || die "no host venv with rosbags at $venv to read the bag: run 'make setup' (or set VENV)"
+bag="$("${hostenv[@]}" "$venv/bin/python" - "$DATA" <<'PY'
 import json
 import sys
-from collections import Counter
 from pathlib import Path
 
 from rosbags.highlevel import AnyReader
@@ -204,21 +203,21 @@ summary = json.loads((data / "demo" / "summary.json").read_text())
 if summary.get("outcome") != "succeeded":
     sys.exit(f"docker-test: the task did not succeed: {summary.get('outcome')} "
              f"{summary.get('error_msg', '')}")
-inside = Path(summary["bag_path"])                  # /data/bags/<task> inside the container
-bag = data / inside.relative_to("/data")
-counts = Counter()
-with AnyReader([bag]) as reader:                   # message definitions come from the bag
-    for conn, _t, raw in reader.messages():
-        reader.deserialize(raw, conn.msgtype)
-        counts[conn.topic] += 1
+bag = data / Path(summary["bag_path"]).relative_to("/data")  # /data/bags/<task> inside
+with AnyReader([bag]) as reader:                               # rosbag2 metadata + MCAP
+    counts = {c.topic: c.msgcount for c in reader.connections}
 if not counts or min(counts.values()) == 0:
-    sys.exit(f"docker-test: bag {bag} has no messages")
-pngs = sorted(p.name for p in (data / "demo").glob("*.png"))
-if not pngs:
-    sys.exit("docker-test: rcdpr report wrote no PNG")
-print(f"docker-test: bag {bag} read on the host: {sum(counts.values())} messages on "
-      f"{len(counts)} topics ({', '.join(f'{t} {n}' for t, n in sorted(counts.items()))})")
+    sys.exit(f"docker-test: bag {bag} has a topic without messages: {counts}")
+if not sorted((data / "demo").glob("*-report.png")):
+    sys.exit("docker-test: the task container's rcdpr report wrote no PNG")
 print(f"docker-test: task {summary['task_id']} succeeded, {summary.get('steps_done')} steps; "
-      f"report {', '.join(pngs)}")
+      f"bag opened on the host with rosbags: {sum(counts.values())} messages on "
+      f"{len(counts)} topics ({', '.join(f'{t} {n}' for t, n in sorted(counts.items()))})",
+      file=sys.stderr)
+print(bag)
 PY
+)"
+# every message decoded by the host's rcdpr (rcdpr.bag accepts Fast DDS's trailing padding)
+"${hostenv[@]}" "$venv/bin/rcdpr" report "$bag" --out "$OUT/host-report" | tee "$OUT/host-report.log"
+grep -q "succeeded" "$OUT/host-report.log" || die "the host's rcdpr report does not see a succeeded task"
 phase ""
