@@ -158,7 +158,8 @@ say "ROS_DOMAIN_ID=$DOMAIN, data volume $DATA -> /data"
 pm run -d --name "$NODES" "${run_args[@]}" "$IMAGE" >/dev/null
 ready=0
 for _ in $(seq 240); do
-    if pm logs "$NODES" 2>&1 | grep -q "sim winch driver connected"; then ready=1; break; fi
+    # grep reads all of it: grep -q may close the pipe early (SIGPIPE: a failed pipeline)
+    if pm logs "$NODES" 2>&1 | grep "sim winch driver connected" >/dev/null; then ready=1; break; fi
     [ "$(pm inspect --format '{{.State.Running}}' "$NODES")" = true ] || break
     sleep 0.5
 done
@@ -217,7 +218,9 @@ print(f"docker-test: task {summary['task_id']} succeeded, {summary.get('steps_do
 print(bag)
 PY
 )"
-# every message decoded by the host's rcdpr (rcdpr.bag accepts Fast DDS's trailing padding)
-"${hostenv[@]}" "$venv/bin/rcdpr" report "$bag" --out "$OUT/host-report" | tee "$OUT/host-report.log"
+# every message decoded by the host's rcdpr (rcdpr.bag accepts Fast DDS's trailing padding),
+# with the message definitions of this tree, the ones the image was built from (the host venv
+# may belong to another checkout)
+"${hostenv[@]}" RCDPR_MSGS_DIR="$root/rcdpr_msgs/msg" "$venv/bin/rcdpr" report "$bag" --out "$OUT/host-report" | tee "$OUT/host-report.log"
 grep -q "succeeded" "$OUT/host-report.log" || die "the host's rcdpr report does not see a succeeded task"
 phase ""
