@@ -126,12 +126,19 @@ if [ -n "${SSL_CERT_FILE:-}" ] && [ -f "$SSL_CERT_FILE" ]; then
     build_args+=(-v "$SSL_CERT_FILE:/run/host-ca.pem:ro")
 fi
 say "podman build -t $IMAGE (log: $OUT/build.log)"
+previous="$(pm image inspect --format '{{.Id}}' "$IMAGE" 2>/dev/null || true)"
 if ! pm build "${build_args[@]}" . >"$OUT/build.log" 2>&1; then
     tail -n 30 "$OUT/build.log" >&2
     die "the image build failed (log $OUT/build.log)"
 fi
+# the image this build replaced (now untagged) goes, unless a container still uses it; other
+# dangling images on the machine are not ours to remove
+current="$(pm image inspect --format '{{.Id}}' "$IMAGE")"
+if [ -n "$previous" ] && [ "$previous" != "$current" ]; then
+    pm rmi "$previous" >/dev/null 2>&1 && say "removed the previous $IMAGE (${previous:0:12})" || true
+fi
 cached=$(grep -c -- '--> Using cache' "$OUT/build.log" || true)
-say "built $IMAGE: $(pm image inspect --format '{{.Id}}' "$IMAGE" | cut -c1-12)," \
+say "built $IMAGE: ${current:0:12}," \
     "$(pm image inspect --format '{{.Size}}' "$IMAGE" | awk '{printf "%.0f MB", $1/1e6}'), $cached steps from the layer cache"
 
 # ---------------------------------------------------------------- 4. nodes container
