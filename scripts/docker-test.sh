@@ -7,7 +7,8 @@
 #                $RCDPR_DOCKER_BASE already exists in podman's store
 #   3. build     podman build of docker/Dockerfile with --build-arg BASE=$RCDPR_DOCKER_BASE
 #                (the image runs scripts/setup.sh, like `make setup`; podman's layer cache makes
-#                a rebuild with nothing changed take seconds)
+#                a rebuild with nothing changed take seconds; the build stage is kept as
+#                $RCDPR_DOCKER_IMAGE-build so that `podman image prune` leaves that cache)
 #   4. nodes     container 1: feasibility, planner, executor + simulated drivers
 #                (docker/nodes.sh), waited for until the winch driver is matched
 #   5. task      container 2: the cell controller plans and executes one task, `rcdpr report`
@@ -120,22 +121,33 @@ fi
 # ---------------------------------------------------------------- 3. image build
 phase build
 build_args=(--network host -f docker/Dockerfile --ignorefile docker/Dockerfile.dockerignore
-            --build-arg "BASE=$BASE" -t "$IMAGE")
+            --build-arg "BASE=$BASE")
 # the registries are reached through this machine's CA certificates (not baked into the image)
 if [ -n "${SSL_CERT_FILE:-}" ] && [ -f "$SSL_CERT_FILE" ]; then
     build_args+=(-v "$SSL_CERT_FILE:/run/host-ca.pem:ro")
 fi
 say "podman build -t $IMAGE (log: $OUT/build.log)"
 previous="$(pm image inspect --format '{{.Id}}' "$IMAGE" 2>/dev/null || true)"
-if ! pm build "${build_args[@]}" . >"$OUT/build.log" 2>&1; then
+previous_stage="$(pm image inspect --format '{{.Id}}' "$IMAGE-build" 2>/dev/null || true)"
+if ! pm build "${build_args[@]}" -t "$IMAGE" . >"$OUT/build.log" 2>&1; then
     tail -n 30 "$OUT/build.log" >&2
     die "the image build failed (log $OUT/build.log)"
 fi
-# the image this build replaced (now untagged) goes, unless a container still uses it; other
-# dangling images on the machine are not ours to remove
+# tag the build stage (from the layer cache, seconds): untagged, `podman image prune` would
+# delete it and the next build would run setup.sh again
+pm build "${build_args[@]}" --target build -t "$IMAGE-build" . >"$OUT/build-stage.log" 2>&1 \
+    || die "tagging the build stage failed (log $OUT/build-stage.log)"
+# the images this build replaced (now untagged) go with their own layers, unless a container
+# still uses them (after the tag above: the current build stage's layers stay); other dangling
+# images on the machine are not ours to remove
 current="$(pm image inspect --format '{{.Id}}' "$IMAGE")"
+current_stage="$(pm image inspect --format '{{.Id}}' "$IMAGE-build")"
 if [ -n "$previous" ] && [ "$previous" != "$current" ]; then
     pm rmi "$previous" >/dev/null 2>&1 && say "removed the previous $IMAGE (${previous:0:12})" || true
+fi
+if [ -n "$previous_stage" ] && [ "$previous_stage" != "$current_stage" ]; then
+    pm rmi "$previous_stage" >/dev/null 2>&1 \
+        && say "removed the previous $IMAGE-build (${previous_stage:0:12})" || true
 fi
 cached=$(grep -c -- '--> Using cache' "$OUT/build.log" || true)
 say "built $IMAGE: ${current:0:12}," \
