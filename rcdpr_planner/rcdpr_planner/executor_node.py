@@ -31,6 +31,7 @@ import time
 from geometry_msgs.msg import PoseStamped
 import numpy as np
 from rcdpr.errors import ProblemError, RcdprError
+from rcdpr.execution import bag as B
 from rcdpr.execution import plan_layout as PL
 from rcdpr_msgs.action import ExecutePlan
 from rcdpr_msgs.msg import ReconfigurationAck, ReconfigurationPlan
@@ -78,12 +79,13 @@ class ExecutorNode(Node):
         self.tasks_done = 0
         subs = MutuallyExclusiveCallbackGroup()
         pub = self.create_publisher
-        self.pubs = {'/rcdpr/plan': pub(ReconfigurationPlan, 'rcdpr/plan', LATCHED),
-                     '/rcdpr/exit_point_changes': pub(ReconfigurationPlan,
-                                                      'rcdpr/exit_point_changes', LATCHED),
-                     '/rcdpr/cable_trajectory': pub(JointTrajectory, topic, LATCHED),
-                     '/rcdpr/platform_pose': pub(PoseStamped, 'rcdpr/platform_pose', COMMANDS),
-                     '/rcdpr/cable_states': pub(JointState, 'rcdpr/cable_states', COMMANDS)}
+        # keyed by the bag's topic names (rcdpr.execution.bag.EXECUTOR_TOPICS holds their types)
+        self.pubs = {B.TOPIC_PLAN: pub(ReconfigurationPlan, 'rcdpr/plan', LATCHED),
+                     B.TOPIC_REQUEST: pub(ReconfigurationPlan, 'rcdpr/exit_point_changes',
+                                          LATCHED),
+                     B.TOPIC_TRAJECTORY: pub(JointTrajectory, topic, LATCHED),
+                     B.TOPIC_POSE: pub(PoseStamped, 'rcdpr/platform_pose', COMMANDS),
+                     B.TOPIC_JOINTS: pub(JointState, 'rcdpr/cable_states', COMMANDS)}
         self.pub_markers = pub(MarkerArray, 'rcdpr/markers', LATCHED)
         self.sub_ack = self.create_subscription(ReconfigurationAck, 'rcdpr/reconfiguration_done',
                                                 self._on_ack, ACKS, callback_group=subs)
@@ -101,7 +103,7 @@ class ExecutorNode(Node):
             f'{PL.robot_id(self.problem)[:12]}), rate {self.get_parameter("rate").value} Hz, '
             f'limits platform {lim.platform_speed:g} m/s {lim.platform_accel:g} m/s^2, cables '
             f'{lim.cable_speed:.3f} m/s {lim.cable_accel:g} m/s^2, joints {self.joint_kind} on '
-            f'{self.pubs["/rcdpr/cable_trajectory"].topic_name}')
+            f'{self.pubs[B.TOPIC_TRAJECTORY].topic_name}')
 
     # ------------------------------------------------------------------ callbacks
     def _on_goal(self, req):
@@ -117,14 +119,14 @@ class ExecutorNode(Node):
         with self._lock:
             if msg.task_id == self._task_id:
                 self.acks.setdefault((int(msg.step), int(msg.cable)), msg)
-                self._record('/rcdpr/reconfiguration_done', msg,
+                self._record(B.TOPIC_ACK, msg,
                              self.get_clock().now().nanoseconds)
                 self.ack_cv.notify_all()
 
     def _record(self, key: str, msg, stamp_ns: int) -> None:
         """Append a message to the task's bag (caller holds ``self._lock``)."""
         if self._recorder is not None:
-            topic = self.sub_ack.topic_name if key == '/rcdpr/reconfiguration_done' else \
+            topic = self.sub_ack.topic_name if key == B.TOPIC_ACK else \
                 self.pubs[key].topic_name
             self._recorder.write(topic, stamp_ns, serialize_message(msg))
 
@@ -210,7 +212,7 @@ class ExecutorNode(Node):
             if self._recorder is not None:
                 result.bag_path = str(self._recorder.path.resolve())
                 self.get_logger().info(f'recording bag {result.bag_path}')
-        self.publish_recorded('/rcdpr/plan', plan, self.get_clock().now().nanoseconds)
+        self.publish_recorded(B.TOPIC_PLAN, plan, self.get_clock().now().nanoseconds)
         fb = F()
         for k, step in enumerate(plan.steps):
             fb.step, fb.path_index, fb.state = k, int(step.first_point), F.STATE_RECONFIGURING

@@ -21,6 +21,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from rcdpr.execution import bag as B
 from rcdpr_msgs.action import ExecutePlan
 from rclpy.duration import Duration
 from rclpy.time import Time
@@ -59,7 +60,7 @@ class StepRunner:
         start = stamp + Duration(seconds=LEAD) if j0 < len(s) else stamp
         msg = trajectory_msg(start, node.frame_id, node.joint_names, s.time[j0:] - t0,
                              *(x[j0:] for x in s.joints(node.joint_kind)))
-        node.publish_recorded('/rcdpr/cable_trajectory', msg, stamp.nanoseconds)
+        node.publish_recorded(B.TOPIC_TRAJECTORY, msg, stamp.nanoseconds)
 
     def _hold(self, goal_handle, k, sp, j, fb) -> float:
         """At a stop (sample ``j``): honour cancel and pause; returns the time held [s]."""
@@ -107,8 +108,8 @@ class StepRunner:
                        clock_type=t0.clock_type)
             pose, js = setpoint_msgs(now, node.frame_id, node.joint_names, s.position[j],
                                      quat[j], q[j], v[j], sp.tensions[j])
-            node.publish_recorded('/rcdpr/platform_pose', pose, now.nanoseconds,
-                                  ('/rcdpr/cable_states', js))
+            node.publish_recorded(B.TOPIC_POSE, pose, now.nanoseconds,
+                                  (B.TOPIC_JOINTS, js))
             if j == 0 or s.path_index[j] != fb.path_index or j == len(s) - 1:
                 fb.path_index = result.last_point = int(s.path_index[j])
                 goal_handle.publish_feedback(fb)
@@ -130,7 +131,7 @@ class StepRunner:
         now = node.get_clock().now()
         req = change_request(plan, k, task_id, now, node.frame_id,
                              None if cable < 0 else (cable, frm, to, after))
-        node.publish_recorded('/rcdpr/exit_point_changes', req, now.nanoseconds)
+        node.publish_recorded(B.TOPIC_REQUEST, req, now.nanoseconds)
         what = f'cable {cable + 1}' if cable >= 0 else 'configuration'
         node.get_logger().info(f'step {k}: requested {what} (configuration '
                                f'{plan.steps[k].configuration.index})')
