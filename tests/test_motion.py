@@ -18,7 +18,6 @@ from hypothesis import strategies as st
 from rcdpr.errors import ProblemError
 from rcdpr.execution import motion as M
 from rcdpr.model import load_problem
-from rcdpr.path import build_path
 from rcdpr.execution.trajectory import plan_trajectory
 
 CASE = "tubular-outer"
@@ -33,7 +32,7 @@ def problem():
 
 @pytest.fixture(scope="module")
 def path(problem):
-    return build_path(problem.path, problem.task.rotation)
+    return problem.discretized_path()
 
 
 def _plan(n):

@@ -17,7 +17,6 @@ from rcdpr.errors import ProblemError
 from rcdpr.execution import motion as M
 from rcdpr.execution import plan_layout as PL
 from rcdpr.model import load_problem
-from rcdpr.path import build_path
 
 CASE = "tubular-inner"
 CONFIGS = (380, 381, 390)          # min-norm tensions exist on the first 60 points of the path
@@ -30,7 +29,7 @@ def problem():
 
 @pytest.fixture(scope="module")
 def path(problem):
-    return build_path(problem.path, problem.task.rotation)
+    return problem.discretized_path()
 
 
 def _steps(problem, n_each=5, configs=CONFIGS):

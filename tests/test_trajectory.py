@@ -13,7 +13,6 @@ from hypothesis import strategies as st
 
 from rcdpr.errors import ProblemError
 from rcdpr.model import load_problem
-from rcdpr.path import build_path
 from rcdpr.constraints.statics import wrench_matrix, cable_geometry
 from rcdpr.execution.trajectory import cable_states, plan_trajectory
 from rcdpr.constraints.wrench import min_norm_tensions_qp
@@ -28,7 +27,7 @@ def problem():
 
 @pytest.fixture(scope="module")
 def path(problem):
-    return build_path(problem.path, problem.task.rotation)
+    return problem.discretized_path()
 
 
 FEASIBLE = (380, 381, 390, 470)        # min-norm tensions exist on the first 60 path points
