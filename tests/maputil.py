@@ -1,4 +1,4 @@
-"""Small feasibility-map problems shared by the map-engine and map-store tests."""
+"""Small problems shared by the tests (map engine, map store, reliability)."""
 
 from __future__ import annotations
 
@@ -30,3 +30,11 @@ def sub_path(problem, step):
     full = problem.discretized_path()
     return types.SimpleNamespace(positions=full.positions[::step].copy(),
                                  rotations=full.rotations[::step].copy())
+
+
+def inner_case_data() -> dict:
+    """The bundled tubular-inner problem as a YAML mapping, with its path file inline."""
+    src = bundled_case_path("tubular-inner")
+    data = yaml.safe_load(src.read_text())
+    data["path"] = yaml.safe_load(src.with_name("tubular-inner.path.yaml").read_text())
+    return data

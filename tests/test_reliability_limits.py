@@ -12,12 +12,12 @@ import pathlib
 import time
 
 import pytest
-import yaml
 
 from rcdpr import admission, cli
 from rcdpr.errors import PathError, ProblemError
 from rcdpr.mapping.engine import prepare
 from rcdpr.model import parse_problem
+from maputil import inner_case_data
 from rcdpr.model.expr import MAX_DEPTH, MAX_LENGTH, Expression, ExpressionError
 
 CASES = pathlib.Path(__file__).resolve().parents[1] / "src" / "rcdpr" / "cases"
@@ -25,9 +25,8 @@ CASES = pathlib.Path(__file__).resolve().parents[1] / "src" / "rcdpr" / "cases"
 
 @pytest.fixture(scope="module")
 def inner() -> dict:
-    data = yaml.safe_load((CASES / "tubular-inner.yaml").read_text())
-    data["path"] = yaml.safe_load((CASES / "tubular-inner.path.yaml").read_text())
-    return data
+    """The tubular-inner problem as data, with its path inline."""
+    return inner_case_data()
 
 
 def _refused(data, field, *fragments):

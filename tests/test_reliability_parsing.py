@@ -18,6 +18,7 @@ from hypothesis import given, settings, strategies as st
 from rcdpr import cli
 from rcdpr.errors import ProblemError
 from rcdpr.model import parse_problem
+from maputil import inner_case_data
 from rcdpr.parsing import MAX_DEPTH, MAX_NODES, load_yaml
 
 CASES = pathlib.Path(__file__).resolve().parents[1] / "src" / "rcdpr" / "cases"
@@ -26,9 +27,7 @@ CASES = pathlib.Path(__file__).resolve().parents[1] / "src" / "rcdpr" / "cases"
 @pytest.fixture(scope="module")
 def inner() -> dict:
     """The tubular-inner problem as data, with its path inline."""
-    data = yaml.safe_load((CASES / "tubular-inner.yaml").read_text())
-    data["path"] = yaml.safe_load((CASES / "tubular-inner.path.yaml").read_text())
-    return data
+    return inner_case_data()
 
 
 def _set(data: dict, dotted: str, value) -> dict:
