@@ -9,7 +9,7 @@
 #
 # Environment overrides: RCDPR_DEMO_CASE (tubular-outer), RCDPR_DEMO_OBJECTIVE (mu1),
 # RCDPR_DEMO_RATE (streaming rate [Hz], 100.0), RCDPR_DEMO_OUT (out/demo),
-# RCDPR_DEMO_PLANNER (exact), RCDPR_DEMO_H1 / RCDPR_DEMO_H2 (Step VII thresholds, 10 / 0.05),
+# RCDPR_DEMO_PLANNER (paper), RCDPR_DEMO_H1 / RCDPR_DEMO_H2 (Step VII thresholds, 20 / 0.25),
 # RCDPR_DEMO_CACHE (map store; default the one of `rcdpr map` / `rcdpr plan`: $RCDPR_CACHE or
 # ~/.cache/rcdpr/maps, so a map either computed is reused here and the other way round),
 # ROS_DOMAIN_ID.
