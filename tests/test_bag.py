@@ -577,3 +577,63 @@ def test_report_reads_sequences_as_the_executor_records_them(tmp_path):
     assert " 12 N" in labels and "step 1: platform must be supported" in labels
     assert len(out["bars"]) == 2 and len(labels) == 2       # no label for the unknown margin
     plt.close(fig)
+
+
+#: ReconfigurationAck as an older rcdpr_msgs might have defined it: no ``message``, a uint16
+#: cable and an extra ``attempts`` field. A bag recorded with it must decode as recorded.
+_OLD_ACK = """std_msgs/Header header
+string task_id
+uint32 step
+uint16 cable
+uint8 attempts
+bool success
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+"""
+
+
+def _old_ack_bag(path):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    old = get_typestore(Stores.ROS2_JAZZY)
+    name = "rcdpr_msgs/msg/ReconfigurationAck"
+    old.register({name: get_types_from_msg(_OLD_ACK, name)[name]})
+    Ack, Header, Time = (old.types[t] for t in (name, "std_msgs/msg/Header",
+                                                "builtin_interfaces/msg/Time"))
+    msg = Ack(header=Header(stamp=Time(sec=3, nanosec=4), frame_id="base"), task_id="t-old",
+              step=2, cable=300, attempts=7, success=True)
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conn = w.add_connection(B.TOPIC_ACK, name, typestore=old)
+        w.write(conn, 5, old.serialize_cdr(msg, name))
+    return msg
+
+
+@pytest.mark.parametrize("complete", [True, False])
+def test_a_bag_is_decoded_with_the_definitions_it_stores(tmp_path, complete):
+    """A bag recorded with another ReconfigurationAck definition decodes as recorded, not
+    with the installed one (which has no ``attempts`` and would misread the bytes)."""
+    path = tmp_path / "old"
+    sent = _old_ack_bag(path)
+    if not complete:
+        (path / "metadata.yaml").unlink()          # read by the record scanner instead
+    contents = B.read_bag(path)
+    assert contents.complete is complete
+    (m,) = contents.on(B.TOPIC_ACK)
+    got = m.decode()
+    assert (got.task_id, got.step, got.cable, got.attempts, got.success) == (
+        sent.task_id, sent.step, sent.cable, sent.attempts, sent.success)
+    assert not hasattr(got, "message")
+    with pytest.raises(B.BagError):              # the installed definition cannot read it
+        B.deserialize(m.data, m.msgtype)
+
+
+def test_a_stored_definition_that_does_not_parse_is_a_bag_error():
+    with pytest.raises(B.BagError, match="does not parse"):
+        B.stored_typestore({"rcdpr_msgs/msg/ReconfigurationAck": "float64[ x\n"})

@@ -5,7 +5,8 @@ storage, ``ros_distro: jazzy``) holding the plan, every reconfiguration request 
 changes), the cable trajectories, platform pose, cable joint state and acknowledgement, each with
 its timestamp and the QoS profile its publisher offers. The ``rcdpr_msgs`` types are registered
 in the ``rosbags`` type store from our installed ``.msg`` files, so the embedded definitions and
-the RIHS01 type hashes are the ones rosidl generated.
+the RIHS01 type hashes are the ones rosidl generated. Reading decodes with the definitions the
+bag itself stores (:func:`stored_typestore`), so a bag outlives a change of the ``.msg`` files.
 
 What is stored: canonical CDR
 -----------------------------
@@ -205,8 +206,47 @@ def _alignment_points(obj) -> int:
     return sum(_alignment_points(getattr(obj, f)) for f in fields if not f.startswith("__"))
 
 
-def _decode(data, msgtype: str):
+def stored_typestore(definitions: Mapping[str, str]):
+    """A ``rosbags`` type store built only from the message definitions a bag stores.
+
+    ``definitions`` maps a message type to the ``ros2msg`` text its MCAP schema holds (the
+    type's ``.msg`` followed by every dependency, as rosbag2 and ``rosbags`` write it). Types
+    whose definition is empty are left out; :class:`BagMessage` decodes those with the
+    installed :func:`typestore`. A bag recorded before a ``.msg`` changed is thus decoded with
+    the definitions it was recorded with, as stock ``rosbags``' ``AnyReader`` does.
+
+    Raises
+    ------
+    BagError
+        A stored definition does not parse.
+    """
+    key = tuple(sorted((t, d) for t, d in definitions.items() if d))
+    return _stored_typestore(key) if key else None
+
+
+@functools.lru_cache(maxsize=8)
+def _stored_typestore(key: tuple):
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    ts = get_typestore(Stores.EMPTY)
+    types: dict = {}
+    for msgtype, text in key:
+        try:
+            types.update(get_types_from_msg(text, msgtype))
+        except Exception as exc:  # noqa: BLE001 - rosbags raises TypesysError / parse errors
+            raise BagError(f"{msgtype}: the definition stored in the bag does not parse: "
+                           f"{exc}") from exc
+    try:
+        ts.register(types)
+    except Exception as exc:  # noqa: BLE001 - conflicting definitions inside one bag
+        raise BagError(f"the bag stores conflicting message definitions: {exc}") from exc
+    return ts
+
+
+def _decode(data, msgtype: str, ts=None):
     """``(message, trailing bytes)`` of CDR ``data``; :class:`BagError` if it does not decode.
+
+    ``ts`` is the type store to decode with (default: the installed :func:`typestore`).
 
     Trailing bytes beyond CDR's final padding (3) are accepted up to 7 per alignment point of
     the decoded message (:func:`_alignment_points`): rmw_fastrtps' size estimate exceeds the
@@ -215,7 +255,8 @@ def _decode(data, msgtype: str):
     """
     if len(data) < 4 or bytes(data[:2]) not in (b"\x00\x00", b"\x00\x01"):
         raise BagError(f"{msgtype}: invalid or unsupported CDR encapsulation")
-    ts = typestore()
+    if ts is None:
+        ts = typestore()
     try:
         md = ts.get_msgdef(msgtype)
     except Exception as exc:  # noqa: BLE001 - rosbags raises TypesysError
@@ -381,13 +422,21 @@ class BagMessage:
     msgtype: str
     timestamp: int
     data: bytes
+    #: Type store of the definitions the bag stores (:func:`stored_typestore`); ``None``: the
+    #: installed :func:`typestore`.
+    types: object = field(default=None, repr=False, compare=False)
 
     def decode(self):
         """The message as a ``rosbags`` dataclass (fields named as in the ``.msg``).
 
-        Uses :func:`deserialize` (also reads bags written before :func:`canonical_cdr`).
+        Decoded with the definition stored in the bag when it has one for this type (a bag
+        recorded before a ``.msg`` changed still decodes as recorded), else with the installed
+        one. Accepts the trailing bytes of bags written before :func:`canonical_cdr`.
         """
-        return deserialize(self.data, self.msgtype)
+        ts = self.types
+        if ts is not None and self.msgtype not in ts.fielddefs:
+            ts = None
+        return _decode(self.data, self.msgtype, ts)[0]
 
 
 @dataclass
@@ -453,10 +502,12 @@ def _channel_qos(body, off: int) -> list:
     return []
 
 
-def _scan_records(buf, channels: dict, schemas: dict, out: list) -> None:
+def _scan_records(buf, channels: dict, schemas: dict, out: list,
+                  definitions: Optional[dict] = None) -> None:
     """Parse MCAP records of ``buf`` (top level or a chunk's records) until it runs out.
 
-    ``channels`` maps a channel id to ``(topic, message type, offered QoS)``.
+    ``channels`` maps a channel id to ``(topic, message type, offered QoS)``;
+    ``definitions``, if given, receives ``message type -> stored ros2msg definition``.
     """
     off, end = 0, len(buf)
     while off + 9 <= end:
@@ -466,10 +517,14 @@ def _scan_records(buf, channels: dict, schemas: dict, out: list) -> None:
         if body_end > end:
             return                                   # truncated record: stop (killed writer)
         body = memoryview(buf)[body_start:body_end]
-        if op == 0x03:                               # schema
+        if op == 0x03:                               # schema: id, name, encoding, data
             (sid,) = _u("<H", body, 0)
-            name, _ = _string(body, 2)
+            name, pos = _string(body, 2)
+            encoding, pos = _string(body, pos)
+            text, _ = _string(body, pos)
             schemas[sid] = name
+            if definitions is not None and encoding == "ros2msg":
+                definitions[name] = text
         elif op == 0x04:                             # channel
             cid, sid = _u("<HH", body, 0)
             topic, pos = _string(body, 4)
@@ -487,16 +542,19 @@ def _scan_records(buf, channels: dict, schemas: dict, out: list) -> None:
             if compression:
                 raise BagError(f"compressed MCAP chunks ({compression}) are not supported "
                                f"for incomplete bags")
-            _scan_records(bytes(body[pos + 8: pos + 8 + size]), channels, schemas, out)
+            _scan_records(bytes(body[pos + 8: pos + 8 + size]), channels, schemas, out,
+                          definitions)
         off = body_end
 
 
-def scan_mcap(file, channels: Optional[dict] = None) -> list:
+def scan_mcap(file, channels: Optional[dict] = None,
+              definitions: Optional[dict] = None) -> list:
     """Messages of an MCAP file read record by record, tolerating a truncated end.
 
     Used for bags whose writer was killed (no summary, no footer); stops at the first
     incomplete record. Only uncompressed chunks (what :class:`BagRecorder` writes).
-    ``channels``, if given, receives ``id -> (topic, type, offered QoS)``.
+    ``channels``, if given, receives ``id -> (topic, type, offered QoS)``; ``definitions``
+    ``message type -> stored ros2msg definition``.
     """
     data = Path(file).read_bytes()
     if not data.startswith(_MCAP_MAGIC):
@@ -505,7 +563,7 @@ def scan_mcap(file, channels: Optional[dict] = None) -> list:
     body = data[len(_MCAP_MAGIC):]
     if body.endswith(_MCAP_MAGIC):
         body = body[: -len(_MCAP_MAGIC)]
-    _scan_records(body, {} if channels is None else channels, {}, out)
+    _scan_records(body, {} if channels is None else channels, {}, out, definitions)
     return out
 
 
@@ -520,7 +578,11 @@ def read_bag(path) -> BagContents:
         raise BagError(f"{path}: not a bag directory")
     if not (path / "metadata.yaml").exists():
         channels: dict = {}
-        msgs = scan_mcap(_mcap_file(path), channels)
+        definitions: dict = {}
+        msgs = scan_mcap(_mcap_file(path), channels, definitions)
+        ts = stored_typestore(definitions)
+        for m in msgs:
+            m.types = ts
         return BagContents(path, False, msgs, {}, {t: q for t, _, q in channels.values()},
                            {t: ty for t, ty, _ in channels.values()})
     from rosbags.rosbag2 import Reader
@@ -531,8 +593,10 @@ def read_bag(path) -> BagContents:
         topics = {c.topic: c.msgtype for c in reader.connections}
         for conn in reader.connections:
             qos[conn.topic] = list(conn.ext.offered_qos_profiles)
+        ts = stored_typestore({c.msgtype: c.msgdef.data for c in reader.connections
+                               if c.msgdef.format.name == "MSG"})
         for conn, t, raw in reader.messages():
-            out.append(BagMessage(conn.topic, conn.msgtype, int(t), bytes(raw)))
+            out.append(BagMessage(conn.topic, conn.msgtype, int(t), bytes(raw), ts))
     import yaml
 
     info = yaml.safe_load((path / "metadata.yaml").read_text()) or {}
