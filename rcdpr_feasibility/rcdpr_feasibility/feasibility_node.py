@@ -40,7 +40,7 @@ import time
 from rcdpr.errors import Cancelled, RcdprError
 from rcdpr.io.problem_request import load_robot_description
 from rcdpr.mapping.engine import compute_map
-from rcdpr.mapping.key import map_key
+from rcdpr.mapping.lookup import cached_map
 from rcdpr.mapping.store import default_root, MapStore
 from rcdpr_feasibility import conversions as conv
 from rcdpr_feasibility.parameters import declare
@@ -112,13 +112,10 @@ class FeasibilityNode(Node):
         try:
             problem = conv.problem_from_msg(goal_handle.request.problem, self.robot,
                                             self.data_dirs)
-            path = problem.discretized_path()
-            key = map_key(problem, path, self.settings)
-            cached = self.store.load(key)
+            path, _, key, cached = cached_map(problem, None, self.settings, self.store)
         except Exception as exc:  # noqa: B902 -- never let execute raise (client would see 0)
             return self._finish(goal_handle, conv.error_code_of(exc), conv.error_message_of(exc))
         if cached is not None:                   # a cache hit never waits behind a computation
-            cached.meta['cache_hit'] = True
             return self._succeed(goal_handle, problem, key, cached, t0)
         with self._cond:
             if len(self._queue) > self.max_queued:
