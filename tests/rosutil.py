@@ -115,3 +115,31 @@ class ProcessGroup:
     def __exit__(self, *exc):
         self.close()
         return False
+
+
+def assert_parameters_described(node, min_count: int = 1) -> set:
+    """Every parameter ``node`` declared has a description, its declared type, and, when it is a
+    number, a unit in brackets (``[s]``, ``[N]``, ``[-]``) and one range (integers in steps of 1).
+
+    The one check of the parameter-declaration rule for every node test; returns the names.
+    """
+    from rcl_interfaces.msg import ParameterType as T
+
+    python_type = {T.PARAMETER_BOOL: bool, T.PARAMETER_INTEGER: int, T.PARAMETER_DOUBLE: float,
+                   T.PARAMETER_STRING: str, T.PARAMETER_STRING_ARRAY: list,
+                   T.PARAMETER_DOUBLE_ARRAY: list, T.PARAMETER_INTEGER_ARRAY: list}
+    names = set(node._parameters) - {"use_sim_time", "start_type_description_service"}
+    assert len(names) >= min_count, (node.get_name(), sorted(names))
+    import re
+
+    for d in node.describe_parameters(sorted(names)):
+        where = (node.get_name(), d.name)
+        assert d.description.strip(), where
+        assert isinstance(node.get_parameter(d.name).value, python_type[d.type]), where
+        if d.type in (T.PARAMETER_INTEGER, T.PARAMETER_DOUBLE):
+            assert re.search(r"\[[^\]]+\]", d.description), where          # a unit
+        if d.type == T.PARAMETER_INTEGER:
+            assert len(d.integer_range) == 1 and d.integer_range[0].step == 1, where
+        if d.type == T.PARAMETER_DOUBLE:
+            assert len(d.floating_point_range) == 1, where
+    return names

@@ -51,8 +51,8 @@ from rcdpr.model import load_problem
 from rcdpr.rotations import quaternion_to_matrix
 from rcdpr.constraints.statics import cable_geometry
 from rcdpr.errors import ProblemError
+from rcdpr_feasibility.parameters import declare
 from rcdpr_msgs.msg import ReconfigurationPlan
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -82,35 +82,23 @@ def pose_rotation(o) -> np.ndarray:
 class SimWinchDriver(Node):
     """Checks every JointState against the inverse kinematics of the matching pose."""
 
-    def __init__(self):
-        super().__init__('rcdpr_sim_winch_driver')
-
-        def desc(kind, text, lo=None, hi=None, read_only=False):
-            d = ParameterDescriptor(type=kind, description=text, read_only=read_only)
-            if lo is not None:
-                d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi)]
-            return d
-
-        F, S = ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_STRING
-        self.declare_parameter('robot', 'tubular-outer', desc(
-            S, 'bundled case name or problem YAML path (anchors, tension bounds, motor data); '
-               'default tubular-outer', read_only=True))
-        self.declare_parameter('tolerance', 1e-6, desc(
-            F, 'largest accepted cable length error [m]; default 1e-6', 0.0, 1.0))
-        self.declare_parameter('report_period', 2.0, desc(
-            F, 'period of the stats log line [s]; default 2.0', 0.01, 3600.0))
-        self.declare_parameter('cable_speed_limit', 0.0, desc(
-            F, 'cable speed limit [m/s]; 0 = from the robot motor data (nominal speed, gearbox, '
-               'drum); default 0', 0.0, 1000.0, read_only=True))
-        self.declare_parameter('cable_accel_limit', 0.0, desc(
-            F, 'cable acceleration limit [m/s^2]; 0 = the robot default of '
-               'rcdpr.execution.motion; default 0', 0.0, 10000.0, read_only=True))
-        self.declare_parameter('limit_tolerance', 1e-3, desc(
-            F, 'relative excess over a limit tolerated before a tick counts as a violation [-]; '
-               'default 1e-3', 0.0, 1.0))
-        self.declare_parameter('joint_kind', 'length', desc(
-            S, 'meaning of JointState.position: "length" (cable length [m]) or "drum_angle" '
-               '(motor-side angle rho_R l / r_W [rad]); default length', read_only=True))
+    def __init__(self, **kwargs):
+        super().__init__('rcdpr_sim_winch_driver', **kwargs)
+        declare(self, 'robot', 'tubular-outer', 'bundled case name or problem YAML path '
+                '(anchors, tension bounds, motor data) [-]')
+        declare(self, 'tolerance', 1e-6, 'largest accepted cable length error [m]',
+                range=(0.0, 1.0), read_only=False)
+        declare(self, 'report_period', 2.0, 'period of the stats log line [s]',
+                range=(0.01, 3600.0), read_only=False)
+        declare(self, 'cable_speed_limit', 0.0, 'cable speed limit [m/s]; 0 = from the robot '
+                'motor data (nominal speed, gearbox, drum)', range=(0.0, 1000.0))
+        declare(self, 'cable_accel_limit', 0.0, 'cable acceleration limit [m/s^2]; 0 = the '
+                'robot default of rcdpr.execution.motion', range=(0.0, 10000.0))
+        declare(self, 'limit_tolerance', 1e-3, 'relative excess over a limit tolerated before '
+                'a tick counts as a violation [-]', range=(0.0, 1.0), read_only=False)
+        declare(self, 'joint_kind', 'length', 'meaning of JointState.position: "length" (cable '
+                'length [m]) or "drum_angle" (motor-side angle rho_R l / r_W [rad]) [-]',
+                constraints='one of length, drum_angle')
         problem = load_problem(self.get_parameter('robot').value)
         self.anchors = np.asarray(problem.robot.anchors, dtype=float)
         self.tau_min = np.asarray(problem.robot.tension_min, dtype=float)

@@ -20,6 +20,7 @@ from rcdpr.execution.motion import MotionLimits
 from rcdpr.model import load_problem
 from rcdpr.constraints.statics import cable_geometry
 from rcdpr.execution.trajectory import cable_states
+from rosutil import assert_parameters_described
 
 PEERS = Path(__file__).parent / "peers"
 CASE = "tubular-inner"
@@ -366,30 +367,20 @@ def test_change_request_carries_one_change_and_the_exit_points_after_it():
     assert whole.steps == plan.steps[:1] and whole.header.stamp.nanosec == 5
 
 
-def test_every_executor_and_pulley_parameter_is_described_typed_and_ranged(tmp_path):
+def test_every_executor_and_driver_parameter_is_described_typed_and_ranged(tmp_path):
     """Description with a unit, the declared type, a range for numbers; rclpy enforces them."""
     import rclpy
-    from rcl_interfaces.msg import ParameterType as T
     from rclpy.parameter import Parameter
 
     from rcdpr_planner.executor_node import ExecutorNode
     from rcdpr_planner.sim_pulley_driver import SimPulleyDriver
-    python_type = {T.PARAMETER_BOOL: bool, T.PARAMETER_INTEGER: int, T.PARAMETER_DOUBLE: float,
-                   T.PARAMETER_STRING: str, T.PARAMETER_STRING_ARRAY: list}
+    from rcdpr_planner.sim_winch_driver import SimWinchDriver
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     try:
-        for cls in (ExecutorNode, SimPulleyDriver):
+        for cls in (ExecutorNode, SimPulleyDriver, SimWinchDriver):
             node = cls(context=ctx)
-            names = set(node._parameters) - {"use_sim_time", "start_type_description_service"}
-            assert len(names) >= 4
-            for d in node.describe_parameters(sorted(names)):
-                assert re.search(r"\[[^\]]+\]", d.description), (cls.__name__, d.name)  # unit
-                assert isinstance(node.get_parameter(d.name).value, python_type[d.type]), d.name
-                if d.type == T.PARAMETER_INTEGER:
-                    assert len(d.integer_range) == 1, d.name
-                if d.type == T.PARAMETER_DOUBLE:
-                    assert len(d.floating_point_range) == 1, d.name
+            assert_parameters_described(node, min_count=4)
             if cls is ExecutorNode:
                 assert node.get_parameter("joint_names").value == [f"cable_{i}" for i in
                                                                    range(1, 9)]

@@ -20,6 +20,7 @@ sys.path.insert(0, str(PEERS))
 from clientlib import case, plan_digest, small_problem  # noqa: E402
 
 from rcdpr_msgs.srv import PlanReconfiguration  # noqa: E402
+from rosutil import assert_parameters_described  # noqa: E402
 
 pytestmark = pytest.mark.ros
 E = PlanReconfiguration.Response
@@ -539,8 +540,8 @@ def test_parameter_yaml_matches_the_declared_parameters(tmp_path, monkeypatch):
 
 
 def test_every_node_parameter_is_described_typed_and_ranged(tmp_path, monkeypatch):
-    """Both nodes declare every parameter with a description, its type and, for numbers, a range
-    (rclpy then refuses a value of the wrong type or outside the range)."""
+    """Both nodes declare every parameter with a description, its type and, for numbers, a unit
+    and a range (rclpy then refuses a value of the wrong type or outside the range)."""
     import rclpy
     from rcl_interfaces.msg import ParameterType as T
     from rclpy.parameter import Parameter
@@ -549,22 +550,12 @@ def test_every_node_parameter_is_described_typed_and_ranged(tmp_path, monkeypatc
     from rcdpr_feasibility.parameters import descriptor
     from rcdpr_planner.planner_node import PlannerNode
     monkeypatch.setenv("RCDPR_CACHE", str(tmp_path))
-    python_type = {T.PARAMETER_BOOL: bool, T.PARAMETER_INTEGER: int, T.PARAMETER_DOUBLE: float,
-                   T.PARAMETER_STRING: str, T.PARAMETER_STRING_ARRAY: list}
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     try:
         for cls in (FeasibilityNode, PlannerNode):
             node = cls(context=ctx)
-            names = set(node._parameters) - {"use_sim_time", "start_type_description_service"}
-            for d in node.describe_parameters(sorted(names)):
-                assert d.description, (cls.__name__, d.name)
-                assert isinstance(node.get_parameter(d.name).value, python_type[d.type]), d.name
-                if d.type == T.PARAMETER_INTEGER:
-                    assert len(d.integer_range) == 1 and d.integer_range[0].step == 1, d.name
-                if d.type == T.PARAMETER_DOUBLE:
-                    assert len(d.floating_point_range) == 1, d.name
-                    assert "[s]" in d.description, d.name           # both are durations
+            assert_parameters_described(node, min_count=4)
             node.destroy_node()
         node = PlannerNode(context=ctx)                             # writable: map_timeout
         bad = node.set_parameters([Parameter("map_timeout", value=0.01)])[0]
