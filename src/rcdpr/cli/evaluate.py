@@ -6,6 +6,11 @@ command prints a JSON list with one object per query, computed by
 :func:`rcdpr.constraints.evaluate.evaluate_poses` (the kernels of the feasibility map). Non-finite numbers
 (``-inf`` capacity margin of a rank-deficient wrench matrix, ``inf`` distance without
 obstacles, NaN errors without tension distribution) are printed as ``null``.
+
+Each object also has a ``diagnosis`` (:mod:`rcdpr.constraints.diagnosis`): ``cables`` (per
+cable, 0-based: the nearest environment object and its distance, the nearest other cable and
+its distance [m]) and ``violations`` (per violated constraint its culprit). ``--format text``
+prints the same as a readable report instead of JSON.
 """
 
 from __future__ import annotations
@@ -28,6 +33,10 @@ def add_arguments(parser):
     parser.add_argument("--queries", required=True, metavar="FILE.json",
                         help='JSON list of {"config": index | {param: value}, "position": [x, y, z]}; '
                              "'-' reads standard input")
+    parser.add_argument("--format", choices=("json", "text"), default="json",
+                        help="json (default): a JSON list, one object per query; text: a readable "
+                             "report per query (constraints, per-cable nearest object and cable, "
+                             "the culprit of each violation)")
 
 
 def _is_number(x) -> bool:
@@ -95,11 +104,13 @@ def _num(x):
     return x if math.isfinite(x) else None
 
 
-def results_json(problem, idx, pos, ev) -> list[dict]:
-    """One JSON-able dict per query."""
+def results_json(problem, idx, pos, diag) -> list[dict]:
+    """One JSON-able dict per query (``diag``: a :class:`~rcdpr.constraints.diagnosis.PoseDiagnosis`)."""
+    from rcdpr.constraints.diagnosis import cables, object_ref, violations
     from rcdpr.constraints.evaluate import failed_names
 
     cs = problem.configurations()
+    ev = diag.evaluation
     out = []
     for k in range(len(ev)):
         has_t = bool(np.all(np.isfinite(ev.tensions[k])))
@@ -120,8 +131,54 @@ def results_json(problem, idx, pos, ev) -> list[dict]:
             "environment_collision": bool(ev.environment_collision[k]),
             "pose_error_ok": bool(ev.pose_error_ok[k]),
             "failed": failed_names(int(ev.failed[k])),
+            "diagnosis": {"platform_inside": object_ref(problem.environment,
+                                                        int(diag.platform_inside[k])),
+                          "cables": _finite(cables(problem, diag, k)),
+                          "violations": _finite(violations(problem, diag, k))},
         })
     return out
+
+
+def _finite(x):
+    """``x`` with every non-finite float as None (JSON has no inf / NaN)."""
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_finite(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def _mm(x) -> str:
+    return "-" if x is None else f"{x * 1e3:.1f} mm"
+
+
+def results_text(problem, results: list[dict]) -> list[str]:
+    """The report of ``--format text``: one block per query of :func:`results_json`."""
+    env = problem.environment
+    lines = []
+    for k, r in enumerate(results):
+        params = " ".join(f"{n}={v:g}" for n, v in r["parameters"].items())
+        margin = r["capacity_margin"]
+        lines += [f"query {k}: config {r['config']} ({params}) at {r['position']} m",
+                  f"  feasible: {'yes' if r['feasible'] else 'no'}"
+                  + (f"   violated: {', '.join(r['failed'])}" if r["failed"] else ""),
+                  f"  capacity margin: {'-inf' if margin is None else f'{margin:.6g} N'}   "
+                  f"cable-cable min: {_mm(r['cable_cable_min_distance'])}   "
+                  f"environment min: {_mm(r['environment_min_distance'])}",
+                  "  cable  nearest object" + " " * 34 + "distance   nearest cable  distance"]
+        for c in r["diagnosis"]["cables"]:
+            o = c["nearest_object"]
+            name = "-" if o is None else env.label(o["index"]).removeprefix("environment.")
+            lines.append(f"  {c['cable']:>5}  {name:<48} {_mm(c['object_distance']):>9}   "
+                         f"{c['nearest_cable']:>13}  {_mm(c['cable_distance']):>8}")
+        inside = r["diagnosis"]["platform_inside"]
+        if inside is not None:
+            lines.append(f"  the platform point lies inside {env.label(inside['index'])}")
+        for v in r["diagnosis"]["violations"]:
+            lines.append(f"  {v['constraint']}: {v['culprit']}")
+    return lines
 
 
 def read_queries(path: str):
@@ -136,13 +193,16 @@ def read_queries(path: str):
 
 
 def run(args) -> int:
-    from rcdpr.constraints.evaluate import evaluate_poses
+    from rcdpr.constraints.diagnosis import diagnose_poses
     from rcdpr.model import load_problem
 
     problem = load_problem(args.case)
     data = read_queries(args.queries)
     idx, pos, rot = parse_queries(problem, data)
-    ev = evaluate_poses(problem, idx, pos, rot)
-    json.dump(results_json(problem, idx, pos, ev), sys.stdout, indent=2)
-    sys.stdout.write("\n")
+    results = results_json(problem, idx, pos, diagnose_poses(problem, idx, pos, rot))
+    if args.format == "text":
+        sys.stdout.write("\n".join(results_text(problem, results)) + "\n")
+    else:
+        json.dump(results, sys.stdout, indent=2)
+        sys.stdout.write("\n")
     return 0

@@ -43,6 +43,9 @@ def add_arguments(parser):
                              "environment constraints pass, tensions / pose error only where the margin "
                              "is also > 0 (same F, ~5x faster); all: everything at every pose (exact "
                              "per-constraint failure counts)")
+    parser.add_argument("--diagnose", action="store_true",
+                        help="also count the environment-colliding poses per obstacle (which "
+                             "object the cables hit; computed on those poses only)")
     parser.add_argument("--no-plot", action="store_true", help="do not write the PNG")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -81,6 +84,32 @@ def summary_lines(fmap, problem) -> list[str]:
     return lines
 
 
+def diagnosis_lines(fmap, problem, path) -> list[str]:
+    """Per-object count of the environment-colliding poses (``--diagnose``; §3.5.3).
+
+    From :func:`rcdpr.constraints.diagnosis.object_collision_counts`, most-hit object first.
+    """
+    import time
+
+    from rcdpr.constraints.diagnosis import object_collision_counts
+
+    t0 = time.perf_counter()
+    res = object_collision_counts(problem, fmap.failed, path.positions, path.rotations)
+    env, n = problem.environment, res["colliding"]
+    lines = [f"environment collisions per object ({n} poses fail environment_collision; a pose "
+             "counts for every object one of its cables is within phi_c / 2 of):"]
+    hit = sorted((o for o in res["objects"] if o["poses"]), key=lambda o: (-o["poses"], o["index"]))
+    width = max([len(env.label(o["index"])) for o in hit] + [10])
+    for o in hit:
+        lines.append(f"  {env.label(o['index']):<{width}} {o['poses']:>10} ({100.0 * o['poses'] / max(n, 1):.2f} %)"
+                     f"   only this object: {o['only']:>9}   cables: {', '.join(map(str, o['cables']))}")
+    clear = len(res["objects"]) - len(hit)
+    if clear:
+        lines.append(f"  {clear} other objects: hit by no cable")
+    lines.append(f"  ({res['segments']} cable segments examined in {time.perf_counter() - t0:.2f} s)")
+    return lines
+
+
 def run(args) -> int:
     from rcdpr.io.plan_io import map_file_key, save_map
     from rcdpr.mapping.key import MapSettings
@@ -112,6 +141,9 @@ def run(args) -> int:
             bar.close()
     for line in summary_lines(fmap, problem):
         print(line)
+    if args.diagnose:   # the map of `rcdpr map` is always on the problem's own path
+        for line in diagnosis_lines(fmap, problem, problem.discretized_path()):
+            print(line)
     base = os.path.join(args.out, f"{problem.name}-map")
     npz, png = base + ".npz", base + ".png"
     fresh = bool(fmap.meta.get("cache_hit")) and map_file_key(npz) == fmap.key

@@ -1,4 +1,10 @@
-"""Obstacles of the workspace (Step IV, paper §3.5.3): spheres, capsules, cylinders, boxes, meshes."""
+"""Obstacles of the workspace (Step IV, paper §3.5.3): spheres, capsules, cylinders, boxes, meshes.
+
+Besides the world-frame arrays the cable-environment distances of
+:mod:`rcdpr.constraints.collision` take, every object answers :meth:`contains` (is a point
+strictly inside the solid?), used to refuse a path point of the platform inside an obstacle
+(:meth:`Environment.first_inside`), and has a :meth:`Environment.label` for messages.
+"""
 
 from __future__ import annotations
 
@@ -20,6 +26,24 @@ class _Object(_Strict):
     name: Optional[str] = None
     pose: Pose = Pose()
 
+    def contains(self, points: Any) -> np.ndarray:
+        """Whether world-frame points lie strictly inside the solid (the surface is outside).
+
+        Parameters
+        ----------
+        points : array_like, shape (n, 3)
+            Points in the world frame [m].
+
+        Returns
+        -------
+        ndarray of bool, shape (n,)
+        """
+        x = np.asarray(points, dtype=float).reshape(-1, 3)
+        return self._contains(x)
+
+    def _contains(self, x: np.ndarray) -> np.ndarray:  # pragma: no cover - every type overrides
+        raise NotImplementedError
+
 
 class Sphere(_Object):
     """Sphere of ``radius`` [m] centred at ``center`` (object frame)."""
@@ -27,6 +51,9 @@ class Sphere(_Object):
     type: Literal["sphere"]
     center: Vec3 = [0.0, 0.0, 0.0]
     radius: PositiveFloat
+
+    def _contains(self, x):
+        return np.linalg.norm(x - self.pose.apply(self.center), axis=-1) < self.radius
 
 
 class Capsule(_Object):
@@ -36,6 +63,12 @@ class Capsule(_Object):
     p0: Vec3
     p1: Vec3
     radius: PositiveFloat
+
+    def _contains(self, x):
+        a, b = self.pose.apply(self.p0), self.pose.apply(self.p1)
+        d = b - a
+        s = np.clip((x - a) @ d / max(float(d @ d), np.finfo(float).tiny), 0.0, 1.0)
+        return np.linalg.norm(x - a - s[:, None] * d, axis=-1) < self.radius
 
 
 class Cylinder(_Object):
@@ -52,6 +85,14 @@ class Cylinder(_Object):
             raise ProblemError("p1", "must differ from p0 (a cylinder needs a length)")
         return self
 
+    def _contains(self, x):
+        a, b = self.pose.apply(self.p0), self.pose.apply(self.p1)
+        height = float(np.linalg.norm(b - a))
+        axis = (b - a) / height
+        h = (x - a) @ axis
+        rho = np.linalg.norm(x - a - h[:, None] * axis, axis=-1)
+        return (h > 0.0) & (h < height) & (rho < self.radius)
+
 
 class Box(_Object):
     """Box of full edge lengths ``size`` [m], centred at the pose position."""
@@ -59,11 +100,16 @@ class Box(_Object):
     type: Literal["box"]
     size: _vector(3, PositiveFloat)
 
+    def _contains(self, x):
+        local = (x - np.asarray(self.pose.position, float)) @ self.pose.rotation  # R^T (x - c)
+        return np.all(np.abs(local) < np.asarray(self.size, float) / 2.0, axis=-1)
+
 
 class Mesh(_Object):
     """Triangle mesh from ``file`` (relative to the problem file), scaled then posed.
 
     Loaded with trimesh at validation time; ``sha256`` is the digest of the file bytes.
+    Only a watertight mesh encloses a solid: :meth:`contains` is False everywhere for an open one.
     """
 
     type: Literal["mesh"]
@@ -130,6 +176,49 @@ class Mesh(_Object):
         mesh.apply_transform(T)
         return mesh
 
+    def _contains(self, x):
+        if not self._local.is_watertight:
+            return np.zeros(len(x), dtype=bool)
+        return np.abs(winding_number(x, self.world_mesh().triangles)) > 0.5
+
+
+#: Point x triangle pairs per block of :func:`winding_number` (bounds its memory to ~100 MB).
+_WINDING_BLOCK = 1_000_000
+
+
+def winding_number(points: Any, triangles: Any) -> np.ndarray:
+    """Generalized winding number of points w.r.t. a closed triangle mesh (Jacobson et al. 2013).
+
+    The sum over the triangles of the signed solid angle they subtend at the point (Van
+    Oosterom & Strackee's formula), over ``4 pi``: 1 inside a closed, outward-oriented
+    surface, 0 outside (-1 inside an inward-oriented one). Evaluated in blocks of points so
+    that a large mesh does not need a (points x triangles) array at once.
+
+    Parameters
+    ----------
+    points : array_like, shape (k, 3)
+        Query points [m].
+    triangles : array_like, shape (t, 3, 3)
+        Triangle corners [m], same frame.
+
+    Returns
+    -------
+    w : ndarray, shape (k,)
+    """
+    x = np.asarray(points, dtype=float).reshape(-1, 3)
+    tri = np.asarray(triangles, dtype=float).reshape(-1, 3, 3)
+    out = np.empty(len(x))
+    step = max(1, _WINDING_BLOCK // max(len(tri), 1))
+    for s in range(0, len(x), step):
+        xs = x[s:s + step]
+        a, b, c = (tri[None, :, k] - xs[:, None] for k in range(3))
+        la, lb, lc = (np.linalg.norm(v, axis=-1) for v in (a, b, c))
+        num = np.einsum("kti,kti->kt", a, np.cross(b, c))
+        den = (la * lb * lc + np.einsum("kti,kti->kt", a, b) * lc
+               + np.einsum("kti,kti->kt", b, c) * la + np.einsum("kti,kti->kt", c, a) * lb)
+        out[s:s + step] = np.arctan2(num, den).sum(-1) / (2.0 * np.pi)
+    return out
+
 
 EnvironmentObject = Annotated[Union[Sphere, Capsule, Cylinder, Box, Mesh],
                               Field(discriminator="type")]
@@ -180,3 +269,38 @@ class Environment(_Strict):
     def meshes(self) -> list:
         """Triangle meshes (:class:`trimesh.Trimesh`) already transformed to the world frame."""
         return [o.world_mesh() for o in self._of(Mesh)]
+
+    def indices(self, kind: str) -> list[int]:
+        """Indices into ``objects`` of the objects of one type, in the order of its accessor.
+
+        ``kind`` is ``"sphere"``, ``"capsule"``, ``"cylinder"``, ``"box"`` or ``"mesh"``;
+        e.g. row ``k`` of :meth:`capsules` is ``objects[indices("capsule")[k]]``.
+        """
+        return [k for k, o in enumerate(self.objects) if o.type == kind]
+
+    def label(self, k: int) -> str:
+        """``environment.objects[k]`` with its type and name, for messages."""
+        o = self.objects[k]
+        return f"environment.objects[{k}] ({o.type}{f' {o.name!r}' if o.name else ''})"
+
+    def first_inside(self, points: Any) -> np.ndarray:
+        """Index of the first object strictly containing each point (-1: in none).
+
+        Parameters
+        ----------
+        points : array_like, shape (n, 3)
+            World-frame points [m], e.g. platform reference points of the path.
+
+        Returns
+        -------
+        ndarray of int, shape (n,)
+        """
+        x = np.asarray(points, dtype=float).reshape(-1, 3)
+        out = np.full(len(x), -1, dtype=np.int64)
+        for k, o in enumerate(self.objects):
+            free = out < 0
+            if not free.any():
+                break
+            hit = np.flatnonzero(free)[o.contains(x[free])]
+            out[hit] = k
+        return out

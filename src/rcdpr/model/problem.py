@@ -5,7 +5,6 @@ from __future__ import annotations
 import ast
 import os
 import pathlib
-import warnings
 from typing import Any, Mapping, Optional
 
 import numpy as np
@@ -74,13 +73,12 @@ class Problem(_Strict):
             if not file.is_absolute():
                 file = pathlib.Path(base) / file
             if not file.is_file():
-                # The bundled path files are written separately; a problem without its path is
-                # still usable for everything but the map, so warn instead of failing.
-                warnings.warn(f"path: file {str(file)!r} does not exist; path set to None",
-                              RuntimeWarning, stacklevel=2)
-                if info.context is not None:
-                    info.context["path_file"] = None
-                return None
+                # an error now, not a warning: a problem without its path failed much later
+                # (map, plan) with a message that did not name the file (issue 15)
+                what = "is not a regular file" if file.exists() else "does not exist"
+                raise ProblemError("", f"path file {str(file)!r} {what}; give the path "
+                                       "inline or the name of an existing path YAML file "
+                                       "(relative to the problem file)")
             data = _read_yaml(file)
             if info.context is not None:
                 info.context["path_file"] = file.resolve()
@@ -114,6 +112,10 @@ class Problem(_Strict):
                                    f"= {pts[j, i, k]!r} lies outside layout.base "
                                    f"[{lo[k]!r}, {hi[k]!r}] for {configs.parameters(j)}")
         self._configs = configs
+        if self.path is not None:  # every via point is a path point: refuse it now, at load
+            names = list(self.path.via_points)
+            _check_outside(self.environment, [self.path.via_points[n] for n in names],
+                           lambda k: (f"path.via_points.{names[k]}", ""))
         if info is not None and info.context:
             self._path_file = info.context.get("path_file")
             src = info.context.get("source")
@@ -160,6 +162,7 @@ class Problem(_Strict):
             path = build_path(self.path, np.asarray(self.task.rotation, float))
         except PathError as exc:  # fields of the path spec, relative to this problem's "path"
             raise PathError(f"path.{exc.field}" if exc.field else "path", exc.problem) from None
+        _check_outside(self.environment, path.positions, lambda k: _point_field(path, k))
         for a in (path.positions, path.rotations):
             a.setflags(write=False)
         self._discretized = (self.path, self.task, path)
@@ -222,6 +225,45 @@ class Problem(_Strict):
             "environment": objects,
             "path": path,
         }
+
+
+def _check_outside(env: Environment, points, field_of) -> None:
+    """PathError naming the first point that lies strictly inside an obstacle.
+
+    The platform reference point (the CoM, §2.1) of a task pose cannot be inside a solid: such a
+    pose is no task, and every cable of it would be reported as colliding only much later, as
+    an unreachable path point. Checked once for the via points (at load) and once for the
+    discretized path (:meth:`Problem.discretized_path`); a point on the surface is allowed.
+
+    Parameters
+    ----------
+    env : Environment
+    points : array_like, shape (n, 3)
+        World-frame points [m].
+    field_of : callable(k) -> (str, str)
+        Dotted field of point ``k`` and a note on where it is (may be empty).
+    """
+    if not env.objects:
+        return
+    x = np.asarray(points, dtype=float).reshape(-1, 3)
+    inside = env.first_inside(x)
+    bad = np.flatnonzero(inside >= 0)
+    if bad.size:
+        k = int(bad[0])
+        field, note = field_of(k)
+        more = f" ({bad.size - 1} more points are inside obstacles)" if bad.size > 1 else ""
+        raise PathError(field, f"the platform point {np.round(x[k], 6).tolist()} m{note} lies "
+                               f"inside {env.label(int(inside[k]))}; move it out of the "
+                               f"obstacle{more}")
+
+
+def _point_field(path: Path, k: int) -> tuple[str, str]:
+    """Field ``path.points[k]`` of a discretized path point and the segment it lies on."""
+    if path.is_via[k]:
+        name = next(n for n, ks in path.via_indices.items() if k in ks)
+        return f"path.points[{k}]", f" (via point {name})"
+    a, b = path.segments[int(path.segment[k])]
+    return f"path.points[{k}]", f" (on segment [{a}, {b}])"
 
 
 def _read_yaml(file: pathlib.Path) -> Any:
