@@ -8,7 +8,6 @@ import json
 import math
 import pathlib
 import re
-import warnings
 
 import numpy as np
 import pytest
@@ -61,16 +60,12 @@ def paper_anchors(wp=0.20, lp=0.20, hp=0.25, c0=0.035):
 
 @pytest.fixture(scope="module")
 def outer():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # path file may not exist yet
-        return load_problem("tubular-outer")
+    return load_problem("tubular-outer")
 
 
 @pytest.fixture(scope="module")
 def inner():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return load_problem("tubular-inner")
+    return load_problem("tubular-inner")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -171,19 +166,13 @@ def test_inner_exit_points_match_eqs_41_44(inner):
 
 
 def test_exit_points_subset_without_cache_matches_full():
-    p = load_problem_quiet("tubular-outer")  # fresh, nothing cached yet
+    p = load_problem("tubular-outer")  # fresh, nothing cached yet
     cs = p.configurations()
     cs._all = None
     idx = np.array([[0, 14399], [7, 1234]])
     sub = cs.exit_points(idx)
     assert sub.shape == (2, 2, 8, 3)
     assert_allclose(sub, cs.exit_points()[idx])
-
-
-def load_problem_quiet(case):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return load_problem(case)
 
 
 def test_outer_coincident_exit_points_when_v2_equals_v4(outer):
@@ -425,7 +414,7 @@ def test_environment_shapes_and_poses(tmp_path):
 def test_canonical_is_stable_and_sensitive(tmp_path, outer):
     a = outer.canonical()
     assert json.loads(json.dumps(a)) == a
-    assert load_problem_quiet("tubular-outer").canonical() == a
+    assert load_problem("tubular-outer").canonical() == a
     assert set(a) >= {"robot", "layout", "task", "environment", "path"}
     assert "tubular-outer" not in json.dumps(a)  # name is not content
     d = small_problem()
@@ -493,12 +482,15 @@ def test_path_errors_are_prefixed(tmp_path):
     assert error_of(d).field == "path"
 
 
-def test_missing_path_file_warns_and_gives_none(tmp_path):
+def test_missing_path_file_is_an_error_naming_the_field(tmp_path):
     d = small_problem()
     d["path"] = "nothing-here.path.yaml"
-    with pytest.warns(RuntimeWarning, match="does not exist"):
-        p = parse_problem(d, base_dir=tmp_path)
-    assert p.path is None and p.path_file is None
+    e = error_of(d, base_dir=tmp_path)
+    assert e.field == "path" and "nothing-here.path.yaml" in e.problem and "does not exist" in e.problem
+    (tmp_path / "a-dir.path.yaml").mkdir()
+    d["path"] = "a-dir.path.yaml"
+    e = error_of(d, base_dir=tmp_path)
+    assert e.field == "path" and "not a regular file" in e.problem
 
 
 # ---------------------------------------------------------------------------------------------

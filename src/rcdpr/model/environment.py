@@ -177,9 +177,15 @@ class Mesh(_Object):
         return mesh
 
     def _contains(self, x):
+        out = np.zeros(len(x), dtype=bool)
         if not self._local.is_watertight:
-            return np.zeros(len(x), dtype=bool)
-        return np.abs(winding_number(x, self.world_mesh().triangles)) > 0.5
+            return out
+        mesh = self.world_mesh()
+        lo, hi = mesh.bounds
+        box = np.flatnonzero(np.all((x > lo) & (x < hi), axis=1))  # the rest is outside: exact
+        if box.size:  # ~0.6 us per (point, triangle) pair
+            out[box] = np.abs(winding_number(x[box], mesh.triangles)) > 0.5
+        return out
 
 
 #: Point x triangle pairs per block of :func:`winding_number` (bounds its memory to ~100 MB).
