@@ -377,7 +377,8 @@ def violations(problem, diag: PoseDiagnosis, k: int) -> list[dict]:
                     f"{[int(i) for i in mc.facet_cables[k]]}"
                     + (f", cables {top} at tension_max" if top else "")
                     + (f", cables {bottom} at tension_min" if bottom else "")
-                    + f"; required wrench vertex {v} {np.round(w, 6).tolist()} [N, N m] lies beyond it")
+                    + f"; -w_e of required wrench vertex {v} (w_e = {np.round(w, 6).tolist()} "
+                      "[N, N m]) lies beyond it, outside the available wrench set (eq. 6)")
             out.append({"constraint": "wrench_feasibility", "margin": margin,
                         "facet_cables": [int(i) for i in mc.facet_cables[k]],
                         "cables_at_tension_max": top, "cables_at_tension_min": bottom,
