@@ -28,6 +28,7 @@ from rcdpr.model.environment import winding_number
 from rcdpr.rotations import rpy_to_matrix
 
 from maputil import outer_case_data, sub_path
+from test_model import small_problem as model_small_problem
 
 RPY = [0.3, -0.2, 0.7]
 
@@ -49,24 +50,10 @@ def objects(mesh_file="box.stl"):
 
 
 def small_problem(tmp_path, path=None) -> dict:
+    """The 6-cable problem of test_model with :func:`objects` (and a box STL) as environment."""
     trimesh.creation.box(extents=[0.3, 0.2, 0.4]).export(tmp_path / "box.stl")
-    d = {
-        "name": "small",
-        "robot": {
-            "anchors": [[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0],
-                        [-0.1, 0.0, 0.1], [0.1, 0.0, 0.1]],
-            "cable_diameter": 0.002, "stiffness": 1.0e5, "tension_max": 1000.0,
-        },
-        "layout": {
-            "constants": {"L": 3.0, "W": 2.0, "H": 2.5},
-            "parameters": {"h": {"values": [1.5, 2.0, 2.5]}, "d": [0.0, 0.5]},
-            "exit_points": [["-L/2", "-W/2", "h"], ["L/2", "-W/2", "h"], ["L/2", "W/2", "h"],
-                            ["-L/2", "W/2", "h"], ["-L/2 + d", 0, 0.0], ["L/2 - d", 0, 0]],
-            "base": {"min": ["-L/2", "-W/2", 0], "max": ["L/2", "W/2", "H"]},
-        },
-        "task": {"mass": 5.0, "position_error_max": 0.002, "orientation_error_max": 0.02},
-        "environment": {"objects": objects()},
-    }
+    d = model_small_problem()
+    d["environment"] = {"objects": objects()}
     if path is not None:
         d["path"] = path
     return d

@@ -5,7 +5,9 @@ writes ``<out>/<case>-map.npz`` with the arrays of
 :attr:`rcdpr.mapping.fmap.FeasibilityMap.FIELDS` (``feasible``, ``capacity_margin``,
 ``tension_norm``, ``position_error``, ``failed``; ``(n_configs, n_points)``) and the map's key
 (written by :func:`rcdpr.io.plan_io.save_map`, read by ``rcdpr plan --map``) and
-``<out>/<case>-map.png`` (:mod:`rcdpr.plots.plot_map`).
+``<out>/<case>-map.png`` (:mod:`rcdpr.plots.plot_map`). ``--diagnose`` adds the number of
+environment-colliding poses per obstacle
+(:func:`rcdpr.constraints.diagnosis.object_collision_counts`, docs/diagnosis.md).
 
 On a cache hit, files that are already up to date are not rewritten (like ``make``): the
 ``.npz`` if it records the same key, the PNG if it is also newer than that ``.npz``. Writing
