@@ -333,14 +333,15 @@ def test_mesh_contains_vs_sphere_and_open_mesh(tmp_path):
     assert not p.environment.objects[1].contains(x).any()   # not watertight: no solid
 
 
-def test_winding_number_blocks_agree_with_collision_reference(monkeypatch):
-    from rcdpr.model import environment
-
-    mesh = trimesh.creation.box(extents=[1.0, 2.0, 0.5])
-    x = np.random.default_rng(5).uniform(-1.5, 1.5, (300, 3))
+def test_winding_number_kernel_agrees_with_the_numpy_form():
+    mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.7)
+    x = np.random.default_rng(5).uniform(-1.0, 1.0, (400, 3))
     ref = collision._winding_number(x, mesh.triangles)
-    monkeypatch.setattr(environment, "_WINDING_BLOCK", 100)   # many blocks of one point
-    assert_allclose(winding_number(x, mesh.triangles), ref, atol=1e-12)
+    w = winding_number(x, mesh.triangles)
+    assert_allclose(w, ref, atol=1e-10)
+    r = np.linalg.norm(x, axis=1)   # the icosphere lies between 0.6 and 0.7 from the centre
+    assert np.all(np.abs(w[r < 0.6] - 1) < 1e-9) and np.all(np.abs(w[r > 0.7]) < 1e-9)
+    assert (r < 0.6).sum() > 20 and (r > 0.7).sum() > 20
 
 
 # ----------------------------------------------------------------------------- path checks

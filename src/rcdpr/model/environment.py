@@ -183,13 +183,10 @@ class Mesh(_Object):
         mesh = self.world_mesh()
         lo, hi = mesh.bounds
         box = np.flatnonzero(np.all((x > lo) & (x < hi), axis=1))  # the rest is outside: exact
-        if box.size:  # ~0.6 us per (point, triangle) pair
+        if box.size:
+
             out[box] = np.abs(winding_number(x[box], mesh.triangles)) > 0.5
         return out
-
-
-#: Point x triangle pairs per block of :func:`winding_number` (bounds its memory to ~100 MB).
-_WINDING_BLOCK = 1_000_000
 
 
 def winding_number(points: Any, triangles: Any) -> np.ndarray:
@@ -197,8 +194,9 @@ def winding_number(points: Any, triangles: Any) -> np.ndarray:
 
     The sum over the triangles of the signed solid angle they subtend at the point (Van
     Oosterom & Strackee's formula), over ``4 pi``: 1 inside a closed, outward-oriented
-    surface, 0 outside (-1 inside an inward-oriented one). Evaluated in blocks of points so
-    that a large mesh does not need a (points x triangles) array at once.
+    surface, 0 outside (-1 inside an inward-oriented one). Compiled kernel
+    (:mod:`rcdpr.model._winding_kernel`), parallel over the points, no (points x triangles)
+    array.
 
     Parameters
     ----------
@@ -211,18 +209,12 @@ def winding_number(points: Any, triangles: Any) -> np.ndarray:
     -------
     w : ndarray, shape (k,)
     """
-    x = np.asarray(points, dtype=float).reshape(-1, 3)
-    tri = np.asarray(triangles, dtype=float).reshape(-1, 3, 3)
+    from rcdpr.model._winding_kernel import winding_numbers
+
+    x = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 3))
+    tri = np.ascontiguousarray(np.asarray(triangles, dtype=float).reshape(-1, 3, 3))
     out = np.empty(len(x))
-    step = max(1, _WINDING_BLOCK // max(len(tri), 1))
-    for s in range(0, len(x), step):
-        xs = x[s:s + step]
-        a, b, c = (tri[None, :, k] - xs[:, None] for k in range(3))
-        la, lb, lc = (np.linalg.norm(v, axis=-1) for v in (a, b, c))
-        num = np.einsum("kti,kti->kt", a, np.cross(b, c))
-        den = (la * lb * lc + np.einsum("kti,kti->kt", a, b) * lc
-               + np.einsum("kti,kti->kt", b, c) * la + np.einsum("kti,kti->kt", c, a) * lb)
-        out[s:s + step] = np.arctan2(num, den).sum(-1) / (2.0 * np.pi)
+    winding_numbers(x, tri, out)
     return out
 
 
