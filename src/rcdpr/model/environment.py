@@ -194,9 +194,8 @@ def winding_number(points: Any, triangles: Any) -> np.ndarray:
 
     The sum over the triangles of the signed solid angle they subtend at the point (Van
     Oosterom & Strackee's formula), over ``4 pi``: 1 inside a closed, outward-oriented
-    surface, 0 outside (-1 inside an inward-oriented one). Compiled kernel
-    (:mod:`rcdpr.model._winding_kernel`), parallel over the points, no (points x triangles)
-    array.
+    surface, 0 outside (-1 inside an inward-oriented one). Compiled serial kernel
+    (:mod:`rcdpr.model._winding_kernel`), no (points x triangles) array.
 
     Parameters
     ----------
