@@ -453,3 +453,25 @@ def test_cli_map_diagnose_counts_per_object(capsys, tmp_path):
         row = next(line for line in lines if line.startswith(f"  {p.environment.label(o['index'])} "))
         assert f" {o['poses']} (" in row and f"only this object: {o['only']:>9}" in row
     assert f"({res['colliding']} poses fail environment_collision" in out
+
+
+def test_object_collision_counts_with_every_object_type(tmp_path):
+    from rcdpr.mapping.engine import compute_map
+
+    path = {"via_points": {"A": [0.8, 0.7, 0.5], "B": [0.8, -0.7, 0.5], "C": [-0.6, 0.0, 1.2]},
+            "segments": [["A", "B"], ["B", "C"]], "n_points": 40}
+    p = parse_problem(small_problem(tmp_path, path), base_dir=tmp_path)
+    dp = p.discretized_path()
+    fmap = compute_map(p, workers=1)
+    res = D.object_collision_counts(p, fmap.failed, dp.positions, dp.rotations)
+    n_c, n_p = fmap.failed.shape
+    jj, ii = (a.ravel() for a in np.meshgrid(np.arange(n_c), np.arange(n_p), indexing="ij"))
+    exits = p.configurations().exit_points(jj)
+    g = statics.cable_geometry(exits, dp.positions[ii], dp.rotations[ii], p.robot.anchors)
+    d = D.cable_object_distances(exits, dp.positions[ii][:, None, :] + g.r, p.environment)
+    hit = (d < p.robot.cable_diameter / 2).any(axis=1)           # (poses, objects), no dedup
+    assert res["colliding"] == ((fmap.failed.ravel() & CONSTRAINT_BITS["environment_collision"]) != 0).sum()
+    assert [o["poses"] for o in res["objects"]] == hit.sum(axis=0).tolist()
+    assert [o["only"] for o in res["objects"]] == (hit & (hit.sum(axis=1) == 1)[:, None]).sum(axis=0).tolist()
+    types = {p.environment.objects[k].type for k in np.flatnonzero(hit.any(axis=0))}
+    assert {"mesh", "box"} <= types and len(types) >= 3, types

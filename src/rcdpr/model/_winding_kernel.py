@@ -4,7 +4,7 @@ Hand-written because the inside test of a path against a user's STL obstacle
 (:meth:`rcdpr.model.environment.Mesh.contains`) visits every (point, triangle) pair: the numpy
 form (:func:`rcdpr.constraints.collision._winding_number`, (points, triangles, 3) temporaries)
 costs ~0.8 us per pair, i.e. ~40 s for 500 path points near a 100,000-triangle mesh; this
-scalar loop needs no temporaries (~0.1-0.2 us per pair, one atan2 each). Serial on purpose:
+scalar loop needs no temporaries (~50 ns per pair here, one atan2 each). Serial on purpose:
 it runs while a problem is loaded, possibly in a service's worker thread next to the map's
 parallel kernels, and must not enter numba's thread pool from there. Same formula (Van
 Oosterom & Strackee's solid angle of each triangle), compared with the numpy form in the tests.
