@@ -184,7 +184,6 @@ class Mesh(_Object):
         lo, hi = mesh.bounds
         box = np.flatnonzero(np.all((x > lo) & (x < hi), axis=1))  # the rest is outside: exact
         if box.size:
-
             out[box] = np.abs(winding_number(x[box], mesh.triangles)) > 0.5
         return out
 
