@@ -23,7 +23,8 @@ import numpy as np
 
 from rcdpr.errors import ProblemError
 
-HELP = "evaluate the constraints of single (configuration, position) queries (JSON in, JSON out)"
+HELP = ("evaluate the constraints of single (configuration, position) queries and say why they fail "
+        "(JSON in; JSON or text out)")
 
 _KEYS = {"config", "position", "rotation"}
 
