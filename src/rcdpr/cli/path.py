@@ -28,7 +28,7 @@ def add_arguments(parser) -> None:
 
 
 def _discretize(case: str, route):
-    """-> (name, discretized Path, capsules or None) of a problem or a ``*.path.yaml`` file."""
+    """-> (name, discretized Path, environment or None) of a problem or a ``*.path.yaml`` file."""
     from rcdpr.path import build_path, load_path_spec
     p = pathlib.Path(case)
     if p.name.endswith(".path.yaml") and p.is_file():
@@ -37,11 +37,11 @@ def _discretize(case: str, route):
     problem = load_problem(case)
     if problem.path is None:
         raise PathError("path", f"case {case!r} has no path (or its path file is missing)")
-    caps = problem.environment.capsules()
+    env = problem.environment
     if route is None:
-        return problem.name, problem.discretized_path(), caps
+        return problem.name, problem.discretized_path(), env
     # another of the equally short routes than the problem's own (route 0)
-    return problem.name, build_path(problem.path, np.asarray(problem.task.rotation, float), route=route), caps
+    return problem.name, build_path(problem.path, np.asarray(problem.task.rotation, float), route=route), env
 
 
 def records(path):
@@ -66,7 +66,7 @@ def records(path):
 def run(args) -> int:
     if args.route is not None and args.route < 0:
         raise PathError("route", f"must be >= 0, got {args.route}")
-    name, path, caps = _discretize(args.case, args.route)
+    name, path, env = _discretize(args.case, args.route)
     out = output_dir(args.out)
     rows = records(path)
     buf = io.StringIO()
@@ -90,7 +90,7 @@ def run(args) -> int:
     if not args.no_plot:
         from rcdpr.plots.plot_path import plot_path
         files.append(out / f"{name}.path.png")
-        plot_path(path, files[2], capsules=caps, title=name)
+        plot_path(path, files[2], environment=env, title=name)
     opts = "more than 1000" if path.route_options is None else str(path.route_options)
     print(f"case {name}: {len(path.via_points)} via points, {path.n_covered} segments "
           f"({path.covered_length:.3f} m)")

@@ -15,12 +15,16 @@ import numpy as np
 
 from rcdpr.atomic import atomic_savefig
 from rcdpr.errors import ProblemError
+from rcdpr.plots.draw import (cable_legend_handles, coords, draw_cables, draw_obstacles,
+                              draw_via_points, obstacle_legend_handles, style_axes)
+from rcdpr.plots.scene import cable_states, scene_obstacles
 
 __all__ = ["render_problem", "draw_problem", "path_positions_of", "platform_position_of"]
 
 _BOX_EDGES = [(0, 1), (1, 3), (3, 2), (2, 0), (4, 5), (5, 7), (7, 6), (6, 4),
               (0, 4), (1, 5), (2, 6), (3, 7)]
-_MAX_MESH_FACES = 4000  # drawing more triangles only slows matplotlib down
+GRID_COLOR = "#74a9cf"   # possible exit points
+PATH_COLOR = "#1f4e9c"   # the task path
 
 
 def _box_corners(lo, hi) -> np.ndarray:
@@ -62,7 +66,8 @@ def _grid_points(problem) -> np.ndarray:
 
 def draw_problem(ax, problem, *, view: str = "3d", config: Optional[int] = None,
                  path_positions: Optional[np.ndarray] = None,
-                 platform_position: Optional[np.ndarray] = None) -> dict:
+                 platform_position: Optional[np.ndarray] = None,
+                 via_points: Optional[dict] = None, obstacles=None, states=None) -> dict:
     """Draw a problem into one matplotlib axes.
 
     Parameters
@@ -72,29 +77,38 @@ def draw_problem(ax, problem, *, view: str = "3d", config: Optional[int] = None,
     view : {"3d", "top"}
         3-D view, or top view with y_b horizontal and x_b vertical.
     config : int, optional
-        Configuration index whose exit points and cables are highlighted.
+        Configuration index whose exit points and cables are drawn; each cable is coloured by
+        the constraint it violates at the platform position (:func:`rcdpr.plots.scene.cable_states`).
     path_positions : ndarray, shape (n_P, 3), optional
         Path to draw [m].
     platform_position : ndarray, shape (3,), optional
         Platform CoM for the cables (default :func:`platform_position_of`).
+    via_points : dict name -> (3,), optional
+        Via points, drawn with their names.
+    obstacles : list of :class:`rcdpr.plots.scene.Obstacle`, optional
+        Default ``scene_obstacles(problem.environment)`` (pass it to build it once per figure).
+    states : :class:`rcdpr.plots.scene.CableStates`, optional
+        The cables of ``config`` if already evaluated (default: evaluated here).
 
     Returns
     -------
     dict
-        Counts of what was drawn: ``grid_points``, ``objects``, ``cables``, ``path_points``.
+        What was drawn: ``grid_points``, ``objects``, ``objects_by_kind`` ({kind: n}),
+        ``cables``, ``path_points``, ``via_points``, ``cable_states`` (or None).
     """
     if view not in ("3d", "top"):
         raise ProblemError("view", f"expected '3d' or 'top', got {view!r}")
     top = view == "top"
-
-    def P(points):  # (n, 3) -> coordinates for this view
-        points = np.asarray(points, dtype=float).reshape(-1, 3)
-        return (points[:, 1], points[:, 0]) if top else (points[:, 0], points[:, 1], points[:, 2])
+    if obstacles is None:
+        obstacles = scene_obstacles(problem.environment)
 
     def line(points, **kw):
-        ax.plot(*P(points), **kw)
+        return ax.plot(*coords(points, view), **kw)
 
-    counts = {"grid_points": 0, "objects": 0, "cables": 0, "path_points": 0}
+    counts = {"grid_points": 0, "objects": len(obstacles), "cables": 0, "path_points": 0,
+              "via_points": 0, "cable_states": None, "objects_by_kind": {}}
+    for ob in obstacles:
+        counts["objects_by_kind"][ob.kind] = counts["objects_by_kind"].get(ob.kind, 0) + 1
     lo, hi = _base_bounds(problem)
     corners = _box_corners(lo, hi)
     for i, j in _BOX_EDGES:
@@ -102,79 +116,32 @@ def draw_problem(ax, problem, *, view: str = "3d", config: Optional[int] = None,
 
     grid = _grid_points(problem)
     counts["grid_points"] = len(grid)
-    ax.scatter(*P(grid), s=6, color="tab:blue", alpha=0.5, label="possible exit points",
+    ax.scatter(*coords(grid, view), s=6, color=GRID_COLOR, label="possible exit points",
                **({} if top else {"depthshade": False}))
-
-    env = problem.environment
-    tube = dict(color="goldenrod", solid_capstyle="round")
-    p0, p1, r = env.capsules()
-    for a, b in zip(p0, p1):
-        line(np.stack([a, b]), lw=3.0, **tube)
-    c0, c1, cr = env.cylinders()
-    for a, b in zip(c0, c1):
-        line(np.stack([a, b]), lw=4.0, color="darkorange")
-    sc, sr = env.spheres()
-    if len(sc):
-        ax.scatter(*P(sc), s=(40 * sr / sr.max()) ** 2, color="darkorange", alpha=0.6)
-    bc, bR, bh = env.boxes()
-    unit = _box_corners(-np.ones(3), np.ones(3))
-    for c, R, h in zip(bc, bR, bh):
-        pts = (unit * h) @ R.T + c
-        for i, j in _BOX_EDGES:
-            line(pts[[i, j]], color="sienna", lw=1.2)
-    meshes = env.meshes()
-    for mesh in meshes:
-        faces = mesh.faces[:: max(1, len(mesh.faces) // _MAX_MESH_FACES)]
-        tri = mesh.vertices[faces]
-        if top:
-            ax.scatter(mesh.vertices[:, 1], mesh.vertices[:, 0], s=2, color="sienna", alpha=0.5)
-        else:
-            from mpl_toolkits.mplot3d.art3d import Poly3DCollection
-            ax.add_collection3d(Poly3DCollection(tri, facecolor="sandybrown", edgecolor="sienna",
-                                                 linewidth=0.1, alpha=0.5))
-    counts["objects"] = len(p0) + len(c0) + len(sc) + len(bc) + len(meshes)
-    if len(p0):
-        line(np.stack([p0[0], p0[0]]), lw=3.0, label="environment", **tube)
+    draw_obstacles(ax, obstacles, view)
 
     if path_positions is not None and len(path_positions):
         path_positions = np.asarray(path_positions, dtype=float)
-        line(path_positions, color="tab:red", lw=1.2, label="path")
-        ax.scatter(*P(path_positions[:1]), s=30, color="tab:red", marker="o")
+        line(path_positions, color=PATH_COLOR, lw=1.2, label="path", zorder=4)
+        ax.scatter(*coords(path_positions[:1], view), s=30, color=PATH_COLOR, marker="o",
+                   zorder=4)
         counts["path_points"] = len(path_positions)
+    if via_points:
+        draw_via_points(ax, via_points, view)
+        counts["via_points"] = len(via_points)
 
     if config is not None:
-        cs = problem.configurations()
-        a = cs.exit_points(int(config))
-        t = platform_position if platform_position is not None \
-            else platform_position_of(problem, path_positions)
-        t = np.asarray(t, dtype=float)
-        if t.shape != (3,) or not np.all(np.isfinite(t)):
-            raise ProblemError("position", f"expected 3 finite numbers, got {t.tolist()}")
-        b = t + np.asarray(problem.robot.anchors) @ problem.task.rotation.T
-        for ai, bi in zip(a, b):
-            line(np.stack([ai, bi]), color="black", lw=0.8)
-        ax.scatter(*P(a), s=30, color="tab:green", label=f"exit points of configuration {config}",
+        if states is None:
+            t = platform_position if platform_position is not None \
+                else platform_position_of(problem, path_positions)
+            states = cable_states(problem, int(config), t)
+        draw_cables(ax, states, view)
+        ax.scatter(*coords(states.exit_points, view), s=30, color="tab:green", zorder=7,
                    **({} if top else {"depthshade": False}))
-        ax.scatter(*P(b), s=6, color="black")
-        counts["cables"] = len(a)
+        counts["cables"] = len(states.exit_points)
+        counts["cable_states"] = states
 
-    if top:
-        ax.set_aspect("equal")
-        ax.set_xlabel("y_b [m]")
-        ax.set_ylabel("x_b [m]")
-        pad = 0.1
-        ax.set_xlim(lo[1] - pad, hi[1] + pad)
-        ax.set_ylim(lo[0] - pad, hi[0] + pad)
-        ax.grid(True, lw=0.3)
-    else:
-        ax.set_xlabel("x_b [m]")
-        ax.set_ylabel("y_b [m]")
-        ax.set_zlabel("z_b [m]")
-        ax.set_xlim(lo[0], hi[0])
-        ax.set_ylim(lo[1], hi[1])
-        ax.set_zlim(lo[2], hi[2])
-        ax.set_box_aspect(tuple(np.maximum(hi - lo, 1e-3)))
-        ax.view_init(elev=22, azim=-60)
+    style_axes(ax, view, lo, hi)
     return counts
 
 
@@ -208,28 +175,38 @@ def render_problem(problem, out_file: str | os.PathLike, *, config: Optional[int
 
     if config is not None:
         problem.configurations()._indices(config, "config")  # clear error before drawing
+    via_points = None
     if isinstance(path_positions, str) and path_positions == "auto":
         path_positions = path_positions_of(problem)
+        if path_positions is not None:
+            via_points = problem.discretized_path().via_points
+    obstacles = scene_obstacles(problem.environment)
     out_file = pathlib.Path(out_file)
-    fig = plt.figure(figsize=(15, 6.8))
+    fig = plt.figure(figsize=(15, 7.4))
     try:
         gs = fig.add_gridspec(1, 2, width_ratios=[1.25, 1.0])
         ax3 = fig.add_subplot(gs[0], projection="3d")
         ax2 = fig.add_subplot(gs[1])
-        kw = dict(config=config, path_positions=path_positions, platform_position=platform_position)
+        kw = dict(config=config, path_positions=path_positions, platform_position=platform_position,
+                  via_points=via_points, obstacles=obstacles)
         counts = draw_problem(ax3, problem, view="3d", **kw)
-        draw_problem(ax2, problem, view="top", **kw)
-        ax2.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=4, fontsize=8)
+        draw_problem(ax2, problem, view="top", states=counts["cable_states"], **kw)
+        handles = [h for h in ax2.get_legend_handles_labels()[0]] \
+            + obstacle_legend_handles(obstacles) + cable_legend_handles(counts["cable_states"],
+                                                                        config)
+        fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 5), fontsize=8,
+                   frameon=False)
         ax3.set_title("3-D view", fontsize=10)
-        ax2.set_title("top view", fontsize=10)
+        ax2.set_title("top view (looking down -z_b)", fontsize=10)
         if title is None:
             cs = problem.configurations()
             title = f"{problem.name}: {cs.n_configs} configurations " \
-                    f"({' x '.join(str(n) for n in cs.shape)}), {len(problem.environment.objects)} " \
-                    f"obstacles" + (f", configuration {config}: {cs.parameters(int(config))}"
-                                    if config is not None else "")
+                    f"({' x '.join(str(n) for n in cs.shape)}), {len(obstacles)} obstacles"
+            if config is not None:
+                par = ", ".join(f"{k} = {v:g}" for k, v in cs.parameters(int(config)).items())
+                title += f"; configuration {config} ({par})"
         fig.suptitle(title, fontsize=11)
-        fig.tight_layout()
+        fig.tight_layout(rect=(0, 0.06, 1, 0.96))
         atomic_savefig(fig, out_file, dpi=dpi)
     finally:
         plt.close(fig)
