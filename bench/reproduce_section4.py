@@ -100,7 +100,7 @@ def main(argv=None):
         sel = res["outer"]["_selection"]
         img = img_dir / "results-outer-mu1.png"
         plot_plan(p, sel.feasible, img, title=f"tubular-outer, exact planner, objective mu1 "
-                  f"(h1 = {sel.h1}, h2 = {sel.h2})")
+                  f"(h1 = {sel.h1}, h2 = {sel.h2})", problem=outer)
         res["image"] = os.path.relpath(img, out.parent)
     res["total_s"] = time.perf_counter() - t_all
     text = render(res)

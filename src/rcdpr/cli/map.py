@@ -166,7 +166,7 @@ def run(args) -> int:
         def label(j):
             return " ".join(f"{k}={v:g}" for k, v in cs.parameters(j).items())
 
-        png = plot_feasibility_map(fmap, png, config_labels=label,
+        png = plot_feasibility_map(fmap, png, config_labels=label, problem=problem,
                                    title=f"{problem.name}: feasibility map (Definition 1)")
         print(f"wrote {png}")
     return 0

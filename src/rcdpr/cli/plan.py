@@ -65,7 +65,7 @@ def format_plan(plan) -> str:
                      f"C{st['config']:<6} {ch:>7}  {par}")
     c = plan.costs
     mu1 = "n/a" if c["mu1"] is None else str(c["mu1"])
-    lines.append("mu1 []  mu2 [N]  mu3 [mm]  mu4 [N]  mu5 [N]  (mu5 paper eq. 24 sum)")
+    lines.append("mu1 []  mu2 [N] (maximized)  mu3 [mm]  mu4 [N]  mu5 [N]  (mu5 paper eq. 24 sum)")
     lines.append(f"{mu1}  {c['mu2']:.4g}  {c['mu3'] * 1e3:.4g}  {c['mu4']:.4g}  {c['mu5']:.4g}  "
                  f"({c['mu5_paper']:.4g})")
     if plan.tradeoff:
@@ -119,6 +119,6 @@ def run(args) -> int:
         from rcdpr.plots.plot_plan import plot_plan    # matplotlib: only for the PNG
 
         paths = write_plan(plan, args.out)
-        png = plot_plan(plan, sel.feasible, Path(args.out) / "plan.png")
+        png = plot_plan(plan, sel.feasible, Path(args.out) / "plan.png", problem=problem)
         print(f"wrote {paths['json']}, {paths['yaml']}, {png}")
     return 0

@@ -8,7 +8,10 @@ configuration. With 14,400 configurations a full image is unreadable, so
   sorted by coverage, best on top, feasible poses dark;
 * under it, on the same x axis, the number of feasible configurations at every path point
   (a point with zero needs no planner to be declared unreachable);
-* on the right, the histogram of coverage over *all* configurations.
+* on the right, the histogram of coverage over *all* configurations;
+* with the problem, a top view of the cell: every obstacle (labelled, :mod:`rcdpr.plots.draw`),
+  the path points coloured by their number of feasible configurations, those reachable by none
+  marked, and the via points.
 """
 
 from __future__ import annotations
@@ -39,8 +42,44 @@ def coverage_order(feasible: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return order, cov
 
 
+def _draw_scene(ax, problem, per_point, n_c):
+    """Top view: obstacles, path points coloured by feasible-configuration count."""
+    import matplotlib.pyplot as plt
+
+    from rcdpr.errors import ProblemError
+    from rcdpr.plots.draw import (coords, draw_obstacles, draw_via_points,
+                                  obstacle_legend_handles, scene_bounds, style_axes)
+    from rcdpr.plots.scene import scene_obstacles
+
+    if problem.path is None:
+        raise ProblemError("path", "the problem has no path to draw the map on")
+    path = problem.discretized_path()
+    P = np.asarray(path.positions, float)
+    if len(P) != len(per_point):
+        raise ProblemError("path", f"has {len(P)} points, the map {len(per_point)}: not the "
+                           "problem the map was computed for")
+    obstacles = scene_obstacles(problem.environment)
+    draw_obstacles(ax, obstacles, "top")
+    sc = ax.scatter(*coords(P, "top"), c=per_point, cmap="viridis", vmin=0,
+                    vmax=max(1, int(per_point.max())), s=10, zorder=6)
+    zero = per_point == 0
+    if zero.any():
+        ax.scatter(*coords(P[zero], "top"), s=30, marker="x", color="crimson", zorder=7,
+                   label=f"{int(zero.sum())} points reachable by no configuration")
+    draw_via_points(ax, path.via_points, "top")
+    lo, hi = scene_bounds(P, obstacles)
+    style_axes(ax, "top", lo, hi, pad=0.2)
+    cb = plt.colorbar(sc, ax=ax, fraction=0.04, pad=0.02)
+    cb.set_label(f"feasible configurations (of {n_c})", fontsize=8)
+    handles = obstacle_legend_handles(obstacles) + ax.get_legend_handles_labels()[0]
+    if handles:
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=2,
+                  fontsize=7, frameon=False)
+    ax.set_title("where along the path (top view)", fontsize=9)
+
+
 def plot_feasibility_map(fmap, out_png, *, title: str | None = None, top: int = 300,
-                         config_labels=None) -> str:
+                         config_labels=None, problem=None) -> str:
     """Write a PNG of the feasibility map (atomically) and return its path.
 
     Parameters
@@ -52,6 +91,8 @@ def plot_feasibility_map(fmap, out_png, *, title: str | None = None, top: int = 
         Number of best-covering configurations drawn as rows.
     config_labels : callable(j) -> str, optional
         Label of configuration ``j`` (e.g. its design parameters) for the best few rows.
+    problem : rcdpr.model.Problem, optional
+        Adds the top view of the cell (obstacles, path points by feasible-configuration count).
     """
     import matplotlib
 
@@ -66,9 +107,10 @@ def plot_feasibility_map(fmap, out_png, *, title: str | None = None, top: int = 
     img = f[shown].astype(np.uint8)
     per_point = f.sum(axis=0)
 
-    fig = plt.figure(figsize=(13, 7.5), dpi=110)
-    gs = fig.add_gridspec(2, 2, width_ratios=(4.2, 1.3), height_ratios=(3.2, 1.0),
-                          hspace=0.08, wspace=0.22)
+    scene = problem is not None
+    fig = plt.figure(figsize=(19 if scene else 13, 7.5), dpi=110)
+    gs = fig.add_gridspec(2, 3 if scene else 2, width_ratios=(4.2, 1.3) + ((3.0,) if scene else ()),
+                          height_ratios=(3.2, 1.0), hspace=0.08, wspace=0.22)
     ax = fig.add_subplot(gs[0, 0])
     ax.imshow(img, aspect="auto", interpolation="nearest",
               cmap=ListedColormap(["#eeeeee", "#1b7837"]), vmin=0, vmax=1,
@@ -107,6 +149,12 @@ def plot_feasibility_map(fmap, out_png, *, title: str | None = None, top: int = 
         lines.append(f"#{rank + 1} C{int(j)}{lab}  {100 * cov[j]:.1f} %")
     axt.text(-0.15, 0.7, "\n".join(lines), va="top", ha="left", fontsize=7.5, family="monospace",
              transform=axt.transAxes)
+    try:
+        if scene:
+            _draw_scene(fig.add_subplot(gs[:, 2]), problem, per_point, n_c)
+    except BaseException:
+        plt.close(fig)
+        raise
     out_png = os.fspath(out_png)
     try:
         with atomic_path(out_png, ".png", make_parents=True) as tmp:
