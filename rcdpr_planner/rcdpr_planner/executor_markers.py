@@ -11,35 +11,26 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""RViz markers of the executor (``rcdpr/markers``): structure, path, exit points, cables,
-platform and a text with the step and configuration. Moved out of the executor node.
+"""RViz markers of the executor (``rcdpr/markers``): obstacles with labels, path, exit points,
+cables, platform and a text with the step and configuration. Moved out of the executor node.
+
+What the obstacle markers contain (every type: capsule, cylinder, sphere, box, mesh, and the
+labels) is decided by the core, :func:`rcdpr.plots.markers.obstacle_markers`; this module only
+builds the messages.
 """
 
 from __future__ import annotations
 
-import itertools
-
 from geometry_msgs.msg import Point
 import numpy as np
+from rcdpr.plots.markers import obstacle_markers
+from rcdpr.plots.scene import scene_obstacles
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
 
 def point(p) -> Point:
     return Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
-
-
-def quat_from_z(d: np.ndarray):
-    """Quaternion (x, y, z, w) rotating +z onto the direction ``d``."""
-    d = d / max(np.linalg.norm(d), 1e-12)
-    z = np.array([0.0, 0.0, 1.0])
-    c = float(np.dot(z, d))
-    if c < -1 + 1e-9:
-        return (1.0, 0.0, 0.0, 0.0)
-    ax = np.cross(z, d)
-    q = np.array([ax[0], ax[1], ax[2], 1.0 + c])
-    q /= np.linalg.norm(q)
-    return tuple(float(v) for v in q)
 
 
 class ExecutorMarkers:
@@ -57,36 +48,22 @@ class ExecutorMarkers:
         mk.ns, mk.id, mk.type, mk.action = ns, mid, mtype, Marker.ADD
         mk.pose.orientation.w = 1.0
         mk.scale.x, mk.scale.y, mk.scale.z = (float(s) for s in scale)
-        mk.color = ColorRGBA(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
+        mk.color = ColorRGBA(r=float(rgba[0]), g=float(rgba[1]), b=float(rgba[2]),
+                             a=float(rgba[3]))
         return mk
 
     def _structure_markers(self) -> list:
-        """Environment objects (capsules/cylinders as cylinders, spheres, boxes)."""
-        env = self.problem.environment
+        """Every environment object and its label (:func:`rcdpr.plots.markers.obstacle_markers`)."""
         out = []
-        yellow = (0.95, 0.8, 0.1, 0.9)
-        k = 0
-        for p0, p1, r in itertools.chain(zip(*env.capsules()), zip(*env.cylinders())):
-            mk = self._marker('structure', k, Marker.CYLINDER, yellow,
-                              (2 * r, 2 * r, float(np.linalg.norm(p1 - p0))))
-            mk.pose.position = point((p0 + p1) / 2)
+        for spec in obstacle_markers(scene_obstacles(self.problem.environment)):
+            mk = self._marker(spec.ns, spec.id, getattr(Marker, spec.type), spec.color,
+                              spec.scale)
+            mk.pose.position = point(spec.position)
             o = mk.pose.orientation
-            o.x, o.y, o.z, o.w = quat_from_z(p1 - p0)
+            o.x, o.y, o.z, o.w = spec.orientation
+            mk.points = [point(p) for p in spec.points]
+            mk.text = spec.text
             out.append(mk)
-            k += 1
-        for c, r in zip(*env.spheres()):
-            mk = self._marker('structure', k, Marker.SPHERE, yellow, (2 * r,) * 3)
-            mk.pose.position = point(c)
-            out.append(mk)
-            k += 1
-        from scipy.spatial.transform import Rotation
-        for c, rot, h in zip(*env.boxes()):
-            mk = self._marker('structure', k, Marker.CUBE, yellow, 2 * h)
-            mk.pose.position = point(c)
-            o = mk.pose.orientation
-            o.x, o.y, o.z, o.w = (float(v) for v in Rotation.from_matrix(rot).as_quat())
-            out.append(mk)
-            k += 1
         return out
 
     def array(self, path_positions, exit_points, k: int, position, rotation,

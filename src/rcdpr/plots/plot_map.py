@@ -22,7 +22,7 @@ import numpy as np
 
 from rcdpr.atomic import atomic_path
 
-__all__ = ["plot_feasibility_map", "coverage_order"]
+__all__ = ["plot_feasibility_map", "map_figure", "coverage_order"]
 
 
 def coverage_order(feasible: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -78,14 +78,13 @@ def _draw_scene(ax, problem, per_point, n_c):
     ax.set_title("where along the path (top view)", fontsize=9)
 
 
-def plot_feasibility_map(fmap, out_png, *, title: str | None = None, top: int = 300,
-                         config_labels=None, problem=None) -> str:
-    """Write a PNG of the feasibility map (atomically) and return its path.
+def map_figure(fmap, *, title: str | None = None, top: int = 300, config_labels=None,
+               problem=None):
+    """The figure of :func:`plot_feasibility_map` (the caller closes it).
 
     Parameters
     ----------
     fmap : rcdpr.mapping.fmap.FeasibilityMap
-    out_png : path-like
     title : str, optional
     top : int
         Number of best-covering configurations drawn as rows.
@@ -155,6 +154,15 @@ def plot_feasibility_map(fmap, out_png, *, title: str | None = None, top: int = 
     except BaseException:
         plt.close(fig)
         raise
+    return fig
+
+
+def plot_feasibility_map(fmap, out_png, *, title: str | None = None, top: int = 300,
+                         config_labels=None, problem=None) -> str:
+    """Write :func:`map_figure` as a PNG (atomically) and return its path."""
+    import matplotlib.pyplot as plt
+
+    fig = map_figure(fmap, title=title, top=top, config_labels=config_labels, problem=problem)
     out_png = os.fspath(out_png)
     try:
         with atomic_path(out_png, ".png", make_parents=True) as tmp:
