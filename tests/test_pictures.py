@@ -19,7 +19,7 @@ from rcdpr.plots.draw import gids
 from rcdpr.plots.scene import (CABLE_OK_COLOR, CONSTRAINT_COLORS, OBSTACLE_COLORS,
                                OBSTACLE_KINDS, cable_color, cable_states, scene_obstacles)
 
-from pictureutil import KINDS, colour_pixels, every_obstacle_cell
+from pictureutil import CELL_PLAN, KINDS, colour_pixels, every_obstacle_cell
 
 MIN_PIXELS = 40   # a drawn obstacle covers far more; stray anti-aliasing far fewer
 
@@ -42,10 +42,9 @@ def cell_plan(cell, cell_map):
     from rcdpr.planning.selection import select_configurations
     from rcdpr.planning.settings import PlanSettings
 
-    sel = select_configurations(cell_map, 1, 0.0)
-    plan = planning.plan(cell_map, cell.configurations(),
-                         PlanSettings(objective="mu2", planner="exact", h1=1, h2=0.0, budget=2,
-                                      budget_kind="reconfigurations"), selection=sel)
+    settings = PlanSettings(**CELL_PLAN)
+    sel = select_configurations(cell_map, settings.h1, settings.h2)
+    plan = planning.plan(cell_map, cell.configurations(), settings, selection=sel)
     return plan, sel
 
 
@@ -222,12 +221,12 @@ def test_cable_collision_against_sampled_distances(cell):
 # ---------------------------------------------------------------------------------------------
 
 def _colliding_config(cell):
+    from rcdpr.plots.gallery import colliding_config
+
     t = cell.discretized_path().positions[0]
-    for j in range(cell.configurations().n_configs):
-        st = cable_states(cell, j, t)
-        if (st.bits & CONSTRAINT_BITS["environment_collision"]).any():
-            return j, st
-    raise AssertionError("the fixture has no colliding cable at the first point")
+    j = colliding_config(cell, t)
+    assert j is not None, "the cell has no colliding cable at the first point"
+    return j, cable_states(cell, j, t)
 
 
 def test_render_shows_every_obstacle_and_colours_cables(tmp_path, cell):
