@@ -42,19 +42,20 @@ def _tri2d(tri: np.ndarray) -> np.ndarray:
 
 
 #: Above this many obstacles the 3-D view leaves the labels to the top view (they would cover
-#: the structure); the top view always labels every object.
+#: the structure), and so do the small views of the map and plan pictures (``labels="auto"``;
+#: the render and path pictures name every object).
 MAX_3D_LABELS = 8
 
 
-def draw_obstacles(ax, obstacles: Iterable[Obstacle], view: str, *, labels: bool = True,
+def draw_obstacles(ax, obstacles: Iterable[Obstacle], view: str, *, labels=True,
                    zorder: float = 1.0) -> list:
     """Draw every obstacle (to scale: its triangulated surface) and its label.
 
     In the top view the projected triangles are filled opaque in the type's colour, which is the
     object's exact silhouette; in the 3-D view the surface is drawn translucent. Labels of
     objects whose label points coincide in the top view (a tube above another) are joined
-    (``"a / b"``); the 3-D view labels at most :data:`MAX_3D_LABELS` objects.
-    Returns the created artists.
+    (``"a / b"``); the 3-D view, and any view with ``labels="auto"``, labels only up to
+    :data:`MAX_3D_LABELS` objects. Returns the created artists.
     """
     _check_view(view)
     obstacles = list(obstacles)
@@ -75,7 +76,8 @@ def draw_obstacles(ax, obstacles: Iterable[Obstacle], view: str, *, labels: bool
             ax.add_collection3d(art)
         art.set_gid(gid)
         artists.append(art)
-    if not labels or (view == "3d" and len(obstacles) > MAX_3D_LABELS):
+    few = len(obstacles) <= MAX_3D_LABELS
+    if not labels or (not few and (view == "3d" or labels == "auto")):
         return artists
     groups: dict = {}
     for ob in obstacles:
@@ -205,8 +207,10 @@ def scene_bounds(*arrays) -> tuple[np.ndarray, np.ndarray]:
 
 
 def style_axes(ax, view: str, lo, hi, *, pad: float = 0.1, elev: float = 22,
-               azim: float = -60) -> None:
-    """Labels [m], limits ``lo``..``hi`` (+ ``pad`` in the top view), equal aspect."""
+               azim: float = -60, zoom: float = 1.0) -> None:
+    """Labels [m], limits ``lo``..``hi`` (+ ``pad`` in the top view), equal aspect; ``zoom``
+    enlarges a 3-D box inside its axes.
+    """
     _check_view(view)
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     if view == "top":
@@ -224,7 +228,7 @@ def style_axes(ax, view: str, lo, hi, *, pad: float = 0.1, elev: float = 22,
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
         ax.set_zlim(lo[2], hi[2])
-        ax.set_box_aspect(tuple(np.maximum(hi - lo, 1e-3)))
+        ax.set_box_aspect(tuple(np.maximum(hi - lo, 1e-3)), zoom=zoom)
         ax.view_init(elev=elev, azim=azim)
 
 

@@ -59,7 +59,7 @@ def _draw_scene(ax, problem, per_point, n_c):
         raise ProblemError("path", f"has {len(P)} points, the map {len(per_point)}: not the "
                            "problem the map was computed for")
     obstacles = scene_obstacles(problem.environment)
-    draw_obstacles(ax, obstacles, "top")
+    draw_obstacles(ax, obstacles, "top", labels="auto")
     sc = ax.scatter(*coords(P, "top"), c=per_point, cmap="viridis", vmin=0,
                     vmax=max(1, int(per_point.max())), s=10, zorder=6)
     zero = per_point == 0

@@ -96,7 +96,7 @@ def _draw_scene(ax3, ax2, plan, problem, positions):
     obstacles = scene_obstacles(problem.environment)
     handles = []
     for ax, view in ((ax3, "3d"), (ax2, "top")):
-        draw_obstacles(ax, obstacles, view)
+        draw_obstacles(ax, obstacles, view, labels="auto")
         for k, s in enumerate(plan.steps):
             seg = positions[s["first"]: s["last"] + 2]      # up to the next step's first point
             (ln,) = ax.plot(*coords(seg, view), color=_step_color(k), lw=2.2, zorder=5)
@@ -117,10 +117,13 @@ def _draw_scene(ax3, ax2, plan, problem, positions):
         ax.scatter(*coords(positions[:1], view), s=40, color="black", marker="o", zorder=9,
                    **({} if view == "top" else {"depthshade": False}))
     lo, hi = scene_bounds(positions, obstacles)
-    style_axes(ax3, "3d", lo, hi)
+    style_axes(ax3, "3d", lo, hi, zoom=1.15)
     style_axes(ax2, "top", lo, hi, pad=0.2)
     ax3.set_title("path coloured by step, reconfigurations R1, R2, ...", fontsize=9)
-    ax2.set_title("top view", fontsize=9)
+    from rcdpr.plots.draw import MAX_3D_LABELS
+
+    ax2.set_title("top view" if len(obstacles) <= MAX_3D_LABELS else
+                  f"top view (names of the {len(obstacles)} obstacles: rcdpr render)", fontsize=9)
     for k, s in enumerate(plan.steps[:8]):
         handles.append(Line2D([], [], color=_step_color(k), lw=2.2,
                               label=f"step {k}: C{s['config']} (i = {s['first']}..{s['last']})"))
@@ -182,11 +185,12 @@ def plan_figure(plan, feasible, title: str | None = None, extra_configs=(), prob
     n_rows = len(dict.fromkeys(int(s["config"]) for s in plan.steps)) + len(extra_configs)
     strip = 1.1 + 0.4 * n_rows
     lower = positions is not None or bool(plan.tradeoff)
-    fig = plt.figure(figsize=(15 if lower else 10, strip + (6.6 if lower else 0.9)), dpi=120)
+    fig = plt.figure(figsize=(15 if lower else 10, strip + (5.2 if lower else 0.9)), dpi=120)
     try:
         if lower:
-            gs = fig.add_gridspec(3, 3, height_ratios=(strip, 5.4, 0.9),
-                                  width_ratios=(1.3, 1.0, 0.8), hspace=0.35, wspace=0.25)
+            cols = ((1.3, 1.0) if positions is not None else ()) + ((0.8,) if plan.tradeoff else ())
+            gs = fig.add_gridspec(3, len(cols), height_ratios=(strip, 4.2, 0.6),
+                                  width_ratios=cols, hspace=0.5, wspace=0.22)
             ax = fig.add_subplot(gs[0, :])
         else:
             ax = fig.add_subplot(1, 1, 1)
@@ -197,10 +201,12 @@ def plan_figure(plan, feasible, title: str | None = None, extra_configs=(), prob
             ax2 = fig.add_subplot(gs[1, 1])
             handles = _draw_scene(ax3, ax2, plan, problem, positions)
         if plan.tradeoff:
-            _draw_tradeoff(fig.add_subplot(gs[1, 2]), plan)
-        if handles:
-            fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 5),
-                       fontsize=8, frameon=False)
+            _draw_tradeoff(fig.add_subplot(gs[1, -1]), plan)
+        if handles:                              # in its own row: never over an axes
+            leg = fig.add_subplot(gs[2, :])
+            leg.axis("off")
+            leg.legend(handles=handles, loc="center", ncol=min(len(handles), 5), fontsize=8,
+                       frameon=False)
         head = title or f"{plan.planner} planner, objective {plan.objective}"
         if plan.budget is not None:
             head += f", budget {plan.budget} {plan.budget_kind}"
