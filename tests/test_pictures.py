@@ -15,7 +15,7 @@ import pytest
 
 from rcdpr.constraints.evaluate import CONSTRAINT_BITS, evaluate_poses
 from rcdpr.errors import ProblemError
-from rcdpr.plots.draw import gids
+from rcdpr.plots.draw import gids, layout_overlaps
 from rcdpr.plots.scene import (CABLE_OK_COLOR, CONSTRAINT_COLORS, OBSTACLE_COLORS,
                                OBSTACLE_KINDS, cable_color, cable_states, scene_obstacles)
 
@@ -234,6 +234,7 @@ def test_render_shows_every_obstacle_and_colours_cables(tmp_path, cell):
 
     j, st = _colliding_config(cell)
     info = render_problem(cell, tmp_path / "r.png", config=j)
+    assert info["overlaps"] == []
     assert info["objects_by_kind"] == dict.fromkeys(OBSTACLE_KINDS, 1)
     assert_every_obstacle(info["gids"], cell, views=2, labels=True)
     assert {g for g in info["gids"] if g.startswith("via:")} == {"via:A", "via:B", "via:C"}
@@ -265,8 +266,10 @@ def test_render_cable_colours_follow_the_bits(cell):
 def test_path_picture_shows_every_obstacle(tmp_path, cell):
     from rcdpr.plots.plot_path import plot_path
 
-    g = plot_path(cell.discretized_path(), tmp_path / "p.png", environment=cell.environment,
-                  title="cell")
+    info = plot_path(cell.discretized_path(), tmp_path / "p.png", environment=cell.environment,
+                     title="cell")
+    g = info["gids"]
+    assert info["overlaps"] == []
     assert_every_obstacle(g, cell, views=2)
     assert {x for x in g if x.startswith("via:")} == {"via:A", "via:B", "via:C"}
     assert_colours(tmp_path / "p.png")
@@ -280,6 +283,8 @@ def test_map_picture_shows_every_obstacle(tmp_path, cell, cell_map):
     fig = map_figure(cell_map, problem=cell)
     try:
         assert_every_obstacle(gids(fig), cell, views=1)
+        assert layout_overlaps(fig) == []
+        assert {x for x in gids(fig) if x.startswith("via:")} == {"via:A", "via:B", "via:C"}
     finally:
         plt.close(fig)
     plot_feasibility_map(cell_map, tmp_path / "m.png", problem=cell)
@@ -300,8 +305,10 @@ def test_plan_picture_shows_obstacles_reconfigurations_and_tradeoff(tmp_path, ce
     try:
         g = gids(fig)
         assert_every_obstacle(g, cell, views=2)
+        assert layout_overlaps(fig) == []
         assert sum(x.startswith("reconfiguration:") for x in g) == 2 * len(recs)
         assert sum(x.startswith("step:") for x in g) == 2 * len(plan.steps)
+        assert {x for x in g if x.startswith("via:")} == {"via:A", "via:B", "via:C"}
         texts = [t.get_text() for ax in fig.axes for t in ax.texts] + \
             [ax.get_title() for ax in fig.axes] + [ax.get_ylabel() for ax in fig.axes]
         assert any("mu2 = " in t and "(maximized)" in t for t in texts)
@@ -363,3 +370,53 @@ def test_marker_specs_cover_every_type_with_labels(cell):
     assert np.allclose(box.scale, 2 * bh)
     for s in specs:
         assert len(s.color) == 4 and all(0 <= v <= 1 for v in s.color)
+
+
+def test_blocking_constraints_brute_force():
+    from rcdpr.plots.plot_map import blocking_constraints
+
+    rng = np.random.default_rng(3)
+    failed = rng.integers(0, 16, size=(30, 50)).astype(np.uint8)
+    failed[:, :5] = 0                                             # feasible somewhere
+    failed[rng.integers(0, 30, 10), rng.integers(5, 50, 10)] = 0
+    per_point = (failed == 0).sum(axis=0)
+    got = blocking_constraints(failed, per_point)
+    seen = []
+    for name, idx in got.items():
+        for i in idx:
+            counts = {n: sum(bool(failed[j, i] & b) for j in range(30))
+                      for n, b in CONSTRAINT_BITS.items()}
+            best = max(counts.values())
+            assert counts[name] == best
+            assert name == [n for n in CONSTRAINT_BITS if counts[n] == best][0]   # first of ties
+            seen.append(int(i))
+    assert sorted(seen) == np.flatnonzero(per_point == 0).tolist()
+
+
+def test_layout_overlaps_finds_a_legend_over_an_axes():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2)
+    try:
+        a.plot([0, 1], label="a legend label long enough to reach the next axes")
+        a.legend(loc="center left", bbox_to_anchor=(0.9, 0.5))      # reaches into b
+        assert layout_overlaps(fig)
+        a.get_legend().remove()
+        a.legend(["x"], loc="upper left")
+        assert layout_overlaps(fig) == []
+    finally:
+        plt.close(fig)
+
+
+@pytest.mark.parametrize("case", ["tubular-outer", "tubular-inner"])
+def test_bundled_case_pictures_have_no_overlapping_legends(tmp_path, case):
+    from rcdpr.model import load_problem
+    from rcdpr.plots.plot_path import plot_path
+    from rcdpr.plots.render import render_problem
+
+    p = load_problem(case)
+    assert render_problem(p, tmp_path / "r.png", config=5)["overlaps"] == []
+    assert plot_path(p.discretized_path(), tmp_path / "p.png",
+                     environment=p.environment)["overlaps"] == []

@@ -19,7 +19,7 @@ from rcdpr.plots.scene import (CABLE_OK_COLOR, CONSTRAINT_COLORS, CONSTRAINT_LAB
                                OBSTACLE_COLORS, OBSTACLE_KINDS, CableStates, Obstacle)
 
 __all__ = ["VIEWS", "coords", "draw_obstacles", "draw_cables", "draw_via_points", "style_axes",
-           "obstacle_legend_handles", "cable_legend_handles", "scene_bounds", "gids",
+           "obstacle_legend_handles", "cable_legend_handles", "scene_bounds", "gids", "layout_overlaps",
            "MAX_3D_LABELS"]
 
 VIEWS = ("3d", "top")
@@ -230,6 +230,29 @@ def style_axes(ax, view: str, lo, hi, *, pad: float = 0.1, elev: float = 22,
         ax.set_zlim(lo[2], hi[2])
         ax.set_box_aspect(tuple(np.maximum(hi - lo, 1e-3)), zoom=zoom)
         ax.view_init(elev=elev, azim=azim)
+
+
+def layout_overlaps(fig) -> list[str]:
+    """Legends that overlap an axes they do not belong to, or another legend (empty: none).
+
+    Draws ``fig`` (Agg) to know the extents; an axes drawn without axis lines (``axis("off")``,
+    a legend row) does not count.
+    """
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    legends = [(lg, None) for lg in fig.legends]
+    legends += [(ax.get_legend(), ax) for ax in fig.axes if ax.get_legend() is not None]
+    boxes = [(ax, ax.get_window_extent(r)) for ax in fig.axes if ax.axison]
+    out = []
+    for k, (lg, owner) in enumerate(legends):
+        b = lg.get_window_extent(r)
+        for ax, ab in boxes:
+            if ax is not owner and b.overlaps(ab):
+                out.append(f"legend {k} overlaps axes {ax.get_title()!r}")
+        for lg2, _ in legends[k + 1:]:
+            if b.overlaps(lg2.get_window_extent(r)):
+                out.append(f"legend {k} overlaps another legend")
+    return out
 
 
 def gids(fig) -> list[str]:

@@ -11,7 +11,8 @@ configuration. With 14,400 configurations a full image is unreadable, so
 * on the right, the histogram of coverage over *all* configurations;
 * with the problem, a top view of the cell: every obstacle (labelled, :mod:`rcdpr.plots.draw`),
   the path points coloured by their number of feasible configurations, those reachable by none
-  marked, and the via points.
+  marked in the colour of the constraint most configurations violate there (the cable colours of
+  :mod:`rcdpr.plots.scene`), and the via points.
 """
 
 from __future__ import annotations
@@ -42,14 +43,37 @@ def coverage_order(feasible: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return order, cov
 
 
-def _draw_scene(ax, problem, per_point, n_c):
+def blocking_constraints(failed, per_point) -> dict:
+    """Points reachable by no configuration, grouped by the constraint most configurations
+    violate there: ``{constraint name: point indices}`` (names of ``CONSTRAINT_BITS``).
+
+    Parameters
+    ----------
+    failed : uint8 (n_configs, n_points)
+        The map's failure bitmasks.
+    per_point : int (n_points,)
+        Feasible configurations per point.
+    """
+    from rcdpr.constraints.evaluate import CONSTRAINT_BITS
+
+    zero = np.flatnonzero(np.asarray(per_point) == 0)
+    if not zero.size:
+        return {}
+    fz = np.asarray(failed)[:, zero]
+    names = list(CONSTRAINT_BITS)
+    counts = np.stack([((fz & CONSTRAINT_BITS[n]) > 0).sum(axis=0) for n in names])
+    reason = counts.argmax(axis=0)
+    return {names[r]: zero[reason == r] for r in np.unique(reason)}
+
+
+def _draw_scene(ax, problem, per_point, n_c, failed):
     """Top view: obstacles, path points coloured by feasible-configuration count."""
     import matplotlib.pyplot as plt
 
     from rcdpr.errors import ProblemError
     from rcdpr.plots.draw import (coords, draw_obstacles, draw_via_points,
                                   obstacle_legend_handles, scene_bounds, style_axes)
-    from rcdpr.plots.scene import scene_obstacles
+    from rcdpr.plots.scene import CONSTRAINT_COLORS, CONSTRAINT_LABELS, scene_obstacles
 
     if problem.path is None:
         raise ProblemError("path", "the problem has no path to draw the map on")
@@ -62,19 +86,19 @@ def _draw_scene(ax, problem, per_point, n_c):
     draw_obstacles(ax, obstacles, "top", labels="auto")
     sc = ax.scatter(*coords(P, "top"), c=per_point, cmap="viridis", vmin=0,
                     vmax=max(1, int(per_point.max())), s=10, zorder=6)
-    zero = per_point == 0
-    if zero.any():
-        ax.scatter(*coords(P[zero], "top"), s=30, marker="x", color="crimson", zorder=7,
-                   label=f"{int(zero.sum())} points reachable by no configuration")
+    for name, idx in blocking_constraints(failed, per_point).items():
+        ax.scatter(*coords(P[idx], "top"), s=36, marker="x", color=CONSTRAINT_COLORS[name],
+                   zorder=7, label=f"{len(idx)} points no configuration reaches; most fail: "
+                                   f"{CONSTRAINT_LABELS[name]}")
     draw_via_points(ax, path.via_points, "top")
     lo, hi = scene_bounds(P, obstacles)
     style_axes(ax, "top", lo, hi, pad=0.2)
     cb = plt.colorbar(sc, ax=ax, fraction=0.04, pad=0.02)
     cb.set_label(f"feasible configurations (of {n_c})", fontsize=8)
-    handles = obstacle_legend_handles(obstacles) + ax.get_legend_handles_labels()[0]
-    if handles:
-        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=2,
-                  fontsize=7, frameon=False)
+    marks = ax.get_legend_handles_labels()[0]
+    obs = obstacle_legend_handles(obstacles)
+    ax.legend(handles=obs + marks, loc="upper center", bbox_to_anchor=(0.5, -0.08),
+              ncol=1 if marks else 3, fontsize=7, frameon=False)
     ax.set_title("where along the path (top view)", fontsize=9)
 
 
@@ -130,7 +154,6 @@ def map_figure(fmap, *, title: str | None = None, top: int = 300, config_labels=
     if zero.size:
         axp.plot(zero, np.zeros_like(zero), "|", color="crimson", ms=10,
                  label=f"{zero.size} points reachable by no configuration")
-        axp.legend(loc="upper right", fontsize=8)
     axh = fig.add_subplot(gs[0, 1])
     axh.hist(cov * 100.0, bins=np.linspace(0, 100, 41), orientation="horizontal", color="#4d4d4d")
     axh.set_xscale("symlog", linthresh=1)
@@ -141,6 +164,9 @@ def map_figure(fmap, *, title: str | None = None, top: int = 300, config_labels=
                   f"{int((cov > 0).sum())} cover > 0)", fontsize=9)
     axt = fig.add_subplot(gs[1, 1])
     axt.axis("off")
+    if zero.size:                  # the legend of the lower panel, beside it: never over the data
+        axt.legend(*axp.get_legend_handles_labels(), loc="lower left", fontsize=7,
+                   frameon=False, bbox_to_anchor=(-0.2, -0.15))
     k = min(5, len(shown))
     lines = ["best configurations (coverage):"]
     for rank, j in enumerate(shown[:k]):
@@ -150,7 +176,7 @@ def map_figure(fmap, *, title: str | None = None, top: int = 300, config_labels=
              transform=axt.transAxes)
     try:
         if scene:
-            _draw_scene(fig.add_subplot(gs[:, 2]), problem, per_point, n_c)
+            _draw_scene(fig.add_subplot(gs[:, 2]), problem, per_point, n_c, fmap.failed)
     except BaseException:
         plt.close(fig)
         raise

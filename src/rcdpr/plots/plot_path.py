@@ -27,7 +27,7 @@ def _labels(path: Path) -> dict[str, str]:
     return {n: f"{n}: " + ",".join(map(str, ks)) for n, ks in order.items()}
 
 
-def plot_path(path: Path, out, environment=None, title: str = "") -> list:
+def plot_path(path: Path, out, environment=None, title: str = "") -> dict:
     """Write a PNG of ``path`` to ``out`` atomically.
 
     Parameters
@@ -42,14 +42,15 @@ def plot_path(path: Path, out, environment=None, title: str = "") -> list:
 
     Returns
     -------
-    list of str
-        The ``gid`` of every drawn artist (:func:`rcdpr.plots.draw.gids`).
+    dict
+        ``gids``: the id of every drawn artist (:func:`rcdpr.plots.draw.gids`); ``overlaps``:
+        :func:`rcdpr.plots.draw.layout_overlaps` (empty when no legend covers an axes).
     """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from rcdpr.plots.draw import gids
+    from rcdpr.plots.draw import gids, layout_overlaps
 
     via = path.via_points
     labels = _labels(path)
@@ -113,6 +114,6 @@ def plot_path(path: Path, out, environment=None, title: str = "") -> list:
                      f"{opts if path.route_options else '>1000'}", fontsize=10)
         fig.tight_layout(rect=(0, 0.06, 1, 0.96))
         atomic_savefig(fig, out, dpi=110)
-        return gids(fig)
+        return {"gids": gids(fig), "overlaps": layout_overlaps(fig)}
     finally:
         plt.close(fig)

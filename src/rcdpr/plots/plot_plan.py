@@ -89,8 +89,8 @@ def _draw_map(ax, plan, f, extra_configs):
 def _draw_scene(ax3, ax2, plan, problem, positions):
     from matplotlib.lines import Line2D
 
-    from rcdpr.plots.draw import (coords, draw_obstacles, obstacle_legend_handles, scene_bounds,
-                                  style_axes)
+    from rcdpr.plots.draw import (coords, draw_obstacles, draw_via_points,
+                                  obstacle_legend_handles, scene_bounds, style_axes)
     from rcdpr.plots.scene import scene_obstacles
 
     obstacles = scene_obstacles(problem.environment)
@@ -116,6 +116,7 @@ def _draw_scene(ax3, ax2, plan, problem, positions):
                         fontweight="bold", zorder=12)
         ax.scatter(*coords(positions[:1], view), s=40, color="black", marker="o", zorder=9,
                    **({} if view == "top" else {"depthshade": False}))
+    draw_via_points(ax2, problem.discretized_path().via_points, "top")
     lo, hi = scene_bounds(positions, obstacles)
     style_axes(ax3, "3d", lo, hi, zoom=1.15)
     style_axes(ax2, "top", lo, hi, pad=0.2)

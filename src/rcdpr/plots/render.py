@@ -16,7 +16,8 @@ import numpy as np
 from rcdpr.atomic import atomic_savefig
 from rcdpr.errors import ProblemError
 from rcdpr.plots.draw import (cable_legend_handles, coords, draw_cables, draw_obstacles,
-                              draw_via_points, gids, obstacle_legend_handles, style_axes)
+                              draw_via_points, gids, layout_overlaps, obstacle_legend_handles,
+                              style_axes)
 from rcdpr.plots.scene import cable_states, scene_obstacles
 
 __all__ = ["render_problem", "draw_problem", "path_positions_of", "platform_position_of"]
@@ -168,7 +169,9 @@ def render_problem(problem, out_file: str | os.PathLike, *, config: Optional[int
     -------
     dict
         The counts of :func:`draw_problem` (of the 3-D view) plus ``file`` (the written path)
-        and ``gids`` (every artist id of the figure, :func:`rcdpr.plots.draw.gids`).
+        , ``gids`` (every artist id of the figure, :func:`rcdpr.plots.draw.gids`) and
+        ``overlaps`` (:func:`rcdpr.plots.draw.layout_overlaps`, empty when no legend covers an
+        axes).
     """
     import matplotlib
     matplotlib.use("Agg")
@@ -210,6 +213,7 @@ def render_problem(problem, out_file: str | os.PathLike, *, config: Optional[int
         fig.tight_layout(rect=(0, 0.06, 1, 0.96))
         atomic_savefig(fig, out_file, dpi=dpi)
         counts["gids"] = gids(fig)
+        counts["overlaps"] = layout_overlaps(fig)
     finally:
         plt.close(fig)
     counts["file"] = out_file
