@@ -109,7 +109,7 @@ def _draw_scene(ax3, ax2, plan, problem, positions):
             sc.set_gid(f"reconfiguration:{r['k']}")
             text = f"R{r['k']}"
             if view == "top":
-                ax.annotate(text, (p[1], p[0]), textcoords="offset points", xytext=(5, 4),
+                ax.annotate(text, (p[1], p[0]), textcoords="offset points", xytext=(5, -12),
                             fontsize=8, color=_RECONF_COLOR, fontweight="bold", zorder=10)
             else:
                 ax.text(p[0], p[1], p[2] + 0.08, text, fontsize=8, color=_RECONF_COLOR,
