@@ -30,10 +30,12 @@ def test_structure_messages_have_every_type_and_label(tmp_path):
     labels = {m.id: m for m in mk.structure if m.ns == "obstacle_labels"}
     kinds = [o.type for o in cell.environment.objects]
     assert sorted(shapes) == sorted(labels) == list(range(len(kinds)))
-    expected = {"capsule": Marker.TRIANGLE_LIST, "cylinder": Marker.CYLINDER,
+    expected = {"capsule": Marker.CYLINDER, "cylinder": Marker.CYLINDER,
                 "sphere": Marker.SPHERE, "box": Marker.CUBE, "mesh": Marker.TRIANGLE_LIST}
     assert [shapes[i].type for i in range(len(kinds))] == [expected[k] for k in kinds]
     assert {labels[i].text for i in labels} == set(KINDS.values())
+    caps = [m for m in mk.structure if m.ns == "structure_caps"]
+    assert len(caps) == 2 * kinds.count("capsule") and all(m.type == Marker.SPHERE for m in caps)
     assert all(m.type == Marker.TEXT_VIEW_FACING for m in labels.values())
     (mesh_world,) = cell.environment.meshes()
     mesh = shapes[kinds.index("mesh")]
@@ -45,5 +47,5 @@ def test_structure_messages_have_every_type_and_label(tmp_path):
     # the per-step array keeps the structure and adds the moving parts
     P = cell.discretized_path().positions
     arr = mk.array(P, cell.configurations().exit_points(0), 0, P[0], np.eye(3), 0)
-    assert {m.ns for m in arr.markers} == {"structure", "obstacle_labels", "path", "exit_points",
-                                           "cables", "platform", "configuration"}
+    assert {m.ns for m in arr.markers} == {"structure", "structure_caps", "obstacle_labels", "path",
+                                           "exit_points", "cables", "platform", "configuration"}

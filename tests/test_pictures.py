@@ -346,8 +346,17 @@ def test_marker_specs_cover_every_type_with_labels(cell):
     assert set(shapes) == set(labels) == set(range(5))
     by_kind = {o.kind: shapes[o.index] for o in obs}
     assert {k: s.type for k, s in by_kind.items()} == {
-        "capsule": "TRIANGLE_LIST", "cylinder": "CYLINDER", "sphere": "SPHERE", "box": "CUBE",
+        "capsule": "CYLINDER", "cylinder": "CYLINDER", "sphere": "SPHERE", "box": "CUBE",
         "mesh": "TRIANGLE_LIST"}
+    cap_index = [o.index for o in obs if o.kind == "capsule"][0]
+    caps = sorted((s for s in specs if s.ns == "structure_caps"), key=lambda s: s.id)
+    (p0,), (p1,), (r,) = cell.environment.capsules()
+    assert [s.id for s in caps] == [2 * cap_index, 2 * cap_index + 1]
+    assert all(s.type == "SPHERE" and s.scale == (2 * r,) * 3 for s in caps)
+    assert np.allclose([caps[0].position, caps[1].position], [p0, p1])
+    capsule = by_kind["capsule"]
+    assert np.allclose(capsule.position, (p0 + p1) / 2)
+    assert capsule.scale == pytest.approx((2 * r, 2 * r, np.linalg.norm(p1 - p0)))
     assert {labels[o.index].text for o in obs} == set(KINDS.values())
     assert all(s.type == "TEXT_VIEW_FACING" for s in labels.values())
     mesh = by_kind["mesh"]

@@ -86,11 +86,14 @@ def test_executes_plan_records_bag_and_winch_agrees(procs, tmp_path):
     assert res["steps_done"] == 3 and res["last_point"] == 14
     assert res["poses_after_result"] == 0
     assert res["feedback_states"] == [0, 1, 2]
-    # RViz markers: structure (20 tubes of the case) and their labels, path, exit points,
-    # cables, platform and the current configuration; the latched last array names the last step
+    # RViz markers: structure (20 tubes of the case, each a cylinder and two end caps) and their
+    # labels, path, exit points, cables, platform and the current configuration; the latched
+    # last array names the last step
     assert res["marker_namespaces"] == ["cables", "configuration", "exit_points",
-                                        "obstacle_labels", "path", "platform", "structure"]
+                                        "obstacle_labels", "path", "platform", "structure",
+                                        "structure_caps"]
     assert res["marker_counts"]["structure"] == res["marker_counts"]["obstacle_labels"] == 20
+    assert res["marker_counts"]["structure_caps"] == 40
     assert res["last_marker_text"] == "step 2: configuration 390"
 
     contents = B.read_bag(res["bag_path"])

@@ -2,11 +2,13 @@
 
 :func:`obstacle_markers` describes every obstacle of :func:`rcdpr.plots.scene.scene_obstacles`
 as one marker of namespace ``structure`` (id = index in ``environment.objects``): a sphere as
-``SPHERE``, a box as ``CUBE``, a cylinder as ``CYLINDER`` (their exact shapes), a capsule and a
-mesh as ``TRIANGLE_LIST`` of their triangulated surface (RViz has no capsule primitive; a mesh
-file may not be reachable as a ``package://`` resource, so its triangles are sent instead of a
-``MESH_RESOURCE``), and one ``TEXT_VIEW_FACING`` label per obstacle (namespace
-``obstacle_labels``, the object's name or ``"<type> <index>"``), in the colour of its type.
+``SPHERE``, a box as ``CUBE``, a cylinder as ``CYLINDER`` (their exact shapes), a capsule as a
+``CYLINDER`` plus its two round ends as ``SPHERE`` markers in namespace ``structure_caps`` (ids
+``2 i``, ``2 i + 1``; RViz has no capsule, and primitives keep the array small, which is sent at
+every step), a mesh as ``TRIANGLE_LIST`` of its triangles (a mesh file need not be reachable as
+a ``package://`` resource, so its triangles are sent instead of a ``MESH_RESOURCE``), and one
+``TEXT_VIEW_FACING`` label per obstacle (namespace ``obstacle_labels``, the object's name or
+``"<type> <index>"``), all in the colour of the type.
 ``rcdpr_planner/executor_markers.py`` builds the ``visualization_msgs/Marker`` messages from
 these.
 """
@@ -64,8 +66,10 @@ def quat_from_matrix(R) -> tuple:
 
 
 def obstacle_markers(obstacles: list[Obstacle], alpha: float = 0.85) -> list[MarkerSpec]:
-    """Shape markers (namespace ``structure``) then label markers (``obstacle_labels``)."""
-    shapes, labels = [], []
+    """Shape markers (namespace ``structure``), capsule end caps (``structure_caps``), then
+    label markers (``obstacle_labels``).
+    """
+    shapes, caps, labels = [], [], []
     ident = (0.0, 0.0, 0.0, 1.0)
     for ob in obstacles:
         rgba = hex_to_rgb(ob.color) + (alpha,)
@@ -77,15 +81,18 @@ def obstacle_markers(obstacles: list[Obstacle], alpha: float = 0.85) -> list[Mar
             mk = MarkerSpec("structure", ob.index, "CUBE", np.asarray(p["center"], float),
                             quat_from_matrix(p["rotation"]),
                             tuple(float(v) for v in 2 * np.asarray(p["half_extents"])), rgba)
-        elif ob.kind == "cylinder":
+        elif ob.kind in ("cylinder", "capsule"):
             a, b = np.asarray(p["p0"], float), np.asarray(p["p1"], float)
             mk = MarkerSpec("structure", ob.index, "CYLINDER", (a + b) / 2, quat_from_z(b - a),
                             (2 * p["radius"], 2 * p["radius"], float(np.linalg.norm(b - a))), rgba)
-        else:                                              # capsule, mesh: their triangles
+            if ob.kind == "capsule":                       # the round ends
+                caps.extend(MarkerSpec("structure_caps", 2 * ob.index + k, "SPHERE", end, ident,
+                                       (2 * p["radius"],) * 3, rgba) for k, end in enumerate((a, b)))
+        else:                                              # mesh: its triangles
             mk = MarkerSpec("structure", ob.index, "TRIANGLE_LIST", np.zeros(3), ident,
                             (1.0, 1.0, 1.0), rgba, points=ob.triangles.reshape(-1, 3))
         shapes.append(mk)
         labels.append(MarkerSpec("obstacle_labels", ob.index, "TEXT_VIEW_FACING",
                                  ob.anchor + [0.0, 0.0, _LABEL_HEIGHT], ident,
                                  (0.0, 0.0, _LABEL_HEIGHT), (1.0, 1.0, 1.0, 1.0), text=ob.label))
-    return shapes + labels
+    return shapes + caps + labels
