@@ -91,6 +91,47 @@ def test_defaults_and_overrides(robot):
     assert p.path.spacing == 0.1 and p.path.start == "N2" and p.path.closed is False
 
 
+def test_segment_orientations_and_pose_error_limits_match_the_yaml_form(robot):
+    """Per-segment orientation (quaternion) and pose-error limits of a request give the problem
+    the YAML form gives (independent: ``path.orientations`` in roll/pitch/yaw, ``task`` limits)."""
+    rpy = [0.1, -0.2, 0.3]
+    q = Rotation.from_euler("xyz", rpy).as_quat().tolist()
+    p = build_problem(small_request(segment_orientations=[[0, 0, 0, 0], q],
+                                    position_error_max=[0.002], orientation_error_max=[0.01, 0.02,
+                                                                                         0.03]),
+                      robot)
+    assert_allclose(p.task.position_error_max, [0.002] * 3)
+    assert_allclose(p.task.orientation_error_max, [0.01, 0.02, 0.03])
+    (o,) = p.path.orientations
+    assert tuple(o.segment) == ("N1", "N2")
+    assert_allclose(o.rpy, rpy, atol=1e-12)
+    path = p.discretized_path()
+    on_seg = np.array([np.allclose(R, Rotation.from_euler("xyz", rpy).as_matrix())
+                       for R in path.rotations])
+    assert on_seg.any() and not on_seg.all()           # the second segment only
+    # the inverse gives the request back, and the request the same problem
+    back = request_from_problem(p)
+    assert back["segment_orientations"][0] is None
+    assert_allclose(back["segment_orientations"][1], q, atol=1e-12)
+    assert back["position_error_max"] == [0.002] * 3
+    again = build_problem(back, robot)
+    assert_allclose(again.discretized_path().rotations, path.rotations, atol=1e-12)
+    assert_allclose(again.task.orientation_error_max, p.task.orientation_error_max)
+
+
+@pytest.mark.parametrize("over, field", [
+    ({"segment_orientations": [[0, 0, 0, 1]]}, "segment_orientations"),
+    ({"segment_orientations": [[0, 0, 0, 1], [0, 0, float("nan"), 1]]},
+     "segment_orientations[1]"),
+    ({"position_error_max": [0.1, 0.2]}, "position_error_max"),
+    ({"orientation_error_max": [0.1, -0.2, 0.1]}, "orientation_error_max[1]"),
+])
+def test_bad_orientation_or_limit_names_the_request_field(robot, over, field):
+    with pytest.raises(ProblemError) as exc:
+        build_problem(small_request(**over), robot)
+    assert exc.value.field == field, str(exc.value)
+
+
 # ------------------------------------------------------------------------ bad requests
 @pytest.mark.parametrize("over, field", [
     ({"via_points": [[0, 0, float("nan")], [0, 1, 1]]}, "via_points[0]"),

@@ -132,6 +132,9 @@ def request_from_msg(msg):
         'n_points': int(msg.n_points) or None,
         'spacing': float(msg.spacing) or None,
         'orientation': _quat(msg.orientation),
+        'segment_orientations': [_quat(q) for q in msg.segment_orientation] or None,
+        'position_error_max': list(msg.position_error_max) or None,
+        'orientation_error_max': list(msg.orientation_error_max) or None,
         'environment': [environment_object_from_msg(o, f'environment[{k}]')
                         for k, o in enumerate(msg.environment)],
         'process_wrench_min': list(msg.process_wrench_min),
@@ -176,6 +179,11 @@ def problem_to_msg(problem):
     msg.spacing = float(req['spacing'] or 0.0)
     msg.orientation = Quaternion(x=req['orientation'][0], y=req['orientation'][1],
                                  z=req['orientation'][2], w=req['orientation'][3])
+    msg.segment_orientation = [Quaternion() if q is None else
+                               Quaternion(x=q[0], y=q[1], z=q[2], w=q[3])
+                               for q in req['segment_orientations'] or ()]
+    msg.position_error_max = [float(v) for v in req['position_error_max']]
+    msg.orientation_error_max = [float(v) for v in req['orientation_error_max']]
     for o in req['environment']:
         e = EnvironmentObject(name=o['name'])
         if o['kind'] == 'capsule':

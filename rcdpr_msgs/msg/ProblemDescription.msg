@@ -7,7 +7,8 @@
 #     its layout grid (design parameters, exit points) come from the node's `robot_description`
 #     parameter (a robot YAML), as a robot description would.
 # Invariants (ROS terms): segment_start and segment_end have the same length >= 1 and index
-# via_points (0-based); via_point_names is empty or has one name per via point; all values are
+# via_points (0-based); segment_orientation is empty or has one entry per segment; via_point_names
+# is empty or has one name per via point; all values are
 # finite; wrench bounds are [fx fy fz mx my mz] with min <= max, the weight excluded (it follows
 # from the mass and gravity).
 
@@ -25,6 +26,9 @@ uint8 closed                             # CLOSED_*: Eulerian cycle, open trail,
 uint32 n_points                          # number of path points n_P (0 = use spacing)
 float64 spacing                          # max distance between path points [m] (used when n_points = 0; 0 = 500 points)
 geometry_msgs/Quaternion orientation     # constant platform orientation (all zero = identity) [-]
+geometry_msgs/Quaternion[] segment_orientation # empty, or one per segment: platform orientation on segment k and its repeats (all zero = `orientation`) [-]
+float64[] position_error_max             # limits of the position error, eq. 8 [m]: empty = the robot description's, 1 value = every axis, 3 = x y z
+float64[] orientation_error_max          # limits of the orientation error, eq. 9 [rad]: as position_error_max
 EnvironmentObject[] environment          # obstacles
 float64[6] process_wrench_min            # lower bounds of eqs. 1-2 [N, N, N, N m, N m, N m]
 float64[6] process_wrench_max            # upper bounds of eqs. 1-2 [N, N, N, N m, N m, N m]

@@ -202,8 +202,9 @@ def settings_from_request(request):
     """The :class:`PlanSettings` of a ``PlanReconfiguration`` request.
 
     Empty fields take the defaults, as the ``.srv`` documents: objective ``''``, planner
-    ``''``, ``h1 = 0`` and ``h2 = NaN`` mean the default; ``budget = -1`` means none. The
-    budget counts exit-point changes (the request has no budget kind).
+    ``''``, budget_kind ``''``, ``h1 = 0`` and ``h2 = NaN`` mean the default; ``budget = -1``
+    means none. Every field of ``rcdpr plan``'s settings flags has its request field here
+    (``--budget-kind`` is ``budget_kind``).
 
     Raises
     ------
@@ -216,7 +217,8 @@ def settings_from_request(request):
                         planner=request.planner or DEFAULTS.planner,
                         h1=int(request.h1) or DEFAULTS.h1,
                         h2=DEFAULTS.h2 if math.isnan(request.h2) else float(request.h2),
-                        budget=None if request.budget < 0 else int(request.budget))
+                        budget=None if request.budget < 0 else int(request.budget),
+                        budget_kind=request.budget_kind or DEFAULTS.budget_kind)
 
 
 def _num(x, none=float('nan')):

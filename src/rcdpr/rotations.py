@@ -16,7 +16,7 @@ import numpy as np
 
 from rcdpr.errors import ProblemError
 
-__all__ = ["rpy_to_matrix", "quaternion_to_matrix", "matrix_to_quaternion"]
+__all__ = ["rpy_to_matrix", "matrix_to_rpy", "quaternion_to_matrix", "matrix_to_quaternion"]
 
 
 def rpy_to_matrix(rpy) -> np.ndarray:
@@ -33,6 +33,19 @@ def rpy_to_matrix(rpy) -> np.ndarray:
             [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
             [-sp, cp * sr, cp * cr]]
     return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+
+
+def matrix_to_rpy(R) -> np.ndarray:
+    """``[roll, pitch, yaw]`` [rad] of rotation matrices, shape (..., 3, 3) -> (..., 3).
+
+    Inverse of :func:`rpy_to_matrix` (scipy's extrinsic ``"xyz"`` Euler angles; pitch in
+    [-pi/2, pi/2]). Used where an input in quaternions meets a field in roll/pitch/yaw (the
+    per-segment orientations of a ROS request, ``rcdpr.io.problem_request``).
+    """
+    R = np.asarray(R, dtype=float)
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(R.reshape(-1, 3, 3)).as_euler("xyz").reshape(R.shape[:-2] + (3,))
 
 
 def quaternion_to_matrix(q, field: str = "orientation") -> np.ndarray:

@@ -31,7 +31,7 @@ from rcdpr import admission
 from rcdpr.errors import ProblemError, UnknownCaseError
 from rcdpr.model import Mesh, Problem, bundled_cases, load_problem, parse_problem
 from rcdpr.model.problem import _read_yaml
-from rcdpr.rotations import matrix_to_quaternion, quaternion_to_matrix
+from rcdpr.rotations import matrix_to_quaternion, matrix_to_rpy, quaternion_to_matrix
 
 __all__ = ["FileNotAllowedError", "resolve_case", "resolve_file", "load_robot_description",
            "build_problem", "request_from_problem", "PRIMITIVE_KINDS"]
@@ -300,6 +300,11 @@ def build_problem(request: Mapping[str, Any], robot_description: Mapping[str, An
         ``n_points`` : int or None; ``spacing`` : float [m] or None (neither: 500 points).
         ``orientation`` : quaternion ``[x, y, z, w]``, all zero = identity (default: the robot
         description's task orientation).
+        ``segment_orientations`` : list of s quaternions ``[x, y, z, w]`` or None (one per
+        segment; an all-zero one or None = ``orientation``): the platform orientation on that
+        segment and its repeats (``path.orientations``, paper §3.4).
+        ``position_error_max`` [m] / ``orientation_error_max`` [rad] : 1 or 3 limits of eqs.
+        8-9, or None / empty (the robot description's).
         ``environment`` : list of objects ``{kind: box|sphere|cylinder|capsule|mesh, name,
         dimensions (SolidPrimitive order) [m], vertices (n, 3) [m], triangles (t, 3) int,
         position (3,) [m], orientation (4,)}``.
@@ -339,6 +344,9 @@ def build_problem(request: Mapping[str, Any], robot_description: Mapping[str, An
                                              f"[0, {len(pts)})")
     path = {"via_points": {n: p.tolist() for n, p in zip(names, pts)},
             "segments": [[names[a], names[b]] for a, b in segs]}
+    overrides = _segment_orientations(request.get("segment_orientations"), path["segments"])
+    if overrides:
+        path["orientations"] = overrides
     start = request.get("start")
     if start is not None:
         if isinstance(start, bool) or not isinstance(start, (int, np.integer)) or not 0 <= start < len(pts):
@@ -364,6 +372,17 @@ def build_problem(request: Mapping[str, Any], robot_description: Mapping[str, An
     for key in ("process_wrench_min", "process_wrench_max"):
         if request.get(key) is not None:
             task[key] = _vec(request[key], 6, key).tolist()
+    for key in ("position_error_max", "orientation_error_max"):
+        v = request.get(key)
+        if v is not None and len(v):
+            lim = np.asarray(v, dtype=float).reshape(-1)
+            if len(lim) not in (1, 3):
+                raise ProblemError(key, f"expected 1 or 3 limits, got {len(lim)}")
+            bad = np.flatnonzero(~(np.isfinite(lim) & (lim > 0)))
+            if len(bad):
+                raise ProblemError(f"{key}[{int(bad[0])}]", f"must be finite and > 0, got "
+                                                            f"{float(lim[bad[0]])}")
+            task[key] = float(lim[0]) if len(lim) == 1 else lim.tolist()
     mass = request.get("mass")
     if mass is not None:
         if not (isinstance(mass, (int, float)) and math.isfinite(mass) and mass > 0):
@@ -377,6 +396,23 @@ def build_problem(request: Mapping[str, Any], robot_description: Mapping[str, An
                 "task": task, "environment": {"objects": env}, "path": path}
         # meshes are read (and hashed) during validation; the temporary files may go afterwards
         return parse_problem(data, base_dir=tmp)
+
+
+def _segment_orientations(quats, segments) -> list:
+    """``path.orientations`` entries (roll/pitch/yaw) of per-segment quaternions (None: none)."""
+    if quats is None or len(quats) == 0:
+        return []
+    if len(quats) != len(segments):
+        raise ProblemError("segment_orientations", f"has {len(quats)} entries for "
+                                                   f"{len(segments)} segments (give none or one "
+                                                   "per segment)")
+    out = []
+    for k, q in enumerate(quats):
+        if q is None or not np.any(np.asarray(q, dtype=float)):
+            continue                             # all zero: the constant orientation
+        R = quaternion_to_matrix(q, f"segment_orientations[{k}]")
+        out.append({"segment": list(segments[k]), "rpy": matrix_to_rpy(R).tolist()})
+    return out
 
 
 def request_from_problem(problem: Problem) -> Optional[dict]:
@@ -414,6 +450,23 @@ def request_from_problem(problem: Problem) -> Optional[dict]:
             "start": names.index(spec.start) if spec.start else None, "closed": spec.closed,
             "n_points": spec.n_points, "spacing": spec.spacing,
             "orientation": matrix_to_quaternion(problem.task.rotation).tolist(),
+            "segment_orientations": _override_quaternions(spec),
+            "position_error_max": np.asarray(problem.task.position_error_max).tolist(),
+            "orientation_error_max": np.asarray(problem.task.orientation_error_max).tolist(),
             "environment": env, "mass": float(problem.task.mass),
             "process_wrench_min": problem.task.process_wrench_min.tolist(),
             "process_wrench_max": problem.task.process_wrench_max.tolist()}
+
+
+def _override_quaternions(spec) -> Optional[list]:
+    """One quaternion per segment of ``spec`` (None where the task orientation holds), or None."""
+    if not spec.orientations:
+        return None
+    from rcdpr.rotations import rpy_to_matrix
+
+    by_segment = {frozenset(o.segment): o.rpy for o in spec.orientations}
+    out = []
+    for a, b in spec.segments:
+        rpy = by_segment.get(frozenset((a, b)))
+        out.append(None if rpy is None else matrix_to_quaternion(rpy_to_matrix(rpy)).tolist())
+    return out
