@@ -64,15 +64,15 @@ def _plan(n_steps=2, per=3):
               if not f.startswith("__")]
     steps = []
     for k in range(n_steps):
-        eps = [T["rcdpr_msgs/msg/ExitPoint"](cable=i + 1, position=Point(x=float(k), y=float(i),
-                                                                            z=1.0))
+        eps = [T["rcdpr_msgs/msg/ExitPoint"](cable=i, position=Point(x=float(k), y=float(i),
+                                                                        z=1.0))
                for i in range(8)]
         conf = T["rcdpr_msgs/msg/Configuration"](
             index=k, parameter_names=["w1"], parameter_values=np.array([0.5 * k]),
             exit_points=eps)
         ch = [] if k == 0 else [T["rcdpr_msgs/msg/ExitPointChange"](
             cable=c, from_position=Point(x=k - 1.0, y=0.0, z=1.0),
-            to_position=Point(x=float(k), y=0.0, z=1.0)) for c in (1, 3)]
+            to_position=Point(x=float(k), y=0.0, z=1.0)) for c in (0, 2)]
         steps.append(T["rcdpr_msgs/msg/ReconfigurationStep"](
             first_point=k * per, last_point=(k + 1) * per - 1, configuration=conf, changes=ch,
             sequence_margins=np.array([40.0 + k, 30.0 + k][:len(ch)]),
@@ -155,7 +155,7 @@ def _write_task(path, n_steps=2, per=3, close=True, fail_last=False, custom=None
             ok = not (fail_last and k == n_steps - 1)
             w(B.TOPIC_ACK, _make("rcdpr_msgs/msg/ReconfigurationAck",
                                  header=_header(t), task_id="t1", step=k, success=ok,
-                                 cable=part[0].cable if len(part) == 1 else 0,
+                                 cable=part[0].cable if len(part) == 1 else 255,
                                  message="" if ok else "jam"))
             if not ok:
                 break

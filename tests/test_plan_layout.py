@@ -34,7 +34,7 @@ def path(problem):
 
 def _steps(problem, n_each=5, configs=CONFIGS):
     ep = problem.configurations().exit_points(list(configs))
-    return [(k * n_each, (k + 1) * n_each - 1, list(range(1, 9)), ep[k])
+    return [(k * n_each, (k + 1) * n_each - 1, list(range(8)), ep[k])
             for k in range(len(configs))]
 
 
@@ -102,7 +102,7 @@ def _bad(problem, path, what):
     elif what == "beyond":
         steps[2] = (10, 15) + steps[2][2:]
     elif what == "cables":
-        steps[0] = steps[0][:2] + ([1, 2, 3, 4, 5, 6, 7, 9], steps[0][3])
+        steps[0] = steps[0][:2] + ([0, 1, 2, 3, 4, 5, 6, 8], steps[0][3])
     elif what == "nan_exit":
         eps = steps[1][3].copy()
         eps[0, 0] = np.nan
@@ -155,7 +155,7 @@ def test_a_plan_for_another_robot_is_refused_before_anything_moves(problem, path
     outer = load_problem("tubular-outer")
     n = 15
     ep = outer.configurations().exit_points(list(CONFIGS))
-    steps = [(k * 5, k * 5 + 4, list(range(1, 9)), ep[k]) for k in range(3)]
+    steps = [(k * 5, k * 5 + 4, list(range(8)), ep[k]) for k in range(3)]
     lay = PL.layout_plan(path.positions[:n], np.tile([0.0, 0, 0, 1], (n, 1)), steps, n, 8)
     with pytest.raises(PL.NonFiniteSetpointError, match="not finite.*nothing moved") as exc:
         PL.task_setpoints(problem, lay, M.MotionLimits.from_problem(problem), 0.01)

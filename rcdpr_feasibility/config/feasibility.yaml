@@ -1,6 +1,6 @@
 # Parameters of the feasibility node alone (e.g. on a compute machine):
 #   ros2 launch rcdpr_feasibility feasibility.launch.py [params:=FILE]
-feasibility_node:
+/**/feasibility_node:
   ros__parameters:
     cache_dir: ""                    # "" = $RCDPR_CACHE or ~/.cache/rcdpr/maps
     data_dirs: [""]                  # directories problem files named in goals may lie in
@@ -9,4 +9,4 @@ feasibility_node:
     chunk_size: 0                    # configurations per chunk [-] (0 = from the memory)
     max_queued_goals: 8              # goals waiting behind the running one [-]; more: BUSY
     metrics: ""                      # all | culled | "" = core default
-    heartbeat_period: 0.5            # heartbeat on compute_feasibility_map/heartbeat [s]
+    heartbeat_period: 0.5            # heartbeat on rcdpr/compute_feasibility_map/heartbeat [s]

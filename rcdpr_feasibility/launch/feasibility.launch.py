@@ -15,6 +15,10 @@
 """Start the feasibility node alone (e.g. on a compute machine).
 
     ros2 launch rcdpr_feasibility feasibility.launch.py [params:=/path/feasibility.yaml]
+                                                        [namespace:=cell1]
+
+Its names are relative (``rcdpr/compute_feasibility_map``); ``namespace`` prefixes them. The
+packaged file's section ``/**/feasibility_node`` matches the node in any namespace.
 """
 
 from launch import LaunchDescription
@@ -30,7 +34,9 @@ def generate_launch_description():
     return LaunchDescription([
         DeclareLaunchArgument('params', default_value=default_params,
                               description='parameter YAML (feasibility_node section)'),
+        DeclareLaunchArgument('namespace', default_value='',
+                              description='ROS namespace of the node'),
         Node(package='rcdpr_feasibility', executable='feasibility_node',
-             name='feasibility_node', parameters=[LaunchConfiguration('params')],
-             output='screen'),
+             name='feasibility_node', namespace=LaunchConfiguration('namespace'),
+             parameters=[LaunchConfiguration('params')], output='screen'),
     ])

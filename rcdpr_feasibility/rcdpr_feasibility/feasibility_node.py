@@ -26,7 +26,7 @@ A thin adapter around :func:`rcdpr.mapping.engine.compute_map` and :class:`rcdpr
   ``~/.cache/rcdpr/maps``), keyed by content hash, so a restarted node serves them at once;
 * files named in goals are resolved only inside ``data_dirs`` (bundled cases always allowed);
 * a heartbeat (``builtin_interfaces/Time``, the node's clock) goes to
-  ``compute_feasibility_map/heartbeat`` every ``heartbeat_period``, from its own callback group
+  ``rcdpr/compute_feasibility_map/heartbeat`` every ``heartbeat_period``, from its own callback group
   while maps are computed: the planner's sign of life of this node (DDS notices a killed node
   only after its 20 s lease).
 """
@@ -80,7 +80,7 @@ class FeasibilityNode(Node):
         self.settings = conv.map_settings(declare(self, 'metrics', '',
                                                   conv.METRICS_DESCRIPTION))
         period = declare(self, 'heartbeat_period', 0.5, 'period of the heartbeat on '
-                         'compute_feasibility_map/heartbeat [s] (the planner\'s '
+                         'rcdpr/compute_feasibility_map/heartbeat [s] (the planner\'s '
                          'liveness_timeout must be several periods)', range=(0.01, 60.0))
         self.store = MapStore(cache_dir or default_root())
 
@@ -88,10 +88,10 @@ class FeasibilityNode(Node):
         self._queue = collections.deque()        # goal ids in arrival order; [0] is running
         self.shutting_down = False
         self._server = ActionServer(
-            self, ComputeFeasibilityMap, 'compute_feasibility_map',
+            self, ComputeFeasibilityMap, 'rcdpr/compute_feasibility_map',
             execute_callback=self.execute, goal_callback=self.on_goal,
             cancel_callback=self.on_cancel, callback_group=ReentrantCallbackGroup())
-        beat = self.create_publisher(Time, 'compute_feasibility_map/heartbeat', 1)
+        beat = self.create_publisher(Time, 'rcdpr/compute_feasibility_map/heartbeat', 1)
         self._heartbeat = self.create_timer(
             period, lambda: beat.publish(self.get_clock().now().to_msg()),
             callback_group=MutuallyExclusiveCallbackGroup())

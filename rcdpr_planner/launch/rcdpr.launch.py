@@ -12,41 +12,60 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Bring up the feasibility node, the planner node and (optionally) the executor.
+"""Bring up the feasibility node, the planner node and (optionally) the executor and drivers.
 
     ros2 launch rcdpr_planner rcdpr.launch.py
     ros2 launch rcdpr_planner rcdpr.launch.py params:=/path/rcdpr.yaml with_executor:=true
+    ros2 launch rcdpr_planner rcdpr.launch.py namespace:=cell1 with_drivers:=true
 
 All nodes read their parameters from one YAML (default: this package's config/rcdpr.yaml),
-the same file ``rcdpr bringup --params`` uses in the pip environment.
+the same file ``rcdpr bringup --params`` uses in the pip environment. Every name is relative
+(``rcdpr/plan_reconfiguration``, ...): ``namespace:=cell1`` moves them to ``/cell1/rcdpr/...``.
+The file's sections must then match namespaced nodes: the packaged file writes them
+``/**/NAME`` (``rcdpr bringup`` rewrites plain ``NAME`` sections itself; launch cannot).
+``with_drivers`` starts the simulated pulley and winch drivers, and the executor they serve.
 """
 
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition
-from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
 
 def generate_launch_description():
     params = LaunchConfiguration('params')
+    namespace = LaunchConfiguration('namespace')
+    drivers = LaunchConfiguration('with_drivers')
+    executor = PythonExpression(["'", LaunchConfiguration('with_executor'), "'.lower() == 'true'"
+                                 " or '", drivers, "'.lower() == 'true'"])
     default_params = PathJoinSubstitution(
         [FindPackageShare('rcdpr_planner'), 'config', 'rcdpr.yaml'])
+
+    def node(package, executable, name, condition=None):
+        return Node(package=package, executable=executable, name=name, namespace=namespace,
+                    parameters=[params], output='screen', condition=condition)
+
     return LaunchDescription([
         DeclareLaunchArgument('params', default_value=default_params,
                               description='parameter YAML of all rcdpr nodes'),
+        DeclareLaunchArgument('namespace', default_value='',
+                              description='ROS namespace of every node (names '
+                                          '<namespace>/rcdpr/...)'),
         DeclareLaunchArgument('with_executor', default_value='false',
                               description='also start the executor node'),
+        DeclareLaunchArgument('with_drivers', default_value='false',
+                              description='also start the simulated pulley and winch drivers '
+                                          '(and the executor)'),
         DeclareLaunchArgument('with_feasibility', default_value='true',
                               description='start the feasibility node here (false: it runs '
                                           'on another machine)'),
-        Node(package='rcdpr_feasibility', executable='feasibility_node',
-             name='feasibility_node', parameters=[params], output='screen',
-             condition=IfCondition(LaunchConfiguration('with_feasibility'))),
-        Node(package='rcdpr_planner', executable='planner_node', name='planner_node',
-             parameters=[params], output='screen'),
-        Node(package='rcdpr_planner', executable='executor_node', name='rcdpr_executor',
-             parameters=[params], output='screen',
-             condition=IfCondition(LaunchConfiguration('with_executor'))),
+        node('rcdpr_feasibility', 'feasibility_node', 'feasibility_node',
+             IfCondition(LaunchConfiguration('with_feasibility'))),
+        node('rcdpr_planner', 'planner_node', 'planner_node'),
+        node('rcdpr_planner', 'executor_node', 'rcdpr_executor', IfCondition(executor)),
+        node('rcdpr_planner', 'sim_pulley_driver', 'rcdpr_sim_pulley_driver',
+             IfCondition(drivers)),
+        node('rcdpr_planner', 'sim_winch_driver', 'rcdpr_sim_winch_driver', IfCondition(drivers)),
     ])

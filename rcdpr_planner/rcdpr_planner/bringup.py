@@ -14,8 +14,9 @@
 
 """``bringup``: start the rcdpr ROS nodes as processes with parameters from one YAML.
 
-    ros2 run rcdpr_planner bringup [--params FILE] [--with-executor]   # stock install
-    rcdpr bringup [--params FILE] [--with-executor]                    # pip environment
+    ros2 run rcdpr_planner bringup [--params FILE] [--with-executor] [--with-drivers]
+    rcdpr bringup [--params FILE] [--with-executor] [--with-drivers] [--namespace NS]
+                  [-p NODE.PARAM=VALUE ...]                            # pip environment
 
 The pip environment has no ``ros2 launch``; this command does its job for the rcdpr nodes. It
 reads the same parameter file as ``rcdpr_planner/launch/rcdpr.launch.py`` (ROS 2 parameter-file
@@ -24,10 +25,20 @@ format, one section per node; default: ``rcdpr_planner/config/rcdpr.yaml``), sta
 * ``feasibility_node`` (``python -m rcdpr_feasibility.feasibility_node``),
 * ``planner_node`` (``python -m rcdpr_planner.planner_node``),
 * ``rcdpr_executor`` (``python -m rcdpr_planner.executor_node``, with ``--with-executor``),
+* ``rcdpr_sim_pulley_driver`` and ``rcdpr_sim_winch_driver`` (``rcdpr_planner.sim_*_driver``,
+  the simulated pulley controllers and winches, with ``--with-drivers``, which implies
+  ``--with-executor``: the drivers serve the executor's topics),
 
 each with ``--ros-args --params-file FILE``, forwards SIGINT/SIGTERM/SIGHUP to them, and stops
 them cleanly: SIGINT, then after ``--stop-timeout`` seconds SIGTERM, then SIGKILL. When one node
 exits on its own the others are stopped too and its exit status is returned.
+
+Names: every node uses relative names below ``rcdpr/`` (``rcdpr/plan_reconfiguration``,
+``rcdpr/execute_plan``, ...), so ``--namespace cell1`` (``-r __ns:=/cell1`` for every node)
+moves the whole set to ``/cell1/rcdpr/...``. A parameter-file section ``planner_node`` names the
+node ``/planner_node`` only, which a namespaced node does not match: with ``--namespace`` or
+``-p`` the nodes get a derived file (temporary, removed at exit) whose sections are ``/**/NAME``
+(any namespace) with the ``-p`` values applied.
 
 This module imports no ROS package: the nodes run in child processes. It lives here, not in
 the core, because it knows the ROS package names; the core's ``rcdpr`` command line finds it
@@ -37,6 +48,7 @@ through the ``rcdpr.commands`` entry point of this package (``setup.py``), as ``
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -54,7 +66,15 @@ NODES = {
     'feasibility_node': 'rcdpr_feasibility.feasibility_node',
     'planner_node': 'rcdpr_planner.planner_node',
     'rcdpr_executor': 'rcdpr_planner.executor_node',
+    'rcdpr_sim_pulley_driver': 'rcdpr_planner.sim_pulley_driver',
+    'rcdpr_sim_winch_driver': 'rcdpr_planner.sim_winch_driver',
 }
+#: section prefix matching a node in any namespace (ROS 2 parameter-file wildcard)
+ANY_NS = '/**/'
+#: the simulated drivers started by ``--with-drivers``
+DRIVERS = ('rcdpr_sim_pulley_driver', 'rcdpr_sim_winch_driver')
+#: a ROS 2 namespace: tokens of letters, digits and underscores (not starting with a digit)
+_NS_TOKEN = re.compile(r'^[A-Za-z_][A-Za-z0-9_]*$')
 _SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
@@ -71,6 +91,8 @@ def default_params_file() -> Path | None:
 
 def read_params(path) -> dict:
     """Validate a ROS 2 parameter file: ``{node: {ros__parameters: {...}}}``.
+
+    Sections ``/**/NAME`` are returned as ``NAME``.
 
     Raises
     ------
@@ -92,19 +114,73 @@ def read_params(path) -> dict:
         if not isinstance(section, dict) or not isinstance(section.get('ros__parameters'), dict):
             raise ProblemError(f'{node}', f'{path}: section must contain a ros__parameters '
                                           'mapping')
-    return data
+    # ``/**/NAME`` (NAME in any namespace, as the packaged file writes it) is node NAME
+    return {str(k)[len(ANY_NS):] if str(k).startswith(ANY_NS) else k: v for k, v in data.items()}
 
 
-def commands(params_file, with_executor=False, nodes=None, python=None) -> dict:
+def normalize_namespace(ns: str) -> str:
+    """``'/a/b'`` of ``'a/b'``, ``'/a/b/'`` ...; ``''`` for none (the root namespace).
+
+    Raises
+    ------
+    ProblemError
+        A token that is not a ROS name (``--namespace``).
+    """
+    tokens = [x for x in str(ns or '').strip().split('/') if x]
+    for x in tokens:
+        if not _NS_TOKEN.match(x):
+            raise ProblemError('--namespace', f'{ns!r}: {x!r} is not a ROS name (letters, '
+                                              'digits, underscores; not starting with a digit)')
+    return '/' + '/'.join(tokens) if tokens else ''
+
+
+def parse_overrides(items) -> dict:
+    """``{node: {param: value}}`` of ``NODE.PARAM=VALUE`` strings (values read as YAML)."""
+    import yaml
+
+    out: dict = {}
+    for item in items or ():
+        key, sep, value = str(item).partition('=')
+        node, dot, name = key.strip().partition('.')
+        if not sep or not dot or not node or not name:
+            raise ProblemError('-p', f'{item!r}: expected NODE.PARAM=VALUE, e.g. '
+                                     'planner_node.cache_dir=/tmp/maps')
+        if node not in NODES:
+            raise ProblemError('-p', f"{item!r}: unknown node {node!r}; known: "
+                                     f"{', '.join(NODES)}")
+        try:
+            out.setdefault(node, {})[name] = yaml.safe_load(value) if value.strip() else ''
+        except yaml.YAMLError as exc:
+            raise ProblemError('-p', f'{item!r}: the value is not YAML: {exc}') from None
+    return out
+
+
+def derived_params(params: dict, overrides: dict) -> dict:
+    """The parameter file for namespaced nodes: every plain section ``NAME`` as ``/**/NAME``
+    (matches the node in any namespace), with ``overrides`` ``{node: {param: value}}`` applied.
+    """
+    out = {}
+    for node, section in params.items():
+        key = node if node.startswith('/') else ANY_NS + node
+        out[key] = {'ros__parameters': dict(section['ros__parameters'])}
+    for node, values in overrides.items():
+        out.setdefault(ANY_NS + node, {'ros__parameters': {}})['ros__parameters'].update(values)
+    return out
+
+
+def commands(params_file, with_executor=False, nodes=None, python=None, namespace='',
+             with_drivers=False) -> dict:
     """Command line of every node to start, ``{name: argv}``."""
     python = python or sys.executable
     names = list(nodes) if nodes else ['feasibility_node', 'planner_node']
-    if with_executor and 'rcdpr_executor' not in names:
-        names.append('rcdpr_executor')
+    extra = (['rcdpr_executor'] if with_executor or with_drivers else []) + \
+        (list(DRIVERS) if with_drivers else [])
+    names += [n for n in extra if n not in names]
     for n in names:
         if n not in NODES:
             raise ProblemError('--nodes', f"unknown node {n!r}; known: {', '.join(NODES)}")
-    return {n: [python, '-m', NODES[n], '--ros-args', '-r', f'__node:={n}',
+    ns = ['-r', f'__ns:={namespace}'] if namespace else []
+    return {n: [python, '-m', NODES[n], '--ros-args', '-r', f'__node:={n}', *ns,
                 '--params-file', str(params_file)] for n in names}
 
 
@@ -173,6 +249,15 @@ def add_arguments(parser) -> None:
                              'rcdpr_planner/config/rcdpr.yaml)')
     parser.add_argument('--with-executor', action='store_true',
                         help='also start the executor node (section rcdpr_executor)')
+    parser.add_argument('--with-drivers', action='store_true',
+                        help='also start the simulated pulley and winch drivers (sections '
+                             'rcdpr_sim_pulley_driver, rcdpr_sim_winch_driver) and the executor')
+    parser.add_argument('--namespace', default='', metavar='NS',
+                        help='ROS namespace of every node (e.g. cell1: /cell1/rcdpr/...; '
+                             'default: none)')
+    parser.add_argument('-p', '--param', action='append', default=[], metavar='NODE.P=V',
+                        help='set parameter P of node NODE (value read as YAML), e.g. '
+                             'planner_node.cache_dir=/tmp/maps; repeatable')
     parser.add_argument('--nodes', default=None,
                         help='comma-separated node names to start (default: '
                              'feasibility_node,planner_node)')
@@ -187,17 +272,35 @@ def run(args) -> int:
     if params is None:
         raise ProblemError('--params', 'no parameter file given and rcdpr_planner/config/'
                                        'rcdpr.yaml not found')
-    read_params(params)
+    sections = read_params(params)
+    namespace = normalize_namespace(args.namespace)
+    overrides = parse_overrides(args.param)
     nodes = [n.strip() for n in args.nodes.split(',') if n.strip()] if args.nodes else None
-    argv = commands(Path(params).resolve(), args.with_executor, nodes)
-    if args.dry_run:
-        for name, cmd in argv.items():
-            print(f"{name}: {' '.join(cmd)}")
-        return 0
     if not (args.stop_timeout > 0):
         raise ProblemError('--stop-timeout', f'must be > 0, got {args.stop_timeout}')
-    bringup = Bringup(argv, stop_timeout=args.stop_timeout)
-    return bringup.wait()
+    tmp = None
+    try:
+        if namespace or overrides:
+            import tempfile
+
+            import yaml
+
+            tmp = tempfile.TemporaryDirectory(prefix='rcdpr-bringup-')
+            params = Path(tmp.name) / 'params.yaml'
+            params.write_text(yaml.safe_dump(derived_params(sections, overrides)))
+        argv = commands(Path(params).resolve(), args.with_executor, nodes,
+                        namespace=namespace, with_drivers=args.with_drivers)
+        if args.dry_run:
+            for name, cmd in argv.items():
+                print(f"{name}: {' '.join(cmd)}")
+            return 0
+        if namespace:
+            print(f'{PROG}: namespace {namespace} (names {namespace}/rcdpr/...)', flush=True)
+        bringup = Bringup(argv, stop_timeout=args.stop_timeout)
+        return bringup.wait()
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
 
 
 def main(argv=None) -> int:

@@ -15,7 +15,7 @@
 
     cell_controller --case tubular-outer --objective mu1 --rate 200 --out out/demo
 
-1. calls ``plan_reconfiguration`` (rcdpr_msgs/PlanReconfiguration) with the case name;
+1. calls ``rcdpr/plan_reconfiguration`` (rcdpr_msgs/PlanReconfiguration) with the case name;
 2. sends the plan to the executor (``rcdpr/execute_plan``, rcdpr_msgs/ExecutePlan), printing
    progress from the feedback;
 3. prints and writes (``<out>/summary.json``, ``<out>/plan.json``/``.yaml``) a summary:
@@ -61,7 +61,13 @@ def _parse(argv):
     ap.add_argument('--plan-timeout', type=float, default=1800.0,
                     help='max wait for the plan, map computation included [s]')
     ap.add_argument('--out', default='', help='directory for summary.json and plan files')
-    ap.add_argument('--plan-service', default='plan_reconfiguration')
+    ap.add_argument('--budget', type=int, default=-1,
+                    help='at most this many --budget-kind units (default -1 = none)')
+    ap.add_argument('--budget-kind', default='', help='changes | reconfigurations (default '
+                    f'{d.budget_kind})')
+    ap.add_argument('--namespace', default='', help='namespace of the rcdpr nodes (as '
+                    'given to `rcdpr bringup --namespace`); names below are relative to it')
+    ap.add_argument('--plan-service', default='rcdpr/plan_reconfiguration')
     ap.add_argument('--execute-action', default='rcdpr/execute_plan')
     return ap.parse_args(argv)
 
@@ -80,7 +86,8 @@ def run(node, a) -> dict:
     if not cli.wait_for_service(timeout_sec=60.0):
         raise RuntimeError(f'planner service {a.plan_service!r} not available')
     req = PlanReconfiguration.Request(map_id='', task_id=a.task_id, objective=a.objective,
-                                      planner=a.planner, budget=-1, h1=a.h1, h2=a.h2)
+                                      planner=a.planner, budget=a.budget,
+                                      budget_kind=a.budget_kind, h1=a.h1, h2=a.h2)
     req.problem.case_name = a.case
     req.timeout.sec = int(a.plan_timeout)
     log.info(f'requesting a plan for {a.case} ({a.objective}, {a.planner} planner)')
@@ -191,7 +198,7 @@ def main(args=None):
     # no rclpy signal handler: Ctrl-C must raise KeyboardInterrupt here so that the running
     # goal is cancelled before the context goes down
     rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    node = Node('rcdpr_cell_controller')
+    node = Node('rcdpr_cell_controller', namespace=a.namespace)
     code = 1
     try:
         summary = run(node, a)

@@ -27,9 +27,10 @@ Public helpers (the executor imports them too):
 * :func:`error_code_of` -- the one exception -> error code table of this package's services
   (:func:`error_message_of`, the ``error_msg``, is the feasibility package's).
 
-Conventions: cable indices are 0-based in the core (``Plan.steps[k]["changes"][c]["cable"]``) and
-1-based in messages (``ExitPoint.cable``, ``ExitPointChange.cable``), as in the paper. Path point
-and configuration indices are 0-based everywhere. Positions in metres, base frame.
+Conventions: every index is 0-based, in the core, in plan files and in messages alike: cables
+(``Plan.steps[k]["changes"][c]["cable"]``, ``ExitPoint.cable``, ``ExitPointChange.cable``; the
+paper's cable i is i - 1), path points, configurations and steps. Positions in metres, base
+frame.
 
 Problem descriptions are converted by :mod:`rcdpr_feasibility.conversions` (re-exported here as
 :func:`problem_from_msg`, :func:`problem_to_msg`).
@@ -128,19 +129,19 @@ def configuration_to_msg(configurations, index):
     return Configuration(
         index=index, parameter_names=[str(k) for k in params],
         parameter_values=[float(v) for v in params.values()],
-        exit_points=[ExitPoint(cable=i + 1, position=point_to_msg(a)) for i, a in enumerate(ep)])
+        exit_points=[ExitPoint(cable=i, position=point_to_msg(a)) for i, a in enumerate(ep)])
 
 
 def configuration_from_msg(msg):
     """``(index, parameters {name: value}, exit_points (m, 3) [m])`` of a Configuration."""
     ep = np.zeros((len(msg.exit_points), 3))
     for e in msg.exit_points:
-        ep[e.cable - 1] = point_from_msg(e.position)
+        ep[e.cable] = point_from_msg(e.position)
     return int(msg.index), dict(zip(msg.parameter_names, msg.parameter_values)), ep
 
 
 def exit_points_of_step(step_msg):
-    """The exit points (m, 3) [m] of a ``ReconfigurationStep`` (cable order 1..m)."""
+    """The exit points (m, 3) [m] of a ``ReconfigurationStep`` (cable order 0..m-1)."""
     return configuration_from_msg(step_msg.configuration)[2]
 
 
@@ -182,7 +183,7 @@ def plan_to_msg(plan, configurations, positions, rotations=None, *, task_id='', 
                                 configuration=configuration_to_msg(configurations,
                                                                    step['config']))
         for ch in step.get('changes') or ():
-            s.changes.append(ExitPointChange(cable=int(ch['cable']) + 1,
+            s.changes.append(ExitPointChange(cable=int(ch['cable']),
                                              from_position=point_to_msg(ch['from']),
                                              to_position=point_to_msg(ch['to'])))
         _sequence_to_msg(step.get('sequence'), s)
@@ -306,12 +307,12 @@ def plan_from_msg(msg):
         steps.append({
             'first': int(s.first_point), 'last': int(s.last_point), 'config': index,
             'parameters': params, 'exit_points': ep.tolist(),
-            'changes': [{'cable': int(c.cable) - 1,
+            'changes': [{'cable': int(c.cable),
                          'from': point_from_msg(c.from_position).tolist(),
                          'to': point_from_msg(c.to_position).tolist()} for c in s.changes]})
         if s.sequence_wrench:                    # the reconfiguration sequence (issue 13)
             steps[-1]['sequence'] = {
-                'order': [int(c.cable) - 1 for c in s.changes],
+                'order': [int(c.cable) for c in s.changes],
                 'margins': [float(x) for x in s.sequence_margins],
                 'min_margin': float(s.sequence_min_margin), 'wrench': s.sequence_wrench,
                 'supported': bool(s.platform_must_be_supported)}

@@ -80,8 +80,8 @@ def declare_parameters(node) -> ExecutorSettings:
                    'set-points: length = cable length [m]; drum_angle = winch input shaft '
                    'angle gearbox_ratio * length / drum radius [rad], positive paying out [-]',
                    constraints='length or drum_angle')
-    names = declare(node, 'joint_names', [f'cable_{i + 1}' for i in range(m)],
-                    f'joint names of the {m} winches, in cable order 1..m [-]')
+    names = declare(node, 'joint_names', [f'cable_{i}' for i in range(m)],
+                    f'joint names of the {m} winches, in cable order 0..m-1 [-]')
     topic = declare(node, 'trajectory_topic', 'rcdpr/cable_trajectory', 'topic of the per-step '
                     'trajectory_msgs/JointTrajectory, e.g. a joint_trajectory_controller\'s '
                     '<controller>/joint_trajectory [-]')
@@ -143,8 +143,8 @@ def change_request(plan, k: int, task_id: str, stamp, frame_id, change=None):
         cable, frm, to, after = change
         last = copy.deepcopy(plan.steps[k])
         for e in last.configuration.exit_points:
-            e.position = point_to_msg(after[e.cable - 1])
-        last.changes = [ExitPointChange(cable=cable + 1, from_position=point_to_msg(frm),
+            e.position = point_to_msg(after[e.cable])
+        last.changes = [ExitPointChange(cable=cable, from_position=point_to_msg(frm),
                                         to_position=point_to_msg(to))]
         req.steps[-1] = last
     return req

@@ -23,6 +23,7 @@ import time
 import numpy as np
 from rcdpr.execution import bag as B
 from rcdpr_msgs.action import ExecutePlan
+from rcdpr_msgs.msg import ReconfigurationAck
 from rclpy.duration import Duration
 from rclpy.time import Time
 from rcdpr_planner.executor_io import change_request, setpoint_msgs, trajectory_msg
@@ -132,12 +133,13 @@ class StepRunner:
         req = change_request(plan, k, task_id, now, node.frame_id,
                              None if cable < 0 else (cable, frm, to, after))
         node.publish_recorded(B.TOPIC_REQUEST, req, now.nanoseconds)
-        what = f'cable {cable + 1}' if cable >= 0 else 'configuration'
+        what = f'cable {cable}' if cable >= 0 else 'configuration'
         node.get_logger().info(f'step {k}: requested {what} (configuration '
                                f'{plan.steps[k].configuration.index})')
         fb.state = F.STATE_WAITING_ACK
         goal_handle.publish_feedback(fb)
-        deadline, key = time.monotonic() + node.get_parameter('ack_timeout').value, (k, cable + 1)
+        deadline = time.monotonic() + node.get_parameter('ack_timeout').value
+        key = (k, cable if cable >= 0 else ReconfigurationAck.WHOLE_STEP)
         with node.ack_cv:
             while key not in node.acks:
                 if goal_handle.is_cancel_requested:

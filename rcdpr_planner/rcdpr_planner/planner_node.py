@@ -20,7 +20,7 @@ shares one map fetch among concurrent requests for the same map, retries and pla
 1. the request becomes :class:`rcdpr.planning.settings.PlanSettings` (empty fields: its
    defaults, as the ``.srv`` states) and a problem (bundled case, YAML inside ``data_dirs``,
    or ROS terms + ``robot_description``);
-2. a missing map is requested from the feasibility node's ``compute_feasibility_map`` action
+2. a missing map is requested from the feasibility node's ``rcdpr/compute_feasibility_map`` action
    (:class:`rcdpr_planner.map_fetch.ActionMapFetch`), which may run on another machine: with ``fetch_map`` the
    arrays travel in the action result and are stored in ``cache_dir`` here;
 3. the plan goes back as a ``ReconfigurationPlan``.
@@ -79,7 +79,7 @@ class PlannerNode(Node):
         self.robot = load_robot_description(declare(
             self, 'robot_description', 'tubular-outer',
             'robot YAML (robot, layout, task) or bundled case for ROS-terms problems'))
-        action = declare(self, 'feasibility_action', 'compute_feasibility_map',
+        action = declare(self, 'feasibility_action', 'rcdpr/compute_feasibility_map',
                          'name of the ComputeFeasibilityMap action server')
         fetch_arrays = declare(self, 'fetch_map', True, 'ask for the map arrays in the action '
                                'result (nodes on different machines without a shared cache_dir)')
@@ -118,9 +118,9 @@ class PlannerNode(Node):
         # answers (all requests waiting for one map are released together) overwrites unacked
         # responses, and a burst of requests overflows the request reader. Keep up to 1000.
         qos = QoSProfile(depth=SERVICE_QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
-        self._srv = self.create_service(PlanReconfiguration, 'plan_reconfiguration',
+        self._srv = self.create_service(PlanReconfiguration, 'rcdpr/plan_reconfiguration',
                                         self.on_request, qos_profile=qos, callback_group=group)
-        self._cfg_srv = self.create_service(GetConfiguration, 'get_configuration',
+        self._cfg_srv = self.create_service(GetConfiguration, 'rcdpr/get_configuration',
                                             self.on_get_configuration, callback_group=group)
         self.get_logger().info(f'map cache {self.store.root}, data dirs {self.data_dirs}')
 

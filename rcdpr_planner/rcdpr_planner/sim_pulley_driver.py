@@ -17,7 +17,7 @@ Subscribes to ``rcdpr/exit_point_changes`` (reliable, transient-local: a driver 
 still receives the pending request) and, ``delay`` seconds after a request for a (task, step)
 it has not handled yet, publishes a ``ReconfigurationAck`` on ``rcdpr/reconfiguration_done``.
 The executor sends one exit-point change per request; the ack names its cable (``cable`` = the
-cable of a request with exactly one change, else 0 = the whole step).
+(0-based) cable of a request with exactly one change, else ``WHOLE_STEP``).
 ``behaviour`` makes it fail (``success = false`` with ``fail_message``) or stay silent, from
 step ``from_step`` on — for the executor's reliability tests.
 """
@@ -101,7 +101,7 @@ class SimPulleyDriver(Node):
             ack.header.stamp = self.get_clock().now().to_msg()
             ack.header.frame_id = req.header.frame_id
             ack.task_id, ack.step = req.task_id, step
-            ack.cable = int(changes[0].cable) if len(changes) == 1 else 0
+            ack.cable = int(changes[0].cable) if len(changes) == 1 else ack.WHOLE_STEP
             ack.success = mode == 'ack'
             ack.message = '' if ack.success else self.get_parameter('fail_message').value
             self.pub.publish(ack)

@@ -157,7 +157,7 @@ class SimWinchDriver(Node):
             return
         ep = np.zeros((self.m, 3))
         for e in req.steps[-1].configuration.exit_points:
-            ep[int(e.cable) - 1] = (e.position.x, e.position.y, e.position.z)
+            ep[int(e.cable)] = (e.position.x, e.position.y, e.position.z)
         with self._lock:
             # keep the previous configuration: poses of the last step may still be queued
             # behind the new request (two topics are not ordered with respect to each other)

@@ -161,7 +161,7 @@ def test_executes_plan_records_bag_and_winch_agrees(procs, tmp_path):
                                     key=lambda e: e.cable)] for k in step_of])
     ref = cable_geometry(ep, pos, np.eye(3), problem.robot.anchors).length
     np.testing.assert_allclose(lengths, ref, rtol=0, atol=1e-12)
-    assert all(list(j.name) == [f"cable_{i}" for i in range(1, 9)] for j in dj)
+    assert all(list(j.name) == [f"cable_{i}" for i in range(8)] for j in dj)
     tens = np.array([j.effort for j in dj])
     np.testing.assert_allclose(tens, cable_states(problem, ep, pos).tensions)
     # limits at every tick; at rest at both ends of every step (the reconfigurations)
@@ -170,7 +170,7 @@ def test_executes_plan_records_bag_and_winch_agrees(procs, tmp_path):
         assert np.all(vel[first[k]] == 0) and np.all(vel[first[k] + n[k] - 1] == 0)
     # the trajectories: every sample, times from the step start, at rest at the end
     for k, tr in enumerate(trajs):
-        assert list(tr.joint_names) == [f"cable_{i}" for i in range(1, 9)]
+        assert list(tr.joint_names) == [f"cable_{i}" for i in range(8)]
         assert len(tr.points) == n[k]
         t = [p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in tr.points]
         np.testing.assert_allclose(t, sps[k].samples.time - sps[k].samples.time[0], atol=1e-9)
@@ -361,10 +361,10 @@ def test_change_request_carries_one_change_and_the_exit_points_after_it():
     assert len(req.steps) == 3 and req.task_id == "t" and req.robot_id == plan.robot_id
     assert req.steps[:2] == plan.steps[:2] and req.steps[2] is not plan.steps[2]
     (c,) = req.steps[2].changes
-    assert c.cable == 4 and (c.to_position.x, c.from_position.x) == (1.0, 0.0)
+    assert c.cable == 3 and (c.to_position.x, c.from_position.x) == (1.0, 0.0)
     got = {e.cable: (e.position.x, e.position.y, e.position.z)
            for e in req.steps[2].configuration.exit_points}
-    assert got == {i + 1: tuple(after[i]) for i in range(8)}
+    assert got == {i: tuple(after[i]) for i in range(8)}
     assert [e.position.x for e in plan.steps[2].configuration.exit_points] != list(after[:, 0])
     whole = change_request(plan, 0, "t", Time(nanoseconds=5), "base")
     assert whole.steps == plan.steps[:1] and whole.header.stamp.nanosec == 5
@@ -386,7 +386,7 @@ def test_every_executor_and_driver_parameter_is_described_typed_and_ranged(tmp_p
             assert_parameters_described(node, min_count=4)
             if cls is ExecutorNode:
                 assert node.get_parameter("joint_names").value == [f"cable_{i}" for i in
-                                                                   range(1, 9)]
+                                                                   range(8)]
                 assert not node.set_parameters([Parameter("rate", value=0.0)])[0].successful
                 assert node.set_parameters([Parameter("rate", value=250.0)])[0].successful
                 assert not node.set_parameters([Parameter("joint_kind",

@@ -187,7 +187,7 @@ def test_bad_requests_answered_and_node_keeps_serving(procs, client, tmp_path, f
     # GetConfiguration: bundled case, robot description (empty name), bad index, bad file
     from rcdpr.model import load_problem
     from rcdpr_msgs.srv import GetConfiguration
-    cfg_client = client.node.create_client(GetConfiguration, "get_configuration")
+    cfg_client = client.node.create_client(GetConfiguration, "rcdpr/get_configuration")
     assert cfg_client.wait_for_service(timeout_sec=20.0)
     cs = load_problem("tubular-inner").configurations()
     for name in ("tubular-inner", ""):
@@ -426,9 +426,9 @@ def test_conversions_round_trip_plans_configurations_poses(feas_cache):
     R = conv.rotations_from_quaternions(back.meta["quaternions"])
     np.testing.assert_allclose(R, rot.as_matrix(), atol=1e-12)
     assert msg.h1 == 5 and msg.h2 == 0.05 and msg.budget == -1 and back.meta["task_id"] == "x"
-    # 1-based cables in messages, 0-based in the core
+    # 0-based cables in messages, as in the core and the plan files
     assert [c.cable for c in msg.steps[1].changes] == \
-        [c["cable"] + 1 for c in core.steps[1]["changes"]]
+        [c["cable"] for c in core.steps[1]["changes"]]
     assert sum(len(s.changes) for s in msg.steps) == core.costs["mu1"]
     assert msg.verify_refine == 0 and not msg.steps[1].sequence_wrench    # not checked
     # the plan checks (issue 13): sequences in the steps, the verification in the plan
@@ -443,7 +443,7 @@ def test_conversions_round_trip_plans_configurations_poses(feas_cache):
     back = conv.plan_from_msg(msg)
     for k, seq in enumerate(check.sequences, 1):
         s = msg.steps[k]
-        assert [c.cable - 1 for c in s.changes] == list(seq.order)           # moving order
+        assert [c.cable for c in s.changes] == list(seq.order)           # moving order
         assert list(s.sequence_margins) == pytest.approx(list(seq.margins))
         assert s.sequence_wrench == seq.wrench
         assert s.platform_must_be_supported == seq.supported
@@ -453,7 +453,7 @@ def test_conversions_round_trip_plans_configurations_poses(feas_cache):
     idx, params, ep = conv.configuration_from_msg(cfg)
     assert idx == 123 and params == problem.configurations().parameters(123)
     np.testing.assert_array_equal(ep, problem.configurations().exit_points([123])[0])
-    assert [e.cable for e in cfg.exit_points] == list(range(1, 9))
+    assert [e.cable for e in cfg.exit_points] == list(range(8))
     # single pose helper: matrix, quaternion and identity
     p = conv.pose_to_msg([1, 2, 3], rot.as_matrix()[0])
     q = [p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]
@@ -465,7 +465,9 @@ def test_conversions_round_trip_plans_configurations_poses(feas_cache):
     ("rcdpr_planner/launch/rcdpr.launch.py",
      {("rcdpr_feasibility", "feasibility_node", "feasibility_node"),
       ("rcdpr_planner", "planner_node", "planner_node"),
-      ("rcdpr_planner", "executor_node", "rcdpr_executor")}),
+      ("rcdpr_planner", "executor_node", "rcdpr_executor"),
+      ("rcdpr_planner", "sim_pulley_driver", "rcdpr_sim_pulley_driver"),
+      ("rcdpr_planner", "sim_winch_driver", "rcdpr_sim_winch_driver")}),
     ("rcdpr_feasibility/launch/feasibility.launch.py",
      {("rcdpr_feasibility", "feasibility_node", "feasibility_node")}),
 ])
@@ -487,7 +489,8 @@ def test_launch_files_start_declared_entry_points_with_the_yaml(launch_file, exp
 
     mods = {"launch": ["LaunchDescription"], "launch.actions": ["DeclareLaunchArgument"],
             "launch.conditions": ["IfCondition"],
-            "launch.substitutions": ["LaunchConfiguration", "PathJoinSubstitution"],
+            "launch.substitutions": ["LaunchConfiguration", "PathJoinSubstitution",
+                                     "PythonExpression"],
             "launch_ros.actions": ["Node"], "launch_ros.substitutions": ["FindPackageShare"]}
     for name, attrs in mods.items():
         mod = types.ModuleType(name)
@@ -505,6 +508,8 @@ def test_launch_files_start_declared_entry_points_with_the_yaml(launch_file, exp
     for n in nodes:
         (param,) = n.kwargs["parameters"]
         assert type(param).__name__ == "LaunchConfiguration" and param.args == ("params",)
+        ns = n.kwargs["namespace"]                    # every node in the namespace argument
+        assert type(ns).__name__ == "LaunchConfiguration" and ns.args == ("namespace",)
         setup = (root / n.kwargs["package"] / "setup.py").read_text()
         assert re.search(rf"'{n.kwargs['executable']} = ", setup)
     default = [r for r in made if type(r).__name__ == "PathJoinSubstitution"][0].args[0]

@@ -19,9 +19,9 @@ def test_message_and_service_across_processes(procs):
     result = json.loads(line[len("RESULT "):])
     # service: a good request gets the computed configuration ...
     assert result["7"]["error_code"] == 0
-    assert result["7"]["exit_points"] == [[7.0, float(c), 0.5 * c] for c in range(1, 9)]
+    assert result["7"]["exit_points"] == [[7.0, float(c), 0.5 * c] for c in range(8)]
     # ... and a bad one an error code and message, while the server keeps serving
-    assert result["5000"]["error_code"] == 202
+    assert result["5000"]["error_code"] == 402    # INDEX_OUT_OF_RANGE
     assert "out of range" in result["5000"]["error_msg"]
     # latched (transient-local) message published before the client existed
     assert result["changes"] == [{"cable": 3, "from_x": 1.25, "to_x": -1.5}]

@@ -103,7 +103,7 @@ def layout_plan(positions, quaternions, steps: Sequence, n_point_configuration: 
     quaternions : array_like, shape (n, 4)
         Their orientations (x, y, z, w); the zero quaternion means identity.
     steps : sequence of (first, last, cables, exit_points)
-        Per step: first and last path index, the 1-based cable numbers of its configuration's
+        Per step: first and last path index, the 0-based cable indices of its configuration's
         exit points and those exit points (k, 3) [m] in the same order.
     n_point_configuration : int
         Length of the plan's per-point configuration list (0 or n).
@@ -143,10 +143,11 @@ def layout_plan(positions, quaternions, steps: Sequence, n_point_configuration: 
             raise ProblemError(f"plan.steps[{k}]", f"covers points {f}..{la}; steps must cover "
                                f"0..{n - 1} in order without gaps (expected first = {expected})")
         cab = [int(c) for c in cables]
-        if sorted(cab) != list(range(1, m + 1)):
+        if sorted(cab) != list(range(m)):
             raise ProblemError(f"plan.steps[{k}].configuration.exit_points",
-                               f"cables {sorted(cab)}; the robot has cables 1..{m}")
-        sep[k, np.array(cab) - 1] = np.asarray(eps, dtype=float).reshape(m, 3)
+                               f"cables {sorted(cab)}; the robot has cables 0..{m - 1} "
+                               "(0-based)")
+        sep[k, np.array(cab)] = np.asarray(eps, dtype=float).reshape(m, 3)
         step[f:la + 1] = k
         firsts[k], lasts[k] = f, la
         expected = la + 1

@@ -231,7 +231,7 @@ def task_record(contents: BagContents) -> TaskRecord:
         if ack is not None:
             used.add(ack)
         requests.append({"t": rel(m), "step": step, "n_changes": len(changes),
-                         "cables": [int(c.cable) - 1 for c in changes],
+                         "cables": [int(c.cable) for c in changes],
                          "t_ack": acks[ack]["t"] if ack is not None else None,
                          "success": acks[ack]["success"] if ack is not None else None})
     return TaskRecord(

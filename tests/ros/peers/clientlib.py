@@ -29,8 +29,8 @@ class RosClient:
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
         self.thread.start()
-        self.map_client = ActionClient(self.node, ComputeFeasibilityMap, "compute_feasibility_map")
-        self.plan_client = self.node.create_client(PlanReconfiguration, "plan_reconfiguration")
+        self.map_client = ActionClient(self.node, ComputeFeasibilityMap, "rcdpr/compute_feasibility_map")
+        self.plan_client = self.node.create_client(PlanReconfiguration, "rcdpr/plan_reconfiguration")
 
     def close(self):
         self.executor.shutdown(timeout_sec=10.0)

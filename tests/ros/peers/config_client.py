@@ -19,7 +19,7 @@ def main():
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
     node.create_subscription(ExitPointChange, 'rcdpr/exit_point_changes', received.append, latched)
-    client = node.create_client(GetConfiguration, 'get_configuration')
+    client = node.create_client(GetConfiguration, 'rcdpr/get_configuration')
     result = {}
     try:
         if not client.wait_for_service(timeout_sec=20.0):

@@ -25,7 +25,7 @@ class ConfigServer(Node):
         change = ExitPointChange(cable=3)
         change.from_position.x, change.to_position.x = 1.25, -1.5
         self.pub.publish(change)
-        self.srv = self.create_service(GetConfiguration, 'get_configuration', self.on_request)
+        self.srv = self.create_service(GetConfiguration, 'rcdpr/get_configuration', self.on_request)
 
     def on_request(self, request, response):
         if request.index >= 1000:
@@ -34,7 +34,7 @@ class ConfigServer(Node):
             return response
         cfg = Configuration(index=request.index, parameter_names=['u'],
                             parameter_values=[float(request.index)])
-        for cable in range(1, 9):
+        for cable in range(8):
             ep = ExitPoint(cable=cable)
             ep.position.x, ep.position.y, ep.position.z = float(request.index), float(cable), 0.5 * cable
             cfg.exit_points.append(ep)

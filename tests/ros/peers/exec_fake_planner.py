@@ -29,7 +29,7 @@ def main():
         resp.planning_time.nanosec = 1000
         return resp
 
-    node.create_service(PlanReconfiguration, 'plan_reconfiguration', serve)
+    node.create_service(PlanReconfiguration, 'rcdpr/plan_reconfiguration', serve)
     print('fake planner ready', flush=True)
     try:
         rclpy.spin(node)

@@ -50,11 +50,11 @@ def make_plan(task_id='t', n_steps=3, points_per_step=5, case=CASE) -> Reconfigu
         st.configuration = Configuration(
             index=configs[k], parameter_names=list(params),
             parameter_values=[float(v) for v in params.values()],
-            exit_points=[ExitPoint(cable=i + 1, position=_pt(ep[k, i]))
+            exit_points=[ExitPoint(cable=i, position=_pt(ep[k, i]))
                          for i in range(cs.n_cables)])
         if k:
             moved = np.flatnonzero(np.abs(ep[k] - ep[k - 1]).max(axis=1) > 1e-9)
-            st.changes = [ExitPointChange(cable=int(i) + 1, from_position=_pt(ep[k - 1, i]),
+            st.changes = [ExitPointChange(cable=int(i), from_position=_pt(ep[k - 1, i]),
                                           to_position=_pt(ep[k, i])) for i in moved]
         plan.steps.append(st)
     plan.n_reconfigurations = n_steps - 1

@@ -35,7 +35,7 @@ def main():
     # filters its own: with the default depth 10 a burst of answers (20 requests released when
     # the map arrives) can push a client's own answer out of its history. Keep 1000.
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-    clients = [n.create_client(PlanReconfiguration, "plan_reconfiguration", qos_profile=qos)
+    clients = [n.create_client(PlanReconfiguration, "rcdpr/plan_reconfiguration", qos_profile=qos)
                for n in nodes]
     for c in clients:
         if not c.wait_for_service(timeout_sec=30.0):
