@@ -260,7 +260,8 @@ def _verification_to_msg(meta, msg):
 
 # ----------------------------------------------------------------------------- errors
 #: exception -> name of its error code, first match wins; a response type without that name
-#: (GetConfiguration has no FILE_NOT_ALLOWED) takes the next name of the entry, then UNKNOWN
+#: (GetConfiguration has no PLAN_VIOLATION) takes the next name of the entry, then UNKNOWN.
+#: The numbers are the interfaces' (unique across rcdpr_msgs; table in docs/ros.md).
 _CODES = ((FileNotAllowedError, ('FILE_NOT_ALLOWED', 'UNKNOWN_CASE')),
           (UnknownCaseError, ('UNKNOWN_CASE',)),
           (SettingsError, ('INVALID_PARAMETER',)),

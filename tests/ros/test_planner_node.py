@@ -311,18 +311,22 @@ def test_request_settings_and_the_one_error_code_table():
     assert settings_from_request(raw) == DEFAULTS
     got = settings_from_request(R(objective="mu4", planner="exact", h1=3, h2=0.0, budget=2))
     assert (got.objective, got.planner, got.h1, got.h2, got.budget) == ("mu4", "exact", 3, 0.0, 2)
+    assert got.budget_kind == DEFAULTS.budget_kind == "changes"
+    got = settings_from_request(R(budget=3, budget_kind="reconfigurations"))
+    assert (got.budget, got.budget_kind) == (3, "reconfigurations")
     for fields, field in (({"budget": -2}, "budget"), ({"h2": 1.5}, "h2"),
+                          ({"budget_kind": "points"}, "budget_kind"),
                           ({"objective": "mu9"}, "objective"), ({"planner": "x"}, "planner")):
         with pytest.raises(SettingsError) as e:
             settings_from_request(R(**fields))
         assert e.value.field == field
     G = GetConfiguration.Response
-    table = [(FileNotAllowedError("case", "x"), E.FILE_NOT_ALLOWED, G.UNKNOWN_CASE),
+    table = [(FileNotAllowedError("case", "x"), E.FILE_NOT_ALLOWED, G.FILE_NOT_ALLOWED),
              (UnknownCaseError("case", "x"), E.UNKNOWN_CASE, G.UNKNOWN_CASE),
              (SettingsError("objective", "x"), E.INVALID_OBJECTIVE, G.UNKNOWN),
              (SettingsError("cost", "x"), E.INVALID_OBJECTIVE, G.UNKNOWN),
              (SettingsError("h2", "x"), E.INVALID_PARAMETER, G.UNKNOWN),
-             (ProblemError("path", "x"), E.INVALID_PROBLEM, G.UNKNOWN),
+             (ProblemError("path", "x"), E.INVALID_PROBLEM, G.INVALID_PROBLEM),
              (PlanViolationError("x"), E.PLAN_VIOLATION, G.UNKNOWN),
              (PlanningError("x"), E.NO_PLAN, G.UNKNOWN),
              (UnknownMapError("x"), E.UNKNOWN_MAP, G.UNKNOWN),
