@@ -14,6 +14,50 @@ _NUMPY_REPR = re.compile(r"\bnp\.[a-z]+[0-9]*_?\(([^()]*)\)")
 _NUMPY_BOOL = re.compile(r"\bnp\.(True|False)_")
 
 
+#: ``{setting:NAME}`` or ``{setting:NAME=VALUE}`` in a message: a planning setting (a
+#: :class:`rcdpr.planning.settings.PlanSettings` field), written in the terms of the interface
+#: that shows the message (:func:`render_settings`)
+_SETTING = re.compile(r"\{setting:(\w+)(?:=([^}]*))?\}")
+#: how each interface names a setting: the field (Python API, ``PlanReconfiguration`` request
+#: fields, which are the same names) or the ``rcdpr plan`` flag
+SETTING_STYLES = ("field", "cli")
+
+
+def setting(name: str, value=None) -> str:
+    """The token of setting ``name`` (and a value to suggest) in a message.
+
+    ``str(exc)`` shows ``h1`` / ``h1 = 10`` (the field: Python API and ROS request);
+    ``exc.render("cli")`` shows ``--h1`` / ``--h1 10`` (the ``rcdpr plan`` flag), so that a hint
+    names what the user can change where the message arrives (issue 15).
+    """
+    return "{setting:%s}" % name if value is None else "{setting:%s=%s}" % (name, value)
+
+
+def render_settings(text: str, style: str = "field") -> str:
+    """``text`` with every :func:`setting` token written in ``style`` (``field`` or ``cli``)."""
+    if style not in SETTING_STYLES:
+        raise ValueError(f"style must be one of {SETTING_STYLES}, got {style!r}")
+
+    def one(m):
+        name, value = m.group(1), m.group(2)
+        if style == "cli":
+            flag = "--" + name.replace("_", "-")
+            return flag if value is None else f"{flag} {value}"
+        if value is None:
+            return name
+        return f"{name} = {value!r}" if not _is_number(value) else f"{name} = {value}"
+
+    return _SETTING.sub(one, text)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def plain(text: str) -> str:
     """``text`` with every numpy scalar repr (``np.float64(0.25)``) as the plain value (``0.25``).
 
@@ -26,11 +70,16 @@ def plain(text: str) -> str:
 class RcdprError(Exception):
     """Base class of every failure of the core that is not a programming error.
 
-    Its text never shows numpy reprs (:func:`plain`).
+    Its text never shows numpy reprs (:func:`plain`); planning settings in it are named as
+    fields (``h1``), :meth:`render` names them in another interface's terms.
     """
 
     def __str__(self) -> str:
-        return plain(super().__str__())
+        return self.render("field")
+
+    def render(self, style: str = "field") -> str:
+        """The message with the settings named as ``style`` (:func:`render_settings`)."""
+        return render_settings(plain(super().__str__()), style)
 
 
 class ProblemError(RcdprError, ValueError):

@@ -94,7 +94,7 @@ def main(argv=None) -> int:
             admission.memory_budget()                   # a bad size is an error now
         return int(commands[args.command].run(args) or 0)
     except RcdprError as exc:
-        print(f"rcdpr {args.command}: error: {exc}", file=sys.stderr)
+        print(f"rcdpr {args.command}: error: {exc.render('cli')}", file=sys.stderr)
         return 2
     except OSError as exc:  # a file the user named that cannot be read or written: one line
         where = f"{exc.filename}: " if exc.filename else ""

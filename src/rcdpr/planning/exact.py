@@ -7,18 +7,17 @@ import time
 import numpy as np
 
 from rcdpr import admission
-from rcdpr.errors import PlanningError, ProblemError
+from rcdpr.errors import PlanningError, ProblemError, setting
 from rcdpr.planning import costs as C
 from rcdpr.planning.result import (
     _NO_HANDOVER,
-    _THRESHOLD_HINT,
     Plan,
     _check_budget,
     _finish,
     _groups_of,
     _needs_mu1,
 )
-from rcdpr.planning.selection import point_ranges, select_configurations
+from rcdpr.planning.selection import select_configurations
 from rcdpr.planning.settings import DEFAULTS
 from rcdpr.planning.switch import SwitchStructure
 
@@ -110,8 +109,8 @@ def _dp_solve(cost, feasible, structure: SwitchStructure, lam: float, L: int, ki
     need = row_bytes * (min(K, n_p) + (len(seg_starts) if len(seg_starts) > 1 else 0))
     admission.check_memory("budget" if L > 1 else "h2", need,
                            f"the exact planner ({n:,} configurations x {n_p:,} points x {L:,} "
-                           "budget layers)", "use a smaller budget, or higher --h1 / --h2 "
-                           "(fewer configurations)")
+                           "budget layers)", f"use a smaller {setting('budget')}, or higher "
+                           f"{setting('h1')} / {setting('h2')} (fewer configurations)")
     R = np.empty((min(K, n_p), n, L))
     R[0] = cst[:, 0][:, None]
     ckpt = []
@@ -253,7 +252,8 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
     budget, budget_kind = _check_budget(budget, budget_kind)
     if "mu5" in obj.terms and obj.kind != "single":
         raise ProblemError("cost", "the exact planner optimizes mu5 (a standard deviation, not "
-                           "additive) only on its own; use --planner paper for combinations")
+                           f"additive) only on its own; use {setting('planner', 'paper')} for "
+                           "combinations")
     t0 = time.perf_counter()
     sel = selection if selection is not None else select_configurations(fmap, h1, h2)
     t1 = time.perf_counter()
@@ -261,8 +261,11 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
     f = sel.feasible[fc]
     cover = f.any(axis=0) if len(fc) else np.zeros(fmap.n_points, bool)
     if not cover.all():
-        raise PlanningError("no filtered configuration covers the points (0-based, inclusive) "
-                            f"{point_ranges(~cover)}; {_THRESHOLD_HINT}")
+        from rcdpr.planning.coverage import diagnose_coverage
+
+        raise PlanningError("no filtered configuration covers the path (points 0-based, "
+                            "inclusive): " + diagnose_coverage(fmap, cover, sel.h1,
+                                                               sel.h2).message())
     groups = _groups_of(configurations, fmap.n_configs)
     if groups is None:
         if _needs_mu1(obj, budget):

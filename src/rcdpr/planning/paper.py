@@ -6,11 +6,10 @@ import time
 
 import numpy as np
 
-from rcdpr.errors import PlanningError, ProblemError
+from rcdpr.errors import PlanningError, ProblemError, setting
 from rcdpr.planning import costs as C
 from rcdpr.planning.graph import build_graph
 from rcdpr.planning.result import (
-    _THRESHOLD_HINT,
     Plan,
     _check_budget,
     _finish,
@@ -131,8 +130,12 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
     sel = selection if selection is not None else select_configurations(fmap, h1, h2)
     t1 = time.perf_counter()
     if not sel.complete:
-        raise PlanningError("no combination of configurations covers the path; uncovered "
-                            f"points (0-based, inclusive): {sel.uncovered}; {_THRESHOLD_HINT}")
+        from rcdpr.planning.coverage import diagnose_coverage
+
+        covered = sel.feasible[sel.filtered].any(axis=0)
+        raise PlanningError("no combination of configurations covers the path (points 0-based, "
+                            "inclusive): " + diagnose_coverage(fmap, covered, sel.h1,
+                                                               sel.h2).message())
     groups = _groups_of(configurations, fmap.n_configs)
     if groups is None and _needs_mu1(obj, budget):
         raise ProblemError("configurations", "mu1 and budgets need the exit points of the "
@@ -184,9 +187,10 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
         raise PlanningError(f"no plan within the budget of {budget} {budget_kind}"
                             if budget is not None else "the reconfiguration graph has no path "
                             "from N0 to Ne: the covering configurations never overlap where one "
-                            "would have to hand over to the next (Corollary 2); try --planner "
-                            "exact (it may hand over at any common point and use every filtered "
-                            "configuration), or lower the Step VII thresholds --h1 / --h2")
+                            f"would have to hand over to the next (Corollary 2); try "
+                            f"{setting('planner', 'exact')} (it may hand over at any common "
+                            "point and use every filtered configuration), or lower the Step VII "
+                            f"thresholds {setting('h1')} / {setting('h2')}")
     assign = np.full(n_p, -1, dtype=np.intp)
     for a in path:
         k = graph.arc_config[a]

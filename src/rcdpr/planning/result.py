@@ -6,15 +6,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rcdpr.errors import ProblemError
+from rcdpr.errors import ProblemError, setting
 from rcdpr.planning import costs as C
-from rcdpr.planning.settings import BUDGET_KINDS, DEFAULTS, PlanSettings
+from rcdpr.planning.settings import BUDGET_KINDS, PlanSettings
 
-_THRESHOLD_HINT = ("lower the Step VII thresholds (e.g. --h1 10 --h2 0.05; the paper's "
-                   f"defaults are h1 = {DEFAULTS.h1}, h2 = {DEFAULTS.h2})")
 _NO_HANDOVER = ("no admissible plan: somewhere along the path no two usable configurations are "
                 "feasible at a common point where one could hand over to the next (Corollary 2); "
-                + _THRESHOLD_HINT)
+                f"lower the Step VII thresholds {setting('h1')} / {setting('h2')} (more "
+                "configurations, longer overlaps)")
 
 
 @dataclass

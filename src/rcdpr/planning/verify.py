@@ -29,7 +29,7 @@ from typing import Optional
 
 import numpy as np
 
-from rcdpr.errors import PlanningError, ProblemError
+from rcdpr.errors import PlanningError, ProblemError, setting
 from rcdpr.constraints.evaluate import ConstraintSettings, _constraint_inputs, evaluate_poses
 from rcdpr.mapping.fmap import CONSTRAINT_BITS
 
@@ -158,8 +158,8 @@ class Verification:
                                      f"({self.refine}x verification): "
                                      + "; ".join(str(x) for x in v[:5])
                                      + (f"; and {len(v) - 5} more" if len(v) > 5 else "")
-                                     + "; allow violations to use it anyway (rcdpr plan "
-                                       "--allow-violations)")
+                                     + f"; set {setting('allow_violations')} to use it "
+                                       "anyway")
 
     def to_dict(self) -> dict:
         return {"ok": self.ok, "refine": self.refine, "n_samples": self.n_samples,
