@@ -53,7 +53,8 @@ def _make(typename, **values):
     """A rosbags message of the installed definition; ``values`` may name fields it lacks
     (built against an older or newer rcdpr_msgs), every field it has must be given."""
     cls = ts().types[typename]
-    return cls(**{k: values[k] for k in cls.__dataclass_fields__ if not k.startswith("__")})
+    return cls(**{k: values[k] for k in cls.__dataclass_fields__
+                  if not k.startswith("__") and not k.isupper()})      # constants: defaults
 
 
 def _plan(n_steps=2, per=3):

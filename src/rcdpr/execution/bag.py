@@ -203,7 +203,9 @@ def _alignment_points(obj) -> int:
     fields = getattr(obj, "__dataclass_fields__", None)
     if not fields:
         return 1
-    return sum(_alignment_points(getattr(obj, f)) for f in fields if not f.startswith("__"))
+    # rosbags lists a message's constants (upper-case names) as fields too; they are not encoded
+    return sum(_alignment_points(getattr(obj, f)) for f in fields
+               if not f.startswith("__") and not f.isupper())
 
 
 def stored_typestore(definitions: Mapping[str, str]):
