@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The rcdpr nodes and the simulated drivers in one container (the image's default command):
 # feasibility node, planner node, executor node, simulated pulley and winch drivers, each its
-# own process, output prefixed with its name. When the winch driver is matched to the
+# own process, started by `rcdpr bringup --with-drivers`; their output prefixed with [nodes]. When the winch driver is matched to the
 # executor's streams (streamed poses are volatile: a task started before would lose them) the
 # file $RCDPR_READY is created; compose's healthcheck and `make docker-test` wait for it.
 # SIGTERM/SIGINT (`docker stop`) stops all of them (the executor closes its bag); when one exits
@@ -46,14 +46,12 @@ stop_all() {
 trap 'echo "nodes: stopping"; stop_all; wait; exit 0' TERM INT
 
 echo "nodes: case $CASE, rate $RATE Hz, ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-0}, maps in $DATA/maps, bags in $DATA/bags"
-start feasibility python -m rcdpr_feasibility.feasibility_node --ros-args \
-    -p "cache_dir:=$DATA/maps"
-start planner python -m rcdpr_planner.planner_node --ros-args -p "cache_dir:=$DATA/maps"
-start executor python -m rcdpr_planner.executor_node --ros-args -p "robot:=$CASE" \
-    -p "bag_dir:=$DATA/bags" -p "rate:=$RATE" -p ack_timeout:=10.0 -p frame_id:=base
-start pulley python -m rcdpr_planner.sim_pulley_driver --ros-args -p delay:=0.2
-start winch python -m rcdpr_planner.sim_winch_driver --ros-args -p "robot:=$CASE" \
-    -p report_period:=5.0
+start nodes rcdpr bringup --with-drivers --stop-timeout 6 \
+    -p "feasibility_node.cache_dir=$DATA/maps" -p "planner_node.cache_dir=$DATA/maps" \
+    -p "rcdpr_executor.robot=$CASE" -p "rcdpr_executor.bag_dir=$DATA/bags" \
+    -p "rcdpr_executor.rate=$RATE" -p rcdpr_executor.ack_timeout=10.0 \
+    -p rcdpr_executor.frame_id=base -p rcdpr_sim_pulley_driver.delay=0.2 \
+    -p "rcdpr_sim_winch_driver.robot=$CASE" -p rcdpr_sim_winch_driver.report_period=5.0
 
 wait -n "${PIDS[@]}"
 rc=$?

@@ -2,7 +2,7 @@
 # `make demo`: the whole job end to end on the bundled case study (runs after `make setup`).
 #
 #   feasibility node + planner node + executor node + simulated pulley and winch drivers,
-#   each its own process, all on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) in a
+#   each its own process (`rcdpr bringup --with-drivers`), all on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) in a
 #   private ROS_DOMAIN_ID; the cell controller (a separate process) asks the planner for the
 #   plan of `tubular-outer`, sends it to the executor, which records the task as a rosbag2
 #   bag; `rcdpr report` turns the bag into a PNG. Everything goes to out/demo/.
@@ -74,21 +74,21 @@ trap 'echo; echo "demo: interrupted" >&2; exit 130' INT TERM
 echo "demo: case $CASE, objective $OBJECTIVE ($PLANNER planner, h1=$H1 h2=$H2), rate $RATE Hz," \
     "ROS_DOMAIN_ID=$ROS_DOMAIN_ID"
 echo "demo: output in $OUT (logs in $OUT/logs, map cache $CACHE)"
-start feasibility python -m rcdpr_feasibility.feasibility_node --ros-args \
-    -p "cache_dir:=$CACHE"
-start planner python -m rcdpr_planner.planner_node --ros-args -p "cache_dir:=$CACHE"
-start executor python -m rcdpr_planner.executor_node --ros-args -p "robot:=$CASE" \
-    -p "bag_dir:=$OUT/bags" -p "rate:=$RATE" -p ack_timeout:=10.0 -p frame_id:=base
-start pulley python -m rcdpr_planner.sim_pulley_driver --ros-args -p delay:=0.2
-start winch python -m rcdpr_planner.sim_winch_driver --ros-args -p "robot:=$CASE" \
-    -p report_period:=5.0
+# the five nodes (feasibility, planner, executor, simulated pulley and winch drivers): one
+# `rcdpr bringup`, each node's output in $OUT/logs/<node>.log
+start bringup rcdpr bringup --with-drivers --log-dir "$OUT/logs" --stop-timeout 3 \
+    -p "feasibility_node.cache_dir=$CACHE" -p "planner_node.cache_dir=$CACHE" \
+    -p "rcdpr_executor.robot=$CASE" -p "rcdpr_executor.bag_dir=$OUT/bags" \
+    -p "rcdpr_executor.rate=$RATE" -p rcdpr_executor.ack_timeout=10.0 \
+    -p rcdpr_executor.frame_id=base -p rcdpr_sim_pulley_driver.delay=0.2 \
+    -p "rcdpr_sim_winch_driver.robot=$CASE" -p rcdpr_sim_winch_driver.report_period=5.0
 
 # streamed poses are volatile: wait until the winch driver is matched to the executor's streams
 for _ in $(seq 600); do
-    grep -q "sim winch driver connected" "$OUT/logs/winch.log" 2>/dev/null && break
+    grep -q "sim winch driver connected" "$OUT/logs/rcdpr_sim_winch_driver.log" 2>/dev/null && break
     sleep 0.1
 done
-grep -q "sim winch driver connected" "$OUT/logs/winch.log" \
+grep -q "sim winch driver connected" "$OUT/logs/rcdpr_sim_winch_driver.log" \
     || echo "demo: warning: the winch driver is not connected to the executor yet" >&2
 
 t0=$(date +%s)
@@ -121,8 +121,8 @@ bag="$("$ENV" python -c 'import json,sys; print(json.load(open(sys.argv[1]))["ba
 echo "demo: writing the report of $bag"
 "$ENV" rcdpr report "$bag" --out "$OUT" | tee "$OUT/logs/report.log"
 sleep 5.5   # one more stats period of the winch driver
-winch="$(grep 'winch stats' "$OUT/logs/winch.log" | tail -n 1 | sed 's/.*winch stats: //')"
-runtime="$(grep 'task done:' "$OUT/logs/executor.log" | tail -n 1 \
+winch="$(grep 'winch stats' "$OUT/logs/rcdpr_sim_winch_driver.log" | tail -n 1 | sed 's/.*winch stats: //')"
+runtime="$(grep 'task done:' "$OUT/logs/rcdpr_executor.log" | tail -n 1 \
     | sed -E 's/.*run_time_s=([0-9.]+) motion_time_s=([0-9.]+).*/\1 s (planned motion \2 s; the rest: reconfigurations and acks)/')"
 # the platform at rest during every reconfiguration: no set-point between a change request and
 # its ack, and zero velocity on the last set-point before every request (from the bag)

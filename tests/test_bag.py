@@ -81,7 +81,8 @@ def _plan(n_steps=2, per=3):
             sequence_wrench="none" if k == 0 else "task", platform_must_be_supported=False))
     n = n_steps * per
     values = dict(header=_header(1), task_id="t1", map_id="m", robot_id="r", objective="mu1",
-                  objective_value=1.0, planner="paper", h1=20, h2=0.25, budget=-1, steps=steps,
+                  objective_value=1.0, planner="paper", h1=20, h2=0.25, budget=-1, budget_kind="",
+                  steps=steps,
                   path_poses=[Pose(position=Point(x=0.1 * i, y=0.0, z=1.0),
                                    orientation=Quat(x=0.0, y=0.0, z=0.0, w=1.0))
                               for i in range(n)],

@@ -33,7 +33,8 @@ import math
 from builtin_interfaces.msg import Duration
 import numpy as np
 from rcdpr.constraints.evaluate import CONSTRAINT_BITS
-from rcdpr.errors import Cancelled, MapStoreError, ProblemError, RcdprError, UnknownCaseError
+from rcdpr.errors import (Cancelled, MapStoreError, plain, ProblemError, RcdprError,
+                          UnknownCaseError)
 from rcdpr.io.problem_request import build_problem, FileNotAllowedError, resolve_case
 from rcdpr.mapping.fmap import FeasibilityMap
 from rcdpr.mapping.key import MapSettings
@@ -286,5 +287,12 @@ def error_code_of(exc, default=_R.UNKNOWN):
 
 
 def error_message_of(exc):
-    """``error_msg`` of ``exc``: its text; unexpected failures are prefixed by their type."""
-    return str(exc) if isinstance(exc, RcdprError) else f'{type(exc).__name__}: {exc}'
+    """``error_msg`` of ``exc``: its text; unexpected failures are prefixed by their type.
+
+    Settings in a core message are named as request fields (``h1 = 10``, not the CLI's
+    ``--h1 10``; :meth:`rcdpr.errors.RcdprError.render`), and numpy scalar reprs
+    (``np.float64(-3.5)``) become plain numbers (:func:`rcdpr.errors.plain`), whatever raised.
+    """
+    if isinstance(exc, RcdprError):
+        return exc.render('field')
+    return plain(f'{type(exc).__name__}: {exc}')

@@ -13,6 +13,7 @@ string planner                           # "paper" (reduced graph, §3.7-3.10) o
 uint32 h1                                # Step VII minimum cluster size used [-]
 float64 h2                               # Step VII minimum feasible fraction used (eq. 13) [-]
 int32 budget                             # budget used by the planner, -1 = none [-]
+string budget_kind                       # what the budget counts: "changes" or "reconfigurations" (empty without a budget)
 ReconfigurationStep[] steps              # ordered steps
 geometry_msgs/Pose[] path_poses          # platform poses P_i of the discretized path, base frame [m]
 uint32[] point_configuration             # configuration index assigned to each path point [-]

@@ -187,14 +187,21 @@ def commands(params_file, with_executor=False, nodes=None, python=None, namespac
 class Bringup:
     """The started children; :meth:`stop` ends them (SIGINT, SIGTERM, SIGKILL)."""
 
-    def __init__(self, argv_by_name: dict, stop_timeout: float = 10.0):
+    def __init__(self, argv_by_name: dict, stop_timeout: float = 10.0, log_dir=None):
         self.stop_timeout = stop_timeout
         self.children: dict[str, subprocess.Popen] = {}
         self.stopping = False
         for name, argv in argv_by_name.items():
+            out = None
+            if log_dir is not None:                      # NAME.log, else our own output
+                out = open(Path(log_dir) / f'{name}.log', 'ab')   # noqa: SIM115 -- child's
             # own process group: a terminal Ctrl-C reaches us only; we forward it once
-            self.children[name] = subprocess.Popen(argv, start_new_session=True)
-            print(f'{PROG}: started {name} (pid {self.children[name].pid})', flush=True)
+            self.children[name] = subprocess.Popen(argv, start_new_session=True, stdout=out,
+                                                   stderr=subprocess.STDOUT if out else None)
+            if out is not None:
+                out.close()                              # the child holds its own descriptor
+            print(f'{PROG}: started {name} (pid {self.children[name].pid})'
+                  + (f', log {Path(log_dir) / f"{name}.log"}' if out else ''), flush=True)
 
     def _signal_all(self, sig):
         for proc in self.children.values():
@@ -261,6 +268,9 @@ def add_arguments(parser) -> None:
     parser.add_argument('--nodes', default=None,
                         help='comma-separated node names to start (default: '
                              'feasibility_node,planner_node)')
+    parser.add_argument('--log-dir', default=None, metavar='DIR',
+                        help='write the output of each node to DIR/NAME.log (default: this '
+                             'command\'s output)')
     parser.add_argument('--stop-timeout', type=float, default=10.0, metavar='S',
                         help='seconds between SIGINT and SIGTERM when stopping (default 10)')
     parser.add_argument('--dry-run', action='store_true',
@@ -296,7 +306,12 @@ def run(args) -> int:
             return 0
         if namespace:
             print(f'{PROG}: namespace {namespace} (names {namespace}/rcdpr/...)', flush=True)
-        bringup = Bringup(argv, stop_timeout=args.stop_timeout)
+        if args.log_dir:
+            try:
+                Path(args.log_dir).mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise ProblemError('--log-dir', f'{args.log_dir!r}: {exc.strerror}') from None
+        bringup = Bringup(argv, stop_timeout=args.stop_timeout, log_dir=args.log_dir)
         return bringup.wait()
     finally:
         if tmp is not None:

@@ -174,7 +174,9 @@ def plan_to_msg(plan, configurations, positions, rotations=None, *, task_id='', 
                               objective_value=float(plan.objective_value),
                               h1=0 if s is None else s.h1,
                               h2=float('nan') if s is None else s.h2,
-                              budget=-1 if plan.budget is None else int(plan.budget))
+                              budget=-1 if plan.budget is None else int(plan.budget),
+                              budget_kind='' if plan.budget is None else
+                              str(plan.budget_kind or ''))
     msg.header.frame_id = frame_id
     if stamp is not None:
         msg.header.stamp = stamp
@@ -324,6 +326,7 @@ def plan_from_msg(msg):
                 assignment=np.asarray(msg.point_configuration, dtype=np.int64), steps=steps,
                 costs=costs, objective_value=float(msg.objective_value),
                 budget=None if msg.budget < 0 else int(msg.budget),
+                budget_kind=msg.budget_kind or None,
                 meta={'task_id': msg.task_id, 'map_id': msg.map_id, 'robot_id': msg.robot_id,
                       'frame_id': msg.header.frame_id, 'positions': positions,
                       'quaternions': quats, 'h1': int(msg.h1),

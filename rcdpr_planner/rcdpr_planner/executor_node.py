@@ -30,11 +30,12 @@ import time
 
 from geometry_msgs.msg import PoseStamped
 import numpy as np
-from rcdpr.errors import ProblemError, RcdprError
+from rcdpr.errors import plain, ProblemError, RcdprError
 from rcdpr.execution import bag as B
 from rcdpr.execution import plan_layout as PL
 from rcdpr_msgs.action import ExecutePlan
 from rcdpr_msgs.msg import ReconfigurationAck, ReconfigurationPlan
+from rcdpr_planner.conversions import error_message_of
 from rcdpr_planner.executor_io import declare_parameters, layout_from_msg, open_bag
 from rcdpr_planner.executor_stream import Abort, Canceled, StepRunner
 from rcdpr_planner.executor_markers import ExecutorMarkers
@@ -159,12 +160,12 @@ class ExecutorNode(Node):
                 result.error_code, result.error_msg = R.CANCELLED, 'cancelled by the client'
                 outcome = 'canceled'
             except Abort as exc:
-                result.error_code, result.error_msg = exc.code, str(exc)
+                result.error_code, result.error_msg = exc.code, plain(str(exc))
             except RcdprError as exc:
                 result.error_code = next((c for t, c in REFUSALS if isinstance(exc, t)), R.UNKNOWN)
-                result.error_msg = str(exc)
+                result.error_msg = error_message_of(exc)
             except Exception as exc:  # noqa: BLE001 - execute_callback must never raise
-                result.error_code, result.error_msg = R.UNKNOWN, f'{type(exc).__name__}: {exc}'
+                result.error_code, result.error_msg = R.UNKNOWN, error_message_of(exc)
             if not self.context.ok():
                 outcome, result.error_code = 'interrupted', R.UNKNOWN
                 result.error_msg = 'the executor was shut down'

@@ -55,14 +55,15 @@ def start_planner(procs, cache, name="planner", client=None, **params):
         client.warm_up()          # a new server: redo the request/response matching
 
 
-def core_plan(problem, cache, objective, planner, h1, h2, budget=None):
+def core_plan(problem, cache, objective, planner, h1, h2, budget=None, budget_kind="changes"):
     from rcdpr.mapping.engine import compute_map
     from rcdpr.mapping.store import MapStore
     from rcdpr.planning import plan
     from rcdpr.planning.settings import PlanSettings
     fmap = compute_map(problem, store=MapStore(cache), workers=1)
     return fmap, plan(fmap, problem.configurations(),
-                      PlanSettings(objective, planner, h1=h1, h2=h2, budget=budget))
+                      PlanSettings(objective, planner, h1=h1, h2=h2, budget=budget,
+                                   budget_kind=budget_kind))
 
 
 def assert_same_plan(msg, core, fmap_key, path, case_name="tubular-inner"):
@@ -341,6 +342,12 @@ def test_request_settings_and_the_one_error_code_table():
         assert error_code_of(exc, G) == cfg_code, exc
     assert error_message_of(PlanningError("no plan")) == "no plan"
     assert error_message_of(KeyError("k")) == "KeyError: 'k'"
+    # numpy reprs never reach a message; settings are named as request fields, not CLI flags
+    from rcdpr.errors import setting
+    assert error_message_of(ValueError(f"got {np.float64(-3.5)!r}")) == "ValueError: got -3.5"
+    assert error_message_of(PlanningError(f"lower {setting('h1', 10)} or "
+                                          f"{setting('planner', 'exact')}")) == \
+        "lower h1 = 10 or planner = 'exact'"
 
 
 def test_bringup_starts_both_nodes_from_one_yaml_and_stops_them(procs, client, tmp_path):
@@ -372,6 +379,74 @@ def test_bringup_starts_both_nodes_from_one_yaml_and_stops_them(procs, client, t
             os.kill(pid, 0)
     log = procs.log("bringup")
     assert "feasibility_node exited with 0" in log and "planner_node exited with 0" in log
+
+
+def test_namespaced_bringup_with_drivers_plans_a_budget_of_reconfigurations(procs, tmp_path,
+                                                                         feas_cache,
+                                                                         monkeypatch):
+    """``rcdpr bringup --namespace cell1 --with-drivers``: every name under /cell1/rcdpr/, the
+    five nodes up, and a budget of 3 *reconfigurations* requested over ROS gives the plan of
+    ``rcdpr.planning.plan`` with the same settings (a budget of 3 exit-point changes another)."""
+    import signal
+
+    from clientlib import RosClient
+    from rcdpr.model import load_problem
+    inner = "tubular-inner"
+    sets = {"feasibility_node": dict(cache_dir=feas_cache, robot_description=inner, workers=1),
+            "planner_node": dict(cache_dir=feas_cache, robot_description=inner),
+            "rcdpr_executor": dict(robot=inner, bag_dir=tmp_path / "bags"),
+            "rcdpr_sim_winch_driver": dict(robot=inner)}
+    over = [x for node, kv in sets.items() for k, v in kv.items()
+            for x in ("-p", f"{node}.{k}={v}")]
+    procs.python("bringup", "-m", "rcdpr", "bringup", "--namespace", "cell1", "--with-drivers",
+                 *over, "--stop-timeout", "5")
+    for line in ("feasibility_node ready", "planner_node ready", "executor ready",
+                 "sim pulley driver ready", "sim winch driver ready"):
+        procs.wait_for_log("bringup", line, timeout=120.0)
+    for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
+        monkeypatch.setenv(k, procs.env[k])
+    monkeypatch.delenv("ROS_LOCALHOST_ONLY", raising=False)
+    ns, root = RosClient(namespace="cell1"), RosClient(name="root_client")
+    try:
+        expect = {"/cell1/rcdpr/plan_reconfiguration", "/cell1/rcdpr/get_configuration",
+                  "/cell1/rcdpr/pause", "/cell1/rcdpr/compute_feasibility_map/_action/send_goal",
+                  "/cell1/rcdpr/execute_plan/_action/send_goal"}
+        topics = {"/cell1/rcdpr/compute_feasibility_map/heartbeat", "/cell1/rcdpr/platform_pose",
+                  "/cell1/rcdpr/cable_states", "/cell1/rcdpr/exit_point_changes",
+                  "/cell1/rcdpr/reconfiguration_done", "/cell1/rcdpr/markers"}
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline:
+            services = {n for n, _ in ns.node.get_service_names_and_types()}
+            names = {n for n, _ in ns.node.get_topic_names_and_types()}
+            if expect <= services and topics <= names:
+                break
+            time.sleep(0.2)
+        assert expect <= services and topics <= names, (sorted(services), sorted(names))
+        ours = [n for n in services | names if "rcdpr" in n]
+        assert all(n.startswith("/cell1/rcdpr/") for n in ours), ours
+        assert not root.plan_client.wait_for_service(timeout_sec=1.0)   # nothing at the root
+        args = dict(objective="mu4", planner="exact", h1=5, h2=0.05, budget=3)
+        resp = ns.plan(problem=case(inner), budget_kind="reconfigurations", timeout=600.0,
+                       **args)
+        assert resp.error_code == E.NONE, resp.error_msg
+        problem = load_problem(inner)
+        fmap, core = core_plan(problem, feas_cache, **args, budget_kind="reconfigurations")
+        assert_same_plan(resp.plan, core, fmap.key, problem.discretized_path())
+        assert resp.plan.budget == 3 and resp.plan.budget_kind == "reconfigurations"
+        assert resp.plan.n_reconfigurations == 3 < resp.plan.mu1     # measured: 3 and 20
+        # the kind matters: 3 exit-point changes is another (here: the one-step) plan
+        changes = ns.plan(problem=case(inner), **args)
+        assert changes.error_code == E.NONE and changes.plan.budget_kind == "changes"
+        assert changes.plan.mu1 <= 3 < resp.plan.mu1
+        _, core_changes = core_plan(problem, feas_cache, **args)
+        assert changes.plan.mu1 == core_changes.costs["mu1"]
+    finally:
+        ns.close()
+        root.close()
+    assert procs.stop("bringup", signal.SIGINT, timeout=30.0) == 0
+    log = procs.log("bringup")
+    assert all(f"{n} exited with 0" in log for n in ("planner_node", "rcdpr_executor",
+                                                      "rcdpr_sim_winch_driver"))
 
 
 def test_bringup_refuses_bad_parameter_files(tmp_path):

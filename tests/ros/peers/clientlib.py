@@ -21,10 +21,10 @@ from rcdpr_msgs.srv import PlanReconfiguration
 
 
 class RosClient:
-    def __init__(self, name="test_client", threads=4):
+    def __init__(self, name="test_client", threads=4, namespace=""):
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx)
-        self.node = rclpy.create_node(name, context=self.ctx)
+        self.node = rclpy.create_node(name, namespace=namespace, context=self.ctx)
         self.executor = MultiThreadedExecutor(num_threads=threads, context=self.ctx)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
