@@ -163,6 +163,10 @@ def test_bad_requests_answered_and_node_keeps_serving(procs, client, tmp_path, f
     oor.segment_start = [0, 9]
     mesh = small_problem(n_points=25)
     mesh.environment[0].kind = mesh.environment[0].KIND_MESH          # no triangles
+    orient = small_problem(n_points=25)
+    orient.segment_orientation = [orient.orientation]                 # 1 for 2 segments
+    limits = small_problem(n_points=25)
+    limits.position_error_max = [0.1, -0.1, 0.1]
     bad = [(dict(problem=case("no-such-case")), E.UNKNOWN_CASE),
            (dict(problem=case("../../etc/passwd")), E.FILE_NOT_ALLOWED),
            (dict(problem=case("/etc/hostname")), E.FILE_NOT_ALLOWED),
@@ -170,6 +174,10 @@ def test_bad_requests_answered_and_node_keeps_serving(procs, client, tmp_path, f
            (dict(problem=empty), E.INVALID_PROBLEM),
            (dict(problem=oor), E.INVALID_PROBLEM),
            (dict(problem=mesh), E.INVALID_PROBLEM),
+           (dict(problem=orient), E.INVALID_PROBLEM),
+           (dict(problem=limits), E.INVALID_PROBLEM),
+           (dict(good, budget_kind="points"), E.INVALID_PARAMETER),
+           (dict(good, h1=100), E.NO_PLAN),
            (dict(good, h2=1.5), E.INVALID_PARAMETER),
            (dict(good, h2=-0.1), E.INVALID_PARAMETER),
            (dict(good, objective="mu9"), E.INVALID_OBJECTIVE),
@@ -210,11 +218,14 @@ def test_bad_requests_answered_and_node_keeps_serving(procs, client, tmp_path, f
     assert r.error_code == GetConfiguration.Response.INDEX_OUT_OF_RANGE and "810" in r.error_msg
     r = client.wait(cfg_client.call_async(GetConfiguration.Request(case_name="/etc/passwd")),
                     10.0)
-    assert r.error_code == GetConfiguration.Response.UNKNOWN_CASE and "outside" in r.error_msg
+    assert r.error_code == GetConfiguration.Response.FILE_NOT_ALLOWED and "outside" in r.error_msg
     for fields, code in bad:
         resp = client.plan(**fields)
         assert resp.error_code == code, (fields, resp.error_code, resp.error_msg)
         assert resp.error_msg and len(resp.plan.steps) == 0
+        assert "--" not in resp.error_msg and "np." not in resp.error_msg, resp.error_msg
+        if code == E.NO_PLAN:             # the cause, in the request's terms (h1 = 25 works)
+            assert "thresholds (h1 = 100, h2 = 0.25) remove" in resp.error_msg, resp.error_msg
         ok = client.plan(**good)                           # still serving, correctly
         assert ok.error_code == E.NONE, ok.error_msg
 
@@ -406,7 +417,7 @@ def test_namespaced_bringup_with_drivers_plans_a_budget_of_reconfigurations(proc
     for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
         monkeypatch.setenv(k, procs.env[k])
     monkeypatch.delenv("ROS_LOCALHOST_ONLY", raising=False)
-    ns, root = RosClient(namespace="cell1"), RosClient(name="root_client")
+    ns, root = RosClient(namespace="cell1"), None
     try:
         expect = {"/cell1/rcdpr/plan_reconfiguration", "/cell1/rcdpr/get_configuration",
                   "/cell1/rcdpr/pause", "/cell1/rcdpr/compute_feasibility_map/_action/send_goal",
@@ -414,16 +425,30 @@ def test_namespaced_bringup_with_drivers_plans_a_budget_of_reconfigurations(proc
         topics = {"/cell1/rcdpr/compute_feasibility_map/heartbeat", "/cell1/rcdpr/platform_pose",
                   "/cell1/rcdpr/cable_states", "/cell1/rcdpr/exit_point_changes",
                   "/cell1/rcdpr/reconfiguration_done", "/cell1/rcdpr/markers"}
+        five = {"feasibility_node", "planner_node", "rcdpr_executor", "rcdpr_sim_pulley_driver",
+                "rcdpr_sim_winch_driver"}
+        g = ns.node
         deadline = time.monotonic() + 30.0
         while time.monotonic() < deadline:
-            services = {n for n, _ in ns.node.get_service_names_and_types()}
-            names = {n for n, _ in ns.node.get_topic_names_and_types()}
-            if expect <= services and topics <= names:
+            services = {n for n, _ in g.get_service_names_and_types()}
+            names = {n for n, _ in g.get_topic_names_and_types()}
+            nodes = {n for n, s in g.get_node_names_and_namespaces() if s == "/cell1"}
+            if expect <= services and topics <= names and five <= nodes:
                 break
             time.sleep(0.2)
         assert expect <= services and topics <= names, (sorted(services), sorted(names))
-        ours = [n for n in services | names if "rcdpr" in n]
-        assert all(n.startswith("/cell1/rcdpr/") for n in ours), ours
+        assert nodes - {"test_client"} == five, nodes                 # (ns is test_client)
+        # every name of the five nodes is in the namespace (the graph may still list the nodes
+        # of earlier tests in this domain: ask per node)
+        nodes = five
+        for node in nodes:
+            own = [n for f in (g.get_publisher_names_and_types_by_node,
+                               g.get_subscriber_names_and_types_by_node,
+                               g.get_service_names_and_types_by_node)
+                   for n, _ in f(node, "/cell1")]
+            own = [n for n in own if n not in ("/rosout", "/parameter_events")]
+            assert own and all(n.startswith("/cell1/") for n in own), (node, own)
+        root = RosClient(name="root_client")         # (its own clients are at the root)
         assert not root.plan_client.wait_for_service(timeout_sec=1.0)   # nothing at the root
         args = dict(objective="mu4", planner="exact", h1=5, h2=0.05, budget=3)
         resp = ns.plan(problem=case(inner), budget_kind="reconfigurations", timeout=600.0,
@@ -442,7 +467,8 @@ def test_namespaced_bringup_with_drivers_plans_a_budget_of_reconfigurations(proc
         assert changes.plan.mu1 == core_changes.costs["mu1"]
     finally:
         ns.close()
-        root.close()
+        if root is not None:
+            root.close()
     assert procs.stop("bringup", signal.SIGINT, timeout=30.0) == 0
     log = procs.log("bringup")
     assert all(f"{n} exited with 0" in log for n in ("planner_node", "rcdpr_executor",
