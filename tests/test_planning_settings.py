@@ -61,6 +61,8 @@ def test_the_srv_documents_the_same_defaults():
     assert f'empty = "{DEFAULTS.objective}"' in req["objective"][1]
     assert f'empty = "{DEFAULTS.planner}"' in req["planner"][1]
     assert all(f'"{p}"' in req["planner"][1] for p in PLANNERS)
+    assert f'empty = "{DEFAULTS.budget_kind}"' in req["budget_kind"][1]
+    assert all(f'"{k}"' in req["budget_kind"][1] for k in BUDGET_KINDS)
 
 
 def test_rcdpr_plan_flags_default_to_the_settings():
