@@ -180,7 +180,7 @@ def problem_to_msg(problem):
     msg.spacing = float(req['spacing'] or 0.0)
     msg.orientation = Quaternion(x=req['orientation'][0], y=req['orientation'][1],
                                  z=req['orientation'][2], w=req['orientation'][3])
-    msg.segment_orientation = [Quaternion() if q is None else
+    msg.segment_orientation = [Quaternion(w=0.0) if q is None else             # all zero
                                Quaternion(x=q[0], y=q[1], z=q[2], w=q[3])
                                for q in req['segment_orientations'] or ()]
     msg.position_error_max = [float(v) for v in req['position_error_max']]

@@ -26,7 +26,7 @@ uint8 closed                             # CLOSED_*: Eulerian cycle, open trail,
 uint32 n_points                          # number of path points n_P (0 = use spacing)
 float64 spacing                          # max distance between path points [m] (used when n_points = 0; 0 = 500 points)
 geometry_msgs/Quaternion orientation     # constant platform orientation (all zero = identity) [-]
-geometry_msgs/Quaternion[] segment_orientation # empty, or one per segment: platform orientation on segment k and its repeats (all zero = `orientation`) [-]
+geometry_msgs/Quaternion[] segment_orientation # empty, or one per segment: platform orientation on segment k and its repeats (x = y = z = w = 0: `orientation`; a default Quaternion, w = 1, is the identity) [-]
 float64[] position_error_max             # limits of the position error, eq. 8 [m]: empty = the robot description's, 1 value = every axis, 3 = x y z
 float64[] orientation_error_max          # limits of the orientation error, eq. 9 [rad]: as position_error_max
 EnvironmentObject[] environment          # obstacles

@@ -125,6 +125,30 @@ def test_inner_round_trip_equals_core_and_cached_plan_is_fast(procs, client, tmp
     assert plan_digest(resp.plan) == plan_digest(first.plan)
 
 
+def test_segment_orientations_and_pose_error_limits_travel_in_the_message():
+    """ProblemDescription.segment_orientation / position_error_max / orientation_error_max: a
+    problem -> message -> problem round trip keeps the per-point rotations and the limits."""
+    from scipy.spatial.transform import Rotation
+
+    from rcdpr.io.problem_request import build_problem, load_robot_description
+    from rcdpr_feasibility.conversions import problem_from_msg, problem_to_msg
+    robot = load_robot_description("tubular-inner")
+    q = Rotation.from_euler("xyz", [0.0, 0.1, -0.2]).as_quat().tolist()
+    req = {"via_points": [[0.0, -1.0, 1.0], [0.0, 1.0, 1.0], [0.5, 1.0, 1.5]],
+           "segments": [[0, 1], [1, 2]], "n_points": 30, "segment_orientations": [q, None],
+           "position_error_max": [0.003], "orientation_error_max": [0.01, 0.02, 0.03],
+           "environment": [{"kind": "sphere", "dimensions": [0.1], "position": [1.0, 0.0, 0.5]}]}
+    problem = build_problem(req, robot)
+    msg = problem_to_msg(problem)
+    assert len(msg.segment_orientation) == 2 and msg.segment_orientation[1].w == 0.0
+    assert list(msg.position_error_max) == [0.003] * 3
+    back = problem_from_msg(msg, robot)
+    np.testing.assert_allclose(back.discretized_path().rotations,
+                               problem.discretized_path().rotations, atol=1e-12)
+    np.testing.assert_allclose(back.task.orientation_error_max, [0.01, 0.02, 0.03])
+    assert not np.allclose(problem.discretized_path().rotations[0], np.eye(3))   # overridden
+
+
 def test_uncached_ros_terms_problem_goes_through_the_action(procs, client, tmp_path,
                                                             feas_cache):
     from rcdpr.io.problem_request import load_robot_description
