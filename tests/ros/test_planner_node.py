@@ -40,9 +40,10 @@ def _args(params):
     return out
 
 
-def start_feasibility(procs, cache, name="feas"):
+def start_feasibility(procs, cache, name="feas", **params):
+    params = {"cache_dir": cache, "robot_description": "tubular-inner", **params}
     procs.python(name, "-m", "rcdpr_feasibility.feasibility_node", "--ros-args",
-                 *_args({"cache_dir": cache, "robot_description": "tubular-inner"}))
+                 *_args(params))
     procs.wait_for_log(name, "feasibility_node ready")
 
 
