@@ -240,9 +240,9 @@ def test_step_vii_is_selected_once_per_map_and_thresholds(case, monkeypatch):
     calls = []
     real = selection_module.select_configurations
 
-    def counting(fmap, h1, h2):
+    def counting(fmap, h1, h2, **kw):
         calls.append((h1, h2))
-        return real(fmap, h1, h2)
+        return real(fmap, h1, h2, **kw)
 
     monkeypatch.setattr(selection_module, "select_configurations", counting)
     service = PlanningService(Fetch(fm))

@@ -31,10 +31,10 @@ class CountingCheck:
         self.calls = 0
         self.lock = threading.Lock()
 
-    def __call__(self, known, plan):
+    def __call__(self, known, plan, should_cancel=None):
         with self.lock:
             self.calls += 1
-        return check_plan(known.problem, plan, known.path)
+        return check_plan(known.problem, plan, known.path, should_cancel=should_cancel)
 
 
 @pytest.fixture(scope="module")

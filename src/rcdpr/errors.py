@@ -68,3 +68,23 @@ class PlanningError(RcdprError):
 
 class Cancelled(RcdprError):
     """A long computation was cancelled through its ``should_cancel`` callback."""
+
+
+class DeadlineExceeded(Cancelled, TimeoutError):
+    """A long computation ran past its deadline (:class:`rcdpr.deadline.Deadline`).
+
+    Parameters
+    ----------
+    stage : str
+        The computation, e.g. ``"Step VII selection"``.
+    seconds : float
+        Its deadline [s].
+    knob : str
+        What sets the deadline (a node parameter or flag), named in the message.
+    """
+
+    def __init__(self, stage: str, seconds: float, knob: str = ""):
+        self.stage, self.seconds = stage, float(seconds)
+        by = f" (set by {knob})" if knob else ""
+        super().__init__(f"{stage}: not finished within its deadline of {self.seconds:g} s"
+                         f"{by}; stopped")

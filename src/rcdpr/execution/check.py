@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Optional
 
+from rcdpr.deadline import poll
 from rcdpr.constraints.evaluate import ConstraintSettings
 from rcdpr.execution.sequencing import handovers, sequence_plan
 from rcdpr.mapping.key import resolve_path
@@ -105,7 +106,8 @@ class PlanCheck:
 
 
 def check_plan(problem, plan, path=None, refine: int = DEFAULT_REFINE, *,
-               settings: Optional[ConstraintSettings] = None, sequences: bool = True) -> PlanCheck:
+               settings: Optional[ConstraintSettings] = None, sequences: bool = True,
+               should_cancel=None) -> PlanCheck:
     """Everything a plan is checked for before execution, in one call.
 
     1. :func:`rcdpr.planning.verify.verify_between_points` at ``refine``x;
@@ -114,8 +116,9 @@ def check_plan(problem, plan, path=None, refine: int = DEFAULT_REFINE, *,
 
     Parameters
     ----------
-    problem, plan, path, refine, settings
-        As :func:`rcdpr.planning.verify.verify_between_points`.
+    problem, plan, path, refine, settings, should_cancel
+        As :func:`rcdpr.planning.verify.verify_between_points` (``should_cancel`` is also
+        polled before the sequencing).
 
     Returns
     -------
@@ -124,9 +127,10 @@ def check_plan(problem, plan, path=None, refine: int = DEFAULT_REFINE, *,
         ``.format()``, ``.to_dict()``.
     """
     path = resolve_path(problem, path)                   # discretized once for all three
-    ver = verify_between_points(problem, plan, path, refine, settings)
+    ver = verify_between_points(problem, plan, path, refine, settings, should_cancel)
     if not sequences:
         return PlanCheck(ver)
+    poll(should_cancel, "verification between path points")
     hand, _ = handovers(problem, plan, path)
     seqs = sequence_plan(problem, plan, path)
     return PlanCheck(ver, tuple(seqs), tuple(q for _, q, _, _ in hand))

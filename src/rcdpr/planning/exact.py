@@ -7,6 +7,7 @@ import time
 import numpy as np
 
 from rcdpr import admission
+from rcdpr.deadline import poll
 from rcdpr.errors import PlanningError, ProblemError
 from rcdpr.planning import costs as C
 from rcdpr.planning.result import (
@@ -29,6 +30,29 @@ MAX_DP_BYTES = 256 * 2**20
 #: budgets up to this are solved as given; above it, first the unbudgeted plan (see
 #: :func:`plan_exact`)
 SMALL_BUDGET = 64
+
+#: DP cell updates (configurations x budget layers x switch subsets x path points) between two
+#: polls of ``should_cancel`` in :func:`_dp_solve` (about 10-50 ms of the compiled kernel)
+POLL_WORK = 20_000_000
+_STAGE = "exact planner"
+
+
+def _dp_rows_polled(R, k, p0, args, should_cancel):
+    """``dp_rows(R[:k], p0, *args)`` in blocks of path points, polling ``should_cancel``
+    between blocks (``dp_rows`` fills ``R[1:]`` from ``R[0]``, so a block starting at row ``a``
+    is ``dp_rows(R[a:b], p0 + a)``: the same values).
+    """
+    from rcdpr.planning._kernels import dp_rows
+
+    if should_cancel is None:
+        dp_rows(R[:k], p0, *args)
+        return
+    _, n, L = R.shape
+    n_s = args[2].shape[1]                                   # glab_t (n, n_S)
+    block = max(2, int(POLL_WORK // max(1, n * L * max(n_s, 1))) + 1)
+    for a in range(0, max(k - 1, 1), block - 1):
+        poll(should_cancel, _STAGE)
+        dp_rows(R[a:min(a + block, k)], p0 + a, *args)
 
 
 def useful_budget(n_points: int, m: int, kind: str) -> int:
@@ -59,13 +83,14 @@ def _kind_code(kind):
 
 
 def _dp_solve(cost, feasible, structure: SwitchStructure, lam: float, L: int, kind, targets,
-              max_bytes: int | None = None):
+              max_bytes: int | None = None, should_cancel=None):
     """Forward DP (compiled :func:`rcdpr.planning._kernels.dp_rows`) and backtracking of the
     best plan of every layer in ``targets`` in one pass.
 
     The rows ``(n, L)`` of all points are kept when they fit in ``max_bytes``; otherwise only
     every ``K``-th row is kept (checkpoints) and the rows in between are recomputed segment by
     segment during backtracking (twice the forward work, ``O(K L n)`` memory).
+    ``should_cancel`` is polled between blocks of path points (:data:`POLL_WORK`).
 
     Returns
     -------
@@ -74,7 +99,7 @@ def _dp_solve(cost, feasible, structure: SwitchStructure, lam: float, L: int, ki
     assignments : dict int -> ndarray of int, shape (n_points,)
         Best plan (local indices) of every finite target layer.
     """
-    from rcdpr.planning._kernels import dp_backtrack, dp_rows
+    from rcdpr.planning._kernels import dp_backtrack
 
     f = np.ascontiguousarray(feasible, dtype=bool)
     n, n_p = f.shape
@@ -113,6 +138,7 @@ def _dp_solve(cost, feasible, structure: SwitchStructure, lam: float, L: int, ki
                            "budget layers)", "use a smaller budget, or higher --h1 / --h2 "
                            "(fewer configurations)")
     R = np.empty((min(K, n_p), n, L))
+    args = (cst, f, glab_t, n_groups, pen, use, gpen, guse)
     R[0] = cst[:, 0][:, None]
     ckpt = []
     R_last = R[0]                                            # row before the next segment
@@ -121,7 +147,7 @@ def _dp_solve(cost, feasible, structure: SwitchStructure, lam: float, L: int, ki
         if p0:
             R[0] = R_last
         ckpt.append(R[0].copy() if len(seg_starts) > 1 else None)
-        dp_rows(R[:k], p0, cst, f, glab_t, n_groups, pen, use, gpen, guse)
+        _dp_rows_polled(R, k, p0, args, should_cancel)
         R_last = R[k - 1].copy() if len(seg_starts) > 1 else R[k - 1]
     final_row = (R_last if n_p > 1 else R[0]).T.copy()      # (L, n)
     final = final_row.min(axis=1)
@@ -138,7 +164,7 @@ def _dp_solve(cost, feasible, structure: SwitchStructure, lam: float, L: int, ki
         k = min(K, n_p - p0)
         if len(seg_starts) > 1 and j < len(seg_starts) - 1:   # the last one is still in R
             R[0] = ckpt[j]
-            dp_rows(R[:k], p0, cst, f, glab_t, n_groups, pen, use, gpen, guse)
+            _dp_rows_polled(R, k, p0, args, should_cancel)
         dp_backtrack(R[:k], p0, cst, f, groups, float(lam), code, sc, sb, A)
     for i, t in enumerate(tg):
         out[t] = A[i].astype(np.intp)
@@ -227,7 +253,7 @@ def exact_dp_reference(cost, feasible, structure: SwitchStructure, lam: float, b
 
 def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS.h1,
                h2=DEFAULTS.h2, budget=None, budget_kind=DEFAULTS.budget_kind,
-               tradeoff_extra: int = 3, mu5_grid: int = 33) -> Plan:
+               tradeoff_extra: int = 3, mu5_grid: int = 33, should_cancel=None) -> Plan:
     """Exact planner over every filtered configuration (beyond the paper).
 
     Parameters
@@ -244,6 +270,9 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
         min_r min_a mean (x_a - r)^2``, so a grid of spacing ``d`` over the tension range finds
         a plan whose variance is within ``d^2 / 4`` of the optimum (then refined by re-solving
         at the plan's own mean until no improvement). The bound is in ``meta``.
+    should_cancel : callable () -> bool, optional
+        Polled inside the DP between blocks of path points, between its passes, and by the
+        selection when it is computed here (:mod:`rcdpr.deadline`).
 
     Returns
     -------
@@ -255,7 +284,8 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
         raise ProblemError("cost", "the exact planner optimizes mu5 (a standard deviation, not "
                            "additive) only on its own; use --planner paper for combinations")
     t0 = time.perf_counter()
-    sel = selection if selection is not None else select_configurations(fmap, h1, h2)
+    sel = selection if selection is not None else \
+        select_configurations(fmap, h1, h2, should_cancel=should_cancel)
     t1 = time.perf_counter()
     fc = sel.filtered
     f = sel.feasible[fc]
@@ -289,8 +319,11 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
             if r in tried:
                 continue
             tried.add(r)
-            vals, a = exact_dp(np.where(f, (x - r) ** 2, 0.0) / n_p, f, st, 0.0,
-                               b_mu5, budget_kind)
+            L5 = 1 if b_mu5 is None else b_mu5 + 1
+            vals, a5 = _dp_solve(np.where(f, (x - r) ** 2, 0.0) / n_p, f, st, 0.0, L5,
+                                 None if b_mu5 is None else budget_kind, [L5 - 1],
+                                 should_cancel=should_cancel)
+            a = a5.get(L5 - 1)
             if a is None:
                 raise PlanningError(_NO_HANDOVER if budget is None else
                                     f"no plan within the budget of {budget} {budget_kind}")
@@ -319,7 +352,8 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
         if budget is not None:
             b_eff = min(budget, useful_budget(n_p, st.m, budget_kind))
             if b_eff > SMALL_BUDGET:          # the unbudgeted plan's own use bounds it further
-                _, free = _dp_solve(cost, f, st, lam, 1, None, (0,))
+                _, free = _dp_solve(cost, f, st, lam, 1, None, (0,),
+                                    should_cancel=should_cancel)
                 if 0 not in free:
                     raise PlanningError(_NO_HANDOVER)
                 b_eff = min(b_eff, budget_used(g_loc, free[0], budget_kind))
@@ -331,7 +365,7 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
         L = 1 if B is None else B + 1
         # one DP pass: every budget layer 0..B, and the best plan of each (trade-off curve)
         vals, plans = _dp_solve(cost, f, st, lam, L, None if B is None else budget_kind,
-                                range(L))
+                                range(L), should_cancel=should_cancel)
         if budget is not None and not np.isfinite(vals[b_eff]):
             raise PlanningError(f"no plan within the budget of {budget} {budget_kind}; "
                                 f"the minimum is {_min_budget(vals)}")

@@ -6,6 +6,7 @@ import time
 
 import numpy as np
 
+from rcdpr.deadline import poll
 from rcdpr.errors import PlanningError, ProblemError
 from rcdpr.planning import costs as C
 from rcdpr.planning.graph import build_graph
@@ -20,6 +21,8 @@ from rcdpr.planning.result import (
 from rcdpr.planning.selection import select_configurations
 from rcdpr.planning.exact import SMALL_BUDGET
 from rcdpr.planning.settings import DEFAULTS
+
+_STAGE = "paper planner"
 
 
 def _dag_shortest(graph, w, use, L):
@@ -100,7 +103,8 @@ def _dag_shortest_reference(graph, w, use, L):
 
 
 def plan_paper(fmap, objective, configurations=None, selection=None, h1=DEFAULTS.h1,
-               h2=DEFAULTS.h2, budget=None, budget_kind=DEFAULTS.budget_kind) -> Plan:
+               h2=DEFAULTS.h2, budget=None, budget_kind=DEFAULTS.budget_kind,
+               should_cancel=None) -> Plan:
     """Steps VII-X of the paper: shortest path on the reconfiguration graph.
 
     Parameters
@@ -115,6 +119,12 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
     h1, h2 : thresholds of Step VII.
     budget : int, optional
         At most this many exit-point changes (``budget_kind="changes"``) or reconfigurations.
+    should_cancel : callable () -> bool, optional
+        Polled by the selection when it is computed here, and between the stages (graph,
+        each shortest-path pass;
+        :mod:`rcdpr.deadline`). Each stage is one vectorized or compiled pass over the graph
+        and is not interrupted inside; the graph is bounded by the selection and the budget
+        clamp (issue 14).
 
     Returns
     -------
@@ -128,7 +138,8 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
     obj = objective if isinstance(objective, C.Objective) else C.parse_objective(objective)
     budget, budget_kind = _check_budget(budget, budget_kind)
     t0 = time.perf_counter()
-    sel = selection if selection is not None else select_configurations(fmap, h1, h2)
+    sel = selection if selection is not None else \
+        select_configurations(fmap, h1, h2, should_cancel=should_cancel)
     t1 = time.perf_counter()
     if not sel.complete:
         raise PlanningError("no combination of configurations covers the path; uncovered "
@@ -139,7 +150,9 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
                            "configurations (give the case or a map with exit_points)")
     gc = sel.graph_configs
     C.check_metrics(fmap, gc, ("mu2", "mu3", "mu4"))
+    poll(should_cancel, _STAGE)
     graph = build_graph(sel.feasible[gc], gc)
+    poll(should_cancel, _STAGE)
     t2 = time.perf_counter()
     sw = C.switch_matrix(groups[gc]) if groups is not None else None
     n_p = fmap.n_points
@@ -174,10 +187,12 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
             # a budget the unbudgeted best path fits in is the unbudgeted problem (its value
             # is a lower bound and attained): clamp it to that path's use (issue 14, D1:
             # --budget 1e20 asked for 1e20 layers)
+            poll(should_cancel, _STAGE)
             _, free = _dag_shortest(graph, total, None, 1)
             if free is not None:
                 L = min(budget, int(use[np.asarray(free, dtype=np.intp)].sum(dtype=np.int64))) + 1
     t3 = time.perf_counter()
+    poll(should_cancel, _STAGE)
     val, path = _dag_shortest(graph, total, use, L)
     t4 = time.perf_counter()
     if path is None:

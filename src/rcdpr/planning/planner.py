@@ -38,7 +38,7 @@ class ExitPoints:
 
 
 def plan(fmap, configurations=None, settings: PlanSettings = DEFAULTS, *, selection=None,
-         **kw) -> Plan:
+         should_cancel=None, **kw) -> Plan:
     """Plan the reconfigurations of a feasibility map (contract of ``docs/contracts.md``).
 
     Parameters
@@ -54,6 +54,9 @@ def plan(fmap, configurations=None, settings: PlanSettings = DEFAULTS, *, select
     selection : rcdpr.planning.selection.Selection, optional
         Step VII already computed with ``settings.h1``/``settings.h2`` (the CLI plots it);
         computed here when omitted.
+    should_cancel : callable () -> bool, optional
+        Polled by the planner (:mod:`rcdpr.deadline`; a :class:`rcdpr.deadline.Deadline`
+        stops it with :class:`rcdpr.errors.DeadlineExceeded` naming the planner).
     **kw
         Planner-specific options (:func:`plan_exact`: ``tradeoff_extra``, ``mu5_grid``).
 
@@ -76,6 +79,6 @@ def plan(fmap, configurations=None, settings: PlanSettings = DEFAULTS, *, select
     fn = plan_paper if settings.planner == "paper" else plan_exact
     result = fn(fmap, settings.objective, configurations=configurations, selection=selection,
                 h1=settings.h1, h2=settings.h2, budget=settings.budget,
-                budget_kind=settings.budget_kind, **kw)
+                budget_kind=settings.budget_kind, should_cancel=should_cancel, **kw)
     result.settings = settings
     return result

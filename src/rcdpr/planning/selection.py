@@ -30,8 +30,15 @@ import numpy as np
 from scipy import sparse
 from scipy.optimize import Bounds, LinearConstraint, milp
 
+from rcdpr.deadline import poll
 from rcdpr.errors import PlanningError, ProblemError
 from rcdpr.planning.settings import DEFAULTS
+
+#: Polling periods of ``should_cancel`` in Step VII: distinct rows of the dominance loop, and
+#: nodes of the cover search (each well under a millisecond of work on the case study).
+POLL_ROWS = 256
+POLL_NODES = 4096
+_STAGE = "Step VII selection"
 
 
 # ----------------------------------------------------------------------------------------- (a)
@@ -134,7 +141,7 @@ def pack_rows(feasible) -> np.ndarray:
     return np.ascontiguousarray(np.packbits(bits, axis=1, bitorder="little")).view(np.uint64)
 
 
-def dominance(feasible):
+def dominance(feasible, should_cancel=None):
     """Definition 4 / Corollary 1 on a (filtered) feasibility map.
 
     Algorithm: identical rows are merged (``numpy.unique`` on the packed rows) and the distinct
@@ -147,6 +154,8 @@ def dominance(feasible):
     Parameters
     ----------
     feasible : array_like of bool, shape (n, n_points)
+    should_cancel : callable () -> bool, optional
+        Polled every :data:`POLL_ROWS` distinct rows (:mod:`rcdpr.deadline`).
 
     Returns
     -------
@@ -177,6 +186,8 @@ def dominance(feasible):
     n_greater = np.searchsorted(-cs, -cs, side="left")    # rows with strictly more points
     dom_s = np.full(nu, -1, dtype=np.intp)
     for r in range(nu):
+        if r % POLL_ROWS == 0:
+            poll(should_cancel, _STAGE)
         g = int(n_greater[r])
         if g == 0:
             continue
@@ -199,7 +210,8 @@ def dominance(feasible):
 
 
 # ----------------------------------------------------------------------------------------- (d)
-def minimum_cover_size(cover, target=None, method: str = "auto") -> tuple[int, np.ndarray]:
+def minimum_cover_size(cover, target=None, method: str = "auto",
+                       should_cancel=None) -> tuple[int, np.ndarray]:
     """Minimum number of rows whose union covers ``target`` (exact 0/1 ILP, HiGHS).
 
     Parameters
@@ -214,6 +226,8 @@ def minimum_cover_size(cover, target=None, method: str = "auto") -> tuple[int, n
         search of :func:`enumerate_covers` for a cover of size ``1, 2, ..`` (stops at the
         first). ``"auto"``: search when ``U <= 4`` (fast when the answer is small, the
         common case), else ILP.
+    should_cancel : callable () -> bool, optional
+        Polled by the search (:func:`enumerate_covers`); not during the ILP.
 
     Returns
     -------
@@ -237,7 +251,8 @@ def minimum_cover_size(cover, target=None, method: str = "auto") -> tuple[int, n
             unc &= ~c[k]
         if method == "search" or len(greedy) <= 4:
             for size in range(1, len(greedy)):
-                found, _ = enumerate_covers(c, size, t, max_covers=1)
+                found, _ = enumerate_covers(c, size, t, max_covers=1,
+                                            should_cancel=should_cancel)
                 if found:
                     return size, np.array(found[0], dtype=np.intp)
             return len(greedy), np.array(sorted(greedy), dtype=np.intp)
@@ -255,7 +270,8 @@ def _to_int(row) -> int:
     return int.from_bytes(np.packbits(np.asarray(row, bool), bitorder="little").tobytes(), "little")
 
 
-def enumerate_covers(cover, size: int, target=None, max_covers: int = 100_000):
+def enumerate_covers(cover, size: int, target=None, max_covers: int = 100_000,
+                     should_cancel=None):
     """All combinations of ``size`` rows that cover ``target`` (branch and bound on bitsets).
 
     Every cover must contain a row covering the first uncovered point ``p``; the search
@@ -273,6 +289,8 @@ def enumerate_covers(cover, size: int, target=None, max_covers: int = 100_000):
         Default: the union of the rows.
     max_covers : int
         Stop after this many combinations.
+    should_cancel : callable () -> bool, optional
+        Polled every :data:`POLL_NODES` nodes of the search (:mod:`rcdpr.deadline`).
 
     Returns
     -------
@@ -288,11 +306,14 @@ def enumerate_covers(cover, size: int, target=None, max_covers: int = 100_000):
     by_point = [np.flatnonzero(col).tolist() for col in c.T]
     excluded = [False] * len(masks)
     out: list[tuple[int, ...]] = []
-    state = {"truncated": False}
+    state = {"truncated": False, "nodes": 0}
 
     def rec(uncov: int, r: int, chosen: list[int]):
         if state["truncated"]:
             return
+        state["nodes"] += 1
+        if state["nodes"] % POLL_NODES == 0:
+            poll(should_cancel, _STAGE)
         if uncov == 0:
             out.append(tuple(sorted(chosen)))
             if len(out) >= max_covers:
@@ -406,7 +427,7 @@ class Selection:
 
 
 def select_configurations(fmap, h1: int = DEFAULTS.h1, h2: float = DEFAULTS.h2,
-                          max_covers: int = 100_000) -> Selection:
+                          max_covers: int = 100_000, should_cancel=None) -> Selection:
     """Step VII (a)-(e) of §3.7 on a feasibility map.
 
     Parameters
@@ -419,6 +440,9 @@ def select_configurations(fmap, h1: int = DEFAULTS.h1, h2: float = DEFAULTS.h2,
         §4.2.1).
     max_covers : int
         Cap of the cover enumeration.
+    should_cancel : callable () -> bool, optional
+        Polled between the sub-steps and inside (d)-(e) (:mod:`rcdpr.deadline`; a
+        :class:`rcdpr.deadline.Deadline` raises its own error naming the stage).
 
     Returns
     -------
@@ -429,13 +453,14 @@ def select_configurations(fmap, h1: int = DEFAULTS.h1, h2: float = DEFAULTS.h2,
     f = np.asarray(getattr(fmap, "feasible", fmap), dtype=bool)
     if f.ndim != 2:
         raise ProblemError("fmap.feasible", f"expected shape (n_configs, n_points), got {f.shape}")
+    poll(should_cancel, _STAGE)
     cleaned = clean_map(f, h1)
     frac = feasible_fraction(cleaned)
     n_p = f.shape[1]
     # p_j >= h2 compared on counts so that p = 0.3 vs h2 = 0.3 does not suffer rounding
     filtered = np.flatnonzero(cleaned.sum(axis=1) >= h2 * n_p - 1e-9 * max(n_p, 1))
     sub = cleaned[filtered]
-    dom_by, class_id, reps = dominance(sub)
+    dom_by, class_id, reps = dominance(sub, should_cancel)
     dominated = {int(filtered[i]): int(filtered[d]) for i, d in enumerate(dom_by) if d >= 0}
     is_dom = dom_by < 0
     dominant = filtered[is_dom]
@@ -445,8 +470,12 @@ def select_configurations(fmap, h1: int = DEFAULTS.h1, h2: float = DEFAULTS.h2,
     cov = cleaned[rep_global] if len(rep_global) else np.zeros((0, n_p), bool)
     union = cov.any(axis=0) if len(rep_global) else np.zeros(n_p, bool)
     complete = bool(union.all()) and n_p > 0
-    n_m, _ = minimum_cover_size(cov, union) if len(rep_global) else (0, None)
-    covers_local, truncated = enumerate_covers(cov, n_m, union, max_covers) if n_m else ([], False)
+    poll(should_cancel, _STAGE)
+    n_m, _ = minimum_cover_size(cov, union, should_cancel=should_cancel) if len(rep_global) \
+        else (0, None)
+    poll(should_cancel, _STAGE)
+    covers_local, truncated = enumerate_covers(cov, n_m, union, max_covers, should_cancel) \
+        if n_m else ([], False)
     covers = [tuple(int(rep_global[k]) for k in c) for c in covers_local]
     cover_configs = np.array(sorted({k for c in covers for k in c}), dtype=np.intp)
     members = {c[0]: c for c in classes}

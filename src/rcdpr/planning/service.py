@@ -20,6 +20,12 @@ computation). For every request it
 3. plans with :func:`rcdpr.planning.plan`, memoized per (map key, :class:`PlanSettings`); two
    concurrent requests with the same key and settings plan once. Step VII (the selection) is
    memoized per (map key, h1, h2), so a new objective on a known map does not select again.
+   Step VII, the planner and the check each run under their own deadline
+   (``selection_timeout``, ``planner_timeout``, ``verify_timeout``; :class:`rcdpr.deadline.Deadline`)
+   and stop with :class:`rcdpr.errors.DeadlineExceeded` naming the stage when it passes, or
+   with :class:`rcdpr.errors.Cancelled` on :meth:`PlanningService.close`. A deadline belongs
+   to the computation, not to a request: concurrent requests share one computation
+   (memoized), and a computation stopped by its deadline is not remembered.
 
 Problems (per digest), selections and plans are each computed once for concurrent callers
 (:class:`SingleFlight`) and kept in an LRU.
@@ -37,6 +43,7 @@ import threading
 import time
 from dataclasses import dataclass
 
+from rcdpr.deadline import Deadline
 from rcdpr.errors import ProblemError, RcdprError
 from rcdpr.mapping.key import map_key, MapSettings
 from rcdpr.planning import planner, selection
@@ -214,18 +221,23 @@ class PlanningService:
         Max wait for a source that is not alive before an attempt [s] (``alive`` only).
     liveness_poll : float
         Period of the ``alive`` checks while an attempt runs [s].
-    check : callable ``(known, plan) -> PlanCheck``, optional
-        Checks every new plan once (memoized with it), e.g. ``lambda k, p:
-        rcdpr.execution.check.check_plan(k.problem, p, k.path, refine)``: the verification
+    check : callable ``(known, plan, should_cancel) -> PlanCheck``, optional
+        Checks every new plan once (memoized with it), e.g. ``lambda k, p, c:
+        rcdpr.execution.check.check_plan(k.problem, p, k.path, refine, should_cancel=c)``
+        (``c``: the verification's :class:`rcdpr.deadline.Deadline`): the verification
         between the path points and the reconfiguration sequences (issue 13). The check is
         written into the plan (``PlanCheck.annotate``) and :meth:`serve` refuses a plan it
         finds violated unless ``allow_violations``. Injected, because the planning layer does
         not import the execution layer.
+    selection_timeout, planner_timeout, verify_timeout : float or None
+        Deadlines of Step VII, of the planner and of ``check`` [s], each per computation;
+        ``None`` or 0: none (module docstring).
     """
 
     def __init__(self, fetch, *, store=None, map_settings=None, max_maps=4, max_problems=64,
                  max_known=256, max_plans=256, max_selections=8, fetch_attempts=3, log=None,
-                 check=None, alive=None, source_timeout=10.0, liveness_poll=0.2):
+                 check=None, alive=None, source_timeout=10.0, liveness_poll=0.2,
+                 selection_timeout=None, planner_timeout=None, verify_timeout=None):
         if int(fetch_attempts) < 1:
             raise ProblemError("fetch_attempts", f"must be >= 1, got {fetch_attempts!r}")
         self._fetch = fetch
@@ -234,6 +246,10 @@ class PlanningService:
         self.liveness_poll = float(liveness_poll)
         self._closed = threading.Event()
         self._check = check
+        self.timeouts = {"selection": selection_timeout, "planner": planner_timeout,
+                         "verify": verify_timeout}
+        for name, t in self.timeouts.items():
+            Deadline(name, t, f"{name}_timeout")           # a bad value fails here, at once
         self.store = store
         self.map_settings = map_settings if map_settings is not None else MapSettings()
         self.fetch_attempts = int(fetch_attempts)
@@ -422,19 +438,28 @@ class PlanningService:
         return self._memoized(self._plans, self._plan_flights, (known.key, settings),
                               lambda: self._plan_once(known, fmap, settings))
 
+    def _deadline(self, name, stage):
+        """The :class:`Deadline` of one computation, started now (also ends on close)."""
+        return Deadline(stage, self.timeouts[name], f"{name}_timeout", self._closed.is_set)
+
     def _plan_once(self, known, fmap, settings):
         h1, h2 = settings.h1, settings.h2
         try:
-            sel = self._memoized(self._selections, self._selection_flights, (known.key, h1, h2),
-                                 lambda: selection.select_configurations(fmap, h1, h2))
-            result = planner.plan(fmap, known.problem.configurations(), settings, selection=sel)
+            sel = self._memoized(
+                self._selections, self._selection_flights, (known.key, h1, h2),
+                lambda: selection.select_configurations(
+                    fmap, h1, h2, should_cancel=self._deadline("selection", "Step VII selection")))
+            result = planner.plan(fmap, known.problem.configurations(), settings, selection=sel,
+                                  should_cancel=self._deadline("planner",
+                                                               f"{settings.planner} planner"))
         except SettingsError:
             raise
         except ProblemError as exc:
             raise SettingsError(exc.field, exc.problem) from None
         check = None
         if self._check is not None:
-            check = self._check(known, result)
+            check = self._check(known, result,
+                                self._deadline("verify", "verification between path points"))
             check.annotate(result)              # sequences + verification travel with the plan
         return result, check
 

@@ -29,6 +29,7 @@ from typing import Optional
 
 import numpy as np
 
+from rcdpr.deadline import poll
 from rcdpr.errors import PlanningError, ProblemError
 from rcdpr.constraints.evaluate import ConstraintSettings, _constraint_inputs, evaluate_poses
 from rcdpr.mapping.fmap import CONSTRAINT_BITS
@@ -247,7 +248,8 @@ def _runs(mask):
 
 
 def verify_between_points(problem, plan, path=None, refine: int = DEFAULT_REFINE,
-                          settings: Optional[ConstraintSettings] = None) -> Verification:
+                          settings: Optional[ConstraintSettings] = None,
+                          should_cancel=None) -> Verification:
     """Re-check a plan on the straight motion between its path points (module docstring).
 
     Parameters
@@ -260,6 +262,8 @@ def verify_between_points(problem, plan, path=None, refine: int = DEFAULT_REFINE
         Samples per interval minus one (default 10: ``f = 0, 0.1, ..., 1``).
     settings : ConstraintSettings, optional
         Enforced constraints (those of the map the plan was made on); default all four.
+    should_cancel : callable () -> bool, optional
+        Polled before every block of ``BLOCK`` samples (:mod:`rcdpr.deadline`).
 
     Returns
     -------
@@ -273,9 +277,12 @@ def verify_between_points(problem, plan, path=None, refine: int = DEFAULT_REFINE
     settings = ConstraintSettings() if settings is None else settings
     s = sample_plan(problem, plan, path, refine)
     n = s["interval"].shape[0]
-    parts = [evaluate_poses(problem, s["config"][a:a + BLOCK], s["positions"][a:a + BLOCK],
-                            s["rotations"][a:a + BLOCK], settings=settings)
-             for a in range(0, n, BLOCK)]
+    parts = []
+    for a in range(0, n, BLOCK):
+        poll(should_cancel, "verification between path points")
+        parts.append(evaluate_poses(problem, s["config"][a:a + BLOCK],
+                                    s["positions"][a:a + BLOCK], s["rotations"][a:a + BLOCK],
+                                    settings=settings))
     ev = parts[0] if len(parts) == 1 else type(parts[0])(**{
         k: np.concatenate([getattr(p, k) for p in parts]) for k in parts[0].__dataclass_fields__})
 
