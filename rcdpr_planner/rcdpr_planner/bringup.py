@@ -77,15 +77,15 @@ def read_params(path) -> dict:
     ProblemError
         Missing file, YAML syntax error, or a section that is not a node's parameters.
     """
-    import yaml
+    from rcdpr.parsing import load_yaml
 
     path = Path(path)
     if not path.is_file():
         raise ProblemError('--params', f'{str(path)!r} does not exist')
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ProblemError('--params', f'{path}: YAML syntax error: {exc}') from None
+    try:                             # strict: duplicate keys, depth, alias expansion (issue 14)
+        data = load_yaml(path.read_text(), '--params')
+    except ProblemError as exc:
+        raise ProblemError('--params', f'{path}: {exc.problem}') from None
     if not isinstance(data, dict) or not data:
         raise ProblemError('--params', f'{path}: expected a mapping node -> ros__parameters')
     for node, section in data.items():

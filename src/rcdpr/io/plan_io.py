@@ -37,14 +37,45 @@ def write_plan(plan, out_dir, stem: str = "plan") -> dict:
 
 
 def read_plan(path) -> dict:
-    """Read a plan written by :func:`write_plan` (JSON or YAML) as a dictionary."""
+    """Read a plan written by :func:`write_plan` (JSON or YAML) as a dictionary.
+
+    Parsed strictly (issue 14): YAML through :func:`rcdpr.parsing.load_yaml` (duplicate keys,
+    nesting depth, alias expansion bounded), JSON refusing duplicate keys and nesting too deep
+    for the parser; every failure is a :class:`~rcdpr.errors.ProblemError` naming the file.
+    """
+    from rcdpr.parsing import load_yaml
+
     p = Path(path)
     text = p.read_text()
     if p.suffix in (".yaml", ".yml"):
-        import yaml
+        data = load_yaml(text, str(p))
+    else:
+        try:
+            data = json.loads(text, object_pairs_hook=_unique_keys)
+        except json.JSONDecodeError as exc:
+            raise ProblemError(str(p), f"JSON syntax error at line {exc.lineno}, column "
+                                       f"{exc.colno}: {exc.msg}") from None
+        except _DuplicateKey as exc:
+            raise ProblemError(str(p), f"JSON error: duplicate key {exc.args[0]!r}") from None
+        except RecursionError:
+            raise ProblemError(str(p), "JSON nested too deeply") from None
+    if not isinstance(data, dict):
+        raise ProblemError(str(p), f"a plan must be a mapping, got {type(data).__name__}")
+    return data
 
-        return yaml.safe_load(text)
-    return json.loads(text)
+
+class _DuplicateKey(ValueError):
+    """A JSON object with a key twice (:func:`_unique_keys`)."""
+
+
+def _unique_keys(pairs):
+    """``object_pairs_hook`` of :func:`read_plan`: a JSON object with a key twice is an error."""
+    out = {}
+    for k, v in pairs:
+        if k in out:
+            raise _DuplicateKey(k)
+        out[k] = v
+    return out
 
 
 class ArrayConfigurationSet:
