@@ -114,3 +114,101 @@ def test_files_inside_still_load(dirs):
     _with_mesh(case, "meshes/part.stl")
     p = resolve_case("tubular-inner.yaml", [data])
     assert [o.type for o in p.environment.objects] == ["mesh"]
+
+
+# ----------------------------------------------------------------------------- link races
+# A link swapped between the confinement check and the open (issue 14): the loaders resolve a
+# name once and open the resolved path with O_NOFOLLOW, then check the file actually opened
+# (rcdpr.model.files.read_confined). ``_before_open`` is the seam between check and open.
+def _race(monkeypatch, swap):
+    from rcdpr.model import files
+    done = []
+
+    def hook(path):
+        if not done and swap(path):                # swapped once, for the file named
+            done.append(path)
+    monkeypatch.setattr(files, "_before_open", hook)
+    return done
+
+
+def _secret_path_file(outside, name):
+    f = outside / name
+    f.write_text(SECRET)
+    return f
+
+
+def test_a_link_retargeted_after_the_check_still_reads_the_checked_file(dirs, monkeypatch):
+    data, outside = dirs
+    case = _copy_case(data)
+    os.replace(data / "tubular-inner.path.yaml", data / "real.path.yaml")
+    os.symlink(data / "real.path.yaml", data / "tubular-inner.path.yaml")
+    secret = _secret_path_file(outside, "secrets.yaml")
+
+    def swap(path):                               # the link now points outside
+        if path.name == "real.path.yaml":
+            os.remove(data / "tubular-inner.path.yaml")
+            os.symlink(secret, data / "tubular-inner.path.yaml")
+            return True
+    done = _race(monkeypatch, swap)
+    p = resolve_case(case.name, [data])
+    assert done and p.path is not None and p.path_file == (data / "real.path.yaml").resolve()
+
+
+@pytest.mark.parametrize("what", ["path file", "case file"])
+def test_the_checked_file_replaced_by_a_link_outside_is_not_allowed(dirs, monkeypatch, what):
+    data, outside = dirs
+    case = _copy_case(data)
+    secret = _secret_path_file(outside, "secrets.yaml")
+    target = data / ("tubular-inner.path.yaml" if what == "path file" else case.name)
+
+    def swap(path):
+        if path == target.resolve():
+            os.remove(target)
+            os.symlink(secret, target)
+            return True
+    done = _race(monkeypatch, swap)
+    with pytest.raises(FileNotAllowedError) as exc:
+        resolve_case(case.name, [data])
+    assert done
+    _assert_silent(exc.value)
+
+
+def test_a_parent_directory_swapped_for_a_link_outside_is_not_allowed(dirs, monkeypatch):
+    data, outside = dirs
+    case = _copy_case(data)
+    (data / "sub").mkdir()
+    os.replace(data / "tubular-inner.path.yaml", data / "sub" / "p.path.yaml")
+    case.write_text(case.read_text().replace("path: tubular-inner.path.yaml",
+                                             "path: sub/p.path.yaml"))
+    (outside / "sub").mkdir()
+    _secret_path_file(outside / "sub", "p.path.yaml")
+
+    def swap(path):
+        if path.name == "p.path.yaml":
+            os.rename(data / "sub", data / "sub-old")
+            os.symlink(outside / "sub", data / "sub")
+            return True
+    done = _race(monkeypatch, swap)
+    with pytest.raises(FileNotAllowedError) as exc:
+        resolve_case(case.name, [data])
+    assert done and exc.value.field == "path"
+    _assert_silent(exc.value)
+
+
+def test_a_mesh_replaced_by_a_link_outside_is_not_allowed(dirs, monkeypatch):
+    data, outside = dirs
+    case = _copy_case(data)
+    (data / "part.stl").write_text(STL)
+    (outside / "part.stl").write_text(STL)
+    _with_mesh(case, "part.stl")
+
+    def swap(path):
+        if path.name == "part.stl":
+            os.remove(data / "part.stl")
+            os.symlink(outside / "part.stl", data / "part.stl")
+            return True
+    done = _race(monkeypatch, swap)
+    with pytest.raises(FileNotAllowedError) as exc:
+        resolve_case(case.name, [data])
+    assert done and exc.value.field == "environment.objects[0].file"
+    _assert_silent(exc.value)

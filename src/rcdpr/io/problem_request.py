@@ -23,13 +23,14 @@ import math
 import os
 import pathlib
 import tempfile
-from typing import Any, Iterable, Mapping, Optional, Sequence
+from typing import Any, Iterable, Mapping, Optional
 
 import numpy as np
 
 from rcdpr import admission
 from rcdpr.errors import ProblemError, UnknownCaseError
 from rcdpr.model import Mesh, Problem, bundled_cases, load_problem, parse_problem
+from rcdpr.model.files import FileNotAllowedError, inside as _inside, real_path as _real
 from rcdpr.model.problem import _read_yaml
 from rcdpr.rotations import matrix_to_quaternion, quaternion_to_matrix
 
@@ -43,18 +44,7 @@ PRIMITIVE_KINDS = ("box", "sphere", "cylinder", "capsule", "mesh")
 DEFAULT_N_POINTS = 500
 
 
-class FileNotAllowedError(ProblemError):
-    """A file named in a request lies outside the configured data directories."""
-
-
 # ------------------------------------------------------------------------------ files / cases
-def _real(p) -> pathlib.Path:
-    return pathlib.Path(os.path.realpath(os.path.expanduser(os.fspath(p))))
-
-
-def _inside(path: pathlib.Path, roots: Sequence[pathlib.Path]) -> bool:
-    return any(path == r or r in path.parents for r in roots)
-
 
 def resolve_file(name: str, data_dirs: Iterable[os.PathLike | str], field: str = "case") -> pathlib.Path:
     """The real path of file ``name`` if it lies inside one of ``data_dirs``.
@@ -113,9 +103,9 @@ def resolve_case(case_name: str, data_dirs: Iterable[os.PathLike | str] = ()) ->
     data_dirs = list(data_dirs)
     file = resolve_file(case_name, data_dirs, "case_name")
     roots = [_real(d) for d in data_dirs if str(d)]
-    data = _read_yaml(file)                     # inside the data dirs (resolve_file)
+    data = _read_yaml(file, roots, "case_name")  # opened once, confined (no link race)
     _confine_named_files(data, file.parent, roots, case_name)
-    problem = parse_problem(data if data is not None else {}, source=file)
+    problem = parse_problem(data if data is not None else {}, source=file, data_dirs=roots)
     # the model resolves the names as _confine_named_files did; checked again, never trusted
     named = [("path", problem.path_file)]
     named += [(f"environment.objects[{k}].file", o.path)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import io
 import os
 import pathlib
 from typing import Annotated, Any, Literal, Optional, Union
@@ -12,6 +13,7 @@ from pydantic import BeforeValidator, Field, PrivateAttr, ValidationInfo, model_
 
 from rcdpr import admission
 from rcdpr.errors import ProblemError
+from rcdpr.model.files import read_confined, real_path
 from rcdpr.model.fields import PositiveFloat, Vec3, _is_number, _Strict, _vector
 from rcdpr.model.pose import Pose
 
@@ -60,10 +62,27 @@ class Box(_Object):
     size: _vector(3, PositiveFloat)
 
 
+def _read_mesh_bytes(path: pathlib.Path) -> bytes:
+    """The bytes of a mesh file named without confinement (CLI problems), checked first."""
+    if not path.exists():
+        raise ProblemError("file", f"mesh file {str(path)!r} does not exist")
+    if path.is_dir():
+        raise ProblemError("file", f"{str(path)!r} is a directory, not a mesh file")
+    if not path.is_file():          # /dev/zero, a FIFO: reading would never end
+        raise ProblemError("file", f"{str(path)!r} is not a regular file")
+    size = path.stat().st_size
+    if size > admission.MAX_MESH_BYTES:
+        raise ProblemError("file", f"mesh file {str(path)!r} has {size:,} bytes, more than "
+                                   f"the limit of {admission.MAX_MESH_BYTES:,}")
+    return path.read_bytes()
+
+
 class Mesh(_Object):
     """Triangle mesh from ``file`` (relative to the problem file), scaled then posed.
 
-    Loaded with trimesh at validation time; ``sha256`` is the digest of the file bytes.
+    Loaded with trimesh at validation time from the bytes read once (``sha256`` is their
+    digest); with ``data_dirs`` in the validation context the file is read confined to them
+    (:func:`rcdpr.model.files.read_confined`: no check-then-open race).
     """
 
     type: Literal["mesh"]
@@ -79,22 +98,18 @@ class Mesh(_Object):
         import trimesh
 
         base = (info.context or {}).get("base_dir") if info is not None else None
+        roots = (info.context or {}).get("data_dirs") if info is not None else None
         path = pathlib.Path(self.file)
         if not path.is_absolute():
             path = pathlib.Path(base or os.getcwd()) / path
-        if not path.exists():
-            raise ProblemError("file", f"mesh file {str(path)!r} does not exist")
-        if path.is_dir():
-            raise ProblemError("file", f"{str(path)!r} is a directory, not a mesh file")
-        if not path.is_file():          # /dev/zero, a FIFO: reading would never end
-            raise ProblemError("file", f"{str(path)!r} is not a regular file")
-        size = path.stat().st_size
-        if size > admission.MAX_MESH_BYTES:
-            raise ProblemError("file", f"mesh file {str(path)!r} has {size:,} bytes, more than "
-                                       f"the limit of {admission.MAX_MESH_BYTES:,}")
-        data = path.read_bytes()
+        if roots is None:
+            data = _read_mesh_bytes(path)
+        else:                             # resolved once: what is checked is what is read
+            path = real_path(path)
+            data = read_confined(path, roots, "file", admission.MAX_MESH_BYTES)
         try:
-            mesh = trimesh.load(path, force="mesh")
+            mesh = trimesh.load(io.BytesIO(data), file_type=path.suffix.lstrip(".").lower(),
+                                force="mesh")
         except ImportError:
             # trimesh reads what is not a binary mesh as text and wants an optional decoder
             # module for what is not UTF-8: the file is no mesh in a format we read

@@ -17,7 +17,7 @@ _PATH_SUFFIX = ".path.yaml"
 
 
 def parse_problem(data: Union[Mapping[str, Any], str], *, base_dir: Union[str, os.PathLike, None] = None,
-                  source: Union[str, os.PathLike, None] = None) -> Problem:
+                  source: Union[str, os.PathLike, None] = None, data_dirs=None) -> Problem:
     """Validate a problem given as a mapping or as YAML text.
 
     Parameters
@@ -29,6 +29,9 @@ def parse_problem(data: Union[Mapping[str, Any], str], *, base_dir: Union[str, o
         directory of ``source``, else the current directory).
     source : path-like, optional
         The file the data came from (reported by :attr:`Problem.source`).
+    data_dirs : sequence of pathlib.Path, optional
+        Resolved directories the path and mesh files must lie in (a request's problem): each
+        is read by :func:`rcdpr.model.files.read_confined`, which checks the file it opened.
 
     Raises
     ------
@@ -44,7 +47,8 @@ def parse_problem(data: Union[Mapping[str, Any], str], *, base_dir: Union[str, o
     if base_dir is None and source is not None:
         base_dir = pathlib.Path(source).resolve().parent
     context = {"base_dir": str(base_dir) if base_dir is not None else None,
-               "source": str(source) if source is not None else None}
+               "source": str(source) if source is not None else None,
+               "data_dirs": list(data_dirs) if data_dirs is not None else None}
     try:
         return Problem.model_validate(dict(data), context=context)
     except ValidationError as exc:

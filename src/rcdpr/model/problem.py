@@ -14,6 +14,7 @@ from pydantic import PrivateAttr, ValidationError, ValidationInfo, field_validat
 from rcdpr.errors import PathError, ProblemError
 from rcdpr.model.environment import Box, Capsule, Cylinder, Environment, Sphere
 from rcdpr.model.fields import _Strict, problem_error
+from rcdpr.model.files import read_confined, real_path
 from rcdpr.model.layout import ConfigurationSet, Layout
 from rcdpr.model.robot import Robot
 from rcdpr.model.task import Task
@@ -81,7 +82,10 @@ class Problem(_Strict):
                 if info.context is not None:
                     info.context["path_file"] = None
                 return None
-            data = _read_yaml(file)
+            roots = (info.context or {}).get("data_dirs")
+            if roots is not None:         # resolved once: what is checked is what is read
+                file = real_path(file)
+            data = _read_yaml(file, roots, "")     # pydantic prefixes "path"
             if info.context is not None:
                 info.context["path_file"] = file.resolve()
             return _validate_path(data, f" (in {file.name})")
@@ -224,7 +228,17 @@ class Problem(_Strict):
         }
 
 
-def _read_yaml(file: pathlib.Path) -> Any:
+def _read_yaml(file: pathlib.Path, data_dirs=None, field: Optional[str] = None) -> Any:
+    """Read and parse a YAML file; with ``data_dirs`` (resolved directories) the file must lie
+    inside them and is opened once by its resolved path (:func:`rcdpr.model.files.read_confined`).
+    """
+    if data_dirs is not None:
+        raw = read_confined(file, data_dirs, str(file) if field is None else field)
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise ProblemError(str(file), f"cannot read: {exc}") from None
+        return _parse_yaml(text, str(file))
     try:
         text = file.read_text(encoding="utf-8")
     except FileNotFoundError:

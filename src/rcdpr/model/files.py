@@ -1,0 +1,113 @@
+"""Reading the files a problem names, confined to data directories without a check-then-open race.
+
+A request's problem YAML, its path file and its meshes must lie inside the node's
+``data_dirs`` (issue 14, D4). Checking ``os.path.realpath(name)`` and then opening ``name``
+leaves a window in which a symbolic link can be swapped to point outside. :func:`read_confined`
+closes it: it resolves the name once, checks the resolved path, opens **that** path with
+``O_NOFOLLOW`` (a last component replaced by a link since the check is refused), and checks
+the file actually opened -- ``/proc/self/fd/N`` on Linux, which the kernel resolves for the
+open descriptor, so a parent directory swapped for a link is caught too; elsewhere the
+descriptor's device and inode against the resolved path's -- before reading a byte of it.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import pathlib
+import stat
+from typing import Optional, Sequence
+
+from rcdpr.errors import ProblemError
+
+
+class FileNotAllowedError(ProblemError):
+    """A file named in a request lies outside the configured data directories."""
+
+
+def real_path(p) -> pathlib.Path:
+    """``p`` with ``~`` expanded and every symbolic link resolved (opens nothing)."""
+    return pathlib.Path(os.path.realpath(os.path.expanduser(os.fspath(p))))
+
+
+def inside(path: pathlib.Path, roots: Sequence[pathlib.Path]) -> bool:
+    """Whether the resolved ``path`` is one of ``roots`` or lies below one."""
+    return any(path == r or r in path.parents for r in roots)
+
+
+def _before_open(path: pathlib.Path) -> None:
+    """Called between the check and the open (a seam for the race tests); does nothing."""
+
+
+def _opened_path(fd: int) -> Optional[pathlib.Path]:
+    try:
+        return pathlib.Path(os.readlink(f"/proc/self/fd/{fd}"))
+    except OSError:
+        return None
+
+
+def read_confined(name, roots: Sequence[pathlib.Path], field: str,
+                  max_bytes: Optional[int] = None) -> bytes:
+    """The bytes of file ``name``, which must lie inside ``roots`` (resolved directories).
+
+    Parameters
+    ----------
+    name : path-like
+        The file (absolute, or relative to the current directory).
+    roots : sequence of pathlib.Path
+        Allowed directories, already resolved (:func:`real_path`).
+    field : str
+        Field named in the errors.
+    max_bytes : int, optional
+        Refuse larger files before reading them.
+
+    Raises
+    ------
+    FileNotAllowedError
+        The file lies outside ``roots``, at the check or at the open (a link swapped in
+        between); the message says nothing about the file but its name.
+    ProblemError
+        Missing, not a regular file, too large, unreadable.
+    """
+    shown = os.fspath(name)
+    not_allowed = FileNotAllowedError(field, f"{shown!r} is not allowed: it lies outside the "
+                                             "data directories")
+    real = real_path(name)
+    if not inside(real, roots):
+        raise not_allowed
+    _before_open(real)
+    try:
+        fd = os.open(real, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | os.O_NONBLOCK)
+    except FileNotFoundError:
+        raise ProblemError(field, f"file {shown!r} does not exist") from None
+    except OSError as exc:
+        if getattr(os, "O_NOFOLLOW", 0) and exc.errno == errno.ELOOP:   # became a link
+            raise not_allowed from None
+        raise ProblemError(field, f"cannot read {shown!r}: {exc.strerror}") from None
+    try:
+        st = os.fstat(fd)
+        opened = _opened_path(fd)
+        if opened is not None:
+            ok = inside(opened, roots)
+        else:
+            try:
+                now = os.stat(real, follow_symlinks=False)
+                ok = (now.st_dev, now.st_ino) == (st.st_dev, st.st_ino)
+            except OSError:
+                ok = False
+        if not ok:
+            raise not_allowed
+        if stat.S_ISDIR(st.st_mode):
+            raise ProblemError(field, f"{shown!r} is a directory, not a file")
+        if not stat.S_ISREG(st.st_mode):
+            raise ProblemError(field, f"{shown!r} is not a regular file")
+        if max_bytes is not None and st.st_size > max_bytes:
+            raise ProblemError(field, f"file {shown!r} has {st.st_size:,} bytes, more than the "
+                                      f"limit of {max_bytes:,}")
+        os.set_blocking(fd, True)
+        with os.fdopen(fd, "rb") as fh:
+            fd = -1
+            return fh.read()
+    finally:
+        if fd >= 0:
+            os.close(fd)
