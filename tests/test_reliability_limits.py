@@ -189,3 +189,23 @@ def test_ros_request_with_many_objects_is_refused_before_converting_them():
         build_problem(req, load_robot_description("tubular-inner"))
     assert time.perf_counter() - t0 < 2.0
     assert info.value.field == "environment" and "100,000 objects" in info.value.problem
+
+
+def test_a_process_memory_budget_overrides_the_environment(monkeypatch):
+    """``set_memory_budget`` (the nodes' ``memory_budget`` parameter) wins over
+    ``RCDPR_MEMORY_BUDGET``, is named in the refusal, and ``None`` restores the default."""
+    from rcdpr import admission
+    monkeypatch.setenv(admission.MEMORY_ENV, "8G")
+    try:
+        admission.set_memory_budget(2 ** 20)
+        assert admission.memory_budget() == 2 ** 20
+        with pytest.raises(admission.AdmissionError) as info:
+            admission.check_memory("budget", 2 ** 21, "the exact planner")
+        assert "1.0 MiB" in str(info.value) and "memory_budget parameter" in str(info.value)
+        admission.check_memory("budget", 2 ** 19, "the exact planner")
+        for bad in (0, -1, 1.5, True, "1G"):
+            with pytest.raises((admission.AdmissionError, TypeError, ValueError)):
+                admission.set_memory_budget(bad)
+    finally:
+        admission.set_memory_budget(None)
+    assert admission.memory_budget() == 8 * 2 ** 30 == admission.default_memory_budget()

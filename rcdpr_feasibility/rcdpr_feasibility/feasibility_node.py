@@ -25,10 +25,16 @@ A thin adapter around :func:`rcdpr.mapping.engine.compute_map` and :class:`rcdpr
 * maps are cached persistently under ``cache_dir`` (default ``$RCDPR_CACHE`` or
   ``~/.cache/rcdpr/maps``), keyed by content hash, so a restarted node serves them at once;
 * files named in goals are resolved only inside ``data_dirs`` (bundled cases always allowed);
-* a heartbeat (``builtin_interfaces/Time``, the node's clock) goes to
-  ``compute_feasibility_map/heartbeat`` every ``heartbeat_period``, from its own callback group
-  while maps are computed: the planner's sign of life of this node (DDS notices a killed node
-  only after its 20 s lease).
+* the action is served as ``action_name`` (default ``compute_feasibility_map``, relative to
+  the node's namespace; rcl does not remap action names, so this parameter is how to rename
+  it), and a heartbeat (``builtin_interfaces/Time``, the node's clock) goes to
+  ``<action_name>/heartbeat`` (the same name expanded in the same namespace, plus
+  ``/heartbeat``) every ``heartbeat_period``, from its own callback group while maps are
+  computed: the planner's sign of life of this node (DDS notices a killed node only after its
+  20 s lease);
+* admission (``rcdpr.admission``) compares the map's memory estimate with ``memory_budget``
+  before allocating (INVALID_PROBLEM); a computation past ``compute_timeout`` stops between
+  chunks (CANCELLED, the message names the deadline).
 """
 
 import collections
@@ -37,6 +43,8 @@ import sys
 import threading
 import time
 
+from rcdpr import admission
+from rcdpr.deadline import Deadline
 from rcdpr.errors import Cancelled, RcdprError
 from rcdpr.io.problem_request import load_robot_description
 from rcdpr.mapping.engine import compute_map
@@ -80,18 +88,30 @@ class FeasibilityNode(Node):
         self.settings = conv.map_settings(declare(self, 'metrics', '',
                                                   conv.METRICS_DESCRIPTION))
         period = declare(self, 'heartbeat_period', 0.5, 'period of the heartbeat on '
-                         'compute_feasibility_map/heartbeat [s] (the planner\'s '
+                         '<action_name>/heartbeat [s] (the planner\'s '
                          'liveness_timeout must be several periods)', range=(0.01, 60.0))
+        admission.set_memory_budget(declare(
+            self, 'memory_budget', admission.default_memory_budget(), 'memory one map '
+            'computation may allocate [bytes]; goals estimated above it are refused before '
+            'allocating (default: $RCDPR_MEMORY_BUDGET or half the physical memory)',
+            range=(2 ** 20, 2 ** 62)))
+        self.compute_timeout = declare(self, 'compute_timeout', 0.0, 'deadline of one map '
+                                       'computation [s] (0 = none), from its start; checked '
+                                       'between chunks', range=(0.0, 604800.0)) or None
         self.store = MapStore(cache_dir or default_root())
 
         self._cond = threading.Condition()
         self._queue = collections.deque()        # goal ids in arrival order; [0] is running
         self.shutting_down = False
+        action = declare(self, 'action_name', 'compute_feasibility_map', 'name of the '
+                         'ComputeFeasibilityMap action served (the planner\'s '
+                         'feasibility_action); the heartbeat is <action_name>/heartbeat')
+        action = self.resolve_topic_name(action, only_expand=True)   # as the action server
         self._server = ActionServer(
-            self, ComputeFeasibilityMap, 'compute_feasibility_map',
+            self, ComputeFeasibilityMap, action,
             execute_callback=self.execute, goal_callback=self.on_goal,
             cancel_callback=self.on_cancel, callback_group=ReentrantCallbackGroup())
-        beat = self.create_publisher(Time, 'compute_feasibility_map/heartbeat', 1)
+        beat = self.create_publisher(Time, f'{action}/heartbeat', 1)
         self._heartbeat = self.create_timer(
             period, lambda: beat.publish(self.get_clock().now().to_msg()),
             callback_group=MutuallyExclusiveCallbackGroup())
@@ -155,9 +175,9 @@ class FeasibilityNode(Node):
                 state=Feedback.STATE_COMPUTING, fraction_done=float(done),
                 eta=conv.duration_to_msg(eta)))
 
-        def should_cancel():
-            return goal_handle.is_cancel_requested or self.shutting_down
-
+        should_cancel = Deadline(
+            'feasibility map computation', self.compute_timeout, 'compute_timeout',
+            lambda: goal_handle.is_cancel_requested or self.shutting_down)
         try:
             fmap = compute_map(problem, path, chunk_size=self.chunk_size, workers=self.workers,
                                progress=progress, should_cancel=should_cancel, store=self.store,

@@ -39,7 +39,8 @@ import math
 
 from geometry_msgs.msg import Point, Pose, Quaternion
 import numpy as np
-from rcdpr.errors import MapStoreError, PlanningError, ProblemError, UnknownCaseError
+from rcdpr.errors import (DeadlineExceeded, MapStoreError, PlanningError, ProblemError,
+                          UnknownCaseError)
 from rcdpr.io.problem_request import FileNotAllowedError
 from rcdpr.planning import Plan
 from rcdpr.planning.service import MapFetchError, MapTimeout, MapUnavailable, UnknownMapError
@@ -266,6 +267,7 @@ _CODES = ((FileNotAllowedError, ('FILE_NOT_ALLOWED', 'UNKNOWN_CASE')),
           (PlanningError, ('NO_PLAN',)),
           (UnknownMapError, ('UNKNOWN_MAP',)),
           (MapTimeout, ('TIMEOUT',)),
+          (DeadlineExceeded, ('TIMEOUT',)),          # a stage's deadline (rcdpr.deadline)
           (MapUnavailable, ('FEASIBILITY_UNAVAILABLE',)),
           (MapFetchError, ('MAP_FAILED',)),
           (MapStoreError, ('MAP_FAILED',)))

@@ -25,12 +25,22 @@ shares one map fetch among concurrent requests for the same map, retries and pla
    arrays travel in the action result and are stored in ``cache_dir`` here;
 3. the plan goes back as a ``ReconfigurationPlan``.
 
-The feasibility node's liveness is its heartbeat (``<feasibility_action>/heartbeat``): when it
-stops for ``liveness_timeout``, the service fails every request waiting for a map at once
-(FEASIBILITY_UNAVAILABLE); the next request sends the goal again. Every failure is answered
-with the error code of :func:`rcdpr_planner.conversions.error_code_of` and a message; the node
-keeps serving. Callbacks run in a ``ReentrantCallbackGroup`` on a
-``MultiThreadedExecutor`` (``num_threads``), so many clients are served while a map is computed.
+The feasibility node's liveness is its heartbeat (``<feasibility_action>/heartbeat``: the
+action name expanded in this node's namespace, as the action client expands it, plus
+``/heartbeat``; the feasibility node derives its topic from its ``action_name`` the same
+way): when it stops for ``liveness_timeout``, the service fails every request waiting for a
+map at once (FEASIBILITY_UNAVAILABLE); the next request sends the goal again. Every failure
+is answered with the error code of :func:`rcdpr_planner.conversions.error_code_of` and a
+message; the node keeps serving. Service callbacks run in a ``ReentrantCallbackGroup`` on a
+``MultiThreadedExecutor`` (``num_threads``), so many clients are served while a map is
+computed. Each waiting request holds one of those threads, so the action client and the
+heartbeat subscription live on a small node of their own (``<name>_map_client``) spun by its
+own executor thread: more waiting requests than ``num_threads`` cannot starve the heartbeat
+or the goal's answers (issue 14).
+
+Admission (``rcdpr.admission``) compares every memory estimate with ``memory_budget``; Step
+VII, the planner and the check each stop at their own deadline (``selection_timeout``,
+``planner_timeout``, ``verify_timeout``; error TIMEOUT naming the stage).
 """
 
 import hashlib
@@ -38,6 +48,7 @@ import sys
 import threading
 import time
 
+from rcdpr import admission
 from rcdpr.errors import RcdprError
 from rcdpr.execution.check import check_plan
 from rcdpr.execution.plan_layout import robot_id
@@ -55,7 +66,8 @@ from rcdpr_planner.map_fetch import ActionMapFetch, Heartbeat
 import rclpy
 from rclpy.action import ActionClient
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, \
+    SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
@@ -100,18 +112,38 @@ class PlannerNode(Node):
                          'verification between path points [-]', range=(1, 1000))
         declare(self, 'allow_violations', False, 'answer plans that violate a constraint '
                 'between their path points (else error PLAN_VIOLATION)', read_only=False)
+        admission.set_memory_budget(declare(
+            self, 'memory_budget', admission.default_memory_budget(), 'memory one stage of a '
+            'request may allocate [bytes]; estimates above it are refused before allocating '
+            '(default: $RCDPR_MEMORY_BUDGET or half the physical memory)',
+            range=(2 ** 20, 2 ** 62)))
+        deadlines = {name: declare(self, f'{name}_timeout', 0.0, f'deadline of {what} per '
+                                   'computation [s] (0 = none); past it the request gets TIMEOUT',
+                                   range=(0.0, 86400.0)) or None
+                     for name, what in (('selection', 'Step VII'), ('planner', 'the planner'),
+                                        ('verify', 'the verification between path points'))}
 
         self.store = MapStore(cache_dir or default_root())
         mset = fconv.map_settings(metrics)
         group = ReentrantCallbackGroup()
+        action = self.resolve_topic_name(action, only_expand=True)   # as the action client
+        self._map_node = rclpy.create_node(
+            f'{self.get_name()}_map_client', namespace=self.get_namespace(),
+            context=self.context, use_global_arguments=False, start_parameter_services=False)
         self.fetch_map = ActionMapFetch(self, ActionClient(
-            self, ComputeFeasibilityMap, action, callback_group=group), self.store, fetch_arrays)
-        self.heartbeat = Heartbeat(self, f'{action}/heartbeat', liveness, group)
+            self._map_node, ComputeFeasibilityMap, action), self.store, fetch_arrays)
+        self.heartbeat = Heartbeat(self._map_node, f'{action}/heartbeat', liveness)
+        self._map_executor = SingleThreadedExecutor(context=self.context)
+        self._map_executor.add_node(self._map_node)
+        threading.Thread(target=_spin, args=(self._map_executor,), name='map-client',
+                         daemon=True).start()
         self.service = PlanningService(
             self.fetch_map, store=self.store, map_settings=mset, max_maps=max_maps,
             fetch_attempts=GOAL_ATTEMPTS, log=self.get_logger().warn,
-            check=lambda k, p: check_plan(k.problem, p, k.path, refine, settings=mset),
-            alive=self.heartbeat.alive, source_timeout=server_timeout)
+            check=lambda k, p, c: check_plan(k.problem, p, k.path, refine, settings=mset,
+                                             should_cancel=c),
+            alive=self.heartbeat.alive, source_timeout=server_timeout,
+            **{f'{name}_timeout': t for name, t in deadlines.items()})
         self._lock = threading.Lock()
         self._robot_configs = None
         # One response writer serves every client: with the default depth of 10 a burst of
@@ -181,12 +213,25 @@ class PlannerNode(Node):
                 self._robot_configs = ConfigurationSet(Layout.model_validate(self.robot['layout']))
             return self._robot_configs
 
+    def close(self):
+        """End every wait (PlanningService.close), stop the map client's executor."""
+        self.service.close()
+        self._map_executor.shutdown(timeout_sec=1.0)
+        self._map_node.destroy_node()
+
     @staticmethod
     def _digest(msg):
         """Cache key of a problem message: bundled cases by name, ROS terms by content."""
         if msg.case_name:  # a YAML file may be edited: read every time
             return 'case:' + msg.case_name if msg.case_name in bundled_cases() else None
         return hashlib.sha256(serialize_message(msg)).hexdigest()
+
+
+def _spin(executor):
+    try:
+        executor.spin()
+    except ExternalShutdownException:
+        pass
 
 
 def main(args=None):
@@ -209,6 +254,7 @@ def main(args=None):
         if executor is not None:
             executor.shutdown(timeout_sec=1.0)
         if node is not None:
+            node.close()
             node.destroy_node()
         rclpy.try_shutdown()
     return 0

@@ -8,7 +8,9 @@ proportion to a product of counts estimates its memory first (``estimate_*``) an
 the estimate, so the CLI prints one line and exits 2.
 
 The memory budget is half the machine's physical memory (``psutil``), or the environment
-variable ``RCDPR_MEMORY_BUDGET`` (bytes, with an optional ``K``/``M``/``G`` suffix, e.g. ``8G``).
+variable ``RCDPR_MEMORY_BUDGET`` (bytes, with an optional ``K``/``M``/``G`` suffix, e.g. ``8G``),
+or what the process set with :func:`set_memory_budget` (the nodes' ``memory_budget``
+parameter).
 
 How the count bounds were chosen (ASSUMPTION, not in the paper): each is 70x-2000x the largest
 value of the case study (500 path points, 14,400 configurations, 12 values per parameter, 23
@@ -55,8 +57,32 @@ class AdmissionError(ProblemError):
     """
 
 
+_BUDGET_OVERRIDE = None
+
+
+def set_memory_budget(n_bytes) -> None:
+    """Set the process's memory budget [bytes] (``None``: back to :func:`default_memory_budget`).
+
+    A node calls it once with its ``memory_budget`` parameter; every later
+    :func:`check_memory` of the process compares with it.
+    """
+    global _BUDGET_OVERRIDE
+    if n_bytes is not None and (isinstance(n_bytes, bool) or int(n_bytes) != n_bytes
+                                or n_bytes <= 0):
+        raise AdmissionError("memory_budget", f"must be a number of bytes > 0, got {n_bytes!r}")
+    _BUDGET_OVERRIDE = None if n_bytes is None else int(n_bytes)
+
+
 def memory_budget() -> int:
-    """Bytes one stage may allocate: ``$RCDPR_MEMORY_BUDGET`` or half the physical memory."""
+    """Bytes one stage may allocate: :func:`set_memory_budget`'s value, else
+    :func:`default_memory_budget`.
+    """
+    override = _BUDGET_OVERRIDE
+    return default_memory_budget() if override is None else override
+
+
+def default_memory_budget() -> int:
+    """``$RCDPR_MEMORY_BUDGET`` or half the physical memory [bytes]."""
     text = os.environ.get(MEMORY_ENV, "").strip()
     if text:
         m = re.fullmatch(r"(\d+(?:\.\d*)?)\s*([kKmMgGtT]?)[bB]?", text)
@@ -103,9 +129,10 @@ def check_memory(field: str, n_bytes: float, what: str, hint: str = "") -> None:
     budget = memory_budget()
     if n_bytes > budget:
         tail = f"; {hint}" if hint else ""
+        how = "the memory_budget parameter" if _BUDGET_OVERRIDE is not None else MEMORY_ENV
         raise AdmissionError(field, f"{what} needs about {human_bytes(n_bytes)}, more than the "
                                     f"memory budget of {human_bytes(budget)} (set "
-                                    f"{MEMORY_ENV} to change it){tail}")
+                                    f"{how} to change it){tail}")
 
 
 def estimate_configuration_bytes(n_configs: int, n_cables: int) -> float:
