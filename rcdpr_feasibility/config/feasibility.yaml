@@ -9,4 +9,7 @@ feasibility_node:
     chunk_size: 0                    # configurations per chunk [-] (0 = from the memory)
     max_queued_goals: 8              # goals waiting behind the running one [-]; more: BUSY
     metrics: ""                      # all | culled | "" = core default
-    heartbeat_period: 0.5            # heartbeat on compute_feasibility_map/heartbeat [s]
+    action_name: compute_feasibility_map  # the action served (the planner's feasibility_action)
+    heartbeat_period: 0.5            # heartbeat on <action_name>/heartbeat [s]
+    memory_budget: 0                 # [bytes] per map (0 = $RCDPR_MEMORY_BUDGET or RAM / 2)
+    compute_timeout: 0.0             # deadline of one map computation [s] (0 = none)

@@ -90,11 +90,11 @@ class FeasibilityNode(Node):
         period = declare(self, 'heartbeat_period', 0.5, 'period of the heartbeat on '
                          '<action_name>/heartbeat [s] (the planner\'s '
                          'liveness_timeout must be several periods)', range=(0.01, 60.0))
-        admission.set_memory_budget(declare(
-            self, 'memory_budget', admission.default_memory_budget(), 'memory one map '
-            'computation may allocate [bytes]; goals estimated above it are refused before '
-            'allocating (default: $RCDPR_MEMORY_BUDGET or half the physical memory)',
-            range=(2 ** 20, 2 ** 62)))
+        budget = declare(self, 'memory_budget', 0, 'memory one map computation may allocate '
+                         '[bytes]; estimates above it are refused before allocating (0 = '
+                         '$RCDPR_MEMORY_BUDGET or half the physical memory)', range=(0, 2 ** 62))
+        admission.set_memory_budget(budget or None)
+        self.get_logger().info(f'memory budget {admission.human_bytes(admission.memory_budget())}')
         self.compute_timeout = declare(self, 'compute_timeout', 0.0, 'deadline of one map '
                                        'computation [s] (0 = none), from its start; checked '
                                        'between chunks', range=(0.0, 604800.0)) or None

@@ -15,7 +15,10 @@ feasibility_node:
     chunk_size: 0                    # configurations per chunk [-] (0 = from the memory)
     max_queued_goals: 8              # goals waiting behind the running one [-]; more: BUSY
     metrics: ""                      # all | culled | "" = core default (rcdpr.mapping.engine.MapSettings)
-    heartbeat_period: 0.5            # heartbeat on compute_feasibility_map/heartbeat [s]
+    action_name: compute_feasibility_map  # the action served (the planner's feasibility_action)
+    heartbeat_period: 0.5            # heartbeat on <action_name>/heartbeat [s]
+    memory_budget: 0                 # [bytes] per map (0 = $RCDPR_MEMORY_BUDGET or RAM / 2)
+    compute_timeout: 0.0             # deadline of one map computation [s] (0 = none)
 
 planner_node:
   ros__parameters:
@@ -33,6 +36,10 @@ planner_node:
     num_threads: 48                  # executor threads = concurrent requests served [-]
     verify_refine: 10                # samples per segment of the verification between points [-]
     allow_violations: false          # answer plans violated between points (else PLAN_VIOLATION)
+    memory_budget: 0                 # [bytes] per stage (0 = $RCDPR_MEMORY_BUDGET or RAM / 2)
+    selection_timeout: 0.0           # deadline of Step VII [s] (0 = none; past it: TIMEOUT)
+    planner_timeout: 0.0             # deadline of the planner [s] (0 = none)
+    verify_timeout: 0.0              # deadline of the verification [s] (0 = none)
 
 rcdpr_executor:
   ros__parameters:

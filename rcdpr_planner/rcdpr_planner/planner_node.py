@@ -112,11 +112,11 @@ class PlannerNode(Node):
                          'verification between path points [-]', range=(1, 1000))
         declare(self, 'allow_violations', False, 'answer plans that violate a constraint '
                 'between their path points (else error PLAN_VIOLATION)', read_only=False)
-        admission.set_memory_budget(declare(
-            self, 'memory_budget', admission.default_memory_budget(), 'memory one stage of a '
-            'request may allocate [bytes]; estimates above it are refused before allocating '
-            '(default: $RCDPR_MEMORY_BUDGET or half the physical memory)',
-            range=(2 ** 20, 2 ** 62)))
+        budget = declare(self, 'memory_budget', 0, 'memory one stage of a request may allocate [bytes]; '
+                         'estimates above it are refused before allocating (0 = '
+                         '$RCDPR_MEMORY_BUDGET or half the physical memory)', range=(0, 2 ** 62))
+        admission.set_memory_budget(budget or None)
+        self.get_logger().info(f'memory budget {admission.human_bytes(admission.memory_budget())}')
         deadlines = {name: declare(self, f'{name}_timeout', 0.0, f'deadline of {what} per '
                                    'computation [s] (0 = none); past it the request gets TIMEOUT',
                                    range=(0.0, 86400.0)) or None
