@@ -65,9 +65,8 @@ from rcdpr_planner import conversions as conv
 from rcdpr_planner.map_fetch import ActionMapFetch, Heartbeat
 import rclpy
 from rclpy.action import ActionClient
-from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, \
-    SingleThreadedExecutor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
@@ -76,6 +75,9 @@ from rclpy.serialization import serialize_message
 SERVICE_QUEUE_DEPTH = 1000
 #: Attempts per map fetch when the feasibility node does not answer a goal [-].
 GOAL_ATTEMPTS = 3
+#: Executor threads of the map client node (action client + heartbeat) [-]: the heartbeat is
+#: read while goal responses and a large result are handled.
+MAP_CLIENT_THREADS = 4
 
 
 class PlannerNode(Node):
@@ -131,9 +133,13 @@ class PlannerNode(Node):
             f'{self.get_name()}_map_client', namespace=self.get_namespace(),
             context=self.context, use_global_arguments=False, start_parameter_services=False)
         self.fetch_map = ActionMapFetch(self, ActionClient(
-            self._map_node, ComputeFeasibilityMap, action), self.store, fetch_arrays)
-        self.heartbeat = Heartbeat(self._map_node, f'{action}/heartbeat', liveness)
-        self._map_executor = SingleThreadedExecutor(context=self.context)
+            self._map_node, ComputeFeasibilityMap, action,
+            callback_group=ReentrantCallbackGroup()), self.store, fetch_arrays)
+        # its own group and thread: a long result callback (a map of 168 MB) cannot delay it
+        self.heartbeat = Heartbeat(self._map_node, f'{action}/heartbeat', liveness,
+                                   MutuallyExclusiveCallbackGroup())
+        self._map_executor = MultiThreadedExecutor(num_threads=MAP_CLIENT_THREADS,
+                                                   context=self.context)
         self._map_executor.add_node(self._map_node)
         threading.Thread(target=_spin, args=(self._map_executor,), name='map-client',
                          daemon=True).start()
