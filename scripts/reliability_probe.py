@@ -8,8 +8,10 @@ passes when it exits 0 (a clamped answer) or 2 with exactly one ``rcdpr ...: err
 
     scripts/rcdpr-env python scripts/reliability_probe.py [--only NAME ...]
 
-Not covered here (ROS, later session): D2 over ROS, D3 liveness, D4 confinement, D10, the
-soak and the kill tests.
+The ROS side (D2 over ROS, D3 liveness, D4 confinement and link races, D10, the memory
+budget and deadline parameters, the soak and the kill tests) is covered by ``tests/ros``
+(``test_soak.py``, ``test_planner_liveness.py``, ``test_node_limits.py``); the ``rcdpr
+bringup`` probes below need ``rcdpr_planner`` (the ROS environment).
 """
 
 from __future__ import annotations
@@ -60,6 +62,9 @@ def _inputs(d: pathlib.Path) -> None:
     env = re.sub(r"\nenvironment:.*?(?=\n\w)",
                  "\nenvironment:\n  objects:\n    - {type: mesh, file: rnd.stl}\n", base, flags=re.S)
     case("random_stl", env)
+    params = "planner_node:\n  ros__parameters:\n    num_threads: 8\n"
+    (d / "params_dup_key.yaml").write_text(params + "    num_threads: 2\n")
+    (d / "params_alias_bomb.yaml").write_text("\n".join(bomb) + "\n" + params)
 
 
 PROBES = {   # name: (defect, argv after "rcdpr")
@@ -87,6 +92,8 @@ PROBES = {   # name: (defect, argv after "rcdpr")
     "plan_out_proc_forbidden": ("D8", ["plan", "tubular-inner", "--h1", "5", "--h2", "0.05",
                                        "--out", "/proc/forbidden"]),
     "random_stl": ("D8", ["path", "{d}/random_stl.yaml", "--out", "{d}/o", "--no-plot"]),
+    "params_dup_key": ("D6", ["bringup", "--params", "{d}/params_dup_key.yaml"]),
+    "params_alias_bomb": ("D7", ["bringup", "--params", "{d}/params_alias_bomb.yaml"]),
     "dup_value_np_repr": ("minor", ["path", "{d}/dup_value_np_repr.yaml", "--out", "{d}/o",
                                     "--no-plot"]),
 }
