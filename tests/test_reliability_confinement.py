@@ -131,6 +131,17 @@ def _race(monkeypatch, swap):
     return done
 
 
+def _refused(monkeypatch, swap, case, data):
+    """``resolve_case`` with ``swap`` run between check and open: "not allowed", nothing
+    quoted; the error."""
+    done = _race(monkeypatch, swap)
+    with pytest.raises(FileNotAllowedError) as exc:
+        resolve_case(case.name, [data])
+    assert done
+    _assert_silent(exc.value)
+    return exc.value
+
+
 def _secret_path_file(outside, name):
     f = outside / name
     f.write_text(SECRET)
@@ -166,11 +177,7 @@ def test_the_checked_file_replaced_by_a_link_outside_is_not_allowed(dirs, monkey
             os.remove(target)
             os.symlink(secret, target)
             return True
-    done = _race(monkeypatch, swap)
-    with pytest.raises(FileNotAllowedError) as exc:
-        resolve_case(case.name, [data])
-    assert done
-    _assert_silent(exc.value)
+    _refused(monkeypatch, swap, case, data)
 
 
 def test_a_parent_directory_swapped_for_a_link_outside_is_not_allowed(dirs, monkeypatch):
@@ -188,11 +195,7 @@ def test_a_parent_directory_swapped_for_a_link_outside_is_not_allowed(dirs, monk
             os.rename(data / "sub", data / "sub-old")
             os.symlink(outside / "sub", data / "sub")
             return True
-    done = _race(monkeypatch, swap)
-    with pytest.raises(FileNotAllowedError) as exc:
-        resolve_case(case.name, [data])
-    assert done and exc.value.field == "path"
-    _assert_silent(exc.value)
+    assert _refused(monkeypatch, swap, case, data).field == "path"
 
 
 def test_a_mesh_replaced_by_a_link_outside_is_not_allowed(dirs, monkeypatch):
@@ -207,8 +210,4 @@ def test_a_mesh_replaced_by_a_link_outside_is_not_allowed(dirs, monkeypatch):
             os.remove(data / "part.stl")
             os.symlink(outside / "part.stl", data / "part.stl")
             return True
-    done = _race(monkeypatch, swap)
-    with pytest.raises(FileNotAllowedError) as exc:
-        resolve_case(case.name, [data])
-    assert done and exc.value.field == "environment.objects[0].file"
-    _assert_silent(exc.value)
+    assert _refused(monkeypatch, swap, case, data).field == "environment.objects[0].file"
