@@ -21,11 +21,12 @@ computation). For every request it
    concurrent requests with the same key and settings plan once. Step VII (the selection) is
    memoized per (map key, h1, h2), so a new objective on a known map does not select again.
    Step VII, the planner and the check each run under their own deadline
-   (``selection_timeout``, ``planner_timeout``, ``verify_timeout``; :class:`rcdpr.deadline.Deadline`)
-   and stop with :class:`rcdpr.errors.DeadlineExceeded` naming the stage when it passes, or
-   with :class:`rcdpr.errors.Cancelled` on :meth:`PlanningService.close`. A deadline belongs
-   to the computation, not to a request: concurrent requests share one computation
-   (memoized), and a computation stopped by its deadline is not remembered.
+   (``selection_timeout``, ``planner_timeout``, ``verify_timeout``;
+   :class:`rcdpr.deadline.Deadline`) and stop with :class:`rcdpr.errors.DeadlineExceeded`
+   naming the stage when it passes, or with :class:`rcdpr.errors.Cancelled` on
+   :meth:`PlanningService.close`. A deadline belongs to the computation, not to a request:
+   concurrent requests share one computation (memoized), and a computation stopped by its
+   deadline is not remembered.
 
 Problems (per digest), selections and plans are each computed once for concurrent callers
 (:class:`SingleFlight`) and kept in an LRU.
