@@ -264,6 +264,9 @@ def test_capsule_round_trip_property(robot, p0, p1, radius):
     """Any capsule p0-p1 survives problem -> ROS-terms request -> problem (to 1e-9 m)."""
     from hypothesis import assume
     assume(np.linalg.norm(np.subtract(p1, p0)) > 1e-3)
+    from rcdpr.constraints.collision import segment_distance
+    # the path A-B must stay outside the capsule: a path point inside an obstacle is an error
+    assume(float(segment_distance(p0, p1, [0, -1, 1], [0, 1, 1])) > radius + 1e-6)
     from rcdpr.model import parse_problem
     problem = parse_problem({
         "name": "prop", **robot,
