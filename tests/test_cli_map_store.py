@@ -60,13 +60,15 @@ def test_plan_twice_is_a_cache_hit_the_second_time(tmp_path, case, capsys, engin
     assert first.startswith("map: computed in ") and first.endswith(f"stored at {stored[0]}")
     mtime = stored[0].stat().st_mtime_ns
 
-    assert main(argv) == 0
+    assert main(argv) == 0                                  # the plan itself is stored
+    assert _map_line(capsys.readouterr().out).startswith("map: not loaded, the plan of map ")
+    assert main([*argv, "--h1", "11"]) == 0                 # another plan of the same map
     out = capsys.readouterr().out
     second = _map_line(out)
     assert second.startswith(f"map: cache hit {stored[0]} ")
     assert len(engine_calls) == 1                           # not recomputed
     assert sorted(cache.glob("*.h5")) == stored and stored[0].stat().st_mtime_ns == mtime
-    assert "mu1 []" in out and "verification between the points" in out   # still a full plan
+    assert "mu1 []" in out and "verification between the points" in out   # a full plan
 
     # rcdpr map reads the same store: a hit on the map rcdpr plan computed
     assert main(["map", str(case), "--cache-dir", str(cache), "--out", str(tmp_path / "o"),

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from rcdpr.cli import output_dir
-from rcdpr.cli.map_source import add_store_arguments, obtain_map
+from rcdpr.cli.map_source import add_store_arguments, obtain_map, store_from
 from rcdpr.errors import ProblemError
 from rcdpr.planning.settings import BUDGET_KINDS, DEFAULTS, PLANNERS, PlanSettings
 from rcdpr.planning.verify import DEFAULT_REFINE
@@ -75,10 +75,46 @@ def format_plan(plan) -> str:
     return "\n".join(lines)
 
 
-def run(args) -> int:
-    from rcdpr import planning
-    from rcdpr.planning.selection import select_configurations
+def _plan_cache(problem, settings, args):
+    """``(PlanCache, plan key, map store)`` of ``args``; None with ``--no-cache``."""
+    from rcdpr.cli.plan_cache import PlanCache, plan_key
+    from rcdpr.mapping.key import MapSettings
 
+    store = store_from(args)
+    if store is None:
+        return None
+    # the map obtain_map looks up: the problem's own path, default MapSettings
+    key = plan_key(problem, MapSettings(), settings, args.verify_refine)
+    return PlanCache(store.root), key, store
+
+
+def stored_plan(problem, settings, args):
+    """The stored entry of this plan (:mod:`rcdpr.cli.plan_cache`) or None; prints its origin."""
+    found = _plan_cache(problem, settings, args)
+    if found is None:
+        return None
+    cache, key, store = found
+    entry = cache.load(key)
+    if entry is not None:
+        where = store.file_for(entry["map_key"])
+        state = f"in the store at {where}" if where.exists() else f"{where} no longer stored"
+        print(f"map: not loaded, the plan of map {entry['map_key'][:12]} is stored ({state})")
+        print(f"plan: cache hit {cache.file_for(key)} (planned and verified {entry['written']}; "
+              "--no-cache replans)")
+    return entry
+
+
+def store_plan(problem, settings, args, plan, text: str, map_key: str) -> None:
+    """Store ``plan`` (annotated, no violation) and its printed ``text`` for a repeat request."""
+    from rcdpr.io.plan_io import plan_dict
+
+    found = _plan_cache(problem, settings, args)
+    if found is not None:
+        cache, key, _ = found
+        cache.try_save(key, plan_dict(plan), text, map_key)
+
+
+def run(args) -> int:
     settings = PlanSettings(objective=args.objective, planner=args.planner, h1=args.h1,
                             h2=args.h2, budget=args.budget, budget_kind=args.budget_kind)
     if args.out:
@@ -97,12 +133,20 @@ def run(args) -> int:
         configs = configs if configs is not None else file_configs
         print(f"map: read from file {args.map}")
     elif problem is not None:
+        cached = None if args.out else stored_plan(problem, settings, args)  # PNG: needs map
+        if cached is not None:
+            print(cached["text"])
+            return 0
         fmap, _ = obtain_map(problem, args)
     else:
         raise ProblemError("case", "give a case or --map FILE.npz")
+    from rcdpr import planning            # scipy.optimize, networkx: only when planning
+    from rcdpr.planning.selection import select_configurations
+
     sel = select_configurations(fmap, settings.h1, settings.h2)     # once: planned and plotted
     plan = planning.plan(fmap, configs, settings, selection=sel)
-    print(format_plan(plan))
+    text = format_plan(plan)
+    print(text)
     if problem is not None:
         from rcdpr.execution.check import check_plan
 
@@ -111,6 +155,8 @@ def run(args) -> int:
         print(check.format())
         if not args.allow_violations:
             check.raise_for_violations()        # one line, exit 2, nothing written
+        if check.ok and args.map is None:
+            store_plan(problem, settings, args, plan, text + "\n" + check.format(), fmap.key)
     else:
         print("verification between the points and reconfiguration sequencing skipped: give "
               "the case (a map file has no robot, task or environment)")

@@ -1,0 +1,127 @@
+"""Stored results of ``rcdpr plan CASE``: a repeat request is answered without replanning.
+
+A plan is a deterministic function of the problem, the map settings, the planning settings,
+the verification's sampling and the code. :func:`plan_key` is the SHA-256 of exactly that:
+
+* ``problem.canonical()`` -- robot, layout (every configuration), task, environment (meshes by
+  the hash of their bytes) and the path spec, i.e. everything the map key
+  (:func:`rcdpr.mapping.key.map_key`) hashes, since the discretized path it also hashes is
+  computed from the path spec and the task rotation by the code -- and the map settings;
+* every field of the :class:`~rcdpr.planning.settings.PlanSettings` and ``--verify-refine``;
+* a hash of every source file of the installed ``rcdpr`` package (:func:`source_digest`: any
+  edit of the kernels, the path discretization, the planners, the verification, the sequencing
+  or this command's output invalidates every stored plan) and the numpy and Python versions.
+
+The key needs no path discretization and no map: a hit costs the problem's loading and one
+small file. An entry ``<map store>/plans/<plan key>.json`` holds the plan dictionary (as
+``plan.json`` writes it, with the verification and the reconfiguration sequences), the text
+``rcdpr plan`` printed for it and the map key it was planned on. It is written atomically,
+only for a plan without a violation between the points, and carries the SHA-256 of its
+content; an entry whose key, format or digest do not match is ignored and replaced (never
+served). ``--no-cache`` neither reads nor writes these entries, like the map store.
+
+The entries live next to the maps of :class:`rcdpr.mapping.store.MapStore` (the store's
+``keys()`` lists only ``<key>.h5`` files, so the ``plans/`` folder is invisible to it).
+"""
+
+from __future__ import annotations
+
+import datetime
+import functools
+import hashlib
+import json
+import pathlib
+import sys
+from dataclasses import asdict
+from typing import Optional
+
+import numpy as np
+
+import rcdpr
+from rcdpr.atomic import atomic_write_text
+
+__all__ = ["FORMAT", "source_digest", "plan_key", "PlanCache"]
+
+#: Layout of an entry; part of the key and of every entry, checked on read.
+FORMAT = "rcdpr-plan-cache/1"
+
+
+@functools.lru_cache(maxsize=None)
+def source_digest() -> str:
+    """SHA-256 over the path and content of every ``.py`` file of the ``rcdpr`` package."""
+    root = pathlib.Path(rcdpr.__file__).resolve().parent
+    h = hashlib.sha256()
+    for f in sorted(root.rglob("*.py")):
+        h.update(f.relative_to(root).as_posix().encode() + b"\0")
+        h.update(hashlib.sha256(f.read_bytes()).digest())
+    return h.hexdigest()
+
+
+def plan_key(problem, map_settings, settings, verify_refine: int) -> str:
+    """Key of the plan of ``problem`` [64 hex digits].
+
+    Parameters
+    ----------
+    problem : rcdpr.model.Problem
+    map_settings : rcdpr.mapping.key.MapSettings
+        The settings of the map it is planned on.
+    settings : rcdpr.planning.settings.PlanSettings
+    verify_refine : int
+        Samples per interval of the verification between the points.
+    """
+    from rcdpr.mapping.key import jsonable
+
+    material = {"format": FORMAT, "problem": jsonable(problem.canonical()),
+                "map_settings": jsonable(map_settings.as_dict()), "settings": asdict(settings),
+                "verify_refine": int(verify_refine), "source": source_digest(),
+                "numpy": np.__version__, "python": sys.version.split()[0]}
+    text = json.dumps(material, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _digest(content: dict) -> str:
+    text = json.dumps(content, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+class PlanCache:
+    """The ``plans/`` folder of a map store directory ``root``."""
+
+    def __init__(self, root):
+        self.dir = pathlib.Path(root).expanduser() / "plans"
+
+    def file_for(self, key: str) -> pathlib.Path:
+        return self.dir / f"{key}.json"
+
+    def load(self, key: str) -> Optional[dict]:
+        """The entry of ``key``: ``plan``, ``text``, ``map_key``, ``written``; None if invalid."""
+        try:
+            entry = json.loads(self.file_for(key).read_text(encoding="utf-8"))
+            content = entry["content"]
+            ok = (entry.get("format") == FORMAT and entry.get("key") == key
+                  and entry.get("sha256") == _digest(content)
+                  and isinstance(content.get("plan"), dict) and isinstance(content.get("text"), str)
+                  and isinstance(content.get("map_key"), str))
+        except (OSError, ValueError, KeyError, TypeError, AttributeError):
+            return None
+        return content if ok else None
+
+    def save(self, key: str, plan: dict, text: str, map_key: str) -> pathlib.Path:
+        """Store ``plan`` (JSON values), its printed ``text`` and its ``map_key`` (atomic)."""
+        written = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+        content = {"plan": plan, "text": text, "map_key": map_key, "written": written}
+        self.dir.mkdir(parents=True, exist_ok=True)
+        path = self.file_for(key)
+        atomic_write_text(path, json.dumps({"format": FORMAT, "key": key,
+                                            "sha256": _digest(content), "content": content}))
+        return path
+
+    def try_save(self, key: str, plan: dict, text: str, map_key: str) -> Optional[pathlib.Path]:
+        """:meth:`save`, or None and one line on stderr if the store cannot be written."""
+        try:
+            return self.save(key, plan, text, map_key)
+        except OSError as exc:
+            print(f"plan cache: not written ({self.file_for(key)}: {exc.strerror or exc})",
+                  file=sys.stderr)
+            return None
+
