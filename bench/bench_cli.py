@@ -5,15 +5,17 @@ count) against one map store, by default a temporary one that the first run fill
 computation of the outer case, ~10 s, not timed):
 
 * ``rcdpr plan tubular-outer --planner paper --h1 20 --h2 0.25`` (the paper's thresholds): the
-  second and later runs are cache hits; they still select, plan and verify the plan between the
-  points (10x) with the compiled kernels.
+  second and later runs are answered from the stored plan (:mod:`rcdpr.cli.plan_cache`: no
+  map load, no Step VII, no kernels);
+* the same with another ``--h1`` each run (21, 22, ...): the map is a cache hit, the plan is
+  new (Step VII, the graph, the planner and the 10x verification with the compiled kernels);
 * ``rcdpr map tubular-outer --quiet``: into an ``--out`` whose ``.npz`` / PNG are up to date
   (not rewritten), and into a new ``--out`` each run (writes the 170 MB ``.npz`` and the PNG).
 * ``rcdpr --help``: the floor (interpreter + the command line's own imports).
 
 Prints markdown: best and median wall time of ``--repeat`` runs [s].
 
-    python bench/bench_cli.py [--repeat 3] [--cache-dir DIR]
+    python bench/bench_cli.py [--repeat 5] [--cache-dir DIR]
 """
 
 from __future__ import annotations
@@ -44,12 +46,22 @@ def run(args: list[str], env: dict) -> tuple[float, str]:
 
 
 def map_line(out: str) -> str:
-    return next((ln for ln in out.splitlines() if ln.startswith("map: ") and "cache" in ln), "?")
+    """The line that says where the map came from (a map or a plan cache hit, or computed)."""
+    return next((ln for ln in out.splitlines() if ln.startswith("map: ")
+                 and ("cache" in ln or "not loaded" in ln or "computed" in ln)), "?")
+
+
+def hit_of(line: str) -> str:
+    if line == "-":
+        return "-"
+    if line.startswith("map: not loaded, the plan of map"):
+        return "plan"
+    return "map" if "cache hit" in line else "**no**"
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--cache-dir", default=None, help="map store (default: a temporary one)")
     a = ap.parse_args(argv)
     env = dict(os.environ)
@@ -62,6 +74,8 @@ def main(argv=None) -> int:
         run(["map", "tubular-outer", "--quiet", "--out", out_dir], env)   # writes npz + PNG
         rows = []
         for label, args in [("`rcdpr plan tubular-outer --planner paper --h1 20 --h2 0.25`", PLAN),
+                            ("the same with `--h1 21`, `22`, ... (a new plan each run)",
+                             [x if x != "20" else "{h1}" for x in PLAN]),
                             ("`rcdpr map tubular-outer --quiet`, npz + PNG up to date",
                              ["map", "tubular-outer", "--quiet", "--out", out_dir]),
                             ("`rcdpr map tubular-outer --quiet`, new `--out` (writes npz + PNG)",
@@ -69,11 +83,12 @@ def main(argv=None) -> int:
                             ("`rcdpr --help` (floor: interpreter + CLI imports)", ["--help"])]:
             walls, line = [], ""
             for k in range(a.repeat):
-                argv = [x.replace("{new}", os.path.join(tmp, f"new{k}")) for x in args]
+                argv = [x.replace("{new}", os.path.join(tmp, f"new{k}"))
+                        .replace("{h1}", str(21 + k)) for x in args]
                 w, out = run(argv, env)
                 walls.append(w)
                 line = map_line(out) if args != ["--help"] else "-"
-            hit = "yes" if "cache hit" in line else ("-" if line == "-" else "**no**")
+            hit = hit_of(line)
             rows.append(f"| {label} | {hit} | {min(walls):.2f} | {statistics.median(walls):.2f} |")
     load = os.getloadavg()
     print("## Cache-hit wall time of the command line (tubular-outer, 14,400 x 450 map)\n")
@@ -81,12 +96,14 @@ def main(argv=None) -> int:
           f"filled by a first `rcdpr plan` ({fill:.1f} s; {first}). "
           f"Load average at the end {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} (shared "
           f"machine). Target (issue 15): a cache hit <= 1.5 s, the second `rcdpr plan` <= 2 s.\n")
-    print("| command | cache hit | best wall [s] | median wall [s] |")
+    print("| command | cache hit (plan / map) | best wall [s] | median wall [s] |")
     print("| --- | --- | ---: | ---: |")
     print("\n".join(rows))
-    print("\nA plan cache hit still selects the configurations, builds the graph, plans and "
-          "verifies the plan between the points with the compiled kernels (numba cache load); "
-          "`rcdpr map` leaves an `.npz` of the same map key and a newer PNG alone.")
+    print("\nA plan cache hit loads the problem and one stored plan (keyed by the problem, the "
+          "settings and the package source); a map cache hit with a new plan selects the "
+          "configurations, builds the graph, plans and verifies the plan between the points "
+          "with the compiled kernels (numba cache load); `rcdpr map` leaves an `.npz` of the "
+          "same map key and a newer PNG alone.")
     return 0
 
 
