@@ -12,7 +12,7 @@
 # RCDPR_DEMO_PLANNER (paper), RCDPR_DEMO_H1 / RCDPR_DEMO_H2 (Step VII thresholds, 20 / 0.25),
 # RCDPR_DEMO_CACHE (map store; default the one of `rcdpr map` / `rcdpr plan`: $RCDPR_CACHE or
 # ~/.cache/rcdpr/maps, so a map either computed is reused here and the other way round),
-# ROS_DOMAIN_ID.
+# ROS_DOMAIN_ID (default: a free id of 215..232, see scripts/ros-domain.sh).
 # Every process started here is stopped on exit, error or Ctrl-C.
 set -eo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -35,8 +35,17 @@ OUT="$(cd "$OUT" && pwd)"
 CACHE="$(cd "$CACHE" && pwd)"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 unset ROS_LOCALHOST_ONLY
-# private domain: 101..200 (the tests use 1..100), derived from this shell's pid
-export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( 101 + $$ % 100 ))}"
+# a private domain id in 215..232, locked while the demo runs (scripts/ros-domain.sh says why
+# these ids: their DDS ports miss the kernel's ephemeral ports; the tests use 1..100)
+# shellcheck source=scripts/ros-domain.sh
+. "$root/scripts/ros-domain.sh"
+if [ -z "${ROS_DOMAIN_ID:-}" ]; then
+    claim_ros_domain || { echo "demo: error: every ROS domain id in $RCDPR_DOMAIN_FIRST..$RCDPR_DOMAIN_LAST is held by another run; set ROS_DOMAIN_ID" >&2; exit 1; }
+    ROS_DOMAIN_ID="$RCDPR_DOMAIN"
+elif ! ros_domain_is_safe "$ROS_DOMAIN_ID"; then
+    echo "demo: warning: ROS_DOMAIN_ID=$ROS_DOMAIN_ID is outside 0..101 and 215..232; its DDS ports may collide with ephemeral ports (scripts/ros-domain.sh)" >&2
+fi
+export ROS_DOMAIN_ID
 export PYTHONUNBUFFERED=1
 
 PIDS=()

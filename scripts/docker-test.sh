@@ -155,14 +155,10 @@ say "built $IMAGE: ${current:0:12}," \
 
 # ---------------------------------------------------------------- 4. nodes container
 phase nodes
-DOMAIN=""
-for k in $(seq 0 17); do
-    d=$(( 215 + ($$ + k) % 18 ))
-    exec {lockfd}>"/tmp/rcdpr-ros-domain-$d.lock"
-    if flock -n "$lockfd"; then DOMAIN=$d; break; fi
-    exec {lockfd}>&-
-done
-[ -n "$DOMAIN" ] || die "no free ROS domain id in 215..232"
+# shellcheck source=scripts/ros-domain.sh
+. "$root/scripts/ros-domain.sh"
+claim_ros_domain || die "no free ROS domain id in $RCDPR_DOMAIN_FIRST..$RCDPR_DOMAIN_LAST"
+DOMAIN="$RCDPR_DOMAIN"
 [ "${RCDPR_DOCKER_COLD:-0}" = 1 ] && rm -rf "$DATA/maps"
 rm -rf "$DATA/bags" "$DATA/demo" "$OUT/host-report"
 mkdir -p "$DATA"
