@@ -80,6 +80,10 @@ cleanup() {
 trap cleanup EXIT
 trap 'echo; echo "demo: interrupted" >&2; exit 130' INT TERM
 
+echo "demo: the whole job on a bundled case: the feasibility, planner and executor nodes and"
+echo "      simulated pulley and winch drivers start (a process each); a cell controller process"
+echo "      asks the planner for a plan, has the executor run it and record a ros2 bag, and"
+echo "      'rcdpr report' draws the bag. Each process writes its output to its log (below)."
 echo "demo: case $CASE, objective $OBJECTIVE ($PLANNER planner, h1=$H1 h2=$H2), rate $RATE Hz," \
     "ROS_DOMAIN_ID=$ROS_DOMAIN_ID"
 echo "demo: output in $OUT (logs in $OUT/logs, map cache $CACHE)"
@@ -102,11 +106,17 @@ grep -q "sim winch driver connected" "$OUT/logs/rcdpr_sim_winch_driver.log" \
 
 t0=$(date +%s)
 echo "demo: planning (a map not yet in the store is computed first; later runs reuse it) ..."
+# the terminal shows the cell controller's requests, plan and summary and each step's start;
+# its once-a-second progress lines are only in its log
+progress() {
+    sed -u -E -e '/ point [0-9]+\/[0-9]+: (moving|waiting for ack)$/d' \
+        -e 's/^\[INFO\] \[[0-9.]+\] \[rcdpr_cell_controller\]: /cell controller: /'
+}
 set +e
 "$ENV" python -m rcdpr_planner.cell_controller --case "$CASE" --objective "$OBJECTIVE" \
     --planner "$PLANNER" --h1 "$H1" --h2 "$H2" \
     --task-id "demo-$(date +%Y%m%d-%H%M%S)" --rate "$RATE" --out "$OUT" \
-    2>&1 | tee "$OUT/logs/cell_controller.log"
+    2>&1 | tee "$OUT/logs/cell_controller.log" | progress
 cc=${PIPESTATUS[0]}
 set -e
 if [ "$cc" = 130 ]; then
