@@ -8,7 +8,7 @@ PYTEST_ARGS ?=
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/' | expand -t 14
 
-setup:  ## create .venv with ROS 2 Jazzy (PyPI wheels), build rcdpr_msgs, install everything (idempotent)
+setup:  ## create .venv with ROS 2 Jazzy (PyPI wheels), build rcdpr_msgs, install everything (idempotent; output in build/setup.log)
 	@bash scripts/setup.sh
 
 LINT_PATHS := src tests bench rcdpr_feasibility rcdpr_planner
