@@ -105,7 +105,8 @@ grep -q "sim winch driver connected" "$OUT/logs/rcdpr_sim_winch_driver.log" \
     || echo "demo: warning: the winch driver is not connected to the executor yet" >&2
 
 t0=$(date +%s)
-echo "demo: planning (a map not yet in the store is computed first; later runs reuse it) ..."
+echo "demo: planning (a map not yet in the store is computed first, and the first run after a"
+echo "      clone compiles the numba kernels, ~1 min; later runs reuse both) ..."
 # the terminal shows the cell controller's requests, plan and summary and each step's start;
 # its once-a-second progress lines are only in its log
 progress() {
