@@ -100,11 +100,21 @@ def test_the_entry_holds_what_plan_json_holds(tmp_path, case, capsys, calls):
     content = json.loads(entry.read_text())["content"]
     assert content["plan"] == json.loads((out / "plan.json").read_text())
     assert content["map_key"] == next(cache.glob("*.h5")).stem
-    # --out needs the map for the PNG: planned again (from the stored map), files written
-    (out / "plan.json").unlink()
-    text = _run(["plan", str(case), *ARGS, "--cache-dir", str(cache), "--out", str(out)], capsys)
-    assert text.startswith("map: cache hit ") and calls == {"map": 1, "plan": 2, "check": 2}
-    assert (out / "plan.json").is_file() and (out / "plan.png").is_file()
+    argv = ["plan", str(case), *ARGS, "--cache-dir", str(cache), "--out", str(out)]
+    files = [out / f for f in ("plan.json", "plan.yaml", "plan.png")]
+    stamps = [f.stat().st_mtime_ns for f in files]
+    text = _run(argv, capsys)                     # the files of this plan are there: a hit
+    assert "plan: cache hit" in text and f"{files[0]}, plan.yaml and plan.png are up to date" in text
+    assert calls == {"map": 1, "plan": 1, "check": 1}
+    assert [f.stat().st_mtime_ns for f in files] == stamps
+    for gone in (files[2], files[0]):             # a missing PNG (or plan.json) is drawn again:
+        gone.unlink()                             # it needs the map, so the plan is made again
+        text = _run(argv, capsys)
+        assert text.startswith("map: cache hit ") and "plan: cache hit" not in text
+        assert all(f.is_file() for f in files)
+    assert calls == {"map": 1, "plan": 3, "check": 3}
+    content = json.loads(entry.read_text())["content"]            # the entry follows the files
+    assert content["plan"] == json.loads(files[0].read_text())
 
 
 def _edited(case, tmp_path, edit, name):

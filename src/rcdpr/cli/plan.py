@@ -88,19 +88,37 @@ def _plan_cache(problem, settings, args):
     return PlanCache(store.root), key, store
 
 
+def _files_up_to_date(plan: dict, out) -> bool:
+    """``out`` holds ``plan.json`` with exactly ``plan``, ``plan.yaml`` and a newer ``plan.png``."""
+    import json
+
+    out = Path(out)
+    try:
+        same = json.loads((out / "plan.json").read_text(encoding="utf-8")) == plan
+        return (same and (out / "plan.yaml").is_file()
+                and (out / "plan.png").stat().st_mtime_ns >= (out / "plan.json").stat().st_mtime_ns)
+    except (OSError, ValueError):
+        return False
+
+
 def stored_plan(problem, settings, args):
-    """The stored entry of this plan (:mod:`rcdpr.cli.plan_cache`) or None; prints its origin."""
+    """The stored entry of this plan (:mod:`rcdpr.cli.plan_cache`) or None; prints its origin.
+
+    With ``--out``, only if the directory already holds this plan's files (drawing the PNG
+    again needs the map).
+    """
     found = _plan_cache(problem, settings, args)
     if found is None:
         return None
     cache, key, store = found
     entry = cache.load(key)
-    if entry is not None:
-        where = store.file_for(entry["map_key"])
-        state = f"in the store at {where}" if where.exists() else f"{where} no longer stored"
-        print(f"map: not loaded, the plan of map {entry['map_key'][:12]} is stored ({state})")
-        print(f"plan: cache hit {cache.file_for(key)} (planned and verified {entry['written']}; "
-              "--no-cache replans)")
+    if entry is None or (args.out and not _files_up_to_date(entry["plan"], args.out)):
+        return None
+    where = store.file_for(entry["map_key"])
+    state = f"in the store at {where}" if where.exists() else f"{where} no longer stored"
+    print(f"map: not loaded, the plan of map {entry['map_key'][:12]} is stored ({state})")
+    print(f"plan: cache hit {cache.file_for(key)} (planned and verified {entry['written']}; "
+          "--no-cache replans)")
     return entry
 
 
@@ -133,9 +151,11 @@ def run(args) -> int:
         configs = configs if configs is not None else file_configs
         print(f"map: read from file {args.map}")
     elif problem is not None:
-        cached = None if args.out else stored_plan(problem, settings, args)  # PNG: needs map
+        cached = stored_plan(problem, settings, args)
         if cached is not None:
             print(cached["text"])
+            if args.out:
+                print(f"{Path(args.out) / 'plan.json'}, plan.yaml and plan.png are up to date")
             return 0
         fmap, _ = obtain_map(problem, args)
     else:

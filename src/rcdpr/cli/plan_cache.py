@@ -18,7 +18,10 @@ small file. An entry ``<map store>/plans/<plan key>.json`` holds the plan dictio
 ``rcdpr plan`` printed for it and the map key it was planned on. It is written atomically,
 only for a plan without a violation between the points, and carries the SHA-256 of its
 content; an entry whose key, format or digest do not match is ignored and replaced (never
-served). ``--no-cache`` neither reads nor writes these entries, like the map store.
+served). ``--no-cache`` neither reads nor writes these entries, like the map store. With
+``--out``, ``rcdpr plan`` serves an entry only when the directory already holds its files
+(``plan.json`` equal to the entry's plan, ``plan.yaml``, a newer ``plan.png``); otherwise it
+plans again, since drawing the PNG needs the map.
 
 The entries live next to the maps of :class:`rcdpr.mapping.store.MapStore` (the store's
 ``keys()`` lists only ``<key>.h5`` files, so the ``plans/`` folder is invisible to it).
