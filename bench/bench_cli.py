@@ -7,6 +7,7 @@ computation of the outer case, ~10 s, not timed):
 * ``rcdpr plan tubular-outer --planner paper --h1 20 --h2 0.25`` (the paper's thresholds): the
   second and later runs are answered from the stored plan (:mod:`rcdpr.cli.plan_cache`: no
   map load, no Step VII, no kernels);
+* the same with ``--out`` into a directory that holds that plan's files (not rewritten);
 * the same with another ``--h1`` each run (21, 22, ...): the map is a cache hit, the plan is
   new (Step VII, the graph, the planner and the 10x verification with the compiled kernels);
 * ``rcdpr map tubular-outer --quiet``: into an ``--out`` whose ``.npz`` / PNG are up to date
@@ -72,8 +73,12 @@ def main(argv=None) -> int:
         fill, out = run(PLAN, env)                       # fills the store if it is empty
         first = map_line(out).split(" (")[0]
         run(["map", "tubular-outer", "--quiet", "--out", out_dir], env)   # writes npz + PNG
+        plan_dir = os.path.join(tmp, "plan")
+        run([*PLAN, "--out", plan_dir], env)             # writes plan.json / .yaml / .png
         rows = []
         for label, args in [("`rcdpr plan tubular-outer --planner paper --h1 20 --h2 0.25`", PLAN),
+                            ("the same with `--out`, plan JSON / YAML / PNG up to date",
+                             [*PLAN, "--out", plan_dir]),
                             ("the same with `--h1 21`, `22`, ... (a new plan each run)",
                              [x if x != "20" else "{h1}" for x in PLAN]),
                             ("`rcdpr map tubular-outer --quiet`, npz + PNG up to date",
