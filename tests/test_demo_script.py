@@ -87,3 +87,23 @@ def test_the_demo_and_the_container_test_take_their_id_from_it(script):
     text = (ROOT / "scripts" / script).read_text()
     assert '. "$root/scripts/ros-domain.sh"' in text and "claim_ros_domain" in text
     assert "ROS_DOMAIN_ID:-$((" not in text and "seq 0 17" not in text  # no scheme of their own
+
+
+def test_the_terminal_gets_the_steps_but_not_the_once_a_second_progress(tmp_path):
+    text = (ROOT / "scripts" / "demo.sh").read_text()
+    start = text.index("progress() {")
+    func = text[start:text.index("\n}\n", start) + 3]
+    lines = ["[INFO] [1797391518.408836325] [rcdpr_cell_controller]: requesting a plan for x",
+             "[INFO] [1797391530.084666169] [rcdpr_cell_controller]: step 0/2 point 0/449: "
+             "reconfiguring",
+             "[INFO] [1797391530.085446030] [rcdpr_cell_controller]: step 0/2 point 0/449: "
+             "waiting for ack",
+             "[INFO] [1797391531.533280830] [rcdpr_cell_controller]: step 0/2 point 5/449: moving",
+             "[WARN] [1797391531.6] [rcdpr_cell_controller]: a warning stays as it is",
+             "cell controller summary: task t on x"]
+    res = subprocess.run(["/bin/bash", "-c", f"{func}\nprogress"], input="\n".join(lines) + "\n",
+                         capture_output=True, text=True, timeout=30)
+    assert res.stdout.splitlines() == [
+        "cell controller: requesting a plan for x",
+        "cell controller: step 0/2 point 0/449: reconfiguring",
+        lines[4], lines[5]]
