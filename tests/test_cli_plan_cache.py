@@ -155,10 +155,13 @@ def test_every_change_of_what_the_plan_depends_on_is_a_miss(tmp_path, case, caps
         text = _run(["plan", *argv, *base], capsys)
         assert "plan: cache hit" not in text and calls["plan"] == n + k, argv
     assert len(list((cache / "plans").glob("*.json"))) == 1 + len(variants)
-    # the code: another source digest, another key
+    # the code: another source digest or another library version, another key
     monkeypatch.setattr(plan_cache, "source_digest", lambda: "another version of the code")
     text = _run(["plan", str(case), *ARGS, *base], capsys)
     assert "plan: cache hit" not in text and calls["plan"] == n + len(variants) + 1
+    monkeypatch.setattr(plan_cache, "library_versions", lambda: {"scipy": "0.0"})
+    text = _run(["plan", str(case), *ARGS, *base], capsys)
+    assert "plan: cache hit" not in text and calls["plan"] == n + len(variants) + 2
 
 
 def test_the_source_digest_follows_every_file_of_the_package(tmp_path, monkeypatch):

@@ -10,7 +10,9 @@ the verification's sampling and the code. :func:`plan_key` is the SHA-256 of exa
 * every field of the :class:`~rcdpr.planning.settings.PlanSettings` and ``--verify-refine``;
 * a hash of every source file of the installed ``rcdpr`` package (:func:`source_digest`: any
   edit of the kernels, the path discretization, the planners, the verification, the sequencing
-  or this command's output invalidates every stored plan) and the numpy and Python versions.
+  or this command's output invalidates every stored plan), the Python version and the versions
+  of the libraries the numbers come from (:data:`LIBRARIES`: the cover ILP of scipy's HiGHS, the
+  numba kernels, the matching of networkx, the meshes' distances).
 
 The key needs no path discretization and no map: a hit costs the problem's loading and one
 small file. An entry ``<map store>/plans/<plan key>.json`` holds the plan dictionary (as
@@ -43,10 +45,26 @@ import numpy as np
 import rcdpr
 from rcdpr.atomic import atomic_write_text
 
-__all__ = ["FORMAT", "source_digest", "plan_key", "PlanCache"]
+__all__ = ["FORMAT", "LIBRARIES", "library_versions", "source_digest", "plan_key", "PlanCache"]
 
 #: Layout of an entry; part of the key and of every entry, checked on read.
 FORMAT = "rcdpr-plan-cache/1"
+
+#: Distributions whose versions are part of the key (numpy's comes from the module).
+LIBRARIES = ("scipy", "numba", "networkx", "trimesh", "python-fcl")
+
+
+def library_versions() -> dict:
+    """``{distribution: version}`` of numpy and :data:`LIBRARIES` (None if not installed)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"numpy": np.__version__}
+    for name in LIBRARIES:
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = None
+    return out
 
 
 @functools.lru_cache(maxsize=None)
@@ -77,7 +95,7 @@ def plan_key(problem, map_settings, settings, verify_refine: int) -> str:
     material = {"format": FORMAT, "problem": jsonable(problem.canonical()),
                 "map_settings": jsonable(map_settings.as_dict()), "settings": asdict(settings),
                 "verify_refine": int(verify_refine), "source": source_digest(),
-                "numpy": np.__version__, "python": sys.version.split()[0]}
+                "libraries": library_versions(), "python": sys.version.split()[0]}
     text = json.dumps(material, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
