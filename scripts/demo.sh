@@ -15,6 +15,7 @@
 # ROS_DOMAIN_ID (default: a free id of 215..232, see scripts/ros-domain.sh).
 # Every process started here is stopped on exit, error or Ctrl-C.
 set -eo pipefail
+t_start=$(date +%s)
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 ENV="$root/scripts/rcdpr-env"
@@ -163,7 +164,7 @@ print(f"{len(req)} exit-point change requests; set-points streamed during them: 
 PY
 )"
 echo "================================================================================"
-echo "demo finished in $(( $(date +%s) - t0 )) s"
+echo "demo finished in $(( $(date +%s) - t_start )) s (from the plan request on: $(( $(date +%s) - t0 )) s)"
 echo "  bag          : $bag"
 echo "  plan         : $OUT/plan.json, $OUT/plan.yaml"
 echo "  summary      : $OUT/summary.json"
