@@ -66,6 +66,9 @@ def main(argv=None) -> int:
     ap.add_argument("--cache-dir", default=None, help="map store (default: a temporary one)")
     a = ap.parse_args(argv)
     env = dict(os.environ)
+    # as a user runs it: the first run writes the byte code that the later runs read (an
+    # inherited PYTHONDONTWRITEBYTECODE=1 would recompile ~50 modules of rcdpr every run)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     env["PYTHONPATH"] = SRC + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     with tempfile.TemporaryDirectory(prefix="bench-cli-") as tmp:
         env["RCDPR_CACHE"] = a.cache_dir or os.path.join(tmp, "cache")
