@@ -78,29 +78,31 @@ def main(argv=None) -> int:
         run(["map", "tubular-outer", "--quiet", "--out", out_dir], env)   # writes npz + PNG
         plan_dir = os.path.join(tmp, "plan")
         run([*PLAN, "--out", plan_dir], env)             # writes plan.json / .yaml / .png
-        rows = []
-        for label, args in [("`rcdpr plan tubular-outer --planner paper --h1 20 --h2 0.25`", PLAN),
-                            ("the same with `--out`, plan JSON / YAML / PNG up to date",
-                             [*PLAN, "--out", plan_dir]),
-                            ("the same with `--h1 21`, `22`, ... (a new plan each run)",
-                             [x if x != "20" else "{h1}" for x in PLAN]),
-                            ("`rcdpr map tubular-outer --quiet`, npz + PNG up to date",
-                             ["map", "tubular-outer", "--quiet", "--out", out_dir]),
-                            ("`rcdpr map tubular-outer --quiet`, new `--out` (writes npz + PNG)",
-                             ["map", "tubular-outer", "--quiet", "--out", "{new}"]),
-                            ("`rcdpr --help` (floor: interpreter + CLI imports)", ["--help"])]:
-            walls, line = [], ""
-            for k in range(a.repeat):
+        cases = [("`rcdpr plan tubular-outer --planner paper --h1 20 --h2 0.25`", PLAN),
+                 ("the same with `--out`, plan JSON / YAML / PNG up to date",
+                  [*PLAN, "--out", plan_dir]),
+                 ("the same with `--h1 21`, `22`, ... (a new plan each run)",
+                  [x if x != "20" else "{h1}" for x in PLAN]),
+                 ("`rcdpr map tubular-outer --quiet`, npz + PNG up to date",
+                  ["map", "tubular-outer", "--quiet", "--out", out_dir]),
+                 ("`rcdpr map tubular-outer --quiet`, new `--out` (writes npz + PNG)",
+                  ["map", "tubular-outer", "--quiet", "--out", "{new}"]),
+                 ("`rcdpr --help` (floor: interpreter + CLI imports)", ["--help"])]
+        walls = {label: [] for label, _ in cases}
+        lines = {}
+        for k in range(a.repeat):       # round robin: a change of the load hits every row alike
+            for label, args in cases:
                 argv = [x.replace("{new}", os.path.join(tmp, f"new{k}"))
                         .replace("{h1}", str(21 + k)) for x in args]
                 w, out = run(argv, env)
-                walls.append(w)
-                line = map_line(out) if args != ["--help"] else "-"
-            hit = hit_of(line)
-            rows.append(f"| {label} | {hit} | {min(walls):.2f} | {statistics.median(walls):.2f} |")
+                walls[label].append(w)
+                lines[label] = map_line(out) if args != ["--help"] else "-"
+        rows = [f"| {label} | {hit_of(lines[label])} | {min(walls[label]):.2f} | "
+                f"{statistics.median(walls[label]):.2f} |" for label, _ in cases]
     load = os.getloadavg()
     print("## Cache-hit wall time of the command line (tubular-outer, 14,400 x 450 map)\n")
-    print(f"Fresh `python -m rcdpr` process per run, best / median of {a.repeat}; the store was "
+    print(f"Fresh `python -m rcdpr` process per run, best / median of {a.repeat} (the rows in "
+          f"turn); the store was "
           f"filled by a first `rcdpr plan` ({fill:.1f} s; {first}). "
           f"Load average at the end {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} (shared "
           f"machine). Target (issue 15): a cache hit <= 1.5 s, the second `rcdpr plan` <= 2 s.\n")
