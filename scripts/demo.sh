@@ -127,7 +127,7 @@ if [ "$cc" = 130 ]; then
 fi
 if [ "$cc" != 0 ]; then
     echo "demo: the cell controller failed (exit $cc); see $OUT/logs/" >&2
-    for n in "${NAMES[@]}"; do echo "---- $n (last lines)"; tail -n 5 "$OUT/logs/$n.log"; done >&2
+    for f in "$OUT"/logs/*.log; do echo "---- $(basename "$f") (last lines)"; tail -n 5 "$f"; done >&2
     exit 1
 fi
 # where the map came from: the planner's answer (in the store before the request, or computed
