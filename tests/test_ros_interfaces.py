@@ -123,12 +123,20 @@ _NAME_CALL = re.compile(r"(?:create_service|create_client|create_publisher|creat
                         r"['\"]([^'\"]+)")
 
 
+#: Names set by a parameter (rcl does not remap action names): their defaults, and the
+#: heartbeat topic derived from them (``<action>/heartbeat``).
+_NAME_PARAM = re.compile(r"declare\(self, '(?:action_name|feasibility_action)', '([^']+)'")
+
+
 def _node_names():
     for pkg in ("rcdpr_planner", "rcdpr_feasibility"):
         for f in sorted((ROOT / pkg / pkg).glob("*.py")):
             text = re.sub(r"\s+", " ", f.read_text())
             for m in _NAME_CALL.finditer(text):
                 yield f.name, m.group(1)
+            for m in _NAME_PARAM.finditer(text):
+                yield f.name, m.group(1)
+                yield f.name, m.group(1) + "/heartbeat"
 
 
 def test_every_name_is_relative_and_under_rcdpr():

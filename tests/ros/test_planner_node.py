@@ -450,8 +450,9 @@ def test_namespaced_bringup_with_drivers_plans_a_budget_of_reconfigurations(proc
         topics = {"/cell1/rcdpr/compute_feasibility_map/heartbeat", "/cell1/rcdpr/platform_pose",
                   "/cell1/rcdpr/cable_states", "/cell1/rcdpr/exit_point_changes",
                   "/cell1/rcdpr/reconfiguration_done", "/cell1/rcdpr/markers"}
-        five = {"feasibility_node", "planner_node", "rcdpr_executor", "rcdpr_sim_pulley_driver",
-                "rcdpr_sim_winch_driver"}
+        # the five nodes, and the planner's own map client node (action client + heartbeat)
+        five = {"feasibility_node", "planner_node", "planner_node_map_client", "rcdpr_executor",
+                "rcdpr_sim_pulley_driver", "rcdpr_sim_winch_driver"}
         g = ns.node
         deadline = time.monotonic() + 30.0
         while time.monotonic() < deadline:
