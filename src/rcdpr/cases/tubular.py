@@ -53,6 +53,9 @@ __all__ = [
     "PREVIOUS",
     "R_TUBE",
     "Reconstruction",
+    "OUTER_BARS",
+    "OUTER_GRIDS",
+    "bar_values",
     "bundled_texts",
     "check_text_constraints",
     "covered_tubes",
@@ -220,21 +223,21 @@ layout:
     max: [ ws/2,  ls/2, hs]
   # Design parameters and value sets, eqs. 37-40 (declared order v1, v2, v3, v4 = index order,
   # v4 varies fastest). v1, v3: x of the two vertical planes of exit points; v2, v4: heights.
-  # Pulleys move on sliding bars in steps of 0.25 m (§4.1.1).
+  # Pulleys move on sliding bars in steps of @STEP@ m (@STEP_SOURCE@).
   parameters:
     v1:
       description: x of exit points A1-A4 (eq. 37)
-      values: [-2.10, -1.85, -1.60, -1.35, -1.10, 1.10, 1.35, 1.60, 1.85, 2.10]
+      values: @X_VALUES@
     v2:
       description: z of exit points A2, A4, A6, A8 (eq. 38)
-      values: [0.10, 0.35, 0.60, 0.85, 1.10, 1.90, 2.15, 2.40, 2.65, 2.90, 3.15, 3.40]
+      values: @Z_VALUES@
     v3:
       description: x of exit points A5-A8 (eq. 39)
-      values: [-2.10, -1.85, -1.60, -1.35, -1.10, 1.10, 1.35, 1.60, 1.85, 2.10]
+      values: @X_VALUES@
     v4:
       description: z of exit points A1, A3, A5, A7 (eq. 40)
-      values: [0.10, 0.35, 0.60, 0.85, 1.10, 1.90, 2.15, 2.40, 2.65, 2.90, 3.15, 3.40]
-  # Exit points a_i^b, eqs. 33-36 (10 x 12 x 10 x 12 = 14,400 configurations).
+      values: @Z_VALUES@
+  # Exit points a_i^b, eqs. 33-36 (@COUNTS@ configurations).
   # Note: configurations with v2 == v4 have coincident exit points A1 = A2, A3 = A4, ...; they
   # are kept (as in the paper); the constraints of §3.5 reject them where they matter.
   exit_points:
@@ -279,6 +282,57 @@ layout:
     - [ w1, -ls/2, w3]   # a8
 """,
 }
+
+
+#: The outer layout's sliding bars (§4.1.1): per parameter, the (first, last) pulley position
+#: of each bar segment [m] -- the end values of eqs. 37-40. The paper's pulleys stop every
+#: 0.25 m; a finer grid (issue 16) keeps the segments and fills them at ``step``.
+OUTER_BARS = {"x": ((-2.10, -1.10), (1.10, 2.10)), "z": ((0.10, 1.10), (1.90, 3.40))}
+#: Bundled outer variants: case suffix -> bar step [m]. ``tubular-outer`` is the paper's grid;
+#: ``tubular-outer-10cm`` (ASSUMPTION, not in the paper: the same bars with pulleys every
+#: 0.10 m, 22 x 27 x 22 x 27 = 352,836 configurations) is the scaling case of issue 16.
+OUTER_GRIDS = {"outer": 0.25, "outer-10cm": 0.10}
+
+
+def bar_values(axis: str, step: float) -> list:
+    """Pulley positions of the outer bars of ``axis`` (``"x"``: v1, v3; ``"z"``: v2, v4) at
+    ``step`` [m], rounded to 1 mm.
+
+    Raises
+    ------
+    ValueError
+        ``step`` is not positive or does not divide every bar segment.
+    """
+    if not step > 0:
+        raise ValueError(f"grid step must be > 0, got {step!r}")
+    out = []
+    for lo, hi in OUTER_BARS[axis]:
+        n = (hi - lo) / step
+        if abs(n - round(n)) > 1e-9:
+            raise ValueError(f"grid step {step} m does not divide the bar {lo:.2f}..{hi:.2f} m")
+        out += [round(lo + k * step, 3) for k in range(int(round(n)) + 1)]
+    return out
+
+
+def _outer_layout(step: float) -> str:
+    x, z = bar_values("x", step), bar_values("z", step)
+    counts = f"{len(x)} x {len(z)} x {len(x)} x {len(z)} = {len(x) ** 2 * len(z) ** 2:,}"
+    return (_LAYOUT["outer"].replace("@X_VALUES@", "[" + ", ".join(f"{v:.2f}" for v in x) + "]")
+            .replace("@Z_VALUES@", "[" + ", ".join(f"{v:.2f}" for v in z) + "]")
+            .replace("@STEP@", f"{step:.2f}")
+            .replace("@STEP_SOURCE@", "§4.1.1" if step == 0.25 else
+                     "ASSUMPTION, issue 16: the paper's 0.25 m refined")
+            .replace("@COUNTS@", counts))
+
+
+def _layout(case: str) -> str:
+    """Layout text of ``case`` (``outer``, ``outer-10cm``, ``inner``)."""
+    return _outer_layout(OUTER_GRIDS[case]) if case in OUTER_GRIDS else _LAYOUT[case]
+
+
+def _path_case(case: str) -> str:
+    """The path of ``case``: every outer grid follows P_out."""
+    return "outer" if case in OUTER_GRIDS else case
 
 
 # ----------------------------------------------------------------------------- structure
@@ -429,12 +483,13 @@ def _task(rec: Reconstruction) -> dict:
 
 def problem_data(rec: Reconstruction, case: str) -> dict:
     """The whole problem of ``tubular-<case>`` as a mapping, path inline (for
-    :func:`rcdpr.model.parse_problem`; equal in content to :func:`problem_yaml`).
+    :func:`rcdpr.model.parse_problem`; equal in content to :func:`problem_yaml`). ``case``:
+    ``outer``, ``inner`` or an outer grid of :data:`OUTER_GRIDS` (``outer-10cm``).
     """
-    fixed = yaml.safe_load(_ROBOT + _LAYOUT[case])
+    fixed = yaml.safe_load(_ROBOT + _layout(case))
     return {"name": f"tubular-{case}", "robot": fixed["robot"], "layout": fixed["layout"],
             "task": _task(rec), "environment": {"objects": environment_objects(rec)},
-            "path": path_spec(rec, case)}
+            "path": path_spec(rec, _path_case(case))}
 
 
 # ---------------------------------------------------------------------------------- files
@@ -476,16 +531,20 @@ def path_yaml(rec: Reconstruction, case: str) -> str:
 
 def problem_yaml(rec: Reconstruction, case: str) -> str:
     """Text of ``tubular-<case>.yaml`` (the path in ``tubular-<case>.path.yaml``)."""
-    title = {"outer": "OUTER faces (§4.1.2, Fig. 12, eqs. 33-40): 4 design parameters v1..v4, "
-                      "14,400 configurations.",
+    n_outer = len(bar_values("x", OUTER_GRIDS.get(case, 0.25))) ** 2 \
+        * len(bar_values("z", OUTER_GRIDS.get(case, 0.25))) ** 2
+    grid = "" if OUTER_GRIDS.get(case, 0.25) == 0.25 else \
+        f" with pulleys every {OUTER_GRIDS[case]:.2f} m"
+    title = {"outer": f"OUTER faces (§4.1.2, Fig. 12, eqs. 33-40): 4 design parameters v1..v4"
+                      f"{grid}, {n_outer:,} configurations.",
              "inner": "INNER faces (§4.1.2, Fig. 13, eqs. 41-47): 3 design parameters w1..w3, "
-                      "810 configurations."}[case]
+                      "810 configurations."}[_path_case(case)]
     desc = {"outer": "8-cable RCDPR painting/sandblasting the outer faces of a 5 m tubular "
                      "structure; parallelepiped exit-point layout with parameters v1..v4 "
                      "(eqs. 33-40).",
             "inner": "8-cable RCDPR painting/sandblasting the inner faces of a 5 m tubular "
                      "structure; exit points symmetric about the plane y_b O z_b, parameters "
-                     "w1..w3 (eqs. 41-47)."}[case]
+                     "w1..w3 (eqs. 41-47)."}[_path_case(case)]
     task = _task(rec)
     out = [_header(rec, f"Case study of Gagliardini et al. 2016, §4: RCDPR layout for the {title}"),
            ("# Units: SI (m, N, kg, Pa, N/m, rad). Frames: base frame F_b with z up, origin on the "
@@ -493,7 +552,7 @@ def problem_yaml(rec: Reconstruction, case: str) -> str:
            ("# centre of the 7 m (y) x 4.5 m (x) base. Everything not stated in the paper is marked "
            "ASSUMPTION."),
            f"name: tubular-{case}", "description: >-", f"  Gagliardini et al. 2016, section 4: {desc}",
-           "", _ROBOT.rstrip("\n"), "", _LAYOUT[case].rstrip("\n"), "",
+           "", _ROBOT.rstrip("\n"), "", _layout(case).rstrip("\n"), "",
            "task:",
            "  # §4.1.3: platform + embarked tools.",
            "  mass: 31.0                     # [kg]",
@@ -519,15 +578,20 @@ def problem_yaml(rec: Reconstruction, case: str) -> str:
            "  # four chords of two straight tubes each. Each tube a capsule of radius 0.05 m.",
            "  objects:"]
     out += [f"    - {_flow(o)}" for o in environment_objects(rec)]
-    out += ["", f"# Task path (§3.4, §4.1.3), generated with the structure: tubular-{case}.path.yaml",
-            f"path: tubular-{case}.path.yaml"]
+    pc = _path_case(case)
+    out += ["", f"# Task path (§3.4, §4.1.3), generated with the structure: tubular-{pc}.path.yaml",
+            f"path: tubular-{pc}.path.yaml"]
     return "\n".join(out) + "\n"
 
 
 def bundled_texts(rec: Reconstruction) -> dict:
-    """File name -> text of the four bundled case files generated from ``rec``."""
-    return {f"tubular-{c}{s}": (problem_yaml if s == ".yaml" else path_yaml)(rec, c)
-            for c in ("outer", "inner") for s in (".yaml", ".path.yaml")}
+    """File name -> text of the bundled case files generated from ``rec``: the outer and inner
+    problems and paths, and the finer outer grids of :data:`OUTER_GRIDS` (on P_out).
+    """
+    out = {f"tubular-{c}{s}": (problem_yaml if s == ".yaml" else path_yaml)(rec, c)
+           for c in ("outer", "inner") for s in (".yaml", ".path.yaml")}
+    out.update({f"tubular-{c}.yaml": problem_yaml(rec, c) for c in OUTER_GRIDS if c != "outer"})
+    return out
 
 
 # ------------------------------------------------------------------------- text constraints
