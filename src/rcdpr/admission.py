@@ -115,9 +115,29 @@ def estimate_configuration_bytes(n_configs: int, n_cables: int) -> float:
     return 4.0 * n_configs * n_cables * 3 * 8
 
 
-def estimate_map_bytes(n_configs: int, n_points: int, bytes_per_cell: int) -> float:
+def estimate_map_bytes(n_configs: int, n_points: int, bytes_per_cell: int, *,
+                       out_of_core: bool = False, chunk_bytes: float = 0.0) -> float:
     """The arrays of a feasibility map: n_C x n_P cells of ``bytes_per_cell`` (the itemsizes of
     ``FeasibilityMap.FIELDS``), twice (the computed chunks and the assembled map) [bytes].
+
+    Out of core (issue 16: the map is assembled in the store's files, chunk by chunk) only the
+    chunks in flight are in memory: ``chunk_bytes`` (the engine's cap of their working memory).
     """
+    if out_of_core:
+        return float(chunk_bytes)
     return 2.0 * n_configs * n_points * bytes_per_cell
+
+
+#: A map is assembled on disk (out of core) when its in-memory estimate
+#: (:func:`estimate_map_bytes`) exceeds this fraction of :func:`memory_budget` (ASSUMPTION,
+#: issue 16: half, so that Step VII and the planners still have the other half; the 25 cm
+#: outer map, 0.34 GB, stays in memory, the 10 cm one, 8.3 GB, goes to disk on a 24 GB
+#: machine).
+IN_MEMORY_FRACTION = 0.5
+
+
+def map_fits_in_memory(n_configs: int, n_points: int, bytes_per_cell: int) -> bool:
+    """True when a map of this size is assembled in memory (see :data:`IN_MEMORY_FRACTION`)."""
+    return estimate_map_bytes(n_configs, n_points, bytes_per_cell) <= \
+        IN_MEMORY_FRACTION * memory_budget()
 

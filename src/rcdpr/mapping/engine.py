@@ -123,20 +123,35 @@ class MapContext:
         return int(self.inverse.shape[1])
 
 
-def _admit(n_c: int, n_p: int, m: int, u: int) -> None:
+#: Cap of the memory of the chunks in flight [bytes] (:func:`auto_chunk_size`); what an
+#: out-of-core map holds in memory besides the tables of :func:`prepare`.
+CHUNK_MEMORY_CAP = 3 << 29
+
+#: Bytes of one (configuration, point) cell of the map: the itemsizes of FeasibilityMap.FIELDS.
+CELL_BYTES = sum(dt.itemsize for dt in FeasibilityMap.FIELDS.values())
+
+
+def _admit(n_c: int, n_p: int, m: int, u: int, out_of_core: bool = False) -> None:
     """Refuse a map whose arrays exceed the memory budget, before allocating them (issue 14):
-    the map itself (:func:`rcdpr.admission.estimate_map_bytes`) plus the tables of
-    :func:`prepare` (wtab, utab, ltab, dtab: 11 float64 per cable, exit point and path point).
+    the map itself (:func:`rcdpr.admission.estimate_map_bytes`; out of core, only the chunks in
+    flight, :data:`CHUNK_MEMORY_CAP`) plus the tables of :func:`prepare` (wtab, utab, ltab,
+    dtab: 11 float64 per cable, exit point and path point).
     """
-    cell = sum(dt.itemsize for dt in FeasibilityMap.FIELDS.values())
-    need = admission.estimate_map_bytes(n_c, n_p, cell) + 11.0 * 8 * m * u * n_p
+    need = admission.estimate_map_bytes(n_c, n_p, CELL_BYTES, out_of_core=out_of_core,
+                                        chunk_bytes=CHUNK_MEMORY_CAP) + 11.0 * 8 * m * u * n_p
     admission.check_memory("layout.parameters", need, f"the feasibility map ({n_c:,} "
-                           f"configurations x {n_p:,} path points)", "use fewer parameter "
-                           "values or fewer path points (path.n_points / path.spacing)")
+                           f"configurations x {n_p:,} path points"
+                           f"{', assembled on disk' if out_of_core else ''})",
+                           "use fewer parameter values or fewer path points (path.n_points / "
+                           "path.spacing)" + ("" if out_of_core else ", or give a map store "
+                                              "(the map is then assembled on disk)"))
 
 
-def prepare(problem, path=None, settings: Optional[MapSettings] = None) -> MapContext:
+def prepare(problem, path=None, settings: Optional[MapSettings] = None, *,
+            out_of_core: bool = False) -> MapContext:
     """Per-(cable, distinct exit point, path point) quantities of step 1 (module docstring).
+
+    ``out_of_core``: the map will be assembled on disk (admission counts only its chunks).
 
     Cost: ``sum_c u_c * n_P`` cable evaluations (outer case 8 x 120 x 450 = 432,000), instead
     of ``n_configs * n_P * m`` (51.8 M).
@@ -156,7 +171,7 @@ def prepare(problem, path=None, settings: Optional[MapSettings] = None) -> MapCo
                                      f"expected ({cs.n_configs}, {m})")
     n_exits = np.array([np.asarray(e).reshape(-1, 3).shape[0] for e in exits], dtype=np.int64)
     U = int(n_exits.max())
-    _admit(cs.n_configs, n_p, m, U)
+    _admit(cs.n_configs, n_p, m, U, out_of_core)
     ex = np.zeros((m, U, 3))
     wtab = np.zeros((m, U, n_p, 6))
     utab = np.zeros((m, U, n_p, 3))
@@ -326,7 +341,7 @@ def auto_chunk_size(n_configs: int, n_points: int, n_cables: int, workers: int,
             avail = int(psutil.virtual_memory().available)
         except Exception:  # pragma: no cover - psutil is a dependency
             avail = 4 << 30
-        memory_budget = min(avail // 4, 3 << 29)
+        memory_budget = min(avail // 4, CHUNK_MEMORY_CAP)
     per_config = max(1, n_points * n_cables * BYTES_PER_POSE_PER_CABLE)
     by_memory = max(1, int(memory_budget // (max(1, workers) * per_config)))
     by_balance = max(1, math.ceil(n_configs / (4 * max(1, workers))))
@@ -442,7 +457,8 @@ def _run_dask(ctx, chunks, scheduler, workers, on_done, should_cancel):
 def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers: Optional[int] = None,
                 scheduler: Optional[str] = None, progress: Optional[Callable[[float, float], None]] = None,
                 should_cancel: Optional[Callable[[], bool]] = None, store=None,
-                settings: Optional[MapSettings] = None) -> FeasibilityMap:
+                settings: Optional[MapSettings] = None,
+                out_of_core: Optional[bool] = None) -> FeasibilityMap:
     """Feasibility map ``F[j, i]`` (Definition 1, eq. 10) of every configuration and path point.
 
     Parameters
@@ -468,6 +484,12 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
     store : rcdpr.mapping.store.MapStore, optional
         Load the map if cached; persist finished chunks and the final map.
     settings : MapSettings, optional
+    out_of_core : bool, optional
+        Assemble the map on disk in the store (:class:`rcdpr.mapping.store.DiskAssembly`)
+        instead of in memory: the finished chunks are written into the store's files and the
+        map is returned as read-only memmaps, equal bit for bit. Default: with a store, when
+        the in-memory map would exceed half the memory budget
+        (:func:`rcdpr.admission.map_fits_in_memory`); never without a store.
 
     Returns
     -------
@@ -483,7 +505,13 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
     workers = _default_workers() if workers is None else int(workers)
     if workers < 1:
         raise ProblemError("workers", f"must be >= 1, got {workers}")
-    ctx = prepare(problem, path, settings)
+    if out_of_core is None:
+        out_of_core = store is not None and not admission.map_fits_in_memory(
+            problem.configurations().n_configs, len(path.positions), CELL_BYTES)
+    if out_of_core and store is None:
+        raise ProblemError("out_of_core", "an out-of-core map is assembled in a map store; "
+                                          "give store=")
+    ctx = prepare(problem, path, settings, out_of_core=bool(out_of_core))
     t_prep = time.perf_counter() - t0
     n_c, n_p, m = ctx.n_configs, ctx.n_points, ctx.n_cables
     if chunk_size is None:
@@ -491,9 +519,13 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
     chunk_size = int(chunk_size)
     if chunk_size < 1:
         raise ProblemError("chunk_size", f"must be >= 1, got {chunk_size}")
-    out = {name: np.zeros((n_c, n_p), dtype=dtype) for name, dtype in FeasibilityMap.FIELDS.items()}
+    asm = store.open_assembly(key, n_c, n_p) if out_of_core else None
+    out = None if asm is not None else {name: np.zeros((n_c, n_p), dtype=dtype)
+                                        for name, dtype in FeasibilityMap.FIELDS.items()}
     done_ranges = []
-    if store is not None:
+    if asm is not None:
+        done_ranges = asm.done_ranges()
+    elif store is not None:
         for s, e in store.finished_chunks(key):
             if e > n_c or s >= e or any(s < b and a < e for a, b in done_ranges):
                 continue
@@ -509,21 +541,28 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
     computed = []
 
     def on_done(s, e, res):
-        for name in out:
-            out[name][s:e] = res[name]
-        if store is not None:
-            store.save_chunk(key, s, e, res)
+        if asm is not None:
+            asm.write(s, e, res)                 # rows into the store's files, then journal
+        else:
+            for name in out:
+                out[name][s:e] = res[name]
+            if store is not None:
+                store.save_chunk(key, s, e, res)
         computed.append((s, e))
         prog.report(e - s)
 
     t1 = time.perf_counter()
-    if chunks:
-        if should_cancel is not None and should_cancel():
-            raise Cancelled("feasibility map computation cancelled")
-        if scheduler is None:
-            _run_local(ctx, chunks, workers, on_done, should_cancel)
-        else:
-            _run_dask(ctx, chunks, scheduler, workers, on_done, should_cancel)
+    try:
+        if chunks:
+            if should_cancel is not None and should_cancel():
+                raise Cancelled("feasibility map computation cancelled")
+            if scheduler is None:
+                _run_local(ctx, chunks, workers, on_done, should_cancel)
+            else:
+                _run_dask(ctx, chunks, scheduler, workers, on_done, should_cancel)
+    finally:
+        if asm is not None:
+            asm.close()
     t_comp = time.perf_counter() - t1
     cs = problem.configurations()
     meta = {
@@ -541,6 +580,10 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
                           else "margin where interference and environment pass, tensions and pose "
                                "error where the margin is also > 0"),
     }
+    if asm is not None:
+        fmap = asm.finish(meta)                  # checksums, manifest, <key>.npyd
+        store.clear_work(key)
+        return fmap
     fmap = FeasibilityMap(**out, key=key, meta=meta)
     if store is not None:
         store.save(fmap, key)

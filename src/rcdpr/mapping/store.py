@@ -24,6 +24,19 @@ Layout of a map file ``<root>/<key>.h5``: one dataset per entry of
 ``meta`` (JSON) and ``crc32_meta`` (its CRC-32: an edited ``meta`` is detected like a flipped
 bit). A finished chunk that cannot be read for any reason (a flipped byte or a truncation of
 the ``.npz`` fails its zip CRC) is discarded and recomputed.
+
+**Out-of-core maps** (issue 16). A map too large to hold in memory (the 10 cm outer grid:
+352,836 x 450 poses, 4.1 GB in the dtypes of ``FIELDS``) is assembled on disk instead
+(:class:`DiskAssembly`): one ``.npy`` file per field in ``<root>/<key>.work/assembly/``, each
+finished chunk written into its rows with ``os.pwrite`` (no page of the map is mapped into the
+process, so its memory stays bounded by the chunks in flight), and its range appended to a
+journal ``done`` after its rows are written, so a killed run resumes from the journal. When
+every row is written, the CRC-32 of each file's data and a manifest ``map.json`` (``format``
+:data:`DISK_FORMAT`, ``key``, ``shape``, ``crc32_<name>``, ``meta``, ``crc32_meta``) are
+written and the directory is renamed to ``<root>/<key>.npyd`` (atomic: a reader sees no map
+or a complete one). :meth:`MapStore.load` serves it as a map of read-only ``numpy.memmap``
+arrays, after checking every CRC by streaming reads; the values are the same as the HDF5
+file's (same dtypes, bit for bit).
 """
 
 from __future__ import annotations
@@ -44,14 +57,18 @@ from rcdpr.errors import MapStoreError
 from rcdpr.mapping.fmap import FeasibilityMap
 from rcdpr.mapping.key import jsonable
 
-__all__ = ["MapStore", "default_root", "FORMAT"]
+__all__ = ["MapStore", "DiskAssembly", "default_root", "FORMAT", "DISK_FORMAT"]
 
 log = logging.getLogger(__name__)
 
 #: Version of the file layout; part of every file, checked on load.
 FORMAT = "rcdpr-map-h5/2"  # 2: the ``meta`` attribute has its CRC-32 too (``crc32_meta``)
 
+#: Version of the out-of-core directory layout (``<key>.npyd``), checked on load.
+DISK_FORMAT = "rcdpr-map-npy/1"
+
 _CHUNK_RE = re.compile(r"^c(\d+)-(\d+)\.npz$")
+_BLOCK = 16 << 20  # bytes per streaming read of the CRC checks
 
 
 def default_root() -> FsPath:
@@ -62,6 +79,32 @@ def default_root() -> FsPath:
 
 def _crc(a: np.ndarray) -> int:
     return zlib.crc32(memoryview(np.ascontiguousarray(a)).cast("B")) & 0xFFFFFFFF
+
+
+def _file_crc(path, offset: int, n_bytes: int) -> int:
+    """CRC-32 of ``n_bytes`` of a file from ``offset``, by blocks (bounded memory)."""
+    crc = 0
+    buf = bytearray(min(_BLOCK, max(n_bytes, 1)))
+    view = memoryview(buf)
+    with open(path, "rb", buffering=0) as fh:
+        fh.seek(offset)
+        left = n_bytes
+        while left > 0:
+            got = fh.readinto(view[: min(left, len(buf))])
+            if not got:
+                raise MapStoreError(f"{path} is truncated")
+            crc = zlib.crc32(view[:got], crc)
+            left -= got
+    return crc & 0xFFFFFFFF
+
+
+def _npy_offset(path) -> int:
+    """Byte offset of the data of a ``.npy`` file."""
+    return int(np.load(path, mmap_mode="r", allow_pickle=False).offset)
+
+
+def _meta_text(meta) -> str:
+    return json.dumps(jsonable(meta), sort_keys=True)
 
 
 class MapStore:
@@ -100,7 +143,7 @@ class MapStore:
 
         f = self.file_for(key)
         if not f.exists():
-            return None
+            return self._load_disk(key, quiet) if self.dir_for(key).is_dir() else None
         try:
             with h5py.File(f, "r") as h:
                 if h.attrs.get("format") != FORMAT:
@@ -136,6 +179,46 @@ class MapStore:
             return None
         return FeasibilityMap(**arrays, key=key, meta=meta)
 
+    def dir_for(self, key: str) -> FsPath:
+        """Directory holding the out-of-core map of ``key`` (may not exist)."""
+        return self.file_for(key).with_suffix(".npyd")
+
+    def _load_disk(self, key: str, quiet: bool) -> Optional[FeasibilityMap]:
+        """The out-of-core map of ``key`` as read-only memmaps, every CRC checked; None (and
+        the directory removed) when anything is wrong.
+        """
+        d = self.dir_for(key)
+        try:
+            man = json.loads((d / "map.json").read_text())
+            if man.get("format") != DISK_FORMAT:
+                raise MapStoreError(f"unknown format {man.get('format')!r}")
+            if man.get("key") != key:
+                raise MapStoreError(f"directory holds key {man.get('key')!r}")
+            shape = tuple(int(x) for x in man["shape"])
+            arrays = {}
+            for name, dtype in FeasibilityMap.FIELDS.items():
+                p = d / f"{name}.npy"
+                a = np.load(p, mmap_mode="r", allow_pickle=False)
+                if a.shape != shape or a.dtype != dtype:
+                    raise MapStoreError(f"{name}.npy is {a.dtype} {a.shape}, not {dtype} {shape}")
+                if _file_crc(p, int(a.offset), a.nbytes) != int(man[f"crc32_{name}"]):
+                    raise MapStoreError(f"checksum mismatch in {name}.npy")
+                arrays[name] = a
+            meta_text = man["meta"]
+            if _crc(np.frombuffer(meta_text.encode(), np.uint8)) != int(man["crc32_meta"]):
+                raise MapStoreError("checksum mismatch in meta")
+            meta = json.loads(meta_text)
+        except Exception as exc:  # noqa: BLE001 -- any unreadable map is recomputed (issue 14)
+            if not quiet:
+                log.warning("feasibility map %s is corrupted (%s); discarding it", d, exc)
+            shutil.rmtree(d, ignore_errors=True)
+            return None
+        return FeasibilityMap(**arrays, key=key, meta=meta)
+
+    def open_assembly(self, key: str, n_configs: int, n_points: int) -> "DiskAssembly":
+        """A :class:`DiskAssembly` of the map of ``key`` (resumes one of the same shape)."""
+        return DiskAssembly(self, key, n_configs, n_points)
+
     def save(self, fmap: FeasibilityMap, key: str) -> FsPath:
         """Write ``fmap`` under ``key`` atomically; returns the file."""
         import h5py
@@ -153,7 +236,7 @@ class MapStore:
                     a = np.ascontiguousarray(getattr(fmap, name), dtype=dtype)
                     h.create_dataset(name, data=a, chunks=(rows, n_p))
                     h.attrs[f"crc32_{name}"] = _crc(a)
-                meta = json.dumps(jsonable(fmap.meta), sort_keys=True)
+                meta = _meta_text(fmap.meta)
                 h.attrs["meta"] = meta
                 h.attrs["crc32_meta"] = _crc(np.frombuffer(meta.encode(), np.uint8))
                 h.attrs["complete"] = True  # last: a file without it is incomplete
@@ -164,13 +247,15 @@ class MapStore:
         f = self.file_for(key)
         if f.exists():
             f.unlink()
+        shutil.rmtree(self.dir_for(key), ignore_errors=True)
         self.clear_work(key)
 
     def keys(self) -> list[str]:
         """Keys of the map files present (not validated)."""
         if not self.root.is_dir():
             return []
-        return sorted(p.stem for p in self.root.glob("*.h5") if re.fullmatch(r"[0-9a-f]{64}", p.stem))
+        return sorted({p.stem for p in (*self.root.glob("*.h5"), *self.root.glob("*.npyd"))
+                       if re.fullmatch(r"[0-9a-f]{64}", p.stem)})
 
     # ------------------------------------------------------------------ finished chunks
     def work_dir(self, key: str) -> FsPath:
@@ -222,3 +307,115 @@ class MapStore:
         d = self.work_dir(key)
         if d.exists():
             shutil.rmtree(d, ignore_errors=True)
+
+
+class DiskAssembly:
+    """A feasibility map assembled on disk by rows of configurations (module docstring).
+
+    Parameters
+    ----------
+    store : MapStore
+    key : str
+        The map's content key.
+    n_configs, n_points : int
+        Shape of every field.
+
+    Attributes
+    ----------
+    path : pathlib.Path
+        ``<root>/<key>.work/assembly``.
+    """
+
+    def __init__(self, store: MapStore, key: str, n_configs: int, n_points: int):
+        self.store, self.key = store, key
+        self.shape = (int(n_configs), int(n_points))
+        self.path = store.work_dir(key) / "assembly"
+        self._offsets = {}
+        self._fds = {}
+        fresh = not self._matches()
+        if fresh:
+            shutil.rmtree(self.path, ignore_errors=True)
+            self.path.mkdir(parents=True, exist_ok=True)
+        for name, dtype in FeasibilityMap.FIELDS.items():
+            p = self.path / f"{name}.npy"
+            if fresh:
+                with open(p, "wb") as fh:
+                    np.lib.format.write_array_header_1_0(fh, {
+                        "descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": False,
+                        "shape": self.shape})
+                    off = fh.tell()
+                    fh.truncate(off + self.shape[0] * self.shape[1] * dtype.itemsize)  # sparse
+            self._offsets[name] = _npy_offset(p)
+            self._fds[name] = os.open(p, os.O_RDWR)
+        # a fresh journal, or the parsed one rewritten (drops a torn last line of a killed run)
+        with atomic_path(self.path / "done") as tmp:
+            FsPath(tmp).write_text("" if fresh else
+                                   "".join(f"{a} {b}\n" for a, b in self.done_ranges()))
+
+    def _matches(self) -> bool:
+        """True when an assembly of this shape is present (a resumable run)."""
+        try:
+            for name, dtype in FeasibilityMap.FIELDS.items():
+                a = np.load(self.path / f"{name}.npy", mmap_mode="r", allow_pickle=False)
+                if a.shape != self.shape or a.dtype != dtype:
+                    return False
+            return (self.path / "done").is_file()
+        except Exception:  # noqa: BLE001 -- anything unreadable starts afresh
+            return False
+
+    def done_ranges(self) -> list[tuple[int, int]]:
+        """Configuration ranges ``[start, stop)`` written by an earlier run (journal), sorted,
+        non-overlapping; a torn last line (a run killed while appending) is ignored.
+        """
+        out = []
+        for line in (self.path / "done").read_text().splitlines():
+            m = re.fullmatch(r"(\d+) (\d+)", line.strip())
+            if m:
+                a, b = int(m.group(1)), int(m.group(2))
+                if 0 <= a < b <= self.shape[0] and not any(a < y and x < b for x, y in out):
+                    out.append((a, b))
+        return sorted(out)
+
+    def write(self, start: int, stop: int, arrays: dict) -> None:
+        """Write rows ``start:stop`` of every field, then journal the range."""
+        n_p = self.shape[1]
+        for name, dtype in FeasibilityMap.FIELDS.items():
+            buf = memoryview(np.ascontiguousarray(arrays[name], dtype=dtype)).cast("B")
+            if len(buf) != (stop - start) * n_p * dtype.itemsize:
+                raise MapStoreError(f"chunk {start}-{stop}: {name} has {len(buf)} bytes")
+            pos = self._offsets[name] + start * n_p * dtype.itemsize
+            while len(buf):
+                k = os.pwrite(self._fds[name], buf, pos)
+                buf, pos = buf[k:], pos + k
+        with open(self.path / "done", "a") as fh:
+            fh.write(f"{start} {stop}\n")
+
+    def close(self) -> None:
+        for fd in self._fds.values():
+            os.close(fd)
+        self._fds = {}
+
+    def finish(self, meta: dict) -> FeasibilityMap:
+        """Checksum the files, write the manifest, move the directory to ``<key>.npyd`` and
+        return the map (read-only memmaps). Every row must have been written.
+        """
+        done = self.done_ranges()
+        if sum(b - a for a, b in done) != self.shape[0]:
+            raise MapStoreError(f"assembly of {self.key} is missing rows")
+        self.close()
+        meta = dict(meta, out_of_core=True)
+        man = {"format": DISK_FORMAT, "key": self.key, "shape": list(self.shape)}
+        n = self.shape[0] * self.shape[1]
+        for name, dtype in FeasibilityMap.FIELDS.items():
+            man[f"crc32_{name}"] = _file_crc(self.path / f"{name}.npy", self._offsets[name],
+                                             n * dtype.itemsize)
+        man["meta"] = _meta_text(meta)
+        man["crc32_meta"] = _crc(np.frombuffer(man["meta"].encode(), np.uint8))
+        with atomic_path(self.path / "map.json", ".json") as tmp:
+            FsPath(tmp).write_text(json.dumps(man))
+        final = self.store.dir_for(self.key)
+        shutil.rmtree(final, ignore_errors=True)          # a stale (already invalid) copy
+        os.replace(self.path, final)
+        arrays = {name: np.load(final / f"{name}.npy", mmap_mode="r", allow_pickle=False)
+                  for name in FeasibilityMap.FIELDS}
+        return FeasibilityMap(**arrays, key=self.key, meta=json.loads(man["meta"]))

@@ -1,0 +1,143 @@
+"""Out-of-core maps and the chunked Step VII (issue 16): the on-disk assembly equals the
+in-memory map bit for bit, resumes from its journal, detects corruption; the chunked selection
+equals the in-memory one on the outer case and on random maps (brute force)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numpy.testing import assert_array_equal
+
+from rcdpr import admission
+from rcdpr.cases import tubular as T
+from rcdpr.errors import Cancelled, ProblemError
+from rcdpr.mapping.engine import compute_map
+from rcdpr.mapping.store import MapStore
+from rcdpr.model import load_problem, parse_problem
+
+from maputil import FIELDS, outer_case_data, sub_path
+
+
+@pytest.fixture(scope="module")
+def small():
+    d, src = outer_case_data({"v1": [-2.1, -1.6, 1.35], "v2": [0.6, 2.4], "v3": [1.6, 2.1],
+                              "v4": [0.6, 2.9, 3.4]})
+    p = parse_problem(d, base_dir=src.parent, source=src)
+    return p, sub_path(p, 9)
+
+
+@pytest.fixture(scope="module")
+def reference(small):
+    p, path = small
+    return compute_map(p, path, chunk_size=5, workers=1)
+
+
+def assert_maps_equal(a, b):
+    for f in FIELDS:
+        assert getattr(a, f).dtype == getattr(b, f).dtype, f
+        assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+
+
+def test_disk_assembly_equals_the_in_memory_map(small, reference, tmp_path):
+    p, path = small
+    store = MapStore(tmp_path)
+    fm = compute_map(p, path, chunk_size=7, workers=2, store=store, out_of_core=True)
+    assert isinstance(fm.feasible, np.memmap) and fm.meta["out_of_core"] is True
+    assert_maps_equal(fm, reference)
+    assert store.dir_for(fm.key).is_dir() and not store.file_for(fm.key).exists()
+    assert not store.work_dir(fm.key).exists()
+    again = compute_map(p, path, store=store)          # served from the directory
+    assert again.meta["cache_hit"] and isinstance(again.capacity_margin, np.memmap)
+    assert_maps_equal(again, reference)
+    assert store.keys() == [fm.key]
+
+
+def test_disk_assembly_resumes_from_its_journal(small, reference, tmp_path):
+    p, path = small
+    store = MapStore(tmp_path)
+    calls = {"n": 0}
+
+    def cancel_after_two():
+        calls["n"] += 1
+        return calls["n"] > 2
+
+    with pytest.raises(Cancelled):
+        compute_map(p, path, chunk_size=4, workers=1, store=store, out_of_core=True,
+                    should_cancel=cancel_after_two)
+    from rcdpr.mapping.key import map_key
+
+    key = map_key(p, path)
+    asm = store.open_assembly(key, reference.n_configs, reference.n_points)
+    done = asm.done_ranges()
+    asm.close()
+    assert done and sum(b - a for a, b in done) < reference.n_configs
+    with open(asm.path / "done", "a") as fh:           # a torn line of a killed run
+        fh.write("12 1")
+    fm = compute_map(p, path, chunk_size=4, workers=1, store=store, out_of_core=True)
+    assert fm.meta["chunks_resumed"] == len(done)
+    assert_maps_equal(fm, reference)
+
+
+@pytest.mark.parametrize("damage", ["flip", "manifest", "key"])
+def test_corrupted_directory_is_discarded_and_recomputed(small, reference, tmp_path, damage):
+    p, path = small
+    store = MapStore(tmp_path)
+    fm = compute_map(p, path, chunk_size=8, store=store, out_of_core=True)
+    d = store.dir_for(fm.key)
+    del fm
+    if damage == "flip":
+        f = d / "capacity_margin.npy"
+        b = bytearray(f.read_bytes())
+        b[-3] ^= 0x10
+        f.write_bytes(bytes(b))
+    elif damage == "manifest":
+        (d / "map.json").write_text("{")
+    else:
+        man = json.loads((d / "map.json").read_text())
+        man["key"] = "0" * 64
+        (d / "map.json").write_text(json.dumps(man))
+    key = json.loads((d / "map.json").read_text() or "{}").get("key") if damage == "key" else None
+    assert key != reference.key
+    from rcdpr.mapping.key import map_key
+
+    k = map_key(p, path)
+    assert store.load(k, quiet=True) is None and not d.exists()
+    fm = compute_map(p, path, chunk_size=8, store=store, out_of_core=True)
+    assert not fm.meta["cache_hit"]
+    assert_maps_equal(fm, reference)
+
+
+def test_out_of_core_is_chosen_by_the_budget_and_admitted(small, tmp_path, monkeypatch):
+    p, path = small
+    n = p.configurations().n_configs * len(path.positions)
+    # in memory the map would need 2 x 26 B per pose; a budget of 3 x that is over half
+    monkeypatch.setenv(admission.MEMORY_ENV, str(int(3.0 * 26 * n)) )
+    assert not admission.map_fits_in_memory(p.configurations().n_configs, len(path.positions), 26)
+    monkeypatch.setenv(admission.MEMORY_ENV, "4G")
+    fm = compute_map(p, path, store=MapStore(tmp_path))
+    assert "out_of_core" not in fm.meta                # fits: in memory, an HDF5 file
+    monkeypatch.setenv(admission.MEMORY_ENV, str(int(3.0 * 26 * n) + (3 << 29) * 3))
+    with pytest.raises(ProblemError, match="give store="):
+        compute_map(p, path, out_of_core=True)
+
+
+def test_admission_estimate_of_the_10cm_case():
+    p = load_problem("tubular-outer-10cm")
+    n_c, n_p = p.configurations().n_configs, T.N_OUTER
+    assert n_c == 22 * 27 * 22 * 27
+    full = admission.estimate_map_bytes(n_c, n_p, 26)
+    assert full == pytest.approx(2 * 26 * n_c * n_p) and full > 8e9
+    assert admission.estimate_map_bytes(n_c, n_p, 26, out_of_core=True, chunk_bytes=1e9) == 1e9
+
+
+def test_bar_values_refine_the_paper_grid():
+    assert T.bar_values("x", 0.25) == [-2.1, -1.85, -1.6, -1.35, -1.1, 1.1, 1.35, 1.6, 1.85, 2.1]
+    assert len(T.bar_values("z", 0.25)) == 12
+    assert len(T.bar_values("x", 0.10)) == 22 and len(T.bar_values("z", 0.10)) == 27
+    assert np.allclose(np.diff(T.bar_values("z", 0.10)[:11]), 0.1)
+    with pytest.raises(ValueError, match="does not divide"):
+        T.bar_values("x", 0.3)
