@@ -141,3 +141,66 @@ def test_bar_values_refine_the_paper_grid():
     assert np.allclose(np.diff(T.bar_values("z", 0.10)[:11]), 0.1)
     with pytest.raises(ValueError, match="does not divide"):
         T.bar_values("x", 0.3)
+
+
+# ------------------------------------------------------------------ Step VII by blocks
+def _brute_clean(f, h1):
+    out = np.zeros_like(f)
+    for j in range(f.shape[0]):
+        i = 0
+        while i < f.shape[1]:
+            if f[j, i]:
+                k = i
+                while k < f.shape[1] and f[j, k]:
+                    k += 1
+                if k - i >= max(h1, 2):
+                    out[j, i:k] = True
+                i = k
+            else:
+                i += 1
+    return out
+
+
+def _selection_equal(a, b):
+    assert_array_equal(a.feasible, b.feasible)
+    assert_array_equal(a.fraction, b.fraction)
+    for name in ("filtered", "dominant", "cover_configs", "graph_configs"):
+        assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert (a.dominated, a.classes, a.n_m, a.covers, a.complete, a.uncovered) == \
+        (b.dominated, b.classes, b.n_m, b.covers, b.complete, b.uncovered)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 25), st.integers(1, 30), st.floats(0.2, 0.95), st.integers(1, 5),
+       st.sampled_from([0.0, 0.1, 0.3]), st.integers(1, 4), st.integers(0, 2 ** 32 - 1))
+def test_blocked_selection_equals_in_memory_and_brute_force(n_c, n_p, density, h1, h2, rows,
+                                                            seed):
+    from rcdpr.planning.selection import clean_rows, select_configurations
+
+    f = np.random.default_rng(seed).random((n_c, n_p)) < density
+    cleaned, counts = clean_rows(f, h1, block_cells=rows * n_p)
+    ref = _brute_clean(f, h1)
+    assert_array_equal(cleaned, ref)
+    assert_array_equal(counts, ref.sum(axis=1))
+    whole = select_configurations(f, h1, h2, block_cells=10 ** 9)
+    blocked = select_configurations(f, h1, h2, block_cells=rows * n_p)
+    _selection_equal(whole, blocked)
+    # the reduced set by brute force: p_j >= h2, not a strict subset of another filtered row
+    keep = [j for j in range(n_c) if ref[j].sum() >= h2 * n_p - 1e-9 * n_p]
+    assert blocked.filtered.tolist() == keep
+    dom = [j for j in keep if not any(ref[j].sum() < ref[k].sum() and not (ref[j] & ~ref[k]).any()
+                                      for k in keep)]
+    assert blocked.dominant.tolist() == dom
+
+
+def test_selection_of_an_out_of_core_map_equals_the_in_memory_one(small, reference, tmp_path):
+    from rcdpr.planning.selection import select_configurations
+
+    p, path = small
+    fm = compute_map(p, path, chunk_size=6, store=MapStore(tmp_path), out_of_core=True)
+    stages = []
+    a = select_configurations(fm, 2, 0.1, block_cells=3 * fm.n_points,
+                              progress=lambda s, x: stages.append(s))
+    b = select_configurations(reference.feasible, 2, 0.1, block_cells=10 ** 9)
+    _selection_equal(a, b)
+    assert {"clusters", "covers"} <= set(stages)

@@ -20,16 +20,23 @@ Pipeline on the boolean feasibility map ``F`` (shape ``(n_configs, n_points)``, 
     bitsets (branch on the first uncovered point, only on configurations covering it).
     If no combination covers the whole path, the target becomes the union of the dominant
     configurations, i.e. the largest coverable set, and the uncovered ranges are reported.
+
+Large maps (issue 16): (a)-(b) are row-wise, so :func:`clean_rows` runs them over blocks of
+configurations of a (possibly on-disk, memmapped) map, with temporaries bounded by
+:data:`BLOCK_CELLS`; (c)-(e) run on the filtered rows only (the reduced set). The result is the
+same as cleaning the whole map at once (tested, also on random maps).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable, Optional
 
 import numpy as np
 from scipy import sparse
 from scipy.optimize import Bounds, LinearConstraint, milp
 
+from rcdpr import admission
 from rcdpr.errors import PlanningError, ProblemError
 from rcdpr.planning.settings import DEFAULTS
 
@@ -83,6 +90,59 @@ def clean_map(feasible, h1: int) -> np.ndarray:
     return np.cumsum(delta, axis=1)[:, : f.shape[1]] > 0
 
 
+#: Cells (configurations x points) cleaned at once by :func:`clean_rows`. The temporaries of
+#: :func:`clean_map` are ~24 B per cell (int8 padding and difference, int32 deltas, int64
+#: cumulative sum, run indices), so a block costs ~100 MB whatever the map's size.
+BLOCK_CELLS = 1 << 22
+
+#: Bytes per cell of :func:`clean_map`'s temporaries (see :data:`BLOCK_CELLS`).
+_CLEAN_BYTES_PER_CELL = 24
+
+
+def clean_rows(feasible, h1: int, block_cells: int = BLOCK_CELLS,
+               progress: Optional[Callable[[str, float], None]] = None):
+    """Step VII (a) and the counts of (b), block by block of configurations.
+
+    Parameters
+    ----------
+    feasible : array_like of bool, shape (n_configs, n_points)
+        May be a read-only memmap of an out-of-core map; it is read ``block_cells // n_points``
+        rows at a time.
+    h1 : int
+        As :func:`clean_map`.
+    block_cells : int
+        Cells per block.
+    progress : callable(stage, done_fraction), optional
+        Called after every block with ``stage = "clusters"``.
+
+    Returns
+    -------
+    cleaned : ndarray of bool, shape (n_configs, n_points)
+        ``clean_map(feasible, h1)``, equal to it exactly (every step is row-wise).
+    counts : ndarray of int, shape (n_configs,)
+        Feasible points of every cleaned row.
+    """
+    h1 = _check_h1(h1)
+    shape = np.shape(feasible)
+    if len(shape) != 2:
+        raise ProblemError("fmap.feasible", f"expected shape (n_configs, n_points), got {shape}")
+    n_c, n_p = shape
+    rows = int(max(1, min(n_c, block_cells // max(n_p, 1))))
+    admission.check_memory("layout.parameters", n_c * n_p + _CLEAN_BYTES_PER_CELL * rows * n_p,
+                           f"Step VII on the feasibility map ({n_c:,} configurations x {n_p:,} "
+                           "points)", "use fewer parameter values or fewer path points")
+    cleaned = np.empty((n_c, n_p), dtype=bool)
+    counts = np.empty(n_c, dtype=np.int64)
+    for s in range(0, n_c, rows):
+        e = min(s + rows, n_c)
+        blk = clean_map(np.asarray(feasible[s:e], dtype=bool), h1)
+        cleaned[s:e] = blk
+        counts[s:e] = blk.sum(axis=1)
+        if progress is not None:
+            progress("clusters", e / n_c)
+    return cleaned, counts
+
+
 def _check_h1(h1) -> int:
     if isinstance(h1, bool) or not isinstance(h1, (int, np.integer)) or int(h1) < 1:
         raise ProblemError("h1", f"must be an integer >= 1 (minimum cluster size), got {h1!r}")
@@ -134,7 +194,7 @@ def pack_rows(feasible) -> np.ndarray:
     return np.ascontiguousarray(np.packbits(bits, axis=1, bitorder="little")).view(np.uint64)
 
 
-def dominance(feasible):
+def dominance(feasible, progress: Optional[Callable[[str, float], None]] = None):
     """Definition 4 / Corollary 1 on a (filtered) feasibility map.
 
     Algorithm: identical rows are merged (``numpy.unique`` on the packed rows) and the distinct
@@ -147,6 +207,8 @@ def dominance(feasible):
     Parameters
     ----------
     feasible : array_like of bool, shape (n, n_points)
+    progress : callable(stage, done_fraction), optional
+        Called every 1024 distinct rows with ``stage = "dominance"``.
 
     Returns
     -------
@@ -177,6 +239,8 @@ def dominance(feasible):
     n_greater = np.searchsorted(-cs, -cs, side="left")    # rows with strictly more points
     dom_s = np.full(nu, -1, dtype=np.intp)
     for r in range(nu):
+        if progress is not None and r % 1024 == 0:
+            progress("dominance", r / nu)
         g = int(n_greater[r])
         if g == 0:
             continue
@@ -406,7 +470,8 @@ class Selection:
 
 
 def select_configurations(fmap, h1: int = DEFAULTS.h1, h2: float = DEFAULTS.h2,
-                          max_covers: int = 100_000) -> Selection:
+                          max_covers: int = 100_000, *, block_cells: int = BLOCK_CELLS,
+                          progress: Optional[Callable[[str, float], None]] = None) -> Selection:
     """Step VII (a)-(e) of §3.7 on a feasibility map.
 
     Parameters
@@ -419,23 +484,33 @@ def select_configurations(fmap, h1: int = DEFAULTS.h1, h2: float = DEFAULTS.h2,
         §4.2.1).
     max_covers : int
         Cap of the cover enumeration.
+    block_cells : int
+        Cells cleaned at once (:func:`clean_rows`; bounds the memory of steps a-b).
+    progress : callable(stage, done_fraction), optional
+        Progress of the long stages (``"clusters"``, ``"dominance"``, ``"covers"``).
 
     Returns
     -------
     Selection
+        ``meta`` holds the time of each stage [s].
     """
+    import time
+
     h1 = _check_h1(h1)
     h2 = _check_h2(h2)
-    f = np.asarray(getattr(fmap, "feasible", fmap), dtype=bool)
-    if f.ndim != 2:
-        raise ProblemError("fmap.feasible", f"expected shape (n_configs, n_points), got {f.shape}")
-    cleaned = clean_map(f, h1)
-    frac = feasible_fraction(cleaned)
+    f = getattr(fmap, "feasible", fmap)
+    if not isinstance(f, np.ndarray):
+        f = np.asarray(f, dtype=bool)
+    t0 = time.perf_counter()
+    cleaned, counts = clean_rows(f, h1, block_cells, progress)
     n_p = f.shape[1]
+    frac = counts / max(n_p, 1)
     # p_j >= h2 compared on counts so that p = 0.3 vs h2 = 0.3 does not suffer rounding
-    filtered = np.flatnonzero(cleaned.sum(axis=1) >= h2 * n_p - 1e-9 * max(n_p, 1))
+    filtered = np.flatnonzero(counts >= h2 * n_p - 1e-9 * max(n_p, 1))
     sub = cleaned[filtered]
-    dom_by, class_id, reps = dominance(sub)
+    t1 = time.perf_counter()
+    dom_by, class_id, reps = dominance(sub, progress)
+    t2 = time.perf_counter()
     dominated = {int(filtered[i]): int(filtered[d]) for i, d in enumerate(dom_by) if d >= 0}
     is_dom = dom_by < 0
     dominant = filtered[is_dom]
@@ -452,7 +527,12 @@ def select_configurations(fmap, h1: int = DEFAULTS.h1, h2: float = DEFAULTS.h2,
     members = {c[0]: c for c in classes}
     graph_configs = np.array(sorted({m for k in cover_configs for m in members[int(k)]}),
                              dtype=np.intp)
+    if progress is not None:
+        progress("covers", 1.0)
+    t3 = time.perf_counter()
     return Selection(h1=h1, h2=h2, feasible=cleaned, fraction=frac, filtered=filtered,
                      dominant=dominant, dominated=dominated, classes=classes, n_m=int(n_m),
                      covers=covers, cover_configs=cover_configs, graph_configs=graph_configs,
-                     complete=complete, uncovered=point_ranges(~union), truncated=truncated)
+                     complete=complete, uncovered=point_ranges(~union), truncated=truncated,
+                     meta={"time_clusters_s": t1 - t0, "time_dominance_s": t2 - t1,
+                           "time_covers_s": t3 - t2})
