@@ -481,13 +481,16 @@ def _task(rec: Reconstruction) -> dict:
             "orientation_error_max": [rec.orientation_error_max] * 3}
 
 
-def problem_data(rec: Reconstruction, case: str) -> dict:
+def problem_data(rec: Reconstruction, case: str, grid_step: float | None = None) -> dict:
     """The whole problem of ``tubular-<case>`` as a mapping, path inline (for
     :func:`rcdpr.model.parse_problem`; equal in content to :func:`problem_yaml`). ``case``:
-    ``outer``, ``inner`` or an outer grid of :data:`OUTER_GRIDS` (``outer-10cm``).
+    ``outer``, ``inner`` or an outer grid of :data:`OUTER_GRIDS` (``outer-10cm``);
+    ``grid_step``: the outer bars at this step [m] instead (:func:`bar_values`).
     """
-    fixed = yaml.safe_load(_ROBOT + _layout(case))
-    return {"name": f"tubular-{case}", "robot": fixed["robot"], "layout": fixed["layout"],
+    layout = _layout(case) if grid_step is None else _outer_layout(grid_step)
+    fixed = yaml.safe_load(_ROBOT + layout)
+    name = f"tubular-{case}" if grid_step is None else f"tubular-outer-{grid_step:g}m"
+    return {"name": name, "robot": fixed["robot"], "layout": fixed["layout"],
             "task": _task(rec), "environment": {"objects": environment_objects(rec)},
             "path": path_spec(rec, _path_case(case))}
 
