@@ -204,3 +204,16 @@ def test_selection_of_an_out_of_core_map_equals_the_in_memory_one(small, referen
     b = select_configurations(reference.feasible, 2, 0.1, block_cells=10 ** 9)
     _selection_equal(a, b)
     assert {"clusters", "covers"} <= set(stages)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 60), st.integers(1, 4), st.integers(0, 2 ** 32 - 1))
+def test_exit_point_groups_equal_the_row_unique(n, m, seed):
+    from rcdpr.planning.costs import exit_point_groups
+
+    rng = np.random.default_rng(seed)
+    a = rng.integers(-3, 4, (n, m, 3)) * 0.1 + rng.integers(0, 2, (n, m, 3)) * 3e-10
+    q = np.round(a / 1e-9).astype(np.int64)
+    ref = np.stack([np.unique(q[:, c], axis=0, return_inverse=True)[1].reshape(-1)
+                    for c in range(m)], axis=1)
+    assert_array_equal(exit_point_groups(a), ref)

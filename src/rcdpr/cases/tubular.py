@@ -291,6 +291,8 @@ OUTER_BARS = {"x": ((-2.10, -1.10), (1.10, 2.10)), "z": ((0.10, 1.10), (1.90, 3.
 #: Bundled outer variants: case suffix -> bar step [m]. ``tubular-outer`` is the paper's grid;
 #: ``tubular-outer-10cm`` (ASSUMPTION, not in the paper: the same bars with pulleys every
 #: 0.10 m, 22 x 27 x 22 x 27 = 352,836 configurations) is the scaling case of issue 16.
+#: The 10 cm grid does not contain the 25 cm one (-1.85 m, say, is not a multiple of 0.10 m
+#: from -2.10 m): only the segment ends and a few heights are shared.
 OUTER_GRIDS = {"outer": 0.25, "outer-10cm": 0.10}
 
 
