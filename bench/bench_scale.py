@@ -40,6 +40,26 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 SRC = os.path.join(os.path.dirname(HERE), "src")
 
 
+#: The section of ``docs/results.md`` this script writes (``--results``); kept as it is when
+#: ``bench/reproduce_section4.py`` regenerates the rest of the page.
+BEGIN = "<!-- bench_scale: begin (written by bench/bench_scale.py --results; kept by reproduce_section4.py) -->"
+END = "<!-- bench_scale: end -->"
+
+
+def splice_section(page: str, section: str | None) -> str:
+    """``page`` with its bench_scale section replaced by ``section`` (appended when absent;
+    ``section=None`` keeps the page's own).
+    """
+    i, j = page.find(BEGIN), page.find(END)
+    old = page[i:j + len(END)] if 0 <= i < j else None
+    block = old if section is None else f"{BEGIN}\n{section.strip()}\n{END}"
+    if block is None:
+        return page
+    if old is not None:
+        return page.replace(old, block)
+    return page.rstrip("\n") + "\n\n" + block + "\n"
+
+
 # ------------------------------------------------------------------------------ child side
 class _Peak:
     """Peak RSS of this process plus its children, sampled in a thread [bytes]."""
@@ -311,6 +331,20 @@ def report(runs: dict, args) -> str:
     return "\n".join(lines) + "\n"
 
 
+def section(tables: str, command: str) -> str:
+    """The ``docs/results.md`` section around the tables."""
+    import datetime
+
+    return "\n".join([
+        "## Finer pulley grid: 10 cm against 25 cm (issue 16)", "",
+        f"Written by `{command}` on {datetime.datetime.now():%Y-%m-%d %H:%M}. "
+        "`tubular-outer-10cm` is `tubular-outer` with the pulleys every 0.10 m on the same bar "
+        "segments (an assumption of ours, not in the paper; `src/rcdpr/cases/README.md`); the "
+        "10 cm positions do not contain the 25 cm ones (only the segment ends and a few heights "
+        "are shared), so a finer grid is not guaranteed to plan at least as well.", "",
+        tables.strip()])
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--case", default="tubular-outer-10cm")
@@ -325,6 +359,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-compare", action="store_true", help="skip the 25 cm reference run")
     ap.add_argument("--store", default=None, help="store directory (default: temporary)")
     ap.add_argument("--json", default=None, help="also write the raw results here")
+    ap.add_argument("--results", default=None,
+                    help="write the tables as the scale section of this page (docs/results.md)")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--verify", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--map-only", action="store_true", help=argparse.SUPPRESS)
@@ -348,6 +384,12 @@ def main(argv=None) -> int:
     if a.json:
         with open(a.json, "w") as fh:
             json.dump(runs, fh, indent=1)
+    if a.results:
+        from rcdpr.atomic import atomic_write_text
+
+        page = open(a.results).read() if os.path.exists(a.results) else ""
+        cmd = "PYTHONPATH=src python bench/bench_scale.py " + " ".join(argv or sys.argv[1:])
+        atomic_write_text(a.results, splice_section(page, section(text, cmd)))
     print(text)
     return 0
 

@@ -104,6 +104,13 @@ def main(argv=None):
         res["image"] = os.path.relpath(img, out.parent)
     res["total_s"] = time.perf_counter() - t_all
     text = render(res)
+    if out.exists():                 # the section bench/bench_scale.py wrote stays (issue 16)
+        from bench_scale import BEGIN, END, splice_section
+
+        old = out.read_text()
+        i, j = old.find(BEGIN), old.find(END)
+        if 0 <= i < j:
+            text = splice_section(text, old[i + len(BEGIN):j])
     atomic_write_text(out, text)
     print(text)
     print(f"wrote {out} in {res['total_s']:.0f} s", file=sys.stderr)
