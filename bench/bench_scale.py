@@ -361,6 +361,8 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default=None, help="also write the raw results here")
     ap.add_argument("--results", default=None,
                     help="write the tables as the scale section of this page (docs/results.md)")
+    ap.add_argument("--from-json", default=None,
+                    help="render the tables of an earlier --json instead of running")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--verify", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--map-only", action="store_true", help=argparse.SUPPRESS)
@@ -368,6 +370,28 @@ def main(argv=None) -> int:
     if a.child:
         child(a)
         return 0
+    if a.from_json:
+        with open(a.from_json) as fh:
+            runs = json.load(fh)
+    else:
+        runs = run_all(a)
+    text = report(runs, a)
+    if a.json and not a.from_json:
+        with open(a.json, "w") as fh:
+            json.dump(runs, fh, indent=1)
+    if a.results:
+        from rcdpr.atomic import atomic_write_text
+
+        page = open(a.results).read() if os.path.exists(a.results) else ""
+        cmd = "PYTHONPATH=src python bench/bench_scale.py " + " ".join(argv or sys.argv[1:])
+        atomic_write_text(a.results, splice_section(page, section(text, cmd)))
+    print(text)
+    return 0
+
+
+def run_all(a) -> dict:
+    """The children of one benchmark run: 25 cm (with the identity checks), the fine grid,
+    and its map on dask."""
     with tempfile.TemporaryDirectory(prefix="bench-scale-", dir=a.store) as tmp:
         runs = {}
         if not a.no_compare:
@@ -380,18 +404,7 @@ def main(argv=None) -> int:
         if a.dask:
             runs["dask"] = run_child(a, os.path.join(tmp, "dask"),
                                      extra + ["--dask", "--map-only"])
-    text = report(runs, a)
-    if a.json:
-        with open(a.json, "w") as fh:
-            json.dump(runs, fh, indent=1)
-    if a.results:
-        from rcdpr.atomic import atomic_write_text
-
-        page = open(a.results).read() if os.path.exists(a.results) else ""
-        cmd = "PYTHONPATH=src python bench/bench_scale.py " + " ".join(argv or sys.argv[1:])
-        atomic_write_text(a.results, splice_section(page, section(text, cmd)))
-    print(text)
-    return 0
+    return runs
 
 
 if __name__ == "__main__":

@@ -217,3 +217,45 @@ def test_exit_point_groups_equal_the_row_unique(n, m, seed):
     ref = np.stack([np.unique(q[:, c], axis=0, return_inverse=True)[1].reshape(-1)
                     for c in range(m)], axis=1)
     assert_array_equal(exit_point_groups(a), ref)
+
+
+def test_dask_worker_processes_assemble_the_same_map_on_disk(small, reference, tmp_path):
+    p, path = small
+    fm = compute_map(p, path, scheduler="local", workers=2, chunk_size=9,
+                     store=MapStore(tmp_path), out_of_core=True)
+    assert fm.meta["backend"] == "dask-local" and fm.meta["out_of_core"]
+    assert_maps_equal(fm, reference)
+
+
+def test_the_10cm_map_is_admitted_out_of_core_and_refused_in_memory(monkeypatch):
+    from rcdpr.mapping import engine
+
+    monkeypatch.setenv(admission.MEMORY_ENV, "6G")
+    n_c, n_p, m, u = 22 * 27 * 22 * 27, 450, 8, 22 * 27
+    engine._admit(n_c, n_p, m, u, out_of_core=True)   # chunks (1.5 GiB) + tables (0.2 GB)
+    with pytest.raises(admission.AdmissionError, match="give a map store"):
+        engine._admit(n_c, n_p, m, u)                  # 2 x 26 B x 159 M poses = 8.3 GB
+    assert not admission.map_fits_in_memory(n_c, n_p, engine.CELL_BYTES)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(1, 40), st.integers(1, 9), st.integers(0, 2 ** 32 - 1), st.integers(0, 5))
+def test_take_rows_reads_the_rows_of_a_memmap(n, k, seed, skip):
+    import tempfile
+
+    from rcdpr.mapping.fmap import take_rows
+
+    rng = np.random.default_rng(seed)
+    ref = rng.standard_normal((n, k))
+    with tempfile.TemporaryDirectory() as d:
+        np.save(f"{d}/a.npy", ref)
+        mm = np.load(f"{d}/a.npy", mmap_mode="r")
+        rows = rng.integers(-n, n, rng.integers(0, 3 * n))
+        rows.sort()
+        assert_array_equal(take_rows(mm, rows), ref[rows])
+        sub = mm[min(skip, n - 1):]                       # a row slice of the mapping
+        r2 = rng.integers(0, sub.shape[0], 5)
+        assert_array_equal(take_rows(sub, r2), ref[min(skip, n - 1):][r2])
+        assert_array_equal(take_rows(mm[:, ::2], r2 % n), ref[:, ::2][r2 % n])  # fallback
+        del mm, sub
+    assert_array_equal(take_rows(ref, [0, 0]), ref[[0, 0]])

@@ -15,6 +15,8 @@ Arrays are stored configuration-major, shape ``(n_configs, n_points)``; the pape
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import mmap
+import os
 from typing import ClassVar, Optional
 
 import numpy as np
@@ -22,7 +24,58 @@ import numpy as np
 from rcdpr.constraints.evaluate import CONSTRAINT_BITS
 from rcdpr.errors import ProblemError
 
-__all__ = ["FeasibilityMap"]
+__all__ = ["FeasibilityMap", "take_rows"]
+
+
+def take_rows(a, rows) -> np.ndarray:
+    """``a[rows]`` for a 2-D array; read with ``os.preadv`` when ``a`` is a C-ordered memmap.
+
+    The rows of an out-of-core map (``rcdpr.mapping.store``) are read from its file into a new
+    array, without mapping them: reading scattered rows through the mapping makes the kernel
+    map ~64 KB of cached file around each touched page ("fault-around"), e.g. 815 MiB of RSS
+    for 20,000 rows (69 MiB) of a 1.3 GB metric file. Runs of consecutive rows are one read.
+
+    Parameters
+    ----------
+    a : array_like, shape (n, k)
+    rows : array_like of int, shape (r,)
+
+    Returns
+    -------
+    ndarray, shape (r, k), ``a``'s dtype
+    """
+    idx = np.asarray(rows, dtype=np.intp).reshape(-1)
+    if not (isinstance(a, np.memmap) and a.ndim == 2 and a.flags.c_contiguous
+            and getattr(a, "_mmap", None) is not None and a.filename):
+        return np.asarray(a)[idx]
+    n = a.shape[0]
+    if idx.size and (idx.min() < -n or idx.max() >= n):
+        raise IndexError(f"row index out of range for {n} rows")
+    idx = np.where(idx < 0, idx + n, idx)
+    # file position of a[0, 0]: the mapping starts at offset rounded down to the granularity
+    start = a.offset - a.offset % mmap.ALLOCATIONGRANULARITY
+    base = np.frombuffer(a._mmap, np.uint8).ctypes.data
+    pos0 = start + (a.ctypes.data - base)
+    rb = a.strides[0]
+    out = np.empty((idx.size, a.shape[1]), dtype=a.dtype)
+    if idx.size == 0:
+        return out
+    cut = np.flatnonzero(np.diff(idx) != 1) + 1
+    firsts = np.r_[0, cut]
+    lasts = np.r_[cut, idx.size]
+    flat = memoryview(out.reshape(-1).view(np.uint8))
+    fd = os.open(a.filename, os.O_RDONLY)
+    try:
+        for i0, i1 in zip(firsts.tolist(), lasts.tolist()):
+            buf, pos = flat[i0 * rb: i1 * rb], pos0 + int(idx[i0]) * rb
+            while len(buf):
+                got = os.preadv(fd, [buf], pos)
+                if got <= 0:
+                    raise OSError(f"{a.filename}: short read at {pos}")
+                buf, pos = buf[got:], pos + got
+    finally:
+        os.close(fd)
+    return out
 
 
 @dataclass

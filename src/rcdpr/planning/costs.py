@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rcdpr.errors import ProblemError
+from rcdpr.mapping.fmap import take_rows
 
 COST_NAMES = ("mu1", "mu2", "mu3", "mu4", "mu5")
 #: metric of the feasibility map behind each additive cost
@@ -196,10 +197,10 @@ def check_metrics(fmap, configs, names) -> None:
     """Raise :class:`ProblemError` when a metric needed by ``names`` is non-finite at a
     feasible entry of the rows ``configs`` (no silent NaN).
     """
-    f = np.asarray(fmap.feasible)[configs]
+    f = take_rows(fmap.feasible, configs)
     for n in set(names) - {"mu1"}:
         attr = METRIC[n]
-        v = np.asarray(getattr(fmap, attr), dtype=float)[configs]
+        v = np.asarray(take_rows(getattr(fmap, attr), configs), dtype=float)
         bad = f & ~np.isfinite(v)
         if bad.any():
             r, i = np.argwhere(bad)[0]
@@ -230,7 +231,7 @@ def point_cost(fmap, configs, feasible, name: str, s_max: float | None = None) -
     if name not in ("mu2", "mu3", "mu4"):  # mu1 is per switch, mu5 is not additive per point
         raise ProblemError("cost", f"{name!r} has no per-point weight; expected mu2, mu3 or mu4")
     f = np.asarray(feasible, bool)
-    v = np.asarray(getattr(fmap, METRIC[name]), dtype=float)[np.asarray(configs)]
+    v = np.asarray(take_rows(getattr(fmap, METRIC[name]), configs), dtype=float)
     v = np.where(f, v, 0.0)
     if name == "mu2":
         if s_max is None:
@@ -282,7 +283,7 @@ def arc_cost(name: str, graph, fmap, switch=None, s_max=None) -> np.ndarray:
         K.arc_prefix(i64(g.arc_config), i64(g.arc_start), i64(g.arc_stop), cs, out)
         return out
     if name == "mu5":
-        x = np.where(g.feasible, np.asarray(fmap.tension_norm, float)[g.configs], 0.0)
+        x = np.where(g.feasible, np.asarray(take_rows(fmap.tension_norm, g.configs), float), 0.0)
         K.arc_std(i64(g.arc_config), i64(g.arc_start), i64(g.arc_stop),
                   np.ascontiguousarray(x), g.n_points, out)
         return out
@@ -313,7 +314,7 @@ def arc_cost_reference(name: str, graph, fmap, switch=None, s_max=None) -> np.nd
     if name == "mu5":
         from rcdpr.planning.graph import _expand
 
-        x = np.where(g.feasible, np.asarray(fmap.tension_norm, float)[g.configs], 0.0)
+        x = np.where(g.feasible, np.asarray(take_rows(fmap.tension_norm, g.configs), float), 0.0)
         c1 = np.zeros((x.shape[0], x.shape[1] + 1))
         np.cumsum(x, axis=1, out=c1[:, 1:])
         n = e - s

@@ -8,6 +8,7 @@ import numpy as np
 
 from rcdpr import admission
 from rcdpr.errors import PlanningError, ProblemError
+from rcdpr.mapping.fmap import take_rows
 from rcdpr.planning import costs as C
 from rcdpr.planning.result import (
     _NO_HANDOVER,
@@ -278,7 +279,7 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
     lam = 0.0
     meta = {}
     if obj.primary == "mu5":
-        x = np.asarray(fmap.tension_norm, float)[fc]
+        x = np.asarray(take_rows(fmap.tension_norm, fc), float)
         lo, hi = float(x[f].min()), float(x[f].max())
         refs = list(np.linspace(lo, hi, max(2, mu5_grid)))
         b_mu5 = None if budget is None else min(budget, useful_budget(n_p, st.m, budget_kind))
@@ -343,7 +344,7 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
     assign = fc[a_loc]
     tradeoff = []
     if budget is not None and obj.primary != "mu5":
-        s_max = float(np.asarray(fmap.capacity_margin, float)[fc][f].max())
+        s_max = float(np.asarray(take_rows(fmap.capacity_margin, fc), float)[f].max())
         for b in range(len(vals)):
             if np.isfinite(vals[b]):
                 t = {"budget": b, "objective_value": float(vals[b])}
