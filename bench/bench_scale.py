@@ -261,34 +261,36 @@ def report(runs: dict, args) -> str:
             base = s["stage"].replace(" (dask)", "")
             if base not in names:
                 names.append(base)
+    pk = planned_keys(runs)
+    ratio = len(pk) >= 2                  # fine grid / 25 cm (the dask run is map-only)
     head = "| stage | " + " | ".join(f"{k} wall [s] | RSS [GiB] | load" for k in keys)
-    if len(keys) >= 2:
-        head += f" | wall ratio {keys[-1]} / {keys[0]}"
+    if ratio:
+        head += f" | wall ratio {pk[-1]} / {pk[0]}"
     lines += [head + " |", "| --- |" + " ---: | ---: | ---: |" * len(keys)
-              + (" ---: |" if len(keys) >= 2 else "")]
+              + (" ---: |" if ratio else "")]
     total = {k: 0.0 for k in keys}
     for n in names:
-        row, walls = [n], []
+        row, walls = [n], {}
         for k in keys:
             s = next((s for s in runs[k]["stages"] if s["stage"].replace(" (dask)", "") == n),
                      None)
             if s is None:
                 row += ["", "", ""]
-                walls.append(None)
                 continue
             row += [f"{s['wall_s']:.2f}" + (" (failed)" if "error" in s else ""),
                     _gib(s["rss"]), f"{s['load']:.1f}"]
-            walls.append(s["wall_s"])
+            walls[k] = s["wall_s"]
             if np.isfinite(s["wall_s"]) and n != "load":
                 total[k] += s["wall_s"]
-        if len(keys) >= 2:
-            row.append(f"{walls[-1] / walls[0]:.1f}" if walls[0] and walls[-1] else "")
+        if ratio:
+            a, b = walls.get(pk[0]), walls.get(pk[-1])
+            row.append(f"{b / a:.1f}" if a and b else "")
         lines.append("| " + " | ".join(row) + " |")
     row = ["**total (without load)**"]
     for k in keys:
         row += [f"**{total[k]:.1f}**", "", ""]
-    if len(keys) >= 2:
-        row.append(f"{total[keys[-1]] / total[keys[0]]:.1f}")
+    if ratio:
+        row.append(f"{total[pk[-1]] / total[pk[0]]:.1f}")
     lines += ["| " + " | ".join(row) + " |", ""]
     # Step VII counts
     planned = [k for k in keys if "plans" in runs[k]]
