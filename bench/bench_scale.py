@@ -240,6 +240,29 @@ def planned_keys(runs) -> list:
     return [k for k in runs if "plans" in runs[k]]
 
 
+def _reading(runs, pk) -> list:
+    """One line per planner: what the fine grid changes against the 25 cm one."""
+    if len(pk) < 2:
+        return []
+    a, b = runs[pk[0]]["plans"], runs[pk[-1]]["plans"]
+    out = [f"What the finer grid changes ({pk[-1]} against {pk[0]}; a mu1 plan is one of "
+           "many with the same mu1, its other costs are not optimized and not comparable):", ""]
+    for label in a:
+        ca, cb = a[label], b.get(label, {})
+        if "error" in ca or "error" in cb:
+            continue
+        crit = "mu4" if "mu4" in label else "mu1"
+        other = "mu4" if crit == "mu1" else "mu1"
+        rel = (cb[crit] - ca[crit]) / abs(ca[crit]) if ca[crit] else 0.0
+        verdict = "the same" if cb[crit] == ca[crit] else ("lower (better)" if cb[crit] <
+                                                              ca[crit] else "higher (worse)")
+        out.append(f"- {label}: the optimized {crit} is {verdict}: {ca[crit]:.4g} -> "
+                   f"{cb[crit]:.4g} ({100 * rel:+.1f} %); {other} {ca[other]:.4g} -> "
+                   f"{cb[other]:.4g}, reconfigurations {ca['n_reconfigurations']} -> "
+                   f"{cb['n_reconfigurations']}")
+    return out + [""]
+
+
 def report(runs: dict, args) -> str:
     keys = list(runs)
     lines = [f"Pipeline map -> Step VII (h1 = {args.h1}, h2 = {args.h2}) -> planners; each case in "
@@ -314,6 +337,7 @@ def report(runs: dict, args) -> str:
                          f"{c['steps']} | {c['mu2']:.1f} | {1e3 * c['mu3']:.3f} | {c['mu4']:.1f} "
                          f"| {c['mu5']:.1f} |")
     lines.append("")
+    lines += _reading(runs, pk)
     for k in keys:
         r = runs[k]
         if "digest_other_assembly" in r:
@@ -344,6 +368,14 @@ def section(tables: str, command: str) -> str:
         "segments (an assumption of ours, not in the paper; `src/rcdpr/cases/README.md`); the "
         "10 cm positions do not contain the 25 cm ones (only the segment ends and a few heights "
         "are shared), so a finer grid is not guaranteed to plan at least as well.", "",
+        "Before the out-of-core pipeline (commit 0098973, measured 2026-12-16 04:55 under "
+        "`ulimit -v 8000000`, load 6-12): the in-memory map of the 10 cm grid was computed in "
+        "475 s at a peak RSS of 4.75 GB (the five arrays, 26 B per pose, plus the chunks), "
+        "and Step VII then failed after 6 s with a MemoryError (the whole-map run detection "
+        "allocates ~8 B per pose in int64 temporaries at once: 1.19 GiB for one cumulative sum "
+        "on top of 5 GB). Now the map goes to the store's files chunk by chunk, Step VII "
+        "cleans blocks of 4 M cells and keeps the filtered rows, and the planners read only "
+        "the rows they use (`rcdpr.mapping.fmap.take_rows`).", "",
         tables.strip()])
 
 
