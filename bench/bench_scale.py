@@ -375,7 +375,10 @@ def section(tables: str, command: str) -> str:
         "allocates ~8 B per pose in int64 temporaries at once: 1.19 GiB for one cumulative sum "
         "on top of 5 GB). Now the map goes to the store's files chunk by chunk, Step VII "
         "cleans blocks of 4 M cells and keeps the filtered rows, and the planners read only "
-        "the rows they use (`rcdpr.mapping.fmap.take_rows`).", "",
+        "the rows they use (`rcdpr.mapping.fmap.take_rows`). The 25 cm map of this code equals "
+        "the one of commit 0098973 in every field (SHA-256 prefixes feasible f91dc963b4bb2b1b, "
+        "capacity_margin c88d8909c053bc21, tension_norm 613222722ce0d0f9, position_error "
+        "3643614393ddd5ec, failed e6a7fffd37fcdd95; checked 2026-12-16).", "",
         tables.strip()])
 
 
