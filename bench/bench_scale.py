@@ -315,6 +315,13 @@ def report(runs: dict, args) -> str:
     if ratio:
         row.append(f"{total[pk[-1]] / total[pk[0]]:.1f}")
     lines += ["| " + " | ".join(row) + " |", ""]
+    if ratio:
+        fine = runs[pk[-1]]
+        peak = max(st["rss"] for st in fine["stages"])
+        ok = total[pk[-1]] <= 600 and peak <= 6e9
+        lines += [f"Target of issue 16 (map + Step VII + both planners <= 10 min wall, peak RSS "
+                  f"<= 6 GB on this 2-core machine): {total[pk[-1]]:.0f} s, {_gib(peak)} GiB: "
+                  f"**{'met' if ok else 'NOT met'}** (at the load shown).", ""]
     # Step VII counts
     planned = [k for k in keys if "plans" in runs[k]]
     lines += ["| Step VII | " + " | ".join(planned) + " |", "| --- |" + " ---: |" * len(planned)]
@@ -367,7 +374,12 @@ def section(tables: str, command: str) -> str:
         "`tubular-outer-10cm` is `tubular-outer` with the pulleys every 0.10 m on the same bar "
         "segments (an assumption of ours, not in the paper; `src/rcdpr/cases/README.md`); the "
         "10 cm positions do not contain the 25 cm ones (only the segment ends and a few heights "
-        "are shared), so a finer grid is not guaranteed to plan at least as well.", "",
+        "are shared), so a finer grid is not guaranteed to plan at least as well. The issue's "
+        "estimate of 25 x 30 x 25 x 30 = 562,500 configurations scales the value counts by 2.5; "
+        "the bars' segments hold 11 + 11 (x) and 11 + 16 (z) positions at 0.10 m, i.e. "
+        "22 x 27 x 22 x 27 = 352,836 configurations (a symmetric set of 25 x-positions does not "
+        "exist on them); the per-pose throughput of the map gives the larger case's time by "
+        "proportion (x 1.6).", "",
         "Before the out-of-core pipeline (commit 0098973, measured 2026-12-16 04:55 under "
         "`ulimit -v 8000000`, load 6-12): the in-memory map of the 10 cm grid was computed in "
         "475 s at a peak RSS of 4.75 GB (the five arrays, 26 B per pose, plus the chunks), "
