@@ -100,11 +100,10 @@ def test_corrupted_directory_is_discarded_and_recomputed(small, reference, tmp_p
         man = json.loads((d / "map.json").read_text())
         man["key"] = "0" * 64
         (d / "map.json").write_text(json.dumps(man))
-    key = json.loads((d / "map.json").read_text() or "{}").get("key") if damage == "key" else None
-    assert key != reference.key
     from rcdpr.mapping.key import map_key
 
     k = map_key(p, path)
+    assert k == reference.key
     assert store.load(k, quiet=True) is None and not d.exists()
     fm = compute_map(p, path, chunk_size=8, store=store, out_of_core=True)
     assert not fm.meta["cache_hit"]
@@ -115,12 +114,15 @@ def test_out_of_core_is_chosen_by_the_budget_and_admitted(small, tmp_path, monke
     p, path = small
     n = p.configurations().n_configs * len(path.positions)
     # in memory the map would need 2 x 26 B per pose; a budget of 3 x that is over half
-    monkeypatch.setenv(admission.MEMORY_ENV, str(int(3.0 * 26 * n)) )
+    monkeypatch.setenv(admission.MEMORY_ENV, str(int(3.0 * 26 * n)))
     assert not admission.map_fits_in_memory(p.configurations().n_configs, len(path.positions), 26)
     monkeypatch.setenv(admission.MEMORY_ENV, "4G")
-    fm = compute_map(p, path, store=MapStore(tmp_path))
+    fm = compute_map(p, path, store=MapStore(tmp_path / "a"))
     assert "out_of_core" not in fm.meta                # fits: in memory, an HDF5 file
-    monkeypatch.setenv(admission.MEMORY_ENV, str(int(3.0 * 26 * n) + (3 << 29) * 3))
+    monkeypatch.setattr(admission, "map_fits_in_memory", lambda *a: False)
+    fm = compute_map(p, path, store=MapStore(tmp_path / "b"))
+    assert fm.meta["out_of_core"] and isinstance(fm.failed, np.memmap)
+    assert "out_of_core" not in compute_map(p, path).meta   # no store: in memory, as before
     with pytest.raises(ProblemError, match="give store="):
         compute_map(p, path, out_of_core=True)
 
