@@ -189,6 +189,8 @@ def child(a) -> None:
     plans = {}
     for label, kw in (("paper mu1", dict(planner="paper", objective="mu1")),
                       ("exact mu1", dict(planner="exact", objective="mu1")),
+                      ("exact lex:mu1,mu2", dict(planner="exact", objective="lex:mu1,mu2")),
+                      ("exact lex:mu1,mu4", dict(planner="exact", objective="lex:mu1,mu4")),
                       (f"exact mu4 (budget {a.budget})",
                        dict(planner="exact", objective="mu4", budget=a.budget,
                             budget_kind="reconfigurations"))):
@@ -251,15 +253,17 @@ def _reading(runs, pk) -> list:
         ca, cb = a[label], b.get(label, {})
         if "error" in ca or "error" in cb:
             continue
-        crit = "mu4" if "mu4" in label else "mu1"
-        other = "mu4" if crit == "mu1" else "mu1"
-        rel = (cb[crit] - ca[crit]) / abs(ca[crit]) if ca[crit] else 0.0
-        verdict = "the same" if cb[crit] == ca[crit] else ("lower (better)" if cb[crit] <
-                                                              ca[crit] else "higher (worse)")
-        out.append(f"- {label}: the optimized {crit} is {verdict}: {ca[crit]:.4g} -> "
-                   f"{cb[crit]:.4g} ({100 * rel:+.1f} %); {other} {ca[other]:.4g} -> "
-                   f"{cb[other]:.4g}, reconfigurations {ca['n_reconfigurations']} -> "
-                   f"{cb['n_reconfigurations']}")
+        crits = ["mu4"] if "budget" in label else (["mu1", label[-3:]] if "lex:" in label
+                                                   else ["mu1"])
+        parts = []
+        for crit in crits:
+            better = cb[crit] > ca[crit] if crit == "mu2" else cb[crit] < ca[crit]
+            rel = (cb[crit] - ca[crit]) / abs(ca[crit]) if ca[crit] else 0.0
+            verdict = "the same" if cb[crit] == ca[crit] else ("better" if better else "worse")
+            parts.append(f"{crit} {verdict}, {ca[crit]:.4g} -> {cb[crit]:.4g} "
+                         f"({100 * rel:+.1f} %)")
+        out.append(f"- {label}: optimized " + "; then ".join(parts) + f"; reconfigurations "
+                   f"{ca['n_reconfigurations']} -> {cb['n_reconfigurations']}")
     return out + [""]
 
 
