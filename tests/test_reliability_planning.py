@@ -121,10 +121,13 @@ def test_exact_planner_over_the_memory_budget_is_refused(monkeypatch):
     (AdmissionError naming the budget), never allocated until the kernel kills the process."""
     from rcdpr import admission
 
+    from rcdpr.planning.selection import select_configurations
+
     fm, cs = random_case(5, n_c=4, n_p=40)
+    sel = select_configurations(fm, 2, 0.0)       # Step VII has its own estimate: done before
     monkeypatch.setenv(admission.MEMORY_ENV, "100")           # 100 bytes
     with pytest.raises(admission.AdmissionError) as info:
-        plan_exact(fm, "mu2", cs, h1=2, h2=0.0, budget=5)
+        plan_exact(fm, "mu2", cs, h1=2, h2=0.0, budget=5, selection=sel)
     assert info.value.field == "budget" and "the exact planner" in info.value.problem
     monkeypatch.setenv(admission.MEMORY_ENV, "1G")
     plan_exact(fm, "mu2", cs, h1=2, h2=0.0, budget=5)
