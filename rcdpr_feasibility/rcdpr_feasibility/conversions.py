@@ -32,6 +32,7 @@ import math
 
 from builtin_interfaces.msg import Duration
 import numpy as np
+from rcdpr import admission
 from rcdpr.constraints.evaluate import CONSTRAINT_BITS
 from rcdpr.errors import (Cancelled, MapStoreError, plain, ProblemError, RcdprError,
                           UnknownCaseError)
@@ -117,7 +118,16 @@ def environment_object_from_msg(obj, field='environment[0]'):
 
 
 def request_from_msg(msg):
-    """The plain request (``rcdpr.io.problem_request.build_problem``) of a ProblemDescription."""
+    """The plain request (``rcdpr.io.problem_request.build_problem``) of a ProblemDescription.
+
+    The counts are checked first (:mod:`rcdpr.admission`), before any element is converted: a
+    request of 100,000 objects is refused at once instead of after building 100,000 dicts.
+    """
+    admission.check_count('environment', len(msg.environment), admission.MAX_OBJECTS, 'objects')
+    admission.check_count('via_points', len(msg.via_points), admission.MAX_VIA_POINTS,
+                          'via points')
+    admission.check_count('segment_start', len(msg.segment_start), admission.MAX_SEGMENTS,
+                          'segments')
     if len(msg.segment_start) != len(msg.segment_end):
         raise ProblemError('segment_end', f'has {len(msg.segment_end)} entries, segment_start '
                                           f'{len(msg.segment_start)}')

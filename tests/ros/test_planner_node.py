@@ -150,6 +150,27 @@ def test_segment_orientations_and_pose_error_limits_travel_in_the_message():
     assert not np.allclose(problem.discretized_path().rotations[0], np.eye(3))   # overridden
 
 
+def test_message_counts_are_refused_before_any_element_is_converted(monkeypatch):
+    """100,000 objects (issue 14, D2) are refused by their count, naming the field, without
+    converting a single object (the conversion of each object is never called)."""
+    from rcdpr import admission
+    from rcdpr_feasibility import conversions as conv
+    from rcdpr_msgs.msg import EnvironmentObject
+
+    calls = []
+    monkeypatch.setattr(conv, "environment_object_from_msg", lambda *a: calls.append(a))
+    msg = small_problem(n_points=25)
+    msg.environment = [EnvironmentObject() for _ in range(admission.MAX_OBJECTS + 1)]
+    with pytest.raises(admission.AdmissionError) as info:
+        conv.request_from_msg(msg)
+    assert info.value.field == "environment" and "10,001 objects" in str(info.value)
+    assert calls == []
+    msg = small_problem(n_points=25)
+    msg.segment_start = [0] * (admission.MAX_SEGMENTS + 1)
+    with pytest.raises(admission.AdmissionError, match="segment_start"):
+        conv.request_from_msg(msg)
+
+
 def test_uncached_ros_terms_problem_goes_through_the_action(procs, client, tmp_path,
                                                             feas_cache):
     from rcdpr.io.problem_request import load_robot_description
