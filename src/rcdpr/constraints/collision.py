@@ -10,14 +10,18 @@ Cables are straight segments ``A_i -> B_i`` (§2.1). All distances are in metres
 * Cable-environment distances, 0 when the cable touches or enters the object: spheres
   (point-segment), capsules (segment-segment minus radius), solid finite cylinders (exact, by a
   convex 1-D minimization, see :func:`segment_cylinder_distance`), oriented boxes (slab
-  clipping, endpoints and edges) and triangle meshes (python-fcl). A collision (§3.5.3) is a
-  distance below the cable radius (:func:`environment_collision`).
+  clipping, endpoints and edges) and triangle meshes (exact per segment with python-fcl, or
+  decided against the collision threshold by a tree, an exact kernel and fcl only near the
+  threshold: :mod:`rcdpr.constraints.mesh`). A collision (§3.5.3) is a distance below the cable
+  radius (:func:`environment_collision`).
 
 The numba kernels of :mod:`rcdpr.constraints._collision_kernels` implement the hot cable-cable and
 cable-capsule loops; the numpy functions here are the references they are tested against.
 """
 
 from __future__ import annotations
+
+from typing import Optional
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -244,6 +248,11 @@ def cable_interference(distance: ArrayLike, cable_diameter: float) -> np.ndarray
     return np.asarray(distance, dtype=float) < _cable_diameter(cable_diameter)
 
 
+def environment_threshold(cable_diameter: float) -> float:
+    """The cable-environment collision distance of §3.5.3: the cable radius ``phi_c / 2`` [m]."""
+    return 0.5 * _cable_diameter(cable_diameter)
+
+
 def environment_collision(distance: ArrayLike, cable_diameter: float) -> np.ndarray:
     """Collision flag of §3.5.3: cable-environment distance below the cable radius.
 
@@ -258,7 +267,7 @@ def environment_collision(distance: ArrayLike, cable_diameter: float) -> np.ndar
     -------
     ndarray of bool, shape (...,)
     """
-    return np.asarray(distance, dtype=float) < 0.5 * _cable_diameter(cable_diameter)
+    return np.asarray(distance, dtype=float) < environment_threshold(cable_diameter)
 
 
 def segment_sphere_distance(p0: ArrayLike, p1: ArrayLike, centers: ArrayLike, radii: ArrayLike) -> np.ndarray:
@@ -477,79 +486,26 @@ def segment_box_distance(p0: ArrayLike, p1: ArrayLike, centers: ArrayLike, rotat
     return np.where(hit, 0.0, dist)
 
 
-def _winding_number(x, tri):
-    """Generalized winding number of points (k, 3) w.r.t. a closed triangle mesh (t, 3, 3)."""
-    a = tri[None, :, 0] - x[:, None]
-    b = tri[None, :, 1] - x[:, None]
-    c = tri[None, :, 2] - x[:, None]
-    la, lb, lc = (np.linalg.norm(v, axis=-1) for v in (a, b, c))
-    num = np.einsum("kti,kti->kt", a, np.cross(b, c))
-    den = (la * lb * lc + np.einsum("kti,kti->kt", a, b) * lc + np.einsum("kti,kti->kt", b, c) * la
-           + np.einsum("kti,kti->kt", c, a) * lb)
-    return np.arctan2(num, den).sum(-1) / (2.0 * np.pi)
-
-
 def segment_mesh_distance(p0: ArrayLike, p1: ArrayLike, meshes) -> np.ndarray:
-    """Distance from segments to triangle meshes with python-fcl (0 when colliding).
+    """Exact distance from segments to triangle meshes, per segment with python-fcl.
 
-    Each mesh becomes an fcl ``BVHModel`` (OBB-RSS); each segment an fcl capsule of radius 0.
-    The fcl distance is to the mesh surface; for a watertight mesh a segment that lies entirely
-    inside (winding number of ``p0`` > 1/2, and no surface crossing) counts as colliding too.
-    fcl has no batched query, so this loops in Python over segments x meshes (~10-50 us per
-    pair): meant for the few meshes of an environment, not for the hot loop.
-
-    Parameters
-    ----------
-    p0, p1 : array_like, shape (..., 3)
-        Segment end points [m].
-    meshes : sequence of trimesh.Trimesh
-        In the world frame.
-
-    Returns
-    -------
-    d : ndarray, shape (..., n_meshes)
+    See :func:`rcdpr.constraints.mesh.segment_mesh_distance` (this name is kept for the callers
+    of this module).
     """
-    import fcl
+    from rcdpr.constraints.mesh import segment_mesh_distance as exact
 
-    p0, p1 = _segments(p0, p1)
-    batch = p0.shape[:-1]
-    P0, P1 = p0.reshape(-1, 3), p1.reshape(-1, 3)
-    out = np.empty((P0.shape[0], len(meshes)))
-    req = fcl.DistanceRequest()
-    for j, mesh in enumerate(meshes):
-        v = np.asarray(getattr(mesh, "vertices", None), dtype=float)
-        f = np.asarray(getattr(mesh, "faces", None))
-        if v.ndim != 2 or v.shape[1:] != (3,) or f.ndim != 2 or f.shape[1:] != (3,) or len(f) == 0:
-            raise ProblemError(f"meshes[{j}]", "expected a trimesh.Trimesh with vertices (n, 3) and faces (t, 3)")
-        if not np.all(np.isfinite(v)):
-            raise ProblemError(f"meshes[{j}].vertices", "contains NaN or inf")
-        bvh = fcl.BVHModel()
-        bvh.beginModel(len(v), len(f))
-        bvh.addSubModel(v, f.astype(np.int32))
-        bvh.endModel()
-        obj = fcl.CollisionObject(bvh, fcl.Transform())
-        closed = bool(getattr(mesh, "is_watertight", False))
-        inside = np.abs(_winding_number(P0, v[f])) > 0.5 if closed else np.zeros(len(P0), bool)
-        for i in range(P0.shape[0]):
-            seg = P1[i] - P0[i]
-            L = float(np.linalg.norm(seg))
-            rot = _rotation_z_to(seg / L) if L > 0 else np.eye(3)
-            cap = fcl.CollisionObject(fcl.Capsule(0.0, L), fcl.Transform(rot, 0.5 * (P0[i] + P1[i])))
-            d = fcl.distance(obj, cap, req, fcl.DistanceResult())
-            out[i, j] = 0.0 if (d <= 0.0 or inside[i]) else d
-    return out.reshape(batch + (len(meshes),))
+    return exact(p0, p1, meshes)
 
 
-def _rotation_z_to(z):
-    """A rotation matrix whose third column is the unit vector z."""
-    a = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(a, z)
-    x /= np.linalg.norm(x)
-    return np.column_stack([x, np.cross(z, x), z])
-
-
-def environment_min_distance(p0: ArrayLike, p1: ArrayLike, env) -> np.ndarray:
+def environment_min_distance(p0: ArrayLike, p1: ArrayLike, env, *,
+                             decide_below: Optional[float] = None) -> np.ndarray:
     """Smallest distance from each segment (cable) to any environment object (§3.5.3).
+
+    Primitives (capsules, spheres, cylinders, boxes) are exact. Meshes are exact (per-segment
+    fcl, :func:`segment_mesh_distance`) unless ``decide_below`` is given: then only the side of
+    that threshold is exact (:func:`rcdpr.constraints.mesh.segment_mesh_decided`), i.e.
+    ``(d < decide_below)`` is the exact decision while ``d`` itself may be a bound -- all the
+    feasibility map needs, at a fraction of the cost.
 
     Parameters
     ----------
@@ -561,6 +517,8 @@ def environment_min_distance(p0: ArrayLike, p1: ArrayLike, env) -> np.ndarray:
         radius)``, ``cylinders() -> (p0, p1, radius)``, ``boxes() -> (center, rotation,
         half_extents)`` and ``meshes() -> list[trimesh.Trimesh]`` in the world frame
         (:class:`rcdpr.model.Environment`).
+    decide_below : float, optional
+        Collision threshold [m] (:func:`environment_threshold`) for the fast mesh decision.
 
     Returns
     -------
@@ -583,5 +541,10 @@ def environment_min_distance(p0: ArrayLike, p1: ArrayLike, env) -> np.ndarray:
             d = np.minimum(d, fn(arrays))
     meshes = list(env.meshes())
     if meshes:
-        d = np.minimum(d, segment_mesh_distance(p0, p1, meshes).min(-1))
+        if decide_below is None:
+            d = np.minimum(d, segment_mesh_distance(p0, p1, meshes).min(-1))
+        else:
+            from rcdpr.constraints.mesh import segment_mesh_decided
+
+            d = np.minimum(d, segment_mesh_decided(p0, p1, meshes, decide_below).min(-1))
     return d

@@ -92,7 +92,9 @@ class MapContext:
     utab : (m, U, n_P, 3); ltab : (m, U, n_P)
         Unit vectors and lengths [m].
     dtab : (m, U, n_P)
-        Cable-environment distance [m] (padding: inf).
+        Cable-environment distance [m] (padding: inf); exact for primitives, for meshes a
+        value on the same side of the collision threshold as the exact distance
+        (``decide_below`` of :func:`rcdpr.constraints.collision.environment_min_distance`).
     """
 
     problem: object
@@ -163,6 +165,7 @@ def prepare(problem, path=None, settings: Optional[MapSettings] = None) -> MapCo
     ltab = np.ones((m, U, n_p))
     dtab = np.full((m, U, n_p), np.inf)
     r_all = np.empty((n_p, m, 3))
+    thr = collision.environment_threshold(consts["diameter"])
     for c in range(m):
         u_pts = np.asarray(exits[c], float).reshape(-1, 3)
         n_u = u_pts.shape[0]
@@ -174,8 +177,10 @@ def prepare(problem, path=None, settings: Optional[MapSettings] = None) -> MapCo
         ltab[c, :n_u] = g.length[:, :, 0]
         wtab[c, :n_u] = statics.wrench_matrix(g.unit, g.r)[:, :, :, 0]
         b = pos[None, :, :] + g.r[:, :, 0, :]
+        # only the side of the collision threshold matters to the map (mesh distances are
+        # decided, not computed, where they are far from it: rcdpr.constraints.mesh)
         d = collision.environment_min_distance(np.broadcast_to(u_pts[:, None, :], b.shape), b,
-                                               problem.environment)
+                                               problem.environment, decide_below=thr)
         dtab[c, :n_u] = np.broadcast_to(np.asarray(d, float), (n_u, n_p))
     platform = pos[:, None, :] + r_all
     return MapContext(problem=problem, settings=settings, positions=pos, rotations=rot,

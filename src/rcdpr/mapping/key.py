@@ -42,6 +42,7 @@ KERNEL_VERSION = "feasibility-1"
 KERNEL_MODULES = ("constraints.statics", "constraints.wrench", "constraints._wrench_kernels",
                   "constraints.stiffness", "constraints._stiffness_kernels",
                   "constraints.collision", "constraints._collision_kernels",
+                  "constraints.mesh", "constraints._mesh_kernels",
                   "constraints.evaluate", "constraints.validation", "mapping.engine",
                   "mapping._kernels", "model.expr", "model.fields", "model.pose", "model.robot",
                   "model.layout", "model.task", "model.environment", "model.problem")

@@ -1,0 +1,391 @@
+"""Compiled kernels: an AABB tree over a triangle mesh and the cable-mesh threshold decision.
+
+Hand-written because neither python-fcl nor trimesh has a batched segment-mesh distance: fcl
+answers one (segment, mesh) pair per Python call (~100 us on a 40,960-triangle mesh), which is
+~44 s for the 432,000 (cable, distinct exit point, path point) segments of the outer map.
+These kernels decide ``distance < threshold`` for most segments with exact arithmetic (a
+bounding-box tree and exact segment-triangle distances) and leave to fcl only the segments
+whose distance lies within a tolerance band around the threshold
+(:mod:`rcdpr.constraints.mesh`, which states why the decision is the one of fcl).
+
+* :func:`build_tree`: median-split AABB tree (leaves of at most ``leaf_size`` triangles).
+* :func:`seg_tri_dist`: exact distance between a segment and a triangle: 0 if the segment
+  crosses the triangle's interior, else the smallest of the two end-point-to-triangle
+  distances (Ericson, *Real-Time Collision Detection* §5.1.5) and the three segment-edge
+  distances (:func:`rcdpr.constraints._collision_kernels.seg_seg_dist`). When the closest pair
+  has the segment point interior and the triangle point interior to the face, the segment is
+  parallel to the face (the distance to the plane is linear along the segment) and sliding
+  along it reaches an end point or an edge at the same distance, so these candidates are exact.
+* :func:`decide_fans`: for each fan of segments from one point to consecutive end points,
+  the tree is traversed once with the fan's bound; if a leaf survives, each segment of the
+  fan traverses the tree with its own bound and tests the triangles of the leaves it meets.
+* :func:`winding_numbers`: generalized winding numbers (inside test of a watertight mesh).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from rcdpr.constraints._collision_kernels import seg_seg_dist
+
+_TINY_AREA = 1e-30  # squared doubled area below which a triangle is degenerate [m^4]
+
+#: Segment states returned by :func:`decide_fans`.
+FREE, HIT, BAND = 0, 1, 2
+
+
+# ----------------------------------------------------------------------------- tree
+@njit(cache=True)
+def build_tree(tri, leaf_size):
+    """Median-split AABB tree over triangles.
+
+    Parameters
+    ----------
+    tri : float (t, 3, 3)
+        Triangle vertices [m].
+    leaf_size : int
+
+    Returns
+    -------
+    lo, hi : float (n_nodes, 3)
+        Node boxes (bounds of the vertices of the node's triangles) [m].
+    left, right : int (n_nodes,)
+        Children (-1 for a leaf).
+    start, count : int (n_nodes,)
+        A leaf's triangles are ``order[start:start + count]``.
+    order : int (t,)
+        Permutation of the triangles.
+    """
+    t = tri.shape[0]
+    cen = np.empty((t, 3))
+    for k in range(t):
+        for a in range(3):
+            cen[k, a] = (tri[k, 0, a] + tri[k, 1, a] + tri[k, 2, a]) / 3.0
+    cap = 2 * t + 1  # a binary tree with t non-empty leaves at most has 2 t - 1 nodes
+    lo = np.empty((cap, 3))
+    hi = np.empty((cap, 3))
+    left = np.full(cap, -1, dtype=np.int64)
+    right = np.full(cap, -1, dtype=np.int64)
+    start = np.zeros(cap, dtype=np.int64)
+    count = np.zeros(cap, dtype=np.int64)
+    order = np.arange(t)
+    n = 1
+    start[0] = 0
+    count[0] = t
+    stack = np.empty(cap, dtype=np.int64)
+    sp = 0
+    stack[sp] = 0
+    sp += 1
+    while sp > 0:
+        sp -= 1
+        node = stack[sp]
+        s, c = start[node], count[node]
+        for a in range(3):
+            lo[node, a] = math.inf
+            hi[node, a] = -math.inf
+        clo = np.full(3, math.inf)
+        chi = np.full(3, -math.inf)
+        for k in range(s, s + c):
+            q = order[k]
+            for a in range(3):
+                for v in range(3):
+                    x = tri[q, v, a]
+                    if x < lo[node, a]:
+                        lo[node, a] = x
+                    if x > hi[node, a]:
+                        hi[node, a] = x
+                if cen[q, a] < clo[a]:
+                    clo[a] = cen[q, a]
+                if cen[q, a] > chi[a]:
+                    chi[a] = cen[q, a]
+        if c <= leaf_size:
+            continue
+        axis = 0
+        for a in range(1, 3):
+            if chi[a] - clo[a] > chi[axis] - clo[axis]:
+                axis = a
+        sub = order[s:s + c].copy()
+        key = np.empty(c)
+        for k in range(c):
+            key[k] = cen[sub[k], axis]
+        srt = np.argsort(key, kind="mergesort")
+        for k in range(c):
+            order[s + k] = sub[srt[k]]
+        half = c // 2
+        start[n], count[n] = s, half
+        start[n + 1], count[n + 1] = s + half, c - half
+        stack[sp], stack[sp + 1] = n, n + 1
+        sp += 2
+        left[node] = n
+        right[node] = n + 1
+        n += 2
+    return lo[:n].copy(), hi[:n].copy(), left[:n].copy(), right[:n].copy(), start[:n].copy(), \
+        count[:n].copy(), order
+
+
+@njit(cache=True, inline="always")
+def _seg_box(p0x, p0y, p0z, dx, dy, dz, lo, hi, node, pad):
+    """Whether the segment p0 + s d, s in [0, 1], meets the node box grown by ``pad`` (slabs)."""
+    tmin, tmax = 0.0, 1.0
+    for a in range(3):
+        if a == 0:
+            p, d = p0x, dx
+        elif a == 1:
+            p, d = p0y, dy
+        else:
+            p, d = p0z, dz
+        bl, bh = lo[node, a] - pad, hi[node, a] + pad
+        if d == 0.0:
+            if p < bl or p > bh:
+                return False
+        else:
+            t1, t2 = (bl - p) / d, (bh - p) / d
+            if t1 > t2:
+                t1, t2 = t2, t1
+            if t1 > tmin:
+                tmin = t1
+            if t2 < tmax:
+                tmax = t2
+            if tmin > tmax:
+                return False
+    return True
+
+
+# ----------------------------------------------------------------------------- distances
+@njit(cache=True)
+def pt_tri_dist(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
+    """Distance from a point to a triangle (Ericson §5.1.5; degenerate: to its edges)."""
+    abx, aby, abz = bx - ax, by - ay, bz - az
+    acx, acy, acz = cx - ax, cy - ay, cz - az
+    nx, ny, nz = aby * acz - abz * acy, abz * acx - abx * acz, abx * acy - aby * acx
+    if nx * nx + ny * ny + nz * nz <= _TINY_AREA:
+        return min(min(seg_seg_dist(px, py, pz, px, py, pz, ax, ay, az, bx, by, bz),
+                       seg_seg_dist(px, py, pz, px, py, pz, bx, by, bz, cx, cy, cz)),
+                   seg_seg_dist(px, py, pz, px, py, pz, cx, cy, cz, ax, ay, az))
+    apx, apy, apz = px - ax, py - ay, pz - az
+    d1 = abx * apx + aby * apy + abz * apz
+    d2 = acx * apx + acy * apy + acz * apz
+    if d1 <= 0.0 and d2 <= 0.0:
+        qx, qy, qz = ax, ay, az
+    else:
+        bpx, bpy, bpz = px - bx, py - by, pz - bz
+        d3 = abx * bpx + aby * bpy + abz * bpz
+        d4 = acx * bpx + acy * bpy + acz * bpz
+        cpx, cpy, cpz = px - cx, py - cy, pz - cz
+        d5 = abx * cpx + aby * cpy + abz * cpz
+        d6 = acx * cpx + acy * cpy + acz * cpz
+        vc = d1 * d4 - d3 * d2
+        vb = d5 * d2 - d1 * d6
+        va = d3 * d6 - d5 * d4
+        if d3 >= 0.0 and d4 <= d3:
+            qx, qy, qz = bx, by, bz
+        elif d6 >= 0.0 and d5 <= d6:
+            qx, qy, qz = cx, cy, cz
+        elif vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+            v = d1 / (d1 - d3)
+            qx, qy, qz = ax + v * abx, ay + v * aby, az + v * abz
+        elif vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+            w = d2 / (d2 - d6)
+            qx, qy, qz = ax + w * acx, ay + w * acy, az + w * acz
+        elif va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+            w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+            qx, qy, qz = bx + w * (cx - bx), by + w * (cy - by), bz + w * (cz - bz)
+        else:
+            den = 1.0 / (va + vb + vc)
+            v = vb * den
+            w = vc * den
+            qx = ax + abx * v + acx * w
+            qy = ay + aby * v + acy * w
+            qz = az + abz * v + acz * w
+    ex, ey, ez = px - qx, py - qy, pz - qz
+    return math.sqrt(ex * ex + ey * ey + ez * ez)
+
+
+@njit(cache=True)
+def seg_tri_dist(p0x, p0y, p0z, p1x, p1y, p1z, ax, ay, az, bx, by, bz, cx, cy, cz):
+    """Exact distance between the segment [p0, p1] and the triangle abc (module docstring)."""
+    abx, aby, abz = bx - ax, by - ay, bz - az
+    acx, acy, acz = cx - ax, cy - ay, cz - az
+    nx, ny, nz = aby * acz - abz * acy, abz * acx - abx * acz, abx * acy - aby * acx
+    s0 = nx * (p0x - ax) + ny * (p0y - ay) + nz * (p0z - az)
+    s1 = nx * (p1x - ax) + ny * (p1y - ay) + nz * (p1z - az)
+    if (s0 < 0.0 < s1) or (s1 < 0.0 < s0):
+        # the segment crosses the plane: is the crossing point inside the triangle?
+        t = s0 / (s0 - s1)
+        xx, xy, xz = p0x + t * (p1x - p0x), p0y + t * (p1y - p0y), p0z + t * (p1z - p0z)
+        inside = True
+        for e in range(3):
+            if e == 0:
+                ux, uy, uz, vx, vy, vz = ax, ay, az, bx, by, bz
+            elif e == 1:
+                ux, uy, uz, vx, vy, vz = bx, by, bz, cx, cy, cz
+            else:
+                ux, uy, uz, vx, vy, vz = cx, cy, cz, ax, ay, az
+            ex, ey, ez = vx - ux, vy - uy, vz - uz
+            wx, wy, wz = xx - ux, xy - uy, xz - uz
+            cxx, cxy, cxz = ey * wz - ez * wy, ez * wx - ex * wz, ex * wy - ey * wx
+            if cxx * nx + cxy * ny + cxz * nz < 0.0:
+                inside = False
+                break
+        if inside:
+            return 0.0
+    d = min(pt_tri_dist(p0x, p0y, p0z, ax, ay, az, bx, by, bz, cx, cy, cz),
+            pt_tri_dist(p1x, p1y, p1z, ax, ay, az, bx, by, bz, cx, cy, cz))
+    d = min(d, seg_seg_dist(p0x, p0y, p0z, p1x, p1y, p1z, ax, ay, az, bx, by, bz))
+    d = min(d, seg_seg_dist(p0x, p0y, p0z, p1x, p1y, p1z, bx, by, bz, cx, cy, cz))
+    return min(d, seg_seg_dist(p0x, p0y, p0z, p1x, p1y, p1z, cx, cy, cz, ax, ay, az))
+
+
+@njit(cache=True)
+def seg_tri_dist_many(P0, P1, tri, out):
+    """``out[k] = seg_tri_dist(P0[k], P1[k], tri[k])`` (for the tests)."""
+    for k in range(P0.shape[0]):
+        out[k] = seg_tri_dist(P0[k, 0], P0[k, 1], P0[k, 2], P1[k, 0], P1[k, 1], P1[k, 2],
+                              tri[k, 0, 0], tri[k, 0, 1], tri[k, 0, 2], tri[k, 1, 0], tri[k, 1, 1],
+                              tri[k, 1, 2], tri[k, 2, 0], tri[k, 2, 1], tri[k, 2, 2])
+
+
+@njit(cache=True, parallel=True)
+def winding_numbers(x, tri, out):
+    """Generalized winding number of points (k, 3) w.r.t. a triangle mesh (t, 3, 3).
+
+    ``sum_t 2 atan2(a . (b x c), |a||b||c| + (a.b)|c| + (b.c)|a| + (c.a)|b|) / (4 pi)`` with
+    ``a, b, c`` the triangle's vertices relative to the point (van Oosterom & Strackee 1983:
+    the solid angle of each triangle); 1 inside a closed mesh, 0 outside.
+    """
+    for k in prange(x.shape[0]):
+        px, py, pz = x[k, 0], x[k, 1], x[k, 2]
+        acc = 0.0
+        for t in range(tri.shape[0]):
+            ax, ay, az = tri[t, 0, 0] - px, tri[t, 0, 1] - py, tri[t, 0, 2] - pz
+            bx, by, bz = tri[t, 1, 0] - px, tri[t, 1, 1] - py, tri[t, 1, 2] - pz
+            cx, cy, cz = tri[t, 2, 0] - px, tri[t, 2, 1] - py, tri[t, 2, 2] - pz
+            la = math.sqrt(ax * ax + ay * ay + az * az)
+            lb = math.sqrt(bx * bx + by * by + bz * bz)
+            lc = math.sqrt(cx * cx + cy * cy + cz * cz)
+            num = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
+            den = (la * lb * lc + (ax * bx + ay * by + az * bz) * lc
+                   + (bx * cx + by * cy + bz * cz) * la + (cx * ax + cy * ay + cz * az) * lb)
+            acc += math.atan2(num, den)
+        out[k] = acc / (2.0 * math.pi)
+
+
+# ----------------------------------------------------------------------------- decision
+_STACK = 130  # DFS stack: depth + 1 entries; a median split is at most log2(t) + 1 deep
+
+
+@njit(cache=True)
+def _any_leaf(cx, cy, cz, dx, dy, dz, pad, lo, hi, left, stack):
+    """Whether a leaf box grown by ``pad`` meets the segment c + s d."""
+    sp = 0
+    stack[sp] = 0
+    sp += 1
+    while sp > 0:
+        sp -= 1
+        node = stack[sp]
+        if not _seg_box(cx, cy, cz, dx, dy, dz, lo, hi, node, pad):
+            continue
+        if left[node] < 0:
+            return True
+        stack[sp] = left[node]
+        stack[sp + 1] = left[node] + 1
+        sp += 2
+    return False
+
+
+@njit(cache=True)
+def _segment_min(ax, ay, az, bx, by, bz, lo_thr, hi_thr, tri, lo, hi, left, start, count,
+                 order, stack):
+    """Exact distance to the nearest triangle within ``hi_thr`` (inf if none).
+
+    Returns early with the first distance found below ``lo_thr``.
+    """
+    dx, dy, dz = bx - ax, by - ay, bz - az
+    best = math.inf
+    sp = 0
+    stack[sp] = 0
+    sp += 1
+    while sp > 0:
+        sp -= 1
+        node = stack[sp]
+        if not _seg_box(ax, ay, az, dx, dy, dz, lo, hi, node, hi_thr):
+            continue
+        if left[node] >= 0:
+            stack[sp] = left[node]
+            stack[sp + 1] = left[node] + 1
+            sp += 2
+            continue
+        for j in range(start[node], start[node] + count[node]):
+            t = order[j]
+            d = seg_tri_dist(ax, ay, az, bx, by, bz,
+                             tri[t, 0, 0], tri[t, 0, 1], tri[t, 0, 2],
+                             tri[t, 1, 0], tri[t, 1, 1], tri[t, 1, 2],
+                             tri[t, 2, 0], tri[t, 2, 1], tri[t, 2, 2])
+            if d < best:
+                best = d
+                if best < lo_thr:
+                    return best
+    return best
+
+
+@njit(cache=True, parallel=True)
+def decide_fans(P0, P1, fan_start, lo_thr, hi_thr, tri, lo, hi, left, right, start, count, order,
+                state, value):
+    """Decide ``distance(segment, mesh) < threshold`` per segment, fan by fan.
+
+    Parameters
+    ----------
+    P0, P1 : float (n, 3)
+        Segments [m]; a fan ``f`` is ``fan_start[f]:fan_start[f + 1]``, all with the same
+        ``P0`` row.
+    fan_start : int (n_fans + 1,)
+    lo_thr, hi_thr : float
+        ``threshold - tol`` and ``threshold + tol`` [m].
+    tri, lo, hi, left, right, start, count, order
+        The mesh and its tree (:func:`build_tree`; ``right = left + 1``).
+    state : int8 (n,), out
+        :data:`HIT` (exact distance < lo_thr), :data:`FREE` (>= hi_thr), :data:`BAND`.
+    value : float (n,), out
+        HIT: an exact distance to one triangle (< lo_thr); FREE: ``hi_thr`` (a lower bound);
+        BAND: the exact distance to the mesh surface.
+    """
+    n_fans = fan_start.shape[0] - 1
+    for f in prange(n_fans):
+        s, e = fan_start[f], fan_start[f + 1]
+        ax, ay, az = P0[s, 0], P0[s, 1], P0[s, 2]
+        # the fan's end points lie in the ball (c, rho): every segment of the fan is within
+        # rho of the segment a -> c, so a box farther than hi_thr + rho from a -> c is
+        # farther than hi_thr from every segment of the fan
+        cx, cy, cz = 0.0, 0.0, 0.0
+        for k in range(s, e):
+            cx += P1[k, 0]
+            cy += P1[k, 1]
+            cz += P1[k, 2]
+        cx /= e - s
+        cy /= e - s
+        cz /= e - s
+        rho = 0.0
+        for k in range(s, e):
+            r = math.sqrt((P1[k, 0] - cx) ** 2 + (P1[k, 1] - cy) ** 2 + (P1[k, 2] - cz) ** 2)
+            if r > rho:
+                rho = r
+        stack = np.empty(_STACK, dtype=np.int64)
+        near = _any_leaf(ax, ay, az, cx - ax, cy - ay, cz - az, hi_thr + rho * (1.0 + 1e-12),
+                         lo, hi, left, stack)
+        for k in range(s, e):
+            best = math.inf
+            if near:
+                best = _segment_min(ax, ay, az, P1[k, 0], P1[k, 1], P1[k, 2], lo_thr, hi_thr,
+                                    tri, lo, hi, left, start, count, order, stack)
+            if best < lo_thr:
+                state[k] = HIT
+                value[k] = best
+            elif best >= hi_thr:
+                state[k] = FREE
+                value[k] = hi_thr
+            else:
+                state[k] = BAND
+                value[k] = best

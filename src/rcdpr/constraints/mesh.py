@@ -1,0 +1,340 @@
+"""Cable-mesh distances: exact per segment (python-fcl), and decided against a threshold fast.
+
+The feasibility map only needs, per cable segment, whether its distance to the environment is
+below the collision threshold ``phi_c / 2`` (§3.5.3, :func:`rcdpr.constraints.collision.
+environment_collision`); the distance itself is not stored. For a CAD mesh of 10^4-10^6
+triangles the exact per-segment fcl query (:func:`segment_mesh_distance`, one Python call per
+segment and mesh, ~100 us at 40,960 triangles) dominates the map (issue 16: 44 s of 50 s on
+the outer case). :func:`segment_mesh_decided` gives the same decision at a fraction of the cost:
+
+1. **Index, once per mesh** (:func:`mesh_index`): the world-frame triangles, a median-split
+   AABB tree (:func:`rcdpr.constraints._mesh_kernels.build_tree`), the fcl ``BVHModel`` and
+   whether the mesh is watertight, cached under the SHA-256 of the vertex and face bytes. The
+   map key covers the mesh file's digest, scale and pose, hence these bytes: a cached index is
+   never stale for a map.
+2. **Fans** (per distinct exit point): consecutive segments sharing their start point ``a``
+   (one exit point to consecutive path points, at most :data:`FAN_SIZE`) form a fan. With
+   ``c`` the mean of the fan's end points and ``rho`` their largest distance to ``c``, every
+   segment ``a -> b`` of the fan lies within ``rho`` of ``a -> c`` (the points
+   ``a + s (b - a)`` and ``a + s (c - a)`` are ``s |b - c| <= rho`` apart). A tree node whose
+   box, grown by ``threshold + tol + rho`` in every axis, does not meet ``a -> c`` is therefore
+   farther than ``threshold + tol`` from every segment of the fan (a grown box contains the
+   Minkowski sum of the box and the ball). The tree is traversed once per fan, from the root
+   (the per-object bound) down to the leaves.
+3. **Per segment**, only the surviving leaves whose box grown by ``threshold + tol`` meets the
+   segment are examined, with the exact segment-triangle distance
+   (:func:`rcdpr.constraints._mesh_kernels.seg_tri_dist`), stopping at the first triangle
+   closer than ``threshold - tol``. The segment is decided *hit* (a triangle is closer than
+   ``threshold - tol``), *free* (every triangle is at least ``threshold + tol`` away) or falls
+   in the *band* in between.
+4. **Only band segments get the fcl distance**, through the very call of
+   :func:`segment_mesh_distance`, so their value is the reference's to the bit.
+5. **Inside**: for a watertight mesh a segment whose start point has a winding number above
+   1/2 counts as colliding (distance 0), in both functions; it is computed once per distinct
+   start point inside the mesh's bounding box (:func:`_mesh_kernels.winding_numbers`).
+
+Why this gives the reference's decision exactly: where the exact distance is below
+``threshold - tol`` or at least ``threshold + tol``, fcl's distance is on the same side of
+``threshold`` as long as fcl's error is below ``tol``. fcl computes capsule-triangle distances
+with GJK (libccd, tolerance 1e-6 relative); :data:`BAND_TOL` = 1e-5 m is more than 10x the
+largest disagreement measured between fcl and the exact kernel (tests/test_mesh.py, random
+segments against a 40,960-triangle mesh and against near-touching triangles: below 1e-7 m).
+The cost of a wider band is only more fcl calls (on the outer case a handful per million).
+"""
+
+from __future__ import annotations
+
+import collections
+import hashlib
+import threading
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from rcdpr.errors import ProblemError
+
+__all__ = ["MeshIndex", "mesh_index", "segment_mesh_distance", "segment_mesh_decided",
+           "capsules_mesh", "BAND_TOL", "FAN_SIZE", "LEAF_SIZE"]
+
+#: Half-width of the band around the threshold where fcl decides [m] (module docstring).
+BAND_TOL = 1e-5
+#: Segments per fan (consecutive path points from one exit point); 16 measured fastest of
+#: 4, 8, 16, 32, 64 on the outer case with the 40,960-triangle structure.
+FAN_SIZE = 16
+#: Triangles per tree leaf.
+LEAF_SIZE = 8
+#: Meshes kept in the index cache (one per distinct mesh content).
+CACHE_SIZE = 8
+
+
+@dataclass
+class MeshIndex:
+    """A triangle mesh prepared for segment queries (built once, :func:`mesh_index`).
+
+    Attributes
+    ----------
+    digest : str
+        SHA-256 of the vertex (float64) and face (int64) bytes.
+    vertices : float (n, 3); faces : int (t, 3)
+        World frame [m].
+    triangles : float (t, 3, 3)
+    watertight : bool
+        ``trimesh.Trimesh.is_watertight`` (then a segment starting inside counts as colliding).
+    tree : tuple
+        ``(lo, hi, left, right, start, count, order)`` of :func:`_mesh_kernels.build_tree`.
+    """
+
+    digest: str
+    vertices: np.ndarray
+    faces: np.ndarray
+    triangles: np.ndarray
+    watertight: bool
+    tree: tuple
+    _fcl: Any = field(default=None, repr=False)
+    _lock: Any = field(default_factory=threading.Lock, repr=False)
+
+    def fcl_object(self):
+        """The fcl ``CollisionObject`` of the mesh (OBB-RSS ``BVHModel``), built on first use."""
+        with self._lock:
+            if self._fcl is None:
+                import fcl
+
+                bvh = fcl.BVHModel()
+                bvh.beginModel(len(self.vertices), len(self.faces))
+                bvh.addSubModel(self.vertices, self.faces.astype(np.int32))
+                bvh.endModel()
+                self._fcl = fcl.CollisionObject(bvh, fcl.Transform())
+            return self._fcl
+
+    def inside(self, points: np.ndarray) -> np.ndarray:
+        """``|winding number| > 1/2`` of points (k, 3) for a watertight mesh, else all False.
+
+        Computed once per distinct point, and only for points in the mesh's bounding box (the
+        winding number of a closed surface is 0 outside it).
+        """
+        out = np.zeros(len(points), dtype=bool)
+        if not self.watertight or len(points) == 0:
+            return out
+        from rcdpr.constraints import _mesh_kernels as kern
+
+        lo, hi = self.tree[0][0], self.tree[1][0]
+        boxed = np.flatnonzero(np.all((points >= lo) & (points <= hi), axis=1))
+        if boxed.size:
+            uniq, inv = np.unique(points[boxed], axis=0, return_inverse=True)
+            w = np.empty(len(uniq))
+            kern.winding_numbers(np.ascontiguousarray(uniq), self.triangles, w)
+            out[boxed] = np.abs(w[inv.reshape(-1)]) > 0.5
+        return out
+
+
+_cache: "collections.OrderedDict[str, MeshIndex]" = collections.OrderedDict()
+_cache_lock = threading.Lock()
+
+
+def mesh_index(mesh, where: str = "meshes[0]") -> MeshIndex:
+    """The (cached) :class:`MeshIndex` of a ``trimesh.Trimesh`` in the world frame.
+
+    Raises
+    ------
+    ProblemError
+        Naming ``where`` if the object is not a triangle mesh or has non-finite vertices.
+    """
+    v = np.asarray(getattr(mesh, "vertices", None), dtype=float)
+    f = np.asarray(getattr(mesh, "faces", None))
+    if v.ndim != 2 or v.shape[1:] != (3,) or f.ndim != 2 or f.shape[1:] != (3,) or len(f) == 0:
+        raise ProblemError(where, "expected a trimesh.Trimesh with vertices (n, 3) and faces (t, 3)")
+    if not np.all(np.isfinite(v)):
+        raise ProblemError(f"{where}.vertices", "contains NaN or inf")
+    v = np.ascontiguousarray(v)
+    f = np.ascontiguousarray(f, dtype=np.int64)
+    if f.min() < 0 or f.max() >= len(v):
+        raise ProblemError(f"{where}.faces", f"vertex indices must be in [0, {len(v) - 1}]")
+    h = hashlib.sha256(v.tobytes())
+    h.update(f.tobytes())
+    closed = bool(getattr(mesh, "is_watertight", False))
+    digest = h.hexdigest() + ("-closed" if closed else "")
+    with _cache_lock:
+        hit = _cache.get(digest)
+        if hit is not None:
+            _cache.move_to_end(digest)
+            return hit
+    from rcdpr.constraints import _mesh_kernels as kern
+
+    tri = np.ascontiguousarray(v[f])
+    index = MeshIndex(digest=digest, vertices=v, faces=f, triangles=tri, watertight=closed,
+                      tree=kern.build_tree(tri, LEAF_SIZE))
+    with _cache_lock:
+        _cache[digest] = index
+        while len(_cache) > CACHE_SIZE:
+            _cache.popitem(last=False)
+    return index
+
+
+def _rotation_z_to(z):
+    """A rotation matrix whose third column is the unit vector z."""
+    a = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(a, z)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def _fcl_distances(index: MeshIndex, P0: np.ndarray, P1: np.ndarray, inside: np.ndarray) -> np.ndarray:
+    """The per-segment fcl query: each segment an fcl capsule of radius 0; 0 when colliding."""
+    import fcl
+
+    obj = index.fcl_object()
+    req = fcl.DistanceRequest()
+    out = np.empty(len(P0))
+    for i in range(len(P0)):
+        seg = P1[i] - P0[i]
+        L = float(np.linalg.norm(seg))
+        rot = _rotation_z_to(seg / L) if L > 0 else np.eye(3)
+        cap = fcl.CollisionObject(fcl.Capsule(0.0, L), fcl.Transform(rot, 0.5 * (P0[i] + P1[i])))
+        d = fcl.distance(obj, cap, req, fcl.DistanceResult())
+        out[i] = 0.0 if (d <= 0.0 or inside[i]) else d
+    return out
+
+
+def segment_mesh_distance(p0, p1, meshes) -> np.ndarray:
+    """Distance from segments to triangle meshes with python-fcl (0 when colliding).
+
+    Each mesh becomes an fcl ``BVHModel`` (OBB-RSS); each segment an fcl capsule of radius 0.
+    The fcl distance is to the mesh surface; for a watertight mesh a segment that lies entirely
+    inside (winding number of ``p0`` > 1/2, and no surface crossing) counts as colliding too.
+    fcl has no batched query, so this loops in Python over segments x meshes (~10-100 us per
+    pair): the exact reference, for a few segments; the map uses :func:`segment_mesh_decided`.
+
+    Parameters
+    ----------
+    p0, p1 : array_like, shape (..., 3)
+        Segment end points [m].
+    meshes : sequence of trimesh.Trimesh
+        In the world frame.
+
+    Returns
+    -------
+    d : ndarray, shape (..., n_meshes)
+    """
+    from rcdpr.constraints.collision import _segments
+
+    p0, p1 = _segments(p0, p1)
+    batch = p0.shape[:-1]
+    P0, P1 = p0.reshape(-1, 3), p1.reshape(-1, 3)
+    out = np.empty((P0.shape[0], len(meshes)))
+    for j, mesh in enumerate(meshes):
+        index = mesh_index(mesh, f"meshes[{j}]")
+        out[:, j] = _fcl_distances(index, P0, P1, index.inside(P0))
+    return out.reshape(batch + (len(meshes),))
+
+
+def _fans(P0: np.ndarray, size: int) -> np.ndarray:
+    """Start offsets (n_fans + 1,) of runs of equal consecutive ``P0`` rows, cut to ``size``."""
+    n = len(P0)
+    if n == 0:
+        return np.zeros(1, dtype=np.int64)
+    new_run = np.ones(n, dtype=bool)
+    new_run[1:] = np.any(P0[1:] != P0[:-1], axis=1)
+    run_start = np.maximum.accumulate(np.where(new_run, np.arange(n), 0))
+    cut = new_run | ((np.arange(n) - run_start) % size == 0)
+    return np.append(np.flatnonzero(cut), n).astype(np.int64)
+
+
+def segment_mesh_decided(p0, p1, meshes, threshold: float, *, tol: float = BAND_TOL,
+                         fan_size: int = FAN_SIZE, stats: dict | None = None) -> np.ndarray:
+    """Per segment and mesh, a value on the same side of ``threshold`` as the exact distance.
+
+    ``(segment_mesh_decided(p0, p1, meshes, t) < t) == (segment_mesh_distance(p0, p1, meshes)
+    < t)`` element by element (module docstring: fans, tree, exact kernel, fcl in the band).
+
+    Parameters
+    ----------
+    p0, p1 : array_like, shape (..., 3)
+        Segment end points [m]. Fans are runs of consecutive segments (in C order) with the
+        same ``p0``: put the path points on the last axis, e.g. ``(n_exits, n_points, 3)``.
+    meshes : sequence of trimesh.Trimesh
+        In the world frame.
+    threshold : float
+        Decision threshold [m], > 0 (the cable radius).
+    tol : float
+        Half-width of the band decided by fcl [m] (:data:`BAND_TOL`).
+    fan_size : int
+    stats : dict, optional
+        Filled with the counts ``segments``, ``hit``, ``free``, ``band`` (summed over meshes).
+
+    Returns
+    -------
+    d : ndarray, shape (..., n_meshes)
+        The exact fcl distance in the band; below it an exact distance to one triangle (< t),
+        above it ``t + tol`` (a lower bound); 0 for a segment starting inside a watertight
+        mesh.
+    """
+    from rcdpr.constraints import _mesh_kernels as kern
+    from rcdpr.constraints.collision import _segments
+
+    threshold = float(threshold)
+    if not np.isfinite(threshold) or threshold <= 0:
+        raise ProblemError("threshold", f"must be finite and > 0 [m], got {threshold!r}")
+    if not (np.isfinite(tol) and 0 < tol < threshold):
+        raise ProblemError("tol", f"must be in (0, threshold) [m], got {tol!r}")
+    p0, p1 = _segments(p0, p1)
+    batch = p0.shape[:-1]
+    P0 = np.ascontiguousarray(p0.reshape(-1, 3))
+    P1 = np.ascontiguousarray(p1.reshape(-1, 3))
+    fans = _fans(P0, max(1, int(fan_size)))
+    out = np.empty((P0.shape[0], len(meshes)))
+    counts = dict(segments=P0.shape[0] * len(meshes), hit=0, free=0, band=0)
+    for j, mesh in enumerate(meshes):
+        index = mesh_index(mesh, f"meshes[{j}]")
+        state = np.empty(P0.shape[0], dtype=np.int8)
+        value = np.empty(P0.shape[0])
+        kern.decide_fans(P0, P1, fans, threshold - tol, threshold + tol, index.triangles,
+                         *index.tree, state, value)
+        inside = index.inside(P0)
+        band = np.flatnonzero((state == kern.BAND) & ~inside)
+        value[band] = _fcl_distances(index, P0[band], P1[band], inside[band])
+        value[inside] = 0.0
+        out[:, j] = value
+        counts["hit"] += int(np.sum((state == kern.HIT) | inside))
+        counts["band"] += int(band.size)
+        counts["free"] += int(np.sum((state == kern.FREE) & ~inside))
+    if stats is not None:
+        stats.update(counts)
+    return out.reshape(batch + (len(meshes),))
+
+
+def capsules_mesh(p0, p1, radius, sections: int = 32):
+    """Capsules triangulated as one mesh (each ``trimesh.creation.capsule`` with
+    ``count = [sections, sections]``: 2 sections^2 triangles, inscribed in the capsule).
+
+    Turns the primitive environment of a problem into the CAD-like mesh of the same obstacles
+    (issue 16: the bundled structure's 20 capsules at 32 sections are 40,960 triangles).
+
+    Parameters
+    ----------
+    p0, p1 : array_like (n, 3)
+        Capsule axis end points [m] (distinct).
+    radius : array_like (n,)
+        [m], > 0.
+    sections : int
+
+    Returns
+    -------
+    trimesh.Trimesh
+    """
+    import trimesh
+    from trimesh.geometry import align_vectors
+
+    p0, p1 = np.asarray(p0, float).reshape(-1, 3), np.asarray(p1, float).reshape(-1, 3)
+    radius = np.broadcast_to(np.asarray(radius, float), p0.shape[:1])
+    parts = []
+    for a, b, r in zip(p0, p1, radius):
+        length = float(np.linalg.norm(b - a))
+        if not length > 0 or not r > 0:
+            raise ProblemError("capsules", "capsules need distinct end points and a radius > 0")
+        c = trimesh.creation.capsule(height=length, radius=float(r), count=[sections, sections])
+        T = align_vectors([0.0, 0.0, 1.0], (b - a) / length)
+        T[:3, 3] = 0.5 * (a + b)
+        c.apply_transform(T)
+        parts.append(c)
+    return trimesh.util.concatenate(parts)
