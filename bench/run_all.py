@@ -25,7 +25,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 SRC = os.path.join(ROOT, "src")
 #: Preferred order; any other bench_*.py follows alphabetically.
-ORDER = ("bench_map.py", "bench_wrench.py", "bench_stiffness_collision.py", "bench_planning.py",
+ORDER = ("bench_map.py", "bench_mesh.py", "bench_wrench.py", "bench_stiffness_collision.py", "bench_planning.py",
          "bench_verify.py", "bench_motion.py", "bench_cli.py")
 
 

@@ -26,21 +26,14 @@ from typing import Optional
 import numpy as np
 from numpy.typing import ArrayLike
 
+from rcdpr.constraints.validation import points as _points
+from rcdpr.constraints.validation import segments as _segments
 from rcdpr.errors import ProblemError
 
 _PARALLEL = 1e-14  # sin^2 of the angle below which the interior critical point is not used
 
 
 # ----------------------------------------------------------------------------- validation
-def _points(name, a, *, trailing=(3,)):
-    a = np.asarray(a, dtype=float)
-    if a.ndim < len(trailing) or a.shape[a.ndim - len(trailing):] != tuple(trailing):
-        raise ProblemError(name, f"expected shape (..., {', '.join(map(str, trailing))}), got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ProblemError(name, "contains NaN or inf")
-    return a
-
-
 def _objects(name, arrays, trailings):
     """Validate the arrays of n objects: each of shape (n, *trailing), same n."""
     out = []
@@ -63,16 +56,6 @@ def _objects(name, arrays, trailings):
 def _radius(name, r):
     if np.any(r < 0):
         raise ProblemError(name, "radii must be >= 0 [m]")
-
-
-def _segments(p0, p1, names=("p0", "p1")):
-    p0 = _points(names[0], p0)
-    p1 = _points(names[1], p1)
-    try:
-        p0, p1 = np.broadcast_arrays(p0, p1)
-    except ValueError:
-        raise ProblemError(names[1], f"shape {p1.shape} does not broadcast with {names[0]} {p0.shape}") from None
-    return p0, p1
 
 
 # ----------------------------------------------------------------------------- distances

@@ -52,6 +52,7 @@ from typing import Any
 
 import numpy as np
 
+from rcdpr.constraints.validation import segments as _segments
 from rcdpr.errors import ProblemError
 
 __all__ = ["MeshIndex", "mesh_index", "segment_mesh_distance", "segment_mesh_decided",
@@ -216,8 +217,6 @@ def segment_mesh_distance(p0, p1, meshes) -> np.ndarray:
     -------
     d : ndarray, shape (..., n_meshes)
     """
-    from rcdpr.constraints.collision import _segments
-
     p0, p1 = _segments(p0, p1)
     batch = p0.shape[:-1]
     P0, P1 = p0.reshape(-1, 3), p1.reshape(-1, 3)
@@ -270,8 +269,6 @@ def segment_mesh_decided(p0, p1, meshes, threshold: float, *, tol: float = BAND_
         mesh.
     """
     from rcdpr.constraints import _mesh_kernels as kern
-    from rcdpr.constraints.collision import _segments
-
     threshold = float(threshold)
     if not np.isfinite(threshold) or threshold <= 0:
         raise ProblemError("threshold", f"must be finite and > 0 [m], got {threshold!r}")

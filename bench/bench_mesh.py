@@ -1,0 +1,172 @@
+"""Benchmark: the outer map with the structure as a CAD-like mesh vs as primitives (issue 16).
+
+The bundled structure (20 capsules of ``tubular-outer``) is triangulated as one mesh
+(:func:`rcdpr.constraints.mesh.capsules_mesh`, 32 x 32 sections per capsule: 40,960 triangles),
+written as STL to a temporary directory and loaded as a ``type: mesh`` object in place of the
+capsules. Each map is computed in a fresh subprocess, without a store (cold):
+
+* ``primitive``: the bundled case (capsules, numba segment-capsule kernel);
+* ``mesh``: the mesh, decided against the collision threshold (tree, fans, exact kernel, fcl
+  only in the band: :mod:`rcdpr.constraints.mesh`);
+* ``mesh, exact per segment``: the mesh with the exact python-fcl distance of every segment
+  (the code before issue 16; ``segment_mesh_decided`` replaced by ``segment_mesh_distance``).
+
+``primitive`` and ``mesh`` run twice, interleaved, to see the drift of the shared machine; the
+ratio is taken per round. F of the decided mesh map must equal F of the exact one bit for bit.
+
+Prints markdown. ``PYTHONPATH=src python bench/bench_mesh.py [--quick]`` (``--quick``: path
+subsampled 10x, one round, no exact run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+SRC = os.path.join(os.path.dirname(HERE), "src")
+SECTIONS = 32
+
+
+def _problem(kind, tmp):
+    import yaml
+
+    from rcdpr.model import bundled_case_path, load_problem, parse_problem
+
+    if kind == "primitive":
+        return load_problem("tubular-outer")
+    src = bundled_case_path("tubular-outer")
+    data = yaml.safe_load(src.read_text())
+    data["environment"] = {"objects": [{"type": "mesh", "name": "structure",
+                                        "file": os.path.join(tmp, "structure.stl")}]}
+    return parse_problem(data, source=src)
+
+
+def _child(kind, tmp, step, out):
+    """Runs in a subprocess: one cold map, F saved to ``out``, one JSON line on stdout."""
+    t_start = time.perf_counter()
+    from rcdpr.constraints import mesh as M
+    from rcdpr.mapping import engine
+
+    p = _problem(kind, tmp)
+    path = p.discretized_path()
+    if step > 1:
+        import types
+
+        path = types.SimpleNamespace(positions=path.positions[::step], rotations=path.rotations[::step])
+    counts = {}
+    if kind == "exact":
+        M.segment_mesh_decided = lambda p0, p1, meshes, threshold, **kw: M.segment_mesh_distance(p0, p1, meshes)
+    elif kind == "mesh":
+        decided = M.segment_mesh_decided
+
+        def counting(*args, **kw):
+            st = {}
+            res = decided(*args, stats=st, **kw)
+            for k, v in st.items():
+                counts[k] = counts.get(k, 0) + v
+            return res
+
+        M.segment_mesh_decided = counting
+    t0 = time.perf_counter()
+    fm = engine.compute_map(p, path)
+    wall = time.perf_counter() - t0
+    np.save(out, fm.feasible)
+    print(json.dumps({"wall": wall, "prepare": fm.meta["prepare_seconds"], "feasible": float(fm.feasible.mean()),
+                      "shape": list(fm.feasible.shape), "load_problem": t0 - t_start, "counts": counts,
+                      "workers": fm.meta["workers"]}))
+
+
+def run_child(kind, tmp, step, tag):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = SRC + os.pathsep + env.get("PYTHONPATH", "")
+    out = os.path.join(tmp, f"F-{tag}.npy")
+    res = subprocess.run([sys.executable, __file__, "--child", kind, "--tmp", tmp, "--step", str(step),
+                          "--out", out], env=env, capture_output=True, text=True, check=True)
+    r = json.loads(res.stdout.strip().splitlines()[-1])
+    r["F"] = np.load(out)
+    r["load"] = os.getloadavg()[0]
+    return r
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--child", default=None)
+    ap.add_argument("--tmp", default=None)
+    ap.add_argument("--out", default=None)
+    ap.add_argument("--step", type=int, default=1)
+    ap.add_argument("--quick", action="store_true")
+    a = ap.parse_args()
+    if a.child:
+        return _child(a.child, a.tmp, a.step, a.out)
+
+    sys.path.insert(0, SRC)
+    from rcdpr.constraints import mesh as M
+    from rcdpr.model import load_problem
+
+    step = 10 if a.quick else 1
+    with tempfile.TemporaryDirectory(prefix="rcdpr-bench-mesh-") as tmp:
+        mesh = M.capsules_mesh(*load_problem("tubular-outer").environment.capsules(), sections=SECTIONS)
+        mesh.export(os.path.join(tmp, "structure.stl"))
+        n_tri = len(mesh.faces)
+        world = _problem("mesh", tmp).environment.meshes()[0]
+        t0 = time.perf_counter()
+        M.mesh_index(world)
+        t_index = time.perf_counter() - t0
+        run_child("mesh", tmp, 50, "warmup")  # numba caches of the mesh kernels on disk
+        load0 = os.getloadavg()
+        rounds = []
+        for k in range(1 if a.quick else 2):
+            rounds.append((run_child("primitive", tmp, step, f"p{k}"), run_child("mesh", tmp, step, f"m{k}")))
+        exact = None if a.quick else run_child("exact", tmp, step, "exact")
+    load1 = os.getloadavg()
+    prim0, mesh0 = rounds[0]
+    n_c, n_p = prim0["F"].shape
+    print(f"## Outer map with the structure as a {n_tri:,}-triangle mesh vs as 20 capsules\n")
+    print(f"Map {n_c:,} x {n_p} poses, {prim0['workers']} workers, no store (cold, fresh process each); "
+          f"load average {load0[0]:.2f} before, {load1[0]:.2f} after (shared machine). Mesh index "
+          f"(tree + hashing, this process): {t_index:.2f} s.\n")
+    print("| round | environment | map wall [s] | of which prepare [s] | load at end | feasible | "
+          "mesh / primitive |")
+    print("| --- | --- | ---: | ---: | ---: | ---: | ---: |")
+    ratios = []
+    for k, (pr, me) in enumerate(rounds, 1):
+        ratio = me["wall"] / pr["wall"]
+        ratios.append(ratio)
+        print(f"| {k} | primitives (20 capsules) | {pr['wall']:.1f} | {pr['prepare']:.2f} | {pr['load']:.1f} | "
+              f"{100 * pr['feasible']:.2f} % | |")
+        print(f"| {k} | mesh, decided (tree + fans + fcl in the band) | {me['wall']:.1f} | {me['prepare']:.2f} | "
+              f"{me['load']:.1f} | {100 * me['feasible']:.2f} % | **{ratio:.2f}x** |")
+    if exact is not None:
+        print(f"| — | mesh, exact fcl distance per segment (before issue 16) | {exact['wall']:.1f} | "
+              f"{exact['prepare']:.2f} | {exact['load']:.1f} | {100 * exact['feasible']:.2f} % | "
+              f"{exact['wall'] / prim0['wall']:.2f}x |")
+    print()
+    c = mesh0["counts"]
+    print(f"Segments (cable, distinct exit point, path point): {c.get('segments', 0):,}; decided "
+          f"hit {c.get('hit', 0):,}, free {c.get('free', 0):,}, fcl in the band {c.get('band', 0):,} "
+          f"(band ±{M.BAND_TOL:g} m around the cable radius).\n")
+    same = [np.array_equal(me["F"], mesh0["F"]) for _, me in rounds]
+    differ = int(np.sum(mesh0["F"] != prim0["F"]))
+    if exact is not None:
+        ident = np.array_equal(mesh0["F"], exact["F"])
+        print(f"- F of the decided mesh map **{'equals' if ident else 'DIFFERS FROM'}** F of the exact "
+              f"per-segment mesh map bit for bit ({int(np.sum(mesh0['F'] != exact['F']))} poses differ).")
+    print(f"- mesh vs capsule map: {differ:,} of {n_c * n_p:,} poses differ (the inscribed "
+          f"triangulation is up to r (1 - cos(pi/{SECTIONS})) = {0.05 * (1 - np.cos(np.pi / SECTIONS)) * 1e3:.2f} mm "
+          f"inside the tubes); the rounds agree: {all(same)}.")
+    print(f"- ratio mesh / primitive: {', '.join(f'{r:.2f}' for r in ratios)} (target <= 2).")
+    if a.quick:
+        print(f"\n(--quick: path subsampled {step}x, no exact run)")
+    print()
+
+
+if __name__ == "__main__":
+    main()
