@@ -62,23 +62,26 @@ def _child(kind, tmp, step, out):
 
         path = types.SimpleNamespace(positions=path.positions[::step], rotations=path.rotations[::step])
     counts = {}
-    if kind == "exact":
-        M.segment_mesh_decided = lambda p0, p1, meshes, threshold, **kw: M.segment_mesh_distance(p0, p1, meshes)
-    elif kind == "mesh":
-        decided = M.segment_mesh_decided
+    decided = M.segment_mesh_decided
 
-        def counting(*args, **kw):
-            st = {}
-            res = decided(*args, stats=st, **kw)
-            for k, v in st.items():
-                counts[k] = counts.get(k, 0) + v
-            return res
+    def counting(p0, p1, meshes, threshold, **kw):
+        counts["calls"] = counts.get("calls", 0) + 1
+        if kind == "exact":
+            return M.segment_mesh_distance(p0, p1, meshes)
+        st = {}
+        res = decided(p0, p1, meshes, threshold, stats=st, **kw)
+        for k, v in st.items():
+            counts[k] = counts.get(k, 0) + v
+        return res
 
+    if kind != "primitive":
         M.segment_mesh_decided = counting
     t0 = time.perf_counter()
     fm = engine.compute_map(p, path)
     wall = time.perf_counter() - t0
     np.save(out, fm.feasible)
+    if kind != "primitive" and not counts.get("calls"):
+        raise RuntimeError("the mesh decision was not called: the measurement would be of another path")
     print(json.dumps({"wall": wall, "prepare": fm.meta["prepare_seconds"], "feasible": float(fm.feasible.mean()),
                       "shape": list(fm.feasible.shape), "load_problem": t0 - t_start, "counts": counts,
                       "workers": fm.meta["workers"]}))

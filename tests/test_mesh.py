@@ -285,9 +285,15 @@ def test_map_with_a_mesh_equals_the_map_from_exact_distances(tmp_path, monkeypat
     p = parse_problem(yaml.safe_load(yaml.safe_dump(data)), source=src)
     path = sub_path(p, 9)
     fast = engine.compute_map(p, path, workers=1)
-    monkeypatch.setattr(M, "segment_mesh_decided",
-                        lambda p0, p1, meshes, threshold, **kw: M.segment_mesh_distance(p0, p1, meshes))
+    calls = []
+
+    def exact(p0, p1, meshes, threshold, **kw):
+        calls.append(np.shape(p0))
+        return M.segment_mesh_distance(p0, p1, meshes)
+
+    monkeypatch.setattr(M, "segment_mesh_decided", exact)
     ref = engine.compute_map(p, path, workers=1)
+    assert len(calls) == len(p.robot.anchors)  # prepare: once per cable, through the patch
     np.testing.assert_array_equal(fast.feasible, ref.feasible)
     np.testing.assert_array_equal(fast.failed, ref.failed)
     assert 0 < fast.feasible.mean() < 1 and np.any(fast.failed & 4)

@@ -17,6 +17,7 @@ Cables are straight segments ``A_i -> B_i`` (§2.1). All distances are in metres
 
 The numba kernels of :mod:`rcdpr.constraints._collision_kernels` implement the hot cable-cable and
 cable-capsule loops; the numpy functions here are the references they are tested against.
+:func:`segment_mesh_distance` is :func:`rcdpr.constraints.mesh.segment_mesh_distance`.
 """
 
 from __future__ import annotations
@@ -26,6 +27,8 @@ from typing import Optional
 import numpy as np
 from numpy.typing import ArrayLike
 
+from rcdpr.constraints import mesh as _mesh
+from rcdpr.constraints.mesh import segment_mesh_distance
 from rcdpr.constraints.validation import points as _points
 from rcdpr.constraints.validation import segments as _segments
 from rcdpr.errors import ProblemError
@@ -469,17 +472,6 @@ def segment_box_distance(p0: ArrayLike, p1: ArrayLike, centers: ArrayLike, rotat
     return np.where(hit, 0.0, dist)
 
 
-def segment_mesh_distance(p0: ArrayLike, p1: ArrayLike, meshes) -> np.ndarray:
-    """Exact distance from segments to triangle meshes, per segment with python-fcl.
-
-    See :func:`rcdpr.constraints.mesh.segment_mesh_distance` (this name is kept for the callers
-    of this module).
-    """
-    from rcdpr.constraints.mesh import segment_mesh_distance as exact
-
-    return exact(p0, p1, meshes)
-
-
 def environment_min_distance(p0: ArrayLike, p1: ArrayLike, env, *,
                              decide_below: Optional[float] = None) -> np.ndarray:
     """Smallest distance from each segment (cable) to any environment object (§3.5.3).
@@ -527,7 +519,5 @@ def environment_min_distance(p0: ArrayLike, p1: ArrayLike, env, *,
         if decide_below is None:
             d = np.minimum(d, segment_mesh_distance(p0, p1, meshes).min(-1))
         else:
-            from rcdpr.constraints.mesh import segment_mesh_decided
-
-            d = np.minimum(d, segment_mesh_decided(p0, p1, meshes, decide_below).min(-1))
+            d = np.minimum(d, _mesh.segment_mesh_decided(p0, p1, meshes, decide_below).min(-1))
     return d
