@@ -278,30 +278,13 @@ _STACK = 130  # DFS stack: depth + 1 entries; a median split is at most log2(t) 
 
 
 @njit(cache=True)
-def _any_leaf(cx, cy, cz, dx, dy, dz, pad, lo, hi, left, stack):
-    """Whether a leaf box grown by ``pad`` meets the segment c + s d."""
-    sp = 0
-    stack[sp] = 0
-    sp += 1
-    while sp > 0:
-        sp -= 1
-        node = stack[sp]
-        if not _seg_box(cx, cy, cz, dx, dy, dz, lo, hi, node, pad):
-            continue
-        if left[node] < 0:
-            return True
-        stack[sp] = left[node]
-        stack[sp + 1] = left[node] + 1
-        sp += 2
-    return False
+def _nearest(ax, ay, az, bx, by, bz, pad, lo_thr, leaf_only, tri, lo, hi, left, start, count,
+             order, stack):
+    """Exact distance from the segment a -> b to the nearest triangle of the leaves whose box
+    grown by ``pad`` it meets (inf if none).
 
-
-@njit(cache=True)
-def _segment_min(ax, ay, az, bx, by, bz, lo_thr, hi_thr, tri, lo, hi, left, start, count,
-                 order, stack):
-    """Exact distance to the nearest triangle within ``hi_thr`` (inf if none).
-
-    Returns early with the first distance found below ``lo_thr``.
+    Returns early with the first distance below ``lo_thr``; with ``leaf_only`` no triangle is
+    examined and the first leaf met returns 0.
     """
     dx, dy, dz = bx - ax, by - ay, bz - az
     best = math.inf
@@ -311,13 +294,15 @@ def _segment_min(ax, ay, az, bx, by, bz, lo_thr, hi_thr, tri, lo, hi, left, star
     while sp > 0:
         sp -= 1
         node = stack[sp]
-        if not _seg_box(ax, ay, az, dx, dy, dz, lo, hi, node, hi_thr):
+        if not _seg_box(ax, ay, az, dx, dy, dz, lo, hi, node, pad):
             continue
         if left[node] >= 0:
             stack[sp] = left[node]
             stack[sp + 1] = left[node] + 1
             sp += 2
             continue
+        if leaf_only:
+            return 0.0
         for j in range(start[node], start[node] + count[node]):
             t = order[j]
             d = seg_tri_dist(ax, ay, az, bx, by, bz,
@@ -373,13 +358,13 @@ def decide_fans(P0, P1, fan_start, lo_thr, hi_thr, tri, lo, hi, left, right, sta
             if r > rho:
                 rho = r
         stack = np.empty(_STACK, dtype=np.int64)
-        near = _any_leaf(ax, ay, az, cx - ax, cy - ay, cz - az, hi_thr + rho * (1.0 + 1e-12),
-                         lo, hi, left, stack)
+        near = _nearest(ax, ay, az, cx, cy, cz, hi_thr + rho * (1.0 + 1e-12), lo_thr, True,
+                        tri, lo, hi, left, start, count, order, stack) < math.inf
         for k in range(s, e):
             best = math.inf
             if near:
-                best = _segment_min(ax, ay, az, P1[k, 0], P1[k, 1], P1[k, 2], lo_thr, hi_thr,
-                                    tri, lo, hi, left, start, count, order, stack)
+                best = _nearest(ax, ay, az, P1[k, 0], P1[k, 1], P1[k, 2], hi_thr, lo_thr, False,
+                                tri, lo, hi, left, start, count, order, stack)
             if best < lo_thr:
                 state[k] = HIT
                 value[k] = best
