@@ -11,8 +11,10 @@ capsules. Each map is computed in a fresh subprocess, without a store (cold):
 * ``mesh, exact per segment``: the mesh with the exact python-fcl distance of every segment
   (the code before issue 16; ``segment_mesh_decided`` replaced by ``segment_mesh_distance``).
 
-``primitive`` and ``mesh`` run twice, interleaved, to see the drift of the shared machine; the
-ratio is taken per round. F of the decided mesh map must equal F of the exact one bit for bit.
+``primitive`` and ``mesh`` run :data:`ROUNDS` times, interleaved, to see the drift of the shared
+machine; the ratio (wall and CPU time of the map process) is taken per round, and its median.
+F of the decided mesh map must equal F of the exact one bit for bit. Then ``engine.prepare`` with
+finer triangulations (:data:`FINER`, up to ~10^6 triangles, the size of a plant's CAD model).
 
 Prints markdown. ``PYTHONPATH=src python bench/bench_mesh.py [--quick]`` (``--quick``: path
 subsampled 10x, one round, no exact run).
@@ -33,9 +35,12 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 SRC = os.path.join(os.path.dirname(HERE), "src")
 SECTIONS = 32
+ROUNDS = 3
+#: Finer triangulations for the scaling table (prepare only): ~400,000 and ~1,000,000 triangles.
+FINER = (100, 160)
 
 
-def _problem(kind, tmp):
+def _problem(kind, tmp, name="structure.stl"):
     import yaml
 
     from rcdpr.model import bundled_case_path, load_problem, parse_problem
@@ -45,7 +50,7 @@ def _problem(kind, tmp):
     src = bundled_case_path("tubular-outer")
     data = yaml.safe_load(src.read_text())
     data["environment"] = {"objects": [{"type": "mesh", "name": "structure",
-                                        "file": os.path.join(tmp, "structure.stl")}]}
+                                        "file": os.path.join(tmp, name)}]}
     return parse_problem(data, source=src)
 
 
@@ -76,15 +81,40 @@ def _child(kind, tmp, step, out):
 
     if kind != "primitive":
         M.segment_mesh_decided = counting
+    import resource
+
+    r0 = resource.getrusage(resource.RUSAGE_SELF)
     t0 = time.perf_counter()
     fm = engine.compute_map(p, path)
     wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_SELF)
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
     np.save(out, fm.feasible)
     if kind != "primitive" and not counts.get("calls"):
         raise RuntimeError("the mesh decision was not called: the measurement would be of another path")
-    print(json.dumps({"wall": wall, "prepare": fm.meta["prepare_seconds"], "feasible": float(fm.feasible.mean()),
+    print(json.dumps({"wall": wall, "cpu": cpu, "prepare": fm.meta["prepare_seconds"],
+                      "feasible": float(fm.feasible.mean()),
                       "shape": list(fm.feasible.shape), "load_problem": t0 - t_start, "counts": counts,
                       "workers": fm.meta["workers"]}))
+
+
+def _prepare_child(tmp, sections):
+    """Runs in a subprocess: mesh index + ``engine.prepare`` with a finer triangulation."""
+    from rcdpr.constraints import mesh as M
+    from rcdpr.mapping import engine
+    from rcdpr.model import load_problem
+
+    mesh = M.capsules_mesh(*load_problem("tubular-outer").environment.capsules(), sections=sections)
+    name = f"structure-{sections}.stl"
+    mesh.export(os.path.join(tmp, name))
+    p = _problem("mesh", tmp, name)
+    path = p.discretized_path()
+    t0 = time.perf_counter()
+    M.mesh_index(p.environment.meshes()[0])
+    t_index = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    engine.prepare(p, path)
+    print(json.dumps({"triangles": len(mesh.faces), "index": t_index, "prepare": time.perf_counter() - t0}))
 
 
 def run_child(kind, tmp, step, tag):
@@ -99,6 +129,17 @@ def run_child(kind, tmp, step, tag):
     return r
 
 
+def run_prepare(tmp, sections):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = SRC + os.pathsep + env.get("PYTHONPATH", "")
+    res = subprocess.run([sys.executable, __file__, "--child", "prepare", "--tmp", tmp, "--step", str(sections)],
+                         env=env, capture_output=True, text=True, check=True)
+    r = json.loads(res.stdout.strip().splitlines()[-1])
+    r["sections"] = sections
+    r["load"] = os.getloadavg()[0]
+    return r
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--child", default=None)
@@ -107,6 +148,8 @@ def main():
     ap.add_argument("--step", type=int, default=1)
     ap.add_argument("--quick", action="store_true")
     a = ap.parse_args()
+    if a.child == "prepare":
+        return _prepare_child(a.tmp, a.step)
     if a.child:
         return _child(a.child, a.tmp, a.step, a.out)
 
@@ -126,9 +169,10 @@ def main():
         run_child("mesh", tmp, 50, "warmup")  # numba caches of the mesh kernels on disk
         load0 = os.getloadavg()
         rounds = []
-        for k in range(1 if a.quick else 2):
+        for k in range(1 if a.quick else ROUNDS):
             rounds.append((run_child("primitive", tmp, step, f"p{k}"), run_child("mesh", tmp, step, f"m{k}")))
         exact = None if a.quick else run_child("exact", tmp, step, "exact")
+        finer = [] if a.quick else [run_prepare(tmp, sec) for sec in (SECTIONS,) + FINER]
     load1 = os.getloadavg()
     prim0, mesh0 = rounds[0]
     n_c, n_p = prim0["F"].shape
@@ -136,21 +180,23 @@ def main():
     print(f"Map {n_c:,} x {n_p} poses, {prim0['workers']} workers, no store (cold, fresh process each); "
           f"load average {load0[0]:.2f} before, {load1[0]:.2f} after (shared machine). Mesh index "
           f"(tree + hashing, this process): {t_index:.2f} s.\n")
-    print("| round | environment | map wall [s] | of which prepare [s] | load at end | feasible | "
-          "mesh / primitive |")
-    print("| --- | --- | ---: | ---: | ---: | ---: | ---: |")
-    ratios = []
+    print("| round | environment | map wall [s] | CPU [s] | of which prepare (wall) [s] | load at end | "
+          "feasible | mesh / primitive, wall | CPU |")
+    print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    ratios, cpu_ratios = [], []
     for k, (pr, me) in enumerate(rounds, 1):
-        ratio = me["wall"] / pr["wall"]
-        ratios.append(ratio)
-        print(f"| {k} | primitives (20 capsules) | {pr['wall']:.1f} | {pr['prepare']:.2f} | {pr['load']:.1f} | "
-              f"{100 * pr['feasible']:.2f} % | |")
-        print(f"| {k} | mesh, decided (tree + fans + fcl in the band) | {me['wall']:.1f} | {me['prepare']:.2f} | "
-              f"{me['load']:.1f} | {100 * me['feasible']:.2f} % | **{ratio:.2f}x** |")
+        ratios.append(me["wall"] / pr["wall"])
+        cpu_ratios.append(me["cpu"] / pr["cpu"])
+        print(f"| {k} | primitives (20 capsules) | {pr['wall']:.1f} | {pr['cpu']:.1f} | {pr['prepare']:.2f} | "
+              f"{pr['load']:.1f} | {100 * pr['feasible']:.2f} % | | |")
+        print(f"| {k} | mesh, decided (tree + fans + fcl in the band) | {me['wall']:.1f} | {me['cpu']:.1f} | "
+              f"{me['prepare']:.2f} | {me['load']:.1f} | {100 * me['feasible']:.2f} % | **{ratios[-1]:.2f}x** | "
+              f"**{cpu_ratios[-1]:.2f}x** |")
     if exact is not None:
         print(f"| — | mesh, exact fcl distance per segment (before issue 16) | {exact['wall']:.1f} | "
-              f"{exact['prepare']:.2f} | {exact['load']:.1f} | {100 * exact['feasible']:.2f} % | "
-              f"{exact['wall'] / prim0['wall']:.2f}x |")
+              f"{exact['cpu']:.1f} | {exact['prepare']:.2f} | {exact['load']:.1f} | "
+              f"{100 * exact['feasible']:.2f} % | {exact['wall'] / rounds[-1][0]['wall']:.2f}x | "
+              f"{exact['cpu'] / rounds[-1][0]['cpu']:.2f}x |")
     print()
     c = mesh0["counts"]
     print(f"Segments (cable, distinct exit point, path point): {c.get('segments', 0):,}; decided "
@@ -165,7 +211,20 @@ def main():
     print(f"- mesh vs capsule map: {differ:,} of {n_c * n_p:,} poses differ (the inscribed "
           f"triangulation is up to r (1 - cos(pi/{SECTIONS})) = {0.05 * (1 - np.cos(np.pi / SECTIONS)) * 1e3:.2f} mm "
           f"inside the tubes); the rounds agree: {all(same)}.")
-    print(f"- ratio mesh / primitive: {', '.join(f'{r:.2f}' for r in ratios)} (target <= 2).")
+    print(f"- ratio mesh / primitive per round, wall: {', '.join(f'{r:.2f}' for r in ratios)} (median "
+          f"**{np.median(ratios):.2f}**), CPU: {', '.join(f'{r:.2f}' for r in cpu_ratios)} (median "
+          f"**{np.median(cpu_ratios):.2f}**); target <= 2. CPU time (user + system of the map process) "
+          "is less sensitive than wall time to the other jobs on the machine.")
+    if finer:
+        print("\nScaling with the mesh size: the same structure triangulated finer, mesh index and "
+              "`engine.prepare` after it (the chunks do not depend on the environment), fresh process each. "
+              "These triangulations are a worst case for an AABB tree: the cylinder of every capsule is "
+              "`sections` slivers 2 m long, so a cable near a tube meets ~sections / 8 leaves.\n")
+        print("| sections | triangles | mesh index [s] | prepare [s] | load at end |")
+        print("| ---: | ---: | ---: | ---: | ---: |")
+        for r in finer:
+            print(f"| {r['sections']} | {r['triangles']:,} | {r['index']:.2f} | {r['prepare']:.2f} | "
+                  f"{r['load']:.1f} |")
     if a.quick:
         print(f"\n(--quick: path subsampled {step}x, no exact run)")
     print()
