@@ -35,11 +35,13 @@ the outer case). :func:`segment_mesh_decided` gives the same decision at a fract
 
 Why this gives the reference's decision exactly: where the exact distance is below
 ``threshold - tol`` or at least ``threshold + tol``, fcl's distance is on the same side of
-``threshold`` as long as fcl's error is below ``tol``. fcl computes capsule-triangle distances
-with GJK (libccd, tolerance 1e-6 relative); :data:`BAND_TOL` = 1e-5 m is more than 10x the
-largest disagreement measured between fcl and the exact kernel (tests/test_mesh.py, random
-segments against a 40,960-triangle mesh and against near-touching triangles: below 1e-7 m).
-The cost of a wider band is only more fcl calls (on the outer case a handful per million).
+``threshold`` as long as fcl's error is below ``tol``. fcl computes the distance of a radius-0
+capsule (a segment) to the triangles with an iterative solver (GJK, libccd) that stops on a
+tolerance, so its error is bounded by measurement, not by proof: below 2e-15 m against the
+exact kernel (tests/test_mesh.py: random segment-triangle pairs, and segments ending near the
+40,960-triangle structure). :data:`BAND_TOL` = 1e-5 m leaves ten orders of magnitude; a wider
+band only costs fcl calls (on the outer map there are none). Method and measurements:
+docs/collision.md.
 """
 
 from __future__ import annotations
@@ -60,8 +62,9 @@ __all__ = ["MeshIndex", "mesh_index", "segment_mesh_distance", "segment_mesh_dec
 
 #: Half-width of the band around the threshold where fcl decides [m] (module docstring).
 BAND_TOL = 1e-5
-#: Segments per fan (consecutive path points from one exit point); 16 measured fastest of
-#: 4, 8, 16, 32, 64 on the outer case with the 40,960-triangle structure.
+#: Segments per fan (consecutive path points from one exit point). On the outer case with the
+#: 40,960-triangle structure 4, 8, 16, 32 and 64 took the same time within the noise of the
+#: shared machine (0.16-0.18 s per cable); 16 keeps the fan bound (rho) small on coarse paths.
 FAN_SIZE = 16
 #: Triangles per tree leaf.
 LEAF_SIZE = 8

@@ -13,7 +13,8 @@ but exploits the structure of a layout parametrization:
    only ``u_c`` distinct values over the configuration set (outer case: 120 per cable against
    14,400 configurations). Cable vectors, lengths, unit vectors, the wrench-matrix column
    ``[u; r x u]`` and the cable-environment distance (§3.5.3) are computed once per (cable,
-   distinct exit point, path point) and gathered per configuration.
+   distinct exit point, path point) and gathered per configuration (for meshes only its side
+   of the collision threshold is exact: :mod:`rcdpr.constraints.mesh`).
 2. **Per distinct pair of exit points** (per chunk): the distance between cables ``c1`` and
    ``c2`` (eq. 7) depends only on the pair ``(a_c1, a_c2)``; it is computed once per distinct
    pair in the chunk (configuration order makes chunks share most pairs).
