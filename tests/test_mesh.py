@@ -310,6 +310,19 @@ def test_index_is_built_once_per_mesh_content():
     assert i1.fcl_object() is o1
 
 
+def test_index_cache_is_bounded(monkeypatch):
+    monkeypatch.setattr(M, "_cache", type(M._cache)())
+    meshes = [trimesh.creation.icosphere(1, 0.5).apply_translation([k, 0, 0]) for k in range(1, 5)]
+    first = M.mesh_index(meshes[0])
+    monkeypatch.setattr(M, "CACHE_BYTES", 2 * first.nbytes + 1)
+    for m in meshes[1:]:
+        M.mesh_index(m)
+    assert len(M._cache) == 2 and first.digest not in M._cache
+    monkeypatch.setattr(M, "CACHE_BYTES", 1)
+    last = M.mesh_index(meshes[0])
+    assert list(M._cache) == [last.digest]  # the newest always stays
+
+
 def test_bad_input():
     m = trimesh.creation.icosphere(1, 0.5)
     z3 = np.zeros(3)

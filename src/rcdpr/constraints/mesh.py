@@ -9,7 +9,8 @@ the outer case). :func:`segment_mesh_decided` gives the same decision at a fract
 
 1. **Index, once per mesh** (:func:`mesh_index`): the world-frame triangles, a median-split
    AABB tree (:func:`rcdpr.constraints._mesh_kernels.build_tree`), the fcl ``BVHModel`` and
-   whether the mesh is watertight, cached under the SHA-256 of the vertex and face bytes. The
+   whether the mesh is watertight, cached under the SHA-256 of the vertex and face bytes
+   (least recently used out beyond :data:`CACHE_SIZE` meshes or :data:`CACHE_BYTES`). The
    map key covers the mesh file's digest, scale and pose, hence these bytes: a cached index is
    never stale for a map.
 2. **Fans** (per distinct exit point): consecutive segments sharing their start point ``a``
@@ -68,8 +69,11 @@ BAND_TOL = 1e-5
 FAN_SIZE = 16
 #: Triangles per tree leaf.
 LEAF_SIZE = 8
-#: Meshes kept in the index cache (one per distinct mesh content).
+#: Meshes kept in the index cache (one per distinct mesh content), least recently used first out.
 CACHE_SIZE = 8
+#: ... and at most this many bytes of indexed arrays in it (a 10^6-triangle index is ~150 MB;
+#: the fcl BVH, built on demand, comes on top). The newest index always stays.
+CACHE_BYTES = 1 << 30
 
 
 @dataclass
@@ -97,6 +101,12 @@ class MeshIndex:
     tree: tuple
     _fcl: Any = field(default=None, repr=False)
     _lock: Any = field(default_factory=threading.Lock, repr=False)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the arrays (vertices, faces, triangles, tree)."""
+        return int(self.vertices.nbytes + self.faces.nbytes + self.triangles.nbytes
+                   + sum(a.nbytes for a in self.tree))
 
     def fcl_object(self):
         """The fcl ``CollisionObject`` of the mesh (OBB-RSS ``BVHModel``), built on first use."""
@@ -170,7 +180,8 @@ def mesh_index(mesh, where: str = "meshes[0]") -> MeshIndex:
                       tree=kern.build_tree(tri, LEAF_SIZE))
     with _cache_lock:
         _cache[digest] = index
-        while len(_cache) > CACHE_SIZE:
+        while len(_cache) > 1 and (len(_cache) > CACHE_SIZE
+                                   or sum(i.nbytes for i in _cache.values()) > CACHE_BYTES):
             _cache.popitem(last=False)
     return index
 
