@@ -162,7 +162,7 @@ def test_culling_never_drops_a_close_segment(seed, threshold, fan_size):
     state = np.empty(len(P0), dtype=np.int8)
     value = np.empty(len(P0))
     kern.decide_fans(P0, P1, M._fans(P0, fan_size), threshold - tol, threshold + tol,
-                     index.triangles, *index.tree, state, value)
+                     index.triangles, *index.boxes, *index.tree, state, value)
     exact = brute_min(P0, P1, mesh)
     assert np.all(exact[state == kern.FREE] >= threshold + tol)
     assert np.all(exact[state == kern.HIT] < threshold - tol)

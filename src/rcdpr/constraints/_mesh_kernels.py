@@ -278,8 +278,8 @@ _STACK = 130  # DFS stack: depth + 1 entries; a median split is at most log2(t) 
 
 
 @njit(cache=True)
-def _nearest(ax, ay, az, bx, by, bz, pad, lo_thr, leaf_only, tri, lo, hi, left, start, count,
-             order, stack):
+def _nearest(ax, ay, az, bx, by, bz, pad, lo_thr, leaf_only, tri, tlo, thi, lo, hi, left, start,
+             count, order, stack):
     """Exact distance from the segment a -> b to the nearest triangle of the leaves whose box
     grown by ``pad`` it meets (inf if none).
 
@@ -305,6 +305,8 @@ def _nearest(ax, ay, az, bx, by, bz, pad, lo_thr, leaf_only, tri, lo, hi, left, 
             return 0.0
         for j in range(start[node], start[node] + count[node]):
             t = order[j]
+            if not _seg_box(ax, ay, az, dx, dy, dz, tlo, thi, t, pad):
+                continue  # the triangle's own box, grown: no closer than pad
             d = seg_tri_dist(ax, ay, az, bx, by, bz,
                              tri[t, 0, 0], tri[t, 0, 1], tri[t, 0, 2],
                              tri[t, 1, 0], tri[t, 1, 1], tri[t, 1, 2],
@@ -317,8 +319,8 @@ def _nearest(ax, ay, az, bx, by, bz, pad, lo_thr, leaf_only, tri, lo, hi, left, 
 
 
 @njit(cache=True, parallel=True)
-def decide_fans(P0, P1, fan_start, lo_thr, hi_thr, tri, lo, hi, left, right, start, count, order,
-                state, value):
+def decide_fans(P0, P1, fan_start, lo_thr, hi_thr, tri, tlo, thi, lo, hi, left, right, start, count,
+                order, state, value):
     """Decide ``distance(segment, mesh) < threshold`` per segment, fan by fan.
 
     Parameters
@@ -329,8 +331,9 @@ def decide_fans(P0, P1, fan_start, lo_thr, hi_thr, tri, lo, hi, left, right, sta
     fan_start : int (n_fans + 1,)
     lo_thr, hi_thr : float
         ``threshold - tol`` and ``threshold + tol`` [m].
-    tri, lo, hi, left, right, start, count, order
-        The mesh and its tree (:func:`build_tree`; ``right = left + 1``).
+    tri, tlo, thi, lo, hi, left, right, start, count, order
+        The mesh, the bounds (t, 3) of each triangle and the tree (:func:`build_tree`;
+        ``right = left + 1``).
     state : int8 (n,), out
         :data:`HIT` (exact distance < lo_thr), :data:`FREE` (>= hi_thr), :data:`BAND`.
     value : float (n,), out
@@ -359,12 +362,12 @@ def decide_fans(P0, P1, fan_start, lo_thr, hi_thr, tri, lo, hi, left, right, sta
                 rho = r
         stack = np.empty(_STACK, dtype=np.int64)
         near = _nearest(ax, ay, az, cx, cy, cz, hi_thr + rho * (1.0 + 1e-12), lo_thr, True,
-                        tri, lo, hi, left, start, count, order, stack) < math.inf
+                        tri, tlo, thi, lo, hi, left, start, count, order, stack) < math.inf
         for k in range(s, e):
             best = math.inf
             if near:
                 best = _nearest(ax, ay, az, P1[k, 0], P1[k, 1], P1[k, 2], hi_thr, lo_thr, False,
-                                tri, lo, hi, left, start, count, order, stack)
+                                tri, tlo, thi, lo, hi, left, start, count, order, stack)
             if best < lo_thr:
                 state[k] = HIT
                 value[k] = best

@@ -23,7 +23,8 @@ the outer case). :func:`segment_mesh_decided` gives the same decision at a fract
    Minkowski sum of the box and the ball). The tree is traversed once per fan, from the root
    (the per-object bound) down to the leaves.
 3. **Per segment**, only the surviving leaves whose box grown by ``threshold + tol`` meets the
-   segment are examined, with the exact segment-triangle distance
+   segment are examined, and in them the triangles whose own box, grown alike, meets it, with
+   the exact segment-triangle distance
    (:func:`rcdpr.constraints._mesh_kernels.seg_tri_dist`), stopping at the first triangle
    closer than ``threshold - tol``. The segment is decided *hit* (a triangle is closer than
    ``threshold - tol``), *free* (every triangle is at least ``threshold + tol`` away) or falls
@@ -89,6 +90,8 @@ class MeshIndex:
     triangles : float (t, 3, 3)
     watertight : bool
         ``trimesh.Trimesh.is_watertight`` (then a segment starting inside counts as colliding).
+    boxes : tuple
+        ``(lo, hi)``, float (t, 3): bounds of each triangle [m].
     tree : tuple
         ``(lo, hi, left, right, start, count, order)`` of :func:`_mesh_kernels.build_tree`.
     """
@@ -98,6 +101,7 @@ class MeshIndex:
     faces: np.ndarray
     triangles: np.ndarray
     watertight: bool
+    boxes: tuple
     tree: tuple
     _fcl: Any = field(default=None, repr=False)
     _lock: Any = field(default_factory=threading.Lock, repr=False)
@@ -106,7 +110,7 @@ class MeshIndex:
     def nbytes(self) -> int:
         """Bytes of the arrays (vertices, faces, triangles, tree)."""
         return int(self.vertices.nbytes + self.faces.nbytes + self.triangles.nbytes
-                   + sum(a.nbytes for a in self.tree))
+                   + sum(a.nbytes for a in self.boxes + self.tree))
 
     def fcl_object(self):
         """The fcl ``CollisionObject`` of the mesh (OBB-RSS ``BVHModel``), built on first use."""
@@ -176,8 +180,9 @@ def mesh_index(mesh, where: str = "meshes[0]") -> MeshIndex:
     from rcdpr.constraints import _mesh_kernels as kern
 
     tri = np.ascontiguousarray(v[f])
+    boxes = (np.ascontiguousarray(tri.min(axis=1)), np.ascontiguousarray(tri.max(axis=1)))
     index = MeshIndex(digest=digest, vertices=v, faces=f, triangles=tri, watertight=closed,
-                      tree=kern.build_tree(tri, LEAF_SIZE))
+                      boxes=boxes, tree=kern.build_tree(tri, LEAF_SIZE))
     with _cache_lock:
         _cache[digest] = index
         while len(_cache) > 1 and (len(_cache) > CACHE_SIZE
@@ -300,7 +305,7 @@ def segment_mesh_decided(p0, p1, meshes, threshold: float, *, tol: float = BAND_
         state = np.empty(P0.shape[0], dtype=np.int8)
         value = np.empty(P0.shape[0])
         kern.decide_fans(P0, P1, fans, threshold - tol, threshold + tol, index.triangles,
-                         *index.tree, state, value)
+                         *index.boxes, *index.tree, state, value)
         inside = index.inside(P0)
         band = np.flatnonzero((state == kern.BAND) & ~inside)
         value[band] = _fcl_distances(index, P0[band], P1[band], inside[band])
