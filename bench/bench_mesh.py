@@ -219,7 +219,7 @@ def main():
         print("\nScaling with the mesh size: the same structure triangulated finer, mesh index and "
               "`engine.prepare` after it (the chunks do not depend on the environment), fresh process each. "
               "These triangulations are a worst case for an AABB tree: the cylinder of every capsule is "
-              "`sections` slivers 2 m long, so a cable near a tube meets ~sections / 8 leaves.\n")
+              "`sections` slivers 2 m long, so all leaves of a tube's cylinder span its length and overlap.\n")
         print("| sections | triangles | mesh index [s] | prepare [s] | load at end |")
         print("| ---: | ---: | ---: | ---: | ---: |")
         for r in finer:

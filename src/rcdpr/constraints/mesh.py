@@ -170,8 +170,7 @@ def mesh_index(mesh, where: str = "meshes[0]") -> MeshIndex:
         raise ProblemError(f"{where}.faces", f"vertex indices must be in [0, {len(v) - 1}]")
     h = hashlib.sha256(v.tobytes())
     h.update(f.tobytes())
-    closed = bool(getattr(mesh, "is_watertight", False))
-    digest = h.hexdigest() + ("-closed" if closed else "")
+    digest = h.hexdigest()
     with _cache_lock:
         hit = _cache.get(digest)
         if hit is not None:
@@ -179,6 +178,7 @@ def mesh_index(mesh, where: str = "meshes[0]") -> MeshIndex:
             return hit
     from rcdpr.constraints import _mesh_kernels as kern
 
+    closed = bool(getattr(mesh, "is_watertight", False))  # a function of v and f (~1 s at 10^6)
     tri = np.ascontiguousarray(v[f])
     boxes = (np.ascontiguousarray(tri.min(axis=1)), np.ascontiguousarray(tri.max(axis=1)))
     index = MeshIndex(digest=digest, vertices=v, faces=f, triangles=tri, watertight=closed,
