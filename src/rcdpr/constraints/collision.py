@@ -10,33 +10,33 @@ Cables are straight segments ``A_i -> B_i`` (§2.1). All distances are in metres
 * Cable-environment distances, 0 when the cable touches or enters the object: spheres
   (point-segment), capsules (segment-segment minus radius), solid finite cylinders (exact, by a
   convex 1-D minimization, see :func:`segment_cylinder_distance`), oriented boxes (slab
-  clipping, endpoints and edges) and triangle meshes (python-fcl). A collision (§3.5.3) is a
-  distance below the cable radius (:func:`environment_collision`).
+  clipping, endpoints and edges) and triangle meshes (exact per segment with python-fcl, or
+  decided against the collision threshold by a tree, an exact kernel and fcl only near the
+  threshold: :mod:`rcdpr.constraints.mesh`). A collision (§3.5.3) is a distance below the cable
+  radius (:func:`environment_collision`).
 
 The numba kernels of :mod:`rcdpr.constraints._collision_kernels` implement the hot cable-cable and
 cable-capsule loops; the numpy functions here are the references they are tested against.
+:func:`segment_mesh_distance` is :func:`rcdpr.constraints.mesh.segment_mesh_distance`.
 """
 
 from __future__ import annotations
 
+from typing import Optional
+
 import numpy as np
 from numpy.typing import ArrayLike
 
+from rcdpr.constraints import mesh as _mesh
+from rcdpr.constraints.mesh import segment_mesh_distance
+from rcdpr.constraints.validation import points as _points
+from rcdpr.constraints.validation import segments as _segments
 from rcdpr.errors import ProblemError
 
 _PARALLEL = 1e-14  # sin^2 of the angle below which the interior critical point is not used
 
 
 # ----------------------------------------------------------------------------- validation
-def _points(name, a, *, trailing=(3,)):
-    a = np.asarray(a, dtype=float)
-    if a.ndim < len(trailing) or a.shape[a.ndim - len(trailing):] != tuple(trailing):
-        raise ProblemError(name, f"expected shape (..., {', '.join(map(str, trailing))}), got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ProblemError(name, "contains NaN or inf")
-    return a
-
-
 def _objects(name, arrays, trailings):
     """Validate the arrays of n objects: each of shape (n, *trailing), same n."""
     out = []
@@ -59,16 +59,6 @@ def _objects(name, arrays, trailings):
 def _radius(name, r):
     if np.any(r < 0):
         raise ProblemError(name, "radii must be >= 0 [m]")
-
-
-def _segments(p0, p1, names=("p0", "p1")):
-    p0 = _points(names[0], p0)
-    p1 = _points(names[1], p1)
-    try:
-        p0, p1 = np.broadcast_arrays(p0, p1)
-    except ValueError:
-        raise ProblemError(names[1], f"shape {p1.shape} does not broadcast with {names[0]} {p0.shape}") from None
-    return p0, p1
 
 
 # ----------------------------------------------------------------------------- distances
@@ -244,6 +234,11 @@ def cable_interference(distance: ArrayLike, cable_diameter: float) -> np.ndarray
     return np.asarray(distance, dtype=float) < _cable_diameter(cable_diameter)
 
 
+def environment_threshold(cable_diameter: float) -> float:
+    """The cable-environment collision distance of §3.5.3: the cable radius ``phi_c / 2`` [m]."""
+    return 0.5 * _cable_diameter(cable_diameter)
+
+
 def environment_collision(distance: ArrayLike, cable_diameter: float) -> np.ndarray:
     """Collision flag of §3.5.3: cable-environment distance below the cable radius.
 
@@ -258,7 +253,7 @@ def environment_collision(distance: ArrayLike, cable_diameter: float) -> np.ndar
     -------
     ndarray of bool, shape (...,)
     """
-    return np.asarray(distance, dtype=float) < 0.5 * _cable_diameter(cable_diameter)
+    return np.asarray(distance, dtype=float) < environment_threshold(cable_diameter)
 
 
 def segment_sphere_distance(p0: ArrayLike, p1: ArrayLike, centers: ArrayLike, radii: ArrayLike) -> np.ndarray:
@@ -477,79 +472,15 @@ def segment_box_distance(p0: ArrayLike, p1: ArrayLike, centers: ArrayLike, rotat
     return np.where(hit, 0.0, dist)
 
 
-def _winding_number(x, tri):
-    """Generalized winding number of points (k, 3) w.r.t. a closed triangle mesh (t, 3, 3)."""
-    a = tri[None, :, 0] - x[:, None]
-    b = tri[None, :, 1] - x[:, None]
-    c = tri[None, :, 2] - x[:, None]
-    la, lb, lc = (np.linalg.norm(v, axis=-1) for v in (a, b, c))
-    num = np.einsum("kti,kti->kt", a, np.cross(b, c))
-    den = (la * lb * lc + np.einsum("kti,kti->kt", a, b) * lc + np.einsum("kti,kti->kt", b, c) * la
-           + np.einsum("kti,kti->kt", c, a) * lb)
-    return np.arctan2(num, den).sum(-1) / (2.0 * np.pi)
-
-
-def segment_mesh_distance(p0: ArrayLike, p1: ArrayLike, meshes) -> np.ndarray:
-    """Distance from segments to triangle meshes with python-fcl (0 when colliding).
-
-    Each mesh becomes an fcl ``BVHModel`` (OBB-RSS); each segment an fcl capsule of radius 0.
-    The fcl distance is to the mesh surface; for a watertight mesh a segment that lies entirely
-    inside (winding number of ``p0`` > 1/2, and no surface crossing) counts as colliding too.
-    fcl has no batched query, so this loops in Python over segments x meshes (~10-50 us per
-    pair): meant for the few meshes of an environment, not for the hot loop.
-
-    Parameters
-    ----------
-    p0, p1 : array_like, shape (..., 3)
-        Segment end points [m].
-    meshes : sequence of trimesh.Trimesh
-        In the world frame.
-
-    Returns
-    -------
-    d : ndarray, shape (..., n_meshes)
-    """
-    import fcl
-
-    p0, p1 = _segments(p0, p1)
-    batch = p0.shape[:-1]
-    P0, P1 = p0.reshape(-1, 3), p1.reshape(-1, 3)
-    out = np.empty((P0.shape[0], len(meshes)))
-    req = fcl.DistanceRequest()
-    for j, mesh in enumerate(meshes):
-        v = np.asarray(getattr(mesh, "vertices", None), dtype=float)
-        f = np.asarray(getattr(mesh, "faces", None))
-        if v.ndim != 2 or v.shape[1:] != (3,) or f.ndim != 2 or f.shape[1:] != (3,) or len(f) == 0:
-            raise ProblemError(f"meshes[{j}]", "expected a trimesh.Trimesh with vertices (n, 3) and faces (t, 3)")
-        if not np.all(np.isfinite(v)):
-            raise ProblemError(f"meshes[{j}].vertices", "contains NaN or inf")
-        bvh = fcl.BVHModel()
-        bvh.beginModel(len(v), len(f))
-        bvh.addSubModel(v, f.astype(np.int32))
-        bvh.endModel()
-        obj = fcl.CollisionObject(bvh, fcl.Transform())
-        closed = bool(getattr(mesh, "is_watertight", False))
-        inside = np.abs(_winding_number(P0, v[f])) > 0.5 if closed else np.zeros(len(P0), bool)
-        for i in range(P0.shape[0]):
-            seg = P1[i] - P0[i]
-            L = float(np.linalg.norm(seg))
-            rot = _rotation_z_to(seg / L) if L > 0 else np.eye(3)
-            cap = fcl.CollisionObject(fcl.Capsule(0.0, L), fcl.Transform(rot, 0.5 * (P0[i] + P1[i])))
-            d = fcl.distance(obj, cap, req, fcl.DistanceResult())
-            out[i, j] = 0.0 if (d <= 0.0 or inside[i]) else d
-    return out.reshape(batch + (len(meshes),))
-
-
-def _rotation_z_to(z):
-    """A rotation matrix whose third column is the unit vector z."""
-    a = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(a, z)
-    x /= np.linalg.norm(x)
-    return np.column_stack([x, np.cross(z, x), z])
-
-
-def environment_min_distance(p0: ArrayLike, p1: ArrayLike, env) -> np.ndarray:
+def environment_min_distance(p0: ArrayLike, p1: ArrayLike, env, *,
+                             decide_below: Optional[float] = None) -> np.ndarray:
     """Smallest distance from each segment (cable) to any environment object (§3.5.3).
+
+    Primitives (capsules, spheres, cylinders, boxes) are exact. Meshes are exact (per-segment
+    fcl, :func:`segment_mesh_distance`) unless ``decide_below`` is given: then only the side of
+    that threshold is exact (:func:`rcdpr.constraints.mesh.segment_mesh_decided`), i.e.
+    ``(d < decide_below)`` is the exact decision while ``d`` itself may be a bound -- all the
+    feasibility map needs, at a fraction of the cost.
 
     Parameters
     ----------
@@ -561,6 +492,8 @@ def environment_min_distance(p0: ArrayLike, p1: ArrayLike, env) -> np.ndarray:
         radius)``, ``cylinders() -> (p0, p1, radius)``, ``boxes() -> (center, rotation,
         half_extents)`` and ``meshes() -> list[trimesh.Trimesh]`` in the world frame
         (:class:`rcdpr.model.Environment`).
+    decide_below : float, optional
+        Collision threshold [m] (:func:`environment_threshold`) for the fast mesh decision.
 
     Returns
     -------
@@ -583,5 +516,8 @@ def environment_min_distance(p0: ArrayLike, p1: ArrayLike, env) -> np.ndarray:
             d = np.minimum(d, fn(arrays))
     meshes = list(env.meshes())
     if meshes:
-        d = np.minimum(d, segment_mesh_distance(p0, p1, meshes).min(-1))
+        if decide_below is None:
+            d = np.minimum(d, segment_mesh_distance(p0, p1, meshes).min(-1))
+        else:
+            d = np.minimum(d, _mesh.segment_mesh_decided(p0, p1, meshes, decide_below).min(-1))
     return d

@@ -13,7 +13,8 @@ but exploits the structure of a layout parametrization:
    only ``u_c`` distinct values over the configuration set (outer case: 120 per cable against
    14,400 configurations). Cable vectors, lengths, unit vectors, the wrench-matrix column
    ``[u; r x u]`` and the cable-environment distance (§3.5.3) are computed once per (cable,
-   distinct exit point, path point) and gathered per configuration.
+   distinct exit point, path point) and gathered per configuration (for meshes only its side
+   of the collision threshold is exact: :mod:`rcdpr.constraints.mesh`).
 2. **Per distinct pair of exit points** (per chunk): the distance between cables ``c1`` and
    ``c2`` (eq. 7) depends only on the pair ``(a_c1, a_c2)``; it is computed once per distinct
    pair in the chunk (configuration order makes chunks share most pairs).
@@ -92,7 +93,9 @@ class MapContext:
     utab : (m, U, n_P, 3); ltab : (m, U, n_P)
         Unit vectors and lengths [m].
     dtab : (m, U, n_P)
-        Cable-environment distance [m] (padding: inf).
+        Cable-environment distance [m] (padding: inf); exact for primitives, for meshes a
+        value on the same side of the collision threshold as the exact distance
+        (``decide_below`` of :func:`rcdpr.constraints.collision.environment_min_distance`).
     """
 
     problem: object
@@ -178,6 +181,7 @@ def prepare(problem, path=None, settings: Optional[MapSettings] = None, *,
     ltab = np.ones((m, U, n_p))
     dtab = np.full((m, U, n_p), np.inf)
     r_all = np.empty((n_p, m, 3))
+    thr = collision.environment_threshold(consts["diameter"])
     for c in range(m):
         u_pts = np.asarray(exits[c], float).reshape(-1, 3)
         n_u = u_pts.shape[0]
@@ -189,8 +193,10 @@ def prepare(problem, path=None, settings: Optional[MapSettings] = None, *,
         ltab[c, :n_u] = g.length[:, :, 0]
         wtab[c, :n_u] = statics.wrench_matrix(g.unit, g.r)[:, :, :, 0]
         b = pos[None, :, :] + g.r[:, :, 0, :]
+        # only the side of the collision threshold matters to the map (mesh distances are
+        # decided, not computed, where they are far from it: rcdpr.constraints.mesh)
         d = collision.environment_min_distance(np.broadcast_to(u_pts[:, None, :], b.shape), b,
-                                               problem.environment)
+                                               problem.environment, decide_below=thr)
         dtab[c, :n_u] = np.broadcast_to(np.asarray(d, float), (n_u, n_p))
     platform = pos[:, None, :] + r_all
     return MapContext(problem=problem, settings=settings, positions=pos, rotations=rot,
