@@ -333,12 +333,11 @@ def test_mesh_contains_vs_sphere_and_open_mesh(tmp_path):
     assert not p.environment.objects[1].contains(x).any()   # not watertight: no solid
 
 
-def test_winding_number_kernel_agrees_with_the_numpy_form():
+def test_winding_number_of_an_icosphere():
+    """(The kernel against the numpy form: tests/test_mesh.py::test_winding_numbers_and_inside.)"""
     mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.7)
     x = np.random.default_rng(5).uniform(-1.0, 1.0, (400, 3))
-    ref = collision._winding_number(x, mesh.triangles)
     w = winding_number(x, mesh.triangles)
-    assert_allclose(w, ref, atol=1e-10)
     r = np.linalg.norm(x, axis=1)   # the icosphere lies between 0.6 and 0.7 from the centre
     assert np.all(np.abs(w[r < 0.6] - 1) < 1e-9) and np.all(np.abs(w[r > 0.7]) < 1e-9)
     assert (r < 0.6).sum() > 20 and (r > 0.7).sum() > 20

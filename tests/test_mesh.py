@@ -16,6 +16,7 @@ from rcdpr.constraints import _mesh_kernels as kern
 from rcdpr.constraints import mesh as M
 from rcdpr.constraints.collision import environment_min_distance, environment_threshold
 from rcdpr.errors import ProblemError
+from rcdpr.model import _winding_kernel as W
 from rcdpr.model import load_problem
 
 coord = st.floats(-2.0, 2.0, allow_nan=False, allow_infinity=False)
@@ -137,9 +138,11 @@ def test_winding_numbers_and_inside():
         (structure_mesh(8), y, segment_capsule_distance(y, y, c0, c1, 0 * r).min(-1) - r.max()),
     ]:
         tri = np.ascontiguousarray(mesh.triangles, dtype=float)
-        w = np.empty(len(pts))
-        kern.winding_numbers(pts, tri, w)
-        np.testing.assert_allclose(w, winding_reference(pts, tri), atol=1e-9)
+        ref = winding_reference(pts, tri)
+        for entry in (W.winding_numbers, W.winding_numbers_parallel):   # serial and threaded
+            w = np.empty(len(pts))
+            entry(pts, tri, w)
+            np.testing.assert_allclose(w, ref, atol=1e-9)
         inside = M.mesh_index(mesh).inside(pts)
         clear = np.abs(signed) > 0.02
         np.testing.assert_array_equal(inside[clear], signed[clear] < 0)

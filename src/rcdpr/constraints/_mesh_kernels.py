@@ -19,7 +19,6 @@ whose distance lies within a tolerance band around the threshold
 * :func:`decide_fans`: for each fan of segments from one point to consecutive end points,
   the tree is traversed once with the fan's bound; if a leaf survives, each segment of the
   fan traverses the tree with its own bound and tests the triangles of the leaves it meets.
-* :func:`winding_numbers`: generalized winding numbers (inside test of a watertight mesh).
 """
 
 from __future__ import annotations
@@ -246,31 +245,6 @@ def seg_tri_dist_many(P0, P1, tri, out):
         out[k] = seg_tri_dist(P0[k, 0], P0[k, 1], P0[k, 2], P1[k, 0], P1[k, 1], P1[k, 2],
                               tri[k, 0, 0], tri[k, 0, 1], tri[k, 0, 2], tri[k, 1, 0], tri[k, 1, 1],
                               tri[k, 1, 2], tri[k, 2, 0], tri[k, 2, 1], tri[k, 2, 2])
-
-
-@njit(cache=True, parallel=True)
-def winding_numbers(x, tri, out):
-    """Generalized winding number of points (k, 3) w.r.t. a triangle mesh (t, 3, 3).
-
-    ``sum_t 2 atan2(a . (b x c), |a||b||c| + (a.b)|c| + (b.c)|a| + (c.a)|b|) / (4 pi)`` with
-    ``a, b, c`` the triangle's vertices relative to the point (van Oosterom & Strackee 1983:
-    the solid angle of each triangle); 1 inside a closed mesh, 0 outside.
-    """
-    for k in prange(x.shape[0]):
-        px, py, pz = x[k, 0], x[k, 1], x[k, 2]
-        acc = 0.0
-        for t in range(tri.shape[0]):
-            ax, ay, az = tri[t, 0, 0] - px, tri[t, 0, 1] - py, tri[t, 0, 2] - pz
-            bx, by, bz = tri[t, 1, 0] - px, tri[t, 1, 1] - py, tri[t, 1, 2] - pz
-            cx, cy, cz = tri[t, 2, 0] - px, tri[t, 2, 1] - py, tri[t, 2, 2] - pz
-            la = math.sqrt(ax * ax + ay * ay + az * az)
-            lb = math.sqrt(bx * bx + by * by + bz * bz)
-            lc = math.sqrt(cx * cx + cy * cy + cz * cz)
-            num = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
-            den = (la * lb * lc + (ax * bx + ay * by + az * bz) * lc
-                   + (bx * cx + by * cy + bz * cz) * la + (cx * ax + cy * ay + cz * az) * lb)
-            acc += math.atan2(num, den)
-        out[k] = acc / (2.0 * math.pi)
 
 
 # ----------------------------------------------------------------------------- decision

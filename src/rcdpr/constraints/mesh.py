@@ -33,7 +33,8 @@ the outer case). :func:`segment_mesh_decided` gives the same decision at a fract
    :func:`segment_mesh_distance`, so their value is the reference's to the bit.
 5. **Inside**: for a watertight mesh a segment whose start point has a winding number above
    1/2 counts as colliding (distance 0), in both functions; it is computed once per distinct
-   start point inside the mesh's bounding box (:func:`_mesh_kernels.winding_numbers`).
+   start point inside the mesh's bounding box
+   (:func:`rcdpr.model._winding_kernel.winding_numbers_parallel`).
 
 Why this gives the reference's decision exactly: where the exact distance is below
 ``threshold - tol`` or at least ``threshold + tol``, fcl's distance is on the same side of
@@ -134,14 +135,14 @@ class MeshIndex:
         out = np.zeros(len(points), dtype=bool)
         if not self.watertight or len(points) == 0:
             return out
-        from rcdpr.constraints import _mesh_kernels as kern
+        from rcdpr.model._winding_kernel import winding_numbers_parallel
 
         lo, hi = self.tree[0][0], self.tree[1][0]
         boxed = np.flatnonzero(np.all((points >= lo) & (points <= hi), axis=1))
         if boxed.size:
             uniq, inv = np.unique(points[boxed], axis=0, return_inverse=True)
             w = np.empty(len(uniq))
-            kern.winding_numbers(np.ascontiguousarray(uniq), self.triangles, w)
+            winding_numbers_parallel(np.ascontiguousarray(uniq), self.triangles, w)
             out[boxed] = np.abs(w[inv.reshape(-1)]) > 0.5
         return out
 

@@ -45,7 +45,8 @@ KERNEL_MODULES = ("constraints.statics", "constraints.wrench", "constraints._wre
                   "constraints.mesh", "constraints._mesh_kernels",
                   "constraints.evaluate", "constraints.validation", "mapping.engine",
                   "mapping._kernels", "model.expr", "model.fields", "model.pose", "model.robot",
-                  "model.layout", "model.task", "model.environment", "model.problem")
+                  "model.layout", "model.task", "model.environment", "model.problem",
+                  "model._winding_kernel")
 
 _METRICS = ("all", "culled")
 

@@ -1,36 +1,58 @@
 """Compiled kernel: generalized winding number of points w.r.t. a triangle mesh.
 
-Hand-written because the inside test of a path against a user's STL obstacle
-(:meth:`rcdpr.model.environment.Mesh.contains`) visits every (point, triangle) pair: the numpy
-form (:func:`rcdpr.constraints.collision._winding_number`, (points, triangles, 3) temporaries)
-costs ~0.8 us per pair, i.e. ~40 s for 500 path points near a 100,000-triangle mesh; this
-scalar loop needs no temporaries (~50 ns per pair here, one atan2 each). Serial on purpose:
-it runs while a problem is loaded, possibly in a service's worker thread next to the map's
-parallel kernels, and must not enter numba's thread pool from there. Same formula (Van
-Oosterom & Strackee's solid angle of each triangle), compared with the numpy form in the tests.
+Hand-written because the inside test of points against a user's STL obstacle visits every
+(point, triangle) pair: a numpy form needs (points, triangles, 3) temporaries and ~0.8 us per
+pair (~40 s for 500 path points near a 100,000-triangle mesh, ~53 GB of temporaries for the
+outer map's exit points against a 40k-triangle structure); this scalar loop needs none (~50 ns
+per pair here, one atan2 each). The formula is :func:`_winding` (Van Oosterom & Strackee's
+solid angle of each triangle; Jacobson et al. 2013), used by two entry points:
+
+* :func:`winding_numbers`: serial. The inside test of a problem's path
+  (:meth:`rcdpr.model.environment.Mesh.contains`) runs while a problem is loaded, possibly in a
+  service's worker thread next to the map's parallel kernels, and must not enter numba's thread
+  pool from there.
+* :func:`winding_numbers_parallel`: over the points in numba's thread pool, for the map
+  engine's once-per-map inside test of the distinct exit points
+  (:meth:`rcdpr.constraints.mesh.MeshIndex.inside`).
 """
 
 from __future__ import annotations
 
 import math
 
-from numba import njit
+from numba import njit, prange
+
+
+@njit(cache=True, inline="always")
+def _winding(px, py, pz, tri):
+    """Winding number of the point (px, py, pz) w.r.t. the triangles ``tri`` (t, 3, 3):
+    ``sum_t 2 atan2(a . (b x c), |a||b||c| + (a.b)|c| + (b.c)|a| + (c.a)|b|) / (4 pi)`` with
+    ``a, b, c`` the vertices relative to the point; 1 inside a closed mesh, 0 outside.
+    """
+    s = 0.0
+    for t in range(tri.shape[0]):
+        ax, ay, az = tri[t, 0, 0] - px, tri[t, 0, 1] - py, tri[t, 0, 2] - pz
+        bx, by, bz = tri[t, 1, 0] - px, tri[t, 1, 1] - py, tri[t, 1, 2] - pz
+        cx, cy, cz = tri[t, 2, 0] - px, tri[t, 2, 1] - py, tri[t, 2, 2] - pz
+        la = math.sqrt(ax * ax + ay * ay + az * az)
+        lb = math.sqrt(bx * bx + by * by + bz * bz)
+        lc = math.sqrt(cx * cx + cy * cy + cz * cz)
+        num = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
+        den = (la * lb * lc + (ax * bx + ay * by + az * bz) * lc
+               + (bx * cx + by * cy + bz * cz) * la + (cx * ax + cy * ay + cz * az) * lb)
+        s += math.atan2(num, den)
+    return s / (2.0 * math.pi)
 
 
 @njit(cache=True)
 def winding_numbers(x, tri, out):
     """``out[i]`` = winding number of ``x[i]`` (k, 3) w.r.t. the triangles ``tri`` (t, 3, 3)."""
     for i in range(x.shape[0]):
-        s = 0.0
-        for t in range(tri.shape[0]):
-            ax, ay, az = tri[t, 0, 0] - x[i, 0], tri[t, 0, 1] - x[i, 1], tri[t, 0, 2] - x[i, 2]
-            bx, by, bz = tri[t, 1, 0] - x[i, 0], tri[t, 1, 1] - x[i, 1], tri[t, 1, 2] - x[i, 2]
-            cx, cy, cz = tri[t, 2, 0] - x[i, 0], tri[t, 2, 1] - x[i, 1], tri[t, 2, 2] - x[i, 2]
-            la = math.sqrt(ax * ax + ay * ay + az * az)
-            lb = math.sqrt(bx * bx + by * by + bz * bz)
-            lc = math.sqrt(cx * cx + cy * cy + cz * cz)
-            num = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
-            den = (la * lb * lc + (ax * bx + ay * by + az * bz) * lc
-                   + (bx * cx + by * cy + bz * cz) * la + (cx * ax + cy * ay + cz * az) * lb)
-            s += math.atan2(num, den)
-        out[i] = s / (2.0 * math.pi)
+        out[i] = _winding(x[i, 0], x[i, 1], x[i, 2], tri)
+
+
+@njit(cache=True, parallel=True)
+def winding_numbers_parallel(x, tri, out):
+    """:func:`winding_numbers` with the points spread over numba's thread pool."""
+    for i in prange(x.shape[0]):
+        out[i] = _winding(x[i, 0], x[i, 1], x[i, 2], tri)
