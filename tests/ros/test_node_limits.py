@@ -48,10 +48,12 @@ def _plan(client, timeout=120.0, **fields):
 def test_planner_memory_budget_refuses_then_keeps_serving_and_planner_deadline(
         procs, client, tmp_path, inner_cache):
     start_feasibility(procs, inner_cache)
-    start_planner(procs, tmp_path / "p1", client=client, memory_budget=2 ** 20)   # 1 MiB
-    resp = _plan(client, budget=50, **INNER_ARGS[1])                 # exact, 51 DP layers
+    # 16 MiB: Step VII (~10 MiB on this map) fits, the exact planner's 54 DP layers (~100 MiB)
+    # do not
+    start_planner(procs, tmp_path / "p1", client=client, memory_budget=16 * 2 ** 20)
+    resp = _plan(client, budget=50, **INNER_ARGS[1])
     assert resp.error_code == E.INVALID_PARAMETER, (resp.error_code, resp.error_msg)
-    assert "budget: the exact planner" in resp.error_msg and "1.0 MiB" in resp.error_msg \
+    assert "budget: the exact planner" in resp.error_msg and "16.0 MiB" in resp.error_msg \
         and "memory_budget parameter" in resp.error_msg, resp.error_msg
     for _ in range(2):                                               # still serving
         resp = _plan(client, **INNER_ARGS[0])
@@ -84,8 +86,9 @@ def test_feasibility_memory_budget_refuses_then_keeps_serving_and_compute_deadli
 
 def test_more_waiting_requests_than_threads_do_not_starve_the_heartbeat(procs, client,
                                                                         tmp_path):
-    start_feasibility(procs, tmp_path / "fresh")              # the map takes > 3 s here
-    start_planner(procs, tmp_path / "p", client=client, num_threads=2, liveness_timeout=3.0)
+    # the map takes ~2 s on an idle machine: longer than 1 s without a heartbeat is "dead"
+    start_feasibility(procs, tmp_path / "fresh", heartbeat_period=0.2)
+    start_planner(procs, tmp_path / "p", client=client, num_threads=2, liveness_timeout=1.0)
     futs = []
     for k in range(4):
         req = PlanReconfiguration.Request(problem=case("tubular-inner"), budget=-1,
@@ -96,8 +99,8 @@ def test_more_waiting_requests_than_threads_do_not_starve_the_heartbeat(procs, c
     answers = [client.wait(f, 600.0) for f in futs]
     took = time.monotonic() - t0
     assert all(a.error_code == E.NONE for a in answers), [a.error_msg for a in answers]
-    assert took > 3.0, took                                  # longer than liveness_timeout
-    print(f"\n4 requests on 2 threads planned after {took:.1f} s (liveness_timeout 3 s)")
+    assert took > 1.0, took                                  # longer than liveness_timeout
+    print(f"\n4 requests on 2 threads planned after {took:.1f} s (liveness_timeout 1 s)")
 
 
 def test_a_renamed_action_in_a_namespace_keeps_the_heartbeat_topics_equal(procs, client,
