@@ -445,6 +445,8 @@ def main(argv=None) -> int:
 def run_all(a) -> dict:
     """The children of one benchmark run: 25 cm (with the identity checks), the fine grid,
     and its map on dask."""
+    if a.store:
+        os.makedirs(a.store, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="bench-scale-", dir=a.store) as tmp:
         runs = {}
         if not a.no_compare:
