@@ -16,6 +16,7 @@ import datetime
 import glob
 import os
 import platform
+import re
 import subprocess
 import sys
 import tempfile
@@ -103,6 +104,29 @@ def run_script(name: str, timeout: float) -> tuple[str, float, str]:
         return out + f"\n**TIMEOUT** after {timeout:.0f} s\n", time.perf_counter() - t0, "timeout"
 
 
+def _sections(text: str) -> tuple[str, dict]:
+    """``(head, {script: section})`` of a BENCHMARKS.md text (sections start at ``# `bench/``)."""
+    chunks = re.split(r"(?m)^(?=# `bench/)", text)
+    return chunks[0], {re.match(r"# `bench/([^`]+)`", c).group(1): c for c in chunks[1:]}
+
+
+def merge_sections(old: str, new: str) -> str:
+    """``old`` with the scripts run now (``new``) replaced: their sections and summary rows.
+
+    ``--only`` runs a few scripts; the page keeps every other script's last results.
+    """
+    old_head, old_secs = _sections(old)
+    new_head, new_secs = _sections(new)
+    rows = {m.group(1): m.group(0) for m in re.finditer(r"(?m)^\| `([^`]+)` \|.*$", old_head)}
+    rows.update({m.group(1): m.group(0)
+                 for m in re.finditer(r"(?m)^\| `([^`]+)` \|.*$", new_head)})
+    secs = {**old_secs, **new_secs}
+    order = [n for n in scripts() if n in secs] + sorted(set(secs) - set(scripts()))
+    head = re.sub(r"(?ms)^\| `.*?(?=^\n)", "\n".join(rows[n] for n in order if n in rows) + "\n",
+                  old_head, count=1)
+    return head + "".join(secs[n] if secs[n].endswith("\n") else secs[n] + "\n" for n in order)
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -125,6 +149,9 @@ def main(argv=None) -> int:
     parts[parts.index("## Machine"):parts.index("## Machine")] = [
         "| script | status | wall [s] |", "| --- | --- | ---: |", *summary, ""]
     text = "\n".join(parts).rstrip() + "\n"
+    if a.only and os.path.exists(a.out):
+        with open(a.out) as fh:
+            text = merge_sections(fh.read(), text)
     d = os.path.dirname(os.path.abspath(a.out))
     fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=".md")
     with os.fdopen(fd, "w") as fh:
