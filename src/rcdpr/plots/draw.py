@@ -1,9 +1,9 @@
 """Matplotlib drawing of the scene of :mod:`rcdpr.plots.scene`, shared by every picture.
 
 One function per thing drawn, each for both projections (``view="3d"`` on an Axes3D, ``"top"``
-on a 2-D axes with y_b horizontal and x_b vertical, looking down -z_b): obstacles (every type,
-labelled), cables coloured by the constraint they violate, via points with their names, and the
-axes styling. Every artist carries a ``gid`` (``obstacle:<kind>:<index>``,
+on a 2-D axes with x_b up and y_b to the left: the right-handed frame seen from above, looking
+down -z_b): obstacles (every type, labelled), cables coloured by the constraint they violate,
+via points with their names, and the axes styling. Every artist carries a ``gid`` (``obstacle:<kind>:<index>``,
 ``obstacle-label:<index>``, ``cable:<i>``, ``via:<name>``) so that the tests can count what a
 picture shows.
 """
@@ -217,7 +217,8 @@ def style_axes(ax, view: str, lo, hi, *, pad: float = 0.1, elev: float = 22,
         ax.set_aspect("equal")
         ax.set_xlabel("y_b [m]")
         ax.set_ylabel("x_b [m]")
-        ax.set_xlim(lo[1] - pad, hi[1] + pad)
+        # seen from above (-z_b) with x_b up, a right-handed frame has y_b pointing left
+        ax.set_xlim(hi[1] + pad, lo[1] - pad)
         ax.set_ylim(lo[0] - pad, hi[0] + pad)
         ax.grid(True, lw=0.3, alpha=0.6)
         ax.set_axisbelow(True)

@@ -76,7 +76,7 @@ def draw_problem(ax, problem, *, view: str = "3d", config: Optional[int] = None,
     ax : matplotlib Axes (``view="top"``) or Axes3D (``view="3d"``)
     problem : rcdpr.model.Problem
     view : {"3d", "top"}
-        3-D view, or top view with y_b horizontal and x_b vertical.
+        3-D view, or top view (x_b up, y_b to the left: seen from above).
     config : int, optional
         Configuration index whose exit points and cables are drawn; each cable is coloured by
         the constraint it violates at the platform position (:func:`rcdpr.plots.scene.cable_states`).
