@@ -6,6 +6,8 @@
 #   docker compose -f docker/compose.yaml --profile demo up       # + one task
 #   ROS_DOMAIN_ID=7 RCDPR_DATA_DIR=$PWD/out/docker docker compose -f docker/compose.yaml --profile demo up
 #
+# podman-compose (1.6) ignores `ipc: host`: pass `--podman-run-args=--ipc=host` (docker/README.md).
+#
 # DDS stays on this host: host networking and IPC (Fast DDS uses shared memory between
 # processes of one host, also across containers) with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST,
 # and a domain of its own (ROS_DOMAIN_ID, default 42; 0-101 and 215-232 are safe).

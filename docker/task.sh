@@ -5,7 +5,7 @@
 # elsewhere (docker/nodes.sh) in the same ROS_DOMAIN_ID.
 #
 # Environment: RCDPR_DEMO_CASE (tubular-outer), RCDPR_DEMO_OBJECTIVE (mu1), RCDPR_DEMO_PLANNER
-# (exact), RCDPR_DEMO_H1 / RCDPR_DEMO_H2 (10 / 0.05, see scripts/demo.sh), RCDPR_DEMO_RATE
+# (paper), RCDPR_DEMO_H1 / RCDPR_DEMO_H2 (20 / 0.25, see scripts/demo.sh), RCDPR_DEMO_RATE
 # (100.0), RCDPR_DATA (/data: summary, plan and report in demo/ below it).
 set -eo pipefail
 CASE="${RCDPR_DEMO_CASE:-tubular-outer}"
@@ -13,8 +13,8 @@ DATA="${RCDPR_DATA:-/data}"
 OUT="$DATA/demo"
 mkdir -p "$OUT"
 python -m rcdpr_planner.cell_controller --case "$CASE" \
-    --objective "${RCDPR_DEMO_OBJECTIVE:-mu1}" --planner "${RCDPR_DEMO_PLANNER:-exact}" \
-    --h1 "${RCDPR_DEMO_H1:-10}" --h2 "${RCDPR_DEMO_H2:-0.05}" \
+    --objective "${RCDPR_DEMO_OBJECTIVE:-mu1}" --planner "${RCDPR_DEMO_PLANNER:-paper}" \
+    --h1 "${RCDPR_DEMO_H1:-20}" --h2 "${RCDPR_DEMO_H2:-0.25}" \
     --task-id "${RCDPR_DEMO_TASK_ID:-docker-$(date +%Y%m%d-%H%M%S)}" \
     --rate "${RCDPR_DEMO_RATE:-100.0}" --out "$OUT"
 bag="$(python -c 'import json,sys; print(json.load(open(sys.argv[1]))["bag_path"])' "$OUT/summary.json")"
