@@ -25,6 +25,25 @@ def outer_case_data(values: dict):
     return data, src
 
 
+#: 135 configurations of the bundled outer case that have a plan with :data:`PLAN_ARGS`.
+PLAN_VALUES = {"v1": [-2.1, -1.35, 1.1], "v2": [0.1, 2.4, 3.15], "v3": [-1.1, 1.1, 2.1],
+               "v4": [0.6, 0.85, 1.9, 2.65, 2.9]}
+PLAN_ARGS = ["--planner", "exact", "--h1", "10", "--h2", "0.05"]
+
+
+def write_outer_case(directory, values=PLAN_VALUES, extra_objects=()):
+    """The outer case with ``values`` (and ``extra_objects``) as ``directory/case.yaml``, its
+    path file copied beside it; returns the YAML's path."""
+    import shutil
+
+    data, src = outer_case_data(values)
+    data["environment"]["objects"] += list(extra_objects)
+    shutil.copy(src.parent / data["path"], directory / data["path"])
+    f = directory / "case.yaml"
+    f.write_text(yaml.safe_dump(data))
+    return f
+
+
 def sub_path(problem, step):
     """Every ``step``-th point of the problem's discretized path."""
     full = problem.discretized_path()

@@ -4,30 +4,22 @@ command modules import nothing heavy (the wall time of a cache hit is in ``bench
 
 from __future__ import annotations
 
-import shutil
 import subprocess
 import sys
 
 import pytest
 import yaml
-from maputil import outer_case_data
+from maputil import PLAN_ARGS, write_outer_case
 
 import rcdpr.mapping.engine as engine
 from rcdpr.cli import main
 
-#: 135 configurations of the bundled outer case that have a plan (as in test_cli_plan_checks).
-VALUES = {"v1": [-2.1, -1.35, 1.1], "v2": [0.1, 2.4, 3.15], "v3": [-1.1, 1.1, 2.1],
-          "v4": [0.6, 0.85, 1.9, 2.65, 2.9]}
-ARGS = ["--planner", "exact", "--h1", "10", "--h2", "0.05"]
+ARGS = PLAN_ARGS
 
 
 @pytest.fixture()
 def case(tmp_path):
-    data, src = outer_case_data(VALUES)
-    shutil.copy(src.parent / data["path"], tmp_path / data["path"])
-    f = tmp_path / "case.yaml"
-    f.write_text(yaml.safe_dump(data))
-    return f
+    return write_outer_case(tmp_path)
 
 
 @pytest.fixture()

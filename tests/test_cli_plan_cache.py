@@ -14,7 +14,7 @@ import shutil
 
 import pytest
 import yaml
-from maputil import outer_case_data
+from maputil import PLAN_ARGS, write_outer_case
 
 import rcdpr
 import rcdpr.execution.check as check_module
@@ -22,19 +22,12 @@ import rcdpr.mapping.engine as engine
 import rcdpr.planning.planner as planner
 from rcdpr.cli import main, plan_cache
 
-#: 135 configurations of the bundled outer case that have a plan (as in test_cli_map_store).
-VALUES = {"v1": [-2.1, -1.35, 1.1], "v2": [0.1, 2.4, 3.15], "v3": [-1.1, 1.1, 2.1],
-          "v4": [0.6, 0.85, 1.9, 2.65, 2.9]}
-ARGS = ["--planner", "exact", "--h1", "10", "--h2", "0.05"]
+ARGS = PLAN_ARGS
 
 
 @pytest.fixture()
 def case(tmp_path):
-    data, src = outer_case_data(VALUES)
-    shutil.copy(src.parent / data["path"], tmp_path / data["path"])
-    f = tmp_path / "case.yaml"
-    f.write_text(yaml.safe_dump(data))
-    return f
+    return write_outer_case(tmp_path)
 
 
 @pytest.fixture()

@@ -4,29 +4,20 @@ error unless ``--allow-violations``) and the reconfiguration sequences, written 
 from __future__ import annotations
 
 import json
-import shutil
 
 import numpy as np
 import pytest
 import yaml
-from maputil import outer_case_data
+from maputil import PLAN_ARGS, write_outer_case
 
 from rcdpr.cli import main
 from rcdpr.model import parse_problem
 
-#: Parameter values of the configurations of the bundled outer plan (135 configurations).
-VALUES = {"v1": [-2.1, -1.35, 1.1], "v2": [0.1, 2.4, 3.15], "v3": [-1.1, 1.1, 2.1],
-          "v4": [0.6, 0.85, 1.9, 2.65, 2.9]}
-ARGS = ["--planner", "exact", "--h1", "10", "--h2", "0.05"]
+ARGS = PLAN_ARGS
 
 
 def write_case(tmp_path, extra_objects=()):
-    data, src = outer_case_data(VALUES)
-    data["environment"]["objects"] += list(extra_objects)
-    shutil.copy(src.parent / data["path"], tmp_path / data["path"])
-    f = tmp_path / "case.yaml"
-    f.write_text(yaml.safe_dump(data))
-    return f
+    return write_outer_case(tmp_path, extra_objects=extra_objects)
 
 
 @pytest.fixture()
