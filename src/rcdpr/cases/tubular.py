@@ -213,14 +213,18 @@ robot:
 
 """
 
-_LAYOUT = {
-    "outer": """\
+#: The base of both layouts (the same robot frame, §4.1.1).
+_BASE = """\
 layout:
   # Base of the robot (§4.1.1): l_s = 7 m (along y_b), w_s = 4.5 m (along x_b), h_s = 4 m.
   constants: {ls: 7.0, ws: 4.5, hs: 4.0}
   base:
     min: [-ws/2, -ls/2, 0.0]
     max: [ ws/2,  ls/2, hs]
+"""
+
+_LAYOUT = {
+    "outer": _BASE + """\
   # Design parameters and value sets, eqs. 37-40 (declared order v1, v2, v3, v4 = index order,
   # v4 varies fastest). v1, v3: x of the two vertical planes of exit points; v2, v4: heights.
   # Pulleys move on sliding bars in steps of @STEP@ m (@STEP_SOURCE@).
@@ -250,13 +254,7 @@ layout:
     - [v3, -ls/2, v4]   # a7
     - [v3, -ls/2, v2]   # a8
 """,
-    "inner": """\
-layout:
-  # Base of the robot (§4.1.1): l_s = 7 m (along y_b), w_s = 4.5 m (along x_b), h_s = 4 m.
-  constants: {ls: 7.0, ws: 4.5, hs: 4.0}
-  base:
-    min: [-ws/2, -ls/2, 0.0]
-    max: [ ws/2,  ls/2, hs]
+    "inner": _BASE + """\
   # Design parameters and value sets, eqs. 45-47 (declared order w1, w2, w3 = index order,
   # w3 varies fastest). w1: half distance in x of the two planes of exit points; w2, w3: heights.
   parameters:
