@@ -43,7 +43,6 @@ import sys
 import threading
 import time
 
-from rcdpr import admission
 from rcdpr.deadline import Deadline
 from rcdpr.errors import Cancelled, RcdprError
 from rcdpr.io.problem_request import load_robot_description
@@ -51,7 +50,7 @@ from rcdpr.mapping.engine import compute_map
 from rcdpr.mapping.lookup import cached_map
 from rcdpr.mapping.store import default_root, MapStore
 from rcdpr_feasibility import conversions as conv
-from rcdpr_feasibility.parameters import declare
+from rcdpr_feasibility.parameters import declare, declare_memory_budget
 from rcdpr_msgs.action import ComputeFeasibilityMap
 from builtin_interfaces.msg import Time
 import rclpy
@@ -90,11 +89,7 @@ class FeasibilityNode(Node):
         period = declare(self, 'heartbeat_period', 0.5, 'period of the heartbeat on '
                          '<action_name>/heartbeat [s] (the planner\'s '
                          'liveness_timeout must be several periods)', range=(0.01, 60.0))
-        budget = declare(self, 'memory_budget', 0, 'memory one map computation may allocate '
-                         '[bytes]; estimates above it are refused before allocating (0 = '
-                         '$RCDPR_MEMORY_BUDGET or half the physical memory)', range=(0, 2 ** 62))
-        admission.set_memory_budget(budget or None)
-        self.get_logger().info(f'memory budget {admission.human_bytes(admission.memory_budget())}')
+        declare_memory_budget(self, 'one map computation')
         self.compute_timeout = declare(self, 'compute_timeout', 0.0, 'deadline of one map '
                                        'computation [s] (0 = none), from its start; checked '
                                        'between chunks', range=(0.0, 604800.0)) or None

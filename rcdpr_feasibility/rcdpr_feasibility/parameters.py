@@ -23,6 +23,7 @@ from the default), a range for numbers and, unless it may change at run time, ``
 rclpy then enforces the type, the range and ``read_only`` on every set.
 """
 
+from rcdpr import admission
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import ParameterType
 
@@ -67,3 +68,15 @@ def declare(node, name, default, description, **kwargs):
     """Declare ``name`` on ``node`` (see :func:`descriptor`) and return its value."""
     node.declare_parameter(name, default, descriptor(default, description, **kwargs))
     return node.get_parameter(name).value
+
+
+def declare_memory_budget(node, what):
+    """Declare ``memory_budget`` (``what`` may allocate [bytes]), hand it to
+    :func:`rcdpr.admission.set_memory_budget` and log the budget in force; both nodes use it.
+    """
+    budget = declare(node, 'memory_budget', 0, f'memory {what} may allocate [bytes]; estimates '
+                     'above it are refused before allocating (0 = $RCDPR_MEMORY_BUDGET or half '
+                     'the physical memory)', range=(0, 2 ** 62))
+    admission.set_memory_budget(budget or None)
+    node.get_logger().info(f'memory budget {admission.human_bytes(admission.memory_budget())}')
+    return budget

@@ -48,7 +48,6 @@ import sys
 import threading
 import time
 
-from rcdpr import admission
 from rcdpr.errors import RcdprError
 from rcdpr.execution.check import check_plan
 from rcdpr.execution.plan_layout import robot_id
@@ -58,7 +57,7 @@ from rcdpr.planning.service import PlanningService
 from rcdpr.planning.verify import DEFAULT_REFINE
 from rcdpr.io.problem_request import load_robot_description, resolve_case
 from rcdpr_feasibility import conversions as fconv
-from rcdpr_feasibility.parameters import declare
+from rcdpr_feasibility.parameters import declare, declare_memory_budget
 from rcdpr_msgs.action import ComputeFeasibilityMap
 from rcdpr_msgs.srv import GetConfiguration, PlanReconfiguration
 from rcdpr_planner import conversions as conv
@@ -114,11 +113,7 @@ class PlannerNode(Node):
                          'verification between path points [-]', range=(1, 1000))
         declare(self, 'allow_violations', False, 'answer plans that violate a constraint '
                 'between their path points (else error PLAN_VIOLATION)', read_only=False)
-        budget = declare(self, 'memory_budget', 0, 'memory one stage of a request may allocate [bytes]; '
-                         'estimates above it are refused before allocating (0 = '
-                         '$RCDPR_MEMORY_BUDGET or half the physical memory)', range=(0, 2 ** 62))
-        admission.set_memory_budget(budget or None)
-        self.get_logger().info(f'memory budget {admission.human_bytes(admission.memory_budget())}')
+        declare_memory_budget(self, 'one stage of a request')
         deadlines = {name: declare(self, f'{name}_timeout', 0.0, f'deadline of {what} per '
                                    'computation [s] (0 = none); past it the request gets TIMEOUT',
                                    range=(0.0, 86400.0)) or None
