@@ -6,8 +6,7 @@ import threading
 
 import numpy as np
 import pytest
-from maputil import outer_case_data
-from test_cli_plan_checks import VALUES
+from maputil import outer_case_data, PLAN_VALUES
 
 from rcdpr.execution.check import check_plan
 from rcdpr.mapping.engine import compute_map
@@ -20,7 +19,7 @@ SETTINGS = PlanSettings(planner="exact", h1=10, h2=0.05)
 
 
 def known_of(extra_objects=()):
-    data, src = outer_case_data(VALUES)
+    data, src = outer_case_data(PLAN_VALUES)
     data["environment"]["objects"] += list(extra_objects)
     p = parse_problem(data, base_dir=src.parent, source=src)
     return Known(p, p.discretized_path(), "k" * 63 + str(len(extra_objects)))
