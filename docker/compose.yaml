@@ -5,6 +5,12 @@
 #   docker compose -f docker/compose.yaml up nodes                # the nodes + simulated drivers
 #   docker compose -f docker/compose.yaml --profile demo up       # + one task
 #   ROS_DOMAIN_ID=7 RCDPR_DATA_DIR=$PWD/out/docker docker compose -f docker/compose.yaml --profile demo up
+#   RCDPR_CELLS_DIR=$PWD/my-cells RCDPR_CELL=/cells/my.yaml docker compose -f docker/compose.yaml --profile demo up
+#
+# Your own cell: RCDPR_CELLS_DIR (an absolute host directory; default: examples/cells of this
+# checkout) is mounted read-only at /cells, and RCDPR_CELL names the problem YAML in it
+# (/cells/my.yaml; its path and mesh files beside it) or a bundled case (default
+# tubular-outer). Both containers use it: the nodes run on its robot, the task plans its path.
 #
 # podman-compose (1.6) ignores `ipc: host`: pass `--podman-run-args=--ipc=host` (docker/README.md).
 #
@@ -24,9 +30,10 @@ x-rcdpr: &rcdpr
     ROS_DOMAIN_ID: "${ROS_DOMAIN_ID:-42}"
     ROS_AUTOMATIC_DISCOVERY_RANGE: LOCALHOST
     RCDPR_CACHE: /data/maps
-    RCDPR_DEMO_CASE: "${RCDPR_DEMO_CASE:-tubular-outer}"
+    RCDPR_CELL: "${RCDPR_CELL:-tubular-outer}"
   volumes:
     - "${RCDPR_DATA_DIR:-rcdpr-data}:/data"
+    - "${RCDPR_CELLS_DIR:-../examples/cells}:/cells:ro"
   restart: "no"
 
 services:

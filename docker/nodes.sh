@@ -7,11 +7,13 @@
 # SIGTERM/SIGINT (`docker stop`) stops all of them (the executor closes its bag); when one exits
 # on its own the others are stopped and its status is returned.
 #
-# Environment: RCDPR_DEMO_CASE (robot, tubular-outer), RCDPR_DEMO_RATE (streaming rate [Hz],
-# 100.0), RCDPR_DATA (/data: maps/ and bags/ below it), RCDPR_READY (/tmp/rcdpr-nodes-ready).
+# Environment: RCDPR_CELL (the robot of all five nodes: a problem YAML, e.g. /cells/my.yaml in
+# the mounted cells directory, or a bundled case; default $RCDPR_DEMO_CASE or tubular-outer),
+# RCDPR_DEMO_RATE (streaming rate [Hz], 100.0), RCDPR_DATA (/data: maps/ and bags/ below it),
+# RCDPR_READY (/tmp/rcdpr-nodes-ready).
 # Runs inside scripts/rcdpr-env (the image's entry point).
 set -uo pipefail
-CASE="${RCDPR_DEMO_CASE:-tubular-outer}"
+CASE="${RCDPR_CELL:-${RCDPR_DEMO_CASE:-tubular-outer}}"
 RATE="${RCDPR_DEMO_RATE:-100.0}"
 DATA="${RCDPR_DATA:-/data}"
 READY="${RCDPR_READY:-/tmp/rcdpr-nodes-ready}"
@@ -45,13 +47,12 @@ stop_all() {
 }
 trap 'echo "nodes: stopping"; stop_all; wait; exit 0' TERM INT
 
-echo "nodes: case $CASE, rate $RATE Hz, ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-0}, maps in $DATA/maps, bags in $DATA/bags"
-start nodes rcdpr bringup --with-drivers --stop-timeout 6 \
+echo "nodes: robot $CASE, rate $RATE Hz, ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-0}, maps in $DATA/maps, bags in $DATA/bags"
+# --robot: all five nodes on the cell's robot, its directory in data_dirs (the task may name
+# files beside it); the other values are the packaged parameter file's defaults
+start nodes rcdpr bringup --robot "$CASE" --with-drivers --stop-timeout 6 \
     -p "feasibility_node.cache_dir=$DATA/maps" -p "planner_node.cache_dir=$DATA/maps" \
-    -p "rcdpr_executor.robot=$CASE" -p "rcdpr_executor.bag_dir=$DATA/bags" \
-    -p "rcdpr_executor.rate=$RATE" -p rcdpr_executor.ack_timeout=10.0 \
-    -p rcdpr_executor.frame_id=base -p rcdpr_sim_pulley_driver.delay=0.2 \
-    -p "rcdpr_sim_winch_driver.robot=$CASE" -p rcdpr_sim_winch_driver.report_period=5.0
+    -p "rcdpr_executor.bag_dir=$DATA/bags" -p "rcdpr_executor.rate=$RATE"
 
 wait -n "${PIDS[@]}"
 rc=$?

@@ -1,14 +1,15 @@
 #!/usr/bin/env bash
 # One task in its own container: the cell controller asks the planner node for the plan of
-# $RCDPR_DEMO_CASE, has the executor run it (the executor records the bag), then `rcdpr report`
+# $RCDPR_CELL, has the executor run it (the executor records the bag), then `rcdpr report`
 # draws the bag. Same parameters and defaults as scripts/demo.sh (`make demo`); the nodes run
 # elsewhere (docker/nodes.sh) in the same ROS_DOMAIN_ID.
 #
-# Environment: RCDPR_DEMO_CASE (tubular-outer), RCDPR_DEMO_OBJECTIVE (mu1), RCDPR_DEMO_PLANNER
-# (paper), RCDPR_DEMO_H1 / RCDPR_DEMO_H2 (20 / 0.25, see scripts/demo.sh), RCDPR_DEMO_RATE
+# Environment: RCDPR_CELL (problem YAML, e.g. /cells/my.yaml, or bundled case; default
+# $RCDPR_DEMO_CASE or tubular-outer; the nodes must run on the same), RCDPR_DEMO_OBJECTIVE
+# (mu1), RCDPR_DEMO_PLANNER (paper), RCDPR_DEMO_H1 / RCDPR_DEMO_H2 (20 / 0.25, see scripts/demo.sh), RCDPR_DEMO_RATE
 # (100.0), RCDPR_DATA (/data: summary, plan and report in demo/ below it).
 set -eo pipefail
-CASE="${RCDPR_DEMO_CASE:-tubular-outer}"
+CASE="${RCDPR_CELL:-${RCDPR_DEMO_CASE:-tubular-outer}}"
 DATA="${RCDPR_DATA:-/data}"
 OUT="$DATA/demo"
 mkdir -p "$OUT"

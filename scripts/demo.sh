@@ -90,12 +90,10 @@ echo "demo: case $CASE, objective $OBJECTIVE ($PLANNER planner, h1=$H1 h2=$H2), 
 echo "demo: output in $OUT (logs in $OUT/logs, map cache $CACHE)"
 # the five nodes (feasibility, planner, executor, simulated pulley and winch drivers): one
 # `rcdpr bringup`, each node's output in $OUT/logs/<node>.log
-start bringup rcdpr bringup --with-drivers --log-dir "$OUT/logs" --stop-timeout 3 \
-    -p "feasibility_node.cache_dir=$CACHE" -p "planner_node.cache_dir=$CACHE" \
-    -p "rcdpr_executor.robot=$CASE" -p "rcdpr_executor.bag_dir=$OUT/bags" \
-    -p "rcdpr_executor.rate=$RATE" -p rcdpr_executor.ack_timeout=10.0 \
-    -p rcdpr_executor.frame_id=base -p rcdpr_sim_pulley_driver.delay=0.2 \
-    -p "rcdpr_sim_winch_driver.robot=$CASE" -p rcdpr_sim_winch_driver.report_period=5.0
+# (--robot: all five on the case's robot; the other values are the packaged file's defaults)
+start bringup rcdpr bringup --robot "$CASE" --with-drivers --log-dir "$OUT/logs" \
+    --stop-timeout 3 -p "feasibility_node.cache_dir=$CACHE" -p "planner_node.cache_dir=$CACHE" \
+    -p "rcdpr_executor.bag_dir=$OUT/bags" -p "rcdpr_executor.rate=$RATE"
 
 # streamed poses are volatile: wait until the winch driver is matched to the executor's streams
 for _ in $(seq 600); do

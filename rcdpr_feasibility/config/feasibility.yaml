@@ -4,7 +4,7 @@
   ros__parameters:
     cache_dir: ""                    # "" = $RCDPR_CACHE or ~/.cache/rcdpr/maps
     data_dirs: [""]                  # directories problem files named in goals may lie in
-    robot_description: tubular-outer # robot YAML or bundled case for ROS-terms problems
+    robot_file: tubular-outer        # robot YAML or bundled case for ROS-terms problems
     workers: 0                       # map-engine threads [-] (0 = all usable cores)
     chunk_size: 0                    # configurations per chunk [-] (0 = from the memory)
     max_queued_goals: 8              # goals waiting behind the running one [-]; more: BUSY

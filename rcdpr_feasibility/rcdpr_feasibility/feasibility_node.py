@@ -75,7 +75,7 @@ class FeasibilityNode(Node):
             constraints='bundled cases are always allowed; other files only inside these '
                         'directories (symlinks resolved)') if d]
         self.robot = load_robot_description(declare(
-            self, 'robot_description', 'tubular-outer', 'robot YAML (robot, layout, task '
+            self, 'robot_file', 'tubular-outer', 'robot YAML (robot, layout, task '
             'sections) or bundled case used for problems sent in ROS terms'))
         self.workers = declare(self, 'workers', 0, 'threads of the map engine [-] (0 = all '
                                'usable cores)', range=(0, 256)) or None

@@ -1,19 +1,25 @@
-# Parameters of the rcdpr nodes, one file for the whole bring-up:
-#   stock install:  ros2 launch rcdpr_planner rcdpr.launch.py [params:=FILE] [with_executor:=true]
-#   pip venv:       rcdpr bringup [--params FILE] [--with-executor]
+# Parameters of the rcdpr nodes, one file for the whole bring-up. It holds the defaults only:
+# the robot is set once, on the command line, for all five nodes:
+#   pip venv:       rcdpr bringup --robot CELL.yaml [--params FILE] [--with-executor]
+#   stock install:  ros2 launch rcdpr_planner rcdpr.launch.py robot:=CELL.yaml [params:=FILE]
 #   (stock install without launch: ros2 run rcdpr_planner bringup --params FILE)
 #   in a namespace: rcdpr bringup --namespace cell1 / ros2 launch ... namespace:=cell1
 #   simulated drivers: rcdpr bringup --with-drivers / ros2 launch ... with_drivers:=true
-# Every node reads its own section (ROS 2 parameter-file format); "/**/NAME" matches node NAME in
-# any namespace (a plain "NAME" would match /NAME only). Units in the comments.
+# (--robot sets robot_file of every node and adds the file's directory to data_dirs.)
+# Every node reads the shared "/**" section and its own section (ROS 2 parameter-file format);
+# "/**/NAME" matches node NAME in any namespace (a plain "NAME" would match /NAME only). A
+# parameter is set in one of the two, never both. Units in the comments.
 # An empty cache_dir means $RCDPR_CACHE or ~/.cache/rcdpr/maps. Give both nodes the same
 # cache_dir on one machine; on two machines the planner receives the map arrays through the
 # action (fetch_map: true).
+/**:
+  ros__parameters:
+    robot_file: tubular-outer        # the robot of all five nodes: problem YAML or bundled case
+
 /**/feasibility_node:
   ros__parameters:
     cache_dir: ""                    # persistent map cache (content-hash keyed HDF5 files)
     data_dirs: [""]                  # directories problem files named in goals may lie in
-    robot_description: tubular-outer # robot YAML or bundled case for ROS-terms problems
     workers: 0                       # map-engine threads [-] (0 = all usable cores)
     chunk_size: 0                    # configurations per chunk [-] (0 = from the memory)
     max_queued_goals: 8              # goals waiting behind the running one [-]; more: BUSY
@@ -27,7 +33,6 @@
   ros__parameters:
     cache_dir: ""
     data_dirs: [""]
-    robot_description: tubular-outer
     feasibility_action: rcdpr/compute_feasibility_map
     fetch_map: true                  # map arrays in the action result (no shared cache_dir)
     map_timeout: 600.0               # default max wait for a map [s]
@@ -46,9 +51,8 @@
 
 /**/rcdpr_executor:
   ros__parameters:
-    robot: tubular-outer
     frame_id: base
-    rate: 20.0                       # pose streaming rate [Hz]
+    rate: 100.0                      # pose streaming rate [Hz]
     ack_timeout: 10.0                # wait for the pulley controllers [s]
     bag_dir: bags
 
@@ -59,5 +63,4 @@
 
 /**/rcdpr_sim_winch_driver:            # simulated winches checking the set-points (--with-drivers)
   ros__parameters:
-    robot: tubular-outer             # must be the executor's robot
-    report_period: 5.0               # period of the "winch stats" log line [s]
+    report_period: 2.0               # period of the "winch stats" log line [s]

@@ -15,6 +15,7 @@
 """Bring up the feasibility node, the planner node and (optionally) the executor and drivers.
 
     ros2 launch rcdpr_planner rcdpr.launch.py
+    ros2 launch rcdpr_planner rcdpr.launch.py robot:=/cells/my.yaml with_drivers:=true
     ros2 launch rcdpr_planner rcdpr.launch.py params:=/path/rcdpr.yaml with_executor:=true
     ros2 launch rcdpr_planner rcdpr.launch.py namespace:=cell1 with_drivers:=true
 
@@ -24,10 +25,13 @@ the same file ``rcdpr bringup --params`` uses in the pip environment. Every name
 The file's sections must then match namespaced nodes: the packaged file writes them
 ``/**/NAME`` (``rcdpr bringup`` rewrites plain ``NAME`` sections itself; launch cannot).
 ``with_drivers`` starts the simulated pulley and winch drivers, and the executor they serve.
+``robot:=CELL.yaml`` puts every node on that robot as ``rcdpr bringup --robot`` does (the
+parameter ``robot_file`` of each node, the file's directory added to ``data_dirs``; one
+definition: ``rcdpr_planner.bringup.robot_parameters``), on top of the parameter file.
 """
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
 from launch_ros.actions import Node
@@ -43,13 +47,35 @@ def generate_launch_description():
     default_params = PathJoinSubstitution(
         [FindPackageShare('rcdpr_planner'), 'config', 'rcdpr.yaml'])
 
-    def node(package, executable, name, condition=None):
-        return Node(package=package, executable=executable, name=name, namespace=namespace,
-                    parameters=[params], output='screen', condition=condition)
+    def nodes(context):
+        from rcdpr_planner.bringup import read_params, robot_parameters
+
+        robot = LaunchConfiguration('robot').perform(context).strip()
+        over = robot_parameters(robot, read_params(params.perform(context))) if robot else {}
+
+        def node(package, executable, name, condition=None):
+            return Node(package=package, executable=executable, name=name,
+                        namespace=namespace, parameters=[params, *([over[name]] if name in over else [])],
+                        output='screen', condition=condition)
+
+        return [
+            node('rcdpr_feasibility', 'feasibility_node', 'feasibility_node',
+                 IfCondition(LaunchConfiguration('with_feasibility'))),
+            node('rcdpr_planner', 'planner_node', 'planner_node'),
+            node('rcdpr_planner', 'executor_node', 'rcdpr_executor', IfCondition(executor)),
+            node('rcdpr_planner', 'sim_pulley_driver', 'rcdpr_sim_pulley_driver',
+                 IfCondition(drivers)),
+            node('rcdpr_planner', 'sim_winch_driver', 'rcdpr_sim_winch_driver',
+                 IfCondition(drivers)),
+        ]
 
     return LaunchDescription([
         DeclareLaunchArgument('params', default_value=default_params,
                               description='parameter YAML of all rcdpr nodes'),
+        DeclareLaunchArgument('robot', default_value='',
+                              description='the robot of every node (robot_file): problem YAML '
+                                          'or bundled case; its directory joins data_dirs '
+                                          '(default: the parameter file\'s robot_file)'),
         DeclareLaunchArgument('namespace', default_value='',
                               description='ROS namespace of every node (names '
                                           '<namespace>/rcdpr/...)'),
@@ -61,11 +87,5 @@ def generate_launch_description():
         DeclareLaunchArgument('with_feasibility', default_value='true',
                               description='start the feasibility node here (false: it runs '
                                           'on another machine)'),
-        node('rcdpr_feasibility', 'feasibility_node', 'feasibility_node',
-             IfCondition(LaunchConfiguration('with_feasibility'))),
-        node('rcdpr_planner', 'planner_node', 'planner_node'),
-        node('rcdpr_planner', 'executor_node', 'rcdpr_executor', IfCondition(executor)),
-        node('rcdpr_planner', 'sim_pulley_driver', 'rcdpr_sim_pulley_driver',
-             IfCondition(drivers)),
-        node('rcdpr_planner', 'sim_winch_driver', 'rcdpr_sim_winch_driver', IfCondition(drivers)),
+        OpaqueFunction(function=nodes),
     ])

@@ -14,9 +14,9 @@
 
 """``bringup``: start the rcdpr ROS nodes as processes with parameters from one YAML.
 
-    ros2 run rcdpr_planner bringup [--params FILE] [--with-executor] [--with-drivers]
-    rcdpr bringup [--params FILE] [--with-executor] [--with-drivers] [--namespace NS]
-                  [-p NODE.PARAM=VALUE ...]                            # pip environment
+    ros2 run rcdpr_planner bringup [--robot CELL.yaml] [--params FILE] [--with-drivers]
+    rcdpr bringup [--robot CELL.yaml] [--params FILE] [--with-executor] [--with-drivers]
+                  [--namespace NS] [-p NODE.PARAM=VALUE ...]           # pip environment
 
 The pip environment has no ``ros2 launch``; this command does its job for the rcdpr nodes. It
 reads the same parameter file as ``rcdpr_planner/launch/rcdpr.launch.py`` (ROS 2 parameter-file
@@ -33,12 +33,22 @@ each with ``--ros-args --params-file FILE``, forwards SIGINT/SIGTERM/SIGHUP to t
 them cleanly: SIGINT, then after ``--stop-timeout`` seconds SIGTERM, then SIGKILL. When one node
 exits on its own the others are stopped too and its exit status is returned.
 
+The robot: ``--robot CELL.yaml`` (a problem YAML, or a bundled case name) sets the one
+parameter every node reads its robot from, ``robot_file`` (robot, layout and task defaults for
+the feasibility and planner nodes; anchors, limits and motor data for the executor and the
+drivers: all five read the same file), and adds the file's directory to ``data_dirs`` of the
+feasibility and planner nodes, so that a cell controller may name ``--case CELL.yaml`` and the
+files beside it (path, meshes). The packaged parameter file sets ``robot_file`` once, in its
+shared ``/**`` section; ``ros2 launch rcdpr_planner rcdpr.launch.py robot:=CELL.yaml`` does the
+same as ``--robot`` (:func:`robot_parameters` is used by both).
+
 Names: every node uses relative names below ``rcdpr/`` (``rcdpr/plan_reconfiguration``,
 ``rcdpr/execute_plan``, ...), so ``--namespace cell1`` (``-r __ns:=/cell1`` for every node)
 moves the whole set to ``/cell1/rcdpr/...``. A parameter-file section ``planner_node`` names the
-node ``/planner_node`` only, which a namespaced node does not match: with ``--namespace`` or
-``-p`` the nodes get a derived file (temporary, removed at exit) whose sections are ``/**/NAME``
-(any namespace) with the ``-p`` values applied.
+node ``/planner_node`` only, which a namespaced node does not match: with ``--namespace``,
+``--robot`` or ``-p`` the nodes get a derived file (temporary, removed at exit) whose sections
+are ``/**/NAME`` (any namespace): the shared ``/**`` section folded into each node's section,
+then the ``--robot`` and ``-p`` values applied (in this order).
 
 This module imports no ROS package: the nodes run in child processes. It lives here, not in
 the core, because it knows the ROS package names; the core's ``rcdpr`` command line finds it
@@ -71,6 +81,12 @@ NODES = {
 }
 #: section prefix matching a node in any namespace (ROS 2 parameter-file wildcard)
 ANY_NS = '/**/'
+#: section of the parameters shared by every node (ROS 2 parameter-file wildcard)
+SHARED = '/**'
+#: the parameter naming the robot, the same in every node
+ROBOT_PARAM = 'robot_file'
+#: the nodes that resolve problem files named in requests inside ``data_dirs``
+DATA_DIR_NODES = ('feasibility_node', 'planner_node')
 #: the simulated drivers started by ``--with-drivers``
 DRIVERS = ('rcdpr_sim_pulley_driver', 'rcdpr_sim_winch_driver')
 #: a ROS 2 namespace: tokens of letters, digits and underscores (not starting with a digit)
@@ -114,8 +130,54 @@ def read_params(path) -> dict:
         if not isinstance(section, dict) or not isinstance(section.get('ros__parameters'), dict):
             raise ProblemError(f'{node}', f'{path}: section must contain a ros__parameters '
                                           'mapping')
-    # ``/**/NAME`` (NAME in any namespace, as the packaged file writes it) is node NAME
+    # ``/**/NAME`` (NAME in any namespace, as the packaged file writes it) is node NAME;
+    # ``/**`` (every node) stays ``/**``
     return {str(k)[len(ANY_NS):] if str(k).startswith(ANY_NS) else k: v for k, v in data.items()}
+
+
+def robot_parameters(robot, sections=None) -> dict:
+    """``{node: {param: value}}`` putting every node on the robot ``robot``.
+
+    Parameters
+    ----------
+    robot : str or path
+        A problem YAML (robot, layout, task; made absolute) or a bundled case name.
+    sections : dict, optional
+        The parameter file (:func:`read_params`): the ``data_dirs`` it gives a node (or the
+        shared section) are kept, the robot file's directory is appended.
+
+    Raises
+    ------
+    ProblemError
+        ``--robot`` is neither a bundled case nor a robot description (robot and layout).
+    """
+    from rcdpr.io.problem_request import load_robot_description
+    from rcdpr.model import bundled_cases
+
+    text = str(robot).strip()
+    if not text:
+        raise ProblemError('--robot', 'is empty: give a problem YAML or a bundled case name')
+    folder = None
+    if text not in bundled_cases():
+        path = Path(text).expanduser().resolve()
+        if not path.is_file():
+            raise ProblemError('--robot', f'{text!r} is neither a bundled case '
+                                          f"({', '.join(sorted(bundled_cases()))}) nor a file")
+        text, folder = str(path), str(path.parent)
+    try:
+        load_robot_description(text)
+    except ProblemError as exc:
+        raise ProblemError('--robot', f'{robot}: {exc}') from None
+    sections = sections or {}
+    shared = (sections.get(SHARED) or {}).get('ros__parameters', {})
+    out = {}
+    for node in NODES:
+        out[node] = {ROBOT_PARAM: text}
+        if node in DATA_DIR_NODES and folder is not None:
+            own = (sections.get(node) or {}).get('ros__parameters', {})
+            dirs = [str(d) for d in own.get('data_dirs', shared.get('data_dirs', [])) if d]
+            out[node]['data_dirs'] = dirs + ([folder] if folder not in dirs else [])
+    return out
 
 
 def normalize_namespace(ns: str) -> str:
@@ -155,16 +217,21 @@ def parse_overrides(items) -> dict:
     return out
 
 
-def derived_params(params: dict, overrides: dict) -> dict:
+def derived_params(params: dict, *overrides: dict) -> dict:
     """The parameter file for namespaced nodes: every plain section ``NAME`` as ``/**/NAME``
-    (matches the node in any namespace), with ``overrides`` ``{node: {param: value}}`` applied.
+    (matches the node in any namespace) with the shared ``/**`` section folded in (a node's
+    own value wins), then each of ``overrides`` ``{node: {param: value}}`` applied in order.
+    Every node has one section: no value depends on how ROS orders two matching sections.
     """
+    shared = dict((params.get(SHARED) or {}).get('ros__parameters', {}))
     out = {}
-    for node, section in params.items():
+    for node in [*NODES, *(n for n in params if n not in NODES and n != SHARED)]:
         key = node if node.startswith('/') else ANY_NS + node
-        out[key] = {'ros__parameters': dict(section['ros__parameters'])}
-    for node, values in overrides.items():
-        out.setdefault(ANY_NS + node, {'ros__parameters': {}})['ros__parameters'].update(values)
+        values = {**shared, **(params.get(node) or {}).get('ros__parameters', {})}
+        out[key] = {'ros__parameters': values}
+    for over in overrides:
+        for node, values in over.items():
+            out[ANY_NS + node]['ros__parameters'].update(values)
     return out
 
 
@@ -251,6 +318,10 @@ class Bringup:
 
 
 def add_arguments(parser) -> None:
+    parser.add_argument('--robot', metavar='CELL.yaml', default=None,
+                        help='the robot of every node (parameter robot_file): a problem YAML '
+                             '(robot, layout, task) or a bundled case; its directory is added '
+                             'to data_dirs (default: the parameter file\'s robot_file)')
     parser.add_argument('--params', metavar='FILE.yaml', default=None,
                         help='ROS 2 parameter file with one section per node (default: '
                              'rcdpr_planner/config/rcdpr.yaml)')
@@ -288,22 +359,25 @@ def run(args) -> int:
     nodes = [n.strip() for n in args.nodes.split(',') if n.strip()] if args.nodes else None
     if not (args.stop_timeout > 0):
         raise ProblemError('--stop-timeout', f'must be > 0, got {args.stop_timeout}')
+    robot = robot_parameters(args.robot, sections) if args.robot else {}
     tmp = None
     try:
-        if namespace or overrides:
+        if namespace or overrides or robot:
             import tempfile
 
             import yaml
 
             tmp = tempfile.TemporaryDirectory(prefix='rcdpr-bringup-')
             params = Path(tmp.name) / 'params.yaml'
-            params.write_text(yaml.safe_dump(derived_params(sections, overrides)))
+            params.write_text(yaml.safe_dump(derived_params(sections, robot, overrides)))
         argv = commands(Path(params).resolve(), args.with_executor, nodes,
                         namespace=namespace, with_drivers=args.with_drivers)
         if args.dry_run:
             for name, cmd in argv.items():
                 print(f"{name}: {' '.join(cmd)}")
             return 0
+        if robot:
+            print(f"{PROG}: robot {robot['planner_node'][ROBOT_PARAM]}", flush=True)
         if namespace:
             print(f'{PROG}: namespace {namespace} (names {namespace}/rcdpr/...)', flush=True)
         if args.log_dir:

@@ -60,7 +60,7 @@ class ExecutorSettings:
 
 def declare_parameters(node) -> ExecutorSettings:
     """Declare every executor parameter on ``node``; ProblemError naming a bad one."""
-    problem = load_problem(declare(node, 'robot', 'tubular-outer', 'bundled case name or '
+    problem = load_problem(declare(node, 'robot_file', 'tubular-outer', 'bundled case name or '
                                    'problem YAML path: anchors, tension bounds, motor data, '
                                    'environment [-]'))
     m = int(problem.robot.n_cables)

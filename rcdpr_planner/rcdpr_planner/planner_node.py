@@ -19,7 +19,7 @@ shares one map fetch among concurrent requests for the same map, retries and pla
 
 1. the request becomes :class:`rcdpr.planning.settings.PlanSettings` (empty fields: its
    defaults, as the ``.srv`` states) and a problem (bundled case, YAML inside ``data_dirs``,
-   or ROS terms + ``robot_description``);
+   or ROS terms + ``robot_file``);
 2. a missing map is requested from the feasibility node's ``rcdpr/compute_feasibility_map`` action
    (:class:`rcdpr_planner.map_fetch.ActionMapFetch`), which may run on another machine: with ``fetch_map`` the
    arrays travel in the action result and are stored in ``cache_dir`` here;
@@ -90,7 +90,7 @@ class PlannerNode(Node):
             self, 'data_dirs', [''], 'directories problem files named in requests may lie in',
             constraints='bundled cases are always allowed') if x]
         self.robot = load_robot_description(declare(
-            self, 'robot_description', 'tubular-outer',
+            self, 'robot_file', 'tubular-outer',
             'robot YAML (robot, layout, task) or bundled case for ROS-terms problems'))
         action = declare(self, 'feasibility_action', 'rcdpr/compute_feasibility_map',
                          'name of the ComputeFeasibilityMap action server')

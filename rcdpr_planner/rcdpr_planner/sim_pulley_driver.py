@@ -18,6 +18,9 @@ still receives the pending request) and, ``delay`` seconds after a request for a
 it has not handled yet, publishes a ``ReconfigurationAck`` on ``rcdpr/reconfiguration_done``.
 The executor sends one exit-point change per request; the ack names its cable (``cable`` = the
 (0-based) cable of a request with exactly one change, else ``WHOLE_STEP``).
+It knows the robot (``robot_file``, the executor's): a change naming a cable the robot does not
+have, or a target that is not one of that cable's exit points on the layout's grid, is
+refused (``success = false``, the reason in ``message``).
 ``behaviour`` makes it fail (``success = false`` with ``fail_message``) or stay silent, from
 step ``from_step`` on — for the executor's reliability tests.
 """
@@ -26,6 +29,8 @@ from __future__ import annotations
 
 import threading
 
+import numpy as np
+from rcdpr.model import load_problem
 from rcdpr_msgs.msg import ReconfigurationAck, ReconfigurationPlan
 from rcdpr_feasibility.parameters import declare
 import rclpy
@@ -39,6 +44,8 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 ACKS = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE,
                   durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 BEHAVIOURS = ('ack', 'fail', 'silent')
+#: largest distance of a requested target from a grid exit point [m]
+GRID_TOLERANCE = 1e-6
 
 
 class SimPulleyDriver(Node):
@@ -46,6 +53,9 @@ class SimPulleyDriver(Node):
 
     def __init__(self, **kwargs):
         super().__init__('rcdpr_sim_pulley_driver', **kwargs)
+        robot = declare(self, 'robot_file', 'tubular-outer', 'bundled case name or problem YAML '
+                        'path: the robot whose exit-point grid the requests must lie on [-]')
+        self.grid, _ = load_problem(robot).configurations().distinct_exit_points()
         declare(self, 'delay', 0.2, 'time one reconfiguration request takes [s]',
                 range=(0.0, 3600.0), read_only=False)
         declare(self, 'behaviour', 'ack', 'ack | fail | silent, from step from_step on [-]',
@@ -87,6 +97,7 @@ class SimPulleyDriver(Node):
                        f'{c.from_position.z:.2f})->({c.to_position.x:.2f},'
                        f'{c.to_position.y:.2f},{c.to_position.z:.2f})' for c in changes))
         mode = self.behaviour if step >= self.get_parameter('from_step').value else 'ack'
+        off_grid = self._off_grid(changes)
         if mode == 'silent':
             self.get_logger().info(f'staying silent on step {step}')
             return
@@ -102,8 +113,9 @@ class SimPulleyDriver(Node):
             ack.header.frame_id = req.header.frame_id
             ack.task_id, ack.step = req.task_id, step
             ack.cable = int(changes[0].cable) if len(changes) == 1 else ack.WHOLE_STEP
-            ack.success = mode == 'ack'
-            ack.message = '' if ack.success else self.get_parameter('fail_message').value
+            ack.success = mode == 'ack' and not off_grid
+            ack.message = off_grid or ('' if ack.success else
+                                       self.get_parameter('fail_message').value)
             self.pub.publish(ack)
             self.get_logger().info(f'ack task={req.task_id} step={step} cable={ack.cable} '
                                    f'success={ack.success}')
@@ -111,6 +123,17 @@ class SimPulleyDriver(Node):
         timer = self.create_timer(max(delay, 1e-3), fire)
         with self._lock:
             self._timers.append(timer)
+
+    def _off_grid(self, changes) -> str:
+        """Why the robot cannot make these changes ('' when it can)."""
+        for c in changes:
+            if not 0 <= c.cable < len(self.grid):
+                return f'cable {c.cable}: the robot has {len(self.grid)} cables'
+            to = np.array([c.to_position.x, c.to_position.y, c.to_position.z])
+            if np.linalg.norm(self.grid[c.cable] - to, axis=1).min() > GRID_TOLERANCE:
+                return (f'cable {c.cable}: ({to[0]:.3f}, {to[1]:.3f}, {to[2]:.3f}) is not one '
+                        'of its exit points')
+        return ''
 
 
 def main(args=None):

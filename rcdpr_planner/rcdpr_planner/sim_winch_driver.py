@@ -84,7 +84,7 @@ class SimWinchDriver(Node):
 
     def __init__(self, **kwargs):
         super().__init__('rcdpr_sim_winch_driver', **kwargs)
-        declare(self, 'robot', 'tubular-outer', 'bundled case name or problem YAML path '
+        declare(self, 'robot_file', 'tubular-outer', 'bundled case name or problem YAML path '
                 '(anchors, tension bounds, motor data) [-]')
         declare(self, 'tolerance', 1e-6, 'largest accepted cable length error [m]',
                 range=(0.0, 1.0), read_only=False)
@@ -99,7 +99,7 @@ class SimWinchDriver(Node):
         declare(self, 'joint_kind', 'length', 'meaning of JointState.position: "length" (cable '
                 'length [m]) or "drum_angle" (motor-side angle rho_R l / r_W [rad]) [-]',
                 constraints='one of length, drum_angle')
-        problem = load_problem(self.get_parameter('robot').value)
+        problem = load_problem(self.get_parameter('robot_file').value)
         self.anchors = np.asarray(problem.robot.anchors, dtype=float)
         self.tau_min = np.asarray(problem.robot.tension_min, dtype=float)
         self.tau_max = np.asarray(problem.robot.tension_max, dtype=float)

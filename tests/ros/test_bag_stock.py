@@ -151,10 +151,10 @@ def test_executor_bag_is_read_by_stock_tools(procs, client, tmp_path):
     from rclpy.serialization import deserialize_message
 
     procs.python("executor", "-m", "rcdpr_planner.executor_node", "--ros-args",
-                 "-p", f"robot:={CASE}", "-p", f"bag_dir:={tmp_path / 'bags'}")
+                 "-p", f"robot_file:={CASE}", "-p", f"bag_dir:={tmp_path / 'bags'}")
     procs.wait_for_log("executor", "executor ready", timeout=60)
     procs.python("pulley", "-m", "rcdpr_planner.sim_pulley_driver", "--ros-args",
-                 "-p", "delay:=0.05")
+                 "-p", f"robot_file:={CASE}", "-p", "delay:=0.05")
     procs.wait_for_log("pulley", "sim pulley driver ready", timeout=60)
     # QoS as DDS discovery reports the executor's publishers (before the task ends)
     discovered = {}

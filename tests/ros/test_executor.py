@@ -29,7 +29,7 @@ pytestmark = pytest.mark.ros
 
 
 def start_executor(procs, tmp_path, *params, name="executor"):
-    args = ["-m", "rcdpr_planner.executor_node", "--ros-args", "-p", f"robot:={CASE}",
+    args = ["-m", "rcdpr_planner.executor_node", "--ros-args", "-p", f"robot_file:={CASE}",
             "-p", f"bag_dir:={tmp_path / 'bags'}"]
     for p in params:
         args += ["-p", p]
@@ -38,7 +38,7 @@ def start_executor(procs, tmp_path, *params, name="executor"):
 
 
 def start_pulley(procs, *params, name="pulley"):
-    args = ["-m", "rcdpr_planner.sim_pulley_driver", "--ros-args"]
+    args = ["-m", "rcdpr_planner.sim_pulley_driver", "--ros-args", "-p", f"robot_file:={CASE}"]
     for p in params:
         args += ["-p", p]
     procs.python(name, *args)
@@ -77,7 +77,7 @@ def test_executes_plan_records_bag_and_winch_agrees(procs, tmp_path):
     start_executor(procs, tmp_path, "ack_timeout:=10.0")
     start_pulley(procs, "delay:=0.05")
     procs.python("winch", "-m", "rcdpr_planner.sim_winch_driver", "--ros-args",
-                 "-p", f"robot:={CASE}", "-p", "report_period:=0.2")
+                 "-p", f"robot_file:={CASE}", "-p", "report_period:=0.2")
     procs.wait_for_log("winch", "sim winch driver ready", timeout=60)
     # streamed poses are volatile: the winch must be matched before the task starts
     procs.wait_for_log("winch", "sim winch driver connected", timeout=30)

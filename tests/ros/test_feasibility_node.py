@@ -25,7 +25,7 @@ F = ComputeFeasibilityMap.Feedback
 
 def start_node(procs, tmp_path, name="feas", **params):
     params.setdefault("cache_dir", str(tmp_path / "cache"))
-    params.setdefault("robot_description", "tubular-inner")
+    params.setdefault("robot_file", "tubular-inner")
     params.setdefault("chunk_size", 30)
     params.setdefault("workers", 1)
     args = []

@@ -107,7 +107,7 @@ def test_a_renamed_action_in_a_namespace_keeps_the_heartbeat_topics_equal(procs,
                                                                           tmp_path, inner_cache):
     procs.python("feas", "-m", "rcdpr_feasibility.feasibility_node", "--ros-args",
                  "-r", "__ns:=/cell", *_args({"cache_dir": inner_cache, "action_name": "maps",
-                                               "robot_description": "tubular-inner"}))
+                                               "robot_file": "tubular-inner"}))
     procs.wait_for_log("feas", "feasibility_node ready")
     start_planner(procs, tmp_path / "p", client=client, feasibility_action="/cell/maps",
                   server_timeout=10.0)

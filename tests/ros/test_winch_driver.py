@@ -53,7 +53,7 @@ def test_winch_driver_flags_limit_violations_and_nan(procs, client):
     pub_tr = node.create_publisher(JointTrajectory, "rcdpr/cable_trajectory", stream)
 
     procs.python("winch", "-m", "rcdpr_planner.sim_winch_driver", "--ros-args",
-                 "-p", f"robot:={CASE}", "-p", "report_period:=0.2")
+                 "-p", f"robot_file:={CASE}", "-p", "report_period:=0.2")
     log = procs.wait_for_log("winch", "sim winch driver ready", timeout=60)
     problem = load_problem(CASE)
     lim = MotionLimits.from_problem(problem)

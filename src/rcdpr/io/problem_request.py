@@ -170,16 +170,16 @@ def load_robot_description(source, data_dirs: Iterable[os.PathLike | str] = ()) 
             file = bundled_case_path(text)
         else:
             dirs = list(data_dirs)
-            file = resolve_file(text, dirs, "robot_description") if dirs else _real(text)
+            file = resolve_file(text, dirs, "robot_file") if dirs else _real(text)
             if not file.is_file():
-                raise UnknownCaseError("robot_description", f"{text!r} is neither a bundled "
+                raise UnknownCaseError("robot_file", f"{text!r} is neither a bundled "
                                                             "case nor an existing file")
         data = _read_yaml(file) or {}
     if not isinstance(data, Mapping):
-        raise ProblemError("robot_description", "must be a mapping with robot and layout")
+        raise ProblemError("robot_file", "must be a mapping with robot and layout")
     for key in ("robot", "layout"):
         if key not in data:
-            raise ProblemError(f"robot_description.{key}", "is missing")
+            raise ProblemError(f"robot_file.{key}", "is missing")
     return {"robot": data["robot"], "layout": data["layout"], "task": dict(data.get("task") or {})}
 
 

@@ -1,0 +1,91 @@
+"""A user's own 12-cable cell, written into a directory as a user would keep it (YAML + STL).
+
+Not a bundled case and not the paper's robot: a 4 x 3 x 3 m cell, a 0.4 x 0.4 x 0.3 m platform
+held by 12 cables (its 8 corners and 4 mid-height points of its sides), exit points on the
+upper and lower corners of the cell and the middle of its four walls; a machine drawn as an STL
+box on the floor and a short closed path above it. Small on purpose (4 configurations, 16 path
+points): a map of it takes seconds, so ROS tests can plan and execute it end to end.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+CELL12 = """\
+name: own-cell12
+description: a user's 12-cable cell (tests/cellutil.py), not a bundled case
+
+robot:
+  anchors:                       # platform frame [m]: 8 corners, then the middles of 4 sides
+    - [-0.2, -0.2,  0.15]
+    - [ 0.2, -0.2,  0.15]
+    - [ 0.2,  0.2,  0.15]
+    - [-0.2,  0.2,  0.15]
+    - [-0.2, -0.2, -0.15]
+    - [ 0.2, -0.2, -0.15]
+    - [ 0.2,  0.2, -0.15]
+    - [-0.2,  0.2, -0.15]
+    - [ 0.0, -0.2,  0.0]
+    - [ 0.2,  0.0,  0.0]
+    - [ 0.0,  0.2,  0.0]
+    - [-0.2,  0.0,  0.0]
+  cable_diameter: 0.004
+  young_modulus: 1.0e+11
+  stiffness_model: EA_over_length
+  tension_min: 10.0
+  structural_tension_max: 20000.0
+  tension_safety_factor: 4.0
+  motor: {torque: 10.0, nominal_speed_rpm: 3000, gearbox_ratio: 10, winch_diameter: 0.1}
+
+layout:
+  constants: {L: 4.0, W: 3.0, H: 3.0}
+  base: {min: [-L/2, -W/2, 0], max: [L/2, W/2, H]}
+  parameters:
+    zh: [2.6, 3.0]               # height of the upper exit points
+    zl: [0.2, 0.5]               # height of the lower exit points
+  exit_points:
+    - [-L/2, -W/2, zh]
+    - [ L/2, -W/2, zh]
+    - [ L/2,  W/2, zh]
+    - [-L/2,  W/2, zh]
+    - [-L/2, -W/2, zl]
+    - [ L/2, -W/2, zl]
+    - [ L/2,  W/2, zl]
+    - [-L/2,  W/2, zl]
+    - [ 0.0, -W/2, 1.5]
+    - [ L/2,  0.0, 1.5]
+    - [ 0.0,  W/2, 1.5]
+    - [-L/2,  0.0, 1.5]
+
+task:
+  mass: 20.0
+  process_wrench_min: [-10, -10, -10, 0, 0, 0]
+  process_wrench_max: [10, 10, 0, 0, 0, 0]
+  orientation: {rpy: [0, 0, 0]}
+  position_error_max: 0.01
+  orientation_error_max: 0.05
+
+environment:
+  objects:
+    - {type: mesh, name: machine, file: machine.stl, pose: {position: [1.2, 0.9, 0.3]}}
+
+path:
+  via_points:
+    A: [-0.3, -0.3, 1.4]
+    B: [ 0.3, -0.3, 1.4]
+    C: [ 0.3,  0.3, 1.6]
+    D: [-0.3,  0.3, 1.6]
+  segments: [[A, B], [B, C], [C, D], [D, A]]
+  n_points: 16
+"""
+
+
+def write_cell12(directory) -> Path:
+    """Write ``own-cell12.yaml`` and its ``machine.stl`` into ``directory``; the YAML's path."""
+    import trimesh
+
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    trimesh.creation.box(extents=(0.6, 0.6, 0.6)).export(d / "machine.stl")
+    (d / "own-cell12.yaml").write_text(CELL12)
+    return d / "own-cell12.yaml"

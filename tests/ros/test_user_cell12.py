@@ -1,0 +1,76 @@
+"""A user's own 12-cable cell over ROS with one setting: ``rcdpr bringup --with-drivers --robot
+CELL.yaml``, then the stock cell controller ``--case CELL.yaml`` plans and executes it.
+
+The cell (tests/cellutil.py: a YAML and an STL beside it in the user's directory, not a bundled
+case) is named once, on the bringup command line: every node runs on it (the feasibility and
+planner nodes resolve the controller's ``--case`` inside the cell's directory, which
+``--robot`` added to their ``data_dirs``; the executor and both simulated drivers read the same
+robot). The costs then agree across every output, in the same names and units
+(``rcdpr.planning.costs.REPORTED_COSTS``: ``mu3_mm`` in millimetres, ``mu5`` and ``mu5_paper``):
+the ROS message (the cell controller's summary), the plan files the controller writes from the
+message, the plan files and the table of ``rcdpr plan`` on the same cell.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+
+import pytest
+
+from cellutil import write_cell12
+from rcdpr.planning.costs import REPORTED_COSTS
+
+pytestmark = pytest.mark.ros
+
+SETTINGS = ["--objective", "mu1", "--planner", "paper", "--h1", "1", "--h2", "0.05"]
+
+
+def test_bringup_robot_runs_a_users_12_cable_cell_end_to_end(procs, tmp_path, capsys):
+    cell = write_cell12(tmp_path / "my-cells")
+    cache, bags, out = tmp_path / "maps", tmp_path / "bags", tmp_path / "out"
+    procs.python("bringup", "-m", "rcdpr", "bringup", "--with-drivers", "--robot", str(cell),
+                 "-p", f"feasibility_node.cache_dir={cache}", "-p", "feasibility_node.workers=1",
+                 "-p", f"planner_node.cache_dir={cache}", "-p", f"rcdpr_executor.bag_dir={bags}",
+                 "--stop-timeout", "5")
+    for line in ("feasibility_node ready", "planner_node ready", "executor ready",
+                 "sim pulley driver ready", "sim winch driver connected"):
+        procs.wait_for_log("bringup", line, timeout=120.0)
+    log = procs.log("bringup")
+    assert f"robot {cell}" in log
+    # every node on the user's robot: the executor and the winch driver say so
+    assert "executor ready: robot own-cell12 (12 cables" in log
+    assert "sim winch driver ready (12 cables" in log
+    cc = procs.python("cc", "-m", "rcdpr_planner.cell_controller", "--case", str(cell),
+                      *SETTINGS, "--task-id", "cell12", "--out", str(out))
+    assert cc.wait(180) == 0, procs.log("cc") + procs.log("bringup")[-3000:]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["outcome"] == "succeeded" and s["n_points"] == 16, s
+    assert s["steps_done"] == s["n_steps"] and s["last_point"] == 15
+    assert procs.stop("bringup", signal.SIGINT, timeout=30.0) == 0
+    log = procs.log("bringup")
+    # the winch driver checked the 12 cables of this robot against its own kinematics
+    stats = [ln for ln in log.splitlines() if "winch stats" in ln]
+    assert stats and "mismatches=0 " in stats[-1] and "checked=0 " not in stats[-1], stats[-3:]
+
+    # the same numbers, names and units in the message (summary), the plan files written from
+    # it, and `rcdpr plan` (table and plan files) on the same cell and settings
+    from rcdpr.cli import main
+    cli_out = tmp_path / "cli"
+    capsys.readouterr()
+    assert main(["plan", str(cell), "--cost", "mu1", "--planner", "paper", "--h1", "1",
+                 "--h2", "0.05", "--cache-dir", str(cache), "--out", str(cli_out)]) == 0
+    table = capsys.readouterr().out.splitlines()
+    names = [name for name, *_ in REPORTED_COSTS]
+    head = next(i for i, ln in enumerate(table) if ln.startswith("mu1 [-]"))
+    assert table[head].split("  ")[2] == "mu3_mm [mm]"
+    printed = dict(zip(names, table[head + 1].split("  ")))
+    ros_files = json.loads((out / "plan.json").read_text())["costs"]
+    cli_files = json.loads((cli_out / "plan.json").read_text())["costs"]
+    assert {"mu3_mm", "mu5", "mu5_paper"} <= set(s["costs"]) and "mu3" not in s["costs"]
+    for name in names:
+        assert s["costs"][name] == pytest.approx(cli_files[name], rel=1e-12), name
+        assert ros_files[name] == pytest.approx(cli_files[name], rel=1e-12), name
+        want = str(cli_files[name]) if name == "mu1" else f"{cli_files[name]:.4g}"
+        assert printed[name] == want, (name, table[head:head + 2])
+    assert 1e-3 < cli_files["mu3_mm"] < 100.0          # millimetres, not metres
