@@ -60,7 +60,7 @@ def test_plan_twice_is_a_cache_hit_the_second_time(tmp_path, case, capsys, engin
     assert second.startswith(f"map: cache hit {stored[0]} ")
     assert len(engine_calls) == 1                           # not recomputed
     assert sorted(cache.glob("*.h5")) == stored and stored[0].stat().st_mtime_ns == mtime
-    assert "mu1 []" in out and "verification between the points" in out   # a full plan
+    assert "mu1 [-]" in out and "verification between the points" in out   # a full plan
 
     # rcdpr map reads the same store: a hit on the map rcdpr plan computed
     assert main(["map", str(case), "--cache-dir", str(cache), "--out", str(tmp_path / "o"),

@@ -78,7 +78,7 @@ def test_a_repeat_plan_is_answered_from_the_store_with_the_same_output(tmp_path,
                         f"(in the store at {stored_map})")
     assert lines[1].startswith(f"plan: cache hit {entry} (planned and verified ")
     assert _origin_free(second) == _origin_free(first)
-    assert "mu1 []" in second and "verification between the points" in second
+    assert "mu1 [-]" in second and "verification between the points" in second
 
     stored_map.unlink()                                          # the plan does not need it
     third = _run(argv, capsys)

@@ -289,7 +289,7 @@ def test_cli_plan_with_map(tmp_path, capsys):
                "--planner", "exact", "--h1", "2", "--h2", "0", "--out", str(out)])
     assert rc == 0
     text = capsys.readouterr().out
-    assert "mu1 []" in text and "step" in text
+    assert "mu1 [-]" in text and "step" in text
     d = json.loads((out / "plan.json").read_text())
     assert len(d["assignment"]) == 40
     assert yaml.safe_load((out / "plan.yaml").read_text())["assignment"] == d["assignment"]

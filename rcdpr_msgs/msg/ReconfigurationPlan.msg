@@ -20,9 +20,10 @@ uint32[] point_configuration             # configuration index assigned to each 
 uint32 n_reconfigurations                # number of reconfigurations (steps - 1) [-]
 float64 mu1                              # exit-point changes of the plan, eq. 17 [-]
 float64 mu2                              # capacity-margin cost, eqs. 18-21 [N]
-float64 mu3                              # position-error cost, eq. 22 [m]
+float64 mu3_mm                           # position-error cost, eq. 22, in MILLIMETRES [mm]
 float64 mu4                              # tension-norm cost, eq. 23 [N]
-float64 mu5                              # tension-norm variation, eq. 24 [N]
+float64 mu5                              # tension-norm variation: population standard deviation of ||tau|| over the whole path [N]
+float64 mu5_paper                        # tension-norm variation of eq. 24 summed per step (the paper's definition) [N]
 
 # Verification between the path points (issue 13; rcdpr.planning.verify): the straight motion between
 # consecutive points re-checked at verify_refine samples per segment with the map's kernels.

@@ -33,6 +33,8 @@ import sys
 import time
 from pathlib import Path
 
+from rcdpr.model import bundled_cases
+from rcdpr.planning.costs import REPORTED_COSTS
 from rcdpr.planning.settings import DEFAULTS, PLANNERS
 import rclpy
 from rclpy.action import ActionClient
@@ -88,7 +90,11 @@ def run(node, a) -> dict:
     req = PlanReconfiguration.Request(map_id='', task_id=a.task_id, objective=a.objective,
                                       planner=a.planner, budget=a.budget,
                                       budget_kind=a.budget_kind, h1=a.h1, h2=a.h2)
-    req.problem.case_name = a.case
+    # a file named from here (relative to this directory) is sent by its absolute path: the
+    # planner resolves relative names inside its data_dirs
+    case = a.case if a.case in bundled_cases() or not Path(a.case).is_file() else \
+        str(Path(a.case).resolve())
+    req.problem.case_name = case
     req.timeout.sec = int(a.plan_timeout)
     log.info(f'requesting a plan for {a.case} ({a.objective}, {a.planner} planner)')
     t0 = time.monotonic()
@@ -111,7 +117,7 @@ def run(node, a) -> dict:
         changes_per_step=changes, configurations=[int(s.configuration.index)
                                                   for s in plan.steps],
         costs={k: (None if not math.isfinite(getattr(plan, k)) else float(getattr(plan, k)))
-               for k in ('mu1', 'mu2', 'mu3', 'mu4', 'mu5')})
+               for k, *_ in REPORTED_COSTS})
     log.info(f'plan: {len(plan.steps)} steps, {plan.n_reconfigurations} reconfigurations, '
              f'{sum(changes)} exit-point changes')
     if a.out:

@@ -44,6 +44,7 @@ from rcdpr.errors import (DeadlineExceeded, MapStoreError, PlanningError, Proble
                           UnknownCaseError)
 from rcdpr.io.problem_request import FileNotAllowedError
 from rcdpr.planning import Plan
+from rcdpr.planning.costs import costs_from_reported, REPORTED_COSTS, reported_costs
 from rcdpr.planning.service import MapFetchError, MapTimeout, MapUnavailable, UnknownMapError
 from rcdpr.planning.settings import DEFAULTS, PlanSettings, SettingsError
 from rcdpr.planning.verify import PlanViolationError
@@ -53,6 +54,9 @@ from rcdpr_feasibility.conversions import (duration_from_msg, duration_to_msg,  
 from rcdpr_msgs.msg import (Configuration, ExitPoint, ExitPointChange, ReconfigurationPlan,
                             ReconfigurationStep)
 from rcdpr_msgs.srv import PlanReconfiguration
+
+#: the cost fields of ReconfigurationPlan (names and units of rcdpr.planning.costs)
+REPORTED_NAMES = tuple(name for name, *_ in REPORTED_COSTS)
 
 __all__ = ['plan_to_msg', 'plan_from_msg', 'configuration_to_msg', 'configuration_from_msg',
            'pose_to_msg', 'poses_to_msgs', 'poses_from_msgs', 'point_to_msg', 'point_from_msg',
@@ -196,9 +200,9 @@ def plan_to_msg(plan, configurations, positions, rotations=None, *, task_id='', 
     msg.point_configuration = [int(a) for a in np.asarray(plan.assignment).reshape(-1)]
     costs = plan.costs
     msg.n_reconfigurations = int(costs.get('n_reconfigurations', max(len(plan.steps) - 1, 0)))
-    for name in ('mu1', 'mu2', 'mu3', 'mu4', 'mu5'):
-        v = costs.get(name)
-        setattr(msg, name, float('nan') if v is None else float(v))
+    for name, v in reported_costs(costs).items():     # the message's names and units
+        if name in REPORTED_NAMES:
+            setattr(msg, name, float('nan') if v is None else float(v))
     return msg
 
 
@@ -322,7 +326,7 @@ def plan_from_msg(msg):
                 'min_margin': float(s.sequence_min_margin), 'wrench': s.sequence_wrench,
                 'supported': bool(s.platform_must_be_supported)}
     positions, quats = poses_from_msgs(msg.path_poses)
-    costs = {name: getattr(msg, name) for name in ('mu1', 'mu2', 'mu3', 'mu4', 'mu5')}
+    costs = costs_from_reported({name: getattr(msg, name) for name in REPORTED_NAMES})
     costs['n_reconfigurations'] = int(msg.n_reconfigurations)
     return Plan(planner=msg.planner, objective=msg.objective,
                 assignment=np.asarray(msg.point_configuration, dtype=np.int64), steps=steps,

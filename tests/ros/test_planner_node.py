@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rcdpr.planning.costs import REPORTED_COSTS, reported_costs
 
 PEERS = Path(__file__).parent / "peers"
 sys.path.insert(0, str(PEERS))
@@ -42,14 +43,14 @@ def _args(params):
 
 
 def start_feasibility(procs, cache, name="feas", **params):
-    params = {"cache_dir": cache, "robot_description": "tubular-inner", **params}
+    params = {"cache_dir": cache, "robot_file": "tubular-inner", **params}
     procs.python(name, "-m", "rcdpr_feasibility.feasibility_node", "--ros-args",
                  *_args(params))
     procs.wait_for_log(name, "feasibility_node ready")
 
 
 def start_planner(procs, cache, name="planner", client=None, **params):
-    params = {"cache_dir": cache, "robot_description": "tubular-inner", **params}
+    params = {"cache_dir": cache, "robot_file": "tubular-inner", **params}
     procs.python(name, "-m", "rcdpr_planner.planner_node", "--ros-args", *_args(params))
     procs.wait_for_log(name, "planner_node ready")
     if client is not None:
@@ -73,9 +74,10 @@ def assert_same_plan(msg, core, fmap_key, path, case_name="tubular-inner"):
     assert [(s.first_point, s.last_point, s.configuration.index) for s in msg.steps] == \
         [(s["first"], s["last"], s["config"]) for s in core.steps]
     assert [len(s.changes) for s in msg.steps] == [len(s["changes"]) for s in core.steps]
-    for k in range(1, 6):
-        a, b = getattr(msg, f"mu{k}"), core.costs[f"mu{k}"]
-        assert (np.isnan(a) and np.isnan(b)) or a == b, (k, a, b)
+    for name, b in reported_costs(core.costs).items():        # the message's names and units
+        if name.startswith("mu"):
+            a = getattr(msg, name)
+            assert (np.isnan(a) and np.isnan(b)) or a == b, (name, a, b)
     assert msg.n_reconfigurations == core.costs["n_reconfigurations"]
     assert msg.objective == core.objective and msg.planner == core.planner
     pos = np.array([[p.position.x, p.position.y, p.position.z] for p in msg.path_poses])
@@ -320,7 +322,7 @@ def test_twenty_concurrent_clients(procs, client, tmp_path, feas_cache):
     want = {"assignment": [int(a) for a in expected.assignment],
             "steps": [[s["first"], s["last"], s["config"], len(s["changes"])]
                       for s in expected.steps],
-            "costs": [float(expected.costs[f"mu{k}"]) for k in range(1, 6)],
+            "costs": [float(reported_costs(expected.costs)[name]) for name, *_ in REPORTED_COSTS],
             "n_poses": 500}
     assert all(a[2] == want for a in answers)
     lat = sorted(a[3] for a in answers)
@@ -417,12 +419,12 @@ def test_bringup_starts_both_nodes_from_one_yaml_and_stops_them(procs, client, t
     assert {"feasibility_node", "planner_node", "rcdpr_executor"} <= set(packaged)
     params = packaged
     for node in ("feasibility_node", "planner_node"):
-        params[node]["ros__parameters"].update(cache_dir=str(tmp_path / "cache"),
-                                               robot_description="tubular-inner")
+        params[node]["ros__parameters"].update(cache_dir=str(tmp_path / "cache"))
     params["feasibility_node"]["ros__parameters"]["workers"] = 1
     f = tmp_path / "rcdpr.yaml"
     f.write_text(yaml.safe_dump(params))
-    procs.python("bringup", "-m", "rcdpr", "bringup", "--params", str(f), "--stop-timeout", "5")
+    procs.python("bringup", "-m", "rcdpr", "bringup", "--params", str(f), "--robot",
+                 "tubular-inner", "--stop-timeout", "5")
     procs.wait_for_log("bringup", "feasibility_node ready")
     procs.wait_for_log("bringup", "planner_node ready")
     resp = client.plan(problem=small_problem(n_points=21, name="bringup"))
@@ -449,10 +451,10 @@ def test_namespaced_bringup_with_drivers_plans_a_budget_of_reconfigurations(proc
     from clientlib import RosClient
     from rcdpr.model import load_problem
     inner = "tubular-inner"
-    sets = {"feasibility_node": dict(cache_dir=feas_cache, robot_description=inner, workers=1),
-            "planner_node": dict(cache_dir=feas_cache, robot_description=inner),
-            "rcdpr_executor": dict(robot=inner, bag_dir=tmp_path / "bags"),
-            "rcdpr_sim_winch_driver": dict(robot=inner)}
+    sets = {"feasibility_node": dict(cache_dir=feas_cache, robot_file=inner, workers=1),
+            "planner_node": dict(cache_dir=feas_cache, robot_file=inner),
+            "rcdpr_executor": dict(robot_file=inner, bag_dir=tmp_path / "bags"),
+            "rcdpr_sim_winch_driver": dict(robot_file=inner)}
     over = [x for node, kv in sets.items() for k, v in kv.items()
             for x in ("-p", f"{node}.{k}={v}")]
     procs.python("bringup", "-m", "rcdpr", "bringup", "--namespace", "cell1", "--with-drivers",
@@ -571,9 +573,9 @@ def test_conversions_round_trip_plans_configurations_poses(feas_cache):
         assert a["changes"] == b["changes"] and a["parameters"] == b["parameters"]
         np.testing.assert_array_equal(a["exit_points"],
                                       problem.configurations().exit_points([b["config"]])[0])
-    for k in range(1, 6):
-        assert conv.plan_from_msg(msg).costs[f"mu{k}"] == core.costs[f"mu{k}"] or \
-            np.isnan(core.costs[f"mu{k}"])
+    back_costs = conv.plan_from_msg(msg).costs
+    for k in ("mu1", "mu2", "mu3", "mu4", "mu5", "mu5_paper"):       # back in SI (mu3 [m])
+        assert back_costs[k] == pytest.approx(core.costs[k], rel=1e-15) or np.isnan(core.costs[k])
     np.testing.assert_array_equal(back.meta["positions"], path.positions)
     R = conv.rotations_from_quaternions(back.meta["quaternions"])
     np.testing.assert_allclose(R, rot.as_matrix(), atol=1e-12)

@@ -28,6 +28,7 @@ import time
 from pathlib import Path
 
 import pytest
+from rcdpr.planning.costs import REPORTED_COSTS, reported_costs
 from test_planner_node import core_plan, start_feasibility, start_planner  # puts peers on path
 from test_problem_request import _copy_case
 
@@ -92,7 +93,7 @@ def _core_digest(plan, n_points):
     return {"assignment": [int(a) for a in plan.assignment],
             "steps": [[s["first"], s["last"], s["config"], len(s["changes"])]
                       for s in plan.steps],
-            "costs": [float(plan.costs[f"mu{k}"]) for k in range(1, 6)],
+            "costs": [float(reported_costs(plan.costs)[name]) for name, *_ in REPORTED_COSTS],
             "n_poses": n_points}
 
 

@@ -63,11 +63,15 @@ def format_plan(plan) -> str:
                                                         for k, v in st["parameters"].items())
         lines.append(f"{n:>4} {st['first']:>8}-{st['last']:<8} "
                      f"C{st['config']:<6} {ch:>7}  {par}")
-    c = plan.costs
-    mu1 = "n/a" if c["mu1"] is None else str(c["mu1"])
-    lines.append("mu1 []  mu2 [N] (maximized)  mu3 [mm]  mu4 [N]  mu5 [N]  (mu5 paper eq. 24 sum)")
-    lines.append(f"{mu1}  {c['mu2']:.4g}  {c['mu3'] * 1e3:.4g}  {c['mu4']:.4g}  {c['mu5']:.4g}  "
-                 f"({c['mu5_paper']:.4g})")
+    from rcdpr.planning.costs import REPORTED_COSTS, reported_costs
+
+    c = reported_costs(plan.costs)
+    names = [(name, unit) for name, _, _, unit in REPORTED_COSTS if name in c]
+    lines.append("  ".join(f"{name} [{unit}]" + (" (maximized)" if name == "mu2" else "")
+                           for name, unit in names))
+    lines.append("  ".join("n/a" if c[name] is None else
+                           str(c[name]) if name == "mu1" else f"{c[name]:.4g}"
+                           for name, _ in names))
     if plan.tradeoff:
         key = plan.objective if plan.objective in plan.tradeoff[0] else "objective_value"
         lines.append(f"trade-off ({key} vs budget): " + ", ".join(

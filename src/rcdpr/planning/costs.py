@@ -34,6 +34,47 @@ METRIC = {"mu2": "capacity_margin", "mu3": "position_error", "mu4": "tension_nor
           "mu5": "tension_norm"}
 MAXIMIZED = {"mu2"}
 
+#: The costs as every output reports them -- the plan files, the ROS message
+#: (rcdpr_msgs/ReconfigurationPlan), the cell controller's summary, ``rcdpr plan`` and the
+#: pictures -- in this order: ``(reported name, cost key, factor from the cost's SI value,
+#: unit)``. A name carries its unit when it is not SI: ``mu3_mm`` is the position error in
+#: millimetres (the unit of the paper's Table 2; the planner works in metres). The two
+#: definitions of the tension variation keep two names: ``mu5`` is the population standard
+#: deviation of the tension norm over the whole path, ``mu5_paper`` the paper's eq. 24 summed
+#: per step (the README's "μ5 eq. 24" column; :func:`mu5_paper`).
+REPORTED_COSTS = (("mu1", "mu1", 1.0, "-"), ("mu2", "mu2", 1.0, "N"),
+                  ("mu3_mm", "mu3", 1e3, "mm"), ("mu4", "mu4", 1.0, "N"),
+                  ("mu5", "mu5", 1.0, "N"), ("mu5_paper", "mu5_paper", 1.0, "N"))
+
+
+def reported_costs(costs: dict) -> dict:
+    """``{reported name: value}`` of a plan's ``costs`` (:data:`REPORTED_COSTS`), or of any
+    mapping holding some of them (a trade-off entry, the nested ``costs`` converted too); a None
+    cost stays None. Other keys (``n_reconfigurations``, ``budget``, ...) are kept as they are.
+    """
+    out = {}
+    for name, key, factor, _unit in REPORTED_COSTS:
+        if key in costs:
+            v = costs[key]
+            out[name] = None if v is None else (v if key == "mu1" else float(v) * factor)
+    if isinstance(costs.get("costs"), dict):
+        out["costs"] = reported_costs(costs["costs"])
+    out.update({k: v for k, v in costs.items()
+                if k not in out and k not in {key for _, key, _, _ in REPORTED_COSTS}})
+    return out
+
+
+def costs_from_reported(reported: dict) -> dict:
+    """The inverse of :func:`reported_costs`: a plan's ``costs`` in SI (``mu3`` in metres)."""
+    out = dict(reported)
+    for name, key, factor, _unit in REPORTED_COSTS:
+        if name in reported:
+            v = out.pop(name)
+            out[key] = None if v is None else (v if key == "mu1" else float(v) / factor)
+    if isinstance(reported.get("costs"), dict):
+        out["costs"] = costs_from_reported(reported["costs"])
+    return out
+
 
 @dataclass(frozen=True)
 class Objective:

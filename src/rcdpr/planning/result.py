@@ -69,9 +69,11 @@ class Plan:
     def to_dict(self) -> dict:
         return {"planner": self.planner, "objective": self.objective,
                 "budget": self.budget, "budget_kind": self.budget_kind,
-                "objective_value": self.objective_value, "costs": self.costs,
+                "objective_value": self.objective_value,
+                "costs": C.reported_costs(self.costs),
                 "n_points": self.n_points, "steps": self.steps,
-                "assignment": [int(a) for a in self.assignment], "tradeoff": self.tradeoff,
+                "assignment": [int(a) for a in self.assignment],
+                "tradeoff": [C.reported_costs(t) for t in self.tradeoff],
                 "selection": self.selection, "graph": self.graph, "meta": self.meta}
 
 

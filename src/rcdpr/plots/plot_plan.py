@@ -25,9 +25,9 @@ __all__ = ["plot_plan", "plan_figure", "COST_LABELS", "costs_line", "reconfigura
 COST_LABELS = {
     "mu1": "mu1 exit-point changes (minimized)",
     "mu2": "mu2 capacity margin [N] (maximized)",
-    "mu3": "mu3 pose error [mm] (minimized)",
+    "mu3": "mu3_mm pose error [mm] (minimized)",
     "mu4": "mu4 tension norm [N] (minimized)",
-    "mu5": "mu5 tension variation [N] (minimized)",
+    "mu5": "mu5 tension variation, std over the path [N] (minimized)",
 }
 _STEP_COLORS = ("#1f4e9c", "#6a3d9a", "#33a02c", "#b15928", "#e31a8c", "#1f9e89", "#a6761d",
                 "#666666")
@@ -35,11 +35,16 @@ _RECONF_COLOR = "#d7301f"
 
 
 def costs_line(costs: dict) -> str:
-    """One line with the plan's five costs, mu2 marked "maximized"."""
-    mu1 = "n/a" if costs.get("mu1") is None else str(costs["mu1"])
-    return (f"mu1 = {mu1}   mu2 = {costs['mu2']:.4g} N (maximized)   "
-            f"mu3 = {costs['mu3'] * 1e3:.4g} mm   mu4 = {costs['mu4']:.4g} N   "
-            f"mu5 = {costs['mu5']:.4g} N   (mu1, mu3-mu5 minimized)")
+    """One line with the plan's costs as every output names them
+    (:data:`rcdpr.planning.costs.REPORTED_COSTS`), mu2 marked "maximized".
+    """
+    from rcdpr.planning.costs import REPORTED_COSTS, reported_costs
+
+    c = reported_costs(costs)
+    return "   ".join(
+        f"{name} = " + ("n/a" if c[name] is None else str(c[name]) if name == "mu1" else
+                        f"{c[name]:.4g} {unit}") + (" (maximized)" if name == "mu2" else "")
+        for name, key, _, unit in REPORTED_COSTS if name in c)
 
 
 def reconfiguration_points(plan) -> list[dict]:

@@ -12,6 +12,7 @@ import time
 
 import numpy as np
 import rclpy
+from rcdpr.planning.costs import REPORTED_COSTS
 from rclpy.action import ActionClient
 from rclpy.executors import MultiThreadedExecutor
 
@@ -137,7 +138,7 @@ def plan_digest(plan) -> dict:
     return {"assignment": [int(a) for a in plan.point_configuration],
             "steps": [[s.first_point, s.last_point, s.configuration.index, len(s.changes)]
                       for s in plan.steps],
-            "costs": [float(getattr(plan, f"mu{k}")) for k in range(1, 6)],
+            "costs": [float(getattr(plan, name)) for name, *_ in REPORTED_COSTS],
             "n_poses": len(plan.path_poses)}
 
 
