@@ -30,6 +30,7 @@ from rcdpr.atomic import atomic_savefig
 from rcdpr.execution.bag import read_bag
 from rcdpr.execution.task_record import (TaskRecord, cable_accelerations, joint_to_cable,
                                          task_record)
+from rcdpr.plots.scene import cable_palette
 
 
 def _note(ax, text: str) -> None:
@@ -60,10 +61,20 @@ def _spans(ax, rec: TaskRecord, labels: bool = False) -> list:
 
 
 def _cable_lines(ax, t, data, names) -> list:
+    """One line per cable in its colour (:func:`rcdpr.plots.scene.cable_palette`: distinct up to
+    24 cables), labelled with the cable's name at its right end.
+    """
     lines = []
-    for c in range(data.shape[1] if data.ndim == 2 else 0):
-        (ln,) = ax.plot(t, data[:, c], lw=1.0, label=names[c] if c < len(names) else f"{c}")
+    colors = cable_palette(data.shape[1] if data.ndim == 2 else 0)
+    for c in range(len(colors)):
+        name = names[c] if c < len(names) else f"{c}"
+        (ln,) = ax.plot(t, data[:, c], lw=1.0, label=name, color=colors[c])
         ln.set_gid("cable")
+        last = np.flatnonzero(np.isfinite(data[:, c]))     # the label at the line's end
+        if len(t) and last.size:
+            ax.annotate(name, (t[last[-1]], data[last[-1], c]), xytext=(2, 0),
+                        textcoords="offset points", fontsize=6, color=colors[c],
+                        va="center", gid="cable-label", annotation_clip=False)
         lines.append(ln)
     return lines
 
@@ -81,8 +92,10 @@ def _limit_lines(ax, limit, what: str) -> list:
 
 
 def _legend(ax) -> None:
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
+    handles = ax.get_legend_handles_labels()[0]
+    if handles:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7,
+                  ncol=1 if len(handles) <= 14 else 2)
 
 
 def plot_platform_speed(ax, rec: TaskRecord) -> dict:

@@ -19,6 +19,7 @@ from rcdpr.plots.scene import (CABLE_OK_COLOR, CONSTRAINT_COLORS, CONSTRAINT_LAB
                                OBSTACLE_COLORS, OBSTACLE_KINDS, CableStates, Obstacle)
 
 __all__ = ["VIEWS", "coords", "draw_obstacles", "draw_cables", "draw_via_points", "style_axes",
+           "platform_outline", "draw_platform",
            "obstacle_legend_handles", "cable_legend_handles", "scene_bounds", "gids", "layout_overlaps",
            "MAX_3D_LABELS"]
 
@@ -125,6 +126,61 @@ def draw_cables(ax, states: CableStates, view: str, *, lw: float = 1.0) -> list:
     kw = {} if view == "top" else {"depthshade": False}
     ax.scatter(*coords(states.platform_points, view), s=6, color="black", zorder=6, **kw)
     return lines
+
+
+def platform_outline(anchors, position, rotation) -> np.ndarray:
+    """Edges of the platform: the convex hull of its anchor points ``B_i = t + R b_i``.
+
+    Parameters
+    ----------
+    anchors : (m, 3) platform-frame anchor points b_i [m]
+    position : (3,) platform position t [m]; rotation : (3, 3) R
+
+    Returns
+    -------
+    ndarray, shape (e, 2, 3)
+        The hull's edges in the base frame [m], each once; only edges between two faces that
+        are not coplanar (the outline of a box, not its triangulation). Anchors in one plane
+        (a flat platform) give their 2-D hull polygon; fewer than 3 distinct anchors no edge.
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    b = np.asarray(position, float) + np.asarray(anchors, float) @ np.asarray(rotation, float).T
+    b = np.unique(np.round(b, 12), axis=0)
+    if len(b) < 3:
+        return np.empty((0, 2, 3))
+    try:
+        hull = ConvexHull(b)
+    except QhullError:                              # coplanar: the hull in the plane
+        c = b.mean(axis=0)
+        _, _, vt = np.linalg.svd(b - c)
+        try:
+            ring = ConvexHull((b - c) @ vt[:2].T).vertices
+        except QhullError:                          # collinear
+            order = np.argsort((b - c) @ vt[0])
+            return np.stack([b[order[0]], b[order[-1]]])[None]
+        return np.stack([b[ring], b[np.roll(ring, -1)]], axis=1)
+    edges = {}
+    for f, simplex in enumerate(hull.simplices):
+        for k in range(3):
+            key = tuple(sorted((int(simplex[k]), int(simplex[(k + 1) % 3]))))
+            edges.setdefault(key, []).append(f)
+    normals = hull.equations[:, :3]
+    keep = [e for e, fs in edges.items()
+            if len(fs) != 2 or abs(float(normals[fs[0]] @ normals[fs[1]])) < 1.0 - 1e-9]
+    return np.array([[b[i], b[j]] for i, j in keep]).reshape(-1, 2, 3)
+
+
+def draw_platform(ax, edges: np.ndarray, view: str, *, color: str = "black") -> list:
+    """The platform outline of :func:`platform_outline` (gid ``platform``)."""
+    _check_view(view)
+    out = []
+    for k, e in enumerate(edges):
+        (ln,) = ax.plot(*coords(e, view), color=color, lw=1.2, zorder=7,
+                        label=None if k else "platform (hull of its anchors)")
+        ln.set_gid("platform")
+        out.append(ln)
+    return out
 
 
 def cable_legend_handles(states: Optional[CableStates], config: Optional[int] = None) -> list:

@@ -16,8 +16,8 @@ import numpy as np
 from rcdpr.atomic import atomic_savefig
 from rcdpr.errors import ProblemError
 from rcdpr.plots.draw import (cable_legend_handles, coords, draw_cables, draw_obstacles,
-                              draw_via_points, gids, layout_overlaps, obstacle_legend_handles,
-                              style_axes)
+                              draw_platform, draw_via_points, gids, layout_overlaps,
+                              obstacle_legend_handles, platform_outline, style_axes)
 from rcdpr.plots.scene import cable_states, scene_obstacles
 
 __all__ = ["render_problem", "draw_problem", "path_positions_of", "platform_position_of"]
@@ -95,7 +95,9 @@ def draw_problem(ax, problem, *, view: str = "3d", config: Optional[int] = None,
     -------
     dict
         What was drawn: ``grid_points``, ``objects``, ``objects_by_kind`` ({kind: n}),
-        ``cables``, ``path_points``, ``via_points``, ``cable_states`` (or None).
+        ``cables``, ``path_points``, ``via_points``, ``cable_states`` (or None) and
+        ``platform_edges`` (edges of the platform outline, drawn at ``platform_position``:
+        the convex hull of the anchor points, :func:`rcdpr.plots.draw.platform_outline`).
     """
     if view not in ("3d", "top"):
         raise ProblemError("view", f"expected '3d' or 'top', got {view!r}")
@@ -131,10 +133,12 @@ def draw_problem(ax, problem, *, view: str = "3d", config: Optional[int] = None,
         draw_via_points(ax, via_points, view)
         counts["via_points"] = len(via_points)
 
+    t = platform_position if platform_position is not None \
+        else platform_position_of(problem, path_positions)
+    counts["platform_edges"] = len(draw_platform(
+        ax, platform_outline(problem.robot.anchors, t, problem.task.rotation), view))
     if config is not None:
         if states is None:
-            t = platform_position if platform_position is not None \
-                else platform_position_of(problem, path_positions)
             states = cable_states(problem, int(config), t)
         draw_cables(ax, states, view)
         ax.scatter(*coords(states.exit_points, view), s=30, color="tab:green", zorder=7,

@@ -28,7 +28,8 @@ from rcdpr.errors import ProblemError
 
 __all__ = ["Obstacle", "scene_obstacles", "OBSTACLE_COLORS", "OBSTACLE_KINDS",
            "CONSTRAINT_COLORS", "CONSTRAINT_LABELS", "CABLE_OK_COLOR", "CableStates",
-           "cable_states", "cable_color", "hex_to_rgb", "MAX_MESH_FACES"]
+           "cable_states", "cable_color", "hex_to_rgb", "MAX_MESH_FACES", "CABLE_COLORS",
+           "cable_palette"]
 
 #: Obstacle types in the order of :class:`rcdpr.model.environment.Environment` accessors.
 OBSTACLE_KINDS = ("capsule", "cylinder", "sphere", "box", "mesh")
@@ -52,6 +53,22 @@ CONSTRAINT_COLORS = {
     "pose_error": "#00a6d6",              # cyan
 }
 CABLE_OK_COLOR = "#222222"
+
+#: One colour per cable (hex), for the pictures that tell the cables apart by colour (the bag
+#: report's time series): matplotlib's ten "tab" colours, then 14 chosen greedily from the xkcd
+#: colours (lightness 25-85, far from black lines and white paper) to maximize the smallest
+#: CIE76 colour difference to those already chosen. Every pair of the 24 differs by at least
+#: Delta E 27 (the closest pair is one of tab10's own; test_pictures checks the bound). From
+#: cable 24 on the colours repeat: each line also carries its cable's label.
+CABLE_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
+                "#7f7f7f", "#bcbd22", "#17becf", "#0804f9", "#ff08e8", "#2fef10", "#3c4d03",
+                "#9be5aa", "#0165fc", "#ffb07c", "#ff0789", "#750851", "#c1c6fc", "#11875d",
+                "#9a6200", "#fdb0c0", "#a00498")
+
+
+def cable_palette(m: int) -> list[str]:
+    """The colours of cables ``0 .. m-1`` (:data:`CABLE_COLORS`, repeating from 24 on)."""
+    return [CABLE_COLORS[i % len(CABLE_COLORS)] for i in range(int(m))]
 
 #: Legend text of each constraint (paper §3.5).
 CONSTRAINT_LABELS = {
