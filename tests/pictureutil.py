@@ -1,18 +1,22 @@
-"""The every-obstacle cell of the documentation images, for the picture tests (issue 15.3).
+"""The every-obstacle cell of the documentation images, for the picture tests.
 
-The cell itself is :data:`rcdpr.plots.gallery.EVERY_OBSTACLE_CELL` (one definition for the
-images and the tests): a box machine, an STL column, a capsule pipe, a cylinder tank and a
-sphere lamp.
+The cell itself is ``EVERY_OBSTACLE_CELL`` of ``bench/gallery.py``, the generator of the
+documentation images (one definition for the images and the tests; a docs tool, outside the
+library): a box machine, an STL column, a capsule pipe, a cylinder tank and a sphere lamp.
 """
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import numpy as np
 
-from rcdpr.plots.gallery import CELL_PLAN, write_every_obstacle_cell
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
+from gallery import CELL_PLAN, colliding_config, write_every_obstacle_cell  # noqa: E402
 
 __all__ = ["KINDS", "CELL_PLAN", "write_every_obstacle_cell", "every_obstacle_cell",
-           "colour_pixels"]
+           "colour_pixels", "colliding_config"]
 
 #: Obstacle types of the cell and their names.
 KINDS = {"box": "machine", "mesh": "column", "capsule": "pipe", "cylinder": "tank",

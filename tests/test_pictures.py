@@ -221,7 +221,7 @@ def test_cable_collision_against_sampled_distances(cell):
 # ---------------------------------------------------------------------------------------------
 
 def _colliding_config(cell):
-    from rcdpr.plots.gallery import colliding_config
+    from pictureutil import colliding_config
 
     t = cell.discretized_path().positions[0]
     j = colliding_config(cell, t)
