@@ -170,7 +170,11 @@ def test_cli_prints_one_object_per_query(capsys, tmp_path, outer):
         for key in ("capacity_margin", "tension_norm", "position_error", "orientation_error",
                     "cable_cable_min_distance"):
             v = getattr(ev, key)[k]
-            assert (r[key] is None and not np.isfinite(v)) or r[key] == pytest.approx(float(v), rel=1e-12)
+            if np.isfinite(v):
+                assert r[key] == pytest.approx(float(v), rel=1e-12)
+            else:                    # the documented strings "-inf" / "inf" / "nan"
+                assert r[key] == str(float(v)) and np.isnan(float(r[key])) == np.isnan(v) \
+                    and (np.isnan(v) or float(r[key]) == v)
         assert (r["tensions"] is None) == (not np.all(np.isfinite(ev.tensions[k])))
         for key in ("cable_interference", "environment_collision", "pose_error_ok"):
             assert r[key] == bool(getattr(ev, key)[k])

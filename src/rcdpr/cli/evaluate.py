@@ -3,9 +3,12 @@
 FILE is a JSON list of objects ``{"config": <index> | {"<param>": value, ...},
 "position": [x, y, z]}`` (optionally ``"rotation"``: a 3x3 matrix, default the task's). The
 command prints a JSON list with one object per query, computed by
-:func:`rcdpr.constraints.evaluate.evaluate_poses` (the kernels of the feasibility map). Non-finite numbers
-(``-inf`` capacity margin of a rank-deficient wrench matrix, ``inf`` distance without
-obstacles, NaN errors without tension distribution) are printed as ``null``.
+:func:`rcdpr.constraints.evaluate.evaluate_poses` (the kernels of the feasibility map). JSON has no
+infinities: a non-finite number is the string ``"-inf"``, ``"inf"`` or ``"nan"`` (the
+``-inf`` capacity margin of a rank-deficient wrench matrix, an ``inf`` distance without
+obstacles, ``nan`` errors without tension distribution), which ``float()`` reads back in
+Python (``float("-inf")``) and which no number can be confused with; ``null`` means "none"
+(no object, no tension distribution: ``tensions``).
 
 Each object also has a ``diagnosis`` (:mod:`rcdpr.constraints.diagnosis`): ``cables`` (per
 cable, 0-based: the nearest environment object and its distance, the nearest other cable and
@@ -101,8 +104,9 @@ def parse_queries(problem, data):
 
 
 def _num(x):
+    """A float, or ``"inf"`` / ``"-inf"`` / ``"nan"`` (JSON has no such numbers)."""
     x = float(x)
-    return x if math.isfinite(x) else None
+    return x if math.isfinite(x) else ("nan" if math.isnan(x) else "inf" if x > 0 else "-inf")
 
 
 def results_json(problem, idx, pos, diag) -> list[dict]:
@@ -141,18 +145,18 @@ def results_json(problem, idx, pos, diag) -> list[dict]:
 
 
 def _finite(x):
-    """``x`` with every non-finite float as None (JSON has no inf / NaN)."""
+    """``x`` with every non-finite float as its string (:func:`_num`)."""
     if isinstance(x, dict):
         return {k: _finite(v) for k, v in x.items()}
     if isinstance(x, list):
         return [_finite(v) for v in x]
     if isinstance(x, float) and not math.isfinite(x):
-        return None
+        return _num(x)
     return x
 
 
 def _mm(x) -> str:
-    return "-" if x is None else f"{x * 1e3:.1f} mm"
+    return "-" if x is None else x if isinstance(x, str) else f"{x * 1e3:.1f} mm"
 
 
 def results_text(problem, results: list[dict]) -> list[str]:
@@ -165,7 +169,7 @@ def results_text(problem, results: list[dict]) -> list[str]:
         lines += [f"query {k}: config {r['config']} ({params}) at {r['position']} m",
                   f"  feasible: {'yes' if r['feasible'] else 'no'}"
                   + (f"   violated: {', '.join(r['failed'])}" if r["failed"] else ""),
-                  f"  capacity margin: {'-inf' if margin is None else f'{margin:.6g} N'}   "
+                  f"  capacity margin: {margin if isinstance(margin, str) else f'{margin:.6g} N'}   "
                   f"cable-cable min: {_mm(r['cable_cable_min_distance'])}   "
                   f"environment min: {_mm(r['environment_min_distance'])}",
                   "  cable  nearest object" + " " * 34 + "distance   nearest cable  distance"]

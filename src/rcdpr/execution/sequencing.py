@@ -38,8 +38,9 @@ Order (max-min path over the subset lattice)
 ``best(∅) = +inf``, ``best(S) = max_{k ∈ S} min(best(S \ {k}), g(S \ {k}, k))``: a dynamic
 program over the ``2^p`` subsets (``p <= 8``: 256 states, ``p 2^(p-1) = 1024`` slack and 254
 re-tensioned margins, all batched into ``p + 1`` kernel calls). ``best(M)`` is the largest
-achievable smallest margin, the argmax predecessors give the order (ties: the lowest cable
-index first). ``tests/test_sequencing.py`` compares it with a brute force over all ``p!``
+achievable smallest margin, the argmax predecessors give the order (ties: of the cables
+that could move last, the lowest index does, so equal margins list the cables from the highest
+index down, e.g. ``5 4 3 2 1 0``). ``tests/test_sequencing.py`` compares it with a brute force over all ``p!``
 orders.
 
 Wrench sets, tried in turn (``ReconfigurationSequence.wrench``):
