@@ -80,12 +80,28 @@ path:
 """
 
 
-def write_cell12(directory) -> Path:
-    """Write ``own-cell12.yaml`` and its ``machine.stl`` into ``directory``; the YAML's path."""
+#: a gantry beam drawn as an STL plate over the whole path, 0.4 m below the upper exit points:
+#: every upper cable of every configuration crosses it at every path point (no plan)
+GANTRY = """\
+    - {type: mesh, name: gantry, file: gantry.stl, pose: {position: [0.0, 0.0, 2.1]}}
+"""
+
+
+def write_cell12(directory, *, blocked: bool = False) -> Path:
+    """Write ``own-cell12.yaml`` and its ``machine.stl`` into ``directory``; the YAML's path.
+
+    ``blocked``: with the gantry of :data:`GANTRY` (``gantry.stl``), which leaves no plan.
+    """
     import trimesh
 
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     trimesh.creation.box(extents=(0.6, 0.6, 0.6)).export(d / "machine.stl")
-    (d / "own-cell12.yaml").write_text(CELL12)
+    text = CELL12
+    if blocked:
+        trimesh.creation.box(extents=(3.0, 2.4, 0.05)).export(d / "gantry.stl")
+        anchor = "    - {type: mesh, name: machine"
+        line = next(ln for ln in text.splitlines() if ln.startswith(anchor))
+        text = text.replace(line, line + "\n" + GANTRY.rstrip("\n"))
+    (d / "own-cell12.yaml").write_text(text)
     return d / "own-cell12.yaml"

@@ -79,11 +79,21 @@ def test_message_names_the_cause_and_the_interface_terms():
     assert d.failing == [("wrench_feasibility", 1.0), ("environment_collision", 1.0)]
     msg = d.message()
     field, cli = render_settings(msg), render_settings(msg, "cli")
-    assert "no configuration of the layout is feasible at the points [(10, 10)]" in field
-    assert "wrench_feasibility fails for 100 % of them" in field
-    assert "isolated single points" in field and "[(11, 11)]" in field
-    assert "(h1 = 5, h2 = 0.25) remove; h1 = 3 keep(s) them" in field
-    assert "--h1 3" in cli and "h1 = " not in cli and "--" not in field
+    first, *rest = field.splitlines()
+    # a short first line: the points and the constraint (or the thresholds)
+    assert first == ("no plan: path points (0-based) 10: no feasible configuration "
+                     "(wrench_feasibility); 11: feasible only at isolated points; 8-9: removed "
+                     "by h1 = 5, h2 = 0.25")
+    assert len(first) < 160
+    assert "  failing there: wrench_feasibility for 100 % of the configurations, "\
+        "environment_collision for 100 % of the configurations" in rest
+    assert any("Step VII(a)" in ln for ln in rest)
+    assert "  would help: h1 = 3 (keeps a configuration at every one of these points; a plan "\
+        "may still need a hand-over)" in rest
+    assert rest[-1].startswith("  more: rcdpr map CASE --diagnose")
+    assert "--h1 3" in cli and "h1 = " not in cli and "--" not in field.replace("--diagnose", "")\
+        .replace("--queries", "").replace("--format", "")
+    assert d.suggestion == (3, None)
     # the suggestion works
     assert _covered(fm, 3, 0.25)[8:10].all()
 
@@ -111,7 +121,9 @@ def test_planners_raise_the_diagnosis_in_field_terms(monkeypatch):
         with pytest.raises(PlanningError) as e:
             planning.plan(fm, Configs(), PlanSettings(planner=planner, h1=2, h2=0.0))
         text = str(e.value)
-        assert "no configuration of the layout is feasible at the points [(12, 13)]" in text
+        assert text.startswith("no plan: path points (0-based) 12-13: no feasible "
+                               "configuration (wrench_feasibility)")
+        assert e.value.diagnosis.unreachable == [(12, 13)]
         assert "{setting:" not in text and "--h" not in e.value.render("field")
     assert point_ranges(~f.any(axis=0)) == [(12, 13)]
 
@@ -124,3 +136,32 @@ def test_setting_tokens_render_per_interface():
     assert PlanningError(text).render("cli") == render_settings(text, "cli")
     with pytest.raises(ValueError):
         render_settings(text, "ros")
+
+
+def test_no_plan_of_a_cell_blocked_by_a_mesh_names_the_mesh(tmp_path, capsys):
+    """A 12-cable user cell whose STL gantry crosses every upper cable: ``rcdpr plan`` says in
+    its first line which points and which constraint, then names the gantry and its cables."""
+    from cellutil import write_cell12
+    from rcdpr.cli import main
+    from rcdpr.planning.coverage import NoPlanError
+
+    cell = write_cell12(tmp_path, blocked=True)
+    assert main(["plan", str(cell), "--h1", "1", "--h2", "0.05", "--no-cache"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == ("rcdpr plan: error: no plan: path points (0-based) 0-15: no feasible "
+                      "configuration (environment_collision)")
+    assert err[2].startswith("  responsible: 'gantry' (mesh 1), hit by cable(s) 0, 1, 2, 3 at "
+                             "64 of the 64 poses there")
+    assert err[-1].startswith(f"  more: rcdpr map {cell} --diagnose")
+    # the same diagnosis as data (what the planner node sends as fields)
+    from rcdpr import planning
+    from rcdpr.mapping.engine import compute_map
+    from rcdpr.model import load_problem
+    from rcdpr.planning.settings import PlanSettings
+    problem = load_problem(cell)
+    fmap = compute_map(problem)
+    with pytest.raises(NoPlanError) as e:
+        planning.plan(fmap, problem.configurations(), PlanSettings(h1=1, h2=0.05))
+    d = e.value.explained(problem, fmap).diagnosis
+    assert [k.name for k in d.culprits][:1] == ["gantry"] and d.culprits[0].cables == [0, 1, 2, 3]
+    assert d.culprit_cables[:4] == [0, 1, 2, 3] and d.unreachable == [(0, 15)]

@@ -165,10 +165,16 @@ def run(args) -> int:
     else:
         raise ProblemError("case", "give a case or --map FILE.npz")
     from rcdpr import planning            # scipy.optimize, networkx: only when planning
+    from rcdpr.planning.coverage import NoPlanError
     from rcdpr.planning.selection import select_configurations
 
     sel = select_configurations(fmap, settings.h1, settings.h2)     # once: planned and plotted
-    plan = planning.plan(fmap, configs, settings, selection=sel)
+    try:
+        plan = planning.plan(fmap, configs, settings, selection=sel)
+    except NoPlanError as exc:                  # name the objects: the map is the case's own
+        if problem is None or args.map is not None:
+            raise
+        raise exc.explained(problem, fmap, args.case) from None
     text = format_plan(plan)
     print(text)
     if problem is not None:

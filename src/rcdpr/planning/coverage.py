@@ -24,6 +24,13 @@ apart on the raw map ``F`` (eq. 10):
   fixed guess (the old hint suggested h1 = 10, h2 = 0.05 even when those were in use). A plan
   may still fail later for a hand-over (Corollary 2).
 
+The message (:meth:`CoverageDiagnosis.message`) has a short first line -- the points and the
+constraint -- and then one line each for the objects and cables responsible (when the problem
+is known: :meth:`CoverageDiagnosis.with_culprits`, from
+:func:`rcdpr.constraints.diagnosis.object_collision_counts` on the unreachable points), the
+thresholds that would help, and the commands that show more. :class:`NoPlanError` carries the
+diagnosis itself, so that the ROS layer can send it as fields.
+
 Settings are named with :func:`rcdpr.errors.setting`, so the message reads ``h1 = 10`` over ROS
 and in Python, ``--h1 10`` on the command line.
 """
@@ -35,8 +42,39 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rcdpr.errors import setting
+from rcdpr.errors import PlanningError, setting
 from rcdpr.planning.selection import clean_map, point_ranges, runs
+
+#: at most this many point ranges / objects are listed in a message (the fields have all)
+_MAX_LISTED = 6
+
+
+def format_ranges(ranges) -> str:
+    """``"3-9, 12"`` of inclusive point ranges ``[(3, 9), (12, 12)]`` (then ``+N more``)."""
+    items = [f"{a}" if a == b else f"{a}-{b}" for a, b in ranges]
+    more = len(items) - _MAX_LISTED
+    return ", ".join(items[:_MAX_LISTED]) + (f" (+{more} more)" if more > 0 else "")
+
+
+@dataclass(frozen=True)
+class Culprit:
+    """An environment object the cables hit at the unreachable points (§3.5.3).
+
+    ``poses``: (configuration, point) pairs of those points with a cable of ``cables`` within
+    ``phi_c / 2`` of it; ``only``: those colliding with no other object.
+    """
+
+    index: int
+    type: str
+    name: str | None
+    cables: list
+    poses: int
+    only: int
+
+    @property
+    def label(self) -> str:
+        return f"{self.name!r} ({self.type} {self.index})" if self.name else \
+            f"{self.type} {self.index}"
 
 
 @dataclass(frozen=True)
@@ -45,7 +83,9 @@ class CoverageDiagnosis:
 
     ``h1_max`` / ``h2_max`` are ``h1*`` / ``h2*`` of the module text (None without threshold
     points); ``failing`` is ``[(constraint, share of configurations failing it)]`` over the
-    unreachable points, most frequent first (empty without ``fmap.failed``).
+    unreachable points, most frequent first (empty without ``fmap.failed``); ``culprits`` the
+    objects responsible, most poses first, and ``n_poses`` the poses examined for them (filled
+    by :meth:`with_culprits`); ``case`` the problem as the user named it (for the commands).
     """
 
     unreachable: list
@@ -56,32 +96,104 @@ class CoverageDiagnosis:
     h1_max: int | None
     h2_max: float | None
     failing: list
+    culprits: tuple = ()
+    n_poses: int = 0
+    case: str = ""
 
-    def message(self) -> str:
-        """One line for a :class:`rcdpr.errors.PlanningError`: every cause, with what to do."""
+    @property
+    def suggestion(self) -> tuple[int | None, float | None]:
+        """``(h1, h2)`` that keep every threshold point covered (None: no change needed, or
+        no threshold point)."""
+        if not self.thresholds:
+            return None, None
+        h1, h2 = min(self.h1, self.h1_max), _floor(min(self.h2, self.h2_max))
+        return (h1 if h1 < self.h1 else None), (h2 if h2 < self.h2 else None)
+
+    @property
+    def culprit_cables(self) -> list[int]:
+        return sorted({c for k in self.culprits for c in k.cables})
+
+    def headline(self) -> str:
+        """The first line: the points and the constraint (or threshold) that leaves them."""
         parts = []
         if self.unreachable:
-            why = ""
-            if self.failing:
-                why = " (" + ", ".join(f"{name} fails for {100 * share:.0f} % of them"
-                                       for name, share in self.failing) + ")"
-            parts.append(f"no configuration of the layout is feasible at the points "
-                         f"{self.unreachable}{why}; no threshold helps there: change the path, "
-                         "the wrench bounds, the environment or the layout")
+            why = f" ({self.failing[0][0]})" if self.failing else ""
+            parts.append(f"{format_ranges(self.unreachable)}: no feasible configuration{why}")
         if self.isolated:
-            parts.append(f"at the points {self.isolated} configurations are feasible only at "
-                         "isolated single points, which Step VII(a) removes for any "
-                         f"{setting('h1')}")
+            parts.append(f"{format_ranges(self.isolated)}: feasible only at isolated points")
         if self.thresholds:
-            h1 = min(self.h1, self.h1_max)
-            h2 = _floor(min(self.h2, self.h2_max))
-            change = [setting("h1", h1)] if h1 < self.h1 else []
-            change += [setting("h2", f"{h2:g}")] if h2 < self.h2 else []
-            parts.append(f"the points {self.thresholds} are feasible for configurations that "
-                         f"the Step VII thresholds ({setting('h1', self.h1)}, "
-                         f"{setting('h2', f'{self.h2:g}')}) remove; {' and '.join(change)} "
-                         "keep(s) them")
-        return "; ".join(parts)
+            parts.append(f"{format_ranges(self.thresholds)}: removed by "
+                         f"{setting('h1', self.h1)}, {setting('h2', f'{self.h2:g}')}")
+        return "no plan: path points (0-based) " + "; ".join(parts)
+
+    def message(self) -> str:
+        """The :class:`NoPlanError` text: the headline, then why, what helps, and how to see
+        more (one line each)."""
+        lines = [self.headline()]
+        if self.unreachable:
+            if self.failing:
+                lines.append("  failing there: " + ", ".join(
+                    f"{name} for {100 * share:.0f} % of the configurations"
+                    for name, share in self.failing))
+            for k in self.culprits[:_MAX_LISTED]:
+                lines.append(f"  responsible: {k.label}, hit by cable(s) "
+                             f"{', '.join(map(str, k.cables))} at {k.poses} of the "
+                             f"{self.n_poses} poses there ({k.only} by it alone)")
+            if len(self.culprits) > _MAX_LISTED:
+                lines.append(f"  responsible: {len(self.culprits) - _MAX_LISTED} more objects")
+            lines.append("  no Step VII threshold helps there: change the path, the wrench "
+                         "bounds, the environment or the layout")
+        if self.isolated:
+            lines.append("  Step VII(a) removes configurations feasible at single isolated "
+                         f"points for any {setting('h1')}")
+        if self.thresholds:
+            h1, h2 = self.suggestion
+            change = ([setting("h1", h1)] if h1 is not None else []) + \
+                ([setting("h2", f"{h2:g}")] if h2 is not None else [])
+            lines.append(f"  would help: {' and '.join(change)} (keeps a configuration at every "
+                         "one of these points; a plan may still need a hand-over)")
+        case = self.case or "CASE"
+        lines.append(f"  more: rcdpr map {case} --diagnose (colliding poses per object); "
+                     f"rcdpr evaluate {case} --queries Q.json --format text (one pose: per "
+                     "cable the nearest object and the culprit of each violation)")
+        return "\n".join(lines)
+
+    def with_culprits(self, problem, fmap, case: str = "") -> "CoverageDiagnosis":
+        """This diagnosis with the objects the cables hit at the unreachable points.
+
+        ``fmap`` must be the map of ``problem``'s own discretized path (its ``failed`` bits);
+        without environment collisions there, ``culprits`` stays empty.
+        """
+        from dataclasses import replace
+
+        from rcdpr.constraints.diagnosis import object_collision_counts
+
+        pts = np.concatenate([np.arange(a, b + 1) for a, b in self.unreachable]) \
+            if self.unreachable else np.zeros(0, np.int64)
+        failed = getattr(fmap, "failed", None)
+        culprits, n = (), 0
+        if pts.size and failed is not None and problem.environment.objects:
+            path = problem.discretized_path()
+            res = object_collision_counts(problem, np.asarray(failed)[:, pts],
+                                          path.positions[pts], path.rotations[pts])
+            n = int(np.asarray(failed).shape[0] * pts.size)
+            culprits = tuple(sorted((Culprit(o["index"], o["type"], o["name"], o["cables"],
+                                             o["poses"], o["only"])
+                                     for o in res["objects"] if o["poses"]),
+                                    key=lambda k: (-k.poses, k.index)))
+        return replace(self, culprits=culprits, n_poses=n, case=case or self.case)
+
+
+class NoPlanError(PlanningError):
+    """Step VII leaves path points uncovered: no plan. ``diagnosis`` says why."""
+
+    def __init__(self, diagnosis: CoverageDiagnosis):
+        self.diagnosis = diagnosis
+        super().__init__(diagnosis.message())
+
+    def explained(self, problem, fmap, case: str = "") -> "NoPlanError":
+        """The same error with the objects responsible (:meth:`CoverageDiagnosis.with_culprits`)."""
+        return NoPlanError(self.diagnosis.with_culprits(problem, fmap, case))
 
 
 def _floor(x: float, digits: int = 4) -> float:

@@ -292,11 +292,9 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
     f = sel.feasible[fc]
     cover = f.any(axis=0) if len(fc) else np.zeros(fmap.n_points, bool)
     if not cover.all():
-        from rcdpr.planning.coverage import diagnose_coverage
+        from rcdpr.planning.coverage import NoPlanError, diagnose_coverage
 
-        raise PlanningError("no filtered configuration covers the path (points 0-based, "
-                            "inclusive): " + diagnose_coverage(fmap, cover, sel.h1,
-                                                               sel.h2).message())
+        raise NoPlanError(diagnose_coverage(fmap, cover, sel.h1, sel.h2))
     groups = _groups_of(configurations, fmap.n_configs)
     if groups is None:
         if _needs_mu1(obj, budget):

@@ -141,12 +141,10 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
         select_configurations(fmap, h1, h2, should_cancel=should_cancel)
     t1 = time.perf_counter()
     if not sel.complete:
-        from rcdpr.planning.coverage import diagnose_coverage
+        from rcdpr.planning.coverage import NoPlanError, diagnose_coverage
 
         covered = sel.feasible[sel.filtered].any(axis=0)
-        raise PlanningError("no combination of configurations covers the path (points 0-based, "
-                            "inclusive): " + diagnose_coverage(fmap, covered, sel.h1,
-                                                               sel.h2).message())
+        raise NoPlanError(diagnose_coverage(fmap, covered, sel.h1, sel.h2))
     groups = _groups_of(configurations, fmap.n_configs)
     if groups is None and _needs_mu1(obj, budget):
         raise ProblemError("configurations", "mu1 and budgets need the exit points of the "
