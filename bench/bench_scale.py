@@ -151,9 +151,8 @@ def child(a) -> None:
     def progress(label):
         last = {}
 
-        def cb(*args):                            # (fraction, eta) or (stage, fraction)
-            what, frac = (f"{label}/{args[0]}", args[1]) if isinstance(args[0], str) \
-                else (label, args[0])
+        def cb(u):                                # rcdpr.progress.Update
+            what, frac = f"{label}/{u.stage}", u.fraction
             if frac - last.get(what, -1.0) >= 0.1:
                 last[what] = frac
                 print(f"[bench_scale]   {what} {100 * frac:.0f}%", file=sys.stderr, flush=True)

@@ -215,11 +215,13 @@ def test_auto_chunk_size_respects_memory_budget():
 def test_progress_reports_fractions_and_eta(small):
     p, path = small
     calls = []
-    compute_map(p, path, workers=1, chunk_size=4, progress=lambda f, eta: calls.append((f, eta)))
+    compute_map(p, path, workers=1, chunk_size=4,
+                progress=lambda u: calls.append((u.fraction, u.eta)) if u.stage == "feasibility map"
+                else None)
     fr = [c[0] for c in calls]
-    assert len(calls) == -(-p.configurations().n_configs // 4)
-    assert np.all(np.diff(fr) > 0) and fr[-1] == pytest.approx(1.0)
-    assert all(eta >= 0 for _, eta in calls) and calls[-1][1] == pytest.approx(0.0)
+    assert len(calls) == 1 + -(-p.configurations().n_configs // 4)     # the start, every chunk
+    assert fr[0] == 0.0 and np.all(np.diff(fr) > 0) and fr[-1] == pytest.approx(1.0)
+    assert all(eta >= 0 for _, eta in calls[1:]) and calls[-1][1] == pytest.approx(0.0)
 
 
 def test_cancel_then_resume_computes_only_remaining_chunks(small, tmp_path):
@@ -230,7 +232,8 @@ def test_cancel_then_resume_computes_only_remaining_chunks(small, tmp_path):
     done = []
     with pytest.raises(Cancelled):
         compute_map(p, path, workers=1, chunk_size=5, store=store,
-                    progress=lambda f, eta: done.append(f), should_cancel=lambda: len(done) >= k)
+                    progress=lambda u: done.append(u.fraction) if u.stage == "feasibility map" and u.done
+                    else None, should_cancel=lambda: len(done) >= k)
     from rcdpr.mapping.key import map_key
 
     key = map_key(p, path)
@@ -240,7 +243,8 @@ def test_cancel_then_resume_computes_only_remaining_chunks(small, tmp_path):
     real = engine.compute_chunk
 
     def spy(ctx, s, e):
-        computed.append((s, e))
+        if ctx.n_configs == n_c:                 # not the time estimate's sample
+            computed.append((s, e))
         return real(ctx, s, e)
 
     engine.compute_chunk = spy
@@ -261,8 +265,9 @@ def test_cancel_with_threads_and_before_start(small, tmp_path):
         compute_map(p, path, workers=1, should_cancel=lambda: True)
     n = []
     with pytest.raises(Cancelled):
-        compute_map(p, path, workers=2, chunk_size=2, progress=lambda f, e: n.append(f),
-                    should_cancel=lambda: len(n) >= 2)
+        compute_map(p, path, workers=2, chunk_size=2,
+                    progress=lambda u: n.append(u.done) if u.stage == "feasibility map" and u.done
+                    else None, should_cancel=lambda: len(n) >= 2)
     assert len(n) < -(-p.configurations().n_configs // 2)
 
 

@@ -202,10 +202,10 @@ def test_selection_of_an_out_of_core_map_equals_the_in_memory_one(small, referen
     fm = compute_map(p, path, chunk_size=6, store=MapStore(tmp_path), out_of_core=True)
     stages = []
     a = select_configurations(fm, 2, 0.1, block_cells=3 * fm.n_points,
-                              progress=lambda s, x: stages.append(s))
+                              progress=lambda u: stages.append(u.stage))
     b = select_configurations(reference.feasible, 2, 0.1, block_cells=10 ** 9)
     _selection_equal(a, b)
-    assert {"clusters", "covers"} <= set(stages)
+    assert {"Step VII selection: clusters", "Step VII selection: covers"} <= set(stages)
 
 
 @settings(max_examples=40, deadline=None)

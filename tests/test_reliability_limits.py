@@ -208,4 +208,6 @@ def test_a_process_memory_budget_overrides_the_environment(monkeypatch):
                 admission.set_memory_budget(bad)
     finally:
         admission.set_memory_budget(None)
-    assert admission.memory_budget() == 8 * 2 ** 30 == admission.default_memory_budget()
+    assert admission.default_memory_budget() == 8 * 2 ** 30
+    # the chosen budget, unless a hard limit (ulimit -v, a cgroup) of the test run is tighter
+    assert admission.memory_budget() == min(8 * 2 ** 30, *admission.memory_budget_terms().values())

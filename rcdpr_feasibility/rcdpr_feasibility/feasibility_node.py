@@ -19,7 +19,11 @@ A thin adapter around :func:`rcdpr.mapping.engine.compute_map` and :class:`rcdpr
 * goals are computed **one at a time** in arrival order; up to ``max_queued_goals`` wait (feedback
   ``STATE_QUEUED`` with their queue position), further goals end at once with ``BUSY`` -- two maps
   are never interleaved;
-* feedback is the map engine's progress (fraction of configurations done, ETA);
+* feedback is the map engine's progress (fraction of configurations done, ETA), and the same
+  progress is logged at most every ``progress_log_period``;
+* before a map starts its time is estimated (poses x the per-pose time measured on a sample,
+  logged) and a map estimated above ``time_limit`` is refused (INVALID_PROBLEM, the message
+  gives the estimate and the limit);
 * cancelling stops the engine between chunks; nothing of the cancelled map stays in the cache
   (no map file, the chunk work directory is removed);
 * maps are cached persistently under ``cache_dir`` (default ``$RCDPR_CACHE`` or
@@ -46,11 +50,13 @@ import time
 from rcdpr.deadline import Deadline
 from rcdpr.errors import Cancelled, RcdprError
 from rcdpr.io.problem_request import load_robot_description
-from rcdpr.mapping.engine import compute_map
+from rcdpr import admission
+from rcdpr.mapping.engine import compute_map, STAGE
 from rcdpr.mapping.lookup import cached_map
 from rcdpr.mapping.store import default_root, MapStore
 from rcdpr_feasibility import conversions as conv
-from rcdpr_feasibility.parameters import declare, declare_memory_budget
+from rcdpr.progress import fanout, log_reporter
+from rcdpr_feasibility.parameters import declare, declare_memory_budget, declare_time_limit
 from rcdpr_msgs.action import ComputeFeasibilityMap
 from builtin_interfaces.msg import Time
 import rclpy
@@ -90,6 +96,10 @@ class FeasibilityNode(Node):
                          '<action_name>/heartbeat [s] (the planner\'s '
                          'liveness_timeout must be several periods)', range=(0.01, 60.0))
         declare_memory_budget(self, 'one map computation')
+        declare_time_limit(self)
+        self.log_period = declare(self, 'progress_log_period', 10.0, 'least time between two '
+                                  'progress lines of a map in the log [s]',
+                                  range=(0.1, 3600.0))
         self.compute_timeout = declare(self, 'compute_timeout', 0.0, 'deadline of one map '
                                        'computation [s] (0 = none), from its start; checked '
                                        'between chunks', range=(0.0, 604800.0)) or None
@@ -162,10 +172,15 @@ class FeasibilityNode(Node):
     def _compute(self, goal_handle, problem, path, key, t0):
         goal_handle.publish_feedback(Feedback(state=Feedback.STATE_COMPUTING))
 
-        def progress(done, eta):
-            goal_handle.publish_feedback(Feedback(
-                state=Feedback.STATE_COMPUTING, fraction_done=float(done),
-                eta=conv.duration_to_msg(eta)))
+        def feedback(update):
+            if update.stage == STAGE:            # the map itself, not its exit-point tables
+                goal_handle.publish_feedback(Feedback(
+                    state=Feedback.STATE_COMPUTING, fraction_done=update.fraction,
+                    eta=conv.duration_to_msg(update.eta)))
+
+        log = self.get_logger()
+        progress = fanout(feedback, log_reporter(
+            lambda line: log.info(f'{problem.name!r}: {line}'), self.log_period))
 
         should_cancel = Deadline(
             'feasibility map computation', self.compute_timeout, 'compute_timeout',
@@ -173,7 +188,10 @@ class FeasibilityNode(Node):
         try:
             fmap = compute_map(problem, path, chunk_size=self.chunk_size, workers=self.workers,
                                progress=progress, should_cancel=should_cancel, store=self.store,
-                               settings=self.settings)
+                               settings=self.settings,
+                               on_estimate=lambda e: log.info(
+                                   f'{problem.name!r}: {e}; time limit '
+                                   f'{admission.human_seconds(admission.time_limit())}'))
         except Exception as exc:  # noqa: B902 -- never let execute raise (client would see 0)
             if isinstance(exc, Cancelled):
                 self.store.clear_work(key)       # a cancelled map leaves nothing behind

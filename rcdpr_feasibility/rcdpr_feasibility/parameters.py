@@ -80,3 +80,16 @@ def declare_memory_budget(node, what):
     admission.set_memory_budget(budget or None)
     node.get_logger().info(f'memory budget {admission.human_bytes(admission.memory_budget())}')
     return budget
+
+
+def declare_time_limit(node):
+    """Declare ``time_limit`` (the longest estimated map time admitted [s]), hand it to
+    :func:`rcdpr.admission.set_time_limit` and return it.
+    """
+    limit = declare(node, 'time_limit', admission.DEFAULT_TIME_LIMIT, 'longest estimated '
+                    'time of one map computation admitted [s] (poses x the per-pose time '
+                    'measured on a sample before the map starts); a map estimated longer is '
+                    'refused with the estimate and this limit (0 = no limit)',
+                    range=(0.0, 31536000.0))
+    admission.set_time_limit(limit)
+    return limit

@@ -55,6 +55,7 @@ from rcdpr.mapping.store import default_root, MapStore
 from rcdpr.model import bundled_cases
 from rcdpr.planning.service import PlanningService
 from rcdpr.planning.verify import DEFAULT_REFINE
+from rcdpr.progress import log_reporter
 from rcdpr.io.problem_request import load_robot_description, resolve_case
 from rcdpr_feasibility import conversions as fconv
 from rcdpr_feasibility.parameters import declare, declare_memory_budget
@@ -114,6 +115,11 @@ class PlannerNode(Node):
         declare(self, 'allow_violations', False, 'answer plans that violate a constraint '
                 'between their path points (else error PLAN_VIOLATION)', read_only=False)
         declare_memory_budget(self, 'one stage of a request')
+        log_period = declare(self, 'progress_log_period', 10.0, 'least time between two '
+                             'progress lines of a stage (Step VII, planner, verification, '
+                             'sequencing) in the log [s]; stages under 1 s log nothing',
+                             range=(0.1, 3600.0))
+        progress = log_reporter(self.get_logger().info, log_period)
         deadlines = {name: declare(self, f'{name}_timeout', 0.0, f'deadline of {what} per '
                                    'computation [s] (0 = none); past it the request gets TIMEOUT',
                                    range=(0.0, 86400.0)) or None
@@ -142,7 +148,8 @@ class PlannerNode(Node):
             self.fetch_map, store=self.store, map_settings=mset, max_maps=max_maps,
             fetch_attempts=GOAL_ATTEMPTS, log=self.get_logger().warn,
             check=lambda k, p, c: check_plan(k.problem, p, k.path, refine, settings=mset,
-                                             should_cancel=c),
+                                             should_cancel=c, progress=progress),
+            progress=progress,
             alive=self.heartbeat.alive, source_timeout=server_timeout,
             **{f'{name}_timeout': t for name, t in deadlines.items()})
         self._lock = threading.Lock()

@@ -1,16 +1,33 @@
-"""Admission control (issue 14, D1/D2/D7): refuse, before allocating, what the machine cannot do.
+"""Admission control: refuse, before allocating or computing, what the machine cannot do.
 
 One mechanism for the CLI and the nodes (they validate problems with the same core): every
-count of the problem format has a bound (:data:`LIMITS`), and every stage that allocates in
+count of the problem format has a bound (:data:`LIMITS`), every stage that allocates in
 proportion to a product of counts estimates its memory first (``estimate_*``) and
-:func:`check_memory` refuses it when the estimate exceeds :func:`memory_budget`. The error is a
-:class:`AdmissionError` (a :class:`~rcdpr.errors.ProblemError`) naming the field to change and
-the estimate, so the CLI prints one line and exits 2.
+:func:`check_memory` refuses it when the estimate exceeds :func:`memory_budget`, and the map
+estimates its time (:class:`MapTimeEstimate`, measured right before it starts) and
+:func:`check_time` refuses it above :func:`time_limit`. :func:`estimate_request` gathers the
+counts and memory estimates of one request (cables and facets, triangles, via points,
+segments, path points, configurations) in one :class:`RequestEstimate` whose
+:meth:`~RequestEstimate.check` refuses it before any stage runs. The error is an
+:class:`AdmissionError` (a :class:`~rcdpr.errors.ProblemError`) naming the field to change, the
+limit and the estimate, so the CLI prints one line and exits 2.
 
-The memory budget is half the machine's physical memory (``psutil``), or the environment
-variable ``RCDPR_MEMORY_BUDGET`` (bytes, with an optional ``K``/``M``/``G`` suffix, e.g. ``8G``),
-or what the process set with :func:`set_memory_budget` (the nodes' ``memory_budget``
-parameter).
+The memory budget (:func:`memory_budget`) is the tightest of
+
+* half the machine's physical memory (``psutil``) -- or, instead, the environment variable
+  ``RCDPR_MEMORY_BUDGET`` (bytes, with an optional ``K``/``M``/``G`` suffix, e.g. ``8G``; the
+  CLI's ``--memory-budget``) or what the process set with :func:`set_memory_budget` (the
+  nodes' ``memory_budget`` parameter);
+* :data:`HARD_LIMIT_FRACTION` of the address space left under ``RLIMIT_AS`` (``ulimit -v``):
+  the soft limit minus the process's current virtual size;
+* :data:`HARD_LIMIT_FRACTION` of the memory left under the process's cgroup limit (v2
+  ``memory.max`` minus ``memory.current``, v1 ``memory.limit_in_bytes`` minus
+  ``memory.usage_in_bytes``, both less the reclaimable ``inactive_file`` of ``memory.stat``;
+  the tightest over the cgroup and its ancestors).
+
+The time limit (:func:`time_limit`) is :data:`DEFAULT_TIME_LIMIT`, or ``RCDPR_TIME_LIMIT``
+(seconds; the CLI's ``--time-limit``), or :func:`set_time_limit` (the feasibility node's
+``time_limit`` parameter).
 
 How the count bounds were chosen (ASSUMPTION, not in the paper): each is 70x-2000x the largest
 value of the case study (500 path points, 14,400 configurations, 12 values per parameter, 23
@@ -21,13 +38,32 @@ points = 192 MB); the memory estimates decide whether the later stages fit.
 
 from __future__ import annotations
 
+import math
 import os
 import re
+import resource
+from dataclasses import dataclass
+from typing import Optional
 
-from rcdpr.errors import ProblemError
+from rcdpr.errors import ProblemError, setting
 
 #: Environment variable overriding :func:`memory_budget` (bytes, optional K/M/G suffix).
 MEMORY_ENV = "RCDPR_MEMORY_BUDGET"
+#: Environment variable overriding :func:`time_limit` (seconds; 0: no limit).
+TIME_ENV = "RCDPR_TIME_LIMIT"
+#: Estimated map time above which a map is refused unless the limit is raised [s]
+#: (ASSUMPTION: one hour -- 7x the bundled 10 cm outer map on this 2-core machine, so every
+#: bundled case and bench passes, while the hours of an unsupported cable count or a
+#: mistyped grid are refused before they start).
+DEFAULT_TIME_LIMIT = 3600.0
+#: Fraction of what is left under a hard limit (RLIMIT_AS, cgroup) that one stage may take
+#: (ASSUMPTION: the estimates count the large arrays only; the rest -- temporaries, thread
+#: stacks, malloc arenas reserving address space -- must fit in the other quarter, which the
+#: 10^6-configuration x 200-point probe under ``ulimit -v 6000000`` needs).
+HARD_LIMIT_FRACTION = 0.75
+#: Where the cgroup hierarchies are mounted and where the process's cgroup is named.
+CGROUP_ROOT = "/sys/fs/cgroup"
+PROC_CGROUP = "/proc/self/cgroup"
 
 #: Discretized path points n_P (``path.n_points``, or what ``path.spacing`` gives).
 MAX_PATH_POINTS = 1_000_000
@@ -58,6 +94,7 @@ class AdmissionError(ProblemError):
 
 
 _BUDGET_OVERRIDE = None
+_TIME_OVERRIDE = None
 
 
 def set_memory_budget(n_bytes) -> None:
@@ -74,15 +111,143 @@ def set_memory_budget(n_bytes) -> None:
 
 
 def memory_budget() -> int:
-    """Bytes one stage may allocate: :func:`set_memory_budget`'s value, else
-    :func:`default_memory_budget`.
+    """Bytes one stage may allocate: the tightest of :func:`memory_budget_terms`."""
+    return int(min(memory_budget_terms().values()))
+
+
+def memory_budget_terms() -> dict:
+    """``{description: bytes}`` of every limit in force (module docstring); the budget is the
+    smallest. The first term is the chosen budget (:func:`set_memory_budget`, ``$RCDPR_MEMORY_BUDGET``)
+    or half the physical memory; the others appear when a hard limit is set.
     """
     override = _BUDGET_OVERRIDE
-    return default_memory_budget() if override is None else override
+    if override is not None:
+        terms = {"the memory_budget parameter": override}
+    elif os.environ.get(MEMORY_ENV, "").strip():
+        terms = {MEMORY_ENV: default_memory_budget()}
+    else:
+        terms = {"half the physical memory": default_memory_budget()}
+    rl = rlimit_as_headroom()
+    if rl is not None:
+        limit, left = rl
+        terms[f"{HARD_LIMIT_FRACTION:g} of the {human_bytes(left)} left under RLIMIT_AS "
+              f"(ulimit -v) = {human_bytes(limit)}"] = int(HARD_LIMIT_FRACTION * left)
+    cg = cgroup_memory()
+    if cg is not None:
+        limit, used, where = cg
+        left = max(limit - used, 0)
+        terms[f"{HARD_LIMIT_FRACTION:g} of the {human_bytes(left)} left under the cgroup "
+              f"limit {human_bytes(limit)} ({where})"] = int(HARD_LIMIT_FRACTION * left)
+    return terms
+
+
+def memory_budget_source() -> str:
+    """Which term of :func:`memory_budget_terms` sets the budget (for messages and logs)."""
+    terms = memory_budget_terms()
+    return min(terms, key=terms.get)
+
+
+def rlimit_as_headroom():
+    """``(soft RLIMIT_AS, bytes left under it)`` [bytes], or None when unlimited."""
+    soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    if soft == resource.RLIM_INFINITY or soft <= 0:
+        return None
+    return int(soft), max(int(soft) - _virtual_size(), 0)
+
+
+def _virtual_size() -> int:
+    """The process's current virtual memory size [bytes] (``VmSize`` of /proc/self/status)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("VmSize:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    import psutil
+
+    return int(psutil.Process().memory_info().vms)
+
+
+def _read_int(path) -> Optional[int]:
+    try:
+        with open(path, encoding="ascii") as fh:
+            text = fh.read().strip()
+    except (OSError, UnicodeDecodeError):
+        return None
+    if text == "max":
+        return None
+    try:
+        return int(text)
+    except ValueError:
+        return None
+
+
+def _inactive_file(directory) -> int:
+    """Reclaimable page cache of a cgroup (``inactive_file`` of its ``memory.stat``) [bytes]."""
+    try:
+        with open(os.path.join(directory, "memory.stat"), encoding="ascii") as fh:
+            for line in fh:
+                name, _, value = line.partition(" ")
+                if name in ("inactive_file", "total_inactive_file"):
+                    return int(value)
+    except (OSError, ValueError):
+        pass
+    return 0
+
+
+#: cgroup v1 reports "no limit" as a huge number (PAGE_COUNTER_MAX pages); anything above this
+#: is treated as unlimited [bytes].
+_CGROUP_UNLIMITED = 1 << 60
+
+
+def cgroup_memory(root: Optional[str] = None, proc_cgroup: Optional[str] = None):
+    """``(limit, usage, file)`` of the tightest memory limit of the process's cgroup and its
+    ancestors [bytes], or None when there is none.
+
+    cgroup v2: ``<root>/<path>/memory.max`` and ``memory.current``; v1:
+    ``<root>/memory/<path>/memory.limit_in_bytes`` and ``memory.usage_in_bytes``; usage less
+    the ``inactive_file`` of ``memory.stat`` (page cache the kernel reclaims first). ``<path>``
+    is the process's entry in ``/proc/self/cgroup``; inside a container, whose cgroup is
+    mounted as the root, the directories along that path may not exist and the mount root's
+    own files count.
+    """
+    root = CGROUP_ROOT if root is None else root
+    proc_cgroup = PROC_CGROUP if proc_cgroup is None else proc_cgroup
+    try:
+        with open(proc_cgroup, encoding="utf-8") as fh:
+            entries = [line.rstrip("\n").split(":", 2) for line in fh if line.count(":") >= 2]
+    except OSError:
+        return None
+    candidates = []                                  # (directory, limit file, usage file)
+    for _, controllers, path in entries:
+        rel = path.strip("/")
+        if controllers == "":                        # v2 unified hierarchy
+            base, files = root, ("memory.max", "memory.current")
+        elif "memory" in controllers.split(","):
+            base, files = os.path.join(root, "memory"), ("memory.limit_in_bytes",
+                                                         "memory.usage_in_bytes")
+        else:
+            continue
+        parts = rel.split("/") if rel else []
+        for k in range(len(parts), -1, -1):          # the cgroup, then its ancestors
+            candidates.append((os.path.join(base, *parts[:k]), *files))
+    best = None
+    for directory, limit_file, usage_file in candidates:
+        limit = _read_int(os.path.join(directory, limit_file))
+        if limit is None or limit >= _CGROUP_UNLIMITED:
+            continue
+        usage = _read_int(os.path.join(directory, usage_file)) or 0
+        usage = max(usage - _inactive_file(directory), 0)
+        if best is None or limit - usage < best[0] - best[1]:
+            best = (int(limit), int(usage), os.path.join(directory, limit_file))
+    return best
 
 
 def default_memory_budget() -> int:
-    """``$RCDPR_MEMORY_BUDGET`` or half the physical memory [bytes]."""
+    """``$RCDPR_MEMORY_BUDGET`` or half the physical memory [bytes] (before the hard limits
+    of :func:`memory_budget_terms`).
+    """
     text = os.environ.get(MEMORY_ENV, "").strip()
     if text:
         m = re.fullmatch(r"(\d+(?:\.\d*)?)\s*([kKmMgGtT]?)[bB]?", text)
@@ -111,6 +276,113 @@ def check_count(field: str, n: int, limit: int, what: str) -> None:
         raise AdmissionError(field, f"{int(n):,} {what} is more than the limit of {limit:,}")
 
 
+def set_time_limit(seconds) -> None:
+    """Set the process's time limit of a map [s] (0: none; ``None``: back to the default).
+
+    A node calls it once with its ``time_limit`` parameter.
+    """
+    global _TIME_OVERRIDE
+    if seconds is not None and (isinstance(seconds, bool) or not isinstance(seconds, (int, float))
+                                or not math.isfinite(seconds) or seconds < 0):
+        raise AdmissionError("time_limit", f"must be a time >= 0 [s] (0: none), got {seconds!r}")
+    _TIME_OVERRIDE = None if seconds is None else float(seconds)
+
+
+def time_limit() -> float:
+    """Largest estimated map time admitted [s] (``inf``: none): :func:`set_time_limit`'s
+    value, else ``$RCDPR_TIME_LIMIT``, else :data:`DEFAULT_TIME_LIMIT`.
+    """
+    if _TIME_OVERRIDE is not None:
+        value = _TIME_OVERRIDE
+    else:
+        text = os.environ.get(TIME_ENV, "").strip()
+        if not text:
+            return DEFAULT_TIME_LIMIT
+        try:
+            value = float(text)
+        except ValueError:
+            value = float("nan")
+        if not math.isfinite(value) or value < 0:
+            raise AdmissionError(TIME_ENV, f"must be a time >= 0 [s] (0: none), got {text!r}")
+    return math.inf if value == 0 else value
+
+
+def human_seconds(s: float) -> str:
+    """``5400`` -> ``"1.5 h"``, ``42`` -> ``"42 s"``."""
+    if not math.isfinite(s):
+        return "unbounded"
+    if s < 1:
+        return f"{s:.2f} s"
+    if s < 120:
+        return f"{s:.0f} s"
+    if s < 7200:
+        return f"{s / 60:.0f} min"
+    if s < 172800:
+        return f"{s / 3600:.1f} h"
+    return f"{s / 86400:.1f} days"
+
+
+@dataclass(frozen=True)
+class MapTimeEstimate:
+    """How long a feasibility map will take: its poses times the wall time per pose measured on
+    a sample of them with the map's own kernels (:func:`rcdpr.mapping.engine.measure_pose_cost`).
+
+    Attributes
+    ----------
+    n_configs, n_points : int
+        Size of the map still to compute (a resumed map: the remaining configurations).
+    seconds_per_pose : float
+        Wall time per pose [s] with ``workers`` threads, JIT compilation excluded.
+    sample_poses : int
+        Poses timed.
+    workers : int
+        Threads that computed the sample (those of the map).
+    n_cables : int
+    """
+
+    n_configs: int
+    n_points: int
+    seconds_per_pose: float
+    sample_poses: int
+    workers: int
+    n_cables: int
+
+    @property
+    def poses(self) -> int:
+        return int(self.n_configs) * int(self.n_points)
+
+    @property
+    def seconds(self) -> float:
+        return self.poses * self.seconds_per_pose
+
+    def __str__(self) -> str:
+        return (f"estimate: {self.n_configs:,} configurations x {self.n_points:,} path points = "
+                f"{self.poses:,} poses x {1e6 * self.seconds_per_pose:.3g} us/pose = about "
+                f"{human_seconds(self.seconds)} (m = {self.n_cables}; per-pose wall time "
+                f"measured on {self.sample_poses:,} sample poses with the map's kernels, "
+                f"{self.workers} thread{'s' if self.workers != 1 else ''}, JIT compilation "
+                "excluded)")
+
+    def check(self) -> None:
+        """:func:`check_time` of this estimate (the map's admission)."""
+        check_time("layout.parameters", self.seconds,
+                   f"the feasibility map ({self.n_configs:,} configurations x {self.n_points:,} "
+                   f"path points, m = {self.n_cables}; {self.poses:,} poses x "
+                   f"{1e6 * self.seconds_per_pose:.3g} us/pose measured)",
+                   "or use fewer parameter values or fewer path points")
+
+
+def check_time(field: str, seconds: float, what: str, hint: str = "") -> None:
+    """Refuse a computation whose estimated time exceeds :func:`time_limit` [s]."""
+    limit = time_limit()
+    if seconds > limit:
+        tail = f" {hint}" if hint else ""
+        raise AdmissionError(field, f"{what} is estimated at about {human_seconds(seconds)}, "
+                                    f"more than the time limit of {human_seconds(limit)}; raise "
+                                    f"{setting('time_limit')} (seconds, 0 = none) to run it"
+                                    f"{tail}")
+
+
 def check_memory(field: str, n_bytes: float, what: str, hint: str = "") -> None:
     """Refuse a stage whose estimated memory ``n_bytes`` exceeds :func:`memory_budget`.
 
@@ -126,13 +398,18 @@ def check_memory(field: str, n_bytes: float, what: str, hint: str = "") -> None:
     hint : str
         How to get under the budget (appended).
     """
-    budget = memory_budget()
+    terms = memory_budget_terms()
+    source = min(terms, key=terms.get)
+    budget = terms[source]
     if n_bytes > budget:
         tail = f"; {hint}" if hint else ""
         how = "the memory_budget parameter" if _BUDGET_OVERRIDE is not None else MEMORY_ENV
+        change = (f"set {how} to change it" if source in ("the memory_budget parameter",
+                                                           MEMORY_ENV, "half the physical memory")
+                  else "raise that limit")
         raise AdmissionError(field, f"{what} needs about {human_bytes(n_bytes)}, more than the "
-                                    f"memory budget of {human_bytes(budget)} (set "
-                                    f"{how} to change it){tail}")
+                                    f"memory budget of {human_bytes(budget)} ({source}; "
+                                    f"{change}){tail}")
 
 
 def estimate_configuration_bytes(n_configs: int, n_cables: int) -> float:

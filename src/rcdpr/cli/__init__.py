@@ -52,6 +52,23 @@ def output_dir(path, field: str = "--out") -> pathlib.Path:
     return out
 
 
+def terminal_progress(args):
+    """The progress consumer of a command (:class:`rcdpr.progress.TerminalProgress` on stderr,
+    silent with ``--quiet``); use it as a context manager and pass it as ``progress=``.
+    """
+    from rcdpr.progress import TerminalProgress
+
+    return TerminalProgress(enabled=not getattr(args, "quiet", False))
+
+
+def print_estimate(estimate) -> None:
+    """Print a map's time estimate (:class:`rcdpr.admission.MapTimeEstimate`) and the limit
+    it is admitted under, before the map starts.
+    """
+    limit = admission.time_limit()
+    print(f"{estimate}; time limit {admission.human_seconds(limit)} (--time-limit)", flush=True)
+
+
 def _load_commands():
     from importlib.metadata import entry_points
 
@@ -74,7 +91,12 @@ def build_parser(commands=None) -> argparse.ArgumentParser:
     parser.add_argument("--memory-budget", metavar="SIZE", default=None,
                         help=f"memory one stage may allocate, e.g. 8G (default: "
                              f"${admission.MEMORY_ENV} or half the machine's memory); "
-                             "larger requests are refused before they start")
+                             "larger requests are refused before they start; the budget is "
+                             "also capped by ulimit -v and the cgroup memory limit")
+    parser.add_argument("--time-limit", metavar="SECONDS", default=None,
+                        help=f"longest estimated map time admitted [s] (default "
+                             f"${admission.TIME_ENV} or {admission.DEFAULT_TIME_LIMIT:g}; 0: no "
+                             "limit); a map estimated longer is refused before it starts")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name, module in commands.items():
@@ -87,11 +109,17 @@ def main(argv=None) -> int:
     commands = _load_commands()
     parser = build_parser(commands)
     args = parser.parse_args(argv)
-    saved = os.environ.get(admission.MEMORY_ENV)
+    saved = {name: os.environ.get(name) for name in (admission.MEMORY_ENV, admission.TIME_ENV)}
     try:
         if args.memory_budget is not None:
             os.environ[admission.MEMORY_ENV] = args.memory_budget
             admission.memory_budget()                   # a bad size is an error now
+        if args.time_limit is not None:
+            os.environ[admission.TIME_ENV] = args.time_limit
+            try:
+                admission.time_limit()
+            except admission.AdmissionError as exc:
+                raise ProblemError("--time-limit", exc.problem) from None
         return int(commands[args.command].run(args) or 0)
     except RcdprError as exc:
         print(f"rcdpr {args.command}: error: {exc.render('cli')}", file=sys.stderr)
@@ -104,11 +132,11 @@ def main(argv=None) -> int:
         print(f"rcdpr {args.command}: interrupted", file=sys.stderr)
         return 130
     finally:
-        if args.memory_budget is not None:              # in-process callers keep theirs
-            if saved is None:
-                os.environ.pop(admission.MEMORY_ENV, None)
+        for name, value in saved.items():               # in-process callers keep theirs
+            if value is None:
+                os.environ.pop(name, None)
             else:
-                os.environ[admission.MEMORY_ENV] = saved
+                os.environ[name] = value
 
 
 if __name__ == "__main__":  # pragma: no cover

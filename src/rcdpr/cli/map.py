@@ -18,11 +18,10 @@ hit's ~1 s (issue 15); delete a file to have it written again.
 from __future__ import annotations
 
 import os
-import sys
 
 import numpy as np
 
-from rcdpr.cli import output_dir
+from rcdpr.cli import output_dir, print_estimate, terminal_progress
 from rcdpr.cli.map_source import add_store_arguments, obtain_map
 from rcdpr.errors import ProblemError
 
@@ -49,7 +48,9 @@ def add_arguments(parser):
                         help="also count the environment-colliding poses per obstacle (which "
                              "object the cables hit; computed on those poses only)")
     parser.add_argument("--no-plot", action="store_true", help="do not write the PNG")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no progress on stderr (a bar on a terminal, else a line every "
+                             "10 s of a stage longer than 1 s)")
 
 
 def summary_lines(fmap, problem) -> list[str]:
@@ -123,24 +124,11 @@ def run(args) -> int:
         raise ProblemError("--workers", f"must be >= 1, got {args.workers}")
     problem = load_problem(args.case)
     output_dir(args.out)  # before computing: a bad --out is an error now, not after the map
-    bar = None
-    progress = None
-    if not args.quiet:
-        from tqdm import tqdm
-
-        bar = tqdm(total=1000, desc="feasibility map", unit="‰", file=sys.stderr,
-                   bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt}‰ [{elapsed}<{remaining}]")
-
-        def progress(frac, eta):
-            bar.n = int(round(1000 * frac))
-            bar.refresh()
-    try:
+    with terminal_progress(args) as progress:
         fmap, _ = obtain_map(problem, args, chunk_size=args.chunk_size, workers=args.workers,
                              scheduler=args.scheduler, progress=progress,
+                             on_estimate=print_estimate,
                              settings=MapSettings(metrics=args.metrics))
-    finally:
-        if bar is not None:
-            bar.close()
     for line in summary_lines(fmap, problem):
         print(line)
     if args.diagnose:   # the map of `rcdpr map` is always on the problem's own path

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from rcdpr.cli import output_dir
+from rcdpr.cli import output_dir, print_estimate, terminal_progress
 from rcdpr.cli.map_source import add_store_arguments, obtain_map, store_from
 from rcdpr.errors import ProblemError
 from rcdpr.planning.settings import BUDGET_KINDS, DEFAULTS, PLANNERS, PlanSettings
@@ -41,6 +41,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--allow-violations", action="store_true",
                         help="write the plan even if a constraint is violated between its path "
                              "points (otherwise an error, exit 2, nothing written)")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no progress on stderr (map, Step VII, planner, verification, "
+                             "sequencing)")
 
 
 def format_plan(plan) -> str:
@@ -133,6 +136,11 @@ def store_plan(problem, settings, args, plan, text: str, map_key: str) -> None:
 
 
 def run(args) -> int:
+    with terminal_progress(args) as progress:
+        return _run(args, progress)
+
+
+def _run(args, progress) -> int:
     settings = PlanSettings(objective=args.objective, planner=args.planner, h1=args.h1,
                             h2=args.h2, budget=args.budget, budget_kind=args.budget_kind)
     if args.out:
@@ -157,20 +165,22 @@ def run(args) -> int:
             if args.out:
                 print(f"{Path(args.out) / 'plan.json'}, plan.yaml and plan.png are up to date")
             return 0
-        fmap, _ = obtain_map(problem, args)
+        fmap, _ = obtain_map(problem, args, progress=progress, on_estimate=print_estimate)
     else:
         raise ProblemError("case", "give a case or --map FILE.npz")
     from rcdpr import planning            # scipy.optimize, networkx: only when planning
     from rcdpr.planning.selection import select_configurations
 
-    sel = select_configurations(fmap, settings.h1, settings.h2)     # once: planned and plotted
-    plan = planning.plan(fmap, configs, settings, selection=sel)
+    sel = select_configurations(fmap, settings.h1, settings.h2,     # once: planned and plotted
+                                progress=progress)
+    plan = planning.plan(fmap, configs, settings, selection=sel, progress=progress)
     text = format_plan(plan)
     print(text)
     if problem is not None:
         from rcdpr.execution.check import check_plan
 
-        check = check_plan(problem, plan, refine=args.verify_refine)   # issue 13, items 3-4
+        check = check_plan(problem, plan, refine=args.verify_refine,   # issue 13, items 3-4
+                           progress=progress)
         check.annotate(plan)                    # the plan file carries sequences + verification
         print(check.format())
         if not args.allow_violations:

@@ -107,7 +107,7 @@ class PlanCheck:
 
 def check_plan(problem, plan, path=None, refine: int = DEFAULT_REFINE, *,
                settings: Optional[ConstraintSettings] = None, sequences: bool = True,
-               should_cancel=None) -> PlanCheck:
+               should_cancel=None, progress=None) -> PlanCheck:
     """Everything a plan is checked for before execution, in one call.
 
     1. :func:`rcdpr.planning.verify.verify_between_points` at ``refine``x;
@@ -116,9 +116,9 @@ def check_plan(problem, plan, path=None, refine: int = DEFAULT_REFINE, *,
 
     Parameters
     ----------
-    problem, plan, path, refine, settings, should_cancel
+    problem, plan, path, refine, settings, should_cancel, progress
         As :func:`rcdpr.planning.verify.verify_between_points` (``should_cancel`` is also
-        polled before the sequencing).
+        polled before the sequencing, ``progress`` also reports it).
 
     Returns
     -------
@@ -127,10 +127,10 @@ def check_plan(problem, plan, path=None, refine: int = DEFAULT_REFINE, *,
         ``.format()``, ``.to_dict()``.
     """
     path = resolve_path(problem, path)                   # discretized once for all three
-    ver = verify_between_points(problem, plan, path, refine, settings, should_cancel)
+    ver = verify_between_points(problem, plan, path, refine, settings, should_cancel, progress)
     if not sequences:
         return PlanCheck(ver)
     poll(should_cancel, "verification between path points")
     hand, _ = handovers(problem, plan, path)
-    seqs = sequence_plan(problem, plan, path)
+    seqs = sequence_plan(problem, plan, path, progress=progress)
     return PlanCheck(ver, tuple(seqs), tuple(q for _, q, _, _ in hand))

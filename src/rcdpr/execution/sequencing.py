@@ -73,6 +73,7 @@ from rcdpr.planning.costs import moved_cables
 from rcdpr.planning.steps import point_configs, steps_of
 from rcdpr.errors import ProblemError
 from rcdpr.constraints.validation import as_float_array
+from rcdpr.progress import Tracker
 
 __all__ = ["ReconfigurationSequence", "sequence_reconfiguration", "sequence_plan",
            "state_matrices", "best_order", "handovers", "WRENCH_LEVELS"]
@@ -360,7 +361,8 @@ def handovers(problem, plan, path=None):
     return out, path
 
 
-def sequence_plan(problem, plan, path=None, wrench_set: Optional[ArrayLike] = None) -> list:
+def sequence_plan(problem, plan, path=None, wrench_set: Optional[ArrayLike] = None, *,
+                  progress=None) -> list:
     """One :class:`ReconfigurationSequence` per reconfiguration of a plan, in step order.
 
     Parameters
@@ -374,6 +376,8 @@ def sequence_plan(problem, plan, path=None, wrench_set: Optional[ArrayLike] = No
         problem's own (:func:`rcdpr.mapping.key.resolve_path`).
     wrench_set : array_like, shape (n_v, 6), optional
         As :func:`sequence_reconfiguration`.
+    progress : rcdpr.progress.ProgressCallback, optional
+        Reconfigurations sequenced (stage ``"reconfiguration sequencing"``).
 
     Returns
     -------
@@ -383,8 +387,10 @@ def sequence_plan(problem, plan, path=None, wrench_set: Optional[ArrayLike] = No
     hand, path = handovers(problem, plan, path)
     cs = problem.configurations()
     out = []
-    for _, q, c_old, c_new in hand:
-        ep = np.asarray(cs.exit_points(np.array([c_old, c_new])), float)
-        out.append(sequence_reconfiguration(problem, path.positions[q], ep[0], ep[1], wrench_set,
-                                            rotation=path.rotations[q]))
+    with Tracker(progress, "reconfiguration sequencing", len(hand), "reconfigurations") as t:
+        for _, q, c_old, c_new in hand:
+            ep = np.asarray(cs.exit_points(np.array([c_old, c_new])), float)
+            out.append(sequence_reconfiguration(problem, path.positions[q], ep[0], ep[1],
+                                                wrench_set, rotation=path.rotations[q]))
+            t.advance()
     return out

@@ -65,9 +65,13 @@ from rcdpr.mapping import _kernels as K
 from rcdpr.mapping.fmap import FeasibilityMap
 from rcdpr.mapping.key import MapSettings, kernel_version, resolve_path
 from rcdpr.mapping.lookup import cached_map
+from rcdpr.progress import ProgressCallback, Tracker
 
 __all__ = ["compute_map", "prepare", "compute_chunk", "plan_chunks", "auto_chunk_size",
-           "MapContext"]
+           "MapContext", "measure_pose_cost", "STAGE"]
+
+#: Stage name of the map computation in progress reports and messages.
+STAGE = "feasibility map"
 
 log = logging.getLogger(__name__)
 
@@ -151,10 +155,12 @@ def _admit(n_c: int, n_p: int, m: int, u: int, out_of_core: bool = False) -> Non
 
 
 def prepare(problem, path=None, settings: Optional[MapSettings] = None, *,
-            out_of_core: bool = False) -> MapContext:
+            out_of_core: bool = False, progress: Optional[ProgressCallback] = None) -> MapContext:
     """Per-(cable, distinct exit point, path point) quantities of step 1 (module docstring).
 
     ``out_of_core``: the map will be assembled on disk (admission counts only its chunks).
+    ``progress``: reported per cable (stage ``"feasibility map: exit-point tables"``; the
+    cable-environment distances of a large mesh make it long).
 
     Cost: ``sum_c u_c * n_P`` cable evaluations (outer case 8 x 120 x 450 = 432,000), instead
     of ``n_configs * n_P * m`` (51.8 M).
@@ -182,6 +188,8 @@ def prepare(problem, path=None, settings: Optional[MapSettings] = None, *,
     dtab = np.full((m, U, n_p), np.inf)
     r_all = np.empty((n_p, m, 3))
     thr = collision.environment_threshold(consts["diameter"])
+    tracker = Tracker(progress, f"{STAGE}: exit-point tables", m, "cables")
+    tracker.report()
     for c in range(m):
         u_pts = np.asarray(exits[c], float).reshape(-1, 3)
         n_u = u_pts.shape[0]
@@ -198,6 +206,7 @@ def prepare(problem, path=None, settings: Optional[MapSettings] = None, *,
         d = collision.environment_min_distance(np.broadcast_to(u_pts[:, None, :], b.shape), b,
                                                problem.environment, decide_below=thr)
         dtab[c, :n_u] = np.broadcast_to(np.asarray(d, float), (n_u, n_p))
+        tracker.advance()
     platform = pos[:, None, :] + r_all
     return MapContext(problem=problem, settings=settings, positions=pos, rotations=rot,
                       inverse=inverse, exits=ex, n_exits=n_exits, r=r_all,
@@ -378,20 +387,65 @@ def _default_workers() -> int:
         return os.cpu_count() or 1
 
 
-class _Progress:
-    def __init__(self, total, done, callback):
-        self.total, self.done0, self.done, self.cb = total, done, done, callback
-        self.t0 = time.perf_counter()
+def _subset(ctx: MapContext, configs: np.ndarray, points: np.ndarray) -> MapContext:
+    """The context of the sub-map ``configs x points`` (same kernels, same tables)."""
+    import dataclasses
 
-    def report(self, n):
-        self.done += n
-        if self.cb is None:
-            return
-        new = self.done - self.done0
-        elapsed = time.perf_counter() - self.t0
-        left = self.total - self.done
-        eta = elapsed / new * left if new > 0 else float("nan")
-        self.cb(self.done / self.total if self.total else 1.0, float(eta))
+    return dataclasses.replace(
+        ctx, positions=ctx.positions[points], rotations=ctx.rotations[points],
+        inverse=np.ascontiguousarray(ctx.inverse[configs]), r=ctx.r[points],
+        platform=np.ascontiguousarray(ctx.platform[points]),
+        wtab=np.ascontiguousarray(ctx.wtab[:, :, points]),
+        utab=np.ascontiguousarray(ctx.utab[:, :, points]),
+        ltab=np.ascontiguousarray(ctx.ltab[:, :, points]),
+        dtab=np.ascontiguousarray(ctx.dtab[:, :, points]))
+
+
+#: Path points of the timing sample of :func:`measure_pose_cost` (evenly spread).
+SAMPLE_POINTS = 64
+#: The timing sample grows (x4) until it takes this long [s] or covers the map.
+SAMPLE_SECONDS = 0.25
+
+
+def measure_pose_cost(ctx: MapContext, workers: int = 1, *, seed: int = 0,
+                      target_seconds: float = SAMPLE_SECONDS,
+                      clock: Callable[[], float] = time.perf_counter) -> tuple[float, int]:
+    """Wall time per pose of this map [s], measured on a sample of its own poses.
+
+    The sample is random configurations x :data:`SAMPLE_POINTS` evenly spread path points,
+    computed by :func:`compute_chunk` in ``workers`` chunks on the map's thread pool -- the
+    kernels, settings, environment and parallelism of the map itself, so the culled
+    constraints and the per-m kernel costs are in the figure. A one-configuration,
+    two-point warm-up first compiles the kernels (JIT time excluded). The sample grows four
+    times at each round until it takes ``target_seconds`` or has every configuration;
+    fixed per-chunk costs make a small sample's figure an overestimate, never an
+    underestimate of the map's rate.
+
+    Returns
+    -------
+    seconds_per_pose : float
+    sample_poses : int
+    """
+    n_c, n_p = ctx.n_configs, ctx.n_points
+    if n_c == 0 or n_p == 0:
+        return 0.0, 0
+    rng = np.random.default_rng(seed)
+    points = np.unique(np.linspace(0, n_p - 1, min(n_p, SAMPLE_POINTS)).round().astype(np.intp))
+    compute_chunk(_subset(ctx, np.arange(1), points[:2]), 0, 1)       # JIT compilation
+    workers = max(1, int(workers))
+    k = min(n_c, workers)
+    cap = max(n_c * n_p // 8, k * points.size)
+    while True:
+        configs = np.sort(rng.choice(n_c, size=k, replace=False))
+        sub = _subset(ctx, configs, points)
+        step = -(-k // workers)
+        chunks = [(s, min(s + step, k)) for s in range(0, k, step)]
+        t0 = clock()
+        _run_local(sub, chunks, workers, lambda s, e, res: None, None)
+        elapsed = clock() - t0
+        if elapsed >= target_seconds or k >= n_c or 4 * k * points.size > cap:
+            return elapsed / (k * points.size), int(k * points.size)
+        k = min(n_c, 4 * k)
 
 
 def _run_local(ctx, chunks, workers, on_done, should_cancel):
@@ -464,7 +518,9 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
                 scheduler: Optional[str] = None, progress: Optional[Callable[[float, float], None]] = None,
                 should_cancel: Optional[Callable[[], bool]] = None, store=None,
                 settings: Optional[MapSettings] = None,
-                out_of_core: Optional[bool] = None) -> FeasibilityMap:
+                out_of_core: Optional[bool] = None,
+                on_estimate: Optional[Callable[[admission.MapTimeEstimate], None]] = None,
+                estimate: bool = True) -> FeasibilityMap:
     """Feasibility map ``F[j, i]`` (Definition 1, eq. 10) of every configuration and path point.
 
     Parameters
@@ -481,8 +537,10 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
         None: this process. ``"local"``: a ``dask.distributed.LocalCluster`` of ``workers``
         processes on loopback. ``"tcp://HOST:PORT"``: an existing dask scheduler (its workers
         must be able to import ``rcdpr``).
-    progress : callable(done_fraction, eta_seconds), optional
-        Called after every finished chunk.
+    progress : rcdpr.progress.ProgressCallback, optional
+        Reports the exit-point tables (per cable) and the map (stage :data:`STAGE`,
+        configurations done, after every finished chunk; a resumed map starts at its
+        finished configurations).
     should_cancel : callable() -> bool, optional
         Polled between chunks; when it returns True the computation stops with
         :class:`rcdpr.errors.Cancelled`. Finished chunks stay in the store's work directory
@@ -496,6 +554,12 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
         map is returned as read-only memmaps, equal bit for bit. Default: with a store, when
         the in-memory map would exceed half the memory budget
         (:func:`rcdpr.admission.map_fits_in_memory`); never without a store.
+    on_estimate : callable(rcdpr.admission.MapTimeEstimate), optional
+        Called with the time estimate before the first chunk (the CLI prints it).
+    estimate : bool
+        Measure the time estimate (:func:`measure_pose_cost`) and refuse the map when it
+        exceeds :func:`rcdpr.admission.time_limit` (:class:`rcdpr.admission.AdmissionError`);
+        False skips both (the estimate costs ~0.3 s plus the kernels' compilation).
 
     Returns
     -------
@@ -517,7 +581,7 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
     if out_of_core and store is None:
         raise ProblemError("out_of_core", "an out-of-core map is assembled in a map store; "
                                           "give store=")
-    ctx = prepare(problem, path, settings, out_of_core=bool(out_of_core))
+    ctx = prepare(problem, path, settings, out_of_core=bool(out_of_core), progress=progress)
     t_prep = time.perf_counter() - t0
     n_c, n_p, m = ctx.n_configs, ctx.n_points, ctx.n_cables
     if chunk_size is None:
@@ -543,7 +607,9 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
             done_ranges.append((s, e))
     chunks = plan_chunks(n_c, chunk_size, done_ranges)
     n_resumed = len(done_ranges)
-    prog = _Progress(n_c, sum(e - s for s, e in done_ranges), progress)
+    n_done = sum(e - s for s, e in done_ranges)
+    estimated = None
+    prog = None
     computed = []
 
     def on_done(s, e, res):
@@ -555,13 +621,25 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
             if store is not None:
                 store.save_chunk(key, s, e, res)
         computed.append((s, e))
-        prog.report(e - s)
+        prog.advance(e - s)
 
     t1 = time.perf_counter()
     try:
+        if chunks and should_cancel is not None and should_cancel():
+            raise Cancelled("feasibility map computation cancelled")
+        if chunks and estimate:
+            # poses x the per-pose wall time measured on a sample (the local thread pool's;
+            # a dask cluster's workers are assumed no slower), refused above the time limit
+            threads = workers if scheduler is None else 1
+            spp, n_sample = measure_pose_cost(ctx, threads)
+            estimated = admission.MapTimeEstimate(n_c - n_done, n_p, spp, n_sample, threads, m)
+            if on_estimate is not None:
+                on_estimate(estimated)
+            estimated.check()
+            t1 = time.perf_counter()
         if chunks:
-            if should_cancel is not None and should_cancel():
-                raise Cancelled("feasibility map computation cancelled")
+            prog = Tracker(progress, STAGE, n_c, "configurations", done=n_done)
+            prog.report()
             if scheduler is None:
                 _run_local(ctx, chunks, workers, on_done, should_cancel)
             else:
@@ -582,6 +660,7 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
         "chunks_computed": len(computed), "chunks_resumed": n_resumed,
         "prepare_seconds": t_prep, "compute_seconds": t_comp,
         "seconds": time.perf_counter() - t0, "cache_hit": False,
+        "estimated_seconds": None if estimated is None else estimated.seconds,
         "metrics_where": ("every pose" if settings.metrics == "all"
                           else "margin where interference and environment pass, tensions and pose "
                                "error where the margin is also > 0"),

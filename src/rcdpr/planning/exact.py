@@ -22,6 +22,7 @@ from rcdpr.planning.result import (
 from rcdpr.planning.selection import select_configurations
 from rcdpr.planning.settings import DEFAULTS
 from rcdpr.planning.switch import SwitchStructure
+from rcdpr.progress import Tracker
 
 #: memory for the stored DP rows of :func:`_dp_solve` [bytes]; beyond it, checkpoints
 MAX_DP_BYTES = 256 * 2**20
@@ -37,14 +38,15 @@ POLL_WORK = 20_000_000
 _STAGE = "exact planner"
 
 
-def _dp_rows_polled(R, k, p0, args, should_cancel):
-    """``dp_rows(R[:k], p0, *args)`` in blocks of path points, polling ``should_cancel``
-    between blocks (``dp_rows`` fills ``R[1:]`` from ``R[0]``, so a block starting at row ``a``
-    is ``dp_rows(R[a:b], p0 + a)``: the same values).
+def _dp_rows_polled(R, k, p0, args, should_cancel, tracker=None):
+    """``dp_rows(R[:k], p0, *args)`` in blocks of path points, polling ``should_cancel`` and
+    advancing ``tracker`` by the rows computed between blocks (``dp_rows`` fills ``R[1:]``
+    from ``R[0]``, so a block starting at row ``a`` is ``dp_rows(R[a:b], p0 + a)``: the same
+    values).
     """
     from rcdpr.planning._kernels import dp_rows
 
-    if should_cancel is None:
+    if should_cancel is None and (tracker is None or tracker.callback is None):
         dp_rows(R[:k], p0, *args)
         return
     _, n, L = R.shape
@@ -52,7 +54,10 @@ def _dp_rows_polled(R, k, p0, args, should_cancel):
     block = max(2, int(POLL_WORK // max(1, n * L * max(n_s, 1))) + 1)
     for a in range(0, max(k - 1, 1), block - 1):
         poll(should_cancel, _STAGE)
-        dp_rows(R[a:min(a + block, k)], p0 + a, *args)
+        b = min(a + block, k)
+        dp_rows(R[a:b], p0 + a, *args)
+        if tracker is not None:
+            tracker.advance(max(b - a - 1, 0))
 
 
 def useful_budget(n_points: int, m: int, kind: str) -> int:
@@ -83,14 +88,17 @@ def _kind_code(kind):
 
 
 def _dp_solve(cost, feasible, structure: SwitchStructure, lam: float, L: int, kind, targets,
-              max_bytes: int | None = None, should_cancel=None):
+              max_bytes: int | None = None, should_cancel=None, progress=None,
+              stage: str = _STAGE):
     """Forward DP (compiled :func:`rcdpr.planning._kernels.dp_rows`) and backtracking of the
     best plan of every layer in ``targets`` in one pass.
 
     The rows ``(n, L)`` of all points are kept when they fit in ``max_bytes``; otherwise only
     every ``K``-th row is kept (checkpoints) and the rows in between are recomputed segment by
     segment during backtracking (twice the forward work, ``O(K L n)`` memory).
-    ``should_cancel`` is polled between blocks of path points (:data:`POLL_WORK`).
+    ``should_cancel`` is polled and ``progress`` reported (stage ``stage``, DP rows computed,
+    the recomputation of the backtracking included) between blocks of path points
+    (:data:`POLL_WORK`).
 
     Returns
     -------
@@ -142,18 +150,24 @@ def _dp_solve(cost, feasible, structure: SwitchStructure, lam: float, L: int, ki
     R[0] = cst[:, 0][:, None]
     ckpt = []
     R_last = R[0]                                            # row before the next segment
+    # rows to compute: the forward pass, and again all segments but the last when backtracking
+    recompute = sum(min(K, n_p - p0) - 1 for p0 in seg_starts[:-1]) if len(seg_starts) > 1 \
+        else 0
+    tracker = Tracker(progress, stage, max(n_p - 1, 0) + recompute, "DP rows (path points)")
+    tracker.report()
     for p0 in seg_starts:
         k = min(K, n_p - p0)
         if p0:
             R[0] = R_last
         ckpt.append(R[0].copy() if len(seg_starts) > 1 else None)
-        _dp_rows_polled(R, k, p0, args, should_cancel)
+        _dp_rows_polled(R, k, p0, args, should_cancel, tracker)
         R_last = R[k - 1].copy() if len(seg_starts) > 1 else R[k - 1]
     final_row = (R_last if n_p > 1 else R[0]).T.copy()      # (L, n)
     final = final_row.min(axis=1)
     tg = [int(t) for t in targets if np.isfinite(final[int(t)])]
     out = {}
     if not tg:
+        tracker.finish()
         return final, out
     A = np.empty((len(tg), n_p), dtype=np.int64)
     sc = np.array([int(np.argmin(final_row[t])) for t in tg], dtype=np.int64)
@@ -164,8 +178,9 @@ def _dp_solve(cost, feasible, structure: SwitchStructure, lam: float, L: int, ki
         k = min(K, n_p - p0)
         if len(seg_starts) > 1 and j < len(seg_starts) - 1:   # the last one is still in R
             R[0] = ckpt[j]
-            _dp_rows_polled(R, k, p0, args, should_cancel)
+            _dp_rows_polled(R, k, p0, args, should_cancel, tracker)
         dp_backtrack(R[:k], p0, cst, f, groups, float(lam), code, sc, sb, A)
+    tracker.finish()
     for i, t in enumerate(tg):
         out[t] = A[i].astype(np.intp)
     return final, out
@@ -253,7 +268,8 @@ def exact_dp_reference(cost, feasible, structure: SwitchStructure, lam: float, b
 
 def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS.h1,
                h2=DEFAULTS.h2, budget=None, budget_kind=DEFAULTS.budget_kind,
-               tradeoff_extra: int = 3, mu5_grid: int = 33, should_cancel=None) -> Plan:
+               tradeoff_extra: int = 3, mu5_grid: int = 33, should_cancel=None,
+               progress=None) -> Plan:
     """Exact planner over every filtered configuration (beyond the paper).
 
     Parameters
@@ -273,6 +289,11 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
     should_cancel : callable () -> bool, optional
         Polled inside the DP between blocks of path points, between its passes, and by the
         selection when it is computed here (:mod:`rcdpr.deadline`).
+    progress : rcdpr.progress.ProgressCallback, optional
+        The selection's sub-steps when it is computed here, then each DP pass (stages
+        ``"exact planner: unbudgeted pass"`` and ``"exact planner: budget DP (L layers)"``,
+        DP rows), or for ``mu5`` the reference search (``"exact planner: mu5 search"``,
+        references solved; the total grows with the refinements).
 
     Returns
     -------
@@ -286,7 +307,7 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
                            "combinations")
     t0 = time.perf_counter()
     sel = selection if selection is not None else \
-        select_configurations(fmap, h1, h2, should_cancel=should_cancel)
+        select_configurations(fmap, h1, h2, should_cancel=should_cancel, progress=progress)
     t1 = time.perf_counter()
     fc = sel.filtered
     f = sel.feasible[fc]
@@ -318,7 +339,10 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
         b_mu5 = None if budget is None else min(budget, useful_budget(n_p, st.m, budget_kind))
         best = (np.inf, None, None)
         tried = set()
+        search = Tracker(progress, f"{_STAGE}: mu5 search", len(refs), "references")
+        search.report()
         while refs:
+            search.update(len(tried), len(tried) + len(refs))
             r = refs.pop(0)
             if r in tried:
                 continue
@@ -335,6 +359,7 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
             if xa.std() < best[0] - 1e-15:
                 best = (float(xa.std()), a, vals)
                 refs.append(float(xa.mean()))           # refinement at the plan's own mean
+        search.finish()
         d = (hi - lo) / (max(2, mu5_grid) - 1)
         meta["mu5_variance_gap_bound"] = d * d / 4
         value, a_loc, vals = best
@@ -357,7 +382,8 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
             b_eff = min(budget, useful_budget(n_p, st.m, budget_kind))
             if b_eff > SMALL_BUDGET:          # the unbudgeted plan's own use bounds it further
                 _, free = _dp_solve(cost, f, st, lam, 1, None, (0,),
-                                    should_cancel=should_cancel)
+                                    should_cancel=should_cancel, progress=progress,
+                                    stage=f"{_STAGE}: unbudgeted pass")
                 if 0 not in free:
                     raise PlanningError(_NO_HANDOVER)
                 b_eff = min(b_eff, budget_used(g_loc, free[0], budget_kind))
@@ -369,7 +395,9 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
         L = 1 if B is None else B + 1
         # one DP pass: every budget layer 0..B, and the best plan of each (trade-off curve)
         vals, plans = _dp_solve(cost, f, st, lam, L, None if B is None else budget_kind,
-                                range(L), should_cancel=should_cancel)
+                                range(L), should_cancel=should_cancel, progress=progress,
+                                stage=f"{_STAGE}: budget DP ({L:,} layers)" if B is not None
+                                else f"{_STAGE}: DP")
         if budget is not None and not np.isfinite(vals[b_eff]):
             raise PlanningError(f"no plan within the budget of {budget} {budget_kind}; "
                                 f"the minimum is {_min_budget(vals)}")

@@ -20,6 +20,7 @@ from rcdpr.planning.result import (
 from rcdpr.planning.selection import select_configurations
 from rcdpr.planning.exact import SMALL_BUDGET
 from rcdpr.planning.settings import DEFAULTS
+from rcdpr.progress import Tracker
 
 _STAGE = "paper planner"
 
@@ -103,7 +104,7 @@ def _dag_shortest_reference(graph, w, use, L):
 
 def plan_paper(fmap, objective, configurations=None, selection=None, h1=DEFAULTS.h1,
                h2=DEFAULTS.h2, budget=None, budget_kind=DEFAULTS.budget_kind,
-               should_cancel=None) -> Plan:
+               should_cancel=None, progress=None) -> Plan:
     """Steps VII-X of the paper: shortest path on the reconfiguration graph.
 
     Parameters
@@ -124,6 +125,9 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
         :mod:`rcdpr.deadline`). Each stage is one vectorized or compiled pass over the graph
         and is not interrupted inside; the graph is bounded by the selection and the budget
         clamp (issue 14).
+    progress : rcdpr.progress.ProgressCallback, optional
+        The selection's sub-steps when it is computed here, then stage ``"paper planner"``
+        counting its parts (graph, arc weights, shortest-path passes).
 
     Returns
     -------
@@ -138,7 +142,7 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
     budget, budget_kind = _check_budget(budget, budget_kind)
     t0 = time.perf_counter()
     sel = selection if selection is not None else \
-        select_configurations(fmap, h1, h2, should_cancel=should_cancel)
+        select_configurations(fmap, h1, h2, should_cancel=should_cancel, progress=progress)
     t1 = time.perf_counter()
     if not sel.complete:
         from rcdpr.planning.coverage import diagnose_coverage
@@ -154,7 +158,11 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
     gc = sel.graph_configs
     C.check_metrics(fmap, gc, ("mu2", "mu3", "mu4"))
     poll(should_cancel, _STAGE)
+    tracker = Tracker(progress, _STAGE, 3 + int(budget is not None and budget > SMALL_BUDGET),
+                      "parts")
+    tracker.report()
     graph = build_graph(sel.feasible[gc], gc)
+    tracker.advance()
     poll(should_cancel, _STAGE)
     t2 = time.perf_counter()
     sw = C.switch_matrix(groups[gc]) if groups is not None else None
@@ -179,6 +187,7 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
                 total = x if total is None else np.add(total, x, out=total)
         if total is None:
             total = np.zeros(graph.n_arcs)
+    tracker.advance()
     use = None
     L = 1
     if budget is not None:
@@ -194,9 +203,11 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
             _, free = _dag_shortest(graph, total, None, 1)
             if free is not None:
                 L = min(budget, int(use[np.asarray(free, dtype=np.intp)].sum(dtype=np.int64))) + 1
+            tracker.advance()
     t3 = time.perf_counter()
     poll(should_cancel, _STAGE)
     val, path = _dag_shortest(graph, total, use, L)
+    tracker.finish()
     t4 = time.perf_counter()
     if path is None:
         raise PlanningError(f"no plan within the budget of {budget} {budget_kind}"

@@ -38,7 +38,7 @@ class ExitPoints:
 
 
 def plan(fmap, configurations=None, settings: PlanSettings = DEFAULTS, *, selection=None,
-         should_cancel=None, **kw) -> Plan:
+         should_cancel=None, progress=None, **kw) -> Plan:
     """Plan the reconfigurations of a feasibility map (contract of ``docs/contracts.md``).
 
     Parameters
@@ -57,6 +57,8 @@ def plan(fmap, configurations=None, settings: PlanSettings = DEFAULTS, *, select
     should_cancel : callable () -> bool, optional
         Polled by the planner (:mod:`rcdpr.deadline`; a :class:`rcdpr.deadline.Deadline`
         stops it with :class:`rcdpr.errors.DeadlineExceeded` naming the planner).
+    progress : rcdpr.progress.ProgressCallback, optional
+        Progress of the planner's stages (and of Step VII when it is computed here).
     **kw
         Planner-specific options (:func:`plan_exact`: ``tradeoff_extra``, ``mu5_grid``).
 
@@ -79,6 +81,7 @@ def plan(fmap, configurations=None, settings: PlanSettings = DEFAULTS, *, select
     fn = plan_paper if settings.planner == "paper" else plan_exact
     result = fn(fmap, settings.objective, configurations=configurations, selection=selection,
                 h1=settings.h1, h2=settings.h2, budget=settings.budget,
-                budget_kind=settings.budget_kind, should_cancel=should_cancel, **kw)
+                budget_kind=settings.budget_kind, should_cancel=should_cancel, progress=progress,
+                **kw)
     result.settings = settings
     return result

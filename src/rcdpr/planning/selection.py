@@ -30,7 +30,7 @@ same as cleaning the whole map at once (tested, also on random maps).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable, Optional
+from typing import Optional
 
 import numpy as np
 from scipy import sparse
@@ -40,6 +40,7 @@ from rcdpr import admission
 from rcdpr.deadline import poll
 from rcdpr.errors import PlanningError, ProblemError
 from rcdpr.planning.settings import DEFAULTS
+from rcdpr.progress import ProgressCallback, Tracker
 
 #: Polling periods of ``should_cancel`` in Step VII: distinct rows of the dominance loop, and
 #: nodes of the cover search (each well under a millisecond of work on the case study).
@@ -107,7 +108,7 @@ _CLEAN_BYTES_PER_CELL = 24
 
 
 def clean_rows(feasible, h1: int, block_cells: int = BLOCK_CELLS,
-               progress: Optional[Callable[[str, float], None]] = None):
+               progress: Optional[ProgressCallback] = None):
     """Step VII (a) and the counts of (b), block by block of configurations.
 
     Parameters
@@ -119,8 +120,8 @@ def clean_rows(feasible, h1: int, block_cells: int = BLOCK_CELLS,
         As :func:`clean_map`.
     block_cells : int
         Cells per block.
-    progress : callable(stage, done_fraction), optional
-        Called after every block with ``stage = "clusters"``.
+    progress : rcdpr.progress.ProgressCallback, optional
+        Configurations cleaned, after every block (stage ``"Step VII selection: clusters"``).
 
     Returns
     -------
@@ -140,13 +141,13 @@ def clean_rows(feasible, h1: int, block_cells: int = BLOCK_CELLS,
                            "points)", "use fewer parameter values or fewer path points")
     cleaned = np.empty((n_c, n_p), dtype=bool)
     counts = np.empty(n_c, dtype=np.int64)
-    for s in range(0, n_c, rows):
-        e = min(s + rows, n_c)
-        blk = clean_map(np.asarray(feasible[s:e], dtype=bool), h1)
-        cleaned[s:e] = blk
-        counts[s:e] = blk.sum(axis=1)
-        if progress is not None:
-            progress("clusters", e / n_c)
+    with Tracker(progress, f"{_STAGE}: clusters", n_c, "configurations") as tracker:
+        for s in range(0, n_c, rows):
+            e = min(s + rows, n_c)
+            blk = clean_map(np.asarray(feasible[s:e], dtype=bool), h1)
+            cleaned[s:e] = blk
+            counts[s:e] = blk.sum(axis=1)
+            tracker.update(e)
     return cleaned, counts
 
 
@@ -201,8 +202,7 @@ def pack_rows(feasible) -> np.ndarray:
     return np.ascontiguousarray(np.packbits(bits, axis=1, bitorder="little")).view(np.uint64)
 
 
-def dominance(feasible, should_cancel=None,
-              progress: Optional[Callable[[str, float], None]] = None):
+def dominance(feasible, should_cancel=None, progress: Optional[ProgressCallback] = None):
     """Definition 4 / Corollary 1 on a (filtered) feasibility map.
 
     Algorithm: identical rows are merged (``numpy.unique`` on the packed rows) and the distinct
@@ -217,8 +217,9 @@ def dominance(feasible, should_cancel=None,
     feasible : array_like of bool, shape (n, n_points)
     should_cancel : callable () -> bool, optional
         Polled every :data:`POLL_ROWS` distinct rows (:mod:`rcdpr.deadline`).
-    progress : callable(stage, done_fraction), optional
-        Called every 1024 distinct rows with ``stage = "dominance"``.
+    progress : rcdpr.progress.ProgressCallback, optional
+        Distinct rows done, every :data:`POLL_ROWS` of them (stage
+        ``"Step VII selection: dominance"``).
 
     Returns
     -------
@@ -248,11 +249,11 @@ def dominance(feasible, should_cancel=None,
     colbits = pack_rows(rows.T)                           # (n_points, ceil(nu / 64)) over rows
     n_greater = np.searchsorted(-cs, -cs, side="left")    # rows with strictly more points
     dom_s = np.full(nu, -1, dtype=np.intp)
+    tracker = Tracker(progress, f"{_STAGE}: dominance", nu, "distinct maps")
     for r in range(nu):
         if r % POLL_ROWS == 0:
             poll(should_cancel, _STAGE)
-        if progress is not None and r % 1024 == 0:
-            progress("dominance", r / nu)
+            tracker.update(r)
         g = int(n_greater[r])
         if g == 0:
             continue
@@ -265,6 +266,7 @@ def dominance(feasible, should_cancel=None,
         hit = np.flatnonzero(bits)
         if len(hit):
             dom_s[r] = hit[0]
+    tracker.finish()
     dom_u = np.full(nu, -1, dtype=np.intp)
     dom_u[srt] = np.where(dom_s >= 0, srt[np.maximum(dom_s, 0)], -1)
     dominated_by = np.where(dom_u[inv] >= 0, rep_of_u[np.maximum(dom_u[inv], 0)], -1)
@@ -494,7 +496,7 @@ class Selection:
 def select_configurations(fmap, h1: int = DEFAULTS.h1, h2: float = DEFAULTS.h2,
                           max_covers: int = 100_000, should_cancel=None, *,
                           block_cells: int = BLOCK_CELLS,
-                          progress: Optional[Callable[[str, float], None]] = None) -> Selection:
+                          progress: Optional[ProgressCallback] = None) -> Selection:
     """Step VII (a)-(e) of §3.7 on a feasibility map.
 
     Parameters
@@ -512,8 +514,10 @@ def select_configurations(fmap, h1: int = DEFAULTS.h1, h2: float = DEFAULTS.h2,
         :class:`rcdpr.deadline.Deadline` raises its own error naming the stage).
     block_cells : int
         Cells cleaned at once (:func:`clean_rows`; bounds the memory of steps a-b).
-    progress : callable(stage, done_fraction), optional
-        Progress of the long stages (``"clusters"``, ``"dominance"``, ``"covers"``).
+    progress : rcdpr.progress.ProgressCallback, optional
+        Progress of the sub-steps (stages ``"Step VII selection: clusters"``, ``": dominance"``
+        and ``": covers"``; the last counts its two parts, the minimum cover and the
+        enumeration).
 
     Returns
     -------
@@ -551,8 +555,11 @@ def select_configurations(fmap, h1: int = DEFAULTS.h1, h2: float = DEFAULTS.h2,
     union = cov.any(axis=0) if len(rep_global) else np.zeros(n_p, bool)
     complete = bool(union.all()) and n_p > 0
     poll(should_cancel, _STAGE)
+    tracker = Tracker(progress, f"{_STAGE}: covers", 2, "parts")
+    tracker.report()
     n_m, _ = minimum_cover_size(cov, union, should_cancel=should_cancel) if len(rep_global) \
         else (0, None)
+    tracker.advance()
     poll(should_cancel, _STAGE)
     covers_local, truncated = enumerate_covers(cov, n_m, union, max_covers, should_cancel) \
         if n_m else ([], False)
@@ -561,8 +568,7 @@ def select_configurations(fmap, h1: int = DEFAULTS.h1, h2: float = DEFAULTS.h2,
     members = {c[0]: c for c in classes}
     graph_configs = np.array(sorted({m for k in cover_configs for m in members[int(k)]}),
                              dtype=np.intp)
-    if progress is not None:
-        progress("covers", 1.0)
+    tracker.finish()
     t3 = time.perf_counter()
     return Selection(h1=h1, h2=h2, feasible=cleaned, fraction=frac, filtered=filtered,
                      dominant=dominant, dominated=dominated, classes=classes, n_m=int(n_m),

@@ -233,12 +233,16 @@ class PlanningService:
     selection_timeout, planner_timeout, verify_timeout : float or None
         Deadlines of Step VII, of the planner and of ``check`` [s], each per computation;
         ``None`` or 0: none (module docstring).
+    progress : rcdpr.progress.ProgressCallback, optional
+        Receives the progress of Step VII and of the planner (e.g. a rate-bounded logger,
+        :func:`rcdpr.progress.log_reporter`).
     """
 
     def __init__(self, fetch, *, store=None, map_settings=None, max_maps=4, max_problems=64,
                  max_known=256, max_plans=256, max_selections=8, fetch_attempts=3, log=None,
                  check=None, alive=None, source_timeout=10.0, liveness_poll=0.2,
-                 selection_timeout=None, planner_timeout=None, verify_timeout=None):
+                 selection_timeout=None, planner_timeout=None, verify_timeout=None,
+                 progress=None):
         if int(fetch_attempts) < 1:
             raise ProblemError("fetch_attempts", f"must be >= 1, got {fetch_attempts!r}")
         self._fetch = fetch
@@ -247,6 +251,7 @@ class PlanningService:
         self.liveness_poll = float(liveness_poll)
         self._closed = threading.Event()
         self._check = check
+        self.progress = progress
         self.timeouts = {"selection": selection_timeout, "planner": planner_timeout,
                          "verify": verify_timeout}
         for name, t in self.timeouts.items():
@@ -449,10 +454,12 @@ class PlanningService:
             sel = self._memoized(
                 self._selections, self._selection_flights, (known.key, h1, h2),
                 lambda: selection.select_configurations(
-                    fmap, h1, h2, should_cancel=self._deadline("selection", "Step VII selection")))
+                    fmap, h1, h2, should_cancel=self._deadline("selection", "Step VII selection"),
+                    progress=self.progress))
             result = planner.plan(fmap, known.problem.configurations(), settings, selection=sel,
                                   should_cancel=self._deadline("planner",
-                                                               f"{settings.planner} planner"))
+                                                               f"{settings.planner} planner"),
+                                  progress=self.progress)
         except SettingsError:
             raise
         except ProblemError as exc:

@@ -33,14 +33,19 @@ from rcdpr.deadline import poll
 from rcdpr.errors import PlanningError, ProblemError, setting
 from rcdpr.constraints.evaluate import ConstraintSettings, _constraint_inputs, evaluate_poses
 from rcdpr.mapping.fmap import CONSTRAINT_BITS
+from rcdpr.progress import Tracker
 
 __all__ = ["Location", "Violation", "Verification", "PlanViolationError", "sample_plan",
            "verify_between_points", "DEFAULT_REFINE"]
 
 #: Samples per interval of the verification (issue 13: "10x by default").
 DEFAULT_REFINE = 10
-#: Samples evaluated per batched call (~6 kB of temporaries each with m = 8).
+#: Samples evaluated per batched call (~6 kB of temporaries each with m = 8); at least
+#: MIN_BLOCK, and fewer than BLOCK when that gives about 20 blocks (progress, cancellation).
 BLOCK = 20000
+MIN_BLOCK = 512
+#: Stage name in progress reports and cancellation messages.
+STAGE = "verification between path points"
 
 
 class PlanViolationError(PlanningError):
@@ -249,7 +254,7 @@ def _runs(mask):
 
 def verify_between_points(problem, plan, path=None, refine: int = DEFAULT_REFINE,
                           settings: Optional[ConstraintSettings] = None,
-                          should_cancel=None) -> Verification:
+                          should_cancel=None, progress=None) -> Verification:
     """Re-check a plan on the straight motion between its path points (module docstring).
 
     Parameters
@@ -263,7 +268,9 @@ def verify_between_points(problem, plan, path=None, refine: int = DEFAULT_REFINE
     settings : ConstraintSettings, optional
         Enforced constraints (those of the map the plan was made on); default all four.
     should_cancel : callable () -> bool, optional
-        Polled before every block of ``BLOCK`` samples (:mod:`rcdpr.deadline`).
+        Polled before every block of samples (:data:`BLOCK`; :mod:`rcdpr.deadline`).
+    progress : rcdpr.progress.ProgressCallback, optional
+        Samples evaluated, after every block (stage :data:`STAGE`).
 
     Returns
     -------
@@ -278,11 +285,14 @@ def verify_between_points(problem, plan, path=None, refine: int = DEFAULT_REFINE
     s = sample_plan(problem, plan, path, refine)
     n = s["interval"].shape[0]
     parts = []
-    for a in range(0, n, BLOCK):
-        poll(should_cancel, "verification between path points")
-        parts.append(evaluate_poses(problem, s["config"][a:a + BLOCK],
-                                    s["positions"][a:a + BLOCK], s["rotations"][a:a + BLOCK],
-                                    settings=settings))
+    block = min(BLOCK, max(MIN_BLOCK, -(-n // 20)))        # ~20 reports, polls on a long path
+    with Tracker(progress, STAGE, n, "samples") as tracker:
+        for a in range(0, n, block):
+            poll(should_cancel, STAGE)
+            parts.append(evaluate_poses(problem, s["config"][a:a + block],
+                                        s["positions"][a:a + block], s["rotations"][a:a + block],
+                                        settings=settings))
+            tracker.update(min(a + block, n))
     ev = parts[0] if len(parts) == 1 else type(parts[0])(**{
         k: np.concatenate([getattr(p, k) for p in parts]) for k in parts[0].__dataclass_fields__})
 
