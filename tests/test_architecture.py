@@ -11,6 +11,7 @@ layers below it, never a layer above::
     mapping       Step VI    map identity (key), engine, store, FeasibilityMap
     planning      Steps VII-X selection, graph, costs, switch structure, planners
     execution                cable states along a plan, bags
+    app                      services the nodes and the CLI adapt: execution session, ...
     io, plots                files and pictures
     cli                      the ``rcdpr`` command (top)
 
@@ -44,9 +45,10 @@ LAYERS = {
     "mapping": 4,
     "planning": 5,
     "execution": 6,
-    "io": 7, "plots": 7,
-    "cli": 8,
-    "__main__": 9,
+    "app": 7,  # the application layer the nodes and the CLI are adapters over
+    "io": 8, "plots": 8,
+    "cli": 9,
+    "__main__": 10,
 }
 
 #: Top-level names of ROS packages the core must never import.

@@ -30,15 +30,16 @@ import time
 
 from geometry_msgs.msg import PoseStamped
 import numpy as np
-from rcdpr.errors import plain, ProblemError, RcdprError
+from rcdpr.app import execution as X
+from rcdpr.errors import ProblemError, RcdprError
 from rcdpr.execution import bag as B
 from rcdpr.execution import plan_layout as PL
 from rcdpr_msgs.action import ExecutePlan
 from rcdpr_msgs.msg import ReconfigurationAck, ReconfigurationPlan
 from rcdpr_planner.conversions import error_message_of
 from rcdpr_planner.executor_io import declare_parameters, layout_from_msg, open_bag
-from rcdpr_planner.executor_stream import Abort, Canceled, StepRunner
 from rcdpr_planner.executor_markers import ExecutorMarkers
+from rcdpr_planner.executor_port import GoalPort
 import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
@@ -58,9 +59,11 @@ COMMANDS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 ACKS = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE,
                   durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
-#: Error class -> ExecutePlan error code (the first match wins; nothing moved for all of them).
-REFUSALS = ((PL.WrongRobotError, R.WRONG_ROBOT),
-            (PL.NonFiniteSetpointError, R.NON_FINITE_SETPOINT), (ProblemError, R.INVALID_PLAN))
+#: Error class -> ExecutePlan error code (the first match wins). The refusals (nothing moved)
+#: come first, then what stops a running task.
+ERROR_CODES = ((PL.WrongRobotError, R.WRONG_ROBOT),
+               (PL.NonFiniteSetpointError, R.NON_FINITE_SETPOINT), (ProblemError, R.INVALID_PLAN),
+               (X.AckTimeout, R.ACK_TIMEOUT), (X.ReconfigurationFailed, R.RECONFIGURATION_FAILED))
 
 
 class ExecutorNode(Node):
@@ -96,7 +99,6 @@ class ExecutorNode(Node):
                                    cancel_callback=lambda gh: CancelResponse.ACCEPT,
                                    callback_group=ReentrantCallbackGroup())
         self.markers = ExecutorMarkers(self, self.problem, self.frame_id)
-        self.streamer = StepRunner(self)
         self.pub_markers.publish(MarkerArray(markers=self.markers.structure))
         lim = self.limits
         self.get_logger().info(
@@ -156,13 +158,12 @@ class ExecutorNode(Node):
             try:
                 self._run(goal_handle, result)
                 outcome = 'succeeded'
-            except Canceled:
+            except X.Canceled:
                 result.error_code, result.error_msg = R.CANCELLED, 'cancelled by the client'
                 outcome = 'canceled'
-            except Abort as exc:
-                result.error_code, result.error_msg = exc.code, plain(str(exc))
             except RcdprError as exc:
-                result.error_code = next((c for t, c in REFUSALS if isinstance(exc, t)), R.UNKNOWN)
+                result.error_code = next((c for t, c in ERROR_CODES if isinstance(exc, t)),
+                                         R.UNKNOWN)
                 result.error_msg = error_message_of(exc)
             except Exception as exc:  # noqa: BLE001 - execute_callback must never raise
                 result.error_code, result.error_msg = R.UNKNOWN, error_message_of(exc)
@@ -193,55 +194,39 @@ class ExecutorNode(Node):
             f'{result.motion_time:.2f} bag={result.bag_path} tasks={self.tasks_done} rss_mb='
             f'{psutil.Process().memory_info().rss / 2 ** 20:.1f} msg={result.error_msg!r}')
 
-    def _prepare(self, plan, dt):
-        """Every check and computation before anything moves (raises -> refusal)."""
-        PL.check_robot(plan.robot_id, self.problem)
-        lay = layout_from_msg(plan, len(self.joint_names))
-        motion, sps = PL.task_setpoints(self.problem, lay, self.limits, dt, self.joint_kind)
-        changes = [PL.change_steps(self.problem, lay, k) for k in range(lay.n_steps)]
-        return lay, motion, sps, changes
-
     def _run(self, goal_handle, result):
         plan = goal_handle.request.plan
         dt = 1.0 / float(goal_handle.request.rate or self.get_parameter('rate').value)
-        lay, motion, sps, changes = self._prepare(plan, dt)
-        result.motion_time = motion.motion_time
+        task = X.prepare_task(self.problem, plan.robot_id,
+                              layout_from_msg(plan, len(self.joint_names)),
+                              [s.configuration.index for s in plan.steps], self.limits, dt,
+                              self.joint_kind)
+        result.motion_time = task.motion.motion_time
         task_id = plan.task_id or f'task-{self.tasks_done}'
         with self._lock:
             self._task_id, self.acks = task_id, {}
-            self._recorder = self._open_bag(task_id, plan, changes)
+            self._recorder = self._open_bag(task_id, plan, task.sequences)
             if self._recorder is not None:
                 result.bag_path = str(self._recorder.path.resolve())
                 self.get_logger().info(f'recording bag {result.bag_path}')
-        self.publish_recorded(B.TOPIC_PLAN, plan, self.get_clock().now().nanoseconds)
-        fb = F()
-        for k, step in enumerate(plan.steps):
-            fb.step, fb.path_index, fb.state = k, int(step.first_point), F.STATE_RECONFIGURING
-            goal_handle.publish_feedback(fb)
-            seq, moves = changes[k]
-            if seq is not None and seq.supported:
-                self.get_logger().warn(f'step {k}: no order keeps the platform up: the platform '
-                                       f'must be supported during this reconfiguration')
-            for cable, frm, to, after in moves or [(-1, None, None, lay.step_exit_points[k])]:
-                self.streamer.request_change(goal_handle, plan, task_id, k, cable, frm, to, after,
-                                             fb)
-            self.flush_bag()
-            self.pub_markers.publish(self.markers.array(lay.positions, lay.step_exit_points[k], k,
-                                                        lay.positions[step.first_point],
-                                                        lay.rotations[step.first_point],
-                                                        step.configuration.index))
-            self.streamer.stream(goal_handle, k, sps[k], lay, fb, result)
-            result.steps_done = k + 1
-            self.flush_bag()
+        p = self.get_parameter
+        session = X.ExecutionSession(task, GoalPort(self, goal_handle, task_id),
+                                     X.ExecutionSettings(p('ack_timeout').value,
+                                                         p('flush_period').value,
+                                                         p('marker_rate').value))
+        try:
+            session.run()
+        finally:
+            result.steps_done, result.last_point = session.steps_done, session.last_point
 
-    def _open_bag(self, task_id: str, plan, changes):
+    def _open_bag(self, task_id: str, plan, sequences):
         if not self.get_parameter('record').value:
             return None
         topics = {p.topic_name: p.msg_type for p in self.pubs.values()}
         topics[self.sub_ack.topic_name] = ReconfigurationAck
         return open_bag(self.get_parameter('bag_dir').value, task_id, topics, PL.bag_custom_data(
             self.problem, task_id, plan.robot_id, plan.map_id, plan.objective, self.frame_id,
-            self.limits, self.joint_kind, [q for q, _ in changes]),
+            self.limits, self.joint_kind, sequences),
             {p.topic_name: p.qos_profile for p in self.pubs.values()})
 
 

@@ -1,0 +1,108 @@
+# Copyright 2026 rcdpr developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+"""The executor node's :class:`rcdpr.app.execution.ExecutionPort` for one goal: set-points,
+trajectories and change requests as messages (published and recorded into the task's bag),
+acknowledgements from the node's subscription, feedback and cancel through the goal handle.
+"""
+
+from __future__ import annotations
+
+import time
+
+from rcdpr.app import execution as X
+from rcdpr.execution import bag as B
+from rcdpr_msgs.action import ExecutePlan
+from rcdpr_msgs.msg import ReconfigurationAck
+from rclpy.time import Time
+from rcdpr_planner.executor_io import change_request, setpoint_msgs, trajectory_msg
+
+F = ExecutePlan.Feedback
+STATES = {X.RECONFIGURING: F.STATE_RECONFIGURING, X.WAITING_ACK: F.STATE_WAITING_ACK,
+          X.MOVING: F.STATE_MOVING, X.PAUSED: F.STATE_PAUSED}
+
+
+class GoalPort:
+    """The port of one ExecutePlan goal on executor ``node`` (task ``task_id``)."""
+
+    def __init__(self, node, goal_handle, task_id: str):
+        self.node, self.goal_handle, self.task_id = node, goal_handle, task_id
+        self.plan = goal_handle.request.plan
+        self.ack_topic = node.sub_ack.topic_name
+        self.fb = F()
+
+    def now_ns(self) -> int:
+        return self.node.get_clock().now().nanoseconds
+
+    def _time(self, ns: int) -> Time:
+        return Time(nanoseconds=int(ns), clock_type=self.node.get_clock().clock_type)
+
+    monotonic = staticmethod(time.monotonic)
+    sleep = staticmethod(time.sleep)
+
+    def cancel_requested(self) -> bool:
+        return self.goal_handle.is_cancel_requested
+
+    def paused(self) -> bool:
+        return self.node.paused.is_set()
+
+    def publish_plan(self, stamp_ns: int) -> None:
+        self.node.publish_recorded(B.TOPIC_PLAN, self.plan, stamp_ns)
+
+    def request_change(self, step: int, change, stamp_ns: int) -> None:
+        node = self.node
+        one = None if change is None else (change.cable, change.before, change.after,
+                                           change.exit_points)
+        req = change_request(self.plan, step, self.task_id, self._time(stamp_ns), node.frame_id,
+                             one)
+        node.publish_recorded(B.TOPIC_REQUEST, req, stamp_ns)
+
+    def wait_ack(self, step: int, cable: int, timeout: float):
+        node = self.node
+        key = (step, ReconfigurationAck.WHOLE_STEP if cable == X.WHOLE_STEP else cable)
+        with node.ack_cv:
+            if key not in node.acks and timeout > 0:
+                node.ack_cv.wait(timeout)
+            msg = node.acks.get(key)
+        return None if msg is None else X.Ack(bool(msg.success), msg.message)
+
+    def publish_trajectory(self, stamp_ns: int, start_ns: int, times, q, v, a) -> None:
+        node = self.node
+        msg = trajectory_msg(self._time(start_ns), node.frame_id, node.joint_names, times, q, v,
+                             a)
+        node.publish_recorded(B.TOPIC_TRAJECTORY, msg, stamp_ns)
+
+    def publish_setpoint(self, stamp_ns: int, position, quaternion, q, v, tension) -> None:
+        node = self.node
+        pose, js = setpoint_msgs(self._time(stamp_ns), node.frame_id, node.joint_names,
+                                 position, quaternion, q, v, tension)
+        node.publish_recorded(B.TOPIC_POSE, pose, stamp_ns, (B.TOPIC_JOINTS, js))
+
+    def publish_markers(self, step, path, exit_points, position, rotation, configuration):
+        node = self.node
+        node.pub_markers.publish(node.markers.array(path, exit_points, step, position, rotation,
+                                                    configuration))
+
+    def feedback(self, step: int, path_index: int, state: str) -> None:
+        self.fb.step, self.fb.path_index, self.fb.state = step, path_index, STATES[state]
+        self.goal_handle.publish_feedback(self.fb)
+
+    def flush(self) -> None:
+        self.node.flush_bag()
+
+    def log(self, level: str, text: str) -> None:
+        # one call site per severity: rclpy refuses a call site whose severity changes
+        if level == 'warn':
+            self.node.get_logger().warn(text)
+        else:
+            self.node.get_logger().info(text)
