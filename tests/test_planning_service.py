@@ -18,7 +18,7 @@ from rcdpr.mapping.store import MapStore
 from rcdpr.planning import planner as planner_module
 from rcdpr.planning import selection as selection_module
 from rcdpr.planning.planner import plan
-from rcdpr.planning.service import (FetchRetry, Known, MapFetchError, MapTimeout,
+from rcdpr.app.planning import (FetchRetry, Known, MapFetchError, MapTimeout,
                                     MapUnavailable, PlanningService, SingleFlight,
                                     UnknownMapError)
 from rcdpr.planning.settings import PlanSettings, SettingsError

@@ -11,7 +11,7 @@ from maputil import outer_case_data, PLAN_VALUES
 from rcdpr.execution.check import check_plan
 from rcdpr.mapping.engine import compute_map
 from rcdpr.model import parse_problem
-from rcdpr.planning.service import Known, PlanningService
+from rcdpr.app.planning import Known, PlanningService
 from rcdpr.planning.settings import PlanSettings
 from rcdpr.planning.verify import PlanViolationError
 

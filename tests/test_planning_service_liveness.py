@@ -12,7 +12,7 @@ import time
 
 import pytest
 
-from rcdpr.planning.service import (check_timeout, Known, MapTimeout, MapUnavailable,
+from rcdpr.app.planning import (check_timeout, Known, MapTimeout, MapUnavailable,
                                     PlanningService)
 from rcdpr.planning.settings import PlanSettings, SettingsError
 from test_planning import random_case

@@ -155,7 +155,7 @@ def test_service_stages_have_their_own_deadlines(outer, knob, stage, monkeypatch
     """A deadline of 1 ns on one stage: that stage fails naming itself and its parameter; the
     failure is not remembered (the next request computes again), the other stages are free."""
     from test_planning_service_checks import CountingCheck, SETTINGS, serve
-    from rcdpr.planning.service import PlanningService
+    from rcdpr.app.planning import PlanningService
     known, fmap = outer
     service = PlanningService(lambda *a: fmap, check=CountingCheck(), **{knob: 1e-9})
     for _ in range(2):
@@ -171,7 +171,7 @@ def test_service_stages_have_their_own_deadlines(outer, knob, stage, monkeypatch
 
 def test_service_close_cancels_a_running_stage(outer):
     from test_planning_service_checks import serve
-    from rcdpr.planning.service import PlanningService
+    from rcdpr.app.planning import PlanningService
     known, fmap = outer
     service = PlanningService(lambda *a: fmap)
     service.close()

@@ -44,7 +44,7 @@ from rcdpr.errors import (DeadlineExceeded, MapStoreError, PlanningError, Proble
                           UnknownCaseError)
 from rcdpr.io.problem_request import FileNotAllowedError
 from rcdpr.planning import Plan
-from rcdpr.planning.service import MapFetchError, MapTimeout, MapUnavailable, UnknownMapError
+from rcdpr.app.planning import MapFetchError, MapTimeout, MapUnavailable, UnknownMapError
 from rcdpr.planning.settings import DEFAULTS, PlanSettings, SettingsError
 from rcdpr.planning.verify import PlanViolationError
 from rcdpr.rotations import matrix_to_quaternion, quaternion_to_matrix

@@ -15,7 +15,7 @@
 
 """The planner node's map source: the feasibility node's action, and its heartbeat.
 
-:class:`ActionMapFetch` is the ``fetch`` of :class:`rcdpr.planning.service.PlanningService`
+:class:`ActionMapFetch` is the ``fetch`` of :class:`rcdpr.app.planning.PlanningService`
 (one goal per attempt), :class:`Heartbeat` its ``alive``: the feasibility node publishes a
 ``builtin_interfaces/Time`` on ``<action>/heartbeat`` every ``heartbeat_period``. DDS itself
 notices a SIGKILLed node only when its participant lease (20 s by default) runs out, and an
@@ -26,7 +26,7 @@ dead server within seconds; a missing heartbeat can (issue 14, D3).
 import threading
 import time
 
-from rcdpr.planning.service import FetchRetry, MapFetchError, MapTimeout, MapUnavailable
+from rcdpr.app.planning import FetchRetry, MapFetchError, MapTimeout, MapUnavailable
 from rcdpr_feasibility import conversions as fconv
 from rcdpr_msgs.action import ComputeFeasibilityMap
 from builtin_interfaces.msg import Time

@@ -14,7 +14,7 @@
 
 """Planner node: serves ``rcdpr_msgs/srv/PlanReconfiguration`` (paper §3.7-3.10).
 
-A translator around :class:`rcdpr.planning.service.PlanningService`, which holds the caches,
+A translator around :class:`rcdpr.app.planning.PlanningService`, which holds the caches,
 shares one map fetch among concurrent requests for the same map, retries and plans:
 
 1. the request becomes :class:`rcdpr.planning.settings.PlanSettings` (empty fields: its
@@ -53,7 +53,7 @@ from rcdpr.execution.check import check_plan
 from rcdpr.execution.plan_layout import robot_id
 from rcdpr.mapping.store import default_root, MapStore
 from rcdpr.model import bundled_cases
-from rcdpr.planning.service import PlanningService
+from rcdpr.app.planning import PlanningService
 from rcdpr.planning.verify import DEFAULT_REFINE
 from rcdpr.io.problem_request import load_robot_description, resolve_case
 from rcdpr_feasibility import conversions as fconv

@@ -357,8 +357,8 @@ def test_request_settings_and_the_one_error_code_table():
     from rcdpr.errors import MapStoreError, PlanningError, ProblemError, RcdprError
     from rcdpr.errors import UnknownCaseError
     from rcdpr.io.problem_request import FileNotAllowedError
-    from rcdpr.planning.service import MapFetchError, MapTimeout, MapUnavailable
-    from rcdpr.planning.service import UnknownMapError
+    from rcdpr.app.planning import MapFetchError, MapTimeout, MapUnavailable
+    from rcdpr.app.planning import UnknownMapError
     from rcdpr.planning.settings import DEFAULTS, SettingsError
     from rcdpr.planning.verify import PlanViolationError
     from rcdpr_msgs.srv import GetConfiguration
