@@ -3,7 +3,7 @@
 The layers (bottom first) follow the paper's steps; a module may import its own layer and the
 layers below it, never a layer above::
 
-    errors, atomic, rotations, parsing, admission, deadline   (bottom: everyone uses them)
+    errors, atomic, rotations, parsing, admission, deadline, progress   (bottom: everyone uses them)
     path          Step IV    path spec, route, discretization (knows nothing of a Problem)
     model         Steps I-IV robot, layout + configuration set, task, environment, Problem
     cases                    the bundled case study and its parametrized reconstruction
@@ -38,6 +38,7 @@ SRC = pathlib.Path(__file__).resolve().parents[1] / "src"
 LAYERS = {
     "__init__": 0, "errors": 0, "atomic": 0, "rotations": 0,  # __init__: the version only
     "parsing": 0, "admission": 0, "deadline": 0,  # strict YAML, size limits, deadlines (14)
+    "progress": 0,  # the progress callback of every long stage
     "path": 1,
     "model": 2,
     "cases": 3,  # bundled case files, their generator and score (on top of model and path)
