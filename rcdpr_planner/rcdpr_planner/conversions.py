@@ -42,10 +42,10 @@ from geometry_msgs.msg import Point, Pose, Quaternion
 import numpy as np
 from rcdpr.errors import (DeadlineExceeded, MapStoreError, PlanningError, ProblemError,
                           UnknownCaseError)
+from rcdpr.app.planning import MapFetchError, MapTimeout, MapUnavailable, UnknownMapError
 from rcdpr.io.problem_request import FileNotAllowedError
 from rcdpr.planning import Plan
 from rcdpr.planning.costs import costs_from_reported, REPORTED_COSTS, reported_costs
-from rcdpr.planning.service import MapFetchError, MapTimeout, MapUnavailable, UnknownMapError
 from rcdpr.planning.settings import DEFAULTS, PlanSettings, SettingsError
 from rcdpr.planning.verify import PlanViolationError
 from rcdpr.rotations import matrix_to_quaternion, quaternion_to_matrix

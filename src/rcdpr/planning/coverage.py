@@ -103,7 +103,8 @@ class CoverageDiagnosis:
     @property
     def suggestion(self) -> tuple[int | None, float | None]:
         """``(h1, h2)`` that keep every threshold point covered (None: no change needed, or
-        no threshold point)."""
+        no threshold point).
+        """
         if not self.thresholds:
             return None, None
         h1, h2 = min(self.h1, self.h1_max), _floor(min(self.h2, self.h2_max))
@@ -128,7 +129,8 @@ class CoverageDiagnosis:
 
     def message(self) -> str:
         """The :class:`NoPlanError` text: the headline, then why, what helps, and how to see
-        more (one line each)."""
+        more (one line each).
+        """
         lines = [self.headline()]
         if self.unreachable:
             if self.failing:
@@ -159,7 +161,7 @@ class CoverageDiagnosis:
         return "\n".join(lines)
 
     def with_culprits(self, problem, fmap, case: str = "") -> "CoverageDiagnosis":
-        """This diagnosis with the objects the cables hit at the unreachable points.
+        """The diagnosis with the objects the cables hit at the unreachable points.
 
         ``fmap`` must be the map of ``problem``'s own discretized path (its ``failed`` bits);
         without environment collisions there, ``culprits`` stays empty.
