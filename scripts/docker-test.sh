@@ -10,12 +10,17 @@
 #                a rebuild with nothing changed take seconds; the build stage is kept as
 #                $RCDPR_DOCKER_IMAGE-build so that `podman image prune` leaves that cache)
 #   4. nodes     container 1: feasibility, planner, executor + simulated drivers
-#                (docker/nodes.sh), waited for until the winch driver is matched
-#   5. task      container 2: the cell controller plans and executes one task, `rcdpr report`
-#                draws the bag (docker/task.sh)
+#                (docker/nodes.sh) on a user's cell mounted at /cells (RCDPR_CELL), waited
+#                for until the winch driver is matched. The cell is not a bundled case: by
+#                default the 12-cable cell of tests/cellutil.py (a YAML and its STL machine),
+#                written into $RCDPR_DOCKER_OUT/cells; RCDPR_DOCKER_CELLS (a host directory) and
+#                RCDPR_CELL (/cells/NAME.yaml) take another
+#   5. task      container 2: the cell controller plans and executes one task on the same
+#                cell, `rcdpr report` draws the bag (docker/task.sh)
 #   6. check     on the host, with the host venv: the bag in the mounted volume opens with
 #                rosbags (every topic has messages), `rcdpr report` decodes every message and
-#                sees the task succeeded, the summary says succeeded, the task's PNG exists
+#                sees the task succeeded, the summary says succeeded on the mounted cell, the
+#                task's PNG exists
 #
 # Both containers use the host network and IPC with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (DDS
 # never leaves loopback) and a private ROS_DOMAIN_ID in 215..232, locked with flock on
@@ -27,8 +32,9 @@
 # Environment: RCDPR_DOCKER_IMAGE (localhost/rcdpr:jazzy), RCDPR_DOCKER_BASE
 # (localhost/debian:bookworm-min), RCDPR_DOCKER_OUT (out/docker-test), RCDPR_DOCKER_RUNTIME
 # (/usr/sbin/runc when it exists), RCDPR_DEBIAN_MIRROR (http://deb.debian.org/debian),
-# RCDPR_DOCKER_COLD, VENV (host venv whose python reads the bag, default .venv), and
-# RCDPR_DEMO_* as in scripts/demo.sh.
+# RCDPR_DOCKER_COLD, VENV (host venv whose python reads the bag, default .venv),
+# RCDPR_DOCKER_CELLS / RCDPR_CELL (the mounted cell, above), and RCDPR_DEMO_* as in
+# scripts/demo.sh (with the default cell: RCDPR_DEMO_H1 1, RCDPR_DEMO_H2 0.05, its 16 points).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -162,14 +168,28 @@ DOMAIN="$RCDPR_DOMAIN"
 [ "${RCDPR_DOCKER_COLD:-0}" = 1 ] && rm -rf "$DATA/maps"
 rm -rf "$DATA/bags" "$DATA/demo" "$OUT/host-report"
 mkdir -p "$DATA"
-run_args=(--network host --ipc host -v "$DATA:/data"
+venv="${VENV:-$root/.venv}"
+hostenv=(env -u LD_LIBRARY_PATH -u _ROS_WHEELS_BOOTSTRAP_COMPLETE)  # no leak across venvs
+CELLS="${RCDPR_DOCKER_CELLS:-}"
+if [ -z "$CELLS" ]; then            # a user's own cell, not bundled: YAML + STL in a directory
+    CELLS="$OUT/cells"
+    rm -rf "$CELLS"
+    "${hostenv[@]}" "$venv/bin/python" -c 'import sys; sys.path.insert(0, sys.argv[1]); from cellutil import write_cell12; write_cell12(sys.argv[2])' "$root/tests" "$CELLS" \
+        || die "could not write the test cell into $CELLS (host venv $venv: run 'make setup')"
+    export RCDPR_CELL="${RCDPR_CELL:-/cells/own-cell12.yaml}"
+    export RCDPR_DEMO_H1="${RCDPR_DEMO_H1:-1}" RCDPR_DEMO_H2="${RCDPR_DEMO_H2:-0.05}"
+fi
+CELLS="$(cd "$CELLS" && pwd)"
+CELL="${RCDPR_CELL:?RCDPR_CELL names the cell in RCDPR_DOCKER_CELLS, e.g. /cells/my.yaml}"
+run_args=(--network host --ipc host -v "$DATA:/data" -v "$CELLS:/cells:ro"
+          -e "RCDPR_CELL=$CELL"
           -e "ROS_DOMAIN_ID=$DOMAIN" -e ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)
-for v in CASE RATE OBJECTIVE PLANNER H1 H2; do
+for v in RATE OBJECTIVE PLANNER H1 H2; do
     n="RCDPR_DEMO_$v"
     if [ -n "${!n:-}" ]; then run_args+=(-e "$n=${!n}"); fi
 done
 STARTED=1
-say "ROS_DOMAIN_ID=$DOMAIN, data volume $DATA -> /data"
+say "ROS_DOMAIN_ID=$DOMAIN, data volume $DATA -> /data, cells $CELLS -> /cells, RCDPR_CELL=$CELL"
 pm run -d --name "$NODES" "${run_args[@]}" "$IMAGE" >/dev/null
 ready=0
 for _ in $(seq 240); do
@@ -202,12 +222,11 @@ grep -q "nodes: stopping" "$OUT/nodes.log" || die "the nodes container did not s
 
 # ---------------------------------------------------------------- 6. check on the host
 phase check
+grep -q "rcdpr bringup: robot $CELL" "$OUT/nodes.log" || die "the nodes did not run on $CELL (nodes.log)"
 # the host's own environment reads the bag (not the image): its rosbags, and `rcdpr report`
-venv="${VENV:-$root/.venv}"
-hostenv=(env -u LD_LIBRARY_PATH -u _ROS_WHEELS_BOOTSTRAP_COMPLETE)  # no leak across venvs
 "${hostenv[@]}" "$venv/bin/python" -c 'import rosbags' 2>/dev/null \
     || die "no host venv with rosbags at $venv to read the bag: run 'make setup' (or set VENV)"
-bag="$("${hostenv[@]}" "$venv/bin/python" - "$DATA" <<'PY'
+bag="$("${hostenv[@]}" "$venv/bin/python" - "$DATA" "$CELL" <<'PY'
 import json
 import sys
 from pathlib import Path
@@ -216,6 +235,8 @@ from rosbags.highlevel import AnyReader
 
 data = Path(sys.argv[1])
 summary = json.loads((data / "demo" / "summary.json").read_text())
+if summary.get("case") != sys.argv[2]:
+    sys.exit(f"docker-test: the task ran on {summary.get('case')!r}, not the cell {sys.argv[2]!r}")
 if summary.get("outcome") != "succeeded":
     sys.exit(f"docker-test: the task did not succeed: {summary.get('outcome')} "
              f"{summary.get('error_msg', '')}")
@@ -226,7 +247,8 @@ if not counts or min(counts.values()) == 0:
     sys.exit(f"docker-test: bag {bag} has a topic without messages: {counts}")
 if not sorted((data / "demo").glob("*-report.png")):
     sys.exit("docker-test: the task container's rcdpr report wrote no PNG")
-print(f"docker-test: task {summary['task_id']} succeeded, {summary.get('steps_done')} steps; "
+print(f"docker-test: task {summary['task_id']} on {summary['case']} succeeded, "
+      f"{summary.get('steps_done')} steps; "
       f"bag opened on the host with rosbags: {sum(counts.values())} messages on "
       f"{len(counts)} topics ({', '.join(f'{t} {n}' for t, n in sorted(counts.items()))})",
       file=sys.stderr)

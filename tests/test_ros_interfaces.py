@@ -174,15 +174,58 @@ def test_bringup_namespace_drivers_and_overrides(tmp_path):
     sections = B.read_params(B.default_params_file())
     assert set(B.NODES) <= set(sections)
     raw = yaml.safe_load(B.default_params_file().read_text())
-    assert all(k.startswith("/**/") for k in raw)
+    assert all(k.startswith("/**/") for k in raw if k != "/**")        # + the shared section
+    assert raw["/**"] == {"ros__parameters": {"robot_file": "tubular-outer"}}
     over = B.parse_overrides(["planner_node.cache_dir=/tmp/m", "rcdpr_executor.rate=50.0",
                               "planner_node.data_dirs=[/a, /b]"])
     assert over == {"planner_node": {"cache_dir": "/tmp/m", "data_dirs": ["/a", "/b"]},
                     "rcdpr_executor": {"rate": 50.0}}
     derived = B.derived_params({"planner_node": {"ros__parameters": {"x": 1}}}, over)
-    assert derived == {"/**/planner_node": {"ros__parameters": {
-        "x": 1, "cache_dir": "/tmp/m", "data_dirs": ["/a", "/b"]}},
-        "/**/rcdpr_executor": {"ros__parameters": {"rate": 50.0}}}
+    assert derived["/**/planner_node"] == {"ros__parameters": {
+        "x": 1, "cache_dir": "/tmp/m", "data_dirs": ["/a", "/b"]}}
+    assert derived["/**/rcdpr_executor"] == {"ros__parameters": {"rate": 50.0}}
+    assert set(derived) == {"/**/" + n for n in B.NODES}        # one section per node, no /**
+    # the shared section is folded into every node's own (a node's own value wins)
+    shared = B.derived_params({"/**": {"ros__parameters": {"robot_file": "r", "x": 0}},
+                               "planner_node": {"ros__parameters": {"x": 1}}})
+    assert shared["/**/planner_node"]["ros__parameters"] == {"robot_file": "r", "x": 1}
+    assert shared["/**/rcdpr_sim_pulley_driver"]["ros__parameters"] == {"robot_file": "r",
+                                                                        "x": 0}
     for bad in ("planner_node=3", "nope.x=1", "planner_node.x"):
         with pytest.raises(ProblemError, match="^-p"):
             B.parse_overrides([bad])
+
+
+def test_bringup_robot_puts_every_node_on_one_cell(tmp_path, capsys):
+    """``--robot CELL.yaml``: robot_file of all five nodes (absolute), the cell's directory in
+    the data_dirs of the two nodes that resolve request files (kept: the file's own entries);
+    a bundled case adds no directory; a missing file or a YAML without robot/layout is one
+    error naming --robot."""
+    import yaml
+
+    from cellutil import write_cell12
+    from rcdpr.errors import ProblemError
+    from rcdpr_planner import bringup as B
+
+    cell = write_cell12(tmp_path / "cells")
+    sections = {"planner_node": {"ros__parameters": {"data_dirs": ["/srv/data", ""]}}}
+    got = B.robot_parameters(str(cell), sections)
+    assert set(got) == set(B.NODES)
+    assert {v["robot_file"] for v in got.values()} == {str(cell.resolve())}
+    assert got["planner_node"]["data_dirs"] == ["/srv/data", str(cell.parent.resolve())]
+    assert got["feasibility_node"]["data_dirs"] == [str(cell.parent.resolve())]
+    assert "data_dirs" not in got["rcdpr_executor"]
+    assert B.robot_parameters("tubular-inner")["rcdpr_sim_winch_driver"] == {
+        "robot_file": "tubular-inner"}
+    for bad, needle in ((tmp_path / "missing.yaml", "neither a bundled case"),
+                        (tmp_path / "cells" / "machine.stl", "--robot")):
+        with pytest.raises(ProblemError, match="--robot") as e:
+            B.robot_parameters(str(bad))
+        assert needle in str(e.value)
+    # the dry run shows one derived file; it holds the robot for every node
+    import argparse
+    parser = argparse.ArgumentParser()
+    B.add_arguments(parser)
+    assert B.run(parser.parse_args(["--robot", str(cell), "--with-drivers", "--dry-run"])) == 0
+    out = capsys.readouterr().out
+    assert out.count("--params-file") == 5

@@ -58,7 +58,7 @@ from rcdpr_msgs.srv import PlanReconfiguration
 #: the cost fields of ReconfigurationPlan (names and units of rcdpr.planning.costs)
 REPORTED_NAMES = tuple(name for name, *_ in REPORTED_COSTS)
 
-__all__ = ['plan_to_msg', 'plan_from_msg', 'configuration_to_msg', 'configuration_from_msg',
+__all__ = ['plan_to_msg', 'plan_from_msg', 'no_plan_to_msg', 'configuration_to_msg', 'configuration_from_msg',
            'pose_to_msg', 'poses_to_msgs', 'poses_from_msgs', 'point_to_msg', 'point_from_msg',
            'exit_points_of_step', 'rotations_from_quaternions', 'problem_from_msg',
            'problem_to_msg', 'duration_to_msg', 'duration_from_msg', 'settings_from_request',
@@ -203,6 +203,27 @@ def plan_to_msg(plan, configurations, positions, rotations=None, *, task_id='', 
     for name, v in reported_costs(costs).items():     # the message's names and units
         if name in REPORTED_NAMES:
             setattr(msg, name, float('nan') if v is None else float(v))
+    return msg
+
+
+def no_plan_to_msg(diagnosis, msg):
+    """Fill a ``NoPlanReason`` from a :class:`rcdpr.planning.coverage.CoverageDiagnosis`."""
+    def flat(ranges):
+        return [int(x) for r in ranges for x in r]
+
+    msg.unreachable_points = flat(diagnosis.unreachable)
+    msg.isolated_points = flat(diagnosis.isolated)
+    msg.threshold_points = flat(diagnosis.thresholds)
+    msg.failing_constraints = [name for name, _ in diagnosis.failing]
+    msg.failing_shares = [float(share) for _, share in diagnosis.failing]
+    msg.culprit_objects = [k.name or f'{k.type} {k.index}' for k in diagnosis.culprits]
+    msg.culprit_object_indices = [int(k.index) for k in diagnosis.culprits]
+    msg.culprit_poses = [int(k.poses) for k in diagnosis.culprits]
+    msg.culprit_cables = [int(c) for c in diagnosis.culprit_cables]
+    h1, h2 = diagnosis.suggestion
+    msg.suggested_h1 = int(h1 or 0)
+    msg.suggested_h2 = float('nan') if h2 is None else float(h2)
+    msg.more = diagnosis.message().splitlines()[-1].strip().removeprefix('more: ')
     return msg
 
 

@@ -54,6 +54,7 @@ from rcdpr.execution.plan_layout import robot_id
 from rcdpr.mapping.store import default_root, MapStore
 from rcdpr.model import bundled_cases
 from rcdpr.app.planning import PlanningService
+from rcdpr.planning.coverage import NoPlanError
 from rcdpr.planning.verify import DEFAULT_REFINE
 from rcdpr.progress import log_reporter
 from rcdpr.io.problem_request import load_robot_description, resolve_case
@@ -209,6 +210,8 @@ class PlannerNode(Node):
     def _refuse(self, response, exc):
         response.error_code = conv.error_code_of(exc, type(response))
         response.error_msg = conv.error_message_of(exc)
+        if isinstance(exc, NoPlanError) and hasattr(response, 'no_plan'):
+            conv.no_plan_to_msg(exc.diagnosis, response.no_plan)   # the cause as fields
         if response.error_code == response.UNKNOWN:
             self.get_logger().error(f'request failed: {exc!r}')
         self.get_logger().warn(f'request refused ({response.error_code}): '

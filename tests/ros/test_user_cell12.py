@@ -74,3 +74,33 @@ def test_bringup_robot_runs_a_users_12_cable_cell_end_to_end(procs, tmp_path, ca
         want = str(cli_files[name]) if name == "mu1" else f"{cli_files[name]:.4g}"
         assert printed[name] == want, (name, table[head:head + 2])
     assert 1e-3 < cli_files["mu3_mm"] < 100.0          # millimetres, not metres
+
+
+def test_no_plan_over_ros_names_the_mesh_in_fields(procs, client, tmp_path):
+    """The planner node answers a cell blocked by an STL gantry with NO_PLAN whose fields (not
+    only the text) name the points, the constraint, the gantry and its cables."""
+    from clientlib import case
+    from rcdpr_msgs.srv import PlanReconfiguration
+
+    cell = write_cell12(tmp_path / "blocked", blocked=True)
+    procs.python("bringup", "-m", "rcdpr", "bringup", "--robot", str(cell),
+                 "-p", f"feasibility_node.cache_dir={tmp_path / 'maps'}",
+                 "-p", "feasibility_node.workers=1",
+                 "-p", f"planner_node.cache_dir={tmp_path / 'maps'}", "--stop-timeout", "5")
+    for line in ("feasibility_node ready", "planner_node ready"):
+        procs.wait_for_log("bringup", line, timeout=120.0)
+    resp = client.plan(problem=case(cell.name), objective="mu1", planner="paper", h1=1, h2=0.05,
+                       timeout=300.0)        # a name relative to the cell's directory (data_dirs)
+    assert resp.error_code == PlanReconfiguration.Response.NO_PLAN, resp.error_msg
+    first, *rest = resp.error_msg.splitlines()
+    assert first == ("no plan: path points (0-based) 0-15: no feasible configuration "
+                     "(environment_collision)")
+    assert any("'gantry'" in ln for ln in rest)
+    why = resp.no_plan
+    assert list(why.unreachable_points) == [0, 15] and not list(why.threshold_points)
+    assert why.failing_constraints[0] == "environment_collision"
+    assert why.failing_shares[0] == pytest.approx(1.0)
+    assert why.culprit_objects[0] == "gantry" and why.culprit_object_indices[0] == 1
+    assert why.culprit_poses[0] == 4 * 16                    # every configuration, every point
+    assert {0, 1, 2, 3} <= set(why.culprit_cables)
+    assert why.suggested_h1 == 0 and why.more.startswith("rcdpr map ")

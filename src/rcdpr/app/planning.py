@@ -48,6 +48,7 @@ from rcdpr.deadline import Deadline
 from rcdpr.errors import ProblemError, RcdprError
 from rcdpr.mapping.key import map_key, MapSettings
 from rcdpr.planning import planner, selection
+from rcdpr.planning.coverage import NoPlanError
 from rcdpr.planning.settings import SettingsError
 
 _LOG = logging.getLogger(__name__)
@@ -462,6 +463,8 @@ class PlanningService:
                                   progress=self.progress)
         except SettingsError:
             raise
+        except NoPlanError as exc:              # name the objects and cables responsible
+            raise exc.explained(known.problem, fmap, str(known.problem.source or "")) from None
         except ProblemError as exc:
             raise SettingsError(exc.field, exc.problem) from None
         check = None
