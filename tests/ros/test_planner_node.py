@@ -625,9 +625,13 @@ def test_conversions_round_trip_plans_configurations_poses(feas_cache):
     ("rcdpr_feasibility/launch/feasibility.launch.py",
      {("rcdpr_feasibility", "feasibility_node", "feasibility_node")}),
 ])
-def test_launch_files_start_declared_entry_points_with_the_yaml(launch_file, expected,
-                                                                 monkeypatch):
-    """launch/launch_ros are not in this venv: run the file against recording stand-ins."""
+@pytest.mark.parametrize("robot", ["", "cell"])
+def test_launch_files_start_declared_entry_points_with_the_yaml(launch_file, expected, robot,
+                                                                 monkeypatch, tmp_path):
+    """launch/launch_ros are not in this venv: run the file against recording stand-ins.
+
+    With ``robot:=CELL.yaml`` every node of rcdpr.launch.py gets, after the parameter file,
+    the parameters of ``rcdpr bringup --robot`` (one definition: ``robot_parameters``)."""
     import importlib.util
     import re
     import types
@@ -641,7 +645,17 @@ def test_launch_files_start_declared_entry_points_with_the_yaml(launch_file, exp
             self.args, self.kwargs = args, kwargs
             made.append(self)
 
-    mods = {"launch": ["LaunchDescription"], "launch.actions": ["DeclareLaunchArgument"],
+    from cellutil import write_cell12
+    from rcdpr_planner.bringup import default_params_file, robot_parameters
+    cell = str(write_cell12(tmp_path)) if robot else ""
+    values = {"robot": cell, "params": str(default_params_file())}
+
+    class Config(Rec):
+        def perform(self, context):
+            return values[self.args[0]]
+
+    mods = {"launch": ["LaunchDescription"],
+            "launch.actions": ["DeclareLaunchArgument", "OpaqueFunction"],
             "launch.conditions": ["IfCondition"],
             "launch.substitutions": ["LaunchConfiguration", "PathJoinSubstitution",
                                      "PythonExpression"],
@@ -649,19 +663,24 @@ def test_launch_files_start_declared_entry_points_with_the_yaml(launch_file, exp
     for name, attrs in mods.items():
         mod = types.ModuleType(name)
         for a in attrs:
-            setattr(mod, a, type(a, (Rec,), {}))
+            setattr(mod, a, type(a, (Config if a == "LaunchConfiguration" else Rec,), {}))
         monkeypatch.setitem(sys.modules, name, mod)
     monkeypatch.setitem(sys.modules, "launch_ros", types.ModuleType("launch_ros"))
     spec = importlib.util.spec_from_file_location("launch_under_test", root / launch_file)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     module.generate_launch_description()
+    for opaque in [r for r in made if type(r).__name__ == "OpaqueFunction"]:
+        opaque.kwargs["function"](None)             # the nodes are made at launch time
     nodes = [r for r in made if type(r).__name__ == "Node"]
     assert {(n.kwargs["package"], n.kwargs["executable"], n.kwargs["name"]) for n in nodes} \
         == expected
+    over = robot_parameters(cell, read_params(default_params_file())) if cell else {}
     for n in nodes:
-        (param,) = n.kwargs["parameters"]
+        param, *extra = n.kwargs["parameters"]
         assert type(param).__name__ == "LaunchConfiguration" and param.args == ("params",)
+        if "rcdpr.launch" in launch_file:
+            assert extra == ([over[n.kwargs["name"]]] if cell else [])
         ns = n.kwargs["namespace"]                    # every node in the namespace argument
         assert type(ns).__name__ == "LaunchConfiguration" and ns.args == ("namespace",)
         setup = (root / n.kwargs["package"] / "setup.py").read_text()
@@ -686,12 +705,14 @@ def test_parameter_yaml_matches_the_declared_parameters(tmp_path, monkeypatch):
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     try:
+        shared = sections["/**"]["ros__parameters"]             # robot_file, for every node
         for cls, name in ((FeasibilityNode, "feasibility_node"), (PlannerNode, "planner_node")):
             node = cls(context=ctx)
             declared = set(node._parameters) - {"use_sim_time", "start_type_description_service"}
-            assert set(sections[name]["ros__parameters"]) == declared, name
+            merged = {**shared, **sections[name]["ros__parameters"]}
+            assert set(merged) == declared, name
             if name in feas_only:
-                assert feas_only[name] == sections[name]
+                assert feas_only[name]["ros__parameters"] == merged
             assert str(node.store.root) == str(tmp_path)       # cache_dir "" -> $RCDPR_CACHE
             node.destroy_node()
     finally:
