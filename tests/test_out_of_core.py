@@ -234,9 +234,14 @@ def test_the_10cm_map_is_admitted_out_of_core_and_refused_in_memory(monkeypatch)
 
     monkeypatch.setenv(admission.MEMORY_ENV, "6G")
     n_c, n_p, m, u = 22 * 27 * 22 * 27, 450, 8, 22 * 27
-    engine._admit(n_c, n_p, m, u, out_of_core=True)   # chunks (1.5 GiB) + tables (0.2 GB)
+
+    def admit(out_of_core=False):
+        admission.RequestEstimate({}, engine.map_memory(n_c, n_p, m, u, out_of_core), n_c,
+                                  n_p).check()
+
+    admit(out_of_core=True)          # chunks (1.5 GiB) + tables (0.2 GB); Step VII 0.5 GB
     with pytest.raises(admission.AdmissionError, match="give a map store"):
-        engine._admit(n_c, n_p, m, u)                  # 2 x 26 B x 159 M poses = 8.3 GB
+        admit()                      # 2 x 26 B x 159 M poses = 8.3 GB
     assert not admission.map_fits_in_memory(n_c, n_p, engine.CELL_BYTES)
 
 

@@ -213,7 +213,7 @@ def test_estimate_matches_a_run_of_the_same_map_under_a_fake_clock(small, monkey
     ctx = engine.prepare(p, path)
     spp, n = engine.measure_pose_cost(ctx, 1, clock=clock, target_seconds=0.05)
     assert spp == pytest.approx(1e-3) and 0 < n <= ctx.n_configs * ctx.n_points
-    est = admission.MapTimeEstimate(ctx.n_configs, ctx.n_points, spp, n, 1, ctx.n_cables)
+    est = ctx.estimate.with_time(spp, n, 1)
     t0 = clock.t
     engine._run_local(ctx, engine.plan_chunks(ctx.n_configs, 5), 1, lambda *a: None, None)
     assert 0.5 < est.seconds / (clock.t - t0) < 2.0
@@ -263,3 +263,51 @@ def test_time_limit_parameter_overrides_the_environment(monkeypatch):
     finally:
         admission.set_time_limit(None)
     assert admission.time_limit() == 5.0
+
+
+# ------------------------------------------------------------------------------ the CLI
+@pytest.fixture
+def inner40(tmp_path):
+    """tubular-inner with a 40-point path (810 x 40 poses), in ``tmp_path``."""
+    import pathlib
+
+    cases = pathlib.Path(admission.__file__).parent / "cases"
+    (tmp_path / "tubular-inner.path.yaml").write_text(
+        (cases / "tubular-inner.path.yaml").read_text().replace("n_points: 500", "n_points: 40"))
+    f = tmp_path / "p.yaml"
+    f.write_text((cases / "tubular-inner.yaml").read_text())
+    return f
+
+
+def test_cli_map_prints_the_estimate_first_and_progress_only_on_stderr(inner40, tmp_path,
+                                                                        capsys):
+    from rcdpr.cli import main
+
+    assert main(["map", str(inner40), "--no-cache", "--no-plot", "--out", str(tmp_path)]) == 0
+    out, err = capsys.readouterr()
+    lines = out.splitlines()
+    assert lines[0].startswith("estimate: 810 configurations x 40 path points = 32,400 poses x ")
+    assert "limits: time 60 min (--time-limit), memory" in lines[0]
+    assert lines[1].startswith("map: computed in") and "\r" not in out
+    assert "feasibility map:" not in out                      # progress is stderr's
+    for line in err.splitlines():                             # not a TTY: whole lines
+        assert line.startswith("feasibility map") and "\r" not in line, err
+
+
+def test_cli_time_limit_refuses_in_one_line_and_writes_nothing(inner40, tmp_path, capsys,
+                                                               monkeypatch):
+    from rcdpr.cli import main
+
+    monkeypatch.delenv(admission.TIME_ENV, raising=False)
+    out_dir = tmp_path / "o"
+    argv = ["map", str(inner40), "--no-cache", "--quiet", "--no-plot", "--out", str(out_dir)]
+    assert main(["--time-limit", "1e-6"] + argv) == 2
+    out, err = capsys.readouterr()
+    assert out.startswith("estimate: 810 configurations") and len(err.splitlines()) == 1, err
+    assert err.startswith("rcdpr map: error: layout.parameters: the feasibility map (810 "
+                          "configurations x 40 path points, m = 8; 32,400 poses x ")
+    assert "more than the time limit of 0.00 s; raise --time-limit" in err
+    assert not list(out_dir.iterdir())
+    assert admission.TIME_ENV not in __import__("os").environ      # restored
+    assert main(["--time-limit", "soon"] + argv) == 2
+    assert "--time-limit: must be a time >= 0" in capsys.readouterr().err

@@ -4,11 +4,12 @@ One mechanism for the CLI and the nodes (they validate problems with the same co
 count of the problem format has a bound (:data:`LIMITS`), every stage that allocates in
 proportion to a product of counts estimates its memory first (``estimate_*``) and
 :func:`check_memory` refuses it when the estimate exceeds :func:`memory_budget`, and the map
-estimates its time (:class:`MapTimeEstimate`, measured right before it starts) and
-:func:`check_time` refuses it above :func:`time_limit`. :func:`estimate_request` gathers the
-counts and memory estimates of one request (cables and facets, triangles, via points,
-segments, path points, configurations) in one :class:`RequestEstimate` whose
-:meth:`~RequestEstimate.check` refuses it before any stage runs. The error is an
+estimates its time (measured right before it starts) and :func:`check_time` refuses it above
+:func:`time_limit`. One :class:`RequestEstimate` per request
+(:func:`rcdpr.mapping.engine.estimate_request`) gathers its counts (cables and facets,
+triangles, via points, segments, path points, configurations), the memory of its stages (map,
+Step VII) and the time of its map; :meth:`~RequestEstimate.check` refuses it before the stage
+that would exceed a limit starts. The error is an
 :class:`AdmissionError` (a :class:`~rcdpr.errors.ProblemError`) naming the field to change, the
 limit and the estimate, so the CLI prints one line and exits 2.
 
@@ -322,30 +323,51 @@ def human_seconds(s: float) -> str:
     return f"{s / 86400:.1f} days"
 
 
+#: What :class:`RequestEstimate` counts, with the limit of :data:`LIMITS` it is checked
+#: against (None: reported only): ``{count: (limit name, what)}``.
+COUNTED = {
+    "cables": (None, "cables"),
+    "facets": (None, "capacity-margin facets C(m, 5) per pose"),
+    "triangles": ("mesh_triangles", "triangles in the largest mesh"),
+    "via_points": ("via_points", "via points"),
+    "segments": ("segments", "segments"),
+    "path_points": ("path_points", "path points"),
+    "configurations": ("configurations", "configurations"),
+}
+
+
 @dataclass(frozen=True)
-class MapTimeEstimate:
-    """How long a feasibility map will take: its poses times the wall time per pose measured on
-    a sample of them with the map's own kernels (:func:`rcdpr.mapping.engine.measure_pose_cost`).
+class RequestEstimate:
+    """One request's admission estimate: what it counts, the memory of its stages and, once
+    measured, the time of its map; :meth:`check` refuses it naming the limit and the estimate.
+
+    Built by :func:`rcdpr.mapping.engine.estimate_request` before anything large is allocated;
+    the time (:meth:`with_time`) comes from
+    :func:`rcdpr.mapping.engine.measure_pose_cost` right before the map starts: its poses x
+    the wall time per pose measured on a sample of them with the map's own kernels.
 
     Attributes
     ----------
+    counts : dict
+        ``{name: n}`` for the names of :data:`COUNTED` (``triangles``: of the largest mesh).
+    memory : dict
+        ``{stage: bytes}``: the largest arrays each stage holds at once (the stages run one
+        after the other; the map's arrays stay for Step VII).
     n_configs, n_points : int
         Size of the map still to compute (a resumed map: the remaining configurations).
-    seconds_per_pose : float
-        Wall time per pose [s] with ``workers`` threads, JIT compilation excluded.
-    sample_poses : int
-        Poses timed.
-    workers : int
-        Threads that computed the sample (those of the map).
-    n_cables : int
+    seconds_per_pose : float or None
+        Wall time per pose [s] with ``workers`` threads, JIT compilation excluded; None until
+        measured.
+    sample_poses, workers : int
     """
 
+    counts: dict
+    memory: dict
     n_configs: int
     n_points: int
-    seconds_per_pose: float
-    sample_poses: int
-    workers: int
-    n_cables: int
+    seconds_per_pose: Optional[float] = None
+    sample_poses: int = 0
+    workers: int = 1
 
     @property
     def poses(self) -> int:
@@ -353,23 +375,79 @@ class MapTimeEstimate:
 
     @property
     def seconds(self) -> float:
-        return self.poses * self.seconds_per_pose
+        """Estimated map time [s] (``nan`` until measured)."""
+        return math.nan if self.seconds_per_pose is None else self.poses * self.seconds_per_pose
+
+    @property
+    def peak_bytes(self) -> float:
+        return max(self.memory.values(), default=0.0)
+
+    @property
+    def peak_stage(self) -> str:
+        return max(self.memory, key=self.memory.get) if self.memory else ""
+
+    def with_time(self, seconds_per_pose: float, sample_poses: int, workers: int,
+                  n_configs: Optional[int] = None) -> "RequestEstimate":
+        """A copy with the measured map time (and the configurations left to do)."""
+        import dataclasses
+
+        return dataclasses.replace(self, seconds_per_pose=float(seconds_per_pose),
+                                   sample_poses=int(sample_poses), workers=int(workers),
+                                   n_configs=self.n_configs if n_configs is None else n_configs)
+
+    def _what(self) -> str:
+        c = self.counts
+        return (f"the feasibility map ({self.n_configs:,} configurations x {self.n_points:,} "
+                f"path points, m = {c.get('cables', '?')})")
 
     def __str__(self) -> str:
-        return (f"estimate: {self.n_configs:,} configurations x {self.n_points:,} path points = "
-                f"{self.poses:,} poses x {1e6 * self.seconds_per_pose:.3g} us/pose = about "
-                f"{human_seconds(self.seconds)} (m = {self.n_cables}; per-pose wall time "
-                f"measured on {self.sample_poses:,} sample poses with the map's kernels, "
-                f"{self.workers} thread{'s' if self.workers != 1 else ''}, JIT compilation "
-                "excluded)")
+        c = self.counts
+        parts = [f"estimate: {self.n_configs:,} configurations x {self.n_points:,} path points "
+                 f"= {self.poses:,} poses"]
+        if self.seconds_per_pose is not None:
+            parts[0] += (f" x {1e6 * self.seconds_per_pose:.3g} us/pose = about "
+                         f"{human_seconds(self.seconds)} (m = {c.get('cables')}, "
+                         f"{c.get('facets', 0):,} facets; per-pose wall time measured on "
+                         f"{self.sample_poses:,} sample poses with the map's kernels, "
+                         f"{self.workers} thread{'s' if self.workers != 1 else ''}, JIT "
+                         "compilation excluded)")
+        parts.append(f"memory about {human_bytes(self.peak_bytes)} ({self.peak_stage})")
+        return "; ".join(parts)
+
+    def check_counts(self) -> None:
+        """Refuse a count above its limit in :data:`LIMITS`."""
+        for name, (limit_name, what) in COUNTED.items():
+            limit = LIMITS.get(limit_name) if limit_name else None
+            if limit is not None and name in self.counts:
+                check_count(name, self.counts[name], limit, what)
+
+    def check_memory(self) -> None:
+        """Refuse the stage with the largest memory estimate above :func:`memory_budget`."""
+        stage = self.peak_stage
+        if stage:
+            check_memory("layout.parameters", self.memory[stage],
+                         f"{stage} ({self.n_configs:,} configurations x {self.n_points:,} "
+                         "path points)",
+                         "use fewer parameter values or fewer path points (path.n_points / "
+                         "path.spacing)" + ("" if "on disk" in stage else ", or give a map "
+                                            "store (the map is then assembled on disk)"))
+
+    def check_time(self) -> None:
+        """Refuse a measured map time above :func:`time_limit`."""
+        if self.seconds_per_pose is not None:
+            check_time("layout.parameters", self.seconds,
+                       f"{self._what()[:-1]}; {self.poses:,} poses x "
+                       f"{1e6 * self.seconds_per_pose:.3g} us/pose measured)",
+                       "or use fewer parameter values or fewer path points")
 
     def check(self) -> None:
-        """:func:`check_time` of this estimate (the map's admission)."""
-        check_time("layout.parameters", self.seconds,
-                   f"the feasibility map ({self.n_configs:,} configurations x {self.n_points:,} "
-                   f"path points, m = {self.n_cables}; {self.poses:,} poses x "
-                   f"{1e6 * self.seconds_per_pose:.3g} us/pose measured)",
-                   "or use fewer parameter values or fewer path points")
+        """Check counts, then memory, then (when measured) time.
+
+        The first limit exceeded raises :class:`AdmissionError` with the limit and the estimate.
+        """
+        self.check_counts()
+        self.check_memory()
+        self.check_time()
 
 
 def check_time(field: str, seconds: float, what: str, hint: str = "") -> None:
@@ -403,13 +481,13 @@ def check_memory(field: str, n_bytes: float, what: str, hint: str = "") -> None:
     budget = terms[source]
     if n_bytes > budget:
         tail = f"; {hint}" if hint else ""
-        how = "the memory_budget parameter" if _BUDGET_OVERRIDE is not None else MEMORY_ENV
-        change = (f"set {how} to change it" if source in ("the memory_budget parameter",
-                                                           MEMORY_ENV, "half the physical memory")
-                  else "raise that limit")
+        knob = f"{MEMORY_ENV} or {setting('memory_budget')}"
+        change = {"the memory_budget parameter": "the memory_budget parameter",
+                  MEMORY_ENV: f"{MEMORY_ENV}; set it or {setting('memory_budget')} to change it",
+                  "half the physical memory": f"half the physical memory; set {knob} to change "
+                                              "it"}.get(source, f"{source}; raise that limit")
         raise AdmissionError(field, f"{what} needs about {human_bytes(n_bytes)}, more than the "
-                                    f"memory budget of {human_bytes(budget)} ({source}; "
-                                    f"{change}){tail}")
+                                    f"memory budget of {human_bytes(budget)} ({change}){tail}")
 
 
 def estimate_configuration_bytes(n_configs: int, n_cables: int) -> float:
@@ -430,6 +508,22 @@ def estimate_map_bytes(n_configs: int, n_points: int, bytes_per_cell: int, *,
     if out_of_core:
         return float(chunk_bytes)
     return 2.0 * n_configs * n_points * bytes_per_cell
+
+
+#: Cells (configurations x points) Step VII cleans at once
+#: (:func:`rcdpr.planning.selection.clean_rows`): its temporaries are
+#: :data:`SELECTION_BYTES_PER_CELL` a cell, so a block costs ~100 MB whatever the map's size.
+SELECTION_BLOCK_CELLS = 1 << 22
+#: Bytes per cell of Step VII's cleaning temporaries (int8 padding and difference, int32
+#: deltas, int64 cumulative sum, run indices; :func:`rcdpr.planning.selection.clean_map`).
+SELECTION_BYTES_PER_CELL = 24
+
+
+def estimate_selection_bytes(n_configs: int, n_points: int, block_rows: int) -> float:
+    """Step VII on a map: the cleaned map (one byte a cell) plus the temporaries of one block
+    of ``block_rows`` configurations [bytes].
+    """
+    return float(n_configs) * n_points + SELECTION_BYTES_PER_CELL * block_rows * n_points
 
 
 #: A map is assembled on disk (out of core) when its in-memory estimate

@@ -62,11 +62,13 @@ def terminal_progress(args):
 
 
 def print_estimate(estimate) -> None:
-    """Print a map's time estimate (:class:`rcdpr.admission.MapTimeEstimate`) and the limit
-    it is admitted under, before the map starts.
+    """Print a map request's estimate (:class:`rcdpr.admission.RequestEstimate`) and the
+    limits it is admitted under, before the map starts.
     """
     limit = admission.time_limit()
-    print(f"{estimate}; time limit {admission.human_seconds(limit)} (--time-limit)", flush=True)
+    print(f"{estimate}; limits: time {admission.human_seconds(limit)} (--time-limit), memory "
+          f"{admission.human_bytes(admission.memory_budget())} "
+          f"({admission.memory_budget_source()})", flush=True)
 
 
 def _load_commands():

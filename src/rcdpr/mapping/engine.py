@@ -68,7 +68,7 @@ from rcdpr.mapping.lookup import cached_map
 from rcdpr.progress import ProgressCallback, Tracker
 
 __all__ = ["compute_map", "prepare", "compute_chunk", "plan_chunks", "auto_chunk_size",
-           "MapContext", "measure_pose_cost", "STAGE"]
+           "MapContext", "measure_pose_cost", "estimate_request", "map_memory", "STAGE"]
 
 #: Stage name of the map computation in progress reports and messages.
 STAGE = "feasibility map"
@@ -100,6 +100,9 @@ class MapContext:
         Cable-environment distance [m] (padding: inf); exact for primitives, for meshes a
         value on the same side of the collision threshold as the exact distance
         (``decide_below`` of :func:`rcdpr.constraints.collision.environment_min_distance`).
+    estimate : rcdpr.admission.RequestEstimate
+        The request's admission estimate (:func:`estimate_request`), checked before the
+        tables were allocated.
     """
 
     problem: object
@@ -116,6 +119,7 @@ class MapContext:
     ltab: np.ndarray
     dtab: np.ndarray
     consts: dict = field(default_factory=dict)
+    estimate: Optional[admission.RequestEstimate] = None
 
     @property
     def n_configs(self) -> int:
@@ -138,20 +142,50 @@ CHUNK_MEMORY_CAP = 3 << 29
 CELL_BYTES = sum(dt.itemsize for dt in FeasibilityMap.FIELDS.values())
 
 
-def _admit(n_c: int, n_p: int, m: int, u: int, out_of_core: bool = False) -> None:
-    """Refuse a map whose arrays exceed the memory budget, before allocating them (issue 14):
-    the map itself (:func:`rcdpr.admission.estimate_map_bytes`; out of core, only the chunks in
-    flight, :data:`CHUNK_MEMORY_CAP`) plus the tables of :func:`prepare` (wtab, utab, ltab,
-    dtab: 11 float64 per cable, exit point and path point).
+def map_memory(n_c: int, n_p: int, m: int, u: int, out_of_core: bool = False) -> dict:
+    """``{stage: bytes}`` of a map and of Step VII on it (:class:`rcdpr.admission.RequestEstimate`).
+
+    * the map: its arrays (:func:`rcdpr.admission.estimate_map_bytes`; out of core, only the
+      chunks in flight, :data:`CHUNK_MEMORY_CAP`) plus the tables of :func:`prepare` (wtab,
+      utab, ltab, dtab: 11 float64 per cable, exit point and path point);
+    * Step VII: the map's arrays (none in memory out of core) and the cleaned map with one
+      block of temporaries (:func:`rcdpr.admission.estimate_selection_bytes`).
     """
-    need = admission.estimate_map_bytes(n_c, n_p, CELL_BYTES, out_of_core=out_of_core,
-                                        chunk_bytes=CHUNK_MEMORY_CAP) + 11.0 * 8 * m * u * n_p
-    admission.check_memory("layout.parameters", need, f"the feasibility map ({n_c:,} "
-                           f"configurations x {n_p:,} path points"
-                           f"{', assembled on disk' if out_of_core else ''})",
-                           "use fewer parameter values or fewer path points (path.n_points / "
-                           "path.spacing)" + ("" if out_of_core else ", or give a map store "
-                                              "(the map is then assembled on disk)"))
+    rows = max(1, min(n_c, admission.SELECTION_BLOCK_CELLS // max(n_p, 1)))
+    held = 0.0 if out_of_core else float(n_c) * n_p * CELL_BYTES
+    return {f"the feasibility map{', assembled on disk' if out_of_core else ''}":
+            admission.estimate_map_bytes(n_c, n_p, CELL_BYTES, out_of_core=out_of_core,
+                                         chunk_bytes=CHUNK_MEMORY_CAP) + 11.0 * 8 * m * u * n_p,
+            "Step VII on the map": held + admission.estimate_selection_bytes(n_c, n_p, rows)}
+
+
+def estimate_request(problem, path=None, *, out_of_core: bool = False,
+                     n_exits=None) -> admission.RequestEstimate:
+    """The admission estimate of a map request (:class:`rcdpr.admission.RequestEstimate`):
+    its counts -- cables and capacity-margin facets C(m, 5), triangles of the largest mesh,
+    via points and segments of the path, path points, configurations -- and the memory of
+    :func:`map_memory`; the time is added by :func:`compute_map` once measured.
+
+    ``n_exits``: distinct exit points per cable when already known (else computed).
+    """
+    path = resolve_path(problem, path)
+    cs = problem.configurations()
+    m = int(np.asarray(problem.robot.anchors).reshape(-1, 3).shape[0])
+    if n_exits is None:
+        exits, _ = cs.distinct_exit_points()
+        n_exits = [np.asarray(e).reshape(-1, 3).shape[0] for e in exits]
+    n_p = int(len(path.positions))
+    spec = getattr(problem, "path", None)
+    counts = {"cables": m, "facets": math.comb(m, 5), "path_points": n_p,
+              "configurations": int(cs.n_configs),
+              "triangles": max((len(mesh.faces) for mesh in problem.environment.meshes()),
+                               default=0)}
+    for name in ("via_points", "segments"):
+        if hasattr(spec, name):
+            counts[name] = len(getattr(spec, name))
+    memory = map_memory(int(cs.n_configs), n_p, m, int(max(n_exits, default=0)), out_of_core)
+    return admission.RequestEstimate(counts=counts, memory=memory, n_configs=int(cs.n_configs),
+                                     n_points=n_p)
 
 
 def prepare(problem, path=None, settings: Optional[MapSettings] = None, *,
@@ -180,7 +214,8 @@ def prepare(problem, path=None, settings: Optional[MapSettings] = None, *,
                                      f"expected ({cs.n_configs}, {m})")
     n_exits = np.array([np.asarray(e).reshape(-1, 3).shape[0] for e in exits], dtype=np.int64)
     U = int(n_exits.max())
-    _admit(cs.n_configs, n_p, m, U, out_of_core)
+    estimate = estimate_request(problem, path, out_of_core=out_of_core, n_exits=n_exits)
+    estimate.check()                             # before the tables and the map are allocated
     ex = np.zeros((m, U, 3))
     wtab = np.zeros((m, U, n_p, 6))
     utab = np.zeros((m, U, n_p, 3))
@@ -211,7 +246,7 @@ def prepare(problem, path=None, settings: Optional[MapSettings] = None, *,
     return MapContext(problem=problem, settings=settings, positions=pos, rotations=rot,
                       inverse=inverse, exits=ex, n_exits=n_exits, r=r_all,
                       platform=np.ascontiguousarray(platform), wtab=wtab, utab=utab, ltab=ltab,
-                      dtab=dtab, consts=consts)
+                      dtab=dtab, consts=consts, estimate=estimate)
 
 
 def _cable_cable(ctx: MapContext, inv: np.ndarray) -> np.ndarray:
@@ -519,7 +554,7 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
                 should_cancel: Optional[Callable[[], bool]] = None, store=None,
                 settings: Optional[MapSettings] = None,
                 out_of_core: Optional[bool] = None,
-                on_estimate: Optional[Callable[[admission.MapTimeEstimate], None]] = None,
+                on_estimate: Optional[Callable[[admission.RequestEstimate], None]] = None,
                 estimate: bool = True) -> FeasibilityMap:
     """Feasibility map ``F[j, i]`` (Definition 1, eq. 10) of every configuration and path point.
 
@@ -554,8 +589,9 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
         map is returned as read-only memmaps, equal bit for bit. Default: with a store, when
         the in-memory map would exceed half the memory budget
         (:func:`rcdpr.admission.map_fits_in_memory`); never without a store.
-    on_estimate : callable(rcdpr.admission.MapTimeEstimate), optional
-        Called with the time estimate before the first chunk (the CLI prints it).
+    on_estimate : callable(rcdpr.admission.RequestEstimate), optional
+        Called with the request's estimate, its map time measured, before the first chunk
+        (the CLI prints it).
     estimate : bool
         Measure the time estimate (:func:`measure_pose_cost`) and refuse the map when it
         exceeds :func:`rcdpr.admission.time_limit` (:class:`rcdpr.admission.AdmissionError`);
@@ -632,10 +668,10 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
             # a dask cluster's workers are assumed no slower), refused above the time limit
             threads = workers if scheduler is None else 1
             spp, n_sample = measure_pose_cost(ctx, threads)
-            estimated = admission.MapTimeEstimate(n_c - n_done, n_p, spp, n_sample, threads, m)
+            estimated = ctx.estimate.with_time(spp, n_sample, threads, n_configs=n_c - n_done)
             if on_estimate is not None:
                 on_estimate(estimated)
-            estimated.check()
+            estimated.check_time()
             t1 = time.perf_counter()
         if chunks:
             prog = Tracker(progress, STAGE, n_c, "configurations", done=n_done)

@@ -98,13 +98,9 @@ def clean_map(feasible, h1: int) -> np.ndarray:
     return np.cumsum(delta, axis=1)[:, : f.shape[1]] > 0
 
 
-#: Cells (configurations x points) cleaned at once by :func:`clean_rows`. The temporaries of
-#: :func:`clean_map` are ~24 B per cell (int8 padding and difference, int32 deltas, int64
-#: cumulative sum, run indices), so a block costs ~100 MB whatever the map's size.
-BLOCK_CELLS = 1 << 22
-
-#: Bytes per cell of :func:`clean_map`'s temporaries (see :data:`BLOCK_CELLS`).
-_CLEAN_BYTES_PER_CELL = 24
+#: Cells (configurations x points) cleaned at once by :func:`clean_rows`
+#: (:data:`rcdpr.admission.SELECTION_BLOCK_CELLS`: ~100 MB of temporaries a block).
+BLOCK_CELLS = admission.SELECTION_BLOCK_CELLS
 
 
 def clean_rows(feasible, h1: int, block_cells: int = BLOCK_CELLS,
@@ -136,7 +132,8 @@ def clean_rows(feasible, h1: int, block_cells: int = BLOCK_CELLS,
         raise ProblemError("fmap.feasible", f"expected shape (n_configs, n_points), got {shape}")
     n_c, n_p = shape
     rows = int(max(1, min(n_c, block_cells // max(n_p, 1))))
-    admission.check_memory("layout.parameters", n_c * n_p + _CLEAN_BYTES_PER_CELL * rows * n_p,
+    admission.check_memory("layout.parameters",
+                           admission.estimate_selection_bytes(n_c, n_p, rows),
                            f"Step VII on the feasibility map ({n_c:,} configurations x {n_p:,} "
                            "points)", "use fewer parameter values or fewer path points")
     cleaned = np.empty((n_c, n_p), dtype=bool)
