@@ -237,7 +237,7 @@ def test_the_10cm_map_is_admitted_out_of_core_and_refused_in_memory(monkeypatch)
 
     def admit(out_of_core=False):
         admission.RequestEstimate({}, engine.map_memory(n_c, n_p, m, u, out_of_core), n_c,
-                                  n_p).check()
+                                  n_p, out_of_core).check()
 
     admit(out_of_core=True)          # chunks (1.5 GiB) + tables (0.2 GB); Step VII 0.5 GB
     with pytest.raises(admission.AdmissionError, match="give a map store"):

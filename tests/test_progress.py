@@ -311,3 +311,16 @@ def test_cli_time_limit_refuses_in_one_line_and_writes_nothing(inner40, tmp_path
     assert admission.TIME_ENV not in __import__("os").environ      # restored
     assert main(["--time-limit", "soon"] + argv) == 2
     assert "--time-limit: must be a time >= 0" in capsys.readouterr().err
+
+
+def test_a_slow_map_gets_chunks_of_a_few_seconds(small, monkeypatch):
+    """An injected per-pose cost of 20 ms: chunks of 2 s / (20 ms x 3 points) = 33
+    configurations instead of the memory-sized ones (progress and cancellation every ~2 s)."""
+    p, path = small
+    monkeypatch.setenv(admission.TIME_ENV, "0")
+    monkeypatch.setattr(engine, "measure_pose_cost", lambda ctx, workers: (0.02, 100))
+    n_p = len(path.positions)
+    fm = compute_map(p, path, workers=1)
+    assert fm.meta["chunk_size"] == max(1, int(engine.CHUNK_SECONDS / (0.02 * n_p)))
+    assert fm.meta["estimated_seconds"] == pytest.approx(0.02 * fm.feasible.size)
+    assert compute_map(p, path, workers=1, chunk_size=500).meta["chunk_size"] == 500

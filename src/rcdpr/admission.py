@@ -355,6 +355,8 @@ class RequestEstimate:
         after the other; the map's arrays stay for Step VII).
     n_configs, n_points : int
         Size of the map still to compute (a resumed map: the remaining configurations).
+    out_of_core : bool
+        The map is assembled on disk (its memory: the chunks in flight).
     seconds_per_pose : float or None
         Wall time per pose [s] with ``workers`` threads, JIT compilation excluded; None until
         measured.
@@ -365,6 +367,7 @@ class RequestEstimate:
     memory: dict
     n_configs: int
     n_points: int
+    out_of_core: bool = False
     seconds_per_pose: Optional[float] = None
     sample_poses: int = 0
     workers: int = 1
@@ -425,11 +428,12 @@ class RequestEstimate:
         """Refuse the stage with the largest memory estimate above :func:`memory_budget`."""
         stage = self.peak_stage
         if stage:
+            disk = ", assembled on disk" if self.out_of_core else ""
             check_memory("layout.parameters", self.memory[stage],
                          f"{stage} ({self.n_configs:,} configurations x {self.n_points:,} "
-                         "path points)",
+                         f"path points{disk})",
                          "use fewer parameter values or fewer path points (path.n_points / "
-                         "path.spacing)" + ("" if "on disk" in stage else ", or give a map "
+                         "path.spacing)" + ("" if self.out_of_core else ", or give a map "
                                             "store (the map is then assembled on disk)"))
 
     def check_time(self) -> None:

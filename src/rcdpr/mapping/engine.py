@@ -46,6 +46,7 @@ killed computation resumes, and the assembled map is cached under its content ke
 from __future__ import annotations
 
 import concurrent.futures as cf
+import dataclasses
 import itertools
 import logging
 import math
@@ -138,6 +139,11 @@ class MapContext:
 #: out-of-core map holds in memory besides the tables of :func:`prepare`.
 CHUNK_MEMORY_CAP = 3 << 29
 
+#: Longest a chunk should take [s] (one thread): with an automatic chunk size, the measured
+#: per-pose cost (:func:`measure_pose_cost`) caps the chunk so that progress is reported and
+#: cancellation polled every few seconds (ASSUMPTION: 2 s; a chunk's fixed costs are ~10 ms).
+CHUNK_SECONDS = 2.0
+
 #: Bytes of one (configuration, point) cell of the map: the itemsizes of FeasibilityMap.FIELDS.
 CELL_BYTES = sum(dt.itemsize for dt in FeasibilityMap.FIELDS.values())
 
@@ -153,7 +159,7 @@ def map_memory(n_c: int, n_p: int, m: int, u: int, out_of_core: bool = False) ->
     """
     rows = max(1, min(n_c, admission.SELECTION_BLOCK_CELLS // max(n_p, 1)))
     held = 0.0 if out_of_core else float(n_c) * n_p * CELL_BYTES
-    return {f"the feasibility map{', assembled on disk' if out_of_core else ''}":
+    return {"the feasibility map":
             admission.estimate_map_bytes(n_c, n_p, CELL_BYTES, out_of_core=out_of_core,
                                          chunk_bytes=CHUNK_MEMORY_CAP) + 11.0 * 8 * m * u * n_p,
             "Step VII on the map": held + admission.estimate_selection_bytes(n_c, n_p, rows)}
@@ -185,7 +191,7 @@ def estimate_request(problem, path=None, *, out_of_core: bool = False,
             counts[name] = len(getattr(spec, name))
     memory = map_memory(int(cs.n_configs), n_p, m, int(max(n_exits, default=0)), out_of_core)
     return admission.RequestEstimate(counts=counts, memory=memory, n_configs=int(cs.n_configs),
-                                     n_points=n_p)
+                                     n_points=n_p, out_of_core=out_of_core)
 
 
 def prepare(problem, path=None, settings: Optional[MapSettings] = None, *,
@@ -424,8 +430,6 @@ def _default_workers() -> int:
 
 def _subset(ctx: MapContext, configs: np.ndarray, points: np.ndarray) -> MapContext:
     """The context of the sub-map ``configs x points`` (same kernels, same tables)."""
-    import dataclasses
-
     return dataclasses.replace(
         ctx, positions=ctx.positions[points], rotations=ctx.rotations[points],
         inverse=np.ascontiguousarray(ctx.inverse[configs]), r=ctx.r[points],
@@ -451,7 +455,8 @@ def measure_pose_cost(ctx: MapContext, workers: int = 1, *, seed: int = 0,
     computed by :func:`compute_chunk` in ``workers`` chunks on the map's thread pool -- the
     kernels, settings, environment and parallelism of the map itself, so the culled
     constraints and the per-m kernel costs are in the figure. A one-configuration,
-    two-point warm-up first compiles the kernels (JIT time excluded). The sample grows four
+    two-point warm-up with every metric at every pose first compiles all the kernels (JIT
+    time excluded). The sample grows four
     times at each round until it takes ``target_seconds`` or has every configuration;
     fixed per-chunk costs make a small sample's figure an overestimate, never an
     underestimate of the map's rate.
@@ -466,7 +471,12 @@ def measure_pose_cost(ctx: MapContext, workers: int = 1, *, seed: int = 0,
         return 0.0, 0
     rng = np.random.default_rng(seed)
     points = np.unique(np.linspace(0, n_p - 1, min(n_p, SAMPLE_POINTS)).round().astype(np.intp))
-    compute_chunk(_subset(ctx, np.arange(1), points[:2]), 0, 1)       # JIT compilation
+    # JIT compilation of every kernel (also those the culled mode reaches only at poses that
+    # pass the cheap constraints), not timed
+    warm = _subset(ctx, np.arange(1), points[:2])
+    compute_chunk(dataclasses.replace(warm, settings=dataclasses.replace(ctx.settings,
+                                                                         metrics="all")), 0, 1)
+    compute_chunk(warm, 0, 1)
     workers = max(1, int(workers))
     k = min(n_c, workers)
     cap = max(n_c * n_p // 8, k * points.size)
@@ -564,7 +574,8 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
     path : rcdpr.path.Path or PathSpec, optional
         Default the problem's path (:func:`resolve_path`).
     chunk_size : int, optional
-        Configurations per chunk; default :func:`auto_chunk_size` (available memory).
+        Configurations per chunk; default :func:`auto_chunk_size` (available memory), capped
+        by the time estimate at :data:`CHUNK_SECONDS` a chunk.
     workers : int, optional
         Chunks computed concurrently (threads locally, processes for ``scheduler="local"``);
         default all usable cores.
@@ -620,7 +631,8 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
     ctx = prepare(problem, path, settings, out_of_core=bool(out_of_core), progress=progress)
     t_prep = time.perf_counter() - t0
     n_c, n_p, m = ctx.n_configs, ctx.n_points, ctx.n_cables
-    if chunk_size is None:
+    auto_chunks = chunk_size is None
+    if auto_chunks:
         chunk_size = auto_chunk_size(n_c, n_p, m, workers)
     chunk_size = int(chunk_size)
     if chunk_size < 1:
@@ -672,6 +684,11 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
             if on_estimate is not None:
                 on_estimate(estimated)
             estimated.check_time()
+            if auto_chunks and spp > 0:          # progress and cancellation every few seconds
+                by_time = max(1, int(CHUNK_SECONDS / (spp * threads * n_p)))
+                if by_time < chunk_size:
+                    chunk_size = by_time
+                    chunks = plan_chunks(n_c, chunk_size, done_ranges)
             t1 = time.perf_counter()
         if chunks:
             prog = Tracker(progress, STAGE, n_c, "configurations", done=n_done)
