@@ -207,6 +207,11 @@ def log_reporter(log: Callable[[str], None], period: float = 5.0, min_seconds: f
     return call
 
 
+def _count(x: float):
+    """``x`` as an int when it is whole (tqdm shows ``3/8``, not ``3.0/8.0``)."""
+    return int(x) if float(x).is_integer() else float(x)
+
+
 class TerminalProgress:
     """The CLI's consumer: a bar per stage on ``stream`` when it is a terminal, otherwise
     :func:`log_reporter` lines every ``period`` [s]; nothing with ``enabled=False``. Stages
@@ -242,13 +247,15 @@ class TerminalProgress:
                 return                       # a short stage draws no bar
             from tqdm import tqdm
 
-            self._bar = tqdm(total=u.total, desc=u.stage, unit=f" {u.unit}" if u.unit else "it",
-                             file=self.stream, leave=True, dynamic_ncols=True,
+            self._bar = tqdm(total=_count(u.total), desc=u.stage,
+                             unit=f" {u.unit}" if u.unit else "it", file=self.stream,
+                             leave=True, dynamic_ncols=True,
                              bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt}{unit} "
                                         "[{elapsed}<{remaining}]")
-        if u.total != self._bar.total:
-            self._bar.total = u.total
-        self._bar.n = u.done
+            self._bar.start_t -= u.elapsed     # the stage's own elapsed time, not the bar's
+        if _count(u.total) != self._bar.total:
+            self._bar.total = _count(u.total)
+        self._bar.n = _count(u.done)
         self._bar.refresh()
         if u.finished:
             self.close()
