@@ -442,8 +442,10 @@ def _subset(ctx: MapContext, configs: np.ndarray, points: np.ndarray) -> MapCont
 
 #: Path points of the timing sample of :func:`measure_pose_cost` (evenly spread).
 SAMPLE_POINTS = 64
-#: The timing sample grows (x4) until it takes this long [s] or covers the map.
-SAMPLE_SECONDS = 0.25
+#: The timing sample grows (x4) until it takes this long [s] or covers an eighth of the map
+#: (ASSUMPTION: 0.15 s, under 2 % of the bundled outer map's 8 s; on the 12-cable cell two
+#: runs gave 3.3 and 3.5 ms/pose against 4.2 ms/pose measured on 40 full configurations).
+SAMPLE_SECONDS = 0.15
 
 
 def measure_pose_cost(ctx: MapContext, workers: int = 1, *, seed: int = 0,
@@ -456,10 +458,9 @@ def measure_pose_cost(ctx: MapContext, workers: int = 1, *, seed: int = 0,
     kernels, settings, environment and parallelism of the map itself, so the culled
     constraints and the per-m kernel costs are in the figure. A one-configuration,
     two-point warm-up with every metric at every pose first compiles all the kernels (JIT
-    time excluded). The sample grows four
-    times at each round until it takes ``target_seconds`` or has every configuration;
-    fixed per-chunk costs make a small sample's figure an overestimate, never an
-    underestimate of the map's rate.
+    time excluded). The sample grows four times at each round until it takes
+    ``target_seconds``, has every configuration or would pass an eighth of the map's poses
+    (a small map is not computed twice).
 
     Returns
     -------
