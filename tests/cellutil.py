@@ -105,3 +105,34 @@ def write_cell12(directory, *, blocked: bool = False) -> Path:
         text = text.replace(line, line + "\n" + GANTRY.rstrip("\n"))
     (d / "own-cell12.yaml").write_text(text)
     return d / "own-cell12.yaml"
+
+
+#: The shared 12-cable example cell (examples/cells/cell12) and the settings that make it small
+#: enough for a ROS test: 4 of its 540 configurations (one of them covers the short path) and
+#: the two segments C-E-B of its path with 20 points. Robot, obstacles (the L-shaped STL
+#: machine and the cabinet) and task stay as the cell has them.
+SHARED_CELL12 = Path(__file__).resolve().parents[1] / "examples" / "cells" / "cell12"
+SMALL_CELL12 = {"parameters": {"xs": [0.0, 0.5], "zh": [2.6], "zl": [1.0, 1.2], "ys": [0.6]},
+                "segments": [["C", "E"], ["E", "B"]], "n_points": 20}
+
+
+def write_small_cell12(directory) -> Path:
+    """The shared cell12 with :data:`SMALL_CELL12`'s settings, as a user's copy in
+    ``directory`` (``cell12-small.yaml`` and its ``machine.stl``); the YAML's path."""
+    import shutil
+
+    import yaml
+
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    data = yaml.safe_load((SHARED_CELL12 / "cell12.yaml").read_text())
+    for name, values in SMALL_CELL12["parameters"].items():
+        data["layout"]["parameters"][name]["values"] = values
+    path = data["path"]
+    used = {v for seg in SMALL_CELL12["segments"] for v in seg}
+    path["via_points"] = {k: v for k, v in path["via_points"].items() if k in used}
+    path["segments"], path["n_points"] = SMALL_CELL12["segments"], SMALL_CELL12["n_points"]
+    data["name"] = "cell12-small"
+    shutil.copy(SHARED_CELL12 / "machine.stl", d / "machine.stl")
+    (d / "cell12-small.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
+    return d / "cell12-small.yaml"

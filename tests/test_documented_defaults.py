@@ -57,9 +57,13 @@ def _default(node, imports: dict):
     try:
         return ast.literal_eval(node)
     except ValueError:
+        import importlib
         if isinstance(node, ast.Name) and imports.get(node.id, "").startswith("rcdpr."):
-            import importlib
             return getattr(importlib.import_module(imports[node.id]), node.id)
+        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) \
+                and imports.get(node.value.id, "").startswith("rcdpr"):   # admission.X
+            module = importlib.import_module(f"{imports[node.value.id]}.{node.value.id}")
+            return getattr(module, node.attr)
         raise
 
 

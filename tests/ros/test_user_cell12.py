@@ -1,8 +1,10 @@
 """A user's own 12-cable cell over ROS with one setting: ``rcdpr bringup --with-drivers --robot
 CELL.yaml``, then the stock cell controller ``--case CELL.yaml`` plans and executes it.
 
-The cell (tests/cellutil.py: a YAML and an STL beside it in the user's directory, not a bundled
-case) is named once, on the bringup command line: every node runs on it (the feasibility and
+The cell is the shared 12-cable example cell (examples/cells/cell12: an L-shaped STL machine
+and a cabinet) with small settings (tests/cellutil.py, ``write_small_cell12``: 4 of its
+configurations, 20 points of its path), copied as a user keeps it: a YAML and the STL beside it
+in the user's own directory, not a bundled case. It is named once, on the bringup command line: every node runs on it (the feasibility and
 planner nodes resolve the controller's ``--case`` inside the cell's directory, which
 ``--robot`` added to their ``data_dirs``; the executor and both simulated drivers read the same
 robot). The costs then agree across every output, in the same names and units
@@ -18,16 +20,17 @@ import signal
 
 import pytest
 
-from cellutil import write_cell12
+from cellutil import write_cell12, write_small_cell12
 from rcdpr.planning.costs import REPORTED_COSTS
 
 pytestmark = pytest.mark.ros
 
-SETTINGS = ["--objective", "mu1", "--planner", "paper", "--h1", "1", "--h2", "0.05"]
+#: the exact planner for mu2: one reconfiguration (4 pulleys move) on this cell (measured)
+SETTINGS = ["--planner", "exact", "--h1", "1", "--h2", "0.0"]
 
 
 def test_bringup_robot_runs_a_users_12_cable_cell_end_to_end(procs, tmp_path, capsys):
-    cell = write_cell12(tmp_path / "my-cells")
+    cell = write_small_cell12(tmp_path / "my-cells")
     cache, bags, out = tmp_path / "maps", tmp_path / "bags", tmp_path / "out"
     procs.python("bringup", "-m", "rcdpr", "bringup", "--with-drivers", "--robot", str(cell),
                  "-p", f"feasibility_node.cache_dir={cache}", "-p", "feasibility_node.workers=1",
@@ -39,17 +42,20 @@ def test_bringup_robot_runs_a_users_12_cable_cell_end_to_end(procs, tmp_path, ca
     log = procs.log("bringup")
     assert f"robot {cell}" in log
     # every node on the user's robot: the executor and the winch driver say so
-    assert "executor ready: robot own-cell12 (12 cables" in log
+    assert "executor ready: robot cell12-small (12 cables" in log
     assert "sim winch driver ready (12 cables" in log
     cc = procs.python("cc", "-m", "rcdpr_planner.cell_controller", "--case", str(cell),
-                      *SETTINGS, "--task-id", "cell12", "--out", str(out))
+                      "--objective", "mu2", *SETTINGS, "--task-id", "cell12", "--out", str(out))
     assert cc.wait(180) == 0, procs.log("cc") + procs.log("bringup")[-3000:]
     s = json.loads((out / "summary.json").read_text())
-    assert s["outcome"] == "succeeded" and s["n_points"] == 16, s
-    assert s["steps_done"] == s["n_steps"] and s["last_point"] == 15
+    assert s["outcome"] == "succeeded" and s["n_points"] == 20, s
+    assert s["steps_done"] == s["n_steps"] and s["last_point"] == 19
+    assert s["n_reconfigurations"] >= 1 and s["exit_point_changes"] >= 1, s
     assert procs.stop("bringup", signal.SIGINT, timeout=30.0) == 0
     log = procs.log("bringup")
     # the winch driver checked the 12 cables of this robot against its own kinematics
+    acks = [ln for ln in log.splitlines() if "rcdpr_sim_pulley_driver" in ln and "ack task=" in ln]
+    assert len(acks) == s["exit_point_changes"] and all("success=True" in a for a in acks), acks
     stats = [ln for ln in log.splitlines() if "winch stats" in ln]
     assert stats and "mismatches=0 " in stats[-1] and "checked=0 " not in stats[-1], stats[-3:]
 
@@ -58,8 +64,8 @@ def test_bringup_robot_runs_a_users_12_cable_cell_end_to_end(procs, tmp_path, ca
     from rcdpr.cli import main
     cli_out = tmp_path / "cli"
     capsys.readouterr()
-    assert main(["plan", str(cell), "--cost", "mu1", "--planner", "paper", "--h1", "1",
-                 "--h2", "0.05", "--cache-dir", str(cache), "--out", str(cli_out)]) == 0
+    assert main(["plan", str(cell), "--cost", "mu2", *SETTINGS, "--cache-dir", str(cache),
+                 "--out", str(cli_out)]) == 0
     table = capsys.readouterr().out.splitlines()
     names = [name for name, *_ in REPORTED_COSTS]
     head = next(i for i, ln in enumerate(table) if ln.startswith("mu1 [-]"))
@@ -74,6 +80,7 @@ def test_bringup_robot_runs_a_users_12_cable_cell_end_to_end(procs, tmp_path, ca
         want = str(cli_files[name]) if name == "mu1" else f"{cli_files[name]:.4g}"
         assert printed[name] == want, (name, table[head:head + 2])
     assert 1e-3 < cli_files["mu3_mm"] < 100.0          # millimetres, not metres
+    assert cli_files["mu5"] > 1.5 * cli_files["mu5_paper"]   # two definitions, two names
 
 
 def test_no_plan_over_ros_names_the_mesh_in_fields(procs, client, tmp_path):
