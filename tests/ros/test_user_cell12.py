@@ -35,7 +35,7 @@ def test_bringup_robot_runs_a_users_12_cable_cell_end_to_end(procs, tmp_path, ca
     procs.python("bringup", "-m", "rcdpr", "bringup", "--with-drivers", "--robot", str(cell),
                  "-p", f"feasibility_node.cache_dir={cache}", "-p", "feasibility_node.workers=1",
                  "-p", f"planner_node.cache_dir={cache}", "-p", f"rcdpr_executor.bag_dir={bags}",
-                 "--stop-timeout", "5")
+                 "-p", "rcdpr_sim_pulley_driver.delay=0.05", "--stop-timeout", "5")
     for line in ("feasibility_node ready", "planner_node ready", "executor ready",
                  "sim pulley driver ready", "sim winch driver connected"):
         procs.wait_for_log("bringup", line, timeout=120.0)
@@ -55,7 +55,8 @@ def test_bringup_robot_runs_a_users_12_cable_cell_end_to_end(procs, tmp_path, ca
     log = procs.log("bringup")
     # the winch driver checked the 12 cables of this robot against its own kinematics
     acks = [ln for ln in log.splitlines() if "rcdpr_sim_pulley_driver" in ln and "ack task=" in ln]
-    assert len(acks) == s["exit_point_changes"] and all("success=True" in a for a in acks), acks
+    moves = [a for a in acks if "cable=255" not in a]      # 255: the step 0 request (no move)
+    assert len(moves) == s["exit_point_changes"] and all("success=True" in a for a in acks), acks
     stats = [ln for ln in log.splitlines() if "winch stats" in ln]
     assert stats and "mismatches=0 " in stats[-1] and "checked=0 " not in stats[-1], stats[-3:]
 
