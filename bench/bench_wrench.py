@@ -5,7 +5,13 @@ threads), capacity_margin_reference, one LP per required-wrench vertex, pycapaci
 hyper_plane_shift_method, min_norm_tensions (fast) and min_norm_tensions_qp (OSQP), and the
 scaling of the fast kernels with the batch size. Prints markdown tables.
 
-    PYTHONPATH=src python bench/bench_wrench.py [--max-batch 1000000] [--repeat 3]
+    PYTHONPATH=src python bench/bench_wrench.py [--max-batch 1000000] [--repeat 3] [--only-m]
+
+Then a per-m table (m = 6, 8, 10, 12, 16, 20 cables, a generic suspended robot): capacity margin
+and minimum-norm tensions, fast kernels against the references (numpy per-subset SVD, OSQP per
+pose -- the code paths every m > 8 pose took before the any-m kernels) and pycapacity, with the
+C(m, 5) work ratio. Times: "CPU" is the thread CPU time of the 1-thread kernel (insensitive to
+other jobs on a shared machine), "wall" the wall time with all threads.
 
 The numba JIT time is reported separately: "cold" = compile with an empty cache (measured in a
 subprocess with a temporary NUMBA_CACHE_DIR), "first call" = load from the on-disk cache
@@ -15,6 +21,7 @@ subprocess with a temporary NUMBA_CACHE_DIR), "first call" = load from the on-di
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import subprocess
 import sys
@@ -96,12 +103,121 @@ def jit_times():
     return out
 
 
+def ring_robot(m: int, n: int, seed: int = 0):
+    """A generic suspended robot with m cables and n random poses: W (n, 6, m), bounds, vertices, r_g.
+
+    Exit points alternate between a ring at 4 m and one at 0.3 m (radius 2 m, 0.2 m noise per
+    pose); anchors on a 0.2 m platform ring, twisted +-25 deg; 80 kg; 4 required vertices
+    (fx, fy = +-30 N); bounds 10..(20..2000 N scaled with 8 / m so every m has both outcomes).
+    """
+    rng = np.random.default_rng(seed)
+    ang = np.deg2rad(np.arange(m) * 360 / m)
+    high = np.arange(m) % 3 != 1
+    A0 = np.column_stack([2.0 * np.cos(ang), 2.0 * np.sin(ang), np.where(high, 4.0, 0.3)])
+    angb = ang + np.deg2rad(25) * (-1.0) ** np.arange(m)
+    b = np.column_stack([0.2 * np.cos(angb), 0.2 * np.sin(angb), np.where(high, 0.1, -0.1)])
+    A = A0 + rng.normal(0, 0.2, (n, m, 3))
+    t = np.column_stack([rng.uniform(-1.2, 1.2, n), rng.uniform(-1.2, 1.2, n), rng.uniform(1.2, 2.8, n)])
+    g = statics.cable_geometry(A, t, np.eye(3), b)
+    lo = np.full(m, 10.0)
+    hi = lo + 2000.0 * (8.0 / m) ** 1.5
+    wg = np.array([0.0, 0.0, -80 * 9.81, 0.0, 0.0, 0.0])
+    verts = np.array([wg + [fx, fy, 0, 0, 0, 0] for fx in (-30.0, 30.0) for fy in (-30.0, 30.0)])
+    rg = float(np.sqrt(np.mean(np.sum(b ** 2, axis=1))))
+    return statics.wrench_matrix(g.unit, g.r), lo, hi, verts, wg, rg
+
+
+def cpu_time(f, repeat):
+    """Best thread CPU time of ``f()`` over ``repeat`` runs [s] (1-thread kernels)."""
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.thread_time()
+        f()
+        best = min(best, time.thread_time() - t0)
+    return best
+
+
+def per_m_table(repeat: int, ms=(6, 8, 10, 12, 16, 20)):
+    """Per-m markdown table of the capacity margin and tension kernels (see the module docstring)."""
+    import warnings
+
+    try:
+        from pycapacity.algorithms import hyper_plane_shift_method
+    except ImportError:  # pragma: no cover
+        hyper_plane_shift_method = None
+    print("## any cable count m: µs per pose, fast kernels vs references\n")
+    print(f"Generic suspended robot (`ring_robot`), 4 required vertices; load average at start "
+          f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} cores. Margin reference = numpy SVD per "
+          "5-column subset, tensions reference = one OSQP problem per pose: before the any-m "
+          "kernels every m > 8 pose took these two paths. pycapacity = "
+          "`hyper_plane_shift_method` + the margin over the vertices, one pose at a time.\n")
+    print("| m | C(m, 5) | ratio to m = 8 | margin fast CPU 1 thr | margin fast wall all thr | "
+          "margin sign-only wall | margin reference | pycapacity | tensions fast CPU 1 thr | "
+          "tensions fast wall all thr | tensions OSQP | feasible | max abs diff margin / tensions |")
+    print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |")
+    for m in ms:
+        facets = math.comb(m, 5)
+        n = int(min(20_000, max(100, 3e6 / facets)))
+        W, lo, hi, verts, wg, rg = ring_robot(m, n, seed=m)
+        margin = lambda Wb, **kw: wrench.capacity_margin(Wb, lo, hi, verts, rg, **kw)  # noqa: E731
+        tens = lambda Wb, **kw: wrench.min_norm_tensions(Wb, wg, lo, hi, **kw)  # noqa: E731
+        margin(W[:8], threads=1)
+        margin(W[:8], sign_only=True)
+        margin(W)  # compile / load every path first
+        tens(W[:8], threads=1)
+        tens(W)
+        m1 = cpu_time(lambda: margin(W, threads=1), repeat) / n
+        mp = timeit(lambda: margin(W), repeat) / n
+        ms_ = timeit(lambda: margin(W, sign_only=True), repeat) / n
+        n_ref = int(max(2, min(500, 3e4 / facets)))
+        S = margin(W[:n_ref])
+        t0 = time.perf_counter()
+        Sr = wrench.capacity_margin_reference(W[:n_ref], lo, hi, verts, rg)
+        mref = (time.perf_counter() - t0) / n_ref
+        fin = np.isfinite(Sr)
+        dm = float(np.max(np.abs(S[fin] - Sr[fin]))) if fin.any() else float("nan")
+        pyc = float("nan")
+        if hyper_plane_shift_method is not None:
+            n_pyc = int(max(1, min(50, 2000 / facets)))
+            Wn = wrench.normalize_wrench_matrix(W[:n_pyc], rg)
+            X = -wrench.normalize_wrench(verts, rg)
+            t0 = time.perf_counter()
+            for p in range(n_pyc):
+                H, d = hyper_plane_shift_method(Wn[p], lo, hi)
+                H, d = np.asarray(H), np.asarray(d).ravel()
+                np.min((d[:, None] - H @ X.T) / np.linalg.norm(H, axis=1)[:, None])
+            pyc = (time.perf_counter() - t0) / n_pyc
+        nt = max(n, 20_000)
+        Wt = np.concatenate([W] * int(np.ceil(nt / n)))[:nt]
+        t1 = cpu_time(lambda: tens(Wt, threads=1), repeat) / nt
+        tp = timeit(lambda: tens(Wt), repeat) / nt
+        nq = 100
+        tau, ok = tens(W[:nq])
+        t0 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            tq, okq = wrench.min_norm_tensions_qp(W[:nq], wg, lo, hi)
+        tqp = (time.perf_counter() - t0) / nq
+        both = ok & okq
+        dt = float(np.max(np.abs(tau[both] - tq[both]))) if both.any() else float("nan")
+        feas = float(np.mean(S > 0))
+        print(f"| {m} | {facets:,} | {facets / 56:.3g} | {m1 * 1e6:.3g} | {mp * 1e6:.3g} | {ms_ * 1e6:.3g} | "
+              f"{mref * 1e6:,.0f} | {pyc * 1e6:,.0f} | {t1 * 1e6:.3g} | {tp * 1e6:.3g} | {tqp * 1e6:,.0f} | "
+              f"{100 * feas:.0f} % | {dm:.1e} N / {dt:.1e} N |")
+    print(f"\nload average at end: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores. The margin "
+          "difference is against the numpy reference (N, normalized units of eq. 21), the tension "
+          "difference against OSQP (its tolerance 1e-10 relative, polished).\n")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--max-batch", type=int, default=1_000_000)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--no-jit", action="store_true", help="skip the cold-compile subprocesses")
+    parser.add_argument("--only-m", action="store_true", help="only the per-m table")
     args = parser.parse_args()
+    if args.only_m:
+        return per_m_table(args.repeat)
     import numba
 
     nthreads = numba.get_num_threads()
@@ -192,7 +308,8 @@ def main():
         print(f"| {s} | {m1 / s * 1e6:.3g} | {mp / s * 1e6:.3g} | {t1 / s * 1e6:.3g} | {tp / s * 1e6:.3g} | {mp:.3g} |")
         Ws = None  # free the batch before the next size
     print(f"\nload average at end: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores "
-          "(other processes compete for the cores: compare the 1-thread rows)")
+          "(other processes compete for the cores: compare the 1-thread rows)\n")
+    per_m_table(args.repeat)
 
 
 if __name__ == "__main__":

@@ -141,7 +141,7 @@ def test_margin_matches_pycapacity():
 
 @pytest.mark.parametrize("m", [6, 7, 9, 10])
 def test_fast_margin_matches_reference_general_m(m):
-    """Null-space dimensions k = 0, 1, 3, 4 (generalized cross product by determinants), random bounds."""
+    """Null-space dimensions k = 0, 1 (per-subset kernel) and 3, 4 (facet tree), random bounds."""
     rng = np.random.default_rng(100 + m)
     n = 150
     anchors = rng.uniform(-0.3, 0.3, (m, 3))
@@ -396,7 +396,7 @@ def suspended_scene(m, n, rng):
 
 @pytest.mark.parametrize("m", [6, 7, 9])
 def test_tensions_other_null_space_dims_match_osqp_and_kkt(m):
-    """k = m - 6 = 0, 1 (exact kernel) and 3 (delegated to the QP)."""
+    """k = m - 6 = 0, 1 (closed forms) and 3 (Goldfarb–Idnani dual method)."""
     rng = np.random.default_rng(m)
     n = 120
     W = suspended_scene(m, n, rng)
@@ -417,8 +417,8 @@ def test_tensions_other_null_space_dims_match_osqp_and_kkt(m):
 
 def test_tensions_rank_deficient():
     """rank W = 5 (v1 = v3, v2 = v4): generically no exact solution of eq. 3 -> NaN; with the
-    platform in the plane x = v1 the weight is in the range of W -> delegated to the QP,
-    whose answer agrees with the LP."""
+    platform in the plane x = v1 the weight is in the range of W -> solved in the 3-dim null
+    space by the dual method (no QP fallback), agreeing with the LP and OSQP."""
     W, A, t = outer_sample(200, seed=21, shared="rank5")
     tau, ok = wrench.min_norm_tensions(W, W_G, TAU_MIN, TAU_MAX)
     assert not ok.any() and np.all(np.isnan(tau))
@@ -428,13 +428,17 @@ def test_tensions_rank_deficient():
     status = np.empty(len(W2), np.int8)
     K.tensions_serial(np.ascontiguousarray(W2), -W_G[None], TAU_MIN, TAU_MAX, wrench.RANK_TOL,
                       np.empty((len(W2), 8)), status)
-    assert np.all(status == K.FALLBACK)
+    assert not np.any(status == K.FALLBACK)
     idx = np.arange(0, 200, 10)
     tau2, ok2 = wrench.min_norm_tensions(W2[idx], W_G, TAU_MIN, TAU_MAX)
     slack = np.array([lp_slack(W2[p], TAU_MIN, TAU_MAX, W_G) for p in idx])
     dec = np.abs(slack) > 1e-6 * SCALE
     assert np.array_equal(ok2[dec], slack[dec] > 0)
     assert np.all(np.abs(np.einsum("nij,nj->ni", W2[idx][ok2], tau2[ok2]) + W_G) < 1e-5)
+    tq, okq = wrench.min_norm_tensions_qp(W2[idx], W_G, TAU_MIN, TAU_MAX)
+    both = ok2 & okq
+    assert both.sum() > 3
+    assert_allclose(tau2[both], tq[both], rtol=1e-6, atol=1e-6 * SCALE)
 
 
 def test_tensions_shapes_threads_and_per_pose_wrench():

@@ -79,12 +79,29 @@ MAX_OBJECTS = 10_000
 #: Bytes of one mesh file (``environment.objects[k].file``), checked before reading it.
 MAX_MESH_BYTES = 256 * 2 ** 20
 
+#: Cables m (``robot.anchors``). Below 6 a 6-DoF platform cannot be fully constrained (rank
+#: W < 6: never wrench feasible). Above 24 the capacity margin's C(m, 5) facets per pose
+#: (42,504 at m = 24, 9.7x m = 16, a few ms per pose and core, BENCHMARKS.md) make even a
+#: 10^5-pose map take many core-minutes, growing like C(m, 5): the bound keeps the work per
+#: pose bounded (rcdpr.constraints.wrench).
+MIN_CABLES = 6
+MAX_CABLES = 24
+
 #: ``{name: bound}``, for the documentation and the nodes' parameter descriptions.
 LIMITS = {
     "path_points": MAX_PATH_POINTS, "via_points": MAX_VIA_POINTS, "segments": MAX_SEGMENTS,
     "parameter_values": MAX_PARAMETER_VALUES, "configurations": MAX_CONFIGURATIONS,
-    "objects": MAX_OBJECTS, "mesh_bytes": MAX_MESH_BYTES,
+    "objects": MAX_OBJECTS, "mesh_bytes": MAX_MESH_BYTES, "cables": MAX_CABLES,
 }
+
+
+def cable_count_error(m: int) -> Optional[str]:
+    """The one-line refusal of an unsupported cable count m, or None when m is supported."""
+    if MIN_CABLES <= m <= MAX_CABLES:
+        return None
+    why = ("a 6-DoF platform needs at least 6" if m < MIN_CABLES else
+           f"C({m}, 5) = {math.comb(m, 5):,} capacity-margin facets per pose is unbounded work")
+    return f"{m} cables: rcdpr supports {MIN_CABLES} to {MAX_CABLES} cables ({why})"
 
 
 class AdmissionError(ProblemError):

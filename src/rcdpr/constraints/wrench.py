@@ -30,12 +30,14 @@ from __future__ import annotations
 
 import functools
 import itertools
+import math
 import warnings
 from typing import Optional
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from rcdpr.admission import MAX_CABLES, MIN_CABLES
 from rcdpr.errors import ProblemError
 from rcdpr.constraints.validation import as_float_array
 
@@ -48,6 +50,10 @@ RANK_TOL = 1e-10
 DEGENERATE_TOL = 1e-12
 #: Smaller batches run the serial kernel: waking the thread pool costs more than it saves.
 _PARALLEL_MIN_BATCH = 2048
+#: ... measured in facets (poses x C(m, 5)) for the capacity margin: 2048 poses at m = 8.
+_PARALLEL_MIN_FACETS = 2048 * 56
+#: Largest m of the per-subset null-space kernel; above it the facet tree is faster.
+_SUBSET_KERNEL_MAX_M = 8
 
 
 # --------------------------------------------------------------------------- validation
@@ -56,8 +62,11 @@ def _check_wrench_matrix(W: ArrayLike) -> np.ndarray:
     Wa = as_float_array(W, "W")
     if Wa.ndim < 2 or Wa.shape[-2] != 6:
         raise ProblemError("W", f"expected shape (..., 6, m), got {Wa.shape}")
-    if Wa.shape[-1] < 6:
+    if Wa.shape[-1] < MIN_CABLES:
         raise ProblemError("W", f"needs at least 6 cables (columns) for 6 DoF, got m = {Wa.shape[-1]}")
+    if Wa.shape[-1] > MAX_CABLES:
+        raise ProblemError("W", f"m = {Wa.shape[-1]} cables (columns) is more than the supported "
+                                f"{MAX_CABLES}")
     return Wa
 
 
@@ -140,11 +149,12 @@ def _complement_subsets(m: int) -> np.ndarray:
 
 # --------------------------------------------------------------------------- capacity margin
 def capacity_margin(W: ArrayLike, tau_min: ArrayLike, tau_max: ArrayLike, wrench_vertices: ArrayLike,
-                    r_g: float, *, threads: Optional[int] = None) -> np.ndarray:
+                    r_g: float, *, threads: Optional[int] = None, sign_only: bool = False) -> np.ndarray:
     """Capacity margin of eq. 19 (with eqs. 20–21), fast compiled kernel.
 
-    Hyperplane-shifting method through the null-space (Gale dual) trick, see
-    :mod:`rcdpr.constraints._wrench_kernels`; agrees with :func:`capacity_margin_reference`.
+    Hyperplane-shifting method, see :mod:`rcdpr.constraints._wrench_kernels`: for m <= 8 every
+    5-column subset through the null-space (Gale dual) trick, for m > 8 the tree of shared
+    column prefixes; agrees with :func:`capacity_margin_reference`.
 
     Parameters
     ----------
@@ -162,7 +172,12 @@ def capacity_margin(W: ArrayLike, tau_min: ArrayLike, tau_max: ArrayLike, wrench
         pool (avoids oversubscription; also, unlike the ``omp``/``tbb`` layers — this
         environment resolves to ``omp``, where concurrent calls from several Python threads were
         checked to give identical results — numba's fallback ``workqueue`` layer must not be
-        entered concurrently). Batches below 2048 poses always run serially.
+        entered concurrently). Batches below 2048 poses (at m = 8; 2048 x 56 / C(m, 5) poses
+        in general) always run serially.
+    sign_only : bool
+        For m > 8: stop at the first facet that a required wrench violates. A margin ``> 0``
+        is still exact; a margin ``<= 0`` is then only an upper bound (still ``<= 0``, so the
+        sign, i.e. wrench feasibility, is exact). For m <= 8 the exact margin is returned.
 
     Returns
     -------
@@ -187,16 +202,23 @@ def capacity_margin(W: ArrayLike, tau_min: ArrayLike, tau_max: ArrayLike, wrench
     lead = Wa.shape[:-2]
     Wf = np.ascontiguousarray(Wa.reshape(-1, 6, m))  # normalized inside the kernel (eq. 20)
     X = np.ascontiguousarray(-normalize_wrench(verts, rg))
-    subsets = _complement_subsets(m)
     n = Wf.shape[0]
     out = np.empty(n)
     if n == 0:
         return out.reshape(lead)
-    if nthreads == 1 or n < _PARALLEL_MIN_BATCH:
-        K.margin_serial(Wf, 1.0 / rg, lo, hi, X, subsets, RANK_TOL, DEGENERATE_TOL, out)
+    serial = nthreads == 1 or n * math.comb(m, 5) < _PARALLEL_MIN_FACETS
+    if m <= _SUBSET_KERNEL_MAX_M:
+        subsets = _complement_subsets(m)
+        if serial:
+            K.margin_serial(Wf, 1.0 / rg, lo, hi, X, subsets, RANK_TOL, DEGENERATE_TOL, out)
+        else:
+            _run_parallel(K.margin_parallel, nthreads, (Wf, 1.0 / rg, lo, hi, X, subsets, RANK_TOL,
+                                                        DEGENERATE_TOL, min(n, 8 * nthreads), out))
+    elif serial:
+        K.margin_tree_serial(Wf, 1.0 / rg, lo, hi, X, RANK_TOL, DEGENERATE_TOL, bool(sign_only), out)
     else:
-        _run_parallel(K.margin_parallel, nthreads,
-                      (Wf, 1.0 / rg, lo, hi, X, subsets, RANK_TOL, DEGENERATE_TOL, min(n, 8 * nthreads), out))
+        _run_parallel(K.margin_tree_parallel, nthreads, (Wf, 1.0 / rg, lo, hi, X, RANK_TOL, DEGENERATE_TOL,
+                                                         bool(sign_only), min(n, 8 * nthreads), out))
     return out.reshape(lead)
 
 
@@ -316,9 +338,12 @@ def min_norm_tensions(W: ArrayLike, w_e: ArrayLike, tau_min: ArrayLike, tau_max:
     ``||tau||^2 = ||tau_p||^2 + ||lambda||^2`` and the answer is the point of the interval /
     convex polygon ``{lambda : tau_min <= tau_p + Z lambda <= tau_max}`` closest to the origin,
     found exactly (origin; else the feasible projections onto violated constraint lines;
-    else the best feasible vertex). ``m > 8`` and rank-deficient but consistent systems are
-    delegated to :func:`min_norm_tensions_qp`; rank-deficient inconsistent ones (no exact
-    solution of eq. 3) have no solution.
+    else the best feasible vertex). For ``k > 2`` (``m > 8``) and for rank-deficient but
+    consistent systems (null space of dimension ``m - rank W``) the same least-distance
+    problem is solved exactly by the Goldfarb–Idnani dual active-set method in the null-space
+    coordinates (compiled, see :mod:`rcdpr.constraints._wrench_kernels`);
+    rank-deficient inconsistent systems (no exact solution of eq. 3) have no solution.
+    :func:`min_norm_tensions_qp` is the reference.
 
     Parameters
     ----------

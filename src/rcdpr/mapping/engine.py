@@ -30,7 +30,9 @@ but exploits the structure of a layout parametrization:
        the cheap constraints (interference, environment; computed everywhere, their bits are
        exact) are applied first; the capacity margin is computed only where both pass (NaN
        elsewhere), tensions and pose errors only where moreover the margin is > 0 (NaN
-       elsewhere). The wrench bit is then exact on the poses with a margin, the pose-error bit
+       elsewhere). For m > 8 the margin kernel stops at the first violated facet
+       (``sign_only``): a margin <= 0 is then an upper bound (still <= 0), a positive one is
+       exact. The wrench bit is then exact on the poses with a margin, the pose-error bit
        on the poses with a positive margin, and unset elsewhere ("not evaluated"). The cost
        functions only need the metrics where ``F = 1``, which both modes give identically.
        About 4-6x faster on the outer case (most poses fail a cheap constraint), hence the
@@ -286,7 +288,8 @@ def compute_chunk(ctx: MapContext, start: int, stop: int) -> dict:
         sel = np.flatnonzero(keep.reshape(-1))
         W = np.empty((sel.size, 6, m))
         K.gather_wrench_at(ctx.wtab, inv, sel, W)
-    margin_w = (np.asarray(wrench.capacity_margin(W, c["tau_min"], c["tau_max"], c["required"], c["r_g"]),
+    margin_w = (np.asarray(wrench.capacity_margin(W, c["tau_min"], c["tau_max"], c["required"], c["r_g"],
+                                                  sign_only=sel is not None),
                            float).reshape(-1) if W.shape[0] else np.zeros(0))
     if sel is None:
         margin = margin_w.reshape(nc, n_p)

@@ -35,7 +35,7 @@ __all__ = ["MapSettings", "KERNEL_VERSION", "KERNEL_MODULES", "kernel_version", 
            "resolve_path", "key_material", "map_key"]
 
 #: Version of the map engine's arithmetic; part of every map key (bump on any change of results).
-KERNEL_VERSION = "feasibility-1"
+KERNEL_VERSION = "feasibility-2"
 
 #: Modules (under ``rcdpr.``) whose source the numbers of a map depend on; their source hash is
 #: part of :func:`kernel_version`, so that any edit of a kernel invalidates the cached maps.

@@ -8,6 +8,7 @@ from typing import Annotated, Any, Literal, Optional
 import numpy as np
 from pydantic import BeforeValidator, Field, model_validator
 
+from rcdpr.admission import cable_count_error
 from rcdpr.errors import ProblemError
 from rcdpr.parsing import NOT_BOOL
 from rcdpr.model.fields import PositiveFloat, ScalarOrList, Vec3, _readonly, _set, _Strict, _to_list
@@ -51,6 +52,9 @@ class Robot(_Strict):
     def _derive(self):
         anchors = np.asarray(self.anchors, dtype=float)
         m = anchors.shape[0]
+        refusal = cable_count_error(m)  # before anything of size m^2 (or C(m, 5)) is made
+        if refusal:
+            raise ProblemError("anchors", refusal)
         if self.n_cables is not None and self.n_cables != m:
             raise ProblemError("anchors", f"has {m} rows but n_cables is {self.n_cables}")
         _set(self, "n_cables", m)
