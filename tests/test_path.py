@@ -169,8 +169,8 @@ def test_fleury_and_networkx_both_valid_same_length(seed):
         t_f = fleury(aug.counts, start, g.n)
         t_n = networkx_trail(aug.counts, start, g.n)
         assert is_euler_trail(t_f, aug.counts) and is_euler_trail(t_n, aug.counts)
-        lf = sum(g.euclid[a, b] for a, b in zip(t_f[:-1], t_f[1:]))
-        ln = sum(g.euclid[a, b] for a, b in zip(t_n[:-1], t_n[1:]))
+        lf = sum(g.length(a, b) for a, b in zip(t_f[:-1], t_f[1:]))
+        ln = sum(g.length(a, b) for a, b in zip(t_n[:-1], t_n[1:]))
         assert lf == pytest.approx(length) and ln == pytest.approx(length)
         assert (t_f[0] == t_f[-1]) == (aug.ends is None) == (t_n[0] == t_n[-1])
     # route 0 is Fleury's trail on the first augmentation
@@ -502,3 +502,103 @@ def test_cli_bad_input_exits_2(tmp_path, capsys):
     assert main(["path", str(bad), "--out", str(tmp_path)]) == 2
     assert "path.segments[0]" in capsys.readouterr().err
     assert main(["path", str(CASES / "tubular-outer.path.yaml"), "--route", "-1"]) == 2
+
+
+# ------------------------------------------------------------------ bounded work (hostile paths)
+def _chain(n):
+    via = {f"p{k}": [k * 0.01, (k % 7) * 0.01, 0.0] for k in range(n)}
+    return spec(via, [[f"p{k}", f"p{k + 1}"] for k in range(n - 1)], n_points=2 * n)
+
+
+def test_long_chain_is_iterative_and_sparse():
+    """A 3,000-via-point chain: no recursion (it ended in RecursionError) and no via x via
+    array (3,000^2 x 3 floats = 216 MB; 10,000 via points needed 2.4 GB)."""
+    import sys
+    import tracemalloc
+    s = _chain(3000)
+    old = sys.getrecursionlimit()
+    tracemalloc.start()
+    sys.setrecursionlimit(300)
+    try:
+        p = build_path(s)
+    finally:
+        sys.setrecursionlimit(old)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+    assert peak < 40e6
+    assert p.route == [f"p{k}" for k in range(3000)] and p.route_options == 2
+
+
+def test_euler_trail_is_fleurys_trail():
+    """Hierholzer (lowest edge first, O(E log E)) gives exactly Fleury's lexicographic trail."""
+    from rcdpr.path.route import euler_trail
+    for seed in range(400):
+        _check_euler_trail(np.random.default_rng(seed), euler_trail)
+
+
+def _check_euler_trail(rng, euler_trail):
+    n = int(rng.integers(2, 9))
+    counts: dict = {}
+    for _ in range(int(rng.integers(1, 14))):
+        a, b = sorted(rng.choice(n, 2, replace=False).tolist())
+        counts[(a, b)] = counts.get((a, b), 0) + 1
+    g = nx.MultiGraph()
+    for (a, b), k in counts.items():
+        g.add_edges_from([(a, b)] * k)
+    odd = [v for v in g.nodes if g.degree(v) % 2]
+    if not nx.is_connected(g) or len(odd) not in (0, 2):
+        return
+    start = int(rng.choice(odd if odd else list(g.nodes)))
+    t = euler_trail(counts, start, n)
+    assert t == fleury(counts, start, n) and is_euler_trail(t, counts)
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("start", [None, "v1"])
+def test_dummy_vertex_matching_finds_the_optimal_ends(seed, start, monkeypatch):
+    """Above TIE_ENUM_MAX_T the trail ends come from one matching with dummy vertices; the
+    route length equals the exhaustive search over every pair of ends (itself checked against
+    brute force above)."""
+    import rcdpr.path.route as route
+    via, segs = random_graph(700 + seed, n_v=7, n_e=9 + seed % 4)
+    kw = dict(closed=False) if start is None else dict(closed=False, start=start)
+    exact = build_path(spec(via, segs, **kw))
+    monkeypatch.setattr(route, "TIE_ENUM_MAX_T", 0)
+    fast = build_path(spec(via, segs, **kw))
+    assert fast.length == pytest.approx(exact.length, rel=1e-12)
+    if start is not None:
+        assert fast.route[0] == start
+
+
+def test_too_many_odd_via_points_refused_naming_the_limit(monkeypatch):
+    import rcdpr.path.route as route
+    monkeypatch.setattr(route, "MAX_ODD_VIA_POINTS", 4)
+    via = {"c": [0, 0, 0], **{f"l{k}": [np.cos(k), np.sin(k), 0.0] for k in range(6)}}
+    s = spec(via, [["c", f"l{k}"] for k in range(6)])
+    with pytest.raises(PathError, match=r"segments: 6 via points .* at most 4"):
+        build_path(s)
+
+
+def test_path_has_a_deadline_and_a_cancel_flag():
+    from rcdpr.deadline import Deadline
+    from rcdpr.errors import Cancelled, DeadlineExceeded
+    s = _chain(400)
+    with pytest.raises(Cancelled, match="path"):
+        build_path(s, should_cancel=lambda: True)
+    d = Deadline("path", 1e-9)
+    with pytest.raises(DeadlineExceeded):
+        build_path(s, should_cancel=d)
+
+
+def test_route_enumeration_is_work_bounded(monkeypatch):
+    import rcdpr.path.route as route
+    s = load_path_spec(CASES / "tubular-inner.path.yaml")
+    full = build_path(s)
+    monkeypatch.setattr(route, "ROUTE_ENUM_WORK", 50)
+    import rcdpr.path.discretize as disc
+    monkeypatch.setattr(disc, "_iter_routes",
+                        lambda *a, **k: route._iter_routes(*a, **{**k, "work": 50}))
+    small = build_path(s)
+    assert small.route == full.route and small.route_options is None
+    with pytest.raises(PathError, match="route: route 999 is beyond"):
+        build_path(s, route=999)

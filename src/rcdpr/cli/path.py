@@ -91,7 +91,7 @@ def run(args) -> int:
         from rcdpr.plots.plot_path import plot_path
         files.append(out / f"{name}.path.png")
         plot_path(path, files[2], environment=env, title=name)
-    opts = "more than 1000" if path.route_options is None else str(path.route_options)
+    opts = "more than 1000 (or not all counted)" if path.route_options is None else str(path.route_options)
     print(f"case {name}: {len(path.via_points)} via points, {path.n_covered} segments "
           f"({path.covered_length:.3f} m)")
     print(f"supplementary segments ({len(path.supplementary)}, "

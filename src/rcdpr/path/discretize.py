@@ -9,7 +9,9 @@ import numpy as np
 
 from rcdpr import admission
 from rcdpr.errors import PathError
-from rcdpr.path.route import ROUTE_COUNT_CAP, _Graph, _iter_routes, _pair, postman_augmentations
+from rcdpr.deadline import Deadline
+from rcdpr.path.route import (ROUTE_COUNT_CAP, _Graph, _iter_routes, _pair, _route_starts,
+                              euler_trail, postman_augmentations)
 from rcdpr.path.spec import PathSpec
 from rcdpr.rotations import rpy_to_matrix
 
@@ -118,7 +120,12 @@ def _check_rotation(rotation) -> np.ndarray:
     return R
 
 
-def build_path(spec: PathSpec, rotation=np.eye(3), route: int | None = None) -> Path:
+#: Time allowed to one :func:`build_path` [s] when the caller gives no deadline of its own.
+PATH_SECONDS = 120.0
+
+
+def build_path(spec: PathSpec, rotation=np.eye(3), route: int | None = None,
+               should_cancel=None) -> Path:
     """Optimal route over all segments of ``spec`` and its discretization (paper §3.4, Fig. 5).
 
     Parameters
@@ -129,6 +136,9 @@ def build_path(spec: PathSpec, rotation=np.eye(3), route: int | None = None) -> 
         Constant platform orientation R (the task's), used where no segment override applies.
     route : int or None
         Which optimal route (0-based); None -> ``spec.route``.
+    should_cancel : callable () -> bool, optional
+        Polled between the stages and inside the loops (see :mod:`rcdpr.deadline`); without
+        it the computation has its own deadline of :data:`PATH_SECONDS`.
 
     Returns
     -------
@@ -139,6 +149,12 @@ def build_path(spec: PathSpec, rotation=np.eye(3), route: int | None = None) -> 
     ------
     PathError
         Bad spec, ``route`` out of range, or ``n_points`` below the number of via visits.
+    DeadlineExceeded, Cancelled
+        From ``should_cancel`` / the own deadline.
+
+    Cost: O(V + E) memory; time O(T (E + V log V) + T^3) for the postman (T odd-degree via
+    points, bounded), O(E log E) for route 0 (:func:`rcdpr.path.route.euler_trail`) and a
+    bounded enumeration (:data:`rcdpr.path.route.ROUTE_ENUM_WORK`) to count the routes.
     """
     if not isinstance(spec, PathSpec):
         spec = PathSpec.parse(spec)
@@ -147,21 +163,33 @@ def build_path(spec: PathSpec, rotation=np.eye(3), route: int | None = None) -> 
     k_route = spec.route if route is None else route
     if isinstance(k_route, bool) or not isinstance(k_route, (int, np.integer)) or k_route < 0:
         raise PathError("route", f"must be an integer >= 0, got {k_route!r}")
+    if should_cancel is None:
+        should_cancel = Deadline("path (Chinese postman and route)", PATH_SECONDS)
     g = _Graph(spec)
-    closed, length, augs = postman_augmentations(spec, g)
+    closed, length, augs = postman_augmentations(spec, g, should_cancel=should_cancel)
 
+    # route 0 in O(E log E); the bounded enumeration counts the routes (and finds route k > 0)
     chosen = None
+    if k_route == 0:
+        first = augs[0]
+        chosen = (first, euler_trail(first.counts, _route_starts(spec, g, first)[0], g.n,
+                                     should_cancel))
     count = 0
-    for aug, trail in _iter_routes(spec, g, closed, augs):
-        if count == k_route:
+    status: dict = {}
+    for aug, trail in _iter_routes(spec, g, closed, augs, should_cancel, status=status):
+        if count == k_route and chosen is None:
             chosen = (aug, trail)
         count += 1
         if chosen is not None and count >= ROUTE_COUNT_CAP:
             break
-    exhausted = count < ROUTE_COUNT_CAP or chosen is None
+    exhausted = status.get("complete", False) and count < ROUTE_COUNT_CAP
     if chosen is None:
-        raise PathError("route", f"there are only {count} optimal routes (0..{count - 1}), "
-                        f"got route {k_route}")
+        if status.get("complete", False):
+            raise PathError("route", f"there are only {count} optimal routes (0..{count - 1}), "
+                            f"got route {k_route}")
+        raise PathError("route", f"route {k_route} is beyond the routes enumerated within the "
+                        f"work bound ({count}: 0..{count - 1}); this path is too large to "
+                        "enumerate its routes further")
     route_options = count if exhausted else None
     aug, trail = chosen
 

@@ -113,21 +113,31 @@ class PathSpec(BaseModel):
             if not np.all(np.isfinite(xyz[k])):
                 raise PathError(f"via_points.{n}", f"coordinates must be finite, got {xyz[k].tolist()}")
         if len(names) > 1:
-            d = np.linalg.norm(xyz[:, None, :] - xyz[None, :, :], axis=-1)
-            d[np.tril_indices(len(names))] = np.inf
-            i, j = np.unravel_index(np.argmin(d), d.shape)
-            if d[i, j] <= COINCIDENT_TOL:
+            # k-d tree: the pairs closer than the tolerance in O(V log V), never a V x V array;
+            # the closest pair (then the first in row-major order) is named
+            from scipy.spatial import cKDTree
+            close = cKDTree(xyz).query_pairs(COINCIDENT_TOL * (1 + 1e-9), output_type="ndarray")
+            if len(close):
+                dist = np.linalg.norm(xyz[close[:, 0]] - xyz[close[:, 1]], axis=1)
+                k = np.lexsort((close[:, 1], close[:, 0], dist))[0]
+                i, j = int(close[k, 0]), int(close[k, 1])
+            if len(close) and np.linalg.norm(xyz[i] - xyz[j]) <= COINCIDENT_TOL:
                 raise PathError(f"via_points.{names[j]}",
                                 f"coincides with via point {names[i]!r}; a via point visited "
                                 "several times is given once and reached by several segments")
         if not self.segments:
             raise PathError("segments", "at least one segment is needed")
         seen: dict[frozenset, int] = {}
+        index = {n: k for k, n in enumerate(names)}
         for k, (a, b) in enumerate(self.segments):
             for end in (a, b):
-                if end not in self.via_points:
-                    raise PathError(f"segments[{k}]", f"unknown via point {end!r}; known: {names}")
-            if a == b or np.linalg.norm(xyz[names.index(a)] - xyz[names.index(b)]) <= COINCIDENT_TOL:
+                if end not in index:
+                    raise PathError(f"segments[{k}]", f"unknown via point {end!r}; known: "
+                                                      f"{_some(names)}")
+        ends = np.array([(index[a], index[b]) for a, b in self.segments], dtype=np.int64)
+        short = np.linalg.norm(xyz[ends[:, 0]] - xyz[ends[:, 1]], axis=1) <= COINCIDENT_TOL
+        for k, (a, b) in enumerate(self.segments):
+            if a == b or short[k]:
                 raise PathError(f"segments[{k}]", f"zero-length segment [{a}, {b}]")
             key = frozenset((a, b))
             if key in seen:
@@ -155,11 +165,12 @@ class PathSpec(BaseModel):
             comps: dict[str, list[str]] = {}
             for n in names:
                 comps.setdefault(find(n), []).append(n)
-            parts = sorted(comps.values(), key=lambda c: names.index(c[0]))
+            parts = sorted(comps.values(), key=lambda c: index[c[0]])
+            shown = _some([p if len(p) <= 8 else p[:8] + ["..."] for p in parts])
             raise PathError("segments", f"the segments are not connected: {len(parts)} separate "
-                            f"groups of via points {parts}; add segments joining them")
+                            f"groups of via points {shown}; add segments joining them")
         if self.start is not None and self.start not in self.via_points:
-            raise PathError("start", f"{self.start!r} is not a via point; known: {names}")
+            raise PathError("start", f"{self.start!r} is not a via point; known: {_some(names)}")
         if (self.n_points is None) == (self.spacing is None):
             raise PathError("n_points", "give exactly one of n_points and spacing")
         if self.n_points is not None and self.n_points < 2:
@@ -182,6 +193,13 @@ class PathSpec(BaseModel):
             return cls.model_validate(data)
         except pydantic.ValidationError as exc:
             raise path_error_from_validation(exc, field) from None
+
+
+def _some(items: list, limit: int = 8) -> str:
+    """``items`` for a message: the first ``limit`` and how many more."""
+    if len(items) <= limit:
+        return str(items)
+    return str(items[:limit])[:-1] + f", ... ({len(items) - limit:,} more)]"
 
 
 def path_error_from_validation(exc: pydantic.ValidationError, field: str = "path") -> PathError:
