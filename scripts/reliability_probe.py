@@ -1,10 +1,13 @@
 #!/usr/bin/env python3
-"""Rerun the CLI probes of issue 14 (D1, D5-D8) and print a markdown table of the outcomes.
+"""Rerun the CLI probes of issues 14 (D1, D5-D8) and 24 (H4, H6-H9, H11, H13) and print a
+markdown table of the outcomes.
 
 Each probe builds a hostile input in a temporary directory and runs the ``rcdpr`` command in a
 child process under a 6 GB address-space limit and a 120 s timeout, recording the exit
-status, the wall time, the peak RSS of the child (``/usr/bin/time``) and whether it printed a traceback. A probe
-passes when it exits 0 (a clamped answer) or 2 with exactly one ``rcdpr ...: error:`` line.
+status, the wall time, the peak RSS of the child (``/usr/bin/time``) and whether it printed a
+traceback. A probe passes when it exits 0 (a clamped answer) or 2 with exactly one ``rcdpr
+...: error:`` line, and -- for the probes with an expectation -- when it refuses (exit 2) or
+answers (exit 0) as expected and writes nothing outside ``--out``.
 
     scripts/rcdpr-env python scripts/reliability_probe.py [--only NAME ...]
 
@@ -17,6 +20,7 @@ bringup`` probes below need ``rcdpr_planner`` (the ROS environment).
 from __future__ import annotations
 
 import argparse
+import os
 import pathlib
 import re
 import resource
@@ -62,9 +66,121 @@ def _inputs(d: pathlib.Path) -> None:
     env = re.sub(r"\nenvironment:.*?(?=\n\w)",
                  "\nenvironment:\n  objects:\n    - {type: mesh, file: rnd.stl}\n", base, flags=re.S)
     case("random_stl", env)
+    _hostile_inputs(d, base, path, case)
     params = "planner_node:\n  ros__parameters:\n    num_threads: 8\n"
     (d / "params_dup_key.yaml").write_text(params + "    num_threads: 2\n")
     (d / "params_alias_bomb.yaml").write_text("\n".join(bomb) + "\n" + params)
+
+
+def _chain_path(n: int) -> str:
+    via = "".join(f"  p{k}: [{k * 0.001:.4f}, {(k % 7) * 0.01:.2f}, 1.0]\n" for k in range(n))
+    segs = "".join(f"  - [p{k}, p{k + 1}]\n" for k in range(n - 1))
+    return f"n_points: {2 * n}\nvia_points:\n{via}segments:\n{segs}"
+
+
+def _hostile_inputs(d: pathlib.Path, base: str, path: str, case) -> None:
+    """The inputs of the issue-24 probes (paths, names, plausibility, YAML, store, bags)."""
+    import numpy as np
+
+    (d / "chain3000.path.yaml").write_text(_chain_path(3000))
+    (d / "chain10000.path.yaml").write_text(_chain_path(10000))
+    pieces = "".join(f"  a{i}: [{i}.0, 0.0, 1.0]\n  b{i}: [{i}.0, 1.0, 1.0]\n" for i in range(5000))
+    (d / "pieces5000.path.yaml").write_text(
+        f"n_points: 20000\nvia_points:\n{pieces}segments:\n"
+        + "".join(f"  - [a{i}, b{i}]\n" for i in range(5000)))
+    rng = np.random.default_rng(0)
+    segs = {(k, k + 1) for k in range(2999)}
+    while len(segs) < 100_000:
+        a, b = sorted(rng.choice(3000, 2, replace=False).tolist())
+        segs.add((a, b))
+    via = "".join(f"  p{k}: [{x:.4f}, {y:.4f}, {z:.4f}]\n"
+                  for k, (x, y, z) in enumerate(rng.uniform(0.5, 1.5, (3000, 3))))
+    (d / "dense3000x100k.path.yaml").write_text(
+        f"spacing: 0.5\nvia_points:\n{via}segments:\n"
+        + "".join(f"  - [p{a}, p{b}]\n" for a, b in sorted(segs)))
+    name = "name: tubular-inner"
+    case("name_dotdot", base.replace(name, "name: ../../escaped"))
+    case("name_abs", base.replace(name, f"name: {d}/abs/escaped"))
+    case("name_nul", base.replace(name, 'name: "x\\0y"'))
+    case("name_binary", base.replace(name, "name: !!binary aGVsbG8="))
+    case("mass_string", base.replace("mass: 31.0 ", "mass: '31' "))
+    case("stiffness_1e308", base.replace("stiffness: 252.0e+3", "stiffness: 1.0e+308"))
+    case("mass_1e308", base.replace("mass: 31.0 ", "mass: 1.0e+308 "))
+    case("expr_999_digits", base.replace("    - [-w1, -ls/2, w2]   # a1",
+                                         "    - [-w1, -ls/2, 'w2+" + "9" * 996 + "']"))
+    (d / "yaml_nul.yaml").write_bytes(base.replace(name, "name: a\0b").encode())
+    (d / "yaml_bel.yaml").write_bytes(base.replace(name, "name: a\ab").encode())
+    (d / "yaml_20mb.yaml").write_text(base + "\n# " + "x" * 20_000_000 + "\n")
+    (d / "yaml_list_2m.yaml").write_text(base + "\nextra: [" + "1," * 2_000_000 + "1]\n")
+    os.mkfifo(d / "fifo.yaml")
+    _store_inputs(d)
+    _bag_inputs(d)
+
+
+def _store_inputs(d: pathlib.Path) -> None:
+    """Map stores with a FIFO, a directory and a 'huge' HDF5 file at the key path of ok.yaml,
+    and a map file of the wrong shape.
+    """
+    import h5py
+    import numpy as np
+
+    from rcdpr.io.plan_io import save_map
+    from rcdpr.mapping.fmap import FeasibilityMap
+    from rcdpr.mapping.key import MapSettings, map_key
+    from rcdpr.mapping.store import FORMAT
+    from rcdpr.model import load_problem
+
+    pr = load_problem(d / "ok.yaml")
+    key = map_key(pr, pr.discretized_path(), MapSettings())
+    for kind in ("fifo", "dir", "huge"):
+        (d / f"store_{kind}").mkdir()
+    os.mkfifo(d / "store_fifo" / f"{key}.h5")
+    (d / "store_dir" / f"{key}.h5").mkdir()
+    with h5py.File(d / "store_huge" / f"{key}.h5", "w") as h:
+        h.attrs.update(format=FORMAT, key=key, complete=True, meta="{}", crc32_meta=0)
+        for n, t in FeasibilityMap.FIELDS.items():
+            h.create_dataset(n, shape=(100_000, 5_000), dtype=t)   # declared, never written
+            h.attrs[f"crc32_{n}"] = 0
+    shape = (7, 3)
+    save_map(d / "wrong_shape.npz", FeasibilityMap(**{
+        n: np.zeros(shape, dtype=t) for n, t in FeasibilityMap.FIELDS.items()}))
+
+
+def _bag_inputs(d: pathlib.Path) -> None:
+    """A valid executor bag and seven broken ones (plus a FIFO as the .mcap)."""
+    import shutil
+
+    sys.path.insert(0, str(ROOT / "tests"))
+    from test_bag import _write_task
+
+    good = d / "bag_ok"
+    _write_task(good)
+    mcap = next(good.glob("*.mcap"))
+    raw = mcap.read_bytes()
+
+    def broken(name, mcap_bytes=None, meta=None, drop_mcap=False, drop_meta=False):
+        b = d / name
+        shutil.copytree(good, b)
+        m = next(b.glob("*.mcap"))
+        if drop_mcap:
+            m.unlink()
+        elif mcap_bytes is not None:
+            m.write_bytes(mcap_bytes)
+        if drop_meta:
+            (b / "metadata.yaml").unlink()
+        elif meta is not None:
+            (b / "metadata.yaml").write_bytes(meta)
+        return b
+
+    broken("bag_truncated", raw[: len(raw) // 2])
+    broken("bag_truncated_incomplete", raw[: len(raw) // 2], drop_meta=True)
+    broken("bag_zeroed", bytes(len(raw)))
+    broken("bag_zeroed_incomplete", bytes(len(raw)), drop_meta=True)
+    broken("bag_missing_mcap", drop_mcap=True)
+    broken("bag_meta_garbage", meta=bytes(range(256)) * 4)
+    broken("bag_meta_list", meta=b"- 1\n- 2\n")
+    b = broken("bag_fifo", drop_mcap=True)
+    os.mkfifo(b / mcap.name)
 
 
 PROBES = {   # name: (defect, argv after "rcdpr")
@@ -98,6 +214,53 @@ PROBES = {   # name: (defect, argv after "rcdpr")
                                     "--no-plot"]),
 }
 
+_PATH = ["--out", "{d}/o", "--no-plot"]
+_MAP = ["--no-cache", "--quiet", "--out", "{d}/o", "--no-plot"]
+#: The probes of issue 24: name: (defect, argv, expected exit (0 or 2), files that must not exist)
+HOSTILE = {
+    "chain3000": ("H4", ["path", "{d}/chain3000.path.yaml"] + _PATH, 0, ()),
+    "chain10000": ("H4", ["path", "{d}/chain10000.path.yaml"] + _PATH, 0, ()),
+    "pieces5000": ("H4", ["path", "{d}/pieces5000.path.yaml"] + _PATH, 2, ()),
+    "dense3000x100k": ("H4", ["path", "{d}/dense3000x100k.path.yaml"] + _PATH, 2, ()),
+    "name_dotdot_path": ("H6", ["path", "{d}/name_dotdot.yaml"] + _PATH, 2,
+                         ("{d}/../escaped.path.json", "{d}/../../escaped.path.json")),
+    "name_dotdot_map": ("H6", ["map", "{d}/name_dotdot.yaml"] + _MAP, 2,
+                        ("{d}/../escaped-map.npz", "{d}/../../escaped-map.npz")),
+    "name_abs_path": ("H6", ["path", "{d}/name_abs.yaml"] + _PATH, 2,
+                      ("{d}/abs/escaped.path.json",)),
+    "stiffness_1e308": ("H7", ["map", "{d}/stiffness_1e308.yaml"] + _MAP, 2, ()),
+    "mass_1e308": ("H7", ["path", "{d}/mass_1e308.yaml"] + _PATH, 2, ()),
+    "weighted_1e308": ("H7", ["plan", "tubular-inner", "--h1", "5", "--h2", "0.05", "--cost",
+                              "weighted:mu1=1e308,mu4=1e308", "--out", "{d}/o"], 0, ()),
+    "plan_map_wrong_shape": ("H7", ["plan", "{d}/ok.yaml", "--map", "{d}/wrong_shape.npz",
+                                    "--out", "{d}/o"], 2, ()),
+    "store_fifo": ("H8", ["map", "{d}/ok.yaml", "--cache-dir", "{d}/store_fifo", "--quiet",
+                          "--out", "{d}/o", "--no-plot"], 2, ()),
+    "store_dir": ("H8", ["map", "{d}/ok.yaml", "--cache-dir", "{d}/store_dir", "--quiet",
+                         "--out", "{d}/o", "--no-plot"], 2, ()),
+    "store_huge_h5": ("H8", ["map", "{d}/ok.yaml", "--cache-dir", "{d}/store_huge", "--quiet",
+                             "--out", "{d}/o", "--no-plot"], 0, ()),
+    "yaml_20mb": ("H9", ["path", "{d}/yaml_20mb.yaml"] + _PATH, 2, ()),
+    "yaml_list_2m": ("H9", ["path", "{d}/yaml_list_2m.yaml"] + _PATH, 2, ()),
+    "yaml_fifo": ("H9", ["path", "{d}/fifo.yaml"] + _PATH, 2, ()),
+    "yaml_nul": ("H11", ["path", "{d}/yaml_nul.yaml"] + _PATH, 2, ()),
+    "yaml_bel": ("H11", ["path", "{d}/yaml_bel.yaml"] + _PATH, 2, ()),
+    "proc_self_environ": ("H11", ["path", "/proc/self/environ"] + _PATH, 2, ()),
+    "name_nul": ("H11", ["path", "{d}/name_nul.yaml"] + _PATH, 2, ()),
+    "expr_999_digits": ("H11", ["path", "{d}/expr_999_digits.yaml"] + _PATH, 2, ()),
+    **{f"report_{b}": ("H11", ["report", "{d}/" + f"bag_{b}", "--out", "{d}/o"], 2, ())
+       for b in ("truncated", "zeroed", "zeroed_incomplete", "missing_mcap", "meta_garbage",
+                 "meta_list", "fifo")},
+    # a killed recorder's bag: what was written before the cut is reported (incomplete)
+    "report_truncated_incomplete": ("H11", ["report", "{d}/bag_truncated_incomplete", "--out",
+                                            "{d}/o"], 0, ()),
+    "report_ok": ("H11", ["report", "{d}/bag_ok", "--out", "{d}/o"], 0, ()),
+    "mass_string": ("H13", ["path", "{d}/mass_string.yaml"] + _PATH, 2, ()),
+    "name_binary": ("H13", ["path", "{d}/name_binary.yaml"] + _PATH, 2, ()),
+}
+for _n, (_defect, _argv, _rc, _absent) in HOSTILE.items():
+    PROBES[_n] = (_defect, _argv)
+
 
 def _limit():
     resource.setrlimit(resource.RLIMIT_AS, (LIMIT_BYTES, LIMIT_BYTES))
@@ -109,7 +272,8 @@ def run(name: str, d: pathlib.Path) -> dict:
         [a.format(d=d) for a in argv]
     t0 = time.perf_counter()
     try:
-        p = subprocess.run(cmd, capture_output=True, text=True, timeout=120, preexec_fn=_limit)
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=120, preexec_fn=_limit,
+                           env={**os.environ, "RCDPR_CACHE": str(d / "cache")})
         rc, err = p.returncode, p.stderr.replace("Command exited with non-zero status", "")
     except subprocess.TimeoutExpired as exc:
         rc, err = "timeout", (exc.stderr or b"").decode() if isinstance(exc.stderr, bytes) \
@@ -119,6 +283,13 @@ def run(name: str, d: pathlib.Path) -> dict:
     rss = int(m.group(1)) / 1024 if m else float("nan")        # peak RSS of the child [MB]
     lines = [x for x in err.splitlines() if x.startswith("rcdpr ") and ": error: " in x]
     ok = rc == 0 or (rc == 2 and len(lines) == 1 and "Traceback" not in err)
+    if name in HOSTILE:
+        _, _, want, absent = HOSTILE[name]
+        escaped = [a.format(d=d) for a in absent if os.path.lexists(a.format(d=d))]
+        ok = ok and rc == want and not escaped
+        if escaped:
+            err += f"\nwrote outside --out: {escaped}"
+            lines = [f"rcdpr x: error: wrote outside --out: {escaped}"]
     msg = lines[0].split(": error: ", 1)[1] if lines else ("(answered)" if rc == 0 else
                                                             err.strip().splitlines()[-1:])
     return {"name": name, "defect": defect, "rc": rc, "s": dt, "rss": rss, "ok": ok,

@@ -26,7 +26,6 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass
 from datetime import datetime, timezone
-from pathlib import Path
 
 from geometry_msgs.msg import PoseStamped
 from rcdpr.errors import ProblemError
@@ -34,6 +33,7 @@ from rcdpr.execution import plan_layout as PL
 from rcdpr.execution.bag import BagRecorder
 from rcdpr.execution.motion import MotionLimits
 from rcdpr.model import load_problem
+from rcdpr.model.files import file_stem, output_file
 from rcdpr_feasibility.parameters import declare
 from rcdpr_msgs.msg import ExitPointChange, ReconfigurationPlan
 from rcdpr_planner.conversions import point_to_msg, poses_from_msgs
@@ -163,7 +163,7 @@ def open_bag(bag_dir, task_id: str, topics: dict, custom_data: dict, qos: dict) 
     """A BagRecorder ``<bag_dir>/<task_id>_<UTC time>`` for ``{topic: message class}``, with the
     QoS ``{topic: QoSProfile}`` the publishers offer.
     """
-    safe = ''.join(c if c.isalnum() or c in '-_.' else '_' for c in task_id) or 'task'
-    path = Path(bag_dir) / f'{safe}_{datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S_%fZ")}'
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S_%fZ")
+    path = output_file(bag_dir, f'{file_stem(task_id)}_{stamp}', 'task_id')
     types = {t: f'{c.__module__.split(".")[0]}/msg/{c.__name__}' for t, c in topics.items()}
     return BagRecorder(path, types, custom_data=custom_data, qos=qos)

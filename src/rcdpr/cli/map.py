@@ -146,8 +146,9 @@ def run(args) -> int:
     if args.diagnose:   # the map of `rcdpr map` is always on the problem's own path
         for line in diagnosis_lines(fmap, problem, problem.discretized_path()):
             print(line)
-    base = os.path.join(args.out, f"{problem.name}-map")
-    npz, png = base + ".npz", base + ".png"
+    from rcdpr.model.files import output_file
+    npz = os.fspath(output_file(args.out, f"{problem.name}-map.npz"))
+    png = os.fspath(output_file(args.out, f"{problem.name}-map.png"))
     fresh = bool(fmap.meta.get("cache_hit")) and map_file_key(npz) == fmap.key
     if fresh:
         print(f"{npz} is up to date (same map key), not rewritten")

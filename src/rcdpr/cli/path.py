@@ -14,6 +14,7 @@ import numpy as np
 from rcdpr.atomic import atomic_write_text
 from rcdpr.cli import output_dir
 from rcdpr.errors import PathError
+from rcdpr.model.files import output_file
 
 HELP = "route (Chinese postman + Eulerian trail) and discretized task path of a case (paper §3.4)"
 
@@ -75,7 +76,7 @@ def run(args) -> int:
     for r in rows:
         w.writerow({k: (f"{v:.9g}" if isinstance(v, float) else int(v) if isinstance(v, bool) else v)
                     for k, v in r.items()})
-    files = [out / f"{name}.path.csv", out / f"{name}.path.json"]
+    files = [output_file(out, f"{name}.path.csv"), output_file(out, f"{name}.path.json")]
     atomic_write_text(files[0], buf.getvalue())
     doc = dict(case=name, n_points=path.n_points, length=path.length,
                covered_length=path.covered_length, closed=path.closed, route=path.route,
@@ -89,7 +90,7 @@ def run(args) -> int:
     atomic_write_text(files[1], json.dumps(doc, indent=1) + "\n")
     if not args.no_plot:
         from rcdpr.plots.plot_path import plot_path
-        files.append(out / f"{name}.path.png")
+        files.append(output_file(out, f"{name}.path.png"))
         plot_path(path, files[2], environment=env, title=name)
     opts = "more than 1000 (or not all counted)" if path.route_options is None else str(path.route_options)
     print(f"case {name}: {len(path.via_points)} via points, {path.n_covered} segments "

@@ -148,6 +148,9 @@ def run(args) -> int:
         from rcdpr.io.plan_io import load_map
 
         fmap, file_configs = load_map(args.map)
+        if problem is not None:
+            from rcdpr.mapping.lookup import check_map_shape
+            check_map_shape(fmap, problem)
         configs = configs if configs is not None else file_configs
         print(f"map: read from file {args.map}")
     elif problem is not None:

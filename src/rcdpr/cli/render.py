@@ -25,7 +25,8 @@ def run(args) -> int:
     problem = load_problem(args.case)
     out = output_dir(args.out)
     name = problem.name + (f"-config{args.config}" if args.config is not None else "")
-    info = render_problem(problem, out / f"{name}.png", config=args.config,
+    from rcdpr.model.files import output_file
+    info = render_problem(problem, output_file(out, f"{name}.png"), config=args.config,
                           path_positions=None if args.no_path else "auto",
                           platform_position=args.position)
     print(info["file"])

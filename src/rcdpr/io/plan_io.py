@@ -43,10 +43,10 @@ def read_plan(path) -> dict:
     nesting depth, alias expansion bounded), JSON refusing duplicate keys and nesting too deep
     for the parser; every failure is a :class:`~rcdpr.errors.ProblemError` naming the file.
     """
-    from rcdpr.parsing import load_yaml
+    from rcdpr.parsing import load_yaml, read_text_file
 
     p = Path(path)
-    text = p.read_text()
+    text = read_text_file(p, str(p))
     if p.suffix in (".yaml", ".yml"):
         data = load_yaml(text, str(p))
     else:
@@ -148,6 +148,37 @@ def map_file_key(path):
         return None
 
 
+#: Largest ratio of inflated to stored bytes of a compressed array in a map file (our files are
+#: stored uncompressed; a boolean map compresses at most ~100:1 with deflate).
+MAX_INFLATION = 1000
+
+
+def _check_npz_headers(z, p) -> None:
+    """Check every map array's ``.npy`` header (shape, dtype) and zip sizes before reading it:
+    2-D, one shape for all, the dtypes of :attr:`FeasibilityMap.FIELDS`, not a zip bomb.
+    """
+    shape = None
+    for name, dtype in FeasibilityMap.FIELDS.items():
+        try:
+            info = z.zip.getinfo(name + ".npy")
+            with z.zip.open(info) as fh:
+                version = np.lib.format.read_magic(fh)
+                hdr = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                       else np.lib.format.read_array_header_2_0)(fh)
+        except Exception as exc:  # noqa: BLE001 -- any unreadable header is one message
+            raise ProblemError("map", f"{p}: array {name} cannot be read ({exc})") from None
+        a_shape, _, a_dtype = hdr
+        if len(a_shape) != 2 or a_dtype != np.dtype(dtype):
+            raise ProblemError(f"map.{name}", f"{p}: is {a_dtype} {a_shape}, expected "
+                                              f"{np.dtype(dtype)} (n_configs, n_points)")
+        if shape is not None and a_shape != shape:
+            raise ProblemError(f"map.{name}", f"{p}: has shape {a_shape}, not {shape}")
+        shape = a_shape
+        if info.compress_type and info.file_size > MAX_INFLATION * max(info.compress_size, 1):
+            raise ProblemError(f"map.{name}", f"{p}: {info.compress_size:,} stored bytes inflate "
+                                              f"to {info.file_size:,}; refused")
+
+
 def load_map(path):
     """Load a ``.npz`` map; returns ``(FeasibilityMap, ArrayConfigurationSet or None)``.
 
@@ -167,6 +198,7 @@ def load_map(path):
         missing = [k for k in FeasibilityMap.FIELDS if k not in z.files]
         if missing:
             raise ProblemError("map", f"{p} lacks the arrays {missing}")
+        _check_npz_headers(z, p)
         try:
             key = str(z["key"]) if "key" in z.files else None
             fm = FeasibilityMap(**{k: z[k] for k in FeasibilityMap.FIELDS}, key=key,

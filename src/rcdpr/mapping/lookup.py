@@ -12,7 +12,29 @@ from typing import Optional
 
 from rcdpr.mapping.key import MapSettings, map_key, resolve_path
 
-__all__ = ["cached_map"]
+__all__ = ["cached_map", "expected_shape", "check_map_shape"]
+
+
+def expected_shape(problem, path) -> tuple[int, int]:
+    """(n_configs, n_points) of the feasibility map of ``problem`` on ``path`` (a Path)."""
+    return len(problem.configurations()), len(path.positions)
+
+
+def check_map_shape(fmap, problem, path=None, field: str = "map") -> None:
+    """Refuse a map (from a file the user named) whose shape is not the problem's.
+
+    Raises
+    ------
+    ProblemError
+        ``field``: the map has another number of configurations or path points.
+    """
+    from rcdpr.errors import ProblemError
+    want = expected_shape(problem, resolve_path(problem, path))
+    got = tuple(int(x) for x in fmap.feasible.shape)
+    if got != want:
+        raise ProblemError(field, f"the map is {got[0]:,} configurations x {got[1]:,} path "
+                                  f"points, but case {problem.name!r} has {want[0]:,} x "
+                                  f"{want[1]:,}; compute the map of this case (rcdpr map)")
 
 
 def cached_map(problem, path=None, settings: Optional[MapSettings] = None, store=None):
@@ -36,7 +58,7 @@ def cached_map(problem, path=None, settings: Optional[MapSettings] = None, store
     settings = MapSettings() if settings is None else settings
     path = resolve_path(problem, path)
     key = map_key(problem, path, settings)
-    cached = store.load(key) if store is not None else None
+    cached = store.load(key, shape=expected_shape(problem, path)) if store is not None else None
     if cached is not None:
         cached.meta["cache_hit"] = True
         cached.meta["load_seconds"] = time.perf_counter() - t0

@@ -103,6 +103,36 @@ def _npy_offset(path) -> int:
     return int(np.load(path, mmap_mode="r", allow_pickle=False).offset)
 
 
+#: Largest manifest ``map.json`` of an out-of-core map read [bytes].
+_MAX_MANIFEST = 16 << 20
+
+
+def _regular_or_absent(path) -> None:
+    """Refuse (MapStoreError) anything but a regular file or nothing at ``path`` (lstat: a
+    FIFO is not opened, a link is not followed).
+    """
+    import stat
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        return
+    if not stat.S_ISREG(st.st_mode):
+        kind = ("a directory" if stat.S_ISDIR(st.st_mode) else "a FIFO" if stat.S_ISFIFO(st.st_mode)
+                else "a symbolic link" if stat.S_ISLNK(st.st_mode) else "not a regular file")
+        raise MapStoreError(f"map store: {path} is {kind}, not a map file; remove it (the store "
+                            "only deletes its own files)")
+
+
+def _directory_or_absent(path) -> None:
+    import stat
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        return
+    if not stat.S_ISDIR(st.st_mode):
+        raise MapStoreError(f"map store: {path} is not a map directory; remove it")
+
+
 def _meta_text(meta) -> str:
     return json.dumps(jsonable(meta), sort_keys=True)
 
@@ -133,18 +163,27 @@ class MapStore:
         """True if a complete, valid map of ``key`` is stored (validates the file)."""
         return self.load(key, quiet=True) is not None
 
-    def load(self, key: str, *, quiet: bool = False) -> Optional[FeasibilityMap]:
+    def load(self, key: str, *, quiet: bool = False,
+             shape: Optional[tuple[int, int]] = None) -> Optional[FeasibilityMap]:
         """Load the map of ``key``; None if absent.
 
-        A file that is unreadable, truncated, incomplete, fails a checksum or carries another
-        key is logged, deleted and reported as absent, so that the caller recomputes it.
+        A file that is unreadable, truncated, incomplete, fails a checksum, carries another
+        key, declares datasets of another dtype, of another shape than ``shape`` (n_configs,
+        n_points) when given, or of more bytes than the file holds (checked before a byte of
+        them is read) is logged, deleted and reported as absent, so that the caller recomputes
+        it. Something other than a regular file at the key's path (a FIFO, a directory) is a
+        :class:`MapStoreError`: it is not ours to delete, and opening a FIFO would block.
         """
         import h5py
 
         f = self.file_for(key)
+        _regular_or_absent(f)
         if not f.exists():
-            return self._load_disk(key, quiet) if self.dir_for(key).is_dir() else None
+            d = self.dir_for(key)
+            _directory_or_absent(d)
+            return self._load_disk(key, quiet, shape) if d.is_dir() else None
         try:
+            size = f.stat().st_size
             with h5py.File(f, "r") as h:
                 if h.attrs.get("format") != FORMAT:
                     raise MapStoreError(f"unknown format {h.attrs.get('format')!r}")
@@ -152,6 +191,19 @@ class MapStore:
                     raise MapStoreError(f"file holds key {h.attrs.get('key')!r}")
                 if not bool(h.attrs.get("complete", False)):
                     raise MapStoreError("incomplete (no completeness flag)")
+                declared = 0
+                for name, dtype in FeasibilityMap.FIELDS.items():
+                    ds = h[name]
+                    if ds.dtype != np.dtype(dtype) or len(ds.shape) != 2:
+                        raise MapStoreError(f"dataset {name} is {ds.dtype} {ds.shape}, not "
+                                            f"{np.dtype(dtype)} of 2 dimensions")
+                    if shape is not None and tuple(ds.shape) != tuple(shape):
+                        raise MapStoreError(f"dataset {name} has shape {ds.shape}, the problem "
+                                            f"needs {tuple(shape)}")
+                    declared += int(np.prod(ds.shape, dtype=np.float64)) * ds.dtype.itemsize
+                if declared > size:   # our datasets are stored uncompressed
+                    raise MapStoreError(f"the datasets declare {declared:,} bytes, the file has "
+                                        f"{size:,}")
                 arrays = {}
                 shape = None
                 for name, dtype in FeasibilityMap.FIELDS.items():
@@ -183,21 +235,29 @@ class MapStore:
         """Directory holding the out-of-core map of ``key`` (may not exist)."""
         return self.file_for(key).with_suffix(".npyd")
 
-    def _load_disk(self, key: str, quiet: bool) -> Optional[FeasibilityMap]:
+    def _load_disk(self, key: str, quiet: bool,
+                   expected: Optional[tuple[int, int]] = None) -> Optional[FeasibilityMap]:
         """The out-of-core map of ``key`` as read-only memmaps, every CRC checked; None (and
-        the directory removed) when anything is wrong.
+        the directory removed) when anything is wrong (``expected``: see :meth:`load`).
         """
         d = self.dir_for(key)
         try:
+            _regular_or_absent(d / "map.json")
+            if (d / "map.json").stat().st_size > _MAX_MANIFEST:
+                raise MapStoreError("map.json is too large")
             man = json.loads((d / "map.json").read_text())
             if man.get("format") != DISK_FORMAT:
                 raise MapStoreError(f"unknown format {man.get('format')!r}")
             if man.get("key") != key:
                 raise MapStoreError(f"directory holds key {man.get('key')!r}")
             shape = tuple(int(x) for x in man["shape"])
+            if expected is not None and shape != tuple(expected):
+                raise MapStoreError(f"the map has shape {shape}, the problem needs "
+                                    f"{tuple(expected)}")
             arrays = {}
             for name, dtype in FeasibilityMap.FIELDS.items():
                 p = d / f"{name}.npy"
+                _regular_or_absent(p)
                 a = np.load(p, mmap_mode="r", allow_pickle=False)
                 if a.shape != shape or a.dtype != dtype:
                     raise MapStoreError(f"{name}.npy is {a.dtype} {a.shape}, not {dtype} {shape}")
@@ -224,6 +284,7 @@ class MapStore:
         import h5py
 
         f = self.file_for(key)
+        _regular_or_absent(f)
         self.root.mkdir(parents=True, exist_ok=True)
         with atomic_path(f, ".h5") as tmp:  # 0o666 & ~umask: a cache is shared like any file
             n_c, n_p = fmap.feasible.shape

@@ -123,7 +123,14 @@ def _compile(node: ast.AST, text: str, names: set[str]) -> Callable[[Mapping[str
         value = node.value
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ExpressionError(f"only numbers are allowed as literals in {text!r}, got {value!r}")
-        value = np.float64(value)  # numpy scalars: 1/0 gives inf (then rejected), never raises
+        try:
+            value = np.float64(value)  # numpy scalars: 1/0 gives inf (then rejected), never raises
+        except OverflowError:          # an integer literal beyond the float range (1e308)
+            raise ExpressionError(f"the number {str(node.value)[:20]}... ({len(str(node.value))} "
+                                  f"digits) in {text[:60]!r} is beyond the float range") from None
+        if not np.isfinite(value):
+            raise ExpressionError(f"the number {str(node.value)[:20]!r} in {text[:60]!r} is "
+                                  "beyond the float range")
         return lambda env: value
     if isinstance(node, ast.Name):
         name = node.id

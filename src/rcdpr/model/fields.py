@@ -22,6 +22,35 @@ DEFAULT_GRAVITY = (0.0, 0.0, -9.80665)
 #: Absolute tolerance used to compare design-parameter values (duplicates, :meth:`index_of`).
 VALUE_TOLERANCE = 1e-9
 
+# Physical plausibility bounds: far beyond any cable robot (the largest built carry a few
+# tonnes on cables of a few MN), far below where float64 products of the models overflow
+# (stiffness 1e160 already gave wrong maps: K = sum k_i u_i u_i^T squares it in eq. 19).
+#: Largest platform mass [kg].
+MAX_MASS = 1.0e6
+#: Largest magnitude of a gravity component [m/s^2] (Jupiter: 24.8).
+MAX_GRAVITY = 100.0
+#: Largest axial cable stiffness [N/m] (a 36 mm steel cable 0.1 m long: 2e9).
+MAX_STIFFNESS = 1.0e10
+#: Largest Young modulus [Pa] (carbon nanotubes: ~1e12).
+MAX_YOUNG_MODULUS = 1.0e13
+#: Largest cable tension, process-wrench force or moment [N, N m].
+MAX_FORCE = 1.0e8
+#: Largest motor torque [N m], gearbox ratio [-], winch / cable diameter [m].
+MAX_TORQUE, MAX_GEARBOX_RATIO, MAX_DIAMETER = 1.0e6, 1.0e5, 100.0
+
+
+def check_bound(value, field: str, hi: float, unit: str, what: str) -> None:
+    """Refuse ``|value|`` (a number or an array) above the plausibility bound ``hi``, naming
+    the field (``field[k]`` for the first offending entry of an array).
+    """
+    a = np.abs(np.asarray(value, dtype=float))
+    bad = np.flatnonzero(a.ravel() > hi)
+    if bad.size:
+        k = int(bad[0])
+        name = field if a.ndim == 0 else f"{field}[{k}]"
+        raise ProblemError(name, f"{float(np.asarray(value, float).ravel()[k])!r} {unit} is not "
+                                 f"a plausible {what} (at most {hi:g} {unit})")
+
 
 # --------------------------------------------------------------------------------------------
 # validation errors -> ProblemError

@@ -111,3 +111,63 @@ def read_confined(name, roots: Sequence[pathlib.Path], field: str,
     finally:
         if fd >= 0:
             os.close(fd)
+
+
+# --------------------------------------------------------------------------------------------
+# names of the files we write
+# --------------------------------------------------------------------------------------------
+
+#: Longest file stem derived from a user-given name (case name, task id) [characters]; file
+#: systems allow 255 bytes per component, and suffixes and time stamps are appended.
+MAX_STEM = 100
+
+
+def check_name(name: str, field: str = "name") -> str:
+    r"""A user-given name that output files are named after (a case name): refuse what cannot be
+    one path component -- empty, longer than :data:`MAX_STEM`, ``.`` / ``..``, a ``/`` or ``\``,
+    or a control character (NUL, BEL, newline, ...) -- with ``field`` named.
+    """
+    if not isinstance(name, str) or not name.strip():
+        raise ProblemError(field, "must be a non-empty text")
+    bad = next((c for c in name if ord(c) < 32 or ord(c) == 127), None)
+    if bad is not None:
+        raise ProblemError(field, f"contains the control character {bad!r} (position "
+                                  f"{name.index(bad)})")
+    if len(name) > MAX_STEM:
+        raise ProblemError(field, f"has {len(name):,} characters, more than {MAX_STEM} (it "
+                                  "names the output files)")
+    if "/" in name or "\\" in name or name in (".", "..") or name.startswith("."):
+        raise ProblemError(field, f"{name!r} cannot name output files: no '/' or '\\', and it "
+                                  "must not start with '.' (files are written as "
+                                  "<out>/<name>.<suffix>)")
+    return name
+
+
+def file_stem(text: str, default: str = "task") -> str:
+    """A safe file stem from any text (a task id from a request): characters other than
+    letters, digits, ``-``, ``_`` and ``.`` become ``_``, a leading ``.`` too, and a stem longer
+    than :data:`MAX_STEM` is cut and ends with 8 hex digits of its SHA-256 (distinct texts stay
+    distinct). Never empty, never a path.
+    """
+    import hashlib
+    s = "".join(c if (c.isascii() and c.isalnum()) or c in "-_." else "_" for c in str(text))
+    if s.startswith("."):
+        s = "_" + s[1:]
+    if len(s) > MAX_STEM:
+        digest = hashlib.sha256(str(text).encode("utf-8", "surrogatepass")).hexdigest()[:8]
+        s = s[:MAX_STEM - 9] + "-" + digest
+    return s or default
+
+
+def output_file(out_dir, name: str, field: str = "name") -> pathlib.Path:
+    """``<out_dir>/<name>``, refused (naming ``field``) unless it is one file directly inside
+    ``out_dir``: the one check every writer of an output file named after user input makes.
+    """
+    if (not isinstance(name, str) or not name or "/" in name or "\\" in name or "\0" in name
+            or name in (".", "..")):
+        raise ProblemError(field, f"{name!r} is not a file name inside the output directory")
+    out = pathlib.Path(out_dir)
+    path = out / name
+    if path.parent != out or len(name.encode("utf-8", "surrogatepass")) > 255:
+        raise ProblemError(field, f"{name[:80]!r} is not a file name inside the output directory")
+    return path

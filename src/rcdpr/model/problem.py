@@ -13,11 +13,11 @@ from pydantic import PrivateAttr, ValidationError, ValidationInfo, field_validat
 from rcdpr.errors import PathError, ProblemError
 from rcdpr.model.environment import Box, Capsule, Cylinder, Environment, Sphere
 from rcdpr.model.fields import _Strict, problem_error
-from rcdpr.model.files import read_confined, real_path
+from rcdpr.model.files import check_name, read_confined, real_path
 from rcdpr.model.layout import ConfigurationSet, Layout
 from rcdpr.model.robot import Robot
 from rcdpr.model.task import Task
-from rcdpr.parsing import load_yaml
+from rcdpr.parsing import MAX_YAML_BYTES, load_yaml, read_yaml_file
 from rcdpr.path import Path, PathSpec, build_path
 
 # --------------------------------------------------------------------------------------------
@@ -62,6 +62,14 @@ class Problem(_Strict):
     _path_file: Optional[pathlib.Path] = PrivateAttr(default=None)
     _configs: Optional[ConfigurationSet] = PrivateAttr(default=None)
     _discretized: Optional[tuple] = PrivateAttr(default=None)  # (path spec, task, Path)
+
+    @field_validator("name", "description", mode="before")
+    @classmethod
+    def _text(cls, value, info: ValidationInfo):
+        # strict: a YAML ``!!binary`` (bytes) or a number is not a name
+        if not isinstance(value, str):
+            raise ProblemError("", f"must be a text, got {type(value).__name__} {value!r:.60}")
+        return check_name(value, "") if info.field_name == "name" else value
 
     @field_validator("path", mode="before")
     @classmethod
@@ -275,19 +283,14 @@ def _read_yaml(file: pathlib.Path, data_dirs=None, field: Optional[str] = None) 
     inside them and is opened once by its resolved path (:func:`rcdpr.model.files.read_confined`).
     """
     if data_dirs is not None:
-        raw = read_confined(file, data_dirs, str(file) if field is None else field)
+        raw = read_confined(file, data_dirs, str(file) if field is None else field,
+                            max_bytes=MAX_YAML_BYTES)
         try:
             text = raw.decode("utf-8")
         except UnicodeDecodeError as exc:
             raise ProblemError(str(file), f"cannot read: {exc}") from None
         return _parse_yaml(text, str(file))
-    try:
-        text = file.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ProblemError(str(file), "file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ProblemError(str(file), f"cannot read: {exc}") from None
-    return _parse_yaml(text, str(file))
+    return read_yaml_file(file, str(file))
 
 
 def _parse_yaml(text: str, where: str) -> Any:

@@ -10,6 +10,8 @@ from pydantic import BeforeValidator, Field, model_validator
 
 from rcdpr.errors import ProblemError
 from rcdpr.parsing import NOT_BOOL
+from rcdpr.model.fields import (MAX_DIAMETER, MAX_FORCE, MAX_GEARBOX_RATIO, MAX_STIFFNESS,
+                                MAX_TORQUE, MAX_YOUNG_MODULUS, check_bound)
 from rcdpr.model.fields import PositiveFloat, ScalarOrList, Vec3, _readonly, _set, _Strict, _to_list
 
 
@@ -84,6 +86,7 @@ class Robot(_Strict):
             for i in range(m):
                 if not k[i] > 0:
                     raise ProblemError(f"stiffness[{i}]", f"must be positive [N/m], got {k[i]!r}")
+            check_bound(k, "stiffness", MAX_STIFFNESS, "N/m", "cable stiffness")
             _set(self, "stiffness", _readonly(k))
         else:
             if self.stiffness is not None:
@@ -93,7 +96,20 @@ class Robot(_Strict):
                 raise ProblemError("young_modulus", "required when stiffness_model is "
                                                     "'EA_over_length'")
 
+        if self.young_modulus is not None:
+            check_bound(self.young_modulus, "young_modulus", MAX_YOUNG_MODULUS, "Pa",
+                        "Young modulus")
+        check_bound(self.cable_diameter, "cable_diameter", MAX_DIAMETER, "m", "cable diameter")
+        if self.structural_tension_max is not None:
+            check_bound(self.structural_tension_max, "structural_tension_max", MAX_FORCE, "N",
+                        "cable tension")
+        if self.motor is not None:
+            for f, hi, unit, what in (("torque", MAX_TORQUE, "N m", "motor torque"),
+                                      ("gearbox_ratio", MAX_GEARBOX_RATIO, "", "gearbox ratio"),
+                                      ("winch_diameter", MAX_DIAMETER, "m", "winch diameter")):
+                check_bound(getattr(self.motor, f), f"motor.{f}", hi, unit, what)
         tmin = per_cable(self.tension_min, "tension_min")
+        check_bound(tmin, "tension_min", MAX_FORCE, "N", "cable tension")
         for i in range(m):
             if tmin[i] < 0:
                 raise ProblemError(f"tension_min[{i}]", f"must be >= 0 [N], got {tmin[i]!r}")
@@ -107,6 +123,7 @@ class Robot(_Strict):
                                                   "computed from (motor, structural_tension_max), "
                                                   "not both")
             tmax = per_cable(self.tension_max, "tension_max")
+            check_bound(tmax, "tension_max", MAX_FORCE, "N", "cable tension")
         elif derived:
             limits = [x for x in (self.tension_max1, self.tension_max2) if x is not None]
             tmax = np.full(m, min(limits))  # tau_max = min(tau_max1, tau_max2), eq. 5

@@ -8,6 +8,9 @@ from pydantic import model_validator
 from rcdpr.errors import ProblemError
 from rcdpr.model.fields import (
     DEFAULT_GRAVITY,
+    MAX_FORCE,
+    MAX_GRAVITY,
+    MAX_MASS,
     PositiveFloat,
     ScalarOrList,
     Vec3,
@@ -16,6 +19,7 @@ from rcdpr.model.fields import (
     _readonly,
     _set,
     _Strict,
+    check_bound,
 )
 from rcdpr.model.pose import Orientation
 
@@ -40,6 +44,10 @@ class Task(_Strict):
     def _derive(self):
         lo = np.asarray(self.process_wrench_min, dtype=float)
         hi = np.asarray(self.process_wrench_max, dtype=float)
+        check_bound(self.mass, "mass", MAX_MASS, "kg", "platform mass")
+        check_bound(self.gravity, "gravity", MAX_GRAVITY, "m/s^2", "gravity component")
+        check_bound(lo, "process_wrench_min", MAX_FORCE, "N or N m", "process wrench")
+        check_bound(hi, "process_wrench_max", MAX_FORCE, "N or N m", "process wrench")
         for k in range(6):
             if lo[k] > hi[k]:
                 raise ProblemError(f"process_wrench_max[{k}]",

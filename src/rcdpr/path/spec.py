@@ -13,7 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from rcdpr import admission
 from rcdpr.errors import PathError, ProblemError
-from rcdpr.parsing import NOT_BOOL, Integer, Number, load_yaml
+from rcdpr.parsing import NOT_BOOL, Integer, Number, read_yaml_file
 
 #: Two via points closer than this [m] are considered coincident.
 COINCIDENT_TOL = 1e-9
@@ -229,11 +229,9 @@ def load_path_spec(source: Any, base_dir: str | os.PathLike | None = None,
         if not p.is_file():
             raise PathError(field, f"path file {str(p)!r} does not exist")
         try:
-            data = load_yaml(p.read_text(encoding="utf-8"), str(p))
+            data = read_yaml_file(p, str(p))
         except ProblemError as exc:
             raise PathError(field, str(exc)) from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise PathError(field, f"cannot read {str(p)!r}: {exc}") from None
         if isinstance(data, dict) and "path" in data and "via_points" not in data:
             data = data["path"]
         return PathSpec.parse(data, field)

@@ -40,7 +40,8 @@ class Objective:
     """A planning objective.
 
     ``kind`` is ``"single"``, ``"lex"`` or ``"weighted"``; ``terms`` the cost names in order;
-    ``weights`` the user weights (weighted sums) — lexicographic weights are derived by
+    ``weights`` the user weights of a weighted sum divided by the largest of them (the same
+    optimum; huge weights cannot overflow) — lexicographic weights are derived by
     :func:`scalarize`.
     """
 
@@ -105,7 +106,12 @@ def parse_objective(text: str) -> Objective:
             weights.append(w)
         if not terms:
             raise ProblemError("cost", f"no terms in {text!r}")
-        return Objective("weighted", tuple(terms), tuple(weights), t)
+        top = max(weights)
+        if not top > 0:
+            raise ProblemError("cost", f"every weight of {text!r} is 0; give at least one > 0")
+        # normalized by the largest weight: the same plan (a positive scaling of the sum), and
+        # weights near the float range (1e308) cannot overflow the arc costs
+        return Objective("weighted", tuple(terms), tuple(w / top for w in weights), t)
     return Objective("single", (name(t),), (1.0,), t)
 
 
