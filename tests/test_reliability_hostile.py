@@ -254,8 +254,10 @@ def _broken(good, dst, mcap=None, meta=None, drop_mcap=False, drop_meta=False, f
                                   "zeroed_incomplete", "missing_mcap", "meta_garbage",
                                   "meta_list", "fifo", "empty_mcap"])
 def test_report_on_a_broken_bag_is_one_line(good_bag, tmp_path, capsys, kind):
-    half = (lambda b: b[: len(b) // 2])
-    zero = (lambda b: bytes(len(b)))
+    def half(b):
+        return (b[: len(b) // 2])
+    def zero(b):
+        return (bytes(len(b)))
     kw = {"truncated": dict(mcap=half), "truncated_incomplete": dict(mcap=half, drop_meta=True),
           "zeroed": dict(mcap=zero), "zeroed_incomplete": dict(mcap=zero, drop_meta=True),
           "missing_mcap": dict(drop_mcap=True), "meta_garbage": dict(meta=bytes(range(256))),
