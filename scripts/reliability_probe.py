@@ -24,6 +24,7 @@ import os
 import pathlib
 import re
 import resource
+import signal
 import subprocess
 import sys
 import tempfile
@@ -98,6 +99,9 @@ def _hostile_inputs(d: pathlib.Path, base: str, path: str, case) -> None:
     (d / "dense3000x100k.path.yaml").write_text(
         f"spacing: 0.5\nvia_points:\n{via}segments:\n"
         + "".join(f"  - [p{a}, p{b}]\n" for a, b in sorted(segs)))
+    small = re.sub(r"values: \[0\.0, 0\.25, 0\.5, [^\]]*\]", "values: [1.5, 2.25]", base)
+    small = re.sub(r"values: \[0\.25, 0\.5, [^\]]*\]", "values: [0.5, 1.5]", small)
+    case("small", small)                     # 2 x 2 x 2 configurations: a map in seconds
     name = "name: tubular-inner"
     case("name_dotdot", base.replace(name, "name: ../../escaped"))
     case("name_abs", base.replace(name, f"name: {d}/abs/escaped"))
@@ -118,7 +122,7 @@ def _hostile_inputs(d: pathlib.Path, base: str, path: str, case) -> None:
 
 
 def _store_inputs(d: pathlib.Path) -> None:
-    """Map stores with a FIFO, a directory and a 'huge' HDF5 file at the key path of ok.yaml,
+    """Map stores with a FIFO, a directory and a 'huge' HDF5 file at the key path of small.yaml,
     and a map file of the wrong shape.
     """
     import h5py
@@ -130,7 +134,7 @@ def _store_inputs(d: pathlib.Path) -> None:
     from rcdpr.mapping.store import FORMAT
     from rcdpr.model import load_problem
 
-    pr = load_problem(d / "ok.yaml")
+    pr = load_problem(d / "small.yaml")
     key = map_key(pr, pr.discretized_path(), MapSettings())
     for kind in ("fifo", "dir", "huge"):
         (d / f"store_{kind}").mkdir()
@@ -230,15 +234,15 @@ HOSTILE = {
                       ("{d}/abs/escaped.path.json",)),
     "stiffness_1e308": ("H7", ["map", "{d}/stiffness_1e308.yaml"] + _MAP, 2, ()),
     "mass_1e308": ("H7", ["path", "{d}/mass_1e308.yaml"] + _PATH, 2, ()),
-    "weighted_1e308": ("H7", ["plan", "tubular-inner", "--h1", "5", "--h2", "0.05", "--cost",
+    "weighted_1e308": ("H7", ["plan", "{d}/ok.yaml", "--h1", "5", "--h2", "0.05", "--cost",
                               "weighted:mu1=1e308,mu4=1e308", "--out", "{d}/o"], 0, ()),
     "plan_map_wrong_shape": ("H7", ["plan", "{d}/ok.yaml", "--map", "{d}/wrong_shape.npz",
                                     "--out", "{d}/o"], 2, ()),
-    "store_fifo": ("H8", ["map", "{d}/ok.yaml", "--cache-dir", "{d}/store_fifo", "--quiet",
+    "store_fifo": ("H8", ["map", "{d}/small.yaml", "--cache-dir", "{d}/store_fifo", "--quiet",
                           "--out", "{d}/o", "--no-plot"], 2, ()),
-    "store_dir": ("H8", ["map", "{d}/ok.yaml", "--cache-dir", "{d}/store_dir", "--quiet",
+    "store_dir": ("H8", ["map", "{d}/small.yaml", "--cache-dir", "{d}/store_dir", "--quiet",
                          "--out", "{d}/o", "--no-plot"], 2, ()),
-    "store_huge_h5": ("H8", ["map", "{d}/ok.yaml", "--cache-dir", "{d}/store_huge", "--quiet",
+    "store_huge_h5": ("H8", ["map", "{d}/small.yaml", "--cache-dir", "{d}/store_huge", "--quiet",
                              "--out", "{d}/o", "--no-plot"], 0, ()),
     "yaml_20mb": ("H9", ["path", "{d}/yaml_20mb.yaml"] + _PATH, 2, ()),
     "yaml_list_2m": ("H9", ["path", "{d}/yaml_list_2m.yaml"] + _PATH, 2, ()),
@@ -271,13 +275,17 @@ def run(name: str, d: pathlib.Path) -> dict:
     cmd = ["/usr/bin/time", "-f", "RSS_KB %M", sys.executable, "-m", "rcdpr"] + \
         [a.format(d=d) for a in argv]
     t0 = time.perf_counter()
+    # own session: a timeout kills /usr/bin/time *and* the command (time does not forward it)
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=_limit, start_new_session=True,
+                         env={**os.environ, "RCDPR_CACHE": str(d / "cache")})
     try:
-        p = subprocess.run(cmd, capture_output=True, text=True, timeout=120, preexec_fn=_limit,
-                           env={**os.environ, "RCDPR_CACHE": str(d / "cache")})
-        rc, err = p.returncode, p.stderr.replace("Command exited with non-zero status", "")
-    except subprocess.TimeoutExpired as exc:
-        rc, err = "timeout", (exc.stderr or b"").decode() if isinstance(exc.stderr, bytes) \
-            else (exc.stderr or "")
+        _, err = p.communicate(timeout=120)
+        rc, err = p.returncode, err.replace("Command exited with non-zero status", "")
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        _, err = p.communicate()
+        rc = "timeout"
     dt = time.perf_counter() - t0
     m = re.search(r"RSS_KB (\d+)", err)
     rss = int(m.group(1)) / 1024 if m else float("nan")        # peak RSS of the child [MB]
