@@ -11,6 +11,7 @@ import pytest
 import trimesh
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from numpy.testing import assert_array_equal
 
 from rcdpr.constraints import _mesh_kernels as kern
 from rcdpr.constraints import mesh as M
@@ -309,8 +310,6 @@ def test_index_is_built_once_per_mesh_content():
     assert M.mesh_index(m1.copy()) is i1
     m2 = m1.copy().apply_translation([1e-3, 0, 0])
     assert M.mesh_index(m2) is not i1
-    o1 = i1.fcl_object()
-    assert i1.fcl_object() is o1
 
 
 def test_index_cache_is_bounded(monkeypatch):
@@ -343,3 +342,40 @@ def test_bad_input():
         with pytest.raises(ProblemError) as exc:
             fn()
         assert exc.value.field == field, (field, exc.value)
+
+
+def test_fcl_on_the_patch_is_fcl_on_the_whole_mesh_to_the_bit():
+    """:func:`M._fcl_distances` gives fcl only the triangles within the exact distance + tol
+    of the segment: the value equals fcl's on the whole mesh's BVH, bit for bit."""
+    import fcl
+
+    rng = np.random.default_rng(11)
+    meshes = [trimesh.creation.torus(1.0, 0.3, major_sections=48, minor_sections=24),
+              trimesh.creation.icosphere(4), l_shape(), structure_mesh(8)]
+    for mesh in meshes:
+        index = M.mesh_index(mesh)
+        bvh = fcl.BVHModel()
+        bvh.beginModel(len(index.vertices), len(index.faces))
+        bvh.addSubModel(index.vertices, index.faces.astype(np.int32))
+        bvh.endModel()
+        whole = fcl.CollisionObject(bvh, fcl.Transform())
+        lo, hi = mesh.bounds
+        a = rng.uniform(lo - 0.3, hi + 0.3, (120, 3))
+        b = a + rng.normal(size=(120, 3)) * rng.choice([1e-3, 0.1, 1.0], (120, 1))
+        got = M._fcl_distances(index, a, b, index.nearest(a, b))
+        for i in range(len(a)):
+            seg = b[i] - a[i]
+            L = float(np.linalg.norm(seg))
+            cap = fcl.CollisionObject(fcl.Capsule(0.0, L),
+                                      fcl.Transform(M._rotation_z_to(seg / L), 0.5 * (a[i] + b[i])))
+            ref = fcl.distance(whole, cap, fcl.DistanceRequest(), fcl.DistanceResult())
+            assert got[i] == max(ref, 0.0) or (ref <= 0 and got[i] == 0.0), (i, got[i], ref)
+
+
+def test_nearest_is_the_brute_force_minimum():
+    rng = np.random.default_rng(12)
+    mesh = structure_mesh(8)
+    index = M.mesh_index(mesh)
+    a = rng.uniform([-2, -3, -0.5], [2, 3, 2.5], (60, 3))
+    b = a + rng.normal(size=(60, 3)) * 0.3
+    assert_array_equal(index.nearest(a, b), brute_min(a, b, mesh))

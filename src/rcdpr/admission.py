@@ -42,12 +42,17 @@ MAX_CONFIGURATIONS = 1_000_000
 MAX_OBJECTS = 10_000
 #: Bytes of one mesh file (``environment.objects[k].file``), checked before reading it.
 MAX_MESH_BYTES = 256 * 2 ** 20
+#: Triangles of one mesh (``environment.objects[k]``, a file or a ROS ``shape_msgs/Mesh``),
+#: counted before the mesh is parsed (:mod:`rcdpr.model.mesh_file`): 5,000,000 maps within
+#: ~3 GB peak (docs/collision.md); a binary STL of this many is 250 MB, under MAX_MESH_BYTES.
+MAX_MESH_TRIANGLES = 5_000_000
 
 #: ``{name: bound}``, for the documentation and the nodes' parameter descriptions.
 LIMITS = {
     "path_points": MAX_PATH_POINTS, "via_points": MAX_VIA_POINTS, "segments": MAX_SEGMENTS,
     "parameter_values": MAX_PARAMETER_VALUES, "configurations": MAX_CONFIGURATIONS,
     "objects": MAX_OBJECTS, "mesh_bytes": MAX_MESH_BYTES,
+    "mesh_triangles": MAX_MESH_TRIANGLES,
 }
 
 

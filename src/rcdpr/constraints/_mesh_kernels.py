@@ -19,6 +19,9 @@ whose distance lies within a tolerance band around the threshold
 * :func:`decide_fans`: for each fan of segments from one point to consecutive end points,
   the tree is traversed once with the fan's bound; if a leaf survives, each segment of the
   fan traverses the tree with its own bound and tests the triangles of the leaves it meets.
+* :func:`nearest_many`: the exact distance of segments to the mesh (tree, growing bound).
+* :func:`collect_near`: the triangles within a distance of a segment (the patch handed to
+  fcl, :mod:`rcdpr.constraints.mesh`).
 """
 
 from __future__ import annotations
@@ -34,6 +37,8 @@ _TINY_AREA = 1e-30  # squared doubled area below which a triangle is degenerate 
 
 #: Segment states returned by :func:`decide_fans`.
 FREE, HIT, BAND = 0, 1, 2
+
+_STACK = 130  # DFS stack: depth + 1 entries; a median split is at most log2(t) + 1 deep
 
 
 # ----------------------------------------------------------------------------- tree
@@ -63,7 +68,9 @@ def build_tree(tri, leaf_size):
     for k in range(t):
         for a in range(3):
             cen[k, a] = (tri[k, 0, a] + tri[k, 1, a] + tri[k, 2, a]) / 3.0
-    cap = 2 * t + 1  # a binary tree with t non-empty leaves at most has 2 t - 1 nodes
+    # a node is split only above leaf_size triangles, into halves of at least
+    # (leaf_size + 1) // 2 each: at most t // that leaves, and twice as many nodes
+    cap = 2 * (t // max(1, (leaf_size + 1) // 2)) + 1
     lo = np.empty((cap, 3))
     hi = np.empty((cap, 3))
     left = np.full(cap, -1, dtype=np.int64)
@@ -74,7 +81,7 @@ def build_tree(tri, leaf_size):
     n = 1
     start[0] = 0
     count[0] = t
-    stack = np.empty(cap, dtype=np.int64)
+    stack = np.empty(_STACK, dtype=np.int64)  # depth + 1 entries at most
     sp = 0
     stack[sp] = 0
     sp += 1
@@ -248,19 +255,21 @@ def seg_tri_dist_many(P0, P1, tri, out):
 
 
 # ----------------------------------------------------------------------------- decision
-_STACK = 130  # DFS stack: depth + 1 entries; a median split is at most log2(t) + 1 deep
 
 
 @njit(cache=True)
 def _nearest(ax, ay, az, bx, by, bz, pad, lo_thr, leaf_only, tri, tlo, thi, lo, hi, left, start,
-             count, order, stack):
+             count, order, stack, buf):
     """Exact distance from the segment a -> b to the nearest triangle of the leaves whose box
     grown by ``pad`` it meets (inf if none).
 
     Returns early with the first distance below ``lo_thr``; with ``leaf_only`` no triangle is
-    examined and the first leaf met returns 0.
+    examined and the first leaf met returns 0. With a non-empty ``buf`` (int) it collects the
+    triangles closer than ``pad`` instead and returns their number (-1: more than ``buf`` holds).
     """
     dx, dy, dz = bx - ax, by - ay, bz - az
+    collect = buf.shape[0] > 0
+    n = 0
     best = math.inf
     sp = 0
     stack[sp] = 0
@@ -285,11 +294,17 @@ def _nearest(ax, ay, az, bx, by, bz, pad, lo_thr, leaf_only, tri, tlo, thi, lo, 
                              tri[t, 0, 0], tri[t, 0, 1], tri[t, 0, 2],
                              tri[t, 1, 0], tri[t, 1, 1], tri[t, 1, 2],
                              tri[t, 2, 0], tri[t, 2, 1], tri[t, 2, 2])
-            if d < best:
+            if collect:
+                if d < pad:
+                    if n == buf.shape[0]:
+                        return -1.0
+                    buf[n] = t
+                    n += 1
+            elif d < best:
                 best = d
                 if best < lo_thr:
                     return best
-    return best
+    return float(n) if collect else best
 
 
 @njit(cache=True, parallel=True)
@@ -335,13 +350,14 @@ def decide_fans(P0, P1, fan_start, lo_thr, hi_thr, tri, tlo, thi, lo, hi, left, 
             if r > rho:
                 rho = r
         stack = np.empty(_STACK, dtype=np.int64)
+        none = np.empty(0, dtype=np.int64)
         near = _nearest(ax, ay, az, cx, cy, cz, hi_thr + rho * (1.0 + 1e-12), lo_thr, True,
-                        tri, tlo, thi, lo, hi, left, start, count, order, stack) < math.inf
+                        tri, tlo, thi, lo, hi, left, start, count, order, stack, none) < math.inf
         for k in range(s, e):
             best = math.inf
             if near:
                 best = _nearest(ax, ay, az, P1[k, 0], P1[k, 1], P1[k, 2], hi_thr, lo_thr, False,
-                                tri, tlo, thi, lo, hi, left, start, count, order, stack)
+                                tri, tlo, thi, lo, hi, left, start, count, order, stack, none)
             if best < lo_thr:
                 state[k] = HIT
                 value[k] = best
@@ -351,3 +367,36 @@ def decide_fans(P0, P1, fan_start, lo_thr, hi_thr, tri, tlo, thi, lo, hi, left, 
             else:
                 state[k] = BAND
                 value[k] = best
+
+
+# ----------------------------------------------------------------------------- exact nearest
+@njit(cache=True, parallel=True)
+def nearest_many(P0, P1, pad0, tri, tlo, thi, lo, hi, left, start, count, order, out):
+    """``out[k]``: the exact distance from segment ``P0[k] -> P1[k]`` to the nearest triangle.
+
+    :func:`_nearest` with a growing pad (``pad0``, x8, ..., then unbounded): a triangle it does
+    not examine is farther than the pad, so a distance found within the pad is the minimum.
+    """
+    for k in prange(P0.shape[0]):
+        stack = np.empty(_STACK, dtype=np.int64)
+        none = np.empty(0, dtype=np.int64)
+        pad = pad0
+        while True:
+            d = _nearest(P0[k, 0], P0[k, 1], P0[k, 2], P1[k, 0], P1[k, 1], P1[k, 2], pad, -1.0,
+                         False, tri, tlo, thi, lo, hi, left, start, count, order, stack, none)
+            if d <= pad or pad == math.inf:
+                out[k] = d
+                break
+            pad = pad * 8.0 if pad < 1e6 else math.inf
+
+
+@njit(cache=True)
+def collect_near(ax, ay, az, bx, by, bz, pad, tri, tlo, thi, lo, hi, left, start, count, order,
+                 buf):
+    """Indices of the triangles closer than ``pad`` to the segment a -> b, into ``buf``.
+
+    Returns their number, or -1 if there are more than ``buf`` holds.
+    """
+    stack = np.empty(_STACK, dtype=np.int64)
+    return int(_nearest(ax, ay, az, bx, by, bz, pad, -1.0, False, tri, tlo, thi, lo, hi, left,
+                        start, count, order, stack, buf))

@@ -8,8 +8,8 @@ segment and mesh, ~100 us at 40,960 triangles) dominates the map (issue 16: 44 s
 the outer case). :func:`segment_mesh_decided` gives the same decision at a fraction of the cost:
 
 1. **Index, once per mesh** (:func:`mesh_index`): the world-frame triangles, a median-split
-   AABB tree (:func:`rcdpr.constraints._mesh_kernels.build_tree`), the fcl ``BVHModel`` and
-   whether the mesh is watertight, cached under the SHA-256 of the vertex and face bytes
+   AABB tree (:func:`rcdpr.constraints._mesh_kernels.build_tree`) and the mesh's bodies
+   (:mod:`rcdpr.model.mesh_bodies`), cached under the SHA-256 of the vertex and face bytes
    (least recently used out beyond :data:`CACHE_SIZE` meshes or :data:`CACHE_BYTES`). The
    map key covers the mesh file's digest, scale and pose, hence these bytes: a cached index is
    never stale for a map.
@@ -29,12 +29,15 @@ the outer case). :func:`segment_mesh_decided` gives the same decision at a fract
    closer than ``threshold - tol``. The segment is decided *hit* (a triangle is closer than
    ``threshold - tol``), *free* (every triangle is at least ``threshold + tol`` away) or falls
    in the *band* in between.
-4. **Only band segments get the fcl distance**, through the very call of
-   :func:`segment_mesh_distance`, so their value is the reference's to the bit.
-5. **Inside**: for a watertight mesh a segment whose start point has a winding number above
-   1/2 counts as colliding (distance 0), in both functions; it is computed once per distinct
-   start point inside the mesh's bounding box
-   (:func:`rcdpr.model._winding_kernel.winding_numbers_parallel`).
+4. **Only band segments get the fcl distance**, through the very function of
+   :func:`segment_mesh_distance` (:func:`_fcl_distances`), so their value is the reference's
+   to the bit. fcl sees the segment's patch (the triangles within its exact distance + ``tol``)
+   as a BVH of its own, never the whole mesh: its BVH of a 5 M-triangle mesh takes > 2 GB.
+5. **Inside**: a segment whose start point is inside a closed body of the mesh
+   (:mod:`rcdpr.model.mesh_bodies`: ``|winding number| > 1/2`` of that body) counts as
+   colliding (distance 0), in both functions; it is computed once per distinct start point
+   inside the mesh's bounding box
+   (:func:`rcdpr.model._winding_kernel.inside_bodies_parallel`).
 
 Why this gives the reference's decision exactly: where the exact distance is below
 ``threshold - tol`` or at least ``threshold + tol``, fcl's distance is on the same side of
@@ -52,7 +55,7 @@ from __future__ import annotations
 import collections
 import hashlib
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -73,9 +76,13 @@ FAN_SIZE = 16
 LEAF_SIZE = 8
 #: Meshes kept in the index cache (one per distinct mesh content), least recently used first out.
 CACHE_SIZE = 8
-#: ... and at most this many bytes of indexed arrays in it (a 10^6-triangle index is ~150 MB;
-#: the fcl BVH, built on demand, comes on top). The newest index always stays.
+#: ... and at most this many bytes of indexed arrays in it (a 10^6-triangle index is ~180 MB).
+#: The newest index always stays.
 CACHE_BYTES = 1 << 30
+#: Most triangles handed to fcl for one segment (:func:`_fcl_distances`).
+PATCH_MAX = 100_000
+#: First bound of the exact nearest-triangle search [m] (:meth:`MeshIndex.nearest`; x8 each try).
+NEAREST_PAD = 1e-3
 
 
 @dataclass
@@ -89,8 +96,9 @@ class MeshIndex:
     vertices : float (n, 3); faces : int (t, 3)
         World frame [m].
     triangles : float (t, 3, 3)
-    watertight : bool
-        ``trimesh.Trimesh.is_watertight`` (then a segment starting inside counts as colliding).
+    bodies : rcdpr.model.mesh_bodies.Bodies
+        The mesh's bodies and which are closed (a segment starting inside one counts as
+        colliding).
     boxes : tuple
         ``(lo, hi)``, float (t, 3): bounds of each triangle [m].
     tree : tuple
@@ -101,49 +109,48 @@ class MeshIndex:
     vertices: np.ndarray
     faces: np.ndarray
     triangles: np.ndarray
-    watertight: bool
+    bodies: Any
     boxes: tuple
     tree: tuple
-    _fcl: Any = field(default=None, repr=False)
-    _lock: Any = field(default_factory=threading.Lock, repr=False)
 
     @property
     def nbytes(self) -> int:
-        """Bytes of the arrays (vertices, faces, triangles, tree)."""
+        """Bytes of the arrays (vertices, faces, triangles, bodies, tree)."""
         return int(self.vertices.nbytes + self.faces.nbytes + self.triangles.nbytes
-                   + sum(a.nbytes for a in self.boxes + self.tree))
+                   + self.bodies.label.nbytes + sum(a.nbytes for a in self.boxes + self.tree))
 
-    def fcl_object(self):
-        """The fcl ``CollisionObject`` of the mesh (OBB-RSS ``BVHModel``), built on first use."""
-        with self._lock:
-            if self._fcl is None:
-                import fcl
-
-                bvh = fcl.BVHModel()
-                bvh.beginModel(len(self.vertices), len(self.faces))
-                bvh.addSubModel(self.vertices, self.faces.astype(np.int32))
-                bvh.endModel()
-                self._fcl = fcl.CollisionObject(bvh, fcl.Transform())
-            return self._fcl
+    @property
+    def closed(self) -> bool:
+        """Every body of the mesh is closed."""
+        return bool(self.bodies.closed.all())
 
     def inside(self, points: np.ndarray) -> np.ndarray:
-        """``|winding number| > 1/2`` of points (k, 3) for a watertight mesh, else all False.
+        """Whether points (k, 3) are inside a closed body of the mesh
+        (:func:`rcdpr.model.environment.inside_closed_bodies`).
 
         Computed once per distinct point, and only for points in the mesh's bounding box (the
         winding number of a closed surface is 0 outside it).
         """
         out = np.zeros(len(points), dtype=bool)
-        if not self.watertight or len(points) == 0:
+        if not self.bodies.closed.any() or len(points) == 0:
             return out
-        from rcdpr.model._winding_kernel import winding_numbers_parallel
+        from rcdpr.model.environment import inside_closed_bodies
 
         lo, hi = self.tree[0][0], self.tree[1][0]
         boxed = np.flatnonzero(np.all((points >= lo) & (points <= hi), axis=1))
         if boxed.size:
             uniq, inv = np.unique(points[boxed], axis=0, return_inverse=True)
-            w = np.empty(len(uniq))
-            winding_numbers_parallel(np.ascontiguousarray(uniq), self.triangles, w)
-            out[boxed] = np.abs(w[inv.reshape(-1)]) > 0.5
+            w = inside_closed_bodies(uniq, self.triangles, self.bodies, parallel=True)
+            out[boxed] = w[inv.reshape(-1)]
+        return out
+
+    def nearest(self, P0: np.ndarray, P1: np.ndarray) -> np.ndarray:
+        """Exact distance (n,) of segments ``P0 -> P1`` (n, 3) to the nearest triangle [m]."""
+        from rcdpr.constraints import _mesh_kernels as kern
+
+        out = np.empty(len(P0))
+        kern.nearest_many(np.ascontiguousarray(P0), np.ascontiguousarray(P1), NEAREST_PAD,
+                          self.triangles, *self.boxes, *self.tree[:3], *self.tree[4:], out)
         return out
 
 
@@ -178,11 +185,14 @@ def mesh_index(mesh, where: str = "meshes[0]") -> MeshIndex:
             _cache.move_to_end(digest)
             return hit
     from rcdpr.constraints import _mesh_kernels as kern
+    from rcdpr.model.mesh_bodies import BODIES_KEY, mesh_bodies
 
-    closed = bool(getattr(mesh, "is_watertight", False))  # a function of v and f (~1 s at 10^6)
+    bodies = (getattr(mesh, "metadata", None) or {}).get(BODIES_KEY)
+    if bodies is None or len(bodies.label) != len(f):
+        bodies = mesh_bodies(f, len(v))
     tri = np.ascontiguousarray(v[f])
     boxes = (np.ascontiguousarray(tri.min(axis=1)), np.ascontiguousarray(tri.max(axis=1)))
-    index = MeshIndex(digest=digest, vertices=v, faces=f, triangles=tri, watertight=closed,
+    index = MeshIndex(digest=digest, vertices=v, faces=f, triangles=tri, bodies=bodies,
                       boxes=boxes, tree=kern.build_tree(tri, LEAF_SIZE))
     with _cache_lock:
         _cache[digest] = index
@@ -200,29 +210,54 @@ def _rotation_z_to(z):
     return np.column_stack([x, np.cross(z, x), z])
 
 
-def _fcl_distances(index: MeshIndex, P0: np.ndarray, P1: np.ndarray, inside: np.ndarray) -> np.ndarray:
-    """The per-segment fcl query: each segment an fcl capsule of radius 0; 0 when colliding."""
+def _fcl_distances(index: MeshIndex, P0: np.ndarray, P1: np.ndarray, exact: np.ndarray) -> np.ndarray:
+    """The fcl distance of each segment (an fcl capsule of radius 0) to the mesh; 0 when colliding.
+
+    fcl sees only the **patch** of the segment: the triangles whose exact distance is below
+    ``exact + BAND_TOL`` (``exact`` the segment's exact distance to the mesh), as an OBB-RSS
+    ``BVHModel`` of their own. fcl's distance to a mesh is the minimum of its per-triangle
+    distances, and the triangle where fcl finds it is within ``exact + 2 err`` (err < 2e-15 m)
+    of the segment, so it is in the patch: the value is the one of fcl on the whole mesh, to
+    the bit (tests/test_mesh.py), without the whole mesh's BVH (~2 GB at 5 M triangles, where
+    fcl aborts with ``std::bad_alloc``). A patch of more than :data:`PATCH_MAX` triangles (a
+    segment nearly equidistant to a large part of the mesh) gets the exact distance instead.
+    """
     import fcl
 
-    obj = index.fcl_object()
+    from rcdpr.constraints import _mesh_kernels as kern
+
     req = fcl.DistanceRequest()
     out = np.empty(len(P0))
+    buf = np.empty(PATCH_MAX, dtype=np.int64)
+    tri = index.triangles
     for i in range(len(P0)):
-        seg = P1[i] - P0[i]
+        a, b = P0[i], P1[i]
+        n = kern.collect_near(a[0], a[1], a[2], b[0], b[1], b[2], float(exact[i]) + BAND_TOL, tri,
+                              *index.boxes, *index.tree[:3], *index.tree[4:], buf)
+        if n <= 0:              # too many triangles (or none: cannot happen within exact + tol)
+            out[i] = exact[i]
+            continue
+        patch = np.ascontiguousarray(tri[buf[:n]].reshape(-1, 3))
+        bvh = fcl.BVHModel()
+        bvh.beginModel(3 * n, n)
+        bvh.addSubModel(patch, np.arange(3 * n, dtype=np.int32).reshape(-1, 3))
+        bvh.endModel()
+        seg = b - a
         L = float(np.linalg.norm(seg))
         rot = _rotation_z_to(seg / L) if L > 0 else np.eye(3)
-        cap = fcl.CollisionObject(fcl.Capsule(0.0, L), fcl.Transform(rot, 0.5 * (P0[i] + P1[i])))
-        d = fcl.distance(obj, cap, req, fcl.DistanceResult())
-        out[i] = 0.0 if (d <= 0.0 or inside[i]) else d
+        cap = fcl.CollisionObject(fcl.Capsule(0.0, L), fcl.Transform(rot, 0.5 * (a + b)))
+        d = fcl.distance(fcl.CollisionObject(bvh, fcl.Transform()), cap, req, fcl.DistanceResult())
+        out[i] = 0.0 if d <= 0.0 else d
     return out
 
 
 def segment_mesh_distance(p0, p1, meshes) -> np.ndarray:
     """Distance from segments to triangle meshes with python-fcl (0 when colliding).
 
-    Each mesh becomes an fcl ``BVHModel`` (OBB-RSS); each segment an fcl capsule of radius 0.
-    The fcl distance is to the mesh surface; for a watertight mesh a segment that lies entirely
-    inside (winding number of ``p0`` > 1/2, and no surface crossing) counts as colliding too.
+    Each segment is an fcl capsule of radius 0, measured against the OBB-RSS ``BVHModel`` of
+    its patch of the mesh (:func:`_fcl_distances`: the value of fcl on the whole mesh); a
+    segment that starts inside a closed body (:mod:`rcdpr.model.mesh_bodies`) counts as
+    colliding too.
     fcl has no batched query, so this loops in Python over segments x meshes (~10-100 us per
     pair): the exact reference, for a few segments; the map uses :func:`segment_mesh_decided`.
 
@@ -243,7 +278,12 @@ def segment_mesh_distance(p0, p1, meshes) -> np.ndarray:
     out = np.empty((P0.shape[0], len(meshes)))
     for j, mesh in enumerate(meshes):
         index = mesh_index(mesh, f"meshes[{j}]")
-        out[:, j] = _fcl_distances(index, P0, P1, index.inside(P0))
+        inside = index.inside(P0)
+        out[:, j] = 0.0
+        if not inside.all():
+            rest = np.flatnonzero(~inside)
+            out[rest, j] = _fcl_distances(index, P0[rest], P1[rest],
+                                          index.nearest(P0[rest], P1[rest]))
     return out.reshape(batch + (len(meshes),))
 
 
@@ -285,8 +325,7 @@ def segment_mesh_decided(p0, p1, meshes, threshold: float, *, tol: float = BAND_
     -------
     d : ndarray, shape (..., n_meshes)
         The exact fcl distance in the band; below it an exact distance to one triangle (< t),
-        above it ``t + tol`` (a lower bound); 0 for a segment starting inside a watertight
-        mesh.
+        above it ``t + tol`` (a lower bound); 0 for a segment starting inside a closed body.
     """
     from rcdpr.constraints import _mesh_kernels as kern
     threshold = float(threshold)
@@ -309,7 +348,7 @@ def segment_mesh_decided(p0, p1, meshes, threshold: float, *, tol: float = BAND_
                          *index.boxes, *index.tree, state, value)
         inside = index.inside(P0)
         band = np.flatnonzero((state == kern.BAND) & ~inside)
-        value[band] = _fcl_distances(index, P0[band], P1[band], inside[band])
+        value[band] = _fcl_distances(index, P0[band], P1[band], value[band])
         value[inside] = 0.0
         out[:, j] = value
         counts["hit"] += int(np.sum((state == kern.HIT) | inside))

@@ -31,6 +31,7 @@ from rcdpr import admission
 from rcdpr.errors import ProblemError, UnknownCaseError
 from rcdpr.model import Mesh, Problem, bundled_cases, load_problem, parse_problem
 from rcdpr.model.files import FileNotAllowedError, inside as _inside, real_path as _real
+from rcdpr.model.mesh_file import check_triangles
 from rcdpr.model.problem import _read_yaml
 from rcdpr.rotations import matrix_to_quaternion, matrix_to_rpy, quaternion_to_matrix
 
@@ -260,6 +261,7 @@ def _environment(objects, tmp: pathlib.Path) -> list:
             h, r = _dims(obj, 2, field)
             d.update(p0=[0.0, 0.0, -h / 2], p1=[0.0, 0.0, h / 2], radius=float(r))
         else:
+            check_triangles(f"{field}.triangles", len(obj.get("triangles", ())))
             v = _rows(obj.get("vertices", ()), 3, f"{field}.vertices")
             t = _rows(obj.get("triangles", ()), 3, f"{field}.triangles", dtype=int)
             if len(t) == 0 or len(v) < 3:

@@ -46,7 +46,7 @@ KERNEL_MODULES = ("constraints.statics", "constraints.wrench", "constraints._wre
                   "constraints.evaluate", "constraints.validation", "mapping.engine",
                   "mapping._kernels", "model.expr", "model.fields", "model.pose", "model.robot",
                   "model.layout", "model.task", "model.environment", "model.problem",
-                  "model._winding_kernel")
+                  "model._winding_kernel", "model.mesh_bodies", "model.mesh_file")
 
 _METRICS = ("all", "culled")
 

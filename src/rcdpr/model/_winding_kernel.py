@@ -5,14 +5,17 @@ Hand-written because the inside test of points against a user's STL obstacle vis
 pair (~40 s for 500 path points near a 100,000-triangle mesh, ~53 GB of temporaries for the
 outer map's exit points against a 40k-triangle structure); this scalar loop needs none (~50 ns
 per pair here, one atan2 each). The formula is :func:`_winding` (Van Oosterom & Strackee's
-solid angle of each triangle; Jacobson et al. 2013), used by two entry points:
+solid angle of each triangle; Jacobson et al. 2013), used by two pairs of entry points:
 
-* :func:`winding_numbers`: serial. The inside test of a problem's path
-  (:meth:`rcdpr.model.environment.Mesh.contains`) runs while a problem is loaded, possibly in a
-  service's worker thread next to the map's parallel kernels, and must not enter numba's thread
-  pool from there.
-* :func:`winding_numbers_parallel`: over the points in numba's thread pool, for the map
-  engine's once-per-map inside test of the distinct exit points
+* :func:`winding_numbers`: serial, the winding number itself
+  (:func:`rcdpr.model.environment.winding_number`).
+* :func:`winding_numbers_parallel`: over the points in numba's thread pool.
+* :func:`inside_bodies` / :func:`inside_bodies_parallel`: the inside test of a mesh of several
+  bodies (:mod:`rcdpr.model.mesh_bodies`): ``|w| > 1/2`` for one closed body, each body summed
+  on its own and only where its bounding box holds the point. Serial for a problem's path
+  (:meth:`rcdpr.model.environment.Mesh.contains` runs while a problem is loaded, possibly in a
+  service's worker thread next to the map's parallel kernels, and must not enter numba's
+  thread pool from there), parallel for the map engine's once-per-map test of the distinct exit points
   (:meth:`rcdpr.constraints.mesh.MeshIndex.inside`).
 """
 
@@ -56,3 +59,31 @@ def winding_numbers_parallel(x, tri, out):
     """:func:`winding_numbers` with the points spread over numba's thread pool."""
     for i in prange(x.shape[0]):
         out[i] = _winding(x[i, 0], x[i, 1], x[i, 2], tri)
+
+
+@njit(cache=True, inline="always")
+def _inside_bodies(px, py, pz, tri, start, lo, hi):
+    """Whether ``|winding number| > 1/2`` of the point for one of the bodies ``tri[start[b]:
+    start[b + 1]]`` whose bounds ``lo[b]``, ``hi[b]`` (inclusive) hold the point.
+    """
+    for b in range(start.shape[0] - 1):
+        if (px < lo[b, 0] or px > hi[b, 0] or py < lo[b, 1] or py > hi[b, 1]
+                or pz < lo[b, 2] or pz > hi[b, 2]):
+            continue
+        if abs(_winding(px, py, pz, tri[start[b]:start[b + 1]])) > 0.5:
+            return True
+    return False
+
+
+@njit(cache=True)
+def inside_bodies(x, tri, start, lo, hi, out):
+    """``out[i]``: ``x[i]`` (k, 3) is inside one of the closed bodies (serial, see above)."""
+    for i in range(x.shape[0]):
+        out[i] = _inside_bodies(x[i, 0], x[i, 1], x[i, 2], tri, start, lo, hi)
+
+
+@njit(cache=True, parallel=True)
+def inside_bodies_parallel(x, tri, start, lo, hi, out):
+    """:func:`inside_bodies` with the points spread over numba's thread pool."""
+    for i in prange(x.shape[0]):
+        out[i] = _inside_bodies(x[i, 0], x[i, 1], x[i, 2], tri, start, lo, hi)

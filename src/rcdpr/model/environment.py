@@ -9,7 +9,7 @@ strictly inside the solid?), used to refuse a path point of the platform inside 
 from __future__ import annotations
 
 import hashlib
-import io
+import logging
 import os
 import pathlib
 from typing import Annotated, Any, Literal, Optional, Union
@@ -21,7 +21,11 @@ from rcdpr import admission
 from rcdpr.errors import ProblemError
 from rcdpr.model.files import read_confined, real_path
 from rcdpr.model.fields import PositiveFloat, Vec3, _is_number, _Strict, _vector
+from rcdpr.model.mesh_bodies import BODIES_KEY, describe_open, mesh_bodies
+from rcdpr.model.mesh_file import load_mesh
 from rcdpr.model.pose import Pose
+
+_log = logging.getLogger(__name__)
 
 
 class _Object(_Strict):
@@ -125,10 +129,13 @@ def _read_mesh_bytes(path: pathlib.Path) -> bytes:
 class Mesh(_Object):
     """Triangle mesh from ``file`` (relative to the problem file), scaled then posed.
 
-    Loaded with trimesh at validation time from the bytes read once (``sha256`` is their
-    digest); with ``data_dirs`` in the validation context the file is read confined to them
+    Loaded at validation time from the bytes read once (``sha256`` is their digest), by
+    content and bounded (:func:`rcdpr.model.mesh_file.load_mesh`); with ``data_dirs`` in the
+    validation context the file is read confined to them
     (:func:`rcdpr.model.files.read_confined`: no check-then-open race).
-    Only a watertight mesh encloses a solid: :meth:`contains` is False everywhere for an open one.
+    A point is inside the mesh when it is inside one of its closed bodies
+    (:mod:`rcdpr.model.mesh_bodies`); open bodies are logged as a warning when the mesh is
+    loaded and enclose nothing.
     """
 
     type: Literal["mesh"]
@@ -138,11 +145,11 @@ class Mesh(_Object):
     _resolved: Optional[pathlib.Path] = PrivateAttr(default=None)
     _sha256: str = PrivateAttr(default="")
     _local: Any = PrivateAttr(default=None)
+    _bodies: Any = PrivateAttr(default=None)
+    _world: Any = PrivateAttr(default=None)
 
     @model_validator(mode="after")
     def _load(self, info: ValidationInfo):
-        import trimesh
-
         base = (info.context or {}).get("base_dir") if info is not None else None
         roots = (info.context or {}).get("data_dirs") if info is not None else None
         path = pathlib.Path(self.file)
@@ -153,25 +160,16 @@ class Mesh(_Object):
         else:                             # resolved once: what is checked is what is read
             path = real_path(path)
             data = read_confined(path, roots, "file", admission.MAX_MESH_BYTES)
-        try:
-            mesh = trimesh.load(io.BytesIO(data), file_type=path.suffix.lstrip(".").lower(),
-                                force="mesh")
-        except ImportError:
-            # trimesh reads what is not a binary mesh as text and wants an optional decoder
-            # module for what is not UTF-8: the file is no mesh in a format we read
-            raise ProblemError("file", f"cannot read mesh {str(path)!r}: not a mesh file of a "
-                                       "known format (STL, OBJ, PLY, OFF, ...)") from None
-        except Exception as exc:  # trimesh raises many types for unreadable files
-            raise ProblemError("file", f"cannot read mesh {str(path)!r}: {exc}") from None
-        if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-            raise ProblemError("file", f"{str(path)!r} contains no triangles")
-        if not np.all(np.isfinite(mesh.vertices)):
-            raise ProblemError("file", f"{str(path)!r} has non-finite vertices")
-        mesh = mesh.copy()
-        mesh.apply_scale(self.scale if _is_number(self.scale) else np.asarray(self.scale))
+        mesh = load_mesh(data, str(path))
+        if not (_is_number(self.scale) and float(self.scale) == 1.0):
+            mesh.apply_scale(self.scale if _is_number(self.scale) else np.asarray(self.scale))
         self._resolved = path.resolve()
         self._sha256 = hashlib.sha256(data).hexdigest()
         self._local = mesh
+        self._bodies = mesh_bodies(mesh.faces, len(mesh.vertices))
+        warning = describe_open(self._bodies, str(path))
+        if warning:
+            _log.warning("%s", warning)
         return self
 
     @property
@@ -182,25 +180,73 @@ class Mesh(_Object):
     def sha256(self) -> str:
         return self._sha256
 
+    @property
+    def bodies(self):
+        """The bodies of the mesh and which are closed (:class:`rcdpr.model.mesh_bodies.Bodies`)."""
+        return self._bodies
+
     def world_mesh(self):
-        """The mesh in the world frame (a new :class:`trimesh.Trimesh`)."""
-        mesh = self._local.copy()
+        """The mesh in the world frame (a :class:`trimesh.Trimesh`, made once per pose and
+        shared: do not modify it). Its metadata carry the :attr:`bodies`.
+        """
         T = np.eye(4)
         T[:3, :3] = self.pose.rotation
         T[:3, 3] = self.pose.position
-        mesh.apply_transform(T)
-        return mesh
+        if self._world is None or not np.array_equal(self._world[0], T):
+            import trimesh
+
+            # trimesh's own transform (Trimesh.apply_transform): the same vertices to the bit
+            v = trimesh.transformations.transform_points(self._local.vertices, T)
+            mesh = trimesh.Trimesh(vertices=v, faces=self._local.faces, process=False)
+            mesh.metadata[BODIES_KEY] = self._bodies
+            self._world = (T, mesh)
+        return self._world[1]
 
     def _contains(self, x):
         out = np.zeros(len(x), dtype=bool)
-        if not self._local.is_watertight:
+        if not self._bodies.closed.any():
             return out
         mesh = self.world_mesh()
         lo, hi = mesh.bounds
         box = np.flatnonzero(np.all((x > lo) & (x < hi), axis=1))  # the rest is outside: exact
         if box.size:
-            out[box] = np.abs(winding_number(x[box], mesh.triangles)) > 0.5
+            out[box] = inside_closed_bodies(x[box], mesh.triangles, self._bodies)
         return out
+
+
+def inside_closed_bodies(points: Any, triangles: Any, bodies, parallel: bool = False) -> np.ndarray:
+    """Whether points are inside a closed body of a mesh (:mod:`rcdpr.model.mesh_bodies`).
+
+    ``|w| > 1/2`` for the generalized winding number ``w`` of one closed body, computed only for
+    the bodies whose bounding box holds the point (compiled kernel, no (points x triangles)
+    array; ``parallel``: over the points in numba's thread pool, for the map engine).
+
+    Parameters
+    ----------
+    points : array_like, shape (k, 3)
+        Query points [m].
+    triangles : array_like, shape (t, 3, 3)
+        The mesh's triangle corners [m], same frame, in the order of ``bodies.label``.
+    bodies : rcdpr.model.mesh_bodies.Bodies
+
+    Returns
+    -------
+    ndarray of bool, shape (k,)
+    """
+    from rcdpr.model import _winding_kernel as kern
+
+    x = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 3))
+    out = np.zeros(len(x), dtype=np.bool_)
+    order, start = bodies.closed_order()
+    if len(order) == 0 or len(x) == 0:
+        return out
+    tri = np.asarray(triangles, dtype=float).reshape(-1, 3, 3)
+    # one closed body: all triangles in file order (the sum of before, to the bit), no copy
+    btri = np.ascontiguousarray(tri if len(order) == len(tri) and bodies.count == 1 else tri[order])
+    lo = np.minimum.reduceat(btri.min(axis=1), start[:-1], axis=0)
+    hi = np.maximum.reduceat(btri.max(axis=1), start[:-1], axis=0)
+    (kern.inside_bodies_parallel if parallel else kern.inside_bodies)(x, btri, start, lo, hi, out)
+    return out
 
 
 def winding_number(points: Any, triangles: Any) -> np.ndarray:
