@@ -202,10 +202,10 @@ def test_selection_of_an_out_of_core_map_equals_the_in_memory_one(small, referen
     fm = compute_map(p, path, chunk_size=6, store=MapStore(tmp_path), out_of_core=True)
     stages = []
     a = select_configurations(fm, 2, 0.1, block_cells=3 * fm.n_points,
-                              progress=lambda s, x: stages.append(s))
+                              progress=lambda u: stages.append(u.stage))
     b = select_configurations(reference.feasible, 2, 0.1, block_cells=10 ** 9)
     _selection_equal(a, b)
-    assert {"clusters", "covers"} <= set(stages)
+    assert {"Step VII selection: clusters", "Step VII selection: covers"} <= set(stages)
 
 
 @settings(max_examples=40, deadline=None)
@@ -234,9 +234,14 @@ def test_the_10cm_map_is_admitted_out_of_core_and_refused_in_memory(monkeypatch)
 
     monkeypatch.setenv(admission.MEMORY_ENV, "6G")
     n_c, n_p, m, u = 22 * 27 * 22 * 27, 450, 8, 22 * 27
-    engine._admit(n_c, n_p, m, u, out_of_core=True)   # chunks (1.5 GiB) + tables (0.2 GB)
+
+    def admit(out_of_core=False):
+        admission.RequestEstimate({}, engine.map_memory(n_c, n_p, m, u, out_of_core), n_c,
+                                  n_p, out_of_core).check()
+
+    admit(out_of_core=True)          # chunks (1.5 GiB) + tables (0.2 GB); Step VII 0.5 GB
     with pytest.raises(admission.AdmissionError, match="give a map store"):
-        engine._admit(n_c, n_p, m, u)                  # 2 x 26 B x 159 M poses = 8.3 GB
+        admit()                      # 2 x 26 B x 159 M poses = 8.3 GB
     assert not admission.map_fits_in_memory(n_c, n_p, engine.CELL_BYTES)
 
 

@@ -46,6 +46,7 @@ killed computation resumes, and the assembled map is cached under its content ke
 from __future__ import annotations
 
 import concurrent.futures as cf
+import dataclasses
 import itertools
 import logging
 import math
@@ -65,9 +66,13 @@ from rcdpr.mapping import _kernels as K
 from rcdpr.mapping.fmap import FeasibilityMap
 from rcdpr.mapping.key import MapSettings, kernel_version, resolve_path
 from rcdpr.mapping.lookup import cached_map
+from rcdpr.progress import ProgressCallback, Tracker
 
 __all__ = ["compute_map", "prepare", "compute_chunk", "plan_chunks", "auto_chunk_size",
-           "MapContext"]
+           "MapContext", "measure_pose_cost", "estimate_request", "map_memory", "STAGE"]
+
+#: Stage name of the map computation in progress reports and messages.
+STAGE = "feasibility map"
 
 log = logging.getLogger(__name__)
 
@@ -96,6 +101,9 @@ class MapContext:
         Cable-environment distance [m] (padding: inf); exact for primitives, for meshes a
         value on the same side of the collision threshold as the exact distance
         (``decide_below`` of :func:`rcdpr.constraints.collision.environment_min_distance`).
+    estimate : rcdpr.admission.RequestEstimate
+        The request's admission estimate (:func:`estimate_request`), checked before the
+        tables were allocated.
     """
 
     problem: object
@@ -112,6 +120,7 @@ class MapContext:
     ltab: np.ndarray
     dtab: np.ndarray
     consts: dict = field(default_factory=dict)
+    estimate: Optional[admission.RequestEstimate] = None
 
     @property
     def n_configs(self) -> int:
@@ -130,31 +139,68 @@ class MapContext:
 #: out-of-core map holds in memory besides the tables of :func:`prepare`.
 CHUNK_MEMORY_CAP = 3 << 29
 
+#: Longest a chunk should take [s] (one thread): with an automatic chunk size, the measured
+#: per-pose cost (:func:`measure_pose_cost`) caps the chunk so that progress is reported and
+#: cancellation polled every few seconds (ASSUMPTION: 2 s; a chunk's fixed costs are ~10 ms).
+CHUNK_SECONDS = 2.0
+
 #: Bytes of one (configuration, point) cell of the map: the itemsizes of FeasibilityMap.FIELDS.
 CELL_BYTES = sum(dt.itemsize for dt in FeasibilityMap.FIELDS.values())
 
 
-def _admit(n_c: int, n_p: int, m: int, u: int, out_of_core: bool = False) -> None:
-    """Refuse a map whose arrays exceed the memory budget, before allocating them (issue 14):
-    the map itself (:func:`rcdpr.admission.estimate_map_bytes`; out of core, only the chunks in
-    flight, :data:`CHUNK_MEMORY_CAP`) plus the tables of :func:`prepare` (wtab, utab, ltab,
-    dtab: 11 float64 per cable, exit point and path point).
+def map_memory(n_c: int, n_p: int, m: int, u: int, out_of_core: bool = False) -> dict:
+    """``{stage: bytes}`` of a map and of Step VII on it (:class:`rcdpr.admission.RequestEstimate`).
+
+    * the map: its arrays (:func:`rcdpr.admission.estimate_map_bytes`; out of core, only the
+      chunks in flight, :data:`CHUNK_MEMORY_CAP`) plus the tables of :func:`prepare` (wtab,
+      utab, ltab, dtab: 11 float64 per cable, exit point and path point);
+    * Step VII: the map's arrays (none in memory out of core) and the cleaned map with one
+      block of temporaries (:func:`rcdpr.admission.estimate_selection_bytes`).
     """
-    need = admission.estimate_map_bytes(n_c, n_p, CELL_BYTES, out_of_core=out_of_core,
-                                        chunk_bytes=CHUNK_MEMORY_CAP) + 11.0 * 8 * m * u * n_p
-    admission.check_memory("layout.parameters", need, f"the feasibility map ({n_c:,} "
-                           f"configurations x {n_p:,} path points"
-                           f"{', assembled on disk' if out_of_core else ''})",
-                           "use fewer parameter values or fewer path points (path.n_points / "
-                           "path.spacing)" + ("" if out_of_core else ", or give a map store "
-                                              "(the map is then assembled on disk)"))
+    rows = max(1, min(n_c, admission.SELECTION_BLOCK_CELLS // max(n_p, 1)))
+    held = 0.0 if out_of_core else float(n_c) * n_p * CELL_BYTES
+    return {"the feasibility map":
+            admission.estimate_map_bytes(n_c, n_p, CELL_BYTES, out_of_core=out_of_core,
+                                         chunk_bytes=CHUNK_MEMORY_CAP) + 11.0 * 8 * m * u * n_p,
+            "Step VII on the map": held + admission.estimate_selection_bytes(n_c, n_p, rows)}
+
+
+def estimate_request(problem, path=None, *, out_of_core: bool = False,
+                     n_exits=None) -> admission.RequestEstimate:
+    """The admission estimate of a map request (:class:`rcdpr.admission.RequestEstimate`):
+    its counts -- cables and capacity-margin facets C(m, 5), triangles of the largest mesh,
+    via points and segments of the path, path points, configurations -- and the memory of
+    :func:`map_memory`; the time is added by :func:`compute_map` once measured.
+
+    ``n_exits``: distinct exit points per cable when already known (else computed).
+    """
+    path = resolve_path(problem, path)
+    cs = problem.configurations()
+    m = int(np.asarray(problem.robot.anchors).reshape(-1, 3).shape[0])
+    if n_exits is None:
+        exits, _ = cs.distinct_exit_points()
+        n_exits = [np.asarray(e).reshape(-1, 3).shape[0] for e in exits]
+    n_p = int(len(path.positions))
+    spec = getattr(problem, "path", None)
+    counts = {"cables": m, "facets": math.comb(m, 5), "path_points": n_p,
+              "configurations": int(cs.n_configs),
+              "triangles": max((len(mesh.faces) for mesh in problem.environment.meshes()),
+                               default=0)}
+    for name in ("via_points", "segments"):
+        if hasattr(spec, name):
+            counts[name] = len(getattr(spec, name))
+    memory = map_memory(int(cs.n_configs), n_p, m, int(max(n_exits, default=0)), out_of_core)
+    return admission.RequestEstimate(counts=counts, memory=memory, n_configs=int(cs.n_configs),
+                                     n_points=n_p, out_of_core=out_of_core)
 
 
 def prepare(problem, path=None, settings: Optional[MapSettings] = None, *,
-            out_of_core: bool = False) -> MapContext:
+            out_of_core: bool = False, progress: Optional[ProgressCallback] = None) -> MapContext:
     """Per-(cable, distinct exit point, path point) quantities of step 1 (module docstring).
 
     ``out_of_core``: the map will be assembled on disk (admission counts only its chunks).
+    ``progress``: reported per cable (stage ``"feasibility map: exit-point tables"``; the
+    cable-environment distances of a large mesh make it long).
 
     Cost: ``sum_c u_c * n_P`` cable evaluations (outer case 8 x 120 x 450 = 432,000), instead
     of ``n_configs * n_P * m`` (51.8 M).
@@ -174,7 +220,8 @@ def prepare(problem, path=None, settings: Optional[MapSettings] = None, *,
                                      f"expected ({cs.n_configs}, {m})")
     n_exits = np.array([np.asarray(e).reshape(-1, 3).shape[0] for e in exits], dtype=np.int64)
     U = int(n_exits.max())
-    _admit(cs.n_configs, n_p, m, U, out_of_core)
+    estimate = estimate_request(problem, path, out_of_core=out_of_core, n_exits=n_exits)
+    estimate.check()                             # before the tables and the map are allocated
     ex = np.zeros((m, U, 3))
     wtab = np.zeros((m, U, n_p, 6))
     utab = np.zeros((m, U, n_p, 3))
@@ -182,6 +229,8 @@ def prepare(problem, path=None, settings: Optional[MapSettings] = None, *,
     dtab = np.full((m, U, n_p), np.inf)
     r_all = np.empty((n_p, m, 3))
     thr = collision.environment_threshold(consts["diameter"])
+    tracker = Tracker(progress, f"{STAGE}: exit-point tables", m, "cables")
+    tracker.report()
     for c in range(m):
         u_pts = np.asarray(exits[c], float).reshape(-1, 3)
         n_u = u_pts.shape[0]
@@ -198,11 +247,12 @@ def prepare(problem, path=None, settings: Optional[MapSettings] = None, *,
         d = collision.environment_min_distance(np.broadcast_to(u_pts[:, None, :], b.shape), b,
                                                problem.environment, decide_below=thr)
         dtab[c, :n_u] = np.broadcast_to(np.asarray(d, float), (n_u, n_p))
+        tracker.advance()
     platform = pos[:, None, :] + r_all
     return MapContext(problem=problem, settings=settings, positions=pos, rotations=rot,
                       inverse=inverse, exits=ex, n_exits=n_exits, r=r_all,
                       platform=np.ascontiguousarray(platform), wtab=wtab, utab=utab, ltab=ltab,
-                      dtab=dtab, consts=consts)
+                      dtab=dtab, consts=consts, estimate=estimate)
 
 
 def _cable_cable(ctx: MapContext, inv: np.ndarray) -> np.ndarray:
@@ -378,20 +428,69 @@ def _default_workers() -> int:
         return os.cpu_count() or 1
 
 
-class _Progress:
-    def __init__(self, total, done, callback):
-        self.total, self.done0, self.done, self.cb = total, done, done, callback
-        self.t0 = time.perf_counter()
+def _subset(ctx: MapContext, configs: np.ndarray, points: np.ndarray) -> MapContext:
+    """The context of the sub-map ``configs x points`` (same kernels, same tables)."""
+    return dataclasses.replace(
+        ctx, positions=ctx.positions[points], rotations=ctx.rotations[points],
+        inverse=np.ascontiguousarray(ctx.inverse[configs]), r=ctx.r[points],
+        platform=np.ascontiguousarray(ctx.platform[points]),
+        wtab=np.ascontiguousarray(ctx.wtab[:, :, points]),
+        utab=np.ascontiguousarray(ctx.utab[:, :, points]),
+        ltab=np.ascontiguousarray(ctx.ltab[:, :, points]),
+        dtab=np.ascontiguousarray(ctx.dtab[:, :, points]))
 
-    def report(self, n):
-        self.done += n
-        if self.cb is None:
-            return
-        new = self.done - self.done0
-        elapsed = time.perf_counter() - self.t0
-        left = self.total - self.done
-        eta = elapsed / new * left if new > 0 else float("nan")
-        self.cb(self.done / self.total if self.total else 1.0, float(eta))
+
+#: Path points of the timing sample of :func:`measure_pose_cost` (evenly spread).
+SAMPLE_POINTS = 64
+#: The timing sample grows (x4) until it takes this long [s] or covers the map.
+SAMPLE_SECONDS = 0.25
+
+
+def measure_pose_cost(ctx: MapContext, workers: int = 1, *, seed: int = 0,
+                      target_seconds: float = SAMPLE_SECONDS,
+                      clock: Callable[[], float] = time.perf_counter) -> tuple[float, int]:
+    """Wall time per pose of this map [s], measured on a sample of its own poses.
+
+    The sample is random configurations x :data:`SAMPLE_POINTS` evenly spread path points,
+    computed by :func:`compute_chunk` in ``workers`` chunks on the map's thread pool -- the
+    kernels, settings, environment and parallelism of the map itself, so the culled
+    constraints and the per-m kernel costs are in the figure. A one-configuration,
+    two-point warm-up with every metric at every pose first compiles all the kernels (JIT
+    time excluded). The sample grows four
+    times at each round until it takes ``target_seconds`` or has every configuration;
+    fixed per-chunk costs make a small sample's figure an overestimate, never an
+    underestimate of the map's rate.
+
+    Returns
+    -------
+    seconds_per_pose : float
+    sample_poses : int
+    """
+    n_c, n_p = ctx.n_configs, ctx.n_points
+    if n_c == 0 or n_p == 0:
+        return 0.0, 0
+    rng = np.random.default_rng(seed)
+    points = np.unique(np.linspace(0, n_p - 1, min(n_p, SAMPLE_POINTS)).round().astype(np.intp))
+    # JIT compilation of every kernel (also those the culled mode reaches only at poses that
+    # pass the cheap constraints), not timed
+    warm = _subset(ctx, np.arange(1), points[:2])
+    compute_chunk(dataclasses.replace(warm, settings=dataclasses.replace(ctx.settings,
+                                                                         metrics="all")), 0, 1)
+    compute_chunk(warm, 0, 1)
+    workers = max(1, int(workers))
+    k = min(n_c, workers)
+    cap = max(n_c * n_p // 8, k * points.size)
+    while True:
+        configs = np.sort(rng.choice(n_c, size=k, replace=False))
+        sub = _subset(ctx, configs, points)
+        step = -(-k // workers)
+        chunks = [(s, min(s + step, k)) for s in range(0, k, step)]
+        t0 = clock()
+        _run_local(sub, chunks, workers, lambda s, e, res: None, None)
+        elapsed = clock() - t0
+        if elapsed >= target_seconds or k >= n_c or 4 * k * points.size > cap:
+            return elapsed / (k * points.size), int(k * points.size)
+        k = min(n_c, 4 * k)
 
 
 def _run_local(ctx, chunks, workers, on_done, should_cancel):
@@ -464,7 +563,9 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
                 scheduler: Optional[str] = None, progress: Optional[Callable[[float, float], None]] = None,
                 should_cancel: Optional[Callable[[], bool]] = None, store=None,
                 settings: Optional[MapSettings] = None,
-                out_of_core: Optional[bool] = None) -> FeasibilityMap:
+                out_of_core: Optional[bool] = None,
+                on_estimate: Optional[Callable[[admission.RequestEstimate], None]] = None,
+                estimate: bool = True) -> FeasibilityMap:
     """Feasibility map ``F[j, i]`` (Definition 1, eq. 10) of every configuration and path point.
 
     Parameters
@@ -473,7 +574,8 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
     path : rcdpr.path.Path or PathSpec, optional
         Default the problem's path (:func:`resolve_path`).
     chunk_size : int, optional
-        Configurations per chunk; default :func:`auto_chunk_size` (available memory).
+        Configurations per chunk; default :func:`auto_chunk_size` (available memory), capped
+        by the time estimate at :data:`CHUNK_SECONDS` a chunk.
     workers : int, optional
         Chunks computed concurrently (threads locally, processes for ``scheduler="local"``);
         default all usable cores.
@@ -481,8 +583,10 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
         None: this process. ``"local"``: a ``dask.distributed.LocalCluster`` of ``workers``
         processes on loopback. ``"tcp://HOST:PORT"``: an existing dask scheduler (its workers
         must be able to import ``rcdpr``).
-    progress : callable(done_fraction, eta_seconds), optional
-        Called after every finished chunk.
+    progress : rcdpr.progress.ProgressCallback, optional
+        Reports the exit-point tables (per cable) and the map (stage :data:`STAGE`,
+        configurations done, after every finished chunk; a resumed map starts at its
+        finished configurations).
     should_cancel : callable() -> bool, optional
         Polled between chunks; when it returns True the computation stops with
         :class:`rcdpr.errors.Cancelled`. Finished chunks stay in the store's work directory
@@ -496,6 +600,13 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
         map is returned as read-only memmaps, equal bit for bit. Default: with a store, when
         the in-memory map would exceed half the memory budget
         (:func:`rcdpr.admission.map_fits_in_memory`); never without a store.
+    on_estimate : callable(rcdpr.admission.RequestEstimate), optional
+        Called with the request's estimate, its map time measured, before the first chunk
+        (the CLI prints it).
+    estimate : bool
+        Measure the time estimate (:func:`measure_pose_cost`) and refuse the map when it
+        exceeds :func:`rcdpr.admission.time_limit` (:class:`rcdpr.admission.AdmissionError`);
+        False skips both (the estimate costs ~0.3 s plus the kernels' compilation).
 
     Returns
     -------
@@ -517,10 +628,11 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
     if out_of_core and store is None:
         raise ProblemError("out_of_core", "an out-of-core map is assembled in a map store; "
                                           "give store=")
-    ctx = prepare(problem, path, settings, out_of_core=bool(out_of_core))
+    ctx = prepare(problem, path, settings, out_of_core=bool(out_of_core), progress=progress)
     t_prep = time.perf_counter() - t0
     n_c, n_p, m = ctx.n_configs, ctx.n_points, ctx.n_cables
-    if chunk_size is None:
+    auto_chunks = chunk_size is None
+    if auto_chunks:
         chunk_size = auto_chunk_size(n_c, n_p, m, workers)
     chunk_size = int(chunk_size)
     if chunk_size < 1:
@@ -543,7 +655,9 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
             done_ranges.append((s, e))
     chunks = plan_chunks(n_c, chunk_size, done_ranges)
     n_resumed = len(done_ranges)
-    prog = _Progress(n_c, sum(e - s for s, e in done_ranges), progress)
+    n_done = sum(e - s for s, e in done_ranges)
+    estimated = None
+    prog = None
     computed = []
 
     def on_done(s, e, res):
@@ -555,13 +669,30 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
             if store is not None:
                 store.save_chunk(key, s, e, res)
         computed.append((s, e))
-        prog.report(e - s)
+        prog.advance(e - s)
 
     t1 = time.perf_counter()
     try:
+        if chunks and should_cancel is not None and should_cancel():
+            raise Cancelled("feasibility map computation cancelled")
+        if chunks and estimate:
+            # poses x the per-pose wall time measured on a sample (the local thread pool's;
+            # a dask cluster's workers are assumed no slower), refused above the time limit
+            threads = workers if scheduler is None else 1
+            spp, n_sample = measure_pose_cost(ctx, threads)
+            estimated = ctx.estimate.with_time(spp, n_sample, threads, n_configs=n_c - n_done)
+            if on_estimate is not None:
+                on_estimate(estimated)
+            estimated.check_time()
+            if auto_chunks and spp > 0:          # progress and cancellation every few seconds
+                by_time = max(1, int(CHUNK_SECONDS / (spp * threads * n_p)))
+                if by_time < chunk_size:
+                    chunk_size = by_time
+                    chunks = plan_chunks(n_c, chunk_size, done_ranges)
+            t1 = time.perf_counter()
         if chunks:
-            if should_cancel is not None and should_cancel():
-                raise Cancelled("feasibility map computation cancelled")
+            prog = Tracker(progress, STAGE, n_c, "configurations", done=n_done)
+            prog.report()
             if scheduler is None:
                 _run_local(ctx, chunks, workers, on_done, should_cancel)
             else:
@@ -582,6 +713,7 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
         "chunks_computed": len(computed), "chunks_resumed": n_resumed,
         "prepare_seconds": t_prep, "compute_seconds": t_comp,
         "seconds": time.perf_counter() - t0, "cache_hit": False,
+        "estimated_seconds": None if estimated is None else estimated.seconds,
         "metrics_where": ("every pose" if settings.metrics == "all"
                           else "margin where interference and environment pass, tensions and pose "
                                "error where the margin is also > 0"),
