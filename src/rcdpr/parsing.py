@@ -40,12 +40,13 @@ from rcdpr.errors import ProblemError
 
 #: Deepest nesting of YAML collections accepted.
 MAX_DEPTH = 64
-#: Most nodes of a YAML document, aliases expanded (counted once per use).
+#: Most nodes of a YAML document, aliases expanded (counted once per use); composition stops
+#: here too. The largest admitted path (10,000 via points, 100,000 segments) has ~350,000.
 MAX_NODES = 1_000_000
 #: Largest YAML file (or text) read [bytes].
 MAX_YAML_BYTES = 16 * 2 ** 20
-#: Longest time one YAML document may take to compose [s] (pure-Python composition runs at
-#: ~50,000-100,000 nodes/s on the shared machine, so MAX_NODES fits within it).
+#: Most CPU time one YAML document may take to compose [s] (libyaml's parser under PyYAML's
+#: composer: the 350,000 nodes of the largest admitted path take ~10 s).
 YAML_SECONDS = 30.0
 
 # what YAML 1.1 does not allow in a stream: C0 controls but tab / LF / CR, DEL, C1 controls but
@@ -54,14 +55,43 @@ _CONTROL = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x84\x86-\x9f\ud800-\udff
                       "\ufffe\uffff]")
 
 
-class _BoundedLoader(yaml.SafeLoader):
-    """``SafeLoader`` that bounds nesting while composing and refuses duplicate keys."""
+try:   # libyaml's scanner and parser (C), 5x faster than PyYAML's; the composer stays Python
+    from yaml.cyaml import CParser as _Parser
+except ImportError:  # PyYAML built without libyaml
+    _Parser = None
+
+
+class _PyLoader(yaml.SafeLoader):
+    pass
+
+
+if _Parser is not None:
+    class _FastLoader(yaml.composer.Composer, _Parser, yaml.constructor.SafeConstructor,
+                      yaml.resolver.Resolver):
+        """PyYAML's Python composer (so that compose_node can bound the document while it is
+        built) over libyaml's event stream; SafeLoader's constructor and resolver.
+        """
+
+        def __init__(self, stream):
+            _Parser.__init__(self, stream)
+            yaml.composer.Composer.__init__(self)
+            yaml.constructor.SafeConstructor.__init__(self)
+            yaml.resolver.Resolver.__init__(self)
+else:                                              # pragma: no cover
+    _FastLoader = _PyLoader
+
+
+class _BoundedLoader(_FastLoader):
+    """Strict loader that bounds nesting, nodes and CPU time while composing and refuses
+    duplicate keys.
+    """
 
     def __init__(self, stream, seconds: float):
         super().__init__(stream)
         self._depth = 0
         self._nodes = 0
-        self._end = time.monotonic() + seconds
+        # CPU time of this thread: a bound on the work, not on how loaded the machine is
+        self._end = time.thread_time() + seconds
         self._seconds = seconds
 
     def compose_node(self, parent, index):
@@ -71,9 +101,10 @@ class _BoundedLoader(yaml.SafeLoader):
             if self._nodes > MAX_NODES:
                 raise yaml.YAMLError(_Located(self.peek_event().start_mark,
                                               f"more than {MAX_NODES:,} nodes"))
-            if self._nodes % 4096 == 0 and time.monotonic() > self._end:
+            if self._nodes % 4096 == 0 and time.thread_time() > self._end:
                 raise yaml.YAMLError(_Located(self.peek_event().start_mark, f"the document "
-                                              f"took more than {self._seconds:g} s to read"))
+                                              f"took more than {self._seconds:g} s of CPU "
+                                              "time to read"))
             if self._depth > MAX_DEPTH:
                 raise yaml.YAMLError(_Located(self.peek_event().start_mark,
                                               f"nested deeper than {MAX_DEPTH} levels"))
