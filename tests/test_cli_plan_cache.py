@@ -51,10 +51,11 @@ def calls(monkeypatch):
 
 
 def _origin_free(text: str) -> list[str]:
-    """The output without the lines that say where the map and the plan came from."""
+    """The output without the lines that say where the map and the plan came from (and the
+    time estimate of a map that is computed)."""
     return [ln for ln in text.splitlines()
             if not (ln.startswith("map: ") and "configurations" not in ln)
-            and not ln.startswith("plan: cache hit ")]
+            and not ln.startswith(("plan: cache hit ", "estimate: "))]
 
 
 def _run(argv, capsys) -> str:
@@ -212,6 +213,6 @@ def test_a_store_that_cannot_be_written_costs_one_line(tmp_path, case, capsys, m
         raise PermissionError(13, "Permission denied")
 
     monkeypatch.setattr(plan_cache, "atomic_write_text", refuse)
-    assert main(["plan", str(case), *ARGS, "--cache-dir", str(tmp_path / "cache")]) == 0
+    assert main(["plan", str(case), *ARGS, "--quiet", "--cache-dir", str(tmp_path / "cache")]) == 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("plan cache: not written (")
