@@ -33,6 +33,7 @@ import math
 from builtin_interfaces.msg import Duration
 import numpy as np
 from rcdpr import admission
+from rcdpr.app.maps import MapBusy
 from rcdpr.constraints.evaluate import CONSTRAINT_BITS
 from rcdpr.errors import (Cancelled, MapStoreError, plain, ProblemError, RcdprError,
                           UnknownCaseError)
@@ -284,7 +285,7 @@ _R = ComputeFeasibilityMap.Result
 #: exception -> error code of the action result, first match wins
 _CODES = ((FileNotAllowedError, _R.FILE_NOT_ALLOWED), (UnknownCaseError, _R.UNKNOWN_CASE),
           (ProblemError, _R.INVALID_PROBLEM), (Cancelled, _R.CANCELLED),
-          (MapStoreError, _R.COMPUTE_FAILED))
+          (MapStoreError, _R.COMPUTE_FAILED), (MapBusy, _R.BUSY))
 
 
 def error_code_of(exc, default=_R.UNKNOWN):

@@ -16,12 +16,15 @@
 
 A thin adapter around :func:`rcdpr.mapping.engine.compute_map` and :class:`rcdpr.mapping.store.MapStore`:
 
-* goals are computed **one at a time** in arrival order; up to ``max_queued_goals`` wait (feedback
-  ``STATE_QUEUED`` with their queue position), further goals end at once with ``BUSY`` -- two maps
-  are never interleaved;
+* the queue, turn and cancel policy is :class:`rcdpr.app.maps.MapService`: maps are computed
+  **one at a time** in arrival order, up to ``max_queued_goals`` wait (feedback
+  ``STATE_QUEUED`` with their queue position), a goal for a further map ends at once with
+  ``BUSY`` -- two maps are never interleaved; a goal for a map that is being computed or waits
+  joins that computation (a client that timed out and sent its goal again costs no second
+  computation), which stops only when no goal waits for it any more;
 * feedback is the map engine's progress (fraction of configurations done, ETA);
-* cancelling stops the engine between chunks; nothing of the cancelled map stays in the cache
-  (no map file, the chunk work directory is removed);
+* cancelling the last goal of a map stops the engine between chunks; nothing of it stays in
+  the cache (no map file, the chunk work directory is removed);
 * maps are cached persistently under ``cache_dir`` (default ``$RCDPR_CACHE`` or
   ``~/.cache/rcdpr/maps``), keyed by content hash, so a restarted node serves them at once;
 * files named in goals are resolved only inside ``data_dirs`` (bundled cases always allowed);
@@ -37,17 +40,14 @@ A thin adapter around :func:`rcdpr.mapping.engine.compute_map` and :class:`rcdpr
   chunks (CANCELLED, the message names the deadline).
 """
 
-import collections
 import os
 import sys
 import threading
 import time
 
-from rcdpr.deadline import Deadline
-from rcdpr.errors import Cancelled, RcdprError
+from rcdpr.app.maps import MapListener, MapService
+from rcdpr.errors import RcdprError
 from rcdpr.io.problem_request import load_robot_description
-from rcdpr.mapping.engine import compute_map
-from rcdpr.mapping.lookup import cached_map
 from rcdpr.mapping.store import default_root, MapStore
 from rcdpr_feasibility import conversions as conv
 from rcdpr_feasibility.parameters import declare, declare_memory_budget
@@ -77,27 +77,27 @@ class FeasibilityNode(Node):
         self.robot = load_robot_description(declare(
             self, 'robot_description', 'tubular-outer', 'robot YAML (robot, layout, task '
             'sections) or bundled case used for problems sent in ROS terms'))
-        self.workers = declare(self, 'workers', 0, 'threads of the map engine [-] (0 = all '
-                               'usable cores)', range=(0, 256)) or None
-        self.chunk_size = declare(self, 'chunk_size', 0, 'configurations per chunk [-] (0 = '
-                                  'from the available memory); progress and cancellation act '
-                                  'between chunks', range=(0, 10000000)) or None
-        self.max_queued = declare(self, 'max_queued_goals', 8, 'goals that may wait behind the '
-                                  'running one [-]; more end with BUSY', range=(0, 1000))
-        self.settings = conv.map_settings(declare(self, 'metrics', '',
-                                                  conv.METRICS_DESCRIPTION))
+        workers = declare(self, 'workers', 0, 'threads of the map engine [-] (0 = all '
+                          'usable cores)', range=(0, 256)) or None
+        chunk_size = declare(self, 'chunk_size', 0, 'configurations per chunk [-] (0 = '
+                             'from the available memory); progress and cancellation act '
+                             'between chunks', range=(0, 10000000)) or None
+        max_queued = declare(self, 'max_queued_goals', 8, 'maps whose computation may wait '
+                             'behind the running one [-]; a goal for another map ends with '
+                             'BUSY, a goal for a map being computed or queued joins it',
+                             range=(0, 1000))
+        settings = conv.map_settings(declare(self, 'metrics', '', conv.METRICS_DESCRIPTION))
         period = declare(self, 'heartbeat_period', 0.5, 'period of the heartbeat on '
                          '<action_name>/heartbeat [s] (the planner\'s '
                          'liveness_timeout must be several periods)', range=(0.01, 60.0))
         declare_memory_budget(self, 'one map computation')
-        self.compute_timeout = declare(self, 'compute_timeout', 0.0, 'deadline of one map '
-                                       'computation [s] (0 = none), from its start; checked '
-                                       'between chunks', range=(0.0, 604800.0)) or None
+        compute_timeout = declare(self, 'compute_timeout', 0.0, 'deadline of one map '
+                                  'computation [s] (0 = none), from its start; checked '
+                                  'between chunks', range=(0.0, 604800.0)) or None
         self.store = MapStore(cache_dir or default_root())
-
-        self._cond = threading.Condition()
-        self._queue = collections.deque()        # goal ids in arrival order; [0] is running
-        self.shutting_down = False
+        self.maps = MapService(self.store, settings, max_queued=max_queued, workers=workers,
+                               chunk_size=chunk_size, compute_timeout=compute_timeout,
+                               log=self.get_logger().error)
         action = declare(self, 'action_name', 'rcdpr/compute_feasibility_map', 'name of the '
                          'ComputeFeasibilityMap action served (the planner\'s '
                          'feasibility_action); the heartbeat is <action_name>/heartbeat')
@@ -121,68 +121,22 @@ class FeasibilityNode(Node):
         return CancelResponse.ACCEPT
 
     def execute(self, goal_handle):
-        """Answer from the cache at once, else wait for the turn and compute. Never raises."""
-        gid = bytes(goal_handle.goal_id.uuid)
+        """Answer from the cache at once, else join or queue the map's computation. Never
+        raises.
+        """
         t0 = time.perf_counter()
         try:
             problem = conv.problem_from_msg(goal_handle.request.problem, self.robot,
                                             self.data_dirs)
-            path, _, key, cached = cached_map(problem, None, self.settings, self.store)
+            request = self.maps.lookup(problem)
         except Exception as exc:  # noqa: B902 -- never let execute raise (client would see 0)
-            return self._finish(goal_handle, conv.error_code_of(exc), conv.error_message_of(exc))
-        if cached is not None:                   # a cache hit never waits behind a computation
-            return self._succeed(goal_handle, problem, key, cached, t0)
-        with self._cond:
-            if len(self._queue) > self.max_queued:
-                return self._finish(goal_handle, Result.BUSY,
-                                    f'{len(self._queue)} goals running or queued '
-                                    f'(max_queued_goals = {self.max_queued}); retry later')
-            self._queue.append(gid)
+            return self._fail(goal_handle, exc)
         try:
-            if not self._wait_turn(goal_handle, gid):
-                return self._finish(goal_handle, Result.CANCELLED, 'cancelled while queued')
-            return self._compute(goal_handle, problem, path, key, t0)
-        finally:
-            with self._cond:
-                self._queue.remove(gid)
-                self._cond.notify_all()
-
-    # ------------------------------------------------------------------ work
-    def _wait_turn(self, goal_handle, gid):
-        fb = Feedback(state=Feedback.STATE_QUEUED)
-        with self._cond:
-            while self._queue[0] != gid:
-                if goal_handle.is_cancel_requested or self.shutting_down:
-                    return False
-                fb.queue_position = list(self._queue).index(gid)
-                goal_handle.publish_feedback(fb)
-                self._cond.wait(0.5)
-        return not goal_handle.is_cancel_requested
-
-    def _compute(self, goal_handle, problem, path, key, t0):
-        goal_handle.publish_feedback(Feedback(state=Feedback.STATE_COMPUTING))
-
-        def progress(done, eta):
-            goal_handle.publish_feedback(Feedback(
-                state=Feedback.STATE_COMPUTING, fraction_done=float(done),
-                eta=conv.duration_to_msg(eta)))
-
-        should_cancel = Deadline(
-            'feasibility map computation', self.compute_timeout, 'compute_timeout',
-            lambda: goal_handle.is_cancel_requested or self.shutting_down)
-        try:
-            fmap = compute_map(problem, path, chunk_size=self.chunk_size, workers=self.workers,
-                               progress=progress, should_cancel=should_cancel, store=self.store,
-                               settings=self.settings)
-        except Exception as exc:  # noqa: B902 -- never let execute raise (client would see 0)
-            if isinstance(exc, Cancelled):
-                self.store.clear_work(key)       # a cancelled map leaves nothing behind
-            elif not isinstance(exc, RcdprError):
-                self.get_logger().error(f'map computation failed: {exc!r}')
-            return self._finish(goal_handle, conv.error_code_of(exc, Result.COMPUTE_FAILED),
-                                conv.error_message_of(exc))
-        goal_handle.publish_feedback(Feedback(state=Feedback.STATE_STORING, fraction_done=1.0))
-        return self._succeed(goal_handle, problem, key, fmap, t0)
+            fmap = self.maps.obtain(request, lambda: goal_handle.is_cancel_requested,
+                                    _GoalFeedback(goal_handle))
+        except Exception as exc:  # noqa: B902
+            return self._fail(goal_handle, exc, Result.COMPUTE_FAILED)
+        return self._succeed(goal_handle, problem, request.key, fmap, t0)
 
     def _succeed(self, goal_handle, problem, key, fmap, t0):
         seconds = time.perf_counter() - t0
@@ -195,7 +149,8 @@ class FeasibilityNode(Node):
             f'{"cache hit" if fmap.meta.get("cache_hit") else "computed"} in {seconds:.2f} s')
         return result
 
-    def _finish(self, goal_handle, code, message):
+    def _fail(self, goal_handle, exc, default=Result.UNKNOWN):
+        code, message = conv.error_code_of(exc, default), conv.error_message_of(exc)
         result = Result(error_code=code, error_msg=message)
         if code == Result.CANCELLED and goal_handle.is_cancel_requested:
             goal_handle.canceled()
@@ -203,6 +158,26 @@ class FeasibilityNode(Node):
             goal_handle.abort()
         self.get_logger().warn(f'goal ended with error {code}: {message}')
         return result
+
+
+class _GoalFeedback(MapListener):
+    """The state of a goal's map computation as its feedback."""
+
+    def __init__(self, goal_handle):
+        self.publish = goal_handle.publish_feedback
+
+    def queued(self, position):
+        self.publish(Feedback(state=Feedback.STATE_QUEUED, queue_position=position))
+
+    def computing(self):
+        self.publish(Feedback(state=Feedback.STATE_COMPUTING))
+
+    def progress(self, fraction, eta):
+        self.publish(Feedback(state=Feedback.STATE_COMPUTING, fraction_done=fraction,
+                              eta=conv.duration_to_msg(eta)))
+
+    def storing(self):
+        self.publish(Feedback(state=Feedback.STATE_STORING, fraction_done=1.0))
 
 
 def main(args=None):
@@ -236,7 +211,7 @@ def _serve(args):
         return 2
     finally:
         if node is not None:
-            node.shutting_down = True            # running and queued goals stop
+            node.maps.close()                    # running and queued goals stop
         if executor is not None:
             executor.shutdown(timeout_sec=1.0)
         if node is not None:

@@ -1,5 +1,10 @@
 """The application layer, ROS-free: what the nodes and the CLI are thin adapters over.
 
+* :mod:`rcdpr.app.maps`: one store lookup per map request, :func:`~rcdpr.app.maps.obtain_map`
+  (the CLI) and :class:`~rcdpr.app.maps.MapService` (the feasibility node: queue, turns, one
+  computation per map, cancel);
+* :mod:`rcdpr.app.planning`: :class:`~rcdpr.app.planning.PlanningService` (the planner node:
+  caches, one fetch per map, plans and their checks) and the plan check both fronts run;
 * :mod:`rcdpr.app.execution`: :class:`~rcdpr.app.execution.ExecutionSession`, the step loop of
   a plan behind a small port (set-points, exit-point changes and their acks, clock, pause,
   cancel) that the executor node implements.

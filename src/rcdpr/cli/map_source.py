@@ -47,16 +47,12 @@ def obtain_map(problem, args, **compute_kw):
     """Load the map of ``problem`` from the store of ``args`` or compute (and store) it.
 
     Returns ``(fmap, store)``; prints :func:`origin`. ``compute_kw`` go to
-    :func:`rcdpr.mapping.engine.compute_map` (chunk size, workers, progress, settings, ...).
+    :func:`rcdpr.app.maps.obtain_map` (path, settings, chunk size, workers, progress, ...).
     """
-    from rcdpr.mapping.lookup import cached_map
+    from rcdpr.app.maps import obtain_map as obtain
 
     store = store_from(args)
-    path, settings, _, fmap = cached_map(problem, compute_kw.pop("path", None),
-                                         compute_kw.pop("settings", None), store)
-    if fmap is None:
-        from rcdpr.mapping.engine import compute_map
-
-        fmap = compute_map(problem, path, store=store, settings=settings, **compute_kw)
+    fmap = obtain(problem, store, compute_kw.pop("settings", None), compute_kw.pop("path", None),
+                  **compute_kw)
     print(origin(fmap, store))
     return fmap, store

@@ -464,7 +464,7 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
                 scheduler: Optional[str] = None, progress: Optional[Callable[[float, float], None]] = None,
                 should_cancel: Optional[Callable[[], bool]] = None, store=None,
                 settings: Optional[MapSettings] = None,
-                out_of_core: Optional[bool] = None) -> FeasibilityMap:
+                out_of_core: Optional[bool] = None, key: Optional[str] = None) -> FeasibilityMap:
     """Feasibility map ``F[j, i]`` (Definition 1, eq. 10) of every configuration and path point.
 
     Parameters
@@ -496,6 +496,10 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
         map is returned as read-only memmaps, equal bit for bit. Default: with a store, when
         the in-memory map would exceed half the memory budget
         (:func:`rcdpr.admission.map_fits_in_memory`); never without a store.
+    key : str, optional
+        The map key of ``(problem, path, settings)`` when the caller has looked the store up
+        already (:func:`rcdpr.mapping.lookup.cached_map`): the map is computed without
+        computing the key or reading the store again.
 
     Returns
     -------
@@ -503,9 +507,13 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
         With ``key`` and ``meta`` (timings, cache_hit, chunks_computed, chunks_resumed, ...).
     """
     t0 = time.perf_counter()
-    path, settings, key, cached = cached_map(problem, path, settings, store)
-    if cached is not None:
-        return cached
+    if key is None:
+        path, settings, key, cached = cached_map(problem, path, settings, store)
+        if cached is not None:
+            return cached
+    else:
+        path = resolve_path(problem, path)
+        settings = MapSettings() if settings is None else settings
     if scheduler is not None and not isinstance(scheduler, str):
         raise ProblemError("scheduler", "expected None, 'local' or 'tcp://HOST:PORT'")
     workers = _default_workers() if workers is None else int(workers)
