@@ -26,14 +26,23 @@ def known_of(extra_objects=()):
 
 
 class CountingCheck:
+    """check_plan, counting its calls (the service calls it from its module)."""
+
     def __init__(self):
         self.calls = 0
         self.lock = threading.Lock()
 
-    def __call__(self, known, plan, should_cancel=None):
+    def __call__(self, *args, **kw):
         with self.lock:
             self.calls += 1
-        return check_plan(known.problem, plan, known.path, should_cancel=should_cancel)
+        return check_plan(*args, **kw)
+
+
+@pytest.fixture
+def counted(monkeypatch):
+    check = CountingCheck()
+    monkeypatch.setattr("rcdpr.execution.check.check_plan", check)
+    return check
 
 
 @pytest.fixture(scope="module")
@@ -48,10 +57,10 @@ def serve(service, known, fmap, **kw):
     return service.serve(SETTINGS, map_id=known.key, **kw)
 
 
-def test_every_plan_is_checked_once_and_carries_the_check(clean):
+def test_every_plan_is_checked_once_and_carries_the_check(clean, counted):
     known, fmap = clean
-    check = CountingCheck()
-    service = PlanningService(lambda *a: fmap, check=check)
+    check = counted
+    service = PlanningService(lambda *a: fmap, verify_refine=10)
     out = [serve(service, known, fmap) for _ in range(3)]
     assert check.calls == 1
     s = out[0]
@@ -76,7 +85,7 @@ def test_violated_plan_is_refused_unless_allowed(clean):
     known = known_of([{"type": "sphere", "name": "probe", "radius": 0.01,
                        "center": [float(x) for x in (a + b) / 2]}])
     fmap = compute_map(known.problem)
-    service = PlanningService(lambda *a: fmap, check=CountingCheck())
+    service = PlanningService(lambda *a: fmap, verify_refine=10)
     with pytest.raises(PlanViolationError, match=f"interval {i} "):
         serve(service, known, fmap)
     s = serve(service, known, fmap, allow_violations=True)

@@ -154,15 +154,15 @@ def test_verification_stops_at_its_deadline(outer):
 def test_service_stages_have_their_own_deadlines(outer, knob, stage, monkeypatch):
     """A deadline of 1 ns on one stage: that stage fails naming itself and its parameter; the
     failure is not remembered (the next request computes again), the other stages are free."""
-    from test_planning_service_checks import CountingCheck, SETTINGS, serve
+    from test_planning_service_checks import SETTINGS, serve
     from rcdpr.app.planning import PlanningService
     known, fmap = outer
-    service = PlanningService(lambda *a: fmap, check=CountingCheck(), **{knob: 1e-9})
+    service = PlanningService(lambda *a: fmap, verify_refine=10, **{knob: 1e-9})
     for _ in range(2):
         with pytest.raises(DeadlineExceeded) as info:
             serve(service, known, fmap)
         assert stage in str(info.value) and knob in str(info.value)
-    ok = PlanningService(lambda *a: fmap, check=CountingCheck(), **{knob: 600.0})
+    ok = PlanningService(lambda *a: fmap, verify_refine=10, **{knob: 600.0})
     assert serve(ok, known, fmap).check.ok
     assert SETTINGS.planner == "exact"
     with pytest.raises(ProblemError, match=knob):

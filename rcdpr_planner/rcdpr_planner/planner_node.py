@@ -49,7 +49,6 @@ import threading
 import time
 
 from rcdpr.errors import RcdprError
-from rcdpr.execution.check import check_plan
 from rcdpr.execution.plan_layout import robot_id
 from rcdpr.mapping.store import default_root, MapStore
 from rcdpr.model import bundled_cases
@@ -141,8 +140,7 @@ class PlannerNode(Node):
         self.service = PlanningService(
             self.fetch_map, store=self.store, map_settings=mset, max_maps=max_maps,
             fetch_attempts=GOAL_ATTEMPTS, log=self.get_logger().warn,
-            check=lambda k, p, c: check_plan(k.problem, p, k.path, refine, settings=mset,
-                                             should_cancel=c),
+            verify_refine=refine,
             alive=self.heartbeat.alive, source_timeout=server_timeout,
             **{f'{name}_timeout': t for name, t in deadlines.items()})
         self._lock = threading.Lock()

@@ -74,6 +74,21 @@ class FetchRetry(RcdprError):
     """Raised by a fetch callable when an attempt got no answer and may be repeated."""
 
 
+def check_and_annotate(problem, plan, path=None, refine=None, map_settings=None,
+                       should_cancel=None):
+    """:func:`rcdpr.execution.check.check_plan` of ``plan``, written into it
+    (``PlanCheck.annotate``: the plan carries its sequences and verification); returns the
+    check. What ``rcdpr plan`` and :class:`PlanningService` both do with a new plan.
+    """
+    from rcdpr.execution.check import check_plan
+    from rcdpr.planning.verify import DEFAULT_REFINE
+
+    check = check_plan(problem, plan, path, DEFAULT_REFINE if refine is None else refine,
+                       settings=map_settings, should_cancel=should_cancel)
+    check.annotate(plan)
+    return check
+
+
 def check_timeout(timeout, field="timeout") -> float:
     """``timeout`` [s] as a float if it is finite and > 0, else :class:`SettingsError`.
 
@@ -188,7 +203,7 @@ class Served:
     plan: object          # rcdpr.planning.Plan
     known: Known
     map_from_cache: bool  # the map was in memory or in the store before this request
-    check: object = None  # rcdpr.execution.check.PlanCheck of the plan (service built with `check`)
+    check: object = None  # rcdpr.execution.check.PlanCheck (service with a verify_refine)
 
 
 class PlanningService:
@@ -200,7 +215,9 @@ class PlanningService:
         Gets a missing map: ``source`` is what the request passed (a problem, a message ...),
         ``key`` the expected map key, ``timeout`` the seconds left [s]. Raises
         :class:`MapFetchError` (or any :class:`rcdpr.errors.RcdprError`) on failure,
-        :class:`FetchRetry` when an attempt may be repeated.
+        :class:`FetchRetry` when an attempt may be repeated (the next attempt may reuse what
+        the previous one sent). A ``release(key)`` method, if it has one, is called once
+        the attempts for ``key`` are over (map or failure).
     store : rcdpr.mapping.store.MapStore, optional
         Persistent maps: read before fetching, fetched maps are saved into it.
     map_settings : rcdpr.mapping.key.MapSettings, optional
@@ -222,22 +239,20 @@ class PlanningService:
         Max wait for a source that is not alive before an attempt [s] (``alive`` only).
     liveness_poll : float
         Period of the ``alive`` checks while an attempt runs [s].
-    check : callable ``(known, plan, should_cancel) -> PlanCheck``, optional
-        Checks every new plan once (memoized with it), e.g. ``lambda k, p, c:
-        rcdpr.execution.check.check_plan(k.problem, p, k.path, refine, should_cancel=c)``
-        (``c``: the verification's :class:`rcdpr.deadline.Deadline`): the verification
-        between the path points and the reconfiguration sequences (issue 13). The check is
+    verify_refine : int, optional
+        Given, every new plan is checked once (memoized with it) by
+        :func:`rcdpr.execution.check.check_plan` with this many samples per interval: the
+        verification between the path points and the reconfiguration sequences. The check is
         written into the plan (``PlanCheck.annotate``) and :meth:`serve` refuses a plan it
-        finds violated unless ``allow_violations``. Injected, because the planning layer does
-        not import the execution layer.
+        finds violated unless ``allow_violations``. None: plans are not checked.
     selection_timeout, planner_timeout, verify_timeout : float or None
-        Deadlines of Step VII, of the planner and of ``check`` [s], each per computation;
+        Deadlines of Step VII, of the planner and of the check [s], each per computation;
         ``None`` or 0: none (module docstring).
     """
 
     def __init__(self, fetch, *, store=None, map_settings=None, max_maps=4, max_problems=64,
                  max_known=256, max_plans=256, max_selections=8, fetch_attempts=3, log=None,
-                 check=None, alive=None, source_timeout=10.0, liveness_poll=0.2,
+                 verify_refine=None, alive=None, source_timeout=10.0, liveness_poll=0.2,
                  selection_timeout=None, planner_timeout=None, verify_timeout=None):
         if int(fetch_attempts) < 1:
             raise ProblemError("fetch_attempts", f"must be >= 1, got {fetch_attempts!r}")
@@ -246,7 +261,7 @@ class PlanningService:
         self.source_timeout = float(source_timeout)
         self.liveness_poll = float(liveness_poll)
         self._closed = threading.Event()
-        self._check = check
+        self.verify_refine = verify_refine
         self.timeouts = {"selection": selection_timeout, "planner": planner_timeout,
                          "verify": verify_timeout}
         for name, t in self.timeouts.items():
@@ -347,15 +362,20 @@ class PlanningService:
 
     def _fetch_and_keep(self, source, key, timeout):
         deadline = time.monotonic() + timeout
-        for attempt in range(1, self.fetch_attempts + 1):
-            with self._lock:
-                self.n_fetches += 1
-            try:
-                fmap = self._attempt(source, key, deadline)
-                break
-            except FetchRetry as exc:
-                if attempt == self.fetch_attempts:
-                    raise MapUnavailable(f"{exc} ({attempt} attempts)") from None
+        try:
+            for attempt in range(1, self.fetch_attempts + 1):
+                with self._lock:
+                    self.n_fetches += 1
+                try:
+                    fmap = self._attempt(source, key, deadline)
+                    break
+                except FetchRetry as exc:
+                    if attempt == self.fetch_attempts:
+                        raise MapUnavailable(f"{exc} ({attempt} attempts)") from None
+        finally:
+            release = getattr(self._fetch, "release", None)
+            if release is not None:
+                release(key)
         if fmap is None:
             raise MapFetchError(f"the map source returned no map for {key[:12]}")
         if fmap.key and fmap.key != key:
@@ -458,10 +478,10 @@ class PlanningService:
         except ProblemError as exc:
             raise SettingsError(exc.field, exc.problem) from None
         check = None
-        if self._check is not None:
-            check = self._check(known, result,
-                                self._deadline("verify", "verification between path points"))
-            check.annotate(result)              # sequences + verification travel with the plan
+        if self.verify_refine is not None:
+            check = check_and_annotate(
+                known.problem, result, known.path, self.verify_refine, self.map_settings,
+                self._deadline("verify", "verification between path points"))
         return result, check
 
     # ------------------------------------------------------------------ one request
@@ -469,7 +489,7 @@ class PlanningService:
               timeout=600.0, allow_violations=False) -> Served:
         """Answer one request: by ``map_id``, or for the problem ``build()`` / ``source``.
 
-        With a ``check`` (constructor), a plan that violates a constraint between its path
+        With a ``verify_refine`` (constructor), a plan that violates a constraint between its path
         points raises :class:`rcdpr.planning.verify.PlanViolationError` unless
         ``allow_violations``.
         """

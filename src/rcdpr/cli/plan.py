@@ -168,10 +168,9 @@ def run(args) -> int:
     text = format_plan(plan)
     print(text)
     if problem is not None:
-        from rcdpr.execution.check import check_plan
+        from rcdpr.app.planning import check_and_annotate
 
-        check = check_plan(problem, plan, refine=args.verify_refine)   # issue 13, items 3-4
-        check.annotate(plan)                    # the plan file carries sequences + verification
+        check = check_and_annotate(problem, plan, refine=args.verify_refine)
         print(check.format())
         if not args.allow_violations:
             check.raise_for_violations()        # one line, exit 2, nothing written
