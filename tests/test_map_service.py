@@ -16,6 +16,7 @@ import pytest
 
 from rcdpr.app import maps as S
 from rcdpr.errors import Cancelled, DeadlineExceeded
+from rcdpr.progress import Update
 
 
 class Work:
@@ -32,7 +33,7 @@ class Work:
     def __call__(self, request, should_cancel, progress):
         self.calls.append(request.key)
         self.event(self.started, request.key).set()
-        progress(0.5, 1.0)
+        progress(Update("feasibility map", 1, 2, "configurations"))
         while not self.event(self.release_ev, request.key).wait(0.01):
             should_cancel()                          # raises Cancelled / DeadlineExceeded
         return f"map {request.key}"
@@ -58,8 +59,8 @@ class Listener(S.MapListener):
     def computing(self):
         self.events.append(("computing",))
 
-    def progress(self, fraction, eta):
-        self.events.append(("progress", fraction))
+    def progress(self, update):
+        self.events.append(("progress", update.fraction))
 
     def storing(self):
         self.events.append(("storing",))

@@ -22,7 +22,11 @@ A thin adapter around :func:`rcdpr.mapping.engine.compute_map` and :class:`rcdpr
   ``BUSY`` -- two maps are never interleaved; a goal for a map that is being computed or waits
   joins that computation (a client that timed out and sent its goal again costs no second
   computation), which stops only when no goal waits for it any more;
-* feedback is the map engine's progress (fraction of configurations done, ETA);
+* feedback is the map engine's progress (fraction of configurations done, ETA), and the same
+  progress is logged at most every ``progress_log_period``;
+* before a map starts its time is estimated (poses x the per-pose time measured on a sample,
+  logged) and a map estimated above ``time_limit`` is refused (INVALID_PROBLEM, the message
+  gives the estimate and the limit);
 * cancelling the last goal of a map stops the engine between chunks; nothing of it stays in
   the cache (no map file, the chunk work directory is removed);
 * maps are cached persistently under ``cache_dir`` (default ``$RCDPR_CACHE`` or
@@ -48,9 +52,12 @@ import time
 from rcdpr.app.maps import MapListener, MapService
 from rcdpr.errors import RcdprError
 from rcdpr.io.problem_request import load_robot_description
+from rcdpr import admission
+from rcdpr.mapping.engine import STAGE
 from rcdpr.mapping.store import default_root, MapStore
 from rcdpr_feasibility import conversions as conv
-from rcdpr_feasibility.parameters import declare, declare_memory_budget
+from rcdpr.progress import log_reporter
+from rcdpr_feasibility.parameters import declare, declare_memory_budget, declare_time_limit
 from rcdpr_msgs.action import ComputeFeasibilityMap
 from builtin_interfaces.msg import Time
 import rclpy
@@ -91,13 +98,22 @@ class FeasibilityNode(Node):
                          '<action_name>/heartbeat [s] (the planner\'s '
                          'liveness_timeout must be several periods)', range=(0.01, 60.0))
         declare_memory_budget(self, 'one map computation')
+        declare_time_limit(self)
+        log_period = declare(self, 'progress_log_period', 10.0, 'least time between two '
+                             'progress lines of a map in the log [s]', range=(0.1, 3600.0))
         compute_timeout = declare(self, 'compute_timeout', 0.0, 'deadline of one map '
                                   'computation [s] (0 = none), from its start; checked '
                                   'between chunks', range=(0.0, 604800.0)) or None
         self.store = MapStore(cache_dir or default_root())
-        self.maps = MapService(self.store, settings, max_queued=max_queued, workers=workers,
-                               chunk_size=chunk_size, compute_timeout=compute_timeout,
-                               log=self.get_logger().error)
+        log = self.get_logger()
+        self.maps = MapService(
+            self.store, settings, max_queued=max_queued, workers=workers, chunk_size=chunk_size,
+            compute_timeout=compute_timeout, log=log.error,
+            progress=lambda req: log_reporter(lambda line: log.info(f'{req.problem.name!r}: '
+                                                                    f'{line}'), log_period),
+            on_estimate=lambda req, e: log.info(
+                f'{req.problem.name!r}: {e}; time limit '
+                f'{admission.human_seconds(admission.time_limit())}'))
         action = declare(self, 'action_name', 'rcdpr/compute_feasibility_map', 'name of the '
                          'ComputeFeasibilityMap action served (the planner\'s '
                          'feasibility_action); the heartbeat is <action_name>/heartbeat')
@@ -172,9 +188,10 @@ class _GoalFeedback(MapListener):
     def computing(self):
         self.publish(Feedback(state=Feedback.STATE_COMPUTING))
 
-    def progress(self, fraction, eta):
-        self.publish(Feedback(state=Feedback.STATE_COMPUTING, fraction_done=fraction,
-                              eta=conv.duration_to_msg(eta)))
+    def progress(self, update):
+        if update.stage == STAGE:                # the map itself, not its exit-point tables
+            self.publish(Feedback(state=Feedback.STATE_COMPUTING, fraction_done=update.fraction,
+                                  eta=conv.duration_to_msg(update.eta)))
 
     def storing(self):
         self.publish(Feedback(state=Feedback.STATE_STORING, fraction_done=1.0))

@@ -33,6 +33,7 @@ from typing import Callable, Optional
 
 from rcdpr.deadline import Deadline
 from rcdpr.errors import Cancelled, RcdprError
+from rcdpr.progress import fanout
 
 _LOG = logging.getLogger(__name__)
 
@@ -91,8 +92,8 @@ class MapListener:
     def computing(self) -> None:
         """The computation started."""
 
-    def progress(self, fraction: float, eta: float) -> None:
-        """Fraction of the configurations done [-], estimated time left [s]."""
+    def progress(self, update) -> None:
+        """A :class:`rcdpr.progress.Update` of the computation (the map and its stages)."""
 
     def storing(self) -> None:
         """Computed; the map is being handed over."""
@@ -132,6 +133,11 @@ class MapService:
         Of the map engine (:func:`rcdpr.mapping.engine.compute_map`).
     compute_timeout : float, optional
         Deadline of one computation from its start [s]; None or 0: none.
+    progress : callable ``(request) -> ProgressCallback``, optional
+        A consumer of every computation's progress besides its requests' listeners (e.g. a
+        rate-bounded logger naming the problem).
+    on_estimate : callable ``(request, rcdpr.admission.MapTimeEstimate)``, optional
+        Called with a computation's time estimate before its first chunk.
     compute : callable ``(request, should_cancel, progress) -> FeasibilityMap``, optional
         The computation (default: the map engine with the store); for tests.
     log : callable ``(str) -> None``, optional
@@ -141,13 +147,14 @@ class MapService:
     """
 
     def __init__(self, store=None, settings=None, *, max_queued: int = 8, workers=None,
-                 chunk_size=None, compute_timeout=None, compute=None, log=None,
-                 poll: float = 0.5):
+                 chunk_size=None, compute_timeout=None, progress=None, on_estimate=None,
+                 compute=None, log=None, poll: float = 0.5):
         Deadline("feasibility map computation", compute_timeout, "compute_timeout")
         self.store, self.settings = store, settings
         self.max_queued, self.poll = int(max_queued), float(poll)
         self.compute_timeout = compute_timeout
         self._engine_kw = {"workers": workers, "chunk_size": chunk_size}
+        self._progress, self._on_estimate = progress, on_estimate
         self._compute = compute or self._engine
         self._log = log or _LOG.error
         self._cond = threading.Condition()
@@ -161,7 +168,9 @@ class MapService:
         return lookup(problem, self.store, self.settings, path)
 
     def _engine(self, request, should_cancel, progress):
+        estimate = self._on_estimate
         return compute(request, self.store, progress=progress, should_cancel=should_cancel,
+                       on_estimate=None if estimate is None else lambda e: estimate(request, e),
                        **self._engine_kw)
 
     # ------------------------------------------------------------------ requests
@@ -245,8 +254,9 @@ class MapService:
                                  "compute_timeout", unwanted)
         job.tell("computing")
         try:
-            fmap = self._compute(job.request, should_cancel,
-                                 lambda done, eta: job.tell("progress", float(done), eta))
+            fmap = self._compute(job.request, should_cancel, fanout(
+                lambda update: job.tell("progress", update),
+                None if self._progress is None else self._progress(job.request)))
             job.tell("storing")
             job.fmap = fmap
         except BaseException as exc:  # noqa: BLE001 -- handed to the waiting requests

@@ -75,7 +75,7 @@ class FetchRetry(RcdprError):
 
 
 def check_and_annotate(problem, plan, path=None, refine=None, map_settings=None,
-                       should_cancel=None):
+                       should_cancel=None, progress=None):
     """:func:`rcdpr.execution.check.check_plan` of ``plan``, written into it
     (``PlanCheck.annotate``: the plan carries its sequences and verification); returns the
     check. What ``rcdpr plan`` and :class:`PlanningService` both do with a new plan.
@@ -84,7 +84,7 @@ def check_and_annotate(problem, plan, path=None, refine=None, map_settings=None,
     from rcdpr.planning.verify import DEFAULT_REFINE
 
     check = check_plan(problem, plan, path, DEFAULT_REFINE if refine is None else refine,
-                       settings=map_settings, should_cancel=should_cancel)
+                       settings=map_settings, should_cancel=should_cancel, progress=progress)
     check.annotate(plan)
     return check
 
@@ -248,12 +248,16 @@ class PlanningService:
     selection_timeout, planner_timeout, verify_timeout : float or None
         Deadlines of Step VII, of the planner and of the check [s], each per computation;
         ``None`` or 0: none (module docstring).
+    progress : rcdpr.progress.ProgressCallback, optional
+        Receives the progress of Step VII and of the planner (e.g. a rate-bounded logger,
+        :func:`rcdpr.progress.log_reporter`).
     """
 
     def __init__(self, fetch, *, store=None, map_settings=None, max_maps=4, max_problems=64,
                  max_known=256, max_plans=256, max_selections=8, fetch_attempts=3, log=None,
                  verify_refine=None, alive=None, source_timeout=10.0, liveness_poll=0.2,
-                 selection_timeout=None, planner_timeout=None, verify_timeout=None):
+                 selection_timeout=None, planner_timeout=None, verify_timeout=None,
+                 progress=None):
         if int(fetch_attempts) < 1:
             raise ProblemError("fetch_attempts", f"must be >= 1, got {fetch_attempts!r}")
         self._fetch = fetch
@@ -262,6 +266,7 @@ class PlanningService:
         self.liveness_poll = float(liveness_poll)
         self._closed = threading.Event()
         self.verify_refine = verify_refine
+        self.progress = progress
         self.timeouts = {"selection": selection_timeout, "planner": planner_timeout,
                          "verify": verify_timeout}
         for name, t in self.timeouts.items():
@@ -469,10 +474,12 @@ class PlanningService:
             sel = self._memoized(
                 self._selections, self._selection_flights, (known.key, h1, h2),
                 lambda: selection.select_configurations(
-                    fmap, h1, h2, should_cancel=self._deadline("selection", "Step VII selection")))
+                    fmap, h1, h2, should_cancel=self._deadline("selection", "Step VII selection"),
+                    progress=self.progress))
             result = planner.plan(fmap, known.problem.configurations(), settings, selection=sel,
                                   should_cancel=self._deadline("planner",
-                                                               f"{settings.planner} planner"))
+                                                               f"{settings.planner} planner"),
+                                  progress=self.progress)
         except SettingsError:
             raise
         except ProblemError as exc:
@@ -481,7 +488,7 @@ class PlanningService:
         if self.verify_refine is not None:
             check = check_and_annotate(
                 known.problem, result, known.path, self.verify_refine, self.map_settings,
-                self._deadline("verify", "verification between path points"))
+                self._deadline("verify", "verification between path points"), self.progress)
         return result, check
 
     # ------------------------------------------------------------------ one request
@@ -489,8 +496,8 @@ class PlanningService:
               timeout=600.0, allow_violations=False) -> Served:
         """Answer one request: by ``map_id``, or for the problem ``build()`` / ``source``.
 
-        With a ``verify_refine`` (constructor), a plan that violates a constraint between its path
-        points raises :class:`rcdpr.planning.verify.PlanViolationError` unless
+        With a ``verify_refine`` (constructor), a plan that violates a constraint between its
+        path points raises :class:`rcdpr.planning.verify.PlanViolationError` unless
         ``allow_violations``.
         """
         timeout = check_timeout(timeout)
