@@ -51,14 +51,44 @@ class Heartbeat:
         return last is not None and time.monotonic() - last < self.timeout
 
 
+class _Goal:
+    """One ComputeFeasibilityMap goal sent: its goal response and result, as they arrive."""
+
+    def __init__(self):
+        self.answered, self.done = threading.Event(), threading.Event()
+        self.handle = self.result = None
+
+    def on_goal(self, fut):
+        self.handle = handle = fut.result()
+        self.answered.set()
+        if handle.accepted:
+            handle.get_result_async().add_done_callback(self.on_result)
+        else:
+            self.done.set()
+
+    def on_result(self, fut):
+        self.result = fut.result()
+        self.done.set()
+
+    @property
+    def running(self):
+        return self.answered.is_set() and self.handle.accepted and not self.done.is_set()
+
+
 class ActionMapFetch:
     """One map fetch attempt through the ComputeFeasibilityMap action (arrays in the result
     when ``fetch_arrays``, else from ``store``, a cache directory shared with the node).
+
+    A retry reuses the goal of an earlier attempt that is still running (its answer came
+    late) instead of sending another one: one computation per map, however often the
+    service retries; goals still pending when a fetch ends for good are cancelled.
     """
 
     def __init__(self, node, client, store, fetch_arrays):
         self._node, self._client, self.store = node, client, store
         self.fetch_arrays = bool(fetch_arrays)
+        self._lock = threading.Lock()
+        self._goals = {}                           # map key -> goals sent, still pending
 
     def __call__(self, problem_msg, key, timeout, abort):
         """One attempt at the map of ``key`` from the feasibility node (the service's fetch).
@@ -66,37 +96,63 @@ class ActionMapFetch:
         The goal response can be lost right after a server (re)start, before its response
         writer matched our reader (ros2/ros2#1253), or go to a killed server whose endpoints
         linger until their lease expires: no answer within ``GOAL_RESPONSE_TIMEOUT`` raises
-        :class:`FetchRetry` and the service sends the goal again. ``abort`` (set by the service:
-        the node died, timeout, shutdown) ends every wait here within 0.1 s.
+        :class:`FetchRetry` and the service calls again; that attempt waits for the earlier
+        goal if it has been accepted meanwhile, else sends one more. ``abort`` (set by the
+        service: the node died, timeout, shutdown) ends every wait here within 0.1 s.
         """
         deadline = time.monotonic() + timeout
-        if not self._client.wait_for_server(timeout_sec=min(timeout, 5.0)):
-            raise MapUnavailable('the feasibility action server is not available')
-        self._node.get_logger().info(f'requesting map {key[:12]} from the feasibility node')
-        done, answered, box = threading.Event(), threading.Event(), {}
+        with self._lock:
+            goals = self._goals.setdefault(key, [])
+            running = [g for g in goals if g.running]
+        if not running:
+            if not self._client.wait_for_server(timeout_sec=min(timeout, 5.0)):
+                self._forget(key)
+                raise MapUnavailable('the feasibility action server is not available')
+            self._node.get_logger().info(f'requesting map {key[:12]} from the feasibility node')
+            goal = _Goal()
+            with self._lock:
+                goals.append(goal)
+            self._client.send_goal_async(ComputeFeasibilityMap.Goal(
+                problem=problem_msg, return_map=self.fetch_arrays)).add_done_callback(
+                    goal.on_goal)
+        else:
+            self._node.get_logger().info(f'waiting for the running goal of map {key[:12]}')
 
-        def on_result(fut):
-            box['result'] = fut.result()
-            done.set()
+        def answered():
+            return next((g for g in goals if g.answered.is_set()), None)
 
-        def on_goal(fut):
-            box['handle'] = handle = fut.result()
-            answered.set()
-            if handle.accepted:
-                handle.get_result_async().add_done_callback(on_result)
-            else:
-                done.set()
-
-        goal = ComputeFeasibilityMap.Goal(problem=problem_msg, return_map=self.fetch_arrays)
-        self._client.send_goal_async(goal).add_done_callback(on_goal)
         if not _wait(answered, abort, min(GOAL_RESPONSE_TIMEOUT, timeout)):
+            if abort.is_set():
+                self._forget(key)
             raise FetchRetry('the feasibility node did not answer the goal')
-        if not _wait(done, abort, max(deadline - time.monotonic(), 0.0)):
-            box['handle'].cancel_goal_async()
-            raise MapTimeout(f'feasibility map not ready within {timeout} s')
-        if 'result' not in box:
+
+        def finished():
+            return next((g for g in goals if g.done.is_set()), None)
+
+        try:
+            if not _wait(finished, abort, max(deadline - time.monotonic(), 0.0)):
+                raise MapTimeout(f'feasibility map not ready within {timeout} s')
+            return self._map_of(finished(), key)
+        finally:
+            self._forget(key)
+
+    def release(self, key):
+        """The service is done with the map of ``key`` (it got it or gave up): cancel and
+        forget the goals of ``key`` that are still pending.
+        """
+        self._forget(key)
+
+    def _forget(self, key):
+        with self._lock:
+            goals = self._goals.pop(key, [])
+        for g in goals:
+            if g.running:
+                g.handle.cancel_goal_async()
+
+    def _map_of(self, goal, key):
+        if goal.result is None:
             raise MapFetchError('the feasibility node rejected the goal')
-        result = box['result'].result
+        result = goal.result.result
         if result.error_code != ComputeFeasibilityMap.Result.NONE:
             raise MapFetchError(f'feasibility node error {result.error_code}: '
                                 f'{result.error_msg}')
@@ -111,12 +167,15 @@ class ActionMapFetch:
         return fmap
 
 
-def _wait(event, abort, timeout):
-    """``event.wait(timeout)`` that also ends (False) within 0.1 s once ``abort`` is set."""
+def _wait(found, abort, timeout):
+    """Poll ``found()`` until it is truthy (True), ``timeout`` [s] passes or ``abort`` is set
+    (False); within 20 ms.
+    """
     end = time.monotonic() + timeout
     while not abort.is_set():
-        if event.wait(min(0.1, max(end - time.monotonic(), 0.0))):
+        if found():
             return True
         if time.monotonic() >= end:
             return False
-    return event.is_set()
+        abort.wait(min(0.02, max(end - time.monotonic(), 0.0)))
+    return bool(found())
