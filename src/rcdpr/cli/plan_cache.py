@@ -90,19 +90,19 @@ def plan_key(problem, map_settings, settings, verify_refine: int) -> str:
     verify_refine : int
         Samples per interval of the verification between the points.
     """
-    from rcdpr.mapping.key import jsonable
+    from rcdpr.mapping.key import content_hash, jsonable
 
-    material = {"format": FORMAT, "problem": jsonable(problem.canonical()),
-                "map_settings": jsonable(map_settings.as_dict()), "settings": asdict(settings),
-                "verify_refine": int(verify_refine), "source": source_digest(),
-                "libraries": library_versions(), "python": sys.version.split()[0]}
-    text = json.dumps(material, sort_keys=True, separators=(",", ":"), allow_nan=False)
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+    return content_hash({"format": FORMAT, "problem": jsonable(problem.canonical()),
+                         "map_settings": jsonable(map_settings.as_dict()),
+                         "settings": asdict(settings), "verify_refine": int(verify_refine),
+                         "source": source_digest(), "libraries": library_versions(),
+                         "python": sys.version.split()[0]})
 
 
 def _digest(content: dict) -> str:
-    text = json.dumps(content, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+    from rcdpr.mapping.key import content_hash
+
+    return content_hash(content, allow_nan=True)
 
 
 class PlanCache:

@@ -16,7 +16,6 @@ ROS-free.
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import dataclass
 from typing import Sequence
@@ -24,6 +23,7 @@ from typing import Sequence
 import numpy as np
 
 from rcdpr.errors import ProblemError
+from rcdpr.mapping.key import content_hash
 from rcdpr.execution import motion as M
 
 
@@ -54,8 +54,7 @@ def robot_id(problem) -> str:
     motor = problem.robot.motor
     material = {"format": 1, "robot": can["robot"], "layout": can["layout"],
                 "motor": None if motor is None else motor.model_dump(mode="json")}
-    text = json.dumps(material, sort_keys=True, separators=(",", ":"), allow_nan=False)
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+    return content_hash(material)
 
 
 def check_robot(plan_robot_id: str, problem) -> None:

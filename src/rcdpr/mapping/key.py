@@ -218,6 +218,13 @@ def map_key(problem, path=None, settings: Optional[MapSettings] = None,
     str
         64 hexadecimal digits.
     """
-    material = key_material(problem, path, settings, kernel_version)
-    text = json.dumps(material, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return content_hash(key_material(problem, path, settings, kernel_version))
+
+
+def content_hash(material, allow_nan: bool = False) -> str:
+    """SHA-256 (64 hex digits) of ``material`` (JSON values) as canonical JSON: sorted keys,
+    no whitespace, UTF-8; non-finite floats refused unless ``allow_nan``. The one canonical
+    hash of the map key, the robot id and the plan cache.
+    """
+    text = json.dumps(material, sort_keys=True, separators=(",", ":"), allow_nan=allow_nan)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
