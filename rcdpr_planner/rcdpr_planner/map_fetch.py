@@ -136,7 +136,7 @@ class ActionMapFetch:
         finally:
             self._forget(key)
 
-    def release(self, key):
+    def fetch_over(self, key):
         """The service is done with the map of ``key`` (it got it or gave up): cancel and
         forget the goals of ``key`` that are still pending.
         """

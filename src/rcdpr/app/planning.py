@@ -216,7 +216,7 @@ class PlanningService:
         ``key`` the expected map key, ``timeout`` the seconds left [s]. Raises
         :class:`MapFetchError` (or any :class:`rcdpr.errors.RcdprError`) on failure,
         :class:`FetchRetry` when an attempt may be repeated (the next attempt may reuse what
-        the previous one sent). A ``release(key)`` method, if it has one, is called once
+        the previous one sent). A ``fetch_over(key)`` method, if it has one, is called once
         the attempts for ``key`` are over (map or failure).
     store : rcdpr.mapping.store.MapStore, optional
         Persistent maps: read before fetching, fetched maps are saved into it.
@@ -378,9 +378,9 @@ class PlanningService:
                     if attempt == self.fetch_attempts:
                         raise MapUnavailable(f"{exc} ({attempt} attempts)") from None
         finally:
-            release = getattr(self._fetch, "release", None)
-            if release is not None:
-                release(key)
+            over = getattr(self._fetch, "fetch_over", None)
+            if callable(over):
+                over(key)
         if fmap is None:
             raise MapFetchError(f"the map source returned no map for {key[:12]}")
         if fmap.key and fmap.key != key:
