@@ -566,7 +566,7 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
                 settings: Optional[MapSettings] = None,
                 out_of_core: Optional[bool] = None,
                 on_estimate: Optional[Callable[[admission.RequestEstimate], None]] = None,
-                estimate: bool = True) -> FeasibilityMap:
+                estimate: bool = True, key: Optional[str] = None) -> FeasibilityMap:
     """Feasibility map ``F[j, i]`` (Definition 1, eq. 10) of every configuration and path point.
 
     Parameters
@@ -608,6 +608,10 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
         Measure the time estimate (:func:`measure_pose_cost`) and refuse the map when it
         exceeds :func:`rcdpr.admission.time_limit` (:class:`rcdpr.admission.AdmissionError`);
         False skips both (the estimate costs ~0.3 s plus the kernels' compilation).
+    key : str, optional
+        The map key of ``(problem, path, settings)`` when the caller has looked the store up
+        already (:func:`rcdpr.mapping.lookup.cached_map`): the map is computed without
+        computing the key or reading the store again.
 
     Returns
     -------
@@ -615,9 +619,13 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
         With ``key`` and ``meta`` (timings, cache_hit, chunks_computed, chunks_resumed, ...).
     """
     t0 = time.perf_counter()
-    path, settings, key, cached = cached_map(problem, path, settings, store)
-    if cached is not None:
-        return cached
+    if key is None:
+        path, settings, key, cached = cached_map(problem, path, settings, store)
+        if cached is not None:
+            return cached
+    else:
+        path = resolve_path(problem, path)
+        settings = MapSettings() if settings is None else settings
     if scheduler is not None and not isinstance(scheduler, str):
         raise ProblemError("scheduler", "expected None, 'local' or 'tcp://HOST:PORT'")
     workers = _default_workers() if workers is None else int(workers)
