@@ -285,3 +285,10 @@ def test_binary_name_is_refused(inner):
     with pytest.raises(ProblemError) as e:
         parse_problem(text)
     assert e.value.field == "name" and "bytes" in e.value.problem
+
+
+def test_plan_files_stay_inside_their_directory(tmp_path):
+    from rcdpr.io.plan_io import write_plan
+    with pytest.raises(ProblemError, match="stem"):
+        write_plan(None, tmp_path / "o", stem="../escaped")
+    assert not (tmp_path / "escaped.json").exists()

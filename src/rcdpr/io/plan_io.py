@@ -27,10 +27,11 @@ def write_plan(plan, out_dir, stem: str = "plan") -> dict:
     """Write ``<stem>.json`` and ``<stem>.yaml`` into ``out_dir``; returns ``{fmt: path}``."""
     import yaml
 
+    from rcdpr.model.files import output_file
     out = Path(out_dir)
+    pj, py = output_file(out, f"{stem}.json", "stem"), output_file(out, f"{stem}.yaml", "stem")
     out.mkdir(parents=True, exist_ok=True)
     d = plan_dict(plan)
-    pj, py = out / f"{stem}.json", out / f"{stem}.yaml"
     atomic_write_text(pj, json.dumps(d, indent=1))
     atomic_write_text(py, yaml.safe_dump(d, sort_keys=False))
     return {"json": pj, "yaml": py}
