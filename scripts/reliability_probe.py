@@ -309,7 +309,8 @@ def main() -> int:
     ap.add_argument("--only", nargs="*", default=None)
     names = ap.parse_args().only or list(PROBES)
     with tempfile.TemporaryDirectory() as tmp:
-        d = pathlib.Path(tmp)
+        d = pathlib.Path(tmp) / "a" / "b"       # '../..' from d/o stays inside tmp
+        d.mkdir(parents=True)
         _inputs(d)
         rows = [run(n, d) for n in names]
     print("| probe | defect | exit | time [s] | peak RSS [MB] | ok | message |")
