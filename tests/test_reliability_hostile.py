@@ -292,3 +292,19 @@ def test_plan_files_stay_inside_their_directory(tmp_path):
     with pytest.raises(ProblemError, match="stem"):
         write_plan(None, tmp_path / "o", stem="../escaped")
     assert not (tmp_path / "escaped.json").exists()
+
+
+def test_resume_chunk_of_another_shape_is_discarded_before_inflating(tmp_path):
+    from rcdpr.mapping.store import MapStore
+    store, key = MapStore(tmp_path), "d" * 64
+    store.work_dir(key).mkdir(parents=True)
+    big = {n: np.zeros((4096, 512), dtype=t) for n, t in FeasibilityMap.FIELDS.items()}
+    np.savez_compressed(store.work_dir(key) / "c0-2.npz", **big)     # 54 MB inflated, ~60 KB
+    import tracemalloc
+    tracemalloc.start()
+    try:
+        assert store.load_chunk(key, 0, 2, 5) is None
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 5e6 and store.finished_chunks(key) == []

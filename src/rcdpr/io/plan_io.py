@@ -158,17 +158,15 @@ def _check_npz_headers(z, p) -> None:
     """Check every map array's ``.npy`` header (shape, dtype) and zip sizes before reading it:
     2-D, one shape for all, the dtypes of :attr:`FeasibilityMap.FIELDS`, not a zip bomb.
     """
+    from rcdpr.mapping.store import npz_header
+
     shape = None
     for name, dtype in FeasibilityMap.FIELDS.items():
         try:
             info = z.zip.getinfo(name + ".npy")
-            with z.zip.open(info) as fh:
-                version = np.lib.format.read_magic(fh)
-                hdr = (np.lib.format.read_array_header_1_0 if version == (1, 0)
-                       else np.lib.format.read_array_header_2_0)(fh)
+            a_shape, a_dtype = npz_header(z, name)
         except Exception as exc:  # noqa: BLE001 -- any unreadable header is one message
             raise ProblemError("map", f"{p}: array {name} cannot be read ({exc})") from None
-        a_shape, _, a_dtype = hdr
         if len(a_shape) != 2 or a_dtype != np.dtype(dtype):
             raise ProblemError(f"map.{name}", f"{p}: is {a_dtype} {a_shape}, expected "
                                               f"{np.dtype(dtype)} (n_configs, n_points)")

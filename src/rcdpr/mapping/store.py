@@ -123,6 +123,18 @@ def _regular_or_absent(path) -> None:
                             "only deletes its own files)")
 
 
+def npz_header(z, name: str) -> tuple[tuple, np.dtype]:
+    """(shape, dtype) of the array ``name`` of an open ``.npz`` from its ``.npy`` header only
+    (nothing of the data is read or inflated).
+    """
+    with z.zip.open(name + ".npy") as fh:
+        version = np.lib.format.read_magic(fh)
+        read = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                else np.lib.format.read_array_header_2_0)
+        shape, _, dtype = read(fh)
+    return tuple(shape), dtype
+
+
 def _directory_or_absent(path) -> None:
     import stat
     try:
@@ -348,7 +360,12 @@ class MapStore:
         """Arrays of a finished chunk, or None (and the file removed) if it is unreadable."""
         p = self.work_dir(key) / f"c{start}-{stop}.npz"
         try:
+            _regular_or_absent(p)
             with np.load(p, allow_pickle=False) as z:
+                for n, t in FeasibilityMap.FIELDS.items():   # headers first: sizes bounded
+                    shape, dtype = npz_header(z, n)
+                    if shape != (stop - start, n_points) or dtype != np.dtype(t):
+                        raise ValueError(f"{n} is {dtype} {shape}")
                 arrays = {n: np.asarray(z[n], dtype=t) for n, t in FeasibilityMap.FIELDS.items()}
             for n, a in arrays.items():
                 if a.shape != (stop - start, n_points):
