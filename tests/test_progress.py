@@ -324,3 +324,27 @@ def test_a_slow_map_gets_chunks_of_a_few_seconds(small, monkeypatch):
     assert fm.meta["chunk_size"] == max(1, int(engine.CHUNK_SECONDS / (0.02 * n_p)))
     assert fm.meta["estimated_seconds"] == pytest.approx(0.02 * fm.feasible.size)
     assert compute_map(p, path, workers=1, chunk_size=500).meta["chunk_size"] == 500
+
+
+def test_one_request_estimate_counts_cables_triangles_path_and_configurations(monkeypatch):
+    """The 12-cable cell: every count of the request in one estimate, each refused above its
+    limit naming the limit (a count limit lowered for the test)."""
+    import pathlib
+
+    from rcdpr.model import load_problem
+
+    cell = pathlib.Path(__file__).resolve().parents[1] / "examples" / "cells" / "cell12"
+    p = load_problem(str(cell / "cell12.yaml"))
+    est = engine.estimate_request(p)
+    c = est.counts
+    assert set(c) == set(admission.COUNTED)
+    assert (c["cables"], c["facets"], c["configurations"]) == (12, math.comb(12, 5), 540)
+    assert c["triangles"] > 0 and c["path_points"] == 245 and c["via_points"] >= 2
+    assert est.peak_stage == "the feasibility map" and est.peak_bytes > 540 * 245 * 26
+    assert "540 configurations x 245 path points = 132,300 poses" in str(est)
+    est.check()
+    monkeypatch.setitem(admission.LIMITS, "mesh_triangles", c["triangles"] - 1)
+    with pytest.raises(admission.AdmissionError) as info:
+        est.check()
+    assert str(info.value) == (f"triangles: {c['triangles']:,} triangles in the largest mesh is "
+                               f"more than the limit of {c['triangles'] - 1:,}")
