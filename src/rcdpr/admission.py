@@ -329,9 +329,9 @@ def human_seconds(s: float) -> str:
 
 
 #: What :class:`RequestEstimate` counts, with the limit of :data:`LIMITS` it is checked
-#: against (None: reported only): ``{count: (limit name, what)}``.
+#: against (None, or a name not in LIMITS: reported only): ``{count: (limit name, what)}``.
 COUNTED = {
-    "cables": (None, "cables"),
+    "cables": ("cables", "cables"),
     "facets": (None, "capacity-margin facets C(m, 5) per pose"),
     "triangles": ("mesh_triangles", "triangles in the largest mesh"),
     "via_points": ("via_points", "via points"),
