@@ -30,7 +30,9 @@ but exploits the structure of a layout parametrization:
        the cheap constraints (interference, environment; computed everywhere, their bits are
        exact) are applied first; the capacity margin is computed only where both pass (NaN
        elsewhere), tensions and pose errors only where moreover the margin is > 0 (NaN
-       elsewhere). The wrench bit is then exact on the poses with a margin, the pose-error bit
+       elsewhere). For m > 8 the margin kernel stops at the first violated facet
+       (``sign_only``): a margin <= 0 is then an upper bound (still <= 0), a positive one is
+       exact. The wrench bit is then exact on the poses with a margin, the pose-error bit
        on the poses with a positive margin, and unset elsewhere ("not evaluated"). The cost
        functions only need the metrics where ``F = 1``, which both modes give identically.
        About 4-6x faster on the outer case (most poses fail a cheap constraint), hence the
@@ -327,7 +329,8 @@ def compute_chunk(ctx: MapContext, start: int, stop: int) -> dict:
         sel = np.flatnonzero(keep.reshape(-1))
         W = np.empty((sel.size, 6, m))
         K.gather_wrench_at(ctx.wtab, inv, sel, W)
-    margin_w = (np.asarray(wrench.capacity_margin(W, c["tau_min"], c["tau_max"], c["required"], c["r_g"]),
+    margin_w = (np.asarray(wrench.capacity_margin(W, c["tau_min"], c["tau_max"], c["required"], c["r_g"],
+                                                  sign_only=sel is not None),
                            float).reshape(-1) if W.shape[0] else np.zeros(0))
     if sel is None:
         margin = margin_w.reshape(nc, n_p)
@@ -566,7 +569,7 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
                 settings: Optional[MapSettings] = None,
                 out_of_core: Optional[bool] = None,
                 on_estimate: Optional[Callable[[admission.RequestEstimate], None]] = None,
-                estimate: bool = True) -> FeasibilityMap:
+                estimate: bool = True, key: Optional[str] = None) -> FeasibilityMap:
     """Feasibility map ``F[j, i]`` (Definition 1, eq. 10) of every configuration and path point.
 
     Parameters
@@ -608,6 +611,10 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
         Measure the time estimate (:func:`measure_pose_cost`) and refuse the map when it
         exceeds :func:`rcdpr.admission.time_limit` (:class:`rcdpr.admission.AdmissionError`);
         False skips both (the estimate costs ~0.3 s plus the kernels' compilation).
+    key : str, optional
+        The map key of ``(problem, path, settings)`` when the caller has looked the store up
+        already (:func:`rcdpr.mapping.lookup.cached_map`): the map is computed without
+        computing the key or reading the store again.
 
     Returns
     -------
@@ -615,9 +622,13 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
         With ``key`` and ``meta`` (timings, cache_hit, chunks_computed, chunks_resumed, ...).
     """
     t0 = time.perf_counter()
-    path, settings, key, cached = cached_map(problem, path, settings, store)
-    if cached is not None:
-        return cached
+    if key is None:
+        path, settings, key, cached = cached_map(problem, path, settings, store)
+        if cached is not None:
+            return cached
+    else:
+        path = resolve_path(problem, path)
+        settings = MapSettings() if settings is None else settings
     if scheduler is not None and not isinstance(scheduler, str):
         raise ProblemError("scheduler", "expected None, 'local' or 'tcp://HOST:PORT'")
     workers = _default_workers() if workers is None else int(workers)
