@@ -201,8 +201,6 @@ def test_bringup_robot_puts_every_node_on_one_cell(tmp_path, capsys):
     the data_dirs of the two nodes that resolve request files (kept: the file's own entries);
     a bundled case adds no directory; a missing file or a YAML without robot/layout is one
     error naming --robot."""
-    import yaml
-
     from cellutil import write_cell12
     from rcdpr.errors import ProblemError
     from rcdpr_planner import bringup as B
