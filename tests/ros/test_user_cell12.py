@@ -6,11 +6,12 @@ and a cabinet) with small settings (tests/cellutil.py, ``write_small_cell12``: 4
 configurations, 20 points of its path), copied as a user keeps it: a YAML and the STL beside it
 in the user's own directory, not a bundled case. It is named once, on the bringup command
 line: every node runs on it (the feasibility and planner nodes resolve the controller's
-``--case`` inside the cell's directory, which ``--robot`` added to their ``data_dirs``; the executor and both simulated drivers read the same
-robot). The costs then agree across every output, in the same names and units
-(``rcdpr.planning.costs.REPORTED_COSTS``: ``mu3_mm`` in millimetres, ``mu5`` and ``mu5_paper``):
-the ROS message (the cell controller's summary), the plan files the controller writes from the
-message, the plan files and the table of ``rcdpr plan`` on the same cell.
+``--case`` inside the cell's directory, which ``--robot`` added to their ``data_dirs``; the
+executor and both simulated drivers read the same robot). The costs then agree across every
+output, in the same names and units (``rcdpr.planning.costs.REPORTED_COSTS``: ``mu3_mm`` in
+millimetres, ``mu5`` and ``mu5_paper``): the ROS message (the cell controller's summary), the
+plan files the controller writes from the message, the plan files and the table of
+``rcdpr plan`` on the same cell.
 """
 
 from __future__ import annotations
