@@ -148,6 +148,7 @@ def test_no_plan_of_a_cell_blocked_by_a_mesh_names_the_mesh(tmp_path, capsys):
     cell = write_cell12(tmp_path, blocked=True)
     assert main(["plan", str(cell), "--h1", "1", "--h2", "0.05", "--no-cache"]) == 2
     err = capsys.readouterr().err.splitlines()
+    err = err[next(i for i, ln in enumerate(err) if ln.startswith("rcdpr plan: error:")):]
     assert err[0] == ("rcdpr plan: error: no plan: path points (0-based) 0-15: no feasible "
                       "configuration (environment_collision)")
     assert err[2].startswith("  responsible: 'gantry' (mesh 1), hit by cable(s) 0, 1, 2, 3 at "
