@@ -9,6 +9,7 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcdpr_msgs</exec_depend>
+  <exec_depend>rcdpr_ros</exec_depend>
   <exec_depend>rcdpr_feasibility</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>

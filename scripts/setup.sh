@@ -132,11 +132,11 @@ if ! stamp_ok msgs "$msgs_hash" || [ ! -f "$root/install/rcdpr_msgs/share/rcdpr_
 fi
 
 # ---------------------------------------------------------------- the core and the ROS Python packages, editable
-py_hash="$(hash_of pyproject.toml rcdpr_feasibility/setup.py rcdpr_feasibility/setup.cfg rcdpr_planner/setup.py rcdpr_planner/setup.cfg)"
+py_hash="$(hash_of pyproject.toml rcdpr_ros/setup.py rcdpr_ros/setup.cfg rcdpr_feasibility/setup.py rcdpr_feasibility/setup.cfg rcdpr_planner/setup.py rcdpr_planner/setup.cfg)"
 if ! stamp_ok python "$py_hash"; then
     stage "rcdpr packages (editable)" \
         "$vpy" -m pip install --disable-pip-version-check --no-deps --no-build-isolation \
-        -e "$root" -e "$root/rcdpr_feasibility" -e "$root/rcdpr_planner"
+        -e "$root" -e "$root/rcdpr_ros" -e "$root/rcdpr_feasibility" -e "$root/rcdpr_planner"
     stamp_set python "$py_hash"
 fi
 

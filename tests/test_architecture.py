@@ -54,7 +54,12 @@ LAYERS = {
 
 #: Top-level names of ROS packages the core must never import.
 ROS_PACKAGES = ("rclpy", "rosidl_runtime_py", "rcl_interfaces", "rcdpr_msgs", "rcdpr_planner",
-                "rcdpr_feasibility", "launch", "launch_ros", "ament_index_python")
+                "rcdpr_feasibility", "rcdpr_ros", "launch", "launch_ros", "ament_index_python")
+
+#: The ROS packages of this repository and which of them each may import: the shared helpers
+#: (``rcdpr_ros``) import neither node package, and neither node package imports the other.
+NODE_PACKAGES = {"rcdpr_ros": set(), "rcdpr_feasibility": {"rcdpr_ros"},
+                 "rcdpr_planner": {"rcdpr_ros"}}
 
 
 def module_files(src: pathlib.Path, package: str) -> dict[str, pathlib.Path]:
@@ -174,6 +179,34 @@ def test_core_never_imports_ros():
     assert ros_imports(GRAPH) == []
 
 
+# ----------------------------------------------------------------------------- ROS packages
+ROS_GRAPHS = {pkg: import_graph(SRC.parent / pkg, pkg) for pkg in NODE_PACKAGES}
+
+
+def cross_imports(graphs: dict, allowed: dict) -> list[str]:
+    """``"a -> b"`` for every import of another of ``graphs``' packages that ``allowed`` does not
+    permit (also a node package by the core: ``src/rcdpr`` is checked by ros_imports)."""
+    return [f"{m} -> {d}" for pkg, graph in sorted(graphs.items())
+            for m, deps in sorted(graph.items()) for d in sorted(deps)
+            if d.split(".")[0] in graphs and d.split(".")[0] not in allowed[pkg] | {pkg}]
+
+
+@pytest.mark.parametrize("pkg", list(NODE_PACKAGES))
+def test_ros_package_found_and_without_cycle(pkg):
+    assert len(ROS_GRAPHS[pkg]) >= 3, pkg     # the walk found the package's modules
+    assert cycles(ROS_GRAPHS[pkg]) == []
+
+
+def test_no_node_package_imports_another():
+    assert cross_imports(ROS_GRAPHS, NODE_PACKAGES) == []
+
+
+def test_cross_import_checker_finds_one():
+    graphs = {"a": {"a.x": {"b.y", "c"}}, "b": {"b.y": {"a.x"}}, "c": {"c": set()}}
+    assert cross_imports(graphs, {"a": {"c"}, "b": set(), "c": set()}) == ["a.x -> b.y",
+                                                                       "b.y -> a.x"]
+
+
 # ----------------------------------------------------------------------------- the checker
 def _package(tmp_path, files: dict) -> pathlib.Path:
     for rel, text in files.items():
@@ -217,7 +250,8 @@ def test_checker_passes_a_clean_package(tmp_path):
 # ----------------------------------------------------------------------------- one definition
 #: Where the code of the core and of the ROS packages may do each of these things (issue 11).
 ROOT = SRC.parent
-CODE = [f for d in ("src/rcdpr", "rcdpr_feasibility", "rcdpr_planner") for f in sorted((ROOT / d).rglob("*.py"))]
+CODE = [f for d in ("src/rcdpr", "rcdpr_ros", "rcdpr_feasibility", "rcdpr_planner")
+        for f in sorted((ROOT / d).rglob("*.py"))]
 
 
 def _rel(f):
@@ -269,6 +303,18 @@ def _hand_quaternion(node):
     return isinstance(node, ast.BinOp) and ast.unparse(node).replace(" ", "") == "1-2*(y*y+z*z)"
 
 
+def _canonical_json(node):
+    """``json.dumps(..., sort_keys=True, separators=...)``: the canonical JSON a content hash
+    is taken of."""
+    return _calls("dumps")(node) and {"sort_keys", "separators"} <= {k.arg for k in node.keywords}
+
+
+def _cost_names(node):
+    """A literal tuple / list of exactly the five cost names mu1 ... mu5."""
+    return isinstance(node, (ast.Tuple, ast.List)) and [
+        getattr(e, "value", None) for e in node.elts] == ["mu1", "mu2", "mu3", "mu4", "mu5"]
+
+
 ONE_PLACE = {
     "jsonable": (_defines(r"_?jsonable"), ["src/rcdpr/mapping/key.py"]),
     "map field list": (_map_field_list, ["src/rcdpr/mapping/fmap.py"]),
@@ -277,6 +323,7 @@ ONE_PLACE = {
                                  ["src/rcdpr/rotations.py"]),
     # Problem -> Path: Problem.discretized_path(); `rcdpr path` builds files and other routes
     "build_path": (_calls("build_path"), ["src/rcdpr/model/problem.py", "src/rcdpr/cli/path.py"]),
+    "canonical-JSON hash": (_canonical_json, ["src/rcdpr/mapping/key.py"]),
 }
 @pytest.mark.parametrize("what", list(ONE_PLACE))
 def test_one_definition(what):

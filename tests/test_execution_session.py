@@ -242,3 +242,17 @@ def test_cancel_while_waiting_for_an_acknowledgement(task):
     with pytest.raises(X.Canceled):
         run()
     assert session.steps_done == 1
+
+
+def test_a_huge_but_finite_pose_is_refused_as_a_non_finite_setpoint(problem):
+    """x = 1e308 m is finite, but overflows in the time parameterization: refused by name."""
+    path = problem.discretized_path()
+    ep = problem.configurations().exit_points([CONFIGS[0]])
+    pos = path.positions[:N_EACH].copy()
+    pos[2, 0] = 1e308
+    lay = PL.layout_plan(pos, np.tile([0.0, 0.0, 0.0, 1.0], (N_EACH, 1)),
+                         [(0, N_EACH - 1, list(range(8)), ep[0])], N_EACH, 8)
+    with pytest.raises(PL.NonFiniteSetpointError) as exc:
+        X.prepare_task(problem, PL.robot_id(problem), lay, CONFIGS[:1],
+                       M.MotionLimits.from_problem(problem), 0.01)
+    assert exc.value.field.startswith("plan") and "nothing moved" in str(exc.value)

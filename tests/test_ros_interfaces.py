@@ -128,7 +128,16 @@ _NAME_CALL = re.compile(r"(?:create_service|create_client|create_publisher|creat
 _NAME_PARAM = re.compile(r"declare\(self, '(?:action_name|feasibility_action)', '([^']+)'")
 
 
+#: A name defined once in rcdpr_ros.topics: ``NAME = 'text'``.
+_NAME_CONST = re.compile(r"^([A-Z_]+) = '([^']+)'", re.M)
+
+
 def _node_names():
+    topics = (ROOT / "rcdpr_ros" / "rcdpr_ros" / "topics.py").read_text()
+    for const, name in _NAME_CONST.findall(topics):
+        yield "topics.py", name
+        if const == "COMPUTE_FEASIBILITY_MAP":        # the action's heartbeat topic
+            yield "topics.py", name + "/heartbeat"
     for pkg in ("rcdpr_planner", "rcdpr_feasibility"):
         for f in sorted((ROOT / pkg / pkg).glob("*.py")):
             text = re.sub(r"\s+", " ", f.read_text())

@@ -16,7 +16,7 @@ import xml.etree.ElementTree as ET
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-PACKAGES = ("rcdpr_msgs", "rcdpr_feasibility", "rcdpr_planner")
+PACKAGES = ("rcdpr_msgs", "rcdpr_ros", "rcdpr_feasibility", "rcdpr_planner")
 HEADER = ("# Copyright ", 'Licensed under the Apache License, Version 2.0 (the "License");')
 
 

@@ -49,21 +49,21 @@ import sys
 import threading
 import time
 
-from rcdpr.app.maps import MapListener, MapService
-from rcdpr.errors import RcdprError
+from rcdpr.app.maps import MapService
 from rcdpr.io.problem_request import load_robot_description
 from rcdpr import admission
-from rcdpr.mapping.engine import STAGE
 from rcdpr.mapping.store import default_root, MapStore
-from rcdpr_feasibility import conversions as conv
 from rcdpr.progress import log_reporter
-from rcdpr_feasibility.parameters import declare, declare_memory_budget, declare_time_limit
+from rcdpr_feasibility import conversions as conv
 from rcdpr_msgs.action import ComputeFeasibilityMap
+from rcdpr_ros import errors, topics as T
+from rcdpr_ros.maps import map_settings, map_to_data_msg, METRICS_DESCRIPTION
+from rcdpr_ros.node import serve
+from rcdpr_ros.parameters import declare, declare_memory_budget, declare_time_limit
+from rcdpr_ros.problems import problem_from_msg
 from builtin_interfaces.msg import Time
-import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 
 Result = ComputeFeasibilityMap.Result
@@ -93,7 +93,7 @@ class FeasibilityNode(Node):
                              'behind the running one [-]; a goal for another map ends with '
                              'BUSY, a goal for a map being computed or queued joins it',
                              range=(0, 1000))
-        settings = conv.map_settings(declare(self, 'metrics', '', conv.METRICS_DESCRIPTION))
+        settings = map_settings(declare(self, 'metrics', '', METRICS_DESCRIPTION))
         period = declare(self, 'heartbeat_period', 0.5, 'period of the heartbeat on '
                          '<action_name>/heartbeat [s] (the planner\'s '
                          'liveness_timeout must be several periods)', range=(0.01, 60.0))
@@ -114,7 +114,7 @@ class FeasibilityNode(Node):
             on_estimate=lambda req, e: log.info(
                 f'{req.problem.name!r}: {e}; time limit '
                 f'{admission.human_seconds(admission.time_limit())}'))
-        action = declare(self, 'action_name', 'rcdpr/compute_feasibility_map', 'name of the '
+        action = declare(self, 'action_name', T.COMPUTE_FEASIBILITY_MAP, 'name of the '
                          'ComputeFeasibilityMap action served (the planner\'s '
                          'feasibility_action); the heartbeat is <action_name>/heartbeat')
         action = self.resolve_topic_name(action, only_expand=True)   # as the action server
@@ -142,14 +142,13 @@ class FeasibilityNode(Node):
         """
         t0 = time.perf_counter()
         try:
-            problem = conv.problem_from_msg(goal_handle.request.problem, self.robot,
-                                            self.data_dirs)
+            problem = problem_from_msg(goal_handle.request.problem, self.robot, self.data_dirs)
             request = self.maps.lookup(problem)
         except Exception as exc:  # noqa: B902 -- never let execute raise (client would see 0)
             return self._fail(goal_handle, exc)
         try:
             fmap = self.maps.obtain(request, lambda: goal_handle.is_cancel_requested,
-                                    _GoalFeedback(goal_handle))
+                                    conv.GoalFeedback(goal_handle))
         except Exception as exc:  # noqa: B902
             return self._fail(goal_handle, exc, Result.COMPUTE_FAILED)
         return self._succeed(goal_handle, problem, request.key, fmap, t0)
@@ -158,7 +157,7 @@ class FeasibilityNode(Node):
         seconds = time.perf_counter() - t0
         result = Result(map_id=key, summary=conv.summary_to_msg(fmap, seconds))
         if goal_handle.request.return_map:
-            result.map = conv.map_to_data_msg(fmap)
+            result.map = map_to_data_msg(fmap)
         goal_handle.succeed()
         self.get_logger().info(
             f'map {key[:12]} of {problem.name!r}: {fmap.n_configs} x {fmap.n_points}, '
@@ -166,7 +165,9 @@ class FeasibilityNode(Node):
         return result
 
     def _fail(self, goal_handle, exc, default=Result.UNKNOWN):
-        code, message = conv.error_code_of(exc, default), conv.error_message_of(exc)
+        code, message = conv.error_code_of(exc, default), errors.error_message_of(exc)
+        if errors.is_internal(exc):
+            self.get_logger().error(f'goal failed: {exc!r}')
         result = Result(error_code=code, error_msg=message)
         if code == Result.CANCELLED and goal_handle.is_cancel_requested:
             goal_handle.canceled()
@@ -176,65 +177,20 @@ class FeasibilityNode(Node):
         return result
 
 
-class _GoalFeedback(MapListener):
-    """The state of a goal's map computation as its feedback."""
-
-    def __init__(self, goal_handle):
-        self.publish = goal_handle.publish_feedback
-
-    def queued(self, position):
-        self.publish(Feedback(state=Feedback.STATE_QUEUED, queue_position=position))
-
-    def computing(self):
-        self.publish(Feedback(state=Feedback.STATE_COMPUTING))
-
-    def progress(self, update):
-        if update.stage == STAGE:                # the map itself, not its exit-point tables
-            self.publish(Feedback(state=Feedback.STATE_COMPUTING, fraction_done=update.fraction,
-                                  eta=conv.duration_to_msg(update.eta)))
-
-    def storing(self):
-        self.publish(Feedback(state=Feedback.STATE_STORING, fraction_done=1.0))
-
-
 def main(args=None):
     """Serve until SIGINT / shutdown; gone within about 1 s even while a map is computed."""
-    code = _serve(args)
+    code = serve(FeasibilityNode, 'feasibility_node', threads=16,
+                 stop=lambda node: node.maps.close(), args=args)   # running and queued goals stop
     if any(t.is_alive() and not t.daemon for t in threading.enumerate()
            if t is not threading.current_thread()):
         # A chunk still being computed would hold the exit until it ends (the executor's
         # threads are joined at exit, and cancellation acts between chunks). Its finished
         # chunks are on disk and a killed map resumes from them identically (MapStore), so
-        # leave now: SIGINT stops the node within 2 s (issue 14).
+        # leave now: SIGINT stops the node within 2 s.
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(code)
     return code
-
-
-def _serve(args):
-    rclpy.init(args=args)
-    node = executor = None
-    try:
-        node = FeasibilityNode()
-        executor = MultiThreadedExecutor(num_threads=16)
-        executor.add_node(node)
-        print('feasibility_node ready', flush=True)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RcdprError as exc:
-        print(f'feasibility_node: error: {exc}', file=sys.stderr, flush=True)
-        return 2
-    finally:
-        if node is not None:
-            node.maps.close()                    # running and queued goals stop
-        if executor is not None:
-            executor.shutdown(timeout_sec=1.0)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
 
 
 if __name__ == '__main__':

@@ -25,15 +25,14 @@ Public helpers (the executor imports them too):
 * :func:`settings_from_request` -- the :class:`rcdpr.planning.settings.PlanSettings` of a
   ``PlanReconfiguration`` request (empty fields: the defaults the ``.srv`` states);
 * :func:`error_code_of` -- the one exception -> error code table of this package's services
-  (:func:`error_message_of`, the ``error_msg``, is the feasibility package's).
+  (the ``error_msg`` is :func:`rcdpr_ros.errors.error_message_of`).
 
 Conventions: every index is 0-based, in the core, in plan files and in messages alike: cables
 (``Plan.steps[k]["changes"][c]["cable"]``, ``ExitPoint.cable``, ``ExitPointChange.cable``; the
 paper's cable i is i - 1), path points, configurations and steps. Positions in metres, base
 frame.
 
-Problem descriptions are converted by :mod:`rcdpr_feasibility.conversions` (re-exported here as
-:func:`problem_from_msg`, :func:`problem_to_msg`).
+Problem descriptions and durations are converted by :mod:`rcdpr_ros.problems`.
 """
 
 import math
@@ -44,21 +43,19 @@ from rcdpr.errors import (DeadlineExceeded, MapStoreError, PlanningError, Proble
                           UnknownCaseError)
 from rcdpr.io.problem_request import FileNotAllowedError
 from rcdpr.planning import Plan
+from rcdpr.planning.costs import COST_NAMES
 from rcdpr.app.planning import MapFetchError, MapTimeout, MapUnavailable, UnknownMapError
 from rcdpr.planning.settings import DEFAULTS, PlanSettings, SettingsError
 from rcdpr.planning.verify import PlanViolationError
 from rcdpr.rotations import matrix_to_quaternion, quaternion_to_matrix
-from rcdpr_feasibility.conversions import (duration_from_msg, duration_to_msg,  # noqa: F401
-                                           error_message_of, problem_from_msg, problem_to_msg)
 from rcdpr_msgs.msg import (Configuration, ExitPoint, ExitPointChange, ReconfigurationPlan,
                             ReconfigurationStep)
 from rcdpr_msgs.srv import PlanReconfiguration
 
 __all__ = ['plan_to_msg', 'plan_from_msg', 'configuration_to_msg', 'configuration_from_msg',
            'pose_to_msg', 'poses_to_msgs', 'poses_from_msgs', 'point_to_msg', 'point_from_msg',
-           'exit_points_of_step', 'rotations_from_quaternions', 'problem_from_msg',
-           'problem_to_msg', 'duration_to_msg', 'duration_from_msg', 'settings_from_request',
-           'error_code_of', 'error_message_of']
+           'exit_points_of_step', 'rotations_from_quaternions', 'settings_from_request',
+           'error_code_of']
 
 
 # ----------------------------------------------------------------------------- points, poses
@@ -196,7 +193,7 @@ def plan_to_msg(plan, configurations, positions, rotations=None, *, task_id='', 
     msg.point_configuration = [int(a) for a in np.asarray(plan.assignment).reshape(-1)]
     costs = plan.costs
     msg.n_reconfigurations = int(costs.get('n_reconfigurations', max(len(plan.steps) - 1, 0)))
-    for name in ('mu1', 'mu2', 'mu3', 'mu4', 'mu5'):
+    for name in COST_NAMES:
         v = costs.get(name)
         setattr(msg, name, float('nan') if v is None else float(v))
     return msg
@@ -322,7 +319,7 @@ def plan_from_msg(msg):
                 'min_margin': float(s.sequence_min_margin), 'wrench': s.sequence_wrench,
                 'supported': bool(s.platform_must_be_supported)}
     positions, quats = poses_from_msgs(msg.path_poses)
-    costs = {name: getattr(msg, name) for name in ('mu1', 'mu2', 'mu3', 'mu4', 'mu5')}
+    costs = {name: getattr(msg, name) for name in COST_NAMES}
     costs['n_reconfigurations'] = int(msg.n_reconfigurations)
     return Plan(planner=msg.planner, objective=msg.objective,
                 assignment=np.asarray(msg.point_configuration, dtype=np.int64), steps=steps,

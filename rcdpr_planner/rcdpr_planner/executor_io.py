@@ -24,6 +24,7 @@
 from __future__ import annotations
 
 import copy
+import hashlib
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -34,7 +35,7 @@ from rcdpr.execution import plan_layout as PL
 from rcdpr.execution.bag import BagRecorder
 from rcdpr.execution.motion import MotionLimits
 from rcdpr.model import load_problem
-from rcdpr_feasibility.parameters import declare
+from rcdpr_ros.parameters import declare
 from rcdpr_msgs.msg import ExitPointChange, ReconfigurationPlan
 from rcdpr_planner.conversions import point_to_msg, poses_from_msgs
 from rclpy.duration import Duration
@@ -42,6 +43,9 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 JOINT_KINDS = ('length', 'drum_angle')
+#: Longest task id kept whole in a bag's directory name [characters]; longer ids are cut and
+#: end with a hash of the whole id (the bag's metadata keeps the whole id).
+MAX_NAME = 120
 #: range of the limit overrides; 0 = derive from the robot's motor data / the documented default
 LIMIT_RANGE = (0.0, 1000.0)
 
@@ -163,7 +167,11 @@ def open_bag(bag_dir, task_id: str, topics: dict, custom_data: dict, qos: dict) 
     """A BagRecorder ``<bag_dir>/<task_id>_<UTC time>`` for ``{topic: message class}``, with the
     QoS ``{topic: QoSProfile}`` the publishers offer.
     """
-    safe = ''.join(c if c.isalnum() or c in '-_.' else '_' for c in task_id) or 'task'
+    safe = ''.join(c if (c.isascii() and c.isalnum()) or c in '-_.' else '_'
+                   for c in task_id) or 'task'
+    if len(safe) > MAX_NAME:                  # a file name is at most 255 bytes
+        digest = hashlib.sha256(task_id.encode('utf-8', 'replace')).hexdigest()[:16]
+        safe = f'{safe[:MAX_NAME - 17]}-{digest}'
     path = Path(bag_dir) / f'{safe}_{datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S_%fZ")}'
     types = {t: f'{c.__module__.split(".")[0]}/msg/{c.__name__}' for t, c in topics.items()}
     return BagRecorder(path, types, custom_data=custom_data, qos=qos)

@@ -57,7 +57,7 @@ class GoalPort:
         return self.node.paused.is_set()
 
     def publish_plan(self, stamp_ns: int) -> None:
-        self.node.publish_recorded(B.TOPIC_PLAN, self.plan, stamp_ns)
+        self.node.tasks.publish(B.TOPIC_PLAN, self.plan, stamp_ns)
 
     def request_change(self, step: int, change, stamp_ns: int) -> None:
         node = self.node
@@ -65,28 +65,24 @@ class GoalPort:
                                            change.exit_points)
         req = change_request(self.plan, step, self.task_id, self._time(stamp_ns), node.frame_id,
                              one)
-        node.publish_recorded(B.TOPIC_REQUEST, req, stamp_ns)
+        node.tasks.publish(B.TOPIC_REQUEST, req, stamp_ns)
 
     def wait_ack(self, step: int, cable: int, timeout: float):
-        node = self.node
         key = (step, ReconfigurationAck.WHOLE_STEP if cable == X.WHOLE_STEP else cable)
-        with node.ack_cv:
-            if key not in node.acks and timeout > 0:
-                node.ack_cv.wait(timeout)
-            msg = node.acks.get(key)
+        msg = self.node.tasks.ack(key, timeout)
         return None if msg is None else X.Ack(bool(msg.success), msg.message)
 
     def publish_trajectory(self, stamp_ns: int, start_ns: int, times, q, v, a) -> None:
         node = self.node
         msg = trajectory_msg(self._time(start_ns), node.frame_id, node.joint_names, times, q, v,
                              a)
-        node.publish_recorded(B.TOPIC_TRAJECTORY, msg, stamp_ns)
+        node.tasks.publish(B.TOPIC_TRAJECTORY, msg, stamp_ns)
 
     def publish_setpoint(self, stamp_ns: int, position, quaternion, q, v, tension) -> None:
         node = self.node
         pose, js = setpoint_msgs(self._time(stamp_ns), node.frame_id, node.joint_names,
                                  position, quaternion, q, v, tension)
-        node.publish_recorded(B.TOPIC_POSE, pose, stamp_ns, (B.TOPIC_JOINTS, js))
+        node.tasks.publish(B.TOPIC_POSE, pose, stamp_ns, (B.TOPIC_JOINTS, js))
 
     def publish_markers(self, step, path, exit_points, position, rotation, configuration):
         node = self.node
@@ -98,7 +94,7 @@ class GoalPort:
         self.goal_handle.publish_feedback(self.fb)
 
     def flush(self) -> None:
-        self.node.flush_bag()
+        self.node.tasks.flush()
 
     def log(self, level: str, text: str) -> None:
         # one call site per severity: rclpy refuses a call site whose severity changes

@@ -26,13 +26,53 @@ dead server within seconds; a missing heartbeat can (issue 14, D3).
 import threading
 import time
 
-from rcdpr.app.planning import FetchRetry, MapFetchError, MapTimeout, MapUnavailable
-from rcdpr_feasibility import conversions as fconv
-from rcdpr_msgs.action import ComputeFeasibilityMap
 from builtin_interfaces.msg import Time
+from rcdpr.app.planning import FetchRetry, MapFetchError, MapTimeout, MapUnavailable
+from rcdpr_msgs.action import ComputeFeasibilityMap
+from rcdpr_ros.maps import map_from_data_msg
+import rclpy
+from rclpy.action import ActionClient
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 
 #: Wait for the feasibility node's goal response per attempt [s].
 GOAL_RESPONSE_TIMEOUT = 5.0
+#: Executor threads of the map client node (action client + heartbeat) [-]: the heartbeat is
+#: read while goal responses and a large result are handled.
+MAP_CLIENT_THREADS = 4
+
+
+class MapClient:
+    """The planner's side of the feasibility node: a small node of its own
+    (``<name>_map_client``) with the action client and the heartbeat, spun by its own executor
+    thread, so that requests waiting in the planner's callbacks cannot starve them.
+    """
+
+    def __init__(self, node, action, store, fetch_arrays, liveness_timeout):
+        action = node.resolve_topic_name(action, only_expand=True)   # as the action client
+        self.node = rclpy.create_node(
+            f'{node.get_name()}_map_client', namespace=node.get_namespace(),
+            context=node.context, use_global_arguments=False, start_parameter_services=False)
+        self.fetch = ActionMapFetch(node, ActionClient(
+            self.node, ComputeFeasibilityMap, action, callback_group=ReentrantCallbackGroup()),
+            store, fetch_arrays)
+        # its own group and thread: a long result callback (a map of 168 MB) cannot delay it
+        self.heartbeat = Heartbeat(self.node, f'{action}/heartbeat', liveness_timeout,
+                                   MutuallyExclusiveCallbackGroup())
+        self._executor = MultiThreadedExecutor(num_threads=MAP_CLIENT_THREADS,
+                                               context=node.context)
+        self._executor.add_node(self.node)
+        threading.Thread(target=self._spin, name='map-client', daemon=True).start()
+
+    def _spin(self):
+        try:
+            self._executor.spin()
+        except ExternalShutdownException:
+            pass
+
+    def close(self):
+        self._executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
 
 
 class Heartbeat:
@@ -159,7 +199,7 @@ class ActionMapFetch:
         if result.map_id != key:
             raise MapFetchError(f'feasibility node computed map {result.map_id[:12]}, '
                                 f'expected {key[:12]} (different core versions?)')
-        fmap = fconv.map_from_data_msg(result.map) or self.store.load(key)
+        fmap = map_from_data_msg(result.map) or self.store.load(key)
         if fmap is None:
             raise MapFetchError(f'the feasibility node reported the map {key[:12]} but it is '
                                 f'neither in {self.store.root} nor in the result (set '

@@ -43,40 +43,32 @@ VII, the planner and the check each stop at their own deadline (``selection_time
 ``planner_timeout``, ``verify_timeout``; error TIMEOUT naming the stage).
 """
 
-import hashlib
 import sys
 import threading
 import time
 
-from rcdpr.errors import RcdprError
-from rcdpr.execution.plan_layout import robot_id
-from rcdpr.mapping.store import default_root, MapStore
-from rcdpr.model import bundled_cases
 from rcdpr.app.planning import PlanningService
-from rcdpr.planning.verify import DEFAULT_REFINE
+from rcdpr.execution.plan_layout import robot_id
+from rcdpr.io.problem_request import resolve_case
+from rcdpr.mapping.store import default_root, MapStore
 from rcdpr.progress import log_reporter
-from rcdpr.io.problem_request import load_robot_description, resolve_case
-from rcdpr_feasibility import conversions as fconv
-from rcdpr_feasibility.parameters import declare, declare_memory_budget
-from rcdpr_msgs.action import ComputeFeasibilityMap
 from rcdpr_msgs.srv import GetConfiguration, PlanReconfiguration
 from rcdpr_planner import conversions as conv
-from rcdpr_planner.map_fetch import ActionMapFetch, Heartbeat
+from rcdpr_planner.map_fetch import MapClient
+from rcdpr_planner.planner_io import declare_parameters, problem_digest
+from rcdpr_ros import errors, topics as T
+from rcdpr_ros.problems import duration_from_msg, duration_to_msg, problem_from_msg
+from rcdpr.errors import RcdprError
 import rclpy
-from rclpy.action import ActionClient
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.serialization import serialize_message
 
 #: History depth of the service's request reader and response writer (concurrent clients).
 SERVICE_QUEUE_DEPTH = 1000
 #: Attempts per map fetch when the feasibility node does not answer a goal [-].
 GOAL_ATTEMPTS = 3
-#: Executor threads of the map client node (action client + heartbeat) [-]: the heartbeat is
-#: read while goal responses and a large result are handled.
-MAP_CLIENT_THREADS = 4
 
 
 class PlannerNode(Node):
@@ -84,95 +76,41 @@ class PlannerNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('planner_node', **kwargs)
-        cache_dir = declare(self, 'cache_dir', '', 'persistent map cache (empty = $RCDPR_CACHE '
-                            'or ~/.cache/rcdpr/maps); may be shared with the feasibility node')
-        self.data_dirs = [x for x in declare(
-            self, 'data_dirs', [''], 'directories problem files named in requests may lie in',
-            constraints='bundled cases are always allowed') if x]
-        self.robot = load_robot_description(declare(
-            self, 'robot_description', 'tubular-outer',
-            'robot YAML (robot, layout, task) or bundled case for ROS-terms problems'))
-        action = declare(self, 'feasibility_action', 'rcdpr/compute_feasibility_map',
-                         'name of the ComputeFeasibilityMap action server')
-        fetch_arrays = declare(self, 'fetch_map', True, 'ask for the map arrays in the action '
-                               'result (nodes on different machines without a shared cache_dir)')
-        declare(self, 'map_timeout', 600.0, 'default max wait for a feasibility map [s]',
-                range=(0.1, 86400.0), read_only=False)
-        server_timeout = declare(self, 'server_timeout', 10.0, 'max wait for the feasibility '
-                                 'action server to appear [s]', range=(0.0, 3600.0))
-        liveness = declare(self, 'liveness_timeout', 3.0, 'the feasibility node counts as dead '
-                           'when its heartbeat stops for this long [s]', range=(0.2, 600.0))
-        self.frame_id = declare(self, 'frame_id', 'base',
-                                'frame id of the plan poses (base frame F_b)')
-        max_maps = declare(self, 'max_maps_in_memory', 4, 'feasibility maps kept in memory [-]',
-                           range=(1, 1000))
-        metrics = declare(self, 'metrics', '', fconv.METRICS_DESCRIPTION)
-        declare(self, 'num_threads', 48, 'executor threads [-]: concurrent requests served '
-                '(each waiting request holds one)', range=(2, 1024))
-        refine = declare(self, 'verify_refine', DEFAULT_REFINE, 'samples per segment of the '
-                         'verification between path points [-]', range=(1, 1000))
-        declare(self, 'allow_violations', False, 'answer plans that violate a constraint '
-                'between their path points (else error PLAN_VIOLATION)', read_only=False)
-        declare_memory_budget(self, 'one stage of a request')
-        log_period = declare(self, 'progress_log_period', 10.0, 'least time between two '
-                             'progress lines of a stage (Step VII, planner, verification, '
-                             'sequencing) in the log [s]; stages under 1 s log nothing',
-                             range=(0.1, 3600.0))
-        progress = log_reporter(self.get_logger().info, log_period)
-        deadlines = {name: declare(self, f'{name}_timeout', 0.0, f'deadline of {what} per '
-                                   'computation [s] (0 = none); past it the request gets TIMEOUT',
-                                   range=(0.0, 86400.0)) or None
-                     for name, what in (('selection', 'Step VII'), ('planner', 'the planner'),
-                                        ('verify', 'the verification between path points'))}
-
-        self.store = MapStore(cache_dir or default_root())
-        mset = fconv.map_settings(metrics)
-        group = ReentrantCallbackGroup()
-        action = self.resolve_topic_name(action, only_expand=True)   # as the action client
-        self._map_node = rclpy.create_node(
-            f'{self.get_name()}_map_client', namespace=self.get_namespace(),
-            context=self.context, use_global_arguments=False, start_parameter_services=False)
-        self.fetch_map = ActionMapFetch(self, ActionClient(
-            self._map_node, ComputeFeasibilityMap, action,
-            callback_group=ReentrantCallbackGroup()), self.store, fetch_arrays)
-        # its own group and thread: a long result callback (a map of 168 MB) cannot delay it
-        self.heartbeat = Heartbeat(self._map_node, f'{action}/heartbeat', liveness,
-                                   MutuallyExclusiveCallbackGroup())
-        self._map_executor = MultiThreadedExecutor(num_threads=MAP_CLIENT_THREADS,
-                                                   context=self.context)
-        self._map_executor.add_node(self._map_node)
-        threading.Thread(target=_spin, args=(self._map_executor,), name='map-client',
-                         daemon=True).start()
+        cfg = declare_parameters(self)
+        self.data_dirs, self.robot, self.frame_id = cfg.data_dirs, cfg.robot, cfg.frame_id
+        self.store = MapStore(cfg.cache_dir or default_root())
+        self.maps = MapClient(self, cfg.feasibility_action, self.store, cfg.fetch_map,
+                              cfg.liveness_timeout)
         self.service = PlanningService(
-            self.fetch_map, store=self.store, map_settings=mset, max_maps=max_maps,
-            fetch_attempts=GOAL_ATTEMPTS, log=self.get_logger().warn,
-            verify_refine=refine, progress=progress,
-            alive=self.heartbeat.alive, source_timeout=server_timeout,
-            **{f'{name}_timeout': t for name, t in deadlines.items()})
+            self.maps.fetch, store=self.store, map_settings=cfg.map_settings,
+            max_maps=cfg.max_maps, fetch_attempts=GOAL_ATTEMPTS, log=self.get_logger().warn,
+            verify_refine=cfg.verify_refine,
+            progress=log_reporter(self.get_logger().info, cfg.progress_log_period),
+            alive=self.maps.heartbeat.alive, source_timeout=cfg.server_timeout,
+            **cfg.deadlines)
         self._lock = threading.Lock()
         self._robot_configs = None
         # One response writer serves every client: with the default depth of 10 a burst of
         # answers (all requests waiting for one map are released together) overwrites unacked
         # responses, and a burst of requests overflows the request reader. Keep up to 1000.
         qos = QoSProfile(depth=SERVICE_QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
-        self._srv = self.create_service(PlanReconfiguration, 'rcdpr/plan_reconfiguration',
+        group = ReentrantCallbackGroup()
+        self._srv = self.create_service(PlanReconfiguration, T.PLAN_RECONFIGURATION,
                                         self.on_request, qos_profile=qos, callback_group=group)
-        self._cfg_srv = self.create_service(GetConfiguration, 'rcdpr/get_configuration',
+        self._cfg_srv = self.create_service(GetConfiguration, T.GET_CONFIGURATION,
                                             self.on_get_configuration, callback_group=group)
         self.get_logger().info(f'map cache {self.store.root}, data dirs {self.data_dirs}')
 
-    # ------------------------------------------------------------------ services
     def on_request(self, request, response):
         """Answer one PlanReconfiguration request; a failure becomes an error code."""
         t0 = time.perf_counter()
         try:
             settings = conv.settings_from_request(request)
-            timeout = conv.duration_from_msg(request.timeout) or \
+            timeout = duration_from_msg(request.timeout) or \
                 self.get_parameter('map_timeout').value
             served = self.service.serve(
-                settings, map_id=request.map_id, digest=self._digest(request.problem),
-                build=lambda: fconv.problem_from_msg(request.problem, self.robot,
-                                                     self.data_dirs),
+                settings, map_id=request.map_id, digest=problem_digest(request.problem),
+                build=lambda: problem_from_msg(request.problem, self.robot, self.data_dirs),
                 source=request.problem, timeout=timeout, allow_violations=request.allow_violations
                 or self.get_parameter('allow_violations').value)
             self.get_logger().info(served.check.format().splitlines()[0])
@@ -180,12 +118,11 @@ class PlannerNode(Node):
             response.plan = conv.plan_to_msg(
                 served.plan, k.problem.configurations(), k.path.positions, k.path.rotations,
                 task_id=request.task_id, map_id=k.key, robot_id=robot_id(k.problem),
-                frame_id=self.frame_id,
-                stamp=self.get_clock().now().to_msg())
+                frame_id=self.frame_id, stamp=self.get_clock().now().to_msg())
             response.map_from_cache = served.map_from_cache
         except Exception as exc:  # noqa: B902 -- every failure is answered; the node keeps serving
             self._refuse(response, exc)
-        response.planning_time = conv.duration_to_msg(time.perf_counter() - t0)
+        response.planning_time = duration_to_msg(time.perf_counter() - t0)
         return response
 
     def on_get_configuration(self, request, response):
@@ -205,8 +142,8 @@ class PlannerNode(Node):
 
     def _refuse(self, response, exc):
         response.error_code = conv.error_code_of(exc, type(response))
-        response.error_msg = conv.error_message_of(exc)
-        if response.error_code == response.UNKNOWN:
+        response.error_msg = errors.error_message_of(exc)
+        if errors.is_internal(exc):
             self.get_logger().error(f'request failed: {exc!r}')
         self.get_logger().warn(f'request refused ({response.error_code}): '
                                f'{response.error_msg}', throttle_duration_sec=1.0)
@@ -219,24 +156,9 @@ class PlannerNode(Node):
             return self._robot_configs
 
     def close(self):
-        """End every wait (PlanningService.close), stop the map client's executor."""
+        """End every wait (PlanningService.close), stop the map client."""
         self.service.close()
-        self._map_executor.shutdown(timeout_sec=1.0)
-        self._map_node.destroy_node()
-
-    @staticmethod
-    def _digest(msg):
-        """Cache key of a problem message: bundled cases by name, ROS terms by content."""
-        if msg.case_name:  # a YAML file may be edited: read every time
-            return 'case:' + msg.case_name if msg.case_name in bundled_cases() else None
-        return hashlib.sha256(serialize_message(msg)).hexdigest()
-
-
-def _spin(executor):
-    try:
-        executor.spin()
-    except ExternalShutdownException:
-        pass
+        self.maps.close()
 
 
 def main(args=None):

@@ -27,7 +27,7 @@ from __future__ import annotations
 import threading
 
 from rcdpr_msgs.msg import ReconfigurationAck, ReconfigurationPlan
-from rcdpr_feasibility.parameters import declare
+from rcdpr_ros.parameters import declare
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node

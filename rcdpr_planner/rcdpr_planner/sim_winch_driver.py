@@ -51,7 +51,7 @@ from rcdpr.model import load_problem
 from rcdpr.rotations import quaternion_to_matrix
 from rcdpr.constraints.statics import cable_geometry
 from rcdpr.errors import ProblemError
-from rcdpr_feasibility.parameters import declare
+from rcdpr_ros.parameters import declare
 from rcdpr_msgs.msg import ReconfigurationPlan
 import rclpy
 from rclpy.executors import ExternalShutdownException

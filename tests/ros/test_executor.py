@@ -394,3 +394,17 @@ def test_every_executor_and_driver_parameter_is_described_typed_and_ranged(tmp_p
             node.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
+
+
+def test_a_long_task_id_still_names_a_bag_the_file_system_takes(tmp_path):
+    """A 5 kB task id (once an OSError "File name too long" as UNKNOWN): the name is cut and
+    ends with a hash of the whole id; two ids differing at the end get two bags."""
+    from geometry_msgs.msg import PoseStamped
+    from rcdpr_planner.executor_io import MAX_NAME, open_bag
+    names = []
+    for tail in ("a", "b"):
+        rec = open_bag(tmp_path, "t" * 5000 + tail, {"/p": PoseStamped}, {}, {})
+        rec.close("succeeded")
+        names.append(rec.path.name)
+        assert len(rec.path.name.encode()) < 255 and rec.path.is_dir()
+    assert names[0][:MAX_NAME] != names[1][:MAX_NAME]

@@ -40,7 +40,7 @@ def core_map(msg, cache):
     from rcdpr.mapping.engine import compute_map
     from rcdpr.io.problem_request import load_robot_description
     from rcdpr.mapping.store import MapStore
-    from rcdpr_feasibility.conversions import problem_from_msg
+    from rcdpr_ros.problems import problem_from_msg
     problem = problem_from_msg(msg, load_robot_description("tubular-inner"))
     return compute_map(problem, store=MapStore(cache), workers=1)
 
@@ -65,7 +65,7 @@ def test_map_with_feedback_cache_and_transfer(procs, client, tmp_path):
     assert s.feasible_fraction == fmap.feasible.mean()
     assert s.n_configs_covering_all == int(fmap.feasible.all(axis=1).sum())
     assert s.n_wrench_infeasible == int(np.count_nonzero(fmap.failed & 1))
-    from rcdpr_feasibility.conversions import map_from_data_msg
+    from rcdpr_ros.maps import map_from_data_msg
     sent = map_from_data_msg(res.map)
     for name in ("feasible", "capacity_margin", "tension_norm", "position_error", "failed"):
         assert_array_equal(getattr(sent, name), getattr(fmap, name))
@@ -160,7 +160,7 @@ def test_metrics_parameter_gives_the_core_settings_and_names_itself_when_bad():
     """Both nodes build their map settings with ``map_settings``: '' is the core default."""
     from rcdpr.errors import ProblemError
     from rcdpr.mapping.key import MapSettings
-    from rcdpr_feasibility.conversions import map_settings
+    from rcdpr_ros.maps import map_settings
     assert map_settings('') == MapSettings()
     assert map_settings('all') == MapSettings(metrics='all') != MapSettings()
     with pytest.raises(ProblemError, match=r"^metrics: expected one of \['culled', 'all'\]|"
@@ -174,8 +174,9 @@ def test_map_data_round_trip_over_the_map_fields_and_the_error_code_table():
     from rcdpr.errors import UnknownCaseError
     from rcdpr.io.problem_request import FileNotAllowedError
     from rcdpr.mapping.fmap import FeasibilityMap
-    from rcdpr_feasibility.conversions import (error_code_of, error_message_of,
-                                               map_from_data_msg, map_to_data_msg)
+    from rcdpr_feasibility.conversions import error_code_of
+    from rcdpr_ros.errors import error_message_of
+    from rcdpr_ros.maps import map_from_data_msg, map_to_data_msg
     rng = np.random.default_rng(1)
     f = rng.random((3, 5)) < 0.6
     fm = FeasibilityMap(f, np.where(f, rng.normal(size=f.shape), -np.inf),
@@ -199,5 +200,8 @@ def test_map_data_round_trip_over_the_map_fields_and_the_error_code_table():
                       (PlanningError("x"), R.UNKNOWN), (KeyError("x"), R.UNKNOWN)):
         assert error_code_of(exc) == code, exc
     assert error_code_of(KeyError("x"), R.COMPUTE_FAILED) == R.COMPUTE_FAILED
-    assert error_message_of(KeyError("k")) == "KeyError: 'k'"
+    # never the text of a Python exception (it may quote a request or a path): its type only
+    assert error_message_of(KeyError("/home/x/secret")) == \
+        "internal error (KeyError); details in the node's log"
     assert error_message_of(ProblemError("h2", "bad")) == "h2: bad"
+    assert error_message_of(ProblemError("h2", "a\nb  c")) == "h2: a b c"       # one line

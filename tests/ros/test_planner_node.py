@@ -132,7 +132,7 @@ def test_segment_orientations_and_pose_error_limits_travel_in_the_message():
     from scipy.spatial.transform import Rotation
 
     from rcdpr.io.problem_request import build_problem, load_robot_description
-    from rcdpr_feasibility.conversions import problem_from_msg, problem_to_msg
+    from rcdpr_ros.problems import problem_from_msg, problem_to_msg
     robot = load_robot_description("tubular-inner")
     q = Rotation.from_euler("xyz", [0.0, 0.1, -0.2]).as_quat().tolist()
     req = {"via_points": [[0.0, -1.0, 1.0], [0.0, 1.0, 1.0], [0.5, 1.0, 1.5]],
@@ -154,7 +154,7 @@ def test_message_counts_are_refused_before_any_element_is_converted(monkeypatch)
     """100,000 objects (issue 14, D2) are refused by their count, naming the field, without
     converting a single object (the conversion of each object is never called)."""
     from rcdpr import admission
-    from rcdpr_feasibility import conversions as conv
+    from rcdpr_ros import problems as conv
     from rcdpr_msgs.msg import EnvironmentObject
 
     calls = []
@@ -174,7 +174,7 @@ def test_message_counts_are_refused_before_any_element_is_converted(monkeypatch)
 def test_uncached_ros_terms_problem_goes_through_the_action(procs, client, tmp_path,
                                                             feas_cache):
     from rcdpr.io.problem_request import load_robot_description
-    from rcdpr_feasibility.conversions import problem_from_msg
+    from rcdpr_ros.problems import problem_from_msg
     start_feasibility(procs, feas_cache)
     start_planner(procs, tmp_path / "planner-cache", fetch_map=False)   # no arrays in the result
     msg = small_problem(n_points=25, name="small-plan")
@@ -362,7 +362,8 @@ def test_request_settings_and_the_one_error_code_table():
     from rcdpr.planning.settings import DEFAULTS, SettingsError
     from rcdpr.planning.verify import PlanViolationError
     from rcdpr_msgs.srv import GetConfiguration
-    from rcdpr_planner.conversions import error_code_of, error_message_of, settings_from_request
+    from rcdpr_planner.conversions import error_code_of, settings_from_request
+    from rcdpr_ros.errors import error_message_of
     R = PlanReconfiguration.Request
     assert settings_from_request(R()) == DEFAULTS                     # the .srv's defaults
     raw = R(objective="", planner="", h1=0, h2=math.nan, budget=-1)
@@ -398,10 +399,11 @@ def test_request_settings_and_the_one_error_code_table():
         assert error_code_of(exc) == plan_code, exc
         assert error_code_of(exc, G) == cfg_code, exc
     assert error_message_of(PlanningError("no plan")) == "no plan"
-    assert error_message_of(KeyError("k")) == "KeyError: 'k'"
+    assert error_message_of(KeyError("k")) == "internal error (KeyError); details in the " \
+        "node's log"
     # numpy reprs never reach a message; settings are named as request fields, not CLI flags
     from rcdpr.errors import setting
-    assert error_message_of(ValueError(f"got {np.float64(-3.5)!r}")) == "ValueError: got -3.5"
+    assert error_message_of(ProblemError("x", f"got {np.float64(-3.5)!r}")) == "x: got -3.5"
     assert error_message_of(PlanningError(f"lower {setting('h1', 10)} or "
                                           f"{setting('planner', 'exact')}")) == \
         "lower h1 = 10 or planner = 'exact'"
@@ -704,7 +706,7 @@ def test_every_node_parameter_is_described_typed_and_ranged(tmp_path, monkeypatc
     from rclpy.parameter import Parameter
 
     from rcdpr_feasibility.feasibility_node import FeasibilityNode
-    from rcdpr_feasibility.parameters import descriptor
+    from rcdpr_ros.parameters import descriptor
     from rcdpr_planner.planner_node import PlannerNode
     monkeypatch.setenv("RCDPR_CACHE", str(tmp_path))
     ctx = rclpy.Context()

@@ -161,8 +161,13 @@ def prepare_task(problem, plan_robot_id: str, layout: PL.PlanLayout, configurati
     ``configurations``: the configuration index of each step; ``dt`` the set-point period [s].
     """
     PL.check_robot(plan_robot_id, problem)
-    motion, sps = PL.task_setpoints(problem, layout, limits, dt, joint_kind)
-    changes = [PL.change_steps(problem, layout, k) for k in range(layout.n_steps)]
+    try:
+        motion, sps = PL.task_setpoints(problem, layout, limits, dt, joint_kind)
+        changes = [PL.change_steps(problem, layout, k) for k in range(layout.n_steps)]
+    except (OverflowError, FloatingPointError) as exc:
+        # finite but huge values (a pose at 1e308 m) overflow in the time parameterization
+        raise PL.NonFiniteSetpointError("plan", f"its values are too large to be executed "
+                                        f"({type(exc).__name__}); nothing moved") from None
     return Task(layout=layout, motion=motion, setpoints=sps, changes=changes,
                 configurations=[int(c) for c in configurations], joint_kind=joint_kind)
 

@@ -1,0 +1,44 @@
+# Copyright 2026 rcdpr developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""Names and QoS of the topics, services and actions of the cell (docs/executor.md, docs/ros.md).
+
+Relative names (they resolve in the node's namespace). The executor, the simulated drivers,
+the cell controller and the tests use these, so a name or a QoS is written once.
+"""
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+PLAN = 'rcdpr/plan'                                  # ReconfigurationPlan of the running task
+EXIT_POINT_CHANGES = 'rcdpr/exit_point_changes'      # ReconfigurationPlan, one change each
+RECONFIGURATION_DONE = 'rcdpr/reconfiguration_done'  # ReconfigurationAck per change
+PLATFORM_POSE = 'rcdpr/platform_pose'                # PoseStamped set-points
+CABLE_STATES = 'rcdpr/cable_states'                  # JointState set-points
+CABLE_TRAJECTORY = 'rcdpr/cable_trajectory'          # JointTrajectory per step (default)
+MARKERS = 'rcdpr/markers'                            # MarkerArray for RViz
+PAUSE = 'rcdpr/pause'                                # std_srvs/SetBool
+EXECUTE_PLAN = 'rcdpr/execute_plan'                  # ExecutePlan action
+PLAN_RECONFIGURATION = 'rcdpr/plan_reconfiguration'  # PlanReconfiguration service
+GET_CONFIGURATION = 'rcdpr/get_configuration'        # GetConfiguration service
+COMPUTE_FEASIBILITY_MAP = 'rcdpr/compute_feasibility_map'  # ComputeFeasibilityMap action
+
+#: The last message stays for a late subscriber (plan, change requests, trajectory, markers).
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+#: The set-point stream (poses, cable states).
+COMMANDS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+#: The acknowledgements of the pulley controllers.
+ACKS = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE,
+                  durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
