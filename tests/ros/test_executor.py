@@ -400,11 +400,12 @@ def test_a_long_task_id_still_names_a_bag_the_file_system_takes(tmp_path):
     """A 5 kB task id (once an OSError "File name too long" as UNKNOWN): the name is cut and
     ends with a hash of the whole id; two ids differing at the end get two bags."""
     from geometry_msgs.msg import PoseStamped
-    from rcdpr_planner.executor_io import MAX_NAME, open_bag
+    from rcdpr.model.files import MAX_STEM
+    from rcdpr_planner.executor_io import open_bag
     names = []
     for tail in ("a", "b"):
         rec = open_bag(tmp_path, "t" * 5000 + tail, {"/p": PoseStamped}, {}, {})
         rec.close("succeeded")
         names.append(rec.path.name)
         assert len(rec.path.name.encode()) < 255 and rec.path.is_dir()
-    assert names[0][:MAX_NAME] != names[1][:MAX_NAME]
+    assert names[0][:MAX_STEM] != names[1][:MAX_STEM]

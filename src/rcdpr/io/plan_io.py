@@ -27,10 +27,11 @@ def write_plan(plan, out_dir, stem: str = "plan") -> dict:
     """Write ``<stem>.json`` and ``<stem>.yaml`` into ``out_dir``; returns ``{fmt: path}``."""
     import yaml
 
+    from rcdpr.model.files import output_file
     out = Path(out_dir)
+    pj, py = output_file(out, f"{stem}.json", "stem"), output_file(out, f"{stem}.yaml", "stem")
     out.mkdir(parents=True, exist_ok=True)
     d = plan_dict(plan)
-    pj, py = out / f"{stem}.json", out / f"{stem}.yaml"
     atomic_write_text(pj, json.dumps(d, indent=1))
     atomic_write_text(py, yaml.safe_dump(d, sort_keys=False))
     return {"json": pj, "yaml": py}
@@ -43,10 +44,10 @@ def read_plan(path) -> dict:
     nesting depth, alias expansion bounded), JSON refusing duplicate keys and nesting too deep
     for the parser; every failure is a :class:`~rcdpr.errors.ProblemError` naming the file.
     """
-    from rcdpr.parsing import load_yaml
+    from rcdpr.parsing import load_yaml, read_text_file
 
     p = Path(path)
-    text = p.read_text()
+    text = read_text_file(p, str(p))
     if p.suffix in (".yaml", ".yml"):
         data = load_yaml(text, str(p))
     else:
@@ -148,6 +149,35 @@ def map_file_key(path):
         return None
 
 
+#: Largest ratio of inflated to stored bytes of a compressed array in a map file (our files are
+#: stored uncompressed; a boolean map compresses at most ~100:1 with deflate).
+MAX_INFLATION = 1000
+
+
+def _check_npz_headers(z, p) -> None:
+    """Check every map array's ``.npy`` header (shape, dtype) and zip sizes before reading it:
+    2-D, one shape for all, the dtypes of :attr:`FeasibilityMap.FIELDS`, not a zip bomb.
+    """
+    from rcdpr.mapping.store import npz_header
+
+    shape = None
+    for name, dtype in FeasibilityMap.FIELDS.items():
+        try:
+            info = z.zip.getinfo(name + ".npy")
+            a_shape, a_dtype = npz_header(z, name)
+        except Exception as exc:  # noqa: BLE001 -- any unreadable header is one message
+            raise ProblemError("map", f"{p}: array {name} cannot be read ({exc})") from None
+        if len(a_shape) != 2 or a_dtype != np.dtype(dtype):
+            raise ProblemError(f"map.{name}", f"{p}: is {a_dtype} {a_shape}, expected "
+                                              f"{np.dtype(dtype)} (n_configs, n_points)")
+        if shape is not None and a_shape != shape:
+            raise ProblemError(f"map.{name}", f"{p}: has shape {a_shape}, not {shape}")
+        shape = a_shape
+        if info.compress_type and info.file_size > MAX_INFLATION * max(info.compress_size, 1):
+            raise ProblemError(f"map.{name}", f"{p}: {info.compress_size:,} stored bytes inflate "
+                                              f"to {info.file_size:,}; refused")
+
+
 def load_map(path):
     """Load a ``.npz`` map; returns ``(FeasibilityMap, ArrayConfigurationSet or None)``.
 
@@ -167,6 +197,7 @@ def load_map(path):
         missing = [k for k in FeasibilityMap.FIELDS if k not in z.files]
         if missing:
             raise ProblemError("map", f"{p} lacks the arrays {missing}")
+        _check_npz_headers(z, p)
         try:
             key = str(z["key"]) if "key" in z.files else None
             fm = FeasibilityMap(**{k: z[k] for k in FeasibilityMap.FIELDS}, key=key,
