@@ -16,8 +16,14 @@ machine; the ratio (wall and CPU time of the map process) is taken per round, an
 F of the decided mesh map must equal F of the exact one bit for bit. Then ``engine.prepare`` with
 finer triangulations (:data:`FINER`, up to ~10^6 triangles, the size of a plant's CAD model).
 
-Prints markdown. ``PYTHONPATH=src python bench/bench_mesh.py [--quick]`` (``--quick``: path
-subsampled 10x, one round, no exact run).
+Last, **large meshes** (:data:`LARGE`): ``rcdpr map`` of the outer case with a closed UV sphere
+of 1 M and 5 M triangles (binary STL, written with numpy to the temporary directory) as its
+environment, each in a fresh process under a 6 GB address-space limit (``ulimit -v 6000000``):
+wall time, CPU time and peak RSS of the whole command (target: 5 M triangles within 3 GB).
+
+Prints markdown. ``PYTHONPATH=src python bench/bench_mesh.py [--quick] [--large-only]``
+(``--quick``: path subsampled 10x, one round, no exact run, no large meshes; ``--large-only``:
+only the large-mesh table).
 """
 
 from __future__ import annotations
@@ -38,6 +44,44 @@ SECTIONS = 32
 ROUNDS = 3
 #: Finer triangulations for the scaling table (prepare only): ~400,000 and ~1,000,000 triangles.
 FINER = (100, 160)
+#: Triangles of the closed spheres of the large-mesh table (``rcdpr map``, fresh process each).
+LARGE = (1_000_000, 5_000_000)
+#: Address-space limit of those processes [bytes] (``ulimit -v 6000000``).
+LARGE_AS_LIMIT = 6_000_000 * 1024
+
+
+def write_sphere_stl(path, n_triangles, center=(0.0, 0.0, 0.75), radius=0.5):
+    """A closed UV sphere of at most ``n_triangles`` triangles as binary STL (numpy only: trimesh
+    takes minutes and GBs at 5 M). ``2 c (r - 1)`` triangles for ``r`` bands of ``c`` columns.
+
+    Returns the number of triangles written.
+    """
+    r = int(np.sqrt(n_triangles / 5.0))
+    c = int(n_triangles / (2 * (r - 1)))
+    th = np.linspace(0.0, np.pi, r + 1)[1:-1]
+    ph = np.arange(c) * 2.0 * np.pi / c
+    ring = np.stack([np.outer(np.sin(th), np.cos(ph)), np.outer(np.sin(th), np.sin(ph)),
+                     np.outer(np.cos(th), np.ones(c))], -1).reshape(-1, 3)
+    v = np.vstack([[0.0, 0.0, 1.0], ring, [0.0, 0.0, -1.0]]) * radius + np.asarray(center)
+    south = len(v) - 1
+    j = np.arange(c)
+
+    def idx(i, jj):
+        return 1 + i * c + (jj % c)
+
+    faces = [np.stack([np.zeros(c, dtype=int), idx(0, j), idx(0, j + 1)], 1)]
+    for i in range(r - 2):
+        a, b, cc, d = idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)
+        faces += [np.stack([a, b, cc], 1), np.stack([a, cc, d], 1)]
+    faces.append(np.stack([idx(r - 2, j), np.full(c, south), idx(r - 2, j + 1)], 1))
+    f = np.vstack(faces)
+    rec = np.zeros(len(f), dtype=[("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")])
+    rec["v"] = v[f]
+    with open(path, "wb") as fh:
+        fh.write(b"rcdpr bench closed sphere".ljust(80, b" "))
+        fh.write(np.uint32(len(f)).tobytes())
+        fh.write(rec.tobytes())
+    return len(f)
 
 
 def _problem(kind, tmp, name="structure.stl"):
@@ -117,6 +161,69 @@ def _prepare_child(tmp, sections):
     print(json.dumps({"triangles": len(mesh.faces), "index": t_index, "prepare": time.perf_counter() - t0}))
 
 
+def _large_child(tmp, n):
+    """Runs in a subprocess (address space limited): ``rcdpr map`` of the outer case with a
+    closed n-triangle sphere as the environment; one JSON line with wall, CPU and peak RSS."""
+    import contextlib
+    import io
+    import resource
+
+    import yaml
+
+    from rcdpr.cli import main as cli
+    from rcdpr.model import bundled_case_path
+
+    src = bundled_case_path("tubular-outer")
+    data = yaml.safe_load(src.read_text())
+    data["name"] = f"sphere-{n}"
+    data["environment"] = {"objects": [{"type": "mesh", "name": "ball", "file": f"sphere-{n}.stl"}]}
+    data["path"] = str(src.parent / data["path"])
+    case = os.path.join(tmp, f"sphere-{n}.yaml")
+    with open(case, "w") as fh:
+        yaml.safe_dump(data, fh)
+    os.environ["RCDPR_CACHE"] = os.path.join(tmp, f"store-{n}")
+    t0 = time.perf_counter()
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+        rc = cli(["map", case, "--out", tmp])
+    wall = time.perf_counter() - t0
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    feasible = [x for x in out.getvalue().splitlines() if x.startswith("feasible poses")]
+    print(json.dumps({"rc": rc, "wall": wall, "cpu": ru.ru_utime + ru.ru_stime,
+                      "peak_rss": ru.ru_maxrss * 1024, "feasible": feasible[0] if feasible else ""}))
+
+
+def run_large(tmp, n):
+    import resource
+
+    tri = write_sphere_stl(os.path.join(tmp, f"sphere-{n}.stl"), n)
+    env = dict(os.environ)
+    env["PYTHONPATH"] = SRC + os.pathsep + env.get("PYTHONPATH", "")
+    res = subprocess.run([sys.executable, __file__, "--child", "large", "--tmp", tmp, "--step", str(n)],
+                         env=env, capture_output=True, text=True, check=True,
+                         preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_AS,
+                                                               (LARGE_AS_LIMIT, LARGE_AS_LIMIT)))
+    r = json.loads(res.stdout.strip().splitlines()[-1])
+    r["triangles"] = tri
+    r["bytes"] = os.path.getsize(os.path.join(tmp, f"sphere-{n}.stl"))
+    r["load"] = os.getloadavg()[0]
+    return r
+
+
+def print_large(rows):
+    print("## Large meshes: `rcdpr map` of the outer case with a closed sphere of 1 M / 5 M triangles\n")
+    print("Outer case (14,400 configurations x 450 path points), the environment one closed UV sphere "
+          "(centre (0, 0, 0.75) m, radius 0.5 m) as binary STL; the whole command in a fresh process "
+          f"under `ulimit -v {LARGE_AS_LIMIT // 1024}`, no store (cold). Peak RSS = `ru_maxrss` of "
+          "that process (as `/usr/bin/time -v` reports it).\n")
+    print("| triangles | STL [MB] | exit | wall [s] | CPU [s] | peak RSS [GB] | load at end | result |")
+    print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |")
+    for r in rows:
+        print(f"| {r['triangles']:,} | {r['bytes'] / 1e6:.0f} | {r['rc']} | {r['wall']:.1f} | "
+              f"{r['cpu']:.1f} | **{r['peak_rss'] / 1e9:.2f}** | {r['load']:.1f} | {r['feasible']} |")
+    print()
+
+
 def run_child(kind, tmp, step, tag):
     env = dict(os.environ)
     env["PYTHONPATH"] = SRC + os.pathsep + env.get("PYTHONPATH", "")
@@ -147,9 +254,12 @@ def main():
     ap.add_argument("--out", default=None)
     ap.add_argument("--step", type=int, default=1)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--large-only", action="store_true")
     a = ap.parse_args()
     if a.child == "prepare":
         return _prepare_child(a.tmp, a.step)
+    if a.child == "large":
+        return _large_child(a.tmp, a.step)
     if a.child:
         return _child(a.child, a.tmp, a.step, a.out)
 
@@ -157,6 +267,10 @@ def main():
     from rcdpr.constraints import mesh as M
     from rcdpr.model import load_problem
 
+    if a.large_only:
+        with tempfile.TemporaryDirectory(prefix="rcdpr-bench-mesh-") as tmp:
+            print_large([run_large(tmp, n) for n in LARGE])
+        return
     step = 10 if a.quick else 1
     with tempfile.TemporaryDirectory(prefix="rcdpr-bench-mesh-") as tmp:
         mesh = M.capsules_mesh(*load_problem("tubular-outer").environment.capsules(), sections=SECTIONS)
@@ -173,6 +287,7 @@ def main():
             rounds.append((run_child("primitive", tmp, step, f"p{k}"), run_child("mesh", tmp, step, f"m{k}")))
         exact = None if a.quick else run_child("exact", tmp, step, "exact")
         finer = [] if a.quick else [run_prepare(tmp, sec) for sec in (SECTIONS,) + FINER]
+        large = [] if a.quick else [run_large(tmp, n) for n in LARGE]
     load1 = os.getloadavg()
     prim0, mesh0 = rounds[0]
     n_c, n_p = prim0["F"].shape
@@ -228,6 +343,8 @@ def main():
     if a.quick:
         print(f"\n(--quick: path subsampled {step}x, no exact run)")
     print()
+    if large:
+        print_large(large)
 
 
 if __name__ == "__main__":

@@ -309,3 +309,46 @@ def test_a_mesh_in_a_ros_request_has_the_same_triangle_limit(monkeypatch):
         build_problem(small_request(environment=env), load_robot_description("tubular-inner"))
     assert info.value.field == "environment[0].triangles"
     assert "12 triangles is more than the limit of 11" in str(info.value)
+
+
+def test_a_body_with_a_flipped_face_is_open():
+    """Inconsistent orientation leaves a boundary (u -> v twice, v -> u never): reported open
+    rather than given a winding number that is not an integer."""
+    box = trimesh.creation.box()
+    faces = box.faces.copy()
+    faces[0] = faces[0, ::-1]
+    b = mesh_bodies(faces, len(box.vertices))
+    assert b.count == 1 and not b.closed.any() and b.boundary[0] == 3
+    assert mesh_bodies(box.faces, len(box.vertices)).closed.all()
+
+
+@pytest.mark.parametrize("make", ["torus", "l_as_drawn", "three_bodies"])
+def test_the_ray_path_of_large_inside_tests_equals_the_winding_number(monkeypatch, make):
+    """Above RAY_WORK pairs the inside test counts signed ray crossings through the AABB tree:
+    the same decisions as the winding number, at random points and at the mesh's own vertices,
+    edge midpoints and face centres (ambiguous rays: decided by the winding number)."""
+    from rcdpr.model._mesh_tree import LEAF_SIZE, build_tree
+
+    if make == "torus":
+        mesh = trimesh.creation.torus(1.0, 0.3, major_sections=40, minor_sections=20)
+    elif make == "l_as_drawn":
+        mesh = mesh_file.load_mesh(_stl(l_shape_as_drawn()), "l.stl")
+    else:
+        ball = trimesh.creation.icosphere(2, radius=0.3)
+        box = trimesh.creation.box(extents=[0.4, 0.4, 0.4]).apply_translation([1.0, 0.0, 0.0])
+        open_box = trimesh.creation.box(extents=[0.4, 0.4, 0.4]).apply_translation([-1.0, 0.0, 0.0])
+        open_box.faces = open_box.faces[2:]
+        mesh = trimesh.util.concatenate([ball, box, open_box])
+    bodies = mesh_bodies(mesh.faces, len(mesh.vertices))
+    tri = np.ascontiguousarray(mesh.triangles)
+    lo, hi = mesh.bounds
+    rng = np.random.default_rng(5)
+    x = np.vstack([rng.uniform(lo - 0.2, hi + 0.2, (3000, 3)), mesh.vertices,
+                   tri.mean(axis=1), 0.5 * (tri[:, 0] + tri[:, 1])])
+    reference = environment.inside_closed_bodies(x, tri, bodies)            # winding numbers
+    tree = build_tree(tri, LEAF_SIZE)
+    monkeypatch.setattr(environment, "RAY_WORK", 0)
+    for parallel in (False, True):
+        got = environment.inside_closed_bodies(x, tri, bodies, parallel=parallel, tree=lambda: tree)
+        assert_array_equal(got, reference)
+    assert 0.05 < reference[:3000].mean() < 0.6

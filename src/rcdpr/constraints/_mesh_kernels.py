@@ -8,7 +8,8 @@ bounding-box tree and exact segment-triangle distances) and leave to fcl only th
 whose distance lies within a tolerance band around the threshold
 (:mod:`rcdpr.constraints.mesh`, which states why the decision is the one of fcl).
 
-* :func:`build_tree`: median-split AABB tree (leaves of at most ``leaf_size`` triangles).
+* :func:`build_tree` (:mod:`rcdpr.model._mesh_tree`): median-split AABB tree (leaves of at most
+  ``leaf_size`` triangles).
 * :func:`seg_tri_dist`: exact distance between a segment and a triangle: 0 if the segment
   crosses the triangle's interior, else the smallest of the two end-point-to-triangle
   distances (Ericson, *Real-Time Collision Detection* §5.1.5) and the three segment-edge
@@ -32,105 +33,13 @@ import numpy as np
 from numba import njit, prange
 
 from rcdpr.constraints._collision_kernels import seg_seg_dist
+from rcdpr.model._mesh_tree import STACK as _STACK
+from rcdpr.model._mesh_tree import build_tree  # noqa: F401  (re-exported: the index builds it)
 
 _TINY_AREA = 1e-30  # squared doubled area below which a triangle is degenerate [m^4]
 
 #: Segment states returned by :func:`decide_fans`.
 FREE, HIT, BAND = 0, 1, 2
-
-_STACK = 130  # DFS stack: depth + 1 entries; a median split is at most log2(t) + 1 deep
-
-
-# ----------------------------------------------------------------------------- tree
-@njit(cache=True)
-def build_tree(tri, leaf_size):
-    """Median-split AABB tree over triangles.
-
-    Parameters
-    ----------
-    tri : float (t, 3, 3)
-        Triangle vertices [m].
-    leaf_size : int
-
-    Returns
-    -------
-    lo, hi : float (n_nodes, 3)
-        Node boxes (bounds of the vertices of the node's triangles) [m].
-    left, right : int (n_nodes,)
-        Children (-1 for a leaf).
-    start, count : int (n_nodes,)
-        A leaf's triangles are ``order[start:start + count]``.
-    order : int (t,)
-        Permutation of the triangles.
-    """
-    t = tri.shape[0]
-    cen = np.empty((t, 3))
-    for k in range(t):
-        for a in range(3):
-            cen[k, a] = (tri[k, 0, a] + tri[k, 1, a] + tri[k, 2, a]) / 3.0
-    # a node is split only above leaf_size triangles, into halves of at least
-    # (leaf_size + 1) // 2 each: at most t // that leaves, and twice as many nodes
-    cap = 2 * (t // max(1, (leaf_size + 1) // 2)) + 1
-    lo = np.empty((cap, 3))
-    hi = np.empty((cap, 3))
-    left = np.full(cap, -1, dtype=np.int64)
-    right = np.full(cap, -1, dtype=np.int64)
-    start = np.zeros(cap, dtype=np.int64)
-    count = np.zeros(cap, dtype=np.int64)
-    order = np.arange(t)
-    n = 1
-    start[0] = 0
-    count[0] = t
-    stack = np.empty(_STACK, dtype=np.int64)  # depth + 1 entries at most
-    sp = 0
-    stack[sp] = 0
-    sp += 1
-    while sp > 0:
-        sp -= 1
-        node = stack[sp]
-        s, c = start[node], count[node]
-        for a in range(3):
-            lo[node, a] = math.inf
-            hi[node, a] = -math.inf
-        clo = np.full(3, math.inf)
-        chi = np.full(3, -math.inf)
-        for k in range(s, s + c):
-            q = order[k]
-            for a in range(3):
-                for v in range(3):
-                    x = tri[q, v, a]
-                    if x < lo[node, a]:
-                        lo[node, a] = x
-                    if x > hi[node, a]:
-                        hi[node, a] = x
-                if cen[q, a] < clo[a]:
-                    clo[a] = cen[q, a]
-                if cen[q, a] > chi[a]:
-                    chi[a] = cen[q, a]
-        if c <= leaf_size:
-            continue
-        axis = 0
-        for a in range(1, 3):
-            if chi[a] - clo[a] > chi[axis] - clo[axis]:
-                axis = a
-        sub = order[s:s + c].copy()
-        key = np.empty(c)
-        for k in range(c):
-            key[k] = cen[sub[k], axis]
-        srt = np.argsort(key, kind="mergesort")
-        for k in range(c):
-            order[s + k] = sub[srt[k]]
-        half = c // 2
-        start[n], count[n] = s, half
-        start[n + 1], count[n + 1] = s + half, c - half
-        stack[sp], stack[sp + 1] = n, n + 1
-        sp += 2
-        left[node] = n
-        right[node] = n + 1
-        n += 2
-    return lo[:n].copy(), hi[:n].copy(), left[:n].copy(), right[:n].copy(), start[:n].copy(), \
-        count[:n].copy(), order
-
 
 @njit(cache=True, inline="always")
 def _seg_box(p0x, p0y, p0z, dx, dy, dz, lo, hi, node, pad):

@@ -62,6 +62,7 @@ import numpy as np
 
 from rcdpr.constraints.validation import segments as _segments
 from rcdpr.errors import ProblemError
+from rcdpr.model._mesh_tree import LEAF_SIZE  # triangles per tree leaf
 
 __all__ = ["MeshIndex", "mesh_index", "segment_mesh_distance", "segment_mesh_decided",
            "capsules_mesh", "BAND_TOL", "FAN_SIZE", "LEAF_SIZE"]
@@ -72,8 +73,6 @@ BAND_TOL = 1e-5
 #: 40,960-triangle structure 4, 8, 16, 32 and 64 took the same time within the noise of the
 #: shared machine (0.16-0.18 s per cable); 16 keeps the fan bound (rho) small on coarse paths.
 FAN_SIZE = 16
-#: Triangles per tree leaf.
-LEAF_SIZE = 8
 #: Meshes kept in the index cache (one per distinct mesh content), least recently used first out.
 CACHE_SIZE = 8
 #: ... and at most this many bytes of indexed arrays in it (a 10^6-triangle index is ~180 MB).
@@ -140,7 +139,8 @@ class MeshIndex:
         boxed = np.flatnonzero(np.all((points >= lo) & (points <= hi), axis=1))
         if boxed.size:
             uniq, inv = np.unique(points[boxed], axis=0, return_inverse=True)
-            w = inside_closed_bodies(uniq, self.triangles, self.bodies, parallel=True)
+            w = inside_closed_bodies(uniq, self.triangles, self.bodies, parallel=True,
+                                     tree=lambda: self.tree)
             out[boxed] = w[inv.reshape(-1)]
         return out
 

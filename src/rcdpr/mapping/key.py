@@ -46,7 +46,8 @@ KERNEL_MODULES = ("constraints.statics", "constraints.wrench", "constraints._wre
                   "constraints.evaluate", "constraints.validation", "mapping.engine",
                   "mapping._kernels", "model.expr", "model.fields", "model.pose", "model.robot",
                   "model.layout", "model.task", "model.environment", "model.problem",
-                  "model._winding_kernel", "model.mesh_bodies", "model.mesh_file")
+                  "model._winding_kernel", "model.mesh_bodies", "model.mesh_file",
+                  "model._mesh_tree")
 
 _METRICS = ("all", "culled")
 

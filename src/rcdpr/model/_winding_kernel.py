@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit, prange
 
 
@@ -87,3 +88,134 @@ def inside_bodies_parallel(x, tri, start, lo, hi, out):
     """:func:`inside_bodies` with the points spread over numba's thread pool."""
     for i in prange(x.shape[0]):
         out[i] = _inside_bodies(x[i, 0], x[i, 1], x[i, 2], tri, start, lo, hi)
+
+
+# ----------------------------------------------------------------------------- signed ray crossings
+#: Generic ray direction (unit) of :func:`ray_inside`: no symmetry axis of a CAD model.
+_RAY = (0.8103846710862706, 0.5117939834004593, 0.2853017906785196)
+_EPS_BARY = 1e-9    # barycentric margin: a crossing this close to an edge is ambiguous
+_EPS_T = 1e-9       # [m]: a crossing this close to the point (the point on the surface)
+_MAX_HIT = 64       # distinct bodies crossed by one ray before giving up
+
+
+@njit(cache=True, inline="always")
+def _ray_box(px, py, pz, lo, hi, node):
+    """Whether the ray p + s d, s >= 0, meets the node box (slabs)."""
+    tmin, tmax = 0.0, math.inf
+    for a in range(3):
+        if a == 0:
+            p, d = px, _RAY[0]
+        elif a == 1:
+            p, d = py, _RAY[1]
+        else:
+            p, d = pz, _RAY[2]
+        t1, t2 = (lo[node, a] - p) / d, (hi[node, a] - p) / d   # every component of d is > 0
+        if t1 > tmin:
+            tmin = t1
+        if t2 < tmax:
+            tmax = t2
+        if tmin > tmax:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _ray_crossings(px, py, pz, tri, lo, hi, left, start, count, order, body, closed, stack, hit_body,
+                   hit_sum):
+    """Signed crossings of the ray from the point with the closed bodies' triangles.
+
+    Returns the number of bodies crossed (their ids and signed counts in ``hit_body`` /
+    ``hit_sum``: +1 leaving through a triangle, -1 entering, i.e. the winding number of a
+    closed body), or -1 if a crossing is ambiguous (near an edge, in the triangle's plane, at
+    the point) or more than ``_MAX_HIT`` bodies are crossed.
+    """
+    dx, dy, dz = _RAY
+    n = 0
+    sp = 0
+    stack[sp] = 0
+    sp += 1
+    while sp > 0:
+        sp -= 1
+        node = stack[sp]
+        if not _ray_box(px, py, pz, lo, hi, node):
+            continue
+        if left[node] >= 0:
+            stack[sp] = left[node]
+            stack[sp + 1] = left[node] + 1
+            sp += 2
+            continue
+        for j in range(start[node], start[node] + count[node]):
+            t = order[j]
+            b = body[t]
+            if not closed[b]:
+                continue
+            ax, ay, az = tri[t, 0, 0], tri[t, 0, 1], tri[t, 0, 2]
+            e1x, e1y, e1z = tri[t, 1, 0] - ax, tri[t, 1, 1] - ay, tri[t, 1, 2] - az
+            e2x, e2y, e2z = tri[t, 2, 0] - ax, tri[t, 2, 1] - ay, tri[t, 2, 2] - az
+            qx, qy, qz = dy * e2z - dz * e2y, dz * e2x - dx * e2z, dx * e2y - dy * e2x
+            det = e1x * qx + e1y * qy + e1z * qz               # = -d . (e1 x e2)
+            sx, sy, sz = px - ax, py - ay, pz - az
+            nx, ny, nz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
+            nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+            if abs(det) <= 1e-12 * nn:
+                # ray parallel to the triangle: no crossing unless it runs in its plane
+                if nn == 0.0 or abs(sx * nx + sy * ny + sz * nz) <= _EPS_T * nn:
+                    return -1
+                continue
+            inv = 1.0 / det
+            u = (sx * qx + sy * qy + sz * qz) * inv
+            if u < -_EPS_BARY or u > 1.0 + _EPS_BARY:
+                continue
+            rx, ry, rz = sy * e1z - sz * e1y, sz * e1x - sx * e1z, sx * e1y - sy * e1x
+            v = (dx * rx + dy * ry + dz * rz) * inv
+            if v < -_EPS_BARY or u + v > 1.0 + _EPS_BARY:
+                continue
+            s = (e2x * rx + e2y * ry + e2z * rz) * inv        # distance along the ray [m]
+            if s < -_EPS_T:
+                continue
+            if s <= _EPS_T or u < _EPS_BARY or v < _EPS_BARY or u + v > 1.0 - _EPS_BARY:
+                return -1
+            sign = 1 if det < 0.0 else -1
+            k = 0
+            while k < n and hit_body[k] != b:
+                k += 1
+            if k == n:
+                if n == _MAX_HIT:
+                    return -1
+                hit_body[n] = b
+                hit_sum[n] = 0
+                n += 1
+            hit_sum[k] += sign
+    return n
+
+
+@njit(cache=True, inline="always")
+def _ray_one(i, x, tri, lo, hi, left, start, count, order, body, closed, out, ambiguous):
+    stack = np.empty(130, dtype=np.int64)
+    hit_body = np.empty(_MAX_HIT, dtype=np.int64)
+    hit_sum = np.empty(_MAX_HIT, dtype=np.int64)
+    n = _ray_crossings(x[i, 0], x[i, 1], x[i, 2], tri, lo, hi, left, start, count, order, body,
+                       closed, stack, hit_body, hit_sum)
+    ambiguous[i] = n < 0
+    inside = False
+    for k in range(max(n, 0)):
+        if hit_sum[k] != 0:
+            inside = True
+    out[i] = inside
+
+
+@njit(cache=True)
+def ray_inside(x, tri, lo, hi, left, start, count, order, body, closed, out, ambiguous):
+    """``out[i]``: ``x[i]`` is inside a closed body by the signed crossings of one generic ray
+    through the AABB tree (:func:`rcdpr.model._mesh_tree.build_tree`); ``ambiguous[i]`` where
+    they cannot tell (the caller decides those by the winding number). Serial.
+    """
+    for i in range(x.shape[0]):
+        _ray_one(i, x, tri, lo, hi, left, start, count, order, body, closed, out, ambiguous)
+
+
+@njit(cache=True, parallel=True)
+def ray_inside_parallel(x, tri, lo, hi, left, start, count, order, body, closed, out, ambiguous):
+    """:func:`ray_inside` with the points spread over numba's thread pool."""
+    for i in prange(x.shape[0]):
+        _ray_one(i, x, tri, lo, hi, left, start, count, order, body, closed, out, ambiguous)

@@ -21,7 +21,7 @@ from rcdpr import admission
 from rcdpr.errors import ProblemError
 from rcdpr.model.files import read_confined, real_path
 from rcdpr.model.fields import PositiveFloat, Vec3, _is_number, _Strict, _vector
-from rcdpr.model.mesh_bodies import BODIES_KEY, describe_open, mesh_bodies
+from rcdpr.model.mesh_bodies import BODIES_KEY, TREE_KEY, describe_open, mesh_bodies
 from rcdpr.model.mesh_file import load_mesh
 from rcdpr.model.pose import Pose
 
@@ -210,16 +210,40 @@ class Mesh(_Object):
         lo, hi = mesh.bounds
         box = np.flatnonzero(np.all((x > lo) & (x < hi), axis=1))  # the rest is outside: exact
         if box.size:
-            out[box] = inside_closed_bodies(x[box], mesh.triangles, self._bodies)
+            out[box] = inside_closed_bodies(x[box], mesh.triangles, self._bodies,
+                                            tree=self._tree)
         return out
 
+    def _tree(self):
+        """The AABB tree of the world mesh's triangles (built once per pose, on first use)."""
+        mesh = self.world_mesh()
+        if mesh.metadata.get(TREE_KEY) is None:
+            from rcdpr.model._mesh_tree import LEAF_SIZE, build_tree
 
-def inside_closed_bodies(points: Any, triangles: Any, bodies, parallel: bool = False) -> np.ndarray:
+            mesh.metadata[TREE_KEY] = build_tree(np.ascontiguousarray(mesh.triangles), LEAF_SIZE)
+        return mesh.metadata[TREE_KEY]
+
+
+#: Above this many (point, closed-body triangle) pairs the inside test counts signed ray
+#: crossings through an AABB tree instead of summing every triangle's solid angle (~50 ns a
+#: pair: 1 s). Below it the winding number decides every point, as it always did.
+RAY_WORK = 20_000_000
+
+
+def inside_closed_bodies(points: Any, triangles: Any, bodies, parallel: bool = False,
+                         tree=None) -> np.ndarray:
     """Whether points are inside a closed body of a mesh (:mod:`rcdpr.model.mesh_bodies`).
 
     ``|w| > 1/2`` for the generalized winding number ``w`` of one closed body, computed only for
     the bodies whose bounding box holds the point (compiled kernel, no (points x triangles)
     array; ``parallel``: over the points in numba's thread pool, for the map engine).
+
+    Above :data:`RAY_WORK` pairs, with ``tree`` (a callable returning the mesh's AABB tree,
+    :func:`rcdpr.model._mesh_tree.build_tree`), ``w`` of each closed body is its signed count of
+    crossings with one generic ray (+1 leaving, -1 entering: the winding number of a closed
+    surface, exactly, where the ray crosses triangle interiors transversally), O(log t) per
+    point; a point whose ray is ambiguous (a crossing within 1e-9 of an edge in barycentric
+    terms, in a triangle's plane, or within 1e-9 m of the point) gets the winding number sum.
 
     Parameters
     ----------
@@ -228,6 +252,8 @@ def inside_closed_bodies(points: Any, triangles: Any, bodies, parallel: bool = F
     triangles : array_like, shape (t, 3, 3)
         The mesh's triangle corners [m], same frame, in the order of ``bodies.label``.
     bodies : rcdpr.model.mesh_bodies.Bodies
+    parallel : bool
+    tree : callable, optional
 
     Returns
     -------
@@ -240,12 +266,25 @@ def inside_closed_bodies(points: Any, triangles: Any, bodies, parallel: bool = F
     order, start = bodies.closed_order()
     if len(order) == 0 or len(x) == 0:
         return out
-    tri = np.asarray(triangles, dtype=float).reshape(-1, 3, 3)
+    tri = np.ascontiguousarray(np.asarray(triangles, dtype=float).reshape(-1, 3, 3))
+    todo = x
+    if tree is not None and len(x) * len(order) > RAY_WORK:
+        lo, hi, left, _, first, count, perm = tree()
+        ambiguous = np.zeros(len(x), dtype=np.bool_)
+        (kern.ray_inside_parallel if parallel else kern.ray_inside)(
+            x, tri, lo, hi, left, first, count, perm, bodies.label, bodies.closed, out, ambiguous)
+        todo = x[ambiguous]
+        if len(todo) == 0:
+            return out
     # one closed body: all triangles in file order (the sum of before, to the bit), no copy
-    btri = np.ascontiguousarray(tri if len(order) == len(tri) and bodies.count == 1 else tri[order])
+    btri = tri if len(order) == len(tri) and bodies.count == 1 else np.ascontiguousarray(tri[order])
     lo = np.minimum.reduceat(btri.min(axis=1), start[:-1], axis=0)
     hi = np.maximum.reduceat(btri.max(axis=1), start[:-1], axis=0)
-    (kern.inside_bodies_parallel if parallel else kern.inside_bodies)(x, btri, start, lo, hi, out)
+    res = np.zeros(len(todo), dtype=np.bool_)
+    (kern.inside_bodies_parallel if parallel else kern.inside_bodies)(todo, btri, start, lo, hi, res)
+    if todo is x:
+        return res
+    out[ambiguous] = res
     return out
 
 

@@ -15,7 +15,8 @@ cable segment starting inside, :mod:`rcdpr.constraints.mesh`):
   an inward-oriented one, 0 outside;
 * a point is **inside the mesh** when it is inside any closed body: ``|w_body| > 1/2`` for one of
   them, computed only for the bodies whose bounding box holds the point;
-* an **open** body (a hole, a missing face, a lone sheet) encloses nothing: it is reported
+* an **open** body (a hole, a missing face, a lone sheet, faces of inconsistent orientation)
+  encloses nothing: it is reported
   (:func:`describe_open`, logged when the problem is loaded), cables are still checked against
   its triangles, but a point inside it is not refused.
 
@@ -29,12 +30,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Bodies", "mesh_bodies", "describe_open", "BODIES_KEY"]
+__all__ = ["Bodies", "mesh_bodies", "describe_open", "BODIES_KEY", "TREE_KEY"]
 
 #: Key of the :class:`Bodies` in a world-frame ``trimesh.Trimesh``'s metadata
 #: (:meth:`rcdpr.model.environment.Mesh.world_mesh`), so that the collision index does not
 #: compute them again.
 BODIES_KEY = "rcdpr_bodies"
+#: ... and of its AABB tree (:func:`rcdpr.model._mesh_tree.build_tree`), once built.
+TREE_KEY = "rcdpr_tree"
 
 
 @dataclass(frozen=True)
@@ -133,4 +136,5 @@ def describe_open(bodies: Bodies, shown: str) -> str:
     more = f" and {open_.size - 3} more" if open_.size > 3 else ""
     return (f"mesh {shown!r}: {open_.size} of {bodies.count} bodies are open ({which}{more}): "
             f"cables are checked against their triangles, but a platform point inside them is "
-            f"not refused (close the surface to make it a solid)")
+            f"not refused (close the surface, or orient its faces consistently, to make it a "
+            f"solid)")
