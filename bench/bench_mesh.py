@@ -183,12 +183,14 @@ def _large_child(tmp, n):
         yaml.safe_dump(data, fh)
     os.environ["RCDPR_CACHE"] = os.path.join(tmp, f"store-{n}")
     t0 = time.perf_counter()
-    out = io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         rc = cli(["map", case, "--out", tmp])
     wall = time.perf_counter() - t0
     ru = resource.getrusage(resource.RUSAGE_SELF)
     feasible = [x for x in out.getvalue().splitlines() if x.startswith("feasible poses")]
+    if rc:
+        feasible = [x for x in err.getvalue().splitlines() if "error" in x][-1:]
     print(json.dumps({"rc": rc, "wall": wall, "cpu": ru.ru_utime + ru.ru_stime,
                       "peak_rss": ru.ru_maxrss * 1024, "feasible": feasible[0] if feasible else ""}))
 
