@@ -39,6 +39,7 @@ def stages_of(updates):
 
 def assert_monotone_to_completion(updates):
     for stage, us in stages_of(updates).items():
+        assert sum(u.finished for u in us) == 1, (stage, "reported its end more than once")
         done = [u.done for u in us]
         assert done[0] == 0, (stage, done[:3])
         assert all(b >= a for a, b in zip(done, done[1:])), (stage, done)

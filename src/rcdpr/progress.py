@@ -102,6 +102,7 @@ class Tracker:
         self.done = self.done0 = min(max(float(done), 0.0), self.total)
         self.t0 = clock()
         self._lock = threading.Lock()
+        self._sent = None                      # (done, total) of the last report
 
     def __enter__(self) -> "Tracker":
         self.report()
@@ -116,18 +117,22 @@ class Tracker:
         cb = self.callback
         if cb is None:
             return
+        self._sent = (self.done, self.total)
         elapsed = self.clock() - self.t0
         new, left = self.done - self.done0, self.total - self.done
         eta = 0.0 if left <= 0 else (elapsed / new * left if new > 0 else math.nan)
         cb(Update(self.stage, self.done, self.total, self.unit, elapsed, float(eta)))
 
     def update(self, done: float, total: Optional[float] = None) -> None:
-        """Set the work done (never below the last value) and optionally a larger total."""
+        """Set the work done (never below the last value) and optionally a larger total;
+        reported when either changed since the last report (a stage ends once).
+        """
         with self._lock:
             if total is not None:
                 self.total = max(self.total, float(total))
             self.done = min(max(self.done, float(done)), self.total)
-            self.report()
+            if self._sent != (self.done, self.total):
+                self.report()
 
     def advance(self, n: float = 1.0) -> None:
         """Add ``n`` to the work done."""
