@@ -1,4 +1,4 @@
-"""Process wall time of ``rcdpr plan`` / ``rcdpr map`` on a map-store cache hit (issue 15, item 2).
+"""Process wall time of ``rcdpr plan`` / ``rcdpr map`` on a map-store cache hit.
 
 Runs the commands as a user does (``python -m rcdpr ...``, a fresh process each, so imports
 count) against one map store, by default a temporary one that the first run fills (a cold map

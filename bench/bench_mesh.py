@@ -1,4 +1,4 @@
-"""Benchmark: the outer map with the structure as a CAD-like mesh vs as primitives (issue 16).
+"""Benchmark: the outer map with the structure as a CAD-like mesh vs as primitives.
 
 The bundled structure (20 capsules of ``tubular-outer``) is triangulated as one mesh
 (:func:`rcdpr.constraints.mesh.capsules_mesh`, 32 x 32 sections per capsule: 40,960 triangles),

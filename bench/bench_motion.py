@@ -8,7 +8,7 @@ Motion does not depend on feasibility, only on the path, the step boundaries and
 Reports: importing toppra (once per process), :func:`plan_motion` on the first call (includes
 the per-point layout and its tension kernels' numba cache load) and warm (best of ``--repeat``),
 the number of rest-to-rest runs, and sampling the whole task at 100 Hz and 1 kHz. Target
-(issue 13): parameterizing the plan <= 1 s.
+: parameterizing the plan <= 1 s.
 
     PYTHONPATH=src python bench/bench_motion.py [--repeat 5] [--plan PLAN.json]
 """

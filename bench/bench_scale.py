@@ -1,4 +1,4 @@
-"""Benchmark of the whole pipeline on a finer pulley grid (issue 16): map -> Step VII -> paper
+"""Benchmark of the whole pipeline on a finer pulley grid: map -> Step VII -> paper
 planner -> exact planner, the 10 cm outer grid against the paper's 25 cm one.
 
 Each case runs in a fresh subprocess under an address-space limit (``--rlimit-gb``, like

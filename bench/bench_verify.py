@@ -1,4 +1,4 @@
-"""Benchmark of the plan checks of issue 13: verification between path points (10x) and the
+"""Benchmark of the plan checks: verification between path points (10x) and the
 statically safe reconfiguration sequencing, on the bundled outer plan.
 
 The plan is the one of ``rcdpr plan tubular-outer --cost mu1 --planner exact --h1 10 --h2 0.05``

@@ -1,6 +1,6 @@
 """Calibrate the reconstruction of the paper's tubular structure against its published facts.
 
-Issue 12: the bundled case study (paper §4) is a reconstruction -- the structure's heights,
+the bundled case study (paper §4) is a reconstruction -- the structure's heights,
 its tubes, the paths' offsets and routes and the pose-error thresholds are not published. This
 script treats them as an inverse problem: it evaluates members of the family
 :class:`rcdpr.cases.tubular.Reconstruction` (feasibility maps in memory, no store), measures on

@@ -104,7 +104,7 @@ def main(argv=None):
         res["image"] = os.path.relpath(img, out.parent)
     res["total_s"] = time.perf_counter() - t_all
     text = render(res)
-    if out.exists():                 # the section bench/bench_scale.py wrote stays (issue 16)
+    if out.exists():                 # the section bench/bench_scale.py wrote stays
         from bench_scale import BEGIN, END, splice_section
 
         old = out.read_text()

@@ -220,7 +220,7 @@ PROBES = {   # name: (defect, argv after "rcdpr")
 
 _PATH = ["--out", "{d}/o", "--no-plot"]
 _MAP = ["--no-cache", "--quiet", "--out", "{d}/o", "--no-plot"]
-#: The probes of issue 24: name: (defect, argv, expected exit (0 or 2), files that must not exist)
+#: The hostile-input probes, name: (defect, argv, expected exit (0 or 2), files that must not exist)
 HOSTILE = {
     "chain3000": ("H4", ["path", "{d}/chain3000.path.yaml"] + _PATH, 0, ()),
     "chain10000": ("H4", ["path", "{d}/chain10000.path.yaml"] + _PATH, 0, ()),

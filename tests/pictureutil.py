@@ -1,4 +1,4 @@
-"""The every-obstacle cell of the documentation images, for the picture tests (issue 15.3).
+"""The every-obstacle cell of the documentation images, for the picture tests.
 
 The cell itself is :data:`rcdpr.plots.gallery.EVERY_OBSTACLE_CELL` (one definition for the
 images and the tests): a box machine, an STL column, a capsule pipe, a cylinder tank and a

@@ -248,7 +248,7 @@ def test_checker_passes_a_clean_package(tmp_path):
 
 
 # ----------------------------------------------------------------------------- one definition
-#: Where the code of the core and of the ROS packages may do each of these things (issue 11).
+#: Where the code of the core and of the ROS packages may do each of these things.
 ROOT = SRC.parent
 CODE = [f for d in ("src/rcdpr", "rcdpr_ros", "rcdpr_feasibility", "rcdpr_planner")
         for f in sorted((ROOT / d).rglob("*.py"))]

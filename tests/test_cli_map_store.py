@@ -1,4 +1,4 @@
-"""``rcdpr plan`` and ``rcdpr map`` share one map store (issue 15, item 2): a second run is a
+"""``rcdpr plan`` and ``rcdpr map`` share one map store: a second run is a
 cache hit that does not call the engine, every command says where its map came from, and the
 command modules import nothing heavy (the wall time of a cache hit is in ``bench/``)."""
 

@@ -1,4 +1,4 @@
-"""``rcdpr plan CASE`` answers a repeat request from its stored plan (issue 15, item 2).
+"""``rcdpr plan CASE`` answers a repeat request from its stored plan.
 
 The stored plan is keyed by everything the plan depends on (:mod:`rcdpr.cli.plan_cache`): a hit
 prints what the first run printed without the map, Step VII, the planner or the verification;

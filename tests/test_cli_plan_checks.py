@@ -1,4 +1,4 @@
-"""``rcdpr plan`` runs the plan checks of issue 13: verification between the path points (an
+"""``rcdpr plan`` runs the plan checks: verification between the path points (an
 error unless ``--allow-violations``) and the reconfiguration sequences, written into the plan."""
 
 from __future__ import annotations

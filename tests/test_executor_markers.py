@@ -1,4 +1,4 @@
-"""The executor's RViz messages carry every obstacle type and its label (issue 15.3).
+"""The executor's RViz messages carry every obstacle type and its label.
 
 Builds the ``visualization_msgs`` messages of ``rcdpr_planner.executor_markers`` for the
 every-obstacle cell without spinning a node (a stand-in clock); skipped without ROS.

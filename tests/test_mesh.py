@@ -1,4 +1,4 @@
-"""Cable-mesh distances (rcdpr.constraints.mesh, issue 16): the fast threshold decision equals
+"""Cable-mesh distances (rcdpr.constraints.mesh): the fast threshold decision equals
 the exact per-segment python-fcl distances, on the bundled structure as a mesh and on concave
 watertight meshes; the exact segment-triangle kernel against fcl; the culling bound never
 drops a segment closer than the threshold; the index cache; bad input.

@@ -1,4 +1,4 @@
-"""Out-of-core maps and the chunked Step VII (issue 16): the on-disk assembly equals the
+"""Out-of-core maps and the chunked Step VII: the on-disk assembly equals the
 in-memory map bit for bit, resumes from its journal, detects corruption; the chunked selection
 equals the in-memory one on the outer case and on random maps (brute force)."""
 

@@ -1,4 +1,4 @@
-"""Every picture shows every obstacle type, labelled (issue 15.3).
+"""Every picture shows every obstacle type, labelled.
 
 One problem with a capsule, a cylinder, a sphere, a box and an STL mesh
 (:func:`pictureutil.every_obstacle_cell`); for each picture (render, path, map, plan) the test

@@ -1,4 +1,4 @@
-"""PlanningService with the plan checks of issue 13 injected (``check``): every plan is checked
+"""PlanningService with the plan checks (``verify_refine``): every plan is checked
 once, carries its sequences and verification, and a plan violated between its path points is
 refused unless the request allows it."""
 

@@ -1,4 +1,4 @@
-"""PlanningService and a map source that dies (issue 14, D3 and D10), without ROS.
+"""PlanningService and a map source that dies, without ROS.
 
 The fake source is a flag (``alive``) and a fetch that blocks until it is aborted or released,
 as the planner node's fetch blocks on a goal whose server was SIGKILLed. Every wait in these

@@ -1,4 +1,4 @@
-"""Issue 14, D8 and the minor items: the remaining tracebacks become one-line errors (exit 2).
+"""The remaining tracebacks become one-line errors (exit 2).
 
 Before: ``--out /proc/forbidden`` ended in ``FileNotFoundError`` (map, render, plan); a
 random-bytes STL reported a missing ``charset_normalizer`` module; ``/dev/zero`` or a

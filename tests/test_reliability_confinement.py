@@ -1,4 +1,4 @@
-"""Confinement before reading (issue 14, D4), without ROS.
+"""Confinement before reading, without ROS.
 
 A problem YAML inside ``data_dirs`` may name a path file and mesh files; each is resolved and
 checked against ``data_dirs`` *before* it is opened. Before the fix the path file outside was
@@ -117,7 +117,7 @@ def test_files_inside_still_load(dirs):
 
 
 # ----------------------------------------------------------------------------- link races
-# A link swapped between the confinement check and the open (issue 14): the loaders resolve a
+# A link swapped between the confinement check and the open: the loaders resolve a
 # name once and open the resolved path with O_NOFOLLOW, then check the file actually opened
 # (rcdpr.model.files.read_confined). ``_before_open`` is the seam between check and open.
 def _race(monkeypatch, swap):

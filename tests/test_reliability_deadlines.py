@@ -1,4 +1,4 @@
-"""Every long computation has its own deadline and can be cancelled (issue 14, "stages that
+"""Every long computation has its own deadline and can be cancelled ("stages that
 degrade, not die").
 
 For each stage -- the map engine, Step VII, the exact and the paper planner, the verification

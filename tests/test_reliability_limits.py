@@ -1,4 +1,4 @@
-"""Issue 14, D7/D8: bounded counts, bounded expressions and admission control by memory.
+"""Bounded counts, bounded expressions and admission control by memory.
 
 The probes of the issue (``n_points: 1e12`` spinning, ``spacing: 1e-9`` allocating without end,
 4 x 60 parameter values reaching 4.8 GB, 100^6 configurations, deep expressions ending in
@@ -177,7 +177,7 @@ def test_path_errors_of_a_problem_name_the_path_field(inner):
 
 
 def test_ros_request_with_many_objects_is_refused_before_converting_them():
-    """Issue 14 D2 (core side): 100,000 SPHERE objects in a request were converted one by one
+    """(Core side) 100,000 SPHERE objects in a request were converted one by one
     (78 s) before the count was checked; now the count is checked first."""
     from rcdpr.io.problem_request import build_problem, load_robot_description
 

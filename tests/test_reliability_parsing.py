@@ -1,4 +1,4 @@
-"""Issue 14, D6-D8: strict parsing of the problem format (booleans, duplicate keys, YAML bounds).
+"""Strict parsing of the problem format (booleans, duplicate keys, YAML bounds).
 
 Each test reproduces a probe of the issue: before the fix the input was accepted silently
 (``mass: true`` read as 1 kg, the last of two duplicated keys kept) or ended in a traceback /

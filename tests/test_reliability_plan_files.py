@@ -1,4 +1,4 @@
-"""Plan files are parsed strictly too (issue 14, strict parsing): ``rcdpr.io.plan_io.read_plan``.
+"""Plan files are parsed strictly too: ``rcdpr.io.plan_io.read_plan``.
 
 Before, a plan YAML went through ``yaml.safe_load`` (a duplicated key kept the last value, an
 alias bomb expanded without bound, deep nesting raised ``RecursionError``) and a plan JSON

@@ -1,4 +1,4 @@
-"""Issue 14, D1/D8: the exact planner's memory is bounded whatever the budget.
+"""The exact planner's memory is bounded whatever the budget.
 
 Before: ``rcdpr plan tubular-inner --planner exact --h1 5 --h2 0.05 --budget 1000000`` allocated
 one DP layer per budget unit (7 GiB for 10^6, killed at 24 GB over ROS), and

@@ -1,4 +1,4 @@
-"""Issue 14, D5: no corrupt file wedges a map.
+"""no corrupt file wedges a map.
 
 Before: a resume chunk ``<key>.work/c*.npz`` with one flipped byte or cut short made every
 rerun of ``rcdpr map`` fail with ``zipfile.BadZipFile`` (only OSError / ValueError were

@@ -1,4 +1,4 @@
-"""Tests of rcdpr.execution.sequencing (statically safe reconfiguration order, issue 13 item 3).
+"""Tests of rcdpr.execution.sequencing (statically safe reconfiguration order).
 
 Independent checks:
 
@@ -220,7 +220,7 @@ def test_levels_occur_on_the_bundled_robot(outer, outer_path):
     """Hand-picked moves give each of the three levels (LP-confirmed by the tests above)."""
     got = {}
     # picked by a seeded random search over pairs of plan configurations on the calibrated
-    # outer path (issue 12): one move per level
+    # outer path: one move per level
     for a, b, q, moved in ((719, 7310, 437, [0, 1, 2, 3, 4, 6, 7]), (719, 59, 310, [3]),
                            (62, 50, 215, [6])):
         mask = np.isin(np.arange(8), moved)

@@ -62,7 +62,7 @@ def test_profiles_above_the_limits_are_flagged():
 
 
 def test_the_old_point_per_tick_stream_is_flagged():
-    # issue 13: one path point (0.11 m apart) per tick at 100 Hz, velocity empty -> 11 m/s
+    # one path point (0.11 m apart) per tick at 100 Hz, velocity empty -> 11 m/s
     t = np.arange(50) * 0.01
     L = 5.0 + 0.11 * np.arange(50)[:, None] * np.ones((1, 8))
     s = run(SetpointChecker(V, A), t, L)

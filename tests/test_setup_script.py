@@ -1,5 +1,5 @@
 """`make setup` stops at once, with a message saying what it needs, on a bad toolchain; the
-build output goes to a log file, the terminal gets one line per stage (issue 15, item 6)."""
+build output goes to a log file, the terminal gets one line per stage."""
 
 import os
 import shutil

@@ -1,4 +1,4 @@
-"""A user's own cell end to end without ROS (issue 13 must-show "on a user cell").
+"""A user's own cell end to end without ROS.
 
 The robot of docs/problem-format.md (8 cables, a box and an STL column; not the paper's case):
 a plan with reconfigurations → time parameterization → the set-points at a controller rate,

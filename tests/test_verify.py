@@ -1,4 +1,4 @@
-"""Tests of the verification between path points and of check_plan (issue 13, item 4).
+"""Tests of the verification between path points and of check_plan.
 
 * An obstacle placed on a cable between two feasible path points is found at the right
   interval and fraction (and missed when only the path points are checked).

@@ -104,7 +104,7 @@ def read_params(path) -> dict:
     path = Path(path)
     if not path.is_file():
         raise ProblemError('--params', f'{str(path)!r} does not exist')
-    try:                             # strict: duplicate keys, depth, alias expansion (issue 14)
+    try:                             # strict: duplicate keys, depth, alias expansion
         data = load_yaml(path.read_text(), '--params')
     except ProblemError as exc:
         raise ProblemError('--params', f'{path}: {exc.problem}') from None

@@ -312,7 +312,7 @@ def plan_from_msg(msg):
             'changes': [{'cable': int(c.cable),
                          'from': point_from_msg(c.from_position).tolist(),
                          'to': point_from_msg(c.to_position).tolist()} for c in s.changes]})
-        if s.sequence_wrench:                    # the reconfiguration sequence (issue 13)
+        if s.sequence_wrench:                    # the reconfiguration sequence
             steps[-1]['sequence'] = {
                 'order': [int(c.cable) for c in s.changes],
                 'margins': [float(x) for x in s.sequence_margins],

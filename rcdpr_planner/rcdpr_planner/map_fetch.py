@@ -20,7 +20,7 @@
 ``builtin_interfaces/Time`` on ``<action>/heartbeat`` every ``heartbeat_period``. DDS itself
 notices a SIGKILLed node only when its participant lease (20 s by default) runs out, and an
 action server's endpoints linger as long, so ``ActionClient.server_is_ready()`` cannot tell a
-dead server within seconds; a missing heartbeat can (issue 14, D3).
+dead server within seconds; a missing heartbeat can.
 """
 
 import threading

@@ -36,7 +36,7 @@ message; the node keeps serving. Service callbacks run in a ``ReentrantCallbackG
 computed. Each waiting request holds one of those threads, so the action client and the
 heartbeat subscription live on a small node of their own (``<name>_map_client``) spun by its
 own executor thread: more waiting requests than ``num_threads`` cannot starve the heartbeat
-or the goal's answers (issue 14).
+or the goal's answers.
 
 Admission (``rcdpr.admission``) compares every memory estimate with ``memory_budget``; Step
 VII, the planner and the check each stop at their own deadline (``selection_timeout``,

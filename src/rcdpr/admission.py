@@ -528,7 +528,7 @@ def estimate_map_bytes(n_configs: int, n_points: int, bytes_per_cell: int, *,
     """The arrays of a feasibility map: n_C x n_P cells of ``bytes_per_cell`` (the itemsizes of
     ``FeasibilityMap.FIELDS``), twice (the computed chunks and the assembled map) [bytes].
 
-    Out of core (issue 16: the map is assembled in the store's files, chunk by chunk) only the
+    Out of core (the map is assembled in the store's files, chunk by chunk) only the
     chunks in flight are in memory: ``chunk_bytes`` (the engine's cap of their working memory).
     """
     if out_of_core:
@@ -554,7 +554,7 @@ def estimate_selection_bytes(n_configs: int, n_points: int, block_rows: int) -> 
 
 #: A map is assembled on disk (out of core) when its in-memory estimate
 #: (:func:`estimate_map_bytes`) exceeds this fraction of :func:`memory_budget` (ASSUMPTION,
-#: issue 16: half, so that Step VII and the planners still have the other half; the 25 cm
+#: half, so that Step VII and the planners still have the other half; the 25 cm
 #: outer map, 0.34 GB, stays in memory, the 10 cm one, 8.3 GB, goes to disk on a 24 GB
 #: machine).
 IN_MEMORY_FRACTION = 0.5

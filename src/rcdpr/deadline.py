@@ -1,4 +1,4 @@
-"""Deadlines and cancellation of long computations (issue 14, "every long computation
+"""Deadlines and cancellation of long computations ("every long computation
 cancellable, with its own deadline").
 
 Every long computation of the core takes a ``should_cancel`` callable -- the map engine

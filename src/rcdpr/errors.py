@@ -28,7 +28,7 @@ def setting(name: str, value=None) -> str:
 
     ``str(exc)`` shows ``h1`` / ``h1 = 10`` (the field: Python API and ROS request);
     ``exc.render("cli")`` shows ``--h1`` / ``--h1 10`` (the ``rcdpr plan`` flag), so that a hint
-    names what the user can change where the message arrives (issue 15).
+    names what the user can change where the message arrives.
     """
     return "{setting:%s}" % name if value is None else "{setting:%s=%s}" % (name, value)
 
@@ -62,7 +62,7 @@ def plain(text: str) -> str:
     """``text`` with every numpy scalar repr (``np.float64(0.25)``) as the plain value (``0.25``).
 
     Messages are built with ``{value!r}`` all over the core, and a value taken from an array
-    is a numpy scalar; this keeps them readable wherever they were formatted (issue 14).
+    is a numpy scalar; this keeps them readable wherever they were formatted.
     """
     return _NUMPY_BOOL.sub(r"\1", _NUMPY_REPR.sub(r"\1", text))
 

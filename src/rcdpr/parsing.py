@@ -1,4 +1,4 @@
-"""Strict reading of user input (issue 14, D6-D8): YAML with bounds, numbers that are numbers.
+"""Strict reading of user input: YAML with bounds, numbers that are numbers.
 
 Used by every layer that reads a problem, a path or a plan, so it sits at the bottom.
 

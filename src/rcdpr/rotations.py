@@ -24,7 +24,7 @@ def rpy_to_matrix(rpy) -> np.ndarray:
 
     ``R = Rz(yaw) Ry(pitch) Rx(roll)`` written out (scipy's ``Rotation.from_euler("xyz")``, the
     reference it is tested against, would cost every command that loads a problem the ~0.5 s
-    import of ``scipy.spatial``; issue 15).
+    import of ``scipy.spatial``).
     """
     a = np.asarray(rpy, dtype=float)
     cr, cp, cy = np.cos(a[..., 0]), np.cos(a[..., 1]), np.cos(a[..., 2])

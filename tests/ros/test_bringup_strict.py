@@ -1,4 +1,4 @@
-"""``rcdpr bringup --params FILE`` reads the parameter file strictly (issue 14, strict parsing).
+"""``rcdpr bringup --params FILE`` reads the parameter file strictly.
 
 Before, ``rcdpr_planner.bringup.read_params`` used ``yaml.safe_load``: a node section or a
 parameter given twice kept the last value silently, and an alias bomb expanded without bound.

@@ -1,4 +1,4 @@
-"""Both nodes' resource limits and the planner's liveness plumbing (issue 14).
+"""Both nodes' resource limits and the planner's liveness plumbing.
 
 * ``memory_budget``: a request whose estimate is over a small budget is refused with its error
   code (planner: INVALID_PARAMETER for the exact planner's DP; feasibility node:

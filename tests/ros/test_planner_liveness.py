@@ -1,4 +1,4 @@
-"""The planner node when the feasibility node dies, and when it is stopped (issue 14, D3, D10).
+"""The planner node when the feasibility node dies, and when it is stopped.
 
 * kill test: the feasibility node SIGKILLed while 5 plan requests wait for its map -- every
   request is answered with FEASIBILITY_UNAVAILABLE within 5 s (the heartbeat stops; DDS alone

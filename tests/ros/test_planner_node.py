@@ -151,7 +151,7 @@ def test_segment_orientations_and_pose_error_limits_travel_in_the_message():
 
 
 def test_message_counts_are_refused_before_any_element_is_converted(monkeypatch):
-    """100,000 objects (issue 14, D2) are refused by their count, naming the field, without
+    """100,000 objects are refused by their count, naming the field, without
     converting a single object (the conversion of each object is never called)."""
     from rcdpr import admission
     from rcdpr_ros import problems as conv
@@ -585,7 +585,7 @@ def test_conversions_round_trip_plans_configurations_poses(feas_cache):
         [c["cable"] for c in core.steps[1]["changes"]]
     assert sum(len(s.changes) for s in msg.steps) == core.costs["mu1"]
     assert msg.verify_refine == 0 and not msg.steps[1].sequence_wrench    # not checked
-    # the plan checks (issue 13): sequences in the steps, the verification in the plan
+    # the plan checks: sequences in the steps, the verification in the plan
     from rcdpr.execution.check import check_plan
     check = check_plan(problem, core, path, 4)
     check.annotate(core)

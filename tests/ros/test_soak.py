@@ -1,4 +1,4 @@
-"""Soak test of both nodes (issue 14, "must show"): 60 s of valid and hostile requests.
+"""Soak test of both nodes ("must show"): 60 s of valid and hostile requests.
 
 Three client processes (``peers/soak_client.py``) send, one request at a time each, for
 :data:`SOAK_SECONDS`, the kinds of ``soak_client.kinds()`` in turn: valid plan requests on
@@ -39,7 +39,7 @@ E, R = PlanReconfiguration.Response, ComputeFeasibilityMap.Result
 PEERS = Path(__file__).parent / "peers"
 #: Length of the soak [s] and number of client processes.
 SOAK_SECONDS, N_CLIENTS = 60.0, 3
-#: Stated memory ceiling of each node's resident set [bytes] (issue 14: "e.g. 2 GB RSS each").
+#: Stated memory ceiling of each node's resident set [bytes] ("e.g. 2 GB RSS each").
 RSS_CEILING = 2 * 10 ** 9
 SECRET = "api_token: s3cr3t-t0ken\ndb_password: hunter2\n"
 #: What every kind must be answered with: (error codes allowed, text the message must contain).

@@ -93,7 +93,7 @@ def check_timeout(timeout, field="timeout") -> float:
     """``timeout`` [s] as a float if it is finite and > 0, else :class:`SettingsError`.
 
     A request's timeout <= 0 made the planner node send every goal attempt at once and answer
-    a misleading "did not answer (3 attempts)" (issue 14, D10); it is invalid instead.
+    a misleading "did not answer (3 attempts)"; it is invalid instead.
     """
     try:
         t = float(timeout)

@@ -12,7 +12,7 @@ environment-colliding poses per obstacle
 On a cache hit, files that are already up to date are not rewritten (like ``make``): the
 ``.npz`` if it records the same key, the PNG if it is also newer than that ``.npz``. Writing
 the 170 MB ``.npz`` and drawing the PNG of the outer map would otherwise be most of a cache
-hit's ~1 s (issue 15); delete a file to have it written again.
+hit's ~1 s; delete a file to have it written again.
 """
 
 from __future__ import annotations

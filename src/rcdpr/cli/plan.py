@@ -144,7 +144,7 @@ def _run(args, progress) -> int:
     settings = PlanSettings(objective=args.objective, planner=args.planner, h1=args.h1,
                             h2=args.h2, budget=args.budget, budget_kind=args.budget_kind)
     if args.out:
-        output_dir(args.out)  # before planning: a bad --out is an error now (issue 14, D8)
+        output_dir(args.out)  # before planning: a bad --out is an error now
     configs = None
     problem = None
     if args.case is not None:

@@ -1,7 +1,7 @@
 """Why a pose fails: nearest objects and cables per cable, and the culprit of each violation.
 
 :func:`evaluate_poses` (:mod:`rcdpr.constraints.evaluate`) says *which* constraint of §3.5 a
-(configuration, pose) pair violates; this module says *why* (issue 15):
+(configuration, pose) pair violates; this module says *why*:
 
 * per cable ``i`` (segment ``A_i -> B_i``, §2.1): the nearest environment object (index into
   ``environment.objects``) and its distance (§3.5.3: a collision is a distance below

@@ -4,7 +4,7 @@ The feasibility map only needs, per cable segment, whether its distance to the e
 below the collision threshold ``phi_c / 2`` (§3.5.3, :func:`rcdpr.constraints.collision.
 environment_collision`); the distance itself is not stored. For a CAD mesh of 10^4-10^6
 triangles the exact per-segment fcl query (:func:`segment_mesh_distance`, one Python call per
-segment and mesh, ~100 us at 40,960 triangles) dominates the map (issue 16: 44 s of 50 s on
+segment and mesh, ~100 us at 40,960 triangles) dominates the map (44 s of 50 s on
 the outer case). :func:`segment_mesh_decided` gives the same decision at a fraction of the cost:
 
 1. **Index, once per mesh** (:func:`mesh_index`): the world-frame triangles, a median-split
@@ -364,7 +364,7 @@ def capsules_mesh(p0, p1, radius, sections: int = 32):
     ``count = [sections, sections]``: 2 sections^2 triangles, inscribed in the capsule).
 
     Turns the primitive environment of a problem into the CAD-like mesh of the same obstacles
-    (issue 16: the bundled structure's 20 capsules at 32 sections are 40,960 triangles).
+    (the bundled structure's 20 capsules at 32 sections are 40,960 triangles).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Everything a plan is checked for before execution, in one call (issue 13, items 3 and 4).
+"""Everything a plan is checked for before execution, in one call.
 
 :func:`check_plan` runs the verification between the path points
 (:func:`rcdpr.planning.verify.verify_between_points`, 10x by default) and the statically safe

@@ -1,5 +1,5 @@
 """Time parameterization of a plan: platform and cable trajectories that respect speed and
-acceleration limits and come to rest at every reconfiguration (issue 13, item 1).
+acceleration limits and come to rest at every reconfiguration.
 
 A plan (steps = ranges of path points, each with a configuration) becomes a sequence of
 *runs*: straight rest-to-rest motions of the platform between two path points where it must

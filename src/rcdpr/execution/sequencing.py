@@ -1,4 +1,4 @@
-r"""Statically safe reconfiguration sequencing (issue 13, item 3; beyond the paper).
+r"""Statically safe reconfiguration sequencing (beyond the paper).
 
 The paper (§3.9, eq. 17) treats a reconfiguration as one event: all exit points that differ
 between ``C_k`` and ``C_k'`` jump at once at the hand-over point. Physically a pulley is moved

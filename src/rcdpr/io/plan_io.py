@@ -40,7 +40,7 @@ def write_plan(plan, out_dir, stem: str = "plan") -> dict:
 def read_plan(path) -> dict:
     """Read a plan written by :func:`write_plan` (JSON or YAML) as a dictionary.
 
-    Parsed strictly (issue 14): YAML through :func:`rcdpr.parsing.load_yaml` (duplicate keys,
+    Parsed strictly: YAML through :func:`rcdpr.parsing.load_yaml` (duplicate keys,
     nesting depth, alias expansion bounded), JSON refusing duplicate keys and nesting too deep
     for the parser; every failure is a :class:`~rcdpr.errors.ProblemError` naming the file.
     """

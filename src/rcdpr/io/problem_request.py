@@ -92,7 +92,7 @@ def resolve_case(case_name: str, data_dirs: Iterable[os.PathLike | str] = ()) ->
     The path file and the mesh files the YAML names must lie inside the data directories too
     (bundled cases are always allowed, with their own files). They are checked **before** they
     are opened (:func:`_confine_named_files`): a file outside is refused as "not allowed",
-    whether it exists or not, and nothing of it is read (issue 14, D4: the path file's key
+    whether it exists or not, and nothing of it is read (the path file's key
     names were quoted in the error, a mesh error told whether an outside file existed).
 
     Raises
@@ -240,7 +240,7 @@ def _obj_text(vertices: np.ndarray, triangles: np.ndarray) -> str:
 
 
 def _environment(objects, tmp: pathlib.Path) -> list:
-    # counted before converting each object (100,000 spheres took 78 s here; issue 14, D2)
+    # counted before converting each object (100,000 spheres took 78 s here)
     admission.check_count("environment", len(objects or ()), admission.MAX_OBJECTS, "objects")
     out = []
     for k, obj in enumerate(objects or ()):

@@ -25,7 +25,7 @@ Layout of a map file ``<root>/<key>.h5``: one dataset per entry of
 bit). A finished chunk that cannot be read for any reason (a flipped byte or a truncation of
 the ``.npz`` fails its zip CRC) is discarded and recomputed.
 
-**Out-of-core maps** (issue 16). A map too large to hold in memory (the 10 cm outer grid:
+**Out-of-core maps**. A map too large to hold in memory (the 10 cm outer grid:
 352,836 x 450 poses, 4.1 GB in the dtypes of ``FIELDS``) is assembled on disk instead
 (:class:`DiskAssembly`): one ``.npy`` file per field in ``<root>/<key>.work/assembly/``, each
 finished chunk written into its rows with ``os.pwrite`` (no page of the map is mapped into the
@@ -233,7 +233,7 @@ class MapStore:
                 if _crc(np.frombuffer(meta_text.encode(), np.uint8)) != int(h.attrs["crc32_meta"]):
                     raise MapStoreError("checksum mismatch in attribute meta")
                 meta = json.loads(meta_text)
-        except Exception as exc:  # noqa: BLE001 -- any unreadable file is recomputed (issue 14)
+        except Exception as exc:  # noqa: BLE001 -- any unreadable file is recomputed
             if not quiet:
                 log.warning("feasibility map %s is corrupted (%s); discarding it", f, exc)
             try:
@@ -280,7 +280,7 @@ class MapStore:
             if _crc(np.frombuffer(meta_text.encode(), np.uint8)) != int(man["crc32_meta"]):
                 raise MapStoreError("checksum mismatch in meta")
             meta = json.loads(meta_text)
-        except Exception as exc:  # noqa: BLE001 -- any unreadable map is recomputed (issue 14)
+        except Exception as exc:  # noqa: BLE001 -- any unreadable map is recomputed
             if not quiet:
                 log.warning("feasibility map %s is corrupted (%s); discarding it", d, exc)
             shutil.rmtree(d, ignore_errors=True)
@@ -370,7 +370,7 @@ class MapStore:
             for n, a in arrays.items():
                 if a.shape != (stop - start, n_points):
                     raise ValueError(f"{n} has shape {a.shape}")
-        except Exception as exc:  # noqa: BLE001 -- any unreadable chunk is recomputed (issue 14)
+        except Exception as exc:  # noqa: BLE001 -- any unreadable chunk is recomputed
             # (zipfile.BadZipFile for a flipped byte or a truncation, ValueError, OSError, ...)
             log.warning("discarding unreadable chunk %s (%s: %s)", p, type(exc).__name__, exc)
             try:

@@ -1,7 +1,7 @@
 """Reading the files a problem names, confined to data directories without a check-then-open race.
 
 A request's problem YAML, its path file and its meshes must lie inside the node's
-``data_dirs`` (issue 14, D4). Checking ``os.path.realpath(name)`` and then opening ``name``
+``data_dirs``. Checking ``os.path.realpath(name)`` and then opening ``name``
 leaves a window in which a symbolic link can be swapped to point outside. :func:`read_confined`
 closes it: it resolves the name once, checks the resolved path, opens **that** path with
 ``O_NOFOLLOW`` (a last component replaced by a link since the check is refused), and checks

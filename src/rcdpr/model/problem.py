@@ -83,7 +83,7 @@ class Problem(_Strict):
                 file = pathlib.Path(base) / file
             if not file.is_file():
                 # an error now, not a warning: a problem without its path failed much later
-                # (map, plan) with a message that did not name the file (issue 15)
+                # (map, plan) with a message that did not name the file
                 what = "is not a regular file" if file.exists() else "does not exist"
                 raise ProblemError("", f"path file {str(file)!r} {what}; give the path "
                                        "inline or the name of an existing path YAML file "

@@ -84,7 +84,7 @@ class PathSpec(BaseModel):
     @pydantic.model_validator(mode="before")
     @classmethod
     def _bounded(cls, data):
-        # counts first, before pydantic validates every entry (admission control, issue 14)
+        # counts first, before pydantic validates every entry (admission control)
         if isinstance(data, dict):
             for name, limit, what in (("via_points", admission.MAX_VIA_POINTS, "via points"),
                                       ("segments", admission.MAX_SEGMENTS, "segments")):

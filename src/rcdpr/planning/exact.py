@@ -65,7 +65,7 @@ def useful_budget(n_points: int, m: int, kind: str) -> int:
     ``m`` exit points (``kind = "changes"``, eq. 17) or counting 1 (``"reconfigurations"``).
 
     A larger budget constrains nothing: it is the unbudgeted problem, so the exact planner
-    clamps it to this (issue 14, D1: ``--budget 1000000`` made the DP allocate 10^6 budget
+    clamps it to this (``--budget 1000000`` made the DP allocate 10^6 budget
     layers). The plan still reports the budget asked for; ``meta["budget_clamped_to"]`` the
     one solved.
     """
@@ -139,7 +139,7 @@ def _dp_solve(cost, feasible, structure: SwitchStructure, lam: float, L: int, ki
     K = n_p if n_p * row_bytes <= budget_bytes else max(2, budget_bytes // row_bytes)
     # segment j covers the points p_j .. p_j + K - 1 with p_j = j (K - 1) (one shared point)
     seg_starts = list(range(0, max(n_p - 1, 1), max(K - 1, 1)))
-    # the rows kept plus one checkpoint row per segment: refuse before allocating (issue 14)
+    # the rows kept plus one checkpoint row per segment: refuse before allocating
     need = row_bytes * (min(K, n_p) + (len(seg_starts) if len(seg_starts) > 1 else 0))
     admission.check_memory("budget" if L > 1 else "h2", need,
                            f"the exact planner ({n:,} configurations x {n_p:,} points x {L:,} "

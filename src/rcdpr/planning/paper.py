@@ -124,7 +124,7 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
         each shortest-path pass;
         :mod:`rcdpr.deadline`). Each stage is one vectorized or compiled pass over the graph
         and is not interrupted inside; the graph is bounded by the selection and the budget
-        clamp (issue 14).
+        clamp.
     progress : rcdpr.progress.ProgressCallback, optional
         The selection's sub-steps when it is computed here, then stage ``"paper planner"``
         counting its parts (graph, arc weights, shortest-path passes).
@@ -197,7 +197,7 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
         L = budget + 1
         if budget > SMALL_BUDGET:
             # a budget the unbudgeted best path fits in is the unbudgeted problem (its value
-            # is a lower bound and attained): clamp it to that path's use (issue 14, D1:
+            # is a lower bound and attained): clamp it to that path's use (D1:
             # --budget 1e20 asked for 1e20 layers)
             poll(should_cancel, _STAGE)
             _, free = _dag_shortest(graph, total, None, 1)

@@ -21,7 +21,7 @@ Pipeline on the boolean feasibility map ``F`` (shape ``(n_configs, n_points)``, 
     If no combination covers the whole path, the target becomes the union of the dominant
     configurations, i.e. the largest coverable set, and the uncovered ranges are reported.
 
-Large maps (issue 16): (a)-(b) are row-wise, so :func:`clean_rows` runs them over blocks of
+Large maps: (a)-(b) are row-wise, so :func:`clean_rows` runs them over blocks of
 configurations of a (possibly on-disk, memmapped) map, with temporaries bounded by
 :data:`BLOCK_CELLS`; (c)-(e) run on the filtered rows only (the reduced set). The result is the
 same as cleaning the whole map at once (tested, also on random maps).

@@ -1,4 +1,4 @@
-"""Verification of a plan between its path points, and the one-call plan check (issue 13, item 4).
+"""Verification of a plan between its path points, and the one-call plan check.
 
 The feasibility map (Step VI) is evaluated at the ``n_P`` path points only (outer case: 450
 points about 11 cm apart); the platform moves on the straight segments between them. This
@@ -38,7 +38,7 @@ from rcdpr.progress import Tracker
 __all__ = ["Location", "Violation", "Verification", "PlanViolationError", "sample_plan",
            "verify_between_points", "DEFAULT_REFINE"]
 
-#: Samples per interval of the verification (issue 13: "10x by default").
+#: Samples per interval of the verification ("10x by default").
 DEFAULT_REFINE = 10
 #: Samples evaluated per batched call (~6 kB of temporaries each with m = 8); at least
 #: MIN_BLOCK, and fewer than BLOCK when that gives about 20 blocks (progress, cancellation).

@@ -1,4 +1,4 @@
-"""What every picture of a problem shows, independent of the drawing library (issue 15.3).
+"""What every picture of a problem shows, independent of the drawing library.
 
 One definition of the scene, shared by the matplotlib views (:mod:`rcdpr.plots.draw`: render,
 path, map and plan PNGs) and by the RViz markers of the executor

@@ -3,7 +3,7 @@
 Usage: soak_client.py INDEX N_CLIENTS SECONDS OUT_JSON EVIL_YAML
 
 Sends, one at a time and for ``SECONDS``, the request kinds of :func:`kinds` in turn: valid
-plan requests, and hostile ones to both nodes (issue 14). Client ``INDEX`` of ``N_CLIENTS``
+plan requests, and hostile ones to both nodes. Client ``INDEX`` of ``N_CLIENTS``
 starts at its share of the list (the clients send different kinds at the same moment) and
 sends at least its share even when the time is up, so that every kind is sent on a loaded
 machine. Every wait is bounded (:data:`ANSWER_TIMEOUT`); a request without an answer within
