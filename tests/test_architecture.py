@@ -324,6 +324,7 @@ ONE_PLACE = {
     # Problem -> Path: Problem.discretized_path(); `rcdpr path` builds files and other routes
     "build_path": (_calls("build_path"), ["src/rcdpr/model/problem.py", "src/rcdpr/cli/path.py"]),
     "canonical-JSON hash": (_canonical_json, ["src/rcdpr/mapping/key.py"]),
+    "matrix -> quaternion": (_calls("as_quat"), ["src/rcdpr/rotations.py"]),
 }
 @pytest.mark.parametrize("what", list(ONE_PLACE))
 def test_one_definition(what):

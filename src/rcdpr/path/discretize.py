@@ -104,9 +104,9 @@ class Path:
         return int(self.positions.shape[0])
 
     def quaternions(self) -> np.ndarray:
-        """Orientations as unit quaternions (x, y, z, w), shape (n_P, 4)."""
-        from scipy.spatial.transform import Rotation
-        return Rotation.from_matrix(self.rotations).as_quat()
+        """Orientations as unit quaternions (x, y, z, w; w >= 0), shape (n_P, 4)."""
+        from rcdpr.rotations import matrix_to_quaternion
+        return matrix_to_quaternion(self.rotations)
 
 
 def _check_rotation(rotation) -> np.ndarray:

@@ -59,10 +59,10 @@ def quat_from_z(d) -> tuple:
 
 
 def quat_from_matrix(R) -> tuple:
-    """Quaternion (x, y, z, w) of a rotation matrix (scipy)."""
-    from scipy.spatial.transform import Rotation
+    """Quaternion (x, y, z, w) of a rotation matrix (:func:`rcdpr.rotations.matrix_to_quaternion`)."""
+    from rcdpr.rotations import matrix_to_quaternion
 
-    return tuple(float(v) for v in Rotation.from_matrix(np.asarray(R, float)).as_quat())
+    return tuple(float(v) for v in matrix_to_quaternion(R))
 
 
 def obstacle_markers(obstacles: list[Obstacle], alpha: float = 0.85) -> list[MarkerSpec]:
