@@ -459,11 +459,12 @@ def measure_pose_cost(ctx: MapContext, workers: int = 1, *, seed: int = 0,
     The sample is random configurations x :data:`SAMPLE_POINTS` evenly spread path points,
     computed by :func:`compute_chunk` in ``workers`` chunks on the map's thread pool -- the
     kernels, settings, environment and parallelism of the map itself, so the culled
-    constraints and the per-m kernel costs are in the figure. A one-configuration,
-    two-point warm-up with every metric at every pose first compiles all the kernels (JIT
-    time excluded). The sample grows four times at each round until it takes
-    ``target_seconds``, has every configuration or would pass an eighth of the map's poses
-    (a small map is not computed twice).
+    constraints and the per-m kernel costs are in the figure. A warm-up first compiles all
+    the kernels (JIT time excluded): one configuration at two points, culled and with every
+    metric (the serial kernel variants), then every metric on a batch of at least the
+    wrench kernels' parallel threshold (their parallel variants). The sample grows four
+    times at each round until it takes ``target_seconds``, has every configuration or would
+    pass an eighth of the map's poses (a small map is not computed twice).
 
     Returns
     -------
@@ -475,12 +476,16 @@ def measure_pose_cost(ctx: MapContext, workers: int = 1, *, seed: int = 0,
         return 0.0, 0
     rng = np.random.default_rng(seed)
     points = np.unique(np.linspace(0, n_p - 1, min(n_p, SAMPLE_POINTS)).round().astype(np.intp))
-    # JIT compilation of every kernel (also those the culled mode reaches only at poses that
-    # pass the cheap constraints), not timed
-    warm = _subset(ctx, np.arange(1), points[:2])
-    compute_chunk(dataclasses.replace(warm, settings=dataclasses.replace(ctx.settings,
-                                                                         metrics="all")), 0, 1)
-    compute_chunk(warm, 0, 1)
+    # JIT compilation of every kernel, not timed: the culled and the all-metrics paths on a
+    # tiny batch (serial kernel variants), then every metric on a batch large enough for the
+    # kernels' parallel variants
+    every = dataclasses.replace(ctx.settings, metrics="all")
+    tiny = _subset(ctx, np.arange(1), points[:2])
+    compute_chunk(dataclasses.replace(tiny, settings=every), 0, 1)
+    compute_chunk(tiny, 0, 1)
+    k_warm = min(n_c, -(-wrench._PARALLEL_MIN_BATCH // points.size))
+    big = _subset(ctx, np.sort(rng.choice(n_c, size=k_warm, replace=False)), points)
+    compute_chunk(dataclasses.replace(big, settings=every), 0, k_warm)
     workers = max(1, int(workers))
     k = min(n_c, workers)
     cap = max(n_c * n_p // 8, k * points.size)
