@@ -25,15 +25,14 @@ Public helpers (the executor imports them too):
 * :func:`settings_from_request` -- the :class:`rcdpr.planning.settings.PlanSettings` of a
   ``PlanReconfiguration`` request (empty fields: the defaults the ``.srv`` states);
 * :func:`error_code_of` -- the one exception -> error code table of this package's services
-  (:func:`error_message_of`, the ``error_msg``, is the feasibility package's).
+  (the ``error_msg`` is :func:`rcdpr_ros.errors.error_message_of`).
 
 Conventions: every index is 0-based, in the core, in plan files and in messages alike: cables
 (``Plan.steps[k]["changes"][c]["cable"]``, ``ExitPoint.cable``, ``ExitPointChange.cable``; the
 paper's cable i is i - 1), path points, configurations and steps. Positions in metres, base
 frame.
 
-Problem descriptions are converted by :mod:`rcdpr_feasibility.conversions` (re-exported here as
-:func:`problem_from_msg`, :func:`problem_to_msg`).
+Problem descriptions and durations are converted by :mod:`rcdpr_ros.problems`.
 """
 
 import math
@@ -42,15 +41,13 @@ from geometry_msgs.msg import Point, Pose, Quaternion
 import numpy as np
 from rcdpr.errors import (DeadlineExceeded, MapStoreError, PlanningError, ProblemError,
                           UnknownCaseError)
-from rcdpr.app.planning import MapFetchError, MapTimeout, MapUnavailable, UnknownMapError
 from rcdpr.io.problem_request import FileNotAllowedError
 from rcdpr.planning import Plan
 from rcdpr.planning.costs import costs_from_reported, REPORTED_COSTS, reported_costs
+from rcdpr.app.planning import MapFetchError, MapTimeout, MapUnavailable, UnknownMapError
 from rcdpr.planning.settings import DEFAULTS, PlanSettings, SettingsError
 from rcdpr.planning.verify import PlanViolationError
 from rcdpr.rotations import matrix_to_quaternion, quaternion_to_matrix
-from rcdpr_feasibility.conversions import (duration_from_msg, duration_to_msg,  # noqa: F401
-                                           error_message_of, problem_from_msg, problem_to_msg)
 from rcdpr_msgs.msg import (Configuration, ExitPoint, ExitPointChange, ReconfigurationPlan,
                             ReconfigurationStep)
 from rcdpr_msgs.srv import PlanReconfiguration
@@ -60,9 +57,8 @@ REPORTED_NAMES = tuple(name for name, *_ in REPORTED_COSTS)
 
 __all__ = ['plan_to_msg', 'plan_from_msg', 'no_plan_to_msg', 'configuration_to_msg', 'configuration_from_msg',
            'pose_to_msg', 'poses_to_msgs', 'poses_from_msgs', 'point_to_msg', 'point_from_msg',
-           'exit_points_of_step', 'rotations_from_quaternions', 'problem_from_msg',
-           'problem_to_msg', 'duration_to_msg', 'duration_from_msg', 'settings_from_request',
-           'error_code_of', 'error_message_of']
+           'exit_points_of_step', 'rotations_from_quaternions', 'settings_from_request',
+           'error_code_of']
 
 
 # ----------------------------------------------------------------------------- points, poses
@@ -340,7 +336,7 @@ def plan_from_msg(msg):
             'changes': [{'cable': int(c.cable),
                          'from': point_from_msg(c.from_position).tolist(),
                          'to': point_from_msg(c.to_position).tolist()} for c in s.changes]})
-        if s.sequence_wrench:                    # the reconfiguration sequence (issue 13)
+        if s.sequence_wrench:                    # the reconfiguration sequence
             steps[-1]['sequence'] = {
                 'order': [int(c.cable) for c in s.changes],
                 'margins': [float(x) for x in s.sequence_margins],

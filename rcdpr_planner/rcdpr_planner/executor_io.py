@@ -34,7 +34,7 @@ from rcdpr.execution.bag import BagRecorder
 from rcdpr.execution.motion import MotionLimits
 from rcdpr.model import load_problem
 from rcdpr.model.files import file_stem, output_file
-from rcdpr_feasibility.parameters import declare
+from rcdpr_ros.parameters import declare
 from rcdpr_msgs.msg import ExitPointChange, ReconfigurationPlan
 from rcdpr_planner.conversions import point_to_msg, poses_from_msgs
 from rclpy.duration import Duration

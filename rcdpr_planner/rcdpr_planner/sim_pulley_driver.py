@@ -32,7 +32,7 @@ import threading
 import numpy as np
 from rcdpr.model import load_problem
 from rcdpr_msgs.msg import ReconfigurationAck, ReconfigurationPlan
-from rcdpr_feasibility.parameters import declare
+from rcdpr_ros.parameters import declare
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
