@@ -42,6 +42,10 @@ def packaged() -> dict:
     return {k.removeprefix("/**/"): v["ros__parameters"] for k, v in data.items()}
 
 
+#: the default of a declaration this file cannot evaluate without ROS
+COMPUTED = object()
+
+
 def _name_pattern(node) -> str | None:
     """The parameter name of a ``declare`` call as a regex (f-strings: ``.+`` per field)."""
     if isinstance(node, ast.Constant) and isinstance(node.value, str):
@@ -53,18 +57,23 @@ def _name_pattern(node) -> str | None:
 
 
 def _default(node, imports: dict):
-    """A literal default, or a constant imported from the (ROS-free) core by name."""
+    """A literal default, or a constant imported by name (``NAME``, ``module.NAME``) from a
+    module that imports without ROS (the core, the topic names)."""
+    import importlib
     try:
         return ast.literal_eval(node)
     except ValueError:
-        import importlib
-        if isinstance(node, ast.Name) and imports.get(node.id, "").startswith("rcdpr."):
-            return getattr(importlib.import_module(imports[node.id]), node.id)
-        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) \
-                and imports.get(node.value.id, "").startswith("rcdpr"):   # admission.X
-            module = importlib.import_module(f"{imports[node.value.id]}.{node.value.id}")
-            return getattr(module, node.attr)
-        raise
+        try:
+            if isinstance(node, ast.Name) and node.id in imports:
+                module, name = imports[node.id]
+                return getattr(importlib.import_module(module), name)
+            if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) \
+                    and node.value.id in imports:                       # admission.X, T.X
+                module, name = imports[node.value.id]
+                return getattr(importlib.import_module(f"{module}.{name}"), node.attr)
+        except (ImportError, AttributeError):
+            pass
+        raise ValueError(ast.dump(node)) from None
 
 
 def declared_defaults() -> dict:
@@ -72,15 +81,15 @@ def declared_defaults() -> dict:
     out: dict = {}
     for f in NODE_SOURCES:
         tree = ast.parse(f.read_text(), str(f))
-        imports = {a.asname or a.name: n.module for n in ast.walk(tree)
+        imports = {a.asname or a.name: (n.module, a.name) for n in ast.walk(tree)
                    if isinstance(n, ast.ImportFrom) and n.module for a in n.names}
         for call in ast.walk(tree):
             if isinstance(call, ast.Call) and getattr(call.func, "id", None) == "declare" \
                     and len(call.args) >= 3 and _name_pattern(call.args[1]):
                 try:
                     value = _default(call.args[2], imports)
-                except ValueError:
-                    continue                     # a computed default (joint names of m cables)
+                except ValueError:               # computed (joint names of m cables) or from
+                    value = COMPUTED             # a module that needs ROS (topic names)
                 out.setdefault(_name_pattern(call.args[1]), []).append(value)
     return out
 
@@ -106,7 +115,8 @@ def test_the_packaged_file_holds_only_the_declared_defaults():
             ds = defaults_of(name, declared)
             if not ds:
                 mismatched.append(f"{node}.{name}: declared by no node")
-            elif not any(value == d and type(value) is type(d) for d in ds):
+            elif COMPUTED not in ds and not any(value == d and type(value) is type(d)
+                                                for d in ds):
                 mismatched.append(f"{node}.{name}: packaged {value!r}, declared {ds!r}")
     assert mismatched == []
 
