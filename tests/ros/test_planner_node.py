@@ -272,8 +272,7 @@ def test_bad_requests_answered_and_node_keeps_serving(procs, client, tmp_path, f
         assert resp.error_code == code, (fields, resp.error_code, resp.error_msg)
         assert resp.error_msg and len(resp.plan.steps) == 0
         # settings named as request fields, never CLI flags (the "more:" line is a command)
-        said = "\n".join(ln for ln in resp.error_msg.splitlines()
-                         if not ln.startswith("  more: "))
+        said = resp.error_msg.split(" more: rcdpr ")[0]
         assert "--" not in said and "np." not in resp.error_msg, resp.error_msg
         if code == E.NO_PLAN:             # the cause, in the request's terms (h1 = 25 works)
             assert "removed by h1 = 100, h2 = 0.25" in said and "h1 = 25" in said, said

@@ -101,10 +101,10 @@ def test_no_plan_over_ros_names_the_mesh_in_fields(procs, client, tmp_path):
     resp = client.plan(problem=case(cell.name), objective="mu1", planner="paper", h1=1, h2=0.05,
                        timeout=300.0)        # a name relative to the cell's directory (data_dirs)
     assert resp.error_code == PlanReconfiguration.Response.NO_PLAN, resp.error_msg
-    first, *rest = resp.error_msg.splitlines()
-    assert first == ("no plan: path points (0-based) 0-15: no feasible configuration "
-                     "(environment_collision)")
-    assert any("'gantry'" in ln for ln in rest)
+    # error_msg is the message on one line (rcdpr_ros.errors: bounded); the fields have it all
+    assert resp.error_msg.startswith("no plan: path points (0-based) 0-15: no feasible "
+                                     "configuration (environment_collision) ")
+    assert "responsible: 'gantry' (mesh 1)" in resp.error_msg
     why = resp.no_plan
     assert list(why.unreachable_points) == [0, 15] and not list(why.threshold_points)
     assert why.failing_constraints[0] == "environment_collision"
