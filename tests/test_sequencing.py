@@ -342,3 +342,108 @@ def test_bad_plan_names_the_field(outer):
     with pytest.raises(ProblemError) as e:
         sequence_plan(outer, {"steps": [{"first": 0, "last": 449, "config": 10 ** 6}]})
     assert e.value.field.startswith("plan.steps")
+
+
+# ----------------------------------------------------------------------------- pay-out states
+def ramp_state_lp(problem, pose, rot, old, new, moved, cable, at_new, sigma, vertices) -> bool:
+    """LP: the state of a winch ramp of ``cable`` (at its old or new exit point) with its
+    tension fixed at ``sigma`` [N], the others within their bounds, balances every vertex."""
+    moved = set(moved) | ({cable} if at_new else set())
+    W, lo, hi = state_wrench_matrix(problem, pose, rot, old, new, moved)
+    lo, hi = lo.astype(float).copy(), hi.astype(float).copy()
+    lo[cable] = hi[cable] = sigma
+    return lp_feasible(W, lo, hi, vertices)
+
+
+def max_tension_lp(problem, pose, rot, old, new, moved, cable, w) -> float:
+    """Largest tension of ``cable`` in the attached state ``moved`` that balances ``w``."""
+    W, lo, hi = state_wrench_matrix(problem, pose, rot, old, new, set(moved))
+    c = np.zeros(W.shape[1])
+    c[cable] = -1.0
+    res = linprog(c, A_eq=W, b_eq=-w, bounds=np.column_stack([lo, hi]), method="highs")
+    return float(-res.fun) if res.status == 0 else -np.inf
+
+
+def check_ramp_states(outer, pose, rot, old, new) -> int:
+    """rcdpr.execution.pulley_move: while cable c's winch pays out (at its old exit point) or
+    takes up (at its new one) its tension sigma runs between its value in the attached state
+    and 0; every such state is LP-feasible whenever the sequencing accepted the move (slack
+    state > 0) and the attached state at that end is feasible — checked at 6 tensions from 0 to
+    the largest the attached state admits, per wrench vertex. Returns the states checked."""
+    s = sequence_reconfiguration(outer, pose, old, new, rotation=rot)
+    verts = outer.task.required_wrench_vertices() if s.wrench == "task" else \
+        outer.task.weight_wrench()[None, :]
+    done, checked = [], 0
+    for c, g in zip(s.order, s.margins):
+        if g > 1e-6:
+            for at_new, moved in ((False, list(done)), (True, done + [c])):
+                for w in np.atleast_2d(verts):
+                    top = max_tension_lp(outer, pose, rot, old, new, moved, c, w)
+                    if not np.isfinite(top):
+                        continue                   # that end itself infeasible: no claim
+                    for sigma in np.linspace(0.0, top, 6):
+                        assert ramp_state_lp(outer, pose, rot, old, new, done, c, at_new,
+                                             sigma, w[None, :]), (c, at_new, sigma)
+                        checked += 1
+        done.append(c)
+    return checked
+
+
+@settings(max_examples=12, deadline=None)
+@given(cases)
+def test_every_payout_and_takeup_state_confirmed_by_lp(robot, outer_path, data):
+    a, b, q, mask = data
+    check_ramp_states(robot, *case(robot, outer_path, a, b, q, mask))
+
+
+def test_ramp_states_of_a_task_and_a_weight_level_move_confirmed_by_lp(outer, outer_path):
+    for a, b, q, moved in ((719, 7310, 437, [0, 1, 2, 3, 4, 6, 7]), (719, 59, 310, [3])):
+        pose, rot, old, new = case(outer, outer_path, a, b, q, np.isin(np.arange(8), moved))
+        assert check_ramp_states(outer, pose, rot, old, new) >= 6 * 2
+
+
+# ----------------------------------------------------------------------------- many cables
+def test_beam_search_is_the_dp_when_wide_and_bounded_when_narrow(outer, outer_path, monkeypatch):
+    from rcdpr.execution import sequencing as S
+
+    pose, rot, old, new = case(outer, outer_path, 719, 7310, 437, [True] * 8)
+    exact = sequence_reconfiguration(outer, pose, old, new, rotation=rot)
+    p = len(exact.order)
+    assert exact.search == "exact" and p >= 6
+    W_old, W_new, _, _ = S.state_matrices(outer, pose, old, new, rot)
+    moving = sorted(exact.order)
+    w = outer.task.weight_wrench()[None, :]                # the level of this case
+    assert exact.wrench == "weight"
+    dp = S.best_order(*S._margins(outer, W_old, W_new, moving, w))
+    wide = S.beam_order(outer, W_old, W_new, moving, w, width=70)   # >= C(8, 4): every subset
+    assert wide[0] == dp[0] and wide[1] == pytest.approx(dp[1]) and wide[2] == pytest.approx(dp[2])
+    assert tuple(moving[b] for b in wide[0]) == exact.order
+    # narrow: at most max_evaluations margins per level, the margins reported are evaluated
+    calls = []
+    real = S.wrench.capacity_margin
+
+    def counting(W, *args, **kw):
+        calls.append(np.shape(W)[0] if np.ndim(W) == 3 else 1)
+        return real(W, *args, **kw)
+
+    monkeypatch.setattr(S.wrench, "capacity_margin", counting)
+    seen = []
+    narrow = sequence_reconfiguration(outer, pose, old, new, rotation=rot, max_evaluations=150,
+                                      progress=lambda f, text: seen.append(f))
+    levels = 1 if narrow.wrench == "task" else 2
+    assert narrow.search == f"beam:{150 // (p * (p + 1)) or 1}"
+    assert sum(calls) <= levels * 150
+    assert narrow.min_margin <= exact.min_margin + 1e-9
+    assert seen and seen == sorted(seen) and seen[-1] == pytest.approx(levels / 2)
+    monkeypatch.undo()
+    verts = outer.task.required_wrench_vertices() if narrow.wrench == "task" else \
+        outer.task.weight_wrench()[None, :]
+    done = []
+    for c, g in zip(narrow.order, narrow.margins):
+        W, lo, hi = state_wrench_matrix(outer, pose, rot, old, new, set(done), c)
+        ref = reference_margin(outer, W, lo, hi, verts)
+        done.append(c)
+        if len(done) < p:
+            W, lo, hi = state_wrench_matrix(outer, pose, rot, old, new, set(done))
+            ref = min(ref, reference_margin(outer, W, lo, hi, verts))
+        assert g == pytest.approx(ref, rel=1e-9, abs=1e-7)

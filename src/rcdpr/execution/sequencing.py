@@ -75,13 +75,18 @@ from rcdpr.errors import ProblemError
 from rcdpr.constraints.validation import as_float_array
 
 __all__ = ["ReconfigurationSequence", "sequence_reconfiguration", "sequence_plan",
-           "state_matrices", "best_order", "handovers", "WRENCH_LEVELS"]
+           "state_matrices", "best_order", "beam_order", "exact_evaluations", "handovers",
+           "WRENCH_LEVELS"]
 
 #: Wrench sets tried in turn; ``"none"`` means the platform must be supported.
 WRENCH_LEVELS = ("task", "weight", "none")
-#: Largest number of moving cables: 2^p DP states and p 2^(p-1) slack margins (12: 4096 states,
-#: 24,576 margins, ~3 MB of wrench matrices; the bundled robots have m = 8).
-MAX_MOVING = 12
+#: Margin evaluations allowed per wrench level: the exact DP runs while it needs no more
+#: (:func:`exact_evaluations`: p = 12 needs 28,670), above it the beam search with the width that
+#: fits (p = 16: width 110, at most 29,920). At ~80 us a margin at m = 12 this is ~2.4 s a level.
+DEFAULT_MAX_EVALUATIONS = 30_000
+#: Largest number of moving cables (bitmasks are int64; the cable count itself is bounded by
+#: the wrench kernels).
+MAX_MOVING = 62
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,6 +114,8 @@ class ReconfigurationSequence:
     task_min_margin : float
         Best smallest margin for the task's wrench set [N] (``> 0`` iff ``wrench == "task"``);
         ``+inf`` if nothing moves.
+    search : str
+        ``"exact"`` (the DP over all subsets) or ``"beam:<width>"`` (:func:`beam_order`).
     """
 
     order: tuple
@@ -119,6 +126,7 @@ class ReconfigurationSequence:
     lengths_old: np.ndarray
     lengths_new: np.ndarray
     task_min_margin: float = float("inf")
+    search: str = "exact"
 
     def to_dict(self) -> dict:
         """JSON-able dictionary (non-finite margins as ``None``)."""
@@ -129,6 +137,7 @@ class ReconfigurationSequence:
         return {"order": [int(k) for k in self.order], "margins": [num(x) for x in self.margins],
                 "min_margin": num(self.min_margin), "wrench": self.wrench,
                 "supported": bool(self.supported), "task_min_margin": num(self.task_min_margin),
+                "search": self.search,
                 "lengths_old": [float(x) for x in self.lengths_old],
                 "lengths_new": [float(x) for x in self.lengths_new]}
 
@@ -211,6 +220,38 @@ def _subset_columns(W_old, W_new, moving, S):
     return W
 
 
+def _attached_margins(problem, W_old, W_new, moving, subsets, vertices) -> np.ndarray:
+    """Margin of the re-tensioned state of each bitmask in ``subsets`` (``+inf`` for ``∅`` and
+    ``M``, which are not intermediate states), batched in one kernel call.
+    """
+    robot = problem.robot
+    lo, hi = np.asarray(robot.tension_min, float), np.asarray(robot.tension_max, float)
+    full_mask = (1 << len(moving)) - 1
+    subsets = np.asarray(subsets, dtype=np.int64)
+    out = np.full(subsets.shape[0], np.inf)
+    inner = np.flatnonzero((subsets != 0) & (subsets != full_mask))
+    if inner.size:
+        W = np.stack([_subset_columns(W_old, W_new, moving, int(S)) for S in subsets[inner]])
+        out[inner] = wrench.capacity_margin(W, lo, hi, vertices, float(robot.radius_of_gyration))
+    return out
+
+
+def _slack_margins(problem, W_old, W_new, moving, subsets, b: int, vertices) -> np.ndarray:
+    """Margin of the slack states ``(S, moving[b])`` for the bitmasks ``subsets`` (``b ∉ S``),
+    batched in one kernel call; ``-inf`` with fewer than 6 cables left.
+    """
+    robot = problem.robot
+    lo, hi = np.asarray(robot.tension_min, float), np.asarray(robot.tension_max, float)
+    m, c = W_old.shape[1], moving[b]
+    subsets = np.asarray(subsets, dtype=np.int64)
+    if m - 1 < 6 or subsets.size == 0:
+        return np.full(subsets.shape[0], -np.inf)                   # rank < 6: -inf
+    keep = np.r_[0:c, c + 1:m]
+    W = np.stack([_subset_columns(W_old, W_new, moving, int(S))[:, keep] for S in subsets])
+    return wrench.capacity_margin(np.ascontiguousarray(W), lo[keep], hi[keep], vertices,
+                                  float(robot.radius_of_gyration))
+
+
 def _margins(problem, W_old, W_new, moving, vertices):
     """Slack and re-tensioned margins of every state, batched per detached cable.
 
@@ -223,24 +264,13 @@ def _margins(problem, W_old, W_new, moving, vertices):
         Margin with every cable attached and ``S`` at the new exit points (``+inf`` for
         ``S = ∅`` and ``S = M``, which are not intermediate states).
     """
-    robot = problem.robot
-    lo, hi = np.asarray(robot.tension_min, float), np.asarray(robot.tension_max, float)
-    rg = float(robot.radius_of_gyration)
-    m, p = W_old.shape[1], len(moving)
+    p = len(moving)
     n_s = 1 << p
-    full = np.stack([_subset_columns(W_old, W_new, moving, S) for S in range(n_s)])  # (2^p, 6, m)
-    attached = np.full(n_s, np.inf)
-    inner = np.arange(1, n_s - 1)
-    if inner.size:
-        attached[inner] = wrench.capacity_margin(full[inner], lo, hi, vertices, rg)
+    attached = _attached_margins(problem, W_old, W_new, moving, np.arange(n_s), vertices)
     slack = np.full((n_s, p), -np.inf)
-    for b, c in enumerate(moving):
+    for b in range(p):
         S = np.flatnonzero((np.arange(n_s) >> b & 1) == 0)      # cable b not moved yet
-        if m - 1 < 6:
-            continue                                            # rank < 6: -inf
-        keep = np.r_[0:c, c + 1:m]
-        slack[S, b] = wrench.capacity_margin(np.ascontiguousarray(full[S][:, :, keep]),
-                                             lo[keep], hi[keep], vertices, rg)
+        slack[S, b] = _slack_margins(problem, W_old, W_new, moving, S, b, vertices)
     return slack, attached
 
 
@@ -284,11 +314,68 @@ def best_order(slack: np.ndarray, attached: np.ndarray):
     return order[::-1], margins[::-1], float(best[n_s - 1])
 
 
+def exact_evaluations(p: int) -> int:
+    """Capacity margins the exact DP evaluates for ``p`` moving cables: ``p 2^(p-1)`` slack
+    states and ``2^p - 2`` re-tensioned ones.
+    """
+    return p * (1 << max(p - 1, 0)) + max((1 << p) - 2, 0)
+
+
+def beam_order(problem, W_old, W_new, moving, vertices, width: int, progress=None):
+    """Max-min order by a beam search over the subset lattice, layer by layer.
+
+    Layer ``j`` keeps the ``width`` subsets of ``j`` moved cables with the largest ``best(S)``
+    (ties: the smaller bitmask), each with its argmax predecessor among the kept subsets of
+    layer ``j - 1``; the margins of the states reached are evaluated batched per layer. It is
+    the DP of :func:`best_order` restricted to the kept subsets, hence exact whenever ``width
+    >= C(p, j)`` for every layer, and in general a lower bound of the best smallest margin
+    whose order is feasible exactly when its margins (reported, evaluated, not estimated) are
+    positive. At most ``width p (p + 1)`` margins, ``O(width p)`` memory.
+
+    ``progress(fraction, text)`` is called after every layer.
+
+    Returns ``(order, margins, best)`` as :func:`best_order`.
+    """
+    p = len(moving)
+    beam = {0: (np.inf, -1, None, np.inf)}
+    layers = [beam]
+    for j in range(p):
+        cand = sorted({(S, b) for S in beam for b in range(p) if not S >> b & 1},
+                      key=lambda sb: (sb[0] | 1 << sb[1], sb[1]))
+        targets = sorted({S | 1 << b for S, b in cand})
+        att = dict(zip(targets, _attached_margins(problem, W_old, W_new, moving, targets,
+                                                  vertices)))
+        slack = {}
+        for b in range(p):
+            Ss = [S for S, bb in cand if bb == b]
+            slack.update(zip(((S, b) for S in Ss),
+                             _slack_margins(problem, W_old, W_new, moving, Ss, b, vertices)))
+        nxt: dict = {}                        # bitmask -> (best, b, predecessor, g)
+        for S, b in cand:                     # per target, ties keep the lowest b
+            T = S | 1 << b
+            g = min(slack[S, b], att[T])
+            v = min(beam[S][0], g)
+            if T not in nxt or v > nxt[T][0]:
+                nxt[T] = (v, b, S, g)
+        beam = {T: nxt[T] for T in sorted(nxt, key=lambda T: (-nxt[T][0], T))[:width]}
+        layers.append(beam)
+        if progress is not None:
+            progress((j + 1) / p, f"sequencing: {j + 1}/{p} cables placed (beam {width})")
+    order, margins, S = [], [], (1 << p) - 1
+    for j in range(p, 0, -1):
+        v, b, T, g = layers[j][S]
+        order.append(b)
+        margins.append(float(g))
+        S = T
+    return order[::-1], margins[::-1], float(layers[p][(1 << p) - 1][0])
+
+
 # ------------------------------------------------------------------------------ public API
 def sequence_reconfiguration(problem, pose: ArrayLike, exit_old: ArrayLike, exit_new: ArrayLike,
                              wrench_set: Optional[ArrayLike] = None, *,
                              rotation: Optional[ArrayLike] = None,
-                             atol: float = 1e-9) -> ReconfigurationSequence:
+                             atol: float = 1e-9, max_evaluations: int = DEFAULT_MAX_EVALUATIONS,
+                             progress=None) -> ReconfigurationSequence:
     """Statically safe order of the exit-point moves of one reconfiguration.
 
     Parameters
@@ -308,6 +395,13 @@ def sequence_reconfiguration(problem, pose: ArrayLike, exit_old: ArrayLike, exit
     atol : float
         Exit points equal after rounding to multiples of ``atol`` [m] do not move
         (:func:`rcdpr.planning.costs.moved_cables`, the rule of ``mu1``).
+    max_evaluations : int
+        Capacity margins allowed per wrench level: the exact DP when it needs no more
+        (:func:`exact_evaluations`), else :func:`beam_order` with the widest beam that fits;
+        time and memory are bounded by it for any number of moving cables.
+    progress : callable, optional
+        ``progress(fraction, text)``, called as the search advances (per wrench level, and
+        per layer of a beam search).
 
     Returns
     -------
@@ -323,13 +417,25 @@ def sequence_reconfiguration(problem, pose: ArrayLike, exit_old: ArrayLike, exit
     verts = _vertices(wrench_set, problem)
     if not moving:
         return ReconfigurationSequence((), (), float("inf"), "task", False, l_old, l_new)
-    if len(moving) > MAX_MOVING:
-        raise ProblemError("exit_new", f"{len(moving)} exit points move; at most {MAX_MOVING} "
-                                       "(2^p sequencing states)")
+    p = len(moving)
+    if p > MAX_MOVING:
+        raise ProblemError("exit_new", f"{p} exit points move; at most {MAX_MOVING}")
+    budget = int(max_evaluations)
+    if budget < 1:
+        raise ProblemError("max_evaluations", f"must be a positive count, got {max_evaluations!r}")
+    width = max(1, budget // (p * (p + 1)))
+    search = "exact" if exact_evaluations(p) <= budget else f"beam:{width}"
     weight = np.asarray(problem.task.weight_wrench(), float)[None, :]
     task = None
-    for level, v in (("task", verts), ("weight", weight)):
-        order, margins, best = best_order(*_margins(problem, W_old, W_new, moving, v))
+    for i, (level, v) in enumerate((("task", verts), ("weight", weight))):
+        if search == "exact":
+            order, margins, best = best_order(*_margins(problem, W_old, W_new, moving, v))
+        else:
+            sub = None if progress is None else (
+                lambda f, text, i=i: progress((i + f) / 2.0, f"{level} wrench set: {text}"))
+            order, margins, best = beam_order(problem, W_old, W_new, moving, v, width, sub)
+        if progress is not None:
+            progress((i + 1) / 2.0, f"sequencing: {level} wrench set done ({search})")
         task = best if task is None else task
         if best > 0.0:
             break
@@ -337,7 +443,8 @@ def sequence_reconfiguration(problem, pose: ArrayLike, exit_old: ArrayLike, exit
         level = "none"
     return ReconfigurationSequence(order=tuple(moving[b] for b in order), margins=tuple(margins),
                                    min_margin=best, wrench=level, supported=level == "none",
-                                   lengths_old=l_old, lengths_new=l_new, task_min_margin=task)
+                                   lengths_old=l_old, lengths_new=l_new, task_min_margin=task,
+                                   search=search)
 
 
 def handovers(problem, plan, path=None):
