@@ -19,6 +19,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ProblemDescription.msg"
   "msg/EnvironmentObject.msg"
   "msg/ReconfigurationAck.msg"
+  "msg/ExitPointMove.msg"
   "srv/PlanReconfiguration.srv"
   "srv/GetConfiguration.srv"
   "action/ComputeFeasibilityMap.action"

@@ -42,6 +42,20 @@ achievable smallest margin, the argmax predecessors give the order (ties: the lo
 index first). ``tests/test_sequencing.py`` compares it with a brute force over all ``p!``
 orders.
 
+Many moving cables: the DP evaluates ``p 2^(p-1) + 2^p - 2`` margins (p = 12: 28,670; p = 16:
+589,822, minutes at m = 16). Time and memory are bounded by ``max_evaluations`` (default
+``DEFAULT_MAX_EVALUATIONS`` per wrench level): above it a beam search over the same lattice
+(:func:`beam_order`, width ``max_evaluations // (p (p + 1))``: p = 16 keeps 110 subsets a layer)
+replaces the DP; ``ReconfigurationSequence.search`` says which ran. The beam's margins are
+evaluated, not estimated, so a positive smallest margin still certifies its order; only the
+optimality of the order is given up (it may report "supported" where a wider search would
+not).
+
+Pulley moves: each move is the pay-out / travel / take-up motion of
+:mod:`rcdpr.execution.pulley_move`; its intermediate states (cable tension between its value
+in the attached state and 0) are covered by the slack and re-tensioned states checked here
+(the argument is in that module).
+
 Wrench sets, tried in turn (``ReconfigurationSequence.wrench``):
 
 1. ``"task"`` -- the required wrench set of the task (weight + process-wrench box, eqs. 1-2),
@@ -55,9 +69,9 @@ Wrench sets, tried in turn (``ReconfigurationSequence.wrench``):
 A level is accepted when its best smallest margin is ``> 0`` (the sign convention of
 :func:`rcdpr.constraints.wrench.capacity_margin` and of the feasibility map).
 
-During the move of cable ``k`` its winch pays out / reels in from ``|A_old - B|`` to
-``|A_new - B|`` (``lengths_old``, ``lengths_new``, inverse kinematics of §2.1 at the hand-over
-pose); the platform does not move.
+During the move of cable ``k`` its winch goes from ``|A_old - B|`` to ``|A_new - B|``
+(``lengths_old``, ``lengths_new``, inverse kinematics of §2.1 at the hand-over pose) through a
+slack pay-out (:mod:`rcdpr.execution.pulley_move`); the platform does not move.
 """
 
 from __future__ import annotations
