@@ -70,17 +70,20 @@ def test_the_old_point_per_tick_stream_is_flagged():
 
 
 def test_nonfinite_and_reconfiguration_jumps():
-    chk = SetpointChecker(V, A)
+    chk = SetpointChecker(V, A, tick=0.01)
     assert chk.tick(0.0, [1.0, 2.0], [0.0, 0.0], segment=0)
     assert not chk.tick(0.01, [1.0, np.nan], [0.0, 0.0], segment=0)
     assert not chk.tick(0.02, [1.0, 2.0], [0.0, 0.0], efforts=[1.0, np.inf], segment=0)
     assert chk.stats.nonfinite == 2 and chk.stats.speed_violations == 0
-    # a 0.95 m jump across a reconfiguration (platform at rest, pulley moved) is not a tick
+    # a 0.95 m jump across a reconfiguration (platform at rest, pulley moved) restarts the
+    # speed differences but is a jump: a winch cannot follow it
     assert chk.tick(0.03, [1.0, 2.0], [0.0, 0.0], segment=0)
-    assert chk.tick(0.04, [1.95, 2.0], [0.0, 0.0], segment=1)
-    # ... but the same jump inside a configuration is
+    assert not chk.tick(0.04, [1.95, 2.0], [0.0, 0.0], segment=1)
+    assert chk.stats.speed_violations == 0 and chk.stats.jumps == 1
+    # ... and inside a configuration it is both
     assert not chk.tick(0.05, [2.9, 2.0], [0.0, 0.0], segment=1)
-    assert chk.stats.speed_violations == 1 and "average" in chk.stats.events[0]
+    assert chk.stats.speed_violations == 1 and chk.stats.jumps == 2
+    assert "stepped 0.95 m" in chk.stats.events[0] and "average" in chk.stats.events[-1]
 
 
 @given(st.lists(st.tuples(st.floats(0.001, 0.05), st.floats(-0.05, 0.05),
@@ -113,3 +116,37 @@ def test_trajectory_points():
     assert chk.trajectory(t[:3], p[:3], vel[:3] * 0.5, np.full((3, 1), 1.0)) == 0
     line = s.line()
     assert "trajectory_points=7" in line and "trajectory_violations=2" in line
+
+
+@pytest.mark.parametrize("tick", [None, 0.01])
+def test_a_jump_across_a_pause_is_flagged_whatever_the_pause(tick):
+    """The issue's stream: at rest, 1.6 s without set-points (a pulley move), then 1.25 m
+    further. Its mean speed (0.78 m/s) is within the limit; its step is not within v_max x tick."""
+    t, L, v = bang_coast_bang(3.0, V, A, 0.01)
+    t2 = t[-1] + 1.6 + t
+    L2 = L[-1] + 1.25 + (L - L[0])
+    chk = SetpointChecker(V, A, tick=tick)
+    s = run(chk, np.r_[t, t2], np.r_[L, L2], np.r_[v, v], seg=[0] * len(t) + [1] * len(t))
+    assert s.speed_violations == 0                        # what the mean-speed test sees
+    assert s.jumps == 1 and "stepped 1.25 m" in s.first_violation
+    assert s.max_step == pytest.approx(1.25)
+    # the same stream with the 1.25 m paid out as a ramp within the limits: no jump
+    from rcdpr.execution.pulley_move import WinchRamp, sample_ramp
+
+    _, ramp, rv, _ = sample_ramp(WinchRamp(L[-1, 0], L[-1, 0] + 1.25, V, A), 0.01)
+    tr = t[-1] + 0.01 + 0.01 * np.arange(len(ramp))
+    Lr = np.tile(L[-1], (len(ramp), 1))
+    Lr[:, 0] = ramp
+    Vr = np.zeros_like(Lr)
+    Vr[:, 0] = rv
+    chk = SetpointChecker(V, A, tick=tick)
+    s = run(chk, np.r_[t, tr], np.r_[L, Lr], np.r_[v, Vr])
+    assert s.jumps == s.speed_violations == s.accel_violations == 0
+    assert s.max_step <= V * 0.01 + 1e-12
+
+
+def test_jump_tolerance_is_the_stated_one():
+    chk = SetpointChecker(V, A, tick=0.01, jump_tolerance=1e-3)
+    for k, x in enumerate([0.0, 0.0, V * 0.01 + 0.9e-3, V * 0.02 + 0.9e-3 + 1.2e-3]):
+        chk.tick(0.01 * k, np.array([x]), None)
+    assert chk.stats.jumps == 1

@@ -16,9 +16,15 @@ Per tick, with the cable lengths ``L`` [m] and, if the stream fills them, veloci
 * **acceleration**: the mean acceleration since the previous tick ``|v_i(t_k) - v_i(t_{k-1})| /
   dt <= a_max`` (from the reported velocities; if the stream has none, from the second
   difference of the lengths over the last three ticks, a weighted mean of the acceleration);
-* differences are not taken across a **reconfiguration**: the caller passes the configuration
-  each tick belongs to (``segment``) and a change restarts the differences (the cable is paid
-  out / reeled in while its pulley moves, with the platform at rest and the stream paused).
+* **jumps**: the step of any cable between two consecutive set-points must not exceed
+  ``v_max * tick + jump_tolerance``, with ``tick`` the stream's nominal period (given, or the
+  median of the last 64 stamp intervals). Unlike the mean speed it does not grow with the time
+  between the two set-points: a stream that pauses (a pulley move) and resumes 1.25 m further
+  is a jump a winch cannot follow, however long the pause. It is never restarted, not even
+  across a reconfiguration: the winch pays out and takes up continuously
+  (:mod:`rcdpr.execution.pulley_move`);
+* the speed and acceleration differences may be restarted by the caller: it passes the
+  configuration each tick belongs to (``segment``) and a change restarts them.
 
 A tick violates a limit when a value exceeds it by more than ``rel_tol`` (relative): the
 executor's trajectory is time-optimal, so it runs *at* its limits, and the differences carry
@@ -31,6 +37,7 @@ the limits, non-finite values, and the mean speed between consecutive points.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -49,6 +56,8 @@ class SetpointStats:
     max_accel: float = 0.0
     trajectory_points: int = 0
     trajectory_violations: int = 0
+    jumps: int = 0
+    max_step: float = 0.0
     first_violation: Optional[str] = None
     events: list = field(default_factory=list)
 
@@ -58,7 +67,8 @@ class SetpointStats:
                 f"accel_violations={self.accel_violations} nonfinite={self.nonfinite} "
                 f"max_speed_mps={self.max_speed:.4g} max_accel_mps2={self.max_accel:.4g} "
                 f"trajectory_points={self.trajectory_points} "
-                f"trajectory_violations={self.trajectory_violations}")
+                f"trajectory_violations={self.trajectory_violations} jumps={self.jumps} "
+                f"max_step_m={self.max_step:.4g}")
 
 
 class SetpointChecker:
@@ -74,24 +84,58 @@ class SetpointChecker:
         Relative excess tolerated before a value counts as a violation [-].
     max_events : int
         How many violation descriptions :attr:`SetpointStats.events` keeps.
+    tick : float, optional
+        Nominal period of the stream [s] for the jump test; default the median of the last
+        64 stamp intervals (the test starts after 3 intervals).
+    jump_tolerance : float
+        Step [m] tolerated above ``v_max * tick`` (the stamps' ns rounding, a drive's
+        position resolution); 1 mm by default.
     """
 
     def __init__(self, speed_limit: float, accel_limit: float, rel_tol: float = 1e-3,
-                 max_events: int = 20):
+                 max_events: int = 20, tick: Optional[float] = None,
+                 jump_tolerance: float = 1e-3):
         self.v_max = float(speed_limit)
         self.a_max = float(accel_limit)
         self.rel_tol = float(rel_tol)
         self.max_events = int(max_events)
+        self.tick_period = None if not tick else float(tick)
+        self.jump_tol = float(jump_tolerance)
         self.stats = SetpointStats()
         self._hist: list = []          # [(t [s], L (m,), v (m,) or None)] of the segment, <= 2
         self._segment = None
+        self._last = None              # (t, L) of the last finite tick, across segments
+        self._intervals: deque = deque(maxlen=64)
+
+    def nominal_tick(self) -> Optional[float]:
+        """The stream period used by the jump test [s] (None: not known yet)."""
+        if self.tick_period is not None:
+            return self.tick_period
+        return float(np.median(self._intervals)) if len(self._intervals) >= 3 else None
+
+    def _jump(self, t: float, L: np.ndarray) -> None:
+        if self._last is not None and self._last[1].shape == L.shape:
+            t1, l1 = self._last
+            if t > t1:
+                self._intervals.append(t - t1)
+            step = np.abs(L - l1)
+            i = int(np.argmax(step)) if step.size else 0
+            big = float(step[i]) if step.size else 0.0
+            self.stats.max_step = max(self.stats.max_step, big)
+            tick = self.nominal_tick()
+            if tick is not None and big > self.v_max * tick + self.jump_tol:
+                self.stats.jumps += 1
+                self._flag("jump", f"t={t:.4f} s: cable {i} set-point stepped {big:.4g} m "
+                                   f"since the previous one > v_max x tick + tolerance = "
+                                   f"{self.v_max:.4g} x {tick:.4g} + {self.jump_tol:.4g} m")
+        self._last = (t, L)
 
     def _flag(self, kind: str, where: str) -> None:
         if kind == "speed":
             self.stats.speed_violations += 1
         elif kind == "accel":
             self.stats.accel_violations += 1
-        else:
+        elif kind == "trajectory":
             self.stats.trajectory_violations += 1
         if self.stats.first_violation is None:
             self.stats.first_violation = where
@@ -119,7 +163,8 @@ class SetpointChecker:
             st.nonfinite += 1
             self._hist = []
             return False
-        before = st.speed_violations + st.accel_violations
+        before = st.speed_violations + st.accel_violations + st.jumps
+        self._jump(t, L)
         if segment != self._segment:
             self._hist, self._segment = [], segment
         if v is not None:
@@ -152,7 +197,7 @@ class SetpointChecker:
                         self._flag("accel", f"t={t:.4f} s: cable acceleration {acc:.4g} m/s^2 "
                                             f"> {self.a_max:.4g} m/s^2")
         self._hist = (self._hist + [(t, L, v)])[-2:]
-        return st.speed_violations + st.accel_violations == before
+        return st.speed_violations + st.accel_violations + st.jumps == before
 
     def trajectory(self, times, positions, velocities=None, accelerations=None) -> int:
         """Check the points of one trajectory; returns the number of violating points.
