@@ -47,6 +47,7 @@ from rcdpr.errors import ProblemError
 from rcdpr.execution.motion import MotionLimits, _positive
 
 __all__ = ["WinchRamp", "PulleyMove", "plan_moves", "sample_ramp", "move_setpoints",
+           "reconfiguration_moves", "ramp_samples",
            "DEFAULT_PULLEY_SPEED", "DEFAULT_PAYOUT_SLACK"]
 
 #: Pulley travel speed along its sliding bar [m/s]. Assumption (the paper gives no drive for the
@@ -267,3 +268,46 @@ def move_setpoints(move: PulleyMove, held, phase: str, dt: float) -> tuple:
     A = np.zeros_like(L)
     L[:, move.cable], V[:, move.cable], A[:, move.cable] = l, v, a
     return tau, L, V, A
+
+
+def reconfiguration_moves(problem, layout, k: int, sequence, limits: MotionLimits,
+                          **kwargs) -> list:
+    """:func:`plan_moves` of the reconfiguration entering step ``k`` of a laid-out plan.
+
+    ``layout``: a :class:`rcdpr.execution.plan_layout.PlanLayout`; ``sequence``: its
+    :class:`rcdpr.execution.sequencing.ReconfigurationSequence` (None or empty: no moves);
+    ``kwargs``: ``pulley_speed``, ``payout_slack``. The hand-over pose is the first point of
+    step ``k`` (:func:`rcdpr.execution.motion.handover_index`).
+    """
+    from rcdpr.execution.motion import handover_index
+
+    if k == 0 or sequence is None or not sequence.order:
+        return []
+    q = handover_index(layout.step, k)
+    return plan_moves(problem.robot.anchors, layout.positions[q], layout.rotations[q],
+                      layout.step_exit_points[k - 1], layout.step_exit_points[k],
+                      sequence.order, limits, step=k, **kwargs)
+
+
+def ramp_samples(move: PulleyMove, held, layout, exit_points, phase: str, dt: float,
+                 limits: MotionLimits):
+    """One winch phase of a move as :class:`rcdpr.execution.motion.MotionSamples`, so that it
+    is streamed like a step: the platform at rest at the hand-over pose of ``layout`` (path
+    index = the first point of ``move.step``), ``held`` (m,) the lengths of the other cables,
+    ``exit_points`` (m, 3) those in use (for the markers), ``time`` from the phase's start.
+    """
+    from rcdpr.execution.motion import MotionSamples, handover_index
+
+    q = handover_index(layout.step, move.step)
+    tau, L, V, A = move_setpoints(move, held, phase, dt)
+    n = tau.shape[0]
+    z3 = np.zeros((n, 3))
+    ep = np.ascontiguousarray(np.broadcast_to(np.asarray(exit_points, float),
+                                              (n,) + np.shape(exit_points)))
+    return MotionSamples(time=tau, step=np.full(n, move.step, dtype=np.intp),
+                         position=np.tile(layout.positions[q], (n, 1)), velocity=z3,
+                         acceleration=z3.copy(),
+                         rotation=np.ascontiguousarray(np.broadcast_to(layout.rotations[q],
+                                                                       (n, 3, 3))),
+                         length=L, cable_velocity=V, cable_acceleration=A, exit_points=ep,
+                         limits=limits, path_index=np.full(n, q, dtype=np.intp))
