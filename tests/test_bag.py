@@ -148,12 +148,21 @@ def _write_task(path, n_steps=2, per=3, close=True, fail_last=False, custom=None
     w(B.TOPIC_PLAN, plan)
     for k in range(n_steps):
         step = plan.steps[k]
-        parts = [[c] for c in step.changes] if (one_at_a_time and step.changes) \
-            else [list(step.changes)]
+        # one ExitPointMove per change (one_at_a_time is what every executor bag now holds)
+        parts = [[c] for c in step.changes] if step.changes else [[]]
         ok = True
-        for part in parts:
-            last = dataclasses.replace(step, changes=part)
-            w(B.TOPIC_REQUEST, dataclasses.replace(plan, steps=plan.steps[:k] + [last]))
+        for i_part, part in enumerate(parts):
+            Dur = ts().types["builtin_interfaces/msg/Duration"]
+            c = part[0] if part else None
+            w(B.TOPIC_REQUEST, _make(
+                "rcdpr_msgs/msg/ExitPointMove", header=_header(t), task_id="t1", step=k,
+                position=i_part if c is not None else 0xFFFFFFFF, n_moves=len(parts),
+                cable=c.cable if c is not None else 255,
+                from_position=c.from_position if c is not None else Point(x=0.0, y=0.0, z=0.0),
+                to_position=c.to_position if c is not None else Point(x=0.0, y=0.0, z=0.0),
+                length_before=2.0, length_payout=2.5, length_after=2.2,
+                expected_duration=Dur(sec=1, nanosec=0), platform_supported=False,
+                configuration=step.configuration))
             ok = not (fail_last and k == n_steps - 1)
             w(B.TOPIC_ACK, _make("rcdpr_msgs/msg/ReconfigurationAck",
                                  header=_header(t), task_id="t1", step=k, success=ok,

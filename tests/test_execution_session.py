@@ -80,6 +80,12 @@ class Port:
             self.t += timeout
         return ack
 
+    def request_support(self, step, where):
+        self.events.append(("support", step, where))
+
+    def wait_support(self, step, timeout):
+        return X.Ack(True)
+
     def publish_trajectory(self, stamp_ns, start_ns, times, q, v, a):
         self.events.append(("trajectory", stamp_ns, start_ns, len(times)))
 
@@ -113,6 +119,24 @@ class Port:
         return [e for e in self.events if e[0] == kind]
 
 
+def streamed(task):
+    """``[(step, StepSetpoints)]`` in the order the session streams them: per step its
+    reconfiguration (support approach, each move's pay-out and take-up, the return), then the
+    step's own set-points."""
+    out = []
+    for k, sp in enumerate(task.setpoints):
+        rec = task.reconfigurations[k]
+        if rec is not None:
+            if rec.detour is not None and rec.detour.approach is not None:
+                out.append((k, PL.StepSetpoints(rec.detour.approach, rec.detour_tensions[0])))
+            for pay, take in rec.ramps:
+                out += [(k, pay), (k, take)]
+            if rec.detour is not None and rec.detour.back is not None:
+                out.append((k, PL.StepSetpoints(rec.detour.back, rec.detour_tensions[1])))
+        out.append((k, sp))
+    return out
+
+
 def _run(task, port, **settings):
     session = X.ExecutionSession(task, port, X.ExecutionSettings(**settings))
     return session, session.run
@@ -130,11 +154,13 @@ def test_a_whole_task_publishes_every_setpoint_at_its_due_time(task):
     assert requests == expected and len(requests) > 3
     for k in (1, 2):
         assert [c for c, *_ in task.changes[k][1]] == list(task.changes[k][0].order)
-    # the set-points: exactly task_setpoints', stamped when due
+    # the set-points: exactly task_setpoints' and the reconfigurations' ramps, stamped when due
     sps = port.of("setpoint")
-    assert len(sps) == sum(len(sp.samples) for sp in task.setpoints)
+    blocks = streamed(task)
+    assert len(sps) == sum(len(sp.samples) for _, sp in blocks)
+    assert len(blocks) > len(task.setpoints)
     i = 0
-    for k, sp in enumerate(task.setpoints):
+    for k, (_, sp) in enumerate(blocks):
         s = sp.samples
         traj = [e for e in port.of("trajectory")][k]
         assert traj[3] == len(s) and traj[2] - traj[1] == int(X.LEAD * 1e9)
@@ -146,8 +172,17 @@ def test_a_whole_task_publishes_every_setpoint_at_its_due_time(task):
             due = traj[1] * 1e-9 + X.LEAD + s.time[j] - s.time[0]
             assert abs(stamp * 1e-9 - due) < 2e-9
         i += len(s)
+    # continuous across every reconfiguration: no cable steps more than v_c dt
+    q = np.array([e[3] for e in sps])
+    assert np.abs(np.diff(q, axis=0)).max() <= task.motion.limits.cable_speed * 0.01 + 1e-9
     states = [e[3] for e in port.of("feedback")]
-    assert X.PAUSED not in states and states.count(X.RECONFIGURING) == 3
+    assert X.PAUSED not in states and states.count(X.RECONFIGURING) >= 3
+    # the test's pulleys acknowledge at once: the reconfiguration time is the ramps' and the
+    # detours' (every streamed block starts LEAD after it is published)
+    recs = [r for r in task.reconfigurations if r is not None]
+    ramps = sum(r.planned_time - sum(mv.travel_time for mv in r.moves) for r in recs)
+    n_blocks = len(blocks) - len(task.setpoints)
+    assert ramps <= session.reconfiguration_time <= ramps + n_blocks * (X.LEAD + 0.01) + 1e-6
 
 
 def test_a_step_is_requested_only_after_the_previous_change_is_acknowledged(task):
@@ -173,7 +208,11 @@ def test_a_failing_pulley_stops_the_task_before_the_step_moves(task):
     assert str(exc.value) == (f"step 1: the pulley controllers reported a failure (cable "
                               f"{cable}): jammed")
     assert session.steps_done == 1
-    assert len(port.of("setpoint")) == len(task.setpoints[0].samples)
+    # step 0, then step 1's reconfiguration up to the first pay-out (the pulley failed)
+    blocks = streamed(task)
+    upto = next(i for i, (k, sp) in enumerate(blocks)
+                if sp is task.reconfigurations[1].ramps[0][0])
+    assert len(port.of("setpoint")) == sum(len(sp.samples) for _, sp in blocks[:upto + 1])
     assert port.of("request")[-1] == ("request", 1, cable)
 
 
@@ -188,11 +227,12 @@ def test_a_missing_acknowledgement_times_out(task):
         orig(step, change, stamp_ns)
 
     port.request_change = request_change
+    travel = task.reconfigurations[2].moves[0].travel_time
     with pytest.raises(X.AckTimeout, match="no acknowledgement of the cable .* change on "
-                       "test/acks within 0.5 s; nothing moved"):
+                       "test/acks within .* s; the pulley did not move, its cable paid out to"):
         run()
     assert session.steps_done == 2
-    assert 0.5 <= port.t - t_asked[-1] < 0.5 + X.ACK_POLL + 1e-9
+    assert 0.5 + travel <= port.t - t_asked[-1] < 0.5 + travel + X.ACK_POLL + 1e-9
 
 
 def test_pause_holds_at_a_stop_and_resume_shifts_every_later_stamp(task):
@@ -206,14 +246,15 @@ def test_pause_holds_at_a_stop_and_resume_shifts_every_later_stamp(task):
     for x, y in zip(a, b):
         np.testing.assert_array_equal(x[2], y[2])        # the same set-points
     shift = [(y[1] - x[1]) * 1e-9 for x, y in zip(a, b)]
-    # the pause takes effect at the first sample of step 1 (the platform rests there)
+    # the pause takes effect at the first sample streamed in step 1 (at rest: the start of its
+    # reconfiguration)
     assert max(abs(d) for d in shift[:n0 + 1]) < 1e-9    # up to the pause: unchanged
     later = np.array(shift[n0 + 1:])
     assert np.ptp(later) < 1e-6                          # after it: all by the same time
     assert 0.7 + X.LEAD - 1e-9 <= later[0] < 0.7 + X.LEAD + X.PAUSE_POLL + 1e-6
-    # a stop (empty trajectory), then the rest of the step; feedback PAUSED once
+    # a stop (empty trajectory), then the rest of the first block of step 1; PAUSED once
     trajs = [e[3] for e in held.of("trajectory")]
-    n1 = len(task.setpoints[1].samples)
+    n1 = len(next(sp for k, sp in streamed(task) if k == 1).samples)
     assert trajs[:4] == [n0, n1, 0, n1]
     assert [e[3] for e in held.of("feedback")].count(X.PAUSED) == 1
 
@@ -242,3 +283,81 @@ def test_cancel_while_waiting_for_an_acknowledgement(task):
     with pytest.raises(X.Canceled):
         run()
     assert session.steps_done == 1
+
+
+@pytest.fixture(scope="module")
+def supported_task(problem, task):
+    """The task with a support declared 0.3 m below each hand-over pose that needs one."""
+    lay = task.layout
+    need = [k for k, r in enumerate(task.reconfigurations) if r is not None and r.supported]
+    assert need, "the test plan has no reconfiguration that needs a supported platform"
+    supports = [lay.positions[lay.first[k]] - [0.0, 0.0, 0.3] for k in need]
+    # the hand-made plan's hand-over poses are not collision-free: wrench feasibility only
+    from rcdpr.constraints.evaluate import ConstraintSettings
+    t = X.prepare_task(problem, PL.robot_id(problem), lay, CONFIGS, task.motion.limits, 0.01,
+                       supports=supports,
+                       constraints=ConstraintSettings(("wrench_feasibility",)))
+    assert all(t.reconfigurations[k].detour.support is not None for k in need)
+    return t, need, supports
+
+
+def test_a_supported_reconfiguration_waits_at_the_support_while_the_pulleys_move(
+        supported_task):
+    task, need, supports = supported_task
+    asked = []
+
+    class SupportPort(Port):
+        def request_support(self, step, where):
+            asked.append((step, self.t, np.array(self.last_position)))
+            super().request_support(step, where)
+
+        def publish_setpoint(self, stamp_ns, position, quaternion, q, v, tension):
+            self.last_position = np.array(position)
+            super().publish_setpoint(stamp_ns, position, quaternion, q, v, tension)
+
+        def request_change(self, step, change, stamp_ns):
+            # every pulley moves with the platform at the support, after its confirmation
+            if change is not None and step in need:
+                assert change.supported and asked and asked[-1][0] == step
+                np.testing.assert_allclose(self.last_position,
+                                           task.reconfigurations[step].detour.support, atol=1e-9)
+            super().request_change(step, change, stamp_ns)
+
+    port = SupportPort()
+    session, run = _run(task, port)
+    run()
+    assert [a[0] for a in asked] == need
+    for step, _, pos in asked:                       # at the nearest support when asked
+        q = task.layout.positions[task.layout.first[step]]
+        nearest = supports[int(np.argmin(np.linalg.norm(np.array(supports) - q, axis=1)))]
+        np.testing.assert_allclose(pos, nearest, atol=1e-9)
+    assert all("at the support" in e[2] for e in port.of("support"))
+    assert X.SUPPORTING in [e[3] for e in port.of("feedback")]
+    q = np.array([e[3] for e in port.of("setpoint")])
+    assert np.abs(np.diff(q, axis=0)).max() <= task.motion.limits.cable_speed * 0.01 + 1e-9
+    # the platform returns to the path: step k starts at its hand-over pose
+    assert session.steps_done == 3
+
+
+@pytest.mark.parametrize("answer, error, text", [
+    (None, X.SupportTimeout, "no confirmation that the platform is supported at the support"),
+    (X.Ack(False, "fixture occupied"), X.NoSupport, "fixture occupied")])
+def test_no_support_confirmation_stops_before_any_pulley_moves(supported_task, answer, error,
+                                                               text):
+    task, need, _ = supported_task
+    port = Port()
+    port.wait_support = lambda step, timeout: (port.sleep(timeout), answer)[1]
+    session, run = _run(task, port, support_timeout=2.0)
+    with pytest.raises(error, match=text):
+        run()
+    assert session.steps_done == need[0]
+    assert not [e for e in port.of("request") if e[1] == need[0]]     # no pulley asked to move
+
+
+def test_without_a_declared_support_it_asks_at_the_hand_over_pose(task):
+    need = [k for k, r in enumerate(task.reconfigurations) if r is not None and r.supported]
+    port = Port()
+    _run(task, port)[1]()
+    assert [e[1] for e in port.of("support")] == need
+    assert all("hand-over pose" in e[2] for e in port.of("support"))
+    assert any("no declared support is reachable" in e[2] for e in port.of("log"))

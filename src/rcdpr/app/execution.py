@@ -7,9 +7,12 @@ which the executor node implements over ROS (messages, bag, goal handle) and a t
 with lists and a simulated clock. The protocol is docs/executor.md ("The reconfiguration
 handshake", "Motion, cancel, pause"):
 
-* per step ``k``: the exit-point changes one cable at a time in the statically safe order, each
-  published and acknowledged before the next (the platform at rest); a step without changes
-  (step 0) asks for the whole step to be confirmed;
+* per step ``k``: the exit-point changes one cable at a time in the statically safe order, the
+  platform at rest (:mod:`rcdpr.execution.reconfiguration`): per move the winch pay-out
+  streamed as set-points, the request of the pulley travel and its acknowledgement, the winch
+  take-up streamed; before a reconfiguration that needs the platform supported, the detour to
+  the nearest verified declared support and the cell's confirmation (and the return after it);
+  a step without changes (step 0) asks for the whole step to be confirmed;
 * then the step's joint trajectory, published :data:`LEAD` seconds before its first point is
   due, and the set-point stream at the times the trajectory gives (stamps are the times the
   set-points are due, not when they were published);
@@ -27,6 +30,8 @@ import numpy as np
 from rcdpr.errors import RcdprError
 from rcdpr.execution import motion as M
 from rcdpr.execution import plan_layout as PL
+from rcdpr.execution import pulley_move as PM
+from rcdpr.execution.reconfiguration import plan_reconfiguration
 
 #: A trajectory is published this long [s] before its first point is due (its header stamp),
 #: so the controllers have it in time; the set-point stream starts then too.
@@ -40,6 +45,7 @@ WHOLE_STEP = -1
 
 # feedback states (the port maps them onto its message's constants)
 RECONFIGURING, WAITING_ACK, MOVING, PAUSED = "reconfiguring", "waiting_ack", "moving", "paused"
+SUPPORTING = "supporting"
 
 
 class Canceled(Exception):
@@ -51,11 +57,20 @@ class ExecutionError(RcdprError):
 
 
 class AckTimeout(ExecutionError):
-    """No acknowledgement of an exit-point change within the ack timeout (nothing moved)."""
+    """No acknowledgement of an exit-point change within the ack timeout (the pulley did not
+    move)."""
 
 
 class ReconfigurationFailed(ExecutionError):
     """The pulley controllers reported that an exit-point change failed."""
+
+
+class SupportTimeout(ExecutionError):
+    """No confirmation that the platform is supported came in time (pulleys not moved)."""
+
+
+class NoSupport(ExecutionError):
+    """The cell declined to confirm a support (pulleys not moved)."""
 
 
 @dataclass(frozen=True)
@@ -76,17 +91,21 @@ class Change:
     before: np.ndarray
     after: np.ndarray
     exit_points: np.ndarray
+    move: Optional[PM.PulleyMove] = None
+    supported: bool = False
 
 
 @dataclass(frozen=True)
 class ExecutionSettings:
-    """What a task runs with: ``ack_timeout`` [s] per acknowledgement, bag ``flush_period``
-    [s], maximum ``marker_rate`` [Hz] while moving (0: no marker updates while moving).
+    """What a task runs with: ``ack_timeout`` [s] per acknowledgement (beyond a pulley move's
+    expected duration), bag ``flush_period`` [s], maximum ``marker_rate`` [Hz] while moving (0:
+    no marker updates while moving), ``support_timeout`` [s] for the support confirmation.
     """
 
     ack_timeout: float = 10.0
     flush_period: float = 1.0
     marker_rate: float = 5.0
+    support_timeout: float = 60.0
 
 
 class ExecutionPort(Protocol):
@@ -113,6 +132,12 @@ class ExecutionPort(Protocol):
 
     def wait_ack(self, step: int, cable: int, timeout: float) -> Optional[Ack]:
         """The acknowledgement of (step, cable) if it came or comes within ``timeout`` [s]."""
+
+    def request_support(self, step: int, where: str) -> None:
+        """Ask the cell to confirm that the platform is supported (``where``: a description)."""
+
+    def wait_support(self, step: int, timeout: float) -> Optional[Ack]:
+        """The cell's answer to :meth:`request_support` if it came within ``timeout`` [s]."""
 
     def publish_trajectory(self, stamp_ns: int, start_ns: int, times, q, v, a) -> None:
         """Joint trajectory starting at ``start_ns``: ``times`` (n,) [s] from its first point,
@@ -147,6 +172,7 @@ class Task:
     changes: list
     configurations: Sequence[int]
     joint_kind: str
+    reconfigurations: Sequence = ()
 
     @property
     def sequences(self) -> list:
@@ -155,16 +181,27 @@ class Task:
 
 
 def prepare_task(problem, plan_robot_id: str, layout: PL.PlanLayout, configurations,
-                 limits: M.MotionLimits, dt: float, joint_kind: str = "length") -> Task:
+                 limits: M.MotionLimits, dt: float, joint_kind: str = "length", *,
+                 supports=None, pulley_speed: float = PM.DEFAULT_PULLEY_SPEED,
+                 payout_slack: float = PM.DEFAULT_PAYOUT_SLACK, constraints=None) -> Task:
     """Every check and computation before anything moves; raises a ProblemError to refuse.
 
-    ``configurations``: the configuration index of each step; ``dt`` the set-point period [s].
+    ``configurations``: the configuration index of each step; ``dt`` the set-point period [s];
+    ``supports`` (s, 3) [m]: declared support positions; ``pulley_speed`` [m/s] and
+    ``payout_slack`` [m]: :func:`rcdpr.execution.pulley_move.plan_moves`; ``constraints``: the
+    :class:`rcdpr.constraints.evaluate.ConstraintSettings` checked on a support detour (default
+    all four).
     """
     PL.check_robot(plan_robot_id, problem)
     motion, sps = PL.task_setpoints(problem, layout, limits, dt, joint_kind)
     changes = [PL.change_steps(problem, layout, k) for k in range(layout.n_steps)]
+    configs = [int(c) for c in configurations]
+    recs = [None if seq is None or not moves else plan_reconfiguration(
+        problem, layout, k, seq, configs[k - 1:k + 1], limits, dt, supports=supports,
+        settings=constraints, pulley_speed=pulley_speed, payout_slack=payout_slack)
+        for k, (seq, moves) in enumerate(changes)]
     return Task(layout=layout, motion=motion, setpoints=sps, changes=changes,
-                configurations=[int(c) for c in configurations], joint_kind=joint_kind)
+                configurations=configs, joint_kind=joint_kind, reconfigurations=recs)
 
 
 class ExecutionSession:
@@ -176,6 +213,7 @@ class ExecutionSession:
                  settings: ExecutionSettings = ExecutionSettings()):
         self.task, self.port, self.settings = task, port, settings
         self.steps_done, self.last_point = 0, 0
+        self.reconfiguration_time = 0.0        # [s] spent in reconfigurations (port clock)
         self._step, self._path_index, self._state = 0, 0, RECONFIGURING
 
     def _feedback(self, state: Optional[str] = None) -> None:
@@ -195,8 +233,12 @@ class ExecutionSession:
             if seq is not None and seq.supported:
                 port.log("warn", f"step {k}: no order keeps the platform up: the platform must "
                          f"be supported during this reconfiguration")
-            for cable, before, after, eps in moves:
-                self._change(k, Change(cable, before, after, eps))
+            rec = task.reconfigurations[k] if task.reconfigurations else None
+            if rec is not None:
+                self._reconfigure(k, rec, moves)
+            else:
+                for cable, before, after, eps in moves:
+                    self._change(k, Change(cable, before, after, eps))
             if not moves:
                 self._change(k, None)
             port.flush()
@@ -208,6 +250,62 @@ class ExecutionSession:
             self.steps_done = k + 1
             port.flush()
 
+    def _reconfigure(self, k: int, rec, moves) -> None:
+        """The reconfiguration entering step ``k``: support detour, per move pay-out, request
+        and ack, take-up; the time spent is added to :attr:`reconfiguration_time`.
+        """
+        port = self.port
+        t0 = port.monotonic()
+        try:
+            if rec.supported:
+                self._support(k, rec)
+            for (cable, before, after, eps), mv, (pay, take) in zip(moves, rec.moves,
+                                                                  rec.ramps):
+                self._stream(k, pay, RECONFIGURING)
+                self._change(k, Change(cable, before, after, eps, mv, rec.supported))
+                self._stream(k, take, RECONFIGURING)
+            if rec.detour is not None and rec.detour.back is not None:
+                port.log("info", f"step {k}: returning from the support to the path")
+                self._stream(k, PL.StepSetpoints(rec.detour.back, rec.detour_tensions[1]),
+                             SUPPORTING)
+        finally:
+            self.reconfiguration_time += port.monotonic() - t0
+
+    def _support(self, k: int, rec) -> None:
+        """Go to the support (if one verified) and wait for the cell's confirmation."""
+        port, d = self.port, rec.detour
+        self._feedback(SUPPORTING)
+        if d.support is not None:
+            port.log("info", f"step {k}: the platform must be supported: going to the support "
+                     f"at {np.round(d.support, 3).tolist()} m ({d.duration:.1f} s there and "
+                     f"back)")
+            if d.approach is not None:
+                self._stream(k, PL.StepSetpoints(d.approach, rec.detour_tensions[0]),
+                             SUPPORTING)
+            where = f"at the support {np.round(d.support, 3).tolist()} m"
+        else:
+            why = "; ".join(f"{np.round(s, 3).tolist()}: {r}" for s, r in d.rejected) or \
+                "none declared"
+            port.log("warn", f"step {k}: the platform must be supported and no declared support "
+                     f"is reachable ({why}); holding at the hand-over pose and asking for a "
+                     f"support confirmation")
+            where = "at the hand-over pose (no declared support reachable)"
+        port.request_support(k, where)
+        timeout = self.settings.support_timeout
+        deadline = port.monotonic() + timeout
+        ack = port.wait_support(k, 0.0)
+        while ack is None:
+            if port.cancel_requested():
+                raise Canceled()
+            if port.monotonic() >= deadline:
+                raise SupportTimeout(f"step {k}: no confirmation that the platform is supported "
+                                     f"{where} within {timeout:g} s; the pulleys were not moved")
+            ack = port.wait_support(k, ACK_POLL)
+        if not ack.success:
+            raise NoSupport(f"step {k}: the cell did not confirm a support {where}: "
+                            f"{ack.message or '(no reason given)'}; the pulleys were not moved")
+        port.log("info", f"step {k}: support confirmed {where}")
+
     def _change(self, k: int, change: Optional[Change]) -> None:
         """Request one exit-point change (None: the whole step) and wait for its ack."""
         port = self.port
@@ -216,7 +314,8 @@ class ExecutionSession:
         port.log("info", f"step {k}: requested {what} (configuration "
                  f"{self.task.configurations[k]})")
         self._feedback(WAITING_ACK)
-        timeout = self.settings.ack_timeout
+        timeout = self.settings.ack_timeout + (
+            change.move.travel_time if change is not None and change.move is not None else 0.0)
         deadline = port.monotonic() + timeout
         cable = WHOLE_STEP if change is None else change.cable
         ack = port.wait_ack(k, cable, 0.0)
@@ -225,7 +324,10 @@ class ExecutionSession:
                 raise Canceled()
             if port.monotonic() >= deadline:
                 raise AckTimeout(f"step {k}: no acknowledgement of the {what} change on "
-                                 f"{port.ack_topic} within {timeout:g} s; nothing moved")
+                                 f"{port.ack_topic} within {timeout:g} s; "
+                                 + ("nothing moved" if change is None or change.move is None
+                                    else f"the pulley did not move, its cable paid out to "
+                                    f"{change.move.length_payout:.3f} m"))
             ack = port.wait_ack(k, cable, ACK_POLL)
         if not ack.success:
             raise ReconfigurationFailed(f"step {k}: the pulley controllers reported a failure "
@@ -249,26 +351,30 @@ class ExecutionSession:
             return 0.0
         t0 = port.monotonic()
         self._trajectory(sp, len(sp.samples), port.now_ns())       # the controllers hold
+        resume = self._state
         self._feedback(PAUSED)
         while port.paused() and not port.cancel_requested():
             port.sleep(PAUSE_POLL)
         if port.cancel_requested():
             raise Canceled()
-        self._state = MOVING
+        self._state = resume
         self._trajectory(sp, j, port.now_ns())                     # the rest of the step
         return port.monotonic() - t0 + LEAD
 
-    def _stream(self, k: int, sp) -> None:
-        """Stream step ``k``'s set-points at their times; hold only where the platform rests."""
+    def _stream(self, k: int, sp, state: str = MOVING) -> None:
+        """Stream step ``k``'s set-points at their times (feedback ``state``); hold only where
+        the platform and every cable rest.
+        """
         port, lay, cfg = self.port, self.task.layout, self.settings
         s = sp.samples
         q, v, _ = s.joints(self.task.joint_kind)
-        quat, rest = lay.quaternions[s.path_index], np.all(s.velocity == 0, axis=1)
+        quat = lay.quaternions[s.path_index]
+        rest = np.all(s.velocity == 0, axis=1) & np.all(s.cable_velocity == 0, axis=1)
         if port.cancel_requested():
             raise Canceled()
         t0 = port.now_ns()
         self._trajectory(sp, 0, t0)
-        self._state = MOVING
+        self._state = state
         start = port.monotonic() + LEAD - s.time[0]
         ros_start = t0 * 1e-9 + LEAD - s.time[0]                       # [s], port clock
         last_flush = last_marker = port.monotonic()

@@ -54,13 +54,15 @@ TOPIC_ACK = "/rcdpr/reconfiguration_done"
 TOPIC_POSE = "/rcdpr/platform_pose"
 TOPIC_JOINTS = "/rcdpr/cable_states"
 TOPIC_TRAJECTORY = "/rcdpr/cable_trajectory"
+TOPIC_VIOLATIONS = "/rcdpr/setpoint_violations"
 EXECUTOR_TOPICS = {
     TOPIC_PLAN: "rcdpr_msgs/msg/ReconfigurationPlan",
-    TOPIC_REQUEST: "rcdpr_msgs/msg/ReconfigurationPlan",
+    TOPIC_REQUEST: "rcdpr_msgs/msg/ExitPointMove",
     TOPIC_ACK: "rcdpr_msgs/msg/ReconfigurationAck",
     TOPIC_POSE: "geometry_msgs/msg/PoseStamped",
     TOPIC_JOINTS: "sensor_msgs/msg/JointState",
     TOPIC_TRAJECTORY: "trajectory_msgs/msg/JointTrajectory",
+    TOPIC_VIOLATIONS: "diagnostic_msgs/msg/DiagnosticStatus",
 }
 MSGS_PACKAGE = "rcdpr_msgs"
 #: ``ros_distro`` written into ``metadata.yaml`` (the type store is ROS 2 Jazzy's).
@@ -176,6 +178,7 @@ EXECUTOR_QOS = {
     TOPIC_POSE.lstrip("/"): ("reliable", "volatile", 50),
     TOPIC_JOINTS.lstrip("/"): ("reliable", "volatile", 50),
     TOPIC_TRAJECTORY.lstrip("/"): ("reliable", "transient_local", 1),
+    TOPIC_VIOLATIONS.lstrip("/"): ("reliable", "volatile", 200),
 }
 
 

@@ -290,22 +290,24 @@ def reconfiguration_moves(problem, layout, k: int, sequence, limits: MotionLimit
 
 
 def ramp_samples(move: PulleyMove, held, layout, exit_points, phase: str, dt: float,
-                 limits: MotionLimits):
+                 limits: MotionLimits, pose=None):
     """One winch phase of a move as :class:`rcdpr.execution.motion.MotionSamples`, so that it
-    is streamed like a step: the platform at rest at the hand-over pose of ``layout`` (path
-    index = the first point of ``move.step``), ``held`` (m,) the lengths of the other cables,
-    ``exit_points`` (m, 3) those in use (for the markers), ``time`` from the phase's start.
+    is streamed like a step: the platform at rest at ``pose`` (3,) (default the hand-over pose
+    of ``layout``; path index = the first point of ``move.step``), ``held`` (m,) the lengths of
+    the other cables, ``exit_points`` (m, 3) those in use (for the markers), ``time`` from the
+    phase's start.
     """
     from rcdpr.execution.motion import MotionSamples, handover_index
 
     q = handover_index(layout.step, move.step)
+    where = layout.positions[q] if pose is None else np.asarray(pose, dtype=float)
     tau, L, V, A = move_setpoints(move, held, phase, dt)
     n = tau.shape[0]
     z3 = np.zeros((n, 3))
     ep = np.ascontiguousarray(np.broadcast_to(np.asarray(exit_points, float),
                                               (n,) + np.shape(exit_points)))
     return MotionSamples(time=tau, step=np.full(n, move.step, dtype=np.intp),
-                         position=np.tile(layout.positions[q], (n, 1)), velocity=z3,
+                         position=np.tile(where, (n, 1)), velocity=z3,
                          acceleration=z3.copy(),
                          rotation=np.ascontiguousarray(np.broadcast_to(layout.rotations[q],
                                                                        (n, 3, 3))),

@@ -11,8 +11,9 @@ Read from the bag
   (custom data ``rcdpr.joint_kind``), ``velocity`` = its rate, ``effort`` = tension [N].
 * ``rcdpr/cable_trajectory`` (JointTrajectory, one per step): points at header stamp +
   ``time_from_start`` with positions, velocities and accelerations.
-* ``rcdpr/platform_pose`` (PoseStamped), ``rcdpr/exit_point_changes`` (requests: the last
-  step's changes say which pulleys move), ``rcdpr/reconfiguration_done`` (acks).
+* ``rcdpr/platform_pose`` (PoseStamped), ``rcdpr/exit_point_changes`` (``ExitPointMove``, one
+  per pulley move; older bags: a ``ReconfigurationPlan`` whose last step's changes say which
+  pulleys move), ``rcdpr/reconfiguration_done`` (acks).
 * custom data (docs/executor.md): ``rcdpr.cable_speed_limit`` [m/s],
   ``rcdpr.cable_accel_limit`` [m/s^2], ``rcdpr.platform_speed_limit`` [m/s],
   ``rcdpr.platform_accel_limit`` [m/s^2], ``rcdpr.joint_kind``, ``rcdpr.drum_radius`` [m],
@@ -216,22 +217,20 @@ def task_record(contents: BagContents) -> TaskRecord:
     acks = []
     for m in contents.on(TOPIC_ACK):
         a = m.decode()
-        acks.append({"t": rel(m), "step": int(a.step), "success": bool(a.success),
-                     "message": a.message})
+        acks.append({"t": rel(m), "step": int(a.step), "cable": int(a.cable),
+                     "success": bool(a.success), "message": a.message})
     requests = []
     used: set = set()
     req_msgs = contents.on(TOPIC_REQUEST)
     for i, m in enumerate(req_msgs):
-        r = m.decode()
-        changes = list(r.steps[-1].changes) if r.steps else []
-        step = len(r.steps) - 1
+        req = _request(m.decode())
         t_next = rel(req_msgs[i + 1]) if i + 1 < len(req_msgs) else np.inf
-        ack = next((j for j, a in enumerate(acks) if j not in used and a["step"] == step
+        ack = next((j for j, a in enumerate(acks) if j not in used and a["step"] == req["step"]
+                    and (req["move"] is None or a["cable"] == req["cables"][0])
                     and rel(m) <= a["t"] <= t_next), None)
         if ack is not None:
             used.add(ack)
-        requests.append({"t": rel(m), "step": step, "n_changes": len(changes),
-                         "cables": [int(c.cable) for c in changes],
+        requests.append({"t": rel(m), **req,
                          "t_ack": acks[ack]["t"] if ack is not None else None,
                          "success": acks[ack]["success"] if ack is not None else None})
     return TaskRecord(
@@ -247,6 +246,33 @@ def task_record(contents: BagContents) -> TaskRecord:
         cable_names=names, joint_kind=kind, limits=limits, requests=requests, acks=acks,
         sequences=_sequences(custom, notes), t0_ns=t0, skipped_joint_states=skipped,
         notes=notes)
+
+
+#: ``ExitPointMove.position`` of a request without a move.
+NO_CHANGE = 0xFFFFFFFF
+
+
+def _request(r) -> dict:
+    """A request on ``rcdpr/exit_point_changes`` as ``{"step", "n_changes", "cables", "move"}``:
+    an ``ExitPointMove`` (``move``: its position in the order, the winch lengths before /
+    paid out / after [m], the expected travel time [s], whether the platform was supported;
+    None without a move), or the ``ReconfigurationPlan`` of older bags (its last step's
+    changes; ``move`` None).
+    """
+    if hasattr(r, "steps"):
+        changes = list(r.steps[-1].changes) if r.steps else []
+        return {"step": len(r.steps) - 1, "n_changes": len(changes),
+                "cables": [int(c.cable) for c in changes], "move": None}
+    if int(r.position) == NO_CHANGE:
+        return {"step": int(r.step), "n_changes": 0, "cables": [], "move": None}
+    d = r.expected_duration
+    return {"step": int(r.step), "n_changes": 1, "cables": [int(r.cable)],
+            "move": {"position": int(r.position), "n_moves": int(r.n_moves),
+                     "length_before": float(r.length_before),
+                     "length_payout": float(r.length_payout),
+                     "length_after": float(r.length_after),
+                     "expected_duration": d.sec + 1e-9 * d.nanosec,
+                     "supported": bool(r.platform_supported)}}
 
 
 def cable_accelerations(rec: TaskRecord):
