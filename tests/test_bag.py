@@ -7,7 +7,6 @@ RIHS01 hashes rosidl generated for the installed messages, rosbag2's metadata.ya
 and rclpy's serialize_message bytes (recorded from a real run; rclpy itself in tests/ros/).
 """
 
-import dataclasses
 import json
 import shutil
 import subprocess
@@ -174,6 +173,11 @@ def _write_task(path, n_steps=2, per=3, close=True, fail_last=False, custom=None
             break
         if trajectory:
             w(B.TOPIC_TRAJECTORY, _trajectory(t, k, per))
+        if k == 0:                       # a winch driver's report, as the executor records it
+            w(B.TOPIC_VIOLATIONS, _make(
+                "diagnostic_msgs/msg/DiagnosticStatus", level=2, name="/winch",
+                message="t=1.0 s: cable 0 set-point stepped 1.25 m", hardware_id="cable_states",
+                values=[_make("diagnostic_msgs/msg/KeyValue", key="stamp_ns", value="1")]))
         for i in range(k * per, (k + 1) * per):
             w(B.TOPIC_POSE, PoseStamped(header=_header(t + 10_000_000),
                                         pose=plan.path_poses[i]))
@@ -484,7 +488,7 @@ def test_report_of_an_old_bag_degrades_gracefully(tmp_path):
     plt.close(fig)
     fig, ax = _axes()
     out = BR.plot_sequence(ax, rec)
-    assert len(out["bars"]) == 4 and out["labels"] == []
+    assert len(out["bars"]) == 3 and out["labels"] == []      # step 2 stopped at its first move
     assert "no sequence margins recorded" in ax.get_title()
     plt.close(fig)
     info = write_report(tmp_path / "b", tmp_path / "rep")

@@ -110,7 +110,8 @@ def test_cable_fields_are_documented_zero_based():
             m = _FIELD.match(line.split("#")[0])
             if m and m.group(2) == "cable":
                 fields.append((f.stem, line))
-    assert {s for s, _ in fields} == {"ExitPoint", "ExitPointChange", "ReconfigurationAck"}
+    assert {s for s, _ in fields} == {"ExitPoint", "ExitPointChange", "ExitPointMove",
+                                      "ReconfigurationAck"}
     for stem, line in fields:
         assert "0-based" in line and "1-based" not in line, (stem, line)
     for f in interface_files():

@@ -19,7 +19,12 @@
 2. sends the plan to the executor (``rcdpr/execute_plan``, rcdpr_msgs/ExecutePlan), printing
    progress from the feedback;
 3. prints and writes (``<out>/summary.json``, ``<out>/plan.json``/``.yaml``) a summary:
-   reconfigurations, exit-point changes, the five costs, planning time, outcome, bag path.
+   reconfigurations, exit-point changes, the five costs, planning time, outcome, motion and
+   reconfiguration time, set-point violations the winch drivers reported, bag path.
+
+It declares the cell's supports (``--support x,y,z``, repeatable) in the goal and serves
+``rcdpr/confirm_support`` (std_srvs/Trigger): it confirms when the last platform pose streamed
+on ``rcdpr/platform_pose`` is within 1 mm of a declared support, and declines otherwise.
 
 Exit status 0 when the task succeeded, 1 otherwise. Ctrl-C cancels the running goal.
 """
@@ -69,7 +74,51 @@ def _parse(argv):
                     'given to `rcdpr bringup --namespace`); names below are relative to it')
     ap.add_argument('--plan-service', default='rcdpr/plan_reconfiguration')
     ap.add_argument('--execute-action', default='rcdpr/execute_plan')
+    ap.add_argument('--support', action='append', default=[], metavar='X,Y,Z',
+                    help='a support position of the platform CoM in the base frame [m] '
+                    '(a parking fixture); repeatable')
     return ap.parse_args(argv)
+
+
+def _supports(texts):
+    out = []
+    for t in texts:
+        try:
+            x, y, z = (float(v) for v in t.split(','))
+        except ValueError:
+            raise RuntimeError(f'--support {t!r}: expected X,Y,Z in metres') from None
+        out.append((x, y, z))
+    return out
+
+
+class SupportDesk:
+    """Serves rcdpr/confirm_support: the platform is at a declared support (within 1 mm)."""
+
+    def __init__(self, node, supports, pose_topic='rcdpr/platform_pose'):
+        from geometry_msgs.msg import PoseStamped
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from std_srvs.srv import Trigger
+
+        self.supports, self.last, self.answers = supports, None, []
+        node.create_subscription(PoseStamped, pose_topic, self._on_pose,
+                                 QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+        node.create_service(Trigger, 'rcdpr/confirm_support', self._on_request)
+        self.log = node.get_logger()
+
+    def _on_pose(self, msg):
+        p = msg.pose.position
+        self.last = (p.x, p.y, p.z)
+
+    def _on_request(self, request, response):
+        near = [s for s in self.supports if self.last is not None
+                and math.dist(s, self.last) <= 1e-3]
+        response.success = bool(near)
+        response.message = (f'platform resting on the support at {near[0]}' if near else
+                            f'the platform at {self.last} is at none of the declared supports '
+                            f'{self.supports}')
+        self.answers.append(response.success)
+        self.log.info(f'support confirmation: {response.success} ({response.message})')
+        return response
 
 
 def _wait(node, future, timeout):
@@ -117,6 +166,7 @@ def run(node, a) -> dict:
     if a.out:
         _write_plan(plan, Path(a.out), log)
 
+    desk = SupportDesk(node, _supports(a.support))
     act = ActionClient(node, ExecutePlan, a.execute_action)
     if not act.wait_for_server(timeout_sec=60.0):
         raise RuntimeError(f'executor action {a.execute_action!r} not available')
@@ -131,8 +181,10 @@ def run(node, a) -> dict:
             last.update(t=now, state=f.state)
 
     t1 = time.monotonic()
-    gf = act.send_goal_async(ExecutePlan.Goal(plan=plan, rate=float(a.rate)),
-                             feedback_callback=on_feedback)
+    from geometry_msgs.msg import Point
+    goal = ExecutePlan.Goal(plan=plan, rate=float(a.rate),
+                            supports=[Point(x=x, y=y, z=z) for x, y, z in desk.supports])
+    gf = act.send_goal_async(goal, feedback_callback=on_feedback)
     if not _wait(node, gf, 30.0) or not gf.result().accepted:
         raise RuntimeError('the executor rejected the goal')
     gh = gf.result()
@@ -152,6 +204,9 @@ def run(node, a) -> dict:
         error_code=int(res.error_code), error_msg=res.error_msg,
         steps_done=int(res.steps_done), last_point=int(res.last_point), bag_path=res.bag_path,
         run_time_s=round(res.run_time, 3), motion_time_s=round(res.motion_time, 3),
+        reconfiguration_time_s=round(res.reconfiguration_time, 3),
+        support_confirmations=desk.answers, setpoint_violations=int(res.setpoint_violations),
+        setpoint_report=res.setpoint_report,
         execution_wall_s=round(time.monotonic() - t1, 3))
     return summary
 
@@ -186,8 +241,12 @@ def print_summary(s: dict) -> None:
             f'{k}={v:.4g}' if v is not None else f'{k}=-' for k, v in costs.items()),
         f'  executed              : {s.get("steps_done", "-")} steps, last point '
         f'{s.get("last_point", "-")} in {s.get("execution_wall_s", float("nan")):.2f} s',
-        f'  run time              : {s.get("run_time_s", float("nan")):.1f} s (planned motion '
-        f'{s.get("motion_time_s", float("nan")):.1f} s; reconfigurations and handshakes the rest)',
+        f'  run time              : {s.get("run_time_s", float("nan")):.1f} s: motion '
+        f'{s.get("motion_time_s", float("nan")):.1f} s (planned), reconfigurations '
+        f'{s.get("reconfiguration_time_s", float("nan")):.1f} s (ramps, pulley travel, acks, '
+        f'support detours)',
+        f'  set-point violations  : {s.get("setpoint_violations", "-")} (winch drivers)'
+        + (f': {s["setpoint_report"]}' if s.get('setpoint_report') else ''),
         f'  bag                   : {s.get("bag_path", "-")}', '=' * 72]
     print('\n'.join(lines), flush=True)
 

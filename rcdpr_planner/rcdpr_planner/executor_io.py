@@ -18,7 +18,7 @@
 * :func:`layout_from_msg`: a plan message validated and laid out (rcdpr.execution.plan_layout);
 * :func:`open_bag`: the task's bag with every topic's type;
 * message builders: the set-points of one sample (PoseStamped + JointState with the same
-  stamp), a step's ``JointTrajectory``, a one-change reconfiguration request.
+  stamp), a ``JointTrajectory``, the ``ExitPointMove`` of one pulley move.
 """
 
 from __future__ import annotations
@@ -31,11 +31,12 @@ from pathlib import Path
 from geometry_msgs.msg import PoseStamped
 from rcdpr.errors import ProblemError
 from rcdpr.execution import plan_layout as PL
+from rcdpr.execution import pulley_move as PM
 from rcdpr.execution.bag import BagRecorder
 from rcdpr.execution.motion import MotionLimits
 from rcdpr.model import load_problem
 from rcdpr_feasibility.parameters import declare
-from rcdpr_msgs.msg import ExitPointChange, ReconfigurationPlan
+from rcdpr_msgs.msg import ExitPointMove, ReconfigurationAck
 from rcdpr_planner.conversions import point_to_msg, poses_from_msgs
 from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
@@ -70,6 +71,14 @@ def declare_parameters(node) -> ExecutorSettings:
     declare(node, 'ack_timeout', 10.0, 'wait for each acknowledgement of the pulley '
             'controllers [s]; on expiry the goal aborts (ACK_TIMEOUT)', range=(0.01, 3600.0),
             read_only=False)
+    declare(node, 'support_timeout', 60.0, 'wait for the confirmation that the platform is '
+            'supported (rcdpr/confirm_support) [s]; on expiry the goal aborts (SUPPORT_TIMEOUT)',
+            range=(0.01, 3600.0), read_only=False)
+    declare(node, 'pulley_speed', PM.DEFAULT_PULLEY_SPEED, 'pulley travel speed along its '
+            'sliding bar, for the expected duration of a move [m/s]', range=(1e-4, 100.0),
+            read_only=False)
+    declare(node, 'payout_slack', PM.DEFAULT_PAYOUT_SLACK, 'cable paid out beyond the longer '
+            'taut length before a pulley moves [m]', range=(0.0, 10.0), read_only=False)
     declare(node, 'bag_dir', 'bags', 'directory of the per-task rosbag2 bags [-]')
     declare(node, 'record', True, 'record a bag of every task [-]')
     declare(node, 'flush_period', 1.0, 'flush the bag at least this often while moving [s]',
@@ -128,25 +137,31 @@ def trajectory_msg(stamp, frame_id, names, times, q, v, a) -> JointTrajectory:
     return msg
 
 
-def change_request(plan, k: int, task_id: str, stamp, frame_id, change=None):
-    """Reconfiguration request of step ``k``: ``plan.steps[0..k]``, the last one to perform.
-
-    ``change = (cable, from, to, exit_points_after)`` (0-based cable) makes the last step carry
-    only that change and, as its configuration's exit points, those in use after it;
-    None requests the whole step (step 0: confirm the configuration).
+def move_request(plan, k: int, task_id: str, stamp, frame_id, change=None, position=0,
+                 n_moves=0) -> ExitPointMove:
+    """The ``ExitPointMove`` of one pulley move of step ``k`` (``change``: an
+    :class:`rcdpr.app.execution.Change` with its move), the ``position``-th of ``n_moves``;
+    None: a request without a move (``position = NO_CHANGE``: confirm step ``k``'s
+    configuration). ``configuration`` carries the exit points in use after the move.
     """
-    req = ReconfigurationPlan(task_id=task_id, map_id=plan.map_id, robot_id=plan.robot_id,
-                              objective=plan.objective, planner=plan.planner,
-                              n_reconfigurations=k, steps=list(plan.steps[:k + 1]))
+    req = ExitPointMove(task_id=task_id, step=k, n_moves=n_moves)
     req.header.stamp, req.header.frame_id = stamp.to_msg(), frame_id
-    if change is not None:
-        cable, frm, to, after = change
-        last = copy.deepcopy(plan.steps[k])
-        for e in last.configuration.exit_points:
-            e.position = point_to_msg(after[e.cable])
-        last.changes = [ExitPointChange(cable=cable, from_position=point_to_msg(frm),
-                                        to_position=point_to_msg(to))]
-        req.steps[-1] = last
+    conf = copy.deepcopy(plan.steps[k].configuration)
+    if change is None:
+        req.position, req.cable = ExitPointMove.NO_CHANGE, ReconfigurationAck.WHOLE_STEP
+    else:
+        mv = change.move
+        for e in conf.exit_points:
+            e.position = point_to_msg(change.exit_points[e.cable])
+        req.position, req.cable = int(position), int(change.cable)
+        req.from_position, req.to_position = point_to_msg(change.before), \
+            point_to_msg(change.after)
+        if mv is not None:
+            req.length_before, req.length_payout = mv.length_before, mv.length_payout
+            req.length_after = mv.length_after
+            req.expected_duration = Duration(seconds=mv.travel_time).to_msg()
+        req.platform_supported = bool(change.supported)
+    req.configuration = conf
     return req
 
 

@@ -35,7 +35,8 @@ from rcdpr.errors import ProblemError, RcdprError
 from rcdpr.execution import bag as B
 from rcdpr.execution import plan_layout as PL
 from rcdpr_msgs.action import ExecutePlan
-from rcdpr_msgs.msg import ReconfigurationAck, ReconfigurationPlan
+from diagnostic_msgs.msg import DiagnosticStatus
+from rcdpr_msgs.msg import ExitPointMove, ReconfigurationAck, ReconfigurationPlan
 from rcdpr_planner.conversions import error_message_of
 from rcdpr_planner.executor_io import declare_parameters, layout_from_msg, open_bag
 from rcdpr_planner.executor_markers import ExecutorMarkers
@@ -48,7 +49,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
-from std_srvs.srv import SetBool
+from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
@@ -63,7 +64,8 @@ ACKS = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE,
 #: come first, then what stops a running task.
 ERROR_CODES = ((PL.WrongRobotError, R.WRONG_ROBOT),
                (PL.NonFiniteSetpointError, R.NON_FINITE_SETPOINT), (ProblemError, R.INVALID_PLAN),
-               (X.AckTimeout, R.ACK_TIMEOUT), (X.ReconfigurationFailed, R.RECONFIGURATION_FAILED))
+               (X.AckTimeout, R.ACK_TIMEOUT), (X.ReconfigurationFailed, R.RECONFIGURATION_FAILED),
+               (X.SupportTimeout, R.SUPPORT_TIMEOUT), (X.NoSupport, R.NO_SUPPORT))
 
 
 class ExecutorNode(Node):
@@ -78,6 +80,7 @@ class ExecutorNode(Node):
         self._lock, self._run_lock = threading.Lock(), threading.Lock()
         self.ack_cv = threading.Condition(self._lock)
         self.acks: dict = {}                       # (step, cable) -> ack of the running task
+        self.violations: list = []                 # winch drivers' reports during the task
         self._task_id, self._recorder = None, None
         self.paused = threading.Event()
         self.tasks_done = 0
@@ -85,14 +88,18 @@ class ExecutorNode(Node):
         pub = self.create_publisher
         # keyed by the bag's topic names (rcdpr.execution.bag.EXECUTOR_TOPICS holds their types)
         self.pubs = {B.TOPIC_PLAN: pub(ReconfigurationPlan, 'rcdpr/plan', LATCHED),
-                     B.TOPIC_REQUEST: pub(ReconfigurationPlan, 'rcdpr/exit_point_changes',
-                                          LATCHED),
+                     B.TOPIC_REQUEST: pub(ExitPointMove, 'rcdpr/exit_point_changes', LATCHED),
                      B.TOPIC_TRAJECTORY: pub(JointTrajectory, topic, LATCHED),
                      B.TOPIC_POSE: pub(PoseStamped, 'rcdpr/platform_pose', COMMANDS),
                      B.TOPIC_JOINTS: pub(JointState, 'rcdpr/cable_states', COMMANDS)}
         self.pub_markers = pub(MarkerArray, 'rcdpr/markers', LATCHED)
         self.sub_ack = self.create_subscription(ReconfigurationAck, 'rcdpr/reconfiguration_done',
                                                 self._on_ack, ACKS, callback_group=subs)
+        self.sub_violations = self.create_subscription(
+            DiagnosticStatus, 'rcdpr/setpoint_violations', self._on_violation, COMMANDS,
+            callback_group=subs)
+        self.support_client = self.create_client(Trigger, 'rcdpr/confirm_support',
+                                                 callback_group=ReentrantCallbackGroup())
         self.create_service(SetBool, 'rcdpr/pause', self._on_pause, callback_group=subs)
         self.action = ActionServer(self, ExecutePlan, 'rcdpr/execute_plan', self._execute,
                                    goal_callback=self._on_goal,
@@ -126,10 +133,17 @@ class ExecutorNode(Node):
                              self.get_clock().now().nanoseconds)
                 self.ack_cv.notify_all()
 
+    def _on_violation(self, msg: DiagnosticStatus):
+        with self._lock:
+            if self._task_id is not None:
+                self.violations.append(msg.message)
+                self._record(B.TOPIC_VIOLATIONS, msg, self.get_clock().now().nanoseconds)
+
     def _record(self, key: str, msg, stamp_ns: int) -> None:
         """Append a message to the task's bag (caller holds ``self._lock``)."""
         if self._recorder is not None:
-            topic = self.sub_ack.topic_name if key == B.TOPIC_ACK else \
+            topic = {B.TOPIC_ACK: self.sub_ack.topic_name,
+                     B.TOPIC_VIOLATIONS: self.sub_violations.topic_name}.get(key) or \
                 self.pubs[key].topic_name
             self._recorder.write(topic, stamp_ns, serialize_message(msg))
 
@@ -173,6 +187,9 @@ class ExecutorNode(Node):
             result.run_time = time.monotonic() - t0
             with self._lock:
                 rec, self._recorder, self._task_id, self.acks = self._recorder, None, None, {}
+                result.setpoint_violations = len(self.violations)
+                result.setpoint_report = self.violations[0] if self.violations else ''
+                self.violations = []
             if rec is not None:
                 rec.close(outcome if outcome != 'aborted' else f'aborted: {result.error_code}')
             self.tasks_done += 1
@@ -190,40 +207,46 @@ class ExecutorNode(Node):
         self.get_logger().info(
             f'task done: outcome={outcome} code={result.error_code} steps_done='
             f'{result.steps_done} last_point={result.last_point} run_time_s='
-            f'{result.run_time:.2f} motion_time_s='
-            f'{result.motion_time:.2f} bag={result.bag_path} tasks={self.tasks_done} rss_mb='
+            f'{result.run_time:.2f} motion_time_s={result.motion_time:.2f} '
+            f'reconfiguration_time_s={result.reconfiguration_time:.2f} setpoint_violations='
+            f'{result.setpoint_violations} bag={result.bag_path} tasks={self.tasks_done} rss_mb='
             f'{psutil.Process().memory_info().rss / 2 ** 20:.1f} msg={result.error_msg!r}')
 
     def _run(self, goal_handle, result):
-        plan = goal_handle.request.plan
-        dt = 1.0 / float(goal_handle.request.rate or self.get_parameter('rate').value)
+        plan, p = goal_handle.request.plan, self.get_parameter
+        dt = 1.0 / float(goal_handle.request.rate or p('rate').value)
+        supports = [(s.x, s.y, s.z) for s in goal_handle.request.supports]
         task = X.prepare_task(self.problem, plan.robot_id,
                               layout_from_msg(plan, len(self.joint_names)),
                               [s.configuration.index for s in plan.steps], self.limits, dt,
-                              self.joint_kind)
+                              self.joint_kind, supports=supports,
+                              pulley_speed=p('pulley_speed').value,
+                              payout_slack=p('payout_slack').value)
         result.motion_time = task.motion.motion_time
         task_id = plan.task_id or f'task-{self.tasks_done}'
         with self._lock:
-            self._task_id, self.acks = task_id, {}
+            self._task_id, self.acks, self.violations = task_id, {}, []
             self._recorder = self._open_bag(task_id, plan, task.sequences)
             if self._recorder is not None:
                 result.bag_path = str(self._recorder.path.resolve())
                 self.get_logger().info(f'recording bag {result.bag_path}')
-        p = self.get_parameter
         session = X.ExecutionSession(task, GoalPort(self, goal_handle, task_id),
                                      X.ExecutionSettings(p('ack_timeout').value,
                                                          p('flush_period').value,
-                                                         p('marker_rate').value))
+                                                         p('marker_rate').value,
+                                                         p('support_timeout').value))
         try:
             session.run()
         finally:
             result.steps_done, result.last_point = session.steps_done, session.last_point
+            result.reconfiguration_time = session.reconfiguration_time
 
     def _open_bag(self, task_id: str, plan, sequences):
         if not self.get_parameter('record').value:
             return None
         topics = {p.topic_name: p.msg_type for p in self.pubs.values()}
         topics[self.sub_ack.topic_name] = ReconfigurationAck
+        topics[self.sub_violations.topic_name] = DiagnosticStatus
         return open_bag(self.get_parameter('bag_dir').value, task_id, topics, PL.bag_custom_data(
             self.problem, task_id, plan.robot_id, plan.map_id, plan.objective, self.frame_id,
             self.limits, self.joint_kind, sequences),

@@ -25,11 +25,13 @@ from rcdpr.execution import bag as B
 from rcdpr_msgs.action import ExecutePlan
 from rcdpr_msgs.msg import ReconfigurationAck
 from rclpy.time import Time
-from rcdpr_planner.executor_io import change_request, setpoint_msgs, trajectory_msg
+from rcdpr_planner.executor_io import move_request, setpoint_msgs, trajectory_msg
+from std_srvs.srv import Trigger
 
 F = ExecutePlan.Feedback
 STATES = {X.RECONFIGURING: F.STATE_RECONFIGURING, X.WAITING_ACK: F.STATE_WAITING_ACK,
-          X.MOVING: F.STATE_MOVING, X.PAUSED: F.STATE_PAUSED}
+          X.MOVING: F.STATE_MOVING, X.PAUSED: F.STATE_PAUSED,
+          X.SUPPORTING: F.STATE_SUPPORTING}
 
 
 class GoalPort:
@@ -40,6 +42,8 @@ class GoalPort:
         self.plan = goal_handle.request.plan
         self.ack_topic = node.sub_ack.topic_name
         self.fb = F()
+        self._positions: dict = {}             # step -> moves requested so far
+        self._support = None                   # future of the pending support confirmation
 
     def now_ns(self) -> int:
         return self.node.get_clock().now().nanoseconds
@@ -61,11 +65,36 @@ class GoalPort:
 
     def request_change(self, step: int, change, stamp_ns: int) -> None:
         node = self.node
-        one = None if change is None else (change.cable, change.before, change.after,
-                                           change.exit_points)
-        req = change_request(self.plan, step, self.task_id, self._time(stamp_ns), node.frame_id,
-                             one)
+        i = self._positions.get(step, 0)
+        self._positions[step] = i + (change is not None)
+        req = move_request(self.plan, step, self.task_id, self._time(stamp_ns), node.frame_id,
+                           change, i, len(self.plan.steps[step].changes))
         node.publish_recorded(B.TOPIC_REQUEST, req, stamp_ns)
+
+    def request_support(self, step: int, where: str) -> None:
+        node = self.node
+        cli = node.support_client
+        if not cli.service_is_ready():
+            node.get_logger().warn(f'step {step}: no {cli.srv_name} service (a cell controller '
+                                   f'or operator confirms that the platform is supported); '
+                                   f'waiting for one')
+        node.get_logger().info(f'step {step}: asking {cli.srv_name} to confirm that the '
+                               f'platform is supported {where}')
+        self._support = (step, None)
+
+    def wait_support(self, step: int, timeout: float):
+        cli = self.node.support_client
+        _, fut = self._support
+        if fut is None and cli.service_is_ready():
+            fut = cli.call_async(Trigger.Request())
+            self._support = (step, fut)
+        end = time.monotonic() + timeout
+        while time.monotonic() < end and not (fut is not None and fut.done()):
+            time.sleep(min(0.01, max(timeout, 0.0)))
+        if fut is None or not fut.done():
+            return None
+        res = fut.result()
+        return None if res is None else X.Ack(bool(res.success), res.message)
 
     def wait_ack(self, step: int, cable: int, timeout: float):
         node = self.node

@@ -11,13 +11,14 @@
 # WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
 # See the License for the specific language governing permissions and
 # limitations under the License.
-"""Simulated pulley controllers: acknowledge reconfiguration requests after a delay.
+"""Simulated pulley controllers: carry out each exit-point move in its expected duration, ack.
 
-Subscribes to ``rcdpr/exit_point_changes`` (reliable, transient-local: a driver started late
-still receives the pending request) and, ``delay`` seconds after a request for a (task, step)
-it has not handled yet, publishes a ``ReconfigurationAck`` on ``rcdpr/reconfiguration_done``.
-The executor sends one exit-point change per request; the ack names its cable (``cable`` = the
-(0-based) cable of a request with exactly one change, else ``WHOLE_STEP``).
+Subscribes to ``rcdpr/exit_point_changes`` (``ExitPointMove``; reliable, transient-local: a
+driver started late still receives the pending request) and, for a move it has not handled yet,
+publishes a ``ReconfigurationAck`` on ``rcdpr/reconfiguration_done`` after the move's
+``expected_duration`` times ``time_scale`` plus ``delay`` (a request without a move,
+``position == NO_CHANGE``, takes ``delay``). The ack names the move's cable (``WHOLE_STEP`` for
+a request without a move).
 ``behaviour`` makes it fail (``success = false`` with ``fail_message``) or stay silent, from
 step ``from_step`` on — for the executor's reliability tests.
 """
@@ -26,7 +27,7 @@ from __future__ import annotations
 
 import threading
 
-from rcdpr_msgs.msg import ReconfigurationAck, ReconfigurationPlan
+from rcdpr_msgs.msg import ExitPointMove, ReconfigurationAck
 from rcdpr_feasibility.parameters import declare
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -46,8 +47,11 @@ class SimPulleyDriver(Node):
 
     def __init__(self, **kwargs):
         super().__init__('rcdpr_sim_pulley_driver', **kwargs)
-        declare(self, 'delay', 0.2, 'time one reconfiguration request takes [s]',
-                range=(0.0, 3600.0), read_only=False)
+        declare(self, 'delay', 0.2, 'time added to every request: the whole time of a '
+                'request without a move [s]', range=(0.0, 3600.0), read_only=False)
+        declare(self, 'time_scale', 1.0, 'factor on a move\'s expected_duration (1 = the pulley '
+                'travels at the executor\'s pulley_speed) [-]', range=(0.0, 100.0),
+                read_only=False)
         declare(self, 'behaviour', 'ack', 'ack | fail | silent, from step from_step on [-]',
                 constraints='one of ack, fail, silent')
         declare(self, 'from_step', 0, 'first step (0-based) the behaviour applies to; earlier '
@@ -62,35 +66,36 @@ class SimPulleyDriver(Node):
         self._timers: list = []
         self.n_requests = 0
         self.pub = self.create_publisher(ReconfigurationAck, 'rcdpr/reconfiguration_done', ACKS)
-        self.sub = self.create_subscription(ReconfigurationPlan, 'rcdpr/exit_point_changes',
+        self.sub = self.create_subscription(ExitPointMove, 'rcdpr/exit_point_changes',
                                             self._on_request, LATCHED)
         self.get_logger().info(f'sim pulley driver ready (behaviour {self.behaviour}, delay '
                                f'{self.get_parameter("delay").value} s)')
 
-    def _on_request(self, req: ReconfigurationPlan):
-        if not req.steps:
-            self.get_logger().warn('empty reconfiguration request ignored')
-            return
-        step = len(req.steps) - 1
+    def _on_request(self, req: ExitPointMove):
+        step = int(req.step)
+        move = req.position != ExitPointMove.NO_CHANGE
         # the stamp tells a re-delivered request (late join, same message) from a new task
         # that reuses a task id
-        key = (req.task_id, step, req.header.stamp.sec, req.header.stamp.nanosec)
+        key = (req.task_id, step, req.position, req.header.stamp.sec, req.header.stamp.nanosec)
         with self._lock:
             if key in self._handled:
                 return
             self._handled.add(key)
             self.n_requests += 1
-        changes = req.steps[-1].changes
+        expected = req.expected_duration.sec + 1e-9 * req.expected_duration.nanosec
+        f, t = req.from_position, req.to_position
         self.get_logger().info(
-            f'request task={req.task_id} step={step} changes={len(changes)} '
-            + ' '.join(f'cable{c.cable}:({c.from_position.x:.2f},{c.from_position.y:.2f},'
-                       f'{c.from_position.z:.2f})->({c.to_position.x:.2f},'
-                       f'{c.to_position.y:.2f},{c.to_position.z:.2f})' for c in changes))
+            f'request task={req.task_id} step={step} '
+            + (f'move {req.position + 1}/{req.n_moves} cable{req.cable}:({f.x:.2f},{f.y:.2f},'
+               f'{f.z:.2f})->({t.x:.2f},{t.y:.2f},{t.z:.2f}) expected {expected:.2f} s '
+               f'supported={req.platform_supported}' if move else 'no move (configuration '
+               f'{req.configuration.index})'))
         mode = self.behaviour if step >= self.get_parameter('from_step').value else 'ack'
         if mode == 'silent':
             self.get_logger().info(f'staying silent on step {step}')
             return
-        delay = float(self.get_parameter('delay').value)
+        delay = float(self.get_parameter('delay').value) + (
+            expected * float(self.get_parameter('time_scale').value) if move else 0.0)
 
         def fire():
             timer.cancel()                                   # one shot
@@ -101,7 +106,7 @@ class SimPulleyDriver(Node):
             ack.header.stamp = self.get_clock().now().to_msg()
             ack.header.frame_id = req.header.frame_id
             ack.task_id, ack.step = req.task_id, step
-            ack.cable = int(changes[0].cable) if len(changes) == 1 else ack.WHOLE_STEP
+            ack.cable = int(req.cable) if move else ack.WHOLE_STEP
             ack.success = mode == 'ack'
             ack.message = '' if ack.success else self.get_parameter('fail_message').value
             self.pub.publish(ack)

@@ -15,27 +15,34 @@
 
 Subscribes to ``rcdpr/cable_states`` (JointState: position = cable length [m] or motor-side drum
 angle [rad] (parameter ``joint_kind``), velocity, effort = tension [N]), ``rcdpr/platform_pose``,
-``rcdpr/cable_trajectory`` (JointTrajectory, one per step) and the latched
-``rcdpr/exit_point_changes`` (the exit points in use are those of the request's last step).
+``rcdpr/cable_trajectory`` (JointTrajectory, one per step and one per winch ramp of a pulley
+move) and the latched ``rcdpr/exit_point_changes`` (``ExitPointMove``: the exit points in use
+after the move are its ``configuration``'s).
 
 * **Kinematics**: for every joint state it recomputes the cable lengths from the pose with the
   same stamp and the current exit points (:func:`rcdpr.constraints.statics.cable_geometry`,
-  paper §2.1) and counts mismatches larger than ``tolerance``; also tensions outside the
-  robot's bounds (eq. 5).
+  paper §2.1) and counts mismatches larger than ``tolerance``. While the platform rests (the
+  pose equals the previous one) one cable may be longer than taut: the slack cable of a pulley
+  move (:mod:`rcdpr.execution.pulley_move`); no cable may ever be shorter. Also tensions outside
+  the robot's bounds (eq. 5).
 * **Limits, at every controller tick** (:class:`rcdpr.execution.setpoint_check.SetpointChecker`):
   reported cable speeds, the mean speed and acceleration since the previous tick against the
-  winch limits, non-finite set-points; every point of every JointTrajectory likewise.
-  Differences restart at every exit-point change request (the platform is at rest and the
-  pulley moves; the executor streams the new configuration only after the acknowledgement).
-  The limits default to the robot's (``rcdpr.execution.motion.MotionLimits.from_problem``:
-  speed from the motor's nominal speed, gearbox and drum; acceleration its documented default),
-  overridable by the parameters ``cable_speed_limit`` / ``cable_accel_limit``.
+  winch limits, non-finite set-points, and **jumps**: a step of any cable between consecutive
+  set-points above ``v_max * tick + jump_tolerance`` (``tick`` = 1 / ``stream_rate``, or the
+  median stamp interval), never restarted across a reconfiguration; every point of every
+  JointTrajectory likewise. The limits default to the robot's
+  (``rcdpr.execution.motion.MotionLimits.from_problem``: speed from the motor's nominal speed,
+  gearbox and drum; acceleration its documented default), overridable by the parameters
+  ``cable_speed_limit`` / ``cable_accel_limit``.
+* Every violation is logged and published on ``rcdpr/setpoint_violations``
+  (``diagnostic_msgs/DiagnosticStatus``, level ERROR, ``values``: kind, stamp); the executor
+  reports their count and the first one in the task result.
 
 Logs one line every ``report_period`` and at exit, read by the demo and the executor tests::
 
     winch stats: checked=N mismatches=M max_error_m=E tension_violations=T unmatched=U \
 ticks=K speed_violations=S accel_violations=A nonfinite=F max_speed_mps=V max_accel_mps2=W \
-trajectory_points=P trajectory_violations=Q
+trajectory_points=P trajectory_violations=Q jumps=J max_step_m=X
 """
 
 from __future__ import annotations
@@ -43,6 +50,7 @@ from __future__ import annotations
 import math
 import threading
 
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 import numpy as np
 from rcdpr.execution.motion import MotionLimits
@@ -52,7 +60,7 @@ from rcdpr.rotations import quaternion_to_matrix
 from rcdpr.constraints.statics import cable_geometry
 from rcdpr.errors import ProblemError
 from rcdpr_feasibility.parameters import declare
-from rcdpr_msgs.msg import ReconfigurationPlan
+from rcdpr_msgs.msg import ExitPointMove
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -79,6 +87,19 @@ def pose_rotation(o) -> np.ndarray:
         return np.full((3, 3), np.nan)
 
 
+def kinematic_error(lengths, taut, at_rest: bool) -> float:
+    """Largest deviation [m] of set-point ``lengths`` (m,) from the ``taut`` lengths (m,); at
+    rest the one longest excess is exempt (a slack cable whose pulley moves), a cable shorter
+    than taut never is.
+    """
+    d = np.asarray(lengths, float) - np.asarray(taut, float)
+    if not np.isfinite(d).all():
+        return math.inf
+    if at_rest and d.size:
+        d = np.delete(d, int(np.argmax(d))) if d.max() > 0 else d
+    return float(np.max(np.abs(d), initial=0.0))
+
+
 class SimWinchDriver(Node):
     """Checks every JointState against the inverse kinematics of the matching pose."""
 
@@ -96,6 +117,10 @@ class SimWinchDriver(Node):
                 'robot default of rcdpr.execution.motion', range=(0.0, 10000.0))
         declare(self, 'limit_tolerance', 1e-3, 'relative excess over a limit tolerated before '
                 'a tick counts as a violation [-]', range=(0.0, 1.0), read_only=False)
+        declare(self, 'stream_rate', 0.0, 'nominal rate of the set-point stream for the jump '
+                'test [Hz]; 0 = the median interval of the stamps', range=(0.0, 100000.0))
+        declare(self, 'jump_tolerance', 1e-3, 'set-point step tolerated above cable speed limit '
+                'x tick [m]', range=(0.0, 10.0))
         declare(self, 'joint_kind', 'length', 'meaning of JointState.position: "length" (cable '
                 'length [m]) or "drum_angle" (motor-side angle rho_R l / r_W [rad]) [-]',
                 constraints='one of length, drum_angle')
@@ -116,18 +141,25 @@ class SimWinchDriver(Node):
         else:
             raise ValueError(f'joint_kind must be "length" or "drum_angle" (with motor data), '
                              f'got {self.kind!r}')
+        rate = float(self.get_parameter('stream_rate').value)
         self.limits = SetpointChecker(limits.cable_speed, limits.cable_accel,
-                                      float(self.get_parameter('limit_tolerance').value))
+                                      float(self.get_parameter('limit_tolerance').value),
+                                      tick=1.0 / rate if rate > 0 else None,
+                                      jump_tolerance=float(
+                                          self.get_parameter('jump_tolerance').value))
+        self._reported = 0                     # violation events published so far
         self._lock = threading.Lock()
         self._exit_points = None
         self._previous = None
-        self._config = 0                       # counts requests: differences restart there
+        self._last_pose = None                 # the previous pose: at rest when equal
         self._poses: dict = {}                 # stamp ns -> (position (3,), rotation (3, 3))
         self._pending: dict = {}               # stamp ns -> JointState waiting for its pose
         self.checked = self.mismatches = self.tension_violations = self.unmatched = 0
         self.max_error = 0.0
-        self.create_subscription(ReconfigurationPlan, 'rcdpr/exit_point_changes',
+        self.create_subscription(ExitPointMove, 'rcdpr/exit_point_changes',
                                  self._on_request, LATCHED)
+        self.pub_violations = self.create_publisher(DiagnosticStatus,
+                                                    'rcdpr/setpoint_violations', COMMANDS)
         self._streams = [
             self.create_subscription(PoseStamped, 'rcdpr/platform_pose', self._on_pose, COMMANDS),
             self.create_subscription(JointState, 'rcdpr/cable_states', self._on_joints, COMMANDS)]
@@ -152,18 +184,19 @@ class SimWinchDriver(Node):
     def _ns(header) -> int:
         return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 
-    def _on_request(self, req: ReconfigurationPlan):
-        if not req.steps:
+    def _on_request(self, req: ExitPointMove):
+        if len(req.configuration.exit_points) != self.m:
+            self.get_logger().warn(f'exit-point move with {len(req.configuration.exit_points)} '
+                                   f'exit points ignored ({self.m} cables)')
             return
         ep = np.zeros((self.m, 3))
-        for e in req.steps[-1].configuration.exit_points:
+        for e in req.configuration.exit_points:
             ep[int(e.cable)] = (e.position.x, e.position.y, e.position.z)
         with self._lock:
-            # keep the previous configuration: poses of the last step may still be queued
-            # behind the new request (two topics are not ordered with respect to each other)
+            # keep the previous configuration: set-points of the pay-out (at the old exit
+            # point) may still be queued behind the request (topics are not ordered)
             self._previous = self._exit_points
             self._exit_points = ep
-            self._config += 1
 
     def _on_pose(self, msg: PoseStamped):
         p, o = msg.pose.position, msg.pose.orientation
@@ -200,12 +233,19 @@ class SimWinchDriver(Node):
         with self._lock:
             ok = self.limits.tick(key * 1e-9, np.asarray(msg.position) * self.joint_to_length,
                                   np.asarray(msg.velocity) * self.joint_to_length,
-                                  msg.effort, segment=self._config)
+                                  msg.effort)
+            events = self.limits.stats.events[self._reported:]
+            self._reported = len(self.limits.stats.events)
         if not ok:
             self.get_logger().warn(f'set-point violation: {self.limits.stats.events[-1]}'
                                    if self.limits.stats.events else
                                    f'non-finite set-point at stamp {key}',
                                    throttle_duration_sec=1.0)
+            for text in events or [f'non-finite set-point at stamp {key}']:
+                self.pub_violations.publish(DiagnosticStatus(
+                    level=DiagnosticStatus.ERROR, name=self.get_fully_qualified_name(),
+                    message=text, hardware_id='cable_states',
+                    values=[KeyValue(key='stamp_ns', value=str(key))]))
         with self._lock:
             if key not in self._poses:
                 self._pending[key] = msg          # pose not arrived yet (other topic)
@@ -227,7 +267,11 @@ class SimWinchDriver(Node):
             self.unmatched += 1
             return
         lengths = np.asarray(msg.position) * self.joint_to_length
-        err = min(float(np.max(np.abs(lengths - cable_geometry(ep, t, rot, self.anchors).length)))
+        with self._lock:
+            rest = self._last_pose is not None and np.array_equal(self._last_pose[0], t) \
+                and np.array_equal(self._last_pose[1], rot)
+            self._last_pose = (t, rot)
+        err = min(kinematic_error(lengths, cable_geometry(ep, t, rot, self.anchors).length, rest)
                   for ep in candidates)
         err = err if math.isfinite(err) else math.inf
         tau = np.asarray(msg.effort, dtype=float)

@@ -58,7 +58,8 @@ class ExecutionError(RcdprError):
 
 class AckTimeout(ExecutionError):
     """No acknowledgement of an exit-point change within the ack timeout (the pulley did not
-    move)."""
+    move).
+    """
 
 
 class ReconfigurationFailed(ExecutionError):
