@@ -234,8 +234,10 @@ class SimWinchDriver(Node):
             ok = self.limits.tick(key * 1e-9, np.asarray(msg.position) * self.joint_to_length,
                                   np.asarray(msg.velocity) * self.joint_to_length,
                                   msg.effort)
-            events = self.limits.stats.events[self._reported:]
-            self._reported = len(self.limits.stats.events)
+            st = self.limits.stats
+            events = list(st.recent)[-min(st.flagged - self._reported, len(st.recent)):] \
+                if st.flagged > self._reported else []
+            self._reported = st.flagged
         if not ok:
             self.get_logger().warn(f'set-point violation: {self.limits.stats.events[-1]}'
                                    if self.limits.stats.events else

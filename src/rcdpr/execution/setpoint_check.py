@@ -46,7 +46,9 @@ import numpy as np
 
 @dataclass
 class SetpointStats:
-    """Counters of :class:`SetpointChecker` (what the winch driver logs)."""
+    """Counters of :class:`SetpointChecker` (what the winch driver logs): ``events`` keeps the
+    first ``max_events`` violation texts, ``recent`` the last 20, ``flagged`` counts them all.
+    """
 
     ticks: int = 0
     speed_violations: int = 0
@@ -60,6 +62,8 @@ class SetpointStats:
     max_step: float = 0.0
     first_violation: Optional[str] = None
     events: list = field(default_factory=list)
+    flagged: int = 0
+    recent: deque = field(default_factory=lambda: deque(maxlen=20))
 
     def line(self) -> str:
         """``key=value`` summary (the winch driver's ``setpoint stats`` log line)."""
@@ -137,6 +141,8 @@ class SetpointChecker:
             self.stats.accel_violations += 1
         elif kind == "trajectory":
             self.stats.trajectory_violations += 1
+        self.stats.flagged += 1
+        self.stats.recent.append(where)
         if self.stats.first_violation is None:
             self.stats.first_violation = where
         if len(self.stats.events) < self.max_events:
