@@ -440,7 +440,16 @@ def test_report_panels_have_cable_and_limit_lines(tmp_path):
     assert len(out["lines"]) == 1 and [ln.get_ydata()[0] for ln in out["limits"]] == [0.5]
     # poses 0.1 m and 20 ms apart inside a step: 5 m/s between consecutive poses
     np.testing.assert_allclose(out["lines"][0].get_ydata()[:3], 0.1 / 0.02)
-    assert len(out["spans"]) == len(rec.requests) == 5
+    # per move: pay-out before its request, travel to the ack, take-up after it
+    assert len(_gid(out["spans"], "travel")) == len(rec.requests) == 5
+    pays, takes = _gid(out["spans"], "payout"), _gid(out["spans"], "takeup")
+    assert len(pays) == len(takes) == 4
+    from rcdpr.execution.pulley_move import WinchRamp
+    moves = [r for r in rec.requests if r["move"] is not None]
+    t_pay = WinchRamp(2.0, 2.5, 2.36, 4.0).duration           # the test bag's lengths, limits
+    for span, r in zip(pays, moves):
+        x0, x1 = span.get_x(), span.get_x() + span.get_width()          # a Rectangle
+        assert x0 == pytest.approx(r["t"] - t_pay) and x1 == pytest.approx(r["t"])
     plt.close(fig)
     fig, ax = _axes()
     out = BR.plot_sequence(ax, rec)

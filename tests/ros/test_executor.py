@@ -69,6 +69,26 @@ def expected(plan, rate, problem=None):
     return PL.task_setpoints(problem, lay, MotionLimits.from_problem(problem), 1.0 / rate)
 
 
+def expected_stream(plan, rate, problem=None):
+    """The task the executor prepares for a (decoded) plan at ``rate`` (no supports declared)
+    and ``[(step, StepSetpoints)]`` in the order it streams them (test_execution_session)."""
+    from rcdpr.app import execution as X
+    from test_execution_session import streamed
+
+    problem = problem or load_problem(CASE)
+    pos = [(p.position.x, p.position.y, p.position.z) for p in plan.path_poses]
+    quat = [(p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w)
+            for p in plan.path_poses]
+    steps = [(s.first_point, s.last_point, [e.cable for e in s.configuration.exit_points],
+              [(e.position.x, e.position.y, e.position.z) for e in s.configuration.exit_points])
+             for s in plan.steps]
+    lay = PL.layout_plan(pos, quat, steps, len(plan.point_configuration), 8)
+    task = X.prepare_task(problem, plan.robot_id, lay,
+                          [s.configuration.index for s in plan.steps],
+                          MotionLimits.from_problem(problem), 1.0 / rate)
+    return task, streamed(task)
+
+
 def moved(plan, k):
     return len(plan.steps[k].changes) if k else 0
 
@@ -85,7 +105,7 @@ def test_executes_plan_records_bag_and_winch_agrees(procs, tmp_path):
     assert res["status"] == 4 and res["error_code"] == 0, res            # SUCCEEDED
     assert res["steps_done"] == 3 and res["last_point"] == 14
     assert res["poses_after_result"] == 0
-    assert res["feedback_states"] == [0, 1, 2]
+    assert res["feedback_states"] == [0, 1, 2, 4]           # 4: SUPPORTING (asked at the hand-over)
     # RViz markers: structure (20 tubes of the case, each a cylinder and two end caps) and their
     # labels, path, exit points, cables, platform and the current configuration; the latched
     # last array names the last step
@@ -105,84 +125,112 @@ def test_executes_plan_records_bag_and_winch_agrees(procs, tmp_path):
     assert float(cd["rcdpr.drum_radius"]) == 0.075 and float(cd["rcdpr.gearbox_ratio"]) == 10
     plans = contents.on(B.TOPIC_PLAN)
     plan = plans[0].decode()
-    motion, sps = expected(plan, 50.0)
+    task, blocks = expected_stream(plan, 50.0)
     # the run time covers the planned motion and the reconfigurations
-    assert res["motion_time"] == pytest.approx(motion.motion_time)
-    assert res["run_time"] >= res["motion_time"]
+    assert res["motion_time"] == pytest.approx(task.motion.motion_time)
+    assert res["run_time"] >= res["motion_time"] + res["reconfiguration_time"] - 0.1
+    recs = [r for r in task.reconfigurations if r is not None]
+    assert res["reconfiguration_time"] >= sum(r.planned_time for r in recs) - 1e-6
+    # the cell was asked to confirm a support before every reconfiguration that needs one
+    need = [r.step for r in recs if r.supported]
+    assert len(res["support_asked"]) == len(need)
     reqs = [m.decode() for m in contents.on(B.TOPIC_REQUEST)]
     acks = [m.decode() for m in contents.on(B.TOPIC_ACK)]
     poses = contents.on(B.TOPIC_POSE)
     joints = contents.on(B.TOPIC_JOINTS)
     trajs = [m.decode() for m in contents.on("/rcdpr/cable_trajectory")]
-    n = [len(sp.samples) for sp in sps]
+    n = [len(sp.samples) for _, sp in blocks]
     assert res["poses"] == sum(n) and len(poses) == len(joints) == sum(n)
-    # one request and one ack per exit-point change (step 0: confirm the configuration)
-    n_req = [max(moved(plan, k), 1) for k in range(3)]
-    assert (len(plans), len(reqs), len(acks), len(trajs)) == (1, sum(n_req), sum(n_req), 3)
-    assert [len(r.steps) - 1 for r in reqs] == [k for k in range(3) for _ in range(n_req[k])]
-    assert all(len(r.steps[-1].changes) == (1 if len(r.steps) > 1 else 0) for r in reqs)
-    for k in (1, 2):                          # every moved cable exactly once, acked by cable
-        rk = [r for r in reqs if len(r.steps) - 1 == k]
-        assert sorted(r.steps[-1].changes[0].cable for r in rk) == sorted(
-            c.cable for c in plan.steps[k].changes)
-        assert [a.cable for a in acks if a.step == k] == [r.steps[-1].changes[0].cable for r in rk]
+    # one ExitPointMove and one ack per pulley move, in the safe order (step 0: confirm the
+    # configuration), with the lengths and duration of the move
+    moves = [mv for r in recs for mv in r.moves]
+    assert (len(plans), len(reqs), len(acks), len(trajs)) == (1, 1 + len(moves),
+                                                             1 + len(moves), len(blocks))
+    assert reqs[0].step == 0 and reqs[0].position == reqs[0].NO_CHANGE
+    for r, mv in zip(reqs[1:], moves):
+        assert (r.step, r.position, r.cable) == (mv.step, mv.position, mv.cable)
+        assert r.n_moves == len(plan.steps[mv.step].changes)
+        assert (r.length_before, r.length_payout, r.length_after) == pytest.approx(
+            (mv.length_before, mv.length_payout, mv.length_after))
+        d = r.expected_duration
+        assert d.sec + 1e-9 * d.nanosec == pytest.approx(mv.travel_time, abs=1e-9)
+        assert r.platform_supported == (mv.step in need)
+        after = {e.cable: (e.position.x, e.position.y, e.position.z)
+                 for e in r.configuration.exit_points}
+        np.testing.assert_allclose(after[mv.cable], mv.exit_to)
+    assert [(a.step, a.cable) for a in acks] == [(0, 255)] + [(mv.step, mv.cable)
+                                                             for mv in moves]
     assert all(a.success for a in acks)
-    # order in time: plan < requests of k < acks of k < poses of step k < requests of k + 1
-    t_req = [m.timestamp for m in contents.on(B.TOPIC_REQUEST)]
-    t_ack = [m.timestamp for m in contents.on(B.TOPIC_ACK)]
+    # order in time: the pay-out is streamed before its request, the take-up after its ack
+    t_req = [m.timestamp for m in contents.on(B.TOPIC_REQUEST)][1:]
+    t_ack = [m.timestamp for m in contents.on(B.TOPIC_ACK)][1:]
     t_pose = np.array([m.timestamp for m in poses])
     first = np.r_[0, np.cumsum(n)[:-1]]
-    last_req = np.cumsum(n_req) - 1
-    assert plans[0].timestamp <= t_req[0]
-    for k in range(3):
-        assert t_req[last_req[k]] <= t_ack[last_req[k]] <= t_pose[first[k]]
-        if k < 2:
-            assert t_pose[first[k] + n[k] - 1] <= t_req[last_req[k] + 1]
-    assert np.all(np.diff(t_pose) > 0)
+    ramp_blocks = [(i, sp) for i, (_, sp) in enumerate(blocks)
+                   for r in recs for pay, take in r.ramps if sp is pay or sp is take]
+    pay_i = [i for i, (_, sp) in enumerate(blocks) for r in recs for pay, _ in r.ramps
+             if sp is pay]
+    for i, tr, ta in zip(pay_i, t_req, t_ack):
+        assert t_pose[first[i] + n[i] - 1] <= tr <= ta <= t_pose[first[i + 1]]
+    assert plans[0].timestamp <= t_pose[0] and np.all(np.diff(t_pose) > 0)
     # bag timestamps are the header stamps; pose and joint state of a sample share the stamp
     dp = [m.decode() for m in poses]
     dj = [m.decode() for m in joints]
     assert [ns(p.header) for p in dp] == list(t_pose)
     assert list(t_pose) == res["pose_stamps"]       # what a subscriber in another process got
     assert [ns(j.header) for j in dj] == [ns(p.header) for p in dp]
-    # the streamed set-points are the motion module's samples, in order
+    # the streamed set-points are the samples of the steps, ramps and detours, in order
     pos = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in dp])
-    np.testing.assert_allclose(pos, np.vstack([sp.samples.position for sp in sps]), atol=1e-12)
+    np.testing.assert_allclose(pos, np.vstack([sp.samples.position for _, sp in blocks]),
+                               atol=1e-12)
     lengths = np.array([j.position for j in dj])
     vel = np.array([j.velocity for j in dj])
-    np.testing.assert_allclose(vel, np.vstack([sp.samples.cable_velocity for sp in sps]),
+    np.testing.assert_allclose(lengths, np.vstack([sp.samples.length for _, sp in blocks]),
                                atol=1e-12)
-    # lengths vs the kinematics recomputed here from the recorded pose and the step's exit
-    # points; tensions vs the min-norm distribution there
+    np.testing.assert_allclose(vel, np.vstack([sp.samples.cable_velocity for _, sp in blocks]),
+                               atol=1e-12)
+    # continuous: no cable steps more than v_max x tick between consecutive set-points
+    v_max = float(cd["rcdpr.cable_speed_limit"])
+    assert np.abs(np.diff(lengths, axis=0)).max() <= v_max / 50.0 + 1e-9
+    # on the path: lengths vs the kinematics recomputed here from the recorded pose and the
+    # step's exit points; tensions vs the min-norm distribution there; ramps carry no tension
     problem = load_problem(CASE)
-    step_of = np.repeat(np.arange(3), n)
-    ep = np.array([[[e.position.x, e.position.y, e.position.z]
-                    for e in sorted(plan.steps[k].configuration.exit_points,
-                                    key=lambda e: e.cable)] for k in step_of])
-    ref = cable_geometry(ep, pos, np.eye(3), problem.robot.anchors).length
-    np.testing.assert_allclose(lengths, ref, rtol=0, atol=1e-12)
+    ramp_rows = np.zeros(len(dp), bool)
+    for i, _ in ramp_blocks:
+        ramp_rows[first[i]:first[i] + n[i]] = True
+    assert all(len(dj[j].effort) == 0 for j in np.flatnonzero(ramp_rows))
+    for i, (k, sp) in enumerate(blocks):
+        if any(sp is x for x in task.setpoints):
+            sel = slice(first[i], first[i] + n[i])
+            ep = np.broadcast_to(task.layout.step_exit_points[k], (n[i], 8, 3))
+            ref = cable_geometry(ep, pos[sel], np.eye(3), problem.robot.anchors).length
+            np.testing.assert_allclose(lengths[sel], ref, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(np.array([dj[j].effort for j in range(first[i],
+                                                                             first[i] + n[i])]),
+                                       cable_states(problem, ep, pos[sel]).tensions)
     assert all(list(j.name) == [f"cable_{i}" for i in range(8)] for j in dj)
-    tens = np.array([j.effort for j in dj])
-    np.testing.assert_allclose(tens, cable_states(problem, ep, pos).tensions)
-    # limits at every tick; at rest at both ends of every step (the reconfigurations)
-    assert np.abs(vel).max() <= float(cd["rcdpr.cable_speed_limit"])
-    for k in range(3):
-        assert np.all(vel[first[k]] == 0) and np.all(vel[first[k] + n[k] - 1] == 0)
-    # the trajectories: every sample, times from the step start, at rest at the end
-    for k, tr in enumerate(trajs):
-        assert list(tr.joint_names) == [f"cable_{i}" for i in range(8)]
-        assert len(tr.points) == n[k]
+    # limits at every tick; at rest at both ends of every block
+    assert np.abs(vel).max() <= v_max
+    for i in range(len(blocks)):
+        assert np.all(vel[first[i]] == 0) and np.all(vel[first[i] + n[i] - 1] == 0)
+    # the trajectories: one per block, every sample, times from its start, at rest at the end
+    for i, tr in enumerate(trajs):
+        s = blocks[i][1].samples
+        assert list(tr.joint_names) == [f"cable_{c}" for c in range(8)]
+        assert len(tr.points) == n[i]
         t = [p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in tr.points]
-        np.testing.assert_allclose(t, sps[k].samples.time - sps[k].samples.time[0], atol=1e-9)
-        np.testing.assert_allclose([p.accelerations for p in tr.points],
-                                   sps[k].samples.cable_acceleration, atol=1e-12)
+        np.testing.assert_allclose(t, s.time - s.time[0], atol=1e-9)
+        np.testing.assert_allclose([p.accelerations for p in tr.points], s.cable_acceleration,
+                                   atol=1e-12)
         assert np.all(np.array(tr.points[-1].velocities) == 0)
-    # the winch driver checked every joint state against its own kinematics
+    # the winch driver checked every joint state: no mismatch, no jump, nothing reported
     deadline = time.monotonic() + 10
     while f"checked={sum(n)}" not in procs.log("winch") and time.monotonic() < deadline:
         time.sleep(0.1)
     stats = [ln for ln in procs.log("winch").splitlines() if f"checked={sum(n)}" in ln]
     assert stats and "mismatches=0" in stats[-1], procs.log("winch")
+    assert " jumps=0 " in stats[-1] and "speed_violations=0" in stats[-1], stats[-1]
+    assert res["setpoint_violations"] == 0 and res["setpoint_report"] == ""
 
 
 def _joints(contents):

@@ -1,11 +1,15 @@
 """PNG report of an executed task from its bag: motion against the limits, reconfigurations.
 
-One figure, six panels over the time since the first message, reconfiguration spans (request
--> acknowledgement) shaded in every panel:
+One figure, six panels over the time since the first message, reconfiguration spans shaded
+in every panel: per pulley move (``ExitPointMove``) the winch pay-out before the request, the
+pulley travel from request to acknowledgement and the take-up after it (the ramp durations from
+the recorded lengths and limits, :class:`rcdpr.execution.pulley_move.WinchRamp`); older bags:
+request -> acknowledgement:
 
 1. platform speed [m/s] (finite differences of the streamed poses) and its limit — the
    platform is at rest during every reconfiguration;
-2. cable lengths [m] (or drum angles [rad]);
+2. cable lengths [m] (or drum angles [rad]), the pay-out / take-up ramps of each move shaded
+   and labelled with the moving cable;
 3. cable tensions [N];
 4. cable speeds [m/s] (``JointState.velocity``) with the ``+-`` speed limit;
 5. cable accelerations [m/s^2] (from the recorded JointTrajectory, else finite differences
@@ -37,18 +41,49 @@ def _note(ax, text: str) -> None:
             color="gray")
 
 
-def _spans(ax, rec: TaskRecord, labels: bool = False) -> list:
-    """Shade every request -> acknowledgement span (failed ones red); label each step once."""
+def move_phases(rec: TaskRecord, r: dict) -> list:
+    """``[(t0, t1, phase)]`` [s] of one request: ``payout`` (before the request), ``travel``
+    (request -> ack, or to the end of the record without an ack) and ``takeup`` (after the
+    ack) for an ``ExitPointMove`` with the limits recorded, else only the request span.
+    """
+    from rcdpr.execution.pulley_move import WinchRamp
+
+    t1 = r["t_ack"] if r["t_ack"] is not None else (
+        rec.t_joint[-1] if len(rec.t_joint) else r["t"])
+    out = [(r["t"], max(t1, r["t"]), "travel")]
+    mv, v, a = r.get("move"), rec.limits.get("cable_speed"), rec.limits.get("cable_accel")
+    if mv is not None and v and a:
+        pay = WinchRamp(mv["length_before"], mv["length_payout"], v, a).duration
+        out.insert(0, (r["t"] - pay, r["t"], "payout"))
+        if r["t_ack"] is not None and r["success"] is not False:
+            take = WinchRamp(mv["length_payout"], mv["length_after"], v, a).duration
+            out.append((t1, t1 + take, "takeup"))
+    return out
+
+
+#: colour of each phase of a pulley move
+PHASE_COLOURS = {"payout": "tab:purple", "travel": "tab:orange", "takeup": "tab:purple"}
+
+
+def _spans(ax, rec: TaskRecord, labels: bool = False, ramps: bool = False) -> list:
+    """Shade every pulley move (failed ones red); label each step once; ``ramps``: also name
+    the moving cable on its pay-out and take-up spans.
+    """
     out = []
     changes: dict = {}
     for r in rec.requests:
         changes[r["step"]] = changes.get(r["step"], 0) + r["n_changes"]
     for r in rec.requests:
-        t1 = r["t_ack"] if r["t_ack"] is not None else (
-            rec.t_joint[-1] if len(rec.t_joint) else r["t"])
         ok = r["success"] is not False
-        out.append(ax.axvspan(r["t"], max(t1, r["t"]), color="tab:orange" if ok else "tab:red",
-                              alpha=0.25, lw=0))
+        for t0, t1, phase in move_phases(rec, r):
+            span = ax.axvspan(t0, t1, color=PHASE_COLOURS[phase] if ok else "tab:red",
+                              alpha=0.25 if phase == "travel" else 0.15, lw=0)
+            span.set_gid(phase)
+            out.append(span)
+            if ramps and phase != "travel" and r["cables"]:
+                ax.text(0.5 * (t0 + t1), 0.02, f"{'out' if phase == 'payout' else 'in'} "
+                        f"{r['cables'][0]}", fontsize=5, ha="center", color="tab:purple",
+                        transform=ax.get_xaxis_transform())
         n = changes.pop(r["step"], None)                  # None: step already labelled
         if labels and n is not None:
             ax.text(r["t"], 0.97 - 0.09 * (r["step"] % 3),
@@ -102,17 +137,21 @@ def plot_platform_speed(ax, rec: TaskRecord) -> dict:
         ln = ax.axhline(lim, color="black", ls="--", lw=1.0, label=f"limit {lim:.3g} m/s")
         ln.set_gid("limit")
         out["limits"] = [ln]
-    ax.fill_between([], [], color="tab:orange", alpha=0.25, label="reconfiguring (request -> ack)")
+    ax.fill_between([], [], color="tab:orange", alpha=0.25, label="pulley travel (request -> ack)")
+    ax.fill_between([], [], color="tab:purple", alpha=0.15,
+                    label="winch pay-out / take-up of the moving cable")
     ax.set_ylabel("platform speed [m/s]")
     ax.set_title("platform speed (finite differences of rcdpr/platform_pose) and reconfigurations")
     _legend(ax)
     return out
 
 
-def plot_cable_series(ax, rec: TaskRecord, data, unit: str, title: str) -> dict:
-    """Panels 2/3: one line per cable over time."""
-    out = {"spans": _spans(ax, rec), "lines": _cable_lines(ax, rec.t_joint, data,
-                                                           rec.cable_names)}
+def plot_cable_series(ax, rec: TaskRecord, data, unit: str, title: str,
+                      ramps: bool = False) -> dict:
+    """Panels 2/3: one line per cable over time (``ramps``: the moving cable named on its
+    pay-out / take-up spans)."""
+    out = {"spans": _spans(ax, rec, ramps=ramps), "lines": _cable_lines(ax, rec.t_joint, data,
+                                                                        rec.cable_names)}
     if not out["lines"]:
         _note(ax, "no joint states recorded")
     ax.set_ylabel(unit)
@@ -214,7 +253,9 @@ def plot_task(rec: TaskRecord, path) -> Path:
                  f"{len(rec.t_pose)} poses streamed over {run:.2f} s")
     plot_platform_speed(axes[0], rec)
     unit = "drum angle [rad]" if rec.joint_kind == "drum_angle" else "length [m]"
-    plot_cable_series(axes[1], rec, rec.lengths, unit, "cable set-points (position)")
+    plot_cable_series(axes[1], rec, rec.lengths, unit, "cable set-points (position); shaded: "
+                      "pay-out (out c) / pulley travel / take-up (in c) of each move",
+                      ramps=True)
     plot_cable_series(axes[2], rec, rec.tensions, "tension [N]",
                       "cable tensions (effort; gaps = no distribution exists)")
     plot_cable_speeds(axes[3], rec)

@@ -3,7 +3,8 @@
 Options: --steps/--points (plan size), --rate, --repeat (tasks back to back),
 --cancel-at (cancel when feedback reaches this path index), --pause-at/--pause-for (pause via
 rcdpr/pause), --bad (a plan whose steps leave a gap), --robot (a plan stamped with the robot id
-of another case), --non-finite (a NaN path pose). Also counts platform poses received,
+of another case), --non-finite (a NaN path pose), --support yes|no|none (how it answers
+rcdpr/confirm_support; none: no service). Also counts platform poses received,
 and those received after the result arrived (must be 0 after an abort).
 """
 
@@ -23,7 +24,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rcdpr_msgs.action import ExecutePlan  # noqa: E402
 from rclpy.qos import DurabilityPolicy  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
-from std_srvs.srv import SetBool  # noqa: E402
+from std_srvs.srv import SetBool, Trigger  # noqa: E402
 
 from exec_plans import make_plan  # noqa: E402
 
@@ -49,6 +50,7 @@ def main():
     ap.add_argument('--non-finite', action='store_true')
     ap.add_argument('--after', type=float, default=1.0, help='listen after the result [s]')
     ap.add_argument('--task-id', default='task')
+    ap.add_argument('--support', default='yes', choices=('yes', 'no', 'none'))
     ap.add_argument('--concurrent', action='store_true',
                     help='send a second goal while the first runs; report both results')
     a = ap.parse_args()
@@ -68,6 +70,16 @@ def main():
     node.create_subscription(MarkerArray, 'rcdpr/markers', markers.append,
                              QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                         durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    asked = []
+
+    def on_support(request, response):
+        asked.append(len(poses))
+        response.success = a.support == 'yes'
+        response.message = 'test: supported' if response.success else 'test: no support here'
+        return response
+
+    if a.support != 'none':
+        node.create_service(Trigger, 'rcdpr/confirm_support', on_support)
     client = ActionClient(node, ExecutePlan, 'rcdpr/execute_plan')
     pause = node.create_client(SetBool, 'rcdpr/pause')
     out = []
@@ -148,6 +160,9 @@ def main():
                 'steps_done': int(res.result.steps_done), 'last_point': int(res.result.last_point),
                 'bag_path': res.result.bag_path, 'n_points': len(plan.path_poses),
                 'run_time': res.result.run_time, 'motion_time': res.result.motion_time,
+                'reconfiguration_time': res.result.reconfiguration_time,
+                'setpoint_violations': int(res.result.setpoint_violations),
+                'setpoint_report': res.result.setpoint_report, 'support_asked': list(asked),
                 'poses': n_at_result, 'poses_after_result': len(poses) - n_at_result,
                 'feedback_states': sorted({f[2] for f in feedback}),
                 'max_path_index': max((f[1] for f in feedback), default=-1),
