@@ -149,7 +149,8 @@ def plot_platform_speed(ax, rec: TaskRecord) -> dict:
 def plot_cable_series(ax, rec: TaskRecord, data, unit: str, title: str,
                       ramps: bool = False) -> dict:
     """Panels 2/3: one line per cable over time (``ramps``: the moving cable named on its
-    pay-out / take-up spans)."""
+    pay-out / take-up spans).
+    """
     out = {"spans": _spans(ax, rec, ramps=ramps), "lines": _cable_lines(ax, rec.t_joint, data,
                                                                         rec.cable_names)}
     if not out["lines"]:
