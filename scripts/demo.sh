@@ -10,6 +10,7 @@
 # Environment overrides: RCDPR_DEMO_CASE (tubular-outer), RCDPR_DEMO_OBJECTIVE (mu1),
 # RCDPR_DEMO_RATE (streaming rate [Hz], 100.0), RCDPR_DEMO_OUT (out/demo),
 # RCDPR_DEMO_PLANNER (paper), RCDPR_DEMO_H1 / RCDPR_DEMO_H2 (Step VII thresholds, 20 / 0.25),
+# RCDPR_DEMO_SUPPORTS (offset dx,dy,dz [m] of the supports declared along the path, 0,0,0.3),
 # RCDPR_DEMO_CACHE (map store; default the one of `rcdpr map` / `rcdpr plan`: $RCDPR_CACHE or
 # ~/.cache/rcdpr/maps, so a map either computed is reused here and the other way round),
 # ROS_DOMAIN_ID (default: a free id of 215..232, see scripts/ros-domain.sh).
@@ -27,6 +28,10 @@ PLANNER="${RCDPR_DEMO_PLANNER:-paper}"
 H1="${RCDPR_DEMO_H1:-20}"
 H2="${RCDPR_DEMO_H2:-0.25}"
 RATE="${RCDPR_DEMO_RATE:-100.0}"
+# where the platform can be supported during a reconfiguration that needs it: an overhead rail
+# 0.3 m above the path the platform is hooked to (the cell controller declares one support above
+# every path point; the executor goes to the nearest verified one and asks for its confirmation)
+SUPPORTS="${RCDPR_DEMO_SUPPORTS:-0,0,0.3}"
 OUT="${RCDPR_DEMO_OUT:-out/demo}"
 # the store directory is chosen in one place: rcdpr.mapping.store.default_root
 CACHE="${RCDPR_DEMO_CACHE:-$("$ENV" python -c 'from rcdpr.mapping.store import default_root
@@ -95,7 +100,8 @@ start bringup rcdpr bringup --with-drivers --log-dir "$OUT/logs" --stop-timeout 
     -p "rcdpr_executor.robot=$CASE" -p "rcdpr_executor.bag_dir=$OUT/bags" \
     -p "rcdpr_executor.rate=$RATE" -p rcdpr_executor.ack_timeout=10.0 \
     -p rcdpr_executor.frame_id=base -p rcdpr_sim_pulley_driver.delay=0.2 \
-    -p "rcdpr_sim_winch_driver.robot=$CASE" -p rcdpr_sim_winch_driver.report_period=5.0
+    -p "rcdpr_sim_winch_driver.robot=$CASE" -p rcdpr_sim_winch_driver.report_period=5.0 \
+    -p "rcdpr_sim_winch_driver.stream_rate=$RATE"
 
 # streamed poses are volatile: wait until the winch driver is matched to the executor's streams
 for _ in $(seq 600); do
@@ -118,6 +124,7 @@ set +e
 "$ENV" python -m rcdpr_planner.cell_controller --case "$CASE" --objective "$OBJECTIVE" \
     --planner "$PLANNER" --h1 "$H1" --h2 "$H2" \
     --task-id "demo-$(date +%Y%m%d-%H%M%S)" --rate "$RATE" --out "$OUT" \
+    --supports-along-path "$SUPPORTS" \
     2>&1 | tee "$OUT/logs/cell_controller.log" | progress
 cc=${PIPESTATUS[0]}
 set -e

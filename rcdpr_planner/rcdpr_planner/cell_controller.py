@@ -22,7 +22,9 @@
    reconfigurations, exit-point changes, the five costs, planning time, outcome, motion and
    reconfiguration time, set-point violations the winch drivers reported, bag path.
 
-It declares the cell's supports (``--support x,y,z``, repeatable) in the goal and serves
+It declares the cell's supports in the goal (``--support x,y,z``, repeatable: fixtures;
+``--supports-along-path dx,dy,dz``: one at every path point offset by that vector, e.g. the
+floor under the path, ``0,0,-h``, or an overhead rail the platform is hooked to) and serves
 ``rcdpr/confirm_support`` (std_srvs/Trigger): it confirms when the last platform pose streamed
 on ``rcdpr/platform_pose`` is within 1 mm of a declared support, and declines otherwise.
 
@@ -77,6 +79,9 @@ def _parse(argv):
     ap.add_argument('--support', action='append', default=[], metavar='X,Y,Z',
                     help='a support position of the platform CoM in the base frame [m] '
                     '(a parking fixture); repeatable')
+    ap.add_argument('--supports-along-path', default='', metavar='DX,DY,DZ',
+                    help='a support at every path point offset by this vector [m] (the floor '
+                    'under the path: 0,0,-h)')
     return ap.parse_args(argv)
 
 
@@ -166,7 +171,13 @@ def run(node, a) -> dict:
     if a.out:
         _write_plan(plan, Path(a.out), log)
 
-    desk = SupportDesk(node, _supports(a.support))
+    supports = _supports(a.support)
+    if a.supports_along_path:
+        (dx, dy, dz), = _supports([a.supports_along_path])
+        supports += [(p.position.x + dx, p.position.y + dy, p.position.z + dz)
+                     for p in plan.path_poses]
+    desk = SupportDesk(node, supports)
+    summary['supports_declared'] = len(supports)
     act = ActionClient(node, ExecutePlan, a.execute_action)
     if not act.wait_for_server(timeout_sec=60.0):
         raise RuntimeError(f'executor action {a.execute_action!r} not available')
