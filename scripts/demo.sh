@@ -151,25 +151,10 @@ echo "demo: writing the report of $bag"
 sleep 5.5   # one more stats period of the winch driver
 winch="$(grep 'winch stats' "$OUT/logs/rcdpr_sim_winch_driver.log" | tail -n 1 | sed 's/.*winch stats: //')"
 runtime="$(grep 'task done:' "$OUT/logs/rcdpr_executor.log" | tail -n 1 \
-    | sed -E 's/.*run_time_s=([0-9.]+) motion_time_s=([0-9.]+).*/\1 s (planned motion \2 s; the rest: reconfigurations and acks)/')"
-# the platform at rest during every reconfiguration: no set-point between a change request and
-# its ack, and zero velocity on the last set-point before every request (from the bag)
-rest="$("$ENV" python - "$bag" <<'PY'
-import sys
-import numpy as np
-from rcdpr.execution import bag as B
-c = B.read_bag(sys.argv[1])
-req = [m.timestamp for m in c.on(B.TOPIC_REQUEST)]
-ack = [m.timestamp for m in c.on(B.TOPIC_ACK)]
-js = c.on(B.TOPIC_JOINTS)
-t = np.array([m.timestamp for m in js])
-v = [np.abs(m.decode().velocity).max() if len(m.decode().velocity) else np.nan for m in js]
-during = sum(int(((t > a) & (t < b)).sum()) for a, b in zip(req, ack))
-before = [v[i - 1] for i in np.searchsorted(t, req[1:])] if len(t) else []
-print(f"{len(req)} exit-point change requests; set-points streamed during them: {during}; "
-      f"max cable speed at the last set-point before each: {max(before, default=0.0):.3g} m/s")
-PY
-)"
+    | sed -E 's/.*run_time_s=([0-9.]+) motion_time_s=([0-9.]+) reconfiguration_time_s=([0-9.]+).*/\1 s (motion \2 s planned, reconfigurations \3 s)/')"
+# continuity and supports, read with stock rosbags only: the largest step between consecutive
+# cable set-points against v_max x 2 ticks + 1 mm, where the platform was during each pulley move
+rest="$("$ENV" python scripts/check_bag_continuity.py "$bag" || true)"
 echo "================================================================================"
 echo "demo finished in $(( $(date +%s) - t_start )) s (from the plan request on: $(( $(date +%s) - t0 )) s)"
 echo "  bag          : $bag"
@@ -178,6 +163,6 @@ echo "  summary      : $OUT/summary.json"
 echo "  plots        : $(head -n 1 "$OUT/logs/report.log" | sed 's/  (.*//')"
 echo "  winch driver : $winch"
 echo "  run time     : $runtime"
-echo "  at rest      : $rest"
+echo "  continuity   : $rest"
 echo "  logs         : $OUT/logs/"
 echo "================================================================================"

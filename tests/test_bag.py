@@ -444,9 +444,9 @@ def test_report_panels_have_cable_and_limit_lines(tmp_path):
     assert len(_gid(out["spans"], "travel")) == len(rec.requests) == 5
     pays, takes = _gid(out["spans"], "payout"), _gid(out["spans"], "takeup")
     assert len(pays) == len(takes) == 4
-    from rcdpr.execution.pulley_move import WinchRamp
+    from rcdpr.execution.pulley_move import winch_ramp
     moves = [r for r in rec.requests if r["move"] is not None]
-    t_pay = WinchRamp(2.0, 2.5, 2.36, 4.0).duration           # the test bag's lengths, limits
+    t_pay = winch_ramp(2.0, 2.5, 2.36, 4.0).duration           # the test bag's lengths, limits
     for span, r in zip(pays, moves):
         x0, x1 = span.get_x(), span.get_x() + span.get_width()          # a Rectangle
         assert x0 == pytest.approx(r["t"] - t_pay) and x1 == pytest.approx(r["t"])

@@ -114,6 +114,9 @@ def test_moves_pay_out_beyond_both_taut_lengths_and_end_taut(outer):
         assert mv.travel_time == pytest.approx(np.linalg.norm(new[c] - old[c]) / 0.25)
         assert mv.duration == pytest.approx(mv.payout.duration + mv.travel_time
                                             + mv.takeup.duration)
+        # the ramps run at CABLE_MARGIN of the limits, like the path motion
+        assert mv.payout.speed == pytest.approx(0.99 * LIM.cable_speed)
+        assert mv.payout.accel == pytest.approx(0.99 * LIM.cable_accel)
 
 
 def test_reconfiguration_set_points_are_continuous_and_hold_the_other_cables(outer):

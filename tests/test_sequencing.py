@@ -429,12 +429,15 @@ def test_beam_search_is_the_dp_when_wide_and_bounded_when_narrow(outer, outer_pa
     monkeypatch.setattr(S.wrench, "capacity_margin", counting)
     seen = []
     narrow = sequence_reconfiguration(outer, pose, old, new, rotation=rot, max_evaluations=150,
-                                      progress=lambda f, text: seen.append(f))
+                                      progress=seen.append)
     levels = 1 if narrow.wrench == "task" else 2
     assert narrow.search == f"beam:{150 // (p * (p + 1)) or 1}"
     assert sum(calls) <= levels * 150
     assert narrow.min_margin <= exact.min_margin + 1e-9
-    assert seen and seen == sorted(seen) and seen[-1] == pytest.approx(levels / 2)
+    done = [u.done for u in seen]                 # one stage, a layer at a time, to the end
+    assert {u.stage for u in seen} == {"reconfiguration order search"}
+    assert done == sorted(done) and done[-1] == seen[-1].total == levels * p
+    assert len(set(done)) == levels * p + 1
     monkeypatch.undo()
     verts = outer.task.required_wrench_vertices() if narrow.wrench == "task" else \
         outer.task.weight_wrench()[None, :]

@@ -49,7 +49,7 @@ from rclpy.utilities import remove_ros_args
 from rcdpr_msgs.action import ExecutePlan
 from rcdpr_msgs.srv import PlanReconfiguration
 
-STATES = {0: 'reconfiguring', 1: 'waiting for ack', 2: 'moving', 3: 'paused'}
+STATES = {0: 'reconfiguring', 1: 'waiting for ack', 2: 'moving', 3: 'paused', 4: 'supporting'}
 
 
 def _parse(argv):

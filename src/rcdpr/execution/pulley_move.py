@@ -17,7 +17,8 @@ three motions, in this order (docs/executor.md, "A pulley move"):
     start from).
 
 Each winch motion is a rest-to-rest motion of one cable length under the same cable speed and
-acceleration limits as the path motion (:class:`rcdpr.execution.motion.MotionLimits`): the
+acceleration limits as the path motion (:class:`rcdpr.execution.motion.MotionLimits`, with its
+margin ``CABLE_MARGIN``): the
 time-optimal profile of a single coordinate with ``|l'| <= v_c``, ``|l''| <= a_c`` is the
 trapezoid (triangle when ``d < v_c^2 / a_c``), which is what TOPP-RA returns for this path
 (``tests/test_pulley_move.py`` compares the two); it is written in closed form here because it
@@ -44,9 +45,9 @@ import numpy as np
 
 from rcdpr.constraints import statics
 from rcdpr.errors import ProblemError
-from rcdpr.execution.motion import MotionLimits, _positive
+from rcdpr.execution.motion import CABLE_MARGIN, MotionLimits, _positive
 
-__all__ = ["WinchRamp", "PulleyMove", "plan_moves", "sample_ramp", "move_setpoints",
+__all__ = ["WinchRamp", "winch_ramp", "PulleyMove", "plan_moves", "sample_ramp", "move_setpoints",
            "reconfiguration_moves", "ramp_samples",
            "DEFAULT_PULLEY_SPEED", "DEFAULT_PAYOUT_SLACK"]
 
@@ -115,6 +116,16 @@ class WinchRamp:
         sdd = np.where(acc, a, np.where(dec, -a, 0.0))
         sdd = np.where(tau >= T, 0.0, sdd)
         return self.start + sgn * np.minimum(s, d), sgn * sd, sgn * sdd
+
+
+def winch_ramp(start: float, end: float, cable_speed: float, cable_accel: float) -> WinchRamp:
+    """The ramp a winch runs from ``start`` to ``end`` [m] under the cable limits [m/s, m/s^2]:
+    at ``CABLE_MARGIN`` of them, the margin of the path motion (a stream's stamps are rounded to
+    ns, so a ramp exactly at its limits reads a hair above them over a short interval). The one
+    definition, for the executor and for the report reading a bag.
+    """
+    return WinchRamp(float(start), float(end), CABLE_MARGIN * cable_speed,
+                     CABLE_MARGIN * cable_accel)
 
 
 @dataclass(frozen=True)
@@ -222,7 +233,7 @@ def plan_moves(anchors, pose, rotation, exit_old, exit_new, order, limits: Motio
         moves.append(PulleyMove(
             step=int(step), position=i, cable=c, exit_from=old[c].copy(), exit_to=new[c].copy(),
             length_before=lo, length_payout=lp, length_after=ln,
-            payout=WinchRamp(lo, lp, v, a), takeup=WinchRamp(lp, ln, v, a),
+            payout=winch_ramp(lo, lp, v, a), takeup=winch_ramp(lp, ln, v, a),
             travel_time=float(np.linalg.norm(new[c] - old[c])) / speed))
     return moves
 
@@ -234,8 +245,10 @@ def sample_ramp(ramp: WinchRamp, dt: float) -> tuple:
     dt = _positive(dt, "dt")
     T = ramp.duration
     tau = np.arange(0.0, T, dt) if T > 0 else np.zeros(1)
-    if T > 0 and T - tau[-1] > 1e-9 * max(T, 1.0):
+    if T > 0 and T - tau[-1] > 1e-3 * dt:
         tau = np.r_[tau, T]
+    elif T > 0:
+        tau[-1] = T                 # no sliver of an interval at the end (ns-rounded stamps)
     return (tau, *ramp.at(tau))
 
 

@@ -43,10 +43,13 @@ index first). ``tests/test_sequencing.py`` compares it with a brute force over a
 orders.
 
 Many moving cables: the DP evaluates ``p 2^(p-1) + 2^p - 2`` margins (p = 12: 28,670; p = 16:
-589,822, minutes at m = 16). Time and memory are bounded by ``max_evaluations`` (default
-``DEFAULT_MAX_EVALUATIONS`` per wrench level): above it a beam search over the same lattice
-(:func:`beam_order`, width ``max_evaluations // (p (p + 1))``: p = 16 keeps 110 subsets a layer)
-replaces the DP; ``ReconfigurationSequence.search`` says which ran. The beam's margins are
+589,822, minutes at m = 16). Time and memory are bounded per wrench level by
+``max_evaluations`` (default ``DEFAULT_MAX_EVALUATIONS``) and by ``max_seconds`` over the cost
+of one margin timed on the reconfiguration's own states (``DEFAULT_MAX_SECONDS``; measured on
+the 12-cable user cell with the reference kernel: 5.5 ms a margin at m = 12, 2.1 ms at m = 11,
+so the exact DP took 163 s there): above it a beam search over the same lattice
+(:func:`beam_order`, width ``evaluations // (p (p + 1))``: p = 16 keeps 110 subsets a layer
+within 30,000 evaluations) replaces the DP; ``ReconfigurationSequence.search`` says which ran. The beam's margins are
 evaluated, not estimated, so a positive smallest margin still certifies its order; only the
 optimality of the order is given up (it may report "supported" where a wider search would
 not).
@@ -99,6 +102,10 @@ WRENCH_LEVELS = ("task", "weight", "none")
 #: (:func:`exact_evaluations`: p = 12 needs 28,670), above it the beam search with the width that
 #: fits (p = 16: width 110, at most 29,920). At ~80 us a margin at m = 12 this is ~2.4 s a level.
 DEFAULT_MAX_EVALUATIONS = 30_000
+#: Time allowed per wrench level [s]: the evaluations allowed are also bounded by this over the
+#: cost of one margin measured on the reconfiguration's own states (a margin costs 2 us at
+#: m = 8 with the compiled kernels, milliseconds where the reference runs).
+DEFAULT_MAX_SECONDS = 10.0
 #: Largest number of moving cables (bitmasks are int64; the cable count itself is bounded by
 #: the wrench kernels).
 MAX_MOVING = 62
@@ -336,6 +343,19 @@ def exact_evaluations(p: int) -> int:
     return p * (1 << max(p - 1, 0)) + max((1 << p) - 2, 0)
 
 
+def _margin_cost(problem, W_old, W_new, moving, vertices) -> float:
+    """Wall time of one capacity margin [s] on this reconfiguration's slack states: one
+    warm-up call (compilation), then ``p`` states of the empty set timed batched."""
+    import time
+
+    p = len(moving)
+    _slack_margins(problem, W_old, W_new, moving, [0], 0, vertices)
+    t0 = time.perf_counter()
+    for b in range(p):
+        _slack_margins(problem, W_old, W_new, moving, [0], b, vertices)
+    return (time.perf_counter() - t0) / p
+
+
 def beam_order(problem, W_old, W_new, moving, vertices, width: int, progress=None):
     """Max-min order by a beam search over the subset lattice, layer by layer.
 
@@ -347,7 +367,7 @@ def beam_order(problem, W_old, W_new, moving, vertices, width: int, progress=Non
     whose order is feasible exactly when its margins (reported, evaluated, not estimated) are
     positive. At most ``width p (p + 1)`` margins, ``O(width p)`` memory.
 
-    ``progress(fraction, text)`` is called after every layer.
+    ``progress`` (a :class:`rcdpr.progress.Tracker`, optional) advances by one per layer.
 
     Returns ``(order, margins, best)`` as :func:`best_order`.
     """
@@ -375,7 +395,7 @@ def beam_order(problem, W_old, W_new, moving, vertices, width: int, progress=Non
         beam = {T: nxt[T] for T in sorted(nxt, key=lambda T: (-nxt[T][0], T))[:width]}
         layers.append(beam)
         if progress is not None:
-            progress((j + 1) / p, f"sequencing: {j + 1}/{p} cables placed (beam {width})")
+            progress.advance()
     order, margins, S = [], [], (1 << p) - 1
     for j in range(p, 0, -1):
         v, b, T, g = layers[j][S]
@@ -390,6 +410,7 @@ def sequence_reconfiguration(problem, pose: ArrayLike, exit_old: ArrayLike, exit
                              wrench_set: Optional[ArrayLike] = None, *,
                              rotation: Optional[ArrayLike] = None,
                              atol: float = 1e-9, max_evaluations: int = DEFAULT_MAX_EVALUATIONS,
+                             max_seconds: float = DEFAULT_MAX_SECONDS,
                              progress=None) -> ReconfigurationSequence:
     """Statically safe order of the exit-point moves of one reconfiguration.
 
@@ -414,9 +435,13 @@ def sequence_reconfiguration(problem, pose: ArrayLike, exit_old: ArrayLike, exit
         Capacity margins allowed per wrench level: the exact DP when it needs no more
         (:func:`exact_evaluations`), else :func:`beam_order` with the widest beam that fits;
         time and memory are bounded by it for any number of moving cables.
-    progress : callable, optional
-        ``progress(fraction, text)``, called as the search advances (per wrench level, and
-        per layer of a beam search).
+    max_seconds : float
+        Time allowed per wrench level [s]: the evaluations are also bounded by it over the cost
+        of one margin, timed on ``p`` of this reconfiguration's slack states (after one
+        warm-up call: compilation is not counted).
+    progress : rcdpr.progress.ProgressCallback, optional
+        Stage ``"reconfiguration order search"``: the moving cables placed, per wrench level
+        tried (``p`` per level; a beam search advances layer by layer).
 
     Returns
     -------
@@ -438,24 +463,28 @@ def sequence_reconfiguration(problem, pose: ArrayLike, exit_old: ArrayLike, exit
     budget = int(max_evaluations)
     if budget < 1:
         raise ProblemError("max_evaluations", f"must be a positive count, got {max_evaluations!r}")
+    if not max_seconds > 0:
+        raise ProblemError("max_seconds", f"must be a positive time [s], got {max_seconds!r}")
+    if exact_evaluations(p) > 64:                 # small searches are not worth timing
+        per = _margin_cost(problem, W_old, W_new, moving, verts)
+        budget = min(budget, int(max_seconds / per)) if per > 0 else budget
     width = max(1, budget // (p * (p + 1)))
     search = "exact" if exact_evaluations(p) <= budget else f"beam:{width}"
     weight = np.asarray(problem.task.weight_wrench(), float)[None, :]
     task = None
-    for i, (level, v) in enumerate((("task", verts), ("weight", weight))):
-        if search == "exact":
-            order, margins, best = best_order(*_margins(problem, W_old, W_new, moving, v))
+    with Tracker(progress, "reconfiguration order search", p, "cables placed") as tr:
+        for i, (level, v) in enumerate((("task", verts), ("weight", weight))):
+            tr.update(tr.done, p * (i + 1))
+            if search == "exact":
+                order, margins, best = best_order(*_margins(problem, W_old, W_new, moving, v))
+                tr.advance(p)
+            else:
+                order, margins, best = beam_order(problem, W_old, W_new, moving, v, width, tr)
+            task = best if task is None else task
+            if best > 0.0:
+                break
         else:
-            sub = None if progress is None else (
-                lambda f, text, i=i: progress((i + f) / 2.0, f"{level} wrench set: {text}"))
-            order, margins, best = beam_order(problem, W_old, W_new, moving, v, width, sub)
-        if progress is not None:
-            progress((i + 1) / 2.0, f"sequencing: {level} wrench set done ({search})")
-        task = best if task is None else task
-        if best > 0.0:
-            break
-    else:
-        level = "none"
+            level = "none"
     return ReconfigurationSequence(order=tuple(moving[b] for b in order), margins=tuple(margins),
                                    min_margin=best, wrench=level, supported=level == "none",
                                    lengths_old=l_old, lengths_new=l_new, task_min_margin=task,

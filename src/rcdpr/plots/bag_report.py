@@ -3,7 +3,7 @@
 One figure, six panels over the time since the first message, reconfiguration spans shaded
 in every panel: per pulley move (``ExitPointMove``) the winch pay-out before the request, the
 pulley travel from request to acknowledgement and the take-up after it (the ramp durations from
-the recorded lengths and limits, :class:`rcdpr.execution.pulley_move.WinchRamp`); older bags:
+the recorded lengths and limits, :func:`rcdpr.execution.pulley_move.winch_ramp`); older bags:
 request -> acknowledgement:
 
 1. platform speed [m/s] (finite differences of the streamed poses) and its limit — the
@@ -46,17 +46,17 @@ def move_phases(rec: TaskRecord, r: dict) -> list:
     (request -> ack, or to the end of the record without an ack) and ``takeup`` (after the
     ack) for an ``ExitPointMove`` with the limits recorded, else only the request span.
     """
-    from rcdpr.execution.pulley_move import WinchRamp
+    from rcdpr.execution.pulley_move import winch_ramp
 
     t1 = r["t_ack"] if r["t_ack"] is not None else (
         rec.t_joint[-1] if len(rec.t_joint) else r["t"])
     out = [(r["t"], max(t1, r["t"]), "travel")]
     mv, v, a = r.get("move"), rec.limits.get("cable_speed"), rec.limits.get("cable_accel")
     if mv is not None and v and a:
-        pay = WinchRamp(mv["length_before"], mv["length_payout"], v, a).duration
+        pay = winch_ramp(mv["length_before"], mv["length_payout"], v, a).duration
         out.insert(0, (r["t"] - pay, r["t"], "payout"))
         if r["t_ack"] is not None and r["success"] is not False:
-            take = WinchRamp(mv["length_payout"], mv["length_after"], v, a).duration
+            take = winch_ramp(mv["length_payout"], mv["length_after"], v, a).duration
             out.append((t1, t1 + take, "takeup"))
     return out
 
@@ -305,8 +305,9 @@ def check_setpoints(rec: TaskRecord):
     segment = np.searchsorted(t_req, rec.t_joint, side="right")
     for k in range(len(rec.t_joint)):
         vel = None if rec.velocities is None else rec.velocities[k] * scale
-        chk.tick(rec.t_joint[k], rec.lengths[k] * scale, vel, rec.tensions[k],
-                 segment=int(segment[k]))
+        eff = rec.tensions[k]               # all NaN: effort empty (a winch ramp of a move)
+        chk.tick(rec.t_joint[k], rec.lengths[k] * scale, vel,
+                 None if np.isnan(eff).all() else eff, segment=int(segment[k]))
     tr = rec.trajectory
     if tr is not None:
         for step in np.unique(tr["step"]):
