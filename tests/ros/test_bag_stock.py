@@ -26,11 +26,14 @@ pytestmark = pytest.mark.ros
 
 
 def _rclpy_types():
+    from diagnostic_msgs.msg import DiagnosticStatus
     from geometry_msgs.msg import PoseStamped
-    from rcdpr_msgs.msg import ReconfigurationAck, ReconfigurationPlan
+    from rcdpr_msgs.msg import ExitPointMove, ReconfigurationAck, ReconfigurationPlan
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import JointTrajectory
     return {"rcdpr_msgs/msg/ReconfigurationPlan": ReconfigurationPlan,
+            "rcdpr_msgs/msg/ExitPointMove": ExitPointMove,
+            "diagnostic_msgs/msg/DiagnosticStatus": DiagnosticStatus,
             "rcdpr_msgs/msg/ReconfigurationAck": ReconfigurationAck,
             "geometry_msgs/msg/PoseStamped": PoseStamped,
             "sensor_msgs/msg/JointState": JointState,
@@ -43,15 +46,21 @@ def _messages():
     from exec_plans import make_plan
     from builtin_interfaces.msg import Duration
     from geometry_msgs.msg import PoseStamped
-    from rcdpr_msgs.msg import ReconfigurationAck, ReconfigurationPlan
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+    from rcdpr_msgs.msg import ExitPointMove, ReconfigurationAck
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
     plan = make_plan("stock", 3, 4)
-    request = ReconfigurationPlan(task_id="stock", steps=list(plan.steps[:2]))  # empty path
+    request = ExitPointMove(task_id="stock", step=1, position=0, n_moves=4, cable=3,
+                            length_before=2.0, length_payout=2.6, length_after=2.5,
+                            platform_supported=True, configuration=plan.steps[1].configuration)
     names = [f"cable_{i}" for i in range(1, 9)]
     out = [(B.TOPIC_PLAN, plan), (B.TOPIC_REQUEST, request),
-           (B.TOPIC_REQUEST, ReconfigurationPlan()),
+           (B.TOPIC_REQUEST, ExitPointMove(position=ExitPointMove.NO_CHANGE)),
+           (B.TOPIC_VIOLATIONS, DiagnosticStatus(level=DiagnosticStatus.ERROR, name="/w",
+                                                 message="jump",
+                                                 values=[KeyValue(key="a", value="1")])),
            (B.TOPIC_ACK, ReconfigurationAck(task_id="stock", step=1, success=True)),
            (B.TOPIC_ACK, ReconfigurationAck(task_id="stock", step=2, success=False,
                                             message="pulley 3 jammed"))]
@@ -88,7 +97,7 @@ def test_rclpy_serialized_messages_read_by_stock_rosbags_and_rclpy(tmp_path):
         try:
             ts.deserialize_cdr(r, B.EXECUTOR_TOPICS[topic])
         except Exception as exc:  # noqa: BLE001 - rosbags' SerdeError
-            assert "size mismatch" in str(exc)
+            assert "size mismatch" in str(exc) or "Invalid string length" in str(exc), exc
             over += 1
     assert over >= 4, "expected rclpy's over-long bytes for messages with empty sequences"
 

@@ -56,19 +56,6 @@ def ns(header):
     return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 
 
-def expected(plan, rate, problem=None):
-    """The set-points the executor must stream for a (decoded) plan at ``rate``."""
-    problem = problem or load_problem(CASE)
-    pos = [(p.position.x, p.position.y, p.position.z) for p in plan.path_poses]
-    quat = [(p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w)
-            for p in plan.path_poses]
-    steps = [(s.first_point, s.last_point, [e.cable for e in s.configuration.exit_points],
-              [(e.position.x, e.position.y, e.position.z) for e in s.configuration.exit_points])
-             for s in plan.steps]
-    lay = PL.layout_plan(pos, quat, steps, len(plan.point_configuration), 8)
-    return PL.task_setpoints(problem, lay, MotionLimits.from_problem(problem), 1.0 / rate)
-
-
 def expected_stream(plan, rate, problem=None):
     """The task the executor prepares for a (decoded) plan at ``rate`` (no supports declared)
     and ``[(step, StepSetpoints)]`` in the order it streams them (test_execution_session)."""
@@ -87,6 +74,14 @@ def expected_stream(plan, rate, problem=None):
                           [s.configuration.index for s in plan.steps],
                           MotionLimits.from_problem(problem), 1.0 / rate)
     return task, streamed(task)
+
+
+def first_payout(plan, rate, k):
+    """``(set-points streamed before step k's first pay-out, its length)``."""
+    task, blocks = expected_stream(plan, rate)
+    pay = task.reconfigurations[k].ramps[0][0]
+    i = next(i for i, (_, sp) in enumerate(blocks) if sp is pay)
+    return sum(len(sp.samples) for _, sp in blocks[:i]), len(pay.samples)
 
 
 def moved(plan, k):
@@ -239,17 +234,19 @@ def _joints(contents):
 
 def test_timeout_failure_cancel_pause_on_one_executor(procs, tmp_path):
     """One executor; the pulley driver is replaced between the four tasks."""
-    start_executor(procs, tmp_path, "ack_timeout:=1.0")
+    start_executor(procs, tmp_path, "ack_timeout:=1.0", "pulley_speed:=100.0")
 
     # 1. acknowledgement timeout -> ACK_TIMEOUT, and no pose after the abort
     start_pulley(procs, "delay:=0.05", "behaviour:=silent", "from_step:=1", name="silent")
     (res,) = run_client(procs, "--steps", "3", "--points", "5", "--rate", "50",
                         "--after", "1.5", "--task-id", "timeout", name="timeout")
     assert res["status"] == 6 and res["error_code"] == 302, res          # ABORTED, ACK_TIMEOUT
-    assert "step 1" in res["error_msg"] and "within 1 s" in res["error_msg"]
+    assert "step 1" in res["error_msg"] and re.search(
+        r"within 1\.\d+ s; the pulley did not move, its cable paid out to", res["error_msg"])
     contents = B.read_bag(res["bag_path"])
     plan = contents.on(B.TOPIC_PLAN)[0].decode()
-    n0 = len(expected(plan, 50.0)[1][0].samples)
+    before, pay = first_payout(plan, 50.0, 1)
+    n0 = before + pay                             # step 0 and the first pay-out of step 1
     assert res["steps_done"] == 1 and res["poses"] == n0
     assert res["poses_after_result"] == 0
     assert contents.complete and contents.custom_data["rcdpr.outcome"] == "aborted: 302"
@@ -269,9 +266,9 @@ def test_timeout_failure_cancel_pause_on_one_executor(procs, tmp_path):
     assert "pulley 3 jammed" in res["error_msg"] and "step 2" in res["error_msg"]
     contents = B.read_bag(res["bag_path"])
     plan = contents.on(B.TOPIC_PLAN)[0].decode()
-    sps = expected(plan, 50.0)[1]
+    before, pay = first_payout(plan, 50.0, 2)
     assert res["steps_done"] == 2 and res["poses_after_result"] == 0
-    assert res["poses"] == len(sps[0].samples) + len(sps[1].samples)
+    assert res["poses"] == before + pay           # up to the first pay-out of step 2
     acks = [m.decode() for m in contents.on(B.TOPIC_ACK)]
     assert [(a.step, a.success) for a in acks] == [(0, True)] + [(1, True)] * moved(plan, 1) + [
         (2, False)]
@@ -300,7 +297,7 @@ def test_timeout_failure_cancel_pause_on_one_executor(procs, tmp_path):
     assert 3 in res["feedback_states"]                                    # STATE_PAUSED
     contents = B.read_bag(res["bag_path"])
     plan = contents.on(B.TOPIC_PLAN)[0].decode()
-    assert res["poses"] == sum(len(sp.samples) for sp in expected(plan, 20.0)[1])
+    assert res["poses"] == sum(len(sp.samples) for _, sp in expected_stream(plan, 20.0)[1])
     t = np.array([m.timestamp for m in contents.on(B.TOPIC_POSE)]) * 1e-9
     gap = int(np.argmax(np.diff(t)))
     assert np.diff(t)[gap] > 1.0                                          # the pause
@@ -334,7 +331,7 @@ def test_killed_executor_leaves_a_bag_readable_up_to_the_kill(procs, tmp_path):
     assert not contents.complete                    # marked incomplete: no metadata.yaml
     poses = [m.decode() for m in contents.on(B.TOPIC_POSE)]
     plan = contents.on(B.TOPIC_PLAN)[0].decode()
-    n = [len(sp.samples) for sp in expected(plan, 10.0)[1]]
+    n = [len(sp.samples) for _, sp in expected_stream(plan, 10.0)[1]]
     assert n[0] <= len(poses) < sum(n)              # step 0 flushed, and part of step 1
     assert len(contents.on(B.TOPIC_ACK)) >= 2
     stamps = [ns(p.header) for p in poses]
@@ -344,10 +341,12 @@ def test_killed_executor_leaves_a_bag_readable_up_to_the_kill(procs, tmp_path):
 
 
 def test_ten_tasks_back_to_back_without_leak_then_refusals(procs, tmp_path):
-    start_executor(procs, tmp_path, "ack_timeout:=10.0", "marker_rate:=50.0")
+    start_executor(procs, tmp_path, "ack_timeout:=10.0", "marker_rate:=50.0",
+                   "pulley_speed:=100.0")
     start_pulley(procs, "delay:=0.01")
-    results = run_client(procs, "--steps", "3", "--points", "3", "--rate", "500",
-                         "--repeat", "10", "--after", "0.1", timeout=240)
+    # two steps: one reconfiguration (its winch ramps take ~1 s a move) per task
+    results = run_client(procs, "--steps", "2", "--points", "3", "--rate", "500",
+                         "--repeat", "10", "--after", "0.1", timeout=420)
     assert [r["status"] for r in results] == [4] * 10
     assert len({r["bag_path"] for r in results}) == 10
     rss = [float(x) for x in re.findall(r"rss_mb=([\d.]+)", procs.log("executor"))]
@@ -371,12 +370,14 @@ def test_ten_tasks_back_to_back_without_leak_then_refusals(procs, tmp_path):
 def test_cell_controller_plans_executes_and_summarizes(procs, tmp_path):
     """cell_controller -> (fake) planner service -> executor -> bag -> summary + plan files."""
     procs.python("planner", str(PEERS / "exec_fake_planner.py"))
-    start_executor(procs, tmp_path, "ack_timeout:=10.0")
+    start_executor(procs, tmp_path, "ack_timeout:=10.0", "pulley_speed:=100.0")
     start_pulley(procs, "delay:=0.05")
     procs.wait_for_log("planner", "fake planner ready", timeout=60)
     out = tmp_path / "out"
+    # supports declared at every path point (offset 0): a fixture wherever the platform stops
     cc = procs.python("cc", "-m", "rcdpr_planner.cell_controller", "--case", CASE,
-                      "--task-id", "cc-task", "--rate", "100.0", "--out", str(out))
+                      "--task-id", "cc-task", "--rate", "100.0", "--out", str(out),
+                      "--supports-along-path", "0,0,0")
     assert cc.wait(90) == 0, procs.log("cc")
     log = procs.log("cc")
     assert "cell controller summary: task cc-task" in log and "succeeded" in log
@@ -386,8 +387,11 @@ def test_cell_controller_plans_executes_and_summarizes(procs, tmp_path):
     assert (out / "plan.json").exists() and (out / "plan.yaml").exists()
     contents = B.read_bag(s["bag_path"])
     plan = contents.on(B.TOPIC_PLAN)[0].decode()
+    assert s["reconfiguration_time_s"] > 0 and s["motion_time_s"] > 0
+    assert s["setpoint_violations"] == 0 and all(s["support_confirmations"])
+    assert "reconfigurations" in log and "set-point violations" in log
     assert contents.complete and len(contents.on(B.TOPIC_POSE)) == sum(
-        len(sp.samples) for sp in expected(plan, 100.0)[1])
+        len(sp.samples) for _, sp in expected_stream(plan, 100.0)[1])
     # a planning failure is reported with the planner's code and a non-zero exit status
     cc = procs.python("cc_bad", "-m", "rcdpr_planner.cell_controller", "--case", CASE,
                       "--objective", "bad", "--out", str(tmp_path / "bad"))
@@ -396,26 +400,38 @@ def test_cell_controller_plans_executes_and_summarizes(procs, tmp_path):
 
 
 # ------------------------------------------------------------------- in-process, no rclpy.init
-def test_change_request_carries_one_change_and_the_exit_points_after_it():
+def test_move_request_carries_one_move_and_the_exit_points_after_it():
     import sys
     sys.path.insert(0, str(PEERS))
     from exec_plans import make_plan
     from rclpy.time import Time
-    from rcdpr_planner.executor_io import change_request
+    from rcdpr.app.execution import Change
+    from rcdpr.execution.pulley_move import plan_moves
+    from rcdpr_planner.executor_io import move_request
     plan = make_plan("p", 3, 4)
     after = np.arange(24.0).reshape(8, 3)
-    req = change_request(plan, 2, "t", Time(nanoseconds=5), "base",
-                         (3, np.zeros(3), np.ones(3), after))
-    assert len(req.steps) == 3 and req.task_id == "t" and req.robot_id == plan.robot_id
-    assert req.steps[:2] == plan.steps[:2] and req.steps[2] is not plan.steps[2]
-    (c,) = req.steps[2].changes
-    assert c.cable == 3 and (c.to_position.x, c.from_position.x) == (1.0, 0.0)
+    problem = load_problem(CASE)
+    ep = np.array([[(e.position.x, e.position.y, e.position.z)
+                    for e in sorted(s.configuration.exit_points, key=lambda e: e.cable)]
+                   for s in plan.steps])
+    (mv,) = plan_moves(problem.robot.anchors, [0.0, 0.0, 1.0], np.eye(3), ep[1], ep[2], [3],
+                       MotionLimits.from_problem(problem), step=2)
+    req = move_request(plan, 2, "t", Time(nanoseconds=5), "base",
+                       Change(3, np.zeros(3), np.ones(3), after, mv, True), 1, 4)
+    assert (req.task_id, req.step, req.position, req.n_moves, req.cable) == ("t", 2, 1, 4, 3)
+    assert (req.to_position.x, req.from_position.x) == (1.0, 0.0) and req.platform_supported
+    assert (req.length_before, req.length_payout, req.length_after) == (
+        mv.length_before, mv.length_payout, mv.length_after)
+    d = req.expected_duration
+    assert d.sec + 1e-9 * d.nanosec == pytest.approx(mv.travel_time, abs=1e-9)
     got = {e.cable: (e.position.x, e.position.y, e.position.z)
-           for e in req.steps[2].configuration.exit_points}
+           for e in req.configuration.exit_points}
     assert got == {i: tuple(after[i]) for i in range(8)}
+    assert req.configuration.index == plan.steps[2].configuration.index
     assert [e.position.x for e in plan.steps[2].configuration.exit_points] != list(after[:, 0])
-    whole = change_request(plan, 0, "t", Time(nanoseconds=5), "base")
-    assert whole.steps == plan.steps[:1] and whole.header.stamp.nanosec == 5
+    whole = move_request(plan, 0, "t", Time(nanoseconds=5), "base")
+    assert whole.position == whole.NO_CHANGE and whole.cable == 255
+    assert whole.configuration == plan.steps[0].configuration and whole.header.stamp.nanosec == 5
 
 
 def test_every_executor_and_driver_parameter_is_described_typed_and_ranged(tmp_path):

@@ -410,7 +410,7 @@ def sequence_reconfiguration(problem, pose: ArrayLike, exit_old: ArrayLike, exit
                              wrench_set: Optional[ArrayLike] = None, *,
                              rotation: Optional[ArrayLike] = None,
                              atol: float = 1e-9, max_evaluations: int = DEFAULT_MAX_EVALUATIONS,
-                             max_seconds: float = DEFAULT_MAX_SECONDS,
+                             max_seconds: Optional[float] = None,
                              progress=None) -> ReconfigurationSequence:
     """Statically safe order of the exit-point moves of one reconfiguration.
 
@@ -435,8 +435,9 @@ def sequence_reconfiguration(problem, pose: ArrayLike, exit_old: ArrayLike, exit
         Capacity margins allowed per wrench level: the exact DP when it needs no more
         (:func:`exact_evaluations`), else :func:`beam_order` with the widest beam that fits;
         time and memory are bounded by it for any number of moving cables.
-    max_seconds : float
-        Time allowed per wrench level [s]: the evaluations are also bounded by it over the cost
+    max_seconds : float, optional
+        Time allowed per wrench level [s] (default ``DEFAULT_MAX_SECONDS`` at the time of the
+        call): the evaluations are also bounded by it over the cost
         of one margin, timed on ``p`` of this reconfiguration's slack states (after one
         warm-up call: compilation is not counted).
     progress : rcdpr.progress.ProgressCallback, optional
@@ -463,6 +464,7 @@ def sequence_reconfiguration(problem, pose: ArrayLike, exit_old: ArrayLike, exit
     budget = int(max_evaluations)
     if budget < 1:
         raise ProblemError("max_evaluations", f"must be a positive count, got {max_evaluations!r}")
+    max_seconds = DEFAULT_MAX_SECONDS if max_seconds is None else max_seconds
     if not max_seconds > 0:
         raise ProblemError("max_seconds", f"must be a positive time [s], got {max_seconds!r}")
     if exact_evaluations(p) > 64:                 # small searches are not worth timing
