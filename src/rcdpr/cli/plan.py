@@ -156,6 +156,9 @@ def _run(args, progress) -> int:
         from rcdpr.io.plan_io import load_map
 
         fmap, file_configs = load_map(args.map)
+        if problem is not None:
+            from rcdpr.mapping.lookup import check_map_shape
+            check_map_shape(fmap, problem)
         configs = configs if configs is not None else file_configs
         print(f"map: read from file {args.map}")
     elif problem is not None:
@@ -177,11 +180,9 @@ def _run(args, progress) -> int:
     text = format_plan(plan)
     print(text)
     if problem is not None:
-        from rcdpr.execution.check import check_plan
+        from rcdpr.app.planning import check_and_annotate
 
-        check = check_plan(problem, plan, refine=args.verify_refine,   # issue 13, items 3-4
-                           progress=progress)
-        check.annotate(plan)                    # the plan file carries sequences + verification
+        check = check_and_annotate(problem, plan, refine=args.verify_refine, progress=progress)
         print(check.format())
         if not args.allow_violations:
             check.raise_for_violations()        # one line, exit 2, nothing written
