@@ -79,7 +79,10 @@ class BagPort:
     def request_change(self, step, change, stamp_ns):
         T = self.ts.types
         P = T["geometry_msgs/msg/Point"]
-        pt = (lambda a: P(x=float(a[0]), y=float(a[1]), z=float(a[2])))
+
+        def pt(a):
+            return P(x=float(a[0]), y=float(a[1]), z=float(a[2]))
+
         mv = None if change is None else change.move
         conf = T["rcdpr_msgs/msg/Configuration"](
             index=CONFIGS[step], parameter_names=[], parameter_values=np.zeros(0),

@@ -345,7 +345,8 @@ def exact_evaluations(p: int) -> int:
 
 def _margin_cost(problem, W_old, W_new, moving, vertices) -> float:
     """Wall time of one capacity margin [s] on this reconfiguration's slack states: one
-    warm-up call (compilation), then ``p`` states of the empty set timed batched."""
+    warm-up call (compilation), then ``p`` states of the empty set timed batched.
+    """
     import time
 
     p = len(moving)
