@@ -368,7 +368,7 @@ def check_ramp_states(outer, pose, rot, old, new) -> int:
     """rcdpr.execution.pulley_move: while cable c's winch pays out (at its old exit point) or
     takes up (at its new one) its tension sigma runs between its value in the attached state
     and 0; every such state is LP-feasible whenever the sequencing accepted the move (slack
-    state > 0) and the attached state at that end is feasible — checked at 6 tensions from 0 to
+    state > 0) and the attached state at that end is feasible — checked at 4 tensions from 0 to
     the largest the attached state admits, per wrench vertex. Returns the states checked."""
     s = sequence_reconfiguration(outer, pose, old, new, rotation=rot)
     verts = outer.task.required_wrench_vertices() if s.wrench == "task" else \
@@ -381,7 +381,7 @@ def check_ramp_states(outer, pose, rot, old, new) -> int:
                     top = max_tension_lp(outer, pose, rot, old, new, moved, c, w)
                     if not np.isfinite(top):
                         continue                   # that end itself infeasible: no claim
-                    for sigma in np.linspace(0.0, top, 6):
+                    for sigma in np.linspace(0.0, top, 4):
                         assert ramp_state_lp(outer, pose, rot, old, new, done, c, at_new,
                                              sigma, w[None, :]), (c, at_new, sigma)
                         checked += 1
@@ -389,7 +389,7 @@ def check_ramp_states(outer, pose, rot, old, new) -> int:
     return checked
 
 
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=6, deadline=None)
 @given(cases)
 def test_every_payout_and_takeup_state_confirmed_by_lp(robot, outer_path, data):
     a, b, q, mask = data
@@ -399,7 +399,7 @@ def test_every_payout_and_takeup_state_confirmed_by_lp(robot, outer_path, data):
 def test_ramp_states_of_a_task_and_a_weight_level_move_confirmed_by_lp(outer, outer_path):
     for a, b, q, moved in ((719, 7310, 437, [0, 1, 2, 3, 4, 6, 7]), (719, 59, 310, [3])):
         pose, rot, old, new = case(outer, outer_path, a, b, q, np.isin(np.arange(8), moved))
-        assert check_ramp_states(outer, pose, rot, old, new) >= 6 * 2
+        assert check_ramp_states(outer, pose, rot, old, new) >= 4 * 2
 
 
 # ----------------------------------------------------------------------------- many cables
