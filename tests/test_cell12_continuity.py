@@ -28,7 +28,7 @@ from rcdpr.model import load_problem
 ROOT = Path(__file__).resolve().parent.parent
 CELL = ROOT / "examples" / "cells" / "cell12" / "cell12.yaml"
 CONFIGS = (49, 21, 0)
-RATE = 20.0          # Hz; set-points need min-norm tensions (per-pose QP at m = 12 for now)
+RATE = 100.0         # Hz, the demo's
 
 
 class BagPort:
