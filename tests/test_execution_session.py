@@ -361,3 +361,17 @@ def test_without_a_declared_support_it_asks_at_the_hand_over_pose(task):
     assert [e[1] for e in port.of("support")] == need
     assert all("hand-over pose" in e[2] for e in port.of("support"))
     assert any("no declared support is reachable" in e[2] for e in port.of("log"))
+
+
+def test_a_huge_but_finite_pose_is_refused_as_a_non_finite_setpoint(problem):
+    """x = 1e308 m is finite, but overflows in the time parameterization: refused by name."""
+    path = problem.discretized_path()
+    ep = problem.configurations().exit_points([CONFIGS[0]])
+    pos = path.positions[:N_EACH].copy()
+    pos[2, 0] = 1e308
+    lay = PL.layout_plan(pos, np.tile([0.0, 0.0, 0.0, 1.0], (N_EACH, 1)),
+                         [(0, N_EACH - 1, list(range(8)), ep[0])], N_EACH, 8)
+    with pytest.raises(PL.NonFiniteSetpointError) as exc:
+        X.prepare_task(problem, PL.robot_id(problem), lay, CONFIGS[:1],
+                       M.MotionLimits.from_problem(problem), 0.01)
+    assert exc.value.field.startswith("plan") and "nothing moved" in str(exc.value)

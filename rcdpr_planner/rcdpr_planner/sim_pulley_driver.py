@@ -28,7 +28,7 @@ from __future__ import annotations
 import threading
 
 from rcdpr_msgs.msg import ExitPointMove, ReconfigurationAck
-from rcdpr_feasibility.parameters import declare
+from rcdpr_ros.parameters import declare
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node

@@ -194,13 +194,18 @@ def prepare_task(problem, plan_robot_id: str, layout: PL.PlanLayout, configurati
     all four).
     """
     PL.check_robot(plan_robot_id, problem)
-    motion, sps = PL.task_setpoints(problem, layout, limits, dt, joint_kind)
-    changes = [PL.change_steps(problem, layout, k) for k in range(layout.n_steps)]
     configs = [int(c) for c in configurations]
-    recs = [None if seq is None or not moves else plan_reconfiguration(
-        problem, layout, k, seq, configs[k - 1:k + 1], limits, dt, supports=supports,
-        settings=constraints, pulley_speed=pulley_speed, payout_slack=payout_slack)
-        for k, (seq, moves) in enumerate(changes)]
+    try:
+        motion, sps = PL.task_setpoints(problem, layout, limits, dt, joint_kind)
+        changes = [PL.change_steps(problem, layout, k) for k in range(layout.n_steps)]
+        recs = [None if seq is None or not moves else plan_reconfiguration(
+            problem, layout, k, seq, configs[k - 1:k + 1], limits, dt, supports=supports,
+            settings=constraints, pulley_speed=pulley_speed, payout_slack=payout_slack)
+            for k, (seq, moves) in enumerate(changes)]
+    except (OverflowError, FloatingPointError) as exc:
+        # finite but huge values (a pose at 1e308 m) overflow in the time parameterization
+        raise PL.NonFiniteSetpointError("plan", f"its values are too large to be executed "
+                                        f"({type(exc).__name__}); nothing moved") from None
     return Task(layout=layout, motion=motion, setpoints=sps, changes=changes,
                 configurations=configs, joint_kind=joint_kind, reconfigurations=recs)
 
