@@ -6,7 +6,8 @@
 #
 # Environment: RCDPR_DEMO_CASE (tubular-outer), RCDPR_DEMO_OBJECTIVE (mu1), RCDPR_DEMO_PLANNER
 # (paper), RCDPR_DEMO_H1 / RCDPR_DEMO_H2 (20 / 0.25, see scripts/demo.sh), RCDPR_DEMO_RATE
-# (100.0), RCDPR_DATA (/data: summary, plan and report in demo/ below it).
+# (100.0), RCDPR_DEMO_SUPPORTS (0,0,0.3: supports declared along the path, as the demo),
+# RCDPR_DATA (/data: summary, plan and report in demo/ below it).
 set -eo pipefail
 CASE="${RCDPR_DEMO_CASE:-tubular-outer}"
 DATA="${RCDPR_DATA:-/data}"
@@ -16,6 +17,7 @@ python -m rcdpr_planner.cell_controller --case "$CASE" \
     --objective "${RCDPR_DEMO_OBJECTIVE:-mu1}" --planner "${RCDPR_DEMO_PLANNER:-paper}" \
     --h1 "${RCDPR_DEMO_H1:-20}" --h2 "${RCDPR_DEMO_H2:-0.25}" \
     --task-id "${RCDPR_DEMO_TASK_ID:-docker-$(date +%Y%m%d-%H%M%S)}" \
-    --rate "${RCDPR_DEMO_RATE:-100.0}" --out "$OUT"
+    --rate "${RCDPR_DEMO_RATE:-100.0}" --out "$OUT" \
+    --supports-along-path "${RCDPR_DEMO_SUPPORTS:-0,0,0.3}"
 bag="$(python -c 'import json,sys; print(json.load(open(sys.argv[1]))["bag_path"])' "$OUT/summary.json")"
 rcdpr report "$bag" --out "$OUT"
