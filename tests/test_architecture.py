@@ -248,7 +248,7 @@ def test_checker_passes_a_clean_package(tmp_path):
 
 
 # ----------------------------------------------------------------------------- one definition
-#: Where the code of the core and of the ROS packages may do each of these things (issue 11).
+#: Where the code of the core and of the ROS packages may do each of these things.
 ROOT = SRC.parent
 CODE = [f for d in ("src/rcdpr", "rcdpr_ros", "rcdpr_feasibility", "rcdpr_planner")
         for f in sorted((ROOT / d).rglob("*.py"))]
@@ -324,6 +324,7 @@ ONE_PLACE = {
     # Problem -> Path: Problem.discretized_path(); `rcdpr path` builds files and other routes
     "build_path": (_calls("build_path"), ["src/rcdpr/model/problem.py", "src/rcdpr/cli/path.py"]),
     "canonical-JSON hash": (_canonical_json, ["src/rcdpr/mapping/key.py"]),
+    "matrix -> quaternion": (_calls("as_quat"), ["src/rcdpr/rotations.py"]),
 }
 @pytest.mark.parametrize("what", list(ONE_PLACE))
 def test_one_definition(what):
