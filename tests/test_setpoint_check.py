@@ -120,7 +120,7 @@ def test_trajectory_points():
 
 @pytest.mark.parametrize("tick", [None, 0.01])
 def test_a_jump_across_a_pause_is_flagged_whatever_the_pause(tick):
-    """The issue's stream: at rest, 1.6 s without set-points (a pulley move), then 1.25 m
+    """The demo's old stream: at rest, 1.6 s without set-points (a pulley move), then 1.25 m
     further. Its mean speed (0.78 m/s) is within the limit; its step is not within v_max x tick."""
     t, L, v = bang_coast_bang(3.0, V, A, 0.01)
     t2 = t[-1] + 1.6 + t

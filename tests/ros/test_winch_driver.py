@@ -3,7 +3,7 @@
 This test publishes the executor's topics itself (an in-process node), so the stream is known
 exactly: a slow motion between two path points at 100 Hz (within the limits), then the old
 executor's stream (one path point per tick, velocity empty: ~11 m/s), a NaN set-point, a jump
-injected at rest (1.25 m on one cable after a 1.6 s pause, the issue's stream: its mean speed is
+injected at rest (1.25 m on one cable after a 1.6 s pause, the demo's old stream: its mean speed is
 within the limit), and two JointTrajectory messages (one above the speed limit). Every
 violation is also published on rcdpr/setpoint_violations. Lengths are the inverse kinematics of
 the published poses, so the kinematic check must see no mismatch throughout. The driver's
