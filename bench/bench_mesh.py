@@ -185,7 +185,9 @@ def _large_child(tmp, n):
     t0 = time.perf_counter()
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = cli(["map", case, "--out", tmp])
+        # no time admission: on a shared machine its measured sample is what varies most,
+        # and this table measures memory
+        rc = cli(["--time-limit", "0", "map", case, "--out", tmp])
     wall = time.perf_counter() - t0
     ru = resource.getrusage(resource.RUSAGE_SELF)
     feasible = [x for x in out.getvalue().splitlines() if x.startswith("feasible poses")]
@@ -216,7 +218,7 @@ def print_large(rows):
     print("## Large meshes: `rcdpr map` of the outer case with a closed sphere of 1 M / 5 M triangles\n")
     print("Outer case (14,400 configurations x 450 path points), the environment one closed UV sphere "
           "(centre (0, 0, 0.75) m, radius 0.5 m) as binary STL; the whole command in a fresh process "
-          f"under `ulimit -v {LARGE_AS_LIMIT // 1024}`, no store (cold). Peak RSS = `ru_maxrss` of "
+          f"under `ulimit -v {LARGE_AS_LIMIT // 1024}`, `--time-limit 0`, no store (cold). Peak RSS = `ru_maxrss` of "
           "that process (as `/usr/bin/time -v` reports it).\n")
     print("| triangles | STL [MB] | exit | wall [s] | CPU [s] | peak RSS [GB] | load at end | result |")
     print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |")
