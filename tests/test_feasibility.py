@@ -243,13 +243,12 @@ def test_cancel_then_resume_computes_only_remaining_chunks(small, tmp_path):
     real = engine.compute_chunk
 
     def spy(ctx, s, e):
-        if ctx.n_configs == n_c:                 # not the time estimate's sample
-            computed.append((s, e))
+        computed.append((s, e))
         return real(ctx, s, e)
 
     engine.compute_chunk = spy
-    try:
-        fm = compute_map(p, path, workers=1, chunk_size=5, store=store)
+    try:                                         # (no time estimate: its sample is no chunk)
+        fm = compute_map(p, path, workers=1, chunk_size=5, store=store, estimate=False)
     finally:
         engine.compute_chunk = real
     assert fm.meta["chunks_resumed"] == k

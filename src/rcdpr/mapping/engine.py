@@ -445,9 +445,10 @@ def _subset(ctx: MapContext, configs: np.ndarray, points: np.ndarray) -> MapCont
 
 #: Path points of the timing sample of :func:`measure_pose_cost` (evenly spread).
 SAMPLE_POINTS = 64
-#: The timing sample grows (x4) until it takes this long [s] or covers an eighth of the map
-#: (ASSUMPTION: 0.15 s, under 2 % of the bundled outer map's 8 s; on the 12-cable cell two
-#: runs gave 3.3 and 3.5 ms/pose against 4.2 ms/pose measured on 40 full configurations).
+#: The timing sample grows until its rounds took this long [s] or it covers an eighth of the
+#: map (ASSUMPTION: 0.15 s. Measured at load 10 on 2 cores: the bundled outer map, 4.3-4.8
+#: us/pose estimated, 2.4 us/pose computed, the warm-up and sample 0.7-1.05 s of a 15.9 s map;
+#: the 12-cable cell 77-85 us/pose estimated, 45 us/pose computed).
 SAMPLE_SECONDS = 0.15
 
 
@@ -462,9 +463,11 @@ def measure_pose_cost(ctx: MapContext, workers: int = 1, *, seed: int = 0,
     constraints and the per-m kernel costs are in the figure. A warm-up first compiles all
     the kernels (JIT time excluded): one configuration at two points, culled and with every
     metric (the serial kernel variants), then every metric on a batch of at least the
-    wrench kernels' parallel threshold (their parallel variants). The sample grows four
-    times at each round until it takes ``target_seconds``, has every configuration or would
-    pass an eighth of the map's poses (a small map is not computed twice).
+    wrench kernels' parallel threshold (their parallel variants). The sample grows by rounds
+    (at most 4x, sized to end near the target) until the rounds took ``target_seconds``
+    together, it has every configuration or would pass an eighth of the map's poses (a small
+    map is not computed twice); the cost is the rounds' total time over their poses (the
+    first round, which also starts the thread pools, counted only when it is the last).
 
     Returns
     -------
@@ -489,6 +492,8 @@ def measure_pose_cost(ctx: MapContext, workers: int = 1, *, seed: int = 0,
     workers = max(1, int(workers))
     k = min(n_c, workers)
     cap = max(n_c * n_p // 8, k * points.size)
+    total_t, total_n = 0.0, 0
+    first = True
     while True:
         configs = np.sort(rng.choice(n_c, size=k, replace=False))
         sub = _subset(ctx, configs, points)
@@ -497,9 +502,15 @@ def measure_pose_cost(ctx: MapContext, workers: int = 1, *, seed: int = 0,
         t0 = clock()
         _run_local(sub, chunks, workers, lambda s, e, res: None, None)
         elapsed = clock() - t0
-        if elapsed >= target_seconds or k >= n_c or 4 * k * points.size > cap:
-            return elapsed / (k * points.size), int(k * points.size)
-        k = min(n_c, 4 * k)
+        done = k >= n_c or 4 * k * points.size > cap
+        if not first or done:       # the first round also starts the thread pools: not counted
+            total_t, total_n = total_t + elapsed, total_n + k * points.size
+        first = False
+        if total_t >= target_seconds or done:
+            return total_t / total_n, int(total_n)
+        # the next round sized to end near the target (at most 4x: a round is never long)
+        grow = (target_seconds - total_t) / max(elapsed, 1e-9)
+        k = int(min(n_c, max(k + 1, k * min(4.0, grow))))
 
 
 def _run_local(ctx, chunks, workers, on_done, should_cancel):
