@@ -226,7 +226,7 @@ class Mesh(_Object):
 
 #: Above this many (point, closed-body triangle) pairs the inside test counts signed ray
 #: crossings through an AABB tree instead of summing every triangle's solid angle (~50 ns a
-#: pair: 1 s). Below it the winding number decides every point, as it always did.
+#: pair: 1 s). Below it the winding number decides every point.
 RAY_WORK = 20_000_000
 
 
@@ -276,7 +276,7 @@ def inside_closed_bodies(points: Any, triangles: Any, bodies, parallel: bool = F
         todo = x[ambiguous]
         if len(todo) == 0:
             return out
-    # one closed body: all triangles in file order (the sum of before, to the bit), no copy
+    # one closed body: all triangles in file order (the plain winding-number sum), no copy
     btri = tri if len(order) == len(tri) and bodies.count == 1 else np.ascontiguousarray(tri[order])
     lo = np.minimum.reduceat(btri.min(axis=1), start[:-1], axis=0)
     hi = np.maximum.reduceat(btri.max(axis=1), start[:-1], axis=0)

@@ -20,8 +20,8 @@ cable segment starting inside, :mod:`rcdpr.constraints.mesh`):
   (:func:`describe_open`, logged when the problem is loaded), cables are still checked against
   its triangles, but a point inside it is not refused.
 
-For a watertight mesh of one body this is the rule of before (``|w| > 1/2`` over all
-triangles, in file order): the same decisions to the bit.
+For a watertight mesh of one body this is ``|w| > 1/2`` over all triangles, summed in file
+order (the plain winding-number test).
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """Mesh files read by their content: STL (binary or ASCII), OBJ and PLY, nothing else.
 
 The format is recognised from the bytes, never from the file name: trimesh picks its loader
-from the suffix and would inflate a ``.zip`` / ``.bz2`` / ``.7z`` "mesh" (a 972 KB zip of zero
-triangles took a process to 5 GB), so compressed and archive files are refused outright
+from the suffix and would inflate a ``.zip`` / ``.bz2`` / ``.7z`` "mesh" (a 1 MB zip of zeros
+inflates to 1 GB, a 400-byte bz2 to 512 MB), so compressed and archive files are refused outright
 (their magic bytes), and every supported format has its triangle count bounded by
 :data:`MAX_TRIANGLES` **before** the parser allocates anything in proportion to it:
 
