@@ -7,6 +7,9 @@ Measures, each in a fresh subprocess (so that peak RSS is the computing process'
   ``metrics="all"`` (every metric and failure bit at every pose) and ``metrics="culled"``
   (the expensive stages only where the cheap constraints pass; same F);
 * the cached load of that map from the store;
+* two user robots of examples/cells/ (not the paper's): the 12-cable cell (540 x 245, an STL
+  machine and a cabinet) and the 16-cable ring robot (16 x 200), culled mode as the CLI, cold,
+  fresh process each, with their wall and CPU time as a ratio to the outer map's of this run;
 
 and, in this process, on the same 200 sampled (configuration, point) poses:
 
@@ -35,10 +38,17 @@ import warnings
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-SRC = os.path.join(os.path.dirname(HERE), "src")
+ROOT = os.path.dirname(HERE)
+SRC = os.path.join(ROOT, "src")
 
 
-def _child(mode, cache, step):
+#: The user robots of the map benchmark (examples/cells/), with their targets: map wall time
+#: at most this ratio of the bundled outer map's in the same run.
+USER_CELLS = (("12-cable cell (examples/cells/cell12)", "examples/cells/cell12/cell12.yaml", 1.0),
+              ("16-cable ring (examples/cells/ring16)", "examples/cells/ring16/ring16.yaml", 0.5))
+
+
+def _child(mode, cache, step, problem="tubular-outer"):
     """Runs in a subprocess: compute (or load) the map, print one JSON line."""
     import resource
 
@@ -47,7 +57,7 @@ def _child(mode, cache, step):
     from rcdpr.mapping.store import MapStore
     from rcdpr.model import load_problem
 
-    p = load_problem("tubular-outer")
+    p = load_problem(problem)
     path = p.discretized_path()
     if step > 1:
         import types
@@ -56,21 +66,24 @@ def _child(mode, cache, step):
     t0 = time.perf_counter()
     fm = engine.compute_map(p, path, store=MapStore(cache), settings=MapSettings(metrics=mode))
     wall = time.perf_counter() - t0
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux: KiB
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    rss = usage.ru_maxrss * 1024  # Linux: KiB
+    cpu = usage.ru_utime + usage.ru_stime  # whole process (imports, loading, the map)
     t1 = time.perf_counter()
     MapStore(cache).load(fm.key)  # the HDF5 read + integrity checks alone
     load = time.perf_counter() - t1
-    print(json.dumps({"wall": wall, "rss": rss, "load": load, "cache_hit": fm.meta["cache_hit"],
+    print(json.dumps({"wall": wall, "rss": rss, "cpu": cpu, "load": load, "cache_hit": fm.meta["cache_hit"],
                       "shape": list(fm.feasible.shape), "feasible": float(fm.feasible.mean()),
                       "chunk_size": fm.meta.get("chunk_size"), "workers": fm.meta.get("workers"),
                       "prepare": fm.meta.get("prepare_seconds"), "key": fm.key}))
 
 
-def run_child(mode, cache, step):
+def run_child(mode, cache, step, problem="tubular-outer"):
     env = dict(os.environ)
     env["PYTHONPATH"] = SRC + os.pathsep + env.get("PYTHONPATH", "")
-    out = subprocess.run([sys.executable, __file__, "--child", mode, "--cache", cache, "--step", str(step)],
-                         env=env, capture_output=True, text=True, check=True)
+    env.setdefault("RCDPR_TIME_LIMIT", "0")  # a benchmark measures; admission is not under test
+    out = subprocess.run([sys.executable, __file__, "--child", mode, "--cache", cache, "--step", str(step),
+                          "--problem", problem], env=env, capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -144,9 +157,10 @@ def main():
     ap.add_argument("--step", type=int, default=1)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--samples", type=int, default=200)
+    ap.add_argument("--problem", default="tubular-outer")
     a = ap.parse_args()
     if a.child:
-        return _child(a.child, a.cache, a.step)
+        return _child(a.child, a.cache, a.step, a.problem)
 
     sys.path.insert(0, SRC)
     from rcdpr.mapping import engine
@@ -161,6 +175,10 @@ def main():
             cold = run_child(mode, cache, step)
             warm = run_child(mode, cache, step)
             rows.append((mode, cold, warm))
+        users = []
+        for label, rel, target in USER_CELLS:
+            cache = os.path.join(tmp, os.path.basename(rel))
+            users.append((label, target, run_child("culled", cache, step, os.path.join(ROOT, rel))))
         # the map itself, for the comparison on sampled poses
         from rcdpr.mapping.key import MapSettings
         from rcdpr.mapping.store import MapStore
@@ -214,6 +232,22 @@ def main():
               f"({142335 / best:,.0f}x).\n")
     else:
         print(f"(--quick: path subsampled {step}x)\n")
+    outer = dict(rows[0][1])  # culled, cold: the CLI's default mode
+    print("## User robots with more cables (examples/cells/), culled mode, cold, fresh process\n")
+    print("| robot | map | poses | wall [s] | poses / s | CPU [s] | wall / outer map | CPU / outer map | "
+          "target (wall) | feasible |")
+    print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    print(f"| bundled outer case (8 cables), same run | {outer['shape'][0]} x {outer['shape'][1]} | {n_eval:,} | "
+          f"{outer['wall']:.1f} | {n_eval / outer['wall']:,.0f} | {outer['cpu']:.1f} | 1 | 1 | | "
+          f"{100 * outer['feasible']:.2f} % |")
+    for label, target, u in users:
+        nu = u["shape"][0] * u["shape"][1]
+        rw, rc = u["wall"] / outer["wall"], u["cpu"] / outer["cpu"]
+        print(f"| {label} | {u['shape'][0]} x {u['shape'][1]} | {nu:,} | {u['wall']:.2f} | {nu / u['wall']:,.0f} | "
+              f"{u['cpu']:.1f} | **{rw:.2f}x** | {rc:.2f}x | <= {target}x {'(met)' if rw <= target else '(MISSED)'} | "
+              f"{100 * u['feasible']:.2f} % |")
+    print("\nCPU = user + system time of the whole map process (imports and numba cache loading "
+          "included), less sensitive than the wall time to other jobs on a shared machine.\n")
     print(f"## Per pose, {ns} sampled (configuration, point) poses\n")
     print("| method | time per pose [µs] | map speed-up | agreement with the map |")
     print("| --- | ---: | ---: | --- |")
