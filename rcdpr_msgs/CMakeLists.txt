@@ -20,6 +20,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/EnvironmentObject.msg"
   "msg/ReconfigurationAck.msg"
   "msg/NoPlanReason.msg"
+  "msg/ExitPointMove.msg"
   "srv/PlanReconfiguration.srv"
   "srv/GetConfiguration.srv"
   "action/ComputeFeasibilityMap.action"

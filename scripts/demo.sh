@@ -10,6 +10,7 @@
 # Environment overrides: RCDPR_DEMO_CASE (tubular-outer), RCDPR_DEMO_OBJECTIVE (mu1),
 # RCDPR_DEMO_RATE (streaming rate [Hz], 100.0), RCDPR_DEMO_OUT (out/demo),
 # RCDPR_DEMO_PLANNER (paper), RCDPR_DEMO_H1 / RCDPR_DEMO_H2 (Step VII thresholds, 20 / 0.25),
+# RCDPR_DEMO_SUPPORTS (offset dx,dy,dz [m] of the supports declared along the path, 0,0,0.3),
 # RCDPR_DEMO_CACHE (map store; default the one of `rcdpr map` / `rcdpr plan`: $RCDPR_CACHE or
 # ~/.cache/rcdpr/maps, so a map either computed is reused here and the other way round),
 # ROS_DOMAIN_ID (default: a free id of 215..232, see scripts/ros-domain.sh).
@@ -27,6 +28,10 @@ PLANNER="${RCDPR_DEMO_PLANNER:-paper}"
 H1="${RCDPR_DEMO_H1:-20}"
 H2="${RCDPR_DEMO_H2:-0.25}"
 RATE="${RCDPR_DEMO_RATE:-100.0}"
+# where the platform can be supported during a reconfiguration that needs it: an overhead rail
+# 0.3 m above the path the platform is hooked to (the cell controller declares one support above
+# every path point; the executor goes to the nearest verified one and asks for its confirmation)
+SUPPORTS="${RCDPR_DEMO_SUPPORTS:-0,0,0.3}"
 OUT="${RCDPR_DEMO_OUT:-out/demo}"
 # the store directory is chosen in one place: rcdpr.mapping.store.default_root
 CACHE="${RCDPR_DEMO_CACHE:-$("$ENV" python -c 'from rcdpr.mapping.store import default_root
@@ -93,7 +98,8 @@ echo "demo: output in $OUT (logs in $OUT/logs, map cache $CACHE)"
 # (--robot: all five on the case's robot; the other values are the packaged file's defaults)
 start bringup rcdpr bringup --robot "$CASE" --with-drivers --log-dir "$OUT/logs" \
     --stop-timeout 3 -p "feasibility_node.cache_dir=$CACHE" -p "planner_node.cache_dir=$CACHE" \
-    -p "rcdpr_executor.bag_dir=$OUT/bags" -p "rcdpr_executor.rate=$RATE"
+    -p "rcdpr_executor.bag_dir=$OUT/bags" -p "rcdpr_executor.rate=$RATE" \
+    -p "rcdpr_sim_winch_driver.stream_rate=$RATE"
 
 # streamed poses are volatile: wait until the winch driver is matched to the executor's streams
 for _ in $(seq 600); do
@@ -116,6 +122,7 @@ set +e
 "$ENV" python -m rcdpr_planner.cell_controller --case "$CASE" --objective "$OBJECTIVE" \
     --planner "$PLANNER" --h1 "$H1" --h2 "$H2" \
     --task-id "demo-$(date +%Y%m%d-%H%M%S)" --rate "$RATE" --out "$OUT" \
+    --supports-along-path "$SUPPORTS" \
     2>&1 | tee "$OUT/logs/cell_controller.log" | progress
 cc=${PIPESTATUS[0]}
 set -e
@@ -142,25 +149,10 @@ echo "demo: writing the report of $bag"
 sleep 5.5   # one more stats period of the winch driver
 winch="$(grep 'winch stats' "$OUT/logs/rcdpr_sim_winch_driver.log" | tail -n 1 | sed 's/.*winch stats: //')"
 runtime="$(grep 'task done:' "$OUT/logs/rcdpr_executor.log" | tail -n 1 \
-    | sed -E 's/.*run_time_s=([0-9.]+) motion_time_s=([0-9.]+).*/\1 s (planned motion \2 s; the rest: reconfigurations and acks)/')"
-# the platform at rest during every reconfiguration: no set-point between a change request and
-# its ack, and zero velocity on the last set-point before every request (from the bag)
-rest="$("$ENV" python - "$bag" <<'PY'
-import sys
-import numpy as np
-from rcdpr.execution import bag as B
-c = B.read_bag(sys.argv[1])
-req = [m.timestamp for m in c.on(B.TOPIC_REQUEST)]
-ack = [m.timestamp for m in c.on(B.TOPIC_ACK)]
-js = c.on(B.TOPIC_JOINTS)
-t = np.array([m.timestamp for m in js])
-v = [np.abs(m.decode().velocity).max() if len(m.decode().velocity) else np.nan for m in js]
-during = sum(int(((t > a) & (t < b)).sum()) for a, b in zip(req, ack))
-before = [v[i - 1] for i in np.searchsorted(t, req[1:])] if len(t) else []
-print(f"{len(req)} exit-point change requests; set-points streamed during them: {during}; "
-      f"max cable speed at the last set-point before each: {max(before, default=0.0):.3g} m/s")
-PY
-)"
+    | sed -E 's/.*run_time_s=([0-9.]+) motion_time_s=([0-9.]+) reconfiguration_time_s=([0-9.]+).*/\1 s (motion \2 s planned, reconfigurations \3 s)/')"
+# continuity and supports, read with stock rosbags only: the largest step between consecutive
+# cable set-points against v_max x 2 ticks + 1 mm, where the platform was during each pulley move
+rest="$("$ENV" python scripts/check_bag_continuity.py "$bag" || true)"
 echo "================================================================================"
 echo "demo finished in $(( $(date +%s) - t_start )) s (from the plan request on: $(( $(date +%s) - t0 )) s)"
 echo "  bag          : $bag"
@@ -169,6 +161,6 @@ echo "  summary      : $OUT/summary.json"
 echo "  plots        : $(head -n 1 "$OUT/logs/report.log" | sed 's/  (.*//')"
 echo "  winch driver : $winch"
 echo "  run time     : $runtime"
-echo "  at rest      : $rest"
+echo "  continuity   : $rest"
 echo "  logs         : $OUT/logs/"
 echo "================================================================================"

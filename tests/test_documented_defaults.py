@@ -125,7 +125,8 @@ def test_the_robot_is_one_shared_parameter():
     p = packaged()
     assert p["/**"] == {"robot_file": "tubular-outer"}
     assert not [n for n, params in p.items() if n != "/**" and "robot_file" in params]
-    assert declared_defaults()[re.escape("robot_file")] == ["tubular-outer"] * 5  # one per node
+    # the feasibility and planner nodes, the executor and the winch driver
+    assert declared_defaults()[re.escape("robot_file")] == ["tubular-outer"] * 4
 
 
 @pytest.mark.parametrize("doc, node, name", DOCUMENTED, ids=[f"{n}.{p}" for _, n, p in DOCUMENTED])

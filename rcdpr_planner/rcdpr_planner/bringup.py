@@ -36,7 +36,7 @@ exits on its own the others are stopped too and its exit status is returned.
 The robot: ``--robot CELL.yaml`` (a problem YAML, or a bundled case name) sets the one
 parameter every node reads its robot from, ``robot_file`` (robot, layout and task defaults for
 the feasibility and planner nodes; anchors, limits and motor data for the executor and the
-drivers: all five read the same file), and adds the file's directory to ``data_dirs`` of the
+drivers: they read the same file), and adds the file's directory to ``data_dirs`` of the
 feasibility and planner nodes, so that a cell controller may name ``--case CELL.yaml`` and the
 files beside it (path, meshes). The packaged parameter file sets ``robot_file`` once, in its
 shared ``/**`` section; ``ros2 launch rcdpr_planner rcdpr.launch.py robot:=CELL.yaml`` does the

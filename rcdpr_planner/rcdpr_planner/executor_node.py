@@ -16,8 +16,10 @@
 Before anything moves the plan is checked (robot id, layout, every set-point finite) and
 time-parameterized (:mod:`rcdpr.execution.plan_layout`, :mod:`rcdpr.execution.motion`). Per
 step ``k`` (protocol in docs/executor.md): the exit-point changes one cable at a time in the
-statically safe order (``rcdpr/exit_point_changes``, an ack per change on
-``rcdpr/reconfiguration_done``), the platform at rest; then the step's ``JointTrajectory``
+statically safe order, the platform at rest (at a declared support, confirmed on
+``rcdpr/confirm_support``, when no order keeps it up), each a winch pay-out, one
+``ExitPointMove`` on ``rcdpr/exit_point_changes`` acknowledged on ``rcdpr/reconfiguration_done``
+and a take-up; then the step's ``JointTrajectory``
 (``trajectory_topic``) and the set-point stream at ``rate`` (``rcdpr/platform_pose``,
 ``rcdpr/cable_states``: position, velocity, effort = tension). Pause and cancel take effect at
 the next stop of the platform. Every message is recorded into a rosbag2 bag per task.
@@ -28,6 +30,7 @@ from __future__ import annotations
 import threading
 import time
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 import numpy as np
 from rcdpr.app import execution as X
@@ -35,7 +38,7 @@ from rcdpr.errors import ProblemError
 from rcdpr.execution import bag as B
 from rcdpr.execution import plan_layout as PL
 from rcdpr_msgs.action import ExecutePlan
-from rcdpr_msgs.msg import ReconfigurationAck, ReconfigurationPlan
+from rcdpr_msgs.msg import ExitPointMove, ReconfigurationAck, ReconfigurationPlan
 from rcdpr_planner.executor_io import declare_parameters, layout_from_msg, open_bag
 from rcdpr_planner.executor_markers import ExecutorMarkers
 from rcdpr_planner.executor_port import GoalPort
@@ -46,7 +49,7 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_srvs.srv import SetBool
+from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
@@ -55,7 +58,8 @@ R, F = ExecutePlan.Result, ExecutePlan.Feedback
 #: come first, then what stops a running task.
 ERROR_CODES = ((PL.WrongRobotError, R.WRONG_ROBOT),
                (PL.NonFiniteSetpointError, R.NON_FINITE_SETPOINT), (ProblemError, R.INVALID_PLAN),
-               (X.AckTimeout, R.ACK_TIMEOUT), (X.ReconfigurationFailed, R.RECONFIGURATION_FAILED))
+               (X.AckTimeout, R.ACK_TIMEOUT), (X.ReconfigurationFailed, R.RECONFIGURATION_FAILED),
+               (X.SupportTimeout, R.SUPPORT_TIMEOUT), (X.NoSupport, R.NO_SUPPORT))
 
 
 class ExecutorNode(Node):
@@ -69,11 +73,12 @@ class ExecutorNode(Node):
         self._run_lock = threading.Lock()
         self.paused = threading.Event()
         self.tasks_done = 0
+        self.violations: list = []               # winch drivers' reports during the task
         subs = MutuallyExclusiveCallbackGroup()
         pub = self.create_publisher
         # keyed by the bag's topic names (rcdpr.execution.bag.EXECUTOR_TOPICS holds their types)
         pubs = {B.TOPIC_PLAN: pub(ReconfigurationPlan, T.PLAN, T.LATCHED),
-                B.TOPIC_REQUEST: pub(ReconfigurationPlan, T.EXIT_POINT_CHANGES, T.LATCHED),
+                B.TOPIC_REQUEST: pub(ExitPointMove, T.EXIT_POINT_CHANGES, T.LATCHED),
                 B.TOPIC_TRAJECTORY: pub(JointTrajectory, cfg.trajectory_topic, T.LATCHED),
                 B.TOPIC_POSE: pub(PoseStamped, T.PLATFORM_POSE, T.COMMANDS),
                 B.TOPIC_JOINTS: pub(JointState, T.CABLE_STATES, T.COMMANDS)}
@@ -82,7 +87,13 @@ class ExecutorNode(Node):
             ReconfigurationAck, T.RECONFIGURATION_DONE,
             lambda msg: self.tasks.on_ack(msg, self.get_clock().now().nanoseconds), T.ACKS,
             callback_group=subs)
-        self.tasks = TaskRecorder(pubs, {B.TOPIC_ACK: self.sub_ack.topic_name})
+        self.sub_violations = self.create_subscription(
+            DiagnosticStatus, 'rcdpr/setpoint_violations', self._on_violation, T.COMMANDS,
+            callback_group=subs)
+        self.support_client = self.create_client(Trigger, 'rcdpr/confirm_support',
+                                                 callback_group=ReentrantCallbackGroup())
+        self.tasks = TaskRecorder(pubs, {B.TOPIC_ACK: self.sub_ack.topic_name,
+                                         B.TOPIC_VIOLATIONS: self.sub_violations.topic_name})
         self.create_service(SetBool, T.PAUSE, self._on_pause, callback_group=subs)
         self.action = ActionServer(self, ExecutePlan, T.EXECUTE_PLAN, self._execute,
                                    goal_callback=self._on_goal,
@@ -101,6 +112,10 @@ class ExecutorNode(Node):
     def _on_goal(self, req):
         ok = np.isfinite(req.rate) and req.rate >= 0
         return GoalResponse.ACCEPT if ok else GoalResponse.REJECT
+
+    def _on_violation(self, msg: DiagnosticStatus):
+        if self.tasks.record(B.TOPIC_VIOLATIONS, msg, self.get_clock().now().nanoseconds):
+            self.violations.append(msg.message)
 
     def _on_pause(self, request, response):
         (self.paused.set if request.data else self.paused.clear)()
@@ -130,6 +145,9 @@ class ExecutorNode(Node):
                 result.error_msg = 'the executor was shut down'
             result.run_time = time.monotonic() - t0
             bag = self.tasks.stop()
+            result.setpoint_violations = len(self.violations)
+            result.setpoint_report = self.violations[0] if self.violations else ''
+            self.violations = []
             if bag is not None:
                 bag.close(outcome if outcome != 'aborted' else f'aborted: {result.error_code}')
             self.tasks_done += 1
@@ -147,20 +165,25 @@ class ExecutorNode(Node):
         self.get_logger().info(
             f'task done: outcome={outcome} code={result.error_code} steps_done='
             f'{result.steps_done} last_point={result.last_point} run_time_s='
-            f'{result.run_time:.2f} motion_time_s={result.motion_time:.2f} bag='
-            f'{result.bag_path} tasks={self.tasks_done} rss_mb='
+            f'{result.run_time:.2f} motion_time_s={result.motion_time:.2f} '
+            f'reconfiguration_time_s={result.reconfiguration_time:.2f} setpoint_violations='
+            f'{result.setpoint_violations} bag={result.bag_path} tasks={self.tasks_done} rss_mb='
             f'{psutil.Process().memory_info().rss / 2 ** 20:.1f} msg={result.error_msg!r}')
 
     def _run(self, goal_handle, result):
         plan, p = goal_handle.request.plan, self.get_parameter
         dt = 1.0 / float(goal_handle.request.rate or p('rate').value)
+        supports = [(s.x, s.y, s.z) for s in goal_handle.request.supports]
         task = X.prepare_task(self.problem, plan.robot_id,
                               layout_from_msg(plan, len(self.joint_names)),
                               [s.configuration.index for s in plan.steps], self.limits, dt,
-                              self.joint_kind)
+                              self.joint_kind, supports=supports,
+                              pulley_speed=p('pulley_speed').value,
+                              payout_slack=p('payout_slack').value)
         result.motion_time = task.motion.motion_time
         task_id = plan.task_id or f'task-{self.tasks_done}'
         bag = self._open_bag(task_id, plan, task.sequences) if p('record').value else None
+        self.violations = []
         self.tasks.start(task_id, bag)
         if bag is not None:
             result.bag_path = str(bag.path.resolve())
@@ -168,16 +191,19 @@ class ExecutorNode(Node):
         session = X.ExecutionSession(task, GoalPort(self, goal_handle, task_id),
                                      X.ExecutionSettings(p('ack_timeout').value,
                                                          p('flush_period').value,
-                                                         p('marker_rate').value))
+                                                         p('marker_rate').value,
+                                                         p('support_timeout').value))
         try:
             session.run()
         finally:
             result.steps_done, result.last_point = session.steps_done, session.last_point
+            result.reconfiguration_time = session.reconfiguration_time
 
     def _open_bag(self, task_id: str, plan, sequences):
         pubs = self.tasks.pubs.values()
         topics = {p.topic_name: p.msg_type for p in pubs}
         topics[self.tasks.received[B.TOPIC_ACK]] = ReconfigurationAck
+        topics[self.tasks.received[B.TOPIC_VIOLATIONS]] = DiagnosticStatus
         return open_bag(self.get_parameter('bag_dir').value, task_id, topics, PL.bag_custom_data(
             self.problem, task_id, plan.robot_id, plan.map_id, plan.objective, self.frame_id,
             self.limits, self.joint_kind, sequences), {p.topic_name: p.qos_profile for p in pubs})

@@ -43,6 +43,23 @@ that could move last, the lowest index does, so equal margins list the cables fr
 index down, e.g. ``5 4 3 2 1 0``). ``tests/test_sequencing.py`` compares it with a brute force over all ``p!``
 orders.
 
+Many moving cables: the DP evaluates ``p 2^(p-1) + 2^p - 2`` margins (p = 12: 28,670; p = 16:
+589,822, minutes at m = 16). Time and memory are bounded per wrench level by
+``max_evaluations`` (default ``DEFAULT_MAX_EVALUATIONS``) and by ``max_seconds`` over the cost
+of one margin timed on the reconfiguration's own states (``DEFAULT_MAX_SECONDS``; measured on
+the 12-cable user cell with the reference kernel: 5.5 ms a margin at m = 12, 2.1 ms at m = 11,
+so the exact DP took 163 s there): above it a beam search over the same lattice
+(:func:`beam_order`, width ``evaluations // (p (p + 1))``: p = 16 keeps 110 subsets a layer
+within 30,000 evaluations) replaces the DP; ``ReconfigurationSequence.search`` says which ran. The beam's margins are
+evaluated, not estimated, so a positive smallest margin still certifies its order; only the
+optimality of the order is given up (it may report "supported" where a wider search would
+not).
+
+Pulley moves: each move is the pay-out / travel / take-up motion of
+:mod:`rcdpr.execution.pulley_move`; its intermediate states (cable tension between its value
+in the attached state and 0) are covered by the slack and re-tensioned states checked here
+(the argument is in that module).
+
 Wrench sets, tried in turn (``ReconfigurationSequence.wrench``):
 
 1. ``"task"`` -- the required wrench set of the task (weight + process-wrench box, eqs. 1-2),
@@ -56,9 +73,9 @@ Wrench sets, tried in turn (``ReconfigurationSequence.wrench``):
 A level is accepted when its best smallest margin is ``> 0`` (the sign convention of
 :func:`rcdpr.constraints.wrench.capacity_margin` and of the feasibility map).
 
-During the move of cable ``k`` its winch pays out / reels in from ``|A_old - B|`` to
-``|A_new - B|`` (``lengths_old``, ``lengths_new``, inverse kinematics of §2.1 at the hand-over
-pose); the platform does not move.
+During the move of cable ``k`` its winch goes from ``|A_old - B|`` to ``|A_new - B|``
+(``lengths_old``, ``lengths_new``, inverse kinematics of §2.1 at the hand-over pose) through a
+slack pay-out (:mod:`rcdpr.execution.pulley_move`); the platform does not move.
 """
 
 from __future__ import annotations
@@ -77,13 +94,22 @@ from rcdpr.constraints.validation import as_float_array
 from rcdpr.progress import Tracker
 
 __all__ = ["ReconfigurationSequence", "sequence_reconfiguration", "sequence_plan",
-           "state_matrices", "best_order", "handovers", "WRENCH_LEVELS"]
+           "state_matrices", "best_order", "beam_order", "exact_evaluations", "handovers",
+           "WRENCH_LEVELS"]
 
 #: Wrench sets tried in turn; ``"none"`` means the platform must be supported.
 WRENCH_LEVELS = ("task", "weight", "none")
-#: Largest number of moving cables: 2^p DP states and p 2^(p-1) slack margins (12: 4096 states,
-#: 24,576 margins, ~3 MB of wrench matrices; the bundled robots have m = 8).
-MAX_MOVING = 12
+#: Margin evaluations allowed per wrench level: the exact DP runs while it needs no more
+#: (:func:`exact_evaluations`: p = 12 needs 28,670), above it the beam search with the width that
+#: fits (p = 16: width 110, at most 29,920). At ~80 us a margin at m = 12 this is ~2.4 s a level.
+DEFAULT_MAX_EVALUATIONS = 30_000
+#: Time allowed per wrench level [s]: the evaluations allowed are also bounded by this over the
+#: cost of one margin measured on the reconfiguration's own states (a margin costs 2 us at
+#: m = 8 with the compiled kernels, milliseconds where the reference runs).
+DEFAULT_MAX_SECONDS = 10.0
+#: Largest number of moving cables (bitmasks are int64; the cable count itself is bounded by
+#: the wrench kernels).
+MAX_MOVING = 62
 
 
 @dataclass(frozen=True, eq=False)
@@ -111,6 +137,8 @@ class ReconfigurationSequence:
     task_min_margin : float
         Best smallest margin for the task's wrench set [N] (``> 0`` iff ``wrench == "task"``);
         ``+inf`` if nothing moves.
+    search : str
+        ``"exact"`` (the DP over all subsets) or ``"beam:<width>"`` (:func:`beam_order`).
     """
 
     order: tuple
@@ -121,6 +149,7 @@ class ReconfigurationSequence:
     lengths_old: np.ndarray
     lengths_new: np.ndarray
     task_min_margin: float = float("inf")
+    search: str = "exact"
 
     def to_dict(self) -> dict:
         """JSON-able dictionary (non-finite margins as ``None``)."""
@@ -131,6 +160,7 @@ class ReconfigurationSequence:
         return {"order": [int(k) for k in self.order], "margins": [num(x) for x in self.margins],
                 "min_margin": num(self.min_margin), "wrench": self.wrench,
                 "supported": bool(self.supported), "task_min_margin": num(self.task_min_margin),
+                "search": self.search,
                 "lengths_old": [float(x) for x in self.lengths_old],
                 "lengths_new": [float(x) for x in self.lengths_new]}
 
@@ -213,6 +243,38 @@ def _subset_columns(W_old, W_new, moving, S):
     return W
 
 
+def _attached_margins(problem, W_old, W_new, moving, subsets, vertices) -> np.ndarray:
+    """Margin of the re-tensioned state of each bitmask in ``subsets`` (``+inf`` for ``∅`` and
+    ``M``, which are not intermediate states), batched in one kernel call.
+    """
+    robot = problem.robot
+    lo, hi = np.asarray(robot.tension_min, float), np.asarray(robot.tension_max, float)
+    full_mask = (1 << len(moving)) - 1
+    subsets = np.asarray(subsets, dtype=np.int64)
+    out = np.full(subsets.shape[0], np.inf)
+    inner = np.flatnonzero((subsets != 0) & (subsets != full_mask))
+    if inner.size:
+        W = np.stack([_subset_columns(W_old, W_new, moving, int(S)) for S in subsets[inner]])
+        out[inner] = wrench.capacity_margin(W, lo, hi, vertices, float(robot.radius_of_gyration))
+    return out
+
+
+def _slack_margins(problem, W_old, W_new, moving, subsets, b: int, vertices) -> np.ndarray:
+    """Margin of the slack states ``(S, moving[b])`` for the bitmasks ``subsets`` (``b ∉ S``),
+    batched in one kernel call; ``-inf`` with fewer than 6 cables left.
+    """
+    robot = problem.robot
+    lo, hi = np.asarray(robot.tension_min, float), np.asarray(robot.tension_max, float)
+    m, c = W_old.shape[1], moving[b]
+    subsets = np.asarray(subsets, dtype=np.int64)
+    if m - 1 < 6 or subsets.size == 0:
+        return np.full(subsets.shape[0], -np.inf)                   # rank < 6: -inf
+    keep = np.r_[0:c, c + 1:m]
+    W = np.stack([_subset_columns(W_old, W_new, moving, int(S))[:, keep] for S in subsets])
+    return wrench.capacity_margin(np.ascontiguousarray(W), lo[keep], hi[keep], vertices,
+                                  float(robot.radius_of_gyration))
+
+
 def _margins(problem, W_old, W_new, moving, vertices):
     """Slack and re-tensioned margins of every state, batched per detached cable.
 
@@ -225,24 +287,13 @@ def _margins(problem, W_old, W_new, moving, vertices):
         Margin with every cable attached and ``S`` at the new exit points (``+inf`` for
         ``S = ∅`` and ``S = M``, which are not intermediate states).
     """
-    robot = problem.robot
-    lo, hi = np.asarray(robot.tension_min, float), np.asarray(robot.tension_max, float)
-    rg = float(robot.radius_of_gyration)
-    m, p = W_old.shape[1], len(moving)
+    p = len(moving)
     n_s = 1 << p
-    full = np.stack([_subset_columns(W_old, W_new, moving, S) for S in range(n_s)])  # (2^p, 6, m)
-    attached = np.full(n_s, np.inf)
-    inner = np.arange(1, n_s - 1)
-    if inner.size:
-        attached[inner] = wrench.capacity_margin(full[inner], lo, hi, vertices, rg)
+    attached = _attached_margins(problem, W_old, W_new, moving, np.arange(n_s), vertices)
     slack = np.full((n_s, p), -np.inf)
-    for b, c in enumerate(moving):
+    for b in range(p):
         S = np.flatnonzero((np.arange(n_s) >> b & 1) == 0)      # cable b not moved yet
-        if m - 1 < 6:
-            continue                                            # rank < 6: -inf
-        keep = np.r_[0:c, c + 1:m]
-        slack[S, b] = wrench.capacity_margin(np.ascontiguousarray(full[S][:, :, keep]),
-                                             lo[keep], hi[keep], vertices, rg)
+        slack[S, b] = _slack_margins(problem, W_old, W_new, moving, S, b, vertices)
     return slack, attached
 
 
@@ -286,11 +337,83 @@ def best_order(slack: np.ndarray, attached: np.ndarray):
     return order[::-1], margins[::-1], float(best[n_s - 1])
 
 
+def exact_evaluations(p: int) -> int:
+    """Capacity margins the exact DP evaluates for ``p`` moving cables: ``p 2^(p-1)`` slack
+    states and ``2^p - 2`` re-tensioned ones.
+    """
+    return p * (1 << max(p - 1, 0)) + max((1 << p) - 2, 0)
+
+
+def _margin_cost(problem, W_old, W_new, moving, vertices) -> float:
+    """Wall time of one capacity margin [s] on this reconfiguration's slack states: one
+    warm-up call (compilation), then ``p`` states of the empty set timed batched.
+    """
+    import time
+
+    p = len(moving)
+    _slack_margins(problem, W_old, W_new, moving, [0], 0, vertices)
+    t0 = time.perf_counter()
+    for b in range(p):
+        _slack_margins(problem, W_old, W_new, moving, [0], b, vertices)
+    return (time.perf_counter() - t0) / p
+
+
+def beam_order(problem, W_old, W_new, moving, vertices, width: int, progress=None):
+    """Max-min order by a beam search over the subset lattice, layer by layer.
+
+    Layer ``j`` keeps the ``width`` subsets of ``j`` moved cables with the largest ``best(S)``
+    (ties: the smaller bitmask), each with its argmax predecessor among the kept subsets of
+    layer ``j - 1``; the margins of the states reached are evaluated batched per layer. It is
+    the DP of :func:`best_order` restricted to the kept subsets, hence exact whenever ``width
+    >= C(p, j)`` for every layer, and in general a lower bound of the best smallest margin
+    whose order is feasible exactly when its margins (reported, evaluated, not estimated) are
+    positive. At most ``width p (p + 1)`` margins, ``O(width p)`` memory.
+
+    ``progress`` (a :class:`rcdpr.progress.Tracker`, optional) advances by one per layer.
+
+    Returns ``(order, margins, best)`` as :func:`best_order`.
+    """
+    p = len(moving)
+    beam = {0: (np.inf, -1, None, np.inf)}
+    layers = [beam]
+    for j in range(p):
+        cand = sorted({(S, b) for S in beam for b in range(p) if not S >> b & 1},
+                      key=lambda sb: (sb[0] | 1 << sb[1], sb[1]))
+        targets = sorted({S | 1 << b for S, b in cand})
+        att = dict(zip(targets, _attached_margins(problem, W_old, W_new, moving, targets,
+                                                  vertices)))
+        slack = {}
+        for b in range(p):
+            Ss = [S for S, bb in cand if bb == b]
+            slack.update(zip(((S, b) for S in Ss),
+                             _slack_margins(problem, W_old, W_new, moving, Ss, b, vertices)))
+        nxt: dict = {}                        # bitmask -> (best, b, predecessor, g)
+        for S, b in cand:                     # per target, ties keep the lowest b
+            T = S | 1 << b
+            g = min(slack[S, b], att[T])
+            v = min(beam[S][0], g)
+            if T not in nxt or v > nxt[T][0]:
+                nxt[T] = (v, b, S, g)
+        beam = {T: nxt[T] for T in sorted(nxt, key=lambda T: (-nxt[T][0], T))[:width]}
+        layers.append(beam)
+        if progress is not None:
+            progress.advance()
+    order, margins, S = [], [], (1 << p) - 1
+    for j in range(p, 0, -1):
+        v, b, T, g = layers[j][S]
+        order.append(b)
+        margins.append(float(g))
+        S = T
+    return order[::-1], margins[::-1], float(layers[p][(1 << p) - 1][0])
+
+
 # ------------------------------------------------------------------------------ public API
 def sequence_reconfiguration(problem, pose: ArrayLike, exit_old: ArrayLike, exit_new: ArrayLike,
                              wrench_set: Optional[ArrayLike] = None, *,
                              rotation: Optional[ArrayLike] = None,
-                             atol: float = 1e-9) -> ReconfigurationSequence:
+                             atol: float = 1e-9, max_evaluations: int = DEFAULT_MAX_EVALUATIONS,
+                             max_seconds: Optional[float] = None,
+                             progress=None) -> ReconfigurationSequence:
     """Statically safe order of the exit-point moves of one reconfiguration.
 
     Parameters
@@ -310,6 +433,18 @@ def sequence_reconfiguration(problem, pose: ArrayLike, exit_old: ArrayLike, exit
     atol : float
         Exit points equal after rounding to multiples of ``atol`` [m] do not move
         (:func:`rcdpr.planning.costs.moved_cables`, the rule of ``mu1``).
+    max_evaluations : int
+        Capacity margins allowed per wrench level: the exact DP when it needs no more
+        (:func:`exact_evaluations`), else :func:`beam_order` with the widest beam that fits;
+        time and memory are bounded by it for any number of moving cables.
+    max_seconds : float, optional
+        Time allowed per wrench level [s] (default ``DEFAULT_MAX_SECONDS`` at the time of the
+        call): the evaluations are also bounded by it over the cost
+        of one margin, timed on ``p`` of this reconfiguration's slack states (after one
+        warm-up call: compilation is not counted).
+    progress : rcdpr.progress.ProgressCallback, optional
+        Stage ``"reconfiguration order search"``: the moving cables placed, per wrench level
+        tried (``p`` per level; a beam search advances layer by layer).
 
     Returns
     -------
@@ -325,21 +460,39 @@ def sequence_reconfiguration(problem, pose: ArrayLike, exit_old: ArrayLike, exit
     verts = _vertices(wrench_set, problem)
     if not moving:
         return ReconfigurationSequence((), (), float("inf"), "task", False, l_old, l_new)
-    if len(moving) > MAX_MOVING:
-        raise ProblemError("exit_new", f"{len(moving)} exit points move; at most {MAX_MOVING} "
-                                       "(2^p sequencing states)")
+    p = len(moving)
+    if p > MAX_MOVING:
+        raise ProblemError("exit_new", f"{p} exit points move; at most {MAX_MOVING}")
+    budget = int(max_evaluations)
+    if budget < 1:
+        raise ProblemError("max_evaluations", f"must be a positive count, got {max_evaluations!r}")
+    max_seconds = DEFAULT_MAX_SECONDS if max_seconds is None else max_seconds
+    if not max_seconds > 0:
+        raise ProblemError("max_seconds", f"must be a positive time [s], got {max_seconds!r}")
+    if exact_evaluations(p) > 64:                 # small searches are not worth timing
+        per = _margin_cost(problem, W_old, W_new, moving, verts)
+        budget = min(budget, int(max_seconds / per)) if per > 0 else budget
+    width = max(1, budget // (p * (p + 1)))
+    search = "exact" if exact_evaluations(p) <= budget else f"beam:{width}"
     weight = np.asarray(problem.task.weight_wrench(), float)[None, :]
     task = None
-    for level, v in (("task", verts), ("weight", weight)):
-        order, margins, best = best_order(*_margins(problem, W_old, W_new, moving, v))
-        task = best if task is None else task
-        if best > 0.0:
-            break
-    else:
-        level = "none"
+    with Tracker(progress, "reconfiguration order search", p, "cables placed") as tr:
+        for i, (level, v) in enumerate((("task", verts), ("weight", weight))):
+            tr.update(tr.done, p * (i + 1))
+            if search == "exact":
+                order, margins, best = best_order(*_margins(problem, W_old, W_new, moving, v))
+                tr.advance(p)
+            else:
+                order, margins, best = beam_order(problem, W_old, W_new, moving, v, width, tr)
+            task = best if task is None else task
+            if best > 0.0:
+                break
+        else:
+            level = "none"
     return ReconfigurationSequence(order=tuple(moving[b] for b in order), margins=tuple(margins),
                                    min_margin=best, wrench=level, supported=level == "none",
-                                   lengths_old=l_old, lengths_new=l_new, task_min_margin=task)
+                                   lengths_old=l_old, lengths_new=l_new, task_min_margin=task,
+                                   search=search)
 
 
 def handovers(problem, plan, path=None):
