@@ -54,7 +54,9 @@ def format_plan(plan) -> str:
     if s:
         lines.append(f"selection: n_C'={s['n_filtered']} filtered, n_d={s['n_dominant']} dominant "
                      f"({s['n_dominant_classes']} distinct maps), n_m={s['n_m']}, "
-                     f"{s['n_covers']} covers using {s['n_cover_configs']} configurations")
+                     f"{s['n_covers']} covers using {s['n_cover_configs']} configurations "
+                     f"(per class of identical maps: {s['n_covers_per_class']} using "
+                     f"{s['n_cover_classes']})")
     lines.append(f"{'step':>4} {'points':>17} {'config':>7}  changes  parameters"
                  "   (0-based indices, as in the plan JSON)")
     for n, st in enumerate(plan.steps):

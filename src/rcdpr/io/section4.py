@@ -173,11 +173,12 @@ def render(res) -> str:
       f"{'yes' if s['complete'] else 'no'} | yes |")
     w(f"| minimum number of configurations n_m | {sp['n_m']}"
       f"{'' if sp['complete'] else ' (of the coverable part)'} | {s['n_m']} | {P['n_m']} |")
-    w(f"| covering combinations of n_m | {sp['n_covers']:,} | {s['n_covers']:,} | "
-      f"{P['n_covers']:,} |")
-    w(f"| configurations appearing in them (+ identical-map class members) | "
-      f"{sp['n_cover_configs']} ({sp['n_graph_configs']}) | {s['n_cover_configs']} "
-      f"({s['n_graph_configs']}) | {P['n_cover_configs']} |")
+    w(f"| covering combinations of n_m, per configuration (per class of identical maps) | "
+      f"{sp['n_covers']:,} ({sp['n_covers_per_class']:,}) | {s['n_covers']:,} "
+      f"({s['n_covers_per_class']:,}) | {P['n_covers']:,} |")
+    w(f"| configurations appearing in them (classes) | "
+      f"{sp['n_cover_configs']} ({sp['n_cover_classes']}) | {s['n_cover_configs']} "
+      f"({s['n_cover_classes']}) | {P['n_cover_configs']} |")
     w(f"| graph nodes / arcs (with N0, Ne) | {gp['n_nodes']:,} / {gp['n_arcs']:,} | "
       f"{g['n_nodes']:,} / {g['n_arcs']:,} | {P['n_nodes']:,} / {P['n_arcs']:,} |")
     g_paper = next((x for x in o["grid"] if (x["h1"], x["h2"]) == PAPER_THRESHOLDS), {})
@@ -189,7 +190,7 @@ def render(res) -> str:
     if o["plans"]["paper"]["mu1"].get("error") is not None:
         ba = o["graph_blocked_at"]
         w(f"**Why the paper planner finds no plan (Corollary 2).** Step VII(e) keeps only the "
-          f"configurations of the minimum covers ({s['n_covers']} cover(s) of "
+          f"configurations of the minimum covers ({s['n_covers_per_class']} cover(s) of "
           f"n_m = {s['n_m']}). A node `N_i,j,k` exists only where `C_j` and `C_k` are both "
           "feasible at `P_i`; the covers' runs below meet end to end, so at least one "
           "handover has no common point"

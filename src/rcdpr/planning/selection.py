@@ -441,11 +441,21 @@ class Selection:
     n_m : int
         Minimum number of configurations covering the coverable path (step d).
     covers : list of tuple of int
-        Every combination of ``n_m`` representatives covering it (step e).
+        Every combination of ``n_m`` representatives covering it (step e), i.e. the covering
+        combinations counted per equivalence class.
     cover_configs : ndarray of int
         Representatives appearing in a cover.
     graph_configs : ndarray of int
-        ``cover_configs`` with all members of their classes: the node set of Step VIII.
+        ``cover_configs`` with all members of their classes: the node set of Step VIII, i.e. the
+        configurations in a covering combination counted per configuration (the paper's 57).
+
+    Two counts of the covering combinations (``summary``): per equivalence class
+    (``n_covers_per_class``, ``n_cover_classes``: one representative per group of identical
+    maps) and per configuration, as the paper counts its 784 triplets from 57 configurations
+    (``n_covers``, ``n_cover_configs``). A class cover ``(c_1 .. c_n_m)`` stands for the
+    ``prod |c_k|`` configuration combinations that take one member of each class; no other
+    combination of ``n_m`` configurations covers the path (two members of one class cover what
+    one does, which would make a cover of ``n_m - 1``).
     complete : bool
         True when the covers cover the whole path.
     uncovered : list of (int, int)
@@ -479,13 +489,25 @@ class Selection:
     def n_dominant(self) -> int:
         return len(self.dominant)
 
+    @property
+    def n_covers(self) -> int:
+        """Covering combinations of ``n_m`` configurations, counted per configuration (the
+        paper's convention, §4.2.1: 784): ``sum over class covers of prod |class|``."""
+        size = {c[0]: len(c) for c in self.classes}
+        return int(sum(int(np.prod([size[k] for k in cov], dtype=object)) for cov in self.covers))
+
     def summary(self) -> dict:
+        """Counts of Step VII. ``n_covers`` / ``n_cover_configs`` count per configuration (the
+        paper's 784 / 57), ``n_covers_per_class`` / ``n_cover_classes`` per equivalence class
+        of identical maps (see the class docstring)."""
         return {
             "h1": self.h1, "h2": self.h2, "n_configs": int(self.feasible.shape[0]),
             "n_points": int(self.feasible.shape[1]), "n_filtered": self.n_filtered,
             "n_dominant": self.n_dominant, "n_dominant_classes": len(self.classes),
-            "n_m": self.n_m, "n_covers": len(self.covers),
-            "n_cover_configs": int(len(self.cover_configs)),
+            "n_m": self.n_m, "n_covers": self.n_covers,
+            "n_cover_configs": int(len(self.graph_configs)),
+            "n_covers_per_class": len(self.covers),
+            "n_cover_classes": int(len(self.cover_configs)),
             "n_graph_configs": int(len(self.graph_configs)), "complete": self.complete,
             "uncovered": [list(r) for r in self.uncovered], "truncated": self.truncated,
         }
