@@ -104,19 +104,28 @@ class Reconstruction:
     outer_floor_chords : bool
         P_out also follows the two bottom chords (on the floor); otherwise the lateral faces
         are followed along the top chords and the posts only.
-    outer_offset_mode, inner_offset_mode : {"planes", "axis"}
+    outer_offset_mode, inner_offset_mode : {"planes", "axis", "tubes"}
         How the offset d of P_out / P_in is taken at a node: ``planes`` -- d from every face plane used that
         contains the node (pinv construction; at a corner the via point is d sqrt(2) from the
         corner tube's axis); ``axis`` -- d from the node along the same direction, i.e. d from
-        the corner tube's axis, as the paper's "offset d_t with respect to the central axes of
-        the tubes" reads literally.
+        the corner tube's axis; ``tubes`` (P_out only) -- d from the axis line of *every* tube
+        direction meeting at the node (its chords, the transverse x_b and the vertical z_b
+        direction), so that every leg runs d from the axis of the tube it follows, as the
+        paper's "offset d_t with respect to the central axes of the tubes" reads for a path
+        that follows all of them (:func:`_tubes_offset`).
     outer_lift_deg : float
         Offset direction at the floor-level nodes of P_out: the lateral normals turned up by
-        this angle [deg] (0: horizontal, the CoM 5 cm above the floor).
+        this angle [deg] (0: horizontal, the CoM 5 cm above the floor). Not used by ``tubes``
+        (the offset from the vertical posts fixes the height).
     outer_closed : bool
         P_out closed (P1 = P23, the paper's coincident end points) or open.
     outer_route, inner_route : int
         Index of the optimal postman route (``rcdpr.path``, deterministic order).
+    outer_text_route : bool
+        P_out starts at :data:`TEXT_ROUTE_START`; with the whole frame followed, closed, and
+        ``outer_route`` the first route with P1 = P5 = P11 = P23 it is the Fig. 15 reading:
+        23 via-point visits, the 1st, 5th, 11th and 23rd at one via point
+        (:func:`text_route_violations`).
     inner_offset : float
         Offset of P_in from the tube axes [m] (d_t = 0.8 m does not fit inside 1.5 m).
     inner_end_inset : float or None
@@ -139,6 +148,7 @@ class Reconstruction:
     outer_lift_deg: float = 30.0
     outer_closed: bool = False
     outer_route: int = 0
+    outer_text_route: bool = False
     inner_offset_mode: str = "planes"
     inner_offset: float = 0.4
     inner_end_inset: float | None = None
@@ -411,6 +421,11 @@ def via_points(rec: Reconstruction, case: str) -> dict:
     else:
         raise ValueError(f"case must be 'outer' or 'inner', got {case!r}")
     out = {}
+    if mode == "tubes":
+        if case != "outer":
+            raise ValueError("offset mode 'tubes' is defined for P_out only")
+        _, tubes, _ = structure(rec)
+        return {name: p + _tubes_offset(rec, name, p, nodes, tubes, d) for name, p in nodes.items()}
     for name, p in nodes.items():
         N = np.array([sign * normal[f] for f in faces if name in faces[f] and f.startswith(used)])
         if lift and name.startswith("B"):
@@ -425,6 +440,39 @@ def via_points(rec: Reconstruction, case: str) -> dict:
             v[1] = math.copysign(LENGTH / 2 - rec.inner_end_inset, v[1])
         out[name] = v
     return out
+
+
+#: Largest deviation [m] of a ``tubes`` offset from d_t: at the centre nodes the two chord halves
+#: meet at an angle (2 m / 1.5 m widths), so one point cannot be exactly d_t from both of them
+#: and from the transverse and vertical tubes (least squares: within 4.1 cm).
+TUBES_OFFSET_TOL = 0.05
+
+
+def _tubes_offset(rec: Reconstruction, name: str, p, nodes, tubes, d: float) -> np.ndarray:
+    """Offset of the ``tubes`` mode at node ``name`` [m]: the point d from the axis line of each
+    tube direction meeting there (the chords through the node, x_b, z_b), by Gauss-Newton least
+    squares on ``|P_t delta| - d`` (``P_t`` the projector orthogonal to direction ``t``), from
+    d / sqrt(2) (sx, sy, 1): outward in x, upward (the floor), outward in y at the end frames and
+    towards +y at the centre frame (the side is a mirror image; +y is the convention).
+
+    For three orthogonal directions the solution is exactly d / sqrt(2) (sx, sy, 1): d from all
+    three axes, d sqrt(3/2) from the node.
+    """
+    dirs = [np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])]
+    for t, a, b in tubes:
+        if t.startswith("chord-") and name in (a, b):
+            v = nodes[b] - nodes[a]
+            dirs.append(v / np.linalg.norm(v))
+    sy = math.copysign(1.0, p[1]) if abs(p[1]) > 1e-9 else 1.0
+    x = d / math.sqrt(2.0) * np.array([math.copysign(1.0, p[0]), sy, 1.0])
+    for _ in range(50):
+        q = np.array([x - (x @ t) * t for t in dirs])
+        n = np.linalg.norm(q, axis=1)
+        step = np.linalg.lstsq(q / n[:, None], d - n, rcond=None)[0]
+        x = x + step
+        if np.abs(step).max() < 1e-12:
+            break
+    return x
 
 
 def covered_tubes(rec: Reconstruction, case: str) -> list:
@@ -448,6 +496,65 @@ def covered_tubes(rec: Reconstruction, case: str) -> list:
     return sorted(out, key=lambda t: not t[0].startswith("chord-"))
 
 
+#: The Fig. 15 reading of P_out (§4.1.3: "23 points in sequence, from P1 to P23 ... P1, P5, P11
+#: and P23 are coincident"). ASSUMPTION, how it was found: the whole frame followed (chords, the
+#: three frames' top tubes and posts; 17 tubes) and closed has optimal postman routes of 22
+#: legs, i.e. 23 visits; a via point visited four times (start, end and twice between) needs
+#: degree 6 after the postman's repeats, which TL_0 has when its post and north chord are the
+#: repeated ones. The route is the first optimal route from TL_0 (``rcdpr.path`` order) whose
+#: 1st, 5th, 11th and 23rd visits are TL_0 (``outer_route``, found by
+#: ``bench/calibrate_reconstruction.py``); the text fixes nothing more of the order.
+TEXT_ROUTE_START = "TL_0"
+#: Via-point visits of P_out and the coincident ones (1-based P_i), §4.1.3.
+TEXT_ROUTE_VISITS = 23
+TEXT_ROUTE_COINCIDENT = (1, 5, 11, 23)
+
+
+def text_route_violations(route: list) -> list:
+    """Why the via-point sequence ``route`` (names, in visiting order) is not the Fig. 15 route:
+    empty when it has 23 visits and the 1st, 5th, 11th and 23rd are one via point."""
+    bad = []
+    if len(route) != TEXT_ROUTE_VISITS:
+        bad.append(f"P_out route has {len(route)} via-point visits, the text {TEXT_ROUTE_VISITS}")
+    elif len({route[i - 1] for i in TEXT_ROUTE_COINCIDENT}) != 1:
+        bad.append("P_out route: P1, P5, P11, P23 are not one via point ("
+                   + ", ".join(route[i - 1] for i in TEXT_ROUTE_COINCIDENT) + ")")
+    return bad
+
+
+def offset_deviation(rec: Reconstruction, path) -> np.ndarray:
+    """Per P_out point, distance to the axis line of the tube its leg follows minus d_t [m]
+    (``path``: the built :class:`rcdpr.path.Path` of P_out; legs over via pairs that are not a
+    tube -- none in this family -- give NaN)."""
+    nodes, tubes, _ = structure(rec)
+    axis = {frozenset((a, b)): (nodes[a], nodes[b]) for _, a, b in tubes}
+    out = np.full(path.n_points, np.nan)
+    for k, (a, b) in enumerate(path.segments):
+        ends = axis.get(frozenset((a, b)))
+        sel = path.segment == k
+        if ends is None or not sel.any():
+            continue
+        p0, p1 = ends
+        t = (p1 - p0) / np.linalg.norm(p1 - p0)
+        q = path.positions[sel] - p0
+        out[sel] = np.linalg.norm(q - (q @ t)[:, None] * t, axis=1) - D_T
+    return out
+
+
+def outer_text_violations(rec: Reconstruction, path) -> list:
+    """Violations of §4.1.3 by the built P_out ``path`` of ``rec`` (empty = consistent): with
+    ``outer_text_route`` the Fig. 15 route (:func:`text_route_violations`); with the ``tubes``
+    offset every point within :data:`TUBES_OFFSET_TOL` of d_t from the axis of the tube it
+    follows (:func:`offset_deviation`)."""
+    bad = text_route_violations(path.route) if rec.outer_text_route else []
+    if rec.outer_offset_mode == "tubes":
+        dev = offset_deviation(rec, path)
+        worst = float(np.nanmax(np.abs(dev))) if np.isfinite(dev).any() else float("inf")
+        if np.isnan(dev).any() or worst > TUBES_OFFSET_TOL:
+            bad.append(f"P_out offset: a point {worst:.3f} m off d_t = {D_T} m from its tube's axis")
+    return bad
+
+
 def path_spec(rec: Reconstruction, case: str) -> dict:
     """The ``path:`` mapping of P_out / P_in (format of :class:`rcdpr.path.PathSpec`)."""
     vias = via_points(rec, case)
@@ -457,6 +564,8 @@ def path_spec(rec: Reconstruction, case: str) -> dict:
                            for k, v in vias.items() if k in used},
             "segments": [[a, b] for _, a, b in segs]}
     if case == "outer":
+        if rec.outer_text_route:
+            spec["start"] = TEXT_ROUTE_START
         spec.update(closed=rec.outer_closed, supplementary="repeat", n_points=N_OUTER,
                     route=rec.outer_route)
     else:
@@ -667,7 +776,8 @@ def domain_violations(rec: Reconstruction) -> list:
     if not (rec.outer_floor_chords or rec.outer_end_frames or rec.centre_frame):
         bad.append("P_out follows only the top chords")
     modes = (rec.outer_offset_mode, rec.inner_offset_mode)
-    if any(m not in ("planes", "axis") for m in modes):
+    if rec.outer_offset_mode not in ("planes", "axis", "tubes") or \
+            rec.inner_offset_mode not in ("planes", "axis"):
         bad.append(f"offset modes {modes}")
     else:
         v = via_points(rec, "inner")
