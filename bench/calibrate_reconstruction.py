@@ -99,7 +99,10 @@ def measure_outer(fmap, cs, plans: bool = True) -> dict:
     out = {"outer.n_filtered": s["n_filtered"], "outer.n_dominant": s["n_dominant"],
            "outer.n_m": s["n_m"] if sel.complete else None,
            "outer.n_covers": s["n_covers"] if sel.complete else 0,
-           "outer.n_cover_configs": s["n_cover_configs"] if sel.complete else 0}
+           "outer.n_cover_configs": s["n_cover_configs"] if sel.complete else 0,
+           # reported, not scored: the same counts per class of identical maps
+           "info.n_covers_per_class": s["n_covers_per_class"] if sel.complete else 0,
+           "info.n_cover_classes": s["n_cover_classes"] if sel.complete else 0}
     names = list(cs.parameter_names)
     t1 = [_index(cs, names, v) for v in TABLE1]
     dom = {int(j) for j in sel.dominant}
@@ -169,21 +172,25 @@ def evaluate(rec: T.Reconstruction, cases=("inner", "outer"), workers: int = 2,
              plans: bool = True, n_points: int | None = None) -> dict:
     """Measured facts of ``rec`` (a dict for :func:`score`), with timings and consistency."""
     measured, info = {}, {"seconds": {}}
-    positions = {}
+    positions, paths = {}, {}
     for case in ("outer", "inner"):
         problem, path = build_case(rec, case, n_points)
-        positions[case] = path.positions
+        positions[case], paths[case] = path.positions, path
         if case not in cases:
             continue
         t = time.perf_counter()
         fm = compute_map(problem, path, workers=workers, settings=MapSettings())
         cs = problem.configurations()
-        measured.update(measure_inner(fm, cs) if case == "inner" else measure_outer(fm, cs, plans))
+        m = measure_inner(fm, cs) if case == "inner" else measure_outer(fm, cs, plans)
+        info.update({k[5:]: m.pop(k) for k in list(m) if k.startswith("info.")})
+        measured.update(m)
         info["seconds"][case] = time.perf_counter() - t
         info[f"{case}_visits"] = int(path.is_via.sum())
         info[f"{case}_feasible"] = float(np.mean(fm.feasible))
     if n_points is None:
         info["text_violations"] = T.check_text_constraints(rec, positions)
+        info["text_violations"] += T.outer_text_violations(rec, paths["outer"])
+    info["outer_route"] = paths["outer"].route
     return {"measured": measured, "info": info}
 
 
@@ -255,6 +262,41 @@ ROUND4_GRID = {
 ROUND4_BASE = T.Reconstruction(end_height=1.5, centre_height=1.5, outer_end_frames=False,
                                outer_offset_mode="axis", inner_offset=0.55,
                                position_error_max=0.0015)   # the best of rounds 1-3
+#: Round 6 (issue 25): the route and the counting convention fixed by the paper's text before
+#: the round -- P_out follows the whole frame at d_t from every tube axis (``tubes``), closed,
+#: along the Fig. 15 route (23 visits, P1 = P5 = P11 = P23; ``with_text_route``); covers counted
+#: per configuration. The offset holds within 5 cm only for equal end / centre heights (the
+#: chords level), so the heights move together. The fitted / validation split is unchanged.
+ROUND6_BASE = T.Reconstruction(centre_frame=True, floor_tubes=True, outer_end_frames=True,
+                               outer_floor_chords=True, outer_offset_mode="tubes",
+                               outer_closed=True, outer_text_route=True,
+                               inner_offset_mode="planes", inner_offset=0.55,
+                               position_error_max=0.0015)
+#: Sized to the compute budget: one member took 207 s (outer map 177 s) on the shared machine.
+ROUND6_GRID = {
+    "heights": ((1.25, 1.25), (1.5, 1.5), (2.0, 2.0)),
+    "position_error_max": (0.0015, 0.003),
+}
+
+
+def with_text_route(rec: T.Reconstruction) -> T.Reconstruction:
+    """``rec`` with ``outer_route`` the first optimal route of P_out from TL_0 whose 1st, 5th,
+    11th and 23rd via-point visits are TL_0 (unchanged when ``outer_text_route`` is off or no
+    route among the first 20,000 has it)."""
+    if not rec.outer_text_route:
+        return rec
+    from rcdpr.path.route import _Graph, _iter_routes, postman_augmentations
+    spec = load_path_spec(T.path_spec(rec, "outer"))
+    g = _Graph(spec)
+    closed, _, augs = postman_augmentations(spec, g)
+    for k, (_, trail) in enumerate(_iter_routes(spec, g, closed, augs)):
+        if k >= 20_000:
+            break
+        if not T.text_route_violations([g.names[v] for v in trail]):
+            return rec.replace(outer_route=k)
+    return rec
+
+
 #: Random refinement: step of each perturbed field.
 STEPS = {"end_height": 0.25, "centre_height": 0.25, "outer_lift_deg": 10.0,
          "inner_offset": 0.05, "position_error_max": 0.0005}
@@ -285,7 +327,7 @@ class Results:
                         r.update(error=f"not a member: {bad}", fit=float("inf"), gates=False)
                     self.rows[r["key"]] = r
 
-    def get_or_eval(self, rec, cases, log, **kw):
+    def get_or_eval(self, rec, cases, log, round=None, **kw):
         k = _key(rec, cases)
         if k in self.rows:
             return self.rows[k]
@@ -303,6 +345,11 @@ class Results:
             row = {"key": k, "rec": rec.as_dict(), "cases": sorted(cases), "error": repr(e),
                    "fit": float("inf"), "validation": float("inf"), "gates": False}
         row["seconds"] = time.perf_counter() - t
+        if round is not None:
+            row["round"] = round
+        if "error" not in row and row["info"].get("text_violations"):
+            row.update(error=f"breaks the text: {row['info']['text_violations']}",
+                       fit=float("inf"), gates=False)
         self.rows[k] = row
         if self.file is not None:
             self.file.parent.mkdir(parents=True, exist_ok=True)
@@ -332,7 +379,7 @@ def _refine(results, pool, rng, n, log, workers):
 
 
 def search(results: Results, seed: int, log=print, n_inner_best=6, n_random=12, workers=2,
-           rounds=(1, 2, 3, 4, 5)):
+           rounds=(1, 2, 3, 4, 5, 6)):
     """Coarse-to-fine search (see the module docstring); every row lands in ``results``.
 
     Each round draws its random neighbours from a fresh ``default_rng(seed)`` and sees the
@@ -371,6 +418,10 @@ def search(results: Results, seed: int, log=print, n_inner_best=6, n_random=12, 
         pool = [results.get_or_eval(rec, full, log, workers=workers)
                 for rec in _grid(ROUND4_BASE, ROUND4_GRID) if not T.domain_violations(rec)]
         _refine(results, pool, rng, 6, log, workers)
+    if 6 in rounds:
+        for rec in _grid(ROUND6_BASE, ROUND6_GRID):
+            if not T.domain_violations(rec):
+                results.get_or_eval(with_text_route(rec), full, log, workers=workers, round=6)
     if 5 in rounds:
         # round 5: round 3's one-field variations around the best member without bottom chords
         nfc = [r for r in results.best(full, 10 ** 6) if not r["rec"]["outer_floor_chords"]]
@@ -520,7 +571,7 @@ def main(argv=None) -> int:
     ap.add_argument("--results", type=Path, default=ROOT / "bench" / "results" / "calibration.jsonl")
     ap.add_argument("--tiny", action="store_true", help="3 candidates, inner case, 100 points")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--rounds", type=int, nargs="+", default=[1, 2, 3, 4, 5])
+    ap.add_argument("--rounds", type=int, nargs="+", default=[1, 2, 3, 4, 5, 6])
     ap.add_argument("--write", action="store_true", help="regenerate the bundled case files")
     ap.add_argument("--report", action="store_true",
                     help="only write docs/reconstruction.md from the results file")

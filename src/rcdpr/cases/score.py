@@ -13,6 +13,11 @@ used to choose) is fixed here, before any search (docs/reconstruction.md, issue 
 * validation: Table 2 (the five optimal plans' costs, the μ1 plan's reconfigurations and start
   configuration), Table 3 (the inner optima and their costs).
 
+The covering combinations and their configurations are counted per configuration, as the
+paper's 784 / 57 are (``Selection.summary``: ``n_covers``, ``n_cover_configs``); calibration
+rounds 1-5 counted them per class of identical maps (``n_covers_per_class``,
+``n_cover_classes``), which made one class cover 1 against 784.
+
 Residuals (all >= 0, 0 = agrees with the paper):
 
 * ``count``: |ln((ours + 1) / (paper + 1))| (a factor e off costs 1, whatever the magnitude);
@@ -85,9 +90,10 @@ FACTS: tuple = (
     Fact("outer.n_filtered", 1186, "count", "fit", 1.0, "outer n_C'"),
     Fact("outer.n_dominant", 76, "count", "fit", 1.0, "outer n_d"),
     Fact("outer.n_m", 3, "flag", "fit", 2.0, "outer n_m"),
-    Fact("outer.n_covers", 784, "count", "fit", 0.5, "outer: covering combinations of n_m"),
+    Fact("outer.n_covers", 784, "count", "fit", 0.5,
+         "outer: covering combinations of n_m, per configuration (the paper's count)"),
     Fact("outer.n_cover_configs", 57, "count", "fit", 0.5,
-         "outer: dominant configurations in a covering combination"),
+         "outer: dominant configurations in a covering combination, per configuration"),
     Fact("outer.n_nodes", 452, "count", "fit", 0.5, "outer graph nodes"),
     Fact("outer.n_arcs", 10752, "count", "fit", 0.5, "outer graph arcs"),
     Fact("outer.table1_dominant", 10, "count", "fit", 1.0,
