@@ -279,6 +279,15 @@ ROUND6_GRID = {
 }
 
 
+#: Round 7 (designed after round 6's fitted facts: the lowest frames, 1.25 m, and delta t_c =
+#: 1.5 mm scored best): one field at a time around round 6's best member.
+ROUND7_VARIATIONS = {
+    "position_error_max": (0.001, 0.002),
+    "floor_tubes": (False,),
+    "inner_offset": (0.5, 0.6),
+}
+
+
 def with_text_route(rec: T.Reconstruction) -> T.Reconstruction:
     """``rec`` with ``outer_route`` the first optimal route of P_out from TL_0 whose 1st, 5th,
     11th and 23rd via-point visits are TL_0 (unchanged when ``outer_text_route`` is off or no
@@ -379,7 +388,7 @@ def _refine(results, pool, rng, n, log, workers):
 
 
 def search(results: Results, seed: int, log=print, n_inner_best=6, n_random=12, workers=2,
-           rounds=(1, 2, 3, 4, 5, 6)):
+           rounds=(1, 2, 3, 4, 5, 6, 7)):
     """Coarse-to-fine search (see the module docstring); every row lands in ``results``.
 
     Each round draws its random neighbours from a fresh ``default_rng(seed)`` and sees the
@@ -422,6 +431,15 @@ def search(results: Results, seed: int, log=print, n_inner_best=6, n_random=12, 
         for rec in _grid(ROUND6_BASE, ROUND6_GRID):
             if not T.domain_violations(rec):
                 results.get_or_eval(with_text_route(rec), full, log, workers=workers, round=6)
+    if 7 in rounds:
+        r6 = [r for r in results.best(full, 10 ** 6) if r.get("round") == 6]
+        best = T.Reconstruction(**r6[0]["rec"])
+        for k, vals in ROUND7_VARIATIONS.items():
+            for v in vals:
+                rec = best.replace(**{k: v})
+                if getattr(best, k) != v and not T.domain_violations(rec):
+                    results.get_or_eval(with_text_route(rec), full, log, workers=workers,
+                                        round=7)
     if 5 in rounds:
         # round 5: round 3's one-field variations around the best member without bottom chords
         nfc = [r for r in results.best(full, 10 ** 6) if not r["rec"]["outer_floor_chords"]]
@@ -571,7 +589,7 @@ def main(argv=None) -> int:
     ap.add_argument("--results", type=Path, default=ROOT / "bench" / "results" / "calibration.jsonl")
     ap.add_argument("--tiny", action="store_true", help="3 candidates, inner case, 100 points")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--rounds", type=int, nargs="+", default=[1, 2, 3, 4, 5, 6])
+    ap.add_argument("--rounds", type=int, nargs="+", default=[1, 2, 3, 4, 5, 6, 7])
     ap.add_argument("--write", action="store_true", help="regenerate the bundled case files")
     ap.add_argument("--report", action="store_true",
                     help="only write docs/reconstruction.md from the results file")
