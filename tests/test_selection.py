@@ -180,3 +180,25 @@ def test_bad_selection_input_names_the_field():
     with pytest.raises(ProblemError) as e:
         minimum_cover_size(np.ones((2, 4), bool), method="greedy")
     assert e.value.field == "method"
+
+
+@given(arrays(np.bool_, (7, 12), elements=st.booleans()))
+def test_cover_counts_per_class_and_per_configuration_vs_brute_force(f):
+    """Both counts of Step VII against brute force over every combination of n_m dominant
+    configurations: per configuration (the paper's convention) and per class of identical
+    maps; duplicated rows make classes of several members."""
+    f = np.vstack([f, f[:2]])                      # two classes of two members
+    sel = select_configurations(f, 1, 0.0)
+    s = sel.summary()
+    if not sel.complete or sel.n_m == 0:
+        return
+    cl = sel.feasible
+    target = cl[sel.dominant].any(axis=0)
+    brute = [c for c in combinations(sel.dominant.tolist(), sel.n_m)
+             if (cl[list(c)].any(axis=0) == target).all()]
+    assert s["n_covers"] == len(brute)
+    assert s["n_cover_configs"] == len({j for c in brute for j in c})
+    rows = {tuple(np.flatnonzero(cl[j])) for c in brute for j in c}
+    assert s["n_cover_classes"] == len(rows)
+    assert s["n_covers_per_class"] == len({frozenset(tuple(np.flatnonzero(cl[j])) for j in c)
+                                           for c in brute})
