@@ -311,8 +311,11 @@ STEPS = {"end_height": 0.25, "centre_height": 0.25, "outer_lift_deg": 10.0,
          "inner_offset": 0.05, "position_error_max": 0.0005}
 
 
-def _key(rec, cases):
-    return json.dumps({"rec": rec.as_dict(), "cases": sorted(cases)}, sort_keys=True)
+def _key(rec, cases, tag=None):
+    d = {"rec": rec.as_dict(), "cases": sorted(cases)}
+    if tag:
+        d["tag"] = tag      # a re-evaluation of a member under a later convention
+    return json.dumps(d, sort_keys=True)
 
 
 class Results:
@@ -330,14 +333,14 @@ class Results:
                         r["rec"]["outer_offset_mode"] = r["rec"]["inner_offset_mode"] = mode
                     # fields added later take their default (the behaviour before they existed)
                     r["rec"] = {**T.Reconstruction().as_dict(), **r["rec"]}
-                    r["key"] = _key(T.Reconstruction(**r["rec"]), r["cases"])
+                    r["key"] = _key(T.Reconstruction(**r["rec"]), r["cases"], r.get("tag"))
                     bad = T.domain_violations(T.Reconstruction(**r["rec"]))
                     if bad and "error" not in r:       # scored before the domain check existed
                         r.update(error=f"not a member: {bad}", fit=float("inf"), gates=False)
                     self.rows[r["key"]] = r
 
-    def get_or_eval(self, rec, cases, log, round=None, **kw):
-        k = _key(rec, cases)
+    def get_or_eval(self, rec, cases, log, round=None, tag=None, **kw):
+        k = _key(rec, cases, tag)
         if k in self.rows:
             return self.rows[k]
         t = time.perf_counter()
@@ -356,6 +359,8 @@ class Results:
         row["seconds"] = time.perf_counter() - t
         if round is not None:
             row["round"] = round
+        if tag is not None:
+            row["tag"] = tag
         if "error" not in row and row["info"].get("text_violations"):
             row.update(error=f"breaks the text: {row['info']['text_violations']}",
                        fit=float("inf"), gates=False)
@@ -369,7 +374,7 @@ class Results:
         return row
 
     def best(self, cases, n=1):
-        rows = [r for r in self.rows.values() if r["cases"] == sorted(cases)]
+        rows = [r for r in self.rows.values() if r["cases"] == sorted(cases) and not r.get("tag")]
         return sorted(rows, key=lambda r: r["fit"])[:n]
 
 
@@ -472,6 +477,10 @@ def _rec_cells(rec):
             f"{_v(rec['inner_end_inset'])} | {rec['position_error_max'] * 1e3:g}")
 
 
+#: Fitted per-configuration count -> the per-class count reported next to it (``info``).
+PER_CLASS = {"outer.n_covers": "n_covers_per_class", "outer.n_cover_configs": "n_cover_classes"}
+
+
 def render(results: Results, previous: dict, chosen: dict, extra: dict) -> str:
     """Markdown of docs/reconstruction.md (every row of ``results``)."""
     L = ["# Calibration of the reconstructed case study (issue 12)", "",
@@ -520,7 +529,19 @@ def render(results: Results, previous: dict, chosen: dict, extra: dict) -> str:
           + "; then 6 random neighbours.",
           "* **Round 5**: round 3's variations and `inner_offset` ∈ [0.5, 0.6] around the best "
           "member without bottom chords. Steps of the neighbours: "
-          + ", ".join(f"`{k}` ± {v:g}" for k, v in STEPS.items()) + ".", "",
+          + ", ".join(f"`{k}` ± {v:g}" for k, v in STEPS.items()) + ".",
+          ("* Rounds 1–5 counted the covering combinations per class of identical maps (1 "
+           "triplet for the round-5 choice); from round 6 on they count per configuration, "
+           "as the paper's 784 / 57 (the split fitted / validation is unchanged; the setup of "
+           "each round was committed before it ran)."),
+          "* **Round 6** (the route and offset fixed by the text: P_out along the whole frame "
+          "at d_t from every tube axis, closed, the Fig. 15 route with P1 = P5 = P11 = P23; "
+          "sized to the compute budget from one member's time, 207 s): base "
+          f"{ROUND6_BASE.label()} × "
+          + ", ".join(f"`{k}` ∈ {list(v)}" for k, v in ROUND6_GRID.items()) + ".",
+          "* **Round 7** (designed after round 6's fitted facts): one field at a time around "
+          "round 6's best: " + ", ".join(f"`{k}` ∈ {list(v)}" for k, v in ROUND7_VARIATIONS.items())
+          + ".", "",
           (f"Time per candidate on this machine (2 shared cores): inner only "
           f"{extra['t_inner']:.1f} s median, both cases with the five paper plans "
           f"{extra['t_full']:.1f} s median."), ""]
@@ -553,6 +574,11 @@ def render(results: Results, previous: dict, chosen: dict, extra: dict) -> str:
             c1 = _v(o1) + (f" ({r1:.2f})" if r1 is not None else "")
             c2 = _v(o2) + (f" ({r2:.2f})" if r2 is not None else "")
             L.append(f"| {f.text} | {role} | {_v(f.paper)} | {c1} | {c2} |")
+            if f.name in PER_CLASS:            # the other count, reported only
+                k = PER_CLASS[f.name]
+                L.append(f"| {f.text.replace('per configuration', 'per class of identical maps')}"
+                         f" | reported | — | {_v(previous['info'].get(k))} | "
+                         f"{_v(chosen['info'].get(k))} |")
         L.append("")
     if extra.get("plans"):
         L += ["## The paper's procedure on the chosen reconstruction", ""]
@@ -640,50 +666,50 @@ def _plan_lines(rec) -> list:
 
 #: Findings written by hand from the result tables (the numbers are in the tables below).
 NOTES = [
-    ("What the search showed", (
+    ("Rounds 1-5 (covers counted per class; P_out along the chords and the centre frame)", (
         "* **Inner case.** With the previous inner offset (0.4 m) the inner path runs 0.6 m "
         "from the symmetry plane at the end frames, 0.15 m inside the exit-point planes "
-        "|x| = w1 = 0.75 m of Table 3's optima: the cables on that side then have almost no x "
-        "component and f_x = ±30 N cannot be balanced (wrench feasibility and pose error fail "
-        "over |y| > 2 m for every w1 = 0.75 configuration). An inner offset of 0.5–0.6 m "
-        "(P_in closer to the centre) makes every dominant configuration cover P_in alone, as "
-        "in the paper, with and without a centre frame.\n"
-        "* **Outer case, lateral faces.** Table 1 serves the left face with v1 ∈ {−2.1, −1.85}, "
-        "v3 = −1.1 (C1*–C4*) and the right one with v1 = 1.1, v3 ∈ {1.85, 2.1} (C6*–C10*): the "
-        "platform must lie between these planes, |x| ≈ 1.2–1.7 m. An offset of d_t from each "
-        "face plane (previous, `planes`) puts the end-frame corners at |x| = 1.78 m, outside; d_t "
-        "from the corner tube's axis (`axis`, the paper's wording) at 1.57 m.\n"
-        "* **Outer case, top face.** C5* (−1.85, 2.4, 1.85, 3.4) is *suspended* over the upper "
-        "face: the path there lies below z = 2.4 m, so the frames are about 1–1.5 m high, not "
-        "2 m (previous: height = width).")),
+        "|x| = w1 = 0.75 m of Table 3's optima, where f_x = ±30 N cannot be balanced. An inner "
+        "offset of 0.5–0.6 m makes every dominant configuration cover P_in alone, as in the "
+        "paper.\n"
+        "* **Outer case.** Table 1 serves the lateral faces from the planes v1 ∈ {−2.1, −1.85}, "
+        "v3 = −1.1 and v1 = 1.1, v3 ∈ {1.85, 2.1}; C5* (−1.85, 2.4, 1.85, 3.4) is suspended over "
+        "the upper face, so the frames are about 1–1.5 m high, not 2 m.\n"
+        "* Their choice (`ROUND5`) scored 7.36, of which 5.97 was one fact: 1 covering triplet "
+        "against 784 — counted per class of identical maps. Counted per configuration (the "
+        "paper's way) the same member has the numbers in the column *previous* below.")),
+    ("Rounds 6-7 (the text's route and offset; covers counted per configuration)", (
+        "* **Route.** P_out now follows all 17 tubes of the outer faces, closed, along the "
+        "first optimal route from TL_0 with P1 = P5 = P11 = P23 (23 visits; "
+        "`src/rcdpr/cases/README.md` gives the reading and its assumptions). The via points "
+        "are d_t from the axis of every tube at the corner: the end via points lie 0.54 m "
+        "beyond the end frames (|y| = 3.04 m, 0.46 m from the exit-point planes) and the "
+        "bottom ones 0.64 m high.\n"
+        "* **Fit.** Round 6's lowest frames (1.25 m) with δt_c = 1.5 mm score best (4.21); "
+        "round 7's variations do not improve it (δt_c = 1 mm fails the μ1 gate, 2 mm loses the "
+        "redundancy; without floor tubes the score is the same, a tie kept as first found). "
+        "n_m = 3; 882 triplets of configurations cover P_out (paper 784), from 44 "
+        "configurations (57), which are still one triplet of classes of identical maps: "
+        "the sizes of the three classes multiply to 882 and add up to 44.\n"
+        "* **Validation, as it came out** (not used to choose): the μ1 plan needs 7 "
+        "reconfigurations (paper 5, round 5: 2), μ1 = 42 (30); it does not start in C10*. The "
+        "μ3 / μ4 plans' μ1 (56, 42) equal the paper's. Pose errors stay 2–3 times the paper's "
+        "on P_out (μ3 0.37–0.59 mm against 0.13–0.23 mm); at Table 3's configurations on P_in "
+        "they are 0.9–2.3 times (docs/elastostatics.md §4), and Table 3's two configurations "
+        "still do not cover P_in alone (cables meet the end frames' top tubes).")),
     ("What the chosen reconstruction does not match", (
-        "* The outer map is far less redundant than the paper's: n_m = 3 and n_d = 73 agree, "
-        "but only one triplet covers P_out (paper 784, from 57 configurations) and the graph "
-        "has 3,204 arcs (paper 10,752). The bottleneck is the floor-level legs of P_out "
-        "(the bottom chords at z = 0.45 m): one class of configurations (v2 = 0.1) covers "
-        "them. Without the bottom chords (round 4) a member reaches 50 triplets from 17 "
-        "configurations and n_C' = 1,280, but loses on the inner case and the arcs "
-        "(130,731) and scores 7.66. Table 1's configurations are only partly dominant (3 of 10; C1* and C8* are "
-        "the first and last configurations of our μ1 plan, as in the paper's μ3 plan) and "
-        "neither C1*–C4* nor C6*–C10* share one map.\n"
-        "* Validation: the μ1 plan needs 2 reconfigurations (paper 5; μ1 = 12 against 30) and "
-        "starts in C1*, not C10*; the pose errors are about 3–5 times the paper's (μ3 0.50–0.98 mm "
-        "against 0.13–0.23 mm), although the thresholds (1.5 mm) are above the paper's μ3; "
-        "Table 3's two configurations do not cover P_in alone, but among ours that do, the "
-        "μ2 optimum is (0.75, 1.5, 0.25) and the μ4 / μ5 optimum (0.75, 1.5, 1.25): the "
-        "paper's pair (fully constrained with crossing cables / suspended) with w2 = 1.5 m "
-        "instead of 2 m (docs/results.md).\n"
-        "* The paper's 23-visit route of P_out (P1 = P5 = P11 = P23) is not reproduced: its "
-        "segment set is not published; ours (chords and centre frame) gives 18 visits.\n"
-        "* Ties: several members reach the chosen score exactly (inner end inset 0.3 m, no "
-        "floor tubes, δφ_c = 0.02 rad change nothing the score sees); the first found, closest "
-        "to the previous reconstruction, is kept.")),
+        "* Table 1's configurations are only partly dominant (2 of 10) and neither C1*–C4* nor "
+        "C6*–C10* share one map; the filtered set is smaller than the paper's (466 against "
+        "1,186) and the graph larger (676 nodes, 13,610 arcs against 452, 10,752).\n"
+        "* The Fig. 15 route order is a reading (any of the loop orders with the same "
+        "coincidences is as consistent with the text).")),
 ]
 
 
 def write_report(res: Results, seed: int, results_file: Path, out: Path) -> None:
     full = ("inner", "outer")
-    previous = res.get_or_eval(T.PREVIOUS, full, print)
+    # the chosen member of rounds 1-5, re-measured with the covers counted per configuration
+    previous = res.get_or_eval(T.ROUND5, full, print, tag="recount")
     chosen = res.get_or_eval(T.CHOSEN, full, print)
     ti = [r["seconds"] for r in res.rows.values() if r["cases"] == ["inner"] and "error" not in r]
     tf = [r["seconds"] for r in res.rows.values() if r["cases"] == list(full) and "error" not in r]

@@ -98,6 +98,47 @@ def test_every_member_satisfies_the_text(rec):
         assert dist >= 0.8
 
 
+def test_chosen_outer_route_is_the_fig15_reading():
+    """§4.1.3: P_out passes 23 via-point visits, P1 = P5 = P11 = P23, and the CoM is d_t = 0.8 m
+    from the axis of the tube it follows at every one of its 450 points."""
+    rec = T.CHOSEN
+    path = build_path(load_path_spec(T.path_spec(rec, "outer")))
+    assert len(path.route) == 23 and path.closed and path.n_points == 450
+    assert len({path.route[i - 1] for i in (1, 5, 11, 23)}) == 1
+    assert int(path.is_via.sum()) == 23
+    # every leg is along one tube of the structure (the 17 followed ones, some twice)
+    _, tubes, _ = T.structure(rec)
+    pairs = {frozenset((a, b)) for _, a, b in tubes}
+    assert all(frozenset(p) in pairs for p in zip(path.route[:-1], path.route[1:]))
+    dev = T.offset_deviation(rec, path)
+    assert np.isfinite(dev).all() and np.abs(dev).max() <= T.TUBES_OFFSET_TOL
+    assert T.outer_text_violations(rec, path) == []
+
+
+def test_offset_deviation_sees_the_axis_mode_drop():
+    """Independent check of offset_deviation: with the ``axis`` offset the corner via points
+    are d_t from the node along the bisector, so along the centre frame's top tube the CoM runs
+    d_t / sqrt(2) above its axis (the 0.56 m of the previous reconstruction)."""
+    rec = T.CHOSEN.replace(outer_offset_mode="axis", outer_text_route=False, outer_route=0)
+    path = build_path(load_path_spec(T.path_spec(rec, "outer")))
+    dev = T.offset_deviation(rec, path)
+    top = [k for k, s in enumerate(path.segments) if set(s) == {"TL_0", "TR_0"}]
+    on_top = np.isin(path.segment, top)
+    assert on_top.any()
+    assert np.allclose(dev[on_top] + T.D_T, T.D_T / math.sqrt(2), atol=2e-3)
+    assert any("offset" in b for b in T.outer_text_violations(rec.replace(outer_offset_mode="tubes",
+        end_height=2.0), build_path(load_path_spec(T.path_spec(rec.replace(
+            outer_offset_mode="tubes", end_height=2.0), "outer")))))
+
+
+def test_text_route_violations_names_the_visits():
+    assert T.text_route_violations(["A"] * 23) == []
+    assert "18 via-point visits" in T.text_route_violations(["A"] * 18)[0]
+    r = ["A"] * 23
+    r[10] = "B"
+    assert "P1, P5, P11, P23 are not one via point (A, A, B, A)" in T.text_route_violations(r)[0]
+
+
 def test_out_of_domain_members_are_named():
     assert T.domain_violations(T.PREVIOUS) == []
     bad = T.PREVIOUS.replace(centre_frame=False, outer_end_frames=False)
@@ -196,7 +237,8 @@ def test_score_of_a_hand_made_inner_map():
 
 def test_score_of_a_hand_made_outer_map():
     """Three configurations cover 90 points in thirds with overlaps; two copies of the middle
-    one share its map. n_C' = 4, n_d = 4 (3 classes), n_m = 3, one triplet cover."""
+    one share its map. n_C' = 4, n_d = 4 (3 classes), n_m = 3: one triplet of classes, two
+    triplets of configurations (the paper's count) from all four."""
     n_p = 90
     f = np.zeros((4, n_p), bool)
     f[0, :36] = True
@@ -208,7 +250,8 @@ def test_score_of_a_hand_made_outer_map():
     cs = _Configs(("v1", "v2", "v3", "v4"), par)
     m = CAL.measure_outer(fm, cs, plans=False)
     assert m["outer.n_filtered"] == 4 and m["outer.n_dominant"] == 4
-    assert m["outer.n_m"] == 3 and m["outer.n_covers"] == 1 and m["outer.n_cover_configs"] == 3
+    assert m["outer.n_m"] == 3 and m["outer.n_covers"] == 2 and m["outer.n_cover_configs"] == 4
+    assert m.pop("info.n_covers_per_class") == 1 and m.pop("info.n_cover_classes") == 3
     assert m["outer.table1_dominant"] == 4                         # C10*, C5*, C1*, C7*
     assert m["outer.shared_c1_c4"] and not m["outer.shared_c6_c10"]   # C7*, C10* differ
     assert m["outer.paper_plan"] is True and m["outer.mu1_plan.within_8"] is True

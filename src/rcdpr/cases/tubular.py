@@ -51,9 +51,12 @@ __all__ = [
     "N_OUTER",
     "PLATFORM_HALF_DIAGONAL",
     "PREVIOUS",
+    "ROUND5",
     "R_TUBE",
     "Reconstruction",
     "OUTER_BARS",
+    "TEXT_ROUTE_START",
+    "TUBES_OFFSET_TOL",
     "OUTER_GRIDS",
     "bar_values",
     "bundled_texts",
@@ -64,8 +67,11 @@ __all__ = [
     "path_spec",
     "path_yaml",
     "problem_data",
+    "offset_deviation",
+    "outer_text_violations",
     "problem_yaml",
     "structure",
+    "text_route_violations",
     "via_points",
 ]
 
@@ -178,12 +184,19 @@ def _fmt(v):
 
 #: The reconstruction bundled before issue 12 (square frames, height = width).
 PREVIOUS = Reconstruction()
-#: The calibrated reconstruction the bundled case files are generated from: the best fitted
-#: score of bench/calibrate_reconstruction.py (docs/reconstruction.md).
-CHOSEN = Reconstruction(end_height=1.5, centre_height=1.5, centre_frame=True, floor_tubes=True,
+#: The member chosen by calibration rounds 1-5 (covers counted per class of identical maps,
+#: P_out along the chords and the centre frame only, 18 visits).
+ROUND5 = Reconstruction(end_height=1.5, centre_height=1.5, centre_frame=True, floor_tubes=True,
                         outer_end_frames=False, outer_offset_mode="axis", outer_lift_deg=30.0,
                         outer_closed=False, inner_offset_mode="planes", inner_offset=0.55,
                         position_error_max=0.0015)
+#: The calibrated reconstruction the bundled case files are generated from: the best fitted
+#: score of bench/calibrate_reconstruction.py rounds 6-7 (docs/reconstruction.md), with P_out
+#: along the Fig. 15 route at d_t from every tube axis.
+CHOSEN = Reconstruction(end_height=1.25, centre_height=1.25, centre_frame=True, floor_tubes=True,
+                        outer_end_frames=True, outer_floor_chords=True, outer_offset_mode="tubes",
+                        outer_closed=True, outer_route=3638, outer_text_route=True,
+                        inner_offset_mode="planes", inner_offset=0.55, position_error_max=0.0015)
 
 
 # ----------------------------------------------------------------- fixed text of the cases
@@ -627,9 +640,15 @@ def path_yaml(rec: Reconstruction, case: str) -> str:
     what = ("Outer task path P_out (paper §4.1.3, Figs. 14-15): the CoM at d_t = 0.8 m from the "
             "tube axes." if case == "outer" else
             "Inner task path P_in (paper §4.1.3): Eulerian cycle inside the structure.")
-    out = [_header(rec, what),
-           ("# Via point = node + pinv(N) (d 1), N = unit normals of the faces used at the node "
-           "(rcdpr.cases.tubular.via_points);"),
+    how = ("# Via point = node + the offset d_t = 0.8 m from the axis of every tube direction at "
+           "the node (rcdpr.cases.tubular.via_points, mode 'tubes');"
+           if case == "outer" and rec.outer_offset_mode == "tubes" else
+           "# Via point = node + pinv(N) (d 1), N = unit normals of the faces used at the node "
+           "(rcdpr.cases.tubular.via_points);")
+    if case == "outer" and rec.outer_text_route:
+        how += ("\n# route: closed, from TL_0, the first optimal route with P1 = P5 = P11 = P23 "
+                "(23 visits, Fig. 15 reading).")
+    out = [_header(rec, what), how,
            ("# segments = the tubes followed (rcdpr.cases.tubular.covered_tubes). Coordinates [m], "
            "0.1 mm."), "", "via_points:"]
     out += [f"  {k}: {_flow(v)}" for k, v in spec["via_points"].items()]
