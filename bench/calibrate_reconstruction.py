@@ -552,7 +552,7 @@ def render(results: Results, previous: dict, chosen: dict, extra: dict) -> str:
         L.append(f"| `{k}` | {_v(previous['rec'][k])} | {_v(chosen['rec'][k])} |")
     L += ["", (f"Fitted score: previous **{previous['fit']:.3f}**, chosen **{chosen['fit']:.3f}** "
           f"(validation, over the facts that could be measured: previous {previous['validation']:.3f} "
-          f"with {score(previous['measured']).n_missing} facts not measurable — it has no plan —, "
+          f"with {score(previous['measured']).n_missing} facts not measurable, "
           f"chosen {chosen['validation']:.3f} with {score(chosen['measured']).n_missing})."),
           ""]
     for title, txt in extra.get("notes", []):
@@ -576,7 +576,8 @@ def render(results: Results, previous: dict, chosen: dict, extra: dict) -> str:
             L.append(f"| {f.text} | {role} | {_v(f.paper)} | {c1} | {c2} |")
             if f.name in PER_CLASS:            # the other count, reported only
                 k = PER_CLASS[f.name]
-                L.append(f"| {f.text.replace('per configuration', 'per class of identical maps')}"
+                text = f.text.replace(" (the paper's count)", "")
+                L.append(f"| {text.replace('per configuration', 'per class of identical maps')}"
                          f" | reported | — | {_v(previous['info'].get(k))} | "
                          f"{_v(chosen['info'].get(k))} |")
         L.append("")
@@ -677,7 +678,10 @@ NOTES = [
         "the upper face, so the frames are about 1–1.5 m high, not 2 m.\n"
         "* Their choice (`ROUND5`) scored 7.36, of which 5.97 was one fact: 1 covering triplet "
         "against 784 — counted per class of identical maps. Counted per configuration (the "
-        "paper's way) the same member has the numbers in the column *previous* below.")),
+        "paper's way) the same member has the numbers in the column *previous* below and "
+        "scores 3.41, better than the chosen 4.21 — but it breaks the text: 18 visits, open, "
+        "the offset down to 0.56 m along the centre frame. From round 6 on the route and the "
+        "offset are fixed constraints, so it is no longer a candidate.")),
     ("Rounds 6-7 (the text's route and offset; covers counted per configuration)", (
         "* **Route.** P_out now follows all 17 tubes of the outer faces, closed, along the "
         "first optimal route from TL_0 with P1 = P5 = P11 = P23 (23 visits; "

@@ -525,7 +525,8 @@ TEXT_ROUTE_COINCIDENT = (1, 5, 11, 23)
 
 def text_route_violations(route: list) -> list:
     """Why the via-point sequence ``route`` (names, in visiting order) is not the Fig. 15 route:
-    empty when it has 23 visits and the 1st, 5th, 11th and 23rd are one via point."""
+    empty when it has 23 visits and the 1st, 5th, 11th and 23rd are one via point.
+    """
     bad = []
     if len(route) != TEXT_ROUTE_VISITS:
         bad.append(f"P_out route has {len(route)} via-point visits, the text {TEXT_ROUTE_VISITS}")
@@ -538,7 +539,8 @@ def text_route_violations(route: list) -> list:
 def offset_deviation(rec: Reconstruction, path) -> np.ndarray:
     """Per P_out point, distance to the axis line of the tube its leg follows minus d_t [m]
     (``path``: the built :class:`rcdpr.path.Path` of P_out; legs over via pairs that are not a
-    tube -- none in this family -- give NaN)."""
+    tube -- none in this family -- give NaN).
+    """
     nodes, tubes, _ = structure(rec)
     axis = {frozenset((a, b)): (nodes[a], nodes[b]) for _, a, b in tubes}
     out = np.full(path.n_points, np.nan)
@@ -558,7 +560,8 @@ def outer_text_violations(rec: Reconstruction, path) -> list:
     """Violations of §4.1.3 by the built P_out ``path`` of ``rec`` (empty = consistent): with
     ``outer_text_route`` the Fig. 15 route (:func:`text_route_violations`); with the ``tubes``
     offset every point within :data:`TUBES_OFFSET_TOL` of d_t from the axis of the tube it
-    follows (:func:`offset_deviation`)."""
+    follows (:func:`offset_deviation`).
+    """
     bad = text_route_violations(path.route) if rec.outer_text_route else []
     if rec.outer_offset_mode == "tubes":
         dev = offset_deviation(rec, path)

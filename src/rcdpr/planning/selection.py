@@ -491,14 +491,16 @@ class Selection:
     @property
     def n_covers(self) -> int:
         """Covering combinations of ``n_m`` configurations, counted per configuration (the
-        paper's convention, §4.2.1: 784): ``sum over class covers of prod |class|``."""
+        paper's convention, §4.2.1: 784): ``sum over class covers of prod |class|``.
+        """
         size = {c[0]: len(c) for c in self.classes}
         return int(sum(int(np.prod([size[k] for k in cov], dtype=object)) for cov in self.covers))
 
     def summary(self) -> dict:
         """Counts of Step VII. ``n_covers`` / ``n_cover_configs`` count per configuration (the
         paper's 784 / 57), ``n_covers_per_class`` / ``n_cover_classes`` per equivalence class
-        of identical maps (see the class docstring)."""
+        of identical maps (see the class docstring).
+        """
         return {
             "h1": self.h1, "h2": self.h2, "n_configs": int(self.feasible.shape[0]),
             "n_points": int(self.feasible.shape[1]), "n_filtered": self.n_filtered,
