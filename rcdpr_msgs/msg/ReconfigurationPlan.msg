@@ -24,6 +24,17 @@ float64 mu3                              # position-error cost, eq. 22 [m]
 float64 mu4                              # tension-norm cost, eq. 23 [N]
 float64 mu5                              # tension-norm variation, eq. 24 [N]
 
+# Step VII selection (paper §3.7, §4.2.1; all 0 for the exact planner). The covering combinations
+# are counted per configuration, as the paper's 784 / 57, and per class of identical maps.
+uint32 n_filtered                        # configurations with p_j >= h2, n_C' [-]
+uint32 n_dominant                        # dominant configurations n_d [-]
+uint32 n_dominant_classes                # ... of which distinct maps [-]
+uint32 n_m                               # minimum number of configurations covering the path [-]
+uint32 n_covers                          # combinations of n_m configurations covering the path [-]
+uint32 n_cover_configs                   # configurations appearing in them [-]
+uint32 n_covers_per_class                # the same, one configuration per class of identical maps [-]
+uint32 n_cover_classes                   # classes appearing in them [-]
+
 # Verification between the path points (issue 13; rcdpr.planning.verify): the straight motion between
 # consecutive points re-checked at verify_refine samples per segment with the map's kernels.
 uint32 verify_refine                     # samples per segment (0 = not verified) [-]

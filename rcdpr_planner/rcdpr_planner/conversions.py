@@ -147,6 +147,11 @@ def exit_points_of_step(step_msg):
 
 
 # ----------------------------------------------------------------------------- plans
+#: Step VII counts of ``Plan.selection`` (``Selection.summary``) carried by the plan message.
+SELECTION_FIELDS = ('n_filtered', 'n_dominant', 'n_dominant_classes', 'n_m', 'n_covers',
+                    'n_cover_configs', 'n_covers_per_class', 'n_cover_classes')
+
+
 def plan_to_msg(plan, configurations, positions, rotations=None, *, task_id='', map_id='',
                 robot_id='', frame_id='base', stamp=None):
     """``rcdpr_msgs/ReconfigurationPlan`` of a plan (paper §3.10, Table 2).
@@ -192,6 +197,8 @@ def plan_to_msg(plan, configurations, positions, rotations=None, *, task_id='', 
         _sequence_to_msg(step.get('sequence'), s)
         msg.steps.append(s)
     _verification_to_msg(plan.meta, msg)
+    for name in SELECTION_FIELDS:
+        setattr(msg, name, int((plan.selection or {}).get(name, 0)))
     msg.path_poses = poses_to_msgs(positions, rotations)
     msg.point_configuration = [int(a) for a in np.asarray(plan.assignment).reshape(-1)]
     costs = plan.costs
@@ -329,6 +336,8 @@ def plan_from_msg(msg):
                 costs=costs, objective_value=float(msg.objective_value),
                 budget=None if msg.budget < 0 else int(msg.budget),
                 budget_kind=msg.budget_kind or None,
+                selection={name: int(getattr(msg, name)) for name in SELECTION_FIELDS}
+                if msg.n_m else {},
                 meta={'task_id': msg.task_id, 'map_id': msg.map_id, 'robot_id': msg.robot_id,
                       'frame_id': msg.header.frame_id, 'positions': positions,
                       'quaternions': quats, 'h1': int(msg.h1),

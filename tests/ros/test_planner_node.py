@@ -583,6 +583,12 @@ def test_conversions_round_trip_plans_configurations_poses(feas_cache):
         [c["cable"] for c in core.steps[1]["changes"]]
     assert sum(len(s.changes) for s in msg.steps) == core.costs["mu1"]
     assert msg.verify_refine == 0 and not msg.steps[1].sequence_wrench    # not checked
+    assert msg.n_m == 0 and msg.n_covers == 0 and back.selection == {}   # exact: no Step VII
+    paper = plan(fmap, problem.configurations(), PlanSettings("mu4", "paper"))
+    pmsg = conv.plan_to_msg(paper, problem.configurations(), path.positions)
+    assert {f: getattr(pmsg, f) for f in conv.SELECTION_FIELDS} == \
+        {f: paper.selection[f] for f in conv.SELECTION_FIELDS} == conv.plan_from_msg(pmsg).selection
+    assert pmsg.n_covers >= pmsg.n_covers_per_class >= 1 and pmsg.n_m >= 1
     # the plan checks (issue 13): sequences in the steps, the verification in the plan
     from rcdpr.execution.check import check_plan
     check = check_plan(problem, core, path, 4)
