@@ -447,7 +447,18 @@ def test_bundled_paths(case):
     used = {v for t in covered for v in t}
     assert set(s.via_points) == used
     for k, v in s.via_points.items():
-        assert np.allclose(v, expected[k], atol=6e-5), k
+        if mode == "tubes":      # d from the axis line of every tube direction at the node
+            from rcdpr.cases.tubular import TUBES_OFFSET_TOL
+            n = nodes[k]
+            dirs = [np.eye(3)[0], np.eye(3)[2]] + [
+                (nodes[b] - nodes[a]) / np.linalg.norm(nodes[b] - nodes[a]) for a, b in tubes
+                if k in (a, b) and a[:2] == b[:2]]                       # chords: same corner
+            q = np.asarray(v) - n
+            for u in dirs:
+                assert abs(np.linalg.norm(q - (q @ u) * u) - d) <= TUBES_OFFSET_TOL, k
+            assert np.sign(q[0]) == np.sign(n[0]) and q[2] > 0, k            # outward, up
+        else:
+            assert np.allclose(v, expected[k], atol=6e-5), k
     p = build_path(s)
     assert p.n_points == n_p and p.closed == closed
     P = p.positions
