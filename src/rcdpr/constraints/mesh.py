@@ -4,7 +4,7 @@ The feasibility map only needs, per cable segment, whether its distance to the e
 below the collision threshold ``phi_c / 2`` (§3.5.3, :func:`rcdpr.constraints.collision.
 environment_collision`); the distance itself is not stored. For a CAD mesh of 10^4-10^6
 triangles the exact per-segment fcl query (:func:`segment_mesh_distance`, one Python call per
-segment and mesh, ~100 us at 40,960 triangles) dominates the map (issue 16: 44 s of 50 s on
+segment and mesh, ~100 us at 40,960 triangles) dominates the map (44 s of 50 s on
 the outer case). :func:`segment_mesh_decided` gives the same decision at a fraction of the cost:
 
 1. **Index, once per mesh** (:func:`mesh_index`): the world-frame triangles, a median-split
@@ -62,6 +62,7 @@ import numpy as np
 
 from rcdpr.constraints.validation import segments as _segments
 from rcdpr.errors import ProblemError
+from rcdpr.model._mesh_tree import LEAF_SIZE  # triangles per tree leaf
 
 __all__ = ["MeshIndex", "mesh_index", "segment_mesh_distance", "segment_mesh_decided",
            "capsules_mesh", "BAND_TOL", "FAN_SIZE", "LEAF_SIZE"]
@@ -72,8 +73,6 @@ BAND_TOL = 1e-5
 #: 40,960-triangle structure 4, 8, 16, 32 and 64 took the same time within the noise of the
 #: shared machine (0.16-0.18 s per cable); 16 keeps the fan bound (rho) small on coarse paths.
 FAN_SIZE = 16
-#: Triangles per tree leaf.
-LEAF_SIZE = 8
 #: Meshes kept in the index cache (one per distinct mesh content), least recently used first out.
 CACHE_SIZE = 8
 #: ... and at most this many bytes of indexed arrays in it (a 10^6-triangle index is ~180 MB).
@@ -140,7 +139,8 @@ class MeshIndex:
         boxed = np.flatnonzero(np.all((points >= lo) & (points <= hi), axis=1))
         if boxed.size:
             uniq, inv = np.unique(points[boxed], axis=0, return_inverse=True)
-            w = inside_closed_bodies(uniq, self.triangles, self.bodies, parallel=True)
+            w = inside_closed_bodies(uniq, self.triangles, self.bodies, parallel=True,
+                                     tree=lambda: self.tree)
             out[boxed] = w[inv.reshape(-1)]
         return out
 
@@ -364,7 +364,7 @@ def capsules_mesh(p0, p1, radius, sections: int = 32):
     ``count = [sections, sections]``: 2 sections^2 triangles, inscribed in the capsule).
 
     Turns the primitive environment of a problem into the CAD-like mesh of the same obstacles
-    (issue 16: the bundled structure's 20 capsules at 32 sections are 40,960 triangles).
+    (the bundled structure's 20 capsules at 32 sections are 40,960 triangles).
 
     Parameters
     ----------

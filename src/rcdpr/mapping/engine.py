@@ -30,7 +30,9 @@ but exploits the structure of a layout parametrization:
        the cheap constraints (interference, environment; computed everywhere, their bits are
        exact) are applied first; the capacity margin is computed only where both pass (NaN
        elsewhere), tensions and pose errors only where moreover the margin is > 0 (NaN
-       elsewhere). The wrench bit is then exact on the poses with a margin, the pose-error bit
+       elsewhere). For m > 8 the margin kernel stops at the first violated facet
+       (``sign_only``): a margin <= 0 is then an upper bound (still <= 0), a positive one is
+       exact. The wrench bit is then exact on the poses with a margin, the pose-error bit
        on the poses with a positive margin, and unset elsewhere ("not evaluated"). The cost
        functions only need the metrics where ``F = 1``, which both modes give identically.
        About 4-6x faster on the outer case (most poses fail a cheap constraint), hence the
@@ -327,7 +329,8 @@ def compute_chunk(ctx: MapContext, start: int, stop: int) -> dict:
         sel = np.flatnonzero(keep.reshape(-1))
         W = np.empty((sel.size, 6, m))
         K.gather_wrench_at(ctx.wtab, inv, sel, W)
-    margin_w = (np.asarray(wrench.capacity_margin(W, c["tau_min"], c["tau_max"], c["required"], c["r_g"]),
+    margin_w = (np.asarray(wrench.capacity_margin(W, c["tau_min"], c["tau_max"], c["required"], c["r_g"],
+                                                  sign_only=sel is not None),
                            float).reshape(-1) if W.shape[0] else np.zeros(0))
     if sel is None:
         margin = margin_w.reshape(nc, n_p)
@@ -456,11 +459,12 @@ def measure_pose_cost(ctx: MapContext, workers: int = 1, *, seed: int = 0,
     The sample is random configurations x :data:`SAMPLE_POINTS` evenly spread path points,
     computed by :func:`compute_chunk` in ``workers`` chunks on the map's thread pool -- the
     kernels, settings, environment and parallelism of the map itself, so the culled
-    constraints and the per-m kernel costs are in the figure. A one-configuration,
-    two-point warm-up with every metric at every pose first compiles all the kernels (JIT
-    time excluded). The sample grows four times at each round until it takes
-    ``target_seconds``, has every configuration or would pass an eighth of the map's poses
-    (a small map is not computed twice).
+    constraints and the per-m kernel costs are in the figure. A warm-up first compiles all
+    the kernels (JIT time excluded): one configuration at two points, culled and with every
+    metric (the serial kernel variants), then every metric on a batch of at least the
+    wrench kernels' parallel threshold (their parallel variants). The sample grows four
+    times at each round until it takes ``target_seconds``, has every configuration or would
+    pass an eighth of the map's poses (a small map is not computed twice).
 
     Returns
     -------
@@ -472,12 +476,16 @@ def measure_pose_cost(ctx: MapContext, workers: int = 1, *, seed: int = 0,
         return 0.0, 0
     rng = np.random.default_rng(seed)
     points = np.unique(np.linspace(0, n_p - 1, min(n_p, SAMPLE_POINTS)).round().astype(np.intp))
-    # JIT compilation of every kernel (also those the culled mode reaches only at poses that
-    # pass the cheap constraints), not timed
-    warm = _subset(ctx, np.arange(1), points[:2])
-    compute_chunk(dataclasses.replace(warm, settings=dataclasses.replace(ctx.settings,
-                                                                         metrics="all")), 0, 1)
-    compute_chunk(warm, 0, 1)
+    # JIT compilation of every kernel, not timed: the culled and the all-metrics paths on a
+    # tiny batch (serial kernel variants), then every metric on a batch large enough for the
+    # kernels' parallel variants
+    every = dataclasses.replace(ctx.settings, metrics="all")
+    tiny = _subset(ctx, np.arange(1), points[:2])
+    compute_chunk(dataclasses.replace(tiny, settings=every), 0, 1)
+    compute_chunk(tiny, 0, 1)
+    k_warm = min(n_c, -(-wrench._PARALLEL_MIN_BATCH // points.size))
+    big = _subset(ctx, np.sort(rng.choice(n_c, size=k_warm, replace=False)), points)
+    compute_chunk(dataclasses.replace(big, settings=every), 0, k_warm)
     workers = max(1, int(workers))
     k = min(n_c, workers)
     cap = max(n_c * n_p // 8, k * points.size)
