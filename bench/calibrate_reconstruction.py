@@ -714,7 +714,7 @@ def write_report(res: Results, seed: int, results_file: Path, out: Path) -> None
     full = ("inner", "outer")
     # the chosen member of rounds 1-5, re-measured with the covers counted per configuration
     previous = res.get_or_eval(T.ROUND5, full, print, tag="recount")
-    chosen = res.get_or_eval(T.CHOSEN, full, print)
+    chosen = res.get_or_eval(T.ROUND6, full, print)
     ti = [r["seconds"] for r in res.rows.values() if r["cases"] == ["inner"] and "error" not in r]
     tf = [r["seconds"] for r in res.rows.values() if r["cases"] == list(full) and "error" not in r]
     from rcdpr.cases.score import GATE_WEIGHT
@@ -723,7 +723,7 @@ def write_report(res: Results, seed: int, results_file: Path, out: Path) -> None
              "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
              "gate_weight": GATE_WEIGHT, "t_inner": float(np.median(ti)) if ti else float("nan"),
              "t_full": float(np.median(tf)) if tf else float("nan"), "notes": NOTES,
-             "plans": _plan_lines(T.CHOSEN)}
+             "plans": _plan_lines(T.ROUND6)}
     from rcdpr.atomic import atomic_write_text
     atomic_write_text(out, render(res, previous, chosen, extra))
     print(f"wrote {out}")

@@ -98,10 +98,10 @@ def test_every_member_satisfies_the_text(rec):
         assert dist >= 0.8
 
 
-def test_chosen_outer_route_is_the_fig15_reading():
+def test_round6_outer_route_is_the_fig15_reading():
     """§4.1.3: P_out passes 23 via-point visits, P1 = P5 = P11 = P23, and the CoM is d_t = 0.8 m
     from the axis of the tube it follows at every one of its 450 points."""
-    rec = T.CHOSEN
+    rec = T.ROUND6
     path = build_path(load_path_spec(T.path_spec(rec, "outer")))
     assert len(path.route) == 23 and path.closed and path.n_points == 450
     assert len({path.route[i - 1] for i in (1, 5, 11, 23)}) == 1
@@ -119,7 +119,7 @@ def test_offset_deviation_sees_the_axis_mode_drop():
     """Independent check of offset_deviation: with the ``axis`` offset the corner via points
     are d_t from the node along the bisector, so along the centre frame's top tube the CoM runs
     d_t / sqrt(2) above its axis (the 0.56 m of the previous reconstruction)."""
-    rec = T.CHOSEN.replace(outer_offset_mode="axis", outer_text_route=False, outer_route=0)
+    rec = T.ROUND6.replace(outer_offset_mode="axis", outer_text_route=False, outer_route=0)
     path = build_path(load_path_spec(T.path_spec(rec, "outer")))
     dev = T.offset_deviation(rec, path)
     top = [k for k, s in enumerate(path.segments) if set(s) == {"TL_0", "TR_0"}]
