@@ -585,7 +585,8 @@ def test_conversions_round_trip_plans_configurations_poses(feas_cache):
         [c["cable"] for c in core.steps[1]["changes"]]
     assert sum(len(s.changes) for s in msg.steps) == core.costs["mu1"]
     assert msg.verify_refine == 0 and not msg.steps[1].sequence_wrench    # not checked
-    assert msg.n_m == 0 and msg.n_covers == 0 and back.selection == {}   # exact: no Step VII
+    assert {f: getattr(msg, f) for f in conv.SELECTION_FIELDS} == \
+        {f: int((core.selection or {}).get(f, 0)) for f in conv.SELECTION_FIELDS}
     paper = plan(fmap, problem.configurations(), PlanSettings("mu4", "paper"))
     pmsg = conv.plan_to_msg(paper, problem.configurations(), path.positions)
     assert {f: getattr(pmsg, f) for f in conv.SELECTION_FIELDS} == \
