@@ -22,6 +22,8 @@
     heartbeat_period: 0.5            # heartbeat on <action_name>/heartbeat [s]
     memory_budget: 0                 # [bytes] per map (0 = $RCDPR_MEMORY_BUDGET or RAM / 2)
     compute_timeout: 0.0             # deadline of one map computation [s] (0 = none)
+    time_limit: 3600.0               # longest estimated map time admitted [s] (0 = no limit)
+    progress_log_period: 10.0        # least time between two progress lines in the log [s]
 
 /**/planner_node:
   ros__parameters:
