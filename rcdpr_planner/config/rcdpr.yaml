@@ -45,6 +45,7 @@
     selection_timeout: 0.0           # deadline of Step VII [s] (0 = none; past it: TIMEOUT)
     planner_timeout: 0.0             # deadline of the planner [s] (0 = none)
     verify_timeout: 0.0              # deadline of the verification [s] (0 = none)
+    progress_log_period: 10.0        # least time between two progress lines in the log [s]
 
 /**/rcdpr_executor:
   ros__parameters:
