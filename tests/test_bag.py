@@ -7,7 +7,6 @@ RIHS01 hashes rosidl generated for the installed messages, rosbag2's metadata.ya
 and rclpy's serialize_message bytes (recorded from a real run; rclpy itself in tests/ros/).
 """
 
-import dataclasses
 import json
 import shutil
 import subprocess
@@ -148,12 +147,21 @@ def _write_task(path, n_steps=2, per=3, close=True, fail_last=False, custom=None
     w(B.TOPIC_PLAN, plan)
     for k in range(n_steps):
         step = plan.steps[k]
-        parts = [[c] for c in step.changes] if (one_at_a_time and step.changes) \
-            else [list(step.changes)]
+        # one ExitPointMove per change (one_at_a_time is what every executor bag now holds)
+        parts = [[c] for c in step.changes] if step.changes else [[]]
         ok = True
-        for part in parts:
-            last = dataclasses.replace(step, changes=part)
-            w(B.TOPIC_REQUEST, dataclasses.replace(plan, steps=plan.steps[:k] + [last]))
+        for i_part, part in enumerate(parts):
+            Dur = ts().types["builtin_interfaces/msg/Duration"]
+            c = part[0] if part else None
+            w(B.TOPIC_REQUEST, _make(
+                "rcdpr_msgs/msg/ExitPointMove", header=_header(t), task_id="t1", step=k,
+                position=i_part if c is not None else 0xFFFFFFFF, n_moves=len(parts),
+                cable=c.cable if c is not None else 255,
+                from_position=c.from_position if c is not None else Point(x=0.0, y=0.0, z=0.0),
+                to_position=c.to_position if c is not None else Point(x=0.0, y=0.0, z=0.0),
+                length_before=2.0, length_payout=2.5, length_after=2.2,
+                expected_duration=Dur(sec=1, nanosec=0), platform_supported=False,
+                configuration=step.configuration))
             ok = not (fail_last and k == n_steps - 1)
             w(B.TOPIC_ACK, _make("rcdpr_msgs/msg/ReconfigurationAck",
                                  header=_header(t), task_id="t1", step=k, success=ok,
@@ -165,6 +173,11 @@ def _write_task(path, n_steps=2, per=3, close=True, fail_last=False, custom=None
             break
         if trajectory:
             w(B.TOPIC_TRAJECTORY, _trajectory(t, k, per))
+        if k == 0:                       # a winch driver's report, as the executor records it
+            w(B.TOPIC_VIOLATIONS, _make(
+                "diagnostic_msgs/msg/DiagnosticStatus", level=2, name="/winch",
+                message="t=1.0 s: cable 0 set-point stepped 1.25 m", hardware_id="cable_states",
+                values=[_make("diagnostic_msgs/msg/KeyValue", key="stamp_ns", value="1")]))
         for i in range(k * per, (k + 1) * per):
             w(B.TOPIC_POSE, PoseStamped(header=_header(t + 10_000_000),
                                         pose=plan.path_poses[i]))
@@ -427,7 +440,16 @@ def test_report_panels_have_cable_and_limit_lines(tmp_path):
     assert len(out["lines"]) == 1 and [ln.get_ydata()[0] for ln in out["limits"]] == [0.5]
     # poses 0.1 m and 20 ms apart inside a step: 5 m/s between consecutive poses
     np.testing.assert_allclose(out["lines"][0].get_ydata()[:3], 0.1 / 0.02)
-    assert len(out["spans"]) == len(rec.requests) == 5
+    # per move: pay-out before its request, travel to the ack, take-up after it
+    assert len(_gid(out["spans"], "travel")) == len(rec.requests) == 5
+    pays, takes = _gid(out["spans"], "payout"), _gid(out["spans"], "takeup")
+    assert len(pays) == len(takes) == 4
+    from rcdpr.execution.pulley_move import winch_ramp
+    moves = [r for r in rec.requests if r["move"] is not None]
+    t_pay = winch_ramp(2.0, 2.5, 2.36, 4.0).duration           # the test bag's lengths, limits
+    for span, r in zip(pays, moves):
+        x0, x1 = span.get_x(), span.get_x() + span.get_width()          # a Rectangle
+        assert x0 == pytest.approx(r["t"] - t_pay) and x1 == pytest.approx(r["t"])
     plt.close(fig)
     fig, ax = _axes()
     out = BR.plot_sequence(ax, rec)
@@ -475,7 +497,7 @@ def test_report_of_an_old_bag_degrades_gracefully(tmp_path):
     plt.close(fig)
     fig, ax = _axes()
     out = BR.plot_sequence(ax, rec)
-    assert len(out["bars"]) == 4 and out["labels"] == []
+    assert len(out["bars"]) == 3 and out["labels"] == []      # step 2 stopped at its first move
     assert "no sequence margins recorded" in ax.get_title()
     plt.close(fig)
     info = write_report(tmp_path / "b", tmp_path / "rep")
