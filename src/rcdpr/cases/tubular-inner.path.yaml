@@ -12,6 +12,7 @@
 #   outer_lift_deg = 30
 #   outer_closed = no
 #   outer_route = 0
+#   outer_text_route = no
 #   inner_offset_mode = planes
 #   inner_offset = 0.55
 #   inner_end_inset = None
