@@ -46,7 +46,9 @@ def test_bringup_robot_runs_a_users_12_cable_cell_end_to_end(procs, tmp_path, ca
     assert "executor ready: robot cell12-small (12 cables" in log
     assert "sim winch driver ready (12 cables" in log
     cc = procs.python("cc", "-m", "rcdpr_planner.cell_controller", "--case", str(cell),
-                      "--objective", "mu2", *SETTINGS, "--task-id", "cell12", "--out", str(out))
+                      "--objective", "mu2", *SETTINGS, "--task-id", "cell12", "--out", str(out),
+                      "--supports-along-path", "0,0,0.3")     # as the demo: the hand-over pose
+                      # needs a support (the plan's reconfiguration is flagged "supported")
     assert cc.wait(180) == 0, procs.log("cc") + procs.log("bringup")[-3000:]
     s = json.loads((out / "summary.json").read_text())
     assert s["outcome"] == "succeeded" and s["n_points"] == 20, s
