@@ -68,6 +68,13 @@ from rclpy.node import Node
 
 Result = ComputeFeasibilityMap.Result
 Feedback = ComputeFeasibilityMap.Feedback
+#: How long a finished goal's result is kept for a late ``get_result`` [s]. rclpy keeps the goal
+#: handle, and with it the goal's whole request message, that long (default 900 s): a
+#: 1 M-triangle goal is ~210 MB once deserialized, so 15 minutes of them would take the node
+#: past any memory bound. ASSUMPTION: clients ask for the result as soon as the goal is
+#: accepted (the planner, ``ActionClient.get_result_async`` users), so 15 s is ample for a late
+#: fetch.
+RESULT_TIMEOUT = 15
 
 
 class FeasibilityNode(Node):
@@ -121,7 +128,8 @@ class FeasibilityNode(Node):
         self._server = ActionServer(
             self, ComputeFeasibilityMap, action,
             execute_callback=self.execute, goal_callback=self.on_goal,
-            cancel_callback=self.on_cancel, callback_group=ReentrantCallbackGroup())
+            cancel_callback=self.on_cancel, callback_group=ReentrantCallbackGroup(),
+            result_timeout=RESULT_TIMEOUT)
         beat = self.create_publisher(Time, f'{action}/heartbeat', 1)
         self._heartbeat = self.create_timer(
             period, lambda: beat.publish(self.get_clock().now().to_msg()),

@@ -23,10 +23,12 @@
 
 import math
 
+import numpy as np
 from builtin_interfaces.msg import Duration
 from rcdpr import admission
 from rcdpr.errors import ProblemError
 from rcdpr.io.problem_request import build_problem, resolve_case
+from rcdpr.model.mesh_file import check_triangles
 from rcdpr_msgs.msg import EnvironmentObject, ProblemDescription
 from shape_msgs.msg import SolidPrimitive
 
@@ -65,8 +67,13 @@ def environment_object_from_msg(obj, field='environment[0]'):
     d = {'name': obj.name, 'position': _xyz(obj.pose.position),
          'orientation': _quat(obj.pose.orientation)}
     if obj.kind == EnvironmentObject.KIND_MESH:
-        d.update(kind='mesh', vertices=[_xyz(v) for v in obj.mesh.vertices],
-                 triangles=[list(t.vertex_indices) for t in obj.mesh.triangles])
+        # counted from the message's array length, then stacked into (n, 3) arrays: no
+        # per-triangle Python lists (1 M of them took ~6 s and ~200 MB more)
+        check_triangles(f'{field}.mesh.triangles', len(obj.mesh.triangles))
+        d.update(kind='mesh',
+                 vertices=np.array([_xyz(v) for v in obj.mesh.vertices], float).reshape(-1, 3),
+                 triangles=np.array([t.vertex_indices for t in obj.mesh.triangles],
+                                    np.int64).reshape(-1, 3))
     elif obj.kind == EnvironmentObject.KIND_CAPSULE:
         d.update(kind='capsule', dimensions=list(obj.primitive.dimensions))
     elif obj.kind == EnvironmentObject.KIND_PRIMITIVE:
