@@ -22,9 +22,11 @@ waits are bounded and fail with the nodes' and clients' logs.
 
 import json
 import math
+import re
 import sys
 import threading
 import time
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -54,6 +56,14 @@ EXPECTED = {
     "map_tiny_spacing": ({R.INVALID_PROBLEM}, "spacing"),
     "map_many_objects": ({R.INVALID_PROBLEM}, "100,000 objects"),
     "map_outside_file": ({R.FILE_NOT_ALLOWED}, "not allowed"),
+    "zip_mesh": ({E.INVALID_PROBLEM}, "is a zip file"),
+    "mesh_1m": ({E.INVALID_PROBLEM}, "vertex index 3 out of"),
+    "cables_100": ({E.INVALID_PROBLEM}, "100 cables: rcdpr supports 6 to 24"),
+    "via_points_10k": ({E.INVALID_PROBLEM}, "not connected: 5000 separate groups"),
+    "map_zip_mesh": ({R.INVALID_PROBLEM}, "is a zip file"),
+    "map_mesh_1m": ({R.INVALID_PROBLEM}, "vertex index 3 out of"),
+    "map_cables_100": ({R.INVALID_PROBLEM}, "100 cables: rcdpr supports 6 to 24"),
+    "map_via_points_10k": ({R.INVALID_PROBLEM}, "not connected: 5000 separate groups"),
 }
 
 
@@ -105,14 +115,27 @@ def _same(a, b):
 
 
 def _evil_case(tmp_path):
-    """A problem YAML inside the data dir whose ``path:`` names a secrets file outside it."""
+    """A problem YAML inside the data dir whose ``path:`` names a secrets file outside it.
+
+    Also writes, inside the data dir, ``zip-mesh.yaml`` (the case with one more object: a mesh
+    file ``part.stl`` that is a zip archive inflating to 10 MB, D1) and ``cables-100.yaml`` (the
+    case with m = 100 cables, D3).
+    """
     data, outside = tmp_path / "data", tmp_path / "outside"
     data.mkdir()
     outside.mkdir()
     (outside / "secrets.yaml").write_text(SECRET)
     evil = _copy_case(data)
-    evil.write_text(evil.read_text().replace("path: tubular-inner.path.yaml",
-                                             "path: ../outside/secrets.yaml"))
+    text = evil.read_text()
+    evil.write_text(text.replace("path: tubular-inner.path.yaml", "path: ../outside/secrets.yaml"))
+    with zipfile.ZipFile(data / "part.stl", "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("part.stl", bytes(10 * 2 ** 20))
+    (data / "zip-mesh.yaml").write_text(text.replace(
+        "  objects:\n", "  objects:\n    - {type: mesh, name: zipped, file: part.stl}\n", 1))
+    anchors = "".join(f"    - [{0.02 * (k % 10) - 0.09:.3f}, {0.02 * (k // 10) - 0.09:.3f}, 0.0]\n"
+                      for k in range(100))
+    (data / "cables-100.yaml").write_text(
+        re.sub(r"  anchors:\n(    - .*\n)+", lambda _m: "  anchors:\n" + anchors, text))
     return data, evil
 
 
