@@ -1,12 +1,14 @@
 """Test peer of the soak test: one client process sending a mix of requests for a while.
 
 Usage: soak_client.py INDEX N_CLIENTS SECONDS OUT_JSON EVIL_YAML
+(the directory of ``EVIL_YAML`` also holds the files of :func:`kinds`)
 
 Sends, one at a time and for ``SECONDS``, the request kinds of :func:`kinds` in turn: valid
 plan requests, and hostile ones to both nodes. Client ``INDEX`` of ``N_CLIENTS``
 starts at its share of the list (the clients send different kinds at the same moment) and
 sends at least its share even when the time is up, so that every kind is sent on a loaded
-machine; the :data:`HEAVY` kinds only in its first pass. Every wait is bounded (:data:`ANSWER_TIMEOUT`); a request without an answer within
+machine; the :data:`HEAVY` kinds only in its first pass. Every wait is bounded
+(:data:`ANSWER_TIMEOUT`); a request without an answer within
 it is recorded as ``unanswered``. ``EVIL_YAML`` is a problem file inside the nodes'
 ``data_dirs`` whose ``path:`` names a file outside them (D4). Writes ``OUT_JSON``:
 ``{"answers": [[kind, error_code, error_msg, digest, seconds], ...], "unanswered": [...]}``
