@@ -6,7 +6,10 @@ tubular-inner (paper planner, exact planner, and the exact planner with the huge
 and hostile ones -- ``spacing = 1e-9`` and 100,000 ``SPHERE`` objects (D2) to the planner and
 as map goals to the feasibility node, problem files outside ``data_dirs`` (``/etc/passwd``, and
 a problem YAML inside them whose ``path:`` names a secrets file outside: D4), a negative
-timeout (D10). While they run, the RSS of both node processes is sampled (psutil, every
+timeout (D10), and, to both nodes, a problem whose mesh file is a zip archive, a 1 M-triangle
+``shape_msgs/Mesh`` (its last triangle indexes a missing vertex), a robot of m = 100 cables and
+10,000 via points in 5,000 separate segments. The 10 MB kinds (100,000 objects, 1 M triangles)
+are sent once per client. While they run, the RSS of both node processes is sampled (psutil, every
 0.2 s). Must hold:
 
 * every request is answered (an error code or a plan) within the client's bounded wait;
