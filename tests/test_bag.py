@@ -87,7 +87,9 @@ def _plan(n_steps=2, per=3):
                               for i in range(n)],
                   point_configuration=np.array([i // per for i in range(n)], dtype=np.uint32),
                   n_reconfigurations=n_steps - 1, mu1=float(n_steps - 1), mu2=1.0, mu3_mm=0.0,
-                  mu4=2.0, mu5=0.0, mu5_paper=0.0, verify_refine=10, verify_worst_margin=25.0,
+                  mu4=2.0, mu5=0.0, mu5_paper=0.0, n_filtered=0, n_dominant=0,
+                  n_dominant_classes=0, n_m=0, n_covers=0, n_cover_configs=0,
+                  n_covers_per_class=0, n_cover_classes=0, verify_refine=10, verify_worst_margin=25.0,
                   verify_worst_interval=3, verify_worst_fraction=0.5, violations=[],
                   n_supported=0)
     return T["rcdpr_msgs/msg/ReconfigurationPlan"](**{k: values[k] for k in fields})
