@@ -361,7 +361,7 @@ def test_uncovered_path_raises_planning_error():
     fm = FeasibilityMap.from_feasible(f)
     cs = StubConfigurations(np.zeros((2, 2, 3)))
     for pl in ("paper", "exact"):
-        with pytest.raises(PlanningError, match=r"\(4, 5\)"):
+        with pytest.raises(PlanningError, match=r"path points \(0-based\) 4-5:"):
             plan(fm, cs, PlanSettings("mu2", pl, h1=2, h2=0.0))
 
 

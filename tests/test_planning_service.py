@@ -8,6 +8,7 @@ directly on the same map.
 
 import copy
 import threading
+import types
 
 import numpy as np
 import pytest
@@ -28,7 +29,11 @@ N_THREADS = 12
 
 
 class Problem:
-    """Stand-in for a resolved Problem: only its configuration set is used by the service."""
+    """Stand-in for a resolved Problem: its configuration set, and no source file or objects
+    for the no-plan diagnosis to name."""
+
+    source = None
+    environment = types.SimpleNamespace(objects=())
 
     def __init__(self, configurations):
         self._cs = configurations
@@ -297,7 +302,7 @@ def test_planner_errors_keep_their_type_or_become_settings_errors(case):
     f[0, :4] = True
     f[1, 6:] = True
     gap = Known(known.problem, None, "c" * 64)
-    with pytest.raises(PlanningError, match=r"\(4, 5\)"):
+    with pytest.raises(PlanningError, match=r"path points \(0-based\) 4-5:"):
         service.plan(gap, FeasibilityMap.from_feasible(f), PlanSettings(objective="mu2",
                                                                         h1=2, h2=0.0))
 
