@@ -2,17 +2,17 @@
 # Inner task path P_in (paper §4.1.3): Eulerian cycle inside the structure.
 # Reconstruction parameters (not in the paper; chosen by calibration, see
 # docs/reconstruction.md and src/rcdpr/cases/README.md):
-#   end_height = 1.5
-#   centre_height = 1.5
+#   end_height = 1.25
+#   centre_height = 1.25
 #   centre_frame = yes
 #   floor_tubes = yes
-#   outer_end_frames = no
+#   outer_end_frames = yes
 #   outer_floor_chords = yes
-#   outer_offset_mode = axis
+#   outer_offset_mode = tubes
 #   outer_lift_deg = 30
-#   outer_closed = no
-#   outer_route = 0
-#   outer_text_route = no
+#   outer_closed = yes
+#   outer_route = 3638
+#   outer_text_route = yes
 #   inner_offset_mode = planes
 #   inner_offset = 0.55
 #   inner_end_inset = None
@@ -26,16 +26,16 @@
 via_points:
   BL_m: [-0.4527, -2.5547, 0.6]
   BR_m: [0.4527, -2.5547, 0.6]
-  TL_m: [-0.4527, -2.5547, 1.0]
-  TR_m: [0.4527, -2.5547, 1.0]
+  TL_m: [-0.4527, -2.5547, 0.75]
+  TR_m: [0.4527, -2.5547, 0.75]
   BL_0: [-0.1973, 0.0, 0.6]
   BR_0: [0.1973, 0.0, 0.6]
-  TL_0: [-0.1973, 0.0, 1.0]
-  TR_0: [0.1973, 0.0, 1.0]
+  TL_0: [-0.1973, 0.0, 0.75]
+  TR_0: [0.1973, 0.0, 0.75]
   BL_p: [-0.4527, 2.5547, 0.6]
   BR_p: [0.4527, 2.5547, 0.6]
-  TL_p: [-0.4527, 2.5547, 1.0]
-  TR_p: [0.4527, 2.5547, 1.0]
+  TL_p: [-0.4527, 2.5547, 0.75]
+  TR_p: [0.4527, 2.5547, 0.75]
 segments:
   - [BL_m, BL_0]
   - [BL_0, BL_p]

@@ -2,17 +2,17 @@
 # Outer task path P_out (paper §4.1.3, Figs. 14-15): the CoM at d_t = 0.8 m from the tube axes.
 # Reconstruction parameters (not in the paper; chosen by calibration, see
 # docs/reconstruction.md and src/rcdpr/cases/README.md):
-#   end_height = 1.5
-#   centre_height = 1.5
+#   end_height = 1.25
+#   centre_height = 1.25
 #   centre_frame = yes
 #   floor_tubes = yes
-#   outer_end_frames = no
+#   outer_end_frames = yes
 #   outer_floor_chords = yes
-#   outer_offset_mode = axis
+#   outer_offset_mode = tubes
 #   outer_lift_deg = 30
-#   outer_closed = no
-#   outer_route = 0
-#   outer_text_route = no
+#   outer_closed = yes
+#   outer_route = 3638
+#   outer_text_route = yes
 #   inner_offset_mode = planes
 #   inner_offset = 0.55
 #   inner_end_inset = None
@@ -20,22 +20,23 @@
 #   position_error_max = 0.0015
 #   orientation_error_max = 0.01
 
-# Via point = node + pinv(N) (d 1), N = unit normals of the faces used at the node (rcdpr.cases.tubular.via_points);
+# Via point = node + the offset d_t = 0.8 m from the axis of every tube direction at the node (rcdpr.cases.tubular.via_points, mode 'tubes');
+# route: closed, from TL_0, the first optimal route with P1 = P5 = P11 = P23 (23 visits, Fig. 15 reading).
 # segments = the tubes followed (rcdpr.cases.tubular.covered_tubes). Coordinates [m], 0.1 mm.
 
 via_points:
-  BL_m: [-1.6894, -2.4311, 0.45]
-  BR_m: [1.6894, -2.4311, 0.45]
-  TL_m: [-1.5629, -2.4437, 2.1157]
-  TR_m: [1.5629, -2.4437, 2.1157]
-  BL_0: [-1.442, 0.0, 0.4515]
-  BR_0: [1.442, 0.0, 0.4515]
-  TL_0: [-1.3171, 0.0, 2.1143]
-  TR_0: [1.3171, 0.0, 2.1143]
-  BL_p: [-1.6894, 2.4311, 0.45]
-  BR_p: [1.6894, 2.4311, 0.45]
-  TL_p: [-1.5629, 2.4437, 2.1157]
-  TR_p: [1.5629, 2.4437, 2.1157]
+  BL_m: [-1.5932, -3.0368, 0.6432]
+  BR_m: [1.5932, -3.0368, 0.6432]
+  TL_m: [-1.5932, -3.0368, 1.8932]
+  TR_m: [1.5932, -3.0368, 1.8932]
+  BL_0: [-1.3124, 0.5582, 0.623]
+  BR_0: [1.3124, 0.5582, 0.623]
+  TL_0: [-1.3124, 0.5582, 1.873]
+  TR_0: [1.3124, 0.5582, 1.873]
+  BL_p: [-1.5932, 3.0368, 0.6432]
+  BR_p: [1.5932, 3.0368, 0.6432]
+  TL_p: [-1.5932, 3.0368, 1.8932]
+  TR_p: [1.5932, 3.0368, 1.8932]
 segments:
   - [BL_m, BL_0]
   - [BL_0, BL_p]
@@ -45,10 +46,17 @@ segments:
   - [TL_0, TL_p]
   - [TR_m, TR_0]
   - [TR_0, TR_p]
+  - [TL_m, TR_m]
+  - [BL_m, TL_m]
+  - [BR_m, TR_m]
   - [TL_0, TR_0]
   - [BL_0, TL_0]
   - [BR_0, TR_0]
-closed: false
+  - [TL_p, TR_p]
+  - [BL_p, TL_p]
+  - [BR_p, TR_p]
+start: TL_0
+closed: true
 supplementary: repeat
 n_points: 450
-route: 0
+route: 3638

@@ -2,17 +2,17 @@
 # Case study of Gagliardini et al. 2016, §4: RCDPR layout for the OUTER faces (§4.1.2, Fig. 12, eqs. 33-40): 4 design parameters v1..v4, 14,400 configurations.
 # Reconstruction parameters (not in the paper; chosen by calibration, see
 # docs/reconstruction.md and src/rcdpr/cases/README.md):
-#   end_height = 1.5
-#   centre_height = 1.5
+#   end_height = 1.25
+#   centre_height = 1.25
 #   centre_frame = yes
 #   floor_tubes = yes
-#   outer_end_frames = no
+#   outer_end_frames = yes
 #   outer_floor_chords = yes
-#   outer_offset_mode = axis
+#   outer_offset_mode = tubes
 #   outer_lift_deg = 30
-#   outer_closed = no
-#   outer_route = 0
-#   outer_text_route = no
+#   outer_closed = yes
+#   outer_route = 3638
+#   outer_text_route = yes
 #   inner_offset_mode = planes
 #   inner_offset = 0.55
 #   inner_end_inset = None
@@ -111,30 +111,30 @@ task:
 environment:
   # The yellow tubular structure of §4 / Fig. 10, RECONSTRUCTED (paper: 5 m long, 2 m wide at
   # its extremities, 1.5 m at its centre, lies on the ground, tubes of diameter 10 cm):
-  # frames of tube axes at y = -2.5, 0, +2.5; end frames 2.0 m wide x 1.5 m high, centre frame 1.5 m wide x 1.5 m high
+  # frames of tube axes at y = -2.5, 0, +2.5; end frames 2.0 m wide x 1.25 m high, centre frame 1.5 m wide x 1.25 m high
   # (with transverse centre tubes, with floor tubes); bottom chords on the floor (axes at z = 0.05 m);
   # four chords of two straight tubes each. Each tube a capsule of radius 0.05 m.
   objects:
     - {type: capsule, name: frame-s-bottom, p0: [-1.0, -2.5, 0.05], p1: [1.0, -2.5, 0.05], radius: 0.05}
-    - {type: capsule, name: frame-s-top, p0: [-1.0, -2.5, 1.55], p1: [1.0, -2.5, 1.55], radius: 0.05}
-    - {type: capsule, name: frame-s-left, p0: [-1.0, -2.5, 0.05], p1: [-1.0, -2.5, 1.55], radius: 0.05}
-    - {type: capsule, name: frame-s-right, p0: [1.0, -2.5, 0.05], p1: [1.0, -2.5, 1.55], radius: 0.05}
+    - {type: capsule, name: frame-s-top, p0: [-1.0, -2.5, 1.3], p1: [1.0, -2.5, 1.3], radius: 0.05}
+    - {type: capsule, name: frame-s-left, p0: [-1.0, -2.5, 0.05], p1: [-1.0, -2.5, 1.3], radius: 0.05}
+    - {type: capsule, name: frame-s-right, p0: [1.0, -2.5, 0.05], p1: [1.0, -2.5, 1.3], radius: 0.05}
     - {type: capsule, name: frame-c-bottom, p0: [-0.75, 0.0, 0.05], p1: [0.75, 0.0, 0.05], radius: 0.05}
-    - {type: capsule, name: frame-c-top, p0: [-0.75, 0.0, 1.55], p1: [0.75, 0.0, 1.55], radius: 0.05}
-    - {type: capsule, name: frame-c-left, p0: [-0.75, 0.0, 0.05], p1: [-0.75, 0.0, 1.55], radius: 0.05}
-    - {type: capsule, name: frame-c-right, p0: [0.75, 0.0, 0.05], p1: [0.75, 0.0, 1.55], radius: 0.05}
+    - {type: capsule, name: frame-c-top, p0: [-0.75, 0.0, 1.3], p1: [0.75, 0.0, 1.3], radius: 0.05}
+    - {type: capsule, name: frame-c-left, p0: [-0.75, 0.0, 0.05], p1: [-0.75, 0.0, 1.3], radius: 0.05}
+    - {type: capsule, name: frame-c-right, p0: [0.75, 0.0, 0.05], p1: [0.75, 0.0, 1.3], radius: 0.05}
     - {type: capsule, name: frame-n-bottom, p0: [-1.0, 2.5, 0.05], p1: [1.0, 2.5, 0.05], radius: 0.05}
-    - {type: capsule, name: frame-n-top, p0: [-1.0, 2.5, 1.55], p1: [1.0, 2.5, 1.55], radius: 0.05}
-    - {type: capsule, name: frame-n-left, p0: [-1.0, 2.5, 0.05], p1: [-1.0, 2.5, 1.55], radius: 0.05}
-    - {type: capsule, name: frame-n-right, p0: [1.0, 2.5, 0.05], p1: [1.0, 2.5, 1.55], radius: 0.05}
+    - {type: capsule, name: frame-n-top, p0: [-1.0, 2.5, 1.3], p1: [1.0, 2.5, 1.3], radius: 0.05}
+    - {type: capsule, name: frame-n-left, p0: [-1.0, 2.5, 0.05], p1: [-1.0, 2.5, 1.3], radius: 0.05}
+    - {type: capsule, name: frame-n-right, p0: [1.0, 2.5, 0.05], p1: [1.0, 2.5, 1.3], radius: 0.05}
     - {type: capsule, name: chord-bl-south, p0: [-1.0, -2.5, 0.05], p1: [-0.75, 0.0, 0.05], radius: 0.05}
     - {type: capsule, name: chord-bl-north, p0: [-0.75, 0.0, 0.05], p1: [-1.0, 2.5, 0.05], radius: 0.05}
     - {type: capsule, name: chord-br-south, p0: [1.0, -2.5, 0.05], p1: [0.75, 0.0, 0.05], radius: 0.05}
     - {type: capsule, name: chord-br-north, p0: [0.75, 0.0, 0.05], p1: [1.0, 2.5, 0.05], radius: 0.05}
-    - {type: capsule, name: chord-tl-south, p0: [-1.0, -2.5, 1.55], p1: [-0.75, 0.0, 1.55], radius: 0.05}
-    - {type: capsule, name: chord-tl-north, p0: [-0.75, 0.0, 1.55], p1: [-1.0, 2.5, 1.55], radius: 0.05}
-    - {type: capsule, name: chord-tr-south, p0: [1.0, -2.5, 1.55], p1: [0.75, 0.0, 1.55], radius: 0.05}
-    - {type: capsule, name: chord-tr-north, p0: [0.75, 0.0, 1.55], p1: [1.0, 2.5, 1.55], radius: 0.05}
+    - {type: capsule, name: chord-tl-south, p0: [-1.0, -2.5, 1.3], p1: [-0.75, 0.0, 1.3], radius: 0.05}
+    - {type: capsule, name: chord-tl-north, p0: [-0.75, 0.0, 1.3], p1: [-1.0, 2.5, 1.3], radius: 0.05}
+    - {type: capsule, name: chord-tr-south, p0: [1.0, -2.5, 1.3], p1: [0.75, 0.0, 1.3], radius: 0.05}
+    - {type: capsule, name: chord-tr-north, p0: [0.75, 0.0, 1.3], p1: [1.0, 2.5, 1.3], radius: 0.05}
 
 # Task path (§3.4, §4.1.3), generated with the structure: tubular-outer.path.yaml
 path: tubular-outer.path.yaml

@@ -192,14 +192,14 @@ ROUND5 = Reconstruction(end_height=1.5, centre_height=1.5, centre_frame=True, fl
                         outer_closed=False, inner_offset_mode="planes", inner_offset=0.55,
                         position_error_max=0.0015)
 #: The best fitted score of bench/calibrate_reconstruction.py rounds 6-7 (docs/reconstruction.md),
-#: with P_out along the Fig. 15 route at d_t from every tube axis. Not bundled yet: tests pin
-#: the bundled geometry (diagnosis, verification, sequencing, plan checks) and move with it.
+#: with P_out along the Fig. 15 route at d_t from every tube axis; the bundled files are
+#: generated from it.
 ROUND6 = Reconstruction(end_height=1.25, centre_height=1.25, centre_frame=True, floor_tubes=True,
                         outer_end_frames=True, outer_floor_chords=True, outer_offset_mode="tubes",
                         outer_closed=True, outer_route=3638, outer_text_route=True,
                         inner_offset_mode="planes", inner_offset=0.55, position_error_max=0.0015)
 #: The reconstruction the bundled case files are generated from.
-CHOSEN = ROUND5
+CHOSEN = ROUND6
 
 
 # ----------------------------------------------------------------- fixed text of the cases
