@@ -114,7 +114,7 @@ def _problem(case, grid_step):
 
     if grid_step is None:
         return load_problem(case)
-    from rcdpr.cases import tubular as T
+    from casestudy import tubular as T
     from rcdpr.model import bundled_case_path
 
     return parse_problem(T.problem_data(T.CHOSEN, "outer", grid_step=grid_step),

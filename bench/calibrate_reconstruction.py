@@ -3,9 +3,9 @@
 the bundled case study (paper §4) is a reconstruction -- the structure's heights,
 its tubes, the paths' offsets and routes and the pose-error thresholds are not published. This
 script treats them as an inverse problem: it evaluates members of the family
-:class:`rcdpr.cases.tubular.Reconstruction` (feasibility maps in memory, no store), measures on
+:class:`casestudy.tubular.Reconstruction` (feasibility maps in memory, no store), measures on
 each what the paper reports (:func:`measure_inner`, :func:`measure_outer`), scores them with
-:func:`rcdpr.cases.score.score` (fitted facts rank, validation facts are only reported) and
+:func:`casestudy.score.score` (fitted facts rank, validation facts are only reported) and
 writes ``docs/reconstruction.md``. Run from the repository root:
 
     python bench/calibrate_reconstruction.py [--seed 0] [--results FILE] [--tiny] [--write]
@@ -19,7 +19,7 @@ writes ``docs/reconstruction.md``. Run from the repository root:
 * resumable: every scored candidate is appended to ``--results`` (JSON lines, default
   ``bench/results/calibration.jsonl``) and skipped when found there again;
 * ``--tiny``: 3 candidates on the inner case only (CI);
-* ``--write``: only regenerate the bundled case files from ``CHOSEN`` (``rcdpr.cases.tubular``);
+* ``--write``: only regenerate the bundled case files from ``CHOSEN`` (``casestudy.tubular``);
 * ``--report``: only write ``docs/reconstruction.md`` from the results file.
 """
 
@@ -35,20 +35,19 @@ from pathlib import Path
 
 import numpy as np
 
-from rcdpr.cases import tubular as T
-from rcdpr.cases.score import FACTS, TABLE1, TABLE3, score
+from casestudy import tubular as T
+from casestudy.score import FACTS, TABLE1, TABLE3, score
 from rcdpr.errors import PlanningError, ProblemError
 from rcdpr.mapping.engine import MapSettings, compute_map
 from rcdpr.model import parse_problem
 from rcdpr.path import build_path, load_path_spec
 from rcdpr.planning import plan_paper
-from rcdpr.planning.costs import plan_costs
+from rcdpr.planning.costs import COST_NAMES, plan_costs
 from rcdpr.planning.graph import build_graph
 from rcdpr.planning.selection import select_configurations
 
 ROOT = Path(__file__).resolve().parents[1]
 H1, H2 = 20, 0.25
-MUS = ("mu1", "mu2", "mu3", "mu4", "mu5")
 
 
 # ------------------------------------------------------------------------------ measuring
@@ -60,7 +59,7 @@ def _index(cs, names, values):
 
 
 def measure_inner(fmap, cs) -> dict:
-    """The inner facts of :data:`rcdpr.cases.score.FACTS` measured on a map of P_in.
+    """The inner facts of :data:`casestudy.score.FACTS` measured on a map of P_in.
 
     ``fmap``: FeasibilityMap (n_configs, n_points); ``cs``: its configuration set
     (``index_of``, ``parameter_names``).
@@ -90,7 +89,7 @@ def measure_inner(fmap, cs) -> dict:
 
 
 def measure_outer(fmap, cs, plans: bool = True) -> dict:
-    """The outer facts of :data:`rcdpr.cases.score.FACTS` measured on a map of P_out.
+    """The outer facts of :data:`casestudy.score.FACTS` measured on a map of P_out.
 
     ``plans``: also run the paper's planner for mu1..mu5 (Table 2, validation).
     """
@@ -133,12 +132,12 @@ def measure_outer(fmap, cs, plans: bool = True) -> dict:
     start = int(p1.assignment[0])
     out["outer.mu1_plan.n_reconfigurations"] = p1.costs["n_reconfigurations"]
     out["outer.mu1_plan.starts_c10"] = bool(c10 is not None and (cl[start] == cl[c10]).all())
-    for opt in MUS:
+    for opt in COST_NAMES:
         p = p1 if opt == "mu1" else plan_paper(fmap, opt, cs, selection=sel)
         c = p.costs
         vals = {"mu1": c["mu1"], "mu2": c["mu2"], "mu3": c["mu3"] * 1e3, "mu4": c["mu4"],
                 "mu5": c["mu5"]}
-        for mu in MUS:
+        for mu in COST_NAMES:
             out[f"outer.table2.{opt}.{mu}"] = float(vals[mu])
     return out
 
@@ -489,15 +488,15 @@ def render(results: Results, previous: dict, chosen: dict, extra: dict) -> str:
          f"{extra['seed']}; written {extra['date']}."), "",
          ("The paper does not publish the tubular structure's geometry, its two paths point by "
          "point nor the pose-error thresholds (eqs. 8–9). The family "
-         "`rcdpr.cases.tubular.Reconstruction` exposes these unknowns; every member keeps the "
+         "`casestudy.tubular.Reconstruction` exposes these unknowns; every member keeps the "
          "paper's text (5 m long, 2 m / 1.5 m wide, on the ground, tubes Ø 10 cm, d_t = 0.8 m "
          "for P_out, 450 / 500 points; tested with hypothesis in `tests/test_reconstruction.py`). "
          "A candidate is scored by computing its two feasibility maps (in memory) and running "
          "the paper's Steps VII–X at h1 = 20, h2 = 0.25."), "",
          "## Fitted and validation facts (fixed before the search)", "",
-         ("The split and the residuals are defined in `src/rcdpr/cases/score.py`, committed "
-         "(a1f2f7c) before the first search round. One gate was added after five hand-picked "
-         "exploratory candidates and before round 1: *the μ1 plan needs at most 8 "
+         ("The split and the residuals are defined in `bench/casestudy/score.py` (committed "
+         "as `src/rcdpr/cases/score.py`, a1f2f7c, before the first search round). One gate was "
+         "added after five hand-picked exploratory candidates and before round 1: *the μ1 plan needs at most 8 "
          "reconfigurations* — the acceptance criterion of issue 12, not the paper's count (5), "
          "which stays validation. Residuals: count |ln((ours+1)/(paper+1))|, fraction |ours − "
          "paper|, flag 0/1, cost |ln(ours/paper)|; a failed gate weighs "
@@ -507,7 +506,7 @@ def render(results: Results, previous: dict, chosen: dict, extra: dict) -> str:
     for f in FACTS:
         L.append(f"| {f.text} (`{f.name}`) | {f.role} | {f.weight:g} | {_v(f.paper)} |")
     L += ["", "## Search space", "",
-          ("Continuous ranges of the family (`rcdpr.cases.tubular.DOMAIN`; members outside them, "
+          ("Continuous ranges of the family (`casestudy.tubular.DOMAIN`; members outside them, "
           "with a disconnected P_out or an inner path turned upside down are rejected):"), "",
           "| parameter | range |", "|---|---|"]
     for k, (lo, hi) in T.DOMAIN.items():
@@ -717,7 +716,7 @@ def write_report(res: Results, seed: int, results_file: Path, out: Path) -> None
     chosen = res.get_or_eval(T.ROUND6, full, print)
     ti = [r["seconds"] for r in res.rows.values() if r["cases"] == ["inner"] and "error" not in r]
     tf = [r["seconds"] for r in res.rows.values() if r["cases"] == list(full) and "error" not in r]
-    from rcdpr.cases.score import GATE_WEIGHT
+    from casestudy.score import GATE_WEIGHT
     extra = {"results_file": str(results_file.relative_to(ROOT)) if results_file.is_relative_to(ROOT)
              else str(results_file), "seed": seed,
              "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),

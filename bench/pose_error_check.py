@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from casestudy import paper as published
 from rcdpr.constraints import statics
 from rcdpr.constraints.evaluate import evaluate_poses
 from rcdpr.constraints.stiffness import ea_axial_stiffness, stiffness_matrix
@@ -21,7 +22,7 @@ from rcdpr.model import load_problem
 from rcdpr.path import build_path, load_path_spec
 
 #: Table 3 as printed (w1, w2, w3) -> mu3 [um]; the text gives the two rows the other roles.
-TABLE3_MU3 = {(0.75, 2.0, 1.25): 157.0, (0.75, 2.0, 0.25): 331.0}
+TABLE3_MU3 = {w: costs[1] for w, costs in published.TABLE3.items()}
 
 
 def _mean_max_dt(K, V):

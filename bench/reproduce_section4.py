@@ -28,7 +28,7 @@ What is computed (outer case):
 Inner case: the dominant configurations that cover the whole path alone and the best of them
 per criterion (Table 3); when none does, the best coverage and the exact planner's plan.
 
-The analysis is :mod:`rcdpr.planning.analysis` and the page :mod:`rcdpr.io.section4` (both
+The analysis is :mod:`casestudy.analysis` and the page :mod:`casestudy.page` (both
 tested in ``tests/test_reproduce.py``); this script computes or loads the two maps, runs the
 analysis, draws the outer plan and writes the page.
 """
@@ -42,9 +42,9 @@ import sys
 import time
 from pathlib import Path
 
+from casestudy.analysis import GRID_H1, GRID_H1_DEEP, inner_results, outer_results
+from casestudy.page import machine_info, render
 from rcdpr.atomic import atomic_write_text
-from rcdpr.io.section4 import machine_info, render
-from rcdpr.planning.analysis import GRID_H1, GRID_H1_DEEP, inner_results, outer_results
 
 ROOT = Path(__file__).resolve().parents[1]
 

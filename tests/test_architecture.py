@@ -6,7 +6,7 @@ layers below it, never a layer above::
     errors, atomic, rotations, parsing, admission, deadline, progress   (bottom: everyone uses them)
     path          Step IV    path spec, route, discretization (knows nothing of a Problem)
     model         Steps I-IV robot, layout + configuration set, task, environment, Problem
-    cases                    the bundled case study and its parametrized reconstruction
+    cases                    the bundled case files (data only: their generator is not library)
     constraints   Step V     statics, wrench, stiffness, collision, evaluate + kernels
     mapping       Step VI    map identity (key), engine, store, FeasibilityMap
     planning      Steps VII-X selection, graph, costs, switch structure, planners
@@ -22,6 +22,10 @@ code needs nothing of the problem.
 Every ``import`` statement counts, also those inside functions: a late import does not hide a
 cycle from these tests. The checker is run on a small synthetic package too, to show that it
 does find an upward import, a cycle and a ROS import.
+
+The case study's calibration and documentation code (``bench/casestudy``: the generator of the
+bundled case files, the score against the paper, the §4 analysis and its page) is not library:
+no module of ``src/rcdpr`` or of the ROS packages imports it or any script of ``bench/``.
 """
 
 from __future__ import annotations
@@ -41,7 +45,7 @@ LAYERS = {
     "progress": 0,  # the progress callback of every long stage
     "path": 1,
     "model": 2,
-    "cases": 3,  # bundled case files, their generator and score (on top of model and path)
+    "cases": 3,  # the bundled case files (their generator and score live in bench/casestudy)
     "constraints": 3,
     "mapping": 4,
     "planning": 5,
@@ -207,6 +211,33 @@ def test_cross_import_checker_finds_one():
                                                                        "b.y -> a.x"]
 
 
+# ----------------------------------------------------------------------------- not library
+BENCH = SRC.parent / "bench"
+#: Top-level names of what ``bench/`` holds: its scripts and the ``casestudy`` package.
+BENCH_MODULES = frozenset({f.stem for f in BENCH.glob("*.py")} | {
+    d.name for d in BENCH.iterdir() if (d / "__init__.py").is_file()})
+
+
+def bench_imports(graphs) -> list[str]:
+    """``"a -> b"`` for every import of a script or package of ``bench/`` by one of ``graphs``."""
+    return [f"{m} -> {d}" for graph in graphs for m, deps in sorted(graph.items())
+            for d in sorted(deps) if d.split(".")[0] in BENCH_MODULES]
+
+
+def test_calibration_code_is_outside_the_library():
+    assert "casestudy" in BENCH_MODULES and "calibrate_reconstruction" in BENCH_MODULES
+    assert bench_imports([GRAPH, *ROS_GRAPHS.values()]) == []
+    # the bundled cases are data: no generator, score, analysis or docs page in the library
+    assert [m for m in GRAPH if m.startswith("rcdpr.cases.")] == []
+    assert {"rcdpr.planning.analysis", "rcdpr.io.section4"} & set(GRAPH) == set()
+    assert (SRC / "rcdpr" / "cases" / "tubular-outer.yaml").is_file()
+
+
+def test_bench_import_checker_finds_one():
+    graph = {"rcdpr.x": {"casestudy.tubular", "numpy"}, "rcdpr.y": {"rcdpr.x"}}
+    assert bench_imports([graph]) == ["rcdpr.x -> casestudy.tubular"]
+
+
 # ----------------------------------------------------------------------------- the checker
 def _package(tmp_path, files: dict) -> pathlib.Path:
     for rel, text in files.items():
@@ -258,10 +289,11 @@ def _rel(f):
     return str(f.relative_to(ROOT))
 
 
-def places(predicate) -> list[str]:
-    """``file:line`` of every AST node of the code for which ``predicate(node)`` is true."""
+def places(predicate, files=None) -> list[str]:
+    """``file:line`` of every AST node of ``files`` (default: the code) for which
+    ``predicate(node)`` is true."""
     out = []
-    for f in CODE:
+    for f in CODE if files is None else files:
         for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"), str(f))):
             if predicate(node):
                 out.append(f"{_rel(f)}:{node.lineno}")
@@ -315,6 +347,18 @@ def _cost_names(node):
         getattr(e, "value", None) for e in node.elts] == ["mu1", "mu2", "mu3", "mu4", "mu5"]
 
 
+#: Distinctive values of the paper's Table 2 (the plans' μ2, μ4, μ5) and Table 3 (μ2, μ3, μ4, μ5).
+_PAPER_TABLE_VALUES = {234.8, 578.1, 233.9, 281.3, 615.0, 232.8, 260.4, 751.2, 504.5, 238.9, 542.3,
+                       203.5, 561.8, 158.5, 526.31, 157.0, 841.99, 365.67, 166.67, 331.0, 625.81,
+                       205.69}
+
+
+def _paper_table_value(node):
+    """A float literal that is one of the paper's Table 2-3 numbers."""
+    return isinstance(node, ast.Constant) and type(node.value) is float and \
+        node.value in _PAPER_TABLE_VALUES
+
+
 ONE_PLACE = {
     "jsonable": (_defines(r"_?jsonable"), ["src/rcdpr/mapping/key.py"]),
     "map field list": (_map_field_list, ["src/rcdpr/mapping/fmap.py"]),
@@ -326,9 +370,17 @@ ONE_PLACE = {
     "canonical-JSON hash": (_canonical_json, ["src/rcdpr/mapping/key.py"]),
     "matrix -> quaternion": (_calls("as_quat"), ["src/rcdpr/rotations.py"]),
 }
-@pytest.mark.parametrize("what", list(ONE_PLACE))
+#: The same, where also the scripts and the case-study code of ``bench/`` count (they had copies).
+ONE_PLACE_WITH_BENCH = {
+    "cost names mu1..mu5": (_cost_names, ["src/rcdpr/planning/costs.py"]),
+    "the paper's Tables 2-3": (_paper_table_value, ["bench/casestudy/paper.py"]),
+}
+BENCH_CODE = sorted(BENCH.rglob("*.py"))
+
+
+@pytest.mark.parametrize("what", list(ONE_PLACE) + list(ONE_PLACE_WITH_BENCH))
 def test_one_definition(what):
-    predicate, allowed = ONE_PLACE[what]
-    found = places(predicate)
+    predicate, allowed = {**ONE_PLACE, **ONE_PLACE_WITH_BENCH}[what]
+    found = places(predicate, CODE + (BENCH_CODE if what in ONE_PLACE_WITH_BENCH else []))
     assert found, f"{what}: the definition itself was not found (the check is broken)"
     assert sorted({p.rsplit(":", 1)[0] for p in found}) == sorted(allowed), found

@@ -225,14 +225,14 @@ def test_task_numbers_of_section_4_1_3(outer, inner):
         assert {tuple(map(float, row)) for row in v} == expected
         assert_allclose(t.process_wrench_vertices(), v - t.weight_wrench())
         assert_allclose(t.rotation, np.eye(3))
-        # pose-error thresholds: not in the paper, calibrated (rcdpr.cases.tubular.CHOSEN)
-        from rcdpr.cases.tubular import CHOSEN
+        # pose-error thresholds: not in the paper, calibrated (casestudy.tubular.CHOSEN)
+        from casestudy.tubular import CHOSEN
         assert_allclose(t.position_error_max, CHOSEN.position_error_max)
         assert_allclose(t.orientation_error_max, CHOSEN.orientation_error_max)
 
 
 def test_environment_is_the_reconstructed_structure(outer):
-    from rcdpr.cases.tubular import CHOSEN
+    from casestudy.tubular import CHOSEN
     env = outer.environment
     p0, p1, r = env.capsules()
     n_tubes = 8 + (3 if CHOSEN.centre_frame else 2) * (3 + CHOSEN.floor_tubes)

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from numpy.testing import assert_array_equal
 
 from rcdpr import admission
-from rcdpr.cases import tubular as T
+from casestudy import tubular as T
 from rcdpr.errors import Cancelled, ProblemError
 from rcdpr.mapping.engine import compute_map
 from rcdpr.mapping.store import MapStore

@@ -1,5 +1,5 @@
-"""The parametrized reconstruction of the case study (rcdpr.cases.tubular), its score against the
-paper's facts (rcdpr.cases.score) and the calibration script (bench/calibrate_reconstruction.py).
+"""The parametrized reconstruction of the case study (casestudy.tubular, bench/), its score against
+the paper's facts (casestudy.score) and the calibration script (bench/calibrate_reconstruction.py).
 
 * every member of the family (hypothesis over the parameter space) satisfies the paper's text:
   dimensions, on the ground, tube radius, point counts, the outer offset d_t, every path point
@@ -21,8 +21,8 @@ import pytest
 from hypothesis import HealthCheck, Phase, assume, given, settings
 from hypothesis import strategies as st
 
-from rcdpr.cases import tubular as T
-from rcdpr.cases.score import FACTS, GATE_WEIGHT, residual, score
+from casestudy import tubular as T
+from casestudy.score import FACTS, GATE_WEIGHT, residual, score
 from rcdpr.mapping.fmap import FeasibilityMap
 from rcdpr.model import load_problem, parse_problem
 from rcdpr.path import build_path, load_path_spec

@@ -1,4 +1,4 @@
-"""Tests of the §4 analysis (rcdpr.planning.analysis) and its page (rcdpr.io.section4) on small
+"""Tests of the §4 analysis (casestudy.analysis) and its page (casestudy.page) on small
 synthetic maps (no bundled-case map needed; bench/reproduce_section4.py runs them on the cases).
 
 The plan-existence check is compared with brute force over all assignments and with the
@@ -15,13 +15,13 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from casestudy import analysis as A
+from casestudy import page as section4
 from rcdpr.errors import PlanningError
-from rcdpr.io import section4
 from rcdpr.io.plan_io import ArrayConfigurationSet
 from rcdpr.mapping.fmap import FeasibilityMap
-from rcdpr.planning import analysis as A
 from rcdpr.planning import plan_exact
-from rcdpr.planning.costs import exit_point_groups, plan_costs
+from rcdpr.planning.costs import COST_NAMES, exit_point_groups, plan_costs
 from rcdpr.planning.selection import clean_map
 
 
@@ -106,7 +106,7 @@ def test_pipeline_and_render_on_a_small_map(tmp_path):
                            log=lambda *a: None)
     assert out["chosen"] is not None
     groups = exit_point_groups(cs.exit_points())
-    for mu in A.MUS:
+    for mu in COST_NAMES:
         p = out["plan_objects"]["exact"][mu]
         row = out["plans"]["exact"][mu]
         ref = plan_costs(fm, p.assignment, groups)        # costs reported = costs of the plan

@@ -4,7 +4,7 @@ Step VII over a grid of thresholds, the existence of an admissible plan (Corolla
 thresholds chosen for the bundled cases, the paper and exact planners for every criterion
 (Table 2), the trade-off against a budget of reconfigurations, and the single configurations
 covering the inner path (Table 3). ``bench/reproduce_section4.py`` runs it on the bundled
-cases and :mod:`rcdpr.io.section4` writes the results as ``docs/results.md``.
+cases and :mod:`casestudy.page` writes the results as ``docs/results.md``.
 """
 
 from __future__ import annotations
@@ -14,16 +14,16 @@ import time
 import numpy as np
 
 from rcdpr.errors import PlanningError
+from rcdpr.planning.costs import COST_NAMES
 from rcdpr.planning import plan_exact, plan_paper
 from rcdpr.planning.graph import build_graph
 from rcdpr.planning.selection import clean_map, point_ranges, select_configurations
 from rcdpr.planning.settings import DEFAULTS
 
-__all__ = ["MUS", "PAPER_THRESHOLDS", "GRID_H1", "GRID_H1_DEEP", "GRID_H2", "first_blocked_point",
+__all__ = ["PAPER_THRESHOLDS", "GRID_H1", "GRID_H1_DEEP", "GRID_H2", "first_blocked_point",
            "threshold_grid", "choose_thresholds", "paper_graph_check", "outer_results",
            "inner_results", "costs_row", "criterion_value"]
 
-MUS = ("mu1", "mu2", "mu3", "mu4", "mu5")
 #: The paper's Step VII thresholds (h1, h2) of §4.2.1 — the planning defaults are defined as them.
 PAPER_THRESHOLDS = (DEFAULTS.h1, DEFAULTS.h2)
 GRID_H1 = (20, 15, 12, 10, 8)
@@ -177,7 +177,7 @@ def outer_results(fmap, configurations, grid_h1=GRID_H1, grid_h2=GRID_H2,
     R["cover_params"] = {int(c): configurations.parameters(int(c)) for c in sel.cover_configs}
     plans = {"paper": {}, "exact": {}}
     objects = {"paper": {}, "exact": {}}
-    for mu in MUS:
+    for mu in COST_NAMES:
         t = time.perf_counter()
         try:
             p, t = _timed(plan_paper, fmap, mu, configurations, selection=sel)
@@ -267,7 +267,7 @@ def inner_results(fmap, configurations, grid_h1=GRID_H1, grid_h2=GRID_H2):
         sel2 = select_configurations(fmap, *chosen)
         R["selection_chosen"] = sel2.summary()
         R["plans"] = {}
-        for mu in MUS:
+        for mu in COST_NAMES:
             p, t = _timed(plan_exact, fmap, mu, configurations, selection=sel2)
             R["plans"][mu] = costs_row(p, t)
     return R

@@ -37,19 +37,18 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from casestudy import paper
+from rcdpr.planning.costs import COST_NAMES
+
 __all__ = ["FACTS", "GATE_WEIGHT", "TABLE1", "TABLE3", "Fact", "Score", "residual", "score"]
 
 #: Weight of a failed gate (the paper's procedure must find a plan).
 GATE_WEIGHT = 10.0
 
-#: Table 1 (v1, v2, v3, v4) of C1*..C10* [m].
-TABLE1 = ((-2.1, 0.1, -1.1, 3.4), (-1.85, 0.1, -1.1, 3.4), (-1.85, 0.35, -1.1, 3.4),
-          (-1.85, 0.85, -1.1, 3.4), (-1.85, 2.4, 1.85, 3.4), (1.1, 0.1, 1.85, 2.65),
-          (1.1, 0.1, 1.85, 3.4), (1.1, 0.1, 2.1, 3.4), (1.1, 0.6, 1.85, 3.4),
-          (1.1, 0.85, 1.85, 3.4))
-#: Table 3's two inner optima (w1, w2, w3) [m]: the suspended one (optimizes μ4, μ5 per the
-#: text) and the fully constrained one (optimizes μ2, μ3 per the text).
-TABLE3 = {"suspended": (0.75, 2.0, 1.25), "constrained": (0.75, 2.0, 0.25)}
+#: Table 1 (v1, v2, v3, v4) of C1*..C10* [m], and Table 3's two inner optima (w1, w2, w3) [m]
+#: by role (:mod:`casestudy.paper`).
+TABLE1 = paper.TABLE1
+TABLE3 = paper.TABLE3_CONFIGS
 
 
 @dataclass(frozen=True)
@@ -66,20 +65,14 @@ class Fact:
     text: str = ""
 
 
-_T2 = {"mu1": (30, 234.8, 0.208, 578.1, 233.9), "mu2": (34, 281.3, 0.217, 615.0, 232.8),
-       "mu3": (56, 260.4, 0.132, 751.2, 504.5), "mu4": (42, 238.9, 0.205, 542.3, 203.5),
-       "mu5": (60, 135.0, 0.227, 561.8, 158.5)}
-_T3 = {"suspended": (526.31, 157.0, 841.99, 365.67), "constrained": (166.67, 331.0, 625.81, 205.69)}
-_MU = ("mu1", "mu2", "mu3", "mu4", "mu5")
-
 FACTS: tuple = (
     # ---- fitted: inner case (§4.3)
     Fact("inner.paper_plan", True, "gate", "fit", GATE_WEIGHT,
          "inner: `--planner paper --h1 20 --h2 0.25` finds a plan"),
-    Fact("inner.n_dominant", 14, "count", "fit", 1.0, "inner n_d"),
+    Fact("inner.n_dominant", paper.COUNTS["inner_n_dominant"], "count", "fit", 1.0, "inner n_d"),
     Fact("inner.alone_fraction", 1.0, "fraction", "fit", 2.0,
          "inner: fraction of the dominant configurations covering P_in alone"),
-    Fact("inner.n_alone", 14, "count", "fit", 1.0,
+    Fact("inner.n_alone", paper.COUNTS["inner_n_dominant"], "count", "fit", 1.0,
          "inner: configurations covering P_in alone (among the dominant)"),
     # ---- fitted: outer selection and graph (§4.2.1-4.2.2, Table 1, §4.2.3)
     Fact("outer.paper_plan", True, "gate", "fit", GATE_WEIGHT,
@@ -87,33 +80,33 @@ FACTS: tuple = (
     Fact("outer.mu1_plan.within_8", True, "gate", "fit", GATE_WEIGHT / 2,
          "outer: the μ1 plan needs at most 8 reconfigurations (acceptance criterion of issue 12; "
          "the paper's exact count, 5, is validation)"),
-    Fact("outer.n_filtered", 1186, "count", "fit", 1.0, "outer n_C'"),
-    Fact("outer.n_dominant", 76, "count", "fit", 1.0, "outer n_d"),
-    Fact("outer.n_m", 3, "flag", "fit", 2.0, "outer n_m"),
-    Fact("outer.n_covers", 784, "count", "fit", 0.5,
+    Fact("outer.n_filtered", paper.COUNTS["n_filtered"], "count", "fit", 1.0, "outer n_C'"),
+    Fact("outer.n_dominant", paper.COUNTS["n_dominant"], "count", "fit", 1.0, "outer n_d"),
+    Fact("outer.n_m", paper.COUNTS["n_m"], "flag", "fit", 2.0, "outer n_m"),
+    Fact("outer.n_covers", paper.COUNTS["n_covers"], "count", "fit", 0.5,
          "outer: covering combinations of n_m, per configuration (the paper's count)"),
-    Fact("outer.n_cover_configs", 57, "count", "fit", 0.5,
+    Fact("outer.n_cover_configs", paper.COUNTS["n_cover_configs"], "count", "fit", 0.5,
          "outer: dominant configurations in a covering combination, per configuration"),
-    Fact("outer.n_nodes", 452, "count", "fit", 0.5, "outer graph nodes"),
-    Fact("outer.n_arcs", 10752, "count", "fit", 0.5, "outer graph arcs"),
-    Fact("outer.table1_dominant", 10, "count", "fit", 1.0,
+    Fact("outer.n_nodes", paper.COUNTS["n_nodes"], "count", "fit", 0.5, "outer graph nodes"),
+    Fact("outer.n_arcs", paper.COUNTS["n_arcs"], "count", "fit", 0.5, "outer graph arcs"),
+    Fact("outer.table1_dominant", len(TABLE1), "count", "fit", 1.0,
          "outer: Table 1 configurations C1*-C10* among the dominant ones (counting class members)"),
     Fact("outer.shared_c1_c4", True, "flag", "fit", 0.5, "outer: C1*-C4* share one cleaned map"),
     Fact("outer.shared_c6_c10", True, "flag", "fit", 0.5, "outer: C6*-C10* share one cleaned map"),
     # ---- validation: Table 2 and the μ1 plan (§4.2.3)
-    Fact("outer.mu1_plan.n_reconfigurations", 5, "count", "validation", 1.0,
-         "outer μ1-optimal plan: reconfigurations"),
+    Fact("outer.mu1_plan.n_reconfigurations", paper.N_RECONFIGURATIONS["mu1"], "count",
+         "validation", 1.0, "outer μ1-optimal plan: reconfigurations"),
     Fact("outer.mu1_plan.starts_c10", True, "flag", "validation", 1.0,
          "outer μ1-optimal plan starts in C10* (or a configuration with C10*'s map)"),
-    *(Fact(f"outer.table2.{opt}.{mu}", _T2[opt][k], "cost", "validation", 0.2,
+    *(Fact(f"outer.table2.{opt}.{mu}", paper.TABLE2[opt][k], "cost", "validation", 0.2,
            f"Table 2: {mu} of the {opt}-optimal plan (paper planner)")
-      for opt in _MU for k, mu in enumerate(_MU)),
+      for opt in COST_NAMES for k, mu in enumerate(COST_NAMES)),
     # ---- validation: Table 3 (§4.3)
     Fact("inner.table3.suspended_alone", True, "flag", "validation", 1.0,
          "inner: (0.75, 2, 1.25) covers P_in alone"),
     Fact("inner.table3.constrained_alone", True, "flag", "validation", 1.0,
          "inner: (0.75, 2, 0.25) covers P_in alone"),
-    *(Fact(f"inner.table3.{w}.{mu}", _T3[w][k], "cost", "validation", 0.25,
+    *(Fact(f"inner.table3.{w}.{mu}", paper.TABLE3[TABLE3[w]][k], "cost", "validation", 0.25,
            f"Table 3: {mu} of {TABLE3[w]}")
       for w in ("suspended", "constrained") for k, mu in enumerate(("mu2", "mu3", "mu4", "mu5"))),
 )
