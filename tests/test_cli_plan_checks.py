@@ -55,7 +55,7 @@ def test_violation_between_points_is_an_error_unless_allowed(tmp_path, cache, ca
     d = json.loads((first / "plan.json").read_text())
     problem = parse_problem(yaml.safe_load(case.read_text()), base_dir=tmp_path)
     path = problem.discretized_path()
-    i = 360                                              # an interval inside the last step
+    i = 420                                              # an interval inside the last step
     c = d["assignment"][i]
     t = 0.5 * (path.positions[i] + path.positions[i + 1])
     a = problem.configurations().exit_points(np.array([c]))[0, 2]

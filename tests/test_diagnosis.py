@@ -394,7 +394,11 @@ def test_bundled_paths_are_clear_of_the_structure(case):
 # ----------------------------------------------------------------------------- CLI
 def test_cli_evaluate_json_and_text_report_the_diagnosis(capsys, tmp_path, outer):
     path = outer.discretized_path()
-    qs = [{"config": 359, "position": [0.0, -2.0, 1.0]},
+    # C359 (v1 = -2.1, v4 = 3.4): cable 0 runs from a1 = (-2.1, -3.5, 3.4) to the anchor
+    # p + (-0.135, -0.1, -0.125); with p = (0, -2, z) it crosses y = -2.5 (the south frame) at
+    # 1/1.4 of its length, at the top tube's axis height 1.30 m for z = 0.585 m: z = 0.6 m puts
+    # it through frame-s-top (objects[1])
+    qs = [{"config": 359, "position": [0.0, -2.0, 0.6]},
           {"config": 0, "position": [0.0, 0.0, 0.3]},
           {"config": 359, "position": path.positions[100].tolist()}]
     f = tmp_path / "q.json"

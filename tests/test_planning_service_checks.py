@@ -76,7 +76,7 @@ def test_every_plan_is_checked_once_and_carries_the_check(clean, counted):
 def test_violated_plan_is_refused_unless_allowed(clean):
     known0, fmap0 = clean
     plan0 = serve(PlanningService(lambda *a: fmap0), known0, fmap0).plan
-    i = 360                                   # inside the last step of the plan
+    i = 420                                   # inside the last step of the plan
     path = known0.path
     c = int(plan0.assignment[i])
     t = 0.5 * (path.positions[i] + path.positions[i + 1])

@@ -149,7 +149,8 @@ def planned():
     return p, compute_map(p, estimate=False)
 
 
-@pytest.mark.parametrize("planner,objective,budget", [("exact", "mu4", 5), ("exact", "mu5", None),
+# budget 8: one more than the fewest reconfigurations on this map (the mu1 plan's 7)
+@pytest.mark.parametrize("planner,objective,budget", [("exact", "mu4", 8), ("exact", "mu5", None),
                                                       ("paper", "mu1", None)])
 def test_selection_planners_verification_and_sequencing_report_to_completion(
         planned, planner, objective, budget):

@@ -219,10 +219,10 @@ def test_level_verdict_confirmed_by_lp_brute_force(outer, outer_path, data):
 def test_levels_occur_on_the_bundled_robot(outer, outer_path):
     """Hand-picked moves give each of the three levels (LP-confirmed by the tests above)."""
     got = {}
-    # picked by a seeded random search over pairs of plan configurations on the calibrated
-    # outer path: one move per level
-    for a, b, q, moved in ((719, 7310, 437, [0, 1, 2, 3, 4, 6, 7]), (719, 59, 310, [3]),
-                           (62, 50, 215, [6])):
+    # picked by a seeded random search (numpy seed 0) over pairs of configurations both feasible
+    # at a point q of the bundled outer path: the first move found of each level
+    for a, b, q, moved in ((7778, 7776, 338, [0, 2, 4, 6]), (899, 1400, 442, list(range(8))),
+                           (7794, 9234, 285, [0, 1, 2, 3])):
         mask = np.isin(np.arange(8), moved)
         pose, rot, old, new = case(outer, outer_path, a, b, q, mask)
         s = sequence_reconfiguration(outer, pose, old, new, rotation=rot)
@@ -236,8 +236,9 @@ def test_levels_occur_on_the_bundled_robot(outer, outer_path):
 
 
 def test_first_reconfiguration_of_the_outer_plan_must_be_supported(outer, outer_path):
-    """C62 -> C50 at point 7 (step 1 of the bundled plan): cables 4-7 move (v3); in every
-    order some intermediate state is LP-infeasible even for the weight."""
+    """C62 -> C50 at point 7 (step 1 of an outer plan of the reconstruction before the
+    calibration): cables 4-7 move (v3); in every order some intermediate state is LP-infeasible
+    even for the weight."""
     pose, rot, old, new = case(outer, outer_path, 62, 50, 7, [True] * 8)
     s = sequence_reconfiguration(outer, pose, old, new, rotation=rot)
     assert sorted(s.order) == [4, 5, 6, 7]
@@ -406,7 +407,7 @@ def test_ramp_states_of_a_task_and_a_weight_level_move_confirmed_by_lp(outer, ou
 def test_beam_search_is_the_dp_when_wide_and_bounded_when_narrow(outer, outer_path, monkeypatch):
     from rcdpr.execution import sequencing as S
 
-    pose, rot, old, new = case(outer, outer_path, 719, 7310, 437, [True] * 8)
+    pose, rot, old, new = case(outer, outer_path, 899, 1400, 442, [True] * 8)   # 8 cables move
     exact = sequence_reconfiguration(outer, pose, old, new, rotation=rot)
     p = len(exact.order)
     assert exact.search == "exact" and p >= 6
