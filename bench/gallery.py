@@ -142,10 +142,10 @@ def make_images(out_dir, store=None, log=print) -> list[pathlib.Path]:
                   title=p.name)
         done(out / f"{p.name}-path.png")
     fo = compute_map(outer, store=store)
-    plan, sel = _plan(outer, fo, {"objective": "mu1", "planner": "exact", "h1": 20, "h2": 0.25})
+    plan, sel = _plan(outer, fo, {"planner": "exact"})        # other settings: the defaults
     done(plot_plan(plan, sel.feasible, out / "results-outer-mu1.png", problem=outer,
-                   title=f"tubular-outer, exact planner, objective mu1 (h1 = {sel.h1}, "
-                         f"h2 = {sel.h2})"))
+                   title=f"tubular-outer, exact planner, objective {plan.objective} "
+                         f"(h1 = {sel.h1}, h2 = {sel.h2})"))
 
     with tempfile.TemporaryDirectory() as tmp:
         cell = load_problem(write_every_obstacle_cell(tmp))

@@ -7,9 +7,10 @@
 #   plan of `tubular-outer`, sends it to the executor, which records the task as a rosbag2
 #   bag; `rcdpr report` turns the bag into a PNG. Everything goes to out/demo/.
 #
-# Environment overrides: RCDPR_DEMO_CASE (tubular-outer), RCDPR_DEMO_OBJECTIVE (mu1),
+# Environment overrides: RCDPR_DEMO_CASE (tubular-outer), RCDPR_DEMO_OBJECTIVE,
 # RCDPR_DEMO_RATE (streaming rate [Hz], 100.0), RCDPR_DEMO_OUT (out/demo),
-# RCDPR_DEMO_PLANNER (paper), RCDPR_DEMO_H1 / RCDPR_DEMO_H2 (Step VII thresholds, 20 / 0.25),
+# RCDPR_DEMO_PLANNER, RCDPR_DEMO_H1 / RCDPR_DEMO_H2 (Step VII thresholds) (these four default
+# to the planning defaults, rcdpr.planning.settings.PlanSettings),
 # RCDPR_DEMO_SUPPORTS (offset dx,dy,dz [m] of the supports declared along the path, 0,0,0.3),
 # RCDPR_DEMO_CACHE (map store; default the one of `rcdpr map` / `rcdpr plan`: $RCDPR_CACHE or
 # ~/.cache/rcdpr/maps, so a map either computed is reused here and the other way round),
@@ -21,12 +22,16 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 ENV="$root/scripts/rcdpr-env"
 CASE="${RCDPR_DEMO_CASE:-tubular-outer}"
-OBJECTIVE="${RCDPR_DEMO_OBJECTIVE:-mu1}"
-# The paper's procedure (Steps VII-X, h1 = 20, h2 = 0.25) on the calibrated reconstruction
-# (docs/reconstruction.md); the exact planner is one variable away: RCDPR_DEMO_PLANNER=exact.
-PLANNER="${RCDPR_DEMO_PLANNER:-paper}"
-H1="${RCDPR_DEMO_H1:-20}"
-H2="${RCDPR_DEMO_H2:-0.25}"
+# The planning defaults (the paper's procedure, Steps VII-X with the case study's thresholds)
+# are PlanSettings' (rcdpr.planning.settings), read from the library, on the calibrated
+# reconstruction (docs/reconstruction.md); the exact planner is one variable away:
+# RCDPR_DEMO_PLANNER=exact.
+read -r OBJECTIVE PLANNER H1 H2 < <("$ENV" python -c 'from rcdpr.planning.settings import DEFAULTS as d
+print(d.objective, d.planner, d.h1, d.h2)')
+OBJECTIVE="${RCDPR_DEMO_OBJECTIVE:-$OBJECTIVE}"
+PLANNER="${RCDPR_DEMO_PLANNER:-$PLANNER}"
+H1="${RCDPR_DEMO_H1:-$H1}"
+H2="${RCDPR_DEMO_H2:-$H2}"
 RATE="${RCDPR_DEMO_RATE:-100.0}"
 # where the platform can be supported during a reconfiguration that needs it: an overhead rail
 # 0.3 m above the path the platform is hooked to (the cell controller declares one support above

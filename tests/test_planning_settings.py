@@ -72,3 +72,69 @@ def test_rcdpr_plan_flags_default_to_the_settings():
         (DEFAULTS.objective, DEFAULTS.planner, DEFAULTS.h1, DEFAULTS.h2, DEFAULTS.budget,
          DEFAULTS.budget_kind)
     assert build_parser().parse_args(["plan", "x", "--cost", "mu4"]).objective == "mu4"
+
+
+# ----------------------------------------------------------------------------- one definition
+#: Scripts that run a plan with the default settings: they take them from PlanSettings (leave the
+#: option out, or read DEFAULTS), never restate them.
+ROOT = Path(__file__).resolve().parents[1]
+SETTING_SCRIPTS = ["scripts/demo.sh", "docker/task.sh", "bench/gallery.py"]
+_FIELDS = ("objective", "planner", "h1", "h2", "budget", "budget_kind")
+
+
+def shell_copies(text: str) -> list[str]:
+    """Settings defaults written into a shell script: ``${RCDPR_DEMO_H1:-20}`` (any literal
+    fallback of a settings variable) or ``--h1 20`` with the default's value."""
+    out = [m.group(0) for m in re.finditer(r"\$\{RCDPR_DEMO_(\w+):-([^$}][^}]*)\}", text)
+           if m.group(1).lower() in _FIELDS]
+    for f in _FIELDS:
+        value = getattr(DEFAULTS, f)
+        if value is not None:
+            flag = "--" + f.replace("_", "-")
+            out += re.findall(rf"{flag}[ =]['\"]?{re.escape(str(value))}['\"]?(?![\w.])", text)
+    return out
+
+
+def python_copies(source: str) -> list[str]:
+    """A settings field given its default value in a dict literal or a call's keywords."""
+    import ast
+    out = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Dict):
+            pairs = [(k.value, v) for k, v in zip(node.keys, node.values)
+                     if isinstance(k, ast.Constant)]
+        elif isinstance(node, ast.Call):
+            pairs = [(k.arg, k.value) for k in node.keywords]
+        else:
+            continue
+        out += [f"{k}={v.value!r} (line {node.lineno})" for k, v in pairs
+                if k in _FIELDS and isinstance(v, ast.Constant) and v.value is not None
+                and type(v.value) is type(getattr(DEFAULTS, k)) and v.value == getattr(DEFAULTS, k)]
+    return out
+
+
+def test_the_copy_detectors_find_a_copy():
+    assert shell_copies('--h1 "${RCDPR_DEMO_H1:-20}" --h2 0.25 --planner paper') == [
+        "${RCDPR_DEMO_H1:-20}", "--planner paper", "--h2 0.25"]
+    assert shell_copies('H1="${RCDPR_DEMO_H1:-$H1}" --h1 "$H1" --h2 0.5 --planner exact') == []
+    assert sorted(python_copies('f({"objective": "mu1", "planner": "exact"}, h1=20, h2=0.3)')) \
+        == ["h1=20 (line 1)", "objective='mu1' (line 1)"]
+
+
+@pytest.mark.parametrize("script", SETTING_SCRIPTS)
+def test_scripts_take_the_planning_defaults_from_plan_settings(script):
+    text = (ROOT / script).read_text()
+    copies = python_copies(text) if script.endswith(".py") else shell_copies(text)
+    assert copies == [], f"{script} restates PlanSettings' defaults: {copies}"
+
+
+def test_the_demo_reads_the_defaults_from_the_library():
+    import subprocess
+    import sys
+    text = (ROOT / "scripts" / "demo.sh").read_text()
+    m = re.search(r"read -r OBJECTIVE PLANNER H1 H2 < <\(\"\$ENV\" python -c '([^']+)'\)", text)
+    assert m, "demo.sh: the line reading the planning defaults was not found"
+    res = subprocess.run([sys.executable, "-c", m.group(1)], capture_output=True, text=True,
+                         timeout=60)
+    assert res.stdout.split() == [DEFAULTS.objective, DEFAULTS.planner, str(DEFAULTS.h1),
+                                  str(DEFAULTS.h2)], res.stderr
