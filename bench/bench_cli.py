@@ -105,7 +105,7 @@ def main(argv=None) -> int:
           f"turn); the store was "
           f"filled by a first `rcdpr plan` ({fill:.1f} s; {first}). "
           f"Load average at the end {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} (shared "
-          f"machine). Target (issue 15): a cache hit <= 1.5 s, the second `rcdpr plan` <= 2 s.\n")
+          f"machine). Target: a cache hit <= 1.5 s, the second `rcdpr plan` <= 2 s.\n")
     print("| command | cache hit (plan / map) | best wall [s] | median wall [s] |")
     print("| --- | --- | ---: | ---: |")
     print("\n".join(rows))

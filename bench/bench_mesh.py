@@ -9,7 +9,7 @@ capsules. Each map is computed in a fresh subprocess, without a store (cold):
 * ``mesh``: the mesh, decided against the collision threshold (tree, fans, exact kernel, fcl
   only in the band: :mod:`rcdpr.constraints.mesh`);
 * ``mesh, exact per segment``: the mesh with the exact python-fcl distance of every segment
-  (the code before issue 16; ``segment_mesh_decided`` replaced by ``segment_mesh_distance``).
+  (the earlier implementation; ``segment_mesh_decided`` replaced by ``segment_mesh_distance``).
 
 ``primitive`` and ``mesh`` run :data:`ROUNDS` times, interleaved, to see the drift of the shared
 machine; the ratio (wall and CPU time of the map process) is taken per round, and its median.
@@ -312,7 +312,7 @@ def main():
               f"{me['prepare']:.2f} | {me['load']:.1f} | {100 * me['feasible']:.2f} % | **{ratios[-1]:.2f}x** | "
               f"**{cpu_ratios[-1]:.2f}x** |")
     if exact is not None:
-        print(f"| — | mesh, exact fcl distance per segment (before issue 16) | {exact['wall']:.1f} | "
+        print(f"| — | mesh, exact fcl distance per segment (earlier implementation) | {exact['wall']:.1f} | "
               f"{exact['cpu']:.1f} | {exact['prepare']:.2f} | {exact['load']:.1f} | "
               f"{100 * exact['feasible']:.2f} % | {exact['wall'] / rounds[-1][0]['wall']:.2f}x | "
               f"{exact['cpu'] / rounds[-1][0]['cpu']:.2f}x |")

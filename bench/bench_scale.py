@@ -322,7 +322,7 @@ def report(runs: dict, args) -> str:
         fine = runs[pk[-1]]
         peak = max(st["rss"] for st in fine["stages"])
         ok = total[pk[-1]] <= 600 and peak <= 6e9
-        lines += [f"Target of issue 16 (map + Step VII + both planners <= 10 min wall, peak RSS "
+        lines += [f"Target (map + Step VII + both planners <= 10 min wall, peak RSS "
                   f"<= 6 GB on this 2-core machine): {total[pk[-1]]:.0f} s, {_gib(peak)} GiB: "
                   f"**{'met' if ok else 'NOT met'}** (at the load shown).", ""]
     # Step VII counts
@@ -372,7 +372,7 @@ def section(tables: str, command: str) -> str:
     import datetime
 
     return "\n".join([
-        "## Finer pulley grid: 10 cm against 25 cm (issue 16)", "",
+        "## Finer pulley grid: 10 cm against 25 cm", "",
         f"Written by `{command}` on {datetime.datetime.now():%Y-%m-%d %H:%M}. "
         "`tubular-outer-10cm` is `tubular-outer` with the pulleys every 0.10 m on the same bar "
         "segments (an assumption of ours, not in the paper; `src/rcdpr/cases/README.md`); the "

@@ -87,7 +87,7 @@ def main():
           f"{a.repeat} wall / CPU [s] | result |\n|---|---:|---:|---|")
     for lab, f, b, res in rows:
         print(f"| {lab} | {f[0]:.3f} / {f[1]:.3f} | {b[0]:.3f} / {b[1]:.3f} | {res} |")
-    print("\nTarget (issue 13): the 10x verification of the 450-point outer plan <= 2 s. The first "
+    print("\nTarget: the 10x verification of the 450-point outer plan <= 2 s. The first "
           "call loads the compiled kernels from the numba cache (a cold compile after a kernel "
           "change takes longer, once).")
 
