@@ -315,6 +315,28 @@ def _cost_names(node):
         getattr(e, "value", None) for e in node.elts] == ["mu1", "mu2", "mu3", "mu4", "mu5"]
 
 
+def _ros_name(node):
+    """A topic / service / action name written out: a string that is exactly ``rcdpr/...``
+    (or ``/rcdpr/...``)."""
+    import re
+    return isinstance(node, ast.Constant) and isinstance(node.value, str) and bool(
+        re.fullmatch(r"/?rcdpr/[a-z_]+(/[a-z_]+)*", node.value))
+
+
+def _qos(node):
+    """A QoS written out: ``QoSProfile(...)``, or a bare depth as a publisher's /
+    subscription's QoS argument."""
+    if _calls("QoSProfile")(node):
+        return True
+    position = {"create_publisher": 2, "create_subscription": 3}
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) \
+            and node.func.attr in position:
+        qos = node.args[position[node.func.attr]:][:1] + [
+            k.value for k in node.keywords if k.arg == "qos_profile"]
+        return any(isinstance(q, ast.Constant) and isinstance(q.value, int) for q in qos)
+    return False
+
+
 ONE_PLACE = {
     "jsonable": (_defines(r"_?jsonable"), ["src/rcdpr/mapping/key.py"]),
     "map field list": (_map_field_list, ["src/rcdpr/mapping/fmap.py"]),
@@ -325,6 +347,11 @@ ONE_PLACE = {
     "build_path": (_calls("build_path"), ["src/rcdpr/model/problem.py", "src/rcdpr/cli/path.py"]),
     "canonical-JSON hash": (_canonical_json, ["src/rcdpr/mapping/key.py"]),
     "matrix -> quaternion": (_calls("as_quat"), ["src/rcdpr/rotations.py"]),
+    # the nodes' names and QoS; the bag keeps its (absolute) topic names in the core, which
+    # imports no ROS (tests/ros/test_topics.py checks the two agree)
+    "topic / service / action name": (_ros_name, ["rcdpr_ros/rcdpr_ros/topics.py",
+                                                  "src/rcdpr/execution/bag.py"]),
+    "QoS profile": (_qos, ["rcdpr_ros/rcdpr_ros/topics.py"]),
 }
 @pytest.mark.parametrize("what", list(ONE_PLACE))
 def test_one_definition(what):

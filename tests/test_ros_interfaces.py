@@ -151,13 +151,13 @@ def _node_names():
 
 def test_every_name_is_relative_and_under_rcdpr():
     names = list(_node_names())
-    assert len(names) >= 18, names
+    assert len(names) >= 15, names
     for module, name in names:
         assert not name.startswith("/") and name.startswith("rcdpr/"), (module, name)
     got = {n for _, n in names}
     assert {"rcdpr/plan_reconfiguration", "rcdpr/get_configuration",
             "rcdpr/compute_feasibility_map", "rcdpr/compute_feasibility_map/heartbeat",
-            "rcdpr/execute_plan"} <= got
+            "rcdpr/execute_plan", "rcdpr/setpoint_violations", "rcdpr/confirm_support"} <= got
 
 
 # ----------------------------------------------------------------------------- bringup

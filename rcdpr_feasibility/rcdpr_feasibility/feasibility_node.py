@@ -130,7 +130,7 @@ class FeasibilityNode(Node):
             execute_callback=self.execute, goal_callback=self.on_goal,
             cancel_callback=self.on_cancel, callback_group=ReentrantCallbackGroup(),
             result_timeout=RESULT_TIMEOUT)
-        beat = self.create_publisher(Time, f'{action}/heartbeat', 1)
+        beat = self.create_publisher(Time, T.heartbeat(action), T.HEARTBEAT)
         self._heartbeat = self.create_timer(
             period, lambda: beat.publish(self.get_clock().now().to_msg()),
             callback_group=MutuallyExclusiveCallbackGroup())

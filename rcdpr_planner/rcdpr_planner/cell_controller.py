@@ -50,6 +50,7 @@ from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 from rcdpr_msgs.action import ExecutePlan
 from rcdpr_msgs.srv import PlanReconfiguration
+from rcdpr_ros import topics as T
 
 STATES = {0: 'reconfiguring', 1: 'waiting for ack', 2: 'moving', 3: 'paused', 4: 'supporting'}
 
@@ -76,8 +77,8 @@ def _parse(argv):
                     f'{d.budget_kind})')
     ap.add_argument('--namespace', default='', help='namespace of the rcdpr nodes (as '
                     'given to `rcdpr bringup --namespace`); names below are relative to it')
-    ap.add_argument('--plan-service', default='rcdpr/plan_reconfiguration')
-    ap.add_argument('--execute-action', default='rcdpr/execute_plan')
+    ap.add_argument('--plan-service', default=T.PLAN_RECONFIGURATION)
+    ap.add_argument('--execute-action', default=T.EXECUTE_PLAN)
     ap.add_argument('--support', action='append', default=[], metavar='X,Y,Z',
                     help='a support position of the platform CoM in the base frame [m] '
                     '(a parking fixture); repeatable')
@@ -101,15 +102,13 @@ def _supports(texts):
 class SupportDesk:
     """Serves rcdpr/confirm_support: the platform is at a declared support (within 1 mm)."""
 
-    def __init__(self, node, supports, pose_topic='rcdpr/platform_pose'):
+    def __init__(self, node, supports, pose_topic=T.PLATFORM_POSE):
         from geometry_msgs.msg import PoseStamped
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
         from std_srvs.srv import Trigger
 
         self.supports, self.last, self.answers = supports, None, []
-        node.create_subscription(PoseStamped, pose_topic, self._on_pose,
-                                 QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
-        node.create_service(Trigger, 'rcdpr/confirm_support', self._on_request)
+        node.create_subscription(PoseStamped, pose_topic, self._on_pose, T.COMMANDS)
+        node.create_service(Trigger, T.CONFIRM_SUPPORT, self._on_request)
         self.log = node.get_logger()
 
     def _on_pose(self, msg):

@@ -35,6 +35,7 @@ from rcdpr.execution.bag import BagRecorder
 from rcdpr.execution.motion import MotionLimits
 from rcdpr.model import load_problem
 from rcdpr.model.files import file_stem, output_file
+from rcdpr_ros import topics as T
 from rcdpr_ros.parameters import declare
 from rcdpr_msgs.msg import ExitPointMove, ReconfigurationAck
 from rcdpr_planner.conversions import point_to_msg, poses_from_msgs
@@ -91,7 +92,7 @@ def declare_parameters(node) -> ExecutorSettings:
                    constraints='length or drum_angle')
     names = declare(node, 'joint_names', [f'cable_{i}' for i in range(m)],
                     f'joint names of the {m} winches, in cable order 0..m-1 [-]')
-    topic = declare(node, 'trajectory_topic', 'rcdpr/cable_trajectory', 'topic of the per-step '
+    topic = declare(node, 'trajectory_topic', T.CABLE_TRAJECTORY, 'topic of the per-step '
                     'trajectory_msgs/JointTrajectory, e.g. a joint_trajectory_controller\'s '
                     '<controller>/joint_trajectory [-]')
     over = {k: declare(node, k, 0.0, f'{text}; 0 = {dflt}', range=LIMIT_RANGE) or None

@@ -88,9 +88,9 @@ class ExecutorNode(Node):
             lambda msg: self.tasks.on_ack(msg, self.get_clock().now().nanoseconds), T.ACKS,
             callback_group=subs)
         self.sub_violations = self.create_subscription(
-            DiagnosticStatus, 'rcdpr/setpoint_violations', self._on_violation, T.COMMANDS,
+            DiagnosticStatus, T.SETPOINT_VIOLATIONS, self._on_violation, T.COMMANDS,
             callback_group=subs)
-        self.support_client = self.create_client(Trigger, 'rcdpr/confirm_support',
+        self.support_client = self.create_client(Trigger, T.CONFIRM_SUPPORT,
                                                  callback_group=ReentrantCallbackGroup())
         self.tasks = TaskRecorder(pubs, {B.TOPIC_ACK: self.sub_ack.topic_name,
                                          B.TOPIC_VIOLATIONS: self.sub_violations.topic_name})

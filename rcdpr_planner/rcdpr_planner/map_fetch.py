@@ -29,6 +29,7 @@ import time
 from builtin_interfaces.msg import Time
 from rcdpr.app.planning import FetchRetry, MapFetchError, MapTimeout, MapUnavailable
 from rcdpr_msgs.action import ComputeFeasibilityMap
+from rcdpr_ros import topics as T
 from rcdpr_ros.maps import map_from_data_msg
 import rclpy
 from rclpy.action import ActionClient
@@ -57,7 +58,7 @@ class MapClient:
             self.node, ComputeFeasibilityMap, action, callback_group=ReentrantCallbackGroup()),
             store, fetch_arrays)
         # its own group and thread: a long result callback (a map of 168 MB) cannot delay it
-        self.heartbeat = Heartbeat(self.node, f'{action}/heartbeat', liveness_timeout,
+        self.heartbeat = Heartbeat(self.node, T.heartbeat(action), liveness_timeout,
                                    MutuallyExclusiveCallbackGroup())
         self._executor = MultiThreadedExecutor(num_threads=MAP_CLIENT_THREADS,
                                                context=node.context)
@@ -81,7 +82,8 @@ class Heartbeat:
     def __init__(self, node, topic, timeout, callback_group=None):
         self.timeout = float(timeout)
         self._last = None                          # time.monotonic() of the last heartbeat
-        node.create_subscription(Time, topic, self._beat, 1, callback_group=callback_group)
+        node.create_subscription(Time, topic, self._beat, T.HEARTBEAT,
+                                 callback_group=callback_group)
 
     def _beat(self, _msg):
         self._last = time.monotonic()

@@ -64,10 +64,7 @@ import rclpy
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-#: History depth of the service's request reader and response writer (concurrent clients).
-SERVICE_QUEUE_DEPTH = 1000
 #: Attempts per map fetch when the feasibility node does not answer a goal [-].
 GOAL_ATTEMPTS = 3
 
@@ -91,13 +88,11 @@ class PlannerNode(Node):
             **cfg.deadlines)
         self._lock = threading.Lock()
         self._robot_configs = None
-        # One response writer serves every client: with the default depth of 10 a burst of
-        # answers (all requests waiting for one map are released together) overwrites unacked
-        # responses, and a burst of requests overflows the request reader. Keep up to 1000.
-        qos = QoSProfile(depth=SERVICE_QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
         group = ReentrantCallbackGroup()
+        # a deep queue: bursts of requests and of answers (topics.PLANNING_SERVICE)
         self._srv = self.create_service(PlanReconfiguration, T.PLAN_RECONFIGURATION,
-                                        self.on_request, qos_profile=qos, callback_group=group)
+                                        self.on_request, qos_profile=T.PLANNING_SERVICE,
+                                        callback_group=group)
         self._cfg_srv = self.create_service(GetConfiguration, T.GET_CONFIGURATION,
                                             self.on_get_configuration, callback_group=group)
         self.get_logger().info(f'map cache {self.store.root}, data dirs {self.data_dirs}')

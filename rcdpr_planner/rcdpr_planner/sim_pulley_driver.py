@@ -28,17 +28,12 @@ from __future__ import annotations
 import threading
 
 from rcdpr_msgs.msg import ExitPointMove, ReconfigurationAck
+from rcdpr_ros import topics as T
 from rcdpr_ros.parameters import declare
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                     history=HistoryPolicy.KEEP_LAST)
-ACKS = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE,
-                  durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 BEHAVIOURS = ('ack', 'fail', 'silent')
 
 
@@ -65,9 +60,9 @@ class SimPulleyDriver(Node):
         self._handled: set = set()
         self._timers: list = []
         self.n_requests = 0
-        self.pub = self.create_publisher(ReconfigurationAck, 'rcdpr/reconfiguration_done', ACKS)
-        self.sub = self.create_subscription(ExitPointMove, 'rcdpr/exit_point_changes',
-                                            self._on_request, LATCHED)
+        self.pub = self.create_publisher(ReconfigurationAck, T.RECONFIGURATION_DONE, T.ACKS)
+        self.sub = self.create_subscription(ExitPointMove, T.EXIT_POINT_CHANGES,
+                                            self._on_request, T.LATCHED)
         self.get_logger().info(f'sim pulley driver ready (behaviour {self.behaviour}, delay '
                                f'{self.get_parameter("delay").value} s)')
 

@@ -59,20 +59,14 @@ from rcdpr.model import load_problem
 from rcdpr.rotations import quaternion_to_matrix
 from rcdpr.constraints.statics import cable_geometry
 from rcdpr.errors import ProblemError
+from rcdpr_ros import topics as T
 from rcdpr_ros.parameters import declare
 from rcdpr_msgs.msg import ExitPointMove
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
-
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                     history=HistoryPolicy.KEEP_LAST)
-COMMANDS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 
 
 def pose_rotation(o) -> np.ndarray:
@@ -156,15 +150,15 @@ class SimWinchDriver(Node):
         self._pending: dict = {}               # stamp ns -> JointState waiting for its pose
         self.checked = self.mismatches = self.tension_violations = self.unmatched = 0
         self.max_error = 0.0
-        self.create_subscription(ExitPointMove, 'rcdpr/exit_point_changes',
-                                 self._on_request, LATCHED)
-        self.pub_violations = self.create_publisher(DiagnosticStatus,
-                                                    'rcdpr/setpoint_violations', COMMANDS)
+        self.create_subscription(ExitPointMove, T.EXIT_POINT_CHANGES, self._on_request,
+                                 T.LATCHED)
+        self.pub_violations = self.create_publisher(DiagnosticStatus, T.SETPOINT_VIOLATIONS,
+                                                    T.CHECKS)
         self._streams = [
-            self.create_subscription(PoseStamped, 'rcdpr/platform_pose', self._on_pose, COMMANDS),
-            self.create_subscription(JointState, 'rcdpr/cable_states', self._on_joints, COMMANDS)]
-        self.create_subscription(JointTrajectory, 'rcdpr/cable_trajectory', self._on_trajectory,
-                                 COMMANDS)
+            self.create_subscription(PoseStamped, T.PLATFORM_POSE, self._on_pose, T.CHECKS),
+            self.create_subscription(JointState, T.CABLE_STATES, self._on_joints, T.CHECKS)]
+        self.create_subscription(JointTrajectory, T.CABLE_TRAJECTORY, self._on_trajectory,
+                                 T.CHECKS)
         self.create_timer(float(self.get_parameter('report_period').value), self.report)
         # Poses published before DDS matched our subscriptions are lost (volatile QoS): say
         # once when both streams have a matched publisher, so callers can wait for it.

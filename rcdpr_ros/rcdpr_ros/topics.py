@@ -32,6 +32,16 @@ EXECUTE_PLAN = 'rcdpr/execute_plan'                  # ExecutePlan action
 PLAN_RECONFIGURATION = 'rcdpr/plan_reconfiguration'  # PlanReconfiguration service
 GET_CONFIGURATION = 'rcdpr/get_configuration'        # GetConfiguration service
 COMPUTE_FEASIBILITY_MAP = 'rcdpr/compute_feasibility_map'  # ComputeFeasibilityMap action
+SETPOINT_VIOLATIONS = 'rcdpr/setpoint_violations'    # DiagnosticStatus from the winch drivers
+CONFIRM_SUPPORT = 'rcdpr/confirm_support'            # std_srvs/Trigger of the cell controller
+
+
+def heartbeat(action: str) -> str:
+    """The heartbeat topic (``builtin_interfaces/Time``) of the feasibility node serving
+    ``action`` (its name as expanded in the node's namespace).
+    """
+    return f'{action}/heartbeat'
+
 
 #: The last message stays for a late subscriber (plan, change requests, trajectory, markers).
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -42,3 +52,13 @@ COMMANDS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
 #: The acknowledgements of the pulley controllers.
 ACKS = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE,
                   durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+#: The winch drivers' side of the set-point stream (poses, cable states, trajectories) and their
+#: violation reports: a deeper queue than COMMANDS, so a checker busy for a moment drops nothing.
+CHECKS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+#: The heartbeat: only the newest beat matters.
+HEARTBEAT = QoSProfile(depth=1)
+#: The planner's service. One response writer serves every client: with the default depth of 10
+#: a burst of answers (all requests waiting for one map are released together) overwrites
+#: unacked responses, and a burst of requests overflows the request reader. Keep up to 1000.
+PLANNING_SERVICE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
