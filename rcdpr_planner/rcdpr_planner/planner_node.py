@@ -58,11 +58,9 @@ from rcdpr_planner import conversions as conv
 from rcdpr_planner.map_fetch import MapClient
 from rcdpr_planner.planner_io import declare_parameters, problem_digest
 from rcdpr_ros import errors, topics as T
+from rcdpr_ros.node import serve
 from rcdpr_ros.problems import duration_from_msg, duration_to_msg, problem_from_msg
-from rcdpr.errors import RcdprError
-import rclpy
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 
 #: Attempts per map fetch when the feasibility node does not answer a goal [-].
@@ -160,29 +158,9 @@ class PlannerNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = executor = None
-    try:
-        node = PlannerNode()
-        executor = MultiThreadedExecutor(num_threads=node.get_parameter('num_threads').value)
-        executor.add_node(node)
-        print('planner_node ready', flush=True)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RcdprError as exc:
-        print(f'planner_node: error: {exc}', file=sys.stderr, flush=True)
-        return 2
-    finally:
-        if node is not None:
-            node.service.close()                 # every waiting request ends now (SIGINT)
-        if executor is not None:
-            executor.shutdown(timeout_sec=1.0)
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    # stop: every waiting request ends at once (SIGINT), so the executor's threads can join
+    return serve(PlannerNode, 'planner_node', threads=lambda n: n.get_parameter('num_threads').value,
+                 stop=lambda n: n.service.close(), finish=PlannerNode.close, args=args)
 
 
 if __name__ == '__main__':
