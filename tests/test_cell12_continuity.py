@@ -25,13 +25,15 @@ from rcdpr.execution import plan_layout as PL
 from rcdpr.execution import sequencing as S
 from rcdpr.model import load_problem
 
+from portutil import SimClock
+
 ROOT = Path(__file__).resolve().parent.parent
 CELL = ROOT / "examples" / "cells" / "cell12" / "cell12.yaml"
 CONFIGS = (49, 21, 0)
 RATE = 100.0         # Hz, the demo's
 
 
-class BagPort:
+class BagPort(SimClock):
     """An ExecutionPort that serializes what the executor publishes into a bag (rosbags types,
     the recorder of the executor) with a simulated clock; every request is acknowledged."""
 
@@ -45,7 +47,8 @@ class BagPort:
         for f in sorted((ROOT / "rcdpr_msgs" / "msg").glob("*.msg")):
             types.update(get_types_from_msg(f.read_text(), f"rcdpr_msgs/msg/{f.stem}"))
         self.ts.register(types)
-        self.rec, self.m, self.t = recorder, m, 1000.0
+        super().__init__(1000.0)
+        self.rec, self.m = recorder, m
         self.names = [f"cable_{i}" for i in range(m)]
 
     def _w(self, topic, typename, stamp_ns, **fields):
@@ -57,15 +60,6 @@ class BagPort:
         T = self.ts.types
         return T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](
             sec=ns // 10**9, nanosec=ns % 10**9), frame_id="base")
-
-    def now_ns(self):
-        return int(round(self.t * 1e9))
-
-    def monotonic(self):
-        return self.t
-
-    def sleep(self, seconds):
-        self.t += seconds
 
     def cancel_requested(self):
         return False

@@ -19,6 +19,8 @@ from rcdpr.execution import motion as M
 from rcdpr.execution import plan_layout as PL
 from rcdpr.model import load_problem
 
+from portutil import SimClock
+
 CASE = "tubular-inner"
 CONFIGS = (380, 381, 390)          # min-norm tensions exist on the first 60 points of the path
 N_EACH = 5
@@ -42,25 +44,16 @@ def task(problem):
     return X.prepare_task(problem, PL.robot_id(problem), lay, CONFIGS, limits, 0.01)
 
 
-class Port:
+class Port(SimClock):
     """An ExecutionPort that records every call, with a simulated clock."""
 
     ack_topic = "test/acks"
 
     def __init__(self, ack=lambda step, cable: X.Ack(True), pause=None, cancel_at=None):
-        self.t = T0
+        super().__init__(T0)
         self.ack, self.pause, self.cancel_at = ack, pause, cancel_at
         self.events, self.cancel, self.pause_end = [], False, -1.0
         self.setpoint_steps = set()
-
-    def now_ns(self):
-        return int(round(self.t * 1e9))
-
-    def monotonic(self):
-        return self.t
-
-    def sleep(self, seconds):
-        self.t += seconds
 
     def cancel_requested(self):
         return self.cancel
@@ -375,3 +368,19 @@ def test_a_huge_but_finite_pose_is_refused_as_a_non_finite_setpoint(problem):
         X.prepare_task(problem, PL.robot_id(problem), lay, CONFIGS[:1],
                        M.MotionLimits.from_problem(problem), 0.01)
     assert exc.value.field.startswith("plan") and "nothing moved" in str(exc.value)
+
+
+def test_the_fake_ports_share_one_simulated_clock():
+    """Every fake port's clock is portutil.SimClock's: no test defines its own ``now_ns`` /
+    ``monotonic`` / ``sleep`` again."""
+    import ast
+    from pathlib import Path
+
+    found = []
+    for f in sorted(Path(__file__).parent.rglob("*.py")):
+        for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ClassDef) and len({"now_ns", "monotonic", "sleep"} & {
+                    n.name for n in node.body if isinstance(n, ast.FunctionDef)}) >= 2:
+                found.append(f"{f.name}:{node.name}")
+    assert found == ["portutil.py:SimClock"]
+    assert issubclass(Port, SimClock)
