@@ -94,16 +94,17 @@ def test_the_terminal_gets_the_steps_but_not_the_once_a_second_progress(tmp_path
     start = text.index("progress() {")
     func = text[start:text.index("\n}\n", start) + 3]
     lines = ["[INFO] [1797391518.408836325] [rcdpr_cell_controller]: requesting a plan for x",
-             "[INFO] [1797391530.084666169] [rcdpr_cell_controller]: step 0/2 point 0/449: "
-             "reconfiguring",
-             "[INFO] [1797391530.085446030] [rcdpr_cell_controller]: step 0/2 point 0/449: "
+             "[INFO] [1797391530.084666169] [rcdpr_cell_controller]: step 1/2 point 150/449: "
+             "reconfiguration 1/2, configuration 59 -> 61, 3 cables move",
+             "[INFO] [1797391530.085446030] [rcdpr_cell_controller]: step 1/2 point 150/449: "
              "waiting for ack",
-             "[INFO] [1797391531.533280830] [rcdpr_cell_controller]: step 0/2 point 5/449: moving",
+             "[INFO] [1797391531.533280830] [rcdpr_cell_controller]: step 1/2 point 155/449: moving",
              "[WARN] [1797391531.6] [rcdpr_cell_controller]: a warning stays as it is",
              "cell controller summary: task t on x"]
     res = subprocess.run(["/bin/bash", "-c", f"{func}\nprogress"], input="\n".join(lines) + "\n",
                          capture_output=True, text=True, timeout=30)
     assert res.stdout.splitlines() == [
         "cell controller: requesting a plan for x",
-        "cell controller: step 0/2 point 0/449: reconfiguring",
+        "cell controller: step 1/2 point 150/449: reconfiguration 1/2, configuration 59 -> 61, "
+        "3 cables move",
         lines[4], lines[5]]

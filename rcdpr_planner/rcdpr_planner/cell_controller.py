@@ -17,7 +17,9 @@
 
 1. calls ``rcdpr/plan_reconfiguration`` (rcdpr_msgs/PlanReconfiguration) with the case name;
 2. sends the plan to the executor (``rcdpr/execute_plan``, rcdpr_msgs/ExecutePlan), printing
-   progress from the feedback;
+   progress from the feedback: one line as each step starts, naming its reconfiguration
+   (configuration before -> after, how many cables move), then the changes of state and one
+   line a second;
 3. prints and writes (``<out>/summary.json``, ``<out>/plan.json``/``.yaml``) a summary:
    reconfigurations, exit-point changes, the five costs, planning time, outcome, motion and
    reconfiguration time, set-point violations the winch drivers reported, bag path.
@@ -53,6 +55,52 @@ from rcdpr_msgs.srv import PlanReconfiguration
 from rcdpr_ros import topics as T
 
 STATES = {0: 'reconfiguring', 1: 'waiting for ack', 2: 'moving', 3: 'paused', 4: 'supporting'}
+#: The states of the pulley moves within a reconfiguration (they alternate once per cable).
+MOVE_STATES = (ExecutePlan.Feedback.STATE_RECONFIGURING, ExecutePlan.Feedback.STATE_WAITING_ACK)
+
+
+def step_line(plan, k: int, path_index: int) -> str:
+    """The line that starts step ``k`` of ``plan`` (a ReconfigurationPlan): the reconfiguration
+    into it (configuration before -> after, how many cables move), if any.
+    """
+    steps = plan.steps
+    head = f'step {k}/{len(steps) - 1} point {path_index}/{len(plan.path_poses) - 1}'
+    if k >= len(steps):
+        return head
+    after = steps[k].configuration.index
+    cables = len({c.cable for c in steps[k].changes})
+    if not cables:
+        return f'{head}: configuration {after}, no reconfiguration'
+    done = sum(1 for s in steps[:k + 1] if s.changes)
+    before = f'configuration {steps[k - 1].configuration.index} -> ' if k else 'into configuration '
+    return (f'{head}: reconfiguration {done}/{plan.n_reconfigurations}, {before}{after}, '
+            f'{cables} cable{"s" if cables != 1 else ""} move{"" if cables != 1 else "s"}')
+
+
+class ProgressLog:
+    """Lines for the executor's feedback: one when a step starts (its reconfiguration), one
+    per change of state other than the pulley moves' (moving, paused, supporting), and one a
+    second (``period``) while nothing else was said.
+    """
+
+    def __init__(self, plan, period: float = 1.0):
+        self.plan, self.period = plan, period
+        self.step = self.state = None          # of the last feedback
+        self.t = -math.inf                     # when the last line was said
+
+    def __call__(self, step: int, path_index: int, state: int, now: float):
+        """The line to log for this feedback (``now``: a monotonic time [s]), or None."""
+        new_step, new_state = step != self.step, state != self.state
+        self.step, self.state = step, state
+        if new_step:
+            line = step_line(self.plan, step, path_index)
+        elif (new_state and state not in MOVE_STATES) or now - self.t > self.period:
+            line = (f'step {step}/{len(self.plan.steps) - 1} point {path_index}/'
+                    f'{len(self.plan.path_poses) - 1}: {STATES.get(state, state)}')
+        else:
+            return None
+        self.t = now
+        return line
 
 
 def _parse(argv):
@@ -186,15 +234,13 @@ def run(node, a) -> dict:
     act = ActionClient(node, ExecutePlan, a.execute_action)
     if not act.wait_for_server(timeout_sec=60.0):
         raise RuntimeError(f'executor action {a.execute_action!r} not available')
-    last = {'t': 0.0}
+    progress = ProgressLog(plan)
 
     def on_feedback(msg):
         f = msg.feedback
-        now = time.monotonic()
-        if now - last['t'] > 1.0 or f.state != last.get('state'):
-            log.info(f'step {f.step}/{len(plan.steps) - 1} point {f.path_index}/'
-                     f'{len(plan.path_poses) - 1}: {STATES.get(f.state, f.state)}')
-            last.update(t=now, state=f.state)
+        line = progress(f.step, f.path_index, f.state, time.monotonic())
+        if line is not None:
+            log.info(line)
 
     t1 = time.monotonic()
     from geometry_msgs.msg import Point

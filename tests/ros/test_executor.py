@@ -390,6 +390,13 @@ def test_cell_controller_plans_executes_and_summarizes(procs, tmp_path):
     assert s["reconfiguration_time_s"] > 0 and s["motion_time_s"] > 0
     assert s["setpoint_violations"] == 0 and all(s["support_confirmations"])
     assert "reconfigurations" in log and "set-point violations" in log
+    # one line per reconfiguration, naming the configurations and the cables that move
+    import re
+    said = re.findall(r": reconfiguration (\d+)/(\d+), configuration (\d+) -> (\d+), (\d+) cables? "
+                      r"moves?$", log, re.M)
+    assert [(int(r), int(c)) for r, _, _, c, _ in said] == [
+        (r + 1, cfg) for r, cfg in enumerate(s["configurations"][1:])], said
+    assert [int(n) for *_, n in said] == s["changes_per_step"][1:], said
     assert contents.complete and len(contents.on(B.TOPIC_POSE)) == sum(
         len(sp.samples) for _, sp in expected_stream(plan, 100.0)[1])
     # a planning failure is reported with the planner's code and a non-zero exit status
