@@ -645,6 +645,41 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
     else:
         path = resolve_path(problem, path)
         settings = MapSettings() if settings is None else settings
+    workers, out_of_core = _checked_run(problem, path, scheduler, workers, out_of_core, store)
+    ctx = prepare(problem, path, settings, out_of_core=out_of_core, progress=progress)
+    t_prep = time.perf_counter() - t0
+    auto_chunks = chunk_size is None
+    chunk_size = _checked_chunk_size(ctx, chunk_size, workers)
+    assembly = _Assembly(ctx, key, store, out_of_core)
+    estimated = None
+    t1 = time.perf_counter()
+    try:
+        resumed = assembly.resume()
+        n_done = sum(e - s for s, e in resumed)
+        chunks = plan_chunks(ctx.n_configs, chunk_size, resumed)
+        if chunks and should_cancel is not None and should_cancel():
+            raise Cancelled("feasibility map computation cancelled")
+        if chunks and estimate:
+            estimated = _time_estimate(ctx, workers, scheduler, n_done, on_estimate)
+            if auto_chunks:
+                chunk_size = _chunk_size_by_time(chunk_size, estimated)
+                chunks = plan_chunks(ctx.n_configs, chunk_size, resumed)
+            t1 = time.perf_counter()
+        if chunks:
+            _run_chunks(ctx, chunks, assembly, scheduler, workers, progress, should_cancel, n_done)
+    finally:
+        assembly.close()
+    seconds = {"prepare_seconds": t_prep, "compute_seconds": time.perf_counter() - t1,
+               "seconds": time.perf_counter() - t0}
+    return assembly.finish(_map_meta(ctx, scheduler, workers, chunk_size, len(assembly.computed),
+                                     len(resumed), seconds, estimated))
+
+
+# --------------------------------------------------------------------------- parts of compute_map
+def _checked_run(problem, path, scheduler, workers, out_of_core, store) -> tuple[int, bool]:
+    """``(workers, out_of_core)`` of a map run, checked (:class:`ProblemError` naming the
+    argument); ``out_of_core`` None: with a store, when the map would not fit in memory.
+    """
     if scheduler is not None and not isinstance(scheduler, str):
         raise ProblemError("scheduler", "expected None, 'local' or 'tcp://HOST:PORT'")
     workers = _default_workers() if workers is None else int(workers)
@@ -656,102 +691,145 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
     if out_of_core and store is None:
         raise ProblemError("out_of_core", "an out-of-core map is assembled in a map store; "
                                           "give store=")
-    ctx = prepare(problem, path, settings, out_of_core=bool(out_of_core), progress=progress)
-    t_prep = time.perf_counter() - t0
-    n_c, n_p, m = ctx.n_configs, ctx.n_points, ctx.n_cables
-    auto_chunks = chunk_size is None
-    if auto_chunks:
-        chunk_size = auto_chunk_size(n_c, n_p, m, workers)
+    return workers, bool(out_of_core)
+
+
+def _checked_chunk_size(ctx: MapContext, chunk_size: Optional[int], workers: int) -> int:
+    """The given chunk size, checked, or :func:`auto_chunk_size` of the map."""
+    if chunk_size is None:
+        chunk_size = auto_chunk_size(ctx.n_configs, ctx.n_points, ctx.n_cables, workers)
     chunk_size = int(chunk_size)
     if chunk_size < 1:
         raise ProblemError("chunk_size", f"must be >= 1, got {chunk_size}")
-    asm = store.open_assembly(key, n_c, n_p) if out_of_core else None
-    out = None if asm is not None else {name: np.zeros((n_c, n_p), dtype=dtype)
-                                        for name, dtype in FeasibilityMap.FIELDS.items()}
-    done_ranges = []
-    if asm is not None:
-        done_ranges = asm.done_ranges()
-    elif store is not None:
-        for s, e in store.finished_chunks(key):
-            if e > n_c or s >= e or any(s < b and a < e for a, b in done_ranges):
+    return chunk_size
+
+
+def _time_estimate(ctx: MapContext, workers: int, scheduler, n_done: int,
+                   on_estimate) -> admission.RequestEstimate:
+    """The request's estimate with the map's time: the poses still to compute x the per-pose
+    wall time measured on a sample (:func:`measure_pose_cost`; the local thread pool's, a dask
+    cluster's workers are assumed no slower), handed to ``on_estimate`` and refused above the
+    time limit (:meth:`rcdpr.admission.RequestEstimate.check_time`).
+    """
+    threads = workers if scheduler is None else 1
+    spp, n_sample = measure_pose_cost(ctx, threads)
+    estimated = ctx.estimate.with_time(spp, n_sample, threads, n_configs=ctx.n_configs - n_done)
+    if on_estimate is not None:
+        on_estimate(estimated)
+    estimated.check_time()
+    return estimated
+
+
+def _chunk_size_by_time(chunk_size: int, estimated: admission.RequestEstimate) -> int:
+    """``chunk_size`` capped so that a chunk takes about :data:`CHUNK_SECONDS` on one thread
+    (progress reported and cancellation polled every few seconds).
+    """
+    spp = estimated.seconds_per_pose
+    if not spp or spp <= 0:
+        return chunk_size
+    by_time = max(1, int(CHUNK_SECONDS / (spp * estimated.workers * estimated.n_points)))
+    return min(chunk_size, by_time)
+
+
+class _Assembly:
+    """Where the finished chunks of a map go: its arrays in memory (with a store, also its
+    work directory, so that a rerun resumes) or, out of core, the store's files
+    (:class:`rcdpr.mapping.store.DiskAssembly`).
+    """
+
+    def __init__(self, ctx: MapContext, key: str, store, out_of_core: bool):
+        n_c, n_p = ctx.n_configs, ctx.n_points
+        self.key, self.store, self.n_configs, self.n_points = key, store, n_c, n_p
+        self.disk = store.open_assembly(key, n_c, n_p) if out_of_core else None
+        self.out = None if self.disk is not None else {
+            name: np.zeros((n_c, n_p), dtype=dtype) for name, dtype in FeasibilityMap.FIELDS.items()}
+        #: ``(start, stop)`` of the chunks written by this run
+        self.computed: list[tuple[int, int]] = []
+
+    def resume(self) -> list[tuple[int, int]]:
+        """The ranges an earlier run finished (in memory: loaded from the work directory;
+        an unreadable or overlapping chunk is left to recompute).
+        """
+        if self.disk is not None:
+            return self.disk.done_ranges()
+        done = []
+        if self.store is None:
+            return done
+        for s, e in self.store.finished_chunks(self.key):
+            if e > self.n_configs or s >= e or any(s < b and a < e for a, b in done):
                 continue
-            arrays = store.load_chunk(key, s, e, n_p)
+            arrays = self.store.load_chunk(self.key, s, e, self.n_points)
             if arrays is None:
                 continue
             for name, a in arrays.items():
-                out[name][s:e] = a
-            done_ranges.append((s, e))
-    chunks = plan_chunks(n_c, chunk_size, done_ranges)
-    n_resumed = len(done_ranges)
-    n_done = sum(e - s for s, e in done_ranges)
-    estimated = None
-    prog = None
-    computed = []
+                self.out[name][s:e] = a
+            done.append((s, e))
+        return done
+
+    def write(self, s: int, e: int, res: dict) -> None:
+        """Rows ``s:e`` of the map (:func:`compute_chunk`'s arrays)."""
+        if self.disk is not None:
+            self.disk.write(s, e, res)           # rows into the store's files, then journal
+        else:
+            for name in self.out:
+                self.out[name][s:e] = res[name]
+            if self.store is not None:
+                self.store.save_chunk(self.key, s, e, res)
+        self.computed.append((s, e))
+
+    def close(self) -> None:
+        if self.disk is not None:
+            self.disk.close()
+
+    def finish(self, meta: dict) -> FeasibilityMap:
+        """The map, stored under its key with a store (the work directory cleared)."""
+        if self.disk is not None:
+            fmap = self.disk.finish(meta)        # checksums, manifest, <key>.npyd
+            self.store.clear_work(self.key)
+            return fmap
+        fmap = FeasibilityMap(**self.out, key=self.key, meta=meta)
+        if self.store is not None:
+            self.store.save(fmap, self.key)
+            self.store.clear_work(self.key)
+        return fmap
+
+
+def _run_chunks(ctx: MapContext, chunks, assembly: _Assembly, scheduler, workers: int,
+                progress, should_cancel, n_done: int) -> None:
+    """Compute ``chunks`` into ``assembly`` (locally or on dask), reporting each finished
+    chunk as progress of :data:`STAGE` (from ``n_done`` resumed configurations).
+    """
+    prog = Tracker(progress, STAGE, ctx.n_configs, "configurations", done=n_done)
+    prog.report()
 
     def on_done(s, e, res):
-        if asm is not None:
-            asm.write(s, e, res)                 # rows into the store's files, then journal
-        else:
-            for name in out:
-                out[name][s:e] = res[name]
-            if store is not None:
-                store.save_chunk(key, s, e, res)
-        computed.append((s, e))
+        assembly.write(s, e, res)
         prog.advance(e - s)
 
-    t1 = time.perf_counter()
-    try:
-        if chunks and should_cancel is not None and should_cancel():
-            raise Cancelled("feasibility map computation cancelled")
-        if chunks and estimate:
-            # poses x the per-pose wall time measured on a sample (the local thread pool's;
-            # a dask cluster's workers are assumed no slower), refused above the time limit
-            threads = workers if scheduler is None else 1
-            spp, n_sample = measure_pose_cost(ctx, threads)
-            estimated = ctx.estimate.with_time(spp, n_sample, threads, n_configs=n_c - n_done)
-            if on_estimate is not None:
-                on_estimate(estimated)
-            estimated.check_time()
-            if auto_chunks and spp > 0:          # progress and cancellation every few seconds
-                by_time = max(1, int(CHUNK_SECONDS / (spp * threads * n_p)))
-                if by_time < chunk_size:
-                    chunk_size = by_time
-                    chunks = plan_chunks(n_c, chunk_size, done_ranges)
-            t1 = time.perf_counter()
-        if chunks:
-            prog = Tracker(progress, STAGE, n_c, "configurations", done=n_done)
-            prog.report()
-            if scheduler is None:
-                _run_local(ctx, chunks, workers, on_done, should_cancel)
-            else:
-                _run_dask(ctx, chunks, scheduler, workers, on_done, should_cancel)
-    finally:
-        if asm is not None:
-            asm.close()
-    t_comp = time.perf_counter() - t1
-    cs = problem.configurations()
-    meta = {
-        "case": getattr(problem, "name", None),
-        "n_configs": n_c, "n_points": n_p, "n_cables": m,
-        "parameter_names": list(getattr(cs, "parameter_names", ())),
+    if scheduler is None:
+        _run_local(ctx, chunks, workers, on_done, should_cancel)
+    else:
+        _run_dask(ctx, chunks, scheduler, workers, on_done, should_cancel)
+
+
+def _map_meta(ctx: MapContext, scheduler, workers: int, chunk_size: int, n_computed: int,
+              n_resumed: int, seconds: dict, estimated) -> dict:
+    """The map's ``meta``; ``seconds``: its ``prepare_seconds``, ``compute_seconds`` and
+    ``seconds`` (the whole call).
+    """
+    settings = ctx.settings
+    return {
+        "case": getattr(ctx.problem, "name", None),
+        "n_configs": ctx.n_configs, "n_points": ctx.n_points, "n_cables": ctx.n_cables,
+        "parameter_names": list(getattr(ctx.problem.configurations(), "parameter_names", ())),
         "settings": settings.as_dict(),
         "kernel_version": kernel_version(),
         "backend": "local" if scheduler is None else ("dask-local" if scheduler == "local" else "dask"),
         "workers": workers, "chunk_size": chunk_size,
-        "chunks_computed": len(computed), "chunks_resumed": n_resumed,
-        "prepare_seconds": t_prep, "compute_seconds": t_comp,
-        "seconds": time.perf_counter() - t0, "cache_hit": False,
+        "chunks_computed": n_computed, "chunks_resumed": n_resumed,
+        **seconds, "cache_hit": False,
         "estimated_seconds": None if estimated is None else estimated.seconds,
         "metrics_where": ("every pose" if settings.metrics == "all"
                           else "margin where interference and environment pass, tensions and pose "
                                "error where the margin is also > 0"),
     }
-    if asm is not None:
-        fmap = asm.finish(meta)                  # checksums, manifest, <key>.npyd
-        store.clear_work(key)
-        return fmap
-    fmap = FeasibilityMap(**out, key=key, meta=meta)
-    if store is not None:
-        store.save(fmap, key)
-        store.clear_work(key)
-    return fmap
