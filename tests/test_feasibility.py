@@ -153,12 +153,14 @@ def test_gathered_wrench_and_distances_equal_direct_numpy(small):
 # ------------------------------------------------------------------------ chunking and backends
 def test_chunking_and_workers_give_identical_maps(small):
     p, path = small
-    ref = compute_map(p, path, workers=1, chunk_size=1000)
+    ref = compute_map(p, path, workers=1, chunk_size=1000, estimate=False)
     assert ref.meta["chunks_computed"] == 1
     for cs, w in ((1, 1), (5, 2), (7, 3)):
-        fm = compute_map(p, path, workers=w, chunk_size=cs)
+        fm = compute_map(p, path, workers=w, chunk_size=cs, estimate=False)
         assert fm.meta["chunks_computed"] == -(-fm.n_configs // cs)
         assert_maps_equal(fm, ref)
+        # with the time estimate, its sample's rows are chunks too
+        assert_maps_equal(compute_map(p, path, workers=w, chunk_size=cs), ref)
 
 
 def test_dask_local_cluster_gives_identical_map(small):
@@ -215,7 +217,7 @@ def test_auto_chunk_size_respects_memory_budget():
 def test_progress_reports_fractions_and_eta(small):
     p, path = small
     calls = []
-    compute_map(p, path, workers=1, chunk_size=4,
+    compute_map(p, path, workers=1, chunk_size=4, estimate=False,
                 progress=lambda u: calls.append((u.fraction, u.eta)) if u.stage == "feasibility map"
                 else None)
     fr = [c[0] for c in calls]
@@ -231,7 +233,7 @@ def test_cancel_then_resume_computes_only_remaining_chunks(small, tmp_path):
     k = 3
     done = []
     with pytest.raises(Cancelled):
-        compute_map(p, path, workers=1, chunk_size=5, store=store,
+        compute_map(p, path, workers=1, chunk_size=5, store=store, estimate=False,
                     progress=lambda u: done.append(u.fraction) if u.stage == "feasibility map" and u.done
                     else None, should_cancel=lambda: len(done) >= k)
     from rcdpr.mapping.key import map_key
@@ -247,7 +249,7 @@ def test_cancel_then_resume_computes_only_remaining_chunks(small, tmp_path):
         return real(ctx, s, e)
 
     engine.compute_chunk = spy
-    try:                                         # (no time estimate: its sample is no chunk)
+    try:                                         # (no time estimate: its sample makes chunks)
         fm = compute_map(p, path, workers=1, chunk_size=5, store=store, estimate=False)
     finally:
         engine.compute_chunk = real

@@ -67,7 +67,7 @@ def test_disk_assembly_resumes_from_its_journal(small, reference, tmp_path):
 
     with pytest.raises(Cancelled):
         compute_map(p, path, chunk_size=4, workers=1, store=store, out_of_core=True,
-                    should_cancel=cancel_after_two)
+                    should_cancel=cancel_after_two, estimate=False)
     from rcdpr.mapping.key import map_key
 
     key = map_key(p, path)

@@ -212,13 +212,91 @@ def test_estimate_matches_a_run_of_the_same_map_under_a_fake_clock(small, monkey
 
     monkeypatch.setattr(engine, "compute_chunk", costly)
     ctx = engine.prepare(p, path)
-    spp, n = engine.measure_pose_cost(ctx, 1, clock=clock, target_seconds=0.05)
+    sample = engine.measure_pose_cost(ctx, 1, clock=clock, target_seconds=0.05)
+    spp, n = sample.seconds_per_pose, sample.poses
     assert spp == pytest.approx(1e-3) and 0 < n <= ctx.n_configs * ctx.n_points
     est = ctx.estimate.with_time(spp, n, 1)
     t0 = clock.t
     engine._run_local(ctx, engine.plan_chunks(ctx.n_configs, 5), 1, lambda *a: None, None)
     assert 0.5 < est.seconds / (clock.t - t0) < 2.0
     assert f"{est.poses:,} poses" in str(est) and "measured on" in str(est)
+
+
+def test_the_time_sample_rows_are_map_rows_evaluated_once(small, monkeypatch, tmp_path):
+    """Each pose 'takes' 2 ms on a fake clock, so the 0.15 s sample is a few of the 24 rows:
+    every map row is evaluated once in the map's own context (the sample's rows are chunks of
+    the map, not computed again), besides them only the warm-up and the pilot are evaluated
+    (at most the warm-up's batch and one configuration more), and the map equals the one
+    without a sample bit for bit, with a store too."""
+    from test_feasibility import assert_maps_equal
+
+    from rcdpr.mapping.store import MapStore
+
+    p, path = small
+    n_p = path.positions.shape[0]
+    clock = FakeClock()
+    real_prepare, real_chunk, real_measure = engine.prepare, engine.compute_chunk, \
+        engine.measure_pose_cost
+    maps, samples, other = [], [], []
+
+    def preparing(*a, **kw):
+        maps.append((real_prepare(*a, **kw), np.zeros(24, dtype=int)))
+        return maps[-1][0]
+
+    def counting(ctx, s, e):
+        clock.t += 2e-3 * (e - s) * ctx.n_points
+        if ctx is maps[-1][0]:
+            maps[-1][1][s:e] += 1
+        else:
+            other.append((e - s) * ctx.n_points)
+        return real_chunk(ctx, s, e)
+
+    def measuring(ctx, workers, todo):
+        samples.append(real_measure(ctx, workers, todo, clock=clock))
+        return samples[-1]
+
+    monkeypatch.setattr(engine, "prepare", preparing)
+    monkeypatch.setattr(engine, "compute_chunk", counting)
+    monkeypatch.setattr(engine, "measure_pose_cost", measuring)
+    for store in (None, MapStore(tmp_path)):
+        other.clear()
+        seen = []
+        fm = compute_map(p, path, workers=1, store=store, progress=seen.append)
+        assert np.all(maps[-1][1] == 1)
+        sampled = sum(e - s for s, e in samples[-1].ranges)
+        assert 0 < sampled < 24 and samples[-1].poses == sampled * n_p
+        done = [u.done for u in seen if u.stage == engine.STAGE]
+        assert done[0] == sampled and done[-1] == 24 and len(done) > 1  # the sample counts done
+        assert sum(other) <= 2 + 2 + 24 * n_p + n_p             # warm-up and pilot
+        assert_maps_equal(fm, compute_map(p, path, workers=1, estimate=False))
+    assert compute_map(p, path, store=store).meta["cache_hit"]
+
+
+def test_a_refused_map_leaves_none_of_its_sample_in_the_store(small, monkeypatch, tmp_path):
+    from rcdpr.mapping.key import map_key
+    from rcdpr.mapping.store import MapStore
+
+    p, path = small
+    store = MapStore(tmp_path)
+    monkeypatch.setenv(admission.TIME_ENV, "1e-9")
+    with pytest.raises(admission.AdmissionError):
+        compute_map(p, path, workers=1, store=store)
+    assert store.finished_chunks(map_key(p, path)) == []
+
+
+def test_sample_blocks_start_in_the_gaps_spread_and_never_overlap():
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        n = int(rng.integers(1, 60))
+        cuts = np.sort(rng.choice(np.arange(1, 400), size=2 * n, replace=False))
+        gaps = [(int(a), int(b)) for a, b in cuts.reshape(-1, 2)]
+        k = int(rng.integers(1, 12))
+        blocks = engine._sample_blocks(engine._gaps(gaps), k, rng)
+        total = sum(b - a for a, b in gaps)
+        assert 1 <= len(blocks) <= min(k, total)
+        for (s, limit), nxt in zip(blocks, blocks[1:] + [None]):
+            assert s < limit and any(a <= s and limit <= b for a, b in gaps)
+            assert nxt is None or limit <= nxt[0]
 
 
 def test_estimate_of_a_real_map_is_its_order_of_magnitude(small):
@@ -319,7 +397,8 @@ def test_a_slow_map_gets_chunks_of_a_few_seconds(small, monkeypatch):
     configurations instead of the memory-sized ones (progress and cancellation every ~2 s)."""
     p, path = small
     monkeypatch.setenv(admission.TIME_ENV, "0")
-    monkeypatch.setattr(engine, "measure_pose_cost", lambda ctx, workers: (0.02, 100))
+    monkeypatch.setattr(engine, "measure_pose_cost",
+                        lambda ctx, workers, todo: engine.TimeSample(0.02, 100))
     n_p = len(path.positions)
     fm = compute_map(p, path, workers=1)
     assert fm.meta["chunk_size"] == max(1, int(engine.CHUNK_SECONDS / (0.02 * n_p)))

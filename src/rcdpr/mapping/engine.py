@@ -42,7 +42,9 @@ Memory is bounded by processing the configurations in chunks (size from the avai
 :func:`auto_chunk_size`). Chunks run on a thread pool of ``workers`` threads (numpy and the
 numba kernels release the GIL), or on a ``dask.distributed`` cluster (``scheduler=``). With a
 :class:`rcdpr.mapping.store.MapStore`, finished chunks are persisted as they complete, so a cancelled or
-killed computation resumes, and the assembled map is cached under its content key.
+killed computation resumes, and the assembled map is cached under its content key. The time
+estimate before the map (:func:`measure_pose_cost`) is measured on blocks of the map's own
+rows, which then are chunks of the map.
 """
 
 from __future__ import annotations
@@ -71,7 +73,8 @@ from rcdpr.mapping.lookup import cached_map
 from rcdpr.progress import ProgressCallback, Tracker
 
 __all__ = ["compute_map", "prepare", "compute_chunk", "plan_chunks", "auto_chunk_size",
-           "MapContext", "measure_pose_cost", "estimate_request", "map_memory", "STAGE"]
+           "MapContext", "measure_pose_cost", "TimeSample", "estimate_request", "map_memory",
+           "STAGE"]
 
 #: Stage name of the map computation in progress reports and messages.
 STAGE = "feasibility map"
@@ -443,45 +446,100 @@ def _subset(ctx: MapContext, configs: np.ndarray, points: np.ndarray) -> MapCont
         dtab=np.ascontiguousarray(ctx.dtab[:, :, points]))
 
 
-#: Path points of the timing sample of :func:`measure_pose_cost` (evenly spread).
+#: Path points of the pilot round of :func:`measure_pose_cost` and of its sample when map rows
+#: are too long for it (evenly spread).
 SAMPLE_POINTS = 64
-#: The timing sample grows until its rounds took this long [s] or it covers an eighth of the
-#: map (ASSUMPTION: 0.15 s. Measured at load 10 on 2 cores: the bundled outer map, 4.3-4.8
-#: us/pose estimated, 2.4 us/pose computed, the warm-up and sample 0.7-1.05 s of a 15.9 s map;
-#: the 12-cable cell 77-85 us/pose estimated, 45 us/pose computed).
+#: The timing sample grows until its rounds took this long [s] or it cannot grow (ASSUMPTION:
+#: 0.15 s. Measured at load 10 on 2 cores with a sample of random configurations at 64 points:
+#: the bundled outer map, 4.3-4.8 us/pose estimated, 2.4 us/pose computed, the warm-up and
+#: sample 0.7-1.05 s of a 15.9 s map; the 12-cable cell 77-85 us/pose estimated, 45 us/pose
+#: computed).
 SAMPLE_SECONDS = 0.15
+#: Most blocks of consecutive map rows the timing sample spreads over the configurations
+#: (ASSUMPTION: 8, chosen between spreading the sample over the configuration order, whose
+#: neighbours share exit points and culling, and the map's chunks: each block splits the rest
+#: of the map into one more chunk, ~10 ms of fixed cost).
+SAMPLE_BLOCKS = 8
 
 
-def measure_pose_cost(ctx: MapContext, workers: int = 1, *, seed: int = 0,
-                      target_seconds: float = SAMPLE_SECONDS,
-                      clock: Callable[[], float] = time.perf_counter) -> tuple[float, int]:
-    """Wall time per pose of this map [s], measured on a sample of its own poses.
+@dataclass
+class TimeSample:
+    """The timing sample of a map (:func:`measure_pose_cost`).
 
-    The sample is random configurations x :data:`SAMPLE_POINTS` evenly spread path points,
-    computed by :func:`compute_chunk` in ``workers`` chunks on the map's thread pool -- the
-    kernels, settings, environment and parallelism of the map itself, so the culled
-    constraints and the per-m kernel costs are in the figure. A warm-up first compiles all
-    the kernels (JIT time excluded): one configuration at two points, culled and with every
-    metric (the serial kernel variants), then every metric on a batch of at least the
-    wrench kernels' parallel threshold (their parallel variants). The sample grows by rounds
-    (at most 4x, sized to end near the target) until the rounds took ``target_seconds``
-    together, it has every configuration or would pass an eighth of the map's poses (a small
-    map is not computed twice); the cost is the rounds' total time over their poses (the
-    first round, which also starts the thread pools, counted only when it is the last).
-
-    Returns
-    -------
+    Attributes
+    ----------
     seconds_per_pose : float
-    sample_poses : int
+        Wall time per pose [s] with the sample's threads, JIT compilation excluded.
+    poses : int
+        Poses timed.
+    rows : list of (start, stop, dict)
+        Map rows ``start:stop`` the sample computed at every path point, as
+        :func:`compute_chunk` returns them for the map's own context: finished chunks of the
+        map, bit for bit. Empty when map rows were too long for the sample.
+    """
+
+    seconds_per_pose: float
+    poses: int
+    rows: list = field(default_factory=list)
+
+    @property
+    def ranges(self) -> list[tuple[int, int]]:
+        return [(s, e) for s, e, _ in self.rows]
+
+
+def measure_pose_cost(ctx: MapContext, workers: int = 1, todo=None, *, seed: int = 0,
+                      target_seconds: float = SAMPLE_SECONDS,
+                      clock: Callable[[], float] = time.perf_counter) -> TimeSample:
+    """Wall time per pose of this map [s], measured on a sample of its own poses, which are
+    kept as map rows.
+
+    Everything runs :func:`compute_chunk` on the map's thread pool of ``workers`` threads --
+    the kernels, settings, environment and parallelism of the map itself, so the culled
+    constraints and the per-m kernel costs are in the figure:
+
+    1. a warm-up compiles all the kernels (JIT time excluded): one configuration at two
+       points, culled and with every metric (the serial kernel variants), then every metric
+       on a batch of at least the wrench kernels' parallel threshold (their parallel variants);
+    2. a pilot round, ``workers`` random configurations at :data:`SAMPLE_POINTS` evenly spread
+       path points, starts the thread pools (not timed unless it is the only round) and tells
+       how long a map row takes;
+    3. the sample. When ``workers`` map rows take at most ``target_seconds``: up to
+       :data:`SAMPLE_BLOCKS` blocks of consecutive configurations at every path point, each
+       starting at a stratified random row of ``todo`` (the configuration ranges still to
+       compute, default all) and grown within its range by rounds. These are rows of the map
+       itself (:attr:`TimeSample.rows`), so the sample costs the map nothing but the warm-up
+       and the pilot. Otherwise (long rows): random configurations at the pilot's points,
+       discarded, at most an eighth of the map's poses.
+
+    The rounds grow (at most 4x, sized to end near the target) until they took
+    ``target_seconds`` together or cannot grow; the cost is their total time over their
+    poses.
     """
     n_c, n_p = ctx.n_configs, ctx.n_points
-    if n_c == 0 or n_p == 0:
-        return 0.0, 0
+    gaps = _gaps([(0, n_c)] if todo is None else todo)
+    if n_c == 0 or n_p == 0 or not gaps:
+        return TimeSample(0.0, 0)
     rng = np.random.default_rng(seed)
     points = np.unique(np.linspace(0, n_p - 1, min(n_p, SAMPLE_POINTS)).round().astype(np.intp))
-    # JIT compilation of every kernel, not timed: the culled and the all-metrics paths on a
-    # tiny batch (serial kernel variants), then every metric on a batch large enough for the
-    # kernels' parallel variants
+    _warm_up(ctx, points, rng)
+    workers = max(1, int(workers))
+    k = min(n_c, workers)
+    configs = np.sort(rng.choice(n_c, size=k, replace=False))
+    pilot = _timed_round(_subset(ctx, configs, points), _split(k, workers), workers, clock)
+    row_seconds = pilot / (k * points.size) * n_p
+    if workers * row_seconds <= target_seconds:
+        n_blocks = min(SAMPLE_BLOCKS, max(workers, int(target_seconds / max(row_seconds, 1e-12))))
+        return _sample_rows(ctx, _sample_blocks(gaps, n_blocks, rng), workers, target_seconds,
+                            clock)
+    return _sample_points(ctx, points, k, pilot, workers, rng, target_seconds, clock)
+
+
+def _warm_up(ctx: MapContext, points: np.ndarray, rng) -> None:
+    """JIT compilation of every kernel, not timed: the culled and the all-metrics paths on a
+    tiny batch (serial kernel variants), then every metric on a batch large enough for the
+    kernels' parallel variants.
+    """
+    n_c = ctx.n_configs
     every = dataclasses.replace(ctx.settings, metrics="all")
     tiny = _subset(ctx, np.arange(1), points[:2])
     compute_chunk(dataclasses.replace(tiny, settings=every), 0, 1)
@@ -489,28 +547,106 @@ def measure_pose_cost(ctx: MapContext, workers: int = 1, *, seed: int = 0,
     k_warm = min(n_c, -(-wrench._PARALLEL_MIN_BATCH // points.size))
     big = _subset(ctx, np.sort(rng.choice(n_c, size=k_warm, replace=False)), points)
     compute_chunk(dataclasses.replace(big, settings=every), 0, k_warm)
-    workers = max(1, int(workers))
-    k = min(n_c, workers)
+
+
+def _timed_round(ctx: MapContext, chunks, workers: int, clock, on_done=None) -> float:
+    """Wall time of ``chunks`` of ``ctx`` on ``workers`` threads [s] (results to ``on_done``)."""
+    t0 = clock()
+    _run_local(ctx, chunks, workers, on_done or (lambda s, e, res: None), None)
+    return clock() - t0
+
+
+def _split(k: int, workers: int) -> list[tuple[int, int]]:
+    """``0..k`` in ``workers`` chunks."""
+    step = -(-k // workers)
+    return [(s, min(s + step, k)) for s in range(0, k, step)]
+
+
+def _gaps(ranges) -> list[tuple[int, int]]:
+    """Sorted ``ranges`` with adjacent ones joined."""
+    out = []
+    for s, e in sorted(ranges):
+        if s >= e:
+            continue
+        if out and out[-1][1] == s:
+            out[-1] = (out[-1][0], e)
+        else:
+            out.append((s, e))
+    return out
+
+
+def _sample_blocks(gaps, n_blocks: int, rng) -> list[list[int]]:
+    """``[start, limit]`` of up to ``n_blocks`` sample blocks: starts stratified over the rows
+    of ``gaps`` (one uniform row in each of ``n_blocks`` equal parts), each block free to grow
+    up to the end of its gap or the next block's start.
+    """
+    sizes = np.array([e - s for s, e in gaps], dtype=np.int64)
+    ends = np.cumsum(sizes)
+    total = int(ends[-1])
+    n = min(n_blocks, total)
+    v = np.unique(np.minimum(np.floor((np.arange(n) + rng.random(n)) * (total / n)),
+                             total - 1).astype(np.int64))
+    g = np.searchsorted(ends, v, side="right")
+    starts = [int(gaps[gi][0] + vi - (ends[gi] - sizes[gi])) for gi, vi in zip(g, v)]
+    blocks = []
+    for b, (gi, s) in enumerate(zip(g, starts)):
+        limit = starts[b + 1] if b + 1 < len(starts) and g[b + 1] == gi else gaps[gi][1]
+        blocks.append([s, int(limit)])
+    return blocks
+
+
+def _sample_rows(ctx: MapContext, blocks, workers: int, target_seconds: float,
+                 clock) -> TimeSample:
+    """The sample of map rows (:func:`measure_pose_cost`, 3.): ``blocks`` ``[start, limit]``
+    grown by rounds of one chunk per block, the first of one row each.
+    """
+    first = [b[0] for b in blocks]
+    parts = {}                                   # chunk start -> arrays
+    each, total_t, total_n = 1, 0.0, 0
+    while True:
+        chunks = [(c, min(c + each, limit)) for c, limit in blocks if c < limit]
+        got = {}
+        elapsed = _timed_round(ctx, chunks, workers, clock,
+                               lambda s, e, res: got.__setitem__(s, res))
+        parts.update(got)
+        for b in blocks:
+            if b[0] < b[1]:
+                b[0] = min(b[0] + each, b[1])
+        total_t += elapsed
+        total_n += sum(e - s for s, e in chunks) * ctx.n_points
+        if total_t >= target_seconds or all(c >= limit for c, limit in blocks):
+            break
+        grow = (target_seconds - total_t) / max(elapsed, 1e-9)
+        each = int(max(each + 1, each * min(4.0, grow)))
+    rows = []
+    for s, (e, _) in zip(first, blocks):
+        pieces = [parts[q] for q in sorted(q for q in parts if s <= q < e)]
+        rows.append((s, e, pieces[0] if len(pieces) == 1 else
+                     {name: np.concatenate([p[name] for p in pieces]) for name in pieces[0]}))
+    return TimeSample(total_t / total_n, int(total_n), rows)
+
+
+def _sample_points(ctx: MapContext, points, k: int, elapsed: float, workers: int, rng,
+                   target_seconds: float, clock) -> TimeSample:
+    """The sample of random configurations at ``points`` (:func:`measure_pose_cost`, 3.),
+    continuing the pilot (``k`` configurations, ``elapsed`` seconds).
+    """
+    n_c, n_p = ctx.n_configs, ctx.n_points
     cap = max(n_c * n_p // 8, k * points.size)
     total_t, total_n = 0.0, 0
     first = True
     while True:
-        configs = np.sort(rng.choice(n_c, size=k, replace=False))
-        sub = _subset(ctx, configs, points)
-        step = -(-k // workers)
-        chunks = [(s, min(s + step, k)) for s in range(0, k, step)]
-        t0 = clock()
-        _run_local(sub, chunks, workers, lambda s, e, res: None, None)
-        elapsed = clock() - t0
         done = k >= n_c or 4 * k * points.size > cap
-        if not first or done:       # the first round also starts the thread pools: not counted
+        if not first or done:       # the pilot also starts the thread pools: not counted
             total_t, total_n = total_t + elapsed, total_n + k * points.size
         first = False
         if total_t >= target_seconds or done:
-            return total_t / total_n, int(total_n)
+            return TimeSample(total_t / total_n, int(total_n))
         # the next round sized to end near the target (at most 4x: a round is never long)
         grow = (target_seconds - total_t) / max(elapsed, 1e-9)
         k = int(min(n_c, max(k + 1, k * min(4.0, grow))))
+        configs = np.sort(rng.choice(n_c, size=k, replace=False))
+        elapsed = _timed_round(_subset(ctx, configs, points), _split(k, workers), workers, clock)
 
 
 def _run_local(ctx, chunks, workers, on_done, should_cancel):
@@ -606,7 +742,7 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
     progress : rcdpr.progress.ProgressCallback, optional
         Reports the exit-point tables (per cable) and the map (stage :data:`STAGE`,
         configurations done, after every finished chunk; a resumed map starts at its
-        finished configurations).
+        finished configurations, every map at the rows of its time sample).
     should_cancel : callable() -> bool, optional
         Polled between chunks; when it returns True the computation stops with
         :class:`rcdpr.errors.Cancelled`. Finished chunks stay in the store's work directory
@@ -626,7 +762,8 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
     estimate : bool
         Measure the time estimate (:func:`measure_pose_cost`) and refuse the map when it
         exceeds :func:`rcdpr.admission.time_limit` (:class:`rcdpr.admission.AdmissionError`);
-        False skips both (the estimate costs ~0.3 s plus the kernels' compilation).
+        False skips both (the sample's rows are rows of the map, its warm-up and pilot cost
+        a few milliseconds plus the kernels' compilation).
     key : str, optional
         The map key of ``(problem, path, settings)`` when the caller has looked the store up
         already (:func:`rcdpr.mapping.lookup.cached_map`): the map is computed without
@@ -659,14 +796,18 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
         chunks = plan_chunks(ctx.n_configs, chunk_size, resumed)
         if chunks and should_cancel is not None and should_cancel():
             raise Cancelled("feasibility map computation cancelled")
+        sampled = []
         if chunks and estimate:
-            estimated = _time_estimate(ctx, workers, scheduler, n_done, on_estimate)
+            estimated, sample = _time_estimate(ctx, chunks, workers, scheduler, n_done,
+                                               on_estimate)
             if auto_chunks:
                 chunk_size = _chunk_size_by_time(chunk_size, estimated)
-                chunks = plan_chunks(ctx.n_configs, chunk_size, resumed)
+            sampled = sample.rows                # finished map rows: not computed again
+            chunks = plan_chunks(ctx.n_configs, chunk_size, resumed + sample.ranges)
             t1 = time.perf_counter()
-        if chunks:
-            _run_chunks(ctx, chunks, assembly, scheduler, workers, progress, should_cancel, n_done)
+        if chunks or sampled:
+            _run_chunks(ctx, chunks, assembly, scheduler, workers, progress, should_cancel, n_done,
+                        sampled)
     finally:
         assembly.close()
     seconds = {"prepare_seconds": t_prep, "compute_seconds": time.perf_counter() - t1,
@@ -704,20 +845,25 @@ def _checked_chunk_size(ctx: MapContext, chunk_size: Optional[int], workers: int
     return chunk_size
 
 
-def _time_estimate(ctx: MapContext, workers: int, scheduler, n_done: int,
-                   on_estimate) -> admission.RequestEstimate:
-    """The request's estimate with the map's time: the poses still to compute x the per-pose
-    wall time measured on a sample (:func:`measure_pose_cost`; the local thread pool's, a dask
-    cluster's workers are assumed no slower), handed to ``on_estimate`` and refused above the
-    time limit (:meth:`rcdpr.admission.RequestEstimate.check_time`).
+def _time_estimate(ctx: MapContext, todo, workers: int, scheduler, n_done: int,
+                   on_estimate) -> tuple[admission.RequestEstimate, TimeSample]:
+    """The request's estimate with the map's time and the sample it was measured on.
+
+    The time is the poses still to compute (the sample's among them) x the per-pose wall time
+    measured on a sample of the configuration ranges ``todo`` (:func:`measure_pose_cost`; the
+    local thread pool's, a dask cluster's workers are assumed no slower). The estimate is
+    handed to ``on_estimate``, then refused above the time limit
+    (:meth:`rcdpr.admission.RequestEstimate.check_time`): the sample's rows are written into
+    the map only after that, so a refused map leaves nothing.
     """
     threads = workers if scheduler is None else 1
-    spp, n_sample = measure_pose_cost(ctx, threads)
-    estimated = ctx.estimate.with_time(spp, n_sample, threads, n_configs=ctx.n_configs - n_done)
+    sample = measure_pose_cost(ctx, threads, todo)
+    estimated = ctx.estimate.with_time(sample.seconds_per_pose, sample.poses, threads,
+                                       n_configs=ctx.n_configs - n_done)
     if on_estimate is not None:
         on_estimate(estimated)
     estimated.check_time()
-    return estimated
+    return estimated, sample
 
 
 def _chunk_size_by_time(chunk_size: int, estimated: admission.RequestEstimate) -> int:
@@ -795,12 +941,19 @@ class _Assembly:
 
 
 def _run_chunks(ctx: MapContext, chunks, assembly: _Assembly, scheduler, workers: int,
-                progress, should_cancel, n_done: int) -> None:
-    """Compute ``chunks`` into ``assembly`` (locally or on dask), reporting each finished
-    chunk as progress of :data:`STAGE` (from ``n_done`` resumed configurations).
+                progress, should_cancel, n_done: int, finished=()) -> None:
+    """Compute ``chunks`` into ``assembly`` (locally or on dask), after writing the
+    ``finished`` ones (``(start, stop, arrays)``: the time sample's rows), reporting each chunk
+    as progress of :data:`STAGE`. The ``n_done`` resumed configurations and the finished rows
+    count as done from the start (the ETA is the rate of ``chunks``).
     """
+    for s, e, res in finished:
+        assembly.write(s, e, res)
+        n_done += e - s
     prog = Tracker(progress, STAGE, ctx.n_configs, "configurations", done=n_done)
     prog.report()
+    if not chunks:
+        return
 
     def on_done(s, e, res):
         assembly.write(s, e, res)
