@@ -35,39 +35,12 @@ from numba import njit, prange
 from rcdpr.constraints._collision_kernels import seg_seg_dist
 from rcdpr.model._mesh_tree import STACK as _STACK
 from rcdpr.model._mesh_tree import build_tree  # noqa: F401  (re-exported: the index builds it)
+from rcdpr.model._mesh_tree import line_meets_box, next_leaf
 
 _TINY_AREA = 1e-30  # squared doubled area below which a triangle is degenerate [m^4]
 
 #: Segment states returned by :func:`decide_fans`.
 FREE, HIT, BAND = 0, 1, 2
-
-@njit(cache=True, inline="always")
-def _seg_box(p0x, p0y, p0z, dx, dy, dz, lo, hi, node, pad):
-    """Whether the segment p0 + s d, s in [0, 1], meets the node box grown by ``pad`` (slabs)."""
-    tmin, tmax = 0.0, 1.0
-    for a in range(3):
-        if a == 0:
-            p, d = p0x, dx
-        elif a == 1:
-            p, d = p0y, dy
-        else:
-            p, d = p0z, dz
-        bl, bh = lo[node, a] - pad, hi[node, a] + pad
-        if d == 0.0:
-            if p < bl or p > bh:
-                return False
-        else:
-            t1, t2 = (bl - p) / d, (bh - p) / d
-            if t1 > t2:
-                t1, t2 = t2, t1
-            if t1 > tmin:
-                tmin = t1
-            if t2 < tmax:
-                tmax = t2
-            if tmin > tmax:
-                return False
-    return True
-
 
 # ----------------------------------------------------------------------------- distances
 @njit(cache=True)
@@ -180,24 +153,17 @@ def _nearest(ax, ay, az, bx, by, bz, pad, lo_thr, leaf_only, tri, tlo, thi, lo, 
     collect = buf.shape[0] > 0
     n = 0
     best = math.inf
-    sp = 0
-    stack[sp] = 0
-    sp += 1
-    while sp > 0:
-        sp -= 1
-        node = stack[sp]
-        if not _seg_box(ax, ay, az, dx, dy, dz, lo, hi, node, pad):
-            continue
-        if left[node] >= 0:
-            stack[sp] = left[node]
-            stack[sp + 1] = left[node] + 1
-            sp += 2
-            continue
+    stack[0] = 0
+    sp = 1
+    while True:
+        node, sp = next_leaf(stack, sp, ax, ay, az, dx, dy, dz, 1.0, pad, lo, hi, left)
+        if node < 0:
+            break
         if leaf_only:
             return 0.0
         for j in range(start[node], start[node] + count[node]):
             t = order[j]
-            if not _seg_box(ax, ay, az, dx, dy, dz, tlo, thi, t, pad):
+            if not line_meets_box(ax, ay, az, dx, dy, dz, 1.0, tlo, thi, t, pad):
                 continue  # the triangle's own box, grown: no closer than pad
             d = seg_tri_dist(ax, ay, az, bx, by, bz,
                              tri[t, 0, 0], tri[t, 0, 1], tri[t, 0, 2],

@@ -1,9 +1,10 @@
-"""Compiled kernel: a median-split AABB tree over the triangles of a mesh.
+"""Compiled kernels: a median-split AABB tree over the triangles of a mesh, and its walk.
 
 Hand-written (numba) because it is built once per mesh of up to 5 M triangles and must not
 allocate per node: the tree is flat arrays, built iteratively with an explicit stack. Used by
 the cable-mesh decision (:mod:`rcdpr.constraints._mesh_kernels`) and by the inside test of
-large meshes (:mod:`rcdpr.model._winding_kernel`).
+large meshes (:mod:`rcdpr.model._winding_kernel`), which both walk it with :func:`next_leaf`
+(the leaves whose box a segment or a ray meets, :func:`line_meets_box`).
 """
 
 from __future__ import annotations
@@ -107,3 +108,63 @@ def build_tree(tri, leaf_size):
         n += 2
     return lo[:n].copy(), hi[:n].copy(), left[:n].copy(), right[:n].copy(), start[:n].copy(), \
         count[:n].copy(), order
+
+
+@njit(cache=True, inline="always")
+def line_meets_box(px, py, pz, dx, dy, dz, s_max, lo, hi, node, pad):
+    """Whether the points ``p + s d``, ``0 <= s <= s_max``, meet the box ``lo[node]``,
+    ``hi[node]`` grown by ``pad`` (slabs): a segment with ``s_max = 1``, a ray with ``inf``.
+    """
+    tmin, tmax = 0.0, s_max
+    for a in range(3):
+        if a == 0:
+            p, d = px, dx
+        elif a == 1:
+            p, d = py, dy
+        else:
+            p, d = pz, dz
+        bl, bh = lo[node, a] - pad, hi[node, a] + pad
+        if d == 0.0:
+            if p < bl or p > bh:
+                return False
+        else:
+            t1, t2 = (bl - p) / d, (bh - p) / d
+            if t1 > t2:
+                t1, t2 = t2, t1
+            if t1 > tmin:
+                tmin = t1
+            if t2 < tmax:
+                tmax = t2
+            if tmin > tmax:
+                return False
+    return True
+
+
+@njit(cache=True, inline="always")
+def next_leaf(stack, sp, px, py, pz, dx, dy, dz, s_max, pad, lo, hi, left):
+    """The next leaf of a depth-first walk of the tree (:func:`build_tree`) over the nodes
+    whose box grown by ``pad`` the segment or ray of :func:`line_meets_box` meets.
+
+    ``stack[:sp]`` holds the nodes still to visit: start a walk with ``stack[0] = 0`` (the
+    root) and ``sp = 1``, then call until the leaf is -1. A leaf's triangles are
+    ``order[start[leaf]:start[leaf] + count[leaf]]``.
+
+    Returns
+    -------
+    leaf : int
+        -1 when the walk is over.
+    sp : int
+        The stack's new size.
+    """
+    while sp > 0:
+        sp -= 1
+        node = stack[sp]
+        if not line_meets_box(px, py, pz, dx, dy, dz, s_max, lo, hi, node, pad):
+            continue
+        if left[node] >= 0:
+            stack[sp] = left[node]
+            stack[sp + 1] = left[node] + 1
+            sp += 2
+            continue
+        return node, sp
+    return -1, 0

@@ -26,6 +26,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from rcdpr.model._mesh_tree import STACK, next_leaf
+
 
 @njit(cache=True, inline="always")
 def _winding(px, py, pz, tri):
@@ -98,27 +100,6 @@ _EPS_T = 1e-9       # [m]: a crossing this close to the point (the point on the 
 _MAX_HIT = 64       # distinct bodies crossed by one ray before giving up
 
 
-@njit(cache=True, inline="always")
-def _ray_box(px, py, pz, lo, hi, node):
-    """Whether the ray p + s d, s >= 0, meets the node box (slabs)."""
-    tmin, tmax = 0.0, math.inf
-    for a in range(3):
-        if a == 0:
-            p, d = px, _RAY[0]
-        elif a == 1:
-            p, d = py, _RAY[1]
-        else:
-            p, d = pz, _RAY[2]
-        t1, t2 = (lo[node, a] - p) / d, (hi[node, a] - p) / d   # every component of d is > 0
-        if t1 > tmin:
-            tmin = t1
-        if t2 < tmax:
-            tmax = t2
-        if tmin > tmax:
-            return False
-    return True
-
-
 @njit(cache=True)
 def _ray_crossings(px, py, pz, tri, lo, hi, left, start, count, order, body, closed, stack, hit_body,
                    hit_sum):
@@ -131,19 +112,12 @@ def _ray_crossings(px, py, pz, tri, lo, hi, left, start, count, order, body, clo
     """
     dx, dy, dz = _RAY
     n = 0
-    sp = 0
-    stack[sp] = 0
-    sp += 1
-    while sp > 0:
-        sp -= 1
-        node = stack[sp]
-        if not _ray_box(px, py, pz, lo, hi, node):
-            continue
-        if left[node] >= 0:
-            stack[sp] = left[node]
-            stack[sp + 1] = left[node] + 1
-            sp += 2
-            continue
+    stack[0] = 0
+    sp = 1
+    while True:
+        node, sp = next_leaf(stack, sp, px, py, pz, dx, dy, dz, math.inf, 0.0, lo, hi, left)
+        if node < 0:
+            break
         for j in range(start[node], start[node] + count[node]):
             t = order[j]
             b = body[t]
@@ -191,7 +165,7 @@ def _ray_crossings(px, py, pz, tri, lo, hi, left, start, count, order, body, clo
 
 @njit(cache=True, inline="always")
 def _ray_one(i, x, tri, lo, hi, left, start, count, order, body, closed, out, ambiguous):
-    stack = np.empty(130, dtype=np.int64)
+    stack = np.empty(STACK, dtype=np.int64)
     hit_body = np.empty(_MAX_HIT, dtype=np.int64)
     hit_sum = np.empty(_MAX_HIT, dtype=np.int64)
     n = _ray_crossings(x[i, 0], x[i, 1], x[i, 2], tri, lo, hi, left, start, count, order, body,
