@@ -295,11 +295,11 @@ def test_a_watertight_single_body_keeps_the_inside_rule_to_the_bit():
 
 
 def test_a_mesh_in_a_ros_request_has_the_same_triangle_limit(monkeypatch):
-    """``shape_msgs/Mesh`` in a request (rcdpr.io.problem_request): the one check, before the
+    """``shape_msgs/Mesh`` in a request (rcdpr.app.requests): the one check, before the
     mesh is converted or written."""
-    from rcdpr.io.problem_request import build_problem, load_robot_description
+    from rcdpr.app.requests import build_problem, load_robot_description
 
-    from test_problem_request import small_request
+    from test_requests import small_request
 
     monkeypatch.setattr(mesh_file, "MAX_TRIANGLES", 11)
     box = trimesh.creation.box(extents=[0.4, 0.4, 0.4])

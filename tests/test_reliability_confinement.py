@@ -10,8 +10,8 @@ import os
 
 import pytest
 
-from rcdpr.io.problem_request import FileNotAllowedError, resolve_case
-from test_problem_request import _copy_case
+from rcdpr.app.requests import FileNotAllowedError, resolve_case
+from test_requests import _copy_case
 
 SECRET = "api_token: s3cr3t-t0ken\ndb_password: hunter2\n"
 

@@ -179,7 +179,7 @@ def test_path_errors_of_a_problem_name_the_path_field(inner):
 def test_ros_request_with_many_objects_is_refused_before_converting_them():
     """(Core side) 100,000 SPHERE objects in a request were converted one by one
     (78 s) before the count was checked; now the count is checked first."""
-    from rcdpr.io.problem_request import build_problem, load_robot_description
+    from rcdpr.app.requests import build_problem, load_robot_description
 
     req = {"via_points": [[0.0, -1.0, 1.0], [0.0, 1.0, 1.0]], "segments": [[0, 1]],
            "n_points": 20, "environment": [{"kind": "sphere", "dimensions": [0.1],

@@ -26,7 +26,7 @@ import numpy as np
 from rcdpr.app.maps import MapBusy, MapListener
 from rcdpr.constraints.evaluate import CONSTRAINT_BITS
 from rcdpr.errors import Cancelled, MapStoreError, ProblemError, UnknownCaseError
-from rcdpr.io.problem_request import FileNotAllowedError
+from rcdpr.app.requests import FileNotAllowedError
 from rcdpr.mapping.engine import STAGE
 from rcdpr_msgs.action import ComputeFeasibilityMap
 from rcdpr_msgs.msg import FeasibilityMapSummary

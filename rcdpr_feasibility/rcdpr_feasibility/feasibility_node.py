@@ -50,7 +50,7 @@ import threading
 import time
 
 from rcdpr.app.maps import MapService
-from rcdpr.io.problem_request import load_robot_description
+from rcdpr.app.requests import load_robot_description
 from rcdpr import admission
 from rcdpr.mapping.store import default_root, MapStore
 from rcdpr.progress import log_reporter

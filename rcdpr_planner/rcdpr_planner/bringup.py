@@ -151,7 +151,7 @@ def robot_parameters(robot, sections=None) -> dict:
     ProblemError
         ``--robot`` is neither a bundled case nor a robot description (robot and layout).
     """
-    from rcdpr.io.problem_request import load_robot_description
+    from rcdpr.app.requests import load_robot_description
     from rcdpr.model import bundled_cases
 
     text = str(robot).strip()

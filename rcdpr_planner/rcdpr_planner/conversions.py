@@ -41,7 +41,7 @@ from geometry_msgs.msg import Point, Pose, Quaternion
 import numpy as np
 from rcdpr.errors import (DeadlineExceeded, MapStoreError, PlanningError, ProblemError,
                           UnknownCaseError)
-from rcdpr.io.problem_request import FileNotAllowedError
+from rcdpr.app.requests import FileNotAllowedError
 from rcdpr.planning import Plan
 from rcdpr.planning.costs import costs_from_reported, REPORTED_COSTS, reported_costs
 from rcdpr.app.planning import MapFetchError, MapTimeout, MapUnavailable, UnknownMapError

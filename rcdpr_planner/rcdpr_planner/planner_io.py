@@ -20,7 +20,7 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass
 
-from rcdpr.io.problem_request import load_robot_description
+from rcdpr.app.requests import load_robot_description
 from rcdpr.model import bundled_cases
 from rcdpr.planning.verify import DEFAULT_REFINE
 from rcdpr_ros import topics as T

@@ -50,7 +50,7 @@ import time
 from rcdpr.app.planning import PlanningService
 from rcdpr.planning.coverage import NoPlanError
 from rcdpr.execution.plan_layout import robot_id
-from rcdpr.io.problem_request import resolve_case
+from rcdpr.app.requests import resolve_case
 from rcdpr.mapping.store import default_root, MapStore
 from rcdpr.progress import log_reporter
 from rcdpr_msgs.srv import GetConfiguration, PlanReconfiguration

@@ -15,7 +15,7 @@
 """Problem descriptions and durations as messages: what both node packages receive.
 
 * :func:`request_from_msg` turns a ``rcdpr_msgs/ProblemDescription`` (ROS terms) into the plain
-  request of :func:`rcdpr.io.problem_request.build_problem`; :func:`problem_from_msg` goes all the
+  request of :func:`rcdpr.app.requests.build_problem`; :func:`problem_from_msg` goes all the
   way to a :class:`rcdpr.model.Problem` (bundled case, YAML inside the data directories, or ROS
   terms plus the robot description); :func:`problem_to_msg` the other way (primitives only).
 * :func:`duration_to_msg` / :func:`duration_from_msg`: ``builtin_interfaces/Duration``.
@@ -27,7 +27,7 @@ import numpy as np
 from builtin_interfaces.msg import Duration
 from rcdpr import admission
 from rcdpr.errors import ProblemError
-from rcdpr.io.problem_request import build_problem, resolve_case
+from rcdpr.app.requests import build_problem, resolve_case
 from rcdpr.model.mesh_file import check_triangles
 from rcdpr_msgs.msg import EnvironmentObject, ProblemDescription
 from shape_msgs.msg import SolidPrimitive
@@ -90,7 +90,7 @@ def environment_object_from_msg(obj, field='environment[0]'):
 
 
 def request_from_msg(msg):
-    """The plain request (``rcdpr.io.problem_request.build_problem``) of a ProblemDescription.
+    """The plain request (``rcdpr.app.requests.build_problem``) of a ProblemDescription.
 
     The counts are checked first (:mod:`rcdpr.admission`), before any element is converted: a
     request of 100,000 objects is refused at once instead of after building 100,000 dicts.
@@ -133,7 +133,7 @@ def problem_from_msg(msg, robot_description, data_dirs=()):
     ----------
     msg : rcdpr_msgs.msg.ProblemDescription
     robot_description : dict
-        ``robot``/``layout``/``task`` sections (``rcdpr.io.problem_request.load_robot_description``),
+        ``robot``/``layout``/``task`` sections (``rcdpr.app.requests.load_robot_description``),
         used for a request in ROS terms.
     data_dirs : sequence of str
         Directories a ``case_name`` file may lie in (bundled cases are always allowed).
@@ -145,7 +145,7 @@ def problem_from_msg(msg, robot_description, data_dirs=()):
 
 def problem_to_msg(problem):
     """ROS-terms ``ProblemDescription`` of a problem whose obstacles are primitives."""
-    from rcdpr.io.problem_request import request_from_problem
+    from rcdpr.app.requests import request_from_problem
     from geometry_msgs.msg import Point, Quaternion
 
     req = request_from_problem(problem)

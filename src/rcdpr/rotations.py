@@ -40,7 +40,7 @@ def matrix_to_rpy(R) -> np.ndarray:
 
     Inverse of :func:`rpy_to_matrix` (scipy's extrinsic ``"xyz"`` Euler angles; pitch in
     [-pi/2, pi/2]). Used where an input in quaternions meets a field in roll/pitch/yaw (the
-    per-segment orientations of a ROS request, ``rcdpr.io.problem_request``).
+    per-segment orientations of a ROS request, ``rcdpr.app.requests``).
     """
     R = np.asarray(R, dtype=float)
     from scipy.spatial.transform import Rotation

@@ -38,7 +38,7 @@ def start_node(procs, tmp_path, name="feas", **params):
 def core_map(msg, cache):
     """The map of a ProblemDescription computed here by the core (cache hit when the node did)."""
     from rcdpr.mapping.engine import compute_map
-    from rcdpr.io.problem_request import load_robot_description
+    from rcdpr.app.requests import load_robot_description
     from rcdpr.mapping.store import MapStore
     from rcdpr_ros.problems import problem_from_msg
     problem = problem_from_msg(msg, load_robot_description("tubular-inner"))
@@ -172,7 +172,7 @@ def test_map_data_round_trip_over_the_map_fields_and_the_error_code_table():
     """map_to_data_msg / map_from_data_msg carry every FeasibilityMap.FIELDS array exactly."""
     from rcdpr.errors import Cancelled, MapStoreError, PlanningError, ProblemError
     from rcdpr.errors import UnknownCaseError
-    from rcdpr.io.problem_request import FileNotAllowedError
+    from rcdpr.app.requests import FileNotAllowedError
     from rcdpr.mapping.fmap import FeasibilityMap
     from rcdpr_feasibility.conversions import error_code_of
     from rcdpr_ros.errors import error_message_of

@@ -133,7 +133,7 @@ def test_segment_orientations_and_pose_error_limits_travel_in_the_message():
     problem -> message -> problem round trip keeps the per-point rotations and the limits."""
     from scipy.spatial.transform import Rotation
 
-    from rcdpr.io.problem_request import build_problem, load_robot_description
+    from rcdpr.app.requests import build_problem, load_robot_description
     from rcdpr_ros.problems import problem_from_msg, problem_to_msg
     robot = load_robot_description("tubular-inner")
     q = Rotation.from_euler("xyz", [0.0, 0.1, -0.2]).as_quat().tolist()
@@ -175,7 +175,7 @@ def test_message_counts_are_refused_before_any_element_is_converted(monkeypatch)
 
 def test_uncached_ros_terms_problem_goes_through_the_action(procs, client, tmp_path,
                                                             feas_cache):
-    from rcdpr.io.problem_request import load_robot_description
+    from rcdpr.app.requests import load_robot_description
     from rcdpr_ros.problems import problem_from_msg
     start_feasibility(procs, feas_cache)
     start_planner(procs, tmp_path / "planner-cache", fetch_map=False)   # no arrays in the result
@@ -361,7 +361,7 @@ def test_request_settings_and_the_one_error_code_table():
 
     from rcdpr.errors import MapStoreError, PlanningError, ProblemError, RcdprError
     from rcdpr.errors import UnknownCaseError
-    from rcdpr.io.problem_request import FileNotAllowedError
+    from rcdpr.app.requests import FileNotAllowedError
     from rcdpr.app.planning import MapFetchError, MapTimeout, MapUnavailable
     from rcdpr.app.planning import UnknownMapError
     from rcdpr.planning.settings import DEFAULTS, SettingsError

@@ -35,7 +35,7 @@ from pathlib import Path
 import pytest
 from rcdpr.planning.costs import REPORTED_COSTS, reported_costs
 from test_planner_node import core_plan, start_feasibility, start_planner  # puts peers on path
-from test_problem_request import _copy_case
+from test_requests import _copy_case
 
 from rcdpr_msgs.action import ComputeFeasibilityMap  # noqa: E402
 from rcdpr_msgs.srv import PlanReconfiguration  # noqa: E402

@@ -22,7 +22,7 @@ from rcdpr.errors import ProblemError
 from rcdpr.model.files import read_confined, real_path
 from rcdpr.model.fields import PositiveFloat, Vec3, _is_number, _Strict, _vector
 from rcdpr.model.mesh_bodies import BODIES_KEY, TREE_KEY, describe_open, mesh_bodies
-from rcdpr.model.mesh_file import load_mesh
+from rcdpr.model.mesh_file import load_mesh, mesh_from_arrays
 from rcdpr.model.pose import Pose
 
 _log = logging.getLogger(__name__)
@@ -132,14 +132,15 @@ class Mesh(_Object):
     Loaded at validation time from the bytes read once (``sha256`` is their digest), by
     content and bounded (:func:`rcdpr.model.mesh_file.load_mesh`); with ``data_dirs`` in the
     validation context the file is read confined to them
-    (:func:`rcdpr.model.files.read_confined`: no check-then-open race).
+    (:func:`rcdpr.model.files.read_confined`: no check-then-open race). A mesh given as
+    arrays (a ROS request) is made by :meth:`from_arrays` instead: no file, ``file`` None.
     A point is inside the mesh when it is inside one of its closed bodies
     (:mod:`rcdpr.model.mesh_bodies`); open bodies are logged as a warning when the mesh is
     loaded and enclose nothing.
     """
 
     type: Literal["mesh"]
-    file: str
+    file: Optional[str] = None
     scale: Union[PositiveFloat, _vector(3, PositiveFloat)] = 1.0
 
     _resolved: Optional[pathlib.Path] = PrivateAttr(default=None)
@@ -150,6 +151,10 @@ class Mesh(_Object):
 
     @model_validator(mode="after")
     def _load(self, info: ValidationInfo):
+        if self._local is not None:          # made by from_arrays (validated again as a field)
+            return self
+        if self.file is None:
+            raise ProblemError("file", "a mesh needs its file (a mesh file: STL, OBJ or PLY)")
         base = (info.context or {}).get("base_dir") if info is not None else None
         roots = (info.context or {}).get("data_dirs") if info is not None else None
         path = pathlib.Path(self.file)
@@ -164,13 +169,44 @@ class Mesh(_Object):
         if not (_is_number(self.scale) and float(self.scale) == 1.0):
             mesh.apply_scale(self.scale if _is_number(self.scale) else np.asarray(self.scale))
         self._resolved = path.resolve()
-        self._sha256 = hashlib.sha256(data).hexdigest()
+        self._attach(mesh, hashlib.sha256(data).hexdigest(), str(path))
+        return self
+
+    @classmethod
+    def from_arrays(cls, vertices: Any, triangles: Any, *, name: Optional[str] = None,
+                    pose: Optional[Pose] = None, field: str = "mesh") -> "Mesh":
+        """A mesh of vertex and triangle arrays (object frame), no file.
+
+        Checked and bounded as a mesh file is (:func:`rcdpr.model.mesh_file.mesh_from_arrays`,
+        errors naming ``{field}.vertices`` / ``{field}.triangles``); ``sha256`` is the digest of
+        the OBJ file of the arrays (:func:`rcdpr.model.mesh_file.obj_sha256`), so the arrays
+        and that file give one map key.
+
+        Parameters
+        ----------
+        vertices : array_like, shape (n, 3)
+            Vertex positions [m] in the object frame.
+        triangles : array_like of int, shape (k, 3)
+            0-based vertex indices.
+        name : str, optional
+        pose : Pose, optional
+            Object frame in the world frame (default identity).
+        field : str
+            The object's field, for errors and the open-body warning.
+        """
+        mesh, sha256 = mesh_from_arrays(vertices, triangles, field)
+        obj = cls.model_construct(type="mesh", name=name, pose=pose if pose is not None else Pose())
+        obj._attach(mesh, sha256, field)
+        return obj
+
+    def _attach(self, mesh, sha256: str, shown: str) -> None:
+        """Hold the object-frame ``mesh`` (trimesh), its digest and its bodies."""
+        self._sha256 = sha256
         self._local = mesh
         self._bodies = mesh_bodies(mesh.faces, len(mesh.vertices))
-        warning = describe_open(self._bodies, str(path))
+        warning = describe_open(self._bodies, shown)
         if warning:
             _log.warning("%s", warning)
-        return self
 
     @property
     def path(self) -> Optional[pathlib.Path]:

@@ -143,6 +143,31 @@ def problem_error(exc: ValidationError, prefix: str = "") -> ProblemError:
 # field types
 # --------------------------------------------------------------------------------------------
 
+def rows(v: Any, n: int, field: str, dtype: type = float) -> np.ndarray:
+    """``v`` as a ``(k, n)`` array of finite numbers (``dtype`` int: of integers, as int64).
+
+    The one conversion of a list of vectors of a request (via points, segments, mesh vertices
+    and triangles); an error names ``field`` and, for a non-finite entry, its row
+    (``field[i]``).
+    """
+    try:
+        a = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        raise ProblemError(field, f"expected a list of {n}-vectors, got {v!r:.200}") from None
+    if a.size == 0:
+        a = a.reshape(0, n)
+    if a.ndim != 2 or a.shape[1] != n:
+        raise ProblemError(field, f"expected shape (k, {n}), got {a.shape}")
+    bad = np.argwhere(~np.isfinite(a))
+    if len(bad):
+        raise ProblemError(f"{field}[{int(bad[0][0])}]", f"must be finite, got {a[bad[0][0]].tolist()}")
+    if dtype is int:
+        if np.any(a != np.round(a)):
+            raise ProblemError(field, "must be integers")
+        return a.astype(np.int64)
+    return a
+
+
 def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
 

@@ -21,12 +21,16 @@ OBJ             text with ``v`` and ``f`` lines            per ``f`` line, its v
 
 The file-size bound (:data:`rcdpr.admission.MAX_MESH_BYTES`) is applied by the caller before
 the bytes are read. :func:`check_triangles` is the one triangle-count check, also for meshes
-that do not come from a file (a ``shape_msgs/Mesh`` in a ROS request).
+that do not come from a file: :func:`mesh_from_arrays` (a ``shape_msgs/Mesh`` in a ROS request)
+checks its arrays as :func:`load_mesh` checks a file, and :func:`obj_sha256` names them by
+the digest of the OBJ file they are written as (:func:`obj_text_chunks`).
 """
 
 from __future__ import annotations
 
+import hashlib
 import io
+import itertools
 import re
 
 import numpy as np
@@ -35,7 +39,7 @@ from rcdpr import admission
 from rcdpr.errors import ProblemError
 
 __all__ = ["MAX_TRIANGLES", "FORMATS", "check_triangles", "sniff_format", "count_triangles",
-           "load_mesh"]
+           "load_mesh", "mesh_from_arrays", "obj_text_chunks", "obj_sha256"]
 
 #: Triangles of one mesh (after triangulating polygons); a mesh of this size maps within
 #: ~3 GB peak (docs/collision.md, bench/bench_mesh.py).
@@ -197,3 +201,71 @@ def load_mesh(data: bytes, shown: str, field: str = "file"):
     if not np.all(np.isfinite(mesh.vertices)):
         raise ProblemError(field, f"{shown!r} has non-finite vertices")
     return mesh
+
+
+def mesh_from_arrays(vertices, triangles, field: str = "mesh"):
+    """``(mesh, sha256)``: the ``trimesh.Trimesh`` of vertex and triangle arrays, checked as
+    :func:`load_mesh` checks a file, and their digest (:func:`obj_sha256`).
+
+    The triangles are counted first (:func:`check_triangles`, before any conversion), then the
+    arrays are converted (:func:`rcdpr.model.fields.rows`) and the indices checked. The mesh is
+    processed as trimesh processes an OBJ file of these arrays (vertices merged; the same
+    vertices and faces, ``tests/test_requests.py``), so a mesh sent as arrays and as that file
+    are one mesh.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 3)
+        Vertex positions [m], finite.
+    triangles : array_like of int, shape (k, 3)
+        0-based vertex indices, ``1 <= k <= MAX_TRIANGLES``.
+    field : str
+        The object's field: errors name ``{field}.vertices`` / ``{field}.triangles``.
+
+    Raises
+    ------
+    ProblemError
+    """
+    import trimesh
+
+    from rcdpr.model.fields import rows
+
+    check_triangles(f"{field}.triangles", len(triangles))
+    v = rows(vertices, 3, f"{field}.vertices")
+    t = rows(triangles, 3, f"{field}.triangles", dtype=int)
+    if len(t) == 0 or len(v) < 3:
+        raise ProblemError(f"{field}.triangles", "a mesh needs at least one triangle")
+    bad = np.argwhere((t < 0) | (t >= len(v)))
+    if len(bad):
+        i, c = (int(x) for x in bad[0])
+        raise ProblemError(f"{field}.triangles[{i}]", f"vertex index {int(t[i, c])} out of "
+                                                      f"range [0, {len(v)})")
+    return trimesh.Trimesh(vertices=v, faces=t, process=True), obj_sha256(v, t)
+
+
+#: Rows per block of :func:`obj_text_chunks` (bounds the text held at once to a few MB).
+_OBJ_BLOCK = 65536
+
+
+def obj_text_chunks(vertices: np.ndarray, triangles: np.ndarray):
+    """The bytes of the OBJ file of ``vertices`` (n, 3) and 0-based ``triangles`` (k, 3), in
+    blocks: a comment line, one ``v x y z`` line per vertex (``repr`` of each float, which
+    round-trips exactly: equal meshes give equal bytes) and one 1-based ``f a b c`` line per
+    triangle.
+    """
+    yield b"# rcdpr request mesh\n"
+    for a, line in ((np.asarray(vertices, float), "v %r %r %r\n"),
+                    (np.asarray(triangles, np.int64) + 1, "f %d %d %d\n")):
+        for i in range(0, len(a), _OBJ_BLOCK):
+            block = a[i:i + _OBJ_BLOCK].tolist()
+            yield ((line * len(block)) % tuple(itertools.chain.from_iterable(block))).encode()
+
+
+def obj_sha256(vertices: np.ndarray, triangles: np.ndarray) -> str:
+    """SHA-256 of :func:`obj_text_chunks`: the digest of a mesh given as arrays, equal to that of
+    the OBJ file they are written as (the map key names a mesh by the digest of its bytes).
+    """
+    h = hashlib.sha256()
+    for chunk in obj_text_chunks(vertices, triangles):
+        h.update(chunk)
+    return h.hexdigest()

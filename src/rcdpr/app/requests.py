@@ -12,9 +12,11 @@ A planning request describes a problem in one of two forms (``rcdpr_msgs/Problem
   bundled case works as one). :func:`build_problem` assembles the
   :class:`rcdpr.model.Problem`.
 
-The request is a mapping of plain values (lists, floats, ints, strings); the node's
-``conversions`` module turns messages into it. Every bad value raises
-:class:`rcdpr.errors.ProblemError` naming the field of the request, e.g. ``segments[2]``.
+The request is a mapping of plain values (lists or arrays, floats, ints, strings);
+``rcdpr_ros.problems`` turns messages into it. Every bad value raises
+:class:`rcdpr.errors.ProblemError` naming the field of the request, e.g. ``segments[2]``. No
+file is written: obstacles become model objects directly, a mesh from its vertex and triangle
+arrays (:meth:`rcdpr.model.Mesh.from_arrays`, bounded as a mesh file is).
 """
 
 from __future__ import annotations
@@ -22,21 +24,22 @@ from __future__ import annotations
 import math
 import os
 import pathlib
-import tempfile
 from typing import Any, Iterable, Mapping, Optional
 
 import numpy as np
 
 from rcdpr import admission
 from rcdpr.errors import ProblemError, UnknownCaseError
-from rcdpr.model import Mesh, Problem, bundled_cases, load_problem, parse_problem
+from rcdpr.model import (Box, Capsule, Cylinder, Environment, Mesh, Pose, Problem, Sphere,
+                         bundled_cases, load_problem, parse_problem)
+from rcdpr.model.fields import rows
 from rcdpr.model.files import FileNotAllowedError, inside as _inside, real_path as _real
-from rcdpr.model.mesh_file import check_triangles
 from rcdpr.model.problem import _read_yaml
 from rcdpr.rotations import matrix_to_quaternion, matrix_to_rpy, quaternion_to_matrix
 
 __all__ = ["FileNotAllowedError", "resolve_case", "resolve_file", "load_robot_description",
-           "build_problem", "request_from_problem", "PRIMITIVE_KINDS"]
+           "build_problem", "path_section", "task_section", "environment", "environment_object",
+           "request_from_problem", "PRIMITIVE_KINDS"]
 
 #: Environment object kinds of a request (``kind`` field).
 PRIMITIVE_KINDS = ("box", "sphere", "cylinder", "capsule", "mesh")
@@ -196,29 +199,10 @@ def _vec(v, n: int, field: str) -> np.ndarray:
     return a
 
 
-def _rows(v, n: int, field: str, dtype=float) -> np.ndarray:
-    try:
-        a = np.asarray(v, dtype=float)
-    except (TypeError, ValueError):
-        raise ProblemError(field, f"expected a list of {n}-vectors, got {v!r}") from None
-    if a.size == 0:
-        a = a.reshape(0, n)
-    if a.ndim != 2 or a.shape[1] != n:
-        raise ProblemError(field, f"expected shape (k, {n}), got {a.shape}")
-    bad = np.argwhere(~np.isfinite(a))
-    if len(bad):
-        raise ProblemError(f"{field}[{int(bad[0][0])}]", f"must be finite, got {a[bad[0][0]].tolist()}")
-    if dtype is int:
-        if np.any(a != np.round(a)):
-            raise ProblemError(field, "must be integers")
-        return a.astype(np.int64)
-    return a
-
-
-def _pose(obj: Mapping, field: str) -> dict:
+def _pose(obj: Mapping, field: str) -> Pose:
     pos = _vec(obj.get("position", (0.0, 0.0, 0.0)), 3, f"{field}.position")
     R = quaternion_to_matrix(obj.get("orientation", (0.0, 0.0, 0.0, 0.0)), f"{field}.orientation")
-    return {"position": pos.tolist(), "quaternion": matrix_to_quaternion(R).tolist()}
+    return Pose(position=pos.tolist(), quaternion=matrix_to_quaternion(R).tolist())
 
 
 def _dims(obj: Mapping, n: int, field: str) -> np.ndarray:
@@ -231,55 +215,145 @@ def _dims(obj: Mapping, n: int, field: str) -> np.ndarray:
     return d
 
 
-def _obj_text(vertices: np.ndarray, triangles: np.ndarray) -> str:
-    # repr(float) round-trips exactly, so equal meshes give equal bytes (and equal map keys).
-    lines = ["# rcdpr request mesh"]
-    lines += ["v %r %r %r" % tuple(float(c) for c in v) for v in vertices]
-    lines += ["f %d %d %d" % tuple(int(i) + 1 for i in t) for t in triangles]
-    return "\n".join(lines) + "\n"
+# ------------------------------------------------------------------------------ request parts
+
+def environment_object(obj: Mapping, field: str):
+    """The model object (:mod:`rcdpr.model.environment`) of one request object.
+
+    SolidPrimitive conventions: a box of full edges ``dimensions[:3]`` centred at the pose, a
+    sphere of radius ``dimensions[0]``, a cylinder / capsule of height ``dimensions[0]`` and
+    radius ``dimensions[1]`` along the object z axis, centred at the pose; a mesh of
+    ``vertices`` / ``triangles`` in the object frame (:meth:`rcdpr.model.Mesh.from_arrays`).
+    """
+    if not isinstance(obj, Mapping):
+        raise ProblemError(field, "must be a mapping")
+    kind = obj.get("kind")
+    if kind not in PRIMITIVE_KINDS:
+        raise ProblemError(f"{field}.kind", f"must be one of {list(PRIMITIVE_KINDS)}, got {kind!r}")
+    pose = _pose(obj, f"{field}.pose")
+    name = str(obj["name"]) if obj.get("name") else None
+    if kind == "box":
+        return Box(type="box", name=name, pose=pose, size=_dims(obj, 3, field).tolist())
+    if kind == "sphere":
+        return Sphere(type="sphere", name=name, pose=pose, radius=float(_dims(obj, 1, field)[0]))
+    if kind in ("cylinder", "capsule"):
+        h, r = _dims(obj, 2, field)
+        return (Cylinder if kind == "cylinder" else Capsule)(
+            type=kind, name=name, pose=pose, p0=[0.0, 0.0, -h / 2], p1=[0.0, 0.0, h / 2],
+            radius=float(r))
+    return Mesh.from_arrays(obj.get("vertices", ()), obj.get("triangles", ()), name=name,
+                            pose=pose, field=field)
 
 
-def _environment(objects, tmp: pathlib.Path) -> list:
+def environment(objects) -> Environment:
+    """The :class:`rcdpr.model.Environment` of a request's ``environment`` list."""
     # counted before converting each object (100,000 spheres took 78 s here)
     admission.check_count("environment", len(objects or ()), admission.MAX_OBJECTS, "objects")
-    out = []
-    for k, obj in enumerate(objects or ()):
-        field = f"environment[{k}]"
-        if not isinstance(obj, Mapping):
-            raise ProblemError(field, "must be a mapping")
-        kind = obj.get("kind")
-        if kind not in PRIMITIVE_KINDS:
-            raise ProblemError(f"{field}.kind", f"must be one of {list(PRIMITIVE_KINDS)}, got {kind!r}")
-        d = {"type": kind, "pose": _pose(obj, f"{field}.pose")}
-        if obj.get("name"):
-            d["name"] = str(obj["name"])
-        if kind == "box":
-            d["size"] = _dims(obj, 3, field).tolist()
-        elif kind == "sphere":
-            d["radius"] = float(_dims(obj, 1, field)[0])
-        elif kind in ("cylinder", "capsule"):
-            h, r = _dims(obj, 2, field)
-            d.update(p0=[0.0, 0.0, -h / 2], p1=[0.0, 0.0, h / 2], radius=float(r))
-        else:
-            check_triangles(f"{field}.triangles", len(obj.get("triangles", ())))
-            v = _rows(obj.get("vertices", ()), 3, f"{field}.vertices")
-            t = _rows(obj.get("triangles", ()), 3, f"{field}.triangles", dtype=int)
-            if len(t) == 0 or len(v) < 3:
-                raise ProblemError(f"{field}.triangles", "a mesh needs at least one triangle")
-            bad = np.argwhere((t < 0) | (t >= len(v)))
-            if len(bad):
-                i, c = (int(x) for x in bad[0])
-                raise ProblemError(f"{field}.triangles[{i}]", f"vertex index {int(t[i, c])} out of "
-                                                              f"range [0, {len(v)})")
-            file = tmp / f"mesh{k}.obj"
-            file.write_text(_obj_text(v, t))
-            d["file"] = file.name
-        out.append(d)
-    return out
+    return Environment(objects=[environment_object(o, f"environment[{k}]")
+                                for k, o in enumerate(objects or ())])
+
+
+def _via_points(request: Mapping) -> tuple[list, np.ndarray]:
+    """``(names, points (k, 3))`` of the request's via points."""
+    pts = rows(request.get("via_points", ()), 3, "via_points")
+    if len(pts) < 2:
+        raise ProblemError("via_points", f"at least two via points are needed, got {len(pts)}")
+    names = list(request.get("via_point_names") or [f"N{k}" for k in range(len(pts))])
+    if len(names) != len(pts):
+        raise ProblemError("via_point_names", f"has {len(names)} names for {len(pts)} via points")
+    if len(set(names)) != len(names) or not all(isinstance(n, str) and n for n in names):
+        raise ProblemError("via_point_names", "must be distinct non-empty strings")
+    return names, pts
+
+
+def _segments(request: Mapping, names: list) -> list:
+    """The request's segments as pairs of via point names."""
+    segs = rows(request.get("segments", ()), 2, "segments", dtype=int)
+    if len(segs) == 0:
+        raise ProblemError("segments", "at least one segment is needed")
+    bad = np.argwhere((segs < 0) | (segs >= len(names)))
+    if len(bad):
+        i, c = (int(x) for x in bad[0])
+        raise ProblemError(f"segments[{i}]", f"via point index {int(segs[i, c])} out of range "
+                                             f"[0, {len(names)})")
+    return [[names[a], names[b]] for a, b in segs]
+
+
+def _sampling(request: Mapping) -> dict:
+    """``{"n_points": ...}`` or ``{"spacing": ...}`` of the path (default 500 points)."""
+    n_points, spacing = request.get("n_points"), request.get("spacing")
+    if n_points:
+        return {"n_points": int(n_points)}
+    if spacing:
+        if not (isinstance(spacing, (int, float)) and math.isfinite(spacing) and spacing > 0):
+            raise ProblemError("spacing", f"must be a finite distance > 0 [m], got {spacing!r}")
+        return {"spacing": float(spacing)}
+    return {"n_points": DEFAULT_N_POINTS}
+
+
+def path_section(request: Mapping) -> dict:
+    """The problem's ``path`` (:class:`rcdpr.path.PathSpec` fields) of a request."""
+    names, pts = _via_points(request)
+    path = {"via_points": {n: p.tolist() for n, p in zip(names, pts)},
+            "segments": _segments(request, names)}
+    overrides = _segment_orientations(request.get("segment_orientations"), path["segments"])
+    if overrides:
+        path["orientations"] = overrides
+    start = request.get("start")
+    if start is not None:
+        if isinstance(start, bool) or not isinstance(start, (int, np.integer)) or not 0 <= start < len(pts):
+            raise ProblemError("start", f"via point index {start!r} out of range [0, {len(pts)})")
+        path["start"] = names[int(start)]
+    closed = request.get("closed")
+    if closed is not None:
+        path["closed"] = bool(closed)
+    path.update(_sampling(request))
+    return path
+
+
+def _error_limits(request: Mapping, key: str):
+    """A pose-error limit of eqs. 8-9 (one or three, > 0) of the request, or None."""
+    v = request.get(key)
+    if v is None or not len(v):
+        return None
+    lim = np.asarray(v, dtype=float).reshape(-1)
+    if len(lim) not in (1, 3):
+        raise ProblemError(key, f"expected 1 or 3 limits, got {len(lim)}")
+    bad = np.flatnonzero(~(np.isfinite(lim) & (lim > 0)))
+    if len(bad):
+        raise ProblemError(f"{key}[{int(bad[0])}]", f"must be finite and > 0, got "
+                                                    f"{float(lim[bad[0]])}")
+    return float(lim[0]) if len(lim) == 1 else lim.tolist()
+
+
+def task_section(request: Mapping, task: Optional[Mapping] = None) -> dict:
+    """The problem's ``task``: the robot description's ``task`` with the request's values."""
+    task = dict(task or {})
+    if request.get("orientation") is not None:
+        R = quaternion_to_matrix(request["orientation"], "orientation")
+        task["orientation"] = {"quaternion": matrix_to_quaternion(R).tolist()}
+    for key in ("process_wrench_min", "process_wrench_max"):
+        if request.get(key) is not None:
+            task[key] = _vec(request[key], 6, key).tolist()
+    for key in ("position_error_max", "orientation_error_max"):
+        lim = _error_limits(request, key)
+        if lim is not None:
+            task[key] = lim
+    mass = request.get("mass")
+    if mass is not None:
+        if not (isinstance(mass, (int, float)) and math.isfinite(mass) and mass > 0):
+            raise ProblemError("mass", f"must be a finite mass > 0 [kg], got {mass!r}")
+        task["mass"] = float(mass)
+    return task
 
 
 def build_problem(request: Mapping[str, Any], robot_description: Mapping[str, Any]) -> Problem:
     """A :class:`rcdpr.model.Problem` from a request in ROS terms plus a robot description.
+
+    The request's fields are checked here, each error naming its field; the obstacles become
+    model objects (meshes from their arrays, no file); the path and the task are handed to the
+    problem as its ``path`` and ``task`` sections, validated by the model as a problem file's
+    are (errors ``path.*`` / ``task.*``).
 
     Parameters
     ----------
@@ -318,76 +392,13 @@ def build_problem(request: Mapping[str, Any], robot_description: Mapping[str, An
     """
     if not isinstance(request, Mapping):
         raise ProblemError("problem", "must be a mapping")
-    pts = _rows(request.get("via_points", ()), 3, "via_points")
-    if len(pts) < 2:
-        raise ProblemError("via_points", f"at least two via points are needed, got {len(pts)}")
-    names = list(request.get("via_point_names") or [f"N{k}" for k in range(len(pts))])
-    if len(names) != len(pts):
-        raise ProblemError("via_point_names", f"has {len(names)} names for {len(pts)} via points")
-    if len(set(names)) != len(names) or not all(isinstance(n, str) and n for n in names):
-        raise ProblemError("via_point_names", "must be distinct non-empty strings")
-    segs = _rows(request.get("segments", ()), 2, "segments", dtype=int)
-    if len(segs) == 0:
-        raise ProblemError("segments", "at least one segment is needed")
-    bad = np.argwhere((segs < 0) | (segs >= len(pts)))
-    if len(bad):
-        i, c = (int(x) for x in bad[0])
-        raise ProblemError(f"segments[{i}]", f"via point index {int(segs[i, c])} out of range "
-                                             f"[0, {len(pts)})")
-    path = {"via_points": {n: p.tolist() for n, p in zip(names, pts)},
-            "segments": [[names[a], names[b]] for a, b in segs]}
-    overrides = _segment_orientations(request.get("segment_orientations"), path["segments"])
-    if overrides:
-        path["orientations"] = overrides
-    start = request.get("start")
-    if start is not None:
-        if isinstance(start, bool) or not isinstance(start, (int, np.integer)) or not 0 <= start < len(pts):
-            raise ProblemError("start", f"via point index {start!r} out of range [0, {len(pts)})")
-        path["start"] = names[int(start)]
-    closed = request.get("closed")
-    if closed is not None:
-        path["closed"] = bool(closed)
-    n_points, spacing = request.get("n_points"), request.get("spacing")
-    if n_points:
-        path["n_points"] = int(n_points)
-    elif spacing:
-        if not (isinstance(spacing, (int, float)) and math.isfinite(spacing) and spacing > 0):
-            raise ProblemError("spacing", f"must be a finite distance > 0 [m], got {spacing!r}")
-        path["spacing"] = float(spacing)
-    else:
-        path["n_points"] = DEFAULT_N_POINTS
-
-    task = dict(robot_description.get("task") or {})
-    if request.get("orientation") is not None:
-        R = quaternion_to_matrix(request["orientation"], "orientation")
-        task["orientation"] = {"quaternion": matrix_to_quaternion(R).tolist()}
-    for key in ("process_wrench_min", "process_wrench_max"):
-        if request.get(key) is not None:
-            task[key] = _vec(request[key], 6, key).tolist()
-    for key in ("position_error_max", "orientation_error_max"):
-        v = request.get(key)
-        if v is not None and len(v):
-            lim = np.asarray(v, dtype=float).reshape(-1)
-            if len(lim) not in (1, 3):
-                raise ProblemError(key, f"expected 1 or 3 limits, got {len(lim)}")
-            bad = np.flatnonzero(~(np.isfinite(lim) & (lim > 0)))
-            if len(bad):
-                raise ProblemError(f"{key}[{int(bad[0])}]", f"must be finite and > 0, got "
-                                                            f"{float(lim[bad[0]])}")
-            task[key] = float(lim[0]) if len(lim) == 1 else lim.tolist()
-    mass = request.get("mass")
-    if mass is not None:
-        if not (isinstance(mass, (int, float)) and math.isfinite(mass) and mass > 0):
-            raise ProblemError("mass", f"must be a finite mass > 0 [kg], got {mass!r}")
-        task["mass"] = float(mass)
-
-    with tempfile.TemporaryDirectory(prefix="rcdpr-request-") as tmp:
-        env = _environment(request.get("environment"), pathlib.Path(tmp))
-        data = {"name": str(request.get("name") or "ros-request"),
-                "robot": robot_description["robot"], "layout": robot_description["layout"],
-                "task": task, "environment": {"objects": env}, "path": path}
-        # meshes are read (and hashed) during validation; the temporary files may go afterwards
-        return parse_problem(data, base_dir=tmp)
+    path = path_section(request)
+    task = task_section(request, robot_description.get("task"))
+    env = environment(request.get("environment"))
+    return parse_problem({"name": str(request.get("name") or "ros-request"),
+                          "robot": robot_description["robot"],
+                          "layout": robot_description["layout"],
+                          "task": task, "environment": env, "path": path})
 
 
 def _segment_orientations(quats, segments) -> list:

@@ -1,4 +1,4 @@
-"""rcdpr.io.problem_request: problems from plain data (ROS terms) and safe case/file resolution."""
+"""rcdpr.app.requests: problems from plain data (ROS terms) and safe case/file resolution."""
 
 import os
 
@@ -9,8 +9,8 @@ from scipy.spatial.transform import Rotation
 
 from rcdpr.errors import PathError, ProblemError, UnknownCaseError
 from rcdpr.model import load_problem
-from rcdpr.io.problem_request import (FileNotAllowedError, build_problem, load_robot_description,
-                                      request_from_problem, resolve_case, resolve_file)
+from rcdpr.app.requests import (FileNotAllowedError, build_problem, load_robot_description,
+                                request_from_problem, resolve_case, resolve_file)
 
 
 @pytest.fixture(scope="module")
@@ -78,6 +78,130 @@ def test_mesh_request_matches_trimesh_and_hashes_stably(robot):
     (m,) = p1.environment.meshes()
     assert_allclose(m.bounds, [[-0.2, -0.2, 0.8], [0.2, 0.2, 1.2]])
     assert p1.canonical() == p2.canonical()          # same bytes -> same sha256 -> same map key
+
+
+# ------------------------------------------------------------ the same map key as a YAML problem
+def _yaml_form(request, robot_description, tmp_path):
+    """The problem of ``request`` written as a problem file would give it (independent of
+    :func:`build_problem`'s objects): a ``path`` and ``task`` mapping, obstacles as mappings,
+    each mesh as an OBJ file of its arrays (``repr`` floats, 1-based faces), then parsed.
+    """
+    from rcdpr.model import parse_problem
+    from rcdpr.rotations import matrix_to_quaternion, matrix_to_rpy, quaternion_to_matrix
+
+    def quat(q):
+        return matrix_to_quaternion(quaternion_to_matrix(q)).tolist()
+
+    names = request.get("via_point_names") or [f"N{k}" for k in range(len(request["via_points"]))]
+    segs = [[names[a], names[b]] for a, b in request["segments"]]
+    path = {"via_points": {n: list(map(float, p)) for n, p in zip(names, request["via_points"])},
+            "segments": segs}
+    ors = [{"segment": s, "rpy": matrix_to_rpy(quaternion_to_matrix(q)).tolist()}
+           for s, q in zip(segs, request.get("segment_orientations") or ()) if q is not None]
+    if ors:
+        path["orientations"] = ors
+    if request.get("start") is not None:
+        path["start"] = names[request["start"]]
+    if request.get("closed") is not None:
+        path["closed"] = request["closed"]
+    if request.get("n_points"):
+        path["n_points"] = int(request["n_points"])
+    elif request.get("spacing"):
+        path["spacing"] = float(request["spacing"])
+    else:
+        path["n_points"] = 500
+    task = dict(robot_description["task"])
+    if request.get("orientation") is not None:
+        task["orientation"] = {"quaternion": quat(request["orientation"])}
+    for key in ("process_wrench_min", "process_wrench_max", "mass"):
+        if request.get(key) is not None:
+            task[key] = request[key]
+    for key in ("position_error_max", "orientation_error_max"):
+        if request.get(key) is not None and len(request[key]):
+            v = list(map(float, request[key]))
+            task[key] = v[0] if len(v) == 1 else v
+    objects = []
+    for k, o in enumerate(request.get("environment") or ()):
+        d = {"type": o["kind"], "pose": {"position": list(map(float, o.get("position", (0, 0, 0)))),
+                                         "quaternion": quat(o.get("orientation", (0, 0, 0, 0)))}}
+        if o["kind"] == "box":
+            d["size"] = list(map(float, o["dimensions"]))
+        elif o["kind"] == "sphere":
+            d["radius"] = float(o["dimensions"][0])
+        elif o["kind"] in ("capsule", "cylinder"):
+            h, r = o["dimensions"]
+            d.update(p0=[0.0, 0.0, -h / 2], p1=[0.0, 0.0, h / 2], radius=float(r))
+        else:
+            lines = ["# rcdpr request mesh"]
+            lines += ["v %r %r %r" % tuple(map(float, v)) for v in np.asarray(o["vertices"])]
+            lines += ["f %d %d %d" % tuple(int(i) + 1 for i in t) for t in np.asarray(o["triangles"])]
+            (tmp_path / f"mesh{k}.obj").write_text("\n".join(lines) + "\n")
+            d["file"] = f"mesh{k}.obj"
+        objects.append(d)
+    return parse_problem({"name": "yaml-form", "robot": robot_description["robot"],
+                          "layout": robot_description["layout"], "task": task,
+                          "environment": {"objects": objects}, "path": path}, base_dir=tmp_path)
+
+
+def _same_key(request, robot_description, tmp_path):
+    from rcdpr.mapping.key import map_key
+
+    new = build_problem(request, robot_description)
+    old = _yaml_form(request, robot_description, tmp_path)
+    assert new.canonical() == old.canonical()
+    assert (map_key(new, new.discretized_path()) == map_key(old, old.discretized_path()))
+    return new, old
+
+
+@pytest.mark.parametrize("case", ["tubular-inner", "tubular-outer"])
+def test_request_of_a_bundled_case_has_its_map_key(case, tmp_path):
+    """A bundled case sent in ROS terms: the same map key as its YAML form."""
+    _same_key(request_from_problem(load_problem(case)), load_robot_description(case), tmp_path)
+
+
+def test_request_with_the_cell12_stl_mesh_has_the_map_key_of_its_obj_file(tmp_path):
+    """examples/cells/cell12 with its STL machine sent as arrays (as ``shape_msgs/Mesh``): the
+    same problem and map key as the YAML form with the arrays as an OBJ file; the mesh is the
+    one trimesh reads from that file (vertices and faces), and lies where the STL's does.
+    """
+    import pathlib
+
+    cell = pathlib.Path(__file__).resolve().parent.parent / "examples" / "cells" / "cell12"
+    problem = load_problem(cell / "cell12.yaml")
+    stl = next(o for o in problem.environment.objects if o.type == "mesh")
+    local = stl._local                                # object frame, as the STL was read
+    req = request_from_problem(problem.model_copy(update={"environment": type(
+        problem.environment)(objects=[o for o in problem.environment.objects if o.type != "mesh"])}))
+    req["environment"].append({"kind": "mesh", "name": "machine", "vertices": local.vertices,
+                               "triangles": local.faces,
+                               "position": list(stl.pose.position),
+                               "orientation": [0.0, 0.0, 0.0, 1.0]})
+    new, old = _same_key(req, load_robot_description(cell / "cell12.yaml"), tmp_path)
+    (m_new,), (m_old,) = new.environment.meshes(), old.environment.meshes()
+    assert np.array_equal(m_new.vertices, m_old.vertices) and np.array_equal(m_new.faces, m_old.faces)
+    assert_allclose(m_new.bounds, problem.environment.meshes()[0].bounds, atol=1e-12)
+
+
+def test_request_with_spheres_boxes_cylinders_and_meshes_has_the_map_key_of_its_yaml(robot, tmp_path):
+    import trimesh
+
+    box = trimesh.creation.box(extents=[0.3, 0.2, 0.4])
+    ico = trimesh.creation.icosphere(subdivisions=2, radius=0.15)
+    q = Rotation.from_euler("xyz", [0.2, -0.4, 0.9]).as_quat().tolist()
+    env = [{"kind": "sphere", "name": "ball", "dimensions": [0.1], "position": [1.0, 0.0, 0.5]},
+           {"kind": "box", "dimensions": [0.2, 0.3, 0.4], "position": [-1.0, 0.5, 0.4],
+            "orientation": q},
+           {"kind": "cylinder", "dimensions": [0.5, 0.05], "position": [0.0, -1.5, 0.3]},
+           {"kind": "capsule", "dimensions": [0.4, 0.05], "position": [0.8, 1.5, 0.3],
+            "orientation": q},
+           {"kind": "mesh", "name": "crate", "vertices": box.vertices.tolist(),
+            "triangles": box.faces.tolist(), "position": [1.2, -1.0, 0.3], "orientation": q},
+           {"kind": "mesh", "vertices": ico.vertices, "triangles": ico.faces,
+            "position": [-1.2, -1.0, 0.4]}]
+    req = small_request(environment=env, segment_orientations=[None, [0.0, 0.0, 0.3, 1.0]],
+                        position_error_max=[0.01], orientation_error_max=[0.01, 0.02, 0.03],
+                        mass=7.5, start=1, closed=False)
+    _same_key(req, robot, tmp_path)
 
 
 def test_defaults_and_overrides(robot):
