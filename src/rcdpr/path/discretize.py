@@ -167,8 +167,37 @@ def build_path(spec: PathSpec, rotation=np.eye(3), route: int | None = None,
         should_cancel = Deadline("path (Chinese postman and route)", PATH_SECONDS)
     g = _Graph(spec)
     closed, length, augs = postman_augmentations(spec, g, should_cancel=should_cancel)
+    aug, trail, route_options = _chosen_route(spec, g, closed, augs, k_route, should_cancel)
+    pairs, legs, leg_supp = _legs(g, aug, trail)
 
-    # route 0 in O(E log E); the bounded enumeration counts the routes (and finds route k > 0)
+    tr = np.asarray(trail)
+    a_xyz, b_xyz = g.xyz[tr[:-1]], g.xyz[tr[1:]]
+    leg_len = np.linalg.norm(b_xyz - a_xyz, axis=1)
+    q = _leg_intervals(spec, leg_len)
+    pos, leg_idx, is_via = _sample_legs(a_xyz, b_xyz, g.xyz[tr[-1]], q)
+    seg = legs[leg_idx]
+
+    supplementary = sorted((g.names[a], g.names[b]) for (a, b), c in aug.extra.items()
+                           for _ in range(c))
+    return Path(positions=pos, rotations=_rotations(spec, g, seg, R0), segment=seg,
+                leg=leg_idx, is_via=is_via, via_indices=_via_indices(g, tr, is_via),
+                route=[g.names[int(v)] for v in tr],
+                supplementary=supplementary, length=float(leg_len.sum()),
+                route_options=route_options, route_index=int(k_route),
+                closed=bool(tr[0] == tr[-1]),
+                segments=[(g.names[a], g.names[b]) for a, b in pairs],
+                leg_supplementary=leg_supp, covered_length=float(g.seg_len.sum()),
+                via_points={n: g.xyz[k].copy() for k, n in enumerate(g.names)},
+                n_covered=len(g.seg_pairs))
+
+
+def _chosen_route(spec, g, closed, augs, k_route, should_cancel):
+    """``(augmentation, trail, route_options)`` of optimal route ``k_route``.
+
+    Route 0 in O(E log E) (:func:`euler_trail`); the bounded enumeration counts the routes (and
+    finds route k > 0). ``route_options`` is the count when the enumeration was complete and
+    below :data:`ROUTE_COUNT_CAP`, else None.
+    """
     chosen = None
     if k_route == 0:
         first = augs[0]
@@ -190,10 +219,16 @@ def build_path(spec: PathSpec, rotation=np.eye(3), route: int | None = None,
         raise PathError("route", f"route {k_route} is beyond the routes enumerated within the "
                         f"work bound ({count}: 0..{count - 1}); this path is too large to "
                         "enumerate its routes further")
-    route_options = count if exhausted else None
-    aug, trail = chosen
+    return chosen[0], chosen[1], (count if exhausted else None)
 
-    # segment ids of the legs: user segments keep their index, new straight ones follow
+
+def _legs(g, aug, trail):
+    """``(pairs, legs, leg_supplementary)`` of a route.
+
+    Segment ids of the legs: user segments keep their index, new straight ones follow
+    (``pairs``, via point index pairs by id); a leg is supplementary when it is a straight
+    addition or a segment already traversed.
+    """
     pairs = list(g.seg_pairs)
     seg_of = dict(g.seg_id)
     for p in sorted(aug.straight):
@@ -205,55 +240,53 @@ def build_path(spec: PathSpec, rotation=np.eye(3), route: int | None = None,
     for k, s in enumerate(legs):
         leg_supp[k] = s >= len(g.seg_pairs) or s in first_use
         first_use.add(int(s))
+    return pairs, legs, leg_supp
 
-    tr = np.asarray(trail)
-    a_xyz, b_xyz = g.xyz[tr[:-1]], g.xyz[tr[1:]]
-    leg_len = np.linalg.norm(b_xyz - a_xyz, axis=1)
-    n_legs = len(legs)
+
+def _leg_intervals(spec, leg_len: np.ndarray) -> np.ndarray:
+    """Intervals per leg (int, >= 1) for ``spec.n_points`` or ``spec.spacing``."""
+    n_legs = len(leg_len)
     if spec.n_points is not None:
         if spec.n_points < n_legs + 1:
             raise PathError("n_points", f"{spec.n_points} is smaller than the {n_legs + 1} via-point "
                             "visits of the route; every visit must be a path point")
-        q = _intervals_for_n(leg_len, spec.n_points)
-    else:
-        qf = np.maximum(1.0, np.ceil(leg_len / spec.spacing - 1e-9))  # float: never overflows
-        n = float(qf.sum()) + 1
-        if n > admission.MAX_PATH_POINTS:
-            smallest = float(leg_len.sum()) / (admission.MAX_PATH_POINTS - 1 - n_legs)
-            raise PathError("spacing", f"{spec.spacing!r} m gives {n:,.0f} path points, more "
-                                       f"than the limit of {admission.MAX_PATH_POINTS:,}; use a "
-                                       f"spacing of at least {smallest:.3g} m")
-        q = qf.astype(int)
+        return _intervals_for_n(leg_len, spec.n_points)
+    qf = np.maximum(1.0, np.ceil(leg_len / spec.spacing - 1e-9))  # float: never overflows
+    n = float(qf.sum()) + 1
+    if n > admission.MAX_PATH_POINTS:
+        smallest = float(leg_len.sum()) / (admission.MAX_PATH_POINTS - 1 - n_legs)
+        raise PathError("spacing", f"{spec.spacing!r} m gives {n:,.0f} path points, more "
+                                   f"than the limit of {admission.MAX_PATH_POINTS:,}; use a "
+                                   f"spacing of at least {smallest:.3g} m")
+    return qf.astype(int)
 
-    # points: leg k contributes q[k] points (its start ... before its end), then the final one
+
+def _sample_legs(a_xyz: np.ndarray, b_xyz: np.ndarray, end: np.ndarray, q: np.ndarray):
+    """``(positions (n_P, 3), leg (n_P,), is_via (n_P,))``: leg k contributes q[k] points (its
+    start ... before its end), evenly spaced, then the route's final point ``end``.
+    """
+    n_legs = len(q)
     leg_of = np.repeat(np.arange(n_legs), q)
     offsets = np.concatenate([[0], np.cumsum(q)[:-1]])
     j = np.arange(leg_of.size) - offsets[leg_of]
     t = (j / q[leg_of])[:, None]
     pos = a_xyz[leg_of] + t * (b_xyz[leg_of] - a_xyz[leg_of])
-    pos = np.vstack([pos, g.xyz[tr[-1]][None, :]])
-    leg_idx = np.append(leg_of, n_legs - 1)
-    is_via = np.append(j == 0, True)
-    seg = legs[leg_idx]
+    pos = np.vstack([pos, end[None, :]])
+    return pos, np.append(leg_of, n_legs - 1), np.append(j == 0, True)
 
-    rot = np.broadcast_to(R0, (pos.shape[0], 3, 3)).copy()
+
+def _rotations(spec, g, seg: np.ndarray, R0: np.ndarray) -> np.ndarray:
+    """Platform rotations (n_P, 3, 3): ``R0``, or a segment's override on its points."""
+    rot = np.broadcast_to(R0, (len(seg), 3, 3)).copy()
     for o in spec.orientations or []:
         sid = g.seg_id[_pair(g.index[o.segment[0]], g.index[o.segment[1]])]
         rot[seg == sid] = rpy_to_matrix(o.rpy)
+    return rot
 
-    via_idx = np.flatnonzero(is_via)
+
+def _via_indices(g, tr: np.ndarray, is_via: np.ndarray) -> dict[str, list[int]]:
+    """``{via point name: [path point index of each visit]}``."""
     via_indices: dict[str, list[int]] = {}
-    for name_k, i in zip(tr, via_idx):
+    for name_k, i in zip(tr, np.flatnonzero(is_via)):
         via_indices.setdefault(g.names[int(name_k)], []).append(int(i))
-
-    supplementary = sorted((g.names[a], g.names[b]) for (a, b), c in aug.extra.items()
-                           for _ in range(c))
-    return Path(positions=pos, rotations=rot, segment=seg, leg=leg_idx, is_via=is_via,
-                via_indices=via_indices, route=[g.names[int(v)] for v in tr],
-                supplementary=supplementary, length=float(leg_len.sum()),
-                route_options=route_options, route_index=int(k_route),
-                closed=bool(tr[0] == tr[-1]),
-                segments=[(g.names[a], g.names[b]) for a, b in pairs],
-                leg_supplementary=leg_supp, covered_length=float(g.seg_len.sum()),
-                via_points={n: g.xyz[k].copy() for k, n in enumerate(g.names)},
-                n_covered=len(g.seg_pairs))
+    return via_indices
