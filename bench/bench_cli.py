@@ -5,7 +5,7 @@ count) against one map store, by default a temporary one that the first run fill
 computation of the outer case, ~10 s, not timed):
 
 * ``rcdpr plan tubular-outer --planner paper --h1 20 --h2 0.25`` (the paper's thresholds): the
-  second and later runs are answered from the stored plan (:mod:`rcdpr.cli.plan_cache`: no
+  second and later runs are answered from the stored plan (:mod:`rcdpr.app.plan_cache`: no
   map load, no Step VII, no kernels);
 * the same with ``--out`` into a directory that holds that plan's files (not rewritten);
 * the same with another ``--h1`` each run (21, 22, ...): the map is a cache hit, the plan is

@@ -1,6 +1,6 @@
 """``rcdpr plan CASE`` answers a repeat request from its stored plan.
 
-The stored plan is keyed by everything the plan depends on (:mod:`rcdpr.cli.plan_cache`): a hit
+The stored plan is keyed by everything the plan depends on (:mod:`rcdpr.app.plan_cache`): a hit
 prints what the first run printed without the map, Step VII, the planner or the verification;
 any change of the problem, the path, a setting or the code is a miss; a damaged entry is never
 served; ``--no-cache`` neither reads nor writes one. The wall time is in ``bench/bench_cli.py``.
@@ -20,7 +20,8 @@ import rcdpr
 import rcdpr.execution.check as check_module
 import rcdpr.mapping.engine as engine
 import rcdpr.planning.planner as planner
-from rcdpr.cli import main, plan_cache
+from rcdpr.app import plan_cache
+from rcdpr.cli import main
 
 ARGS = PLAN_ARGS
 

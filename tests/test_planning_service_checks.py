@@ -91,3 +91,38 @@ def test_violated_plan_is_refused_unless_allowed(clean):
     s = serve(service, known, fmap, allow_violations=True)
     assert not s.check.ok and s.plan.meta["verification"]["ok"] is False
     np.testing.assert_array_equal(s.plan.assignment, plan0.assignment)
+
+
+# ------------------------------------------------------------------ the persistent plan cache
+def test_a_checked_plan_is_stored_and_served_by_a_new_service(clean, tmp_path, monkeypatch):
+    """The plan cache is the service's: a checked plan without a violation is stored under
+    its plan key with ``describe``'s text and the map key; another service (a restart) finds
+    it without the map; a plan with a violation and a service without checks store nothing."""
+    import json
+
+    import rcdpr.execution.check as check_module
+    from rcdpr.app.plan_cache import PlanCache
+    from rcdpr.mapping.key import jsonable
+
+    known, fmap = clean
+    cache = PlanCache(tmp_path)
+
+    def service(**kw):
+        return PlanningService(lambda *a: fmap, plan_cache=cache,
+                               describe=lambda plan, check: f"{plan.planner}: {check.ok}", **kw)
+
+    assert service(verify_refine=10).stored_plan(known.problem, SETTINGS) is None
+    served = serve(service(verify_refine=10), known, fmap)
+    again = service(verify_refine=10)
+    entry = again.stored_plan(known.problem, SETTINGS)
+    assert entry["text"] == "exact: True" and entry["map_key"] == known.key
+    assert entry["plan"] == json.loads(json.dumps(jsonable(served.plan.to_dict())))
+    assert again.stored_plan(known.problem, PlanSettings(planner="exact", h1=11, h2=0.05)) is None
+    assert service(verify_refine=5).stored_plan(known.problem, SETTINGS) is None  # other check
+    assert service().stored_plan(known.problem, SETTINGS) is None                 # no check
+
+    other = PlanCache(tmp_path / "violated")
+    monkeypatch.setattr(check_module.PlanCheck, "ok", property(lambda self: False))
+    serve(PlanningService(lambda *a: fmap, plan_cache=other, verify_refine=10), known, fmap,
+          allow_violations=True)
+    assert not list(other.dir.glob("*.json"))

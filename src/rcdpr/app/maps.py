@@ -3,7 +3,8 @@
 * :func:`lookup`: the map request of a problem -- its path, settings, the map key (computed
   once per request) and the stored map if there is one;
 * :func:`obtain_map`: the map of one request in the caller's thread: the stored map, else
-  computed (and stored); what ``rcdpr map`` / ``rcdpr plan`` do;
+  computed (and stored); what ``rcdpr map`` does; :func:`local_fetch` the same as the fetch
+  of a :class:`rcdpr.app.planning.PlanningService` (``rcdpr plan``);
 * :class:`MapService`: what the feasibility node serves, for many concurrent requests:
 
   - a stored map is answered at once, never behind a computation;
@@ -79,6 +80,23 @@ def obtain_map(problem, store=None, settings=None, path=None, **compute_kw):
     """The map of ``problem``: stored, else computed and stored (the caller's thread)."""
     req = lookup(problem, store, settings, path)
     return req.cached if req.cached is not None else compute(req, store, **compute_kw)
+
+
+def local_fetch(store=None, settings=None, **compute_kw):
+    """A :class:`rcdpr.app.planning.PlanningService` fetch that computes the map of the
+    problem it is given in the caller's thread (and stores it in ``store``); what
+    ``rcdpr plan`` uses. ``compute_kw`` go to :func:`rcdpr.mapping.engine.compute_map`.
+    """
+    from rcdpr.mapping.key import MapSettings
+
+    settings = MapSettings() if settings is None else settings
+
+    def fetch(problem, key, timeout):
+        # the service looked the key up in memory and in the store already
+        return compute(MapRequest(problem, problem.discretized_path(), settings, key), store,
+                       **compute_kw)
+
+    return fetch
 
 
 class MapListener:

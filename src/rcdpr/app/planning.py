@@ -26,7 +26,12 @@ computation). For every request it
    naming the stage when it passes, or with :class:`rcdpr.errors.Cancelled` on
    :meth:`PlanningService.close`. A deadline belongs to the computation, not to a request:
    concurrent requests share one computation (memoized), and a computation stopped by its
-   deadline is not remembered.
+   deadline is not remembered;
+4. with a ``plan_cache`` (:class:`rcdpr.app.plan_cache.PlanCache`, next to the map store),
+   keeps every checked plan without a violation under its plan key
+   (:func:`rcdpr.app.plan_cache.plan_key`: the problem, the map settings, the plan settings,
+   the check's sampling, the code), and :meth:`PlanningService.stored_plan` answers a repeat
+   request from it without the map. ``rcdpr plan CASE`` and the planner node run this one flow.
 
 Problems (per digest), selections and plans are each computed once for concurrent callers
 (:class:`SingleFlight`) and kept in an LRU.
@@ -46,7 +51,8 @@ from dataclasses import dataclass
 
 from rcdpr.deadline import Deadline
 from rcdpr.errors import ProblemError, RcdprError
-from rcdpr.mapping.key import map_key, MapSettings
+from rcdpr.app.plan_cache import plan_key
+from rcdpr.mapping.key import jsonable, map_key, MapSettings
 from rcdpr.planning import planner, selection
 from rcdpr.planning.coverage import NoPlanError
 from rcdpr.planning.settings import SettingsError
@@ -252,13 +258,18 @@ class PlanningService:
     progress : rcdpr.progress.ProgressCallback, optional
         Receives the progress of Step VII and of the planner (e.g. a rate-bounded logger,
         :func:`rcdpr.progress.log_reporter`).
+    plan_cache : rcdpr.app.plan_cache.PlanCache, optional
+        Persistent plans (with a ``verify_refine``): a new plan whose check finds no violation
+        is stored with the text ``describe(plan, check)`` and its map key (module docstring).
+    describe : callable ``(plan, check) -> str``, optional
+        The text stored with a plan (default: the check's summary, ``check.format()``).
     """
 
     def __init__(self, fetch, *, store=None, map_settings=None, max_maps=4, max_problems=64,
                  max_known=256, max_plans=256, max_selections=8, fetch_attempts=3, log=None,
                  verify_refine=None, alive=None, source_timeout=10.0, liveness_poll=0.2,
                  selection_timeout=None, planner_timeout=None, verify_timeout=None,
-                 progress=None):
+                 progress=None, plan_cache=None, describe=None):
         if int(fetch_attempts) < 1:
             raise ProblemError("fetch_attempts", f"must be >= 1, got {fetch_attempts!r}")
         self._fetch = fetch
@@ -273,6 +284,8 @@ class PlanningService:
         for name, t in self.timeouts.items():
             Deadline(name, t, f"{name}_timeout")           # a bad value fails here, at once
         self.store = store
+        self.plan_cache = plan_cache
+        self.describe = describe or (lambda plan, check: check.format())
         self.map_settings = map_settings if map_settings is not None else MapSettings()
         self.fetch_attempts = int(fetch_attempts)
         self._warn = log or _LOG.warning
@@ -343,8 +356,11 @@ class PlanningService:
         with self._lock:
             fmap = self._maps.get(key)
         if fmap is None and self.store is not None:
+            t0 = time.perf_counter()
             fmap = self.store.load(key)
             if fmap is not None:
+                fmap.meta["cache_hit"] = True
+                fmap.meta["load_seconds"] = time.perf_counter() - t0
                 with self._lock:
                     self._maps.put(key, fmap)
         return fmap
@@ -460,23 +476,56 @@ class PlanningService:
         """
         return self.plan_checked(known, fmap, settings)[0]
 
-    def plan_checked(self, known: Known, fmap, settings):
-        """``(plan, check)``: :meth:`plan` and its check (``None`` without a ``check``)."""
+    def plan_checked(self, known: Known, fmap, settings, case=None):
+        """``(plan, check)``: :meth:`plan` and its check (``None`` without a ``verify_refine``).
+
+        ``case`` names the problem in the explanation of a :class:`NoPlanError` (default: its
+        source file).
+        """
         return self._memoized(self._plans, self._plan_flights, (known.key, settings),
-                              lambda: self._plan_once(known, fmap, settings))
+                              lambda: self._plan_once(known, fmap, settings, case))
+
+    def selection(self, known: Known, fmap, h1, h2):
+        """Step VII of ``known``'s map (memoized per map key, h1, h2)."""
+        return self._memoized(
+            self._selections, self._selection_flights, (known.key, h1, h2),
+            lambda: selection.select_configurations(
+                fmap, h1, h2, should_cancel=self._deadline("selection", "Step VII selection"),
+                progress=self.progress))
+
+    # ------------------------------------------------------------------ stored plans
+    def plan_key(self, problem, settings):
+        """The key of ``problem``'s plan with ``settings`` in the ``plan_cache`` (None without
+        one, or without a ``verify_refine``: only checked plans are stored).
+        """
+        if self.plan_cache is None or self.verify_refine is None:
+            return None
+        return plan_key(problem, self.map_settings, settings, self.verify_refine)
+
+    def stored_plan(self, problem, settings):
+        """The stored entry of this plan (``plan``, ``text``, ``map_key``, ``written``: see
+        :meth:`rcdpr.app.plan_cache.PlanCache.load`), or None. Needs neither the map nor the
+        discretized path.
+        """
+        key = self.plan_key(problem, settings)
+        return None if key is None else self.plan_cache.load(key)
+
+    def _keep(self, known, settings, plan, check) -> None:
+        """Store a checked plan without a violation in the ``plan_cache``."""
+        key = self.plan_key(known.problem, settings)
+        if key is None or check is None or not check.ok:
+            return
+        # the plan dictionary rcdpr.io.plan_io.plan_dict writes as plan.json
+        self.plan_cache.try_save(key, jsonable(plan.to_dict()), self.describe(plan, check),
+                                 known.key, warn=self._warn)
 
     def _deadline(self, name, stage):
         """The :class:`Deadline` of one computation, started now (also ends on close)."""
         return Deadline(stage, self.timeouts[name], f"{name}_timeout", self._closed.is_set)
 
-    def _plan_once(self, known, fmap, settings):
-        h1, h2 = settings.h1, settings.h2
+    def _plan_once(self, known, fmap, settings, case=None):
         try:
-            sel = self._memoized(
-                self._selections, self._selection_flights, (known.key, h1, h2),
-                lambda: selection.select_configurations(
-                    fmap, h1, h2, should_cancel=self._deadline("selection", "Step VII selection"),
-                    progress=self.progress))
+            sel = self.selection(known, fmap, settings.h1, settings.h2)
             result = planner.plan(fmap, known.problem.configurations(), settings, selection=sel,
                                   should_cancel=self._deadline("planner",
                                                                f"{settings.planner} planner"),
@@ -484,7 +533,8 @@ class PlanningService:
         except SettingsError:
             raise
         except NoPlanError as exc:              # name the objects and cables responsible
-            raise exc.explained(known.problem, fmap, str(known.problem.source or "")) from None
+            raise exc.explained(known.problem, fmap,
+                                case or str(known.problem.source or "")) from None
         except ProblemError as exc:
             raise SettingsError(exc.field, exc.problem) from None
         check = None
@@ -492,6 +542,7 @@ class PlanningService:
             check = check_and_annotate(
                 known.problem, result, known.path, self.verify_refine, self.map_settings,
                 self._deadline("verify", "verification between path points"), self.progress)
+            self._keep(known, settings, result, check)
         return result, check
 
     # ------------------------------------------------------------------ one request

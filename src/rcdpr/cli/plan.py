@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from rcdpr.cli import output_dir, print_estimate, terminal_progress
-from rcdpr.cli.map_source import add_store_arguments, obtain_map, store_from
+from rcdpr.cli.map_source import add_store_arguments, origin, store_from
 from rcdpr.errors import ProblemError
 from rcdpr.planning.settings import BUDGET_KINDS, DEFAULTS, PLANNERS, PlanSettings
 from rcdpr.planning.verify import DEFAULT_REFINE
@@ -84,17 +84,24 @@ def format_plan(plan) -> str:
     return "\n".join(lines)
 
 
-def _plan_cache(problem, settings, args):
-    """``(PlanCache, plan key, map store)`` of ``args``; None with ``--no-cache``."""
-    from rcdpr.cli.plan_cache import PlanCache, plan_key
-    from rcdpr.mapping.key import MapSettings
+def planning_service(args, progress=None):
+    """The :class:`rcdpr.app.planning.PlanningService` of ``rcdpr plan``: maps from the store of
+    ``args`` (``--cache-dir``, ``--no-cache``) or computed here, every checked plan without a
+    violation kept next to them (:mod:`rcdpr.app.plan_cache`) with the text printed for it.
+    """
+    import sys
+
+    from rcdpr.app.maps import local_fetch
+    from rcdpr.app.plan_cache import PlanCache
+    from rcdpr.app.planning import PlanningService
 
     store = store_from(args)
-    if store is None:
-        return None
-    # the map obtain_map looks up: the problem's own path, default MapSettings
-    key = plan_key(problem, MapSettings(), settings, args.verify_refine)
-    return PlanCache(store.root), key, store
+    return PlanningService(
+        local_fetch(store, progress=progress, on_estimate=print_estimate), store=store,
+        verify_refine=args.verify_refine, progress=progress,
+        plan_cache=None if store is None else PlanCache(store.root),
+        describe=lambda plan, check: format_plan(plan) + "\n" + check.format(),
+        log=lambda line: print(line, file=sys.stderr))
 
 
 def _files_up_to_date(plan: dict, out) -> bool:
@@ -110,35 +117,20 @@ def _files_up_to_date(plan: dict, out) -> bool:
         return False
 
 
-def stored_plan(problem, settings, args):
-    """The stored entry of this plan (:mod:`rcdpr.cli.plan_cache`) or None; prints its origin.
-
-    With ``--out``, only if the directory already holds this plan's files (drawing the PNG
-    again needs the map).
+def stored_plan(service, problem, settings, args):
+    """The stored entry of this plan (:meth:`PlanningService.stored_plan`) or None; prints its
+    origin. With ``--out``, only if the directory already holds this plan's files (drawing the
+    PNG again needs the map).
     """
-    found = _plan_cache(problem, settings, args)
-    if found is None:
-        return None
-    cache, key, store = found
-    entry = cache.load(key)
+    entry = service.stored_plan(problem, settings)
     if entry is None or (args.out and not _files_up_to_date(entry["plan"], args.out)):
         return None
-    where = store.file_for(entry["map_key"])
+    where = service.store.file_for(entry["map_key"])
     state = f"in the store at {where}" if where.exists() else f"{where} no longer stored"
     print(f"map: not loaded, the plan of map {entry['map_key'][:12]} is stored ({state})")
-    print(f"plan: cache hit {cache.file_for(key)} (planned and verified {entry['written']}; "
-          "--no-cache replans)")
+    print(f"plan: cache hit {service.plan_cache.file_for(service.plan_key(problem, settings))} "
+          f"(planned and verified {entry['written']}; --no-cache replans)")
     return entry
-
-
-def store_plan(problem, settings, args, plan, text: str, map_key: str) -> None:
-    """Store ``plan`` (annotated, no violation) and its printed ``text`` for a repeat request."""
-    from rcdpr.io.plan_io import plan_dict
-
-    found = _plan_cache(problem, settings, args)
-    if found is not None:
-        cache, key, _ = found
-        cache.try_save(key, plan_dict(plan), text, map_key)
 
 
 def run(args) -> int:
@@ -151,46 +143,53 @@ def _run(args, progress) -> int:
                             h2=args.h2, budget=args.budget, budget_kind=args.budget_kind)
     if args.out:
         output_dir(args.out)  # before planning: a bad --out is an error now
-    configs = None
     problem = None
     if args.case is not None:
         from rcdpr.model import load_problem
 
         problem = load_problem(args.case)
-        configs = problem.configurations()
     if args.map is not None:
-        from rcdpr.io.plan_io import load_map
-
-        fmap, file_configs = load_map(args.map)
-        if problem is not None:
-            from rcdpr.mapping.lookup import check_map_shape
-            check_map_shape(fmap, problem)
-        configs = configs if configs is not None else file_configs
-        print(f"map: read from file {args.map}")
-    elif problem is not None:
-        cached = stored_plan(problem, settings, args)
-        if cached is not None:
-            print(cached["text"])
-            if args.out:
-                print(f"{Path(args.out) / 'plan.json'}, plan.yaml and plan.png are up to date")
-            return 0
-        fmap, _ = obtain_map(problem, args, progress=progress, on_estimate=print_estimate)
-    else:
+        return _run_on_map_file(args, settings, problem, progress)
+    if problem is None:
         raise ProblemError("case", "give a case or --map FILE.npz")
+    service = planning_service(args, progress)
+    cached = stored_plan(service, problem, settings, args)
+    if cached is not None:
+        print(cached["text"])
+        if args.out:
+            print(f"{Path(args.out) / 'plan.json'}, plan.yaml and plan.png are up to date")
+        return 0
+    known = service.problem(lambda: problem)
+    fmap, _ = service.fmap(known.key, source=problem)
+    print(origin(fmap, service.store))
+    sel = service.selection(known, fmap, settings.h1, settings.h2)  # once: planned and plotted
+    plan, check = service.plan_checked(known, fmap, settings, case=args.case)
+    print(format_plan(plan))
+    print(check.format())
+    if not args.allow_violations:
+        check.raise_for_violations()            # one line, exit 2, nothing written
+    _write(args, plan, sel, problem)
+    return 0
+
+
+def _run_on_map_file(args, settings, problem, progress) -> int:
+    """``rcdpr plan [CASE] --map FILE.npz``: plan on a saved map (no store, no stored plan)."""
+    from rcdpr.io.plan_io import load_map
+
+    fmap, file_configs = load_map(args.map)
+    configs = file_configs
+    if problem is not None:
+        from rcdpr.mapping.lookup import check_map_shape
+        check_map_shape(fmap, problem)
+        configs = problem.configurations()
+    print(f"map: read from file {args.map}")
     from rcdpr import planning            # scipy.optimize, networkx: only when planning
-    from rcdpr.planning.coverage import NoPlanError
     from rcdpr.planning.selection import select_configurations
 
     sel = select_configurations(fmap, settings.h1, settings.h2,     # once: planned and plotted
                                 progress=progress)
-    try:
-        plan = planning.plan(fmap, configs, settings, selection=sel, progress=progress)
-    except NoPlanError as exc:                  # name the objects: the map is the case's own
-        if problem is None or args.map is not None:
-            raise
-        raise exc.explained(problem, fmap, args.case) from None
-    text = format_plan(plan)
-    print(text)
+    plan = planning.plan(fmap, configs, settings, selection=sel, progress=progress)
+    print(format_plan(plan))
     if problem is not None:
         from rcdpr.app.planning import check_and_annotate
 
@@ -198,11 +197,15 @@ def _run(args, progress) -> int:
         print(check.format())
         if not args.allow_violations:
             check.raise_for_violations()        # one line, exit 2, nothing written
-        if check.ok and args.map is None:
-            store_plan(problem, settings, args, plan, text + "\n" + check.format(), fmap.key)
     else:
         print("verification between the points and reconfiguration sequencing skipped: give "
               "the case (a map file has no robot, task or environment)")
+    _write(args, plan, sel, problem)
+    return 0
+
+
+def _write(args, plan, sel, problem) -> None:
+    """``plan.json``, ``plan.yaml`` and ``plan.png`` into ``--out`` (if given)."""
     if args.out:
         from rcdpr.io.plan_io import write_plan
         from rcdpr.plots.plot_plan import plot_plan    # matplotlib: only for the PNG
@@ -210,4 +213,3 @@ def _run(args, progress) -> int:
         paths = write_plan(plan, args.out)
         png = plot_plan(plan, sel.feasible, Path(args.out) / "plan.png", problem=problem)
         print(f"wrote {paths['json']}, {paths['yaml']}, {png}")
-    return 0

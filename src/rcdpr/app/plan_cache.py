@@ -1,4 +1,7 @@
-"""Stored results of ``rcdpr plan CASE``: a repeat request is answered without replanning.
+"""Stored plans: a repeat request is answered without the map, planning or the check.
+
+The persistent plan store of :class:`rcdpr.app.planning.PlanningService` (``plan_cache``),
+the one flow behind ``rcdpr plan CASE`` and the planner node.
 
 A plan is a deterministic function of the problem, the map settings, the planning settings,
 the verification's sampling and the code. :func:`plan_key` is the SHA-256 of exactly that:
@@ -17,7 +20,8 @@ the verification's sampling and the code. :func:`plan_key` is the SHA-256 of exa
 The key needs no path discretization and no map: a hit costs the problem's loading and one
 small file. An entry ``<map store>/plans/<plan key>.json`` holds the plan dictionary (as
 ``plan.json`` writes it, with the verification and the reconfiguration sequences), the text
-``rcdpr plan`` printed for it and the map key it was planned on. It is written atomically,
+printed for it (``rcdpr plan``: the steps table and the check) and the map key it was planned
+on. It is written atomically,
 only for a plan without a violation between the points, and carries the SHA-256 of its
 content; an entry whose key, format or digest do not match is ignored and replaced (never
 served). ``--no-cache`` neither reads nor writes these entries, like the map store. With
@@ -137,12 +141,18 @@ class PlanCache:
                                             "sha256": _digest(content), "content": content}))
         return path
 
-    def try_save(self, key: str, plan: dict, text: str, map_key: str) -> Optional[pathlib.Path]:
-        """:meth:`save`, or None and one line on stderr if the store cannot be written."""
+    def try_save(self, key: str, plan: dict, text: str, map_key: str,
+                 warn=None) -> Optional[pathlib.Path]:
+        """:meth:`save`, or None and one line to ``warn`` (default: stderr) if the store cannot
+        be written.
+        """
         try:
             return self.save(key, plan, text, map_key)
         except OSError as exc:
-            print(f"plan cache: not written ({self.file_for(key)}: {exc.strerror or exc})",
-                  file=sys.stderr)
+            line = f"plan cache: not written ({self.file_for(key)}: {exc.strerror or exc})"
+            if warn is None:
+                print(line, file=sys.stderr)
+            else:
+                warn(line)
             return None
 
