@@ -25,13 +25,13 @@ step ``from_step`` on — for the executor's reliability tests.
 
 from __future__ import annotations
 
+import sys
 import threading
 
 from rcdpr_msgs.msg import ExitPointMove, ReconfigurationAck
 from rcdpr_ros import topics as T
+from rcdpr_ros.node import serve
 from rcdpr_ros.parameters import declare
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 BEHAVIOURS = ('ack', 'fail', 'silent')
@@ -114,18 +114,9 @@ class SimPulleyDriver(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimPulleyDriver()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    # one callback group (the node's default): its callbacks never overlap, as with rclpy.spin
+    return serve(SimPulleyDriver, 'sim_pulley_driver', threads=1, args=args)
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -48,6 +48,7 @@ trajectory_points=P trajectory_violations=Q jumps=J max_step_m=X
 from __future__ import annotations
 
 import math
+import sys
 import threading
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
@@ -60,10 +61,9 @@ from rcdpr.rotations import quaternion_to_matrix
 from rcdpr.constraints.statics import cable_geometry
 from rcdpr.errors import ProblemError
 from rcdpr_ros import topics as T
+from rcdpr_ros.node import serve
 from rcdpr_ros.parameters import declare
 from rcdpr_msgs.msg import ExitPointMove
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
@@ -292,19 +292,10 @@ class SimWinchDriver(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimWinchDriver()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.report()
-            node.destroy_node()
-        rclpy.try_shutdown()
+    # one thread, as rclpy.spin; the last stats line at exit
+    return serve(SimWinchDriver, 'sim_winch_driver', threads=1, finish=SimWinchDriver.report,
+                 args=args)
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -180,3 +180,23 @@ def test_winch_driver_flags_limit_violations_and_nan(procs, client):
     assert kinematic_error(taut + np.r_[0.5, 0.5, np.zeros(6)], taut, True) == pytest.approx(0.5)
     assert "set-point violation" in procs.log("winch")
     assert "trajectory points violate the cable limits" in procs.log("winch")
+
+
+def test_the_simulated_drivers_stop_cleanly_on_sigint(procs):
+    """Both drivers run through rcdpr_ros.node.serve: SIGINT ends them with status 0 within 2 s,
+    the winch driver's last stats line written at exit."""
+    import signal
+    procs.python("winch", "-m", "rcdpr_planner.sim_winch_driver", "--ros-args",
+                 "-p", f"robot_file:={CASE}", "-p", "report_period:=3600.0")
+    procs.python("pulley", "-m", "rcdpr_planner.sim_pulley_driver", "--ros-args",
+                 "-p", f"robot_file:={CASE}")
+    for name in ("winch", "pulley"):
+        procs.wait_for_log(name, f"sim_{name}_driver ready", timeout=60)
+    assert "winch stats:" not in procs.log("winch")
+    for name in ("winch", "pulley"):
+        t0 = time.monotonic()
+        assert procs.stop(name, signal.SIGINT, timeout=30.0) == 0, procs.log(name)
+        took = time.monotonic() - t0
+        assert took < 2.0, (name, took)
+        print(f"\nsim {name} driver stopped {took:.2f} s after SIGINT")
+    assert _stats(procs.log("winch"))["checked"] == 0
