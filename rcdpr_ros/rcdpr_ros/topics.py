@@ -14,8 +14,10 @@
 
 """Names and QoS of the topics, services and actions of the cell (docs/executor.md, docs/ros.md).
 
-Relative names (they resolve in the node's namespace). The executor, the simulated drivers,
-the cell controller and the tests use these, so a name or a QoS is written once.
+Relative names (they resolve in the node's namespace). Every node, the simulated drivers and the
+cell controller use these, so a name or a QoS is written once (tests/test_architecture.py finds
+any other); the bag's topic names and recorded QoS (rcdpr.execution.bag, no ROS import) are
+checked against them (tests/ros/test_topics.py).
 """
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
