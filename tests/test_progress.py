@@ -222,12 +222,14 @@ def test_estimate_matches_a_run_of_the_same_map_under_a_fake_clock(small, monkey
     assert f"{est.poses:,} poses" in str(est) and "measured on" in str(est)
 
 
-def test_the_time_sample_rows_are_map_rows_evaluated_once(small, monkeypatch, tmp_path):
-    """Each pose 'takes' 2 ms on a fake clock, so the 0.15 s sample is a few of the 24 rows:
-    every map row is evaluated once in the map's own context (the sample's rows are chunks of
-    the map, not computed again), besides them only the warm-up and the pilot are evaluated
-    (at most the warm-up's batch and one configuration more), and the map equals the one
-    without a sample bit for bit, with a store too."""
+@pytest.mark.parametrize("cost", [2e-3, 0.1])
+def test_the_time_sample_rows_are_map_rows_evaluated_once(small, monkeypatch, tmp_path, cost):
+    """Each pose 'takes' ``cost`` on a fake clock. At 2 ms the 0.15 s sample is a few of the 24
+    rows: every map row is evaluated once in the map's own context (the sample's rows are
+    chunks of the map, not computed again), besides them only the warm-up and the pilot are
+    evaluated (at most the warm-up's batch and one configuration more), and the map equals the
+    one without a sample bit for bit, with a store too. At 0.1 s a row is too long for the
+    sample, which then runs at a few points apart from the map (its rows: none)."""
     from test_feasibility import assert_maps_equal
 
     from rcdpr.mapping.store import MapStore
@@ -244,7 +246,7 @@ def test_the_time_sample_rows_are_map_rows_evaluated_once(small, monkeypatch, tm
         return maps[-1][0]
 
     def counting(ctx, s, e):
-        clock.t += 2e-3 * (e - s) * ctx.n_points
+        clock.t += cost * (e - s) * ctx.n_points
         if ctx is maps[-1][0]:
             maps[-1][1][s:e] += 1
         else:
@@ -264,10 +266,13 @@ def test_the_time_sample_rows_are_map_rows_evaluated_once(small, monkeypatch, tm
         fm = compute_map(p, path, workers=1, store=store, progress=seen.append)
         assert np.all(maps[-1][1] == 1)
         sampled = sum(e - s for s, e in samples[-1].ranges)
-        assert 0 < sampled < 24 and samples[-1].poses == sampled * n_p
+        if cost < 0.05:
+            assert 0 < sampled < 24 and samples[-1].poses == sampled * n_p
+            assert sum(other) <= 2 + 2 + 24 * n_p + n_p         # warm-up and pilot
+        else:
+            assert sampled == 0 and samples[-1].poses > 0
         done = [u.done for u in seen if u.stage == engine.STAGE]
         assert done[0] == sampled and done[-1] == 24 and len(done) > 1  # the sample counts done
-        assert sum(other) <= 2 + 2 + 24 * n_p + n_p             # warm-up and pilot
         assert_maps_equal(fm, compute_map(p, path, workers=1, estimate=False))
     assert compute_map(p, path, store=store).meta["cache_hit"]
 

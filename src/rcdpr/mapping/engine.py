@@ -455,6 +455,11 @@ SAMPLE_POINTS = 64
 #: sample 0.7-1.05 s of a 15.9 s map; the 12-cable cell 77-85 us/pose estimated, 45 us/pose
 #: computed).
 SAMPLE_SECONDS = 0.15
+#: Longest the first round of map rows of the timing sample may take by the pilot's measure
+#: [s]; longer rows are sampled at :data:`SAMPLE_POINTS` points (ASSUMPTION: 1 s, the delay
+#: of an admission verdict on a map that long; the pilot's chunks of one configuration are
+#: dominated by fixed costs and overstate a row's time up to ~10x).
+SAMPLE_ROW_SECONDS = 1.0
 #: Most blocks of consecutive map rows the timing sample spreads over the configurations
 #: (ASSUMPTION: 8, chosen between spreading the sample over the configuration order, whose
 #: neighbours share exit points and culling, and the map's chunks: each block splits the rest
@@ -503,7 +508,7 @@ def measure_pose_cost(ctx: MapContext, workers: int = 1, todo=None, *, seed: int
     2. a pilot round, ``workers`` random configurations at :data:`SAMPLE_POINTS` evenly spread
        path points, starts the thread pools (not timed unless it is the only round) and tells
        how long a map row takes;
-    3. the sample. When ``workers`` map rows take at most ``target_seconds``: up to
+    3. the sample. When ``workers`` map rows take at most :data:`SAMPLE_ROW_SECONDS`: up to
        :data:`SAMPLE_BLOCKS` blocks of consecutive configurations at every path point, each
        starting at a stratified random row of ``todo`` (the configuration ranges still to
        compute, default all) and grown within its range by rounds. These are rows of the map
@@ -527,7 +532,7 @@ def measure_pose_cost(ctx: MapContext, workers: int = 1, todo=None, *, seed: int
     configs = np.sort(rng.choice(n_c, size=k, replace=False))
     pilot = _timed_round(_subset(ctx, configs, points), _split(k, workers), workers, clock)
     row_seconds = pilot / (k * points.size) * n_p
-    if workers * row_seconds <= target_seconds:
+    if workers * row_seconds <= SAMPLE_ROW_SECONDS:
         n_blocks = min(SAMPLE_BLOCKS, max(workers, int(target_seconds / max(row_seconds, 1e-12))))
         return _sample_rows(ctx, _sample_blocks(gaps, n_blocks, rng), workers, target_seconds,
                             clock)
