@@ -10,6 +10,10 @@ Measures, each in a fresh subprocess (so that peak RSS is the computing process'
 * two user robots of examples/cells/ (not the paper's): the 12-cable cell (540 x 245, an STL
   machine and a cabinet) and the 16-cable ring robot (16 x 200), culled mode as the CLI, cold,
   fresh process each, with their wall and CPU time as a ratio to the outer map's of this run;
+* the time estimate's sample (:func:`rcdpr.mapping.engine.measure_pose_cost`) reused as map
+  rows, as the engine does, against the same sample thrown away (its rows computed again by
+  the chunks), on the outer case and the 12-cable cell: :data:`SAMPLE_ROUNDS` interleaved
+  rounds, cold, fresh process each;
 
 and, in this process, on the same 200 sampled (configuration, point) poses:
 
@@ -20,8 +24,9 @@ and, in this process, on the same 200 sampled (configuration, point) poses:
 * pycapacity's ``hyper_plane_shift_method`` plus the margin over the vertices (capacity
   margin only).
 
-Prints markdown tables. ``PYTHONPATH=src python bench/bench_map.py [--quick]``
-(``--quick`` subsamples the path 10x for a smoke run).
+Prints markdown tables. ``PYTHONPATH=src python bench/bench_map.py [--quick] [--sample-only]``
+(``--quick`` subsamples the path 10x for a smoke run; ``--sample-only``: only the sample
+comparison).
 """
 
 from __future__ import annotations
@@ -47,15 +52,31 @@ SRC = os.path.join(ROOT, "src")
 USER_CELLS = (("12-cable cell (examples/cells/cell12)", "examples/cells/cell12/cell12.yaml", 1.0),
               ("16-cable ring (examples/cells/ring16)", "examples/cells/ring16/ring16.yaml", 0.5))
 
+#: Rounds of the sample comparison (each: reused and thrown away, in alternating order).
+SAMPLE_ROUNDS = 3
 
-def _child(mode, cache, step, problem="tubular-outer"):
-    """Runs in a subprocess: compute (or load) the map, print one JSON line."""
+
+def _child(mode, cache, step, problem="tubular-outer", sample="reuse"):
+    """Runs in a subprocess: compute (or load) the map, print one JSON line.
+
+    ``sample="discard"``: the time sample's rows are thrown away (computed again as chunks).
+    """
+    import dataclasses
     import resource
 
     from rcdpr.mapping import engine
     from rcdpr.mapping.key import MapSettings
     from rcdpr.mapping.store import MapStore
     from rcdpr.model import load_problem
+
+    measure, sampled = engine.measure_pose_cost, []
+
+    def measuring(*args, **kwargs):
+        got = measure(*args, **kwargs)
+        sampled.append(sum(e - s for s, e in got.ranges))
+        return got if sample == "reuse" else dataclasses.replace(got, rows=[])
+
+    engine.measure_pose_cost = measuring
 
     p = load_problem(problem)
     path = p.discretized_path()
@@ -75,16 +96,58 @@ def _child(mode, cache, step, problem="tubular-outer"):
     print(json.dumps({"wall": wall, "rss": rss, "cpu": cpu, "load": load, "cache_hit": fm.meta["cache_hit"],
                       "shape": list(fm.feasible.shape), "feasible": float(fm.feasible.mean()),
                       "chunk_size": fm.meta.get("chunk_size"), "workers": fm.meta.get("workers"),
-                      "prepare": fm.meta.get("prepare_seconds"), "key": fm.key}))
+                      "prepare": fm.meta.get("prepare_seconds"), "key": fm.key,
+                      "estimated": fm.meta.get("estimated_seconds"),
+                      "sampled_rows": sum(sampled), "chunks": fm.meta.get("chunks_computed")}))
 
 
-def run_child(mode, cache, step, problem="tubular-outer"):
+def run_child(mode, cache, step, problem="tubular-outer", sample="reuse"):
     env = dict(os.environ)
     env["PYTHONPATH"] = SRC + os.pathsep + env.get("PYTHONPATH", "")
     env.setdefault("RCDPR_TIME_LIMIT", "0")  # a benchmark measures; admission is not under test
     out = subprocess.run([sys.executable, __file__, "--child", mode, "--cache", cache, "--step", str(step),
-                          "--problem", problem], env=env, capture_output=True, text=True, check=True)
+                          "--problem", problem, "--sample", sample], env=env, capture_output=True,
+                         text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def sample_comparison(tmp, step):
+    """Markdown: map wall time with the time sample's rows reused vs thrown away."""
+    cases = (("bundled outer case", "tubular-outer"),
+             ("12-cable cell", os.path.join(ROOT, USER_CELLS[0][1])))
+    load0 = os.getloadavg()
+    runs = {}
+    for r in range(SAMPLE_ROUNDS):
+        for label, problem in cases:
+            for how in (("reuse", "discard") if r % 2 == 0 else ("discard", "reuse")):
+                cache = os.path.join(tmp, f"sample-{how}-{r}-{os.path.basename(problem)}")
+                runs.setdefault((label, how), []).append(
+                    (run_child("culled", cache, step, problem, how), os.getloadavg()[0]))
+    load1 = os.getloadavg()
+    lines = ["## The time estimate's sample: its rows reused as map rows vs thrown away\n",
+             f"Culled mode, cold (empty store), fresh process each, {SAMPLE_ROUNDS} rounds, the two "
+             "ways alternating; load average {:.2f} / {:.2f} / {:.2f} before, {:.2f} / {:.2f} / "
+             "{:.2f} after (shared machine).\n".format(*load0, *load1),
+             "| map | sample rows | round | wall [s] | CPU [s] | load at end | rows sampled | "
+             "chunks | estimate [s] |",
+             "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for (label, how), got in runs.items():
+        for r, (u, load) in enumerate(got, 1):
+            lines.append(f"| {label} ({u['shape'][0]} x {u['shape'][1]}) | {how} | {r} | "
+                         f"{u['wall']:.2f} | {u['cpu']:.2f} | {load:.1f} | {u['sampled_rows']} | "
+                         f"{u['chunks']} | {u['estimated']:.1f} |")
+    lines.append("")
+    for label, _ in cases:
+        reuse = np.median([u["wall"] for u, _ in runs[(label, "reuse")]])
+        discard = np.median([u["wall"] for u, _ in runs[(label, "discard")]])
+        cpu_r = np.median([u["cpu"] for u, _ in runs[(label, "reuse")]])
+        cpu_d = np.median([u["cpu"] for u, _ in runs[(label, "discard")]])
+        lines.append(f"- {label}: median wall {reuse:.2f} s reused vs {discard:.2f} s thrown away "
+                     f"(**{discard - reuse:+.2f} s** saved), CPU {cpu_r:.2f} vs {cpu_d:.2f} s.")
+    lines.append("\nThrown away: the same sample, its rows then computed again by the chunks "
+                 "(what a sample apart from the map costs). That the maps are equal bit for bit "
+                 "is a test (tests/test_progress.py).\n")
+    return "\n".join(lines)
 
 
 def reference_pose(problem, j, t, R):
@@ -158,9 +221,16 @@ def main():
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--samples", type=int, default=200)
     ap.add_argument("--problem", default="tubular-outer")
+    ap.add_argument("--sample", default="reuse", choices=("reuse", "discard"))
+    ap.add_argument("--sample-only", action="store_true",
+                    help="only the comparison of the time sample reused / thrown away")
     a = ap.parse_args()
     if a.child:
-        return _child(a.child, a.cache, a.step, a.problem)
+        return _child(a.child, a.cache, a.step, a.problem, a.sample)
+    if a.sample_only:
+        with tempfile.TemporaryDirectory(prefix="rcdpr-bench-") as tmp:
+            print(sample_comparison(tmp, 10 if a.quick else 1))
+        return
 
     sys.path.insert(0, SRC)
     from rcdpr.mapping import engine
@@ -179,6 +249,7 @@ def main():
         for label, rel, target in USER_CELLS:
             cache = os.path.join(tmp, os.path.basename(rel))
             users.append((label, target, run_child("culled", cache, step, os.path.join(ROOT, rel))))
+        samples = sample_comparison(tmp, step)
         # the map itself, for the comparison on sampled poses
         from rcdpr.mapping.key import MapSettings
         from rcdpr.mapping.store import MapStore
@@ -248,6 +319,7 @@ def main():
               f"{100 * u['feasible']:.2f} % |")
     print("\nCPU = user + system time of the whole map process (imports and numba cache loading "
           "included), less sensitive than the wall time to other jobs on a shared machine.\n")
+    print(samples)
     print(f"## Per pose, {ns} sampled (configuration, point) poses\n")
     print("| method | time per pose [µs] | map speed-up | agreement with the map |")
     print("| --- | ---: | ---: | --- |")
