@@ -215,6 +215,6 @@ def test_step_changes_agree_with_mu1_at_rounding_boundaries(dx):
 
     cfg = _Configs([[dx, 0.0, 0.0], [0.0, 0.0, 0.0]])
     steps = make_steps(np.array([0, 0, 1, 1]), cfg)
-    moved = [ch["cable"] for ch in steps[1]["changes"]]
+    moved = [ch.cable for ch in steps[1].changes]
     assert len(moved) == int(C.exit_point_changes(cfg.e[0], cfg.e[1]))
     assert moved == np.flatnonzero(C.moved_cables(cfg.e[0], cfg.e[1])).tolist()

@@ -8,6 +8,7 @@ import pytest
 import yaml
 
 from rcdpr.planning import costs as C
+from rcdpr.planning.steps import ExitPointChange
 from rcdpr.cli import main
 from rcdpr.errors import PlanningError, ProblemError
 from rcdpr.mapping.fmap import FeasibilityMap
@@ -106,8 +107,8 @@ def check_plan(p, fm, cs, h1=2):
     ep = cs.exit_points(np.arange(fm.n_configs))
     moved = sum(int((np.abs(ep[a[i]] - ep[a[i - 1]]) > 0).any(axis=1).sum()) for i in sw)
     assert p.costs["mu1"] == moved                        # mu1 = exit points that really move
-    assert sum(len(s["changes"]) for s in p.steps) == moved
-    assert [(s["first"], s["last"]) for s in p.steps] == [
+    assert sum(len(s.changes) for s in p.steps) == moved
+    assert [(s.first, s.last) for s in p.steps] == [
         (s, e) for _, s, e in C.segments(a)]
 
 
@@ -247,10 +248,10 @@ def test_fig7_example_plan():
     cs = StubConfigurations(ep)
     fm = FeasibilityMap.from_feasible(FIG7)
     p = plan(fm, cs, PlanSettings("mu1", "paper", h1=3, h2=0.4))
-    assert [s["config"] for s in p.steps] == [1, 2]
-    assert p.costs["mu1"] == 1 and p.steps[1]["changes"] == [
-        {"cable": 0, "from": [0.0, 0.0, 0.0], "to": [1.0, 0.0, 0.0]}]
-    assert p.graph["n_nodes"] == 6 and p.steps[0]["parameters"] == {"v1": 1.0, "v2": -1.0}
+    assert [s.config for s in p.steps] == [1, 2]
+    assert p.costs["mu1"] == 1 and p.steps[1].changes == (
+        ExitPointChange(0, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0)),)
+    assert p.graph["n_nodes"] == 6 and p.steps[0].parameters == {"v1": 1.0, "v2": -1.0}
 
 
 def test_plan_takes_exit_points_alone_and_records_its_settings():
@@ -261,8 +262,8 @@ def test_plan_takes_exit_points_alone_and_records_its_settings():
         b = plan(fm, cs.exit_points(), s)                    # (n_C, m, 3) array
         np.testing.assert_array_equal(a.assignment, b.assignment)
         assert a.costs == b.costs and a.settings is s and b.settings is s
-        assert [st["changes"] for st in a.steps] == [st["changes"] for st in b.steps]
-        assert b.steps[0]["parameters"] == {} and a.steps[0]["parameters"]
+        assert [st.changes for st in a.steps] == [st.changes for st in b.steps]
+        assert b.steps[0].parameters == {} and a.steps[0].parameters
         assert (a.planner, a.objective, a.budget) == (s.planner, s.objective, s.budget)
 
 

@@ -330,7 +330,7 @@ def test_serve_builds_a_problem_once_per_digest_and_answers_by_map_id():
     assert len(builds) == 1 and fetch.calls == 1
     assert not a.map_from_cache and b.map_from_cache and a.plan is b.plan
     assert a.known.path.n_points == path.n_points
-    assert [st["config"] for st in a.plan.steps] == [5]
+    assert [st.config for st in a.plan.steps] == [5]
     c = service.serve(s, map_id=a.known.key)
     assert c.plan is a.plan and c.known is a.known
 

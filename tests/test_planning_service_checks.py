@@ -65,12 +65,13 @@ def test_every_plan_is_checked_once_and_carries_the_check(clean, counted):
     assert check.calls == 1
     s = out[0]
     assert s.check is not None and s.check.ok and all(o.plan is s.plan for o in out)
-    assert s.plan.meta["verification"]["ok"] is True
+    assert s.plan.check is s.check and s.plan.to_dict()["meta"]["verification"]["ok"] is True
     assert len(s.check.sequences) == len(s.plan.steps) - 1
-    for st in s.plan.steps[1:]:
-        assert st["sequence"]["order"] == [c["cable"] for c in st["changes"]]
+    for k, st in enumerate(s.plan.steps[1:], 1):
+        assert list(s.check.sequence_of(k).order) == [c.cable for c in st.changes]
     plain = serve(PlanningService(lambda *a: fmap), known, fmap)
-    assert plain.check is None and "verification" not in plain.plan.meta
+    assert plain.check is None and plain.plan.check is None
+    assert "verification" not in plain.plan.to_dict()["meta"]
 
 
 def test_violated_plan_is_refused_unless_allowed(clean):
@@ -89,5 +90,5 @@ def test_violated_plan_is_refused_unless_allowed(clean):
     with pytest.raises(PlanViolationError, match=f"interval {i} "):
         serve(service, known, fmap)
     s = serve(service, known, fmap, allow_violations=True)
-    assert not s.check.ok and s.plan.meta["verification"]["ok"] is False
+    assert not s.check.ok and s.plan.check.verification.ok is False
     np.testing.assert_array_equal(s.plan.assignment, plan0.assignment)

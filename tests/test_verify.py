@@ -144,16 +144,17 @@ def test_handover_interval_uses_both_configurations(outer, full_path):
     d = c.to_dict()
     json.dumps(d, allow_nan=False)                                # strict JSON (inf -> None)
     assert d["reconfigurations"][0]["step"] == 1 and d["reconfigurations"][0]["point"] == 3
-    from rcdpr.planning import make_steps
+    from rcdpr.planning import Plan, make_steps
 
     assignment = np.repeat([C957, 65], 3)
-    p = {"steps": make_steps(assignment, outer.configurations())}
-    assert [x["cable"] for x in p["steps"][1]["changes"]] == sorted(c.sequences[0].order)
+    p = Plan("exact", "mu1", assignment, make_steps(assignment, outer.configurations()), {}, 0.0)
+    assert [x.cable for x in p.steps[1].changes] == sorted(c.sequences[0].order)
     c.annotate(p)
-    assert p["steps"][1]["sequence"]["order"] == list(c.sequences[0].order)
-    assert [x["cable"] for x in p["steps"][1]["changes"]] == list(c.sequences[0].order)
-    assert p["meta"]["verification"]["n_samples"] == c.verification.n_samples
-    assert p["meta"]["verification"]["ok"] == c.ok
+    d = p.to_dict()
+    assert d["steps"][1]["sequence"]["order"] == list(c.sequences[0].order)
+    assert [x.cable for x in p.steps[1].changes] == list(c.sequences[0].order)
+    assert d["meta"]["verification"]["n_samples"] == c.verification.n_samples
+    assert d["meta"]["verification"]["ok"] == c.ok
 
 
 def test_one_point_path(outer, full_path):

@@ -28,7 +28,7 @@ Public helpers (the executor imports them too):
   (the ``error_msg`` is :func:`rcdpr_ros.errors.error_message_of`).
 
 Conventions: every index is 0-based, in the core, in plan files and in messages alike: cables
-(``Plan.steps[k]["changes"][c]["cable"]``, ``ExitPoint.cable``, ``ExitPointChange.cable``; the
+(``Plan.steps[k].changes[c].cable``, ``ExitPoint.cable``, ``ExitPointChange.cable``; the
 paper's cable i is i - 1), path points, configurations and steps. Positions in metres, base
 frame.
 
@@ -43,6 +43,8 @@ from rcdpr.errors import (DeadlineExceeded, MapStoreError, PlanningError, Proble
                           UnknownCaseError)
 from rcdpr.io.problem_request import FileNotAllowedError
 from rcdpr.planning import Plan
+from rcdpr.planning.plan_check import PlanCheck, ReconfigurationSequence
+from rcdpr.planning.steps import ExitPointChange as RcdprExitPointChange, PlanStep
 from rcdpr.planning.costs import costs_from_reported, REPORTED_COSTS, reported_costs
 from rcdpr.app.planning import MapFetchError, MapTimeout, MapUnavailable, UnknownMapError
 from rcdpr.planning.settings import DEFAULTS, PlanSettings, SettingsError
@@ -186,17 +188,17 @@ def plan_to_msg(plan, configurations, positions, rotations=None, *, task_id='', 
     msg.header.frame_id = frame_id
     if stamp is not None:
         msg.header.stamp = stamp
-    for step in plan.steps:
-        s = ReconfigurationStep(first_point=int(step['first']), last_point=int(step['last']),
-                                configuration=configuration_to_msg(configurations,
-                                                                   step['config']))
-        for ch in step.get('changes') or ():
-            s.changes.append(ExitPointChange(cable=int(ch['cable']),
-                                             from_position=point_to_msg(ch['from']),
-                                             to_position=point_to_msg(ch['to'])))
-        _sequence_to_msg(step.get('sequence'), s)
+    check = plan.check
+    for k, step in enumerate(plan.steps):
+        s = ReconfigurationStep(first_point=step.first, last_point=step.last,
+                                configuration=configuration_to_msg(configurations, step.config))
+        for ch in step.changes or ():
+            s.changes.append(ExitPointChange(cable=ch.cable,
+                                             from_position=point_to_msg(ch.from_position),
+                                             to_position=point_to_msg(ch.to_position)))
+        _sequence_to_msg(None if check is None else check.sequence_of(k), s)
         msg.steps.append(s)
-    _verification_to_msg(plan.meta, msg)
+    _verification_to_msg(check, msg)
     for name in SELECTION_FIELDS:
         setattr(msg, name, int((plan.selection or {}).get(name, 0)))
     msg.path_poses = poses_to_msgs(positions, rotations)
@@ -253,40 +255,41 @@ def settings_from_request(request):
                         budget_kind=request.budget_kind or DEFAULTS.budget_kind)
 
 
-def _num(x, none=float('nan')):
-    return none if x is None else float(x)
+def _finite(x, none):
+    """``x`` if it is finite, else ``none`` (a plan file writes non-finite values as null)."""
+    return float(x) if math.isfinite(x) else none
 
 
 def _sequence_to_msg(seq, step_msg):
-    """Reconfiguration sequence of a plan step (``PlanCheck.annotate``) into its message.
+    """Reconfiguration sequence of a plan step (``plan.check``) into its message.
 
     The step's ``changes`` are already in the moving order.
     """
-    if not seq:
+    if seq is None:
         return
-    step_msg.sequence_margins = [_num(x) for x in seq['margins']]
-    step_msg.sequence_min_margin = _num(seq['min_margin'], float('inf'))
-    step_msg.sequence_wrench = str(seq['wrench'])
-    step_msg.platform_must_be_supported = bool(seq['supported'])
+    step_msg.sequence_margins = [_finite(x, float('nan')) for x in seq.margins]
+    step_msg.sequence_min_margin = _finite(seq.min_margin, float('inf'))
+    step_msg.sequence_wrench = str(seq.wrench)
+    step_msg.platform_must_be_supported = bool(seq.supported)
 
 
-def _verification_to_msg(meta, msg):
-    """Verification between the path points (``plan.meta['verification']``) into the plan."""
-    v = (meta or {}).get('verification')
-    if not v:
+def _verification_to_msg(check, msg):
+    """Verification between the path points (``plan.check.verification``) into the plan."""
+    v = None if check is None else check.verification
+    if v is None:
         return
-    at = v['worst_margin_at']
-    msg.verify_refine = int(v['refine'])
-    msg.verify_worst_margin = _num(v['worst_margin'], -float('inf'))
-    msg.verify_worst_interval = int(at['interval'])
-    msg.verify_worst_fraction = float(at['fraction'])
-    msg.violations = [f"{x['constraint']}: {x['n_samples']} samples from interval "
-                      f"{x['first']['interval']} at {x['first']['fraction']:.2f} to interval "
-                      f"{x['last']['interval']} at {x['last']['fraction']:.2f}, worst "
-                      f"{_num(x['value'])} at interval {x['worst']['interval']} at "
-                      f"{x['worst']['fraction']:.2f} (C{x['worst']['config']})"
-                      for x in v['violations']]
-    msg.n_supported = int(meta.get('n_supported_reconfigurations', 0))
+    at = v.worst_margin_at
+    msg.verify_refine = int(v.refine)
+    msg.verify_worst_margin = _finite(v.worst_margin, -float('inf'))
+    msg.verify_worst_interval = int(at.interval)
+    msg.verify_worst_fraction = float(at.fraction)
+    msg.violations = [f"{x.constraint}: {x.n_samples} samples from interval "
+                      f"{x.first.interval} at {x.first.fraction:.2f} to interval "
+                      f"{x.last.interval} at {x.last.fraction:.2f}, worst "
+                      f"{_finite(x.value, float('nan'))} at interval {x.worst.interval} at "
+                      f"{x.worst.fraction:.2f} (C{x.worst.config})"
+                      for x in v.violations]
+    msg.n_supported = int(check.n_supported)
 
 
 # ----------------------------------------------------------------------------- errors
@@ -329,32 +332,40 @@ def error_code_of(exc, response=PlanReconfiguration.Response):
 def plan_from_msg(msg):
     """:class:`rcdpr.planning.Plan` of a ``ReconfigurationPlan`` message.
 
-    Steps get ``first``, ``last``, ``config``, ``parameters``, ``changes`` (0-based cables,
-    ``from``/``to`` lists [m]) and ``exit_points`` ((m, 3) list [m]). ``meta`` holds
-    ``task_id``, ``map_id``, ``frame_id``, ``positions`` (n_P, 3) [m] and ``quaternions``
-    (n_P, 4).
+    Steps (:class:`rcdpr.planning.steps.PlanStep`) get ``first``, ``last``, ``config``,
+    ``parameters``, ``changes`` (0-based cables, positions [m]) and ``exit_points`` ((m, 3)
+    [m]); the reconfiguration sequences the message carries go into ``plan.check`` (without a
+    verification: the message has only its summary). ``meta`` holds ``task_id``, ``map_id``,
+    ``robot_id``, ``frame_id``, ``positions`` (n_P, 3) [m], ``quaternions`` (n_P, 4), ``h1``
+    and ``h2``.
     """
-    steps = []
+    steps, seqs = [], []
     for s in msg.steps:
         index, params, ep = configuration_from_msg(s.configuration)
-        steps.append({
-            'first': int(s.first_point), 'last': int(s.last_point), 'config': index,
-            'parameters': params, 'exit_points': ep.tolist(),
-            'changes': [{'cable': int(c.cable),
-                         'from': point_from_msg(c.from_position).tolist(),
-                         'to': point_from_msg(c.to_position).tolist()} for c in s.changes]})
-        if s.sequence_wrench:                    # the reconfiguration sequence
-            steps[-1]['sequence'] = {
-                'order': [int(c.cable) for c in s.changes],
-                'margins': [float(x) for x in s.sequence_margins],
-                'min_margin': float(s.sequence_min_margin), 'wrench': s.sequence_wrench,
-                'supported': bool(s.platform_must_be_supported)}
+        steps.append(PlanStep(
+            first=int(s.first_point), last=int(s.last_point), config=index, parameters=params,
+            changes=tuple(RcdprExitPointChange(int(c.cable),
+                                               tuple(point_from_msg(c.from_position).tolist()),
+                                               tuple(point_from_msg(c.to_position).tolist()))
+                          for c in s.changes),
+            exit_points=tuple(tuple(a) for a in ep.tolist())))
+        seqs.append(ReconfigurationSequence(      # the fields the message has, else None
+            order=tuple(int(c.cable) for c in s.changes),
+            margins=tuple(float(x) for x in s.sequence_margins),
+            min_margin=float(s.sequence_min_margin), wrench=s.sequence_wrench,
+            supported=bool(s.platform_must_be_supported), task_min_margin=None, search=None)
+            if s.sequence_wrench else None)
+    seqs = seqs[1:]
+    while seqs and seqs[-1] is None:
+        seqs.pop()
+    check = PlanCheck(None, tuple(seqs), tuple(st.first for st in steps[1:1 + len(seqs)])) \
+        if seqs else None
     positions, quats = poses_from_msgs(msg.path_poses)
     costs = costs_from_reported({name: getattr(msg, name) for name in REPORTED_NAMES})
     costs['n_reconfigurations'] = int(msg.n_reconfigurations)
     return Plan(planner=msg.planner, objective=msg.objective,
-                assignment=np.asarray(msg.point_configuration, dtype=np.int64), steps=steps,
-                costs=costs, objective_value=float(msg.objective_value),
+                assignment=np.asarray(msg.point_configuration, dtype=np.int64),
+                steps=tuple(steps), costs=costs, objective_value=float(msg.objective_value),
                 budget=None if msg.budget < 0 else int(msg.budget),
                 budget_kind=msg.budget_kind or None,
                 selection={name: int(getattr(msg, name)) for name in SELECTION_FIELDS}
@@ -362,4 +373,5 @@ def plan_from_msg(msg):
                 meta={'task_id': msg.task_id, 'map_id': msg.map_id, 'robot_id': msg.robot_id,
                       'frame_id': msg.header.frame_id, 'positions': positions,
                       'quaternions': quats, 'h1': int(msg.h1),
-                      'h2': float(msg.h2) if math.isfinite(msg.h2) else None})
+                      'h2': float(msg.h2) if math.isfinite(msg.h2) else None},
+                check=check)

@@ -72,8 +72,8 @@ def assert_same_plan(msg, core, fmap_key, path, case_name="tubular-inner"):
     assert msg.map_id == fmap_key
     assert list(msg.point_configuration) == [int(a) for a in core.assignment]
     assert [(s.first_point, s.last_point, s.configuration.index) for s in msg.steps] == \
-        [(s["first"], s["last"], s["config"]) for s in core.steps]
-    assert [len(s.changes) for s in msg.steps] == [len(s["changes"]) for s in core.steps]
+        [(s.first, s.last, s.config) for s in core.steps]
+    assert [len(s.changes) for s in msg.steps] == [len(s.changes) for s in core.steps]
     for name, b in reported_costs(core.costs).items():        # the message's names and units
         if name.startswith("mu"):
             a = getattr(msg, name)
@@ -323,7 +323,7 @@ def test_twenty_concurrent_clients(procs, client, tmp_path, feas_cache):
     assert all(a[0] == E.NONE for a in answers), [a for a in answers if a[0] != E.NONE][:3]
     fmap, expected = core_plan(problem, feas_cache, **args)
     want = {"assignment": [int(a) for a in expected.assignment],
-            "steps": [[s["first"], s["last"], s["config"], len(s["changes"])]
+            "steps": [[s.first, s.last, s.config, len(s.changes)]
                       for s in expected.steps],
             "costs": [float(reported_costs(expected.costs)[name]) for name, *_ in REPORTED_COSTS],
             "n_poses": 500}
@@ -574,10 +574,10 @@ def test_conversions_round_trip_plans_configurations_poses(feas_cache):
     assert back.planner == core.planner and back.objective == core.objective
     np.testing.assert_array_equal(back.assignment, core.assignment)
     for a, b in zip(back.steps, core.steps):
-        assert (a["first"], a["last"], a["config"]) == (b["first"], b["last"], b["config"])
-        assert a["changes"] == b["changes"] and a["parameters"] == b["parameters"]
-        np.testing.assert_array_equal(a["exit_points"],
-                                      problem.configurations().exit_points([b["config"]])[0])
+        assert (a.first, a.last, a.config) == (b.first, b.last, b.config)
+        assert a.changes == b.changes and a.parameters == b.parameters
+        np.testing.assert_array_equal(a.exit_points,
+                                      problem.configurations().exit_points([b.config])[0])
     back_costs = conv.plan_from_msg(msg).costs
     for k in ("mu1", "mu2", "mu3", "mu4", "mu5", "mu5_paper"):       # back in SI (mu3 [m])
         assert back_costs[k] == pytest.approx(core.costs[k], rel=1e-15) or np.isnan(core.costs[k])
@@ -587,7 +587,7 @@ def test_conversions_round_trip_plans_configurations_poses(feas_cache):
     assert msg.h1 == 5 and msg.h2 == 0.05 and msg.budget == -1 and back.meta["task_id"] == "x"
     # 0-based cables in messages, as in the core and the plan files
     assert [c.cable for c in msg.steps[1].changes] == \
-        [c["cable"] for c in core.steps[1]["changes"]]
+        [c.cable for c in core.steps[1].changes]
     assert sum(len(s.changes) for s in msg.steps) == core.costs["mu1"]
     assert msg.verify_refine == 0 and not msg.steps[1].sequence_wrench    # not checked
     assert {f: getattr(msg, f) for f in conv.SELECTION_FIELDS} == \
@@ -613,7 +613,7 @@ def test_conversions_round_trip_plans_configurations_poses(feas_cache):
         assert list(s.sequence_margins) == pytest.approx(list(seq.margins))
         assert s.sequence_wrench == seq.wrench
         assert s.platform_must_be_supported == seq.supported
-        assert back.steps[k]["sequence"]["order"] == list(seq.order)
+        assert back.check.sequence_of(k).order == seq.order
     # configuration helpers
     cfg = conv.configuration_to_msg(problem.configurations(), 123)
     idx, params, ep = conv.configuration_from_msg(cfg)

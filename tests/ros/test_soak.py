@@ -104,7 +104,7 @@ class RssSampler:
 def _core_digest(plan, n_points):
     """What :func:`clientlib.plan_digest` takes from a plan message, from a core Plan."""
     return {"assignment": [int(a) for a in plan.assignment],
-            "steps": [[s["first"], s["last"], s["config"], len(s["changes"])]
+            "steps": [[s.first, s.last, s.config, len(s.changes)]
                       for s in plan.steps],
             "costs": [float(reported_costs(plan.costs)[name]) for name, *_ in REPORTED_COSTS],
             "n_poses": n_points}

@@ -77,9 +77,9 @@ class FetchRetry(RcdprError):
 
 def check_and_annotate(problem, plan, path=None, refine=None, map_settings=None,
                        should_cancel=None, progress=None):
-    """:func:`rcdpr.execution.check.check_plan` of ``plan``, written into it
-    (``PlanCheck.annotate``: the plan carries its sequences and verification); returns the
-    check. What ``rcdpr plan`` and :class:`PlanningService` both do with a new plan.
+    """:func:`rcdpr.execution.check.check_plan` of ``plan``, recorded in it
+    (``PlanCheck.annotate``: ``plan.check``, the steps' changes in the sequences' order);
+    returns the check. What ``rcdpr plan`` and :class:`PlanningService` both do with a new plan.
     """
     from rcdpr.execution.check import check_plan
     from rcdpr.planning.verify import DEFAULT_REFINE

@@ -63,11 +63,11 @@ def format_plan(plan) -> str:
     lines.append(f"{'step':>4} {'points':>17} {'config':>7}  changes  parameters"
                  "   (0-based indices, as in the plan JSON)")
     for n, st in enumerate(plan.steps):
-        ch = "-" if st["changes"] is None else str(len(st["changes"]))
-        par = "" if not st["parameters"] else ", ".join(f"{k}={v:g}"
-                                                        for k, v in st["parameters"].items())
-        lines.append(f"{n:>4} {st['first']:>8}-{st['last']:<8} "
-                     f"C{st['config']:<6} {ch:>7}  {par}")
+        ch = "-" if st.changes is None else str(len(st.changes))
+        par = "" if not st.parameters else ", ".join(f"{k}={v:g}"
+                                                     for k, v in st.parameters.items())
+        lines.append(f"{n:>4} {st.first:>8}-{st.last:<8} "
+                     f"C{st.config:<6} {ch:>7}  {par}")
     from rcdpr.planning.costs import REPORTED_COSTS, reported_costs
 
     c = reported_costs(plan.costs)

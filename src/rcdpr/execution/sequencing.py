@@ -80,7 +80,6 @@ slack pay-out (:mod:`rcdpr.execution.pulley_move`); the platform does not move.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
@@ -88,6 +87,7 @@ from numpy.typing import ArrayLike
 
 from rcdpr.constraints import statics, wrench
 from rcdpr.planning.costs import moved_cables
+from rcdpr.planning.plan_check import ReconfigurationSequence
 from rcdpr.planning.steps import point_configs, steps_of
 from rcdpr.errors import ProblemError
 from rcdpr.constraints.validation import as_float_array
@@ -110,59 +110,6 @@ DEFAULT_MAX_SECONDS = 10.0
 #: Largest number of moving cables (bitmasks are int64; the cable count itself is bounded by
 #: the wrench kernels).
 MAX_MOVING = 62
-
-
-@dataclass(frozen=True, eq=False)
-class ReconfigurationSequence:
-    """The order in which the exit points of one reconfiguration are moved.
-
-    Attributes
-    ----------
-    order : tuple of int
-        0-based cable indices, moved one at a time; only cables whose exit point changes.
-    margins : tuple of float
-        Capacity margin [N] (eq. 19, normalized units of eq. 21) of each move, for the wrench
-        set of ``wrench``: ``margins[i]`` is the smaller of the slack state (cable
-        ``order[i]`` detached) and the re-tensioned state after it (module docstring).
-    min_margin : float
-        ``min(margins)`` [N]; ``+inf`` if nothing moves.
-    wrench : {"task", "weight", "none"}
-        The largest wrench set held in every intermediate state (``"none"``: not even the
-        weight; then ``margins`` are those for the weight).
-    supported : bool
-        True if no order keeps the platform up: "platform must be supported".
-    lengths_old, lengths_new : ndarray, shape (m,)
-        Cable lengths ``|A - B|`` [m] before and after at the hand-over pose; the winch of
-        cable ``order[i]`` pays out / reels in to ``lengths_new[order[i]]`` during move ``i``.
-    task_min_margin : float
-        Best smallest margin for the task's wrench set [N] (``> 0`` iff ``wrench == "task"``);
-        ``+inf`` if nothing moves.
-    search : str
-        ``"exact"`` (the DP over all subsets) or ``"beam:<width>"`` (:func:`beam_order`).
-    """
-
-    order: tuple
-    margins: tuple
-    min_margin: float
-    wrench: str
-    supported: bool
-    lengths_old: np.ndarray
-    lengths_new: np.ndarray
-    task_min_margin: float = float("inf")
-    search: str = "exact"
-
-    def to_dict(self) -> dict:
-        """JSON-able dictionary (non-finite margins as ``None``)."""
-        def num(x):
-            x = float(x)
-            return x if np.isfinite(x) else None
-
-        return {"order": [int(k) for k in self.order], "margins": [num(x) for x in self.margins],
-                "min_margin": num(self.min_margin), "wrench": self.wrench,
-                "supported": bool(self.supported), "task_min_margin": num(self.task_min_margin),
-                "search": self.search,
-                "lengths_old": [float(x) for x in self.lengths_old],
-                "lengths_new": [float(x) for x in self.lengths_new]}
 
 
 # ------------------------------------------------------------------------------ validation
@@ -498,7 +445,7 @@ def sequence_reconfiguration(problem, pose: ArrayLike, exit_old: ArrayLike, exit
 def handovers(problem, plan, path=None):
     """Hand-over points of a plan: ``(step, point, config_old, config_new)`` per reconfiguration.
 
-    The reconfiguration into step ``n`` happens at its first point ``q = steps[n]["first"]``
+    The reconfiguration into step ``n`` happens at its first point ``q = steps[n].first``
     (both configurations are feasible there, Corollary 2; ``docs/planning.md``, Step IX
     convention): the platform arrives at ``q`` with ``C_old`` and leaves with ``C_new``.
 
@@ -510,7 +457,7 @@ def handovers(problem, plan, path=None):
     config, path = point_configs(problem, plan, path)
     out = []
     for n in range(1, len(steps)):
-        q = int(steps[n]["first"])
+        q = steps[n].first
         out.append((n, q, int(config[q - 1]), int(config[q])))
     return out, path
 

@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike
 
 from rcdpr.constraints import statics, wrench
 from rcdpr.errors import ProblemError
-from rcdpr.planning.steps import step_table
+from rcdpr.planning.steps import step_table, steps_of
 
 
 class CableStates(NamedTuple):
@@ -140,7 +140,7 @@ def plan_trajectory(problem, plan, path=None) -> Trajectory:
         Steps that do not cover the path in order, configuration indices out of range, a
         problem without a path when ``path`` is not given.
     """
-    steps = plan["steps"] if isinstance(plan, dict) else plan.steps
+    steps = steps_of(plan)
     if path is None:
         if problem.path is None:
             raise ProblemError("path", "the problem has no task path; pass `path`")

@@ -18,9 +18,19 @@ from rcdpr.errors import ProblemError
 from rcdpr.mapping.fmap import FeasibilityMap
 from rcdpr.mapping.key import jsonable
 
+
 def plan_dict(plan) -> dict:
-    """JSON-able dictionary of a :class:`rcdpr.planning.Plan`."""
+    """JSON-able dictionary of a :class:`rcdpr.planning.Plan` (:meth:`~rcdpr.planning.Plan.to_dict`)."""
     return jsonable(plan.to_dict())
+
+
+def load_plan(path):
+    """The :class:`rcdpr.planning.Plan` of a plan file (:func:`read_plan`, then
+    :meth:`rcdpr.planning.Plan.from_dict`); errors name the file or the field.
+    """
+    from rcdpr.planning.result import Plan
+
+    return Plan.from_dict(read_plan(path))
 
 
 def write_plan(plan, out_dir, stem: str = "plan") -> dict:

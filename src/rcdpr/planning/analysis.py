@@ -106,7 +106,7 @@ def costs_row(plan, seconds) -> dict:
     return {"mu1": c["mu1"], "mu2": c["mu2"], "mu3_mm": c["mu3"] * 1e3, "mu4": c["mu4"],
             "mu5": c["mu5"], "mu5_paper": c["mu5_paper"], "n_r": c["n_reconfigurations"],
             "n_steps": len(plan.steps), "seconds": seconds, "objective_value": plan.objective_value,
-            "configs": list(dict.fromkeys(int(s["config"]) for s in plan.steps))}
+            "configs": list(dict.fromkeys(s.config for s in plan.steps))}
 
 
 def criterion_value(row, mu) -> float:

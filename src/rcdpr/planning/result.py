@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Optional
 
 import numpy as np
 
 from rcdpr.errors import ProblemError, setting
 from rcdpr.planning import costs as C
+from rcdpr.planning.plan_check import PlanCheck
 from rcdpr.planning.settings import BUDGET_KINDS, PlanSettings
+from rcdpr.planning.steps import ExitPointChange, PlanStep, step_table, steps_of
 
 _NO_HANDOVER = ("no admissible plan: somewhere along the path no two usable configurations are "
                 "feasible at a common point where one could hand over to the next (Corollary 2); "
@@ -27,10 +30,11 @@ class Plan:
         The objective as given (``mu1``, ``lex:mu1,mu2``, ...).
     assignment : ndarray of int, shape (n_points,)
         Global configuration index used at every path point.
-    steps : list of dict
-        Ordered steps: ``first``/``last`` point (inclusive, 0-based), ``config`` (global index),
-        ``parameters`` (design parameters), ``changes`` (list of ``{cable, from, to}`` exit-point
-        moves needed to *enter* the step; empty for the first step).
+    steps : tuple of PlanStep
+        Ordered steps (:class:`rcdpr.planning.steps.PlanStep`): ``first``/``last`` point
+        (inclusive, 0-based), ``config`` (global index), ``parameters`` (design parameters),
+        ``changes`` (:class:`~rcdpr.planning.steps.ExitPointChange` moves needed to *enter*
+        the step; empty for the first step).
     costs : dict
         ``mu1`` .. ``mu5`` of the plan (Table 2; see :func:`rcdpr.planning.costs.plan_costs`),
         ``mu5_paper``, ``n_reconfigurations``, ``n_switches``.
@@ -42,7 +46,12 @@ class Plan:
     selection, graph : dict
         Summaries of Step VII and of the graph (paper planner).
     meta : dict
-        Timings and bounds.
+        Timings and bounds (a plan read back from a message: the message's task, map, robot
+        and frame ids and path poses).
+    check : PlanCheck or None
+        The check of the plan (:class:`rcdpr.planning.plan_check.PlanCheck`: verification
+        between the path points, the sequence of every reconfiguration), recorded by
+        :meth:`PlanCheck.annotate`; None for a plan not checked.
     settings : PlanSettings or None
         The settings :func:`rcdpr.planning.plan` planned with (None from the planners
         called directly); not part of :meth:`to_dict`.
@@ -51,7 +60,7 @@ class Plan:
     planner: str
     objective: str
     assignment: np.ndarray
-    steps: list
+    steps: tuple
     costs: dict
     objective_value: float
     budget: int | None = None
@@ -60,6 +69,7 @@ class Plan:
     selection: dict = field(default_factory=dict)
     graph: dict = field(default_factory=dict)
     meta: dict = field(default_factory=dict)
+    check: Optional[PlanCheck] = None
     settings: PlanSettings | None = None
 
     @property
@@ -67,14 +77,74 @@ class Plan:
         return len(self.assignment)
 
     def to_dict(self) -> dict:
+        """The plan file's dictionary (``plan.json``; :func:`rcdpr.io.plan_io.plan_dict`).
+
+        Each step is :meth:`PlanStep.to_dict` plus, once checked, ``"sequence"``: the
+        :meth:`ReconfigurationSequence.to_dict` of the reconfiguration into it; ``meta`` gets
+        ``"verification"`` (:meth:`Verification.to_dict`) and ``"n_supported_reconfigurations"``.
+        """
+        steps = []
+        for k, st in enumerate(self.steps):
+            d = st.to_dict()
+            seq = None if self.check is None else self.check.sequence_of(k)
+            if seq is not None:
+                d["sequence"] = seq.to_dict()
+            steps.append(d)
+        meta = dict(self.meta)
+        if self.check is not None and self.check.verification is not None:
+            meta["verification"] = self.check.verification.to_dict()
+            meta["n_supported_reconfigurations"] = self.check.n_supported
         return {"planner": self.planner, "objective": self.objective,
                 "budget": self.budget, "budget_kind": self.budget_kind,
                 "objective_value": self.objective_value,
                 "costs": C.reported_costs(self.costs),
-                "n_points": self.n_points, "steps": self.steps,
+                "n_points": self.n_points, "steps": steps,
                 "assignment": [int(a) for a in self.assignment],
                 "tradeoff": [C.reported_costs(t) for t in self.tradeoff],
-                "selection": self.selection, "graph": self.graph, "meta": self.meta}
+                "selection": self.selection, "graph": self.graph, "meta": meta}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Plan":
+        """The plan of a plan file's dictionary (:meth:`to_dict`; :func:`rcdpr.io.plan_io.read_plan`).
+
+        Older files load too: costs in the units they were written in (``mu3`` [m] before
+        ``mu3_mm``), steps without ``parameters`` or ``changes`` (None), no ``assignment`` (it
+        follows from the steps), no check.
+
+        Raises
+        ------
+        ProblemError
+            Naming the field (``plan.steps[k]``, ...) when the dictionary is not a plan.
+        """
+        from rcdpr.planning.plan_check import ReconfigurationSequence
+        from rcdpr.planning.verify import Verification
+
+        if not isinstance(d, dict):
+            raise ProblemError("plan", f"must be a mapping, got {type(d).__name__}")
+        steps = steps_of(d)
+        if d.get("assignment") is not None:
+            assignment = np.asarray(d["assignment"], dtype=np.int64).reshape(-1)
+        else:
+            assignment = step_table(steps, steps[-1].last + 1)[1].astype(np.int64)
+        meta = dict(d.get("meta") or {})
+        verification = meta.pop("verification", None)
+        meta.pop("n_supported_reconfigurations", None)
+        raw = [s.get("sequence") for s in d["steps"][1:]]
+        check = None
+        if verification is not None or any(raw):
+            seqs = tuple(None if r is None else ReconfigurationSequence.from_dict(r) for r in raw)
+            while seqs and seqs[-1] is None:
+                seqs = seqs[:-1]
+            check = PlanCheck(None if verification is None else Verification.from_dict(verification),
+                              seqs, tuple(st.first for st in steps[1:1 + len(seqs)]))
+        value = d.get("objective_value")
+        return cls(planner=d.get("planner"), objective=d.get("objective"), assignment=assignment,
+                   steps=steps, costs=C.costs_from_reported(d.get("costs") or {}),
+                   objective_value=float("nan") if value is None else float(value),
+                   budget=d.get("budget"), budget_kind=d.get("budget_kind"),
+                   tradeoff=[C.costs_from_reported(t) for t in d.get("tradeoff") or []],
+                   selection=dict(d.get("selection") or {}), graph=dict(d.get("graph") or {}),
+                   meta=meta, check=check)
 
 
 def _check_budget(budget, kind):
@@ -97,25 +167,27 @@ def _groups_of(configurations, n_configs):
     return C.exit_point_groups(ep)
 
 
-def make_steps(assignment, configurations=None, atol: float = 1e-9) -> list:
-    """Ordered plan steps from a per-point assignment (see :class:`Plan`)."""
+def make_steps(assignment, configurations=None, atol: float = 1e-9) -> tuple:
+    """Ordered plan steps (:class:`PlanStep`) from a per-point assignment (see :class:`Plan`).
+
+    Without ``configurations`` the steps have no ``parameters`` and no ``changes`` (None); a
+    cable's exit point counts as changed as in ``mu1`` (:func:`rcdpr.planning.costs.moved_cables`
+    at ``atol`` [m]).
+    """
     segs = C.segments(assignment)
+    if configurations is None:
+        return tuple(PlanStep(int(s), int(e), int(c)) for c, s, e in segs)
+    ep = np.asarray(configurations.exit_points(np.array([s[0] for s in segs])), float)
     steps = []
-    ep = None
-    if configurations is not None:
-        ep = np.asarray(configurations.exit_points(np.array([s[0] for s in segs])), float)
     for n, (c, s, e) in enumerate(segs):
-        step = {"first": s, "last": e, "config": c, "parameters": None, "changes": None}
-        if configurations is not None:
-            step["parameters"] = {k: float(v) for k, v in configurations.parameters(c).items()}
-            ch = []
-            if n:
-                moved = np.flatnonzero(C.moved_cables(ep[n - 1], ep[n], atol))
-                ch = [{"cable": int(l), "from": ep[n - 1, l].tolist(), "to": ep[n, l].tolist()}
-                      for l in moved]
-            step["changes"] = ch
-        steps.append(step)
-    return steps
+        ch = ()
+        if n:
+            moved = np.flatnonzero(C.moved_cables(ep[n - 1], ep[n], atol))
+            ch = tuple(ExitPointChange(int(i), tuple(ep[n - 1, i].tolist()),
+                                       tuple(ep[n, i].tolist())) for i in moved)
+        steps.append(PlanStep(int(s), int(e), int(c),
+                              {k: float(v) for k, v in configurations.parameters(c).items()}, ch))
+    return tuple(steps)
 
 
 def _finish(planner, objective, assignment, value, fmap, groups, configurations, **kw) -> Plan:

@@ -1,4 +1,4 @@
-"""Verification of a plan between its path points, and the one-call plan check.
+"""Verification of a plan between its path points (its records and the batched check).
 
 The feasibility map (Step VI) is evaluated at the ``n_P`` path points only (outer case: 450
 points about 11 cm apart); the platform moves on the straight segments between them. This
@@ -81,6 +81,12 @@ class Location:
         return {"interval": self.interval, "fraction": self.fraction, "config": self.config,
                 "position": list(self.position)}
 
+    @classmethod
+    def from_dict(cls, d: dict) -> "Location":
+        """The inverse of :meth:`to_dict`."""
+        return cls(int(d["interval"]), float(d["fraction"]), int(d["config"]),
+                   tuple(float(x) for x in d["position"]))
+
     def __str__(self) -> str:
         return (f"interval {self.interval} (P{self.interval}->P{self.interval + 1}) at "
                 f"{self.fraction:.2f}, C{self.config}")
@@ -120,6 +126,16 @@ class Violation:
         return {"constraint": self.constraint, "value": _num(self.value),
                 "worst": self.worst.to_dict(), "first": self.first.to_dict(),
                 "last": self.last.to_dict(), "n_samples": self.n_samples}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Violation":
+        """The inverse of :meth:`to_dict`; a ``None`` value (not finite when written) is read
+        as ``inf`` (``pose_error`` where no tension distribution exists).
+        """
+        return cls(str(d["constraint"]), Location.from_dict(d["worst"]),
+                   float("inf") if d["value"] is None else float(d["value"]),
+                   Location.from_dict(d["first"]), Location.from_dict(d["last"]),
+                   int(d["n_samples"]))
 
     def __str__(self) -> str:
         return (f"{self.constraint} violated on {self.n_samples} samples from {self.first} to "
@@ -174,8 +190,21 @@ class Verification:
                 "constraints": list(self.constraints),
                 "violations": [v.to_dict() for v in self.violations]}
 
+    @classmethod
+    def from_dict(cls, d: dict) -> "Verification":
+        """The inverse of :meth:`to_dict` (``ok`` follows from the violations; a ``None``
+        ``worst_margin`` is ``-inf``: no tension distribution at that sample).
+        """
+        wm = d["worst_margin"]
+        return cls(refine=int(d["refine"]), n_samples=int(d["n_samples"]),
+                   worst_margin=-float("inf") if wm is None else float(wm),
+                   worst_margin_at=Location.from_dict(d["worst_margin_at"]),
+                   violations=tuple(Violation.from_dict(v) for v in d["violations"]),
+                   constraints=tuple(str(c) for c in d["constraints"]))
+
 
 def _num(x):
+    """``x`` as a float, or None if it is not finite (the JSON convention of plan files)."""
     x = float(x)
     return x if np.isfinite(x) else None
 

@@ -53,9 +53,9 @@ def reconfiguration_points(plan) -> list[dict]:
     """
     out = []
     for k, s in enumerate(plan.steps[1:], start=1):
-        ch = s.get("changes")
-        out.append({"k": k, "point": int(s["first"]), "cables": None if ch is None else len(ch),
-                    "from": int(plan.steps[k - 1]["config"]), "to": int(s["config"])})
+        ch = s.changes
+        out.append({"k": k, "point": s.first, "cables": None if ch is None else len(ch),
+                    "from": plan.steps[k - 1].config, "to": s.config})
     return out
 
 
@@ -66,7 +66,7 @@ def _step_color(k: int) -> str:
 def _draw_map(ax, plan, f, extra_configs):
     from matplotlib.colors import ListedColormap
 
-    used = list(dict.fromkeys(int(s["config"]) for s in plan.steps))
+    used = list(dict.fromkeys(s.config for s in plan.steps))
     rows = used + [int(c) for c in extra_configs if int(c) not in used]
     n_p = f.shape[1]
     ax.imshow(f[rows].astype(int), aspect="auto", interpolation="nearest",
@@ -74,8 +74,8 @@ def _draw_map(ax, plan, f, extra_configs):
               extent=(-0.5, n_p - 0.5, len(rows) - 0.5, -0.5))
     ypos = {c: r for r, c in enumerate(rows)}
     for k, s in enumerate(plan.steps):
-        y = ypos[int(s["config"])]
-        ax.plot([s["first"] - 0.5, s["last"] + 0.5], [y, y], color=_step_color(k), lw=4,
+        y = ypos[s.config]
+        ax.plot([s.first - 0.5, s.last + 0.5], [y, y], color=_step_color(k), lw=4,
                 solid_capstyle="butt")
     for r in reconfiguration_points(plan):
         q, y0, y1 = r["point"], ypos[r["from"]], ypos[r["to"]]
@@ -103,7 +103,7 @@ def _draw_scene(ax3, ax2, plan, problem, positions):
     for ax, view in ((ax3, "3d"), (ax2, "top")):
         draw_obstacles(ax, obstacles, view, labels="auto")
         for k, s in enumerate(plan.steps):
-            seg = positions[s["first"]: s["last"] + 2]      # up to the next step's first point
+            seg = positions[s.first: s.last + 2]      # up to the next step's first point
             (ln,) = ax.plot(*coords(seg, view), color=_step_color(k), lw=2.2, zorder=5)
             ln.set_gid(f"step:{k}")
         for r in reconfiguration_points(plan):
@@ -132,7 +132,7 @@ def _draw_scene(ax3, ax2, plan, problem, positions):
                   f"top view (names of the {len(obstacles)} obstacles: rcdpr render)", fontsize=9)
     for k, s in enumerate(plan.steps[:8]):
         handles.append(Line2D([], [], color=_step_color(k), lw=2.2,
-                              label=f"step {k}: C{s['config']} (i = {s['first']}..{s['last']})"))
+                              label=f"step {k}: C{s.config} (i = {s.first}..{s.last})"))
     if len(plan.steps) > 8:
         handles.append(Line2D([], [], color="none", label=f"... {len(plan.steps) - 8} more steps"))
     handles.append(Line2D([], [], ls="none", marker="X", color=_RECONF_COLOR,
@@ -188,7 +188,7 @@ def plan_figure(plan, feasible, title: str | None = None, extra_configs=(), prob
         if len(positions) != plan.n_points:
             raise ProblemError("path", f"has {len(positions)} points, the plan "
                                f"{plan.n_points}: not the problem the plan was made for")
-    n_rows = len(dict.fromkeys(int(s["config"]) for s in plan.steps)) + len(extra_configs)
+    n_rows = len(dict.fromkeys(s.config for s in plan.steps)) + len(extra_configs)
     strip = 1.1 + 0.4 * n_rows
     lower = positions is not None or bool(plan.tradeoff)
     fig = plt.figure(figsize=(15 if lower else 10, strip + (5.2 if lower else 0.9)), dpi=120)
