@@ -33,7 +33,7 @@ def outer_plan(problem):
     fm = compute_map(problem, store=MapStore())
     plan = make_plan(fm, problem.configurations(),
                      PlanSettings(objective="mu1", planner="exact", h1=10, h2=0.05))
-    return plan.to_dict(), fm.meta.get("cache_hit", False)
+    return plan, fm.meta.get("cache_hit", False)
 
 
 def timed(fn, repeat):
@@ -59,13 +59,13 @@ def main():
     a = ap.parse_args()
     problem = load_problem("tubular-outer")
     if a.plan:
-        from rcdpr.io.plan_io import read_plan
+        from rcdpr.io.plan_io import load_plan
 
-        plan, src = read_plan(a.plan), a.plan
+        plan, src = load_plan(a.plan), a.plan
     else:
         plan, hit = outer_plan(problem)
         src = f"exact mu1, h1 = 10, h2 = 0.05 (map {'from the store' if hit else 'computed'})"
-    n_rec = len(plan["steps"]) - 1
+    n_rec = len(plan.steps) - 1
     rows = []
     v, first, best = timed(lambda: verify_between_points(problem, plan, refine=a.refine), a.repeat)
     rows.append((f"verification between the points, {a.refine}x ({v.n_samples} samples)",
