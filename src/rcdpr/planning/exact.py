@@ -17,7 +17,7 @@ from rcdpr.planning.result import (
     _check_budget,
     _finish,
     _groups_of,
-    _needs_mu1,
+    _require_groups,
 )
 from rcdpr.planning.selection import select_configurations
 from rcdpr.planning.settings import DEFAULTS
@@ -309,6 +309,36 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
     sel = selection if selection is not None else \
         select_configurations(fmap, h1, h2, should_cancel=should_cancel, progress=progress)
     t1 = time.perf_counter()
+    fc, f = _covering_states(fmap, sel)
+    groups = _groups_of(configurations, fmap.n_configs)
+    st = _switch_structure(groups, fc, obj, budget)
+    C.check_metrics(fmap, fc, ("mu2", "mu3", "mu4"))
+    t2 = time.perf_counter()
+    meta = {}
+    if obj.primary == "mu5":
+        value, a_loc, vals = _solve_mu5(fmap, fc, f, st, budget, budget_kind, mu5_grid, meta,
+                                        should_cancel, progress)
+        plans = None
+    else:
+        cost, lam = _point_costs(obj, fmap, fc, f)
+        value, a_loc, vals, plans = _solve_additive(cost, lam, f, st, budget, budget_kind,
+                                                    tradeoff_extra, meta, should_cancel,
+                                                    progress)
+    t3 = time.perf_counter()
+    tradeoff = []
+    if budget is not None and obj.primary != "mu5":
+        tradeoff = _tradeoff(fmap, fc, f, obj, vals, plans, groups)
+    meta.update({"time_selection_s": t1 - t0, "time_setup_s": t2 - t1, "time_search_s": t3 - t2,
+                 "n_states": int(len(fc)), "n_switch_subsets": st.n_subsets})
+    return _finish("exact", obj, fc[a_loc], value, fmap, groups, configurations, budget=budget,
+                   budget_kind=budget_kind if budget is not None else None, tradeoff=tradeoff,
+                   selection=sel.summary(), meta=meta)
+
+
+def _covering_states(fmap, sel):
+    """The DP's states: the filtered configurations ``fc`` (global indices) and their
+    feasibility ``f`` (len(fc), n_P); :class:`NoPlanError` if they leave a point uncovered.
+    """
     fc = sel.filtered
     f = sel.feasible[fc]
     cover = f.any(axis=0) if len(fc) else np.zeros(fmap.n_points, bool)
@@ -316,111 +346,134 @@ def plan_exact(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
         from rcdpr.planning.coverage import NoPlanError, diagnose_coverage
 
         raise NoPlanError(diagnose_coverage(fmap, cover, sel.h1, sel.h2))
-    groups = _groups_of(configurations, fmap.n_configs)
+    return fc, f
+
+
+def _switch_structure(groups, fc, obj, budget) -> SwitchStructure:
+    """Which cables a switch between two states moves (eq. 17), from the exit-point groups;
+    without exit points every switch counts 1 (allowed only when neither ``mu1`` nor a budget
+    is asked for).
+    """
+    _require_groups(groups, obj, budget)
     if groups is None:
-        if _needs_mu1(obj, budget):
-            raise ProblemError("configurations", "mu1 and budgets need the exit points of the "
-                               "configurations (give the case or a map with exit_points)")
-        g_loc = np.arange(len(fc))[:, None]             # every switch counts 1 (unused)
-    else:
-        g_loc = groups[fc]
-    C.check_metrics(fmap, fc, ("mu2", "mu3", "mu4"))
-    st = SwitchStructure(g_loc)
-    t2 = time.perf_counter()
+        return SwitchStructure(np.arange(len(fc))[:, None])
+    return SwitchStructure(groups[fc])
+
+
+def _solve_mu5(fmap, fc, f, st, budget, budget_kind, mu5_grid, meta, should_cancel, progress):
+    """``mu5`` (standard deviation of the tension norm): the parametric search over references
+    ``r`` of :func:`plan_exact`; returns ``(value, local assignment, DP values)`` and records
+    the variance gap bound in ``meta``.
+    """
+    n_p = fmap.n_points
+    x = np.asarray(take_rows(fmap.tension_norm, fc), float)
+    lo, hi = float(x[f].min()), float(x[f].max())
+    refs = list(np.linspace(lo, hi, max(2, mu5_grid)))
+    b_mu5 = None if budget is None else min(budget, useful_budget(n_p, st.m, budget_kind))
+    best = (np.inf, None, None)
+    tried = set()
+    search = Tracker(progress, f"{_STAGE}: mu5 search", len(refs), "references")
+    search.report()
+    while refs:
+        search.update(len(tried), len(tried) + len(refs))
+        r = refs.pop(0)
+        if r in tried:
+            continue
+        tried.add(r)
+        L5 = 1 if b_mu5 is None else b_mu5 + 1
+        vals, a5 = _dp_solve(np.where(f, (x - r) ** 2, 0.0) / n_p, f, st, 0.0, L5,
+                             None if b_mu5 is None else budget_kind, [L5 - 1],
+                             should_cancel=should_cancel)
+        a = a5.get(L5 - 1)
+        if a is None:
+            raise PlanningError(_NO_HANDOVER if budget is None else
+                                f"no plan within the budget of {budget} {budget_kind}")
+        xa = x[a, np.arange(n_p)]
+        if xa.std() < best[0] - 1e-15:
+            best = (float(xa.std()), a, vals)
+            refs.append(float(xa.mean()))           # refinement at the plan's own mean
+    search.finish()
+    d = (hi - lo) / (max(2, mu5_grid) - 1)
+    meta["mu5_variance_gap_bound"] = d * d / 4
+    value, a_loc, vals = best
+    return float(value), a_loc, vals
+
+
+def _point_costs(obj, fmap, fc, f):
+    """The additive objective as ``(cost per state and point (len(fc), n_P), lam)``: ``lam``
+    weighs one exit-point change (``mu1``); a lexicographic ``mu1`` first scales the second
+    criterion by ``eps`` so that its whole path total stays below one change.
+    """
     n_p = fmap.n_points
     lam = 0.0
-    meta = {}
-    if obj.primary == "mu5":
-        x = np.asarray(take_rows(fmap.tension_norm, fc), float)
-        lo, hi = float(x[f].min()), float(x[f].max())
-        refs = list(np.linspace(lo, hi, max(2, mu5_grid)))
-        b_mu5 = None if budget is None else min(budget, useful_budget(n_p, st.m, budget_kind))
-        best = (np.inf, None, None)
-        tried = set()
-        search = Tracker(progress, f"{_STAGE}: mu5 search", len(refs), "references")
-        search.report()
-        while refs:
-            search.update(len(tried), len(tried) + len(refs))
-            r = refs.pop(0)
-            if r in tried:
-                continue
-            tried.add(r)
-            L5 = 1 if b_mu5 is None else b_mu5 + 1
-            vals, a5 = _dp_solve(np.where(f, (x - r) ** 2, 0.0) / n_p, f, st, 0.0, L5,
-                                 None if b_mu5 is None else budget_kind, [L5 - 1],
-                                 should_cancel=should_cancel)
-            a = a5.get(L5 - 1)
-            if a is None:
-                raise PlanningError(_NO_HANDOVER if budget is None else
-                                    f"no plan within the budget of {budget} {budget_kind}")
-            xa = x[a, np.arange(n_p)]
-            if xa.std() < best[0] - 1e-15:
-                best = (float(xa.std()), a, vals)
-                refs.append(float(xa.mean()))           # refinement at the plan's own mean
-        search.finish()
-        d = (hi - lo) / (max(2, mu5_grid) - 1)
-        meta["mu5_variance_gap_bound"] = d * d / 4
-        value, a_loc, vals = best
-        value = float(value)
-    else:
-        if obj.kind == "lex":
-            sec = C.point_cost(fmap, fc, f, obj.terms[1])
-            top = float(sec.max()) * n_p
-            eps = 0.5 / top if top > 0 else 0.0
-            cost, lam = eps * sec, 1.0
-        else:
-            cost = np.zeros(f.shape)
-            for name, wt in zip(obj.terms, obj.weights):
-                if name == "mu1":
-                    lam = float(wt)
-                elif wt:
-                    cost += wt * C.point_cost(fmap, fc, f, name)
-        b_eff = budget
-        if budget is not None:
-            b_eff = min(budget, useful_budget(n_p, st.m, budget_kind))
-            if b_eff > SMALL_BUDGET:          # the unbudgeted plan's own use bounds it further
-                _, free = _dp_solve(cost, f, st, lam, 1, None, (0,),
-                                    should_cancel=should_cancel, progress=progress,
-                                    stage=f"{_STAGE}: unbudgeted pass")
-                if 0 not in free:
-                    raise PlanningError(_NO_HANDOVER)
-                b_eff = min(b_eff, budget_used(g_loc, free[0], budget_kind))
-            if b_eff < budget:
-                meta["budget_clamped_to"] = int(b_eff)
-        B = b_eff
-        if budget is not None and tradeoff_extra:
-            B = min(b_eff + int(tradeoff_extra), useful_budget(n_p, st.m, budget_kind))
-        L = 1 if B is None else B + 1
-        # one DP pass: every budget layer 0..B, and the best plan of each (trade-off curve)
-        vals, plans = _dp_solve(cost, f, st, lam, L, None if B is None else budget_kind,
-                                range(L), should_cancel=should_cancel, progress=progress,
-                                stage=f"{_STAGE}: budget DP ({L:,} layers)" if B is not None
-                                else f"{_STAGE}: DP")
-        if budget is not None and not np.isfinite(vals[b_eff]):
-            raise PlanningError(f"no plan within the budget of {budget} {budget_kind}; "
-                                f"the minimum is {_min_budget(vals)}")
-        if budget is None and 0 not in plans:
-            raise PlanningError(_NO_HANDOVER)
-        a_loc = plans[b_eff if budget is not None else 0]
-        value = float(vals[b_eff] if budget is not None else vals[0])
-    t3 = time.perf_counter()
-    assign = fc[a_loc]
+    if obj.kind == "lex":
+        sec = C.point_cost(fmap, fc, f, obj.terms[1])
+        top = float(sec.max()) * n_p
+        eps = 0.5 / top if top > 0 else 0.0
+        return eps * sec, 1.0
+    cost = np.zeros(f.shape)
+    for name, wt in zip(obj.terms, obj.weights):
+        if name == "mu1":
+            lam = float(wt)
+        elif wt:
+            cost += wt * C.point_cost(fmap, fc, f, name)
+    return cost, lam
+
+
+def _solve_additive(cost, lam, f, st, budget, budget_kind, tradeoff_extra, meta, should_cancel,
+                    progress):
+    """One DP pass over every budget layer ``0 .. B`` (the plan and its trade-off curve);
+    returns ``(value, local assignment, values per layer, plans per layer)``.
+
+    A budget above :data:`SMALL_BUDGET` is first clamped to what the unbudgeted plan uses
+    (recorded as ``meta["budget_clamped_to"]``).
+    """
+    n_p = f.shape[1]
+    b_eff = budget
+    if budget is not None:
+        b_eff = min(budget, useful_budget(n_p, st.m, budget_kind))
+        if b_eff > SMALL_BUDGET:          # the unbudgeted plan's own use bounds it further
+            _, free = _dp_solve(cost, f, st, lam, 1, None, (0,),
+                                should_cancel=should_cancel, progress=progress,
+                                stage=f"{_STAGE}: unbudgeted pass")
+            if 0 not in free:
+                raise PlanningError(_NO_HANDOVER)
+            b_eff = min(b_eff, budget_used(st.groups, free[0], budget_kind))
+        if b_eff < budget:
+            meta["budget_clamped_to"] = int(b_eff)
+    B = b_eff
+    if budget is not None and tradeoff_extra:
+        B = min(b_eff + int(tradeoff_extra), useful_budget(n_p, st.m, budget_kind))
+    L = 1 if B is None else B + 1
+    vals, plans = _dp_solve(cost, f, st, lam, L, None if B is None else budget_kind,
+                            range(L), should_cancel=should_cancel, progress=progress,
+                            stage=f"{_STAGE}: budget DP ({L:,} layers)" if B is not None
+                            else f"{_STAGE}: DP")
+    if budget is not None and not np.isfinite(vals[b_eff]):
+        raise PlanningError(f"no plan within the budget of {budget} {budget_kind}; "
+                            f"the minimum is {_min_budget(vals)}")
+    if budget is None and 0 not in plans:
+        raise PlanningError(_NO_HANDOVER)
+    a_loc = plans[b_eff if budget is not None else 0]
+    value = float(vals[b_eff] if budget is not None else vals[0])
+    return value, a_loc, vals, plans
+
+
+def _tradeoff(fmap, fc, f, obj, vals, plans, groups) -> list:
+    """Best value and costs of the best plan for every feasible budget layer (the trade-off
+    curve of a budgeted plan), in the criterion's own units for a single objective.
+    """
     tradeoff = []
-    if budget is not None and obj.primary != "mu5":
-        s_max = float(np.asarray(take_rows(fmap.capacity_margin, fc), float)[f].max())
-        for b in range(len(vals)):
-            if np.isfinite(vals[b]):
-                t = {"budget": b, "objective_value": float(vals[b])}
-                if obj.kind == "single":                # back in the criterion's own units
-                    t[obj.primary] = s_max - float(vals[b]) if obj.primary == "mu2" else \
-                        float(vals[b])
-                t["costs"] = C.plan_costs(fmap, fc[plans[b]], groups)
-                tradeoff.append(t)
-    meta.update({"time_selection_s": t1 - t0, "time_setup_s": t2 - t1, "time_search_s": t3 - t2,
-                 "n_states": int(len(fc)), "n_switch_subsets": st.n_subsets})
-    return _finish("exact", obj, assign, value, fmap, groups, configurations, budget=budget,
-                   budget_kind=budget_kind if budget is not None else None, tradeoff=tradeoff,
-                   selection=sel.summary(), meta=meta)
+    s_max = float(np.asarray(take_rows(fmap.capacity_margin, fc), float)[f].max())
+    for b in range(len(vals)):
+        if np.isfinite(vals[b]):
+            t = {"budget": b, "objective_value": float(vals[b])}
+            if obj.kind == "single":                # back in the criterion's own units
+                t[obj.primary] = s_max - float(vals[b]) if obj.primary == "mu2" else \
+                    float(vals[b])
+            t["costs"] = C.plan_costs(fmap, fc[plans[b]], groups)
+            tradeoff.append(t)
+    return tradeoff
 
 
 def _min_budget(vals):

@@ -7,16 +7,10 @@ import time
 import numpy as np
 
 from rcdpr.deadline import poll
-from rcdpr.errors import PlanningError, ProblemError, setting
+from rcdpr.errors import PlanningError, setting
 from rcdpr.planning import costs as C
 from rcdpr.planning.graph import build_graph
-from rcdpr.planning.result import (
-    Plan,
-    _check_budget,
-    _finish,
-    _groups_of,
-    _needs_mu1,
-)
+from rcdpr.planning.result import Plan, _check_budget, _finish, _groups_of, _require_groups
 from rcdpr.planning.selection import select_configurations
 from rcdpr.planning.exact import SMALL_BUDGET
 from rcdpr.planning.settings import DEFAULTS
@@ -150,82 +144,29 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
         covered = sel.feasible[sel.filtered].any(axis=0)
         raise NoPlanError(diagnose_coverage(fmap, covered, sel.h1, sel.h2))
     groups = _groups_of(configurations, fmap.n_configs)
-    if groups is None and _needs_mu1(obj, budget):
-        raise ProblemError("configurations", "mu1 and budgets need the exit points of the "
-                           "configurations (give the case or a map with exit_points)")
+    _require_groups(groups, obj, budget)
     gc = sel.graph_configs
     C.check_metrics(fmap, gc, ("mu2", "mu3", "mu4"))
     poll(should_cancel, _STAGE)
     tracker = Tracker(progress, _STAGE, 3 + int(budget is not None and budget > SMALL_BUDGET),
                       "parts")
     tracker.report()
-    graph = build_graph(sel.feasible[gc], gc)
+    graph = build_graph(sel.feasible[gc], gc)                          # Step VIII
     tracker.advance()
     poll(should_cancel, _STAGE)
     t2 = time.perf_counter()
-    sw = C.switch_matrix(groups[gc]) if groups is not None else None
-    n_p = fmap.n_points
-    # arc weights built in place (36 M arcs on the outer case: no extra temporaries)
-    m1 = C.arc_cost("mu1", graph, fmap, sw) if "mu1" in obj.terms or budget is not None \
-        else None
-    if obj.kind == "lex":
-        sec = C.arc_cost(obj.terms[1], graph, fmap, sw)
-        top = float(sec.max()) * n_p
-        eps = 0.5 / top if top > 0 else 0.0
-        sec *= eps
-        total = np.add(sec, m1, out=sec)                 # = m1 + eps sec, in place
-    else:
-        total = None
-        for name, wt in zip(obj.terms, obj.weights):
-            if wt:
-                x = (m1 if budget is None else m1.copy()) if name == "mu1" else \
-                    C.arc_cost(name, graph, fmap, sw)
-                if wt != 1:
-                    x *= wt
-                total = x if total is None else np.add(total, x, out=total)
-        if total is None:
-            total = np.zeros(graph.n_arcs)
+    total, m1 = _arc_weights(obj, graph, fmap, groups, gc, budget)     # Step IX
     tracker.advance()
-    use = None
-    L = 1
-    if budget is not None:
-        # budget units per arc: at most m (cables) -> int8 (the search kernel takes any int)
-        it = np.int8 if m1.max(initial=0) < 127 else np.intp
-        use = m1.astype(it) if budget_kind == "changes" else (m1 > 0).astype(it)
-        L = budget + 1
-        if budget > SMALL_BUDGET:
-            # a budget the unbudgeted best path fits in is the unbudgeted problem (its value
-            # is a lower bound and attained): clamp it to that path's use (D1:
-            # --budget 1e20 asked for 1e20 layers)
-            poll(should_cancel, _STAGE)
-            _, free = _dag_shortest(graph, total, None, 1)
-            if free is not None:
-                L = min(budget, int(use[np.asarray(free, dtype=np.intp)].sum(dtype=np.int64))) + 1
-            tracker.advance()
+    use, L = _budget_layers(graph, total, m1, budget, budget_kind, should_cancel, tracker)
     t3 = time.perf_counter()
     poll(should_cancel, _STAGE)
-    val, path = _dag_shortest(graph, total, use, L)
+    val, path = _dag_shortest(graph, total, use, L)                   # Step X
     tracker.finish()
     t4 = time.perf_counter()
     if path is None:
-        raise PlanningError(f"no plan within the budget of {budget} {budget_kind}"
-                            if budget is not None else "the reconfiguration graph has no path "
-                            "from N0 to Ne: the covering configurations never overlap where one "
-                            f"would have to hand over to the next (Corollary 2); try "
-                            f"{setting('planner', 'exact')} (it may hand over at any common "
-                            "point and use every filtered configuration), or lower the Step VII "
-                            f"thresholds {setting('h1')} / {setting('h2')}")
-    assign = np.full(n_p, -1, dtype=np.intp)
-    for a in path:
-        k = graph.arc_config[a]
-        if k >= 0:
-            assign[graph.arc_start[a]: graph.arc_stop[a]] = gc[k]
-    assert (assign >= 0).all()
-    tradeoff = []
-    if budget is not None:
-        for b in range(L):
-            if np.isfinite(val[b]) and (b == 0 or val[b] < val[b - 1] or not tradeoff):
-                tradeoff.append({"budget": b, "objective_value": float(val[b])})
+        raise _no_path(budget, budget_kind)
+    assign = _assignment(graph, path, gc, fmap.n_points)
+    tradeoff = [] if budget is None else _tradeoff(val, L)
     plan = _finish("paper", obj, assign, val[L - 1], fmap, groups, configurations,
                    budget=budget, budget_kind=budget_kind if budget is not None else None,
                    tradeoff=tradeoff, selection=sel.summary(), graph=graph.counts(),
@@ -234,3 +175,87 @@ def plan_paper(fmap, objective, configurations=None, selection=None, h1=DEFAULTS
                          "path_nodes": [graph.node_label(int(graph.arc_dst[a])) for a in path]})
     plan._graph = graph
     return plan
+
+
+def _arc_weights(obj, graph, fmap, groups, gc, budget):
+    """Arc weights of the objective (Step IX, eqs. 17-24) ``(total (n_arcs,), m1)``: ``m1`` is
+    the ``mu1`` weight of every arc (exit-point changes, None unless ``mu1`` or a budget needs
+    it); a lexicographic ``mu1`` first scales the second criterion by ``eps`` so that its whole
+    path total stays below one change. Built in place (36 M arcs on the outer case: no extra
+    temporaries).
+    """
+    sw = C.switch_matrix(groups[gc]) if groups is not None else None
+    n_p = fmap.n_points
+    m1 = C.arc_cost("mu1", graph, fmap, sw) if "mu1" in obj.terms or budget is not None \
+        else None
+    if obj.kind == "lex":
+        sec = C.arc_cost(obj.terms[1], graph, fmap, sw)
+        top = float(sec.max()) * n_p
+        eps = 0.5 / top if top > 0 else 0.0
+        sec *= eps
+        return np.add(sec, m1, out=sec), m1              # = m1 + eps sec, in place
+    total = None
+    for name, wt in zip(obj.terms, obj.weights):
+        if wt:
+            x = (m1 if budget is None else m1.copy()) if name == "mu1" else \
+                C.arc_cost(name, graph, fmap, sw)
+            if wt != 1:
+                x *= wt
+            total = x if total is None else np.add(total, x, out=total)
+    if total is None:
+        total = np.zeros(graph.n_arcs)
+    return total, m1
+
+
+def _budget_layers(graph, total, m1, budget, budget_kind, should_cancel, tracker):
+    """``(use, L)``: budget units of every arc (None without a budget) and the number of
+    budget layers ``L`` of the search (1 without a budget).
+    """
+    if budget is None:
+        return None, 1
+    # budget units per arc: at most m (cables) -> int8 (the search kernel takes any int)
+    it = np.int8 if m1.max(initial=0) < 127 else np.intp
+    use = m1.astype(it) if budget_kind == "changes" else (m1 > 0).astype(it)
+    L = budget + 1
+    if budget > SMALL_BUDGET:
+        # a budget the unbudgeted best path fits in is the unbudgeted problem (its value
+        # is a lower bound and attained): clamp it to that path's use (D1:
+        # --budget 1e20 asked for 1e20 layers)
+        poll(should_cancel, _STAGE)
+        _, free = _dag_shortest(graph, total, None, 1)
+        if free is not None:
+            L = min(budget, int(use[np.asarray(free, dtype=np.intp)].sum(dtype=np.int64))) + 1
+        tracker.advance()
+    return use, L
+
+
+def _no_path(budget, budget_kind) -> PlanningError:
+    """The error when the search finds no path from ``N0`` to ``Ne``."""
+    if budget is not None:
+        return PlanningError(f"no plan within the budget of {budget} {budget_kind}")
+    return PlanningError("the reconfiguration graph has no path "
+                         "from N0 to Ne: the covering configurations never overlap where one "
+                         f"would have to hand over to the next (Corollary 2); try "
+                         f"{setting('planner', 'exact')} (it may hand over at any common "
+                         "point and use every filtered configuration), or lower the Step VII "
+                         f"thresholds {setting('h1')} / {setting('h2')}")
+
+
+def _assignment(graph, path, gc, n_p):
+    """The configuration (global index) of every path point along the arcs of ``path``."""
+    assign = np.full(n_p, -1, dtype=np.intp)
+    for a in path:
+        k = graph.arc_config[a]
+        if k >= 0:
+            assign[graph.arc_start[a]: graph.arc_stop[a]] = gc[k]
+    assert (assign >= 0).all()
+    return assign
+
+
+def _tradeoff(val, L) -> list:
+    """Best value for every budget layer that improves on the smaller budgets."""
+    tradeoff = []
+    for b in range(L):
+        if np.isfinite(val[b]) and (b == 0 or val[b] < val[b - 1] or not tradeoff):
+            tradeoff.append({"budget": b, "objective_value": float(val[b])})
+    return tradeoff

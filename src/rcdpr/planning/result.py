@@ -198,5 +198,10 @@ def _finish(planner, objective, assignment, value, fmap, groups, configurations,
                 objective_value=float(value), **kw)
 
 
-def _needs_mu1(objective, budget):
-    return "mu1" in objective.terms or budget is not None
+def _require_groups(groups, objective, budget) -> None:
+    """``mu1`` and budgets count exit-point changes: without the configurations' exit points
+    (``groups`` None) a :class:`ProblemError` naming ``configurations``.
+    """
+    if groups is None and ("mu1" in objective.terms or budget is not None):
+        raise ProblemError("configurations", "mu1 and budgets need the exit points of the "
+                           "configurations (give the case or a map with exit_points)")
