@@ -53,8 +53,6 @@ from rcdpr.deadline import Deadline
 from rcdpr.errors import ProblemError, RcdprError
 from rcdpr.app.plan_cache import plan_key
 from rcdpr.mapping.key import jsonable, map_key, MapSettings
-from rcdpr.planning import planner, selection
-from rcdpr.planning.coverage import NoPlanError
 from rcdpr.planning.settings import SettingsError
 
 _LOG = logging.getLogger(__name__)
@@ -487,9 +485,11 @@ class PlanningService:
 
     def selection(self, known: Known, fmap, h1, h2):
         """Step VII of ``known``'s map (memoized per map key, h1, h2)."""
+        from rcdpr.planning import selection as step7   # scipy: only when selecting (a stored
+        #                                                 plan of rcdpr plan needs none)
         return self._memoized(
             self._selections, self._selection_flights, (known.key, h1, h2),
-            lambda: selection.select_configurations(
+            lambda: step7.select_configurations(
                 fmap, h1, h2, should_cancel=self._deadline("selection", "Step VII selection"),
                 progress=self.progress))
 
@@ -524,6 +524,9 @@ class PlanningService:
         return Deadline(stage, self.timeouts[name], f"{name}_timeout", self._closed.is_set)
 
     def _plan_once(self, known, fmap, settings, case=None):
+        from rcdpr.planning import planner            # scipy, networkx: only when planning
+        from rcdpr.planning.coverage import NoPlanError
+
         try:
             sel = self.selection(known, fmap, settings.h1, settings.h2)
             result = planner.plan(fmap, known.problem.configurations(), settings, selection=sel,
