@@ -17,7 +17,9 @@
 
 1. calls ``rcdpr/plan_reconfiguration`` (rcdpr_msgs/PlanReconfiguration) with the case name;
 2. sends the plan to the executor (``rcdpr/execute_plan``, rcdpr_msgs/ExecutePlan), printing
-   progress from the feedback;
+   progress from the feedback: one line as each step starts, naming its reconfiguration
+   (configuration before -> after, how many cables move), then the changes of state and one
+   line a second;
 3. prints and writes (``<out>/summary.json``, ``<out>/plan.json``/``.yaml``) a summary:
    reconfigurations, exit-point changes, the five costs, planning time, outcome, motion and
    reconfiguration time, set-point violations the winch drivers reported, bag path.
@@ -50,8 +52,55 @@ from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 from rcdpr_msgs.action import ExecutePlan
 from rcdpr_msgs.srv import PlanReconfiguration
+from rcdpr_ros import topics as T
 
 STATES = {0: 'reconfiguring', 1: 'waiting for ack', 2: 'moving', 3: 'paused', 4: 'supporting'}
+#: The states of the pulley moves within a reconfiguration (they alternate once per cable).
+MOVE_STATES = (ExecutePlan.Feedback.STATE_RECONFIGURING, ExecutePlan.Feedback.STATE_WAITING_ACK)
+
+
+def step_line(plan, k: int, path_index: int) -> str:
+    """The line that starts step ``k`` of ``plan`` (a ReconfigurationPlan): the reconfiguration
+    into it (configuration before -> after, how many cables move), if any.
+    """
+    steps = plan.steps
+    head = f'step {k}/{len(steps) - 1} point {path_index}/{len(plan.path_poses) - 1}'
+    if k >= len(steps):
+        return head
+    after = steps[k].configuration.index
+    cables = len({c.cable for c in steps[k].changes})
+    if not cables:
+        return f'{head}: configuration {after}, no reconfiguration'
+    done = sum(1 for s in steps[:k + 1] if s.changes)
+    before = f'configuration {steps[k - 1].configuration.index} -> ' if k else 'into configuration '
+    return (f'{head}: reconfiguration {done}/{plan.n_reconfigurations}, {before}{after}, '
+            f'{cables} cable{"s" if cables != 1 else ""} move{"" if cables != 1 else "s"}')
+
+
+class ProgressLog:
+    """Lines for the executor's feedback: one when a step starts (its reconfiguration), one
+    per change of state other than the pulley moves' (moving, paused, supporting), and one a
+    second (``period``) while nothing else was said.
+    """
+
+    def __init__(self, plan, period: float = 1.0):
+        self.plan, self.period = plan, period
+        self.step = self.state = None          # of the last feedback
+        self.t = -math.inf                     # when the last line was said
+
+    def __call__(self, step: int, path_index: int, state: int, now: float):
+        """The line to log for this feedback (``now``: a monotonic time [s]), or None."""
+        new_step, new_state = step != self.step, state != self.state
+        self.step, self.state = step, state
+        if new_step:
+            line = step_line(self.plan, step, path_index)
+        elif (new_state and state not in MOVE_STATES) or now - self.t > self.period:
+            line = (f'step {step}/{len(self.plan.steps) - 1} point {path_index}/'
+                    f'{len(self.plan.path_poses) - 1}: {STATES.get(state, state)}')
+        else:
+            return None
+        self.t = now
+        return line
 
 
 def _parse(argv):
@@ -76,8 +125,8 @@ def _parse(argv):
                     f'{d.budget_kind})')
     ap.add_argument('--namespace', default='', help='namespace of the rcdpr nodes (as '
                     'given to `rcdpr bringup --namespace`); names below are relative to it')
-    ap.add_argument('--plan-service', default='rcdpr/plan_reconfiguration')
-    ap.add_argument('--execute-action', default='rcdpr/execute_plan')
+    ap.add_argument('--plan-service', default=T.PLAN_RECONFIGURATION)
+    ap.add_argument('--execute-action', default=T.EXECUTE_PLAN)
     ap.add_argument('--support', action='append', default=[], metavar='X,Y,Z',
                     help='a support position of the platform CoM in the base frame [m] '
                     '(a parking fixture); repeatable')
@@ -101,15 +150,13 @@ def _supports(texts):
 class SupportDesk:
     """Serves rcdpr/confirm_support: the platform is at a declared support (within 1 mm)."""
 
-    def __init__(self, node, supports, pose_topic='rcdpr/platform_pose'):
+    def __init__(self, node, supports, pose_topic=T.PLATFORM_POSE):
         from geometry_msgs.msg import PoseStamped
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
         from std_srvs.srv import Trigger
 
         self.supports, self.last, self.answers = supports, None, []
-        node.create_subscription(PoseStamped, pose_topic, self._on_pose,
-                                 QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
-        node.create_service(Trigger, 'rcdpr/confirm_support', self._on_request)
+        node.create_subscription(PoseStamped, pose_topic, self._on_pose, T.COMMANDS)
+        node.create_service(Trigger, T.CONFIRM_SUPPORT, self._on_request)
         self.log = node.get_logger()
 
     def _on_pose(self, msg):
@@ -187,15 +234,13 @@ def run(node, a) -> dict:
     act = ActionClient(node, ExecutePlan, a.execute_action)
     if not act.wait_for_server(timeout_sec=60.0):
         raise RuntimeError(f'executor action {a.execute_action!r} not available')
-    last = {'t': 0.0}
+    progress = ProgressLog(plan)
 
     def on_feedback(msg):
         f = msg.feedback
-        now = time.monotonic()
-        if now - last['t'] > 1.0 or f.state != last.get('state'):
-            log.info(f'step {f.step}/{len(plan.steps) - 1} point {f.path_index}/'
-                     f'{len(plan.path_poses) - 1}: {STATES.get(f.state, f.state)}')
-            last.update(t=now, state=f.state)
+        line = progress(f.step, f.path_index, f.state, time.monotonic())
+        if line is not None:
+            log.info(line)
 
     t1 = time.monotonic()
     from geometry_msgs.msg import Point
