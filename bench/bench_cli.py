@@ -5,7 +5,7 @@ count) against one map store, by default a temporary one that the first run fill
 computation of the outer case, ~10 s, not timed):
 
 * ``rcdpr plan tubular-outer --planner paper --h1 20 --h2 0.25`` (the paper's thresholds): the
-  second and later runs are answered from the stored plan (:mod:`rcdpr.cli.plan_cache`: no
+  second and later runs are answered from the stored plan (:mod:`rcdpr.app.plan_cache`: no
   map load, no Step VII, no kernels);
 * the same with ``--out`` into a directory that holds that plan's files (not rewritten);
 * the same with another ``--h1`` each run (21, 22, ...): the map is a cache hit, the plan is
@@ -105,7 +105,7 @@ def main(argv=None) -> int:
           f"turn); the store was "
           f"filled by a first `rcdpr plan` ({fill:.1f} s; {first}). "
           f"Load average at the end {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f} (shared "
-          f"machine). Target (issue 15): a cache hit <= 1.5 s, the second `rcdpr plan` <= 2 s.\n")
+          f"machine). Target: a cache hit <= 1.5 s, the second `rcdpr plan` <= 2 s.\n")
     print("| command | cache hit (plan / map) | best wall [s] | median wall [s] |")
     print("| --- | --- | ---: | ---: |")
     print("\n".join(rows))

@@ -347,6 +347,28 @@ def _cost_names(node):
         getattr(e, "value", None) for e in node.elts] == ["mu1", "mu2", "mu3", "mu4", "mu5"]
 
 
+def _ros_name(node):
+    """A topic / service / action name written out: a string that is exactly ``rcdpr/...``
+    (or ``/rcdpr/...``)."""
+    import re
+    return isinstance(node, ast.Constant) and isinstance(node.value, str) and bool(
+        re.fullmatch(r"/?rcdpr/[a-z_]+(/[a-z_]+)*", node.value))
+
+
+def _qos(node):
+    """A QoS written out: ``QoSProfile(...)``, or a bare depth as a publisher's /
+    subscription's QoS argument."""
+    if _calls("QoSProfile")(node):
+        return True
+    position = {"create_publisher": 2, "create_subscription": 3}
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) \
+            and node.func.attr in position:
+        qos = node.args[position[node.func.attr]:][:1] + [
+            k.value for k in node.keywords if k.arg == "qos_profile"]
+        return any(isinstance(q, ast.Constant) and isinstance(q.value, int) for q in qos)
+    return False
+
+
 #: Distinctive values of the paper's Table 2 (the plans' μ2, μ4, μ5) and Table 3 (μ2, μ3, μ4, μ5).
 _PAPER_TABLE_VALUES = {234.8, 578.1, 233.9, 281.3, 615.0, 232.8, 260.4, 751.2, 504.5, 238.9, 542.3,
                        203.5, 561.8, 158.5, 526.31, 157.0, 841.99, 365.67, 166.67, 331.0, 625.81,
@@ -369,6 +391,11 @@ ONE_PLACE = {
     "build_path": (_calls("build_path"), ["src/rcdpr/model/problem.py", "src/rcdpr/cli/path.py"]),
     "canonical-JSON hash": (_canonical_json, ["src/rcdpr/mapping/key.py"]),
     "matrix -> quaternion": (_calls("as_quat"), ["src/rcdpr/rotations.py"]),
+    # the nodes' names and QoS; the bag keeps its (absolute) topic names in the core, which
+    # imports no ROS (tests/ros/test_topics.py checks the two agree)
+    "topic / service / action name": (_ros_name, ["rcdpr_ros/rcdpr_ros/topics.py",
+                                                  "src/rcdpr/execution/bag.py"]),
+    "QoS profile": (_qos, ["rcdpr_ros/rcdpr_ros/topics.py"]),
 }
 #: The same, where also the scripts and the case-study code of ``bench/`` count (they had copies).
 ONE_PLACE_WITH_BENCH = {

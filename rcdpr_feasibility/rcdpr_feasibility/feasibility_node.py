@@ -50,7 +50,7 @@ import threading
 import time
 
 from rcdpr.app.maps import MapService
-from rcdpr.io.problem_request import load_robot_description
+from rcdpr.app.requests import load_robot_description
 from rcdpr import admission
 from rcdpr.mapping.store import default_root, MapStore
 from rcdpr.progress import log_reporter
@@ -130,7 +130,7 @@ class FeasibilityNode(Node):
             execute_callback=self.execute, goal_callback=self.on_goal,
             cancel_callback=self.on_cancel, callback_group=ReentrantCallbackGroup(),
             result_timeout=RESULT_TIMEOUT)
-        beat = self.create_publisher(Time, f'{action}/heartbeat', 1)
+        beat = self.create_publisher(Time, T.heartbeat(action), T.HEARTBEAT)
         self._heartbeat = self.create_timer(
             period, lambda: beat.publish(self.get_clock().now().to_msg()),
             callback_group=MutuallyExclusiveCallbackGroup())

@@ -25,20 +25,15 @@ step ``from_step`` on — for the executor's reliability tests.
 
 from __future__ import annotations
 
+import sys
 import threading
 
 from rcdpr_msgs.msg import ExitPointMove, ReconfigurationAck
+from rcdpr_ros import topics as T
+from rcdpr_ros.node import serve
 from rcdpr_ros.parameters import declare
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                     history=HistoryPolicy.KEEP_LAST)
-ACKS = QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE,
-                  durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 BEHAVIOURS = ('ack', 'fail', 'silent')
 
 
@@ -65,9 +60,9 @@ class SimPulleyDriver(Node):
         self._handled: set = set()
         self._timers: list = []
         self.n_requests = 0
-        self.pub = self.create_publisher(ReconfigurationAck, 'rcdpr/reconfiguration_done', ACKS)
-        self.sub = self.create_subscription(ExitPointMove, 'rcdpr/exit_point_changes',
-                                            self._on_request, LATCHED)
+        self.pub = self.create_publisher(ReconfigurationAck, T.RECONFIGURATION_DONE, T.ACKS)
+        self.sub = self.create_subscription(ExitPointMove, T.EXIT_POINT_CHANGES,
+                                            self._on_request, T.LATCHED)
         self.get_logger().info(f'sim pulley driver ready (behaviour {self.behaviour}, delay '
                                f'{self.get_parameter("delay").value} s)')
 
@@ -119,18 +114,9 @@ class SimPulleyDriver(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimPulleyDriver()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    # one callback group (the node's default): its callbacks never overlap, as with rclpy.spin
+    return serve(SimPulleyDriver, 'sim_pulley_driver', threads=1, args=args)
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

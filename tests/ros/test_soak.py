@@ -35,7 +35,7 @@ from pathlib import Path
 import pytest
 from rcdpr.planning.costs import REPORTED_COSTS, reported_costs
 from test_planner_node import core_plan, start_feasibility, start_planner  # puts peers on path
-from test_problem_request import _copy_case
+from test_requests import _copy_case
 
 from rcdpr_msgs.action import ComputeFeasibilityMap  # noqa: E402
 from rcdpr_msgs.srv import PlanReconfiguration  # noqa: E402
@@ -104,7 +104,7 @@ class RssSampler:
 def _core_digest(plan, n_points):
     """What :func:`clientlib.plan_digest` takes from a plan message, from a core Plan."""
     return {"assignment": [int(a) for a in plan.assignment],
-            "steps": [[s["first"], s["last"], s["config"], len(s["changes"])]
+            "steps": [[s.first, s.last, s.config, len(s.changes)]
                       for s in plan.steps],
             "costs": [float(reported_costs(plan.costs)[name]) for name, *_ in REPORTED_COSTS],
             "n_poses": n_points}

@@ -42,7 +42,9 @@ Memory is bounded by processing the configurations in chunks (size from the avai
 :func:`auto_chunk_size`). Chunks run on a thread pool of ``workers`` threads (numpy and the
 numba kernels release the GIL), or on a ``dask.distributed`` cluster (``scheduler=``). With a
 :class:`rcdpr.mapping.store.MapStore`, finished chunks are persisted as they complete, so a cancelled or
-killed computation resumes, and the assembled map is cached under its content key.
+killed computation resumes, and the assembled map is cached under its content key. The time
+estimate before the map (:func:`measure_pose_cost`) is measured on blocks of the map's own
+rows, which then are chunks of the map.
 """
 
 from __future__ import annotations
@@ -71,7 +73,8 @@ from rcdpr.mapping.lookup import cached_map
 from rcdpr.progress import ProgressCallback, Tracker
 
 __all__ = ["compute_map", "prepare", "compute_chunk", "plan_chunks", "auto_chunk_size",
-           "MapContext", "measure_pose_cost", "estimate_request", "map_memory", "STAGE"]
+           "MapContext", "measure_pose_cost", "TimeSample", "estimate_request", "map_memory",
+           "STAGE"]
 
 #: Stage name of the map computation in progress reports and messages.
 STAGE = "feasibility map"
@@ -443,45 +446,105 @@ def _subset(ctx: MapContext, configs: np.ndarray, points: np.ndarray) -> MapCont
         dtab=np.ascontiguousarray(ctx.dtab[:, :, points]))
 
 
-#: Path points of the timing sample of :func:`measure_pose_cost` (evenly spread).
+#: Path points of the pilot round of :func:`measure_pose_cost` and of its sample when map rows
+#: are too long for it (evenly spread).
 SAMPLE_POINTS = 64
-#: The timing sample grows until its rounds took this long [s] or it covers an eighth of the
-#: map (ASSUMPTION: 0.15 s. Measured at load 10 on 2 cores: the bundled outer map, 4.3-4.8
-#: us/pose estimated, 2.4 us/pose computed, the warm-up and sample 0.7-1.05 s of a 15.9 s map;
-#: the 12-cable cell 77-85 us/pose estimated, 45 us/pose computed).
+#: The timing sample grows until its rounds took this long [s] or it cannot grow (ASSUMPTION:
+#: 0.15 s. Measured at load 10 on 2 cores with a sample of random configurations at 64 points:
+#: the bundled outer map, 4.3-4.8 us/pose estimated, 2.4 us/pose computed, the warm-up and
+#: sample 0.7-1.05 s of a 15.9 s map; the 12-cable cell 77-85 us/pose estimated, 45 us/pose
+#: computed).
 SAMPLE_SECONDS = 0.15
+#: Longest the first round of map rows of the timing sample may take by the pilot's measure
+#: [s]; longer rows are sampled at :data:`SAMPLE_POINTS` points (ASSUMPTION: 1 s, the delay
+#: of an admission verdict on a map that long; the pilot's chunks of one configuration are
+#: dominated by fixed costs and overstate a row's time up to ~10x).
+SAMPLE_ROW_SECONDS = 1.0
+#: Most blocks of consecutive map rows the timing sample spreads over the configurations
+#: (ASSUMPTION: 8, chosen between spreading the sample over the configuration order, whose
+#: neighbours share exit points and culling, and the map's chunks: each block splits the rest
+#: of the map into one more chunk, ~10 ms of fixed cost).
+SAMPLE_BLOCKS = 8
 
 
-def measure_pose_cost(ctx: MapContext, workers: int = 1, *, seed: int = 0,
-                      target_seconds: float = SAMPLE_SECONDS,
-                      clock: Callable[[], float] = time.perf_counter) -> tuple[float, int]:
-    """Wall time per pose of this map [s], measured on a sample of its own poses.
+@dataclass
+class TimeSample:
+    """The timing sample of a map (:func:`measure_pose_cost`).
 
-    The sample is random configurations x :data:`SAMPLE_POINTS` evenly spread path points,
-    computed by :func:`compute_chunk` in ``workers`` chunks on the map's thread pool -- the
-    kernels, settings, environment and parallelism of the map itself, so the culled
-    constraints and the per-m kernel costs are in the figure. A warm-up first compiles all
-    the kernels (JIT time excluded): one configuration at two points, culled and with every
-    metric (the serial kernel variants), then every metric on a batch of at least the
-    wrench kernels' parallel threshold (their parallel variants). The sample grows by rounds
-    (at most 4x, sized to end near the target) until the rounds took ``target_seconds``
-    together, it has every configuration or would pass an eighth of the map's poses (a small
-    map is not computed twice); the cost is the rounds' total time over their poses (the
-    first round, which also starts the thread pools, counted only when it is the last).
-
-    Returns
-    -------
+    Attributes
+    ----------
     seconds_per_pose : float
-    sample_poses : int
+        Wall time per pose [s] with the sample's threads, JIT compilation excluded.
+    poses : int
+        Poses timed.
+    rows : list of (start, stop, dict)
+        Map rows ``start:stop`` the sample computed at every path point, as
+        :func:`compute_chunk` returns them for the map's own context: finished chunks of the
+        map, bit for bit. Empty when map rows were too long for the sample.
+    """
+
+    seconds_per_pose: float
+    poses: int
+    rows: list = field(default_factory=list)
+
+    @property
+    def ranges(self) -> list[tuple[int, int]]:
+        return [(s, e) for s, e, _ in self.rows]
+
+
+def measure_pose_cost(ctx: MapContext, workers: int = 1, todo=None, *, seed: int = 0,
+                      target_seconds: float = SAMPLE_SECONDS,
+                      clock: Callable[[], float] = time.perf_counter) -> TimeSample:
+    """Wall time per pose of this map [s], measured on a sample of its own poses, which are
+    kept as map rows.
+
+    Everything runs :func:`compute_chunk` on the map's thread pool of ``workers`` threads --
+    the kernels, settings, environment and parallelism of the map itself, so the culled
+    constraints and the per-m kernel costs are in the figure:
+
+    1. a warm-up compiles all the kernels (JIT time excluded): one configuration at two
+       points, culled and with every metric (the serial kernel variants), then every metric
+       on a batch of at least the wrench kernels' parallel threshold (their parallel variants);
+    2. a pilot round, ``workers`` random configurations at :data:`SAMPLE_POINTS` evenly spread
+       path points, starts the thread pools (not timed unless it is the only round) and tells
+       how long a map row takes;
+    3. the sample. When ``workers`` map rows take at most :data:`SAMPLE_ROW_SECONDS`: up to
+       :data:`SAMPLE_BLOCKS` blocks of consecutive configurations at every path point, each
+       starting at a stratified random row of ``todo`` (the configuration ranges still to
+       compute, default all) and grown within its range by rounds. These are rows of the map
+       itself (:attr:`TimeSample.rows`), so the sample costs the map nothing but the warm-up
+       and the pilot. Otherwise (long rows): random configurations at the pilot's points,
+       discarded, at most an eighth of the map's poses.
+
+    The rounds grow (at most 4x, sized to end near the target) until they took
+    ``target_seconds`` together or cannot grow; the cost is their total time over their
+    poses.
     """
     n_c, n_p = ctx.n_configs, ctx.n_points
-    if n_c == 0 or n_p == 0:
-        return 0.0, 0
+    gaps = _gaps([(0, n_c)] if todo is None else todo)
+    if n_c == 0 or n_p == 0 or not gaps:
+        return TimeSample(0.0, 0)
     rng = np.random.default_rng(seed)
     points = np.unique(np.linspace(0, n_p - 1, min(n_p, SAMPLE_POINTS)).round().astype(np.intp))
-    # JIT compilation of every kernel, not timed: the culled and the all-metrics paths on a
-    # tiny batch (serial kernel variants), then every metric on a batch large enough for the
-    # kernels' parallel variants
+    _warm_up(ctx, points, rng)
+    workers = max(1, int(workers))
+    k = min(n_c, workers)
+    configs = np.sort(rng.choice(n_c, size=k, replace=False))
+    pilot = _timed_round(_subset(ctx, configs, points), _split(k, workers), workers, clock)
+    row_seconds = pilot / (k * points.size) * n_p
+    if workers * row_seconds <= SAMPLE_ROW_SECONDS:
+        n_blocks = min(SAMPLE_BLOCKS, max(workers, int(target_seconds / max(row_seconds, 1e-12))))
+        return _sample_rows(ctx, _sample_blocks(gaps, n_blocks, rng), workers, target_seconds,
+                            clock)
+    return _sample_points(ctx, points, k, pilot, workers, rng, target_seconds, clock)
+
+
+def _warm_up(ctx: MapContext, points: np.ndarray, rng) -> None:
+    """JIT compilation of every kernel, not timed: the culled and the all-metrics paths on a
+    tiny batch (serial kernel variants), then every metric on a batch large enough for the
+    kernels' parallel variants.
+    """
+    n_c = ctx.n_configs
     every = dataclasses.replace(ctx.settings, metrics="all")
     tiny = _subset(ctx, np.arange(1), points[:2])
     compute_chunk(dataclasses.replace(tiny, settings=every), 0, 1)
@@ -489,28 +552,106 @@ def measure_pose_cost(ctx: MapContext, workers: int = 1, *, seed: int = 0,
     k_warm = min(n_c, -(-wrench._PARALLEL_MIN_BATCH // points.size))
     big = _subset(ctx, np.sort(rng.choice(n_c, size=k_warm, replace=False)), points)
     compute_chunk(dataclasses.replace(big, settings=every), 0, k_warm)
-    workers = max(1, int(workers))
-    k = min(n_c, workers)
+
+
+def _timed_round(ctx: MapContext, chunks, workers: int, clock, on_done=None) -> float:
+    """Wall time of ``chunks`` of ``ctx`` on ``workers`` threads [s] (results to ``on_done``)."""
+    t0 = clock()
+    _run_local(ctx, chunks, workers, on_done or (lambda s, e, res: None), None)
+    return clock() - t0
+
+
+def _split(k: int, workers: int) -> list[tuple[int, int]]:
+    """``0..k`` in ``workers`` chunks."""
+    step = -(-k // workers)
+    return [(s, min(s + step, k)) for s in range(0, k, step)]
+
+
+def _gaps(ranges) -> list[tuple[int, int]]:
+    """Sorted ``ranges`` with adjacent ones joined."""
+    out = []
+    for s, e in sorted(ranges):
+        if s >= e:
+            continue
+        if out and out[-1][1] == s:
+            out[-1] = (out[-1][0], e)
+        else:
+            out.append((s, e))
+    return out
+
+
+def _sample_blocks(gaps, n_blocks: int, rng) -> list[list[int]]:
+    """``[start, limit]`` of up to ``n_blocks`` sample blocks: starts stratified over the rows
+    of ``gaps`` (one uniform row in each of ``n_blocks`` equal parts), each block free to grow
+    up to the end of its gap or the next block's start.
+    """
+    sizes = np.array([e - s for s, e in gaps], dtype=np.int64)
+    ends = np.cumsum(sizes)
+    total = int(ends[-1])
+    n = min(n_blocks, total)
+    v = np.unique(np.minimum(np.floor((np.arange(n) + rng.random(n)) * (total / n)),
+                             total - 1).astype(np.int64))
+    g = np.searchsorted(ends, v, side="right")
+    starts = [int(gaps[gi][0] + vi - (ends[gi] - sizes[gi])) for gi, vi in zip(g, v)]
+    blocks = []
+    for b, (gi, s) in enumerate(zip(g, starts)):
+        limit = starts[b + 1] if b + 1 < len(starts) and g[b + 1] == gi else gaps[gi][1]
+        blocks.append([s, int(limit)])
+    return blocks
+
+
+def _sample_rows(ctx: MapContext, blocks, workers: int, target_seconds: float,
+                 clock) -> TimeSample:
+    """The sample of map rows (:func:`measure_pose_cost`, 3.): ``blocks`` ``[start, limit]``
+    grown by rounds of one chunk per block, the first of one row each.
+    """
+    first = [b[0] for b in blocks]
+    parts = {}                                   # chunk start -> arrays
+    each, total_t, total_n = 1, 0.0, 0
+    while True:
+        chunks = [(c, min(c + each, limit)) for c, limit in blocks if c < limit]
+        got = {}
+        elapsed = _timed_round(ctx, chunks, workers, clock,
+                               lambda s, e, res: got.__setitem__(s, res))
+        parts.update(got)
+        for b in blocks:
+            if b[0] < b[1]:
+                b[0] = min(b[0] + each, b[1])
+        total_t += elapsed
+        total_n += sum(e - s for s, e in chunks) * ctx.n_points
+        if total_t >= target_seconds or all(c >= limit for c, limit in blocks):
+            break
+        grow = (target_seconds - total_t) / max(elapsed, 1e-9)
+        each = int(max(each + 1, each * min(4.0, grow)))
+    rows = []
+    for s, (e, _) in zip(first, blocks):
+        pieces = [parts[q] for q in sorted(q for q in parts if s <= q < e)]
+        rows.append((s, e, pieces[0] if len(pieces) == 1 else
+                     {name: np.concatenate([p[name] for p in pieces]) for name in pieces[0]}))
+    return TimeSample(total_t / total_n, int(total_n), rows)
+
+
+def _sample_points(ctx: MapContext, points, k: int, elapsed: float, workers: int, rng,
+                   target_seconds: float, clock) -> TimeSample:
+    """The sample of random configurations at ``points`` (:func:`measure_pose_cost`, 3.),
+    continuing the pilot (``k`` configurations, ``elapsed`` seconds).
+    """
+    n_c, n_p = ctx.n_configs, ctx.n_points
     cap = max(n_c * n_p // 8, k * points.size)
     total_t, total_n = 0.0, 0
     first = True
     while True:
-        configs = np.sort(rng.choice(n_c, size=k, replace=False))
-        sub = _subset(ctx, configs, points)
-        step = -(-k // workers)
-        chunks = [(s, min(s + step, k)) for s in range(0, k, step)]
-        t0 = clock()
-        _run_local(sub, chunks, workers, lambda s, e, res: None, None)
-        elapsed = clock() - t0
         done = k >= n_c or 4 * k * points.size > cap
-        if not first or done:       # the first round also starts the thread pools: not counted
+        if not first or done:       # the pilot also starts the thread pools: not counted
             total_t, total_n = total_t + elapsed, total_n + k * points.size
         first = False
         if total_t >= target_seconds or done:
-            return total_t / total_n, int(total_n)
+            return TimeSample(total_t / total_n, int(total_n))
         # the next round sized to end near the target (at most 4x: a round is never long)
         grow = (target_seconds - total_t) / max(elapsed, 1e-9)
         k = int(min(n_c, max(k + 1, k * min(4.0, grow))))
+        configs = np.sort(rng.choice(n_c, size=k, replace=False))
+        elapsed = _timed_round(_subset(ctx, configs, points), _split(k, workers), workers, clock)
 
 
 def _run_local(ctx, chunks, workers, on_done, should_cancel):
@@ -606,7 +747,7 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
     progress : rcdpr.progress.ProgressCallback, optional
         Reports the exit-point tables (per cable) and the map (stage :data:`STAGE`,
         configurations done, after every finished chunk; a resumed map starts at its
-        finished configurations).
+        finished configurations, every map at the rows of its time sample).
     should_cancel : callable() -> bool, optional
         Polled between chunks; when it returns True the computation stops with
         :class:`rcdpr.errors.Cancelled`. Finished chunks stay in the store's work directory
@@ -626,7 +767,8 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
     estimate : bool
         Measure the time estimate (:func:`measure_pose_cost`) and refuse the map when it
         exceeds :func:`rcdpr.admission.time_limit` (:class:`rcdpr.admission.AdmissionError`);
-        False skips both (the estimate costs ~0.3 s plus the kernels' compilation).
+        False skips both (the sample's rows are rows of the map, its warm-up and pilot cost
+        a few milliseconds plus the kernels' compilation).
     key : str, optional
         The map key of ``(problem, path, settings)`` when the caller has looked the store up
         already (:func:`rcdpr.mapping.lookup.cached_map`): the map is computed without
@@ -645,6 +787,45 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
     else:
         path = resolve_path(problem, path)
         settings = MapSettings() if settings is None else settings
+    workers, out_of_core = _checked_run(problem, path, scheduler, workers, out_of_core, store)
+    ctx = prepare(problem, path, settings, out_of_core=out_of_core, progress=progress)
+    t_prep = time.perf_counter() - t0
+    auto_chunks = chunk_size is None
+    chunk_size = _checked_chunk_size(ctx, chunk_size, workers)
+    assembly = _Assembly(ctx, key, store, out_of_core)
+    estimated = None
+    t1 = time.perf_counter()
+    try:
+        resumed = assembly.resume()
+        n_done = sum(e - s for s, e in resumed)
+        chunks = plan_chunks(ctx.n_configs, chunk_size, resumed)
+        if chunks and should_cancel is not None and should_cancel():
+            raise Cancelled("feasibility map computation cancelled")
+        sampled = []
+        if chunks and estimate:
+            estimated, sample = _time_estimate(ctx, chunks, workers, scheduler, n_done,
+                                               on_estimate)
+            if auto_chunks:
+                chunk_size = _chunk_size_by_time(chunk_size, estimated)
+            sampled = sample.rows                # finished map rows: not computed again
+            chunks = plan_chunks(ctx.n_configs, chunk_size, resumed + sample.ranges)
+            t1 = time.perf_counter()
+        if chunks or sampled:
+            _run_chunks(ctx, chunks, assembly, scheduler, workers, progress, should_cancel, n_done,
+                        sampled)
+    finally:
+        assembly.close()
+    seconds = {"prepare_seconds": t_prep, "compute_seconds": time.perf_counter() - t1,
+               "seconds": time.perf_counter() - t0}
+    return assembly.finish(_map_meta(ctx, scheduler, workers, chunk_size, len(assembly.computed),
+                                     len(resumed), seconds, estimated))
+
+
+# --------------------------------------------------------------------------- parts of compute_map
+def _checked_run(problem, path, scheduler, workers, out_of_core, store) -> tuple[int, bool]:
+    """``(workers, out_of_core)`` of a map run, checked (:class:`ProblemError` naming the
+    argument); ``out_of_core`` None: with a store, when the map would not fit in memory.
+    """
     if scheduler is not None and not isinstance(scheduler, str):
         raise ProblemError("scheduler", "expected None, 'local' or 'tcp://HOST:PORT'")
     workers = _default_workers() if workers is None else int(workers)
@@ -656,102 +837,157 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
     if out_of_core and store is None:
         raise ProblemError("out_of_core", "an out-of-core map is assembled in a map store; "
                                           "give store=")
-    ctx = prepare(problem, path, settings, out_of_core=bool(out_of_core), progress=progress)
-    t_prep = time.perf_counter() - t0
-    n_c, n_p, m = ctx.n_configs, ctx.n_points, ctx.n_cables
-    auto_chunks = chunk_size is None
-    if auto_chunks:
-        chunk_size = auto_chunk_size(n_c, n_p, m, workers)
+    return workers, bool(out_of_core)
+
+
+def _checked_chunk_size(ctx: MapContext, chunk_size: Optional[int], workers: int) -> int:
+    """The given chunk size, checked, or :func:`auto_chunk_size` of the map."""
+    if chunk_size is None:
+        chunk_size = auto_chunk_size(ctx.n_configs, ctx.n_points, ctx.n_cables, workers)
     chunk_size = int(chunk_size)
     if chunk_size < 1:
         raise ProblemError("chunk_size", f"must be >= 1, got {chunk_size}")
-    asm = store.open_assembly(key, n_c, n_p) if out_of_core else None
-    out = None if asm is not None else {name: np.zeros((n_c, n_p), dtype=dtype)
-                                        for name, dtype in FeasibilityMap.FIELDS.items()}
-    done_ranges = []
-    if asm is not None:
-        done_ranges = asm.done_ranges()
-    elif store is not None:
-        for s, e in store.finished_chunks(key):
-            if e > n_c or s >= e or any(s < b and a < e for a, b in done_ranges):
+    return chunk_size
+
+
+def _time_estimate(ctx: MapContext, todo, workers: int, scheduler, n_done: int,
+                   on_estimate) -> tuple[admission.RequestEstimate, TimeSample]:
+    """The request's estimate with the map's time and the sample it was measured on.
+
+    The time is the poses still to compute (the sample's among them) x the per-pose wall time
+    measured on a sample of the configuration ranges ``todo`` (:func:`measure_pose_cost`; the
+    local thread pool's, a dask cluster's workers are assumed no slower). The estimate is
+    handed to ``on_estimate``, then refused above the time limit
+    (:meth:`rcdpr.admission.RequestEstimate.check_time`): the sample's rows are written into
+    the map only after that, so a refused map leaves nothing.
+    """
+    threads = workers if scheduler is None else 1
+    sample = measure_pose_cost(ctx, threads, todo)
+    estimated = ctx.estimate.with_time(sample.seconds_per_pose, sample.poses, threads,
+                                       n_configs=ctx.n_configs - n_done)
+    if on_estimate is not None:
+        on_estimate(estimated)
+    estimated.check_time()
+    return estimated, sample
+
+
+def _chunk_size_by_time(chunk_size: int, estimated: admission.RequestEstimate) -> int:
+    """``chunk_size`` capped so that a chunk takes about :data:`CHUNK_SECONDS` on one thread
+    (progress reported and cancellation polled every few seconds).
+    """
+    spp = estimated.seconds_per_pose
+    if not spp or spp <= 0:
+        return chunk_size
+    by_time = max(1, int(CHUNK_SECONDS / (spp * estimated.workers * estimated.n_points)))
+    return min(chunk_size, by_time)
+
+
+class _Assembly:
+    """Where the finished chunks of a map go: its arrays in memory (with a store, also its
+    work directory, so that a rerun resumes) or, out of core, the store's files
+    (:class:`rcdpr.mapping.store.DiskAssembly`).
+    """
+
+    def __init__(self, ctx: MapContext, key: str, store, out_of_core: bool):
+        n_c, n_p = ctx.n_configs, ctx.n_points
+        self.key, self.store, self.n_configs, self.n_points = key, store, n_c, n_p
+        self.disk = store.open_assembly(key, n_c, n_p) if out_of_core else None
+        self.out = None if self.disk is not None else {
+            name: np.zeros((n_c, n_p), dtype=dtype) for name, dtype in FeasibilityMap.FIELDS.items()}
+        #: ``(start, stop)`` of the chunks written by this run
+        self.computed: list[tuple[int, int]] = []
+
+    def resume(self) -> list[tuple[int, int]]:
+        """The ranges an earlier run finished (in memory: loaded from the work directory;
+        an unreadable or overlapping chunk is left to recompute).
+        """
+        if self.disk is not None:
+            return self.disk.done_ranges()
+        done = []
+        if self.store is None:
+            return done
+        for s, e in self.store.finished_chunks(self.key):
+            if e > self.n_configs or s >= e or any(s < b and a < e for a, b in done):
                 continue
-            arrays = store.load_chunk(key, s, e, n_p)
+            arrays = self.store.load_chunk(self.key, s, e, self.n_points)
             if arrays is None:
                 continue
             for name, a in arrays.items():
-                out[name][s:e] = a
-            done_ranges.append((s, e))
-    chunks = plan_chunks(n_c, chunk_size, done_ranges)
-    n_resumed = len(done_ranges)
-    n_done = sum(e - s for s, e in done_ranges)
-    estimated = None
-    prog = None
-    computed = []
+                self.out[name][s:e] = a
+            done.append((s, e))
+        return done
+
+    def write(self, s: int, e: int, res: dict) -> None:
+        """Rows ``s:e`` of the map (:func:`compute_chunk`'s arrays)."""
+        if self.disk is not None:
+            self.disk.write(s, e, res)           # rows into the store's files, then journal
+        else:
+            for name in self.out:
+                self.out[name][s:e] = res[name]
+            if self.store is not None:
+                self.store.save_chunk(self.key, s, e, res)
+        self.computed.append((s, e))
+
+    def close(self) -> None:
+        if self.disk is not None:
+            self.disk.close()
+
+    def finish(self, meta: dict) -> FeasibilityMap:
+        """The map, stored under its key with a store (the work directory cleared)."""
+        if self.disk is not None:
+            fmap = self.disk.finish(meta)        # checksums, manifest, <key>.npyd
+            self.store.clear_work(self.key)
+            return fmap
+        fmap = FeasibilityMap(**self.out, key=self.key, meta=meta)
+        if self.store is not None:
+            self.store.save(fmap, self.key)
+            self.store.clear_work(self.key)
+        return fmap
+
+
+def _run_chunks(ctx: MapContext, chunks, assembly: _Assembly, scheduler, workers: int,
+                progress, should_cancel, n_done: int, finished=()) -> None:
+    """Compute ``chunks`` into ``assembly`` (locally or on dask), after writing the
+    ``finished`` ones (``(start, stop, arrays)``: the time sample's rows), reporting each chunk
+    as progress of :data:`STAGE`. The ``n_done`` resumed configurations and the finished rows
+    count as done from the start (the ETA is the rate of ``chunks``).
+    """
+    for s, e, res in finished:
+        assembly.write(s, e, res)
+        n_done += e - s
+    prog = Tracker(progress, STAGE, ctx.n_configs, "configurations", done=n_done)
+    prog.report()
+    if not chunks:
+        return
 
     def on_done(s, e, res):
-        if asm is not None:
-            asm.write(s, e, res)                 # rows into the store's files, then journal
-        else:
-            for name in out:
-                out[name][s:e] = res[name]
-            if store is not None:
-                store.save_chunk(key, s, e, res)
-        computed.append((s, e))
+        assembly.write(s, e, res)
         prog.advance(e - s)
 
-    t1 = time.perf_counter()
-    try:
-        if chunks and should_cancel is not None and should_cancel():
-            raise Cancelled("feasibility map computation cancelled")
-        if chunks and estimate:
-            # poses x the per-pose wall time measured on a sample (the local thread pool's;
-            # a dask cluster's workers are assumed no slower), refused above the time limit
-            threads = workers if scheduler is None else 1
-            spp, n_sample = measure_pose_cost(ctx, threads)
-            estimated = ctx.estimate.with_time(spp, n_sample, threads, n_configs=n_c - n_done)
-            if on_estimate is not None:
-                on_estimate(estimated)
-            estimated.check_time()
-            if auto_chunks and spp > 0:          # progress and cancellation every few seconds
-                by_time = max(1, int(CHUNK_SECONDS / (spp * threads * n_p)))
-                if by_time < chunk_size:
-                    chunk_size = by_time
-                    chunks = plan_chunks(n_c, chunk_size, done_ranges)
-            t1 = time.perf_counter()
-        if chunks:
-            prog = Tracker(progress, STAGE, n_c, "configurations", done=n_done)
-            prog.report()
-            if scheduler is None:
-                _run_local(ctx, chunks, workers, on_done, should_cancel)
-            else:
-                _run_dask(ctx, chunks, scheduler, workers, on_done, should_cancel)
-    finally:
-        if asm is not None:
-            asm.close()
-    t_comp = time.perf_counter() - t1
-    cs = problem.configurations()
-    meta = {
-        "case": getattr(problem, "name", None),
-        "n_configs": n_c, "n_points": n_p, "n_cables": m,
-        "parameter_names": list(getattr(cs, "parameter_names", ())),
+    if scheduler is None:
+        _run_local(ctx, chunks, workers, on_done, should_cancel)
+    else:
+        _run_dask(ctx, chunks, scheduler, workers, on_done, should_cancel)
+
+
+def _map_meta(ctx: MapContext, scheduler, workers: int, chunk_size: int, n_computed: int,
+              n_resumed: int, seconds: dict, estimated) -> dict:
+    """The map's ``meta``; ``seconds``: its ``prepare_seconds``, ``compute_seconds`` and
+    ``seconds`` (the whole call).
+    """
+    settings = ctx.settings
+    return {
+        "case": getattr(ctx.problem, "name", None),
+        "n_configs": ctx.n_configs, "n_points": ctx.n_points, "n_cables": ctx.n_cables,
+        "parameter_names": list(getattr(ctx.problem.configurations(), "parameter_names", ())),
         "settings": settings.as_dict(),
         "kernel_version": kernel_version(),
         "backend": "local" if scheduler is None else ("dask-local" if scheduler == "local" else "dask"),
         "workers": workers, "chunk_size": chunk_size,
-        "chunks_computed": len(computed), "chunks_resumed": n_resumed,
-        "prepare_seconds": t_prep, "compute_seconds": t_comp,
-        "seconds": time.perf_counter() - t0, "cache_hit": False,
+        "chunks_computed": n_computed, "chunks_resumed": n_resumed,
+        **seconds, "cache_hit": False,
         "estimated_seconds": None if estimated is None else estimated.seconds,
         "metrics_where": ("every pose" if settings.metrics == "all"
                           else "margin where interference and environment pass, tensions and pose "
                                "error where the margin is also > 0"),
     }
-    if asm is not None:
-        fmap = asm.finish(meta)                  # checksums, manifest, <key>.npyd
-        store.clear_work(key)
-        return fmap
-    fmap = FeasibilityMap(**out, key=key, meta=meta)
-    if store is not None:
-        store.save(fmap, key)
-        store.clear_work(key)
-    return fmap
