@@ -699,7 +699,11 @@ NOTES = [
         "μ3 / μ4 plans' μ1 (56, 42) equal the paper's. Pose errors stay 2–3 times the paper's "
         "on P_out (μ3 0.37–0.59 mm against 0.13–0.23 mm); at Table 3's configurations on P_in "
         "they are 0.9–2.3 times (docs/elastostatics.md §4), and Table 3's two configurations "
-        "still do not cover P_in alone (cables meet the end frames' top tubes).")),
+        "still do not cover P_in alone (cables meet the end frames' top tubes).\n"
+        "* **Bundled.** `CHOSEN = ROUND6`: the case files `src/rcdpr/cases/tubular-*.yaml` are "
+        "generated from this member (`--write`); `rcdpr path tubular-outer` prints route 3638, "
+        "23 via-point visits, the 1st, 5th, 11th and 23rd at TL_0, and `make demo` runs its μ1 "
+        "plan (7 reconfigurations, μ1 = 42).")),
     ("What the chosen reconstruction does not match", (
         "* Table 1's configurations are only partly dominant (2 of 10) and neither C1*–C4* nor "
         "C6*–C10* share one map; the filtered set is smaller than the paper's (466 against "
