@@ -286,7 +286,7 @@ CODE = [f for d in ("src/rcdpr", "rcdpr_ros", "rcdpr_feasibility", "rcdpr_planne
 
 
 def _rel(f):
-    return str(f.relative_to(ROOT))
+    return str(f.relative_to(ROOT)) if f.is_relative_to(ROOT) else str(f)
 
 
 def places(predicate, files=None) -> list[str]:
@@ -403,6 +403,14 @@ ONE_PLACE_WITH_BENCH = {
     "the paper's Tables 2-3": (_paper_table_value, ["bench/casestudy/paper.py"]),
 }
 BENCH_CODE = sorted(BENCH.rglob("*.py"))
+
+
+def test_cost_names_and_paper_table_checks_find_a_copy(tmp_path):
+    f = tmp_path / "copy.py"
+    f.write_text('MUS = ("mu1", "mu2", "mu3", "mu4", "mu5")\nT2 = {"mu1": (30, 234.8)}\n'
+                 'T3 = [(0.75, 2.0, 1.25), (526.31, 157, 841.99)]\nOK = ("mu1", "mu2")\n')
+    assert places(_cost_names, [f]) == [f"{f}:1"]
+    assert places(_paper_table_value, [f]) == [f"{f}:2", f"{f}:3", f"{f}:3"]
 
 
 @pytest.mark.parametrize("what", list(ONE_PLACE) + list(ONE_PLACE_WITH_BENCH))
