@@ -4,7 +4,7 @@ A pure function of computed quantities: :func:`score` takes a mapping ``name -> 
 was measured on a candidate's feasibility maps (``bench/calibrate_reconstruction.py`` measures
 them) and returns one residual per fact of :data:`FACTS` and the totals. Which facts are
 *fitted* (they rank the candidates) and which are held back as *validation* (reported, never
-used to choose) is fixed here, before any search (docs/reconstruction.md, issue 12):
+used to choose) is fixed here, before any search (docs/reconstruction.md):
 
 * fitted: the inner case (n_d = 14, each dominant configuration covers P_in alone, the paper's
   procedure finds a plan) and the outer selection counts of §4.2.1-4.2.2 (n_C', n_d, n_m, the
@@ -78,7 +78,7 @@ FACTS: tuple = (
     Fact("outer.paper_plan", True, "gate", "fit", GATE_WEIGHT,
          "outer: `--planner paper --h1 20 --h2 0.25` finds a plan"),
     Fact("outer.mu1_plan.within_8", True, "gate", "fit", GATE_WEIGHT / 2,
-         "outer: the μ1 plan needs at most 8 reconfigurations (acceptance criterion of issue 12; "
+         "outer: the μ1 plan needs at most 8 reconfigurations (the calibration's acceptance criterion; "
          "the paper's exact count, 5, is validation)"),
     Fact("outer.n_filtered", paper.COUNTS["n_filtered"], "count", "fit", 1.0, "outer n_C'"),
     Fact("outer.n_dominant", paper.COUNTS["n_dominant"], "count", "fit", 1.0, "outer n_d"),

@@ -9,7 +9,7 @@ of the reconstruction. :class:`Reconstruction` exposes those unknowns as paramet
 :func:`problem_yaml` / :func:`path_yaml` write the bundled case files for one parameter vector,
 :func:`problem_data` gives the same problem as a mapping (for in-memory candidates of
 ``bench/calibrate_reconstruction.py``). ``PREVIOUS`` is the reconstruction bundled before the
-calibration (issue 12); ``CHOSEN`` the calibrated one that the bundled files are generated from.
+calibration; ``CHOSEN`` the calibrated one that the bundled files are generated from.
 
 Geometry (every member):
 
@@ -183,7 +183,7 @@ def _fmt(v):
     return str(v)
 
 
-#: The reconstruction bundled before issue 12 (square frames, height = width).
+#: The reconstruction bundled before the calibration (square frames, height = width).
 PREVIOUS = Reconstruction()
 #: The member chosen by calibration rounds 1-5 (covers counted per class of identical maps,
 #: P_out along the chords and the centre frame only, 18 visits).
@@ -310,11 +310,11 @@ _LAYOUT = {
 
 #: The outer layout's sliding bars (§4.1.1): per parameter, the (first, last) pulley position
 #: of each bar segment [m] -- the end values of eqs. 37-40. The paper's pulleys stop every
-#: 0.25 m; a finer grid (issue 16) keeps the segments and fills them at ``step``.
+#: 0.25 m; a finer grid keeps the segments and fills them at ``step``.
 OUTER_BARS = {"x": ((-2.10, -1.10), (1.10, 2.10)), "z": ((0.10, 1.10), (1.90, 3.40))}
 #: Bundled outer variants: case suffix -> bar step [m]. ``tubular-outer`` is the paper's grid;
 #: ``tubular-outer-10cm`` (ASSUMPTION, not in the paper: the same bars with pulleys every
-#: 0.10 m, 22 x 27 x 22 x 27 = 352,836 configurations) is the scaling case of issue 16.
+#: 0.10 m, 22 x 27 x 22 x 27 = 352,836 configurations) is the scaling case (docs/results.md).
 #: The 10 cm grid does not contain the 25 cm one (-1.85 m, say, is not a multiple of 0.10 m
 #: from -2.10 m): only the segment ends and a few heights are shared.
 OUTER_GRIDS = {"outer": 0.25, "outer-10cm": 0.10}
@@ -347,7 +347,7 @@ def _outer_layout(step: float) -> str:
             .replace("@Z_VALUES@", "[" + ", ".join(f"{v:.2f}" for v in z) + "]")
             .replace("@STEP@", f"{step:.2f}")
             .replace("@STEP_SOURCE@", "§4.1.1" if step == 0.25 else
-                     "ASSUMPTION, issue 16: the paper's 0.25 m refined")
+                     "ASSUMPTION: the paper's 0.25 m refined")
             .replace("@COUNTS@", counts))
 
 

@@ -67,7 +67,7 @@ layout:
     max: [ ws/2,  ls/2, hs]
   # Design parameters and value sets, eqs. 37-40 (declared order v1, v2, v3, v4 = index order,
   # v4 varies fastest). v1, v3: x of the two vertical planes of exit points; v2, v4: heights.
-  # Pulleys move on sliding bars in steps of 0.10 m (ASSUMPTION, issue 16: the paper's 0.25 m refined).
+  # Pulleys move on sliding bars in steps of 0.10 m (ASSUMPTION: the paper's 0.25 m refined).
   parameters:
     v1:
       description: x of exit points A1-A4 (eq. 37)
