@@ -19,7 +19,7 @@ Checks printed with the tables: the 25 cm map assembled out of core equals the i
 the local one. The quality table puts the plans of both grids side by side (mu1 ... mu5).
 
     PYTHONPATH=src python bench/bench_scale.py [--case tubular-outer-10cm | --grid-step 0.1]
-        [--dask] [--budget 4] [--h1 20] [--h2 0.25] [--no-compare] [--rlimit-gb 9]
+        [--dask] [--budget 8] [--h1 20] [--h2 0.25] [--no-compare] [--rlimit-gb 9]
 """
 
 from __future__ import annotations
@@ -377,8 +377,8 @@ def section(tables: str, command: str) -> str:
         "`tubular-outer-10cm` is `tubular-outer` with the pulleys every 0.10 m on the same bar "
         "segments (an assumption of ours, not in the paper; `src/rcdpr/cases/README.md`); the "
         "10 cm positions do not contain the 25 cm ones (only the segment ends and a few heights "
-        "are shared), so a finer grid is not guaranteed to plan at least as well. The issue's "
-        "estimate of 25 x 30 x 25 x 30 = 562,500 configurations scales the value counts by 2.5; "
+        "are shared), so a finer grid is not guaranteed to plan at least as well. The "
+        "request's estimate of 25 x 30 x 25 x 30 = 562,500 configurations scales the value counts by 2.5; "
         "the bars' segments hold 11 + 11 (x) and 11 + 16 (z) positions at 0.10 m, i.e. "
         "22 x 27 x 22 x 27 = 352,836 configurations (a symmetric set of 25 x-positions does not "
         "exist on them); the per-pose throughput of the map gives the larger case's time by "
@@ -390,10 +390,11 @@ def section(tables: str, command: str) -> str:
         "allocates ~8 B per pose in int64 temporaries at once: 1.19 GiB for one cumulative sum "
         "on top of 5 GB). Now the map goes to the store's files chunk by chunk, Step VII "
         "cleans blocks of 4 M cells and keeps the filtered rows, and the planners read only "
-        "the rows they use (`rcdpr.mapping.fmap.take_rows`). The 25 cm map of this code equals "
-        "the one of commit 0098973 in every field (SHA-256 prefixes feasible f91dc963b4bb2b1b, "
-        "capacity_margin c88d8909c053bc21, tension_norm 613222722ce0d0f9, position_error "
-        "3643614393ddd5ec, failed e6a7fffd37fcdd95; checked 2026-12-16).", "",
+        "the rows they use (`rcdpr.mapping.fmap.take_rows`). On the case bundled then, the "
+        "25 cm map of the out-of-core code equalled the one of commit 0098973 in every field "
+        "(SHA-256 prefixes feasible f91dc963b4bb2b1b, capacity_margin c88d8909c053bc21, "
+        "tension_norm 613222722ce0d0f9, position_error 3643614393ddd5ec, failed "
+        "e6a7fffd37fcdd95; checked 2026-12-16).", "",
         tables.strip()])
 
 
@@ -403,7 +404,8 @@ def main(argv=None) -> int:
     ap.add_argument("--grid-step", type=float, default=None,
                     help="outer bars at this step [m] instead of --case")
     ap.add_argument("--dask", action="store_true", help="also compute the map on a LocalCluster")
-    ap.add_argument("--budget", type=int, default=4, help="reconfigurations, exact mu4")
+    ap.add_argument("--budget", type=int, default=8,
+                    help="reconfigurations, exact mu4 (one more than the 7 of the bundled mu1 plan)")
     ap.add_argument("--h1", type=int, default=20)
     ap.add_argument("--h2", type=float, default=0.25)
     ap.add_argument("--workers", type=int, default=2)
