@@ -98,7 +98,8 @@ def test_violated_plan_is_refused_unless_allowed(clean):
 def test_a_checked_plan_is_stored_and_served_by_a_new_service(clean, tmp_path, monkeypatch):
     """The plan cache is the service's: a checked plan without a violation is stored under
     its plan key with ``describe``'s text and the map key; another service (a restart) finds
-    it without the map; a plan with a violation and a service without checks store nothing."""
+    it and serves it without the map (the same plan, settings and check); a plan with a
+    violation and a service without checks store nothing."""
     import json
 
     import rcdpr.execution.check as check_module
@@ -121,6 +122,17 @@ def test_a_checked_plan_is_stored_and_served_by_a_new_service(clean, tmp_path, m
     assert again.stored_plan(known.problem, PlanSettings(planner="exact", h1=11, h2=0.05)) is None
     assert service(verify_refine=5).stored_plan(known.problem, SETTINGS) is None  # other check
     assert service().stored_plan(known.problem, SETTINGS) is None                 # no check
+
+    def no_fetch(*a, **kw):
+        raise AssertionError("a stored plan needs no map")
+
+    restarted = PlanningService(no_fetch, plan_cache=cache, verify_refine=10)
+    restarted._known.put(known.key, known)
+    answer = restarted.serve(SETTINGS, map_id=known.key)
+    assert restarted.n_fetches == 0 and answer.map_from_cache and answer.check.ok
+    assert answer.plan.to_dict() == served.plan.to_dict() and answer.plan.settings == SETTINGS
+    assert answer.check.format() == served.check.format()
+    assert restarted.serve(SETTINGS, map_id=known.key).plan is answer.plan   # then in memory
 
     other = PlanCache(tmp_path / "violated")
     monkeypatch.setattr(check_module.PlanCheck, "ok", property(lambda self: False))

@@ -23,7 +23,9 @@ shares one map fetch among concurrent requests for the same map, retries and pla
 2. a missing map is requested from the feasibility node's ``rcdpr/compute_feasibility_map`` action
    (:class:`rcdpr_planner.map_fetch.ActionMapFetch`), which may run on another machine: with ``fetch_map`` the
    arrays travel in the action result and are stored in ``cache_dir`` here;
-3. the plan goes back as a ``ReconfigurationPlan``.
+3. the plan goes back as a ``ReconfigurationPlan``; a checked plan without a violation is also
+   kept in ``cache_dir/plans`` (:mod:`rcdpr.app.plan_cache`, as ``rcdpr plan`` keeps it), so a
+   restarted node answers a repeat request without the map.
 
 The feasibility node's liveness is its heartbeat (``<feasibility_action>/heartbeat``: the
 action name expanded in this node's namespace, as the action client expands it, plus
@@ -47,6 +49,7 @@ import sys
 import threading
 import time
 
+from rcdpr.app.plan_cache import PlanCache
 from rcdpr.app.planning import PlanningService
 from rcdpr.planning.coverage import NoPlanError
 from rcdpr.execution.plan_layout import robot_id
@@ -78,7 +81,8 @@ class PlannerNode(Node):
         self.maps = MapClient(self, cfg.feasibility_action, self.store, cfg.fetch_map,
                               cfg.liveness_timeout)
         self.service = PlanningService(
-            self.maps.fetch, store=self.store, map_settings=cfg.map_settings,
+            self.maps.fetch, store=self.store, plan_cache=PlanCache(self.store.root),
+            map_settings=cfg.map_settings,
             max_maps=cfg.max_maps, fetch_attempts=GOAL_ATTEMPTS, log=self.get_logger().warn,
             verify_refine=cfg.verify_refine,
             progress=log_reporter(self.get_logger().info, cfg.progress_log_period),

@@ -49,7 +49,8 @@ import numpy as np
 import rcdpr
 from rcdpr.atomic import atomic_write_text
 
-__all__ = ["FORMAT", "LIBRARIES", "library_versions", "source_digest", "plan_key", "PlanCache"]
+__all__ = ["FORMAT", "LIBRARIES", "library_versions", "source_digest", "plan_key", "PlanCache",
+           "format_plan", "plan_text"]
 
 #: Layout of an entry; part of the key and of every entry, checked on read.
 FORMAT = "rcdpr-plan-cache/1"
@@ -156,3 +157,47 @@ class PlanCache:
                 warn(line)
             return None
 
+
+def format_plan(plan) -> str:
+    """Human-readable steps table and the five costs (Table 2 layout)."""
+    lines = [f"planner {plan.planner}, objective {plan.objective}"
+             + (f", budget {plan.budget} {plan.budget_kind}" if plan.budget is not None else "")]
+    if plan.graph:
+        g = plan.graph
+        lines.append(f"graph: {g['n_nodes']} nodes, {g['n_arcs']} arcs (with N0, Ne)")
+    s = plan.selection
+    if s:
+        lines.append(f"selection: n_C'={s['n_filtered']} filtered, n_d={s['n_dominant']} dominant "
+                     f"({s['n_dominant_classes']} distinct maps), n_m={s['n_m']}, "
+                     f"{s['n_covers']} covers using {s['n_cover_configs']} configurations "
+                     f"(per class of identical maps: {s['n_covers_per_class']} using "
+                     f"{s['n_cover_classes']})")
+    lines.append(f"{'step':>4} {'points':>17} {'config':>7}  changes  parameters"
+                 "   (0-based indices, as in the plan JSON)")
+    for n, st in enumerate(plan.steps):
+        ch = "-" if st.changes is None else str(len(st.changes))
+        par = "" if not st.parameters else ", ".join(f"{k}={v:g}"
+                                                     for k, v in st.parameters.items())
+        lines.append(f"{n:>4} {st.first:>8}-{st.last:<8} "
+                     f"C{st.config:<6} {ch:>7}  {par}")
+    from rcdpr.planning.costs import REPORTED_COSTS, reported_costs
+
+    c = reported_costs(plan.costs)
+    names = [(name, unit) for name, _, _, unit in REPORTED_COSTS if name in c]
+    lines.append("  ".join(f"{name} [{unit}]" + (" (maximized)" if name == "mu2" else "")
+                           for name, unit in names))
+    lines.append("  ".join("n/a" if c[name] is None else
+                           str(c[name]) if name == "mu1" else f"{c[name]:.4g}"
+                           for name, _ in names))
+    if plan.tradeoff:
+        key = plan.objective if plan.objective in plan.tradeoff[0] else "objective_value"
+        lines.append(f"trade-off ({key} vs budget): " + ", ".join(
+            f"R={t['budget']}: {t[key]:.6g}" for t in plan.tradeoff))
+    return "\n".join(lines)
+
+
+def plan_text(plan, check) -> str:
+    """The text stored with a checked plan, what ``rcdpr plan`` prints for it: the steps
+    table and costs (:func:`format_plan`), then the check (``PlanCheck.format``).
+    """
+    return format_plan(plan) + "\n" + check.format()

@@ -31,7 +31,9 @@ computation). For every request it
    keeps every checked plan without a violation under its plan key
    (:func:`rcdpr.app.plan_cache.plan_key`: the problem, the map settings, the plan settings,
    the check's sampling, the code), and :meth:`PlanningService.stored_plan` answers a repeat
-   request from it without the map. ``rcdpr plan CASE`` and the planner node run this one flow.
+   request from it without the map (:meth:`PlanningService.serve` too: a restarted node
+   answers a plan it stored without fetching the map). ``rcdpr plan CASE`` and the planner
+   node run this one flow.
 
 Problems (per digest), selections and plans are each computed once for concurrent callers
 (:class:`SingleFlight`) and kept in an LRU.
@@ -51,7 +53,7 @@ from dataclasses import dataclass
 
 from rcdpr.deadline import Deadline
 from rcdpr.errors import ProblemError, RcdprError
-from rcdpr.app.plan_cache import plan_key
+from rcdpr.app.plan_cache import plan_key, plan_text
 from rcdpr.mapping.key import jsonable, map_key, MapSettings
 from rcdpr.planning.settings import SettingsError
 
@@ -260,7 +262,8 @@ class PlanningService:
         Persistent plans (with a ``verify_refine``): a new plan whose check finds no violation
         is stored with the text ``describe(plan, check)`` and its map key (module docstring).
     describe : callable ``(plan, check) -> str``, optional
-        The text stored with a plan (default: the check's summary, ``check.format()``).
+        The text stored with a plan (default :func:`rcdpr.app.plan_cache.plan_text`, what
+        ``rcdpr plan`` prints: a node and the command then serve each other's plans).
     """
 
     def __init__(self, fetch, *, store=None, map_settings=None, max_maps=4, max_problems=64,
@@ -283,7 +286,7 @@ class PlanningService:
             Deadline(name, t, f"{name}_timeout")           # a bad value fails here, at once
         self.store = store
         self.plan_cache = plan_cache
-        self.describe = describe or (lambda plan, check: check.format())
+        self.describe = describe or plan_text
         self.map_settings = map_settings if map_settings is not None else MapSettings()
         self.fetch_attempts = int(fetch_attempts)
         self._warn = log or _LOG.warning
@@ -510,6 +513,32 @@ class PlanningService:
         key = self.plan_key(problem, settings)
         return None if key is None else self.plan_cache.load(key)
 
+    def _plan_held(self, known, settings):
+        """``(plan, check)`` of ``known`` with ``settings`` from memory, else from the
+        ``plan_cache`` (a :class:`rcdpr.planning.Plan` read back with its check, kept in
+        memory from then on), else None.
+        """
+        with self._lock:
+            hit = self._plans.get((known.key, settings))
+        if hit is not None:
+            return hit
+        entry = self.stored_plan(known.problem, settings)
+        if entry is None or entry["map_key"] != known.key:
+            return None
+        from rcdpr.planning.result import Plan
+
+        try:
+            plan = Plan.from_dict(entry["plan"])
+        except (ProblemError, KeyError, TypeError, ValueError) as exc:  # not a plan: plan again
+            self._warn(f"stored plan not used ({exc})")
+            return None
+        if plan.check is None or not plan.check.ok:
+            return None
+        plan.settings = settings             # not in the file; part of the plan key
+        with self._lock:
+            self._plans.put((known.key, settings), (plan, plan.check))
+        return plan, plan.check
+
     def _keep(self, known, settings, plan, check) -> None:
         """Store a checked plan without a violation in the ``plan_cache``."""
         key = self.plan_key(known.problem, settings)
@@ -563,8 +592,12 @@ class PlanningService:
             source = None
         else:
             known = self.problem(build, digest)
-        fmap, from_cache = self.fmap(known.key, source, timeout)
-        result, check = self.plan_checked(known, fmap, settings)
+        held = self._plan_held(known, settings)
+        if held is not None:                 # planned before (memory or the plan cache): no map
+            (result, check), from_cache = held, True
+        else:
+            fmap, from_cache = self.fmap(known.key, source, timeout)
+            result, check = self.plan_checked(known, fmap, settings)
         if check is not None and not check.ok and not allow_violations:
             check.raise_for_violations()
         return Served(result, known, from_cache, check)

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from rcdpr.cli import output_dir, print_estimate, terminal_progress
+from rcdpr.app.plan_cache import format_plan, plan_text
 from rcdpr.cli.map_source import add_store_arguments, origin, store_from
 from rcdpr.errors import ProblemError
 from rcdpr.planning.settings import BUDGET_KINDS, DEFAULTS, PLANNERS, PlanSettings
@@ -46,44 +47,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "sequencing)")
 
 
-def format_plan(plan) -> str:
-    """Human-readable steps table and the five costs (Table 2 layout)."""
-    lines = [f"planner {plan.planner}, objective {plan.objective}"
-             + (f", budget {plan.budget} {plan.budget_kind}" if plan.budget is not None else "")]
-    if plan.graph:
-        g = plan.graph
-        lines.append(f"graph: {g['n_nodes']} nodes, {g['n_arcs']} arcs (with N0, Ne)")
-    s = plan.selection
-    if s:
-        lines.append(f"selection: n_C'={s['n_filtered']} filtered, n_d={s['n_dominant']} dominant "
-                     f"({s['n_dominant_classes']} distinct maps), n_m={s['n_m']}, "
-                     f"{s['n_covers']} covers using {s['n_cover_configs']} configurations "
-                     f"(per class of identical maps: {s['n_covers_per_class']} using "
-                     f"{s['n_cover_classes']})")
-    lines.append(f"{'step':>4} {'points':>17} {'config':>7}  changes  parameters"
-                 "   (0-based indices, as in the plan JSON)")
-    for n, st in enumerate(plan.steps):
-        ch = "-" if st.changes is None else str(len(st.changes))
-        par = "" if not st.parameters else ", ".join(f"{k}={v:g}"
-                                                     for k, v in st.parameters.items())
-        lines.append(f"{n:>4} {st.first:>8}-{st.last:<8} "
-                     f"C{st.config:<6} {ch:>7}  {par}")
-    from rcdpr.planning.costs import REPORTED_COSTS, reported_costs
-
-    c = reported_costs(plan.costs)
-    names = [(name, unit) for name, _, _, unit in REPORTED_COSTS if name in c]
-    lines.append("  ".join(f"{name} [{unit}]" + (" (maximized)" if name == "mu2" else "")
-                           for name, unit in names))
-    lines.append("  ".join("n/a" if c[name] is None else
-                           str(c[name]) if name == "mu1" else f"{c[name]:.4g}"
-                           for name, _ in names))
-    if plan.tradeoff:
-        key = plan.objective if plan.objective in plan.tradeoff[0] else "objective_value"
-        lines.append(f"trade-off ({key} vs budget): " + ", ".join(
-            f"R={t['budget']}: {t[key]:.6g}" for t in plan.tradeoff))
-    return "\n".join(lines)
-
-
 def planning_service(args, progress=None):
     """The :class:`rcdpr.app.planning.PlanningService` of ``rcdpr plan``: maps from the store of
     ``args`` (``--cache-dir``, ``--no-cache``) or computed here, every checked plan without a
@@ -100,7 +63,7 @@ def planning_service(args, progress=None):
         local_fetch(store, progress=progress, on_estimate=print_estimate), store=store,
         verify_refine=args.verify_refine, progress=progress,
         plan_cache=None if store is None else PlanCache(store.root),
-        describe=lambda plan, check: format_plan(plan) + "\n" + check.format(),
+        describe=plan_text,
         log=lambda line: print(line, file=sys.stderr))
 
 
