@@ -160,6 +160,23 @@ def test_fetch_retries_are_bounded(case):
         PlanningService(flaky, fetch_attempts=0)
 
 
+def test_a_stored_map_of_another_shape_is_fetched_again(case, tmp_path):
+    """A map in the store whose shape is not the problem's (``shape``) is not served: it is
+    deleted and fetched again, as ``rcdpr map`` / ``rcdpr plan`` treat it."""
+    fm, known = case
+    store = MapStore(tmp_path)
+    fetch = Fetch(fm, copies=True)
+    fetch.release.set()
+    PlanningService(fetch, store=store).fmap(known.key, "s")
+    assert fetch.calls == 1 and store.contains(known.key)
+    shape = tuple(fm.feasible.shape)
+    got, from_cache = PlanningService(fetch, store=store).fmap(known.key, "s", shape=shape)
+    assert from_cache and fetch.calls == 1                      # the right shape: served
+    wrong = (shape[0] + 1, shape[1])
+    got, from_cache = PlanningService(fetch, store=store).fmap(known.key, "s", shape=wrong)
+    assert not from_cache and fetch.calls == 2
+
+
 def test_a_map_with_another_key_is_refused(case):
     fm, known = case
     fm.key = "d" * 64

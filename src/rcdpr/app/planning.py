@@ -203,6 +203,13 @@ class Known:
     key: str
 
 
+def map_shape(known: Known):
+    """(n_configs, n_points) of ``known``'s map (None without its path)."""
+    if known.path is None:
+        return None
+    return len(known.problem.configurations()), len(known.path.positions)
+
+
 @dataclass(frozen=True)
 class Served:
     """The answer to one request."""
@@ -352,13 +359,17 @@ class PlanningService:
         return hit
 
     # ------------------------------------------------------------------ maps
-    def _held(self, key):
-        """The map of ``key`` from memory or the store, or None."""
+    def _held(self, key, shape=None):
+        """The map of ``key`` from memory or the store, or None.
+
+        With ``shape`` (n_configs, n_points), a stored map of another shape is deleted and
+        reported absent (:meth:`rcdpr.mapping.store.MapStore.load`): it is fetched again.
+        """
         with self._lock:
             fmap = self._maps.get(key)
         if fmap is None and self.store is not None:
             t0 = time.perf_counter()
-            fmap = self.store.load(key)
+            fmap = self.store.load(key, shape=shape)
             if fmap is not None:
                 fmap.meta["cache_hit"] = True
                 fmap.meta["load_seconds"] = time.perf_counter() - t0
@@ -366,20 +377,21 @@ class PlanningService:
                     self._maps.put(key, fmap)
         return fmap
 
-    def fmap(self, key: str, source=None, timeout: float = 600.0):
+    def fmap(self, key: str, source=None, timeout: float = 600.0, shape=None):
         """``(map, from_cache)``: the map of ``key`` and whether it was held before the call.
 
         ``source`` is passed to ``fetch`` when the map must be fetched; ``None`` means it may
-        not be (the request named a key only): :class:`UnknownMapError` then.
+        not be (the request named a key only): :class:`UnknownMapError` then. ``shape``
+        (n_configs, n_points), if given, is the shape a stored map must have.
         """
         timeout = check_timeout(timeout)
-        fmap = self._held(key)
+        fmap = self._held(key, shape)
         if fmap is not None:
             return fmap, True
         if source is None:
             raise UnknownMapError(f"map {key!r} is no longer cached; send the problem")
         fmap = self._map_flights.run(
-            key, lambda: self._held(key) or self._fetch_and_keep(source, key, timeout),
+            key, lambda: self._held(key, shape) or self._fetch_and_keep(source, key, timeout),
             timeout, lambda: MapTimeout(f"feasibility map not ready within {timeout} s"))
         return fmap, False
 
@@ -596,7 +608,7 @@ class PlanningService:
         if held is not None:                 # planned before (memory or the plan cache): no map
             (result, check), from_cache = held, True
         else:
-            fmap, from_cache = self.fmap(known.key, source, timeout)
+            fmap, from_cache = self.fmap(known.key, source, timeout, map_shape(known))
             result, check = self.plan_checked(known, fmap, settings)
         if check is not None and not check.ok and not allow_violations:
             check.raise_for_violations()

@@ -115,6 +115,8 @@ def _run(args, progress) -> int:
         return _run_on_map_file(args, settings, problem, progress)
     if problem is None:
         raise ProblemError("case", "give a case or --map FILE.npz")
+    from rcdpr.app.planning import map_shape
+
     service = planning_service(args, progress)
     cached = stored_plan(service, problem, settings, args)
     if cached is not None:
@@ -123,7 +125,7 @@ def _run(args, progress) -> int:
             print(f"{Path(args.out) / 'plan.json'}, plan.yaml and plan.png are up to date")
         return 0
     known = service.problem(lambda: problem)
-    fmap, _ = service.fmap(known.key, source=problem)
+    fmap, _ = service.fmap(known.key, source=problem, shape=map_shape(known))
     print(origin(fmap, service.store))
     sel = service.selection(known, fmap, settings.h1, settings.h2)  # once: planned and plotted
     plan, check = service.plan_checked(known, fmap, settings, case=args.case)
