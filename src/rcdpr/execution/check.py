@@ -3,9 +3,11 @@
 :func:`check_plan` runs the verification between the path points
 (:func:`rcdpr.planning.verify.verify_between_points`, 10x by default) and the statically safe
 order of every reconfiguration (:func:`rcdpr.execution.sequencing.sequence_plan`); ``rcdpr
-plan`` and the planner node call it in one line and report :meth:`PlanCheck.format` /
-:meth:`PlanCheck.to_dict`. It lives in the execution layer because it needs both (the planning
-service gets it injected; ``tests/test_architecture.py``). See ``docs/plan-checks.md``.
+plan`` and the planning service call it in one line and report :meth:`PlanCheck.format` /
+:meth:`PlanCheck.to_dict`. It lives in the execution layer because it needs both
+(``tests/test_architecture.py``); the records it returns (:class:`PlanCheck`, defined in
+:mod:`rcdpr.planning.plan_check` so that a plan read back from a file is typed too) are
+recorded in the plan by :meth:`PlanCheck.annotate`. See ``docs/plan-checks.md``.
 """
 
 from __future__ import annotations

@@ -87,7 +87,7 @@ from numpy.typing import ArrayLike
 
 from rcdpr.constraints import statics, wrench
 from rcdpr.planning.costs import moved_cables
-from rcdpr.planning.plan_check import ReconfigurationSequence
+from rcdpr.planning.plan_check import ReconfigurationSequence   # the record (planning layer)
 from rcdpr.planning.steps import point_configs, steps_of
 from rcdpr.errors import ProblemError
 from rcdpr.constraints.validation import as_float_array
