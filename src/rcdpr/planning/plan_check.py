@@ -36,7 +36,7 @@ class ReconfigurationSequence:
     margins : tuple of float
         Capacity margin [N] (eq. 19, normalized units of eq. 21) of each move, for the wrench
         set of ``wrench``: ``margins[i]`` is the smaller of the slack state (cable
-        ``order[i]`` detached) and the re-tensioned state after it (module docstring).
+        ``order[i]`` detached) and the re-tensioned state after it (:mod:`rcdpr.execution.sequencing`).
     min_margin : float
         ``min(margins)`` [N]; ``+inf`` if nothing moves.
     wrench : {"task", "weight", "none"}
