@@ -267,7 +267,7 @@ def test_the_time_sample_rows_are_map_rows_evaluated_once(small, monkeypatch, tm
         assert np.all(maps[-1][1] == 1)
         sampled = sum(e - s for s, e in samples[-1].ranges)
         if cost < 0.05:
-            assert 0 < sampled < 24 and samples[-1].poses == sampled * n_p
+            assert 0 < sampled < 24 and 0 < samples[-1].poses <= sampled * n_p
             assert sum(other) <= 2 + 2 + 24 * n_p + n_p         # warm-up and pilot
         else:
             assert sampled == 0 and samples[-1].poses > 0

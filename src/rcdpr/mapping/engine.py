@@ -463,7 +463,8 @@ SAMPLE_ROW_SECONDS = 1.0
 #: Most blocks of consecutive map rows the timing sample spreads over the configurations
 #: (ASSUMPTION: 8, chosen between spreading the sample over the configuration order, whose
 #: neighbours share exit points and culling, and the map's chunks: each block splits the rest
-#: of the map into one more chunk, ~10 ms of fixed cost).
+#: of the map into one more chunk, a few ms of fixed cost: 1.3 ms measured for a one-row
+#: chunk of the outer case at load 5).
 SAMPLE_BLOCKS = 8
 
 
@@ -603,11 +604,13 @@ def _sample_blocks(gaps, n_blocks: int, rng) -> list[list[int]]:
 def _sample_rows(ctx: MapContext, blocks, workers: int, target_seconds: float,
                  clock) -> TimeSample:
     """The sample of map rows (:func:`measure_pose_cost`, 3.): ``blocks`` ``[start, limit]``
-    grown by rounds of one chunk per block, the first of one row each.
+    grown by rounds of one chunk per block, the first of one row each. The first round's
+    chunks are the smallest, their fixed costs a large part of their time: it is timed only
+    when no round follows.
     """
     first = [b[0] for b in blocks]
     parts = {}                                   # chunk start -> arrays
-    each, total_t, total_n = 1, 0.0, 0
+    each, total_t, total_n, rounds = 1, 0.0, 0, 0
     while True:
         chunks = [(c, min(c + each, limit)) for c, limit in blocks if c < limit]
         got = {}
@@ -617,9 +620,12 @@ def _sample_rows(ctx: MapContext, blocks, workers: int, target_seconds: float,
         for b in blocks:
             if b[0] < b[1]:
                 b[0] = min(b[0] + each, b[1])
-        total_t += elapsed
-        total_n += sum(e - s for s, e in chunks) * ctx.n_points
-        if total_t >= target_seconds or all(c >= limit for c, limit in blocks):
+        done = all(c >= limit for c, limit in blocks)
+        rounds += 1
+        if rounds > 1 or done:
+            total_t += elapsed
+            total_n += sum(e - s for s, e in chunks) * ctx.n_points
+        if total_t >= target_seconds or done:
             break
         grow = (target_seconds - total_t) / max(elapsed, 1e-9)
         each = int(max(each + 1, each * min(4.0, grow)))
