@@ -120,7 +120,7 @@ echo "      clone compiles the numba kernels, ~1 min; later runs reuse both) ...
 # the terminal shows the cell controller's requests, plan and summary and each step's start;
 # its once-a-second progress lines are only in its log
 progress() {
-    sed -u -E -e '/ point [0-9]+\/[0-9]+: (moving|waiting for ack)$/d' \
+    sed -u -E -e '/ point [0-9]+\/[0-9]+: (moving|waiting for ack|reconfiguring)$/d' \
         -e 's/^\[INFO\] \[[0-9.]+\] \[rcdpr_cell_controller\]: /cell controller: /'
 }
 set +e
