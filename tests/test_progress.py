@@ -396,6 +396,29 @@ def test_cli_time_limit_refuses_in_one_line_and_writes_nothing(inner40, tmp_path
     assert admission.TIME_ENV not in __import__("os").environ      # restored
     assert main(["--time-limit", "soon"] + argv) == 2
     assert "--time-limit: must be a time >= 0" in capsys.readouterr().err
+    assert main(argv + ["--time-limit", "1e-6"]) == 2            # after the command too
+    assert "more than the time limit of 0.00 s" in capsys.readouterr().err
+    assert main(["--time-limit", "1e-6"] + argv + ["--memory-budget", "8G"]) == 2
+    assert "more than the time limit of 0.00 s" in capsys.readouterr().err   # kept
+
+
+def test_a_dask_map_is_estimated_with_its_workers(small, monkeypatch):
+    """The estimate of a map on a dask scheduler is measured with the map's ``workers``
+    threads, as a local map's (a one-thread sample overstated a local cluster several-fold)."""
+    from rcdpr.mapping import engine
+
+    p, path = small
+    seen = []
+    real = engine.measure_pose_cost
+    monkeypatch.setattr(engine, "measure_pose_cost",
+                        lambda ctx, workers=1, todo=None, **kw: seen.append(workers)
+                        or real(ctx, workers, todo, **kw))
+    monkeypatch.setattr(engine, "_run_dask",                 # no cluster: the chunks run here
+                        lambda ctx, chunks, scheduler, workers, on_done, should_cancel:
+                        engine._run_local(ctx, chunks, workers, on_done, should_cancel))
+    got = []
+    engine.compute_map(p, path, scheduler="local", workers=2, on_estimate=got.append)
+    assert seen == [2] and got and got[0].workers == 2
 
 
 def test_a_slow_map_gets_chunks_of_a_few_seconds(small, monkeypatch):

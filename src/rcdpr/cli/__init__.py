@@ -90,21 +90,30 @@ def build_parser(commands=None) -> argparse.ArgumentParser:
         prog="rcdpr",
         description="Discrete reconfiguration planning for reconfigurable cable-driven "
                     "parallel robots (Gagliardini et al. 2016).")
-    parser.add_argument("--memory-budget", metavar="SIZE", default=None,
-                        help=f"memory one stage may allocate, e.g. 8G (default: "
-                             f"${admission.MEMORY_ENV} or half the machine's memory); "
-                             "larger requests are refused before they start; the budget is "
-                             "also capped by ulimit -v and the cgroup memory limit")
-    parser.add_argument("--time-limit", metavar="SECONDS", default=None,
-                        help=f"longest estimated map time admitted [s] (default "
-                             f"${admission.TIME_ENV} or {admission.DEFAULT_TIME_LIMIT:g}; 0: no "
-                             "limit); a map estimated longer is refused before it starts")
+    _admission_options(parser, None)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name, module in commands.items():
         p = sub.add_parser(name, help=module.HELP, description=module.HELP)
         module.add_arguments(p)
+        _admission_options(p, argparse.SUPPRESS)
     return parser
+
+
+def _admission_options(parser, default) -> None:
+    """``--memory-budget`` and ``--time-limit``, given before or after the command (a
+    command's copies default to ``argparse.SUPPRESS``: they never overwrite a value given
+    before it).
+    """
+    parser.add_argument("--memory-budget", metavar="SIZE", default=default,
+                        help=f"memory one stage may allocate, e.g. 8G (default: "
+                             f"${admission.MEMORY_ENV} or half the machine's memory); "
+                             "larger requests are refused before they start; the budget is "
+                             "also capped by ulimit -v and the cgroup memory limit")
+    parser.add_argument("--time-limit", metavar="SECONDS", default=default,
+                        help=f"longest estimated map time admitted [s] (default "
+                             f"${admission.TIME_ENV} or {admission.DEFAULT_TIME_LIMIT:g}; 0: no "
+                             "limit); a map estimated longer is refused before it starts")
 
 
 def main(argv=None) -> int:

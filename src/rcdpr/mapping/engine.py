@@ -809,7 +809,7 @@ def compute_map(problem, path=None, *, chunk_size: Optional[int] = None, workers
             raise Cancelled("feasibility map computation cancelled")
         sampled = []
         if chunks and estimate:
-            estimated, sample = _time_estimate(ctx, chunks, workers, scheduler, n_done,
+            estimated, sample = _time_estimate(ctx, chunks, workers, n_done,
                                                on_estimate)
             if auto_chunks:
                 chunk_size = _chunk_size_by_time(chunk_size, estimated)
@@ -856,20 +856,23 @@ def _checked_chunk_size(ctx: MapContext, chunk_size: Optional[int], workers: int
     return chunk_size
 
 
-def _time_estimate(ctx: MapContext, todo, workers: int, scheduler, n_done: int,
+def _time_estimate(ctx: MapContext, todo, workers: int, n_done: int,
                    on_estimate) -> tuple[admission.RequestEstimate, TimeSample]:
     """The request's estimate with the map's time and the sample it was measured on.
 
     The time is the poses still to compute (the sample's among them) x the per-pose wall time
-    measured on a sample of the configuration ranges ``todo`` (:func:`measure_pose_cost`; the
-    local thread pool's, a dask cluster's workers are assumed no slower). The estimate is
+    measured on a sample of the configuration ranges ``todo`` (:func:`measure_pose_cost`) with
+    ``workers`` threads. A dask cluster is assumed as fast as that thread pool (ASSUMPTION: a
+    ``"local"`` cluster of ``workers`` processes on this machine is; a remote cluster of more
+    or faster workers is faster, so the estimate bounds it from above). A one-thread sample
+    would overstate a 2-process local cluster's map 5x on an idle machine (7.6 against 1.4
+    us/pose on the 10 cm outer case). The estimate is
     handed to ``on_estimate``, then refused above the time limit
     (:meth:`rcdpr.admission.RequestEstimate.check_time`): the sample's rows are written into
     the map only after that, so a refused map leaves nothing.
     """
-    threads = workers if scheduler is None else 1
-    sample = measure_pose_cost(ctx, threads, todo)
-    estimated = ctx.estimate.with_time(sample.seconds_per_pose, sample.poses, threads,
+    sample = measure_pose_cost(ctx, workers, todo)
+    estimated = ctx.estimate.with_time(sample.seconds_per_pose, sample.poses, workers,
                                        n_configs=ctx.n_configs - n_done)
     if on_estimate is not None:
         on_estimate(estimated)
