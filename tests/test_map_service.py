@@ -138,6 +138,7 @@ def test_requests_for_one_map_share_one_computation(work):
     work.wait_started("k")
     again = [Client(svc, "k") for _ in range(3)]    # joins even with a full queue
     wait_for(lambda: ("progress", 0.5) in first.listener.events)
+    wait_for(lambda: len(svc._jobs["k"].waiters) == 4)   # all joined before the first leaves
     first.cancel.set()                              # the first client gives up ...
     assert isinstance(first.result()[1], Cancelled)
     time.sleep(0.05)
