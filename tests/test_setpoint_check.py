@@ -150,3 +150,30 @@ def test_jump_tolerance_is_the_stated_one():
     for k, x in enumerate([0.0, 0.0, V * 0.01 + 0.9e-3, V * 0.02 + 0.9e-3 + 1.2e-3]):
         chk.tick(0.01 * k, np.array([x]), None)
     assert chk.stats.jumps == 1
+
+
+def test_a_ramp_at_its_acceleration_limit_passes_on_epoch_stamps_from_a_near_origin():
+    """A winch ramp at a = 1.98 m/s^2 sampled every 10 ms ends with a sliver interval (~12 us
+    here). Stamped in integer ns at an epoch of ~1.8e9 s, it passes the 2 m/s^2 check with
+    times taken from a near origin, as the winch driver takes them; epoch seconds as floats
+    resolve ~0.24 us and turn the sliver into a false acceleration violation."""
+    from rcdpr.execution.pulley_move import WinchRamp, sample_ramp
+
+    T = 0.2 + 12e-6                                 # a triangle ramp of 20 ticks and 12 us
+    ramp = WinchRamp(start=4.0, end=4.0 + 1.98 * (T / 2) ** 2, speed=0.5, accel=1.98)
+    tau, l, v, _ = sample_ramp(ramp, 0.01)
+    sliver = np.diff(tau)[-1]
+    assert 1e-6 < sliver < 1e-3                     # the case this test is about
+    def run(times):
+        chk = SetpointChecker(2.36, 2.0)
+        for t, li, vi in zip(times, l, v):
+            chk.tick(t, [li], [vi])
+        return chk.stats
+
+    flagged_on_floats = 0
+    for offset in range(0, 2000, 37):               # where the stamps fall on the float grid
+        stamps = 1_797_946_378_000_000_000 + offset + np.round(tau * 1e9).astype(np.int64)
+        near = run((stamps - stamps[0]) * 1e-9)
+        assert near.accel_violations == 0 and near.max_accel <= 1.98 * (1 + 1e-4), near
+        flagged_on_floats += run(stamps * 1e-9).accel_violations
+    assert flagged_on_floats > 0                    # the float epoch's rounding, for contrast

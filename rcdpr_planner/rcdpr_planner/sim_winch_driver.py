@@ -148,6 +148,7 @@ class SimWinchDriver(Node):
         self._last_pose = None                 # the previous pose: at rest when equal
         self._poses: dict = {}                 # stamp ns -> (position (3,), rotation (3, 3))
         self._pending: dict = {}               # stamp ns -> JointState waiting for its pose
+        self._origin_ns = None                 # stamp of the first set-point [ns]
         self.checked = self.mismatches = self.tension_violations = self.unmatched = 0
         self.max_error = 0.0
         self.create_subscription(ExitPointMove, T.EXIT_POINT_CHANGES, self._on_request,
@@ -225,7 +226,13 @@ class SimWinchDriver(Node):
     def _on_joints(self, msg: JointState):
         key = self._ns(msg.header)
         with self._lock:
-            ok = self.limits.tick(key * 1e-9, np.asarray(msg.position) * self.joint_to_length,
+            # seconds since the first set-point, from integer ns: a float of epoch seconds
+            # (~1.8e9 s) resolves only ~0.24 us, 2 % of the ~12 us interval before a winch
+            # ramp's last sample, enough to fake an acceleration over the limit
+            if self._origin_ns is None:
+                self._origin_ns = key
+            t = (key - self._origin_ns) * 1e-9
+            ok = self.limits.tick(t, np.asarray(msg.position) * self.joint_to_length,
                                   np.asarray(msg.velocity) * self.joint_to_length,
                                   msg.effort)
             st = self.limits.stats

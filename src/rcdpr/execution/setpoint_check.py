@@ -28,7 +28,10 @@ Per tick, with the cable lengths ``L`` [m] and, if the stream fills them, veloci
 
 A tick violates a limit when a value exceeds it by more than ``rel_tol`` (relative): the
 executor's trajectory is time-optimal, so it runs *at* its limits, and the differences carry
-the ns rounding of the stamps (1e-7 relative at 100 Hz).
+the ns rounding of the stamps (1e-7 relative at 100 Hz). Times ``t`` are seconds from a
+near origin (the winch driver: since its first set-point, from integer ns): a float of
+epoch seconds resolves only ~0.24 us, which on the few-us interval before a ramp's last
+sample is a percent of error in the differences.
 
 Trajectory points (``JointTrajectory``: positions, velocities, accelerations per point, with
 ``time_from_start``) are checked the same way: reported velocities and accelerations against
