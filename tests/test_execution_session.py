@@ -384,3 +384,19 @@ def test_the_fake_ports_share_one_simulated_clock():
                 found.append(f"{f.name}:{node.name}")
     assert found == ["portutil.py:SimClock"]
     assert issubclass(Port, SimClock)
+
+
+def test_stamps_keep_ns_intervals_on_an_epoch_clock(task):
+    """At an epoch-sized clock (~1.8e9 s, where a float of seconds resolves ~0.24 us) the
+    intervals between consecutive stamps of a block are its sample intervals to the ns,
+    also the few-us ones before a winch ramp's last sample."""
+    port = Port()
+    port.t = 1_797_946_378.0
+    _run(task, port)[1]()
+    stamps = np.array([e[1] for e in port.of("setpoint")], dtype=np.int64)
+    i = 0
+    for _, sp in streamed(task):
+        t = sp.samples.time
+        got = np.diff(stamps[i:i + len(t)])
+        assert np.all(np.abs(got - np.diff(np.round(t * 1e9))) <= 1), (got, np.diff(t))
+        i += len(t)

@@ -382,13 +382,15 @@ class ExecutionSession:
         self._trajectory(sp, 0, t0)
         self._state = state
         start = port.monotonic() + LEAD - s.time[0]
-        ros_start = t0 * 1e-9 + LEAD - s.time[0]                       # [s], port clock
+        # stamps in integer ns on the port clock: a float of epoch seconds resolves only
+        # ~0.24 us, a percent of the few-us interval before a winch ramp's last sample
+        ros_start = t0 + int(round((LEAD - s.time[0]) * 1e9))          # [ns]
         last_flush = last_marker = port.monotonic()
         for j in range(len(s)):
             delay = start + s.time[j] - port.monotonic()
             if delay > 0:
                 port.sleep(delay)
-            port.publish_setpoint(int(round((ros_start + s.time[j]) * 1e9)), s.position[j],
+            port.publish_setpoint(ros_start + int(round(s.time[j] * 1e9)), s.position[j],
                                   quat[j], q[j], v[j], sp.tensions[j])
             if j == 0 or s.path_index[j] != self._path_index or j == len(s) - 1:
                 self._path_index = self.last_point = int(s.path_index[j])
@@ -403,4 +405,4 @@ class ExecutionSession:
                 last_flush = t
             if rest[j]:                                # at rest: pause / cancel take effect
                 held = self._hold(sp, j)
-                start, ros_start = start + held, ros_start + held
+                start, ros_start = start + held, ros_start + int(round(held * 1e9))
