@@ -14,7 +14,8 @@
 
 """Running a node: the ``main()`` every rcdpr node shares.
 
-:func:`serve` creates the node, spins it on a ``MultiThreadedExecutor`` until SIGINT or an
+:func:`serve` creates the node, spins it on a ``MultiThreadedExecutor`` (one thread: a
+``SingleThreadedExecutor``) until SIGINT or an
 external shutdown and cleans up in order: ``stop(node)`` first (it ends every wait of the node's
 callbacks, so the executor's threads can be joined), then the executor, then ``finish(node)``
 and ``destroy_node``. A core error while the node is built (a bad parameter) is one line on
@@ -25,7 +26,8 @@ import sys
 
 from rcdpr.errors import RcdprError
 import rclpy
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
+                              SingleThreadedExecutor)
 
 
 def serve(make_node, name, threads=4, stop=None, finish=None, args=None):
@@ -39,7 +41,12 @@ def serve(make_node, name, threads=4, stop=None, finish=None, args=None):
     try:
         node = make_node()
         n = threads(node) if callable(threads) else threads
-        executor = MultiThreadedExecutor(num_threads=n)
+        # one thread: the single-threaded executor, as rclpy.spin (rclpy warns about a
+        # multi-threaded one of one thread): 190-210 us a JointState callback against
+        # 355-540 us, measured with an empty callback at load 1-3; with the slower one the
+        # 100 Hz checking winch driver lost 7 % of the demo's set-points at load ~4
+        executor = (SingleThreadedExecutor() if n == 1
+                    else MultiThreadedExecutor(num_threads=n))
         executor.add_node(node)
         print(f'{name} ready', flush=True)
         executor.spin()
